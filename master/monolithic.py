@@ -63,7 +63,7 @@ class MonolithicSystem:
         return msys
 
 
-class _Assembly:
+class Assembly:
     """State layout [car | caravan | driver integrators] and the coupled right-hand side."""
 
     def __init__(self, m: MonolithicSystem):
@@ -115,11 +115,13 @@ class _Assembly:
         dout = dv.driver_outputs(t, dinp, dstate, self.driver_p, self.m.driver_table)
         return link, dout, dstate, dinp
 
-    def rhs(self, t, y):
+    def rhs(self, t, y, steering_wheel_angle: float | None = None):
+        """dy/dt; `steering_wheel_angle` replaces the driver's steering (linearisation input)."""
         xc, xv, xd = self.split(y)
         link, dout, dstate, dinp = self.evaluate(t, y)
         hx = (link.car_fx, link.car_fy, link.car_fz, link.car_mz) if link else (0.0, 0.0, 0.0, 0.0)
-        ci = cr.CarInputs(dout["steering_wheel_angle"], dout["drive_torque"], dout["brake_torque"], *hx)
+        steer = dout["steering_wheel_angle"] if steering_wheel_angle is None else steering_wheel_angle
+        ci = cr.CarInputs(steer, dout["drive_torque"], dout["brake_torque"], *hx)
         parts = [cr.car_derivatives(t, xc, ci, self.m.car.p, self.m.car.d, self.m.car.tyres)]
         if self.nv:
             vi = cv.CaravanInputs(link.caravan_fx, link.caravan_fy, link.caravan_fz, link.caravan_mz,
@@ -164,7 +166,7 @@ def run_monolithic(m: MonolithicSystem, stop_time: float, output_interval: float
     """Integrate the assembled system with scipy; sample every output_interval."""
     if not (stop_time > 0 and output_interval > 0):
         raise ValueError("stop_time and output_interval must be > 0")
-    asm = _Assembly(m)
+    asm = Assembly(m)
     n = int(math.floor(stop_time / output_interval + 1e-9))
     grid = np.append(np.arange(n + 1) * output_interval, stop_time) if n * output_interval < stop_time - 1e-12 \
         else np.arange(n + 1) * output_interval

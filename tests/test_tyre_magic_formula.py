@@ -147,13 +147,14 @@ def test_scaling_lky_scales_cornering_stiffness_only():
     assert peak(soft) == pytest.approx(peak(base), rel=1e-4)
 
 
-def test_scaling_overrides_file_and_rejects_unknown_names():
+def test_scaling_multiplies_the_file_factor_and_rejects_unknown_names():
+    # a calibrated file factor (LKY = 0.5) composes with a run-time scale: 0.5 x 1.6 = 0.8
     tir = with_changes(read_tir(CARAVAN), LKY=0.5)
     half = MagicFormulaTyre(tir)
-    back = MagicFormulaTyre(tir, scaling={"lky": 1.0})   # case-insensitive override
+    scaled = MagicFormulaTyre(tir, scaling={"lky": 1.6})   # case-insensitive
     base = MagicFormulaTyre.from_tir(CARAVAN)
     assert half.cornering_stiffness(3000.0) == pytest.approx(0.5 * base.cornering_stiffness(3000.0))
-    assert back.cornering_stiffness(3000.0) == pytest.approx(base.cornering_stiffness(3000.0))
+    assert scaled.cornering_stiffness(3000.0) == pytest.approx(0.8 * base.cornering_stiffness(3000.0))
     with pytest.raises(ValueError, match="LKYY"):
         MagicFormulaTyre.from_tir(CARAVAN, scaling={"LKYY": 0.8})
 

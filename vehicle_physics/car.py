@@ -148,6 +148,7 @@ class CarParameters:
     cornering_stiffness_scale: float = _q(1.0, "1", "tyre cornering-stiffness scale (MF LKY)", positive=True)
     aligning_moment_scale: float = _q(1.0, "1", "tyre aligning-moment (pneumatic trail) scale (MF LTR)", nonnegative=True)
     tyre_file: str = text("tyres/car_185-65R14_standin.tir", "tyre property file (.tir or .csv), relative to the data folder or absolute")
+    rear_tyre_file: str = text("", "rear-axle tyre property file; empty: the same as tyre_file")
     # numerics
     gravity: float = _q(9.81, "m/s2", "gravitational acceleration", positive=True)
     min_slip_speed: float = _q(1.0, "m/s", "speed below which slip is computed against this speed (low-speed guard)", positive=True)
@@ -384,19 +385,24 @@ def derive_car(p: CarParameters) -> CarDerived:
 def car_tyres(p: CarParameters, tyre: Any = None, data_dir: Any = None) -> tuple:
     """The four tyres (1 FR, 2 FL, 3 RR, 4 RL): the file's tyre on the left, its mirror on the right.
 
-    `tyre` (an object with forces/cornering_stiffness) replaces the file's tyre."""
-    if tyre is None:
-        path = p.tyre_file
+    `tyre` (an object with forces/cornering_stiffness) replaces the files' tyres on both axles;
+    otherwise the front axle runs `tyre_file` and the rear `rear_tyre_file` (or the same)."""
+    if tyre is not None:
+        right = MirroredTyre(tyre)
+        return (right, tyre, right, tyre)
+
+    def load(name):
+        path = name
         if not Path(path).is_absolute():
             path = str(data_file(path) if data_dir is None else Path(data_dir) / path)
         if path.lower().endswith(".csv"):
-            tyre = load_tyre(path, lateral_scale=p.cornering_stiffness_scale,
+            return load_tyre(path, lateral_scale=p.cornering_stiffness_scale,
                              cx_per_load=p.longitudinal_stiffness_factor)
-        else:
-            tyre = load_tyre(path, scaling={"LKY": p.cornering_stiffness_scale,
-                                            "LTR": p.aligning_moment_scale})
-    right = MirroredTyre(tyre)
-    return (right, tyre, right, tyre)
+        return load_tyre(path, scaling={"LKY": p.cornering_stiffness_scale, "LTR": p.aligning_moment_scale})
+
+    front = load(p.tyre_file)
+    rear = load(p.rear_tyre_file) if p.rear_tyre_file else front
+    return (MirroredTyre(front), front, MirroredTyre(rear), rear)
 
 
 class CarModel:

@@ -51,6 +51,8 @@ class CaravanParameters:
     min_slip_speed: float = quantity(1.0, "m/s", "speed below which slip is computed against this speed (low-speed guard)", positive=True)
     brake_smoothing_speed: float = quantity(0.5, "rad/s", "wheel spin rate over which the brake torque builds up (Coulomb regularisation)", positive=True)
     max_substep: float = quantity(1e-3, "s", "longest internal RK4 sub-step", positive=True)
+    formulation: str = text("consistent", "equations of motion: 'consistent' (docs/model.md) or 'thesis' "
+                            "(the thesis' printed roll and yaw equations, eq. 2.6/2.8)")
 
     @classmethod
     def baseline(cls) -> "CaravanParameters":
@@ -67,6 +69,8 @@ class CaravanInputs(NamedTuple):
     hitch_mz: float = 0.0
     brake_torque: float = 0.0
 
+
+FORMULATIONS = ("consistent", "thesis")
 
 # State vector layout. Wheel 1 is right, wheel 2 left (thesis).
 X, Y, YAW, U, V, YAW_RATE, PITCH, PITCH_RATE, ROLL, ROLL_RATE, Z, W = range(12)
@@ -114,6 +118,9 @@ def caravan_statics(p: CaravanParameters) -> CaravanStatics:
 def validate_caravan(p: CaravanParameters) -> None:
     """Raise ParameterError naming the first non-physical parameter."""
     validate_fields(p)
+    if p.formulation not in FORMULATIONS:
+        raise ParameterError(f"parameter 'formulation' must be one of {', '.join(FORMULATIONS)}, "
+                             f"got {p.formulation!r}")
     if p.roll_axis_height >= p.cog_height:
         raise ParameterError("parameter 'roll_axis_height' must be below 'cog_height'")
     if p.hitch_height >= p.cog_height:
@@ -143,6 +150,15 @@ class CaravanModel:
                 tyre = load_tyre(path, scaling={"LKY": p.cornering_stiffness_scale,
                                                 "LTR": p.aligning_moment_scale})
         self.tyre = tyre                    # left wheel (2): the file's tyre
+        self.thesis = p.formulation == "thesis"
+        # The two places the formulations differ (docs/model.md): the roll equation's M_s h1 u r
+        # and the yaw equation's M_s h1 u p, both as coefficients of u.
+        ms_h1 = p.sprung_mass * self.s.h1
+        self.roll_centrifugal_coeff = ms_h1 if self.thesis else 0.0
+        self.yaw_roll_rate_coeff = ms_h1 if self.thesis else 0.0
+        # Height of the coupling head above the roll axis as the equations see it: the thesis'
+        # roll equation has no hitch moment and its ball does not move with roll.
+        self.hitch_roll_arm = 0.0 if self.thesis else p.hitch_height - p.roll_axis_height
         self.tyre_right = MirroredTyre(tyre)  # right wheel (1): its mirror image
 
 
@@ -208,8 +224,10 @@ def caravan_derivatives(x: np.ndarray, inputs: CaravanInputs, m: CaravanModel,
     fy_tot = fy1 + fy2 + fhy
     du = v * r + (Ms * h1 * pr * r + fx_tot) / M
     a_x = du - v * r
-    roll_moment = (Ms * g * h1 * math.sin(phi) - half_b * (fs1 - fs2)
-                   + (p.hitch_height - p.roll_axis_height) * fhy)
+    h_h_ra = m.hitch_roll_arm
+    roll_moment = Ms * g * h1 * math.sin(phi) - half_b * (fs1 - fs2) + h_h_ra * fhy
+    # Thesis (2.8): M_s h1 dv/dt, not M_s h1 (dv/dt + u r), on the left: its u r part moved right.
+    roll_moment += m.roll_centrifugal_coeff * u * r
     # [M, Ms h1; Ms h1, Ixx + Ms h1^2] [a_y, dp] = [fy_tot, roll_moment], a_y = dv/dt + u r
     j_roll = p.roll_inertia + Ms * h1 * h1
     det = M * j_roll - (Ms * h1) ** 2
@@ -217,12 +235,15 @@ def caravan_derivatives(x: np.ndarray, inputs: CaravanInputs, m: CaravanModel,
     dp = (M * roll_moment - Ms * h1 * fy_tot) / det
     dv = a_y - u * r
 
-    # Yaw of the whole caravan (2.6). The thesis' M_s h1 u p term cancels against the
-    # change of the roll-displaced CoG's moment of momentum (docs/model.md).
-    # The ball's arms include the pitch and roll shifts of the coupling head (hitch_kinematics).
-    dz_h, h_h_ra = p.cog_height - p.hitch_height, p.hitch_height - p.roll_axis_height
-    dr = ((a_c + dz_h * theta) * fhy - h_h_ra * phi * fhx - l_ax * (fy1 + fy2) + mz1 + mz2
-          + half_bt * (fx2 - fx1) + mhz) / p.yaw_inertia
+    # Yaw of the whole caravan (2.6). In the consistent formulation the thesis' M_s h1 u p
+    # term cancels against the change of the roll-displaced CoG's moment of momentum
+    # (docs/model.md). The ball's arms include the pitch and roll shifts of the coupling
+    # head (hitch_kinematics).
+    dz_h = p.cog_height - p.hitch_height
+    yaw_moment = ((a_c + dz_h * theta) * fhy - h_h_ra * phi * fhx - l_ax * (fy1 + fy2) + mz1 + mz2
+                  + half_bt * (fx2 - fx1) + mhz)
+    yaw_moment -= m.yaw_roll_rate_coeff * u * pr   # thesis (2.6): + M_s h1 u p on the left
+    dr = yaw_moment / p.yaw_inertia
 
     # Pitch of the sprung mass about its CoG, bounce, wheels, spins.
     tb = 0.5 * brake
@@ -255,7 +276,7 @@ def hitch_kinematics(x: np.ndarray, m: CaravanModel) -> tuple[float, float, floa
     psi, u, v, r = x[YAW], x[U], x[V], x[YAW_RATE]
     theta, q, phi, pr = x[PITCH], x[PITCH_RATE], x[ROLL], x[ROLL_RATE]
     dz_h = p.cog_height - p.hitch_height
-    h_above_axis = p.hitch_height - p.roll_axis_height
+    h_above_axis = m.hitch_roll_arm
     xb = p.hitch_to_cog + dz_h * theta
     yb = h_above_axis * phi
     vxb = u - r * yb + dz_h * q
@@ -337,8 +358,10 @@ def mechanical_energy(x: np.ndarray, m: CaravanModel) -> float:
     p, s = m.p, m.s
     g, Ms, mw, h1 = p.gravity, p.sprung_mass, p.unsprung_mass, s.h1
     u, v, r, q, pr, w = x[U], x[V], x[YAW_RATE], x[PITCH_RATE], x[ROLL_RATE], x[W]
-    # the -M_s h1 phi u r term: the rolled CoG's forward velocity is u - r h1 phi
-    kinetic = (0.5 * s.total_mass * (u * u + v * v) + Ms * h1 * v * pr - Ms * h1 * x[ROLL] * u * r
+    # the -M_s h1 phi u r term: the rolled CoG's forward velocity is u - r h1 phi (the thesis'
+    # eq. b20 leaves it out, and its equations follow from the kinetic energy without it)
+    forward_roll = 0.0 if m.thesis else Ms * h1 * x[ROLL] * u * r
+    kinetic = (0.5 * s.total_mass * (u * u + v * v) + Ms * h1 * v * pr - forward_roll
                + 0.5 * (p.roll_inertia + Ms * h1 * h1) * pr * pr + 0.5 * p.yaw_inertia * r * r
                + 0.5 * p.pitch_inertia * q * q + 0.5 * Ms * w * w
                + 0.5 * mw * (x[ZWD1] ** 2 + x[ZWD2] ** 2)

@@ -93,7 +93,7 @@ class MagicFormulaTyre:
             k = str(key).upper()
             if k not in lam:
                 raise ValueError(f"unknown MF scaling factor {key!r}")
-            lam[k] = float(value)
+            lam[k] *= float(value)   # a run-time scale multiplies the file's (calibrated) factor
         self.scaling = lam
         if lam["LMUX"] <= 0.0 or lam["LMUY"] <= 0.0 or lam["LFZO"] <= 0.0:
             raise ValueError("LMUX, LMUY and LFZO must be > 0")

@@ -1,0 +1,227 @@
+"""The one calibration of the project: the tyre data the thesis used but never published.
+
+The thesis' Goodyear tyre measurements are not public, and neither is the
+width of its steering pulse. Everything else (Appendix F) is data and stays
+as printed. This module fits, on the baseline combination only, the
+cornering stiffness of the car's front and rear tyres and of the caravan's
+tyres (MF scaling factor LKY of each stand-in file), the caravan tyres'
+pneumatic trail (LTR) and the pulse width, within stated physical bounds,
+by least squares (scipy) against the thesis' baseline damping row
+(0.43/0.28/0.18/0.15 at 15-30 m/s) and its zero-damping speed (36.3 m/s).
+No sensitivity table enters the fit: those are the out-of-sample test
+(`analysis.studies`).
+
+The damping the fit sees is the thesis' amplitude-ratio D of the
+linearised combination's articulation response to the half-sine pulse
+(`analysis.linear`): the same measure as a time-domain run at a small
+amplitude, at 1/100 of the cost. `--write` puts the fitted factors into the
+stand-in tyre files (with a comment naming this module) and the pulse
+width into the driver's data file.
+
+    python -m analysis.calibration [--formulation consistent|thesis] [--starts 4] [--write]
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import re
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from analysis.damping import zero_damping_speed
+from analysis.linear import combination, linear_thesis_damping, linearise
+from analysis.studies import load_studies
+from vehicle_physics import car as cr
+from vehicle_physics import caravan as cv
+from vehicle_physics.parameters import data_file
+from vehicle_physics.tyre import MagicFormulaTyre, read_tir
+from vehicle_physics.tyre.mirror import MirroredTyre
+
+CAR_TYRE = "tyres/car_185-65R14_standin.tir"
+CAR_REAR_TYRE = "tyres/car_185-65R14_rear_standin.tir"
+CARAVAN_TYRE = "tyres/caravan_165R13_standin.tir"
+
+
+@dataclass(frozen=True)
+class FitParameter:
+    name: str
+    lower: float
+    upper: float
+    start: float
+    meaning: str
+
+
+# Bounds: a passenger radial's cornering stiffness lies near 0.14-0.26 of its load per degree;
+# the stand-ins give 0.20 (car 783 N/deg at 3.9 kN, caravan 743 N/deg at 3.7 kN), hence x0.7-1.3.
+# Pneumatic trail: x0.5-2 of the book tyre's (22 mm at 3.7 kN). Pulse: 0.2-1.0 s (a steering
+# "impulse" a driver can make; the thesis' figures show a single short pulse).
+PARAMETERS = (
+    FitParameter("car_front_LKY", 0.7, 1.3, 1.0, "car front tyres: cornering stiffness factor"),
+    FitParameter("car_rear_LKY", 0.7, 1.3, 1.0, "car rear tyres: cornering stiffness factor"),
+    FitParameter("caravan_LKY", 0.7, 1.3, 1.0, "caravan tyres: cornering stiffness factor"),
+    FitParameter("caravan_LTR", 0.5, 2.0, 1.0, "caravan tyres: pneumatic trail factor"),
+    FitParameter("pulse_width", 0.2, 1.0, 0.4, "steering pulse width [s]"),
+)
+NAMES = tuple(p.name for p in PARAMETERS)
+
+
+def _tyre(path: str, lky: float, ltr: float | None = None) -> MagicFormulaTyre:
+    """The stand-in file's tyre with its LKY (and LTR) factors set to these values."""
+    tir = read_tir(data_file(path))
+    base = MagicFormulaTyre(tir)
+    scaling = {"LKY": lky / base.scaling["LKY"]}
+    if ltr is not None:
+        scaling["LTR"] = ltr / base.scaling["LTR"]
+    return MagicFormulaTyre(tir, scaling=scaling)
+
+
+def system_at(speed: float, values: dict, overrides: dict | None = None):
+    """The baseline combination at `speed` with the tyres of a calibration `values`."""
+    m = combination(speed, overrides)
+    front = _tyre(CAR_TYRE, values["car_front_LKY"])
+    rear = _tyre(CAR_TYRE, values["car_rear_LKY"])
+    m.car = cr.CarModel(m.car.p, tyres=(MirroredTyre(front), front, MirroredTyre(rear), rear))
+    m.caravan = cv.CaravanModel(m.caravan.p, tyre=_tyre(CARAVAN_TYRE, values["caravan_LKY"],
+                                                        values["caravan_LTR"]))
+    return m
+
+
+def damping_row(values: dict, speeds: Sequence[float], overrides: dict | None = None) -> list[float | None]:
+    out = []
+    for v in speeds:
+        try:
+            out.append(linear_thesis_damping(linearise(system_at(v, values, overrides)),
+                                             width=values["pulse_width"]))
+        except ValueError:
+            out.append(None)
+    return out
+
+
+def _residuals(x, free, fixed, speeds, target, v_zd, overrides):
+    values = dict(fixed, **dict(zip(free, x)))
+    d = damping_row(values, speeds, overrides)
+    d = [-0.5 if di is None else di for di in d]
+    res = list(np.asarray(d) - target)
+    try:
+        vz = zero_damping_speed(speeds, d)
+        vz = vz if d[0] > d[-1] else 100.0
+    except ValueError:
+        vz = 100.0
+    # 1 m/s of zero-damping speed weighs as 0.005 of damping (the thesis prints D to 0.01)
+    res.append(0.005 * (vz - v_zd))
+    return res
+
+
+def fit(formulation: str = "consistent", starts: int = 4, free: Sequence[str] = NAMES,
+        seed: int = 1) -> dict:
+    """Multi-start bounded least squares; returns the best values, the residual row and the starts."""
+    tables = load_studies()
+    speeds, target = list(tables.speeds), np.asarray(tables.default_damping)
+    overrides = {"caravan.formulation": formulation}
+    params = [p for p in PARAMETERS if p.name in free]
+    fixed = {p.name: p.start for p in PARAMETERS if p.name not in free}
+    lo, hi = np.array([p.lower for p in params]), np.array([p.upper for p in params])
+    rng = np.random.default_rng(seed)
+    x_starts = [np.array([p.start for p in params])] + [lo + (hi - lo) * rng.random(len(params))
+                                                        for _ in range(max(0, starts - 1))]
+    best, tried = None, []
+    for x0 in x_starts:
+        r = least_squares(_residuals, x0, bounds=(lo, hi), diff_step=1e-3, x_scale=hi - lo,
+                          args=([p.name for p in params], fixed, speeds, target,
+                                tables.default_zero_damping_speed, overrides))
+        tried.append({"start": dict(zip(free, map(float, x0))), "cost": float(r.cost),
+                      "values": dict(zip(free, map(float, r.x)))})
+        if best is None or r.cost < best.cost:
+            best = r
+    values = dict(fixed, **dict(zip([p.name for p in params], map(float, best.x))))
+    row = damping_row(values, speeds, overrides)
+    return {"formulation": formulation, "values": values, "cost": float(best.cost),
+            "damping": row, "thesis": list(target),
+            "zero_damping_speed": zero_damping_speed(speeds, row) if None not in row else None,
+            "at_bound": [p.name for p in params
+                         if min(values[p.name] - p.lower, p.upper - values[p.name]) < 1e-3 * (p.upper - p.lower)],
+            "starts": tried}
+
+
+# ----------------------------------------------------------------------------- writing the result
+
+def _set_tir_factor(text: str, key: str, value: float, note: str) -> str:
+    pat = re.compile(rf"^({key}\s*=\s*)([^\s$]+)(.*)$", re.MULTILINE)
+    if not pat.search(text):
+        raise ValueError(f"no {key} line in the tyre file")
+    return pat.sub(lambda mm: f"{mm.group(1)}{value:.4f}          $ {note}", text, count=1)
+
+
+def write_calibration(values: dict) -> list[Path]:
+    """Write fitted factors into the stand-in tyre files and the pulse width into the driver data."""
+    note = "calibrated on the baseline, python -m analysis.calibration --write"
+    written = []
+    for path, items in ((CARAVAN_TYRE, {"LKY": values["caravan_LKY"], "LTR": values["caravan_LTR"]}),
+                        (CAR_TYRE, {"LKY": values["car_front_LKY"]})):
+        f = data_file(path)
+        text = f.read_text()
+        for k, v in items.items():
+            text = _set_tir_factor(text, k, v, note)
+        f.write_text(text)
+        written.append(f)
+    # the rear axle: the same stand-in tyre with its own calibrated cornering stiffness
+    rear = data_file(CAR_REAR_TYRE)
+    text = data_file(CAR_TYRE).read_text()
+    text = _set_tir_factor(text, "LKY", values["car_rear_LKY"], note + " (rear axle)")
+    rear.write_text(text)
+    written.append(rear)
+    car_toml = data_file("car_sierra.toml")
+    car_toml.write_text(re.sub(r'^rear_tyre_file = .*$',
+                               f'rear_tyre_file = "{CAR_REAR_TYRE}"   # calibrated rear axle (analysis/calibration.py)',
+                               car_toml.read_text(), count=1, flags=re.MULTILINE))
+    written.append(car_toml)
+    drv = data_file("driver_f4.toml")
+    drv.write_text(re.sub(r"^steer_duration = .*$",
+                          f"steer_duration = {values['pulse_width']:.3f}            # s, pulse width / ramp time / "
+                          "sine period (impulse width calibrated: analysis/calibration.py)",
+                          drv.read_text(), count=1, flags=re.MULTILINE))
+    written.append(drv)
+    return written
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m analysis.calibration", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--formulation", choices=cv.FORMULATIONS, default="consistent")
+    ap.add_argument("--starts", type=int, default=4, help="multi-start count (the first start is the stand-ins)")
+    ap.add_argument("--free", nargs="+", choices=NAMES, default=list(NAMES), help="the parameters to fit")
+    ap.add_argument("--write", action="store_true", help="write the result into the data files")
+    ap.add_argument("--out", help="write the fit record as JSON here")
+    args = ap.parse_args(argv)
+    if args.starts < 1:
+        print("calibration: error: --starts must be >= 1", file=sys.stderr)
+        return 2
+    result = fit(args.formulation, args.starts, args.free)
+    for p in PARAMETERS:
+        v = result["values"][p.name]
+        print(f"{p.name:15s} {v:7.4f}   bounds [{p.lower}, {p.upper}]  {p.meaning}")
+    print("damping  " + " ".join("unmeasurable" if d is None else f"{d:.3f}" for d in result["damping"])
+          + "   thesis " + " ".join(f"{d:.2f}" for d in result["thesis"]))
+    if result["zero_damping_speed"] is not None:
+        print(f"zero-damping speed {result['zero_damping_speed']:.1f} m/s (thesis 36.3)")
+    if result["at_bound"]:
+        print("at a bound: " + ", ".join(result["at_bound"]))
+    if args.out:
+        Path(args.out).write_text(json.dumps(result, indent=2))
+    if args.write:
+        if args.formulation != cv.CaravanParameters.baseline().formulation:
+            print("calibration: error: --write calibrates the default formulation only", file=sys.stderr)
+            return 2
+        for f in write_calibration(result["values"]):
+            print(f"wrote {f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,310 @@
+"""Eigenvalues of the car-caravan combination linearised about steady straight running.
+
+The monolithic assembly of the physics cores (`master.monolithic.Assembly`)
+is differentiated by central differences about its initial trim at a given
+speed: dx/dt = A dx + B d_sw, with d_sw the steering-wheel angle. The modes
+of A say what a time-domain run mixes: the *snaking* mode (the oscillatory
+mode whose shape carries most articulation angle) and the caravan *roll*
+mode (most caravan roll), each with frequency and damping ratio
+zeta = -Re(lambda)/|lambda|. For a single decaying mode the thesis'
+amplitude-ratio damping D (analysis.damping.thesis_damping) equals zeta.
+
+The friction stabiliser linearises to a stiff viscous damper (its tanh
+regularisation), which says nothing about a Coulomb moment: eigenvalues of a
+system with a stabiliser are refused.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any, Callable, Mapping
+
+import numpy as np
+from scipy.linalg import expm
+from scipy.optimize import brentq
+
+from master.monolithic import Assembly, MonolithicSystem
+from vehicle_physics import car as cr
+from vehicle_physics import caravan as cv
+from vehicle_physics import driver as dv
+from vehicle_physics import towball as tb
+from vehicle_physics.parameters import ParameterError
+
+# Oscillatory modes slower than this are rigid-body drift, faster ones suspension/wheel modes.
+SNAKING_BAND_HZ = (0.1, 4.0)
+# |lambda| below this [1/s] is a neutral rigid-body motion (heading, lateral position, path).
+NEUTRAL = 1e-3
+
+
+def combination(speed: float, overrides: Mapping[str, Any] | None = None,
+                with_caravan: bool = True) -> MonolithicSystem:
+    """The baseline combination (Appendix F) with `component.parameter` overrides, at `speed`."""
+    if not (math.isfinite(speed) and speed > 0.0):
+        raise ParameterError(f"speed must be > 0 m/s, got {speed!r}")
+    groups: dict[str, dict[str, Any]] = {"car": {}, "caravan": {}, "towball": {}, "driver": {}}
+    for key, value in (overrides or {}).items():
+        comp, _, name = key.partition(".")
+        if comp not in groups or not name:
+            raise ParameterError(f"unknown parameter {key!r}: expected component.parameter with "
+                                 f"component one of {', '.join(groups)}")
+        groups[comp][name] = value
+    records = {"car": cr.CarParameters, "caravan": cv.CaravanParameters,
+               "towball": tb.TowballParameters, "driver": dv.DriverParameters}
+    built = {}
+    for comp, cls in records.items():
+        base = cls.baseline()
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(groups[comp]) - names)
+        if unknown:
+            raise ParameterError(f"unknown parameter(s) for {comp}: {', '.join(unknown)}")
+        vals = {k: (v if isinstance(getattr(base, k), str) else float(v)) for k, v in groups[comp].items()}
+        built[comp] = dataclasses.replace(base, **vals)
+    drv = built["driver"].replace(steering_mode="none", set_speed=speed, final_set_speed=speed)
+    m = MonolithicSystem(car=cr.CarModel(built["car"]), driver=drv, car_extra={"initial_speed": speed})
+    if with_caravan:
+        m.caravan = cv.CaravanModel(built["caravan"])
+        m.caravan_extra = {"initial_speed": speed}
+        m.link = built["towball"]
+    return m
+
+
+@dataclass
+class LinearModel:
+    speed: float
+    a: np.ndarray              # state matrix
+    b: np.ndarray              # input column: steering-wheel angle [rad]
+    x0: np.ndarray
+    assembly: Assembly
+
+    @property
+    def n_car(self) -> int:
+        return self.assembly.nc
+
+    def index(self, unit: str, state: int) -> int:
+        return state if unit == "car" else self.assembly.nc + state
+
+
+@dataclass(frozen=True)
+class Mode:
+    eigenvalue: complex
+    frequency_hz: float        # damped frequency
+    damping_ratio: float
+    articulation: float        # share of the mode's shape in articulation angle (0..1)
+    caravan_roll: float        # share in caravan roll
+    car_roll: float
+    caravan_yaw: float         # caravan yaw / (caravan + car yaw) amplitude
+    car_yaw: float
+    vertical: float = 0.0      # share in pitch and bounce of both bodies
+    lateral: bool = True       # antisymmetric under the left-right mirror (a lateral mode)
+
+    @property
+    def kind(self) -> str:
+        return "oscillatory" if self.frequency_hz > 0.0 else "divergent"
+
+    def as_dict(self) -> dict[str, float]:
+        return {"frequency_hz": self.frequency_hz, "damping_ratio": self.damping_ratio,
+                "real_part": self.eigenvalue.real, "articulation_share": self.articulation,
+                "caravan_roll_share": self.caravan_roll, "car_roll_share": self.car_roll,
+                "caravan_yaw_share": self.caravan_yaw, "car_yaw_share": self.car_yaw, "vertical_share": self.vertical}
+
+
+def linearise(m: MonolithicSystem, rel_step: float = 1e-6) -> LinearModel:
+    """Central-difference Jacobian of the assembled right-hand side about its initial trim."""
+    if m.link is not None and m.link.stabiliser_moment > 0.0:
+        raise ParameterError("parameter 'stabiliser_moment' must be 0 for an eigenvalue analysis: "
+                             "a friction moment has no linearisation (use the time-domain method)")
+    asm = Assembly(m)
+    x0 = asm.x0.copy()
+    n = len(x0)
+    f = asm.rhs
+    a = np.empty((n, n))
+    for j in range(n):
+        h = rel_step * max(1.0, abs(x0[j]))
+        xp, xm = x0.copy(), x0.copy()
+        xp[j] += h
+        xm[j] -= h
+        a[:, j] = (f(0.0, xp) - f(0.0, xm)) / (2.0 * h)
+    hs = 1e-5
+    b = (f(0.0, x0, hs) - f(0.0, x0, -hs)) / (2.0 * hs)
+    return LinearModel(float(x0[cr.U]), a, b, x0, asm)
+
+
+def _mirror(asm: Assembly) -> tuple[np.ndarray, np.ndarray]:
+    """The left-right mirror of the state vector as (permutation, signs): (S x)[i] = sign[i] x[perm[i]].
+
+    Straight running is mirror-symmetric, so every mode is either symmetric (ride, pitch,
+    speed) or antisymmetric (the lateral modes: snaking, roll, jack-knife)."""
+    n = len(asm.x0)
+    perm, sign = np.arange(n), np.ones(n)
+
+    def body(off, pairs, wheel_groups):
+        for i in (cr.Y, cr.YAW, cr.V, cr.YAW_RATE, cr.ROLL, cr.ROLL_RATE):
+            sign[off + i] = -1.0
+        for first, neg in wheel_groups:
+            for a, b in pairs:
+                perm[off + first + a], perm[off + first + b] = off + first + b, off + first + a
+                if neg:
+                    sign[off + first + a] = sign[off + first + b] = -1.0
+
+    car_groups = [(cr.ZW1, False), (cr.ZWD1, False), (cr.OMEGA1, False), (cr.FX1, False),
+                  (cr.FY1, True), (cr.MZ1, True)]
+    body(0, [(0, 1), (2, 3)], car_groups)
+    if asm.nv:
+        cv_groups = [(cv.ZW1, False), (cv.ZWD1, False), (cv.OMEGA1, False), (cv.FX1, False),
+                     (cv.FY1, True), (cv.MZ1, True)]
+        body(asm.nc, [(0, 1)], cv_groups)
+    sign[asm.nc + asm.nv + 1] = -1.0   # the steer-pad driver's radial-error integral
+    return perm, sign
+
+
+def _shape_weights(asm: Assembly) -> tuple[float, float, float]:
+    """Inertia weights that make the shape's angles comparable in energy (sqrt of kg m2):
+    articulation as the caravan yawing about the ball, each body's roll about its roll axis."""
+    car = asm.m.car
+    w_car_roll = math.sqrt(car.d.roll_inertia_axis)
+    if not asm.nv:
+        return math.sqrt(car.p.yaw_inertia), 0.0, w_car_roll
+    van = asm.m.caravan
+    w_art = math.sqrt(van.p.yaw_inertia + van.s.total_mass * van.p.hitch_to_cog ** 2)
+    w_roll = math.sqrt(van.p.roll_inertia + van.p.sprung_mass * van.s.h1 ** 2)
+    return w_art, w_roll, w_car_roll
+
+
+def modes(lin: LinearModel) -> list[Mode]:
+    """Every mode of A (one per complex pair), with its shape shares; neutral ones dropped.
+
+    The shares split the mode shape's body angles, weighted by inertia (`_shape_weights`),
+    into articulation, caravan roll, car roll and vertical (pitch and bounce of both
+    bodies, unweighted); `lateral` marks the modes that are antisymmetric under the
+    left-right mirror (`_mirror`): ride modes are not, and never take part in snaking."""
+    lam, vec = np.linalg.eig(lin.a)
+    perm, sign = _mirror(lin.assembly)
+    w_art, w_roll, w_car_roll = _shape_weights(lin.assembly)
+    out = []
+    nc = lin.n_car
+    has_caravan = lin.assembly.nv > 0
+    for k, l in enumerate(lam):
+        if l.imag < -1e-9 or abs(l) < NEUTRAL:
+            continue
+        e = vec[:, k]
+        mirrored = sign * e[perm]
+        lateral_mode = np.linalg.norm(mirrored + e) < np.linalg.norm(mirrored - e)
+        psi_c, phi_c = e[cr.YAW], e[cr.ROLL]
+        vert = abs(e[cr.PITCH]) + abs(e[cr.Z])
+        psi_v = phi_v = 0.0
+        if has_caravan:
+            psi_v, phi_v = e[nc + cv.YAW], e[nc + cv.ROLL]
+            vert += abs(e[nc + cv.PITCH]) + abs(e[nc + cv.Z])
+        art, roll_v, roll_c = w_art * abs(psi_c - psi_v), w_roll * abs(phi_v), w_car_roll * abs(phi_c)
+        tot = float(art + roll_v + roll_c + vert) or 1.0
+        yaws = abs(psi_v) + abs(psi_c) or 1.0
+        wn = abs(l)
+        out.append(Mode(complex(l), float(abs(l.imag)) / (2 * math.pi), float(-l.real / wn),
+                        float(art / tot), float(roll_v / tot), float(roll_c / tot),
+                        float(abs(psi_v) / yaws), float(abs(psi_c) / yaws), vertical=float(vert / tot),
+                        lateral=bool(lateral_mode)))
+    return sorted(out, key=lambda md: md.eigenvalue.real, reverse=True)
+
+
+def _in_band(md: Mode) -> bool:
+    return md.lateral and SNAKING_BAND_HZ[0] <= md.frequency_hz <= SNAKING_BAND_HZ[1]
+
+
+def roll_mode(ms: list[Mode]) -> Mode:
+    """The lateral mode in the snaking band whose shape carries the most caravan roll."""
+    cand = [md for md in ms if _in_band(md)]
+    if not cand:
+        raise ValueError("no oscillatory lateral mode in the snaking band")
+    return max(cand, key=lambda md: md.caravan_roll)
+
+
+def snaking_mode(ms: list[Mode]) -> Mode:
+    """The lateral mode in the snaking band with the most articulation, other than the roll mode.
+
+    Where roll and snaking mix (the baseline caravan), both modes carry both motions and
+    the shares say by how much; the critical speed comes from the least stable mode."""
+    cand = [md for md in ms if _in_band(md)]
+    if not cand:
+        raise ValueError("no oscillatory lateral mode in the snaking band")
+    if len(cand) > 1 and any(md.caravan_roll > 0.0 for md in cand):
+        roll = roll_mode(ms)
+        cand = [md for md in cand if md is not roll]
+    return max(cand, key=lambda md: md.articulation)
+
+
+def least_stable_mode(ms: list[Mode]) -> Mode:
+    """The least damped lateral mode (snaking band or non-oscillatory): what sets the critical speed."""
+    cand = [md for md in ms if _in_band(md) or (md.lateral and md.frequency_hz == 0.0)]
+    return max(cand, key=lambda md: md.eigenvalue.real)
+
+
+def critical_speed(build: Callable[[float], MonolithicSystem], v_min: float = 5.0, v_max: float = 60.0,
+                   n_scan: int = 12) -> dict[str, Any]:
+    """Lowest speed in [v_min, v_max] where a body mode's real part crosses zero (brentq on a scan bracket).
+
+    Returns {"critical_speed": v or None, "kind": "oscillatory"|"divergent"|None,
+    "frequency_hz": at v, "stable_up_to": v_max when none crosses}."""
+    def growth(v):
+        return least_stable_mode(modes(linearise(build(v)))).eigenvalue.real
+
+    speeds = np.linspace(v_min, v_max, n_scan)
+    prev_v, prev_g = None, None
+    for v in speeds:
+        g = growth(float(v))
+        if g >= 0.0 and prev_v is None:
+            return {"critical_speed": float(v), "kind": _kind(build, float(v)), "frequency_hz": _freq(build, float(v)),
+                    "stable_up_to": None, "note": "unstable already at the lowest speed searched"}
+        if g >= 0.0:
+            vc = brentq(growth, prev_v, float(v), xtol=0.01)
+            return {"critical_speed": float(vc), "kind": _kind(build, vc), "frequency_hz": _freq(build, vc),
+                    "stable_up_to": None}
+        prev_v, prev_g = float(v), g
+    return {"critical_speed": None, "kind": None, "frequency_hz": None, "stable_up_to": float(v_max)}
+
+
+def _kind(build, v):
+    return least_stable_mode(modes(linearise(build(v)))).kind
+
+
+def _freq(build, v):
+    return least_stable_mode(modes(linearise(build(v)))).frequency_hz
+
+
+def impulse_response(lin: LinearModel, steering: Callable[[float], float], stop_time: float,
+                     dt: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
+    """Articulation angle of the linear model under a steering-wheel input (exact ZOH discretisation)."""
+    n = len(lin.x0)
+    big = np.zeros((n + 1, n + 1))
+    big[:n, :n] = lin.a * dt
+    big[:n, n] = lin.b * dt
+    phi = expm(big)
+    ad, bd = phi[:n, :n], phi[:n, n]
+    nc = lin.n_car
+    t = np.arange(int(round(stop_time / dt)) + 1) * dt
+    x = np.zeros(n)
+    art = np.empty(len(t))
+    for i, ti in enumerate(t):
+        art[i] = x[cr.YAW] - x[nc + cv.YAW]
+        x = ad @ x + bd * steering(ti + 0.5 * dt)
+    return t, art
+
+
+def half_sine_pulse(amplitude: float = math.radians(60.0), width: float = 0.4,
+                    start: float = 0.0) -> Callable[[float], float]:
+    """The steering-wheel impulse of the scenarios (master.scenarios): a half-sine of `width` s."""
+    def steer(t: float) -> float:
+        s = t - start
+        return amplitude * math.sin(math.pi * s / width) if 0.0 < s < width else 0.0
+    return steer
+
+
+def linear_thesis_damping(lin: LinearModel, width: float | None = None, stop_time: float = 9.0) -> float:
+    """The thesis' amplitude-ratio damping D of the linear model's articulation response to the impulse.
+
+    `width` defaults to the driver's pulse width (vehicle_physics/data/driver_f4.toml)."""
+    from analysis.damping import thesis_damping
+    if width is None:
+        width = dv.DriverParameters.baseline().steer_duration
+    t, art = impulse_response(lin, half_sine_pulse(width=width), stop_time)
+    return thesis_damping(t, art)

@@ -1,0 +1,140 @@
+"""The thesis' sensitivity studies (chapter 6) as data, and the score of a model against them.
+
+`analysis/data/thesis_studies.toml` holds every study: the thesis' value of
+the changed quantity, the project parameters that realise it, and the
+thesis' damping D at 15/20/25/30 m/s. `score` compares a model's damping
+table with the thesis': entries within +-0.05, and the direction of each
+change from the default wherever the thesis reports a clear change
+(|delta D| >= 0.02).
+"""
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Mapping, Sequence
+
+from analysis.damping import zero_damping_speed
+
+STUDIES_FILE = Path(__file__).resolve().parent / "data" / "thesis_studies.toml"
+TOLERANCE = 0.05        # an entry "agrees" within this of the thesis' D
+CLEAR_CHANGE = 0.02     # a thesis change smaller than this has no direction to match
+
+
+@dataclass(frozen=True)
+class Case:
+    value: float
+    overrides: dict
+    thesis_damping: tuple          # per speed; nan = "unstable"
+    thesis_zero_damping_speed: float
+
+
+@dataclass(frozen=True)
+class Study:
+    name: str
+    table: str
+    quantity: str
+    how: str
+    cases: tuple
+
+
+@dataclass(frozen=True)
+class ThesisTables:
+    speeds: tuple
+    default_damping: tuple
+    default_zero_damping_speed: float
+    studies: dict = field(default_factory=dict)
+
+
+def load_studies(path: Path = STUDIES_FILE) -> ThesisTables:
+    with open(path, "rb") as fh:
+        raw = tomllib.load(fh)
+    studies = {}
+    for name, s in raw.items():
+        if not isinstance(s, dict):
+            continue
+        cases = tuple(Case(float(c["value"]), dict(c["set"]), tuple(float(d) for d in c["damping"]),
+                           float(c["zero_damping_speed"])) for c in s["cases"])
+        studies[name] = Study(name, s["table"], s["quantity"], s["how"], cases)
+    return ThesisTables(tuple(raw["speeds"]), tuple(raw["default_damping"]),
+                        float(raw["default_zero_damping_speed"]), studies)
+
+
+DampingCurve = Callable[[Mapping[str, float]], Sequence[float | None]]
+
+
+@dataclass
+class StudyRow:
+    study: str
+    value: float
+    speed: float
+    damping: float | None
+    thesis: float
+    default: float | None
+    thesis_default: float
+
+    @property
+    def within(self) -> bool:
+        if self.damping is None:
+            return math.isnan(self.thesis)
+        if math.isnan(self.thesis):
+            return self.damping <= 0.0
+        return abs(self.damping - self.thesis) <= TOLERANCE
+
+    @property
+    def thesis_change(self) -> float:
+        t = -1.0 if math.isnan(self.thesis) else self.thesis   # "unstable": a large fall
+        return t - self.thesis_default
+
+    @property
+    def has_direction(self) -> bool:
+        return abs(self.thesis_change) >= CLEAR_CHANGE
+
+    @property
+    def direction_right(self) -> bool | None:
+        if not self.has_direction or self.damping is None or self.default is None:
+            return None
+        ours = self.damping - self.default
+        return ours * self.thesis_change > 0.0
+
+
+def run_studies(curve: DampingCurve, base: Mapping[str, float] | None = None,
+                names: Sequence[str] | None = None, tables: ThesisTables | None = None) -> list[StudyRow]:
+    """Every case of the named studies (default all) through `curve`, on top of `base` overrides."""
+    tables = tables or load_studies()
+    base = dict(base or {})
+    default = list(curve(base))
+    rows = []
+    for name in names or list(tables.studies):
+        for case in tables.studies[name].cases:
+            over = dict(base)
+            for key, val in case.overrides.items():
+                # a scale on top of a calibrated scale multiplies it
+                over[key] = val * base[key] if key.endswith("_scale") and key in base else val
+            d = list(curve(over))
+            for i, v in enumerate(tables.speeds):
+                rows.append(StudyRow(name, case.value, v, d[i], case.thesis_damping[i], default[i],
+                                     tables.default_damping[i]))
+    return rows
+
+
+def score(rows: Sequence[StudyRow]) -> dict:
+    n = len(rows)
+    within = sum(r.within for r in rows)
+    directed = [r for r in rows if r.has_direction and r.direction_right is not None]
+    right = sum(bool(r.direction_right) for r in directed)
+    return {"entries": n, "within_tolerance": within, "fraction_within": within / n if n else float("nan"),
+            "directions": len(directed), "directions_right": right,
+            "wrong_directions": sorted({f"{r.study} {r.value:g} @ {r.speed:g} m/s" for r in directed
+                                        if not r.direction_right})}
+
+
+def fit_zero_damping_speed(speeds, damping) -> float | None:
+    pts = [(v, d) for v, d in zip(speeds, damping) if d is not None and d > 0.0]
+    if len(pts) < 2:
+        return None
+    try:
+        return zero_damping_speed([p[0] for p in pts], [p[1] for p in pts])
+    except ValueError:
+        return None

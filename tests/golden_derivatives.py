@@ -1,0 +1,98 @@
+"""Golden derivative vectors of the car and the caravan at fixed, non-trivial states.
+
+Each state is rolled, pitched, yawing, side-slipping and driven or braked,
+with hitch forces and a moment, so that every term of every equation is
+non-zero: flipping any single sign in either equation set changes a
+vector. The goldens are regenerated deliberately after a physics change:
+
+    python tests/golden_derivatives.py --update
+
+and the change to `tests/golden/derivatives.json` is reviewed in the commit.
+"""
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from vehicle_physics import car as cr  # noqa: E402
+from vehicle_physics import caravan as cv  # noqa: E402
+
+GOLDEN = Path(__file__).resolve().parent / "golden" / "derivatives.json"
+
+
+def caravan_cases():
+    for formulation in cv.FORMULATIONS:
+        m = cv.CaravanModel(cv.CaravanParameters.baseline().replace(formulation=formulation))
+        for k, (speed, kick) in enumerate(((22.0, 1.0), (31.0, -0.7))):
+            x = cv.caravan_initial_state(m, speed)
+            x[cv.V] += 0.4 * kick
+            x[cv.YAW_RATE] += 0.15 * kick
+            x[cv.ROLL] += 0.03 * kick
+            x[cv.ROLL_RATE] += 0.2 * kick
+            x[cv.PITCH] += -0.01 * kick
+            x[cv.PITCH_RATE] += 0.05
+            x[cv.Z] += 0.004
+            x[cv.W] += -0.02
+            x[cv.ZW1] += 0.002
+            x[cv.ZWD2] += 0.03
+            x[cv.OMEGA1] *= 1.01
+            x[cv.OMEGA2] *= 0.995
+            x[cv.FX1], x[cv.FX2] = 120.0 * kick, -80.0
+            x[cv.FY1], x[cv.FY2] = -900.0 * kick, -700.0 * kick
+            x[cv.MZ1], x[cv.MZ2] = 25.0 * kick, 18.0 * kick
+            inputs = cv.CaravanInputs(hitch_fx=-350.0 * kick, hitch_fy=650.0 * kick,
+                                      hitch_fz=-m.s.nose_load - 120.0, hitch_mz=45.0 * kick, brake_torque=60.0)
+            yield f"caravan/{formulation}/{k}", x, cv.caravan_derivatives(x, inputs, m)
+
+
+def car_cases():
+    model = cr.CarModel(cr.CarParameters.baseline())
+    for k, (speed, kick) in enumerate(((22.0, 1.0), (31.0, -0.7))):
+        x, torque = cr.car_initial_state(model.p, speed, hitch_fz=545.6, tyres=model.tyres, derived=model.d)
+        x = x.copy()
+        x[cr.V] += 0.3 * kick
+        x[cr.YAW_RATE] += 0.2 * kick
+        x[cr.ROLL] += 0.02 * kick
+        x[cr.ROLL_RATE] += 0.1 * kick
+        x[cr.PITCH] += 0.005
+        x[cr.PITCH_RATE] += -0.03 * kick
+        x[cr.W] += 0.01
+        for i, j in enumerate((cr.ZW1, cr.ZW2, cr.ZW3, cr.ZW4)):
+            x[j] += 0.001 * (i + 1) * kick
+        x[cr.ZWD3] += 0.02
+        for i, j in enumerate((cr.OMEGA1, cr.OMEGA2, cr.OMEGA3, cr.OMEGA4)):
+            x[j] *= 1.0 + 0.004 * (i - 1.5)
+        for i in range(4):
+            x[cr.FY1 + i] += -600.0 * kick * (1 + 0.1 * i)
+            x[cr.MZ1 + i] += 15.0 * kick
+            x[cr.FX1 + i] += 40.0 * (i - 1.5)
+        inputs = cr.CarInputs(0.35 * kick, torque + 150.0, 40.0, 350.0 * kick, -650.0 * kick, 545.6 + 120.0,
+                              -45.0 * kick, 4.0, 0.3)
+        yield f"car/{k}", x, model.derivatives(0.0, x, inputs)
+
+
+def compute() -> dict[str, list[float]]:
+    return {name: [float(v) for v in dx] for name, _, dx in (*caravan_cases(), *car_cases())}
+
+
+if __name__ == "__main__":
+    if "--update" not in sys.argv[1:]:
+        print(__doc__)
+        raise SystemExit(2)
+    new = compute()
+    old = json.loads(GOLDEN.read_text()) if GOLDEN.exists() else {}
+    for name, vec in new.items():
+        if name in old:
+            delta = np.max(np.abs(np.subtract(vec, old[name])))
+            print(f"{name}: max change {delta:.3e}")
+        else:
+            print(f"{name}: new")
+    GOLDEN.parent.mkdir(exist_ok=True)
+    GOLDEN.write_text(json.dumps(new, indent=1) + "\n")
+    print(f"wrote {GOLDEN}")

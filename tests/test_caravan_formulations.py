@@ -1,0 +1,138 @@
+"""The caravan's two formulations (docs/model.md): consistent and the thesis' printed eq. 2.6/2.8.
+
+Both must hold the statics, keep straight running straight and conserve energy without
+dissipation; their difference is the M_s h1 coupling, so it must vanish with h1.
+"""
+import numpy as np
+import pytest
+
+from tyre_stubs import LinearTyre, ZeroTyre
+from vehicle_physics import caravan as cv
+from vehicle_physics.integrators import integrate_rk4
+from vehicle_physics.parameters import ParameterError
+
+FORMULATIONS = cv.FORMULATIONS
+
+
+@pytest.fixture(scope="module")
+def baseline():
+    return cv.CaravanParameters.baseline()
+
+
+def _moving_state(m, speed=20.0):
+    """A rolled, rolling, yawing, side-slipping state."""
+    x = cv.caravan_initial_state(m, speed)
+    x[cv.V], x[cv.YAW_RATE], x[cv.ROLL], x[cv.ROLL_RATE] = 0.3, 0.12, 0.02, 0.15
+    return x
+
+
+@pytest.mark.parametrize("formulation", FORMULATIONS)
+def test_static_equilibrium_is_exact(baseline, formulation):
+    m = cv.CaravanModel(baseline.replace(formulation=formulation))
+    for speed in (0.0, 25.0):
+        x = cv.caravan_initial_state(m, speed)
+        dx = cv.caravan_derivatives(x, cv.CaravanInputs(hitch_fz=-m.s.nose_load), m)
+        dx[cv.X] -= speed   # the only non-zero rate: moving on
+        assert np.max(np.abs(dx)) < 1e-9
+
+
+@pytest.mark.parametrize("formulation", FORMULATIONS)
+def test_straight_running_stays_straight(baseline, formulation):
+    m = cv.CaravanModel(baseline.replace(formulation=formulation))
+    x = cv.caravan_initial_state(m, 25.0)
+    inp = cv.CaravanInputs(hitch_fz=-m.s.nose_load)
+    for i in range(200):
+        x = integrate_rk4(lambda t, s: cv.caravan_derivatives(s, inp, m), i * 0.01, x, 0.01, 1e-3)
+    for k in (cv.Y, cv.YAW, cv.V, cv.ROLL, cv.YAW_RATE):
+        assert abs(x[k]) < 1e-12
+
+
+def test_formulations_differ_in_exactly_the_printed_terms(baseline):
+    """Thesis: roll lacks M_s h1 u r, yaw gains M_s h1 u p, the ball sits on the roll axis."""
+    mc = cv.CaravanModel(baseline.replace(formulation="consistent"), tyre=ZeroTyre())
+    mt = cv.CaravanModel(baseline.replace(formulation="thesis"), tyre=ZeroTyre())
+    x = _moving_state(mc)
+    inp = cv.CaravanInputs()     # no hitch force: the roll arm of the ball does not enter
+    dc, dt = cv.caravan_derivatives(x, inp, mc), cv.caravan_derivatives(x, inp, mt)
+    p, s = baseline, mc.s
+    ms_h1, u = p.sprung_mass * s.h1, x[cv.U]
+    # yaw: the thesis subtracts M_s h1 u p / I_zz
+    assert dt[cv.YAW_RATE] - dc[cv.YAW_RATE] == pytest.approx(-ms_h1 * u * x[cv.ROLL_RATE] / p.yaw_inertia,
+                                                              rel=1e-12)
+    # roll: the thesis' extra +M_s h1 u r on the right acts through the lateral-roll inertia matrix
+    j = p.roll_inertia + ms_h1 * s.h1
+    det = s.total_mass * j - ms_h1 ** 2
+    extra = ms_h1 * u * x[cv.YAW_RATE]
+    assert dt[cv.ROLL_RATE] - dc[cv.ROLL_RATE] == pytest.approx(s.total_mass * extra / det, rel=1e-12)
+    assert dt[cv.V] - dc[cv.V] == pytest.approx(-ms_h1 * extra / det, rel=1e-12)
+    others = [k for k in range(cv.N_STATES) if k not in (cv.YAW_RATE, cv.ROLL_RATE, cv.V)]
+    assert np.max(np.abs((dt - dc)[others])) < 1e-12
+
+
+def test_thesis_ball_does_not_move_with_roll(baseline):
+    mc = cv.CaravanModel(baseline.replace(formulation="consistent"))
+    mt = cv.CaravanModel(baseline.replace(formulation="thesis"))
+    x = _moving_state(mc)
+    yc, yt = cv.hitch_kinematics(x, mc), cv.hitch_kinematics(x, mt)
+    arm = baseline.hitch_height - baseline.roll_axis_height
+    assert yc[1] - yt[1] == pytest.approx(arm * x[cv.ROLL], rel=1e-12)   # yaw 0: inertial y = body y
+    assert yc[4] - yt[4] == pytest.approx(arm * x[cv.ROLL_RATE], rel=1e-12)
+
+
+def test_difference_vanishes_with_h1(baseline):
+    """The formulations differ only through M_s h1: with the CoG on the roll axis they agree."""
+    diffs = []
+    for h1 in (0.4, 0.04, 0.0):
+        p = baseline.replace(roll_axis_height=baseline.cog_height - h1, hitch_height=0.36)
+        if p.roll_axis_height >= p.cog_height:
+            p = p.replace(roll_axis_height=p.cog_height - 1e-9)
+        # the ball at roll-axis height, so only the M_s h1 terms can differ
+        p = p.replace(hitch_height=min(p.roll_axis_height, p.cog_height - 1e-6))
+        mc = cv.CaravanModel(p.replace(formulation="consistent"), tyre=LinearTyre())
+        mt = cv.CaravanModel(p.replace(formulation="thesis"), tyre=LinearTyre())
+        x = _moving_state(mc)
+        inp = cv.CaravanInputs(hitch_fy=300.0, hitch_fz=-mc.s.nose_load)
+        diffs.append(np.max(np.abs(cv.caravan_derivatives(x, inp, mt) - cv.caravan_derivatives(x, inp, mc))))
+    assert diffs[1] < 0.15 * diffs[0]       # linear in h1
+    assert diffs[2] < 1e-6 * diffs[0]
+
+
+@pytest.mark.parametrize("formulation", FORMULATIONS)
+@pytest.mark.parametrize("yaw_rate", [0.0, 0.05])
+def test_energy_is_conserved_without_dissipation(baseline, formulation, yaw_rate):
+    """No dampers, no slip forces: bounce, roll, pitch (and, for the thesis' equations, yaw) keep the
+    energy. The consistent equations drop products of small quantities (docs/model.md), so once the
+    caravan yaws they conserve energy only to that order: checked there against a looser bound."""
+    p = baseline.replace(damping_rate=0.0, tyre_vertical_damping=0.0, formulation=formulation)
+    m = cv.CaravanModel(p, tyre=ZeroTyre())
+    k_ball = 2e5
+
+    def energy(x):
+        dz = cv.hitch_kinematics(x, m)[2] + p.hitch_height
+        return cv.mechanical_energy(x, m) + m.s.nose_load * dz + 0.5 * k_ball * dz * dz
+
+    def f(t, x):
+        fz = -m.s.nose_load - k_ball * (cv.hitch_kinematics(x, m)[2] + p.hitch_height)
+        return cv.caravan_derivatives(x, cv.CaravanInputs(hitch_fz=fz), m)
+
+    x = cv.caravan_initial_state(m, 20.0)
+    x[cv.Z] += 0.01
+    x[cv.ROLL] = 0.02
+    x[cv.PITCH] = -0.005
+    x[cv.YAW_RATE] = yaw_rate
+    e0 = energy(x)
+    kinetic = 0.5 * m.s.total_mass * 20.0 ** 2
+    worst = 0.0
+    for i in range(400):
+        x = integrate_rk4(f, i * 0.005, x, 0.005, 2.5e-4)
+        worst = max(worst, abs(energy(x) - e0))
+    # relative to the total kinetic energy (162 kJ); the disturbance itself is ~10 J
+    if formulation == "consistent" and yaw_rate:
+        assert worst / kinetic < 1e-3
+    else:
+        assert worst / kinetic < 1e-7
+
+
+def test_unknown_formulation_is_named(baseline):
+    with pytest.raises(ParameterError, match="formulation"):
+        cv.CaravanModel(baseline.replace(formulation="newton"))

@@ -1,0 +1,30 @@
+"""The car's and caravan's derivative vectors at fixed states, pinned (tests/golden_derivatives.py)."""
+import json
+
+import numpy as np
+import pytest
+
+from golden_derivatives import GOLDEN, car_cases, caravan_cases
+
+STORED = json.loads(GOLDEN.read_text())
+CASES = list(caravan_cases()) + list(car_cases())
+
+
+def test_every_golden_case_is_computed():
+    assert sorted(STORED) == sorted(name for name, _, _ in CASES)
+
+
+@pytest.mark.parametrize("name,x,dx", CASES, ids=[c[0] for c in CASES])
+def test_derivative_vector_matches_golden(name, x, dx):
+    want = np.asarray(STORED[name])
+    # every entry of the state's derivative to 1e-12 of its own size (or of the vector's)
+    tol = 1e-12 * np.maximum(np.abs(want), 1e-3 * np.max(np.abs(want)))
+    bad = np.nonzero(np.abs(dx - want) > tol)[0]
+    assert bad.size == 0, f"{name}: entries {bad.tolist()} moved (regenerate only for a deliberate change)"
+
+
+@pytest.mark.parametrize("name,x,dx", CASES, ids=[c[0] for c in CASES])
+def test_golden_states_excite_every_rate(name, x, dx):
+    # the body rates (u, v, r, q, p, w) must all be non-zero, or a sign there could hide
+    idx = [3, 4, 5, 7, 9, 11]
+    assert np.all(np.abs(dx[idx]) > 1e-6)

@@ -1,0 +1,164 @@
+"""Eigenvalues of the linearised combination (analysis/linear.py) against first principles.
+
+The reference is the classic linear car-trailer model written here from Newton's laws:
+a bicycle-model car (lateral velocity v1, yaw rate r) with a rigid single-axle trailer on
+a hitch (articulation angle theta = car yaw - trailer yaw), linear tyres, no tyre lag, no
+roll. The full 24-DOF model, made stiff in roll, link and tyre lag and with the
+car's kinematics off, must collapse onto it.
+"""
+import math
+
+import numpy as np
+import pytest
+
+from analysis import linear as ln
+from analysis.damping import thesis_damping
+from master.monolithic import run_monolithic
+from vehicle_physics import car as cr
+from vehicle_physics import caravan as cv
+from vehicle_physics.parameters import ParameterError
+
+
+def stiff_overrides() -> dict:
+    """Car: compliance/bump steer and camber off, roll 100x stiffer, no trail, short lag.
+    Caravan: roll stiff (springs and tyres 100x), no trail, short lag. Link: near rigid."""
+    car, van = cr.CarParameters.baseline(), cv.CaravanParameters.baseline()
+    o = {"car.roll_stiffness_front": 100 * car.roll_stiffness_front,
+         "car.roll_stiffness_rear": 100 * car.roll_stiffness_rear,
+         "car.aligning_moment_scale": 0.0, "car.lateral_relaxation_length": 0.02}
+    for ax in ("front", "rear"):
+        for k in range(3):
+            o[f"car.toe_{ax}_{k}"] = 0.0
+            o[f"car.camber_{ax}_{k}"] = 0.0
+        o[f"car.steer_per_side_force_{ax}"] = 0.0
+        o[f"car.toe_per_longitudinal_force_{ax}"] = 0.0
+        o[f"car.toe_per_longitudinal_force_{ax}_2"] = 0.0
+    o.update({"caravan.spring_rate": 100 * van.spring_rate, "caravan.damping_rate": 20 * van.damping_rate,
+              "caravan.tyre_vertical_stiffness": 100 * van.tyre_vertical_stiffness,
+              "caravan.lateral_relaxation_length": 0.02, "caravan.aligning_moment_scale": 0.0})
+    for axis in "xyz":
+        o[f"towball.stiffness_{axis}"] = 1e7
+        o[f"towball.damping_{axis}"] = 4e4
+    return o
+
+
+def car_trailer_eigenvalues(speed, m1, i1, a, b, c, cf, cr_, m2, i2, d, e, ct):
+    """Linear car-trailer: states (v1, r, theta, theta_dot); unknowns (dv1, dr, dtheta_dot, F_hitch).
+
+    Car CoG: a to the front axle, b to the rear axle, c to the hitch; trailer: hitch d ahead of its
+    CoG, axle e behind. SAE signs: a tyre force is -C * (lateral velocity of its axle) / U. The
+    trailer turns at r2 = r - theta_dot; its CoG's lateral velocity in its own axes is
+    v2 = v1 - c r + U theta - d r2."""
+    U = speed
+    mass = np.zeros((4, 4))
+    force = np.zeros((4, 4))
+    # car lateral: m1 (dv1 + U r) = F_f + F_r - F
+    mass[0] = [m1, 0.0, 0.0, 1.0]
+    force[0] = [-(cf + cr_) / U, -(cf * a - cr_ * b) / U - m1 * U, 0.0, 0.0]
+    # car yaw: I1 dr = a F_f - b F_r + c F
+    mass[1] = [0.0, i1, 0.0, -c]
+    force[1] = [-(a * cf - b * cr_) / U, -(a * a * cf + b * b * cr_) / U, 0.0, 0.0]
+    # trailer lateral: m2 (dv2 + U r2) = F_t + F, with F_t = -C_t (v2 - e r2) / U
+    axle = np.array([1.0, -(c + d + e), U, d + e])           # v2 - e r2 in the states
+    mass[2] = [m2, -m2 * (c + d), m2 * d, -1.0]
+    # (the U theta_dot of dv2 and the U r2 move to the right as state terms)
+    force[2] = -ct / U * axle - m2 * U * np.array([0.0, 0.0, 0.0, 1.0]) - m2 * U * np.array([0.0, 1.0, 0.0, -1.0])
+    # trailer yaw: I2 (dr - dtheta_dot) = -e F_t + d F
+    mass[3] = [0.0, i2, -i2, -d]
+    force[3] = e * ct / U * axle
+    y = np.linalg.solve(mass, force)
+    a_mat = np.array([y[0], y[1], [0.0, 0.0, 0.0, 1.0], y[2]])
+    return np.linalg.eigvals(a_mat)
+
+
+def reference_eigenvalue(lin):
+    """The classic model's oscillatory eigenvalue for the stiffened combination `lin` describes."""
+    m, x0, nc = lin.assembly.m, lin.x0, lin.n_car
+    cp, d, vp, vs = m.car.p, m.car.d, m.caravan.p, m.caravan.s
+    fz = [cp.tyre_vertical_stiffness * (x0[cr.ZW1 + i] + cp.tyre_free_radius) for i in range(4)]
+    cf = sum(m.car.tyres[i].cornering_stiffness(fz[i]) for i in (0, 1))
+    c_r = sum(m.car.tyres[i].cornering_stiffness(fz[i]) for i in (2, 3))
+    fzt = [vp.tyre_vertical_stiffness * (x0[nc + cv.ZW1 + i] + vp.tyre_free_radius) for i in range(2)]
+    ct = m.caravan.tyre_right.cornering_stiffness(fzt[0]) + m.caravan.tyre.cornering_stiffness(fzt[1])
+    lam = car_trailer_eigenvalues(lin.speed, d.total_mass, cp.yaw_inertia, cp.front_axle_to_cog,
+                                  cp.wheelbase - cp.front_axle_to_cog, cp.cog_to_hitch, cf, c_r,
+                                  vs.total_mass, vp.yaw_inertia, vp.hitch_to_cog, vs.cog_to_axle, ct)
+    osc = [v for v in lam if v.imag > 0]
+    return max(osc, key=lambda v: v.real)
+
+
+@pytest.mark.parametrize("speed", [15.0, 25.0, 35.0])
+def test_stiff_combination_collapses_onto_the_classic_car_trailer_model(speed):
+    lin = ln.linearise(ln.combination(speed, stiff_overrides()))
+    snaking = ln.snaking_mode(ln.modes(lin))
+    ref = reference_eigenvalue(lin)
+    assert abs(snaking.eigenvalue - ref) < 0.01 * abs(ref)
+    assert snaking.damping_ratio == pytest.approx(-ref.real / abs(ref), rel=0.02)
+    assert snaking.articulation > 0.5       # the mode is the articulation
+
+
+def test_classic_model_in_the_test_is_itself_sound():
+    """Guard for the reference: a heavier, yaw-heavier trailer is less damped; stable at low speed."""
+    base = dict(m1=1500.0, i1=2600.0, a=1.2, b=1.4, c=2.3, cf=9e4, cr_=9e4, m2=800.0, i2=1100.0,
+                d=3.1, e=0.25, ct=8e4)
+    lam = car_trailer_eigenvalues(15.0, **base)
+    assert np.all(lam.real < 0)
+    zeta = lambda l: min(-v.real / abs(v) for v in l if v.imag > 0)   # the snaking pair
+    heavy = car_trailer_eigenvalues(25.0, **dict(base, i2=2200.0))
+    assert zeta(heavy) < zeta(car_trailer_eigenvalues(25.0, **base))
+
+
+def test_time_domain_damping_of_a_single_mode_agrees_with_the_eigenvalue():
+    """Stiffened combination at 20 m/s: one articulation mode, so the thesis' D equals its zeta.
+    The time domain is the nonlinear monolithic reference at a small impulse."""
+    over = stiff_overrides()
+    lin = ln.linearise(ln.combination(20.0, over))
+    zeta = ln.snaking_mode(ln.modes(lin)).damping_ratio
+    m = ln.combination(20.0, over)
+    m.driver = m.driver.replace(steering_mode="impulse", steer_amplitude=math.radians(10.0),
+                                steer_duration=0.4, steer_start=1.0)
+    res = run_monolithic(m, 8.0, 0.005, ["towball.articulation_angle"])
+    keep = res.time >= 1.0
+    d_time = thesis_damping(res.time[keep], res["towball.articulation_angle"][keep])
+    d_linear = ln.linear_thesis_damping(lin, width=0.4)
+    assert d_time == pytest.approx(zeta, abs=0.03)
+    assert d_linear == pytest.approx(d_time, abs=0.01)
+
+
+def test_snaking_and_roll_modes_are_told_apart():
+    ms = ln.modes(ln.linearise(ln.combination(20.0)))
+    snake, roll = ln.snaking_mode(ms), ln.roll_mode(ms)
+    assert snake is not roll and snake.lateral and roll.lateral
+    assert roll.caravan_roll == max(md.caravan_roll for md in ms if md.lateral and 0.1 < md.frequency_hz < 4)
+    # ride modes (pitch/bounce) are mirror-symmetric: never lateral
+    assert all(not md.lateral for md in ms if md.vertical > 0.9)
+    # with the caravan's roll made stiff the snaking mode is nearly pure articulation
+    van = cv.CaravanParameters.baseline()
+    stiff_roll = {"caravan.spring_rate": 100 * van.spring_rate,
+                  "caravan.tyre_vertical_stiffness": 100 * van.tyre_vertical_stiffness}
+    snake = ln.snaking_mode(ln.modes(ln.linearise(ln.combination(20.0, stiff_roll))))
+    assert snake.articulation > 0.8 and snake.caravan_roll < 0.1
+
+
+def test_critical_speed_is_a_bracketed_root_where_the_real_part_crosses_zero():
+    over = {"caravan.yaw_inertia": 2156.0, "caravan.hitch_to_cog": 3.35}
+    res = ln.critical_speed(lambda v: ln.combination(v, over), 10.0, 60.0)
+    vc = res["critical_speed"]
+    assert vc is not None and res["kind"] == "oscillatory"
+    below = ln.least_stable_mode(ln.modes(ln.linearise(ln.combination(vc - 0.5, over))))
+    above = ln.least_stable_mode(ln.modes(ln.linearise(ln.combination(vc + 0.5, over))))
+    assert below.eigenvalue.real < 0.0 < above.eigenvalue.real
+
+
+def test_no_crossing_reports_the_range_searched():
+    res = ln.critical_speed(lambda v: ln.combination(v, stiff_overrides()), 10.0, 30.0, n_scan=5)
+    assert res["critical_speed"] is None and res["stable_up_to"] == 30.0
+
+
+def test_stabiliser_and_bad_speed_are_refused_with_a_named_parameter():
+    with pytest.raises(ParameterError, match="stabiliser_moment"):
+        ln.linearise(ln.combination(20.0, {"towball.stabiliser_moment": 300.0}))
+    with pytest.raises(ParameterError, match="speed"):
+        ln.combination(0.0)
+    with pytest.raises(ParameterError, match="nonsense"):
+        ln.combination(20.0, {"caravan.nonsense": 1.0})
