@@ -7,7 +7,8 @@ cornering stiffness of the car's front and rear tyres and of the caravan's
 tyres (MF scaling factor LKY of each stand-in file), the caravan tyres'
 pneumatic trail (LTR) and the pulse width, within stated physical bounds,
 by least squares (scipy) against the thesis' baseline damping row
-(0.43/0.28/0.18/0.15 at 15-30 m/s) and its zero-damping speed (36.3 m/s).
+(0.43/0.28/0.18/0.15 at 15-30 m/s), its zero-damping speed (36.3 m/s) and
+its statement that the default combination diverges at 40 m/s.
 No sensitivity table enters the fit: those are the out-of-sample test
 (`analysis.studies`).
 
@@ -23,9 +24,7 @@ width into the driver's data file.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
-import math
 import re
 import sys
 from dataclasses import dataclass
@@ -70,6 +69,7 @@ PARAMETERS = (
     FitParameter("pulse_width", 0.2, 1.0, 0.4, "steering pulse width [s]"),
 )
 NAMES = tuple(p.name for p in PARAMETERS)
+UNSTABLE_SPEED = 40.0   # m/s: the thesis' default is unstable here (§6.6, figs 6.20-6.22)
 
 
 def _tyre(path: str, lky: float, ltr: float | None = None) -> MagicFormulaTyre:
@@ -104,6 +104,12 @@ def damping_row(values: dict, speeds: Sequence[float], overrides: dict | None = 
     return out
 
 
+def growth_rate(values: dict, speed: float, overrides: dict | None = None) -> float:
+    """Real part of the least stable lateral mode [1/s] (analysis.linear)."""
+    from analysis.linear import least_stable_mode, modes
+    return least_stable_mode(modes(linearise(system_at(speed, values, overrides)))).eigenvalue.real
+
+
 def _residuals(x, free, fixed, speeds, target, v_zd, overrides):
     values = dict(fixed, **dict(zip(free, x)))
     d = damping_row(values, speeds, overrides)
@@ -116,6 +122,9 @@ def _residuals(x, free, fixed, speeds, target, v_zd, overrides):
         vz = 100.0
     # 1 m/s of zero-damping speed weighs as 0.005 of damping (the thesis prints D to 0.01)
     res.append(0.005 * (vz - v_zd))
+    # the thesis' default combination diverges at 40 m/s (figs 6.20-6.22): a mode must be
+    # unstable there (0.25 s weighs a growth rate of -0.2/s as 0.05 of damping)
+    res.append(0.25 * max(0.0, -growth_rate(values, UNSTABLE_SPEED, overrides)))
     return res
 
 
@@ -143,6 +152,7 @@ def fit(formulation: str = "consistent", starts: int = 4, free: Sequence[str] = 
     values = dict(fixed, **dict(zip([p.name for p in params], map(float, best.x))))
     row = damping_row(values, speeds, overrides)
     return {"formulation": formulation, "values": values, "cost": float(best.cost),
+            "growth_rate_at_40": growth_rate(values, UNSTABLE_SPEED, overrides),
             "damping": row, "thesis": list(target),
             "zero_damping_speed": zero_damping_speed(speeds, row) if None not in row else None,
             "at_bound": [p.name for p in params
@@ -210,6 +220,8 @@ def main(argv: list[str] | None = None) -> int:
           + "   thesis " + " ".join(f"{d:.2f}" for d in result["thesis"]))
     if result["zero_damping_speed"] is not None:
         print(f"zero-damping speed {result['zero_damping_speed']:.1f} m/s (thesis 36.3)")
+    print(f"least stable mode at {UNSTABLE_SPEED:g} m/s: growth rate {result['growth_rate_at_40']:+.3f} 1/s "
+          "(thesis: unstable)")
     if result["at_bound"]:
         print("at a bound: " + ", ".join(result["at_bound"]))
     if args.out:

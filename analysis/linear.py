@@ -249,7 +249,7 @@ def critical_speed(build: Callable[[float], MonolithicSystem], v_min: float = 5.
         return least_stable_mode(modes(linearise(build(v)))).eigenvalue.real
 
     speeds = np.linspace(v_min, v_max, n_scan)
-    prev_v, prev_g = None, None
+    prev_v = None
     for v in speeds:
         g = growth(float(v))
         if g >= 0.0 and prev_v is None:
@@ -259,7 +259,7 @@ def critical_speed(build: Callable[[float], MonolithicSystem], v_min: float = 5.
             vc = brentq(growth, prev_v, float(v), xtol=0.01)
             return {"critical_speed": float(vc), "kind": _kind(build, vc), "frequency_hz": _freq(build, vc),
                     "stable_up_to": None}
-        prev_v, prev_g = float(v), g
+        prev_v = float(v)
     return {"critical_speed": None, "kind": None, "frequency_hz": None, "stable_up_to": float(v_max)}
 
 

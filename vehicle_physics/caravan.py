@@ -15,48 +15,49 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from .parameters import (ParameterError, data_file, quantity, record_from_toml, text,
+from .parameters import (defaults_from, ParameterError, data_file, quantity, text,
                          validate_fields)
 from .tyre import load_tyre, relaxation_rate, vertical_tyre_force
 from .tyre.mirror import MirroredTyre
 
 
 @dataclass(frozen=True)
+@defaults_from("caravan_bailey.toml")
 class CaravanParameters:
     """Appendix F, test condition 1 (Bailey caravan on an AL-KO chassis)."""
-    sprung_mass: float = quantity(762.1, "kg", "sprung mass", positive=True)
-    unsprung_mass: float = quantity(24.0, "kg", "unsprung mass of one wheel station", positive=True)
-    yaw_inertia: float = quantity(1078.8, "kg m2", "yaw moment of inertia of the whole caravan about its CoG", positive=True)
-    pitch_inertia: float = quantity(1184.3, "kg m2", "pitch moment of inertia of the sprung mass", positive=True)
-    roll_inertia: float = quantity(706.7, "kg m2", "roll moment of inertia of the sprung mass about its CoG", positive=True)
-    cog_height: float = quantity(1.27, "m", "sprung-mass CoG height above the road", positive=True)
-    roll_axis_height: float = quantity(0.10, "m", "roll axis height above the road (cog_height - h1)", nonnegative=True)
-    hitch_to_axle: float = quantity(3.35, "m", "tow-ball to axle distance L", positive=True)
-    hitch_to_cog: float = quantity(3.12, "m", "tow-ball to whole-caravan CoG distance a_c", positive=True)
-    hitch_height: float = quantity(0.36, "m", "coupling-head (tow-ball centre) height above the road", positive=True)
-    suspension_track: float = quantity(1.43, "m", "secondary suspension track B", positive=True)
-    tyre_track: float = quantity(1.70, "m", "tyre contact-patch track B_t", positive=True)
-    spring_rate: float = quantity(88820.0, "N/m", "suspension spring rate per side", positive=True)
-    damping_rate: float = quantity(344.0, "N.s/m", "suspension damping rate per side", nonnegative=True)
-    wheel_spin_inertia: float = quantity(0.1, "kg m2", "wheel spin inertia", positive=True)
-    tyre_vertical_stiffness: float = quantity(130000.0, "N/m", "tyre vertical stiffness", positive=True)
-    tyre_vertical_damping: float = quantity(5000.0, "N.s/m", "tyre vertical damping", nonnegative=True)
-    tyre_free_radius: float = quantity(0.300, "m", "tyre free (unloaded) radius", positive=True)
-    lateral_relaxation_length: float = quantity(0.6, "m", "tyre lateral relaxation length (F_y, M_z)", positive=True)
-    longitudinal_relaxation_length: float = quantity(0.3, "m", "tyre longitudinal relaxation length (F_x)", positive=True)
-    cornering_stiffness_scale: float = quantity(1.0, "1", "tyre cornering-stiffness scale (MF LKY)", positive=True)
-    aligning_moment_scale: float = quantity(1.0, "1", "tyre aligning-moment (pneumatic trail) scale (MF LTR)", nonnegative=True)
-    tyre_file: str = text("tyres/caravan_165R13_standin.tir", "tyre property file (.tir or .csv), relative to the data folder or absolute")
-    gravity: float = quantity(9.81, "m/s2", "gravitational acceleration", positive=True)
-    min_slip_speed: float = quantity(1.0, "m/s", "speed below which slip is computed against this speed (low-speed guard)", positive=True)
-    brake_smoothing_speed: float = quantity(0.5, "rad/s", "wheel spin rate over which the brake torque builds up (Coulomb regularisation)", positive=True)
-    max_substep: float = quantity(1e-3, "s", "longest internal RK4 sub-step", positive=True)
-    formulation: str = text("consistent", "equations of motion: 'consistent' (docs/model.md) or 'thesis' "
+    sprung_mass: float = quantity("kg", "sprung mass", positive=True)
+    unsprung_mass: float = quantity("kg", "unsprung mass of one wheel station", positive=True)
+    yaw_inertia: float = quantity("kg m2", "yaw moment of inertia of the whole caravan about its CoG", positive=True)
+    pitch_inertia: float = quantity("kg m2", "pitch moment of inertia of the sprung mass", positive=True)
+    roll_inertia: float = quantity("kg m2", "roll moment of inertia of the sprung mass about its CoG", positive=True)
+    cog_height: float = quantity("m", "sprung-mass CoG height above the road", positive=True)
+    roll_axis_height: float = quantity("m", "roll axis height above the road (cog_height - h1)", nonnegative=True)
+    hitch_to_axle: float = quantity("m", "tow-ball to axle distance L", positive=True)
+    hitch_to_cog: float = quantity("m", "tow-ball to whole-caravan CoG distance a_c", positive=True)
+    hitch_height: float = quantity("m", "coupling-head (tow-ball centre) height above the road", positive=True)
+    suspension_track: float = quantity("m", "secondary suspension track B", positive=True)
+    tyre_track: float = quantity("m", "tyre contact-patch track B_t", positive=True)
+    spring_rate: float = quantity("N/m", "suspension spring rate per side", positive=True)
+    damping_rate: float = quantity("N.s/m", "suspension damping rate per side", nonnegative=True)
+    wheel_spin_inertia: float = quantity("kg m2", "wheel spin inertia", positive=True)
+    tyre_vertical_stiffness: float = quantity("N/m", "tyre vertical stiffness", positive=True)
+    tyre_vertical_damping: float = quantity("N.s/m", "tyre vertical damping", nonnegative=True)
+    tyre_free_radius: float = quantity("m", "tyre free (unloaded) radius", positive=True)
+    lateral_relaxation_length: float = quantity("m", "tyre lateral relaxation length (F_y, M_z)", positive=True)
+    longitudinal_relaxation_length: float = quantity("m", "tyre longitudinal relaxation length (F_x)", positive=True)
+    cornering_stiffness_scale: float = quantity("1", "tyre cornering-stiffness scale (MF LKY)", positive=True)
+    aligning_moment_scale: float = quantity("1", "tyre aligning-moment (pneumatic trail) scale (MF LTR)", nonnegative=True)
+    tyre_file: str = text("tyre property file (.tir or .csv), relative to the data folder or absolute")
+    gravity: float = quantity("m/s2", "gravitational acceleration", positive=True)
+    min_slip_speed: float = quantity("m/s", "speed below which slip is computed against this speed (low-speed guard)", positive=True)
+    brake_smoothing_speed: float = quantity("rad/s", "wheel spin rate over which the brake torque builds up (Coulomb regularisation)", positive=True)
+    max_substep: float = quantity("s", "longest internal RK4 sub-step", positive=True)
+    formulation: str = text("equations of motion: 'consistent' (docs/model.md) or 'thesis' "
                             "(the thesis' printed roll and yaw equations, eq. 2.6/2.8)")
 
     @classmethod
     def baseline(cls) -> "CaravanParameters":
-        return record_from_toml(cls, data_file("caravan_bailey.toml"))
+        return cls()   # the defaults are the data file's values (defaults_from)
 
     def replace(self, **changes: Any) -> "CaravanParameters":
         return dataclasses.replace(self, **changes)

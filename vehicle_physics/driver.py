@@ -33,7 +33,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NamedTuple
 
-from .parameters import ParameterError, data_file, quantity, record_from_toml, text, validate_fields
+from .parameters import ParameterError, defaults_from, quantity, text, validate_fields
 
 D2R = math.pi / 180.0
 STEERING_MODES = ("none", "impulse", "step", "sine", "table", "steer-pad")
@@ -41,40 +41,41 @@ IMPULSE_SHAPES = ("half-sine", "triangle", "rectangle")
 
 
 @dataclass(frozen=True)
+@defaults_from("driver_f4.toml")
 class DriverParameters:
     """DRIV1/DRIV2 settings; gains from Appendix F4."""
-    steering_mode: str = text("none", "steering input: none, impulse, step, sine, table or steer-pad")
-    impulse_shape: str = text("half-sine", "impulse pulse shape: half-sine, triangle or rectangle")
-    steer_table_file: str = text("", "CSV time table: time_s,steering_wheel_angle_rad[,drive_torque_Nm,brake_torque_Nm]")
-    steer_amplitude: float = quantity(60.0 * D2R, "rad", "steering-wheel amplitude of the impulse/step/sine")
-    steer_start: float = quantity(1.0, "s", "start time of the steering input", nonnegative=True)
-    steer_duration: float = quantity(0.4, "s", "pulse width, ramp time of the step, or period of the sine", positive=True)
-    set_speed: float = quantity(25.0, "m/s", "set speed (start of the ramp)", nonnegative=True)
-    final_set_speed: float = quantity(25.0, "m/s", "set speed at the end of the ramp", nonnegative=True)
-    speed_ramp_start: float = quantity(0.0, "s", "start of the linear set-speed ramp", nonnegative=True)
-    speed_ramp_duration: float = quantity(50.0, "s", "duration of the set-speed ramp", positive=True)
-    speed_gain: float = quantity(500.0, "N.s/m", "speed controller proportional gain (force per speed error)", nonnegative=True)
-    speed_integral_gain: float = quantity(0.0, "N/m", "speed controller integral gain (force per integrated speed error)", nonnegative=True)
-    wheel_radius: float = quantity(0.298, "m", "tyre radius converting the controller force to drive torque", positive=True)
-    feedforward_torque: float = quantity(0.0, "N.m", "feed-forward drive torque (the car's trim torque)")
-    caravan_brake_ratio: float = quantity(0.0, "1", "caravan brake torque per car brake torque", nonnegative=True)
-    pad_radius: float = quantity(32.2, "m", "steer-pad circle radius", positive=True)
-    pad_direction: float = quantity(1.0, "1", "+1 right-hand circle (centre on the right), -1 left-hand")
-    pad_lookahead: float = quantity(5.0, "m", "reference point ahead of the CoG on the car x axis", nonnegative=True)
-    pad_p_gain: float = quantity(1.0, "1", "steer-pad proportional gain", nonnegative=True)
-    pad_i_gain: float = quantity(0.033, "1/s", "steer-pad integral gain", nonnegative=True)
-    pad_d_gain: float = quantity(0.05, "s", "steer-pad derivative gain", nonnegative=True)
-    pad_output_gain: float = quantity(25.0, "deg/m", "steering-wheel angle per metre of controller signal", nonnegative=True)
+    steering_mode: str = text("steering input: none, impulse, step, sine, table or steer-pad")
+    impulse_shape: str = text("impulse pulse shape: half-sine, triangle or rectangle")
+    steer_table_file: str = text("CSV time table: time_s,steering_wheel_angle_rad[,drive_torque_Nm,brake_torque_Nm]")
+    steer_amplitude: float = quantity("rad", "steering-wheel amplitude of the impulse/step/sine")
+    steer_start: float = quantity("s", "start time of the steering input", nonnegative=True)
+    steer_duration: float = quantity("s", "pulse width, ramp time of the step, or period of the sine", positive=True)
+    set_speed: float = quantity("m/s", "set speed (start of the ramp)", nonnegative=True)
+    final_set_speed: float = quantity("m/s", "set speed at the end of the ramp", nonnegative=True)
+    speed_ramp_start: float = quantity("s", "start of the linear set-speed ramp", nonnegative=True)
+    speed_ramp_duration: float = quantity("s", "duration of the set-speed ramp", positive=True)
+    speed_gain: float = quantity("N.s/m", "speed controller proportional gain (force per speed error)", nonnegative=True)
+    speed_integral_gain: float = quantity("N/m", "speed controller integral gain (force per integrated speed error)", nonnegative=True)
+    wheel_radius: float = quantity("m", "tyre radius converting the controller force to drive torque", positive=True)
+    feedforward_torque: float = quantity("N.m", "feed-forward drive torque (the car's trim torque)")
+    caravan_brake_ratio: float = quantity("1", "caravan brake torque per car brake torque", nonnegative=True)
+    pad_radius: float = quantity("m", "steer-pad circle radius", positive=True)
+    pad_direction: float = quantity("1", "+1 right-hand circle (centre on the right), -1 left-hand")
+    pad_lookahead: float = quantity("m", "reference point ahead of the CoG on the car x axis", nonnegative=True)
+    pad_p_gain: float = quantity("1", "steer-pad proportional gain", nonnegative=True)
+    pad_i_gain: float = quantity("1/s", "steer-pad integral gain", nonnegative=True)
+    pad_d_gain: float = quantity("s", "steer-pad derivative gain", nonnegative=True)
+    pad_output_gain: float = quantity("deg/m", "steering-wheel angle per metre of controller signal", nonnegative=True)
     pad_feedforward_wheelbase: float = quantity(
-        2.61, "m", "wheelbase the driver assumes to start the integral at the kinematic steer (0: start at 0)", nonnegative=True)
-    pad_feedforward_ratio: float = quantity(19.2, "1", "steering ratio the driver assumes for that start value", positive=True)
+        "m", "wheelbase the driver assumes to start the integral at the kinematic steer (0: start at 0)", nonnegative=True)
+    pad_feedforward_ratio: float = quantity("1", "steering ratio the driver assumes for that start value", positive=True)
 
     def __post_init__(self) -> None:
         validate_driver(self)
 
     @classmethod
     def baseline(cls) -> "DriverParameters":
-        return record_from_toml(cls, data_file("driver_f4.toml"))
+        return cls()   # the defaults are the data file's values (defaults_from)
 
     def replace(self, **changes: Any) -> "DriverParameters":
         return dataclasses.replace(self, **changes)

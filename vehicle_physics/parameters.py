@@ -3,6 +3,9 @@
 Each physical quantity is a dataclass field whose metadata carries its unit,
 its description and its admissible range, so the FMU wrappers can publish
 every field as an FMI parameter and the validation can name the offender.
+The values live in one place only, the record's TOML data file: the class
+decorator `defaults_from` makes that file's values the fields' defaults, so
+`Record()` is the baseline and nothing in the code can disagree with it.
 """
 from __future__ import annotations
 
@@ -21,17 +24,55 @@ class ParameterError(ValueError):
     """A parameter value or parameter file is not usable; the message names it."""
 
 
-def quantity(default: float, unit: str, description: str, *, positive: bool = False,
-             nonnegative: bool = False) -> Any:
-    """A dataclass field for a physical quantity with unit, description and sign rule."""
-    return dataclasses.field(default=default, metadata={
-        "unit": unit, "description": description,
-        "positive": positive, "nonnegative": nonnegative})
+def quantity(unit: str, description: str, *, positive: bool = False, nonnegative: bool = False) -> Any:
+    """A dataclass field for a physical quantity with unit, description and sign rule
+    (its default comes from the data file: `defaults_from`)."""
+    return dataclasses.field(metadata={"unit": unit, "description": description, "kind": "number",
+                                       "positive": positive, "nonnegative": nonnegative})
 
 
-def text(default: str, description: str) -> Any:
-    """A dataclass field holding a string (a file name, a mode)."""
-    return dataclasses.field(default=default, metadata={"unit": "", "description": description})
+def text(description: str) -> Any:
+    """A dataclass field holding a string (a file name, a mode); default from the data file."""
+    return dataclasses.field(metadata={"unit": "", "description": description, "kind": "text"})
+
+
+def defaults_from(file_name: str):
+    """Class decorator (inside @dataclass): every field's default is its value in the data file.
+
+    A field the file does not give, a key the record does not have, or a value of the
+    wrong kind is an error at import, naming the file and the key."""
+    def apply(cls):
+        path = data_file(file_name)
+        flat = _flatten(load_toml(path))
+        fields = {k: v for k, v in vars(cls).items() if isinstance(v, dataclasses.Field)}
+        missing = sorted(set(fields) - set(flat))
+        unknown = sorted(set(flat) - set(fields))
+        if missing or unknown:
+            raise ParameterError(f"{path}: " + "; ".join(
+                part for part in (f"missing value(s) for {', '.join(missing)}" if missing else "",
+                                  f"unknown key(s) {', '.join(unknown)}" if unknown else "") if part))
+        for name, f in fields.items():
+            value = flat[name]
+            if f.metadata.get("kind") == "text":
+                if not isinstance(value, str):
+                    raise ParameterError(f"{path}: '{name}' must be a string, got {value!r}")
+            elif isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ParameterError(f"{path}: '{name}' must be a number, got {value!r}")
+            else:
+                value = float(value)
+            f.default = value
+        return cls
+    return apply
+
+
+def _flatten(raw: dict[str, Any]) -> dict[str, Any]:
+    flat: dict[str, Any] = {}
+    for key, value in raw.items():
+        if isinstance(value, dict):
+            flat.update(value)
+        else:
+            flat[key] = value
+    return flat
 
 
 def validate_fields(record: Any) -> None:
@@ -71,8 +112,7 @@ def record_from_mapping(cls: type[T], values: dict[str, Any], source: str = "") 
         raise ParameterError(f"{where}unknown parameter(s) for {cls.__name__}: {', '.join(unknown)}")
     converted = {}
     for key, value in values.items():
-        default = names[key].default
-        if isinstance(default, str):
+        if names[key].metadata.get("kind") == "text":
             converted[key] = str(value)
         else:
             try:
@@ -84,14 +124,7 @@ def record_from_mapping(cls: type[T], values: dict[str, Any], source: str = "") 
 
 def record_from_toml(cls: type[T], path: Path | str) -> T:
     """Read a record from a TOML file holding `name = value` pairs (tables are flattened)."""
-    raw = load_toml(path)
-    flat: dict[str, Any] = {}
-    for key, value in raw.items():
-        if isinstance(value, dict):
-            flat.update(value)
-        else:
-            flat[key] = value
-    return record_from_mapping(cls, flat, str(path))
+    return record_from_mapping(cls, _flatten(load_toml(path)), str(path))
 
 
 def data_file(name: str) -> Path:

@@ -19,23 +19,24 @@ import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
-from .parameters import data_file, quantity, record_from_toml, validate_fields, ParameterError
+from .parameters import defaults_from, quantity, validate_fields, ParameterError
 
 
 @dataclass(frozen=True)
+@defaults_from("towball_link02.toml")
 class TowballParameters:
-    stiffness_x: float = quantity(1.0e5, "N/m", "link stiffness along the caravan x axis", positive=True)
-    stiffness_y: float = quantity(1.0e5, "N/m", "link stiffness along the caravan y axis", positive=True)
-    stiffness_z: float = quantity(1.0e5, "N/m", "link stiffness along the caravan z axis", positive=True)
-    damping_x: float = quantity(400.0, "N.s/m", "link damping along x", nonnegative=True)
-    damping_y: float = quantity(400.0, "N.s/m", "link damping along y", nonnegative=True)
-    damping_z: float = quantity(400.0, "N.s/m", "link damping along z", nonnegative=True)
-    stabiliser_moment: float = quantity(0.0, "N.m", "friction stabiliser moment M_st", nonnegative=True)
-    stabiliser_smoothing_rate: float = quantity(0.005, "rad/s", "articulation rate over which the friction moment builds up", positive=True)
+    stiffness_x: float = quantity("N/m", "link stiffness along the caravan x axis", positive=True)
+    stiffness_y: float = quantity("N/m", "link stiffness along the caravan y axis", positive=True)
+    stiffness_z: float = quantity("N/m", "link stiffness along the caravan z axis", positive=True)
+    damping_x: float = quantity("N.s/m", "link damping along x", nonnegative=True)
+    damping_y: float = quantity("N.s/m", "link damping along y", nonnegative=True)
+    damping_z: float = quantity("N.s/m", "link damping along z", nonnegative=True)
+    stabiliser_moment: float = quantity("N.m", "friction stabiliser moment M_st", nonnegative=True)
+    stabiliser_smoothing_rate: float = quantity("rad/s", "articulation rate over which the friction moment builds up", positive=True)
 
     @classmethod
     def baseline(cls) -> "TowballParameters":
-        return record_from_toml(cls, data_file("towball_link02.toml"))
+        return cls()   # the defaults are the data file's values (defaults_from)
 
 
 class LinkKinematics(NamedTuple):
