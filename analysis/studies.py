@@ -138,3 +138,81 @@ def fit_zero_damping_speed(speeds, damping) -> float | None:
         return zero_damping_speed([p[0] for p in pts], [p[1] for p in pts])
     except ValueError:
         return None
+
+
+def linear_curve(speeds: Sequence[float]) -> DampingCurve:
+    """The thesis' D of the linearised combination (analysis.linear), per speed; None if unmeasurable."""
+    from analysis.linear import combination, linear_thesis_damping, linearise
+
+    def curve(overrides):
+        out = []
+        for v in speeds:
+            try:
+                out.append(linear_thesis_damping(linearise(combination(v, overrides))))
+            except ValueError:
+                out.append(None)
+        return out
+    return curve
+
+
+def score_table(rows: Sequence[StudyRow]) -> str:
+    """Markdown: one line per case, ours / thesis per speed, and the score line."""
+    speeds = sorted({r.speed for r in rows})
+    head = "| study | value | " + " | ".join(f"{v:g} m/s" for v in speeds) + " |"
+    lines = [head, "|---|---|" + "---|" * len(speeds)]
+    cases: dict = {}
+    for r in rows:
+        cases.setdefault((r.study, r.value), {})[r.speed] = r
+
+    def cell(r):
+        ours = "-" if r.damping is None else f"{r.damping:.2f}"
+        thesis = "unstable" if math.isnan(r.thesis) else f"{r.thesis:.2f}"
+        mark = "" if r.within else " ✗"
+        if r.direction_right is False:
+            mark += " (dir)"
+        return f"{ours} / {thesis}{mark}"
+    for (study, value), by_speed in cases.items():
+        lines.append(f"| {study} | {value:g} | " + " | ".join(cell(by_speed[v]) for v in speeds) + " |")
+    s = score(rows)
+    lines.append("")
+    lines.append(f"Score: {s['within_tolerance']}/{s['entries']} entries within ±{TOLERANCE} of the thesis "
+                 f"({100 * s['fraction_within']:.0f} %), {s['directions_right']}/{s['directions']} directions right.")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    import argparse
+    ap = argparse.ArgumentParser(prog="python -m analysis.studies",
+                                 description="Score the model against the thesis' chapter-6 tables "
+                                             "(linearised combination, thesis' D of the impulse response).")
+    ap.add_argument("--study", action="append", help="study name (default: all)")
+    ap.add_argument("--set", action="append", default=[], metavar="COMPONENT.PARAMETER=VALUE",
+                    help="a change to every case, the default included")
+    args = ap.parse_args(argv)
+    tables = load_studies()
+    unknown = [n for n in (args.study or []) if n not in tables.studies]
+    if unknown:
+        print(f"studies: error: unknown study {unknown[0]!r} (choose from {', '.join(tables.studies)})")
+        return 2
+    base = {}
+    for item in args.set:
+        key, sep, value = item.partition("=")
+        if not sep:
+            print(f"studies: error: --set {item!r} is not COMPONENT.PARAMETER=VALUE")
+            return 2
+        try:
+            base[key] = float(value)
+        except ValueError:
+            base[key] = value
+    from vehicle_physics.parameters import ParameterError
+    try:
+        rows = run_studies(linear_curve(tables.speeds), base, args.study, tables)
+    except ParameterError as exc:
+        print(f"studies: error: {exc}")
+        return 2
+    print(score_table(rows))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
