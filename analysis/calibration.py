@@ -8,7 +8,8 @@ tyres (MF scaling factor LKY of each stand-in file), the caravan tyres'
 pneumatic trail (LTR) and the pulse width, within stated physical bounds,
 by least squares (scipy) against the thesis' baseline damping row
 (0.43/0.28/0.18/0.15 at 15-30 m/s), its zero-damping speed (36.3 m/s) and
-its statement that the default combination diverges at 40 m/s.
+its statement that the default combination snakes (an oscillation that
+grows) at 40 m/s.
 No sensitivity table enters the fit: those are the out-of-sample test
 (`analysis.studies`).
 
@@ -25,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import re
 import sys
 from dataclasses import dataclass
@@ -104,10 +106,14 @@ def damping_row(values: dict, speeds: Sequence[float], overrides: dict | None = 
     return out
 
 
-def growth_rate(values: dict, speed: float, overrides: dict | None = None) -> float:
-    """Real part of the least stable lateral mode [1/s] (analysis.linear)."""
-    from analysis.linear import least_stable_mode, modes
-    return least_stable_mode(modes(linearise(system_at(speed, values, overrides)))).eigenvalue.real
+def growth_rates(values: dict, speed: float, overrides: dict | None = None) -> tuple[float, float]:
+    """Largest real part [1/s] of the oscillatory lateral modes in the snaking band, and of the
+    non-oscillatory lateral modes (a divergence: jack-knife, or an oversteering car)."""
+    from analysis.linear import SNAKING_BAND_HZ, modes
+    ms = [md for md in modes(linearise(system_at(speed, values, overrides))) if md.lateral]
+    osc = [md.eigenvalue.real for md in ms if SNAKING_BAND_HZ[0] <= md.frequency_hz <= SNAKING_BAND_HZ[1]]
+    div = [md.eigenvalue.real for md in ms if md.frequency_hz == 0.0]
+    return max(osc), max(div) if div else -math.inf
 
 
 def _residuals(x, free, fixed, speeds, target, v_zd, overrides):
@@ -122,9 +128,13 @@ def _residuals(x, free, fixed, speeds, target, v_zd, overrides):
         vz = 100.0
     # 1 m/s of zero-damping speed weighs as 0.005 of damping (the thesis prints D to 0.01)
     res.append(0.005 * (vz - v_zd))
-    # the thesis' default combination diverges at 40 m/s (figs 6.20-6.22): a mode must be
-    # unstable there (0.25 s weighs a growth rate of -0.2/s as 0.05 of damping)
-    res.append(0.25 * max(0.0, -growth_rate(values, UNSTABLE_SPEED, overrides)))
+    # the thesis' default combination snakes at 40 m/s (figs 6.20-6.22: the articulation angle
+    # and the caravan's yaw oscillate and grow, the car's yaw oscillation is sustained): an
+    # oscillatory mode must be unstable there and nothing may diverge without oscillating
+    # (0.25 s weighs a growth rate of 0.2/s as 0.05 of damping)
+    osc, div = growth_rates(values, UNSTABLE_SPEED, overrides)
+    res.append(0.25 * max(0.0, -osc))
+    res.append(0.25 * max(0.0, div))
     return res
 
 
@@ -152,7 +162,7 @@ def fit(formulation: str = "consistent", starts: int = 4, free: Sequence[str] = 
     values = dict(fixed, **dict(zip([p.name for p in params], map(float, best.x))))
     row = damping_row(values, speeds, overrides)
     return {"formulation": formulation, "values": values, "cost": float(best.cost),
-            "growth_rate_at_40": growth_rate(values, UNSTABLE_SPEED, overrides),
+            "growth_rates_at_40": growth_rates(values, UNSTABLE_SPEED, overrides),
             "damping": row, "thesis": list(target),
             "zero_damping_speed": zero_damping_speed(speeds, row) if None not in row else None,
             "at_bound": [p.name for p in params
@@ -220,8 +230,9 @@ def main(argv: list[str] | None = None) -> int:
           + "   thesis " + " ".join(f"{d:.2f}" for d in result["thesis"]))
     if result["zero_damping_speed"] is not None:
         print(f"zero-damping speed {result['zero_damping_speed']:.1f} m/s (thesis 36.3)")
-    print(f"least stable mode at {UNSTABLE_SPEED:g} m/s: growth rate {result['growth_rate_at_40']:+.3f} 1/s "
-          "(thesis: unstable)")
+    osc, div = result["growth_rates_at_40"]
+    print(f"at {UNSTABLE_SPEED:g} m/s: oscillatory growth rate {osc:+.3f} 1/s (thesis: snaking), "
+          f"divergent {div:+.3f} 1/s (thesis: none)")
     if result["at_bound"]:
         print("at a bound: " + ", ".join(result["at_bound"]))
     if args.out:

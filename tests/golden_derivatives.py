@@ -27,8 +27,9 @@ GOLDEN = Path(__file__).resolve().parent / "golden" / "derivatives.json"
 
 
 def caravan_cases():
-    for formulation in cv.FORMULATIONS:
-        m = cv.CaravanModel(cv.CaravanParameters.baseline().replace(formulation=formulation))
+    for formulation, hitch in ((f, h) for f in cv.FORMULATIONS for h in cv.HITCH_ROLL_MODELS):
+        m = cv.CaravanModel(cv.CaravanParameters.baseline().replace(formulation=formulation,
+                                                                    hitch_roll_model=hitch))
         for k, (speed, kick) in enumerate(((22.0, 1.0), (31.0, -0.7))):
             x = cv.caravan_initial_state(m, speed)
             x[cv.V] += 0.4 * kick
@@ -48,7 +49,7 @@ def caravan_cases():
             x[cv.MZ1], x[cv.MZ2] = 25.0 * kick, 18.0 * kick
             inputs = cv.CaravanInputs(hitch_fx=-350.0 * kick, hitch_fy=650.0 * kick,
                                       hitch_fz=-m.s.nose_load - 120.0, hitch_mz=45.0 * kick, brake_torque=60.0)
-            yield f"caravan/{formulation}/{k}", x, cv.caravan_derivatives(x, inputs, m)
+            yield f"caravan/{formulation}/{hitch}/{k}", x, cv.caravan_derivatives(x, inputs, m)
 
 
 def car_cases():

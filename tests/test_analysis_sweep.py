@@ -9,6 +9,9 @@ def test_damping_falls_with_speed_in_the_co_simulated_system(build_dir):
     assert all(p.completed for p in points)
     low, high = points
     assert 0.0 < high.damping < low.damping < 1.0
+    # the default model's values as docs/validation.md reports them (regression pin, +-0.02)
+    assert low.damping == pytest.approx(0.296, abs=0.02)
+    assert high.damping == pytest.approx(0.147, abs=0.02)
     # the thesis sized its impulse for about 0.4 g at the caravan: ours is in that band at 25-30 m/s
     assert 0.15 < low.peak_caravan_lateral_acceleration / 9.81 < 0.6
     s = summarise(points)

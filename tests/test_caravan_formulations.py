@@ -48,7 +48,7 @@ def test_straight_running_stays_straight(baseline, formulation):
 
 
 def test_formulations_differ_in_exactly_the_printed_terms(baseline):
-    """Thesis: roll lacks M_s h1 u r, yaw gains M_s h1 u p, the ball sits on the roll axis."""
+    """Thesis: roll lacks M_s h1 u r, yaw gains M_s h1 u p."""
     mc = cv.CaravanModel(baseline.replace(formulation="consistent"), tyre=ZeroTyre())
     mt = cv.CaravanModel(baseline.replace(formulation="thesis"), tyre=ZeroTyre())
     x = _moving_state(mc)
@@ -69,25 +69,50 @@ def test_formulations_differ_in_exactly_the_printed_terms(baseline):
     assert np.max(np.abs((dt - dc)[others])) < 1e-12
 
 
-def test_thesis_ball_does_not_move_with_roll(baseline):
-    mc = cv.CaravanModel(baseline.replace(formulation="consistent"))
-    mt = cv.CaravanModel(baseline.replace(formulation="thesis"))
-    x = _moving_state(mc)
-    yc, yt = cv.hitch_kinematics(x, mc), cv.hitch_kinematics(x, mt)
+def test_hitch_roll_models_move_the_ball_by_the_arm(baseline):
+    head = cv.CaravanModel(baseline.replace(hitch_roll_model="coupling-head"))
+    axis = cv.CaravanModel(baseline.replace(hitch_roll_model="roll-axis"))
+    x = _moving_state(head)
+    yc, yt = cv.hitch_kinematics(x, head), cv.hitch_kinematics(x, axis)
     arm = baseline.hitch_height - baseline.roll_axis_height
     assert yc[1] - yt[1] == pytest.approx(arm * x[cv.ROLL], rel=1e-12)   # yaw 0: inertial y = body y
     assert yc[4] - yt[4] == pytest.approx(arm * x[cv.ROLL_RATE], rel=1e-12)
+
+
+@pytest.mark.parametrize("formulation", FORMULATIONS)
+@pytest.mark.parametrize("hitch", cv.HITCH_ROLL_MODELS)
+def test_link_force_power_equals_the_rate_of_energy(baseline, formulation, hitch):
+    """The moment arms the equations give the link force match the ball's velocity (virtual work):
+    dE/dt = F . v_ball at a rolling, pitching, side-slipping instant (no dissipation, no slip forces;
+    level and not yawing, where the consistent equations' dropped products of small quantities
+    vanish too)."""
+    p = baseline.replace(damping_rate=0.0, tyre_vertical_damping=0.0, formulation=formulation,
+                         hitch_roll_model=hitch)
+    m = cv.CaravanModel(p, tyre=ZeroTyre())
+    x = cv.caravan_initial_state(m, 20.0)
+    x[cv.V], x[cv.ROLL_RATE], x[cv.PITCH_RATE], x[cv.W] = 0.3, 0.15, 0.05, 0.02
+    # lateral and vertical link force (a longitudinal one would also meet the wheels' inertia
+    # moment in pitch, which the equations keep without its longitudinal counterpart)
+    f = np.array([0.0, 800.0, -m.s.nose_load - 200.0])
+    dx = cv.caravan_derivatives(x, cv.CaravanInputs(*f), m)
+    grad = np.empty(cv.N_STATES)
+    for i in range(cv.N_STATES):
+        h = 1e-6 * max(1.0, abs(x[i]))
+        xp, xm = x.copy(), x.copy()
+        xp[i] += h
+        xm[i] -= h
+        grad[i] = (cv.mechanical_energy(xp, m) - cv.mechanical_energy(xm, m)) / (2 * h)
+    ball_velocity = np.array(cv.hitch_kinematics(x, m)[3:])     # yaw 0: caravan axes = inertial
+    power = float(f @ ball_velocity)
+    assert float(grad @ dx) == pytest.approx(power, rel=1e-6)
+    assert abs(power) > 100.0
 
 
 def test_difference_vanishes_with_h1(baseline):
     """The formulations differ only through M_s h1: with the CoG on the roll axis they agree."""
     diffs = []
     for h1 in (0.4, 0.04, 0.0):
-        p = baseline.replace(roll_axis_height=baseline.cog_height - h1, hitch_height=0.36)
-        if p.roll_axis_height >= p.cog_height:
-            p = p.replace(roll_axis_height=p.cog_height - 1e-9)
-        # the ball at roll-axis height, so only the M_s h1 terms can differ
-        p = p.replace(hitch_height=min(p.roll_axis_height, p.cog_height - 1e-6))
+        p = baseline.replace(roll_axis_height=baseline.cog_height - max(h1, 1e-12), hitch_roll_model="coupling-head")
         mc = cv.CaravanModel(p.replace(formulation="consistent"), tyre=LinearTyre())
         mt = cv.CaravanModel(p.replace(formulation="thesis"), tyre=LinearTyre())
         x = _moving_state(mc)

@@ -54,6 +54,8 @@ class CaravanParameters:
     max_substep: float = quantity("s", "longest internal RK4 sub-step", positive=True)
     formulation: str = text("equations of motion: 'consistent' (docs/model.md) or 'thesis' "
                             "(the thesis' printed roll and yaw equations, eq. 2.6/2.8)")
+    hitch_roll_model: str = text("where the link acts in roll: 'roll-axis' (the thesis, eq. b49: the link does no "
+                                 "work in roll) or 'coupling-head' (at the ball's height above the roll axis)")
 
     @classmethod
     def baseline(cls) -> "CaravanParameters":
@@ -72,6 +74,7 @@ class CaravanInputs(NamedTuple):
 
 
 FORMULATIONS = ("consistent", "thesis")
+HITCH_ROLL_MODELS = ("roll-axis", "coupling-head")
 
 # State vector layout. Wheel 1 is right, wheel 2 left (thesis).
 X, Y, YAW, U, V, YAW_RATE, PITCH, PITCH_RATE, ROLL, ROLL_RATE, Z, W = range(12)
@@ -122,6 +125,9 @@ def validate_caravan(p: CaravanParameters) -> None:
     if p.formulation not in FORMULATIONS:
         raise ParameterError(f"parameter 'formulation' must be one of {', '.join(FORMULATIONS)}, "
                              f"got {p.formulation!r}")
+    if p.hitch_roll_model not in HITCH_ROLL_MODELS:
+        raise ParameterError(f"parameter 'hitch_roll_model' must be one of {', '.join(HITCH_ROLL_MODELS)}, "
+                             f"got {p.hitch_roll_model!r}")
     if p.roll_axis_height >= p.cog_height:
         raise ParameterError("parameter 'roll_axis_height' must be below 'cog_height'")
     if p.hitch_height >= p.cog_height:
@@ -157,9 +163,10 @@ class CaravanModel:
         ms_h1 = p.sprung_mass * self.s.h1
         self.roll_centrifugal_coeff = ms_h1 if self.thesis else 0.0
         self.yaw_roll_rate_coeff = ms_h1 if self.thesis else 0.0
-        # Height of the coupling head above the roll axis as the equations see it: the thesis'
-        # roll equation has no hitch moment and its ball does not move with roll.
-        self.hitch_roll_arm = 0.0 if self.thesis else p.hitch_height - p.roll_axis_height
+        # Height of the coupling head above the roll axis as the equations see it: in the thesis
+        # the link does no work in roll (eq. b49), as if the head sat on the roll axis.
+        self.hitch_roll_arm = (p.hitch_height - p.roll_axis_height if p.hitch_roll_model == "coupling-head"
+                               else 0.0)
         self.tyre_right = MirroredTyre(tyre)  # right wheel (1): its mirror image
 
 

@@ -1,0 +1,135 @@
+"""The fidelity tables of docs/validation.md, regenerated from the physics cores.
+
+    python -m analysis.fidelity [modes|critical|variants|all]
+
+`modes`: the baseline's lateral modes per speed; `critical`: the eigenvalue
+critical speed of every chapter-6 case beside the thesis' zero-damping
+speed; `variants`: the formulation and hitch choices (and the fidelity
+issue's non-conservative variant) with D, the least stable mode and the
+critical speed. Everything is the linearised monolithic combination
+(analysis.linear); D is the thesis' amplitude-ratio damping of its impulse
+response.
+"""
+from __future__ import annotations
+
+import sys
+from contextlib import contextmanager
+
+from analysis.linear import (combination, critical_speed, least_stable_mode, linear_thesis_damping, linearise,
+                             modes, roll_mode, snaking_mode)
+from analysis.studies import load_studies
+from vehicle_physics import caravan as cv
+
+SPEEDS = (15.0, 20.0, 25.0, 30.0)
+
+
+def _damping_row(over):
+    out = []
+    for v in SPEEDS:
+        try:
+            out.append(f"{linear_thesis_damping(linearise(combination(v, over))):.2f}")
+        except ValueError:
+            out.append("-")
+    return " / ".join(out)
+
+
+def _critical(over, v_max=80.0):
+    r = critical_speed(lambda v: combination(v, over), 10.0, v_max, 15)
+    if r["critical_speed"] is None:
+        return f"none ≤ {v_max:g}"
+    return f"{r['critical_speed']:.1f} ({r['kind']}, {r['frequency_hz']:.2f} Hz)"
+
+
+def _mode(md):
+    return (f"{md.frequency_hz:.2f} Hz, ζ {md.damping_ratio:+.3f} "
+            f"(art {md.articulation:.2f}, roll {md.caravan_roll:.2f})")
+
+
+def modes_table() -> str:
+    lines = ["| speed | least stable lateral mode | roll mode | snaking mode |", "|---|---|---|---|"]
+    for v in SPEEDS:
+        ms = modes(linearise(combination(v)))
+        lines.append(f"| {v:g} m/s | {_mode(least_stable_mode(ms))} | {_mode(roll_mode(ms))} | "
+                     f"{_mode(snaking_mode(ms))} |")
+    return "\n".join(lines)
+
+
+def critical_table() -> str:
+    tables = load_studies()
+    lines = ["| case | thesis v_zd [m/s] | our critical speed (eigenvalues) | least stable lateral mode at 25 m/s |",
+             "|---|---|---|---|"]
+    cases = [("default", {}, tables.default_zero_damping_speed)]
+    for name, st in tables.studies.items():
+        cases += [(f"{name} {c.value:g}", c.overrides, c.thesis_zero_damping_speed) for c in st.cases]
+    for label, over, vzd in cases:
+        ls = least_stable_mode(modes(linearise(combination(25.0, over))))
+        lines.append(f"| {label} | {vzd:g} | {_critical(over)} | {_mode(ls)} |")
+    return "\n".join(lines)
+
+
+@contextmanager
+def _coefficients(roll_ur: float | None = None, yaw_up: float | None = None):
+    """The fidelity issue's variant: the two formulation terms set independently (not a parameter:
+    a model with one and not the other is not a mechanical system, docs/validation.md)."""
+    orig = cv.CaravanModel.__init__
+
+    def init(self, *a, **k):
+        orig(self, *a, **k)
+        ms_h1 = self.p.sprung_mass * self.s.h1
+        if roll_ur is not None:
+            self.roll_centrifugal_coeff = roll_ur * ms_h1
+        if yaw_up is not None:
+            self.yaw_roll_rate_coeff = yaw_up * ms_h1
+    cv.CaravanModel.__init__ = init
+    try:
+        yield
+    finally:
+        cv.CaravanModel.__init__ = orig
+
+
+def variants_table() -> str:
+    head = ["| model | D 15/20/25/30 m/s | least stable lateral mode at 30 m/s | critical speed |",
+            "|---|---|---|---|"]
+    rows = []
+
+    def add(label, over, **coeffs):
+        with _coefficients(**coeffs):
+            ls = least_stable_mode(modes(linearise(combination(30.0, over))))
+            rows.append(f"| {label} | {_damping_row(over)} | {_mode(ls)} | {_critical(over)} |")
+    ch = {"caravan.hitch_roll_model": "coupling-head"}
+    add("consistent, link on the roll axis (default)", {})
+    add("consistent, link at the coupling head", ch)
+    add("thesis' printed equations, link on the roll axis (the thesis' model)", {"caravan.formulation": "thesis"})
+    add("thesis' printed equations, link at the coupling head", dict(ch, **{"caravan.formulation": "thesis"}))
+    add("the issue's variant: roll as printed, yaw consistent", {}, roll_ur=1.0)
+    for label, extra in (("  ... tyre vertical damping x3", {"caravan.tyre_vertical_damping": 15000.0}),
+                         ("  ... suspension damping x20", {"caravan.damping_rate": 20 * 344.0}),
+                         ("  ... roll axis at the ground", {"caravan.roll_axis_height": 0.0}),
+                         ("  ... tyres rigid vertically", {"caravan.tyre_vertical_stiffness": 1.3e8}),
+                         ("  ... unsprung mass x2", {"caravan.unsprung_mass": 48.0}),
+                         ("  ... relaxation 0.05 m, both vehicles", {"caravan.lateral_relaxation_length": 0.05,
+                                                                     "car.lateral_relaxation_length": 0.05}),
+                         ("  ... link at the coupling head", ch)):
+        add(label, extra, roll_ur=1.0)
+    van = cv.CaravanParameters.baseline()
+    add("caravan roll rigid (classic car-trailer)", {"caravan.spring_rate": 100 * van.spring_rate,
+                                                     "caravan.tyre_vertical_stiffness": 100 * van.tyre_vertical_stiffness})
+    return "\n".join(head + rows)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = sys.argv[1:] if argv is None else argv
+    what = args[0] if args else "all"
+    parts = {"modes": modes_table, "critical": critical_table, "variants": variants_table}
+    if what != "all" and what not in parts:
+        print(f"fidelity: error: unknown table {what!r} (modes, critical, variants or all)")
+        return 2
+    for name, fn in parts.items():
+        if what in ("all", name):
+            print(fn())
+            print()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
