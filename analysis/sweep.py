@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 import vehicle_physics  # noqa: F401  (the project's copy first, before FMUs load theirs)
-from analysis.damping import thesis_damping, zero_damping_speed
+from analysis.damping import oscillation_peaks, thesis_damping, zero_damping_speed
 
 
 @dataclass(frozen=True)
@@ -33,6 +33,7 @@ class SweepPoint:
     completed: bool
     end_reason: str
     amplitude_deg: float = 60.0
+    frequency_hz: float | None = None     # of the articulation oscillation, from its peak spacing
 
 
 def run_point_at_target(ssp: Path, speed: float, target_g: float, parameter_set: str = "baseline",
@@ -70,7 +71,15 @@ def run_point(ssp: Path, speed: float, parameter_set: str = "baseline", override
         damping = None
     return SweepPoint(speed, damping, float(np.max(np.abs(art))),
                       float(np.max(np.abs(r["caravan.lateral_acceleration"]))), r.completed, r.end_reason,
-                      amplitude_deg)
+                      amplitude_deg, articulation_frequency(r.time[keep], art[keep]))
+
+
+def articulation_frequency(t: np.ndarray, y: np.ndarray) -> float | None:
+    """Frequency [Hz] of an oscillation from the median spacing of its successive extrema."""
+    times, _ = oscillation_peaks(t, y)
+    if len(times) < 3:
+        return None
+    return float(0.5 / np.median(np.diff(times)))
 
 
 def run_sweep(ssp: Path, speeds, parameter_set: str = "baseline", overrides: dict | None = None,

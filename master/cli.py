@@ -218,12 +218,79 @@ def _first_error(system) -> str:
 
 
 # ----------------------------------------------------------------------------- entry point
+# ----------------------------------------------------------------------------- stability
+def _speed_list(text: str) -> list[float]:
+    try:
+        speeds = [float(x) for x in text.replace(" ", ",").split(",") if x]
+    except ValueError:
+        raise UserError(f"--speeds {text!r}: expected numbers separated by commas, e.g. 15,20,25,30") from None
+    bad = [v for v in speeds if not (math.isfinite(v) and v > 0.0)]
+    if bad:
+        raise UserError(f"--speeds: every speed must be > 0 m/s, got {bad[0]:g}")
+    if len(speeds) < 2:
+        raise UserError("--speeds: at least two speeds are needed for the straight-line fit")
+    return speeds
+
+
+def stability(args: argparse.Namespace) -> int:
+    from analysis.stability import describe, eigen_overrides, run_stability, write_stability
+    from vehicle_physics.parameters import ParameterError
+    from .ssp_system import SspError, parameter_sets
+
+    speeds = _speed_list(args.speeds)
+    if args.target_g is not None and not (0.0 < args.target_g < 1.5):
+        raise UserError("--target-g must be in (0, 1.5) g")
+    if args.jobs < 1:
+        raise UserError("--jobs must be >= 1")
+    overrides = _parse_sets(args.set)
+    try:
+        sets = parameter_sets()
+    except SspError as exc:
+        raise UserError(str(exc)) from None
+    if args.parameter_set not in sets:
+        raise UserError(f"unknown parameter set {args.parameter_set!r} (choose from {', '.join(sets)})")
+    ssp = Path(args.ssp) if args.ssp else DEFAULT_BUILD / "CarCaravan.ssp"
+    if not ssp.exists():
+        if args.ssp:
+            raise UserError(f"SSP file not found: {ssp}")
+        print(f"building FMUs and SSP into {DEFAULT_BUILD} ...", file=sys.stderr)
+        build(DEFAULT_BUILD, quiet=True)
+    t0 = time.perf_counter()
+    try:
+        result = run_stability(ssp, speeds, args.parameter_set, sets[args.parameter_set], overrides,
+                               args.target_g, args.jobs)
+    except ParameterError as exc:
+        raise UserError(str(exc)) from None
+    changes = ", ".join(f"{k}={v}" for k, v in overrides.items())
+    title = f"stability, parameter set {args.parameter_set}" + (f", {changes}" if changes else "")
+    try:
+        write_stability(Path(args.out), result, eigen_overrides(sets[args.parameter_set], overrides), title)
+    except OSError as exc:
+        raise UserError(f"cannot write the output directory {args.out}: {exc}") from None
+    for line in describe(result):
+        print(line)
+    print(f"wrote {Path(args.out) / 'stability.json'} and stability.png ({time.perf_counter() - t0:.1f} s)")
+    return 0
+
+
 def make_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="caravan-cosim", description=(
         "Car-caravan lateral stability (Fratila 1994) as an FMI 2.0 co-simulation."))
     sub = ap.add_subparsers(dest="command", required=True)
     b = sub.add_parser("build", help="build the four FMUs and the CarCaravan/CarAlone .ssp archives")
     b.add_argument("--out", default=str(DEFAULT_BUILD), help="output directory (default: build/)")
+    st = sub.add_parser("stability", help="articulation damping over speed, zero-damping speed, eigenvalues and "
+                                          "the critical speed: DIR/stability.json and stability.png")
+    st.add_argument("--speeds", default="15,20,25,30", help="test speeds [m/s], comma separated (default 15,20,25,30)")
+    st.add_argument("--parameter-set", default="baseline",
+                    help="parameter set of the SSP (baseline, condition2, condition3, unloaded)")
+    st.add_argument("--set", action="append", metavar="COMPONENT.PARAMETER=VALUE",
+                    help="change any FMU parameter, e.g. caravan.yaw_inertia=2156 (repeatable)")
+    st.add_argument("--target-g", type=float, help="size the impulse per speed for this peak caravan lateral "
+                                                   "acceleration [g] (the thesis aimed at 0.4); default 60 deg")
+    st.add_argument("--jobs", type=int, default=2, help="speeds run in this many processes (default 2)")
+    st.add_argument("--ssp", help="the .ssp to run (default: build/CarCaravan.ssp, built if missing)")
+    st.add_argument("--out", default="out/stability", help="output directory (default out/stability)")
     r = sub.add_parser("run", help="run a scenario and write results.csv, summary.json, run.ssv, plots",
                        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     r.add_argument("--config", help="scenario TOML file (fields as the options below; [parameters] table "
@@ -271,6 +338,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "build":
             build(Path(args.out))
             return 0
+        if args.command == "stability":
+            return stability(args)
         return run(args)
     except UserError as exc:
         print(f"caravan-cosim: error: {exc}", file=sys.stderr)

@@ -1,0 +1,199 @@
+"""The stability analysis of a car-caravan combination: the main job of the project.
+
+For each speed, the thesis' test (§6.5): a steering-wheel impulse from
+steady straight running, co-simulated with the four FMUs, the articulation
+angle's amplitude-ratio damping D and frequency; a straight line through
+D(v) gives the zero-damping speed v_zd, the speed where D = 0.05 and D at
+80 km/h. Beside it, from the physics cores: the eigenvalues of the
+linearised combination at each speed (snaking, caravan roll and least
+stable lateral mode) and the critical speed where a lateral mode's real
+part crosses zero (bracketed root; oscillatory = snaking, divergent =
+jack-knife), or the speed it is stable up to. The two measures differ where
+the response mixes modes: D includes the forced first peak and averages
+over every mode the impulse excites; the eigenvalues see each mode alone
+(docs/validation.md).
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from analysis import linear as ln
+from analysis.sweep import run_sweep, summarise
+from vehicle_physics.parameters import ParameterError
+
+THESIS_DEFAULT = {"speeds": [15.0, 20.0, 25.0, 30.0], "damping": [0.43, 0.28, 0.18, 0.15]}
+EIGEN_RANGE = (5.0, 80.0)        # m/s searched for the critical speed
+
+
+def eigen_overrides(parameter_set_values: Mapping[str, Any], overrides: Mapping[str, Any]) -> dict:
+    """The component.parameter settings of the physics cores for a parameter set plus --set changes."""
+    out = dict(parameter_set_values)
+    out.update(overrides)
+    # the initial speed and the driver's test input belong to the time-domain run
+    return {k: v for k, v in out.items() if not k.endswith(".initial_speed") and not k.startswith("driver.")}
+
+
+def check_parameters(overrides: Mapping[str, Any]) -> None:
+    """Raise ParameterError naming an unknown or non-physical parameter, before any run starts."""
+    ln.combination(20.0, overrides)
+
+
+def eigen_analysis(overrides: Mapping[str, Any], speeds: Sequence[float]) -> dict:
+    """Per speed the snaking, roll and least stable lateral modes; the critical speed."""
+    if float(overrides.get("towball.stabiliser_moment", 0.0)) > 0.0:
+        return {"per_speed": None, "critical_speed": None, "kind": None, "stable_up_to": None,
+                "note": "a friction stabiliser has no linearisation: no eigenvalues (time domain only)"}
+    per_speed = []
+    for v in speeds:
+        ms = ln.modes(ln.linearise(ln.combination(v, overrides)))
+        entry: dict[str, Any] = {"speed": v, "least_stable": ln.least_stable_mode(ms).as_dict()}
+        try:
+            entry["snaking"] = ln.snaking_mode(ms).as_dict()
+            entry["roll"] = ln.roll_mode(ms).as_dict()
+        except ValueError as exc:
+            entry["note"] = str(exc)
+        per_speed.append(entry)
+    crit = ln.critical_speed(lambda v: ln.combination(v, overrides), *EIGEN_RANGE, n_scan=16)
+    return {"per_speed": per_speed, **crit}
+
+
+def eigen_curve(overrides: Mapping[str, Any], v_lo: float, v_hi: float, n: int = 24) -> tuple[list, list]:
+    """Damping ratio of the least stable lateral mode over a fine speed grid (for the plot)."""
+    vs = list(np.linspace(v_lo, v_hi, n))
+    zs = [ln.least_stable_mode(ln.modes(ln.linearise(ln.combination(v, overrides)))).damping_ratio for v in vs]
+    return [float(v) for v in vs], [float(z) for z in zs]
+
+
+def run_stability(ssp: Path, speeds: Sequence[float], parameter_set: str = "baseline",
+                  parameter_set_values: Mapping[str, Any] | None = None, overrides: Mapping[str, Any] | None = None,
+                  target_g: float | None = None, jobs: int = 2) -> dict:
+    overrides = dict(overrides or {})
+    eig_over = eigen_overrides(parameter_set_values or {}, overrides)
+    check_parameters(eig_over)
+    points = run_sweep(ssp, list(speeds), parameter_set, overrides, jobs=jobs, target_g=target_g)
+    summary = summarise(points)
+    notes = []
+    for p in points:
+        if p.damping is not None:
+            notes.append(None)
+        elif not p.completed:
+            notes.append(f"run ended early: {p.end_reason}")
+        else:
+            notes.append("fewer than three articulation peaks after the impulse: too well damped to measure")
+    measured = [p for p in points if p.damping is not None]
+    out = {
+        "speeds": [p.speed for p in points],
+        "damping": [p.damping for p in points],
+        "frequency_hz": [p.frequency_hz for p in points],
+        "impulse_deg": [p.amplitude_deg for p in points],
+        "peak_caravan_lateral_acceleration_g": [p.peak_caravan_lateral_acceleration / 9.81 for p in points],
+        "notes": notes,
+        "zero_damping_speed": summary.get("zero_damping_speed"),
+        "reference_damping_speed": summary.get("speed_at_damping_0.05"),
+        "damping_at_80kmh": summary.get("damping_at_80_kmh"),
+        "parameter_set": parameter_set, "overrides": overrides, "target_g": target_g,
+    }
+    if len(measured) < 2:
+        out["regression_note"] = "fewer than two speeds with a measured damping: no straight-line fit"
+    elif np.polyfit([p.speed for p in measured], [p.damping for p in measured], 1)[0] >= 0.0:
+        out["regression_note"] = "damping does not fall with speed: the fitted line reaches zero at no speed ahead"
+        out["zero_damping_speed"] = out["reference_damping_speed"] = None
+    out["eigen"] = eigen_analysis(eig_over, [p.speed for p in points])
+    return out
+
+
+def write_stability(out_dir: Path, result: dict, eig_over: Mapping[str, Any] | None = None, title: str = "") -> None:
+    """stability.json and stability.png, each written beside and moved into place when complete."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    tmp = out_dir / "stability.json.part"
+    tmp.write_text(json.dumps(result, indent=2, allow_nan=False, default=_json_default) + "\n")
+    os.replace(tmp, out_dir / "stability.json")
+    plot_stability(out_dir / "stability.png", result, eig_over, title)
+
+
+def _json_default(x):
+    if isinstance(x, (np.floating, np.integer)):
+        return x.item()
+    raise TypeError(f"not JSON serialisable: {type(x).__name__}")
+
+
+def plot_stability(path: Path, result: dict, eig_over: Mapping[str, Any] | None, title: str) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    speeds = np.asarray(result["speeds"], float)
+    d = [np.nan if x is None else x for x in result["damping"]]
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    ax.plot(speeds, d, "o", color="C0", label="ours: D of the impulse (co-simulation)")
+    ok = [(v, x) for v, x in zip(speeds, d) if not math.isnan(x)]
+    v_hi = float(max(speeds.max() + 10.0, EIGEN_RANGE[0] + 5))
+    vzd = result.get("zero_damping_speed")
+    if len(ok) >= 2:
+        c2, c1 = np.polyfit([o[0] for o in ok], [o[1] for o in ok], 1)
+        if vzd is not None and speeds.max() < vzd < 100.0:
+            v_hi = max(v_hi, vzd + 5.0)
+        vv = np.linspace(speeds.min() - 2.0, v_hi, 50)
+        ax.plot(vv, c1 + c2 * vv, "-", color="C0", lw=1, label="straight-line fit (thesis §6.5)")
+        if vzd is not None and 0.0 < vzd < v_hi:
+            ax.axvline(vzd, color="C0", ls=":", lw=1)
+            ax.annotate(f"v_zd {vzd:.1f} m/s", (vzd, 0.02), fontsize=8, color="C0", rotation=90, va="bottom")
+    eig = result.get("eigen") or {}
+    if eig.get("per_speed") is not None and eig_over is not None:
+        vs, zs = eigen_curve(eig_over, max(5.0, speeds.min() - 5.0), v_hi)
+        ax.plot(vs, zs, "-", color="C3", lw=1.5, label="ours: ζ of the least stable lateral mode (eigenvalues)")
+        vc = eig.get("critical_speed")
+        if vc is not None and vc <= v_hi:
+            ax.axvline(vc, color="C3", ls="--", lw=1)
+            ax.annotate(f"critical {vc:.1f} m/s ({eig.get('kind')})", (vc, 0.02), fontsize=8, color="C3",
+                        rotation=90, va="bottom")
+    ax.plot(THESIS_DEFAULT["speeds"], THESIS_DEFAULT["damping"], "s", mfc="none", color="0.4",
+            label="thesis, default caravan (table 6.3)")
+    ax.axhline(0.0, color="k", lw=0.6)
+    ax.axvline(80 / 3.6, color="0.7", lw=0.8)
+    ax.axvline(100 / 3.6, color="0.7", lw=0.8)
+    y0 = ax.get_ylim()[0]
+    ax.text(80 / 3.6, y0, " 80 km/h", fontsize=7, color="0.5", va="bottom")
+    ax.text(100 / 3.6, y0, " 100 km/h", fontsize=7, color="0.5", va="bottom")
+    ax.set_xlabel("speed [m/s]")
+    ax.set_ylabel("articulation damping D, damping ratio ζ [-]")
+    ax.set_title(title or "articulation-angle damping against speed", fontsize=9)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7, loc="upper right")
+    fig.tight_layout()
+    tmp = path.with_name(path.stem + ".part.png")
+    fig.savefig(tmp, dpi=100)
+    plt.close(fig)
+    os.replace(tmp, path)
+
+
+def describe(result: dict) -> list[str]:
+    """The lines the command prints."""
+    lines = []
+    for v, d, f, n in zip(result["speeds"], result["damping"], result["frequency_hz"], result["notes"]):
+        ds = f"D {d:.3f}" if d is not None else f"D -     ({n})"
+        fs = f", {f:.2f} Hz" if f is not None else ""
+        lines.append(f"{v:6.1f} m/s  {ds}{fs}")
+    if result.get("zero_damping_speed") is not None:
+        lines.append(f"zero-damping speed {result['zero_damping_speed']:.1f} m/s (straight-line fit), "
+                     f"D = 0.05 at {result['reference_damping_speed']:.1f} m/s, "
+                     f"D at 80 km/h {result['damping_at_80kmh']:.3f}")
+    if result.get("regression_note"):
+        lines.append(result["regression_note"])
+    eig = result["eigen"]
+    if eig.get("note"):
+        lines.append(eig["note"])
+    elif eig.get("critical_speed") is not None:
+        lines.append(f"eigenvalues: {eig['kind']} instability from {eig['critical_speed']:.1f} m/s "
+                     f"({eig['frequency_hz']:.2f} Hz)")
+    else:
+        lines.append(f"eigenvalues: every lateral mode stable up to {eig['stable_up_to']:.0f} m/s")
+    return lines
+
+
+__all__ = ["run_stability", "write_stability", "describe", "eigen_overrides", "ParameterError"]

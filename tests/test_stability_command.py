@@ -1,0 +1,79 @@
+"""`caravan-cosim stability`: the thesis' speed sweep beside the eigenvalues, as a command."""
+import json
+
+import pytest
+
+from master.cli import main
+
+KEYS = {"speeds", "damping", "frequency_hz", "zero_damping_speed", "reference_damping_speed", "damping_at_80kmh",
+        "eigen", "notes"}
+
+
+def _run(build_dir, out, *extra):
+    return main(["stability", "--ssp", str(build_dir / "CarCaravan.ssp"), "--out", str(out), *extra])
+
+
+def test_baseline_stability_table_and_plot(build_dir, tmp_path, capsys):
+    out = tmp_path / "stab"
+    assert _run(build_dir, out) == 0
+    r = json.loads((out / "stability.json").read_text())
+    assert KEYS <= set(r)
+    d = r["damping"]
+    assert all(x is not None for x in d) and d == sorted(d, reverse=True)        # falls with speed
+    assert all(0.5 < f < 1.0 for f in r["frequency_hz"])                         # the 0.7 Hz snaking
+    assert 30.0 < r["zero_damping_speed"] < 50.0
+    assert r["reference_damping_speed"] < r["zero_damping_speed"]
+    # v_zd, v_0.05 and D80 (at 22.2 m/s) lie on one straight line
+    slope = 0.05 / (r["reference_damping_speed"] - r["zero_damping_speed"])
+    assert r["damping_at_80kmh"] == pytest.approx(slope * (80 / 3.6 - r["zero_damping_speed"]), rel=1e-9)
+    assert d[3] < r["damping_at_80kmh"] < d[0]
+    eig = r["eigen"]
+    # the default combination has no lateral mode crossing zero in the searched range (a finding:
+    # the thesis' diverges at 40 m/s, docs/validation.md); said as such, not invented
+    assert eig["critical_speed"] is None and eig["stable_up_to"] == 80.0
+    assert len(eig["per_speed"]) == 4
+    least = [e["least_stable"] for e in eig["per_speed"]]
+    assert all(0.0 < m["damping_ratio"] < 0.3 for m in least)
+    assert (out / "stability.png").stat().st_size > 10_000
+    text = capsys.readouterr().out
+    assert "zero-damping speed" in text and "stable up to 80 m/s" in text
+
+
+def test_doubled_yaw_inertia_snakes_and_both_measures_are_reported(build_dir, tmp_path):
+    out = tmp_path / "stab"
+    assert _run(build_dir, out, "--set", "caravan.yaw_inertia=2156") == 0
+    r = json.loads((out / "stability.json").read_text())
+    eig = r["eigen"]
+    assert eig["kind"] == "oscillatory" and 30.0 < eig["critical_speed"] < 60.0
+    assert 25.0 < r["zero_damping_speed"] < 45.0
+    assert r["damping"][0] < 0.25                                                 # less than the baseline's
+
+
+def test_stabiliser_gives_no_eigenvalues_and_unmeasurable_speeds_say_why(build_dir, tmp_path):
+    out = tmp_path / "stab"
+    assert _run(build_dir, out, "--speeds", "15,20,30", "--set", "towball.stabiliser_moment=300") == 0
+    r = json.loads((out / "stability.json").read_text())
+    assert r["eigen"]["per_speed"] is None and "stabiliser" in r["eigen"]["note"]
+    for d, note in zip(r["damping"], r["notes"]):
+        assert (d is None) == (note is not None)
+    assert any(d is None for d in r["damping"])           # 20 m/s: too well damped to measure
+    assert "too well damped" in " ".join(n for n in r["notes"] if n)
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["--speeds", "15"], "at least two speeds"),
+    (["--speeds", "15,0"], "must be > 0"),
+    (["--speeds", "15,fast"], "--speeds"),
+    (["--set", "caravan.nonsense=3"], "nonsense"),
+    (["--set", "caravan.roll_inertia=-3"], "roll_inertia"),
+    (["--parameter-set", "nope"], "parameter set"),
+    (["--target-g", "3"], "--target-g"),
+])
+def test_bad_input_is_one_line_exit_2_and_keeps_earlier_results(build_dir, tmp_path, capsys, args, needle):
+    out = tmp_path / "stab"
+    out.mkdir()
+    (out / "stability.json").write_text('{"earlier": true}')
+    assert _run(build_dir, out, *args) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and needle in err
+    assert json.loads((out / "stability.json").read_text()) == {"earlier": True}
