@@ -1,8 +1,9 @@
 """The fidelity tables of docs/validation.md, regenerated from the physics cores.
 
-    python -m analysis.fidelity [modes|critical|variants|all]
+    python -m analysis.fidelity [modes|classic|critical|variants|all]
 
-`modes`: the baseline's lateral modes per speed; `critical`: the eigenvalue
+`modes`: the baseline's lateral modes per speed; `classic`: the classic
+car-trailer model's critical speed with the combination's data; `critical`: the eigenvalue
 critical speed of every chapter-6 case beside the thesis' zero-damping
 speed; `variants`: the formulation and hitch choices (and the fidelity
 issue's non-conservative variant) with D, the least stable mode and the
@@ -117,12 +118,35 @@ def variants_table() -> str:
     return "\n".join(head + rows)
 
 
+def classic_table() -> str:
+    """What sets the snaking speed: the classic car-trailer model with the combination's data."""
+    from analysis import classic
+    from analysis.linear import classic_equivalent
+    import math
+    base = classic_equivalent(linearise(combination(25.0)))
+    lines = ["| classic car-trailer, Appendix F data | car understeer [deg/g] | critical speed [m/s] |",
+             "|---|---|---|"]
+
+    def row(label, p):
+        vc = classic.critical_speed(p)
+        k = math.degrees(p.understeer_gradient) * 9.81
+        lines.append(f"| {label} | {k:+.2f} | {'none ≤ 150' if vc is None else f'{vc:.1f}'} |")
+    row(f"stand-in tyres (C_f {base.cf / 1e3:.0f}, C_r {base.cr / 1e3:.0f}, C_t {base.ct / 1e3:.0f} kN/rad)", base)
+    row("caravan yaw inertia 2156 kg m²", base.replace(i2=2156.0))
+    for f in (0.9, 0.85, 0.8):
+        row(f"car rear axle x{f:g}", base.replace(cr=f * base.cr))
+    row("car rear axle x0.85, caravan yaw inertia 2156 kg m²", base.replace(cr=0.85 * base.cr, i2=2156.0))
+    row("caravan axle x0.7", base.replace(ct=0.7 * base.ct))
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else argv
     what = args[0] if args else "all"
-    parts = {"modes": modes_table, "critical": critical_table, "variants": variants_table}
+    parts = {"modes": modes_table, "critical": critical_table, "variants": variants_table,
+             "classic": classic_table}
     if what != "all" and what not in parts:
-        print(f"fidelity: error: unknown table {what!r} (modes, critical, variants or all)")
+        print(f"fidelity: error: unknown table {what!r} ({', '.join(parts)} or all)")
         return 2
     for name, fn in parts.items():
         if what in ("all", name):

@@ -308,3 +308,19 @@ def linear_thesis_damping(lin: LinearModel, width: float | None = None, stop_tim
         width = dv.DriverParameters.baseline().steer_duration
     t, art = impulse_response(lin, half_sine_pulse(width=width), stop_time)
     return thesis_damping(t, art)
+
+
+def classic_equivalent(lin: LinearModel):
+    """The classic car-trailer model (analysis.classic) with this combination's masses, inertias,
+    geometry and axle cornering stiffnesses at the static tyre loads of its trim."""
+    from analysis.classic import CarTrailer
+    m, x0, nc = lin.assembly.m, lin.x0, lin.n_car
+    cp, d = m.car.p, m.car.d
+    fz = [cp.tyre_vertical_stiffness * (x0[cr.ZW1 + i] + cp.tyre_free_radius) for i in range(4)]
+    cf = sum(m.car.tyres[i].cornering_stiffness(fz[i]) for i in (0, 1))
+    c_r = sum(m.car.tyres[i].cornering_stiffness(fz[i]) for i in (2, 3))
+    vp, vs = m.caravan.p, m.caravan.s
+    fzt = [vp.tyre_vertical_stiffness * (x0[nc + cv.ZW1 + i] + vp.tyre_free_radius) for i in range(2)]
+    ct = m.caravan.tyre_right.cornering_stiffness(fzt[0]) + m.caravan.tyre.cornering_stiffness(fzt[1])
+    return CarTrailer(d.total_mass, cp.yaw_inertia, cp.front_axle_to_cog, cp.wheelbase - cp.front_axle_to_cog,
+                      cp.cog_to_hitch, cf, c_r, vs.total_mass, vp.yaw_inertia, vp.hitch_to_cog, vs.cog_to_axle, ct)

@@ -11,6 +11,7 @@ import math
 import numpy as np
 import pytest
 
+from analysis import classic
 from analysis import linear as ln
 from analysis.damping import thesis_damping
 from master.monolithic import run_monolithic
@@ -42,49 +43,10 @@ def stiff_overrides() -> dict:
     return o
 
 
-def car_trailer_eigenvalues(speed, m1, i1, a, b, c, cf, cr_, m2, i2, d, e, ct):
-    """Linear car-trailer: states (v1, r, theta, theta_dot); unknowns (dv1, dr, dtheta_dot, F_hitch).
-
-    Car CoG: a to the front axle, b to the rear axle, c to the hitch; trailer: hitch d ahead of its
-    CoG, axle e behind. SAE signs: a tyre force is -C * (lateral velocity of its axle) / U. The
-    trailer turns at r2 = r - theta_dot; its CoG's lateral velocity in its own axes is
-    v2 = v1 - c r + U theta - d r2."""
-    U = speed
-    mass = np.zeros((4, 4))
-    force = np.zeros((4, 4))
-    # car lateral: m1 (dv1 + U r) = F_f + F_r - F
-    mass[0] = [m1, 0.0, 0.0, 1.0]
-    force[0] = [-(cf + cr_) / U, -(cf * a - cr_ * b) / U - m1 * U, 0.0, 0.0]
-    # car yaw: I1 dr = a F_f - b F_r + c F
-    mass[1] = [0.0, i1, 0.0, -c]
-    force[1] = [-(a * cf - b * cr_) / U, -(a * a * cf + b * b * cr_) / U, 0.0, 0.0]
-    # trailer lateral: m2 (dv2 + U r2) = F_t + F, with F_t = -C_t (v2 - e r2) / U
-    axle = np.array([1.0, -(c + d + e), U, d + e])           # v2 - e r2 in the states
-    mass[2] = [m2, -m2 * (c + d), m2 * d, -1.0]
-    # (the U theta_dot of dv2 and the U r2 move to the right as state terms)
-    force[2] = -ct / U * axle - m2 * U * np.array([0.0, 0.0, 0.0, 1.0]) - m2 * U * np.array([0.0, 1.0, 0.0, -1.0])
-    # trailer yaw: I2 (dr - dtheta_dot) = -e F_t + d F
-    mass[3] = [0.0, i2, -i2, -d]
-    force[3] = e * ct / U * axle
-    y = np.linalg.solve(mass, force)
-    a_mat = np.array([y[0], y[1], [0.0, 0.0, 0.0, 1.0], y[2]])
-    return np.linalg.eigvals(a_mat)
-
-
 def reference_eigenvalue(lin):
     """The classic model's oscillatory eigenvalue for the stiffened combination `lin` describes."""
-    m, x0, nc = lin.assembly.m, lin.x0, lin.n_car
-    cp, d, vp, vs = m.car.p, m.car.d, m.caravan.p, m.caravan.s
-    fz = [cp.tyre_vertical_stiffness * (x0[cr.ZW1 + i] + cp.tyre_free_radius) for i in range(4)]
-    cf = sum(m.car.tyres[i].cornering_stiffness(fz[i]) for i in (0, 1))
-    c_r = sum(m.car.tyres[i].cornering_stiffness(fz[i]) for i in (2, 3))
-    fzt = [vp.tyre_vertical_stiffness * (x0[nc + cv.ZW1 + i] + vp.tyre_free_radius) for i in range(2)]
-    ct = m.caravan.tyre_right.cornering_stiffness(fzt[0]) + m.caravan.tyre.cornering_stiffness(fzt[1])
-    lam = car_trailer_eigenvalues(lin.speed, d.total_mass, cp.yaw_inertia, cp.front_axle_to_cog,
-                                  cp.wheelbase - cp.front_axle_to_cog, cp.cog_to_hitch, cf, c_r,
-                                  vs.total_mass, vp.yaw_inertia, vp.hitch_to_cog, vs.cog_to_axle, ct)
-    osc = [v for v in lam if v.imag > 0]
-    return max(osc, key=lambda v: v.real)
+    lam = classic.eigenvalues(ln.classic_equivalent(lin), lin.speed)
+    return max((v for v in lam if v.imag > 0), key=lambda v: v.real)
 
 
 @pytest.mark.parametrize("speed", [15.0, 25.0, 35.0])
@@ -97,15 +59,27 @@ def test_stiff_combination_collapses_onto_the_classic_car_trailer_model(speed):
     assert snaking.articulation > 0.5       # the mode is the articulation
 
 
-def test_classic_model_in_the_test_is_itself_sound():
-    """Guard for the reference: a heavier, yaw-heavier trailer is less damped; stable at low speed."""
-    base = dict(m1=1500.0, i1=2600.0, a=1.2, b=1.4, c=2.3, cf=9e4, cr_=9e4, m2=800.0, i2=1100.0,
-                d=3.1, e=0.25, ct=8e4)
-    lam = car_trailer_eigenvalues(15.0, **base)
-    assert np.all(lam.real < 0)
+def test_classic_model_is_itself_sound():
+    """Guards for the reference: no trailer gives the bicycle model's eigenvalues; a yaw-heavier
+    trailer is less damped; an oversteering car diverges at its critical speed sqrt(-l/K)."""
+    base = classic.CarTrailer(m1=1500.0, i1=2600.0, a=1.2, b=1.4, c=2.3, cf=9e4, cr=9e4, m2=800.0, i2=1100.0,
+                              d=3.1, e=0.25, ct=8e4)
+    assert np.all(classic.eigenvalues(base, 15.0).real < 0)
     zeta = lambda l: min(-v.real / abs(v) for v in l if v.imag > 0)   # the snaking pair
-    heavy = car_trailer_eigenvalues(25.0, **dict(base, i2=2200.0))
-    assert zeta(heavy) < zeta(car_trailer_eigenvalues(25.0, **base))
+    assert zeta(classic.eigenvalues(base.replace(i2=2200.0), 25.0)) < zeta(classic.eigenvalues(base, 25.0))
+    # a weightless, inertia-less trailer on tyres of no stiffness leaves the car alone: the bicycle model
+    bare = base.replace(m2=1e-6, i2=1e-6, ct=1e-6)
+    U, m, a, b, cf, cr_, iz = 20.0, 1500.0, 1.2, 1.4, 9e4, 9e4, 2600.0
+    bicycle = np.array([[-(cf + cr_) / (m * U), -(a * cf - b * cr_) / (m * U) - U],
+                        [-(a * cf - b * cr_) / (iz * U), -(a * a * cf + b * b * cr_) / (iz * U)]])
+    got = classic.eigenvalues(bare, U)
+    for z in np.linalg.eigvals(bicycle):            # the car's two modes are among the four
+        assert np.min(np.abs(got - z)) < 1e-3 * abs(z)
+    over = base.replace(cr=6e4)                                    # K < 0
+    k = over.understeer_gradient
+    assert k < 0.0
+    v_crit = (2.6 / -k) ** 0.5
+    assert classic.critical_speed(over.replace(m2=1e-6, i2=1e-6, ct=1e-6)) == pytest.approx(v_crit, abs=0.3)
 
 
 def test_time_domain_damping_of_a_single_mode_agrees_with_the_eigenvalue():
