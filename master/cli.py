@@ -273,6 +273,52 @@ def stability(args: argparse.Namespace) -> int:
     return 0
 
 
+def stability_map(args: argparse.Namespace) -> int:
+    from analysis.stability import eigen_overrides
+    from analysis.stability_map import Axis, parameter_value, plot_map, run_map
+    from vehicle_physics.parameters import ParameterError
+    from .ssp_system import SspError, parameter_sets
+
+    if args.jobs < 1:
+        raise UserError("--jobs must be >= 1")
+    try:
+        sets = parameter_sets()
+    except SspError as exc:
+        raise UserError(str(exc)) from None
+    if args.parameter_set not in sets:
+        raise UserError(f"unknown parameter set {args.parameter_set!r} (choose from {', '.join(sets)})")
+    base = eigen_overrides(sets[args.parameter_set], _parse_sets(args.set))
+    out = Path(args.out)
+    t0 = time.perf_counter()
+    try:
+        x, y = Axis.parse(args.x), Axis.parse(args.y)
+        rows = run_map(x, y, base, out, args.jobs, progress=_count_bar(not args.quiet and sys.stderr.isatty()))
+    except ParameterError as exc:
+        raise UserError(str(exc)) from None
+    except OSError as exc:
+        raise UserError(f"cannot write the output directory {out}: {exc}") from None
+    plot_map(out / "map.png", x, y, rows, f"critical speed, parameter set {args.parameter_set}",
+             (parameter_value(x.parameter, base), parameter_value(y.parameter, base)))
+    crit = [r["critical_speed"] for r in rows if r["critical_speed"] is not None]
+    print(f"{len(rows)} points: " + (f"critical speed {min(crit):.1f} to {max(crit):.1f} m/s, "
+                                    f"{len(rows) - len(crit)} stable up to 80 m/s" if crit
+                                    else "all stable up to 80 m/s"))
+    print(f"wrote {out / 'map.csv'} and map.png ({time.perf_counter() - t0:.1f} s)")
+    return 0
+
+
+def _count_bar(enabled: bool):
+    if not enabled:
+        return None
+
+    def progress(n, total):
+        sys.stderr.write(f"\r[{'#' * (25 * n // total):<25}] {n}/{total}")
+        if n >= total:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+    return progress
+
+
 def make_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="caravan-cosim", description=(
         "Car-caravan lateral stability (Fratila 1994) as an FMI 2.0 co-simulation."))
@@ -291,6 +337,18 @@ def make_parser() -> argparse.ArgumentParser:
     st.add_argument("--jobs", type=int, default=2, help="speeds run in this many processes (default 2)")
     st.add_argument("--ssp", help="the .ssp to run (default: build/CarCaravan.ssp, built if missing)")
     st.add_argument("--out", default="out/stability", help="output directory (default out/stability)")
+    mp = sub.add_parser("map", help="critical speed (eigenvalues) over a grid of two parameters: "
+                                    "DIR/map.csv (one line per point, resumable) and map.png")
+    mp.add_argument("--x", required=True, metavar="COMPONENT.PARAMETER=START:STOP:COUNT",
+                    help="first axis, e.g. caravan.hitch_to_cog=2.9:3.4:11")
+    mp.add_argument("--y", required=True, metavar="COMPONENT.PARAMETER=START:STOP:COUNT",
+                    help="second axis, e.g. caravan.yaw_inertia=539:2156:11")
+    mp.add_argument("--parameter-set", default="baseline", help="parameter set the grid is about (default baseline)")
+    mp.add_argument("--set", action="append", metavar="COMPONENT.PARAMETER=VALUE", help="further changes (repeatable)")
+    mp.add_argument("--jobs", type=int, default=2, help="points computed in this many processes (default 2)")
+    mp.add_argument("--out", default="out/map", help="output directory (default out/map); an earlier run of the "
+                                                     "same grid there is resumed")
+    mp.add_argument("--quiet", action="store_true", help="no progress bar")
     r = sub.add_parser("run", help="run a scenario and write results.csv, summary.json, run.ssv, plots",
                        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     r.add_argument("--config", help="scenario TOML file (fields as the options below; [parameters] table "
@@ -340,6 +398,8 @@ def main(argv: list[str] | None = None) -> int:
             return 0
         if args.command == "stability":
             return stability(args)
+        if args.command == "map":
+            return stability_map(args)
         return run(args)
     except UserError as exc:
         print(f"caravan-cosim: error: {exc}", file=sys.stderr)

@@ -1,0 +1,165 @@
+"""Stability map: the critical speed over a grid of two parameters, from the eigenvalues.
+
+    caravan-cosim map --x caravan.hitch_to_cog=2.9:3.4:11 --y caravan.yaw_inertia=539:2156:11 --out DIR
+
+Each grid point is the linearised combination's critical speed (the speed
+where a lateral mode's real part crosses zero, analysis.linear), or "stable
+up to" the top of the searched range. `DIR/map.csv` gets one line per point
+as soon as it is computed, so a run that is interrupted and started again
+with the same `--out` and grid skips what it has and ends with the same
+table; `DIR/map.png` is the contour plot with the 80 and 100 km/h lines:
+a loading guide to read at a glance.
+"""
+from __future__ import annotations
+
+import csv
+import math
+import os
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Mapping, Sequence
+
+import numpy as np
+
+from analysis import linear as ln
+from vehicle_physics.parameters import ParameterError
+
+V_RANGE = (5.0, 80.0)
+COLUMNS = ("x", "y", "critical_speed", "kind", "frequency_hz", "stable_up_to")
+
+
+@dataclass(frozen=True)
+class Axis:
+    parameter: str
+    values: tuple
+
+    @classmethod
+    def parse(cls, spec: str) -> "Axis":
+        """'component.parameter=start:stop:count' (count >= 2, evenly spaced)."""
+        name, sep, rng = spec.partition("=")
+        parts = rng.split(":")
+        if not sep or "." not in name or len(parts) != 3:
+            raise ParameterError(f"grid axis {spec!r}: expected component.parameter=start:stop:count")
+        try:
+            start, stop, count = float(parts[0]), float(parts[1]), int(parts[2])
+        except ValueError:
+            raise ParameterError(f"grid axis {spec!r}: start and stop must be numbers and count an integer") from None
+        if count < 2 or not (math.isfinite(start) and math.isfinite(stop)) or start == stop:
+            raise ParameterError(f"grid axis {spec!r}: needs two different finite ends and count >= 2")
+        return cls(name.strip(), tuple(float(v) for v in np.linspace(start, stop, count)))
+
+
+def point_critical_speed(args: tuple) -> dict:
+    """One grid point (a worker's unit of work)."""
+    base, xname, x, yname, y = args
+    over = dict(base)
+    over[xname], over[yname] = x, y
+    r = ln.critical_speed(lambda v: ln.combination(v, over), *V_RANGE, n_scan=16)
+    return {"x": x, "y": y, "critical_speed": r["critical_speed"], "kind": r["kind"],
+            "frequency_hz": r["frequency_hz"], "stable_up_to": r["stable_up_to"]}
+
+
+def _key(x: float, y: float) -> tuple:
+    return (round(x, 9), round(y, 9))
+
+
+def _read_done(path: Path, header: list[str]) -> dict:
+    if not path.exists():
+        return {}
+    with path.open(newline="") as fh:
+        rows = list(csv.reader(fh))
+    if not rows or rows[0] != header:
+        raise ParameterError(f"{path} holds another map (its header differs): choose another --out")
+    done = {}
+    for row in rows[1:]:
+        if len(row) != len(COLUMNS):
+            continue    # a line cut short by an interruption: computed again
+        rec = dict(zip(COLUMNS, row))
+        conv = {k: (None if rec[k] in ("", "None") else float(rec[k]))
+                for k in ("x", "y", "critical_speed", "frequency_hz", "stable_up_to")}
+        conv["kind"] = rec["kind"] or None
+        done[_key(conv["x"], conv["y"])] = conv
+    return done
+
+
+def run_map(x: Axis, y: Axis, base: Mapping[str, Any], out_dir: Path, jobs: int = 2,
+            progress: Callable[[int, int], None] | None = None, compute=point_critical_speed) -> list[dict]:
+    """Every grid point, skipping those `out_dir/map.csv` already holds; returns all, x fastest."""
+    if x.parameter == y.parameter:
+        raise ParameterError(f"--x and --y both name {x.parameter}")
+    if float(base.get("towball.stabiliser_moment", 0.0)) > 0.0:
+        raise ParameterError("parameter 'stabiliser_moment' must be 0 for a map: a friction moment has no "
+                             "eigenvalues")
+    for xv in (x.values[0], x.values[-1]):          # every corner must be a valid combination
+        for yv in (y.values[0], y.values[-1]):
+            ln.combination(20.0, {**base, x.parameter: xv, y.parameter: yv})
+    out_dir.mkdir(parents=True, exist_ok=True)
+    path = out_dir / "map.csv"
+    header = list(COLUMNS)
+    meta = out_dir / "map.grid"
+    grid_text = f"x {x.parameter} {list(x.values)}\ny {y.parameter} {list(y.values)}\nbase {sorted(base.items())}\n"
+    if meta.exists() and meta.read_text() != grid_text:
+        raise ParameterError(f"{out_dir} holds a map of another grid or base (map.grid): choose another --out")
+    meta.write_text(grid_text)
+    done = _read_done(path, header)
+    todo = [(dict(base), x.parameter, xv, y.parameter, yv) for yv in y.values for xv in x.values
+            if _key(xv, yv) not in done]
+    new_file = not path.exists()
+    with path.open("a", newline="") as fh:
+        w = csv.writer(fh)
+        if new_file:
+            w.writerow(header)
+            fh.flush()
+        results = iter(()) if not todo else (
+            map(compute, todo) if jobs <= 1 else ProcessPoolExecutor(max_workers=jobs).map(compute, todo))
+        n_total, n = len(x.values) * len(y.values), len(done)
+        for r in results:
+            w.writerow([r[c] if r[c] is not None else "" for c in COLUMNS])
+            fh.flush()
+            done[_key(r["x"], r["y"])] = r
+            n += 1
+            if progress:
+                progress(n, n_total)
+    return [done[_key(xv, yv)] for yv in y.values for xv in x.values]
+
+
+def parameter_value(name: str, base: Mapping[str, Any]) -> float | None:
+    """The value `component.parameter` has in the combination `base` describes (for the plot's marker)."""
+    if name in base:
+        return float(base[name])
+    m = ln.combination(20.0, base)
+    record = {"car": m.car.p, "caravan": m.caravan.p, "towball": m.link, "driver": m.driver}.get(name.split(".")[0])
+    value = getattr(record, name.split(".", 1)[1], None)
+    return float(value) if isinstance(value, (int, float)) else None
+
+
+def plot_map(path: Path, x: Axis, y: Axis, rows: Sequence[dict], title: str = "",
+             mark: tuple | None = None) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    z = np.array([[V_RANGE[1] if r["critical_speed"] is None else r["critical_speed"]
+                   for r in rows[j * len(x.values):(j + 1) * len(x.values)]] for j in range(len(y.values))])
+    fig, ax = plt.subplots(figsize=(7, 5))
+    levels = np.linspace(min(10.0, float(z.min())), V_RANGE[1], 15)
+    cs = ax.contourf(x.values, y.values, z, levels=levels, cmap="RdYlGn")
+    fig.colorbar(cs, ax=ax, label=f"critical speed [m/s] ({V_RANGE[1]:g} = stable up to {V_RANGE[1]:g})")
+    for v, label in ((80 / 3.6, "80 km/h"), (100 / 3.6, "100 km/h")):
+        if z.min() < v < z.max():
+            c = ax.contour(x.values, y.values, z, levels=[v], colors="k", linewidths=1.5)
+            ax.clabel(c, fmt={v: label}, fontsize=8)
+    if mark is not None and None not in mark:
+        ax.plot(*mark, "k*", ms=10, label="the combination without the map's changes")
+        ax.legend(fontsize=7, loc="lower left")
+    ax.set_xlabel(x.parameter)
+    ax.set_ylabel(y.parameter)
+    ax.set_title(title or "critical speed of the car-caravan combination (eigenvalues)", fontsize=9)
+    fig.tight_layout()
+    tmp = path.with_name(path.stem + ".part.png")
+    fig.savefig(tmp, dpi=100)
+    plt.close(fig)
+    os.replace(tmp, path)
+
+
+__all__ = ["Axis", "run_map", "plot_map", "point_critical_speed", "parameter_value"]

@@ -1,0 +1,76 @@
+"""`caravan-cosim map`: critical speed over a parameter grid, resumable, with one-line errors."""
+import csv
+
+import pytest
+
+from analysis import linear as ln
+from analysis.stability_map import Axis, point_critical_speed, run_map
+from master.cli import main
+from vehicle_physics.parameters import ParameterError
+
+X = "caravan.hitch_to_cog=3.2:3.35:2"
+Y = "caravan.yaw_inertia=1078.8:2156:3"
+
+
+def _table(path):
+    with path.open() as fh:
+        return sorted(tuple(r) for r in csv.reader(fh))
+
+
+def test_the_map_agrees_with_the_critical_speed_and_trends_the_right_way(tmp_path):
+    rows = run_map(Axis.parse(X), Axis.parse(Y), {}, tmp_path, jobs=1)
+    assert len(rows) == 6
+    one = rows[5]                                   # a_c 3.35 (no ball load), Iz 2156
+    direct = ln.critical_speed(lambda v: ln.combination(v, {"caravan.hitch_to_cog": 3.35,
+                                                            "caravan.yaw_inertia": 2156.0}), 5.0, 80.0, 16)
+    assert one["critical_speed"] == pytest.approx(direct["critical_speed"], abs=0.02)
+    # less ball load and more yaw inertia both lower the critical speed (thesis tables 6.5, 6.11)
+    v = lambda r: 80.0 if r["critical_speed"] is None else r["critical_speed"]
+    assert v(rows[5]) < v(rows[4]) and v(rows[5]) < v(rows[1])
+
+
+def test_an_interrupted_map_resumes_without_redoing_a_point(tmp_path):
+    calls = []
+
+    def counting(args, stop_after=None):
+        calls.append(args)
+        if stop_after is not None and len(calls) > stop_after:
+            raise KeyboardInterrupt
+        return point_critical_speed(args)
+    with pytest.raises(KeyboardInterrupt):
+        run_map(Axis.parse(X), Axis.parse(Y), {}, tmp_path / "a", jobs=1,
+                compute=lambda a: counting(a, stop_after=2))
+    assert len(calls) == 3                          # two finished and written, the third interrupted
+    calls.clear()
+    run_map(Axis.parse(X), Axis.parse(Y), {}, tmp_path / "a", jobs=1, compute=counting)
+    assert len(calls) == 4                          # only the four not yet written
+    run_map(Axis.parse(X), Axis.parse(Y), {}, tmp_path / "b", jobs=1)
+    assert _table(tmp_path / "a" / "map.csv") == _table(tmp_path / "b" / "map.csv")
+
+
+def test_a_different_grid_in_the_same_folder_is_refused(tmp_path):
+    run_map(Axis.parse(X), Axis.parse("caravan.yaw_inertia=1000:1100:2"), {}, tmp_path, jobs=1)
+    with pytest.raises(ParameterError, match="another grid"):
+        run_map(Axis.parse(X), Axis.parse(Y), {}, tmp_path, jobs=1)
+
+
+def test_map_command_with_two_processes_writes_csv_and_plot(tmp_path, capsys):
+    out = tmp_path / "m"
+    assert main(["map", "--x", X, "--y", "caravan.yaw_inertia=1078.8:2156:2", "--out", str(out), "--quiet"]) == 0
+    assert len(_table(out / "map.csv")) == 5 and (out / "map.png").stat().st_size > 10_000
+    assert "4 points" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["--x", "caravan.yaw_inertia=1:2", "--y", Y], "start:stop:count"),
+    (["--x", "caravan.yaw_inertia=a:2:3", "--y", X], "must be numbers"),
+    (["--x", "caravan.yaw_inertia=500:900:1", "--y", X], "count >= 2"),
+    (["--x", "caravan.yaw_inertia=-5:900:3", "--y", X], "yaw_inertia"),
+    (["--x", "caravan.nonsense=1:2:3", "--y", X], "nonsense"),
+    (["--x", Y, "--y", Y], "both name"),
+    (["--x", X, "--y", Y, "--set", "towball.stabiliser_moment=300"], "stabiliser_moment"),
+])
+def test_bad_grids_are_one_line_exit_2(tmp_path, capsys, args, needle):
+    assert main(["map", "--out", str(tmp_path / "m"), "--quiet", *args]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and needle in err
