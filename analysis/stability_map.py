@@ -15,7 +15,7 @@ from __future__ import annotations
 import csv
 import math
 import os
-from concurrent.futures import ProcessPoolExecutor
+from analysis.parallel import pool as _pool
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
@@ -111,16 +111,15 @@ def run_map(x: Axis, y: Axis, base: Mapping[str, Any], out_dir: Path, jobs: int 
         if new_file:
             w.writerow(header)
             fh.flush()
-        results = iter(()) if not todo else (
-            map(compute, todo) if jobs <= 1 else ProcessPoolExecutor(max_workers=jobs).map(compute, todo))
         n_total, n = len(x.values) * len(y.values), len(done)
-        for r in results:
-            w.writerow([r[c] if r[c] is not None else "" for c in COLUMNS])
-            fh.flush()
-            done[_key(r["x"], r["y"])] = r
-            n += 1
-            if progress:
-                progress(n, n_total)
+        with _pool(jobs, len(todo)) as pool:
+            for r in (pool.map(compute, todo) if pool else map(compute, todo)):
+                w.writerow([r[c] if r[c] is not None else "" for c in COLUMNS])
+                fh.flush()
+                done[_key(r["x"], r["y"])] = r
+                n += 1
+                if progress:
+                    progress(n, n_total)
     return [done[_key(xv, yv)] for yv in y.values for xv in x.values]
 
 

@@ -37,6 +37,7 @@ class Study:
     quantity: str
     how: str
     cases: tuple
+    default_value: float = float("nan")    # the quantity's value in the default caravan
 
 
 @dataclass(frozen=True)
@@ -56,7 +57,7 @@ def load_studies(path: Path = STUDIES_FILE) -> ThesisTables:
             continue
         cases = tuple(Case(float(c["value"]), dict(c["set"]), tuple(float(d) for d in c["damping"]),
                            float(c["zero_damping_speed"])) for c in s["cases"])
-        studies[name] = Study(name, s["table"], s["quantity"], s["how"], cases)
+        studies[name] = Study(name, s["table"], s["quantity"], s["how"], cases, float(s["default_value"]))
     return ThesisTables(tuple(raw["speeds"]), tuple(raw["default_damping"]),
                         float(raw["default_zero_damping_speed"]), studies)
 

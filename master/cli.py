@@ -307,6 +307,42 @@ def stability_map(args: argparse.Namespace) -> int:
     return 0
 
 
+def study(args: argparse.Namespace) -> int:
+    from analysis.study_run import plot_study, run_study, study_names
+    from vehicle_physics.parameters import ParameterError
+
+    if args.list:
+        for name, line in study_names().items():
+            print(f"{name:15s} {line}")
+        return 0
+    if not args.name:
+        raise UserError("name a study (caravan-cosim study --list names them)")
+    if args.jobs < 1:
+        raise UserError("--jobs must be >= 1")
+    ssp = Path(args.ssp) if args.ssp else DEFAULT_BUILD / "CarCaravan.ssp"
+    if args.method == "time" and not ssp.exists():
+        if args.ssp:
+            raise UserError(f"SSP file not found: {ssp}")
+        print(f"building FMUs and SSP into {DEFAULT_BUILD} ...", file=sys.stderr)
+        build(DEFAULT_BUILD, quiet=True)
+    out = Path(args.out or f"out/study-{args.name}")
+    t0 = time.perf_counter()
+    try:
+        rows = run_study(args.name, args.method, out, ssp, args.jobs,
+                         progress=_count_bar(not args.quiet and sys.stderr.isatty()))
+    except ParameterError as exc:
+        raise UserError(str(exc)) from None
+    except OSError as exc:
+        raise UserError(f"cannot write the output directory {out}: {exc}") from None
+    plot_study(out / "study.png", args.name, rows)
+    for r in rows:
+        d = f"{float(r['damping']):.3f}" if r["damping"] else "  -  "
+        th = r["thesis_damping"] or r["thesis_note"]
+        print(f"{r['series']:>22s} {float(r['value']):9g} {float(r['speed']):5g} m/s  D {d}   thesis {th}")
+    print(f"wrote {out / 'study.csv'} and study.png ({time.perf_counter() - t0:.1f} s)")
+    return 0
+
+
 def _count_bar(enabled: bool):
     if not enabled:
         return None
@@ -349,6 +385,16 @@ def make_parser() -> argparse.ArgumentParser:
     mp.add_argument("--out", default="out/map", help="output directory (default out/map); an earlier run of the "
                                                      "same grid there is resumed")
     mp.add_argument("--quiet", action="store_true", help="no progress bar")
+    sd = sub.add_parser("study", help="one of the thesis' studies, case by case beside the thesis' numbers: "
+                                      "DIR/study.csv (resumable) and study.png")
+    sd.add_argument("name", nargs="?", help="the study (see --list)")
+    sd.add_argument("--list", action="store_true", help="name every study with one line each")
+    sd.add_argument("--method", choices=["time", "eigen"], default="time",
+                    help="time: co-simulated impulses (as the thesis); eigen: the linearised model (fast)")
+    sd.add_argument("--jobs", type=int, default=2, help="runs in this many processes (default 2)")
+    sd.add_argument("--ssp", help="the .ssp for --method time (default: build/CarCaravan.ssp, built if missing)")
+    sd.add_argument("--out", help="output directory (default out/study-NAME); an earlier run there is resumed")
+    sd.add_argument("--quiet", action="store_true", help="no progress bar")
     r = sub.add_parser("run", help="run a scenario and write results.csv, summary.json, run.ssv, plots",
                        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     r.add_argument("--config", help="scenario TOML file (fields as the options below; [parameters] table "
@@ -400,6 +446,8 @@ def main(argv: list[str] | None = None) -> int:
             return stability(args)
         if args.command == "map":
             return stability_map(args)
+        if args.command == "study":
+            return study(args)
         return run(args)
     except UserError as exc:
         print(f"caravan-cosim: error: {exc}", file=sys.stderr)

@@ -1,0 +1,216 @@
+"""`caravan-cosim study NAME`: one of the thesis' studies, run case by case, beside the thesis' numbers.
+
+Each row of `study.csv` is one case at one speed: the study's value, the
+speed, our damping D and articulation frequency (method `time`: the
+co-simulated impulse, as the thesis; method `eigen`: the thesis' D of the
+linearised model's response), the damping ratio and frequency of the least
+stable lateral mode (eigenvalues, both methods; none with a friction
+stabiliser), the thesis' D (or its description, chapter 7) and the
+difference. Rows are written as they finish, so an interrupted study
+started again with the same `--out` redoes none of them and ends with the
+same table. `study.png` draws ours against the thesis, one curve per value.
+"""
+from __future__ import annotations
+
+import csv
+import math
+import os
+import tomllib
+from analysis.parallel import pool as _pool
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Sequence
+
+from analysis import linear as ln
+from analysis.studies import load_studies
+from vehicle_physics.parameters import ParameterError
+
+STABILISER_FILE = Path(__file__).resolve().parent / "data" / "thesis_stabiliser.toml"
+METHODS = ("time", "eigen")
+COLUMNS = ("study", "series", "value", "speed", "damping", "frequency_hz", "eigen_damping", "eigen_frequency_hz",
+           "thesis_damping", "difference", "thesis_note", "note")
+
+
+@dataclass(frozen=True)
+class Task:
+    """One case at one speed: the unit of work."""
+    study: str
+    series: str
+    value: float
+    speed: float
+    overrides: tuple            # ((name, value), ...) so the task is hashable and picklable
+    thesis_damping: float | None
+    thesis_note: str = ""
+
+    @property
+    def key(self) -> tuple:
+        return (self.series, round(self.value, 9), round(self.speed, 9))
+
+
+def study_names() -> dict[str, str]:
+    """name -> one line saying what it is."""
+    tables = load_studies()
+    out = {n: f"{s.quantity}: {', '.join(f'{c.value:g}' for c in s.cases)} (thesis table {s.table})"
+           for n, s in tables.studies.items()}
+    st = _stabiliser()
+    out["stabiliser"] = f"{st['quantity']}: 0/200/300 at 30 and 40 m/s, 0/300/400/450 with Iz 2156 at 30 m/s ({st['table']})"
+    return out
+
+
+def _stabiliser() -> dict:
+    with open(STABILISER_FILE, "rb") as fh:
+        return tomllib.load(fh)
+
+
+def study_tasks(name: str) -> list[Task]:
+    tables = load_studies()
+    if name == "stabiliser":
+        tasks = []
+        for c in _stabiliser()["cases"]:
+            for v, note in zip(c["speeds"], c["thesis"]):
+                tasks.append(Task(name, c["series"], float(c["value"]), float(v), tuple(sorted(c["set"].items())),
+                                  None, note))
+        return tasks
+    if name not in tables.studies:
+        raise ParameterError(f"unknown study {name!r} (caravan-cosim study --list names them)")
+    st = tables.studies[name]
+    tasks = [Task(name, "default", st.default_value, v, (), d) for v, d in zip(tables.speeds, tables.default_damping)]
+    for c in st.cases:
+        tasks += [Task(name, "case", c.value, v, tuple(sorted(c.overrides.items())), d)
+                  for v, d in zip(tables.speeds, c.thesis_damping)]
+    return tasks
+
+
+def _eigen(over: dict, speed: float) -> tuple[float | None, float | None, str]:
+    if float(over.get("towball.stabiliser_moment", 0.0)) > 0.0:
+        return None, None, "no eigenvalues with a friction stabiliser"
+    md = ln.least_stable_mode(ln.modes(ln.linearise(ln.combination(speed, over))))
+    return md.damping_ratio, md.frequency_hz, ""
+
+
+def run_task(task: Task, method: str, ssp: Path | None) -> dict:
+    """Our numbers for one task (a worker's unit of work)."""
+    over = dict(task.overrides)
+    notes = []
+    if method == "time":
+        from analysis.sweep import run_point
+        p = run_point(ssp, task.speed, "baseline", over)
+        damping, freq = p.damping, p.frequency_hz
+        if damping is None:
+            notes.append(f"run ended early: {p.end_reason}" if not p.completed
+                         else "fewer than three articulation peaks: too well damped to measure")
+    else:
+        lin = ln.linearise(ln.combination(task.speed, over))
+        try:
+            damping = ln.linear_thesis_damping(lin)
+        except ValueError:
+            damping = None
+            notes.append("fewer than three articulation peaks in the linear response")
+        freq = None
+    ez, ef, enote = _eigen(over, task.speed)
+    if enote:
+        notes.append(enote)
+    if method == "eigen":
+        freq = ef
+    thesis = task.thesis_damping
+    diff = None
+    if damping is not None and thesis is not None and not math.isnan(thesis):
+        diff = damping - thesis
+    return {"study": task.study, "series": task.series, "value": task.value, "speed": task.speed,
+            "damping": damping, "frequency_hz": freq, "eigen_damping": ez, "eigen_frequency_hz": ef,
+            "thesis_damping": ("unstable" if thesis is not None and math.isnan(thesis) else thesis),
+            "difference": diff, "thesis_note": task.thesis_note, "note": " ".join("; ".join(notes).split())}
+
+
+def _run_task_args(a):
+    import master.units  # noqa: F401  (pythonfmu's exit clean-up in the worker)
+    return run_task(*a)
+
+
+def _fmt(v) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, float):
+        return repr(v)
+    return str(v)
+
+
+def _done_rows(path: Path) -> dict:
+    if not path.exists():
+        return {}
+    with path.open(newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    done = {}
+    for r in rows:
+        if None in r.values() or set(r) != set(COLUMNS):
+            continue          # a line cut short by an interruption: computed again
+        done[(r["series"], round(float(r["value"]), 9), round(float(r["speed"]), 9))] = r
+    return done
+
+
+def run_study(name: str, method: str, out_dir: Path, ssp: Path | None = None, jobs: int = 2,
+              runner: Callable[[tuple], dict] = _run_task_args,
+              progress: Callable[[int, int], None] | None = None) -> list[dict]:
+    """Every task of the study not yet in out_dir/study.csv; returns the whole table as read back."""
+    if method not in METHODS:
+        raise ParameterError(f"unknown method {method!r} (time or eigen)")
+    tasks = study_tasks(name)
+    if name == "stabiliser" and method == "eigen":
+        raise ParameterError("the stabiliser study needs --method time: a friction moment has no eigenvalues")
+    if method == "time" and (ssp is None or not Path(ssp).exists()):
+        raise ParameterError(f"SSP file not found: {ssp}")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    meta = out_dir / "study.method"
+    if meta.exists() and meta.read_text().strip() != f"{name} {method}":
+        raise ParameterError(f"{out_dir} holds study '{meta.read_text().strip()}': choose another --out")
+    meta.write_text(f"{name} {method}\n")
+    path = out_dir / "study.csv"
+    done = _done_rows(path)
+    todo = [t for t in tasks if t.key not in done]
+    fresh = not path.exists()
+    with path.open("a", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=COLUMNS)
+        if fresh:
+            w.writeheader()
+            fh.flush()
+        args = [(t, method, ssp) for t in todo]
+        n = len(tasks) - len(todo)
+        with _pool(jobs, len(args)) as pool:
+            for r in (pool.map(runner, args) if pool else map(runner, args)):
+                w.writerow({k: _fmt(r[k]) for k in COLUMNS})
+                fh.flush()
+                n += 1
+                if progress:
+                    progress(n, len(tasks))
+    table = _done_rows(path)
+    return [table[t.key] for t in tasks]
+
+
+def plot_study(path: Path, name: str, rows: Sequence[dict]) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    groups: dict = {}
+    for r in rows:
+        groups.setdefault((r["series"], float(r["value"])), []).append(r)
+    for i, ((series, value), rs) in enumerate(groups.items()):
+        vs = [float(r["speed"]) for r in rs]
+        ours = [float(r["damping"]) if r["damping"] else math.nan for r in rs]
+        label = f"{value:g}" + (f" ({series})" if series not in ("case", "default") else "") + \
+            (" (default)" if series == "default" else "")
+        ax.plot(vs, ours, "o-", color=f"C{i}", label=f"ours {label}")
+        th = [float(r["thesis_damping"]) if r["thesis_damping"] not in ("", "unstable") else math.nan for r in rs]
+        if any(not math.isnan(t) for t in th):
+            ax.plot(vs, th, "s--", mfc="none", color=f"C{i}", label=f"thesis {label}")
+    ax.axhline(0.0, color="k", lw=0.6)
+    ax.set_xlabel("speed [m/s]")
+    ax.set_ylabel("articulation damping D [-]")
+    ax.set_title(f"study {name}", fontsize=9)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=6, ncol=2)
+    fig.tight_layout()
+    tmp = path.with_name(path.stem + ".part.png")
+    fig.savefig(tmp, dpi=100)
+    plt.close(fig)
+    os.replace(tmp, path)
