@@ -1,19 +1,60 @@
-"""Worker processes for the studies, sweeps and maps (Python FMUs hold the GIL: processes, not threads)."""
+"""Running many independent cases: in this process, or on a dask cluster (local or remote).
+
+Python FMUs hold the GIL, so parallel cases need processes: `executor`
+yields `imap(fn, items)`, an iterator of `(index, result)` pairs in the
+order the cases finish. With one job (or one case) everything runs here;
+otherwise on a dask `LocalCluster` of `jobs` single-threaded worker
+processes, or on the cluster whose scheduler is at `scheduler` (e.g.
+tcp://host:8786). `fn` must be a module-level function and the items
+picklable.
+"""
 from __future__ import annotations
 
-from concurrent.futures import ProcessPoolExecutor
+import logging
 from contextlib import contextmanager
+from typing import Any, Callable, Iterator, Sequence
+
+
+class SchedulerError(RuntimeError):
+    """The dask scheduler named by the user cannot be reached."""
 
 
 @contextmanager
-def pool(jobs: int, n_tasks: int):
-    """A process pool of `jobs` workers, or None (run in this process) for one job or one task;
-    shut down (workers joined) on the way out, also when the caller is interrupted."""
-    if jobs <= 1 or n_tasks <= 1:
-        yield None
+def executor(jobs: int = 1, n_tasks: int = 2, scheduler: str | None = None):
+    if scheduler is None and (jobs <= 1 or n_tasks <= 1):
+        yield _serial
         return
-    ex = ProcessPoolExecutor(max_workers=min(jobs, n_tasks))
+    from dask.distributed import Client, LocalCluster
+    cluster = None
+    if scheduler is not None:
+        try:
+            client = Client(scheduler, timeout="3s")
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise SchedulerError(f"cannot reach the dask scheduler at {scheduler}: "
+                                 f"{' '.join(str(exc).split()) or type(exc).__name__}") from None
+    else:
+        cluster = LocalCluster(n_workers=min(jobs, n_tasks), threads_per_worker=1, processes=True,
+                               dashboard_address=None, silence_logs=logging.ERROR)
+        client = Client(cluster)
     try:
-        yield ex
+        yield lambda fn, items: _on_dask(client, fn, items)
     finally:
-        ex.shutdown(wait=True, cancel_futures=True)
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def _serial(fn: Callable, items: Sequence[Any]) -> Iterator[tuple[int, Any]]:
+    for i, item in enumerate(items):
+        yield i, fn(item)
+
+
+def _on_dask(client, fn: Callable, items: Sequence[Any]) -> Iterator[tuple[int, Any]]:
+    from dask.distributed import as_completed
+    futures = client.map(fn, list(items), pure=False)
+    index = {f.key: i for i, f in enumerate(futures)}
+    try:
+        for f in as_completed(futures):
+            yield index[f.key], f.result()
+    finally:
+        client.cancel(futures)

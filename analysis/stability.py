@@ -72,11 +72,12 @@ def eigen_curve(overrides: Mapping[str, Any], v_lo: float, v_hi: float, n: int =
 
 def run_stability(ssp: Path, speeds: Sequence[float], parameter_set: str = "baseline",
                   parameter_set_values: Mapping[str, Any] | None = None, overrides: Mapping[str, Any] | None = None,
-                  target_g: float | None = None, jobs: int = 2) -> dict:
+                  target_g: float | None = None, jobs: int = 2, scheduler: str | None = None) -> dict:
     overrides = dict(overrides or {})
     eig_over = eigen_overrides(parameter_set_values or {}, overrides)
     check_parameters(eig_over)
-    points = run_sweep(ssp, list(speeds), parameter_set, overrides, jobs=jobs, target_g=target_g)
+    points = run_sweep(ssp, list(speeds), parameter_set, overrides, jobs=jobs, target_g=target_g,
+                       scheduler=scheduler)
     summary = summarise(points)
     notes = []
     for p in points:

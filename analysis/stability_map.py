@@ -15,7 +15,7 @@ from __future__ import annotations
 import csv
 import math
 import os
-from analysis.parallel import pool as _pool
+from analysis.parallel import executor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
@@ -84,7 +84,8 @@ def _read_done(path: Path, header: list[str]) -> dict:
 
 
 def run_map(x: Axis, y: Axis, base: Mapping[str, Any], out_dir: Path, jobs: int = 2,
-            progress: Callable[[int, int], None] | None = None, compute=point_critical_speed) -> list[dict]:
+            progress: Callable[[int, int], None] | None = None, compute=point_critical_speed,
+            scheduler: str | None = None) -> list[dict]:
     """Every grid point, skipping those `out_dir/map.csv` already holds; returns all, x fastest."""
     if x.parameter == y.parameter:
         raise ParameterError(f"--x and --y both name {x.parameter}")
@@ -112,8 +113,8 @@ def run_map(x: Axis, y: Axis, base: Mapping[str, Any], out_dir: Path, jobs: int 
             w.writerow(header)
             fh.flush()
         n_total, n = len(x.values) * len(y.values), len(done)
-        with _pool(jobs, len(todo)) as pool:
-            for r in (pool.map(compute, todo) if pool else map(compute, todo)):
+        with executor(jobs, len(todo), scheduler) as imap:
+            for _, r in imap(compute, todo):
                 w.writerow([r[c] if r[c] is not None else "" for c in COLUMNS])
                 fh.flush()
                 done[_key(r["x"], r["y"])] = r

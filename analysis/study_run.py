@@ -16,7 +16,7 @@ import csv
 import math
 import os
 import tomllib
-from analysis.parallel import pool as _pool
+from analysis.parallel import executor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Sequence
@@ -150,7 +150,7 @@ def _done_rows(path: Path) -> dict:
 
 def run_study(name: str, method: str, out_dir: Path, ssp: Path | None = None, jobs: int = 2,
               runner: Callable[[tuple], dict] = _run_task_args,
-              progress: Callable[[int, int], None] | None = None) -> list[dict]:
+              progress: Callable[[int, int], None] | None = None, scheduler: str | None = None) -> list[dict]:
     """Every task of the study not yet in out_dir/study.csv; returns the whole table as read back."""
     if method not in METHODS:
         raise ParameterError(f"unknown method {method!r} (time or eigen)")
@@ -175,8 +175,8 @@ def run_study(name: str, method: str, out_dir: Path, ssp: Path | None = None, jo
             fh.flush()
         args = [(t, method, ssp) for t in todo]
         n = len(tasks) - len(todo)
-        with _pool(jobs, len(args)) as pool:
-            for r in (pool.map(runner, args) if pool else map(runner, args)):
+        with executor(jobs, len(args), scheduler) as imap:
+            for _, r in imap(runner, args):
                 w.writerow({k: _fmt(r[k]) for k in COLUMNS})
                 fh.flush()
                 n += 1

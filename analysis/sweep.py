@@ -83,15 +83,18 @@ def articulation_frequency(t: np.ndarray, y: np.ndarray) -> float | None:
 
 
 def run_sweep(ssp: Path, speeds, parameter_set: str = "baseline", overrides: dict | None = None,
-              amplitude_deg: float = 60.0, jobs: int = 1, target_g: float | None = None) -> list[SweepPoint]:
-    """run_point for each speed; with jobs > 1 in separate processes (a dask cluster can map the same).
-    With target_g the impulse is sized per speed for that peak caravan lateral acceleration."""
+              amplitude_deg: float = 60.0, jobs: int = 1, target_g: float | None = None,
+              scheduler: str | None = None) -> list[SweepPoint]:
+    """run_point for each speed, in speed order; with jobs > 1 or a scheduler on a dask cluster
+    (analysis.parallel). With target_g the impulse is sized per speed for that peak caravan
+    lateral acceleration."""
+    from analysis.parallel import executor
     args = [(ssp, v, parameter_set, overrides, amplitude_deg, target_g) for v in speeds]
-    if jobs <= 1:
-        return [_run_point_args(a) for a in args]
-    from concurrent.futures import ProcessPoolExecutor
-    with ProcessPoolExecutor(max_workers=jobs) as pool:
-        return list(pool.map(_run_point_args, args))
+    out: list = [None] * len(args)
+    with executor(jobs, len(args), scheduler) as imap:
+        for i, point in imap(_run_point_args, args):
+            out[i] = point
+    return out
 
 
 def _run_point_args(a):

@@ -233,6 +233,7 @@ def _speed_list(text: str) -> list[float]:
 
 
 def stability(args: argparse.Namespace) -> int:
+    from analysis.parallel import SchedulerError
     from analysis.stability import describe, eigen_overrides, run_stability, write_stability
     from vehicle_physics.parameters import ParameterError
     from .ssp_system import SspError, parameter_sets
@@ -258,8 +259,8 @@ def stability(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     try:
         result = run_stability(ssp, speeds, args.parameter_set, sets[args.parameter_set], overrides,
-                               args.target_g, args.jobs)
-    except ParameterError as exc:
+                               args.target_g, args.jobs, args.scheduler)
+    except (ParameterError, SchedulerError) as exc:
         raise UserError(str(exc)) from None
     changes = ", ".join(f"{k}={v}" for k, v in overrides.items())
     title = f"stability, parameter set {args.parameter_set}" + (f", {changes}" if changes else "")
@@ -274,6 +275,7 @@ def stability(args: argparse.Namespace) -> int:
 
 
 def stability_map(args: argparse.Namespace) -> int:
+    from analysis.parallel import SchedulerError
     from analysis.stability import eigen_overrides
     from analysis.stability_map import Axis, parameter_value, plot_map, run_map
     from vehicle_physics.parameters import ParameterError
@@ -292,8 +294,9 @@ def stability_map(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     try:
         x, y = Axis.parse(args.x), Axis.parse(args.y)
-        rows = run_map(x, y, base, out, args.jobs, progress=_count_bar(not args.quiet and sys.stderr.isatty()))
-    except ParameterError as exc:
+        rows = run_map(x, y, base, out, args.jobs, progress=_count_bar(not args.quiet and sys.stderr.isatty()),
+                       scheduler=args.scheduler)
+    except (ParameterError, SchedulerError) as exc:
         raise UserError(str(exc)) from None
     except OSError as exc:
         raise UserError(f"cannot write the output directory {out}: {exc}") from None
@@ -308,6 +311,7 @@ def stability_map(args: argparse.Namespace) -> int:
 
 
 def study(args: argparse.Namespace) -> int:
+    from analysis.parallel import SchedulerError
     from analysis.study_run import plot_study, run_study, study_names
     from vehicle_physics.parameters import ParameterError
 
@@ -329,8 +333,8 @@ def study(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     try:
         rows = run_study(args.name, args.method, out, ssp, args.jobs,
-                         progress=_count_bar(not args.quiet and sys.stderr.isatty()))
-    except ParameterError as exc:
+                         progress=_count_bar(not args.quiet and sys.stderr.isatty()), scheduler=args.scheduler)
+    except (ParameterError, SchedulerError) as exc:
         raise UserError(str(exc)) from None
     except OSError as exc:
         raise UserError(f"cannot write the output directory {out}: {exc}") from None
@@ -370,9 +374,11 @@ def make_parser() -> argparse.ArgumentParser:
                     help="change any FMU parameter, e.g. caravan.yaw_inertia=2156 (repeatable)")
     st.add_argument("--target-g", type=float, help="size the impulse per speed for this peak caravan lateral "
                                                    "acceleration [g] (the thesis aimed at 0.4); default 60 deg")
-    st.add_argument("--jobs", type=int, default=2, help="speeds run in this many processes (default 2)")
+    st.add_argument("--jobs", type=int, default=2, help="speeds run on a local dask cluster of this many "
+                                                        "worker processes (default 2; 1: in this process)")
     st.add_argument("--ssp", help="the .ssp to run (default: build/CarCaravan.ssp, built if missing)")
     st.add_argument("--out", default="out/stability", help="output directory (default out/stability)")
+    st.add_argument("--scheduler", help="address of a running dask scheduler (e.g. tcp://host:8786); default: a local cluster of --jobs workers")
     mp = sub.add_parser("map", help="critical speed (eigenvalues) over a grid of two parameters: "
                                     "DIR/map.csv (one line per point, resumable) and map.png")
     mp.add_argument("--x", required=True, metavar="COMPONENT.PARAMETER=START:STOP:COUNT",
@@ -381,20 +387,24 @@ def make_parser() -> argparse.ArgumentParser:
                     help="second axis, e.g. caravan.yaw_inertia=539:2156:11")
     mp.add_argument("--parameter-set", default="baseline", help="parameter set the grid is about (default baseline)")
     mp.add_argument("--set", action="append", metavar="COMPONENT.PARAMETER=VALUE", help="further changes (repeatable)")
-    mp.add_argument("--jobs", type=int, default=2, help="points computed in this many processes (default 2)")
+    mp.add_argument("--jobs", type=int, default=2, help="points computed on a local dask cluster of this many "
+                                                        "worker processes (default 2; 1: in this process)")
     mp.add_argument("--out", default="out/map", help="output directory (default out/map); an earlier run of the "
                                                      "same grid there is resumed")
     mp.add_argument("--quiet", action="store_true", help="no progress bar")
+    mp.add_argument("--scheduler", help="address of a running dask scheduler (e.g. tcp://host:8786); default: a local cluster of --jobs workers")
     sd = sub.add_parser("study", help="one of the thesis' studies, case by case beside the thesis' numbers: "
                                       "DIR/study.csv (resumable) and study.png")
     sd.add_argument("name", nargs="?", help="the study (see --list)")
     sd.add_argument("--list", action="store_true", help="name every study with one line each")
     sd.add_argument("--method", choices=["time", "eigen"], default="time",
                     help="time: co-simulated impulses (as the thesis); eigen: the linearised model (fast)")
-    sd.add_argument("--jobs", type=int, default=2, help="runs in this many processes (default 2)")
+    sd.add_argument("--jobs", type=int, default=2, help="runs on a local dask cluster of this many worker "
+                                                        "processes (default 2; 1: in this process)")
     sd.add_argument("--ssp", help="the .ssp for --method time (default: build/CarCaravan.ssp, built if missing)")
     sd.add_argument("--out", help="output directory (default out/study-NAME); an earlier run there is resumed")
     sd.add_argument("--quiet", action="store_true", help="no progress bar")
+    sd.add_argument("--scheduler", help="address of a running dask scheduler (e.g. tcp://host:8786); default: a local cluster of --jobs workers")
     r = sub.add_parser("run", help="run a scenario and write results.csv, summary.json, run.ssv, plots",
                        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     r.add_argument("--config", help="scenario TOML file (fields as the options below; [parameters] table "

@@ -94,3 +94,23 @@ def test_bad_study_requests_are_one_line_exit_2(tmp_path, capsys, args, needle):
     assert main(args + ["--out", str(tmp_path / "s"), "--quiet"]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and needle in err
+
+
+def test_a_two_worker_dask_cluster_runs_a_study_with_the_same_table(tmp_path):
+    key = lambda r: (r["series"], r["value"], r["speed"])
+    run_study("damping-rate", "eigen", tmp_path / "dask", jobs=2)          # LocalCluster, 2 workers
+    run_study("damping-rate", "eigen", tmp_path / "here", jobs=1)
+    assert sorted(_read(tmp_path / "dask" / "study.csv"), key=key) == \
+        sorted(_read(tmp_path / "here" / "study.csv"), key=key)
+
+
+@pytest.mark.parametrize("command", [["study", "damping-rate", "--method", "eigen"],
+                                     ["map", "--x", "caravan.yaw_inertia=1000:1100:2",
+                                      "--y", "caravan.hitch_to_cog=3.1:3.2:2"],
+                                     ["stability", "--speeds", "20,25"]])
+def test_an_unreachable_scheduler_is_one_line_and_exit_2(build_dir, tmp_path, capsys, command):
+    extra = ["--ssp", str(build_dir / "CarCaravan.ssp")] if command[0] == "stability" else ["--quiet"]
+    rc = main(command + ["--scheduler", "tcp://127.0.0.1:9", "--out", str(tmp_path / "o")] + extra)
+    assert rc == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "cannot reach the dask scheduler at tcp://127.0.0.1:9" in err
