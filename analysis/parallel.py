@@ -34,7 +34,7 @@ def executor(jobs: int = 1, n_tasks: int = 2, scheduler: str | None = None):
                                  f"{' '.join(str(exc).split()) or type(exc).__name__}") from None
     else:
         cluster = LocalCluster(n_workers=min(jobs, n_tasks), threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=logging.ERROR)
+                               dashboard_address=":0", silence_logs=logging.ERROR)
         client = Client(cluster)
     try:
         yield lambda fn, items: _on_dask(client, fn, items)

@@ -15,6 +15,7 @@ from __future__ import annotations
 import csv
 import math
 import os
+from analysis.fingerprint import model_fingerprint
 from analysis.parallel import executor
 from dataclasses import dataclass
 from pathlib import Path
@@ -99,9 +100,11 @@ def run_map(x: Axis, y: Axis, base: Mapping[str, Any], out_dir: Path, jobs: int 
     path = out_dir / "map.csv"
     header = list(COLUMNS)
     meta = out_dir / "map.grid"
-    grid_text = f"x {x.parameter} {list(x.values)}\ny {y.parameter} {list(y.values)}\nbase {sorted(base.items())}\n"
+    grid_text = (f"x {x.parameter} {list(x.values)}\ny {y.parameter} {list(y.values)}\nbase {sorted(base.items())}\n"
+                 f"model {model_fingerprint()}\n")
     if meta.exists() and meta.read_text() != grid_text:
-        raise ParameterError(f"{out_dir} holds a map of another grid or base (map.grid): choose another --out")
+        raise ParameterError(f"{out_dir} holds a map of another grid, base or model version (map.grid): "
+                             "choose another --out (or remove it)")
     meta.write_text(grid_text)
     done = _read_done(path, header)
     todo = [(dict(base), x.parameter, xv, y.parameter, yv) for yv in y.values for xv in x.values

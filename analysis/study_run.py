@@ -16,6 +16,7 @@ import csv
 import math
 import os
 import tomllib
+from analysis.fingerprint import model_fingerprint
 from analysis.parallel import executor
 from dataclasses import dataclass
 from pathlib import Path
@@ -47,6 +48,25 @@ class Task:
         return (self.series, round(self.value, 9), round(self.speed, 9))
 
 
+# §6.4: the thesis' preliminary runs with a 90 deg impulse (its mph at 2.25 mph per m/s)
+SECTION_6_4 = {
+    "car-alone": {
+        "line": "car alone against car + caravan, 90 deg impulse at 50 and 70 mph (thesis §6.4, figs 6.3-6.4)",
+        "cases": [("car alone", 0.0, "CarAlone"), ("car + caravan", 1.0, "CarCaravan")],
+        "speeds": (22.22, 31.11),
+        "thesis": {("CarAlone", 22.22): "car yaw heavily damped; smaller heading change than with the caravan",
+                   ("CarAlone", 31.11): "car yaw heavily damped; smaller heading change than with the caravan",
+                   ("CarCaravan", 22.22): "car yaw underdamped; articulation D = 0.23",
+                   ("CarCaravan", 31.11): "car yaw underdamped but decaying; articulation D = 0.14"}},
+    "rollover": {
+        "line": "90 deg impulse at 80 and 85 mph: wheel lift and roll-over (thesis §6.4, figs 6.11-6.13)",
+        "cases": [("caravan", 90.0, "CarCaravan")],
+        "speeds": (35.56, 37.78),
+        "thesis": {("CarCaravan", 35.56): "caravan wheel loads swing almost to zero",
+                   ("CarCaravan", 37.78): "the caravan rolls over: 18 deg of roll in under 0.5 s"}},
+}
+
+
 def study_names() -> dict[str, str]:
     """name -> one line saying what it is."""
     tables = load_studies()
@@ -54,6 +74,7 @@ def study_names() -> dict[str, str]:
            for n, s in tables.studies.items()}
     st = _stabiliser()
     out["stabiliser"] = f"{st['quantity']}: 0/200/300 at 30 and 40 m/s, 0/300/400/450 with Iz 2156 at 30 m/s ({st['table']})"
+    out.update({n: d["line"] for n, d in SECTION_6_4.items()})
     return out
 
 
@@ -64,6 +85,10 @@ def _stabiliser() -> dict:
 
 def study_tasks(name: str) -> list[Task]:
     tables = load_studies()
+    if name in SECTION_6_4:
+        d = SECTION_6_4[name]
+        return [Task(name, series, value, v, (("system", system),), None, d["thesis"][(system, v)])
+                for series, value, system in d["cases"] for v in d["speeds"]]
     if name == "stabiliser":
         tasks = []
         for c in _stabiliser()["cases"]:
@@ -88,8 +113,53 @@ def _eigen(over: dict, speed: float) -> tuple[float | None, float | None, str]:
     return md.damping_ratio, md.frequency_hz, ""
 
 
+def _section_6_4(task: Task, ssp: Path) -> dict:
+    """A 90 deg impulse run of §6.4: damping of the articulation (or the car's yaw rate when alone),
+    the car's heading change, the caravan's least tyre load and largest roll, and how it ended."""
+    import numpy as np
+    from analysis.damping import thesis_damping
+    from analysis.sweep import articulation_frequency
+    from master.algorithms import AlgorithmSettings, run_cosimulation
+    from master.scenarios import Scenario, scenario_parameters
+    from master.ssp_system import load_ssp
+    system = dict(task.overrides)["system"]
+    sc = Scenario(name="impulse", speed=task.speed, amplitude_deg=90.0, stop_time=10.0, system=system)
+    params = scenario_parameters(sc)
+    path = Path(ssp)
+    if system == "CarAlone":
+        params = {k: v for k, v in params.items() if k.split(".")[0] in ("car", "driver")}
+        path = path.with_name("CarAlone.ssp")
+    rec = ["car.yaw", "car.yaw_rate"] + ([] if system == "CarAlone" else
+                                         ["towball.articulation_angle", "caravan.roll", "caravan.tyre_load_1",
+                                          "caravan.tyre_load_2"])
+    loaded = load_ssp(path, "baseline", params)
+    try:
+        r = run_cosimulation(loaded.system, AlgorithmSettings("fixed", step=5e-3), 0.0, 10.0, 0.01, rec)
+    finally:
+        loaded.system.close()
+    keep = r.time >= sc.start_time
+    signal = r["car.yaw_rate"] if system == "CarAlone" else r["towball.articulation_angle"]
+    try:
+        damping = thesis_damping(r.time[keep], signal[keep]) if r.completed else None
+    except ValueError:
+        damping = None
+    notes = [f"car heading change {np.degrees(r['car.yaw'][-1]):.1f} deg" if r.completed else ""]
+    if system != "CarAlone":
+        load = np.minimum(r["caravan.tyre_load_1"], r["caravan.tyre_load_2"])
+        notes.append(f"least caravan tyre load {np.min(load):.0f} N, largest roll "
+                     f"{np.degrees(np.max(np.abs(r['caravan.roll']))):.1f} deg")
+    if damping is None:
+        notes.append("damping: too well damped to measure" if r.completed else f"ended early: {r.end_reason}")
+    return {"study": task.study, "series": task.series, "value": task.value, "speed": task.speed,
+            "damping": damping, "frequency_hz": articulation_frequency(r.time[keep], signal[keep]),
+            "eigen_damping": None, "eigen_frequency_hz": None, "thesis_damping": None, "difference": None,
+            "thesis_note": task.thesis_note, "note": " ".join("; ".join(n for n in notes if n).split())}
+
+
 def run_task(task: Task, method: str, ssp: Path | None) -> dict:
     """Our numbers for one task (a worker's unit of work)."""
+    if task.study in SECTION_6_4:
+        return _section_6_4(task, ssp)
     over = dict(task.overrides)
     notes = []
     if method == "time":
@@ -157,13 +227,18 @@ def run_study(name: str, method: str, out_dir: Path, ssp: Path | None = None, jo
     tasks = study_tasks(name)
     if name == "stabiliser" and method == "eigen":
         raise ParameterError("the stabiliser study needs --method time: a friction moment has no eigenvalues")
+    if name in SECTION_6_4 and method == "eigen":
+        raise ParameterError(f"the {name} study needs --method time: it reports a large, nonlinear run")
     if method == "time" and (ssp is None or not Path(ssp).exists()):
         raise ParameterError(f"SSP file not found: {ssp}")
     out_dir.mkdir(parents=True, exist_ok=True)
     meta = out_dir / "study.method"
-    if meta.exists() and meta.read_text().strip() != f"{name} {method}":
-        raise ParameterError(f"{out_dir} holds study '{meta.read_text().strip()}': choose another --out")
-    meta.write_text(f"{name} {method}\n")
+    stamp = f"{name} {method} model {model_fingerprint()}"
+    if meta.exists() and meta.read_text().strip() != stamp:
+        held = meta.read_text().strip()
+        what = "of another model version" if held.split(" model ")[0] == f"{name} {method}" else f"'{held}'"
+        raise ParameterError(f"{out_dir} holds study results {what}: choose another --out (or remove it)")
+    meta.write_text(stamp + "\n")
     path = out_dir / "study.csv"
     done = _done_rows(path)
     todo = [t for t in tasks if t.key not in done]

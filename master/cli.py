@@ -347,6 +347,39 @@ def study(args: argparse.Namespace) -> int:
     return 0
 
 
+def report(args: argparse.Namespace) -> int:
+    from analysis.parallel import SchedulerError
+    from analysis.report import write_report
+    from analysis.study_run import study_names
+    from vehicle_physics.parameters import ParameterError
+
+    names = study_names()
+    unknown = [n for n in (args.only or []) if n not in names]
+    if unknown:
+        raise UserError(f"unknown study {unknown[0]!r} (caravan-cosim study --list names them)")
+    if args.jobs < 1:
+        raise UserError("--jobs must be >= 1")
+    ssp = Path(args.ssp) if args.ssp else DEFAULT_BUILD / "CarCaravan.ssp"
+    needs_time = args.method == "time" or bool({"stabiliser", "car-alone", "rollover"} & set(args.only or names))
+    if needs_time and not ssp.exists():
+        if args.ssp:
+            raise UserError(f"SSP file not found: {ssp}")
+        print(f"building FMUs and SSP into {DEFAULT_BUILD} ...", file=sys.stderr)
+        build(DEFAULT_BUILD, quiet=True)
+    t0 = time.perf_counter()
+    try:
+        path = write_report(Path(args.out), args.method, ssp, args.jobs, args.only, args.scheduler)
+    except (ParameterError, SchedulerError) as exc:
+        raise UserError(str(exc)) from None
+    except OSError as exc:
+        raise UserError(f"cannot write the output directory {args.out}: {exc}") from None
+    score_line = next((ln for ln in path.read_text().splitlines() if ln.startswith("**Score")), "")
+    if score_line:
+        print(score_line.strip("*"))
+    print(f"wrote {path} ({time.perf_counter() - t0:.1f} s)")
+    return 0
+
+
 def _count_bar(enabled: bool):
     if not enabled:
         return None
@@ -405,6 +438,16 @@ def make_parser() -> argparse.ArgumentParser:
     sd.add_argument("--out", help="output directory (default out/study-NAME); an earlier run there is resumed")
     sd.add_argument("--quiet", action="store_true", help="no progress bar")
     sd.add_argument("--scheduler", help="address of a running dask scheduler (e.g. tcp://host:8786); default: a local cluster of --jobs workers")
+    rp = sub.add_parser("report", help="rerun every thesis study and write the validation report "
+                                       "(DIR/report.md, a plot per study, the score)")
+    rp.add_argument("--method", choices=["time", "eigen"], default="time",
+                    help="time (the thesis' co-simulated impulse, default) or eigen (the linearised model)")
+    rp.add_argument("--only", nargs="+", metavar="NAME", help="just these studies")
+    rp.add_argument("--jobs", type=int, default=2, help="local dask workers (default 2; 1: in this process)")
+    rp.add_argument("--scheduler", help="address of a running dask scheduler")
+    rp.add_argument("--ssp", help="the .ssp (default: build/CarCaravan.ssp, built if missing)")
+    rp.add_argument("--out", default="docs/validation", help="output directory (default docs/validation); "
+                                                             "studies already there are resumed")
     r = sub.add_parser("run", help="run a scenario and write results.csv, summary.json, run.ssv, plots",
                        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     r.add_argument("--config", help="scenario TOML file (fields as the options below; [parameters] table "
@@ -458,6 +501,8 @@ def main(argv: list[str] | None = None) -> int:
             return stability_map(args)
         if args.command == "study":
             return study(args)
+        if args.command == "report":
+            return report(args)
         return run(args)
     except UserError as exc:
         print(f"caravan-cosim: error: {exc}", file=sys.stderr)

@@ -136,3 +136,25 @@ def test_stabiliser_and_bad_speed_are_refused_with_a_named_parameter():
         ln.combination(0.0)
     with pytest.raises(ParameterError, match="nonsense"):
         ln.combination(20.0, {"caravan.nonsense": 1.0})
+
+
+def test_damping_evaluators_recover_the_classic_models_eigenvalue():
+    """The thesis' amplitude-ratio D and the least-squares fit, applied to the classic model's free
+    decay in its snaking mode (exact state-space solution), return that mode's zeta within 1 %."""
+    from scipy.linalg import expm
+    from analysis.damping import fit_damped_oscillation
+    p = ln.classic_equivalent(ln.linearise(ln.combination(20.0)))
+    a = classic.state_matrix(p.replace(i2=2000.0), 25.0)
+    lam, vec = np.linalg.eig(a)
+    k = int(np.argmax([l.real if l.imag > 0 else -np.inf for l in lam]))
+    zeta = -lam[k].real / abs(lam[k])
+    x0 = np.real(vec[:, k])
+    t = np.arange(0.0, 12.0, 0.005)
+    step = expm(a * 0.005)
+    xs = [x0]
+    for _ in t[1:]:
+        xs.append(step @ xs[-1])
+    theta = np.array(xs)[:, 2]
+    assert 0.05 < zeta < 0.5
+    assert thesis_damping(t, theta) == pytest.approx(zeta, rel=0.01)
+    assert fit_damped_oscillation(t, theta).damping_ratio == pytest.approx(zeta, rel=0.01)

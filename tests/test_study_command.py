@@ -114,3 +114,12 @@ def test_an_unreachable_scheduler_is_one_line_and_exit_2(build_dir, tmp_path, ca
     assert rc == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "cannot reach the dask scheduler at tcp://127.0.0.1:9" in err
+
+
+def test_results_of_another_model_version_are_never_resumed(tmp_path, monkeypatch):
+    import analysis.study_run as sr
+    from vehicle_physics.parameters import ParameterError
+    run_study("damping-rate", "eigen", tmp_path, jobs=1)
+    monkeypatch.setattr(sr, "model_fingerprint", lambda: "0123456789abcdef")
+    with pytest.raises(ParameterError, match="another model version"):
+        run_study("damping-rate", "eigen", tmp_path, jobs=1)

@@ -1,0 +1,52 @@
+"""`caravan-cosim report`: the validation report regenerated from the studies."""
+import re
+
+from master.cli import main
+
+
+def test_report_gathers_the_studies_their_plots_and_the_score(tmp_path, capsys):
+    out = tmp_path / "validation"
+    assert main(["report", "--method", "eigen", "--only", "yaw-inertia", "towball-load", "--jobs", "1",
+                 "--out", str(out)]) == 0
+    text = (out / "report.md").read_text()
+    assert "## yaw-inertia" in text and "## towball-load" in text and "## mass" not in text
+    m = re.search(r"Score: (\d+)/(\d+) entries", text)
+    assert m and int(m.group(2)) == 4 * (2 + 3)                 # 2 + 3 cases, four speeds
+    # the thesis' own numbers stand beside ours: table 6.5 at 15 m/s for 2156 kg m2 is 0.35
+    row = next(ln for ln in text.splitlines() if ln.startswith("| 2156 |"))
+    assert " / 0.35 (" in row and "unstable" in row
+    assert (out / "yaw-inertia.png").stat().st_size > 10_000
+    assert (out / "studies" / "towball-load" / "study.csv").exists()
+    assert "Score:" in capsys.readouterr().out
+    # a second run reuses every study row (resume) and writes the same report
+    assert main(["report", "--method", "eigen", "--only", "yaw-inertia", "towball-load", "--jobs", "1",
+                 "--out", str(out)]) == 0
+    assert (out / "report.md").read_text() == text
+
+
+def test_unknown_study_in_the_report_is_one_line_exit_2(tmp_path, capsys):
+    assert main(["report", "--only", "nonsense", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "nonsense" in err
+
+
+def test_the_report_reruns_a_study_computed_with_another_model(tmp_path, monkeypatch):
+    import analysis.report as rp
+    import analysis.study_run as sr
+    out = tmp_path / "v"
+    assert main(["report", "--method", "eigen", "--only", "damping-rate", "--jobs", "1", "--out", str(out)]) == 0
+    csv_file = out / "studies" / "damping-rate" / "study.csv"
+    import csv
+    with csv_file.open() as fh:
+        rows = list(csv.DictReader(fh))
+    for r in rows:
+        r["damping"] = "9.99"                                           # pretend an old model's numbers
+    with csv_file.open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    for mod in (rp, sr):
+        monkeypatch.setattr(mod, "model_fingerprint", lambda: "fedcba9876543210")
+    assert main(["report", "--method", "eigen", "--only", "damping-rate", "--jobs", "1", "--out", str(out)]) == 0
+    assert "9.99" not in csv_file.read_text()                             # recomputed, not resumed
+    assert "9.99" not in (out / "report.md").read_text()
