@@ -219,6 +219,18 @@ def _first_error(system) -> str:
 
 # ----------------------------------------------------------------------------- entry point
 # ----------------------------------------------------------------------------- stability
+def _parameter_sets(name: str) -> dict:
+    """Every parameter set of the SSP sources, after checking that `name` is one of them."""
+    from .ssp_system import SspError, parameter_sets
+    try:
+        sets = parameter_sets()
+    except SspError as exc:
+        raise UserError(str(exc)) from None
+    if name not in sets:
+        raise UserError(f"unknown parameter set {name!r} (choose from {', '.join(sets)})")
+    return sets
+
+
 def _speed_list(text: str) -> list[float]:
     try:
         speeds = [float(x) for x in text.replace(" ", ",").split(",") if x]
@@ -236,7 +248,6 @@ def stability(args: argparse.Namespace) -> int:
     from analysis.parallel import SchedulerError
     from analysis.stability import describe, eigen_overrides, run_stability, write_stability
     from vehicle_physics.parameters import ParameterError
-    from .ssp_system import SspError, parameter_sets
 
     speeds = _speed_list(args.speeds)
     if args.target_g is not None and not (0.0 < args.target_g < 1.5):
@@ -244,12 +255,7 @@ def stability(args: argparse.Namespace) -> int:
     if args.jobs < 1:
         raise UserError("--jobs must be >= 1")
     overrides = _parse_sets(args.set)
-    try:
-        sets = parameter_sets()
-    except SspError as exc:
-        raise UserError(str(exc)) from None
-    if args.parameter_set not in sets:
-        raise UserError(f"unknown parameter set {args.parameter_set!r} (choose from {', '.join(sets)})")
+    sets = _parameter_sets(args.parameter_set)
     ssp = Path(args.ssp) if args.ssp else DEFAULT_BUILD / "CarCaravan.ssp"
     if not ssp.exists():
         if args.ssp:
@@ -279,16 +285,10 @@ def stability_map(args: argparse.Namespace) -> int:
     from analysis.stability import eigen_overrides
     from analysis.stability_map import Axis, parameter_value, plot_map, run_map
     from vehicle_physics.parameters import ParameterError
-    from .ssp_system import SspError, parameter_sets
 
     if args.jobs < 1:
         raise UserError("--jobs must be >= 1")
-    try:
-        sets = parameter_sets()
-    except SspError as exc:
-        raise UserError(str(exc)) from None
-    if args.parameter_set not in sets:
-        raise UserError(f"unknown parameter set {args.parameter_set!r} (choose from {', '.join(sets)})")
+    sets = _parameter_sets(args.parameter_set)
     base = eigen_overrides(sets[args.parameter_set], _parse_sets(args.set))
     out = Path(args.out)
     t0 = time.perf_counter()

@@ -95,7 +95,7 @@ def test_free_oscillation_conserves_mechanical_energy(baseline):
     assert abs(y[c.ROLL]) > 1e-3                     # still oscillating after 3 s
 
 
-def _kinematics_off(p):
+def kinematics_off_changes(p):
     """Compliance steer, bump steer and camber zeroed; roll 100x stiffer; no pneumatic trail."""
     changes = {"roll_stiffness_front": 100 * p.roll_stiffness_front,
                "roll_stiffness_rear": 100 * p.roll_stiffness_rear, "aligning_moment_scale": 0.0}
@@ -106,7 +106,11 @@ def _kinematics_off(p):
         changes[f"steer_per_side_force_{ax}"] = 0.0
         changes[f"toe_per_longitudinal_force_{ax}"] = 0.0
         changes[f"toe_per_longitudinal_force_{ax}_2"] = 0.0
-    return p.replace(**changes)
+    return changes
+
+
+def _kinematics_off(p):
+    return p.replace(**kinematics_off_changes(p))
 
 
 @pytest.mark.parametrize("speed", [10.0, 20.0])

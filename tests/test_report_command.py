@@ -50,3 +50,17 @@ def test_the_report_reruns_a_study_computed_with_another_model(tmp_path, monkeyp
     assert main(["report", "--method", "eigen", "--only", "damping-rate", "--jobs", "1", "--out", str(out)]) == 0
     assert "9.99" not in csv_file.read_text()                             # recomputed, not resumed
     assert "9.99" not in (out / "report.md").read_text()
+
+
+def test_the_committed_report_was_generated_by_this_model():
+    """docs/validation/report.md must come from the physics and data as they are: after a physics
+    change, regenerate it with `caravan-cosim report --out docs/validation`."""
+    from pathlib import Path
+    from analysis.fingerprint import model_fingerprint
+    from analysis.study_run import study_names
+    root = Path(__file__).resolve().parent.parent / "docs" / "validation"
+    stamps = {p.parent.name: p.read_text().split() for p in (root / "studies").glob("*/study.method")}
+    assert set(stamps) == set(study_names())
+    for name, (study, method, _, fp) in stamps.items():
+        assert fp == model_fingerprint(), f"{name}: computed with another model; regenerate the report"
+    assert "Score:" in (root / "report.md").read_text()

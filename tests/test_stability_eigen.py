@@ -14,6 +14,7 @@ import pytest
 from analysis import classic
 from analysis import linear as ln
 from analysis.damping import thesis_damping
+from test_car_dynamics import kinematics_off_changes
 from master.monolithic import run_monolithic
 from vehicle_physics import car as cr
 from vehicle_physics import caravan as cv
@@ -24,16 +25,8 @@ def stiff_overrides() -> dict:
     """Car: compliance/bump steer and camber off, roll 100x stiffer, no trail, short lag.
     Caravan: roll stiff (springs and tyres 100x), no trail, short lag. Link: near rigid."""
     car, van = cr.CarParameters.baseline(), cv.CaravanParameters.baseline()
-    o = {"car.roll_stiffness_front": 100 * car.roll_stiffness_front,
-         "car.roll_stiffness_rear": 100 * car.roll_stiffness_rear,
-         "car.aligning_moment_scale": 0.0, "car.lateral_relaxation_length": 0.02}
-    for ax in ("front", "rear"):
-        for k in range(3):
-            o[f"car.toe_{ax}_{k}"] = 0.0
-            o[f"car.camber_{ax}_{k}"] = 0.0
-        o[f"car.steer_per_side_force_{ax}"] = 0.0
-        o[f"car.toe_per_longitudinal_force_{ax}"] = 0.0
-        o[f"car.toe_per_longitudinal_force_{ax}_2"] = 0.0
+    o = {f"car.{k}": v for k, v in kinematics_off_changes(car).items()}
+    o["car.lateral_relaxation_length"] = 0.02
     o.update({"caravan.spring_rate": 100 * van.spring_rate, "caravan.damping_rate": 20 * van.damping_rate,
               "caravan.tyre_vertical_stiffness": 100 * van.tyre_vertical_stiffness,
               "caravan.lateral_relaxation_length": 0.02, "caravan.aligning_moment_scale": 0.0})
