@@ -47,6 +47,17 @@ def build(out: Path, quiet: bool = False) -> dict[str, Path]:
     return archives
 
 
+def _ssp_path(option: str | None, system: str = "CarCaravan") -> Path:
+    """The .ssp to run: the one named (which must exist), or build/<system>.ssp, built if missing."""
+    ssp = Path(option) if option else DEFAULT_BUILD / f"{system}.ssp"
+    if not ssp.exists():
+        if option:
+            raise UserError(f"SSP file not found: {ssp}")
+        print(f"building FMUs and SSP into {DEFAULT_BUILD} ...", file=sys.stderr)
+        build(DEFAULT_BUILD, quiet=True)
+    return ssp
+
+
 # ----------------------------------------------------------------------------- run
 def _parse_sets(items: list[str]) -> dict[str, object]:
     out = {}
@@ -122,12 +133,7 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as exc:
         raise UserError(str(exc)) from None
 
-    ssp = Path(args.ssp) if args.ssp else DEFAULT_BUILD / f"{scenario.system}.ssp"
-    if not ssp.exists():
-        if args.ssp:
-            raise UserError(f"SSP file not found: {ssp}")
-        print(f"building FMUs and SSP into {DEFAULT_BUILD} ...", file=sys.stderr)
-        build(DEFAULT_BUILD, quiet=True)
+    ssp = _ssp_path(args.ssp, scenario.system)
     if scenario.system == "CarAlone":
         settings = {k: v for k, v in settings.items() if not k.startswith(("caravan.", "towball."))}
     out = Path(args.out)
@@ -256,12 +262,7 @@ def stability(args: argparse.Namespace) -> int:
         raise UserError("--jobs must be >= 1")
     overrides = _parse_sets(args.set)
     sets = _parameter_sets(args.parameter_set)
-    ssp = Path(args.ssp) if args.ssp else DEFAULT_BUILD / "CarCaravan.ssp"
-    if not ssp.exists():
-        if args.ssp:
-            raise UserError(f"SSP file not found: {ssp}")
-        print(f"building FMUs and SSP into {DEFAULT_BUILD} ...", file=sys.stderr)
-        build(DEFAULT_BUILD, quiet=True)
+    ssp = _ssp_path(args.ssp)
     t0 = time.perf_counter()
     try:
         result = run_stability(ssp, speeds, args.parameter_set, sets[args.parameter_set], overrides,
@@ -321,14 +322,12 @@ def study(args: argparse.Namespace) -> int:
         return 0
     if not args.name:
         raise UserError("name a study (caravan-cosim study --list names them)")
+    if args.name not in study_names():
+        raise UserError(f"unknown study {args.name!r} (caravan-cosim study --list names them)")
     if args.jobs < 1:
         raise UserError("--jobs must be >= 1")
-    ssp = Path(args.ssp) if args.ssp else DEFAULT_BUILD / "CarCaravan.ssp"
-    if args.method == "time" and not ssp.exists():
-        if args.ssp:
-            raise UserError(f"SSP file not found: {ssp}")
-        print(f"building FMUs and SSP into {DEFAULT_BUILD} ...", file=sys.stderr)
-        build(DEFAULT_BUILD, quiet=True)
+    ssp = _ssp_path(args.ssp) if args.method == "time" or args.name in ("stabiliser", "car-alone", "rollover") \
+        else None
     out = Path(args.out or f"out/study-{args.name}")
     t0 = time.perf_counter()
     try:
@@ -359,13 +358,8 @@ def report(args: argparse.Namespace) -> int:
         raise UserError(f"unknown study {unknown[0]!r} (caravan-cosim study --list names them)")
     if args.jobs < 1:
         raise UserError("--jobs must be >= 1")
-    ssp = Path(args.ssp) if args.ssp else DEFAULT_BUILD / "CarCaravan.ssp"
     needs_time = args.method == "time" or bool({"stabiliser", "car-alone", "rollover"} & set(args.only or names))
-    if needs_time and not ssp.exists():
-        if args.ssp:
-            raise UserError(f"SSP file not found: {ssp}")
-        print(f"building FMUs and SSP into {DEFAULT_BUILD} ...", file=sys.stderr)
-        build(DEFAULT_BUILD, quiet=True)
+    ssp = _ssp_path(args.ssp) if needs_time else None
     t0 = time.perf_counter()
     try:
         path = write_report(Path(args.out), args.method, ssp, args.jobs, args.only, args.scheduler)
