@@ -374,6 +374,37 @@ def report(args: argparse.Namespace) -> int:
     return 0
 
 
+def regress(args: argparse.Namespace) -> int:
+    from analysis.regress import GOLDEN_DIR, RegressError, run_regression, write_report
+    from vehicle_physics.parameters import ParameterError
+    from .ssp_system import SspError
+    from .units import MasterError
+
+    build_dir = Path(args.build) if args.build else DEFAULT_BUILD
+    if not (build_dir / "CarCaravan.ssp").exists():
+        if args.build:
+            raise UserError(f"no CarCaravan.ssp in {build_dir} (build it with caravan-cosim build --out DIR)")
+        print(f"building FMUs and SSP into {DEFAULT_BUILD} ...", file=sys.stderr)
+        build(DEFAULT_BUILD, quiet=True)
+    t0 = time.perf_counter()
+    try:
+        results = run_regression(build_dir, args.only, args.update,
+                                 Path(args.golden) if args.golden else GOLDEN_DIR, _parse_sets(args.set))
+    except (RegressError, ParameterError, SspError, MasterError) as exc:
+        raise UserError(" ".join(str(exc).split())) from None
+    for r in results:
+        bad = [c for c in r.checks if not c.passed]
+        state = "ok" if r.passed else "REGRESSION"
+        detail = ", ".join(f"{c.name} ({c.worst:.3g} beyond ±{c.band:.3g} at {c.worst_time:.2f} s)" for c in bad)
+        print(f"{r.case:15s} {state}" + (f" - {r.note}" if r.note else "") + (f": {detail}" if detail else ""))
+    if args.report:
+        print(f"report: {write_report(Path(args.report), results)}")
+    failed = [r.case for r in results if not r.passed]
+    print(f"{len(results) - len(failed)}/{len(results)} cases "
+          f"{'updated' if args.update else 'inside their bands'} ({time.perf_counter() - t0:.1f} s)")
+    return 1 if failed and not args.update else 0
+
+
 def _count_bar(enabled: bool):
     if not enabled:
         return None
@@ -442,6 +473,17 @@ def make_parser() -> argparse.ArgumentParser:
     rp.add_argument("--ssp", help="the .ssp (default: build/CarCaravan.ssp, built if missing)")
     rp.add_argument("--out", default="docs/validation", help="output directory (default docs/validation); "
                                                              "studies already there are resumed")
+    rg = sub.add_parser("regress", help="run the canonical cases against their golden results "
+                                        "(regression/cases.toml); exit 1 on a regression")
+    rg.add_argument("--only", nargs="+", metavar="CASE", help="just these cases")
+    rg.add_argument("--update", action="store_true", help="rewrite the goldens (a deliberate change) and "
+                                                          "say what moved")
+    rg.add_argument("--report", metavar="DIR", help="write DIR/report.md and overlay plots of every signal "
+                                                   "that left its band")
+    rg.add_argument("--set", action="append", metavar="COMPONENT.PARAMETER=VALUE",
+                    help="change a parameter in every case (to see what a change moves)")
+    rg.add_argument("--build", help="the build folder with the FMUs and .ssp (default build/, built if missing)")
+    rg.add_argument("--golden", help="the goldens' folder (default regression/golden)")
     r = sub.add_parser("run", help="run a scenario and write results.csv, summary.json, run.ssv, plots",
                        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     r.add_argument("--config", help="scenario TOML file (fields as the options below; [parameters] table "
@@ -497,6 +539,8 @@ def main(argv: list[str] | None = None) -> int:
             return study(args)
         if args.command == "report":
             return report(args)
+        if args.command == "regress":
+            return regress(args)
         return run(args)
     except UserError as exc:
         print(f"caravan-cosim: error: {exc}", file=sys.stderr)

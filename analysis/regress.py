@@ -1,0 +1,241 @@
+"""Co-simulation regression runs against golden results (`caravan-cosim regress`).
+
+The cases and their tolerances are in regression/cases.toml, the goldens in
+regression/golden/ (gzip CSV on the output grid; the stability case as
+JSON). A signal passes when, at every time t, the new value lies inside the
+golden's band: [min - dv, max + dv] of the golden over [t - dt, t + dt]
+(dt the case's time tolerance, dv its value tolerance times the golden
+signal's range; the golden is taken as linear between its samples), the
+way the FMI cross-check tools compare results. The report (markdown, an overlay plot of every signal that left its band, the
+table of the worst deviations) goes to --report DIR.
+"""
+from __future__ import annotations
+
+import gzip
+import io
+import json
+import math
+import os
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+CASES_FILE = ROOT / "regression" / "cases.toml"
+GOLDEN_DIR = ROOT / "regression" / "golden"
+OUTPUT_INTERVAL = 0.02
+STEP = 5e-3
+
+
+class RegressError(ValueError):
+    """A problem with the cases file, a golden or an option; the message names it."""
+
+
+@dataclass
+class SignalCheck:
+    name: str
+    worst: float            # largest excursion outside the band (0 inside), in the signal's units
+    worst_time: float
+    band: float             # dv
+    passed: bool
+
+
+@dataclass
+class CaseResult:
+    case: str
+    passed: bool
+    checks: list = field(default_factory=list)
+    note: str = ""
+    time: Any = None
+    new: dict = field(default_factory=dict)
+    golden: dict = field(default_factory=dict)
+    golden_time: Any = None
+
+
+def load_cases(path: Path = CASES_FILE) -> dict[str, dict]:
+    try:
+        with open(path, "rb") as fh:
+            return tomllib.load(fh)
+    except FileNotFoundError:
+        raise RegressError(f"regression cases file not found: {path}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise RegressError(f"{path}: {exc}") from None
+
+
+# ----------------------------------------------------------------------------- running a case
+def run_case(name: str, case: Mapping[str, Any], build_dir: Path, overrides: Mapping[str, Any]) -> tuple:
+    """(time, {signal: values}, note) of one case."""
+    if case.get("kind") == "stability":
+        from analysis.stability import run_stability
+        r = run_stability(build_dir / "CarCaravan.ssp", case["speeds"], overrides=dict(overrides), jobs=1)
+        return None, {"damping": r["damping"], "zero_damping_speed": r["zero_damping_speed"],
+                      "reference_damping_speed": r["reference_damping_speed"]}, ""
+    from master.algorithms import AlgorithmSettings, run_cosimulation
+    from master.scenarios import Scenario, scenario_parameters
+    from master.ssp_system import load_ssp
+    sc = dict(case["scenario"])
+    extra = dict(sc.pop("extra", {}))
+    scenario = Scenario(**sc, extra=extra).resolved()
+    params = scenario_parameters(scenario)
+    params.update(overrides)
+    if scenario.system == "CarAlone":
+        params = {k: v for k, v in params.items() if k.split(".")[0] in ("car", "driver")}
+    loaded = load_ssp(build_dir / f"{scenario.system}.ssp", "baseline", params)
+    try:
+        r = run_cosimulation(loaded.system, AlgorithmSettings("fixed", step=STEP), 0.0, scenario.stop_time,
+                             OUTPUT_INTERVAL, list(case["signals"]))
+    finally:
+        loaded.system.close()
+    return r.time, {n: r[n] for n in case["signals"]}, "" if r.completed else f"ended early: {r.end_reason}"
+
+
+# ----------------------------------------------------------------------------- goldens
+def golden_path(name: str, case: Mapping[str, Any], golden_dir: Path) -> Path:
+    return golden_dir / (f"{name}.json" if case.get("kind") == "stability" else f"{name}.csv.gz")
+
+
+def write_golden(path: Path, time, signals: Mapping[str, Any]) -> None:
+    tmp = path.with_name(path.name + ".part")
+    if time is None:
+        tmp.write_text(json.dumps(signals, indent=1) + "\n")
+    else:
+        names = list(signals)
+        buf = io.StringIO()
+        buf.write(",".join(["time"] + names) + "\n")
+        np.savetxt(buf, np.column_stack([time] + [signals[n] for n in names]), delimiter=",", fmt="%.9g")
+        # mtime 0: the same golden gives the same bytes
+        with gzip.GzipFile(tmp, "wb", mtime=0) as fh:
+            fh.write(buf.getvalue().encode())
+    os.replace(tmp, path)
+
+
+def read_golden(path: Path) -> tuple:
+    if not path.exists():
+        raise RegressError(f"no golden result {path} (create it with caravan-cosim regress --update)")
+    if path.suffix == ".json":
+        return None, json.loads(path.read_text())
+    with gzip.open(path, "rt") as fh:
+        header = fh.readline().strip().split(",")
+        data = np.loadtxt(fh, delimiter=",", ndmin=2)
+    return data[:, 0], {n: data[:, i + 1] for i, n in enumerate(header[1:])}
+
+
+# ----------------------------------------------------------------------------- comparing
+def band_check(t_ref: np.ndarray, ref: np.ndarray, t_new: np.ndarray, new: np.ndarray,
+               dt: float, dv: float) -> tuple[float, float]:
+    """(worst excursion outside the golden's band, its time); 0 when inside everywhere."""
+    worst, when = 0.0, float("nan")
+    ends_lo = np.interp(t_new - dt, t_ref, ref)      # the golden, linear between its samples,
+    ends_hi = np.interp(t_new + dt, t_ref, ref)      # at both ends of each time window
+    for i, t in enumerate(t_new):
+        if t < t_ref[0] - dt or t > t_ref[-1] + dt:
+            return math.inf, float(t)      # no golden near this time
+        lo_i, hi_i = np.searchsorted(t_ref, [t - dt, t + dt])
+        window = np.concatenate((ref[lo_i:hi_i], (ends_lo[i], ends_hi[i])))
+        out = max(window.min() - dv - new[i], new[i] - window.max() - dv, 0.0)
+        if out > worst:
+            worst, when = float(out), float(t)
+    return worst, when
+
+
+def compare_case(name: str, case: Mapping[str, Any], time, new: Mapping[str, Any], golden: tuple,
+                 note: str = "") -> CaseResult:
+    t_ref, ref = golden
+    res = CaseResult(name, True, note=note, time=time, new=dict(new), golden=dict(ref), golden_time=t_ref)
+    if case.get("kind") == "stability":
+        tol_d, tol_v = float(case["damping_tolerance"]), float(case["speed_tolerance"])
+        for i, (a, b) in enumerate(zip(new["damping"], ref["damping"])):
+            ok = (a is None) == (b is None) and (a is None or abs(a - b) <= tol_d)
+            res.checks.append(SignalCheck(f"damping at {case['speeds'][i]:g} m/s",
+                                          0.0 if ok else (math.inf if a is None or b is None else abs(a - b) - tol_d),
+                                          float("nan"), tol_d, ok))
+        for key in ("zero_damping_speed", "reference_damping_speed"):
+            a, b = new[key], ref[key]
+            ok = (a is None) == (b is None) and (a is None or abs(a - b) <= tol_v)
+            res.checks.append(SignalCheck(key, 0.0 if ok else (math.inf if a is None or b is None
+                                                               else abs(a - b) - tol_v), float("nan"), tol_v, ok))
+    else:
+        if time is None or len(time) == 0:
+            raise RegressError(f"case {name}: the run produced no output")
+        dt = float(case["time_tolerance"])
+        for sig in case["signals"]:
+            if sig not in ref:
+                raise RegressError(f"case {name}: the golden has no signal {sig} (update the golden)")
+            span = float(np.ptp(ref[sig])) or 1.0
+            dv = float(case["value_tolerance"]) * span
+            worst, when = band_check(t_ref, ref[sig], time, new[sig], dt, dv)
+            if abs(time[-1] - t_ref[-1]) > dt:
+                worst, when = max(worst, math.inf), float(time[-1])
+            res.checks.append(SignalCheck(sig, worst, when, dv, worst == 0.0))
+    res.passed = all(c.passed for c in res.checks)
+    return res
+
+
+# ----------------------------------------------------------------------------- the whole run
+def run_regression(build_dir: Path, names: Sequence[str] | None = None, update: bool = False,
+                   golden_dir: Path = GOLDEN_DIR, overrides: Mapping[str, Any] | None = None,
+                   cases_file: Path = CASES_FILE) -> list[CaseResult]:
+    cases = load_cases(cases_file)
+    unknown = [n for n in names or [] if n not in cases]
+    if unknown:
+        raise RegressError(f"unknown regression case {unknown[0]!r} (choose from {', '.join(cases)})")
+    results = []
+    for name in names or list(cases):
+        case = cases[name]
+        time, new, note = run_case(name, case, build_dir, overrides or {})
+        path = golden_path(name, case, golden_dir)
+        if update:
+            old = read_golden(path) if path.exists() else None
+            golden_dir.mkdir(parents=True, exist_ok=True)
+            write_golden(path, time, new)
+            r = compare_case(name, case, time, new, old, note) if old is not None else CaseResult(name, True, note="new")
+            r.note = "updated" + ("" if r.passed else ": changed beyond the tolerances")
+            results.append(r)
+            continue
+        results.append(compare_case(name, case, time, new, read_golden(path), note))
+    return results
+
+
+def write_report(out: Path, results: Sequence[CaseResult]) -> Path:
+    """report.md with the worst deviations, and an overlay plot of every signal outside its band."""
+    out.mkdir(parents=True, exist_ok=True)
+    lines = ["# Regression report", "",
+             f"{sum(r.passed for r in results)}/{len(results)} cases inside their bands.", "",
+             "| case | signal | worst excursion beyond the band | at t [s] | band half-width | result |",
+             "|---|---|---|---|---|---|"]
+    rows = [(r, c) for r in results for c in r.checks]
+    rows.sort(key=lambda rc: (rc[1].passed, -(rc[1].worst / rc[1].band if rc[1].band else 0.0)))
+    for r, c in rows:
+        lines.append(f"| {r.case} | {c.name} | {c.worst:.4g} | {c.worst_time:.2f} | {c.band:.3g} | "
+                     f"{'ok' if c.passed else '**REGRESSION**'} |")
+    plots = [(r, c) for r, c in rows if not c.passed and r.time is not None and c.name in r.golden]
+    if plots:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+        lines += ["", "## Signals outside their bands", ""]
+        for r, c in plots:
+            fig, (ax, ax2) = plt.subplots(2, 1, figsize=(7, 4.5), sharex=True)
+            ax.plot(r.golden_time, r.golden[c.name], color="0.5", lw=2, label="golden")
+            ax.plot(r.time, r.new[c.name], color="C3", lw=1, label="this run")
+            ax.set_title(f"{r.case}: {c.name}", fontsize=9)
+            ax.legend(fontsize=7)
+            ax.grid(True, alpha=0.3)
+            n = min(len(r.time), len(r.golden_time))
+            ax2.plot(r.time[:n], r.new[c.name][:n] - r.golden[c.name][:n], color="C3", lw=1,
+                     label="this run - golden")
+            ax2.axhspan(-c.band, c.band, color="0.85", label="value tolerance")
+            ax2.set_xlabel("time [s]")
+            ax2.legend(fontsize=7)
+            ax2.grid(True, alpha=0.3)
+            fig.tight_layout()
+            png = out / f"{r.case}__{c.name.replace('.', '_')}.png"
+            fig.savefig(png, dpi=90)
+            plt.close(fig)
+            lines.append(f"![{r.case} {c.name}]({png.name})")
+    path = out / "report.md"
+    path.write_text("\n".join(lines) + "\n")
+    return path

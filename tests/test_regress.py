@@ -1,0 +1,80 @@
+"""`caravan-cosim regress`: golden co-simulation results, band comparison, update, and what it catches."""
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from analysis.regress import GOLDEN_DIR, band_check
+from master.cli import main
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def test_band_check_allows_the_stated_time_and_value_tolerances():
+    t = np.arange(0.0, 5.0, 0.02)
+    ref = np.sin(2.0 * t)
+    tn = t[5:]                                       # (a shifted signal has no golden before t = 0)
+    # within dt the golden is linear between samples: a shift of 0.9 dt stays inside up to the
+    # interpolation error (h^2/8 |f''| = 2e-4 for 0.02 s sampling)
+    assert band_check(t, ref, tn, np.sin(2.0 * (tn - 0.009)), 0.01, 2e-4)[0] == 0.0   # shifted < dt
+    assert band_check(t, ref, tn, np.sin(2.0 * (tn - 0.05)), 0.01, 1e-3)[0] > 0.0     # shifted > dt
+    assert band_check(t, ref, t, ref + 0.9e-3, 0.0, 1e-3)[0] == 0.0                  # offset < dv
+    worst, when = band_check(t, ref, t, ref + np.where(t > 3.0, 2e-3, 0.0), 0.0, 1e-3)
+    assert worst == pytest.approx(1e-3) and when > 3.0
+
+
+def test_regress_is_green_on_a_clean_checkout(build_dir, tmp_path, capsys):
+    assert main(["regress", "--build", str(build_dir), "--report", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "7/7 cases inside their bands" in out
+    assert "REGRESSION" not in (tmp_path / "report.md").read_text()
+
+
+def test_a_one_percent_parameter_change_fails_and_the_report_names_the_signals(build_dir, tmp_path, capsys):
+    rc = main(["regress", "--build", str(build_dir), "--only", "impulse-30", "--set", "caravan.yaw_inertia=1089.588",
+               "--report", str(tmp_path)])
+    assert rc == 1
+    report = (tmp_path / "report.md").read_text()
+    assert "| impulse-30 | towball.articulation_angle |" in report and "**REGRESSION**" in report
+    assert list(tmp_path.glob("impulse-30__*.png"))
+
+
+def test_update_then_regress_is_green(build_dir, tmp_path, capsys):
+    golden = tmp_path / "golden"
+    shutil.copytree(GOLDEN_DIR, golden)
+    change = ["--set", "car.yaw_inertia=2700"]
+    args = ["regress", "--build", str(build_dir), "--only", "car-alone", "--golden", str(golden)]
+    assert main(args + change + ["--update"]) == 0
+    assert "changed beyond the tolerances" in capsys.readouterr().out      # it says what moved
+    assert main(args + change) == 0
+    assert main(args) == 1                                                  # the old physics now fails
+
+
+def test_a_one_sign_change_in_the_physics_is_caught(tmp_path):
+    """Copy the project, flip the sign of the caravan tyres' aligning moment in its yaw equation, build
+    its FMUs and run a case against the committed goldens: the regression run must fail and name it."""
+    for d in ("vehicle_physics", "fmus", "car_fmu", "caravan_fmu", "towball_fmu", "driver_fmu", "master",
+              "analysis", "ssp", "regression"):
+        shutil.copytree(ROOT / d, tmp_path / d, ignore=shutil.ignore_patterns("__pycache__"))
+    src = tmp_path / "vehicle_physics" / "caravan.py"
+    text = src.read_text()
+    assert text.count("- l_ax * (fy1 + fy2) + mz1 + mz2") == 1
+    src.write_text(text.replace("- l_ax * (fy1 + fy2) + mz1 + mz2", "- l_ax * (fy1 + fy2) - mz1 - mz2"))
+    env = dict(os.environ, PYTHONPATH=str(tmp_path))
+    run = lambda *a: subprocess.run([sys.executable, "-m", "master.cli", *a], cwd=tmp_path, env=env,
+                                    capture_output=True, text=True, timeout=600)
+    assert run("build", "--out", str(tmp_path / "build")).returncode == 0
+    proc = run("regress", "--build", str(tmp_path / "build"), "--only", "impulse-20", "--report",
+               str(tmp_path / "report"))
+    assert proc.returncode == 1, proc.stdout + proc.stderr
+    assert "impulse-20      REGRESSION" in proc.stdout and "caravan.yaw_rate" in proc.stdout
+
+
+def test_unknown_case_is_one_line_exit_2(build_dir, capsys):
+    assert main(["regress", "--build", str(build_dir), "--only", "nonsense"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "nonsense" in err
