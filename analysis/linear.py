@@ -241,34 +241,28 @@ def least_stable_mode(ms: list[Mode]) -> Mode:
 
 def critical_speed(build: Callable[[float], MonolithicSystem], v_min: float = 5.0, v_max: float = 60.0,
                    n_scan: int = 12) -> dict[str, Any]:
-    """Lowest speed in [v_min, v_max] where a body mode's real part crosses zero (brentq on a scan bracket).
+    """Lowest speed in [v_min, v_max] where a lateral mode's real part crosses zero (brentq on a scan bracket).
 
     Returns {"critical_speed": v or None, "kind": "oscillatory"|"divergent"|None,
     "frequency_hz": at v, "stable_up_to": v_max when none crosses}."""
-    def growth(v):
-        return least_stable_mode(modes(linearise(build(v)))).eigenvalue.real
+    def least(v):
+        return least_stable_mode(modes(linearise(build(v))))
 
-    speeds = np.linspace(v_min, v_max, n_scan)
+    def found(v, note=None):
+        md = least(v)
+        out = {"critical_speed": float(v), "kind": md.kind, "frequency_hz": md.frequency_hz, "stable_up_to": None}
+        if note:
+            out["note"] = note
+        return out
+
     prev_v = None
-    for v in speeds:
-        g = growth(float(v))
-        if g >= 0.0 and prev_v is None:
-            return {"critical_speed": float(v), "kind": _kind(build, float(v)), "frequency_hz": _freq(build, float(v)),
-                    "stable_up_to": None, "note": "unstable already at the lowest speed searched"}
-        if g >= 0.0:
-            vc = brentq(growth, prev_v, float(v), xtol=0.01)
-            return {"critical_speed": float(vc), "kind": _kind(build, vc), "frequency_hz": _freq(build, vc),
-                    "stable_up_to": None}
+    for v in np.linspace(v_min, v_max, n_scan):
+        if least(float(v)).eigenvalue.real >= 0.0:
+            if prev_v is None:
+                return found(float(v), "unstable already at the lowest speed searched")
+            return found(brentq(lambda s: least(s).eigenvalue.real, prev_v, float(v), xtol=0.01))
         prev_v = float(v)
     return {"critical_speed": None, "kind": None, "frequency_hz": None, "stable_up_to": float(v_max)}
-
-
-def _kind(build, v):
-    return least_stable_mode(modes(linearise(build(v)))).kind
-
-
-def _freq(build, v):
-    return least_stable_mode(modes(linearise(build(v)))).frequency_hz
 
 
 def impulse_response(lin: LinearModel, steering: Callable[[float], float], stop_time: float,
