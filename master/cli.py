@@ -7,7 +7,11 @@ half-written is left presented as a result.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
+import os
+import shutil
+import signal
 
 import numpy as np
 import sys
@@ -137,10 +141,12 @@ def run(args: argparse.Namespace) -> int:
     if scenario.system == "CarAlone":
         settings = {k: v for k, v in settings.items() if not k.startswith(("caravan.", "towball."))}
     out = Path(args.out)
+    # The run writes into a staging folder beside --out; the results move into --out only when
+    # they are all written, so an earlier run's results stay readable until then.
+    stage = out.with_name(f".{out.name}.part")
     try:
-        out.mkdir(parents=True, exist_ok=True)
-        for stale in ("results.csv", "summary.json", "run.ssv", "plots.png", "animation.gif", "reference.csv"):
-            (out / stale).unlink(missing_ok=True)
+        shutil.rmtree(stage, ignore_errors=True)
+        stage.mkdir(parents=True)
     except OSError as exc:
         raise UserError(f"cannot write the output directory {out}: {exc}") from None
     try:
@@ -158,18 +164,25 @@ def run(args: argparse.Namespace) -> int:
                 and n.split(".", 1)[1] in system.units[n.split(".")[0]].variables]
     t0 = time.perf_counter()
     try:
-        result = run_cosimulation(system, algorithm, 0.0, scenario.stop_time,
-                                  args.output_interval or 0.01, recorded,
-                                  progress=_progress_bar(not args.quiet and sys.stderr.isatty()))
+        with _interrupts_stop_the_run() as interrupted:
+            bar = _progress_bar(not args.quiet and sys.stderr.isatty())
+            result = run_cosimulation(system, algorithm, 0.0, scenario.stop_time,
+                                      args.output_interval or 0.01, recorded,
+                                      progress=lambda t, stop: not interrupted() and (bar is None or bar(t, stop)))
+            was_interrupted = interrupted()
         first_error = _first_error(system)
     except MasterError as exc:
         raise UserError(f"initialisation failed: {_first_error(system) or exc}") from None
     finally:
         system.close()
     wall = time.perf_counter() - t0
-    if not result.completed and (len(result.time) == 0 or result.time[-1] <= 0.0):
+    if was_interrupted:
+        result.end_reason = f"interrupted at t={float(result.time[-1]) if len(result.time) else 0.0:.6g} s"
+    elif not result.completed and (len(result.time) == 0 or result.time[-1] <= 0.0):
         # stopped before the first step: a setting no unit accepts (the first error logged says which)
+        shutil.rmtree(stage, ignore_errors=True)
         raise UserError(first_error or result.end_reason)
+    final_out, out = out, stage
     write_results_csv(out / "results.csv", result.time, result.names, result.values)
     write_run_ssv(out / "run.ssv", loaded.parameters, f"{loaded.parameter_set}+run")
     summary = {
@@ -207,10 +220,61 @@ def run(args: argparse.Namespace) -> int:
                 + (f" + {', '.join(args.set)}" if args.set else "") + ")")
     if args.animate:
         write_animation(out / "animation.gif", result.time, result.names, result.values)
-    status = "completed" if result.completed else "stopped early"
-    print(f"{status}: {result.end_reason}; results in {out} "
+    _move_results(stage, final_out)
+    status = "completed" if result.completed else ("interrupted" if was_interrupted else "stopped early")
+    print(f"{status}: {result.end_reason}; results in {final_out} "
           f"({summary['real_time_factor'] or 0:.1f}x real time)")
-    return 0
+    return exit_code(result.completed, result.end_reason, was_interrupted)
+
+
+# Exit codes of every command (documented in --help and the README).
+EXIT_CODES = {0: "completed", 2: "user error (bad option, parameter or file)",
+              3: "ended early by the model (a roll-over, a discarded step), results kept",
+              4: "a unit failed (fmi2Error/fmi2Fatal), results up to then kept", 130: "interrupted, results so far kept"}
+
+
+def exit_code(completed: bool, end_reason: str, interrupted: bool = False) -> int:
+    if interrupted:
+        return 130
+    if completed:
+        return 0
+    return 4 if "failed" in end_reason else 3
+
+
+def _move_results(stage: Path, out: Path) -> None:
+    """Replace the files of an earlier run in `out` by the staged ones, then drop the stage."""
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        produced = {p.name for p in stage.iterdir()}
+        for stale in ("results.csv", "summary.json", "run.ssv", "plots.png", "animation.gif", "reference.csv"):
+            if stale not in produced:
+                (out / stale).unlink(missing_ok=True)
+        for p in stage.iterdir():
+            os.replace(p, out / p.name)
+        stage.rmdir()
+    except OSError as exc:
+        raise UserError(f"cannot write the output directory {out}: {exc}") from None
+
+
+@contextlib.contextmanager
+def _interrupts_stop_the_run():
+    """SIGINT/SIGTERM set a flag the master reads at every output step, so the run stops
+    between steps and no KeyboardInterrupt ever lands inside a unit's Python code."""
+    flag = {"set": False}
+
+    def handler(signum, frame):
+        flag["set"] = True
+    previous = {}
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        try:
+            previous[sig] = signal.signal(sig, handler)
+        except ValueError:       # not the main thread: leave the signals alone
+            pass
+    try:
+        yield lambda: flag["set"]
+    finally:
+        for sig, h in previous.items():
+            signal.signal(sig, h)
 
 
 def _first_error(system) -> str:
@@ -326,8 +390,11 @@ def study(args: argparse.Namespace) -> int:
         raise UserError(f"unknown study {args.name!r} (caravan-cosim study --list names them)")
     if args.jobs < 1:
         raise UserError("--jobs must be >= 1")
-    ssp = _ssp_path(args.ssp) if args.method == "time" or args.name in ("stabiliser", "car-alone", "rollover") \
-        else None
+    time_only = ("stabiliser", "car-alone", "rollover")
+    if args.name in time_only and args.method == "eigen":
+        raise UserError(f"the {args.name} study needs --method time (a friction moment or a large, nonlinear "
+                        "run has no eigenvalues)")
+    ssp = _ssp_path(args.ssp) if args.method == "time" or args.name in time_only else None
     out = Path(args.out or f"out/study-{args.name}")
     t0 = time.perf_counter()
     try:
@@ -418,8 +485,9 @@ def _count_bar(enabled: bool):
 
 
 def make_parser() -> argparse.ArgumentParser:
+    codes = "exit codes: " + "; ".join(f"{k} {v}" for k, v in EXIT_CODES.items())
     ap = argparse.ArgumentParser(prog="caravan-cosim", description=(
-        "Car-caravan lateral stability (Fratila 1994) as an FMI 2.0 co-simulation."))
+        "Car-caravan lateral stability (Fratila 1994) as an FMI 2.0 co-simulation."), epilog=codes)
     sub = ap.add_subparsers(dest="command", required=True)
     b = sub.add_parser("build", help="build the four FMUs and the CarCaravan/CarAlone .ssp archives")
     b.add_argument("--out", default=str(DEFAULT_BUILD), help="output directory (default: build/)")
@@ -485,7 +553,9 @@ def make_parser() -> argparse.ArgumentParser:
     rg.add_argument("--build", help="the build folder with the FMUs and .ssp (default build/, built if missing)")
     rg.add_argument("--golden", help="the goldens' folder (default regression/golden)")
     r = sub.add_parser("run", help="run a scenario and write results.csv, summary.json, run.ssv, plots",
-                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+                       formatter_class=argparse.ArgumentDefaultsHelpFormatter, epilog=codes + ". The results "
+                       "are written beside --out and moved into it when complete: an earlier run there stays "
+                       "readable until then; Ctrl-C or SIGTERM stops between steps and keeps what was computed.")
     r.add_argument("--config", help="scenario TOML file (fields as the options below; [parameters] table "
                                     "of component.parameter settings); options given here override it")
     r.add_argument("--scenario", choices=["impulse", "step", "sine", "steer-pad", "straight", "table"],

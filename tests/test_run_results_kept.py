@@ -1,0 +1,57 @@
+"""`caravan-cosim run` never loses a result: staging, interruption by signal, exit codes."""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+from master.cli import main, exit_code
+
+
+def _summary(out):
+    return json.loads((out / "summary.json").read_text())
+
+
+def test_a_failed_run_leaves_the_earlier_results_readable(build_dir, tmp_path, capsys):
+    out = tmp_path / "out"
+    ssp = str(build_dir / "CarCaravan.ssp")
+    assert main(["run", "--ssp", ssp, "--scenario", "impulse", "--stop-time", "1.5", "--out", str(out), "--quiet"]) == 0
+    before = (out / "results.csv").read_text()
+    assert main(["run", "--ssp", ssp, "--set", "caravan.roll_inertia=-1", "--out", str(out), "--quiet"]) == 2
+    assert (out / "results.csv").read_text() == before and _summary(out)["completed"]
+    assert not (tmp_path / ".out.part").exists()
+
+
+def test_a_roll_over_ends_with_exit_3_and_keeps_the_results(build_dir, tmp_path):
+    out = tmp_path / "out"
+    rc = main(["run", "--ssp", str(build_dir / "CarCaravan.ssp"), "--scenario", "impulse", "--speed", "40",
+               "--stop-time", "4", "--out", str(out), "--quiet"])
+    assert rc == 3
+    s = _summary(out)
+    assert not s["completed"] and "roll-over" in s["end_reason"] and 1.0 < s["end_time"] < 4.0
+
+
+def test_exit_codes_tell_a_model_stop_from_a_unit_failure():
+    assert exit_code(True, "stop time reached") == 0
+    assert exit_code(False, "unit 'caravan' asked to terminate at t=2 s: roll-over") == 3
+    assert exit_code(False, "unit 'car' discarded the step at t=2 s (h=0.005 s)") == 3
+    assert exit_code(False, "unit 'car' failed (fmi2Error) at t=2 s") == 4
+    assert exit_code(False, "anything", interrupted=True) == 130
+
+
+def test_sigint_stops_between_steps_keeps_the_results_marked_and_exits_130(build_dir, tmp_path):
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "master.cli", "run", "--ssp", str(build_dir / "CarCaravan.ssp"),
+                             "--scenario", "steer-pad", "--speed", "5", "--final-speed", "12", "--stop-time", "60",
+                             "--out", str(out), "--quiet"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(6.0)                     # FMUs loaded and stepping
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 130, stdout + stderr
+    s = _summary(out)
+    assert not s["completed"] and s["end_reason"].startswith("interrupted")
+    rows = (out / "results.csv").read_text().splitlines()
+    assert len(rows) > 10 and float(rows[-1].split(",")[0]) < 60.0
+    assert "KeyboardInterrupt" not in stderr and "fmi2Fatal" not in stdout + stderr
