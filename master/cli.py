@@ -162,6 +162,12 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(str(exc)) from None
     recorded = [n for n in RECORDED if n.split(".")[0] in system.units
                 and n.split(".", 1)[1] in system.units[n.split(".")[0]].variables]
+    try:
+        recorded += [n for n in _recorded_by_pattern(system, args.record or []) if n not in recorded]
+    except UserError:
+        system.close()
+        shutil.rmtree(stage, ignore_errors=True)
+        raise
     t0 = time.perf_counter()
     try:
         with _interrupts_stop_the_run() as interrupted:
@@ -225,6 +231,20 @@ def run(args: argparse.Namespace) -> int:
     print(f"{status}: {result.end_reason}; results in {final_out} "
           f"({summary['real_time_factor'] or 0:.1f}x real time)")
     return exit_code(result.completed, result.end_reason, was_interrupted)
+
+
+def _recorded_by_pattern(system, patterns: list[str]) -> list[str]:
+    """Every numeric output "unit.variable" matching one of the shell-style patterns (e.g. caravan.tyre_*)."""
+    import fnmatch
+    outputs = [f"{u}.{v.name}" for u, unit in system.units.items() for v in unit.variables.values()
+               if v.causality == "output" and v.type in ("Real", "Integer", "Boolean")]
+    found = []
+    for pat in patterns:
+        hits = [n for n in outputs if fnmatch.fnmatchcase(n, pat)]
+        if not hits:
+            raise UserError(f"--record {pat!r} matches no output of the system (e.g. caravan.tyre_*, car.*)")
+        found += [n for n in hits if n not in found]
+    return found
 
 
 # Exit codes of every command (documented in --help and the README).
@@ -591,6 +611,9 @@ def make_parser() -> argparse.ArgumentParser:
                    help="also run the monolithic reference (scipy, tight tolerance): reference.csv, and the "
                         "co-simulation error per signal in summary.json")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.add_argument("--record", action="append", metavar="PATTERN",
+                   help="also record every FMU output matching this shell-style pattern in results.csv, "
+                        "e.g. 'caravan.tyre_*' or 'car.*' (repeatable)")
     return ap
 
 

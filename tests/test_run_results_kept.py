@@ -55,3 +55,17 @@ def test_sigint_stops_between_steps_keeps_the_results_marked_and_exits_130(build
     rows = (out / "results.csv").read_text().splitlines()
     assert len(rows) > 10 and float(rows[-1].split(",")[0]) < 60.0
     assert "KeyboardInterrupt" not in stderr and "fmi2Fatal" not in stdout + stderr
+
+
+def test_record_adds_every_matching_output_and_a_pattern_matching_nothing_is_named(build_dir, tmp_path, capsys):
+    out = tmp_path / "out"
+    ssp = str(build_dir / "CarCaravan.ssp")
+    assert main(["run", "--ssp", ssp, "--stop-time", "1.1", "--record", "caravan.tyre_*", "--record",
+                 "car.slip_ratio_?", "--out", str(out), "--quiet"]) == 0
+    header = (out / "results.csv").read_text().splitlines()[0].split(",")
+    assert {f"caravan.tyre_{k}_{i}" for k in ("load", "fx", "fy", "mz") for i in (1, 2)} <= set(header)
+    assert {f"car.slip_ratio_{i}" for i in range(1, 5)} <= set(header)
+    assert "towball.articulation_angle" in header                  # the default set stays
+    assert main(["run", "--ssp", ssp, "--stop-time", "1.1", "--record", "nothing.*", "--out", str(out),
+                 "--quiet"]) == 2
+    assert "nothing.*" in capsys.readouterr().err
