@@ -146,7 +146,7 @@ def main(argv: list[str] | None = None) -> int:
     parts = {"modes": modes_table, "critical": critical_table, "variants": variants_table,
              "classic": classic_table}
     if what != "all" and what not in parts:
-        print(f"fidelity: error: unknown table {what!r} ({', '.join(parts)} or all)")
+        print(f"fidelity: error: unknown table {what!r} ({', '.join(parts)} or all)", file=sys.stderr)
         return 2
     for name, fn in parts.items():
         if what in ("all", name):

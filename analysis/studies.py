@@ -10,6 +10,7 @@ change from the default wherever the thesis reports a clear change
 from __future__ import annotations
 
 import math
+import sys
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -193,13 +194,14 @@ def main(argv: list[str] | None = None) -> int:
     tables = load_studies()
     unknown = [n for n in (args.study or []) if n not in tables.studies]
     if unknown:
-        print(f"studies: error: unknown study {unknown[0]!r} (choose from {', '.join(tables.studies)})")
+        print(f"studies: error: unknown study {unknown[0]!r} "
+              f"(choose from {', '.join(tables.studies)})", file=sys.stderr)
         return 2
     base = {}
     for item in args.set:
         key, sep, value = item.partition("=")
         if not sep:
-            print(f"studies: error: --set {item!r} is not COMPONENT.PARAMETER=VALUE")
+            print(f"studies: error: --set {item!r} is not COMPONENT.PARAMETER=VALUE", file=sys.stderr)
             return 2
         try:
             base[key] = float(value)
@@ -209,7 +211,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         rows = run_studies(linear_curve(tables.speeds), base, args.study, tables)
     except ParameterError as exc:
-        print(f"studies: error: {exc}")
+        print(f"studies: error: {exc}", file=sys.stderr)
         return 2
     print(score_table(rows))
     return 0
