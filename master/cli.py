@@ -505,6 +505,10 @@ def _count_bar(enabled: bool):
 
 
 def make_parser() -> argparse.ArgumentParser:
+    from analysis.study_run import METHODS
+    from .algorithms import ALGORITHMS
+    from .scenarios import SCENARIOS
+    from .ssp_system import SYSTEM_COMPONENTS
     codes = "exit codes: " + "; ".join(f"{k} {v}" for k, v in EXIT_CODES.items())
     ap = argparse.ArgumentParser(prog="caravan-cosim", description=(
         "Car-caravan lateral stability (Fratila 1994) as an FMI 2.0 co-simulation."), epilog=codes)
@@ -543,7 +547,7 @@ def make_parser() -> argparse.ArgumentParser:
                                       "DIR/study.csv (resumable) and study.png")
     sd.add_argument("name", nargs="?", help="the study (see --list)")
     sd.add_argument("--list", action="store_true", help="name every study with one line each")
-    sd.add_argument("--method", choices=["time", "eigen"], default="time",
+    sd.add_argument("--method", choices=METHODS, default="time",
                     help="time: co-simulated impulses (as the thesis); eigen: the linearised model (fast)")
     sd.add_argument("--jobs", type=int, default=2, help="runs on a local dask cluster of this many worker "
                                                         "processes (default 2; 1: in this process)")
@@ -553,7 +557,7 @@ def make_parser() -> argparse.ArgumentParser:
     sd.add_argument("--scheduler", help="address of a running dask scheduler (e.g. tcp://host:8786); default: a local cluster of --jobs workers")
     rp = sub.add_parser("report", help="rerun every thesis study and write the validation report "
                                        "(DIR/report.md, a plot per study, the score)")
-    rp.add_argument("--method", choices=["time", "eigen"], default="time",
+    rp.add_argument("--method", choices=METHODS, default="time",
                     help="time (the thesis' co-simulated impulse, default) or eigen (the linearised model)")
     rp.add_argument("--only", nargs="+", metavar="NAME", help="just these studies")
     rp.add_argument("--jobs", type=int, default=2, help="local dask workers (default 2; 1: in this process)")
@@ -578,10 +582,10 @@ def make_parser() -> argparse.ArgumentParser:
                        "readable until then; Ctrl-C or SIGTERM stops between steps and keeps what was computed.")
     r.add_argument("--config", help="scenario TOML file (fields as the options below; [parameters] table "
                                     "of component.parameter settings); options given here override it")
-    r.add_argument("--scenario", choices=["impulse", "step", "sine", "steer-pad", "straight", "table"],
+    r.add_argument("--scenario", choices=SCENARIOS,
                    help="driver input: steering impulse, step with ramp, one-period sine, steer-pad circle "
                         "(DRIV2), straight running, or a CSV time table (default: impulse)")
-    r.add_argument("--system", choices=["CarCaravan", "CarAlone"], help="system (default: CarCaravan)")
+    r.add_argument("--system", choices=list(SYSTEM_COMPONENTS), help="system (default: CarCaravan)")
     r.add_argument("--speed", type=float, help="initial and set forward speed [m/s] (default 25)")
     r.add_argument("--amplitude", type=float, help="steering-wheel amplitude [deg] (default 60, the thesis' impulse)")
     r.add_argument("--start", type=float, help="start time of the steering input [s] (default 1.0)")
@@ -596,7 +600,7 @@ def make_parser() -> argparse.ArgumentParser:
                         "condition3, unloaded")
     r.add_argument("--set", action="append", metavar="COMPONENT.PARAMETER=VALUE",
                    help="override one parameter, e.g. caravan.yaw_inertia=2156 (repeatable)")
-    r.add_argument("--algorithm", default="adaptive", choices=["fixed", "gauss-seidel", "adaptive", "ecco"],
+    r.add_argument("--algorithm", default="adaptive", choices=ALGORITHMS,
                    help="master algorithm")
     r.add_argument("--step", type=float, help="fixed step, or initial step of adaptive/ecco [s] (default 1e-3)")
     r.add_argument("--tolerance", type=float, help="tolerance of adaptive/ecco, relative to each coupling "
