@@ -60,6 +60,7 @@ that are neither outputs nor connected inputs are NaN in that row),
 """
 from __future__ import annotations
 
+import logging
 import math
 import time
 from dataclasses import asdict, dataclass, field, replace
@@ -70,6 +71,8 @@ import numpy as np
 from .stepsize import PIController
 from .system import Connection, PowerBond, System
 from .units import MasterError, StepStatus, Unit, UnitFailure
+
+log = logging.getLogger("caravan_cosim.master")
 
 __all__ = ["AlgorithmSettings", "CosimResult", "run_cosimulation", "output_grid", "ALGORITHMS"]
 
@@ -448,6 +451,7 @@ class _Strategy:
         self.err = 0.0          # error estimate of the last attempt
         self.err_max = 0.0      # largest error estimate of an accepted step
         self.rejected = 0
+        self.debug = log.isEnabledFor(logging.DEBUG)   # read once: the step loop is hot
         self.forced = 0
         self.discard_retries = 0
 
@@ -620,6 +624,7 @@ class _Adaptive(_Variable):
                 self.discard_retries += 1
                 self.rejected += 1
                 self.h = max(self.s.h_min, 0.25 * h)
+                log.debug("t=%.6g s: unit %s discarded the step h=%.4g s, retry with %.4g s", t, f.unit, h, self.h)
                 return _REJECT
             self._free()
             raise
@@ -631,10 +636,15 @@ class _Adaptive(_Variable):
             if err > self.err_max:
                 self.err_max = err
             self._next_after_accept(h, err, truncated)
+            if self.debug:
+                log.debug("t=%.6g s: step h=%.4g s accepted (error %.3g)%s", t, h, err,
+                          " at h_min" if err > 1.0 else "")
             return _ACCEPT
         self._restore()
         self.rejected += 1
         self.h = self.ctrl.reject(h, err)
+        if self.debug:
+            log.debug("t=%.6g s: step h=%.4g s rejected (error %.3g), retry with %.4g s", t, h, err, self.h)
         return _REJECT
 
     def finish(self) -> None:

@@ -512,6 +512,11 @@ def make_parser() -> argparse.ArgumentParser:
     codes = "exit codes: " + "; ".join(f"{k} {v}" for k, v in EXIT_CODES.items())
     ap = argparse.ArgumentParser(prog="caravan-cosim", description=(
         "Car-caravan lateral stability (Fratila 1994) as an FMI 2.0 co-simulation."), epilog=codes)
+    ap.add_argument("-v", "--verbose", action="count", default=0,
+                    help="more log output on stderr: -v the FMUs' messages and the master's steps "
+                         "(accepted/rejected, discards), at DEBUG")
+    ap.add_argument("-q", "--quiet-log", action="store_true", help="only errors on stderr")
+    ap.add_argument("--log-fmi", action="store_true", help="log every FMI call (fmpy's call logger; implies -v)")
     sub = ap.add_subparsers(dest="command", required=True)
     b = sub.add_parser("build", help="build the four FMUs and the CarCaravan/CarAlone .ssp archives")
     b.add_argument("--out", default=str(DEFAULT_BUILD), help="output directory (default: build/)")
@@ -621,9 +626,24 @@ def make_parser() -> argparse.ArgumentParser:
     return ap
 
 
+def _configure_logging(args: argparse.Namespace) -> None:
+    import logging
+    level = logging.ERROR if args.quiet_log else (logging.DEBUG if args.verbose or args.log_fmi else logging.WARNING)
+    root = logging.getLogger("caravan_cosim")
+    root.setLevel(level)
+    if not any(getattr(h, "_caravan_cosim", False) for h in root.handlers):
+        h = logging.StreamHandler(sys.stderr)
+        h.setFormatter(logging.Formatter("%(levelname)s %(name)s: %(message)s"))
+        h._caravan_cosim = True
+        root.addHandler(h)
+    from .units import trace_fmi_calls
+    trace_fmi_calls(args.log_fmi)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = make_parser()
     args = ap.parse_args(argv)
+    _configure_logging(args)
     try:
         if args.command == "build":
             build(Path(args.out))

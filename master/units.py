@@ -56,6 +56,7 @@ from __future__ import annotations
 import atexit
 import ctypes
 import enum
+import logging
 import os
 import shutil
 import tempfile
@@ -329,6 +330,41 @@ def _close_matches(name: str, names: Iterable[str]) -> str:
 # FMI 2.0 co-simulation FMU through fmpy
 # ---------------------------------------------------------------------------
 
+_fmu_log = logging.getLogger("caravan_cosim.fmu")     # the FMUs' own log messages
+_fmi_log = logging.getLogger("caravan_cosim.fmi")     # the FMI call trace (trace_fmi_calls)
+_TRACE_FMI_CALLS = [False]
+
+
+def _traced(unit: str, fname: str, f):
+    """The raw FMI function `f` with every call logged (the master calls most of them directly)."""
+    def listed(vals):
+        return "[" + ", ".join(f"{v:.6g}" if isinstance(v, float) else str(v) for v in vals[:12]) + \
+            (", ...]" if len(vals) > 12 else "]")
+
+    def shown(a, n):
+        if hasattr(a, "_length_"):                   # a ctypes array: its values (after the call)
+            return listed(list(a))
+        if hasattr(a, "contents") and isinstance(n, int):   # a value pointer after its count
+            try:
+                return listed([a[i] for i in range(n)])
+            except (ValueError, TypeError):
+                return "<pointer>"
+        return repr(getattr(a, "value", a))
+
+    def call(*args):
+        status = f(*args)
+        rest = args[1:]
+        _fmi_log.debug("%s: %s(%s) -> %s", unit, fname,
+                       ", ".join(shown(a, rest[i - 1] if i else None) for i, a in enumerate(rest)), status)
+        return status
+    return call
+
+
+def trace_fmi_calls(on: bool = True) -> None:
+    """Log every FMI call of FMUs loaded from now on at DEBUG on 'caravan_cosim.fmi' (fmpy's call logger)."""
+    _TRACE_FMI_CALLS[0] = bool(on)
+
+
 # componentEnvironment id -> unit (weak), for the shared logger callback
 _LOG_TARGETS: "weakref.WeakValueDictionary[int, FmuUnit]" = weakref.WeakValueDictionary()
 _NEXT_ENV_ID = [1]
@@ -344,7 +380,7 @@ def _dispatch_log(env, instance_name, status, category, message):  # C callback:
         else:  # someone else's FMU using our callback: print like fmpy does
             label = _STATUS_LABEL.get(int(status), str(status))
             name = instance_name.decode("utf-8", "replace") if instance_name else "?"
-            print(f"[{label}] {name}: {msg}")
+            _fmu_log.warning("[%s] %s: %s", label, name, msg)
     except Exception:  # pragma: no cover - must never propagate into C
         pass
 
@@ -490,8 +526,11 @@ class FmuUnit(Unit):
             from fmpy import extract
 
             extract(self.path, self._tmpdir)
+            name = self.name
+            trace = (lambda msg: _fmi_log.debug("%s: %s", name, msg)) if _TRACE_FMI_CALLS[0] else None
             self._fmu = FMU2Slave(guid=md.guid, unzipDirectory=self._tmpdir,
-                                  modelIdentifier=self.model_identifier, instanceName=self.name)
+                                  modelIdentifier=self.model_identifier, instanceName=self.name,
+                                  fmiCallLogger=trace)
         except Exception as exc:
             self._cleanup()
             raise MasterError(f"cannot load FMU {self.path}: {exc}") from exc
@@ -519,6 +558,8 @@ class FmuUnit(Unit):
                               + (f": {msg}" if msg else "")) from exc
         self._state = _INSTANTIATED
         fn = self._fmu._functions
+        if _TRACE_FMI_CALLS[0]:
+            fn = {k: _traced(self.name, k, f) for k, f in fn.items()}
         self._comp = self._fmu.component
         self._c_doStep = fn["fmi2DoStep"]
         self._c_getReal = fn["fmi2GetReal"]
@@ -537,6 +578,8 @@ class FmuUnit(Unit):
     def _on_log(self, status: int, category: str, message: str) -> None:
         self.messages.append(LogMessage(status, category, message))
         self._log_count += 1
+        _fmu_log.log(logging.DEBUG if status == 0 else (logging.WARNING if status == 1 else logging.ERROR),
+                     "%s [%s] %s", self.name, category, message)
 
     def _messages_since(self, mark: int) -> list[LogMessage]:
         n = min(self._log_count - mark, len(self.messages))

@@ -69,3 +69,23 @@ def test_record_adds_every_matching_output_and_a_pattern_matching_nothing_is_nam
     assert main(["run", "--ssp", ssp, "--stop-time", "1.1", "--record", "nothing.*", "--out", str(out),
                  "--quiet"]) == 2
     assert "nothing.*" in capsys.readouterr().err
+
+
+def test_verbose_logs_the_masters_steps_and_log_fmi_the_fmi_calls(build_dir, tmp_path, caplog):
+    import logging
+    ssp = str(build_dir / "CarCaravan.ssp")
+    args = ["run", "--ssp", ssp, "--stop-time", "0.05", "--algorithm", "adaptive", "--out", str(tmp_path), "--quiet"]
+    with caplog.at_level(logging.DEBUG, logger="caravan_cosim"):
+        assert main(["-v"] + args) == 0
+    assert any("accepted" in r.message and r.name == "caravan_cosim.master" for r in caplog.records)
+    assert not any(r.name == "caravan_cosim.fmi" for r in caplog.records)
+    caplog.clear()
+    with caplog.at_level(logging.DEBUG, logger="caravan_cosim"):
+        assert main(["--log-fmi"] + args) == 0
+    calls = [r.getMessage() for r in caplog.records if r.name == "caravan_cosim.fmi"]
+    assert any("fmi2DoStep(0.0, " in c for c in calls) and any("fmi2Instantiate" in c for c in calls)
+    caplog.clear()
+    assert main(["-q"] + args) == 0
+    assert logging.getLogger("caravan_cosim").level == logging.ERROR
+    assert main(args) == 0
+    assert logging.getLogger("caravan_cosim").level == logging.WARNING      # each command sets its own level
