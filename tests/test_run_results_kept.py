@@ -1,6 +1,5 @@
 """`caravan-cosim run` never loses a result: staging, interruption by signal, exit codes."""
 import json
-import os
 import signal
 import subprocess
 import sys
