@@ -70,14 +70,66 @@ def eigen_curve(overrides: Mapping[str, Any], v_lo: float, v_hi: float, n: int =
     return [float(v) for v in vs], [float(z) for z in zs]
 
 
+POINT_FIELDS = ("speed", "damping", "peak_articulation", "peak_caravan_lateral_acceleration", "completed",
+                "end_reason", "amplitude_deg", "frequency_hz")
+
+
+def _points_file(out_dir: Path, ssp: Path, parameter_set: str, overrides: Mapping[str, Any],
+                 target_g) -> tuple[Path, str]:
+    from analysis.fingerprint import model_fingerprint
+    st = Path(ssp).stat()
+    stamp = json.dumps({"ssp": [str(Path(ssp).resolve()), st.st_size, st.st_mtime_ns], "parameter_set": parameter_set,
+                        "overrides": sorted(overrides.items()), "target_g": target_g, "model": model_fingerprint()})
+    return out_dir / "stability_runs.jsonl", stamp
+
+
+def _read_points(path: Path, stamp: str) -> dict:
+    """The runs an earlier, interrupted job with the same settings and model finished."""
+    from analysis.sweep import SweepPoint
+    if not path.exists():
+        return {}
+    lines = path.read_text().splitlines()
+    if not lines or lines[0] != stamp:
+        return {}
+    done = {}
+    for line in lines[1:]:
+        try:
+            rec = json.loads(line)
+            done[float(rec["speed"])] = SweepPoint(**{k: rec[k] for k in POINT_FIELDS})
+        except (ValueError, KeyError, TypeError):
+            continue                       # a line cut short by an interruption: run again
+    return done
+
+
 def run_stability(ssp: Path, speeds: Sequence[float], parameter_set: str = "baseline",
                   parameter_set_values: Mapping[str, Any] | None = None, overrides: Mapping[str, Any] | None = None,
-                  target_g: float | None = None, jobs: int = 2, scheduler: str | None = None) -> dict:
+                  target_g: float | None = None, jobs: int = 2, scheduler: str | None = None,
+                  out_dir: Path | None = None) -> dict:
+    """The stability table; with `out_dir`, each finished speed is written to
+    out_dir/stability_runs.jsonl at once, and a job started again with the same settings skips them."""
     overrides = dict(overrides or {})
     eig_over = eigen_overrides(parameter_set_values or {}, overrides)
     check_parameters(eig_over)
-    points = run_sweep(ssp, list(speeds), parameter_set, overrides, jobs=jobs, target_g=target_g,
-                       scheduler=scheduler)
+    done, fh = {}, None
+    if out_dir is not None:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        path, stamp = _points_file(out_dir, ssp, parameter_set, overrides, target_g)
+        done = _read_points(path, stamp)
+        if not done:
+            path.write_text(stamp + "\n")
+        fh = path.open("a")
+
+    def record(p):
+        if fh is not None:
+            fh.write(json.dumps({k: getattr(p, k) for k in POINT_FIELDS}) + "\n")
+            fh.flush()
+    try:
+        points = run_sweep(ssp, list(speeds), parameter_set, overrides, jobs=jobs, target_g=target_g,
+                           scheduler=scheduler, done={v: p for v, p in done.items() if v in speeds},
+                           on_point=record)
+    finally:
+        if fh is not None:
+            fh.close()
     summary = summarise(points)
     notes = []
     for p in points:

@@ -84,17 +84,21 @@ def articulation_frequency(t: np.ndarray, y: np.ndarray) -> float | None:
 
 def run_sweep(ssp: Path, speeds, parameter_set: str = "baseline", overrides: dict | None = None,
               amplitude_deg: float = 60.0, jobs: int = 1, target_g: float | None = None,
-              scheduler: str | None = None) -> list[SweepPoint]:
+              scheduler: str | None = None, done: dict | None = None, on_point=None) -> list[SweepPoint]:
     """run_point for each speed, in speed order; with jobs > 1 or a scheduler on a dask cluster
     (analysis.parallel). With target_g the impulse is sized per speed for that peak caravan
-    lateral acceleration."""
+    lateral acceleration. `done` ({speed: SweepPoint}) are not run again; `on_point(point)` is
+    called as each run finishes (to write it at once)."""
     from analysis.parallel import executor
-    args = [(ssp, v, parameter_set, overrides, amplitude_deg, target_g) for v in speeds]
-    out: list = [None] * len(args)
+    done = dict(done or {})
+    todo = [v for v in speeds if v not in done]
+    args = [(ssp, v, parameter_set, overrides, amplitude_deg, target_g) for v in todo]
     with executor(jobs, len(args), scheduler) as imap:
-        for i, point in imap(_run_point_args, args):
-            out[i] = point
-    return out
+        for _, point in imap(_run_point_args, args):
+            done[point.speed] = point
+            if on_point is not None:
+                on_point(point)
+    return [done[v] for v in speeds]
 
 
 def _run_point_args(a):

@@ -350,7 +350,7 @@ def stability(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     try:
         result = run_stability(ssp, speeds, args.parameter_set, sets[args.parameter_set], overrides,
-                               args.target_g, args.jobs, args.scheduler)
+                               args.target_g, args.jobs, args.scheduler, out_dir=Path(args.out))
     except (ParameterError, SchedulerError) as exc:
         raise UserError(str(exc)) from None
     changes = ", ".join(f"{k}={v}" for k, v in overrides.items())

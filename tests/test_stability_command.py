@@ -77,3 +77,28 @@ def test_bad_input_is_one_line_exit_2_and_keeps_earlier_results(build_dir, tmp_p
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and needle in err
     assert json.loads((out / "stability.json").read_text()) == {"earlier": True}
+
+
+def test_an_interrupted_stability_job_resumes_without_redoing_a_speed(build_dir, tmp_path, monkeypatch):
+    import analysis.sweep as sw
+    from analysis.stability import run_stability
+    calls = []
+    real = sw.run_point
+
+    def counting(ssp, speed, *a, **k):
+        calls.append(speed)
+        return real(ssp, speed, *a, **k)
+    monkeypatch.setattr(sw, "run_point", counting)
+    ssp, speeds = build_dir / "CarCaravan.ssp", [15.0, 20.0, 25.0]
+    first = run_stability(ssp, speeds, jobs=1, out_dir=tmp_path)
+    assert sorted(calls) == speeds
+    runs = tmp_path / "stability_runs.jsonl"
+    lines = runs.read_text().splitlines()
+    runs.write_text("\n".join(lines[:2]) + "\n" + lines[2][:20])      # one run kept, one cut short
+    calls.clear()
+    again = run_stability(ssp, speeds, jobs=1, out_dir=tmp_path)
+    assert len(calls) == 2                                            # the kept one is not run again
+    assert again["damping"] == first["damping"] and again["zero_damping_speed"] == first["zero_damping_speed"]
+    calls.clear()
+    run_stability(ssp, speeds, jobs=1, out_dir=tmp_path, overrides={"caravan.yaw_inertia": 1100.0})
+    assert len(calls) == 3                                            # other settings: nothing reused
