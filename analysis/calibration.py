@@ -37,7 +37,8 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from analysis.damping import zero_damping_speed
-from analysis.linear import combination, linear_thesis_damping, linearise
+from analysis.linear import combination, linearise
+from analysis.linear import damping_row as linear_damping_row
 from analysis.studies import load_studies
 from vehicle_physics import car as cr
 from vehicle_physics import caravan as cv
@@ -96,14 +97,7 @@ def system_at(speed: float, values: dict, overrides: dict | None = None):
 
 
 def damping_row(values: dict, speeds: Sequence[float], overrides: dict | None = None) -> list[float | None]:
-    out = []
-    for v in speeds:
-        try:
-            out.append(linear_thesis_damping(linearise(system_at(v, values, overrides)),
-                                             width=values["pulse_width"]))
-        except ValueError:
-            out.append(None)
-    return out
+    return linear_damping_row(lambda v: system_at(v, values, overrides), speeds, values["pulse_width"])
 
 
 def growth_rates(values: dict, speed: float, overrides: dict | None = None) -> tuple[float, float]:

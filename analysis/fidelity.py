@@ -16,8 +16,8 @@ from __future__ import annotations
 import sys
 from contextlib import contextmanager
 
-from analysis.linear import (combination, critical_speed, least_stable_mode, linear_thesis_damping, linearise,
-                             modes, roll_mode, snaking_mode)
+from analysis.linear import (combination, critical_speed, damping_row, least_stable_mode, linearise, modes,
+                             roll_mode, snaking_mode)
 from analysis.studies import load_studies
 from vehicle_physics import caravan as cv
 
@@ -25,13 +25,8 @@ SPEEDS = (15.0, 20.0, 25.0, 30.0)
 
 
 def _damping_row(over):
-    out = []
-    for v in SPEEDS:
-        try:
-            out.append(f"{linear_thesis_damping(linearise(combination(v, over))):.2f}")
-        except ValueError:
-            out.append("-")
-    return " / ".join(out)
+    return " / ".join("-" if d is None else f"{d:.2f}"
+                      for d in damping_row(lambda v: combination(v, over), SPEEDS))
 
 
 def _critical(over, v_max=80.0):

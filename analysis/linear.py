@@ -15,10 +15,9 @@ system with a stabiliser are refused.
 """
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Any, Callable, Mapping
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 from scipy.linalg import expm
@@ -29,7 +28,7 @@ from vehicle_physics import car as cr
 from vehicle_physics import caravan as cv
 from vehicle_physics import driver as dv
 from vehicle_physics import towball as tb
-from vehicle_physics.parameters import ParameterError
+from vehicle_physics.parameters import ParameterError, record_from_mapping
 
 # Oscillatory modes slower than this are rigid-body drift, faster ones suspension/wheel modes.
 SNAKING_BAND_HZ = (0.1, 4.0)
@@ -51,15 +50,8 @@ def combination(speed: float, overrides: Mapping[str, Any] | None = None,
         groups[comp][name] = value
     records = {"car": cr.CarParameters, "caravan": cv.CaravanParameters,
                "towball": tb.TowballParameters, "driver": dv.DriverParameters}
-    built = {}
-    for comp, cls in records.items():
-        base = cls.baseline()
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(groups[comp]) - names)
-        if unknown:
-            raise ParameterError(f"unknown parameter(s) for {comp}: {', '.join(unknown)}")
-        vals = {k: (v if isinstance(getattr(base, k), str) else float(v)) for k, v in groups[comp].items()}
-        built[comp] = dataclasses.replace(base, **vals)
+    # the records' defaults are the data files' values: the baseline with these changes
+    built = {comp: record_from_mapping(cls, groups[comp], comp) for comp, cls in records.items()}
     drv = built["driver"].replace(steering_mode="none", set_speed=speed, final_set_speed=speed)
     m = MonolithicSystem(car=cr.CarModel(built["car"]), driver=drv, car_extra={"initial_speed": speed})
     if with_caravan:
@@ -291,6 +283,18 @@ def half_sine_pulse(amplitude: float = math.radians(60.0), width: float = 0.4,
         s = t - start
         return amplitude * math.sin(math.pi * s / width) if 0.0 < s < width else 0.0
     return steer
+
+
+def damping_row(make: Callable[[float], MonolithicSystem], speeds: Sequence[float],
+                width: float | None = None) -> list[float | None]:
+    """linear_thesis_damping of the combination `make(v)` at each speed; None where it has too few peaks."""
+    out: list[float | None] = []
+    for v in speeds:
+        try:
+            out.append(linear_thesis_damping(linearise(make(float(v))), width=width))
+        except ValueError:
+            out.append(None)
+    return out
 
 
 def linear_thesis_damping(lin: LinearModel, width: float | None = None, stop_time: float = 9.0) -> float:

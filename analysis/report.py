@@ -19,7 +19,7 @@ from typing import Sequence
 
 from analysis.fingerprint import model_fingerprint
 from analysis.studies import CLEAR_CHANGE, TOLERANCE, StudyRow, load_studies, score
-from analysis.study_run import plot_study, run_study, study_names
+from analysis.study_run import TIME_ONLY, plot_study, run_study, study_names
 
 
 def _stale(folder: Path, name: str, method: str) -> bool:
@@ -78,7 +78,7 @@ def write_report(out: Path, method: str = "time", ssp: Path | None = None, jobs:
     all_rows: list[StudyRow] = []
     sections = []
     for name in names:
-        m = "time" if name in ("stabiliser", "car-alone", "rollover") else method
+        m = "time" if name in TIME_ONLY else method
         folder = out / "studies" / name
         if folder.exists() and _stale(folder, name, m):
             shutil.rmtree(folder)      # computed with another model or method: the report reruns it
@@ -86,7 +86,7 @@ def write_report(out: Path, method: str = "time", ssp: Path | None = None, jobs:
         plot_study(out / f"{name}.png", name, rows)
         info = study_names()[name]
         part = [f"## {name}", "", info, "", _table(name, rows), "", f"![{name}]({name}.png)", ""]
-        if name not in ("stabiliser", "car-alone", "rollover"):
+        if name not in TIME_ONLY:
             srows = _study_rows(name, rows)
             all_rows += srows
             s = score(srows)

@@ -144,17 +144,8 @@ def fit_zero_damping_speed(speeds, damping) -> float | None:
 
 def linear_curve(speeds: Sequence[float]) -> DampingCurve:
     """The thesis' D of the linearised combination (analysis.linear), per speed; None if unmeasurable."""
-    from analysis.linear import combination, linear_thesis_damping, linearise
-
-    def curve(overrides):
-        out = []
-        for v in speeds:
-            try:
-                out.append(linear_thesis_damping(linearise(combination(v, overrides))))
-            except ValueError:
-                out.append(None)
-        return out
-    return curve
+    from analysis.linear import combination, damping_row
+    return lambda overrides: damping_row(lambda v: combination(v, overrides), speeds)
 
 
 def score_table(rows: Sequence[StudyRow]) -> str:

@@ -67,6 +67,10 @@ SECTION_6_4 = {
 }
 
 
+# studies that need the time domain (a friction moment, a large nonlinear run: no eigenvalues)
+TIME_ONLY = ("stabiliser", *SECTION_6_4)
+
+
 def study_names() -> dict[str, str]:
     """name -> one line saying what it is."""
     tables = load_studies()
@@ -106,10 +110,10 @@ def study_tasks(name: str) -> list[Task]:
     return tasks
 
 
-def _eigen(over: dict, speed: float) -> tuple[float | None, float | None, str]:
+def _eigen(over: dict, speed: float, lin=None) -> tuple[float | None, float | None, str]:
     if float(over.get("towball.stabiliser_moment", 0.0)) > 0.0:
         return None, None, "no eigenvalues with a friction stabiliser"
-    md = ln.least_stable_mode(ln.modes(ln.linearise(ln.combination(speed, over))))
+    md = ln.least_stable_mode(ln.modes(lin if lin is not None else ln.linearise(ln.combination(speed, over))))
     return md.damping_ratio, md.frequency_hz, ""
 
 
@@ -162,6 +166,7 @@ def run_task(task: Task, method: str, ssp: Path | None) -> dict:
         return _section_6_4(task, ssp)
     over = dict(task.overrides)
     notes = []
+    lin = None
     if method == "time":
         from analysis.sweep import run_point
         p = run_point(ssp, task.speed, "baseline", over)
@@ -177,7 +182,7 @@ def run_task(task: Task, method: str, ssp: Path | None) -> dict:
             damping = None
             notes.append("fewer than three articulation peaks in the linear response")
         freq = None
-    ez, ef, enote = _eigen(over, task.speed)
+    ez, ef, enote = _eigen(over, task.speed, lin)
     if enote:
         notes.append(enote)
     if method == "eigen":
@@ -225,10 +230,9 @@ def run_study(name: str, method: str, out_dir: Path, ssp: Path | None = None, jo
     if method not in METHODS:
         raise ParameterError(f"unknown method {method!r} (time or eigen)")
     tasks = study_tasks(name)
-    if name == "stabiliser" and method == "eigen":
-        raise ParameterError("the stabiliser study needs --method time: a friction moment has no eigenvalues")
-    if name in SECTION_6_4 and method == "eigen":
-        raise ParameterError(f"the {name} study needs --method time: it reports a large, nonlinear run")
+    if name in TIME_ONLY and method == "eigen":
+        raise ParameterError(f"the {name} study needs --method time (a friction moment or a large, nonlinear "
+                             "run has no eigenvalues)")
     if method == "time" and (ssp is None or not Path(ssp).exists()):
         raise ParameterError(f"SSP file not found: {ssp}")
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -188,7 +188,7 @@ def run(args: argparse.Namespace) -> int:
         # stopped before the first step: a setting no unit accepts (the first error logged says which)
         shutil.rmtree(stage, ignore_errors=True)
         raise UserError(first_error or result.end_reason)
-    final_out, out = out, stage
+    final_out, out = out, stage   # from here on every file goes to the stage; _move_results moves them
     write_results_csv(out / "results.csv", result.time, result.names, result.values)
     write_run_ssv(out / "run.ssv", loaded.parameters, f"{loaded.parameter_set}+run")
     summary = {
@@ -397,7 +397,7 @@ def stability_map(args: argparse.Namespace) -> int:
 
 def study(args: argparse.Namespace) -> int:
     from analysis.parallel import SchedulerError
-    from analysis.study_run import plot_study, run_study, study_names
+    from analysis.study_run import TIME_ONLY, plot_study, run_study, study_names
     from vehicle_physics.parameters import ParameterError
 
     if args.list:
@@ -410,11 +410,10 @@ def study(args: argparse.Namespace) -> int:
         raise UserError(f"unknown study {args.name!r} (caravan-cosim study --list names them)")
     if args.jobs < 1:
         raise UserError("--jobs must be >= 1")
-    time_only = ("stabiliser", "car-alone", "rollover")
-    if args.name in time_only and args.method == "eigen":
+    if args.name in TIME_ONLY and args.method == "eigen":
         raise UserError(f"the {args.name} study needs --method time (a friction moment or a large, nonlinear "
                         "run has no eigenvalues)")
-    ssp = _ssp_path(args.ssp) if args.method == "time" or args.name in time_only else None
+    ssp = _ssp_path(args.ssp) if args.method == "time" or args.name in TIME_ONLY else None
     out = Path(args.out or f"out/study-{args.name}")
     t0 = time.perf_counter()
     try:
@@ -436,7 +435,7 @@ def study(args: argparse.Namespace) -> int:
 def report(args: argparse.Namespace) -> int:
     from analysis.parallel import SchedulerError
     from analysis.report import write_report
-    from analysis.study_run import study_names
+    from analysis.study_run import TIME_ONLY, study_names
     from vehicle_physics.parameters import ParameterError
 
     names = study_names()
@@ -445,7 +444,7 @@ def report(args: argparse.Namespace) -> int:
         raise UserError(f"unknown study {unknown[0]!r} (caravan-cosim study --list names them)")
     if args.jobs < 1:
         raise UserError("--jobs must be >= 1")
-    needs_time = args.method == "time" or bool({"stabiliser", "car-alone", "rollover"} & set(args.only or names))
+    needs_time = args.method == "time" or bool(set(TIME_ONLY) & set(args.only or names))
     ssp = _ssp_path(args.ssp) if needs_time else None
     t0 = time.perf_counter()
     try:
