@@ -10,7 +10,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import curve_fit
 
 
 @dataclass(frozen=True)
@@ -51,6 +50,7 @@ def fit_damped_oscillation(t: np.ndarray, y: np.ndarray) -> DampedOscillation:
     def model(tt, a, sigma, w_d, ph, c):
         return a * np.exp(-sigma * tt) * np.cos(w_d * tt + ph) + c
 
+    from scipy.optimize import curve_fit   # imported when used: scipy is slow to load
     best = None
     for ph0 in (0.0, math.pi / 2, math.pi, -math.pi / 2):
         try:

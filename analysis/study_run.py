@@ -22,7 +22,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Sequence
 
-from analysis import linear as ln
 from analysis.studies import load_studies
 from vehicle_physics.parameters import ParameterError
 
@@ -113,6 +112,7 @@ def study_tasks(name: str) -> list[Task]:
 def _eigen(over: dict, speed: float, lin=None) -> tuple[float | None, float | None, str]:
     if float(over.get("towball.stabiliser_moment", 0.0)) > 0.0:
         return None, None, "no eigenvalues with a friction stabiliser"
+    from analysis import linear as ln   # scipy: imported when used (keeps `caravan-cosim run` quick)
     md = ln.least_stable_mode(ln.modes(lin if lin is not None else ln.linearise(ln.combination(speed, over))))
     return md.damping_ratio, md.frequency_hz, ""
 
@@ -175,6 +175,7 @@ def run_task(task: Task, method: str, ssp: Path | None) -> dict:
             notes.append(f"run ended early: {p.end_reason}" if not p.completed
                          else "fewer than three articulation peaks: too well damped to measure")
     else:
+        from analysis import linear as ln
         lin = ln.linearise(ln.combination(task.speed, over))
         try:
             damping = ln.linear_thesis_damping(lin)

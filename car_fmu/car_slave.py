@@ -93,6 +93,11 @@ class CarSlave(PhysicsSlave):
         values["trim_drive_torque"] = self._trim_torque
         return values
 
+    def state_output_values(self, x, model):
+        values = cr.car_state_outputs(x, model.d)
+        values["trim_drive_torque"] = self._trim_torque
+        return values
+
     def check_state(self, x, model):
         if abs(x[cr.ROLL]) > float(self.max_roll_angle):
             return (f"car roll angle {math.degrees(x[cr.ROLL]):.1f} deg exceeds max_roll_angle: run stopped")

@@ -69,6 +69,10 @@ class CaravanSlave(PhysicsSlave):
     def build_model(self, params):
         return cv.CaravanModel(params, data_dir=self.data_dir)
 
+    def input_start_values(self, defaults):
+        # the ball carries the static nose load (the force on the caravan points up: negative z)
+        return {"hitch_fz": -cv.CaravanModel(defaults, data_dir=self.data_dir).s.nose_load}
+
     def initial_state(self, model, inputs):
         for name in ("initial_speed", "initial_hitch_x", "initial_hitch_y", "initial_yaw", "max_roll_angle"):
             if not math.isfinite(float(getattr(self, name))):
@@ -83,6 +87,11 @@ class CaravanSlave(PhysicsSlave):
 
     def output_values(self, x, inputs, model):
         values = cv.caravan_outputs(x, cv.CaravanInputs(*inputs), model)
+        values["static_nose_load"] = model.s.nose_load
+        return values
+
+    def state_output_values(self, x, model):
+        values = cv.caravan_state_outputs(x, model)
         values["static_nose_load"] = model.s.nose_load
         return values
 

@@ -12,11 +12,11 @@ import math
 from pathlib import Path
 
 
-from fmus.slave_base import ModelError, PhysicsSlave
+from fmus.slave_base import FeedthroughSlave, ModelError
 from vehicle_physics import driver as dv
 
 
-class DriverSlave(PhysicsSlave):
+class DriverSlave(FeedthroughSlave):
     """Driver models DRIV1/DRIV2 of Fratila 1994 with Appendix F4 gains."""
 
     parameter_record = dv.DriverParameters
@@ -46,11 +46,17 @@ class DriverSlave(PhysicsSlave):
         self.license = "MIT"
         self._state = dv.DriverState()
         self._table = None
-        self._cache_key = None
+        self._params_cache = None
 
     def _params(self, model):
+        # the record with the car's trim torque added, rebuilt only when that input changes
         ff = float(self.feedforward_drive_torque)
-        return model if ff == 0.0 else dataclasses.replace(model, feedforward_torque=model.feedforward_torque + ff)
+        cached = self._params_cache
+        if cached is not None and cached[0] == ff and cached[1] is model:
+            return cached[2]
+        params = model if ff == 0.0 else dataclasses.replace(model, feedforward_torque=model.feedforward_torque + ff)
+        self._params_cache = (ff, model, params)
+        return params
 
     def build_model(self, params):
         self._table = None
@@ -71,31 +77,15 @@ class DriverSlave(PhysicsSlave):
         self._model = self.build_model(self.current_parameters())
         inputs = self.current_inputs()
         self._state = dv.driver_initial_state(self._model, self._driver_inputs(inputs))
-        self._cache_key = None
-        self._update()
+        self.update_outputs()
+        self._outputs_fresh = True
 
-    # Outputs follow the inputs: computed when read.
-    def _output_getter(self, name):
-        def get():
-            if not self._initialised:
-                self._try(self._rebuild_if_changed)
-            if self._error is None:
-                self._try(self._update)
-            return self._values.get(name, 0.0)
-        return get
-
-    def _update(self):
-        if self._model is None:
-            return
-        inputs = self.current_inputs()
-        key = (inputs, self._time, self._state)
-        if key == self._cache_key:
-            return
-        values = dv.driver_outputs(self._time, self._driver_inputs(inputs), self._state,
+    # Outputs follow the inputs, the time and the driver's state: computed when read after a change.
+    def update_outputs(self):
+        values = dv.driver_outputs(self._time, self._driver_inputs(self.current_inputs()), self._state,
                                    self._params(self._model), self._table)
         values["current_set_speed"] = values.pop("set_speed")
         self._values = values
-        self._cache_key = key
 
     def _step(self, t, h):
         if not (h > 0.0 and math.isfinite(h)):
@@ -103,13 +93,12 @@ class DriverSlave(PhysicsSlave):
         inputs = self.current_inputs()
         self._state = dv.driver_step(t, h, self._driver_inputs(inputs), self._state, self._params(self._model))
         self._time = t + h
-        self._cache_key = None
+        self._outputs_fresh = False
 
     def extra_state(self):
         return {"_driver_state": self._state.as_dict()}
 
     def restore_extra_state(self, extra):
         self._state = dv.DriverState(**extra["_driver_state"])
-        self._cache_key = None
         if self._initialised and self._error is None:
             self._try(lambda: setattr(self, "_model", self.build_model(self.current_parameters())))

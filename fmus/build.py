@@ -3,15 +3,28 @@
 Each FMU carries in its resources the project code it runs (vehicle_physics
 with its data files, and this package's slave base), so it needs from the host
 only a Python with numpy.
+
+On Linux the FMU's binary is `fmus/host_shim/fmi2_python_host.c`, compiled
+here with the system compiler, in front of pythonfmu's binary: it loads and
+initialises libpython when the host is not a Python process (C/C++ hosts:
+the FMU Checker, libcosim's `cosim`, OMSimulator), using
+`resources/python_host.txt` (the building Python's library and the folder its
+numpy is in), and forwards every FMI call. Without a compiler the FMU keeps
+pythonfmu's binary and loads in Python hosts only (a warning says so).
 """
 from __future__ import annotations
 
 import argparse
 import contextlib
 import io
+import platform
 import shutil
+import subprocess
 import sys
+import sysconfig
 import tempfile
+import warnings
+import zipfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -38,7 +51,6 @@ def build_fmu(name: str, out_dir: Path) -> Path:
     code, and a second build in the same process would reuse the modules
     (and data paths) of the first.
     """
-    import subprocess
     out_dir = Path(out_dir).resolve()
     proc = subprocess.run([sys.executable, "-m", "fmus.build", "--single", name, "--out", str(out_dir)],
                           cwd=str(ROOT), capture_output=True, text=True)
@@ -71,7 +83,66 @@ def _build_in_process(name: str, out_dir: Path) -> Path:
                                            **BUILD_OPTIONS)
         finally:
             sys.path.remove(str(tmp))
+        if platform.system() == "Linux":
+            shim = compile_host_shim(tmp / "host_shim.so")
+            if shim is not None:
+                install_host_shim(Path(fmu), shim)
     return Path(fmu)
+
+
+HOST_SHIM_SOURCE = ROOT / "fmus" / "host_shim" / "fmi2_python_host.c"
+PYTHON_HOST_FILE = "python_host.txt"
+
+
+def python_host_lines() -> list[str]:
+    """resources/python_host.txt: where a C host's FMU finds a Python like the building one."""
+    libdir = sysconfig.get_config_var("LIBDIR") or ""
+    names = [n for n in (sysconfig.get_config_var("INSTSONAME"), sysconfig.get_config_var("LDLIBRARY")) if n]
+    version = f"{sys.version_info.major}.{sys.version_info.minor}"
+    libraries = [str(Path(libdir) / n) for n in names if (Path(libdir) / n).exists()]
+    libraries += [f"libpython{version}.so.1.0", f"libpython{version}.so"]
+    import numpy
+    paths = [str(Path(numpy.__file__).resolve().parent.parent)]
+    lines = [f"# Python for C hosts (fmus/host_shim): needs Python {version} with numpy",
+             f"home={sys.base_prefix}",
+             *(f"library={lib}" for lib in dict.fromkeys(libraries)),
+             *(f"path={p}" for p in dict.fromkeys(paths))]
+    return lines
+
+
+def compile_host_shim(out: Path) -> Path | None:
+    """Compile the C-host binary; None (with a warning) where there is no compiler."""
+    cc = shutil.which("cc") or shutil.which("gcc")
+    if cc is None:
+        warnings.warn("no C compiler: the FMUs keep pythonfmu's binary and load in Python hosts only")
+        return None
+    cmd = [cc, "-shared", "-fPIC", "-O2", "-Wall", "-Wno-format-truncation", "-o", str(out), str(HOST_SHIM_SOURCE), "-ldl", "-lpthread"]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0:
+        warnings.warn(f"compiling {HOST_SHIM_SOURCE.name} failed, the FMUs load in Python hosts only:\n"
+                      f"{proc.stderr.strip()[-1500:]}")
+        return None
+    return out
+
+
+def install_host_shim(fmu: Path, shim: Path) -> None:
+    """Put the shim in front of pythonfmu's linux64 binary and add resources/python_host.txt."""
+    with zipfile.ZipFile(fmu) as zin:
+        entries = [(i, zin.read(i.filename)) for i in zin.infolist()]
+    binaries = [i.filename for i, _ in entries
+                if i.filename.startswith("binaries/linux64/") and i.filename.endswith(".so")]
+    if len(binaries) != 1:
+        return
+    binary = binaries[0]
+    model = Path(binary).stem
+    tmp = fmu.with_suffix(".tmp")
+    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zout:
+        for info, data in entries:
+            name = f"binaries/linux64/pythonfmu_{model}.so" if info.filename == binary else info.filename
+            zout.writestr(name, data)
+        zout.write(shim, binary)
+        zout.writestr(f"resources/{PYTHON_HOST_FILE}", "\n".join(python_host_lines()) + "\n")
+    tmp.replace(fmu)
 
 
 def build_all(out_dir: Path, names: list[str] | None = None) -> dict[str, Path]:

@@ -1,17 +1,25 @@
 """Shared pythonfmu wrapper for the project's physics cores.
 
-A concrete FMU names its parameter record, its inputs and outputs, and four
-hooks (build the model, the initial state, the derivative, the outputs).
-This class publishes every parameter-record field as an FMI parameter,
-integrates over each communication step in RK4 sub-steps, saves and restores
-every internal state, and never lets a Python exception reach pythonfmu
-(which would turn it into fmi2Fatal and can crash the host): errors are
-logged with the offending parameter or input named, and the step is
-discarded (fmi2Discard).
+Two bases: `PhysicsSlave` for units with continuous states (car, caravan)
+and `FeedthroughSlave` for units whose outputs follow their inputs (tow-ball
+link, driver). A concrete FMU names its parameter record, its inputs and
+outputs, and its hooks (build the model, the initial state, the derivative,
+the outputs). The base publishes every parameter-record field as an FMI
+parameter, integrates over each communication step in RK4 sub-steps (a
+fraction of the RK4 stability limit at the initial state), saves and
+restores its state in time linear in the state size, and never lets a
+Python exception reach pythonfmu (which would turn it into fmi2Fatal and can
+crash the host): errors are logged with the offending parameter or input
+named, and the step is discarded (fmi2Discard).
+
+Outputs are computed once per step: the state-only ones (the coupling
+signals) at the end of every step, the rest (accelerations, tyre forces,
+which need the derivative) only when one of them is read.
 """
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import traceback
 from typing import Any, Sequence
@@ -20,8 +28,9 @@ import numpy as np
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real, String
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
-from vehicle_physics.integrators import integrate_rk4
 from pathlib import Path
+
+from vehicle_physics.integrators import integrate_rk4, stable_substep
 
 from vehicle_physics.equilibrium import EquilibriumError
 from vehicle_physics.tyre import TableFormatError, TirFormatError
@@ -43,6 +52,12 @@ class PhysicsSlave(Fmi2Slave):
     inputs: Sequence[Signal] = ()
     outputs: Sequence[Signal] = ()
     extra_parameters: Sequence[tuple[str, float, str, str]] = ()   # name, default, unit, description
+    # numerical settings every unit with continuous states has
+    integration_parameters: Sequence[tuple[str, float, str, str]] = (
+        ("input_extrapolation", 1.0, "1",
+         "inputs over a step: 0 held at their values at its start (zero-order hold), 1 extrapolated "
+         "linearly from the last two communication points (makes the coupling second order)"),
+    )
 
     def __init__(self, **kwargs: Any):
         super().__init__(**kwargs)
@@ -68,16 +83,19 @@ class PhysicsSlave(Fmi2Slave):
             else:
                 self.register_variable(Real(f.name, causality=Fmi2Causality.parameter,
                                             variability=Fmi2Variability.fixed, description=description))
-        for name, default, unit, description in self.extra_parameters:
+        for name, default, unit, description in (*self.extra_parameters, *self.integration_parameters):
             setattr(self, name, default)
             self.register_variable(Real(name, causality=Fmi2Causality.parameter,
                                         variability=Fmi2Variability.fixed,
                                         description=f"{description} [{unit}]"))
+        starts = self.input_start_values(defaults)
         for name, unit, description in self.inputs:
-            setattr(self, name, 0.0)
+            setattr(self, name, float(starts.get(name, 0.0)))
             self.register_variable(Real(name, causality=Fmi2Causality.input,
                                         variability=Fmi2Variability.continuous,
-                                        description=f"{description} [{unit}]"))
+                                        description=f"{description} [{unit}]",
+                                        getter=self._attribute_getter(name),
+                                        setter=self._input_setter(name)))
         for name, unit, description in self.outputs:
             self._values[name] = 0.0
             self.register_variable(Real(name, causality=Fmi2Causality.output,
@@ -86,11 +104,21 @@ class PhysicsSlave(Fmi2Slave):
                                         description=f"{description} [{unit}]",
                                         getter=self._output_getter(name)))
         self._input_names = [s[0] for s in self.inputs]
-        self._setting_names = ([f.name for f in dataclasses.fields(self.parameter_record)]
-                               + [e[0] for e in self.extra_parameters] + self._input_names)
+        self._parameter_names = ([f.name for f in dataclasses.fields(self.parameter_record)]
+                                 + [e[0] for e in (*self.extra_parameters, *self.integration_parameters)])
+        self._setting_names = self._parameter_names + self._input_names
         self._built_for = None
+        self._inputs: tuple | None = None      # validated input values; None after any change
+        self._step_inputs: tuple = ()          # the inputs the last step (or the start) used
+        self._h_sub: float | None = None       # internal sub-step, fixed at the initial state
+        self._last_inputs: tuple | None = None # (time, inputs) of the last step, for extrapolation
 
     # ----- hooks for the concrete FMU -------------------------------------------------
+    def input_start_values(self, defaults: Any) -> dict[str, float]:
+        """Start values of inputs that are not 0: those of the unit's static equilibrium, so
+        that the FMU alone with its defaults stays in its valid range."""
+        return {}
+
     def build_model(self, params: Any) -> Any:
         raise NotImplementedError
 
@@ -103,20 +131,61 @@ class PhysicsSlave(Fmi2Slave):
     def output_values(self, x: np.ndarray, inputs: tuple, model: Any) -> dict[str, float]:
         raise NotImplementedError
 
-    def substep_limit(self, model: Any) -> float:
-        return float(getattr(model.p, "max_substep", 1e-3))
+    def state_output_values(self, x: np.ndarray, model: Any) -> dict[str, float] | None:
+        """The outputs that need the state only (computed every step); None: all need the inputs."""
+        return None
+
+    def substep(self, model: Any, x: np.ndarray, inputs: tuple) -> float:
+        """Internal RK4 sub-step: `substep_stability_fraction` of the stability limit at x, at
+        most `max_substep` (model.p); a model without those fields uses max_substep or 1 ms."""
+        p = model.p
+        h_max = float(getattr(p, "max_substep", 1e-3))
+        fraction = getattr(p, "substep_stability_fraction", None)
+        if fraction is None:
+            return h_max
+        return stable_substep(lambda xx: self.derivatives(xx, inputs, model), x, float(fraction), h_max)
 
     def check_state(self, x: np.ndarray, model: Any) -> str | None:
         """Return a reason to stop (e.g. roll-over), or None."""
         return None
 
     # ----- helpers ----------------------------------------------------------------------
+    def _attribute_getter(self, name: str):
+        return lambda: getattr(self, name)
+
+    def _input_setter(self, name: str):
+        def set_input(value) -> None:
+            setattr(self, name, value)
+            self._inputs = None
+            self._inputs_changed()
+        return set_input
+
+    def _inputs_changed(self) -> None:
+        """Hook: an input was set."""
+
     def _output_getter(self, name: str):
-        def get() -> float:
-            if not self._initialised:
-                self._try(self._rebuild_if_changed)
-            return self._values.get(name, 0.0)
-        return get
+        return lambda: self._output(name)
+
+    def _output(self, name: str) -> float:
+        if not self._initialised:
+            self._try(self._rebuild_if_changed)
+        value = self._values.get(name)
+        if value is None and self._x is not None and self._error is None:
+            self._try(self._complete_outputs)
+            value = self._values.get(name)
+        if value is None:
+            if self._error is None:
+                self._fail(f"{self.instance_name}: output '{name}' was not computed")
+            return math.nan
+        return value
+
+    def _complete_outputs(self) -> None:
+        # a new dict, never an update in place: a saved FMU state may hold the old one
+        self._values = {**self._values, **self.output_values(self._x, self._step_inputs, self._model)}
+
+    def _end_of_step_outputs(self, x: np.ndarray, inputs: tuple) -> dict[str, float]:
+        values = self.state_output_values(x, self._model)
+        return self.output_values(x, inputs, self._model) if values is None else values
 
     def _rebuild_if_changed(self) -> None:
         # In initialization mode outputs follow parameters and inputs; rebuild only on a change.
@@ -159,16 +228,23 @@ class PhysicsSlave(Fmi2Slave):
         return self.parameter_record(**values)
 
     def current_inputs(self) -> tuple:
-        values = tuple(float(getattr(self, n)) for n in self._input_names)
-        for name, value in zip(self._input_names, values):
-            if not math.isfinite(value):
-                raise ModelError(f"input '{name}' is not finite ({value})")
+        """The inputs as floats, checked once after each change."""
+        values = self._inputs
+        if values is None:
+            values = tuple(float(getattr(self, n)) for n in self._input_names)
+            for name, value in zip(self._input_names, values):
+                if not math.isfinite(value):
+                    raise ModelError(f"input '{name}' is not finite ({value})")
+            self._inputs = values
         return values
 
     def _rebuild(self) -> None:
         self._model = self.build_model(self.current_parameters())
         inputs = self.current_inputs()
         self._x = self.initial_state(self._model, inputs)
+        self._h_sub = self.substep(self._model, self._x, inputs)
+        self._step_inputs = inputs
+        self._last_inputs = None
         self._values = self.output_values(self._x, inputs, self._model)
 
     # ----- FMI callbacks -----------------------------------------------------------------
@@ -196,18 +272,39 @@ class PhysicsSlave(Fmi2Slave):
         inputs = self.current_inputs()
         model = self._model
         deriv = self.derivatives
-        x_new = integrate_rk4(lambda _t, x: deriv(x, inputs, model), t, self._x, h,
-                              self.substep_limit(model))
+        slope = self._input_slope(t, inputs)
+        if slope is None:
+            f = lambda _t, x: deriv(x, inputs, model)
+            end_inputs = inputs
+        else:
+            def f(tt, x):
+                tau = tt - t
+                return deriv(x, tuple(a + b * tau for a, b in zip(inputs, slope)), model)
+            end_inputs = tuple(a + b * h for a, b in zip(inputs, slope))
+        x_new = integrate_rk4(f, t, self._x, h, self._h_sub)
         if not np.all(np.isfinite(x_new)):
             raise ModelError(f"state became non-finite in the step from t={t:.6g} s (h={h:.3g} s)")
         self._x = x_new
         self._time = t + h
-        self._values = self.output_values(x_new, inputs, model)
+        self._last_inputs = (t, inputs)
+        self._step_inputs = end_inputs
+        self._values = self._end_of_step_outputs(x_new, end_inputs)
         reason = self.check_state(x_new, model)
         if reason:
             raise ModelError(f"t={self._time:.4f} s: {reason}")
 
-    # ----- FMU state: registered variables plus everything internal -----------------------
+    def _input_slope(self, t: float, inputs: tuple) -> tuple | None:
+        """d(input)/dt from the last two communication points, or None (hold)."""
+        last = self._last_inputs
+        if last is None or float(getattr(self, "input_extrapolation", 0.0)) == 0.0:
+            return None
+        t_prev, u_prev = last
+        dt = t - t_prev
+        if not dt > 0.0:
+            return None
+        return tuple((a - b) / dt for a, b in zip(inputs, u_prev))
+
+    # ----- FMU state: one snapshot of references (arrays and dicts are replaced, never mutated) ---
     def _get_fmu_state(self) -> dict[str, Any]:
         try:
             return self._collect_state()
@@ -224,34 +321,92 @@ class PhysicsSlave(Fmi2Slave):
             self._fail(f"{self.instance_name}: cannot restore the FMU state: {type(exc).__name__}: {exc}")
 
     def _collect_state(self) -> dict[str, Any]:
-        state = super()._get_fmu_state()
-        state["__x"] = None if self._x is None else [float(v) for v in self._x]
-        state["__time"] = self._time
-        state["__error"] = self._error
-        state["__initialised"] = self._initialised
-        state["__values"] = dict(self._values)
+        state = {
+            "__x": self._x, "__time": self._time, "__error": self._error,
+            "__initialised": self._initialised, "__values": self._values,
+            "__inputs": tuple(getattr(self, n) for n in self._input_names),
+            "__step_inputs": self._step_inputs, "__h_sub": self._h_sub, "__model": self._model,
+            "__last_inputs": self._last_inputs,
+            "__built_for": self._built_for,
+            # parameters are fixed once initialised: only a state from before needs them
+            "__parameters": None if self._initialised else
+            tuple(getattr(self, n) for n in self._parameter_names),
+        }
         state.update(self.extra_state())
         return state
 
     def _apply_state(self, state: dict[str, Any]) -> None:
-        state = dict(state)
-        x = state.pop("__x")
-        self._x = None if x is None else np.array(x, dtype=float)
-        self._time = state.pop("__time")
-        self._error = state.pop("__error")
-        self._initialised = state.pop("__initialised")
-        self._values = dict(state.pop("__values"))
-        extra = {k: state.pop(k) for k in list(state) if k.startswith("_")}
-        for name, value in state.items():
-            var = next((v for v in self.vars.values() if v.name == name), None)
-            if var is not None and var.setter is not None:
-                var.setter(value)
-        self.restore_extra_state(extra)
+        x = state["__x"]
+        self._x = None if x is None else np.asarray(x, dtype=float)
+        self._time = state["__time"]
+        self._error = state["__error"]
+        self._initialised = state["__initialised"]
+        self._values = dict(state["__values"])
+        for name, value in zip(self._input_names, state["__inputs"]):
+            setattr(self, name, value)
+        self._inputs = None
+        self._step_inputs = tuple(state["__step_inputs"])
+        self._h_sub = state["__h_sub"]
+        last = state["__last_inputs"]
+        self._last_inputs = None if last is None else (float(last[0]), tuple(last[1]))
+        if state["__parameters"] is not None:
+            for name, value in zip(self._parameter_names, state["__parameters"]):
+                setattr(self, name, value)
+        self._built_for = None if state["__built_for"] is None else tuple(state["__built_for"])
+        self._model = state.get("__model")
+        self.restore_extra_state({k: v for k, v in state.items() if not k.startswith("__")})
+        self._inputs_changed()
         if self._model is None and self._error is None and self._initialised:
             self._try(lambda: setattr(self, "_model", self.build_model(self.current_parameters())))
 
+    # Serialised states (fmi2SerializeFMUstate) leave the model out; it is rebuilt on restore.
+    @staticmethod
+    def _fmu_state_to_bytes(state: dict[str, Any]) -> bytes:
+        plain = {k: v for k, v in state.items() if k != "__model"}
+        if isinstance(plain.get("__x"), np.ndarray):
+            plain["__x"] = plain["__x"].tolist()
+        return json.dumps(plain).encode("utf-8")
+
+    @staticmethod
+    def _fmu_state_from_bytes(data: bytes) -> dict[str, Any]:
+        return json.loads(data.decode("utf-8"))
+
     def extra_state(self) -> dict[str, Any]:
+        """Unit-specific internal state (keys without a leading '__')."""
         return {}
 
     def restore_extra_state(self, extra: dict[str, Any]) -> None:
         pass
+
+
+class FeedthroughSlave(PhysicsSlave):
+    """Base of units without continuous states whose outputs follow the inputs (link, driver).
+
+    `update_outputs()` recomputes every output from the inputs and the unit's
+    discrete state; it runs on the first read after an input, a step or a
+    restore changed something, never once per read."""
+
+    integration_parameters = ()
+
+    def __init__(self, **kwargs: Any):
+        super().__init__(**kwargs)
+        self._outputs_fresh = False
+
+    def update_outputs(self) -> None:
+        raise NotImplementedError
+
+    def _inputs_changed(self) -> None:
+        self._outputs_fresh = False
+
+    def _output(self, name: str) -> float:
+        if not self._initialised:
+            self._try(self._rebuild_if_changed)
+        if not self._outputs_fresh and self._error is None and self._model is not None:
+            if self._try(self.update_outputs):
+                self._outputs_fresh = True
+        value = self._values.get(name)
+        if value is None:
+            if self._error is None:
+                self._fail(f"{self.instance_name}: output '{name}' was not computed")
+            return math.nan
+        return value

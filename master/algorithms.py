@@ -24,6 +24,12 @@ Algorithms (``AlgorithmSettings.name``):
       the same saved state, ``e_i = |u_H - u_H/2| / (atol + rtol*|u_H/2|)``;
       the two half steps are kept.  Local error of the first-order coupling
       scales like H**2 (q = 2).  Costs three unit steps per macro step.
+    * ``"extrapolated"``: for units that extrapolate their inputs linearly
+      from the last two communication points (this project's vehicles,
+      parameter ``input_extrapolation``): ``e_i = |u_pred_i - u_new_i| /
+      (atol + rtol*|u_new_i|)`` with ``u_pred = u_held + (u_held - u_prev)
+      h / (t - t_prev)``, the value the receiver assumed at the step's end.
+      It scales like h**2 (q = 2); the first step (no history) uses "zoh".
 
     ``error_norm``: ``"max"`` (default, max_i e_i, as OMSimulator) or ``"rms"``
     (sqrt(mean e_i**2)).  A step is accepted when the norm is <= 1.  At
@@ -86,6 +92,10 @@ _ALIASES = {
 }
 
 
+# error estimators of the adaptive algorithm and the order q of err ~ h**q
+ERROR_ESTIMATORS = {"zoh": 1.0, "extrapolated": 2.0, "richardson": 2.0}
+
+
 @dataclass
 class AlgorithmSettings:
     """Which algorithm and its parameters.  ``None`` means "algorithm default".
@@ -107,7 +117,7 @@ class AlgorithmSettings:
     r_min: float | None = None      # smallest step ratio on accept (0.2)
     r_max: float | None = None      # largest step ratio on accept (1.5)
     error_norm: str | None = None   # "max" (adaptive default) or "rms" (ecco default)
-    error_estimator: str = "zoh"    # adaptive: "zoh" or "richardson"
+    error_estimator: str = "zoh"    # adaptive: "zoh", "extrapolated" or "richardson"
     # adaptive (ZOH and Richardson): which inputs ("unit.variable") the error is measured on
     # (None: all), and a nominal magnitude per input so that atol is atol * nominal
     # (signals that cross zero need an absolute scale of their own: a force in N, an angle in rad).
@@ -147,11 +157,11 @@ class AlgorithmSettings:
                              f"h_max (={s.h_max})")
         variable = name in ("adaptive", "ecco")
         est = str(s.error_estimator).strip().lower()
-        if est not in ("zoh", "richardson"):
-            raise ValueError(f"AlgorithmSettings.error_estimator must be 'zoh' or 'richardson' "
-                             f"(got {s.error_estimator!r})")
+        if est not in ERROR_ESTIMATORS:
+            raise ValueError(f"AlgorithmSettings.error_estimator must be one of "
+                             f"{', '.join(ERROR_ESTIMATORS)} (got {s.error_estimator!r})")
         s.error_estimator = est
-        q = 2.0 if (name == "adaptive" and est == "richardson") else 1.0
+        q = ERROR_ESTIMATORS[est] if name == "adaptive" else 1.0
         if s.h_min is None:
             s.h_min = s.step * 1e-6 if s.h_max is None else min(s.step, s.h_max) * 1e-6
         if s.h_max is None:
@@ -198,7 +208,7 @@ class AlgorithmSettings:
     @property
     def error_order(self) -> float:
         """Exponent q with err ~ h**q of the error estimate."""
-        return 2.0 if (_ALIASES.get(self.name) == "adaptive" and self.error_estimator == "richardson") else 1.0
+        return ERROR_ESTIMATORS.get(self.error_estimator, 1.0) if _ALIASES.get(self.name) == "adaptive" else 1.0
 
 
 @dataclass
@@ -551,6 +561,10 @@ class _Adaptive(_Variable):
         self.sc = np.empty(nu)
         self.uh = np.empty(nu)
         self.richardson = s.error_estimator == "richardson"
+        self.extrapolated = s.error_estimator == "extrapolated"
+        self.u_prev: np.ndarray | None = None     # coupling inputs at the previous communication point
+        self.t_prev = t0
+        self.u_pred = np.empty(nu)
         # per-input absolute tolerance and the subset of inputs the error is measured on
         ny = bus.u_slice.start
         self.atol_vec = np.full(nu, float(s.atol))
@@ -614,6 +628,13 @@ class _Adaptive(_Variable):
                 self.step_jacobi(t, h2, False)
                 self.step_jacobi(t + h2, h2, False)
                 err = self._norm(bus.B[us], self.uh)
+            elif self.extrapolated and self.u_prev is not None and t > self.t_prev:
+                self.step_jacobi(t, h, False)
+                held = bus.Bs[us]
+                np.subtract(held, self.u_prev, out=self.u_pred)
+                self.u_pred *= h / (t - self.t_prev)
+                self.u_pred += held
+                err = self._norm(bus.B[us], self.u_pred)
             else:
                 self.step_jacobi(t, h, False)
                 err = self._norm(bus.B[us], bus.Bs[us])
@@ -633,6 +654,11 @@ class _Adaptive(_Variable):
             if err > 1.0:
                 self.forced += 1
             self._free()
+            if self.extrapolated:
+                if self.u_prev is None:
+                    self.u_prev = np.empty_like(self.u_pred)
+                np.copyto(self.u_prev, bus.Bs[us])
+                self.t_prev = t
             if err > self.err_max:
                 self.err_max = err
             self._next_after_accept(h, err, truncated)

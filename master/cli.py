@@ -156,7 +156,7 @@ def run(args: argparse.Namespace) -> int:
     system = loaded.system
     try:
         algorithm = algorithm_settings(system, args.algorithm, args.step or 1e-3, args.tolerance,
-                                       h_max=None).resolved()
+                                       h_max=None, applied=loaded.parameters).resolved()
     except (ValueError, MasterError) as exc:
         system.close()
         raise UserError(str(exc)) from None

@@ -78,7 +78,8 @@ def write_plots(path: Path, time: np.ndarray, names: list[str], values: np.ndarr
     panels = [p for p in panels if p[1]]
     if not panels:
         return
-    fig, axes = plt.subplots(len(panels), 1, figsize=(8, 2.0 * len(panels)), sharex=True)
+    height = 2.0 * len(panels)
+    fig, axes = plt.subplots(len(panels), 1, figsize=(8, height), sharex=True)
     axes = np.atleast_1d(axes)
     for ax, (label, sigs, k) in zip(axes, panels):
         for s in sigs:
@@ -88,7 +89,8 @@ def write_plots(path: Path, time: np.ndarray, names: list[str], values: np.ndarr
         ax.legend(fontsize=7, loc="upper right")
     axes[-1].set_xlabel("time [s]")
     fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
+    # fixed margins: tight_layout would draw the figure twice (a third of a run's wall time)
+    fig.subplots_adjust(left=0.1, right=0.98, bottom=0.5 / height, top=1.0 - 0.45 / height, hspace=0.12)
     tmp = path.with_name(path.stem + ".part.png")
     fig.savefig(tmp, dpi=90)
     plt.close(fig)

@@ -372,16 +372,38 @@ ERROR_NOMINALS = {
 DEFAULT_TOLERANCE = 1e-2
 
 
+def extrapolates_inputs(system: System, unit: str, applied: dict | None = None) -> bool:
+    """Whether a unit extrapolates its inputs over a step (this project's FMUs: parameter
+    `input_extrapolation`, from the applied settings or else the model description's start)."""
+    u = system.units[unit]
+    info = u.variables.get("input_extrapolation")
+    if info is None:
+        return False
+    value = (applied or {}).get(unit, {}).get("input_extrapolation", (None, info.start))[1]
+    try:
+        return float(value) != 0.0
+    except (TypeError, ValueError):
+        return False
+
+
 def algorithm_settings(system: System, name: str = "adaptive", step: float = 1e-3,
-                       tolerance: float | None = None, h_max: float | None = None):
-    """AlgorithmSettings for a loaded car/caravan system with the error scaling above."""
+                       tolerance: float | None = None, h_max: float | None = None,
+                       applied: dict | None = None):
+    """AlgorithmSettings for a loaded car/caravan system with the error scaling above.
+
+    The adaptive master measures the coupling defect the receivers actually make:
+    against the linear extrapolation when every receiving unit extrapolates its
+    inputs, against the held value otherwise."""
     from .algorithms import AlgorithmSettings
     tol = DEFAULT_TOLERANCE if tolerance is None else tolerance
     connected = {f"{c.target_unit}.{c.target_variable}" for c in system.connections}
     nominal = {k: v for k, v in ERROR_NOMINALS.items() if k in connected}
     if name == "adaptive":
+        receivers = {k.split(".", 1)[0] for k in nominal}
+        estimator = ("extrapolated" if receivers and all(extrapolates_inputs(system, r, applied) for r in receivers)
+                     else "zoh")
         return AlgorithmSettings(name=name, step=step, rtol=tol, atol=tol, h_max=h_max,
-                                 error_signals=tuple(nominal), nominal=nominal)
+                                 error_signals=tuple(nominal), nominal=nominal, error_estimator=estimator)
     if name == "ecco":
         # power residual in W: an absolute floor of tol x 1 kW keeps steps sane where the power crosses zero
         return AlgorithmSettings(name=name, step=step, rtol=tol, atol=tol * 1000.0, h_max=h_max)

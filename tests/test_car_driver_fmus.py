@@ -96,3 +96,22 @@ def test_driver_state_restore_is_exact(driver):
         runs.append(seq)
     assert runs[0] == runs[1]
     driver.fmu.freeFMUstate(state)
+
+
+def test_car_sub_step_follows_the_stability_limit_at_long_macro_steps(car):
+    """20 ms macro steps are three times the RK4 limit of the wheel-spin / longitudinal-lag
+    mode (6.3 ms): the car stays at its trim only because its sub-step is a fraction of it."""
+    car.init(initial_speed=25.0, max_substep=0.05)
+    car.set(drive_torque=car.get("trim_drive_torque")[0])
+    t, h = 0.0, 0.02
+    for _ in range(100):
+        assert car.step(t, h)
+        t += h
+    assert car.get("speed")[0] == pytest.approx(25.0, abs=1e-3)
+    assert abs(car.get("pitch_rate")[0]) < 1e-6
+
+
+def test_substep_fraction_above_the_limit_is_refused_by_name(car):
+    car.init(substep_stability_fraction=1.5)
+    assert not car.step(0.0, 0.01)
+    assert any("substep_stability_fraction" in m and "<= 1.0" in m for m in car.messages)

@@ -110,3 +110,16 @@ def test_malformed_tyre_file_names_the_line(caravan, tmp_path):
     assert not caravan.step(0.0, 0.01)
     msg = next(m for m in caravan.messages if "broken.tir" in m)
     assert f"line {bad_line + 1}" in msg and "internal error" not in msg
+
+
+def test_caravan_alone_with_its_default_inputs_carries_its_nose_load(caravan):
+    """The hitch_fz input starts at the static nose load (not 0): the caravan FMU run on its own
+    with nothing connected stays level on its wheels."""
+    caravan.init(initial_speed=20.0)
+    assert caravan.get("hitch_fz")[0] == pytest.approx(-caravan.get("static_nose_load")[0], rel=1e-12)
+    t, h = 0.0, 0.01
+    for _ in range(100):
+        assert caravan.step(t, h)
+        t += h
+    assert abs(caravan.get("bounce")[0]) < 1e-6 and abs(caravan.get("pitch")[0]) < 1e-6
+

@@ -68,8 +68,8 @@ def impulse_reference(build_dir):
     return s, ref["towball.articulation_angle"]
 
 
-def _impulse_error(build_dir, s, ref, settings_of):
-    loaded = _load(build_dir, s)
+def _impulse_error(build_dir, s, ref, settings_of, **extra):
+    loaded = _load(build_dir, s, **extra)
     try:
         settings = settings_of(loaded.system)
         r = run_cosimulation(loaded.system, settings, 0.0, 10.0, 0.01, ["towball.articulation_angle"])
@@ -80,25 +80,39 @@ def _impulse_error(build_dir, s, ref, settings_of):
     return err, r.stats["macro_steps"]
 
 
-def test_adaptive_master_is_accurate_and_beats_fixed_steps(build_dir, impulse_reference):
-    """Impulse at 25 m/s: the adaptive master at its default tolerance is within 2 % of the peak
-    articulation angle of the monolithic reference, and a fixed step given 3x its macro steps
-    is still less accurate (so a fixed step of equal error needs more than 3x the steps)."""
-    s, ref = impulse_reference
-    err_a, steps_a = _impulse_error(build_dir, s, ref, lambda sys: algorithm_settings(sys, "adaptive"))
-    assert err_a < 0.02
-    h_fixed = 10.0 / (3 * steps_a)
-    err_f, steps_f = _impulse_error(build_dir, s, ref, lambda sys: AlgorithmSettings("fixed", step=h_fixed))
-    assert steps_f >= 3 * steps_a - 1
-    assert err_f > err_a
+HELD_INPUTS = {"car.input_extrapolation": 0.0, "caravan.input_extrapolation": 0.0}
 
 
-def test_fixed_step_error_falls_with_the_step(build_dir, impulse_reference):
+def test_adaptive_master_error_follows_its_tolerance(build_dir, impulse_reference):
+    """Impulse at 25 m/s against the monolithic reference: the adaptive master's articulation
+    error (in percent of its peak) stays below its tolerance and falls with it, and it
+    measures the defect the receivers make: with the vehicles extrapolating their inputs it
+    uses the second-order estimate, with held inputs the zero-order-hold one."""
     s, ref = impulse_reference
-    errs = [_impulse_error(build_dir, s, ref, lambda sys, h=h: AlgorithmSettings("fixed", step=h))[0]
+    err_10, steps_10 = _impulse_error(build_dir, s, ref, lambda sys: algorithm_settings(sys, "adaptive", tolerance=0.1))
+    err_1, steps_1 = _impulse_error(build_dir, s, ref, lambda sys: algorithm_settings(sys, "adaptive", tolerance=0.01))
+    assert err_1 < 0.01 and err_10 < 0.1
+    assert err_1 < err_10 and steps_1 >= steps_10
+    loaded = _load(build_dir, s)
+    try:
+        assert algorithm_settings(loaded.system, "adaptive").error_estimator == "extrapolated"
+    finally:
+        loaded.system.close()
+    loaded = _load(build_dir, s, **HELD_INPUTS)
+    try:
+        assert algorithm_settings(loaded.system, "adaptive", applied=loaded.parameters).error_estimator == "zoh"
+    finally:
+        loaded.system.close()
+
+
+@pytest.mark.parametrize("extra, order", [({}, 2), (HELD_INPUTS, 1)], ids=["extrapolated", "held"])
+def test_fixed_step_error_falls_with_the_coupling_order(build_dir, impulse_reference, extra, order):
+    """Halving a fixed step divides the error by 2**order: inputs extrapolated linearly from the
+    last two communication points make the coupling second order, held inputs first order."""
+    s, ref = impulse_reference
+    errs = [_impulse_error(build_dir, s, ref, lambda sys, h=h: AlgorithmSettings("fixed", step=h), **extra)[0]
             for h in (1e-2, 5e-3)]
-    # zero-order hold: first order, halving the step roughly halves the error
-    assert 1.6 < errs[0] / errs[1] < 2.5
+    assert 0.8 * 2 ** order < errs[0] / errs[1] < 1.25 * 2 ** order
 
 
 def _understeer_gradient(build_dir, system):

@@ -10,13 +10,13 @@ from __future__ import annotations
 import math
 
 
-from fmus.slave_base import ModelError, PhysicsSlave
+from fmus.slave_base import FeedthroughSlave, ModelError
 from vehicle_physics import towball as tb
 
 _KINEMATIC_INPUTS = tb.LinkKinematics._fields
 
 
-class TowballSlave(PhysicsSlave):
+class TowballSlave(FeedthroughSlave):
     """Compliant tow-ball link with friction stabiliser (LINK02)."""
 
     parameter_record = tb.TowballParameters
@@ -53,23 +53,9 @@ class TowballSlave(PhysicsSlave):
         self.license = "MIT"
         self._rest = [0.0, 0.0, 0.0]
         self._rest_frozen = False
-        self._cache_key = None
 
-    # The link has no continuous state: outputs follow the inputs directly.
-    def _output_getter(self, name):
-        def get():
-            if self._error is None:
-                self._try(self._update)
-            return self._values.get(name, 0.0)
-        return get
-
-    def _update(self):
+    def update_outputs(self):
         inputs = self.current_inputs()
-        key = (inputs, tuple(self._rest), self._rest_frozen)
-        if key == self._cache_key:
-            return
-        if self._model is None:
-            self._model = self.build_model(self.current_parameters())
         kin = tb.LinkKinematics(*inputs[:16])
         if not self._rest_frozen:
             self._rest = list(tb.relative_position(kin))
@@ -80,7 +66,6 @@ class TowballSlave(PhysicsSlave):
             "caravan_mz": f.caravan_mz, "articulation_angle": f.articulation_angle,
             "articulation_rate": f.articulation_rate,
             "deflection_x": f.dx, "deflection_y": f.dy, "deflection_z": f.dz}
-        self._cache_key = key
 
     def build_model(self, params):
         tb.validate_towball(params)
@@ -88,15 +73,16 @@ class TowballSlave(PhysicsSlave):
 
     def _rebuild(self):
         self._model = self.build_model(self.current_parameters())
-        self._cache_key = None
-        self._update()
+        self.update_outputs()
+        self._outputs_fresh = True
 
     def _step(self, t, h):
         if not (h > 0.0 and math.isfinite(h)):
             raise ModelError(f"step size must be positive and finite, got {h}")
-        self._update()
+        if not self._outputs_fresh:
+            self.update_outputs()
         self._rest_frozen = True
-        self._cache_key = None
+        self._outputs_fresh = False
         self._time = t + h
 
     def extra_state(self):
@@ -105,4 +91,3 @@ class TowballSlave(PhysicsSlave):
     def restore_extra_state(self, extra):
         self._rest = list(extra["_rest"])
         self._rest_frozen = bool(extra["_rest_frozen"])
-        self._cache_key = None

@@ -12,7 +12,7 @@ Public API:
     CarParameters, CarInputs, CarDerived, derive_car(p), car_tyres(p, ...),
     CarModel(p, tyres=None)                 -- p, derived and tyres bundled
     car_derivatives(t, x, inputs, p, d, tyres, aux=None) -> np.ndarray
-    car_outputs(x, inputs, p, d, tyres) -> dict
+    car_outputs(x, inputs, p, d, tyres) -> dict, car_state_outputs(x, d) -> dict (no derivative)
     hitch_kinematics(x, d) -> (x, y, z, vx, vy, vz) of the tow-ball centre
     car_initial_state(p, speed, hitch_fz=0, hitch_fx=0, ...) -> (x0, drive_torque)
     mechanical_energy(x, d) -> float
@@ -154,7 +154,10 @@ class CarParameters:
     gravity: float = _q("m/s2", "gravitational acceleration", positive=True)
     min_slip_speed: float = _q("m/s", "speed below which slip is computed against this speed (low-speed guard)", positive=True)
     brake_smoothing_speed: float = _q("rad/s", "wheel spin rate over which the brake torque builds up (Coulomb regularisation)", positive=True)
-    max_substep: float = _q("s", "longest internal RK4 sub-step", positive=True)
+    max_substep: float = _q("s", "longest internal RK4 sub-step (upper bound; see substep_stability_fraction)", positive=True)
+    substep_stability_fraction: float = _q(
+        "1", "internal sub-step as a fraction of the RK4 stability limit at the initial state",
+        positive=True, maximum=1.0)
 
     def __post_init__(self) -> None:
         validate_car(self)
@@ -600,15 +603,8 @@ def hitch_kinematics(x: np.ndarray, d: CarDerived) -> tuple[float, float, float,
             vxb * c - vyb * s, vxb * s + vyb * c, x[W] - (x_b - x_s) * q)
 
 
-def car_outputs(x: np.ndarray, inputs: Sequence[float], p: CarParameters, d: CarDerived,
-                tyres: Sequence[Any]) -> dict[str, float]:
-    """Signals for the link, the driver and the user.
-
-    Everything but the accelerations depends on the state only; the
-    accelerations (a_y = dv/dt + u r, a_x = du/dt - v r at the CoG) use the
-    inputs too (results only, not connected to another FMU)."""
-    aux: list = []
-    dx = car_derivatives(0.0, x, inputs, p, d, tyres, aux)
+def car_state_outputs(x: np.ndarray, d: CarDerived) -> dict[str, float]:
+    """The signals that follow from the state alone: the link's and the driver's inputs, the motion."""
     hx, hy, hz, hvx, hvy, hvz = hitch_kinematics(x, d)
     u, v, r = float(x[U]), float(x[V]), float(x[YAW_RATE])
     out = {
@@ -618,9 +614,26 @@ def car_outputs(x: np.ndarray, inputs: Sequence[float], p: CarParameters, d: Car
         "roll": float(x[ROLL]), "roll_rate": float(x[ROLL_RATE]),
         "pitch": float(x[PITCH]), "pitch_rate": float(x[PITCH_RATE]),
         "bounce": float(x[Z]) - d.z_sprung,
-        "lateral_acceleration": float(dx[V]) + u * r,
-        "longitudinal_acceleration": float(dx[U]) - v * r,
     }
+    for i in range(4):
+        out[f"wheel_speed_{i + 1}"] = float(x[OMEGA1 + i])
+    return out
+
+
+def car_outputs(x: np.ndarray, inputs: Sequence[float], p: CarParameters, d: CarDerived,
+                tyres: Sequence[Any]) -> dict[str, float]:
+    """Signals for the link, the driver and the user.
+
+    Everything in car_state_outputs depends on the state only; the
+    accelerations (a_y = dv/dt + u r, a_x = du/dt - v r at the CoG) and the
+    tyre signals come from one derivative evaluation and use the inputs too
+    (results only, not connected to another FMU)."""
+    aux: list = []
+    dx = car_derivatives(0.0, x, inputs, p, d, tyres, aux)
+    u, v, r = float(x[U]), float(x[V]), float(x[YAW_RATE])
+    out = car_state_outputs(x, d)
+    out["lateral_acceleration"] = float(dx[V]) + u * r
+    out["longitudinal_acceleration"] = float(dx[U]) - v * r
     for i, (fz, alpha, kappa, delta, gamma, xr, fx, fy, mz) in enumerate(aux, start=1):
         out[f"wheel_load_{i}"] = fz
         out[f"slip_angle_{i}"] = alpha
@@ -631,7 +644,6 @@ def car_outputs(x: np.ndarray, inputs: Sequence[float], p: CarParameters, d: Car
         out[f"tyre_fx_{i}"] = fx
         out[f"tyre_fy_{i}"] = fy
         out[f"tyre_mz_{i}"] = mz
-        out[f"wheel_speed_{i}"] = float(x[OMEGA1 + i - 1])
     return out
 
 

@@ -51,7 +51,10 @@ class CaravanParameters:
     gravity: float = quantity("m/s2", "gravitational acceleration", positive=True)
     min_slip_speed: float = quantity("m/s", "speed below which slip is computed against this speed (low-speed guard)", positive=True)
     brake_smoothing_speed: float = quantity("rad/s", "wheel spin rate over which the brake torque builds up (Coulomb regularisation)", positive=True)
-    max_substep: float = quantity("s", "longest internal RK4 sub-step", positive=True)
+    max_substep: float = quantity("s", "longest internal RK4 sub-step (upper bound; see substep_stability_fraction)", positive=True)
+    substep_stability_fraction: float = quantity(
+        "1", "internal sub-step as a fraction of the RK4 stability limit at the initial state",
+        positive=True, maximum=1.0)
     formulation: str = text("equations of motion: 'consistent' (docs/model.md) or 'thesis' "
                             "(the thesis' printed roll and yaw equations, eq. 2.6/2.8)")
     hitch_roll_model: str = text("where the link acts in roll: 'roll-axis' (the thesis, eq. b49: the link does no "
@@ -340,25 +343,33 @@ def _free_rolling_slip(tyre: Any, fz: float) -> float:
     return 0.5 * (lo + hi)
 
 
-def caravan_outputs(x: np.ndarray, inputs: CaravanInputs, m: CaravanModel) -> dict[str, float]:
-    """Signals for the link, the driver and the user, from the state (no feedthrough)."""
-    tyre_data: list = []
-    dx = caravan_derivatives(x, inputs, m, tyre_data)
-    fz1, fz2, a1, a2, k1, k2, fx1, fx2, fy1, fy2, mz1, mz2 = tyre_data
+def caravan_state_outputs(x: np.ndarray, m: CaravanModel) -> dict[str, float]:
+    """The signals that follow from the state alone: the link's inputs and the motion."""
     hx, hy, hz, hvx, hvy, hvz = hitch_kinematics(x, m)
-    u, v, r = x[U], x[V], x[YAW_RATE]
     return {
         "hitch_x": hx, "hitch_y": hy, "hitch_z": hz,
         "hitch_vx": hvx, "hitch_vy": hvy, "hitch_vz": hvz,
-        "yaw": x[YAW], "yaw_rate": r, "x": x[X], "y": x[Y], "speed": u,
-        "lateral_velocity": v, "roll": x[ROLL], "roll_rate": x[ROLL_RATE],
+        "yaw": x[YAW], "yaw_rate": x[YAW_RATE], "x": x[X], "y": x[Y], "speed": x[U],
+        "lateral_velocity": x[V], "roll": x[ROLL], "roll_rate": x[ROLL_RATE],
         "pitch": x[PITCH], "pitch_rate": x[PITCH_RATE], "bounce": x[Z] - m.s.z_sprung,
+    }
+
+
+def caravan_outputs(x: np.ndarray, inputs: CaravanInputs, m: CaravanModel) -> dict[str, float]:
+    """Signals for the link, the driver and the user: caravan_state_outputs plus the
+    acceleration and tyre signals of one derivative evaluation (no feedthrough to the link)."""
+    tyre_data: list = []
+    dx = caravan_derivatives(x, inputs, m, tyre_data)
+    fz1, fz2, a1, a2, k1, k2, fx1, fx2, fy1, fy2, mz1, mz2 = tyre_data
+    out = caravan_state_outputs(x, m)
+    out.update({
         # Lateral acceleration of the whole caravan's CoG (rigid-body part).
-        "lateral_acceleration": dx[V] + u * r,
+        "lateral_acceleration": dx[V] + x[U] * x[YAW_RATE],
         "tyre_load_1": fz1, "tyre_load_2": fz2, "slip_angle_1": a1, "slip_angle_2": a2,
         "slip_ratio_1": k1, "slip_ratio_2": k2, "tyre_fx_1": fx1, "tyre_fx_2": fx2,
         "tyre_fy_1": fy1, "tyre_fy_2": fy2, "tyre_mz_1": mz1, "tyre_mz_2": mz2,
-    }
+    })
+    return out
 
 
 def mechanical_energy(x: np.ndarray, m: CaravanModel) -> float:

@@ -24,11 +24,13 @@ class ParameterError(ValueError):
     """A parameter value or parameter file is not usable; the message names it."""
 
 
-def quantity(unit: str, description: str, *, positive: bool = False, nonnegative: bool = False) -> Any:
-    """A dataclass field for a physical quantity with unit, description and sign rule
-    (its default comes from the data file: `defaults_from`)."""
+def quantity(unit: str, description: str, *, positive: bool = False, nonnegative: bool = False,
+             maximum: float | None = None) -> Any:
+    """A dataclass field for a physical quantity with unit, description, sign rule and
+    optional upper bound (its default comes from the data file: `defaults_from`)."""
     return dataclasses.field(metadata={"unit": unit, "description": description, "kind": "number",
-                                       "positive": positive, "nonnegative": nonnegative})
+                                       "positive": positive, "nonnegative": nonnegative,
+                                       "maximum": maximum})
 
 
 def text(description: str) -> Any:
@@ -89,6 +91,9 @@ def validate_fields(record: Any) -> None:
             raise ParameterError(f"parameter '{f.name}' must be > 0 {f.metadata['unit']}, got {value!r}")
         if f.metadata.get("nonnegative") and value < 0.0:
             raise ParameterError(f"parameter '{f.name}' must be >= 0 {f.metadata['unit']}, got {value!r}")
+        maximum = f.metadata.get("maximum")
+        if maximum is not None and value > maximum:
+            raise ParameterError(f"parameter '{f.name}' must be <= {maximum} {f.metadata['unit']}, got {value!r}")
 
 
 def load_toml(path: Path | str) -> dict[str, Any]:

@@ -12,7 +12,7 @@ from typing import Callable
 import numpy as np
 
 from . import caravan as cv
-from .integrators import integrate_rk4
+from .integrators import integrate_rk4, stable_substep
 from .towball import LinkKinematics, TowballParameters, link_forces, relative_position
 
 # A ball motion: t -> (x, y, z, vx, vy, vz, yaw, yaw_rate), inertial.
@@ -44,7 +44,10 @@ class TowedCaravan:
 
     def simulate(self, x0: np.ndarray, t_end: float, dt: float, h_max: float | None = None):
         """Integrate with RK4; return times and states sampled every dt."""
-        h_max = h_max or self.model.p.max_substep
+        if h_max is None:   # the caravan's own rule, with the link's stiffness in the Jacobian
+            p = self.model.p
+            h_max = stable_substep(lambda x: self.derivatives(0.0, x), x0,
+                                   p.substep_stability_fraction, p.max_substep)
         n = int(round(t_end / dt))
         xs = np.empty((n + 1, x0.size))
         xs[0] = x0

@@ -1,0 +1,291 @@
+/*
+ * FMI 2.0 co-simulation binary that makes a pythonfmu FMU load in any C host.
+ *
+ * pythonfmu's own binary leaves libpython's symbols unresolved (it expects to
+ * be loaded into a Python process) and finalises the interpreter it starts
+ * when it is unloaded, which crashes at exit in C hosts. This library is the
+ * FMU's binary in its place (binaries/<platform>/<modelIdentifier>.so); the
+ * pythonfmu binary sits beside it as pythonfmu_<modelIdentifier>.so. At the
+ * first fmi2Instantiate it
+ *
+ *   1. uses the interpreter of the process if there is one (a Python host);
+ *   2. otherwise loads libpython with RTLD_GLOBAL, from the candidates in
+ *      resources/python_host.txt (written by the build: the building Python's
+ *      library first, then sonames) and initialises it, puts the listed
+ *      site-packages folders (where numpy was at build time) on sys.path and
+ *      releases the GIL, so that pythonfmu finds an initialised interpreter
+ *      and leaves its finalisation alone (it is never finalised: the process
+ *      exit ends it, nothing is freed twice);
+ *   3. checks that numpy imports, and loads the pythonfmu binary;
+ *
+ * and then forwards every FMI call to it. Anything missing is reported
+ * through the host's logger and fmi2Instantiate returns NULL: no crash.
+ *
+ * Built by fmus/build.py with the system compiler: cc -shared -fPIC -O2 ... -ldl
+ * The FMI 2.0 types are declared here (they are plain C types, FMI 2.0 spec ch. 2.1).
+ */
+#define _GNU_SOURCE
+#include <dlfcn.h>
+#include <limits.h>
+#include <pthread.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+typedef void *fmi2Component;
+typedef void *fmi2ComponentEnvironment;
+typedef void *fmi2FMUstate;
+typedef unsigned int fmi2ValueReference;
+typedef double fmi2Real;
+typedef int fmi2Integer;
+typedef int fmi2Boolean;
+typedef char fmi2Char;
+typedef const fmi2Char *fmi2String;
+typedef char fmi2Byte;
+typedef int fmi2Status;   /* fmi2OK = 0, ..., fmi2Error = 3, fmi2Fatal = 4 */
+typedef int fmi2Type;
+typedef int fmi2StatusKind;
+enum { fmi2OK = 0, fmi2Warning = 1, fmi2Discard = 2, fmi2Error = 3, fmi2Fatal = 4 };
+
+typedef void (*fmi2CallbackLogger)(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String, ...);
+typedef struct {
+    fmi2CallbackLogger logger;
+    void *(*allocateMemory)(size_t, size_t);
+    void (*freeMemory)(void *);
+    void (*stepFinished)(fmi2ComponentEnvironment, fmi2Status);
+    fmi2ComponentEnvironment componentEnvironment;
+} fmi2CallbackFunctions;
+
+static pthread_mutex_t load_lock = PTHREAD_MUTEX_INITIALIZER;
+static void *real_lib = NULL;   /* the pythonfmu binary; never closed (see above) */
+
+#define FORWARDED(X)                                                                        \
+    X(fmi2SetDebugLogging, fmi2Status, (fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cat[]), (c, on, n, cat)) \
+    X(fmi2SetupExperiment, fmi2Status, (fmi2Component c, fmi2Boolean tol_def, fmi2Real tol, fmi2Real t0, fmi2Boolean stop_def, fmi2Real stop), (c, tol_def, tol, t0, stop_def, stop)) \
+    X(fmi2EnterInitializationMode, fmi2Status, (fmi2Component c), (c)) \
+    X(fmi2ExitInitializationMode, fmi2Status, (fmi2Component c), (c)) \
+    X(fmi2Terminate, fmi2Status, (fmi2Component c), (c)) \
+    X(fmi2Reset, fmi2Status, (fmi2Component c), (c)) \
+    X(fmi2GetReal, fmi2Status, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[]), (c, vr, n, v)) \
+    X(fmi2GetInteger, fmi2Status, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer v[]), (c, vr, n, v)) \
+    X(fmi2GetBoolean, fmi2Status, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[]), (c, vr, n, v)) \
+    X(fmi2GetString, fmi2Status, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String v[]), (c, vr, n, v)) \
+    X(fmi2SetReal, fmi2Status, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real v[]), (c, vr, n, v)) \
+    X(fmi2SetInteger, fmi2Status, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer v[]), (c, vr, n, v)) \
+    X(fmi2SetBoolean, fmi2Status, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Boolean v[]), (c, vr, n, v)) \
+    X(fmi2SetString, fmi2Status, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2String v[]), (c, vr, n, v)) \
+    X(fmi2GetFMUstate, fmi2Status, (fmi2Component c, fmi2FMUstate *s), (c, s)) \
+    X(fmi2SetFMUstate, fmi2Status, (fmi2Component c, fmi2FMUstate s), (c, s)) \
+    X(fmi2FreeFMUstate, fmi2Status, (fmi2Component c, fmi2FMUstate *s), (c, s)) \
+    X(fmi2SerializedFMUstateSize, fmi2Status, (fmi2Component c, fmi2FMUstate s, size_t *n), (c, s, n)) \
+    X(fmi2SerializeFMUstate, fmi2Status, (fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t n), (c, s, b, n)) \
+    X(fmi2DeSerializeFMUstate, fmi2Status, (fmi2Component c, const fmi2Byte b[], size_t n, fmi2FMUstate *s), (c, b, n, s)) \
+    X(fmi2GetDirectionalDerivative, fmi2Status, (fmi2Component c, const fmi2ValueReference u[], size_t nu, const fmi2ValueReference z[], size_t nz, const fmi2Real dv[], fmi2Real dz[]), (c, u, nu, z, nz, dv, dz)) \
+    X(fmi2SetRealInputDerivatives, fmi2Status, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer order[], const fmi2Real v[]), (c, vr, n, order, v)) \
+    X(fmi2GetRealOutputDerivatives, fmi2Status, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer order[], fmi2Real v[]), (c, vr, n, order, v)) \
+    X(fmi2DoStep, fmi2Status, (fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean no_prior), (c, t, h, no_prior)) \
+    X(fmi2CancelStep, fmi2Status, (fmi2Component c), (c)) \
+    X(fmi2GetStatus, fmi2Status, (fmi2Component c, const fmi2StatusKind k, fmi2Status *v), (c, k, v)) \
+    X(fmi2GetRealStatus, fmi2Status, (fmi2Component c, const fmi2StatusKind k, fmi2Real *v), (c, k, v)) \
+    X(fmi2GetIntegerStatus, fmi2Status, (fmi2Component c, const fmi2StatusKind k, fmi2Integer *v), (c, k, v)) \
+    X(fmi2GetBooleanStatus, fmi2Status, (fmi2Component c, const fmi2StatusKind k, fmi2Boolean *v), (c, k, v)) \
+    X(fmi2GetStringStatus, fmi2Status, (fmi2Component c, const fmi2StatusKind k, fmi2String *v), (c, k, v))
+
+/* pointers into the pythonfmu binary */
+#define DECLARE_POINTER(name, ret, params, args) static ret(*p_##name) params = NULL;
+FORWARDED(DECLARE_POINTER)
+static fmi2Component (*p_fmi2Instantiate)(fmi2String, fmi2Type, fmi2String, fmi2String,
+                                          const fmi2CallbackFunctions *, fmi2Boolean, fmi2Boolean) = NULL;
+static void (*p_fmi2FreeInstance)(fmi2Component) = NULL;
+
+/* the exported functions: each one hands over (an instance exists only after the load) */
+#define DEFINE_FORWARDER(name, ret, params, args) \
+    __attribute__((visibility("default"))) ret name params { return p_##name ? p_##name args : fmi2Error; }
+FORWARDED(DEFINE_FORWARDER)
+
+__attribute__((visibility("default"))) const char *fmi2GetTypesPlatform(void) { return "default"; }
+__attribute__((visibility("default"))) const char *fmi2GetVersion(void) { return "2.0"; }
+
+static void report(const fmi2CallbackFunctions *cb, fmi2String instance, const char *fmt, ...) {
+    char msg[2048];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(msg, sizeof msg, fmt, ap);
+    va_end(ap);
+    if (cb && cb->logger) {
+        cb->logger(cb->componentEnvironment, instance ? instance : "", fmi2Error, "logStatusError", "%s", msg);
+    } else {
+        fprintf(stderr, "%s: %s\n", instance ? instance : "FMU", msg);
+    }
+}
+
+/* file:///a/b%20c/ -> /a/b c (RFC 8089 local paths, percent-decoded) */
+static int uri_to_path(const char *uri, char *out, size_t size) {
+    const char *p = uri;
+    if (strncmp(p, "file://", 7) == 0) {
+        p += 7;
+        if (strncmp(p, "localhost/", 10) == 0) p += 9;
+    } else if (strncmp(p, "file:", 5) == 0) {
+        p += 5;
+    }
+    size_t n = 0;
+    for (; *p && n + 1 < size; ++p) {
+        if (p[0] == '%' && p[1] && p[2]) {
+            char hex[3] = {p[1], p[2], 0};
+            out[n++] = (char)strtol(hex, NULL, 16);
+            p += 2;
+        } else {
+            out[n++] = *p;
+        }
+    }
+    out[n] = 0;
+    while (n > 1 && out[n - 1] == '/') out[--n] = 0;
+    return n > 0;
+}
+
+typedef int (*int_void_fn)(void);
+typedef void (*void_int_fn)(int);
+typedef int (*run_string_fn)(const char *);
+typedef void *(*save_thread_fn)(void);
+typedef int (*gil_ensure_fn)(void);
+typedef void (*gil_release_fn)(int);
+
+/* Python in this process, loaded and initialised if need be; 0 on success. */
+static int ensure_python(const char *resources, const fmi2CallbackFunctions *cb, fmi2String instance) {
+    int_void_fn is_initialised = (int_void_fn)dlsym(RTLD_DEFAULT, "Py_IsInitialized");
+    if (is_initialised && is_initialised()) return 0;   /* a Python host, or an earlier FMU */
+
+    char cfg_path[PATH_MAX], line[PATH_MAX];
+    snprintf(cfg_path, sizeof cfg_path, "%s/python_host.txt", resources);
+    FILE *cfg = fopen(cfg_path, "r");
+    if (!cfg) {
+        report(cb, instance, "this FMU needs Python >= 3.11 with numpy; %s is missing", cfg_path);
+        return -1;
+    }
+    char paths[16][PATH_MAX], home[PATH_MAX] = "";
+    int n_paths = 0;
+    void *lib = NULL;
+    char tried[4096] = "";
+    while (fgets(line, sizeof line, cfg)) {
+        line[strcspn(line, "\r\n")] = 0;
+        if (strncmp(line, "library=", 8) == 0 && !is_initialised) {
+            lib = lib ? lib : dlopen(line + 8, RTLD_NOW | RTLD_GLOBAL);
+            if (!lib && strlen(tried) + strlen(line) + 3 < sizeof tried) {
+                strcat(tried, " ");
+                strcat(tried, line + 8);
+            }
+        } else if (strncmp(line, "home=", 5) == 0) {
+            snprintf(home, sizeof home, "%s", line + 5);
+        } else if (strncmp(line, "path=", 5) == 0 && n_paths < 16) {
+            snprintf(paths[n_paths++], PATH_MAX, "%s", line + 5);
+        }
+    }
+    fclose(cfg);
+    if (!is_initialised) {
+        if (!lib) {
+            report(cb, instance, "this FMU needs Python >= 3.11 with numpy: no libpython found (tried:%s)", tried);
+            return -1;
+        }
+        is_initialised = (int_void_fn)dlsym(lib, "Py_IsInitialized");
+    }
+    void_int_fn initialise = (void_int_fn)dlsym(RTLD_DEFAULT, "Py_InitializeEx");
+    run_string_fn run = (run_string_fn)dlsym(RTLD_DEFAULT, "PyRun_SimpleString");
+    save_thread_fn save_thread = (save_thread_fn)dlsym(RTLD_DEFAULT, "PyEval_SaveThread");
+    gil_ensure_fn gil_ensure = (gil_ensure_fn)dlsym(RTLD_DEFAULT, "PyGILState_Ensure");
+    gil_release_fn gil_release = (gil_release_fn)dlsym(RTLD_DEFAULT, "PyGILState_Release");
+    if (!is_initialised || !initialise || !run || !save_thread || !gil_ensure || !gil_release) {
+        report(cb, instance, "the Python library found lacks the embedding API (Py_InitializeEx, ...)");
+        return -1;
+    }
+    /* The library's own installation is the interpreter's home: left to itself, Python would
+       look for its standard library beside whatever `python3` is first on the host's PATH. */
+    if (home[0]) {
+        typedef void *(*decode_fn)(const char *, size_t *);
+        typedef void (*set_home_fn)(const void *);
+        decode_fn decode = (decode_fn)dlsym(RTLD_DEFAULT, "Py_DecodeLocale");
+        set_home_fn set_home = (set_home_fn)dlsym(RTLD_DEFAULT, "Py_SetPythonHome");
+        void *wide = decode ? decode(home, NULL) : NULL;
+        if (set_home && wide) {
+            set_home(wide);   /* kept for the process' lifetime, as Python requires */
+        } else {
+            setenv("PYTHONHOME", home, 0);
+        }
+    }
+    initialise(0);   /* 0: leave the host's signal handlers alone */
+    int ok = 1;
+    for (int i = 0; i < n_paths && ok; ++i) {
+        char code[PATH_MAX + 128];
+        /* the build wrote these paths: plain characters, no quotes */
+        snprintf(code, sizeof code, "import sys\nif %c%s%c not in sys.path: sys.path.append(%c%s%c)\n",
+                 '\'', paths[i], '\'', '\'', paths[i], '\'');
+        ok = run(code) == 0;
+    }
+    int numpy_ok = ok && run("import numpy\n") == 0;
+    save_thread();   /* release the GIL: pythonfmu takes it per call, from any thread */
+    (void)gil_ensure;
+    (void)gil_release;
+    if (!numpy_ok) {
+        report(cb, instance, "this FMU needs numpy: the embedded Python started, but `import numpy` failed "
+               "(install numpy for that Python, or rebuild the FMU with a Python that has it)");
+        return -1;
+    }
+    return 0;
+}
+
+static int load_real_library(const char *binary_dir, const char *model, const fmi2CallbackFunctions *cb,
+                             fmi2String instance) {
+    char path[PATH_MAX];
+    snprintf(path, sizeof path, "%s/pythonfmu_%s.so", binary_dir, model);
+    void *lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+    if (!lib) {
+        report(cb, instance, "cannot load the pythonfmu binary %s: %s", path, dlerror());
+        return -1;
+    }
+#define RESOLVE(name, ret, params, args) *(void **)(&p_##name) = dlsym(lib, #name);
+    FORWARDED(RESOLVE)
+    *(void **)(&p_fmi2Instantiate) = dlsym(lib, "fmi2Instantiate");
+    *(void **)(&p_fmi2FreeInstance) = dlsym(lib, "fmi2FreeInstance");
+    if (!p_fmi2Instantiate || !p_fmi2FreeInstance || !p_fmi2DoStep) {
+        report(cb, instance, "%s is not an FMI 2.0 co-simulation binary", path);
+        return -1;
+    }
+    real_lib = lib;
+    return 0;
+}
+
+__attribute__((visibility("default")))
+fmi2Component fmi2Instantiate(fmi2String instance, fmi2Type type, fmi2String guid, fmi2String resource_uri,
+                              const fmi2CallbackFunctions *cb, fmi2Boolean visible, fmi2Boolean logging_on) {
+    pthread_mutex_lock(&load_lock);
+    int failed = 0;
+    if (!real_lib) {
+        char resources[PATH_MAX], binary_dir[PATH_MAX], model[256];
+        Dl_info self;
+        if (!resource_uri || !uri_to_path(resource_uri, resources, sizeof resources)) {
+            report(cb, instance, "fmuResourceLocation is missing or not a file URI");
+            failed = 1;
+        } else if (!dladdr((void *)&fmi2Instantiate, &self) || !self.dli_fname) {
+            report(cb, instance, "cannot tell where this FMU's binary is");
+            failed = 1;
+        } else {
+            snprintf(binary_dir, sizeof binary_dir, "%s", self.dli_fname);
+            char *slash = strrchr(binary_dir, '/');
+            const char *file = slash ? slash + 1 : binary_dir;
+            snprintf(model, sizeof model, "%s", file);
+            char *dot = strrchr(model, '.');
+            if (dot) *dot = 0;
+            if (slash) *slash = 0; else snprintf(binary_dir, sizeof binary_dir, ".");
+            failed = ensure_python(resources, cb, instance) != 0
+                     || load_real_library(binary_dir, model, cb, instance) != 0;
+        }
+    }
+    pthread_mutex_unlock(&load_lock);
+    if (failed) return NULL;
+    return p_fmi2Instantiate(instance, type, guid, resource_uri, cb, visible, logging_on);
+}
+
+__attribute__((visibility("default"))) void fmi2FreeInstance(fmi2Component c) {
+    if (p_fmi2FreeInstance && c) p_fmi2FreeInstance(c);
+}

@@ -1,0 +1,116 @@
+/*
+ * A minimal FMI 2.0 co-simulation importer in plain C, for the tests: it loads
+ * one extracted FMU with dlopen (no Python in this process), runs
+ * instantiate, setup, initialise, `stop` seconds of steps of `h`, reads the
+ * given value references after every step, terminates, frees, unloads, and
+ * exits 0 only if every call returned fmi2OK and every value read was finite.
+ *
+ *   fmi2_cs_host <fmu dir> <modelIdentifier> <guid> <stop> <h> [vr ...] [vr=value ...]
+ *
+ * `vr=value` sets a Real before initialisation. Prints "t name=value" lines.
+ */
+#include <dlfcn.h>
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+typedef void *Component;
+typedef void (*Logger)(void *, const char *, int, const char *, const char *, ...);
+typedef struct {
+    Logger logger;
+    void *(*allocate)(size_t, size_t);
+    void (*release)(void *);
+    void (*step_finished)(void *, int);
+    void *environment;
+} Callbacks;
+
+static void logger(void *env, const char *instance, int status, const char *category, const char *fmt, ...) {
+    (void)env;
+    va_list ap;
+    va_start(ap, fmt);
+    fprintf(stderr, "[%s %d %s] ", instance, status, category);
+    vfprintf(stderr, fmt, ap);
+    fprintf(stderr, "\n");
+    va_end(ap);
+}
+
+typedef Component (*InstantiateFn)(const char *, int, const char *, const char *, const Callbacks *, int, int);
+typedef int (*SetupFn)(Component, int, double, double, int, double);
+typedef int (*ComponentFn)(Component);
+typedef int (*DoStepFn)(Component, double, double, int);
+typedef int (*GetRealFn)(Component, const unsigned *, size_t, double *);
+typedef int (*SetRealFn)(Component, const unsigned *, size_t, const double *);
+typedef void (*FreeFn)(Component);
+
+#define LOAD(var, type, name)                                            \
+    type var;                                                            \
+    *(void **)(&var) = dlsym(lib, name);                                 \
+    if (!var) { fprintf(stderr, "missing symbol %s\n", name); return 3; }
+
+#define CHECK(call)                                                      \
+    do {                                                                 \
+        int status_ = (call);                                            \
+        if (status_ != 0) {                                              \
+            fprintf(stderr, "%s returned %d\n", #call, status_);         \
+            return 4;                                                    \
+        }                                                                \
+    } while (0)
+
+int main(int argc, char **argv) {
+    if (argc < 6) {
+        fprintf(stderr, "usage: %s fmu_dir model guid stop h [vr ...] [vr=value ...]\n", argv[0]);
+        return 2;
+    }
+    const char *dir = argv[1], *model = argv[2], *guid = argv[3];
+    double stop = atof(argv[4]), h = atof(argv[5]);
+    char path[4096], uri[4200];
+    snprintf(path, sizeof path, "%s/binaries/linux64/%s.so", dir, model);
+    snprintf(uri, sizeof uri, "file://%s/resources", dir);
+    void *lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+    if (!lib) { fprintf(stderr, "dlopen failed: %s\n", dlerror()); return 3; }
+
+    LOAD(instantiate, InstantiateFn, "fmi2Instantiate");
+    LOAD(setup, SetupFn, "fmi2SetupExperiment");
+    LOAD(enter_init, ComponentFn, "fmi2EnterInitializationMode");
+    LOAD(exit_init, ComponentFn, "fmi2ExitInitializationMode");
+    LOAD(do_step, DoStepFn, "fmi2DoStep");
+    LOAD(get_real, GetRealFn, "fmi2GetReal");
+    LOAD(set_real, SetRealFn, "fmi2SetReal");
+    LOAD(terminate, ComponentFn, "fmi2Terminate");
+    LOAD(free_instance, FreeFn, "fmi2FreeInstance");
+
+    unsigned vrs[256];
+    size_t n = 0;
+    Callbacks cb = {logger, calloc, free, NULL, NULL};
+    Component c = instantiate(model, 1 /* fmi2CoSimulation */, guid, uri, &cb, 0, 0);
+    if (!c) { fprintf(stderr, "fmi2Instantiate returned NULL\n"); return 5; }
+    for (int i = 6; i < argc; ++i) {
+        char *eq = strchr(argv[i], '=');
+        if (eq) {
+            unsigned vr = (unsigned)strtoul(argv[i], NULL, 10);
+            double value = atof(eq + 1);
+            CHECK(set_real(c, &vr, 1, &value));
+        } else if (n < 256) {
+            vrs[n++] = (unsigned)strtoul(argv[i], NULL, 10);
+        }
+    }
+    CHECK(setup(c, 0, 0.0, 0.0, 1, stop));
+    CHECK(enter_init(c));
+    CHECK(exit_init(c));
+    double values[256];
+    int steps = (int)floor(stop / h + 0.5);
+    for (int k = 0; k < steps; ++k) {
+        CHECK(do_step(c, k * h, h, 1));
+        CHECK(get_real(c, vrs, n, values));
+        for (size_t i = 0; i < n; ++i) {
+            if (!isfinite(values[i])) { fprintf(stderr, "vr %u not finite at t=%g\n", vrs[i], (k + 1) * h); return 6; }
+        }
+    }
+    for (size_t i = 0; i < n; ++i) printf("%g %u=%.17g\n", steps * h, vrs[i], values[i]);
+    CHECK(terminate(c));
+    free_instance(c);
+    dlclose(lib);
+    return 0;
+}

@@ -1,0 +1,72 @@
+"""The FMUs in a plain C host: no Python in the process, no environment set up for it.
+
+tests/c_host/fmi2_cs_host.c is a minimal FMI 2.0 co-simulation importer
+(dlopen, instantiate, setup, initialise, 1 s of 10 ms steps, getReal after
+every step, terminate, free, dlclose). It runs in a subprocess whose
+environment holds only PATH, so neither a venv nor PYTHONPATH/PYTHONHOME can
+help the FMU: what it needs it must find itself (fmus/host_shim).
+"""
+from __future__ import annotations
+
+import math
+import platform
+import shutil
+import subprocess
+import xml.etree.ElementTree as ET
+import zipfile
+from pathlib import Path
+
+import pytest
+
+HOST_SOURCE = Path(__file__).parent / "c_host" / "fmi2_cs_host.c"
+CC = shutil.which("cc") or shutil.which("gcc")
+
+pytestmark = pytest.mark.skipif(platform.system() != "Linux" or CC is None,
+                                reason="the C-host binary is built on Linux with a C compiler")
+
+
+@pytest.fixture(scope="module")
+def c_host(tmp_path_factory):
+    exe = tmp_path_factory.mktemp("c_host") / "fmi2_cs_host"
+    subprocess.run([CC, "-O2", "-Wall", "-o", str(exe), str(HOST_SOURCE), "-ldl", "-lm"], check=True)
+    return exe
+
+
+def _extract(fmu: Path, dest: Path):
+    with zipfile.ZipFile(fmu) as z:
+        z.extractall(dest)
+    root = ET.parse(dest / "modelDescription.xml").getroot()
+    model = root.find("CoSimulation").get("modelIdentifier")
+    outputs = {v.get("name"): int(v.get("valueReference")) for v in root.iter("ScalarVariable")
+               if v.get("causality") == "output"}
+    return root.get("guid"), model, outputs
+
+
+def _run(c_host, directory: Path, guid: str, model: str, vrs, stop=1.0, step=0.01, env_path="/usr/bin:/bin"):
+    return subprocess.run([str(c_host), str(directory), model, guid, str(stop), str(step), *map(str, vrs)],
+                          env={"PATH": env_path}, capture_output=True, text=True, timeout=300)
+
+
+@pytest.mark.parametrize("file_name", ["Car.fmu", "Caravan.fmu", "Towball.fmu", "Driver.fmu"])
+def test_each_fmu_runs_a_second_in_a_c_host(c_host, fmu_dir, tmp_path, file_name):
+    guid, model, outputs = _extract(fmu_dir / file_name, tmp_path / "fmu")
+    proc = _run(c_host, tmp_path / "fmu", guid, model, outputs.values())
+    assert proc.returncode == 0, proc.stderr[-3000:]          # every call fmi2OK, clean unload and exit
+    values = {int(k): float(v) for k, v in (item.split("=") for item in
+                                            (line.split()[1] for line in proc.stdout.splitlines()))}
+    assert set(values) == set(outputs.values())
+    assert all(math.isfinite(v) for v in values.values())
+    if file_name == "Car.fmu":   # no drive torque connected: it coasts down from 25 m/s, straight
+        assert 24.0 < values[outputs["speed"]] < 25.0 and abs(values[outputs["yaw"]]) < 1e-9
+    if file_name == "Caravan.fmu":   # its input defaults carry the nose load: it stays on its wheels
+        assert values[outputs["bounce"]] == pytest.approx(0.0, abs=5e-3)
+
+
+def test_a_c_host_without_the_python_named_in_the_fmu_gets_a_message_not_a_crash(c_host, fmu_dir, tmp_path):
+    guid, model, outputs = _extract(fmu_dir / "Towball.fmu", tmp_path / "fmu")
+    host_file = tmp_path / "fmu" / "resources" / "python_host.txt"
+    host_file.write_text("home=/nonexistent\nlibrary=/nonexistent/libpython3.11.so.1.0\n"
+                         "library=libpython-not-there.so\n")
+    proc = _run(c_host, tmp_path / "fmu", guid, model, list(outputs.values())[:1])
+    assert proc.returncode == 5                              # fmi2Instantiate returned NULL
+    assert "needs Python" in proc.stderr and "libpython-not-there.so" in proc.stderr

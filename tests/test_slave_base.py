@@ -1,0 +1,84 @@
+"""fmus/slave_base.py in process (no FMU build): outputs, state snapshots, feedthrough caching."""
+import math
+
+import pytest
+
+from caravan_fmu.caravan_slave import CaravanSlave
+from towball_fmu.towball_slave import TowballSlave
+
+
+def _values(slave, *names):
+    refs = {v.name: vr for vr, v in slave.vars.items()}
+    return slave.get_real([refs[n] for n in names])
+
+
+def _set(slave, **values):
+    """As a host does it: through fmi2SetReal (the variables' setters)."""
+    refs = {v.name: vr for vr, v in slave.vars.items()}
+    slave.set_real([refs[n] for n in values], list(values.values()))
+
+
+def _initialised(cls, **settings):
+    slave = cls(instance_name="unit")
+    for name, value in settings.items():
+        setattr(slave, name, value)
+    slave.setup_experiment(0.0)
+    slave.enter_initialization_mode()
+    slave.exit_initialization_mode()
+    return slave
+
+
+class _LinkWithoutDeflectionZ(TowballSlave):
+    def update_outputs(self):
+        super().update_outputs()
+        self._values = {k: v for k, v in self._values.items() if k != "deflection_z"}
+
+
+def test_an_output_the_unit_did_not_compute_is_an_error_and_nan_never_a_silent_zero():
+    slave = _initialised(_LinkWithoutDeflectionZ)
+    assert math.isnan(_values(slave, "deflection_z")[0])
+    assert any("output 'deflection_z' was not computed" in m.msg for m in slave.log_queue)
+    assert not slave.do_step(0.0, 0.01)            # the unit is in error: it discards
+
+
+def test_saving_a_state_reads_no_variable_and_restoring_it_is_exact():
+    slave = _initialised(CaravanSlave, initial_speed=20.0)
+    _set(slave, hitch_fy=200.0)
+    calls = []
+    for var in slave.vars.values():
+        getter = var.getter
+        var.getter = (lambda g=getter, n=var.name: (calls.append(n), g())[1])
+    state = slave._get_fmu_state()
+    assert calls == []        # a snapshot of references, not a walk over every getter
+    for k in range(5):
+        assert slave.do_step(0.01 * k, 0.01)
+    first = _values(slave, "yaw", "roll", "tyre_fy_1")
+    slave._set_fmu_state(state)
+    assert slave.hitch_fy == 200.0
+    for k in range(5):
+        assert slave.do_step(0.01 * k, 0.01)
+    assert _values(slave, "yaw", "roll", "tyre_fy_1") == first and abs(first[0]) > 1e-7
+
+
+def test_result_outputs_are_computed_once_on_demand_and_from_the_step_inputs():
+    slave = _initialised(CaravanSlave, initial_speed=20.0)
+    _set(slave, hitch_fy=300.0)
+    assert slave.do_step(0.0, 0.01)
+    assert "tyre_fy_1" not in slave._values and "yaw" in slave._values   # only the state outputs so far
+    fy = _values(slave, "tyre_fy_1")[0]
+    _set(slave, hitch_fy=-5000.0)                     # a new input does not change the step's results
+    assert _values(slave, "tyre_fy_1")[0] == fy and fy != 0.0
+
+
+def test_feedthrough_outputs_follow_each_input_change_and_only_then():
+    slave = _initialised(TowballSlave)
+    assert slave.do_step(0.0, 0.01)       # the link's rest offset is frozen from here on
+    updates = []
+    original = slave.update_outputs
+    slave.update_outputs = lambda: (updates.append(1), original())[1]
+    _values(slave, "car_fx", "car_fy", "car_fz")
+    _values(slave, "car_fy", "caravan_fy")
+    assert updates == [1]                 # once after the step, not once per read
+    _set(slave, caravan_hitch_y=0.001)
+    fy = _values(slave, "car_fy", "caravan_fy", "car_fx")
+    assert len(updates) == 2 and fy[0] != 0.0 and fy[0] == pytest.approx(-fy[1], rel=1e-12)
