@@ -74,6 +74,8 @@ def bench_cases(repeats: int, accuracy: bool, tmp: Path) -> None:
 def bench_libcosim(repeats: int, step: float, ssp: Path) -> None:
     try:
         import libcosimpy.CosimExecution as libcosim
+        from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+        log_output_level(CosimLogLevel.ERROR)
     except ImportError:
         print("libcosim: libcosimpy not installed, skipped")
         return
@@ -134,7 +136,7 @@ def main() -> int:
     try:
         bench_cases(repeats, not args.no_accuracy, tmp)
         if not args.no_libcosim:
-            bench_libcosim(repeats, 0.01, Path(args.ssp))
+            bench_libcosim(repeats, 0.005, Path(args.ssp))   # libcosim's coupling diverges at 10 ms
         bench_stability(min(repeats, 3), tmp)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)

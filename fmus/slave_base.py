@@ -281,9 +281,13 @@ class PhysicsSlave(Fmi2Slave):
                 tau = tt - t
                 return deriv(x, tuple(a + b * tau for a, b in zip(inputs, slope)), model)
             end_inputs = tuple(a + b * h for a, b in zip(inputs, slope))
-        x_new = integrate_rk4(f, t, self._x, h, self._h_sub)
-        if not np.all(np.isfinite(x_new)):
-            raise ModelError(f"state became non-finite in the step from t={t:.6g} s (h={h:.3g} s)")
+        try:
+            x_new = integrate_rk4(f, t, self._x, h, self._h_sub)
+        except (OverflowError, FloatingPointError):
+            x_new = None
+        if x_new is None or not np.all(np.isfinite(x_new)):
+            raise ModelError(f"state diverged in the step from t={t:.6g} s (h={h:.3g} s): the communication "
+                             f"step may be too long for the host's coupling of the stiff tow-ball link")
         self._x = x_new
         self._time = t + h
         self._last_inputs = (t, inputs)

@@ -1,10 +1,15 @@
 """The SSP systems: writing `.ssd`/`.ssv`, packing `.ssp`, and loading one into a master System.
 
-Reading uses fmpy's SSP readers (`fmpy.ssp.ssd.read_ssd`, which validates
-against the SSP 1.0 schemas and reads component parameter bindings and
-`.ssm` mappings). Parameter bindings sit on each component, one per
-parameter set (`resources/<component>_<set>.ssv`, ParameterSet name = set),
-which is how libcosim selects a parameter set as well.
+Reading uses fmpy's SSP readers (`fmpy.ssp.ssd`, which validate against the
+SSP 1.0 schemas and read component parameter bindings and `.ssm` mappings).
+
+One meaning in every tool: `SystemStructure.ssd` binds exactly one parameter
+set per component, the baseline (`resources/<component>_baseline.ssv`); each
+other set is a variant `.ssd` of its own in the same archive (`<set>.ssd`,
+SSP 1.0 allows several), binding that set's `.ssv` files. A tool that applies
+all bindings in order (SSP 1.0), one that takes the first (libcosim) and one
+that picks by name (Ecos) all get the baseline from `SystemStructure.ssd`;
+`load_ssp(ssp, "condition3")` reads `condition3.ssd`.
 """
 from __future__ import annotations
 
@@ -51,6 +56,14 @@ CONNECTIONS["CarCaravan"] = (
 SYSTEM_COMPONENTS = {"CarAlone": ["car", "driver"], "CarCaravan": ["car", "caravan", "towball", "driver"]}
 # Outputs that are states go first; the feedthrough link last (Gauss-Seidel order).
 STEP_ORDER = ["car", "caravan", "driver", "towball"]
+
+
+DEFAULT_SSD = "SystemStructure.ssd"
+
+
+def variant_ssd(parameter_set: str, default_set: str) -> str:
+    """The .ssd member of an .ssp that binds a parameter set."""
+    return DEFAULT_SSD if parameter_set == default_set else f"{parameter_set}.ssd"
 
 
 class SspError(ValueError):
@@ -118,7 +131,7 @@ def component_parameter_values(fmu_path: Path, component: str, overrides: Mappin
     return values
 
 
-def ssd_text(system_name: str, fmu_dir: Path, sets: list[str]) -> str:
+def ssd_text(system_name: str, fmu_dir: Path, parameter_set: str) -> str:
     comps = SYSTEM_COMPONENTS[system_name]
     lines = ['<?xml version="1.0" encoding="UTF-8"?>',
              '<ssd:SystemStructureDescription xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon"',
@@ -136,8 +149,7 @@ def ssd_text(system_name: str, fmu_dir: Path, sets: list[str]) -> str:
             lines.append(f'          <ssd:Connector name="{name}" kind="{kind}"><ssc:{tag}/></ssd:Connector>')
         lines.append("        </ssd:Connectors>")
         lines.append("        <ssd:ParameterBindings>")
-        for s in sets:
-            lines.append(f'          <ssd:ParameterBinding source="resources/{comp}_{s}.ssv"/>')
+        lines.append(f'          <ssd:ParameterBinding source="resources/{comp}_{parameter_set}.ssv"/>')
         lines.append("        </ssd:ParameterBindings>")
         lines.append("      </ssd:Component>")
     lines.append("    </ssd:Elements>")
@@ -152,7 +164,8 @@ def ssd_text(system_name: str, fmu_dir: Path, sets: list[str]) -> str:
 
 
 def write_ssp_sources(fmu_dir: Path, out_dir: Path = SSP_SOURCE_DIR) -> list[Path]:
-    """Write SystemStructure.ssd of each system and every component's .ssv per parameter set."""
+    """Write each system's SystemStructure.ssd (the first set of parameter_sets.toml, the
+    baseline), a variant <set>.ssd per other set, and every component's .ssv per set."""
     sets = parameter_sets()
     written = []
     ssv_dir = out_dir / "resources"
@@ -164,24 +177,31 @@ def write_ssp_sources(fmu_dir: Path, out_dir: Path = SSP_SOURCE_DIR) -> list[Pat
             path = ssv_dir / f"{comp}_{set_name}.ssv"
             path.write_text(ssv_text(set_name, values))
             written.append(path)
+    default_set = next(iter(sets))
     for system in SYSTEM_COMPONENTS:
         d = out_dir / system
         d.mkdir(parents=True, exist_ok=True)
-        path = d / "SystemStructure.ssd"
-        path.write_text(ssd_text(system, fmu_dir, list(sets)))
-        written.append(path)
+        for stale in d.glob("*.ssd"):
+            stale.unlink()
+        for set_name in sets:
+            path = d / variant_ssd(set_name, default_set)
+            path.write_text(ssd_text(system, fmu_dir, set_name))
+            written.append(path)
     return written
 
 
 def pack_ssp(system: str, fmu_dir: Path, out_path: Path, source_dir: Path = SSP_SOURCE_DIR) -> Path:
     """Pack an .ssp archive: SystemStructure.ssd, the FMUs and the .ssv files in resources/."""
-    ssd = source_dir / system / "SystemStructure.ssd"
+    ssd = source_dir / system / DEFAULT_SSD
     if not ssd.exists():
         raise SspError(f"missing {ssd}")
     out_path.parent.mkdir(parents=True, exist_ok=True)
     tmp = out_path.with_suffix(".ssp.part")
     with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
-        zf.write(ssd, "SystemStructure.ssd")
+        zf.write(ssd, DEFAULT_SSD)
+        for variant in sorted((source_dir / system).glob("*.ssd")):
+            if variant.name != DEFAULT_SSD:
+                zf.write(variant, variant.name)
         for comp in SYSTEM_COMPONENTS[system]:
             fmu = fmu_dir / FMU_FILES[comp]
             if not fmu.exists():
@@ -207,12 +227,35 @@ class LoadedSystem:
     ssp_path: Path
 
 
-def _read_ssd(ssp_path: Path):
-    from fmpy.ssp.ssd import read_ssd
+def _read_variant(ssp_path: Path, member: str):
+    """fmpy's read_ssd for any .ssd member of the archive (it reads SystemStructure.ssd only)."""
+    from fmpy.ssp import ssd as fs
+    from lxml import etree
+    if member == DEFAULT_SSD:
+        return fs.read_ssd(str(ssp_path))
+    with zipfile.ZipFile(ssp_path) as zf:
+        root = etree.parse(zf.open(member)).getroot()
+    fs.validate_tree(root, "SystemStructureDescription.xsd")
+    out = fs.SystemStructureDescription()
+    out.version, out.name = root.get("version"), root.get("name")
+    out.system = fs.handle_system(root.find("ssd:System", namespaces=fs.ns), filename=str(ssp_path))
+    fs.add_tree_info(out.system)
+    out.system.parent = None
+    return out
+
+
+def ssd_variants(ssp_path: Path) -> list[str]:
+    """The .ssd members at the root of an .ssp (SystemStructure.ssd first)."""
+    with zipfile.ZipFile(ssp_path) as zf:
+        names = [n for n in zf.namelist() if n.endswith(".ssd") and "/" not in n]
+    return sorted(names, key=lambda n: (n != DEFAULT_SSD, n))
+
+
+def _read_ssd(ssp_path: Path, member: str = DEFAULT_SSD):
     if not Path(ssp_path).exists():
         raise SspError(f"SSP file not found: {ssp_path}")
     try:
-        return read_ssd(str(ssp_path))
+        return _read_variant(Path(ssp_path), member)
     except zipfile.BadZipFile:
         raise SspError(f"{ssp_path}: not an SSP archive (bad zip)") from None
     except KeyError as exc:
@@ -221,13 +264,13 @@ def _read_ssd(ssp_path: Path):
         raise SspError(f"{ssp_path}: {exc}") from None
 
 
-def _connector_units(ssp_path: Path) -> dict[tuple[str, str], str]:
+def _connector_units(ssp_path: Path, member: str = DEFAULT_SSD) -> dict[tuple[str, str], str]:
     """(component, connector) -> declared unit, read from the .ssd (fmpy's reader drops them)."""
     from lxml import etree
     ns = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
           "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon"}
     with zipfile.ZipFile(ssp_path) as zf:
-        root = etree.parse(zf.open("SystemStructure.ssd")).getroot()
+        root = etree.parse(zf.open(member)).getroot()
     out = {}
     for comp in root.iterfind(".//ssd:Component", ns):
         for conn in comp.iterfind("ssd:Connectors/ssd:Connector", ns):
@@ -251,12 +294,37 @@ _UNIT_FACTORS = {("rad", "deg"): 180.0 / math.pi, ("deg", "rad"): math.pi / 180.
                  ("m/s", "km/h"): 3.6, ("km/h", "m/s"): 1 / 3.6}
 
 
+def _select_variant(ssp_path: Path, parameter_set: str):
+    """(parsed .ssd, member name) of the variant that binds `parameter_set`."""
+    if not ssp_path.exists():
+        raise SspError(f"SSP file not found: {ssp_path}")
+    try:
+        members = ssd_variants(ssp_path)
+    except zipfile.BadZipFile:
+        raise SspError(f"{ssp_path}: not an SSP archive (bad zip)") from None
+    if f"{parameter_set}.ssd" in members:
+        return _read_ssd(ssp_path, f"{parameter_set}.ssd"), f"{parameter_set}.ssd"
+    ssd = _read_ssd(ssp_path)
+    bound = {ps.name for e in ssd.system.elements if e.__class__.__name__ == "Component"
+             for b in e.parameterBindings for ps in b.parameterValues}
+    if parameter_set in bound:
+        return ssd, DEFAULT_SSD
+    available = sorted(bound) + [m[:-4] for m in members if m != DEFAULT_SSD]
+    raise SspError(f"unknown parameter set '{parameter_set}' in {ssp_path.name}: no {parameter_set}.ssd "
+                   f"and no such ParameterSet in {DEFAULT_SSD} (available: {', '.join(available)})")
+
+
 def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
              overrides: Mapping[str, Any] | None = None) -> LoadedSystem:
-    """Instantiate an .ssp's components with one parameter set (+ overrides 'comp.param')."""
+    """Instantiate an .ssp's components with one parameter set (+ overrides 'comp.param').
+
+    The set is a variant of the system: `<set>.ssd` in the archive, or SystemStructure.ssd
+    when that binds a ParameterSet of that name. All bindings of the chosen .ssd apply, in
+    order, later values winning (SSP 1.0). A value whose type is not the FMU variable's is
+    an error naming the .ssv file and the parameter."""
     from .units import FmuUnit
     ssp_path = Path(ssp_path)
-    ssd = _read_ssd(ssp_path)
+    ssd, member = _select_variant(ssp_path, parameter_set)
     comps = [e for e in ssd.system.elements if e.__class__.__name__ == "Component"]
     names = [c.name for c in comps]
     overrides = dict(overrides or {})
@@ -264,14 +332,6 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
         comp, _, pname = key.partition(".")
         if comp not in names or not pname:
             raise SspError(f"--set {key}: no component '{comp}' in {ssp_path.name} (components: {', '.join(names)})")
-    available = set()
-    for c in comps:
-        for b in c.parameterBindings:
-            for ps in b.parameterValues:
-                available.add(ps.name)
-    if parameter_set not in available:
-        raise SspError(f"unknown parameter set '{parameter_set}' in {ssp_path.name} "
-                       f"(available: {', '.join(sorted(available))})")
     units: dict[str, Any] = {}
     applied: dict[str, dict[str, tuple[str, Any]]] = {}
     extract_dir = None
@@ -289,8 +349,6 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
             values: dict[str, tuple[str, Any]] = {}
             for b in c.parameterBindings:
                 for ps in b.parameterValues:
-                    if ps.name != parameter_set:
-                        continue
                     for p in ps.parameters:
                         name, value = p.name, _convert(p.value, p.type)
                         # .ssm mapping: rename, and transform Real values linearly where declared
@@ -304,6 +362,9 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
                         if name not in known or known[name].causality != "parameter":
                             raise SspError(f"{ssp_path.name}: {b.source}: unknown parameter '{p.name}' "
                                            f"for component '{c.name}'")
+                        if p.type != known[name].type:
+                            raise SspError(f"{ssp_path.name}: {b.source}: parameter '{p.name}' is given as "
+                                           f"{p.type}, but '{c.name}.{name}' is a {known[name].type}")
                         values[name] = (p.type, value)
             for key, value in overrides.items():
                 comp, _, pname = key.partition(".")
@@ -319,7 +380,7 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
             unit.set_parameters({n: v for n, (t, v) in values.items()})
             applied[c.name] = values
         connections = []
-        connector_units = _connector_units(ssp_path)
+        connector_units = _connector_units(ssp_path, member)
         for conn in ssd.system.connections:
             factor, offset = 1.0, 0.0
             lt = getattr(conn, "linearTransformation", None)

@@ -9,6 +9,7 @@ libcosimpy / ecospy (test extras on Linux / CPython 3.11; ecospy needs
 Debian's libtbb12, which scripts/setup-venv installs when it can) are missing.
 """
 import math
+import shutil
 import zipfile
 
 import numpy as np
@@ -67,7 +68,7 @@ def ssp_dir(build_dir, tmp_path_factory):
 @needs_libcosim
 def test_libcosim_runs_the_baseline_ssp_in_steady_state(ssp_dir):
     t, art, last = _libcosim_run(ssp_dir, 2.0, {})
-    assert last["caravan.sprung_mass"] == pytest.approx(762.1)      # the baseline set (first binding)
+    assert last["caravan.sprung_mass"] == pytest.approx(762.1)      # the baseline set (the only binding)
     assert last["caravan.tyre_load_1"] == pytest.approx(3700.8, rel=5e-3)
     assert last["car.speed"] == pytest.approx(25.0, rel=1e-6)
     assert np.max(np.abs(art)) < 1e-9
@@ -100,13 +101,23 @@ def _ecos():
         pytest.skip(f"ecospy not usable here: {exc}")
 
 
-@pytest.mark.parametrize("parameter_set,yaw_inertia,cog_height", [("baseline", 1078.8, 1.27),
+@pytest.mark.parametrize("parameter_set,yaw_inertia,cog_height", [(None, 1078.8, 1.27), ("baseline", 1078.8, 1.27),
                                                                    ("condition3", 961.0, 1.11)])
-def test_ecos_runs_the_ssp_with_a_named_parameter_set(ssp_dir, parameter_set, yaw_inertia, cog_height):
+def test_ecos_runs_the_ssp_and_its_variants(ssp_dir, tmp_path, parameter_set, yaw_inertia, cog_height):
+    """Ecos reads SystemStructure.ssd only, and applies a binding only when asked for it by name: the
+    baseline as it is (with or without the name), another set by making its variant the default."""
     EcosSimulation = _ecos()
+    if parameter_set not in (None, "baseline"):
+        variant = tmp_path / "variant"
+        shutil.copytree(ssp_dir / "resources", variant / "resources")
+        shutil.copy(ssp_dir / f"{parameter_set}.ssd", variant / "SystemStructure.ssd")
+        ssp_dir = variant
     sim = EcosSimulation(step_size=1e-3, ssp_path=str(ssp_dir))
     try:
-        sim.init(parameter_set=parameter_set)
+        if parameter_set is None:
+            sim.init()
+        else:
+            sim.init(parameter_set=parameter_set)
         sim.step_until(1.0)
         assert sim.get_real("caravan::yaw_inertia") == pytest.approx(yaw_inertia)
         assert sim.get_real("caravan::cog_height") == pytest.approx(cog_height)

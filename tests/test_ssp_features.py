@@ -27,11 +27,12 @@ SSM = b"""<?xml version="1.0" encoding="UTF-8"?>
 
 
 def test_ssm_mapping_renames_and_transforms_a_parameter(build_dir, tmp_path):
+    """A second binding after the baseline's, with a .ssm: the later value wins (SSP 1.0 order)."""
     def edit(name, data):
         if name == "SystemStructure.ssd":
             return data.replace(
-                b'<ssd:ParameterBinding source="resources/caravan_unloaded.ssv"/>',
-                b'<ssd:ParameterBinding source="resources/caravan_unloaded.ssv"/>'
+                b'<ssd:ParameterBinding source="resources/caravan_baseline.ssv"/>',
+                b'<ssd:ParameterBinding source="resources/caravan_baseline.ssv"/>'
                 b'<ssd:ParameterBinding source="resources/tonnes.ssv">'
                 b'<ssd:ParameterMapping source="resources/tonnes.ssm"/></ssd:ParameterBinding>')
         return data
@@ -76,4 +77,42 @@ def test_declared_connector_units_are_converted(build_dir, tmp_path):
 def test_inconvertible_connector_units_are_an_error(build_dir, tmp_path):
     ssp = _edited(build_dir, tmp_path, _with_units("rad", "N"))
     with pytest.raises(SspError, match="steering_wheel_angle.*cannot convert rad to N"):
+        load_ssp(ssp, "baseline")
+
+
+def test_the_default_ssd_binds_only_the_baseline_and_variants_hold_the_other_sets(build_dir):
+    import zipfile
+    with zipfile.ZipFile(build_dir / "CarCaravan.ssp") as zf:
+        names = zf.namelist()
+        default = zf.read("SystemStructure.ssd").decode()
+    assert {"SystemStructure.ssd", "condition2.ssd", "condition3.ssd", "unloaded.ssd"} <= set(names)
+    assert default.count("<ssd:ParameterBinding ") == 4 and "_baseline.ssv" in default
+    assert "_unloaded.ssv" not in default and "_condition3.ssv" not in default
+    # applying every binding of SystemStructure.ssd in order, as SSP 1.0 says, gives the baseline
+    loaded = load_ssp(build_dir / "CarCaravan.ssp", "baseline")
+    try:
+        assert loaded.system.units["caravan"].get("sprung_mass") == pytest.approx(762.1)
+    finally:
+        loaded.system.close()
+    loaded = load_ssp(build_dir / "CarCaravan.ssp", "unloaded")
+    try:
+        assert loaded.system.units["caravan"].get("sprung_mass") == pytest.approx(380.7)
+    finally:
+        loaded.system.close()
+
+
+def test_an_unknown_parameter_set_names_the_variants_there_are(build_dir):
+    with pytest.raises(SspError, match=r"unknown parameter set 'loaded'.*available: baseline, condition2"):
+        load_ssp(build_dir / "CarCaravan.ssp", "loaded")
+
+
+def test_a_wrong_typed_ssv_entry_is_an_error_naming_file_and_parameter(build_dir, tmp_path):
+    def edit(name, data):
+        if name == "resources/caravan_baseline.ssv":
+            return data.replace(b'<ssv:Parameter name="yaw_inertia"><ssv:Real value="1078.8"/>',
+                                b'<ssv:Parameter name="yaw_inertia"><ssv:String value="1078.8"/>')
+        return data
+    ssp = _edited(build_dir, tmp_path, edit)
+    with pytest.raises(SspError, match=r"caravan_baseline.ssv: parameter 'yaw_inertia' is given as String, "
+                                       r"but 'caravan.yaw_inertia' is a Real"):
         load_ssp(ssp, "baseline")
