@@ -2,7 +2,11 @@
 
 Each FMU carries in its resources the project code it runs (vehicle_physics
 with its data files, and this package's slave base), so it needs from the host
-only a Python with numpy.
+only a Python with numpy. The packed packages are renamed with a digest of
+their code (`vehicle_physics_<digest>`, `fmus_<digest>`, imports rewritten),
+and so is the slave script (`caravan_slave_<digest>.py`: pythonfmu imports it
+by module name): FMUs of different builds in one Python process each run
+their own code.
 
 On Linux the FMU's binary is `fmus/host_shim/fmi2_python_host.c`, compiled
 here with the system compiler, in front of pythonfmu's binary: it loads and
@@ -16,8 +20,10 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import hashlib
 import io
 import platform
+import re
 import shutil
 import subprocess
 import sys
@@ -40,8 +46,41 @@ FMU_FILE_NAMES = {"caravan": "Caravan.fmu", "towball": "Towball.fmu", "car": "Ca
 BUILD_OPTIONS = {"canGetAndSetFMUstate": True, "canSerializeFMUstate": True, "needsExecutionTool": False}
 
 
+PACKED_PACKAGES = ("vehicle_physics", "fmus")
+_IMPORT = re.compile(r"^(\s*)(from|import)(\s+)(" + "|".join(PACKED_PACKAGES) + r")\b", re.MULTILINE)
+
+
 def _clean_copy(src: Path, dst: Path) -> None:
     shutil.copytree(src, dst, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+
+
+def code_digest(sources: list[Path]) -> str:
+    """A short digest of the code an FMU packs (file names and contents)."""
+    digest = hashlib.sha256()
+    for root in sources:
+        for f in sorted(root.rglob("*") if root.is_dir() else [root]):
+            if f.is_file() and "__pycache__" not in f.parts:
+                digest.update(f.relative_to(root.parent).as_posix().encode())
+                digest.update(f.read_bytes())
+    return digest.hexdigest()[:10]
+
+
+def packed_names(tag: str) -> dict[str, str]:
+    """The packages' names inside an FMU: the project's names with the digest of the packed code.
+
+    Several FMUs share one interpreter in a Python host; under their plain names the
+    first `vehicle_physics` imported would serve every FMU of every build. With the
+    digest each FMU imports the code it carries (identical code may be shared)."""
+    return {pkg: f"{pkg}_{tag}" for pkg in PACKED_PACKAGES}
+
+
+def _rename_imports(folder: Path, names: dict[str, str]) -> None:
+    """Point every absolute import of a packed package at its packed name."""
+    for f in [folder] if folder.is_file() else folder.rglob("*.py"):
+        text = f.read_text()
+        new = _IMPORT.sub(lambda m: f"{m.group(1)}{m.group(2)}{m.group(3)}{names[m.group(4)]}", text)
+        if new != text:
+            f.write_text(new)
 
 
 def build_fmu(name: str, out_dir: Path) -> Path:
@@ -67,19 +106,29 @@ def _build_in_process(name: str, out_dir: Path) -> Path:
         raise FileNotFoundError(f"FMU script missing: {script}")
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
+    tag = code_digest([ROOT / "vehicle_physics", ROOT / "fmus" / "__init__.py", ROOT / "fmus" / "slave_base.py",
+                       ROOT / "fmus" / "units.py", script])
+    names = packed_names(tag)
     with tempfile.TemporaryDirectory(prefix=f"build_{name}_") as tmp:
         tmp = Path(tmp)
-        _clean_copy(ROOT / "vehicle_physics", tmp / "vehicle_physics")
-        (tmp / "fmus").mkdir()
-        shutil.copy2(ROOT / "fmus" / "__init__.py", tmp / "fmus" / "__init__.py")
-        shutil.copy2(ROOT / "fmus" / "slave_base.py", tmp / "fmus" / "slave_base.py")
-        shutil.copy2(script, tmp / script.name)
+        physics, base = tmp / names["vehicle_physics"], tmp / names["fmus"]
+        _clean_copy(ROOT / "vehicle_physics", physics)
+        base.mkdir()
+        shutil.copy2(ROOT / "fmus" / "__init__.py", base / "__init__.py")
+        shutil.copy2(ROOT / "fmus" / "slave_base.py", base / "slave_base.py")
+        shutil.copy2(ROOT / "fmus" / "units.py", base / "units.py")
+        # the slave script too: pythonfmu imports it by module name, and a module of that name
+        # already imported (another build's FMU) would be used instead of this one
+        packed_script = tmp / f"{script.stem}_{tag}.py"
+        shutil.copy2(script, packed_script)
+        for packed in (physics, base, packed_script):
+            _rename_imports(packed, names)
         # The builder imports the script: make the copied project importable first.
         sys.path.insert(0, str(tmp))
         try:
             with contextlib.redirect_stdout(io.StringIO()):
-                fmu = FmuBuilder.build_FMU(tmp / script.name, dest=out_dir / FMU_FILE_NAMES[name],
-                                           project_files=[tmp / "vehicle_physics", tmp / "fmus"],
+                fmu = FmuBuilder.build_FMU(packed_script, dest=out_dir / FMU_FILE_NAMES[name],
+                                           project_files=[physics, base],
                                            **BUILD_OPTIONS)
         finally:
             sys.path.remove(str(tmp))

@@ -22,10 +22,11 @@ import dataclasses
 import json
 import math
 import traceback
+import xml.etree.ElementTree as ET
 from typing import Any, Sequence
 
 import numpy as np
-from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real, String
+from pythonfmu import DefaultExperiment, Fmi2Causality, Fmi2Slave, Fmi2Variability, Real, String
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
 from pathlib import Path
@@ -36,6 +37,8 @@ from vehicle_physics.equilibrium import EquilibriumError
 from vehicle_physics.tyre import TableFormatError, TirFormatError
 from vehicle_physics.parameters import DATA_DIR, ParameterError, record_from_toml
 
+from fmus.units import DISPLAY_UNITS, base_unit_attributes, unit_name, unit_table
+
 
 class ModelError(Exception):
     """A user-facing problem (parameter, input, physics limit) with a clear message."""
@@ -43,10 +46,16 @@ class ModelError(Exception):
 
 Signal = tuple[str, str, str]   # name, unit, description
 
+# What every one of these FMUs needs from its host (docs/toolchains.md)
+HOST_REQUIREMENT = ("Needs Python 3.11 with numpy on the host: in a Python host its own interpreter, "
+                    "in a C host the one named in resources/python_host.txt.")
+
 
 class PhysicsSlave(Fmi2Slave):
     """Base of the car, caravan, tow-ball and driver FMUs."""
 
+    # the thesis' impulse test: 10 s at the step the project's studies use
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=0.005)
     parameter_record: type = None          # frozen dataclass of the physics core
     parameter_file: str = ""               # TOML in vehicle_physics/data with the defaults
     inputs: Sequence[Signal] = ()
@@ -67,13 +76,14 @@ class PhysicsSlave(Fmi2Slave):
         self._model: Any = None
         self._values: dict[str, float] = {}
         self._initialised = False
-        # Data files come from this FMU's own resources: with several FMUs in one
-        # process, the Python modules may have been imported from another FMU's copy.
-        self.data_dir = Path(self.resources) / "vehicle_physics" / "data" if self.resources else None
-        if self.data_dir is None or not self.data_dir.is_dir():
-            self.data_dir = DATA_DIR
+        # Data files from this instance's own resources: identical code of the same build may have
+        # been imported from another instance's extraction, which its host may have deleted since.
+        own = Path(self.resources) / DATA_DIR.parent.name / "data" if self.resources else None
+        self.data_dir = own if own is not None and own.is_dir() else DATA_DIR
         defaults = record_from_toml(self.parameter_record, self.data_dir / self.parameter_file)
+        self._units: dict[str, str] = {}      # variable -> unit, for the model description
         for f in dataclasses.fields(self.parameter_record):
+            self._units[f.name] = f.metadata.get("unit", "")
             value = getattr(defaults, f.name)
             setattr(self, f.name, value)
             description = f"{f.metadata.get('description', '')} [{f.metadata.get('unit', '')}]"
@@ -84,12 +94,14 @@ class PhysicsSlave(Fmi2Slave):
                 self.register_variable(Real(f.name, causality=Fmi2Causality.parameter,
                                             variability=Fmi2Variability.fixed, description=description))
         for name, default, unit, description in (*self.extra_parameters, *self.integration_parameters):
+            self._units[name] = unit
             setattr(self, name, default)
             self.register_variable(Real(name, causality=Fmi2Causality.parameter,
                                         variability=Fmi2Variability.fixed,
                                         description=f"{description} [{unit}]"))
         starts = self.input_start_values(defaults)
         for name, unit, description in self.inputs:
+            self._units[name] = unit
             setattr(self, name, float(starts.get(name, 0.0)))
             self.register_variable(Real(name, causality=Fmi2Causality.input,
                                         variability=Fmi2Variability.continuous,
@@ -97,6 +109,7 @@ class PhysicsSlave(Fmi2Slave):
                                         getter=self._attribute_getter(name),
                                         setter=self._input_setter(name)))
         for name, unit, description in self.outputs:
+            self._units[name] = unit
             self._values[name] = 0.0
             self.register_variable(Real(name, causality=Fmi2Causality.output,
                                         variability=Fmi2Variability.continuous,
@@ -112,6 +125,33 @@ class PhysicsSlave(Fmi2Slave):
         self._step_inputs: tuple = ()          # the inputs the last step (or the start) used
         self._h_sub: float | None = None       # internal sub-step, fixed at the initial state
         self._last_inputs: tuple | None = None # (time, inputs) of the last step, for extrapolation
+
+    def to_xml(self, model_options=None):
+        """pythonfmu's model description, completed: the host requirement, and the unit of
+        every Real (unit=, displayUnit=) with the UnitDefinitions they refer to."""
+        if HOST_REQUIREMENT not in (self.description or ""):
+            self.description = f"{self.description or self.__class__.__name__}. {HOST_REQUIREMENT}"
+        root = super().to_xml(model_options or {})
+        used = []
+        for sv in root.iter("ScalarVariable"):
+            real = sv.find("Real")
+            unit = self._units.get(sv.get("name"), "")
+            if real is None or not unit:
+                continue
+            real.set("unit", unit_name(unit))
+            if unit_name(unit) in DISPLAY_UNITS:
+                real.set("displayUnit", DISPLAY_UNITS[unit_name(unit)][0])
+            used.append(unit)
+        definitions = ET.Element("UnitDefinitions")
+        for name, exponents, factor, display in unit_table(used):
+            u = ET.SubElement(definitions, "Unit", name=name)
+            ET.SubElement(u, "BaseUnit", base_unit_attributes(exponents, factor))
+            if display:
+                ET.SubElement(u, "DisplayUnit", name=display[0], factor=repr(display[1]))
+        children = list(root)
+        after = next((i for i, c in enumerate(children) if c.tag == "CoSimulation"), -1)
+        root.insert(after + 1, definitions)
+        return root
 
     # ----- hooks for the concrete FMU -------------------------------------------------
     def input_start_values(self, defaults: Any) -> dict[str, float]:

@@ -19,10 +19,6 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-# The project's physics package must be imported before any FMU is loaded: Python FMUs in
-# this process would otherwise provide (and later delete) the copy everyone shares.
-import vehicle_physics  # noqa: E402,F401
-
 ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_BUILD = ROOT / "build"
 

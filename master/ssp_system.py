@@ -93,11 +93,13 @@ def fmu_parameters(fmu_path: Path) -> dict[str, tuple[str, Any, str]]:
     return out
 
 
-def _fmu_connectors(fmu_path: Path) -> list[tuple[str, str, str]]:
+def _fmu_connectors(fmu_path: Path) -> tuple[list[tuple[str, str, str, str | None]], dict]:
+    """(name, causality, type, unit) of an FMU's connectors, and its unit definitions by name."""
     from fmpy import read_model_description
     md = read_model_description(str(fmu_path))
-    return [(v.name, v.causality, v.type) for v in md.modelVariables
-            if v.causality in ("input", "output", "parameter")]
+    connectors = [(v.name, v.causality, v.type, v.unit) for v in md.modelVariables
+                  if v.causality in ("input", "output", "parameter")]
+    return connectors, {u.name: u for u in md.unitDefinitions}
 
 
 # ----------------------------------------------------------------------------- writing
@@ -139,14 +141,19 @@ def ssd_text(system_name: str, fmu_dir: Path, parameter_set: str) -> str:
              f'    version="1.0" name="{system_name}">',
              f'  <ssd:System name="{system_name}" description="Fratila 1994 car-caravan model (caravan-cosim)">',
              "    <ssd:Elements>"]
+    units: dict = {}
     for comp in comps:
         lines.append(f'      <ssd:Component name="{comp}" source="resources/{FMU_FILES[comp]}" '
                      'type="application/x-fmu-sharedlibrary">')
         lines.append("        <ssd:Connectors>")
-        for name, causality, typ in _fmu_connectors(fmu_dir / FMU_FILES[comp]):
+        connectors, definitions = _fmu_connectors(fmu_dir / FMU_FILES[comp])
+        for name, causality, typ, unit in connectors:
             kind = causality
             tag = "Real" if typ == "Real" else typ
-            lines.append(f'          <ssd:Connector name="{name}" kind="{kind}"><ssc:{tag}/></ssd:Connector>')
+            body = f'<ssc:{tag} unit="{unit}"/>' if unit else f"<ssc:{tag}/>"
+            if unit:
+                units[unit] = definitions[unit].baseUnit
+            lines.append(f'          <ssd:Connector name="{name}" kind="{kind}">{body}</ssd:Connector>')
         lines.append("        </ssd:Connectors>")
         lines.append("        <ssd:ParameterBindings>")
         lines.append(f'          <ssd:ParameterBinding source="resources/{comp}_{parameter_set}.ssv"/>')
@@ -157,7 +164,15 @@ def ssd_text(system_name: str, fmu_dir: Path, parameter_set: str) -> str:
     for a, av, b, bv in CONNECTIONS[system_name]:
         lines.append(f'      <ssd:Connection startElement="{a}" startConnector="{av}" '
                      f'endElement="{b}" endConnector="{bv}"/>')
-    lines += ["    </ssd:Connections>", "  </ssd:System>",
+    lines += ["    </ssd:Connections>", "  </ssd:System>", "  <ssd:Units>"]
+    for name in sorted(units):
+        base = units[name]
+        attrs = "".join(f' {b}="{getattr(base, b)}"' for b in ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
+                        if getattr(base, b))
+        if base.factor != 1.0:
+            attrs += f' factor="{base.factor!r}"'
+        lines.append(f'    <ssc:Unit name="{name}"><ssc:BaseUnit{attrs}/></ssc:Unit>')
+    lines += ["  </ssd:Units>",
               '  <ssd:DefaultExperiment startTime="0" stopTime="10"/>',
               "</ssd:SystemStructureDescription>", ""]
     return "\n".join(lines)

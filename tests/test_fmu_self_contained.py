@@ -21,6 +21,55 @@ def test_caravan_fmu_runs_from_its_own_resources(fmu_dir, tmp_path):
                           cwd=tmp_path, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr[-2000:]
     lines = proc.stdout.splitlines()
-    assert "in FMU dir: True" in lines
+    assert "in FMU dir: True" in lines and "plain name imported: False" in lines
     load = float(next(l for l in lines if l.startswith("load")).split("[")[1].rstrip("]"))
     assert abs(load - 3700.8) / 3700.8 < 5e-3
+
+
+def test_fmus_of_two_builds_in_one_process_each_run_their_own_code(fmu_dir, tmp_path):
+    """Build the caravan FMU again from a copy of the project whose physics reports the bounce
+    1 m off; load both FMUs (and the project's own physics) into this process: each FMU runs
+    the code it carries, not whichever `vehicle_physics` was imported first."""
+    import shutil
+    import vehicle_physics  # noqa: F401  (the plain-named package is in this process already)
+    from fmu_harness import FmuHandle
+    root = Path(__file__).resolve().parent.parent
+    for d in ("vehicle_physics", "fmus", "caravan_fmu"):
+        shutil.copytree(root / d, tmp_path / d, ignore=shutil.ignore_patterns("__pycache__"))
+    src = tmp_path / "vehicle_physics" / "caravan.py"
+    text = src.read_text()
+    assert text.count('"bounce": x[Z] - m.s.z_sprung,') == 1
+    src.write_text(text.replace('"bounce": x[Z] - m.s.z_sprung,', '"bounce": x[Z] - m.s.z_sprung + 1.0,'))
+    subprocess.run([sys.executable, "-m", "fmus.build", "--single", "caravan", "--out", str(tmp_path / "b")],
+                   cwd=tmp_path, check=True, capture_output=True, timeout=300)
+    handles = [FmuHandle(fmu_dir / "Caravan.fmu", "caravan_a"), FmuHandle(tmp_path / "b" / "Caravan.fmu", "caravan_b")]
+    try:
+        bounce = []
+        for h in handles:
+            h.init(initial_speed=20.0)
+            assert h.step(0.0, 0.01)
+            bounce.append(h.get("bounce")[0])
+        assert abs(bounce[0]) < 1e-6 and abs(bounce[1] - 1.0) < 1e-6
+    finally:
+        for h in handles:
+            h.close()
+    packed = sorted(n for n in sys.modules if n.startswith("vehicle_physics_") and "." not in n)
+    assert len(packed) >= 2
+
+
+def test_a_second_instance_runs_after_the_first_ones_files_are_gone(fmu_dir):
+    """Identical code is shared between instances of one build; the data files are each
+    instance's own, so removing the first extraction (as hosts do on free) harms nobody."""
+    import shutil
+    from fmu_harness import FmuHandle
+    speeds = []
+    for k in range(2):
+        h = FmuHandle(fmu_dir / "Car.fmu", f"car{k}")
+        try:
+            h.init(initial_speed=20.0)
+            assert h.step(0.0, 0.01), h.messages
+            speeds.append(h.get("speed")[0])
+        finally:
+            h.close()
+            shutil.rmtree(h.dir)
+    assert speeds[0] == speeds[1] and 19.9 < speeds[0] < 20.0

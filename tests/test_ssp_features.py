@@ -51,12 +51,12 @@ def _with_units(unit_a, unit_b):
             text = data.decode()
             car = text.index('<ssd:Component name="car"')
             drv = text.index('<ssd:Component name="driver"')
-            tag = '<ssd:Connector name="steering_wheel_angle" kind="{}"><ssc:Real/>'
+            tag = '<ssd:Connector name="steering_wheel_angle" kind="{}"><ssc:Real unit="rad"/>'
             i = text.index(tag.format("input"), car)
-            text = text[:i] + tag.format("input").replace("<ssc:Real/>", f'<ssc:Real unit="{unit_b}"/>') \
+            text = text[:i] + tag.format("input").replace('unit="rad"', f'unit="{unit_b}"') \
                 + text[i + len(tag.format("input")):]
             j = text.index(tag.format("output"), drv)
-            text = text[:j] + tag.format("output").replace("<ssc:Real/>", f'<ssc:Real unit="{unit_a}"/>') \
+            text = text[:j] + tag.format("output").replace('unit="rad"', f'unit="{unit_a}"') \
                 + text[j + len(tag.format("output")):]
             return text.encode()
         return data

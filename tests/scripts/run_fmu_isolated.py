@@ -14,5 +14,7 @@ nose = fmu.getReal([vr["static_nose_load"]])[0]
 fmu.setReal([vr["hitch_fz"]], [-nose])
 for i in range(10): fmu.doStep(i*0.01, 0.01)
 print("load", fmu.getReal([vr["tyre_load_1"]]))
-print("vehicle_physics from", sys.modules["vehicle_physics"].__file__)
-print("in FMU dir:", sys.modules["vehicle_physics"].__file__.startswith(str(d)))
+physics = [m for name, m in sys.modules.items() if name.startswith("vehicle_physics_") and "." not in name]
+print("vehicle_physics from", [m.__file__ for m in physics])
+print("in FMU dir:", len(physics) == 1 and physics[0].__file__.startswith(str(d)))
+print("plain name imported:", "vehicle_physics" in sys.modules)
