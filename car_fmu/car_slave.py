@@ -37,6 +37,8 @@ class CarSlave(PhysicsSlave):
         ("wind_speed", "m/s", "wind speed"),
         ("wind_direction", "rad", "inertial direction the wind blows towards"),
     )
+    input_nominals = {"hitch_fx": 1000.0, "hitch_fy": 1000.0, "hitch_fz": 1000.0, "hitch_mz": 1000.0,
+                      "steering_wheel_angle": 0.1, "drive_torque": 100.0, "brake_torque": 100.0}
     outputs = (
         ("hitch_x", "m", "inertial X of the tow-ball centre"),
         ("hitch_y", "m", "inertial Y of the tow-ball centre"),

@@ -26,6 +26,7 @@ class CaravanSlave(PhysicsSlave):
         ("hitch_mz", "N.m", "link yaw moment on the caravan"),
         ("brake_torque", "N.m", "total caravan brake torque, split evenly"),
     )
+    input_nominals = {"hitch_fx": 1000.0, "hitch_fy": 1000.0, "hitch_fz": 1000.0, "hitch_mz": 1000.0}
     outputs = (
         ("hitch_x", "m", "inertial X of the coupling head"),
         ("hitch_y", "m", "inertial Y of the coupling head"),

@@ -61,6 +61,10 @@ class PhysicsSlave(Fmi2Slave):
     inputs: Sequence[Signal] = ()
     outputs: Sequence[Signal] = ()
     extra_parameters: Sequence[tuple[str, float, str, str]] = ()   # name, default, unit, description
+    # outputs follow the state only (the inputs act through the derivative): no direct feedthrough
+    direct_feedthrough = False
+    # typical magnitude of an input (FMI `nominal`): a master scales its coupling error by it
+    input_nominals: dict[str, float] = {}
     # numerical settings every unit with continuous states has
     integration_parameters: Sequence[tuple[str, float, str, str]] = (
         ("input_extrapolation", 1.0, "1",
@@ -139,6 +143,8 @@ class PhysicsSlave(Fmi2Slave):
             if real is None or not unit:
                 continue
             real.set("unit", unit_name(unit))
+            if sv.get("name") in self.input_nominals and sv.get("causality") == "input":
+                real.set("nominal", repr(float(self.input_nominals[sv.get("name")])))
             if unit_name(unit) in DISPLAY_UNITS:
                 real.set("displayUnit", DISPLAY_UNITS[unit_name(unit)][0])
             used.append(unit)
@@ -151,6 +157,12 @@ class PhysicsSlave(Fmi2Slave):
         children = list(root)
         after = next((i for i, c in enumerate(children) if c.tag == "CoSimulation"), -1)
         root.insert(after + 1, definitions)
+        # ModelStructure: which inputs each output depends on (pythonfmu leaves it open, which
+        # means "all": every unit would count as direct feedthrough)
+        index = {sv.get("name"): i for i, sv in enumerate(root.iter("ScalarVariable"), start=1)}
+        dependencies = " ".join(str(index[n]) for n in self._input_names) if self.direct_feedthrough else ""
+        for unknown in root.iterfind("ModelStructure/Outputs/Unknown"):
+            unknown.set("dependencies", dependencies)
         return root
 
     # ----- hooks for the concrete FMU -------------------------------------------------
@@ -431,6 +443,7 @@ class FeedthroughSlave(PhysicsSlave):
     restore changed something, never once per read."""
 
     integration_parameters = ()
+    direct_feedthrough = True
 
     def __init__(self, **kwargs: Any):
         super().__init__(**kwargs)

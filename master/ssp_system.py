@@ -56,9 +56,22 @@ CONNECTIONS["CarCaravan"] = (
 SYSTEM_COMPONENTS = {"CarAlone": ["car", "driver"], "CarCaravan": ["car", "caravan", "towball", "driver"]}
 # Outputs that are states go first; the feedthrough link last (Gauss-Seidel order).
 STEP_ORDER = ["car", "caravan", "driver", "towball"]
+# Energy ports for ECCO: the link's force into each vehicle against that vehicle's hitch velocity.
+POWER_BONDS = {
+    "CarAlone": [],
+    "CarCaravan": [PowerBond(unit_a=side, force_a=tuple(f"hitch_f{c}" for c in "xyz"),
+                             velocity_a=tuple(f"hitch_v{c}" for c in "xyz"), unit_b="towball",
+                             force_b=tuple(f"{side}_f{c}" for c in "xyz"),
+                             velocity_b=tuple(f"{side}_hitch_v{c}" for c in "xyz"), name=f"hitch-{side}")
+                   for side in ("car", "caravan")],
+}
+# Where SSP leaves a choice (step order, power bonds) the .ssd says it in an annotation of this type.
+MASTER_ANNOTATION = "org.caravan-cosim.master"
+_CC_NS = "https://github.com/caravan-cosim/ssp-master/1.0"
 
 
 DEFAULT_SSD = "SystemStructure.ssd"
+DEFAULT_SET = "baseline"     # the set SystemStructure.ssd binds (the first of parameter_sets.toml)
 
 
 def variant_ssd(parameter_set: str, default_set: str) -> str:
@@ -164,7 +177,16 @@ def ssd_text(system_name: str, fmu_dir: Path, parameter_set: str) -> str:
     for a, av, b, bv in CONNECTIONS[system_name]:
         lines.append(f'      <ssd:Connection startElement="{a}" startConnector="{av}" '
                      f'endElement="{b}" endConnector="{bv}"/>')
-    lines += ["    </ssd:Connections>", "  </ssd:System>", "  <ssd:Units>"]
+    lines += ["    </ssd:Connections>", "    <ssd:Annotations>",
+              f'      <ssc:Annotation type="{MASTER_ANNOTATION}">',
+              f'        <cc:Master xmlns:cc="{_CC_NS}">',
+              f'          <cc:StepOrder>{" ".join(n for n in STEP_ORDER if n in comps)}</cc:StepOrder>']
+    for b in POWER_BONDS[system_name]:
+        lines.append(f'          <cc:PowerBond name="{b.name}" elementA="{b.unit_a}" forcesA="{" ".join(b.force_a)}" '
+                     f'velocitiesA="{" ".join(b.velocity_a)}" elementB="{b.unit_b}" '
+                     f'forcesB="{" ".join(b.force_b)}" velocitiesB="{" ".join(b.velocity_b)}"/>')
+    lines += ["        </cc:Master>", "      </ssc:Annotation>", "    </ssd:Annotations>",
+              "  </ssd:System>", "  <ssd:Units>"]
     for name in sorted(units):
         base = units[name]
         attrs = "".join(f' {b}="{getattr(base, b)}"' for b in ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
@@ -193,6 +215,8 @@ def write_ssp_sources(fmu_dir: Path, out_dir: Path = SSP_SOURCE_DIR) -> list[Pat
             path.write_text(ssv_text(set_name, values))
             written.append(path)
     default_set = next(iter(sets))
+    if default_set != DEFAULT_SET:
+        raise SspError(f"parameter_sets.toml: the first set must be '{DEFAULT_SET}' (SystemStructure.ssd binds it)")
     for system in SYSTEM_COMPONENTS:
         d = out_dir / system
         d.mkdir(parents=True, exist_ok=True)
@@ -295,6 +319,40 @@ def _connector_units(ssp_path: Path, member: str = DEFAULT_SSD) -> dict[tuple[st
     return out
 
 
+def _master_annotation(ssp_path: Path, member: str) -> tuple[list[str] | None, list[PowerBond]]:
+    """Step order and power bonds from the .ssd's caravan-cosim annotation (None, [] without one)."""
+    from lxml import etree
+    ns = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+          "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon", "cc": _CC_NS}
+    with zipfile.ZipFile(ssp_path) as zf:
+        root = etree.parse(zf.open(member)).getroot()
+    ann = root.find(f"ssd:System/ssd:Annotations/ssc:Annotation[@type='{MASTER_ANNOTATION}']/cc:Master", ns)
+    if ann is None:
+        return None, []
+    order_el = ann.find("cc:StepOrder", ns)
+    order = order_el.text.split() if order_el is not None and order_el.text else None
+    bonds = [PowerBond(unit_a=b.get("elementA"), force_a=tuple(b.get("forcesA").split()),
+                       velocity_a=tuple(b.get("velocitiesA").split()), unit_b=b.get("elementB"),
+                       force_b=tuple(b.get("forcesB").split()), velocity_b=tuple(b.get("velocitiesB").split()),
+                       name=b.get("name", "")) for b in ann.iterfind("cc:PowerBond", ns)]
+    return order, bonds
+
+
+def default_step_order(names: list[str], units: Mapping[str, Any], connections: list[Connection]) -> list[str]:
+    """Where the .ssd does not say: units with states first, then feedthrough units, each after
+    the units that feed it where possible (a topological order; ties keep the .ssd's order)."""
+    order = [n for n in names if not units[n].feedthrough]
+    pending = [n for n in names if units[n].feedthrough]
+    while pending:
+        ready = [n for n in pending if all(c.source_unit in order or c.source_unit == n
+                                           or c.source_unit not in pending
+                                           for c in connections if c.target_unit == n)]
+        nxt = ready[0] if ready else pending[0]    # an algebraic loop: keep the .ssd's order
+        order.append(nxt)
+        pending.remove(nxt)
+    return order
+
+
 def _convert(value: str, typ: str):
     if typ in ("Real",):
         return float(value)
@@ -309,7 +367,7 @@ _UNIT_FACTORS = {("rad", "deg"): 180.0 / math.pi, ("deg", "rad"): math.pi / 180.
                  ("m/s", "km/h"): 3.6, ("km/h", "m/s"): 1 / 3.6}
 
 
-def _select_variant(ssp_path: Path, parameter_set: str):
+def _select_variant(ssp_path: Path, parameter_set: str | None):
     """(parsed .ssd, member name) of the variant that binds `parameter_set`."""
     if not ssp_path.exists():
         raise SspError(f"SSP file not found: {ssp_path}")
@@ -322,8 +380,8 @@ def _select_variant(ssp_path: Path, parameter_set: str):
     ssd = _read_ssd(ssp_path)
     bound = {ps.name for e in ssd.system.elements if e.__class__.__name__ == "Component"
              for b in e.parameterBindings for ps in b.parameterValues}
-    if parameter_set in bound:
-        return ssd, DEFAULT_SSD
+    if parameter_set in bound or parameter_set is None or (parameter_set == DEFAULT_SET and not bound):
+        return ssd, DEFAULT_SSD      # the default .ssd as it is (an .ssp that binds no sets: its defaults)
     available = sorted(bound) + [m[:-4] for m in members if m != DEFAULT_SSD]
     raise SspError(f"unknown parameter set '{parameter_set}' in {ssp_path.name}: no {parameter_set}.ssd "
                    f"and no such ParameterSet in {DEFAULT_SSD} (available: {', '.join(available)})")
@@ -410,15 +468,12 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
                 factor *= _UNIT_FACTORS[(ua, ub)]
             connections.append(Connection(conn.startElement, conn.startConnector,
                                           conn.endElement, conn.endConnector, factor, offset))
-        bonds = []
-        if "towball" in units:
-            for side in ("car", "caravan"):
-                bonds.append(PowerBond(
-                    unit_a=side, force_a=[f"hitch_f{c}" for c in "xyz"],
-                    velocity_a=[f"hitch_v{c}" for c in "xyz"],
-                    unit_b="towball", force_b=[f"{side}_f{c}" for c in "xyz"],
-                    velocity_b=[f"{side}_hitch_v{c}" for c in "xyz"], name=f"hitch-{side}"))
-        order = [n for n in STEP_ORDER if n in units]
+        order, bonds = _master_annotation(ssp_path, member)
+        if order is None:
+            order = default_step_order(names, units, connections)
+        elif sorted(order) != sorted(names):
+            raise SspError(f"{ssp_path.name}: {member}: the step order annotation names {', '.join(order)}; "
+                           f"the components are {', '.join(names)}")
         system = System(units=units, connections=connections, power_bonds=bonds, step_order=order)
         system.validate()
     except Exception:
@@ -435,17 +490,20 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
     return LoadedSystem(system, applied, parameter_set, ssp_path)
 
 
-# Error measurement of the adaptive master on these systems: the inputs the
-# vehicles receive (link forces and the driver's commands), each with a
-# nominal magnitude so that one tolerance fits N, N m and rad alike.
-ERROR_NOMINALS = {
-    **{f"{v}.hitch_f{c}": 1000.0 for v in ("car", "caravan") for c in "xyz"},
-    **{f"{v}.hitch_mz": 1000.0 for v in ("car", "caravan")},
-    "car.steering_wheel_angle": 0.1,
-    "car.drive_torque": 100.0,
-    "car.brake_torque": 100.0,
-}
 DEFAULT_TOLERANCE = 1e-2
+
+
+def error_nominals(system: System) -> dict[str, float]:
+    """The coupling signals the adaptive master measures, with the magnitude each is scaled by:
+    the connected inputs whose FMU declares a `nominal` (the FMU's author knows the signal's
+    size: a force in N, an angle in rad); where no connected input declares one, every
+    connected Real input with magnitude 1."""
+    inputs = {(c.target_unit, c.target_variable) for c in system.connections}
+    infos = {(u, v): system.units[u].variable(v) for u, v in inputs}
+    declared = {f"{u}.{v}": i.nominal for (u, v), i in infos.items() if i.nominal is not None}
+    if declared:
+        return dict(sorted(declared.items()))
+    return {f"{u}.{v}": 1.0 for (u, v), i in sorted(infos.items()) if i.type == "Real"}
 
 
 def extrapolates_inputs(system: System, unit: str, applied: dict | None = None) -> bool:
@@ -472,8 +530,7 @@ def algorithm_settings(system: System, name: str = "adaptive", step: float = 1e-
     inputs, against the held value otherwise."""
     from .algorithms import AlgorithmSettings
     tol = DEFAULT_TOLERANCE if tolerance is None else tolerance
-    connected = {f"{c.target_unit}.{c.target_variable}" for c in system.connections}
-    nominal = {k: v for k, v in ERROR_NOMINALS.items() if k in connected}
+    nominal = error_nominals(system)
     if name == "adaptive":
         receivers = {k.split(".", 1)[0] for k in nominal}
         estimator = ("extrapolated" if receivers and all(extrapolates_inputs(system, r, applied) for r in receivers)

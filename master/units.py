@@ -188,6 +188,7 @@ class VariableInfo:
     start: Any = None
     unit: str | None = None
     description: str | None = None
+    nominal: float | None = None   # the FMU's declared magnitude of a Real (FMI 2.0 `nominal`)
 
 
 @dataclass(frozen=True)
@@ -510,7 +511,8 @@ class FmuUnit(Unit):
                 name=v.name, value_reference=int(v.valueReference), type=str(v.type),
                 causality=str(v.causality), variability=str(v.variability),
                 initial=None if v.initial is None else str(v.initial), start=v.start,
-                unit=getattr(v, "unit", None), description=v.description)
+                unit=getattr(v, "unit", None), description=v.description,
+                nominal=None if getattr(v, "nominal", None) is None else float(v.nominal))
         self._vars = vars_
         if feedthrough is None:
             feedthrough = True

@@ -1,0 +1,141 @@
+"""The master runs any SSP: step order, power bonds and error signals come from the .ssd (its
+connections, the FMUs' declared nominals, the master annotation) and never from component names."""
+import re
+
+import numpy as np
+import pytest
+
+from master.algorithms import AlgorithmSettings, run_cosimulation
+from master.scenarios import Scenario, scenario_parameters
+from master.ssp_system import algorithm_settings, load_ssp
+from ssp_edit import edited_ssp
+
+RENAMED = {"car": "tow_vehicle", "caravan": "trailer", "towball": "coupling", "driver": "pilot"}
+
+
+def _rename(text: str, strip_annotation: bool) -> str:
+    for old, new in RENAMED.items():
+        text = re.sub(rf'(name|startElement|endElement|elementA|elementB)="{old}"', rf'\1="{new}"', text)
+    order = re.search(r"<cc:StepOrder>([^<]*)</cc:StepOrder>", text)
+    text = text.replace(order.group(0), "<cc:StepOrder>" + " ".join(RENAMED[n] for n in order.group(1).split())
+                        + "</cc:StepOrder>")
+    if strip_annotation:
+        text = re.sub(r"<ssd:Annotations>.*</ssd:Annotations>", "", text, flags=re.S)
+    return text
+
+
+def _renamed_ssp(build_dir, tmp_path, strip_annotation=False):
+    def edit(name, data):
+        return _rename(data.decode(), strip_annotation).encode() if name == "SystemStructure.ssd" else data
+    return edited_ssp(build_dir / "CarCaravan.ssp", tmp_path / f"renamed{int(strip_annotation)}.ssp", edit)
+
+
+def _run(ssp, names, settings_of, stop=3.0):
+    params = {f"{names[k.split('.')[0]]}.{k.split('.', 1)[1]}": v
+              for k, v in scenario_parameters(Scenario(name="impulse", speed=25.0, stop_time=stop)).items()}
+    loaded = load_ssp(ssp, "baseline", params)
+    try:
+        r = run_cosimulation(loaded.system, settings_of(loaded.system), 0.0, stop, 0.01,
+                             [f"{names['towball']}.articulation_angle"])
+        return loaded.system.step_order, r
+    finally:
+        loaded.system.close()
+
+
+SETTINGS = {
+    "fixed": lambda s: AlgorithmSettings("fixed", step=5e-3),
+    "gauss-seidel": lambda s: AlgorithmSettings("gauss-seidel", step=5e-3),
+    "adaptive": lambda s: algorithm_settings(s, "adaptive"),
+    "ecco": lambda s: algorithm_settings(s, "ecco"),
+}
+
+
+@pytest.mark.parametrize("algorithm", list(SETTINGS))
+def test_a_system_with_other_component_names_runs_identically_through_every_algorithm(build_dir, tmp_path, algorithm):
+    ours = _run(build_dir / "CarCaravan.ssp", {k: k for k in RENAMED}, SETTINGS[algorithm])
+    theirs = _run(_renamed_ssp(build_dir, tmp_path), RENAMED, SETTINGS[algorithm])
+    assert theirs[0] == [RENAMED[n] for n in ours[0]]
+    a, b = ours[1]["towball.articulation_angle"], theirs[1]["coupling.articulation_angle"]
+    assert ours[1].completed and theirs[1].completed
+    assert np.max(np.abs(a)) > 1e-3 and np.array_equal(a, b)
+
+
+def test_without_the_annotation_the_order_follows_feedthrough_and_ecco_says_what_is_missing(build_dir, tmp_path):
+    ssp = _renamed_ssp(build_dir, tmp_path, strip_annotation=True)
+    order, r = _run(ssp, RENAMED, SETTINGS["fixed"])
+    # states first (in the .ssd's order), then the feedthrough units, each after the units that feed it
+    assert order[:2] == ["tow_vehicle", "trailer"] and set(order[2:]) == {"coupling", "pilot"}
+    assert r.completed
+    loaded = load_ssp(ssp, "baseline")
+    try:
+        nominal = algorithm_settings(loaded.system, "adaptive").nominal   # declared by the FMUs themselves
+        assert nominal["trailer.hitch_fy"] == 1000.0 and nominal["tow_vehicle.steering_wheel_angle"] == 0.1
+        with pytest.raises(Exception, match="needs at least one PowerBond"):
+            run_cosimulation(loaded.system, algorithm_settings(loaded.system, "ecco"), 0.0, 0.1, 0.01, [])
+    finally:
+        loaded.system.close()
+
+
+# ----------------------------------------------------------------------------- a foreign tow vehicle
+def _foreign_system_ssp(fmu_dir, tmp_path):
+    """An .ssp of a tow vehicle made elsewhere (plain pythonfmu, tests/fixtures/tow_vehicle), our
+    caravan and our link, under names of its author's choosing, with no parameter bindings."""
+    import subprocess
+    import sys
+    import zipfile
+    from pathlib import Path
+    script = Path(__file__).parent / "fixtures" / "tow_vehicle" / "lane_change_tow.py"
+    subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", str(script), "-d", str(tmp_path),
+                    "--handle-state"], check=True, capture_output=True, cwd=tmp_path, timeout=300)
+    hitch = ["x", "y", "z", "vx", "vy", "vz"]
+    conns = ([("tow", f"hitch_{c}", "link", f"car_hitch_{c}") for c in hitch]
+             + [("tow", "yaw", "link", "car_yaw"), ("tow", "yaw_rate", "link", "car_yaw_rate")]
+             + [("trailer", f"hitch_{c}", "link", f"caravan_hitch_{c}") for c in hitch]
+             + [("trailer", "yaw", "link", "caravan_yaw"), ("trailer", "yaw_rate", "link", "caravan_yaw_rate"),
+                ("trailer", "static_nose_load", "link", "static_nose_load")]
+             + [("link", f"car_{f}", "tow", f"hitch_{f}") for f in ("fx", "fy", "fz", "mz")]
+             + [("link", f"caravan_{f}", "trailer", f"hitch_{f}") for f in ("fx", "fy", "fz", "mz")])
+    comps = {"tow": "LaneChangeTow.fmu", "trailer": "Caravan.fmu", "link": "Towball.fmu"}
+    xml = ['<?xml version="1.0" encoding="UTF-8"?>',
+           '<ssd:SystemStructureDescription xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" '
+           'xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription" version="1.0" name="Foreign">',
+           '<ssd:System name="Foreign"><ssd:Elements>']
+    for name, source in comps.items():
+        xml.append(f'<ssd:Component name="{name}" source="resources/{source}"/>')
+    xml.append("</ssd:Elements><ssd:Connections>")
+    xml += [f'<ssd:Connection startElement="{a}" startConnector="{av}" endElement="{b}" endConnector="{bv}"/>'
+            for a, av, b, bv in conns]
+    xml.append("</ssd:Connections></ssd:System></ssd:SystemStructureDescription>")
+    ssp = tmp_path / "Foreign.ssp"
+    with zipfile.ZipFile(ssp, "w") as zf:
+        zf.writestr("SystemStructure.ssd", "\n".join(xml))
+        zf.write(tmp_path / "LaneChangeTow.fmu", "resources/LaneChangeTow.fmu")
+        zf.write(fmu_dir / "Caravan.fmu", "resources/Caravan.fmu")
+        zf.write(fmu_dir / "Towball.fmu", "resources/Towball.fmu")
+    return ssp
+
+
+@pytest.fixture(scope="module")
+def foreign_ssp(fmu_dir, tmp_path_factory):
+    return _foreign_system_ssp(fmu_dir, tmp_path_factory.mktemp("foreign"))
+
+
+@pytest.mark.parametrize("algorithm", ["fixed", "gauss-seidel", "adaptive"])
+def test_our_caravan_behind_a_foreign_tow_vehicle_follows_its_lane_change(foreign_ssp, algorithm):
+    # a gentle lane change, 0.2 m out and back in 4 s at 25 m/s (0.25 m/s2 at the ball)
+    loaded = load_ssp(foreign_ssp, "baseline", {"trailer.initial_speed": 25.0, "tow.amplitude": 0.1,
+                                                "tow.period": 4.0})
+    try:
+        # the caravan declares no direct feedthrough; the foreign FMU declares nothing (so counts as
+        # feedthrough) and feeds the link: caravan, tow vehicle, link
+        assert loaded.system.step_order == ["trailer", "tow", "link"]
+        r = run_cosimulation(loaded.system, SETTINGS[algorithm](loaded.system), 0.0, 8.0, 0.01,
+                             ["trailer.y", "link.articulation_angle", "trailer.tyre_load_1", "tow.hitch_y"])
+    finally:
+        loaded.system.close()
+    assert r.completed
+    y = r["trailer.y"]
+    # the caravan follows the ball out and back with a lag, and settles on its lane
+    assert 0.18 < np.max(y) < 0.23 and np.argmax(y) > np.argmax(r["tow.hitch_y"])
+    assert abs(y[-1]) < 0.01 and np.max(np.abs(r["link.articulation_angle"])) < 0.005
+    assert np.min(r["trailer.tyre_load_1"]) > 3000.0
