@@ -338,6 +338,12 @@ def _master_annotation(ssp_path: Path, member: str) -> tuple[list[str] | None, l
     return order, bonds
 
 
+def _did_you_mean(name: str, names) -> str:
+    import difflib
+    close = difflib.get_close_matches(name, list(names), n=3)
+    return f" (did you mean {', '.join(repr(c) for c in close)}?)" if close else ""
+
+
 def default_step_order(names: list[str], units: Mapping[str, Any], connections: list[Connection]) -> list[str]:
     """Where the .ssd does not say: units with states first, then feedthrough units, each after
     the units that feed it where possible (a topological order; ties keep the .ssd's order)."""
@@ -459,12 +465,21 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
             lt = getattr(conn, "linearTransformation", None)
             if lt is not None:
                 factor, offset = float(lt.factor), float(lt.offset)
-            ua = connector_units.get((conn.startElement, conn.startConnector))
-            ub = connector_units.get((conn.endElement, conn.endConnector))
+            label = f"{conn.startElement}.{conn.startConnector} -> {conn.endElement}.{conn.endConnector}"
+            ends = []
+            for element, connector in ((conn.startElement, conn.startConnector), (conn.endElement, conn.endConnector)):
+                if element not in units:
+                    raise SspError(f"{ssp_path.name}: connection {label}: no component '{element}'")
+                if connector not in units[element].variables:
+                    raise SspError(f"{ssp_path.name}: connection {label}: component '{element}' has no "
+                                   f"connector '{connector}'" + _did_you_mean(connector, units[element].variables))
+                ends.append(units[element].variables[connector].unit)
+            # the .ssd's connector units where it declares them, else the FMUs' own
+            ua = connector_units.get((conn.startElement, conn.startConnector)) or ends[0]
+            ub = connector_units.get((conn.endElement, conn.endConnector)) or ends[1]
             if ua and ub and ua != ub:
                 if (ua, ub) not in _UNIT_FACTORS:
-                    raise SspError(f"{ssp_path.name}: connection {conn.startElement}.{conn.startConnector} -> "
-                                   f"{conn.endElement}.{conn.endConnector}: cannot convert {ua} to {ub}")
+                    raise SspError(f"{ssp_path.name}: connection {label}: cannot convert {ua} to {ub}")
                 factor *= _UNIT_FACTORS[(ua, ub)]
             connections.append(Connection(conn.startElement, conn.startConnector,
                                           conn.endElement, conn.endConnector, factor, offset))

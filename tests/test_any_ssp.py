@@ -139,3 +139,40 @@ def test_our_caravan_behind_a_foreign_tow_vehicle_follows_its_lane_change(foreig
     assert 0.18 < np.max(y) < 0.23 and np.argmax(y) > np.argmax(r["tow.hitch_y"])
     assert abs(y[-1]) < 0.01 and np.max(np.abs(r["link.articulation_angle"])) < 0.005
     assert np.min(r["trailer.tyre_load_1"]) > 3000.0
+
+
+def _edited_connection(build_dir, tmp_path, old: str, new: str, strip_units=False):
+    def edit(name, data):
+        if name != "SystemStructure.ssd":
+            return data
+        text = data.decode()
+        assert text.count(old) == 1
+        text = text.replace(old, new)
+        if strip_units:
+            text = re.sub(r'<ssc:Real unit="[^"]*"/>', "<ssc:Real/>", text)
+        return text.encode()
+    return edited_ssp(build_dir / "CarCaravan.ssp", tmp_path / "edited.ssp", edit)
+
+
+def test_a_connection_to_a_connector_the_fmu_lacks_names_it(build_dir, tmp_path):
+    ssp = _edited_connection(build_dir, tmp_path, 'endElement="car" endConnector="hitch_fy"',
+                             'endElement="car" endConnector="hitch_force_y"')
+    with pytest.raises(Exception, match=r"connection towball.car_fy -> car.hitch_force_y: component 'car' has "
+                                        r"no connector 'hitch_force_y' \(did you mean 'hitch_fy'"):
+        load_ssp(ssp, "baseline")
+
+
+def test_connected_fmu_units_that_cannot_be_converted_are_an_error(build_dir, tmp_path):
+    # the .ssd says nothing about units here: the FMUs' own (m/s against m) decide
+    ssp = _edited_connection(build_dir, tmp_path, 'startElement="car" startConnector="x" endElement="driver"',
+                             'startElement="car" startConnector="speed" endElement="driver"', strip_units=True)
+    text = zipfile_text(ssp)
+    assert 'unit="' not in text.split("<ssd:Units>")[0]
+    with pytest.raises(Exception, match=r"connection car.speed -> driver.x: cannot convert m/s to m"):
+        load_ssp(ssp, "baseline")
+
+
+def zipfile_text(ssp) -> str:
+    import zipfile
+    with zipfile.ZipFile(ssp) as zf:
+        return zf.read("SystemStructure.ssd").decode()
