@@ -20,7 +20,8 @@ from dataclasses import replace
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-DEFAULT_BUILD = ROOT / "build"
+# relative to the current folder: an installed caravan-cosim builds and finds its FMUs where it is run
+DEFAULT_BUILD = Path("build")
 
 
 class UserError(Exception):
@@ -106,7 +107,7 @@ def run(args: argparse.Namespace) -> int:
     from .results import (peak_values, write_animation, write_plots, write_results_csv, write_run_ssv,
                           write_summary)
     from .scenarios import Scenario, ScenarioError, load_scenario_file, scenario_parameters
-    from .ssp_system import SspError, algorithm_settings, load_ssp
+    from .ssp_system import SspError, algorithm_settings, load_ssp, write_run_ssp
     from .units import MasterError
 
     try:
@@ -187,6 +188,7 @@ def run(args: argparse.Namespace) -> int:
     final_out, out = out, stage   # from here on every file goes to the stage; _move_results moves them
     write_results_csv(out / "results.csv", result.time, result.names, result.values)
     write_run_ssv(out / "run.ssv", loaded.parameters, f"{loaded.parameter_set}+run")
+    write_run_ssp(out / "run.ssp", ssp, loaded.ssd_member, loaded.parameters, f"{loaded.parameter_set}+run")
     summary = {
         "scenario": {**scenario.__dict__, "extra": scenario.extra},
         "system": scenario.system, "ssp": str(ssp), "parameter_set": loaded.parameter_set,

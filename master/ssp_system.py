@@ -257,6 +257,41 @@ def pack_ssp(system: str, fmu_dir: Path, out_path: Path, source_dir: Path = SSP_
     return out_path
 
 
+def write_run_ssp(path: Path, source_ssp: Path, member: str, applied: Mapping[str, Mapping[str, tuple[str, Any]]],
+                  set_name: str) -> Path:
+    """An .ssp that repeats a run in any SSP tool: the source archive's FMUs and files, and as
+    SystemStructure.ssd the variant the run used, each component bound to one .ssv holding every
+    parameter value the run applied (the scenario's driver settings and --set included)."""
+    from lxml import etree
+    ns = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription"}
+    with zipfile.ZipFile(source_ssp) as zin:
+        root = etree.fromstring(zin.read(member))
+        for comp in root.iterfind(".//ssd:Component", ns):
+            name = comp.get("name")
+            old = comp.find("ssd:ParameterBindings", ns)
+            children = list(comp)
+            # SSP 1.0 order inside a component: Connectors, ElementGeometry, ParameterBindings, ...
+            at = children.index(old) if old is not None else sum(
+                1 for c in children if etree.QName(c).localname in ("Connectors", "ElementGeometry"))
+            if old is not None:
+                comp.remove(old)
+            if name in applied:
+                bindings = etree.Element(f"{{{ns['ssd']}}}ParameterBindings")
+                etree.SubElement(bindings, f"{{{ns['ssd']}}}ParameterBinding", source=f"resources/{name}_run.ssv")
+                comp.insert(at, bindings)
+        tmp = Path(path).with_suffix(".ssp.part")
+        with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zout:
+            zout.writestr(DEFAULT_SSD, etree.tostring(root, xml_declaration=True, encoding="UTF-8"))
+            for info in zin.infolist():
+                if info.filename.endswith((".ssd", ".ssv")):
+                    continue          # one meaning: the run's system and values only
+                zout.writestr(info, zin.read(info.filename))
+            for name, values in applied.items():
+                zout.writestr(f"resources/{name}_run.ssv", ssv_text(set_name, values))
+    tmp.replace(path)
+    return Path(path)
+
+
 # ----------------------------------------------------------------------------- loading
 @dataclass
 class LoadedSystem:
@@ -264,6 +299,7 @@ class LoadedSystem:
     parameters: dict[str, dict[str, tuple[str, Any]]]   # component -> name -> (type, value) applied
     parameter_set: str
     ssp_path: Path
+    ssd_member: str = DEFAULT_SSD                        # the variant .ssd it was loaded from
 
 
 def _read_variant(ssp_path: Path, member: str):
@@ -386,8 +422,8 @@ def _select_variant(ssp_path: Path, parameter_set: str | None):
     ssd = _read_ssd(ssp_path)
     bound = {ps.name for e in ssd.system.elements if e.__class__.__name__ == "Component"
              for b in e.parameterBindings for ps in b.parameterValues}
-    if parameter_set in bound or parameter_set is None or (parameter_set == DEFAULT_SET and not bound):
-        return ssd, DEFAULT_SSD      # the default .ssd as it is (an .ssp that binds no sets: its defaults)
+    if parameter_set in bound or parameter_set in (None, DEFAULT_SET):
+        return ssd, DEFAULT_SSD      # the default .ssd as it is, whatever it binds (SSP 1.0)
     available = sorted(bound) + [m[:-4] for m in members if m != DEFAULT_SSD]
     raise SspError(f"unknown parameter set '{parameter_set}' in {ssp_path.name}: no {parameter_set}.ssd "
                    f"and no such ParameterSet in {DEFAULT_SSD} (available: {', '.join(available)})")
@@ -502,7 +538,7 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
         # each FmuUnit has extracted its own copy of its FMU: this one is no longer needed
         if extract_dir is not None:
             shutil.rmtree(extract_dir, ignore_errors=True)
-    return LoadedSystem(system, applied, parameter_set, ssp_path)
+    return LoadedSystem(system, applied, parameter_set, ssp_path, member)
 
 
 DEFAULT_TOLERANCE = 1e-2

@@ -127,3 +127,24 @@ def test_ecos_runs_the_ssp_and_its_variants(ssp_dir, tmp_path, parameter_set, ya
     finally:
         sim.terminate()
         sim.free()
+
+
+@needs_libcosim
+def test_a_runs_run_ssp_repeats_it_in_libcosim_with_no_caravan_cosim(tmp_path):
+    """`caravan-cosim run` writes run.ssp: the run's system with every value it applied bound
+    (the impulse's driver settings too). libcosim, given only that file, reproduces the run's
+    articulation angle within 1 % of its peak."""
+    import csv
+    from master.cli import main
+    out = tmp_path / "run"
+    assert main(["run", "--speed", "25", "--stop-time", "6", "--quiet", "--out", str(out)]) == 0
+    with zipfile.ZipFile(out / "run.ssp") as zf:
+        zf.extractall(tmp_path / "run_ssp")
+        assert sorted(n for n in zf.namelist() if n.endswith(".ssd")) == ["SystemStructure.ssd"]
+    t, art, _ = _libcosim_run(tmp_path / "run_ssp", 6.0, {})
+    rows = list(csv.reader((out / "results.csv").open()))
+    col = rows[0].index("towball.articulation_angle")
+    ours = np.interp(t, [float(r[0]) for r in rows[1:]], [float(r[col]) for r in rows[1:]])
+    peak = np.max(np.abs(ours))
+    assert peak > math.radians(2.0)
+    assert np.max(np.abs(art - ours)) < 0.01 * peak
