@@ -74,6 +74,7 @@ def run_case(name: str, case: Mapping[str, Any], build_dir: Path, overrides: Map
         return None, {"damping": r["damping"], "zero_damping_speed": r["zero_damping_speed"],
                       "reference_damping_speed": r["reference_damping_speed"]}, ""
     from master.algorithms import AlgorithmSettings, run_cosimulation
+    from master.interrupts import cosimulation_running
     from master.scenarios import Scenario, scenario_parameters
     from master.ssp_system import load_ssp
     sc = dict(case["scenario"])
@@ -84,11 +85,12 @@ def run_case(name: str, case: Mapping[str, Any], build_dir: Path, overrides: Map
     if scenario.system == "CarAlone":
         params = {k: v for k, v in params.items() if k.split(".")[0] in ("car", "driver")}
     loaded = load_ssp(build_dir / f"{scenario.system}.ssp", "baseline", params)
-    try:
-        r = run_cosimulation(loaded.system, AlgorithmSettings("fixed", step=STEP), 0.0, scenario.stop_time,
-                             OUTPUT_INTERVAL, list(case["signals"]))
-    finally:
-        loaded.system.close()
+    with cosimulation_running() as keep_going:
+        try:
+            r = run_cosimulation(loaded.system, AlgorithmSettings("fixed", step=STEP), 0.0, scenario.stop_time,
+                                 OUTPUT_INTERVAL, list(case["signals"]), progress=lambda t, s: keep_going())
+        finally:
+            loaded.system.close()
     return r.time, {n: r[n] for n in case["signals"]}, "" if r.completed else f"ended early: {r.end_reason}"
 
 

@@ -124,6 +124,7 @@ def _section_6_4(task: Task, ssp: Path) -> dict:
     from analysis.damping import thesis_damping
     from analysis.sweep import articulation_frequency
     from master.algorithms import AlgorithmSettings, run_cosimulation
+    from master.interrupts import cosimulation_running
     from master.scenarios import Scenario, scenario_parameters
     from master.ssp_system import load_ssp
     system = dict(task.overrides)["system"]
@@ -137,10 +138,12 @@ def _section_6_4(task: Task, ssp: Path) -> dict:
                                          ["towball.articulation_angle", "caravan.roll", "caravan.tyre_load_1",
                                           "caravan.tyre_load_2"])
     loaded = load_ssp(path, "baseline", params)
-    try:
-        r = run_cosimulation(loaded.system, AlgorithmSettings("fixed", step=5e-3), 0.0, 10.0, 0.01, rec)
-    finally:
-        loaded.system.close()
+    with cosimulation_running() as keep_going:
+        try:
+            r = run_cosimulation(loaded.system, AlgorithmSettings("fixed", step=5e-3), 0.0, 10.0, 0.01, rec,
+                                 progress=lambda t, s: keep_going())
+        finally:
+            loaded.system.close()
     keep = r.time >= sc.start_time
     signal = r["car.yaw_rate"] if system == "CarAlone" else r["towball.articulation_angle"]
     try:

@@ -20,7 +20,6 @@ from pathlib import Path
 
 import numpy as np
 
-import vehicle_physics  # noqa: F401  (the project's copy first, before FMUs load theirs)
 from analysis.damping import oscillation_peaks, thesis_damping, zero_damping_speed
 
 
@@ -52,17 +51,20 @@ def run_point_at_target(ssp: Path, speed: float, target_g: float, parameter_set:
 def run_point(ssp: Path, speed: float, parameter_set: str = "baseline", overrides: dict | None = None,
               amplitude_deg: float = 60.0, stop_time: float = 10.0, step: float = 5e-3) -> SweepPoint:
     from master.algorithms import AlgorithmSettings, run_cosimulation
+    from master.interrupts import cosimulation_running
     from master.scenarios import Scenario, scenario_parameters
     from master.ssp_system import load_ssp
     s = Scenario(name="impulse", speed=speed, amplitude_deg=amplitude_deg, stop_time=stop_time)
     params = scenario_parameters(s)
     params.update(overrides or {})
     loaded = load_ssp(ssp, parameter_set, params)
-    try:
-        r = run_cosimulation(loaded.system, AlgorithmSettings("fixed", step=step), 0.0, stop_time, 0.01,
-                             ["towball.articulation_angle", "caravan.lateral_acceleration"])
-    finally:
-        loaded.system.close()
+    with cosimulation_running() as keep_going:    # Ctrl-C stops it between steps, never inside an FMU
+        try:
+            r = run_cosimulation(loaded.system, AlgorithmSettings("fixed", step=step), 0.0, stop_time, 0.01,
+                                 ["towball.articulation_angle", "caravan.lateral_acceleration"],
+                                 progress=lambda t, s: keep_going())
+        finally:
+            loaded.system.close()
     art = r["towball.articulation_angle"]
     keep = r.time >= s.start_time
     try:

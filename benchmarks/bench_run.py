@@ -53,7 +53,7 @@ def run_cli(args: list[str], out: Path) -> tuple[float, dict]:
 
 def bench_cases(repeats: int, accuracy: bool, tmp: Path) -> None:
     print(f"`caravan-cosim run`, baseline impulse 25 m/s, {STOP:g} s simulated; median of {repeats} processes")
-    print(f"| case | whole process [s] | real time x | run loop [s] | macro steps | articulation error [% of peak] |")
+    print("| case | whole process [s] | real time x | run loop [s] | macro steps | articulation error [% of peak] |")
     print("|---|---|---|---|---|---|")
     for label, args in CASES:
         walls, loops, summary = [], [], {}

@@ -7,17 +7,17 @@ half-written is left presented as a result.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import math
 import os
 import shutil
-import signal
 
 import numpy as np
 import sys
 import time
 from dataclasses import replace
 from pathlib import Path
+
+from .interrupts import cosimulation_running, deferred_interrupts, stop_requested
 
 ROOT = Path(__file__).resolve().parent.parent
 # relative to the current folder: an installed caravan-cosim builds and finds its FMUs where it is run
@@ -167,12 +167,13 @@ def run(args: argparse.Namespace) -> int:
         raise
     t0 = time.perf_counter()
     try:
-        with _interrupts_stop_the_run() as interrupted:
+        # SIGINT/SIGTERM stop the run between steps; what was computed is written, marked
+        with deferred_interrupts(), cosimulation_running(raise_after=False) as keep_going:
             bar = _progress_bar(not args.quiet and sys.stderr.isatty())
             result = run_cosimulation(system, algorithm, 0.0, scenario.stop_time,
                                       args.output_interval or 0.01, recorded,
-                                      progress=lambda t, stop: not interrupted() and (bar is None or bar(t, stop)))
-            was_interrupted = interrupted()
+                                      progress=lambda t, stop: keep_going() and (bar is None or bar(t, stop)))
+            was_interrupted = stop_requested()
         first_error = _first_error(system)
     except MasterError as exc:
         raise UserError(f"initialisation failed: {_first_error(system) or exc}") from None
@@ -272,27 +273,6 @@ def _move_results(stage: Path, out: Path) -> None:
         stage.rmdir()
     except OSError as exc:
         raise UserError(f"cannot write the output directory {out}: {exc}") from None
-
-
-@contextlib.contextmanager
-def _interrupts_stop_the_run():
-    """SIGINT/SIGTERM set a flag the master reads at every output step, so the run stops
-    between steps and no KeyboardInterrupt ever lands inside a unit's Python code."""
-    flag = {"set": False}
-
-    def handler(signum, frame):
-        flag["set"] = True
-    previous = {}
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        try:
-            previous[sig] = signal.signal(sig, handler)
-        except ValueError:       # not the main thread: leave the signals alone
-            pass
-    try:
-        yield lambda: flag["set"]
-    finally:
-        for sig, h in previous.items():
-            signal.signal(sig, h)
 
 
 def _first_error(system) -> str:
@@ -645,23 +625,22 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "build":
             build(Path(args.out))
             return 0
-        if args.command == "stability":
-            return stability(args)
-        if args.command == "map":
-            return stability_map(args)
-        if args.command == "study":
-            return study(args)
-        if args.command == "report":
-            return report(args)
-        if args.command == "regress":
-            return regress(args)
+        if args.command in ("stability", "map", "study", "report", "regress"):
+            with deferred_interrupts():   # their in-process runs stop between steps on Ctrl-C
+                return _analysis_command(args)
         return run(args)
     except UserError as exc:
         print(f"caravan-cosim: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("caravan-cosim: interrupted", file=sys.stderr)
+        print("caravan-cosim: interrupted (what was finished is kept; the same command resumes)",
+              file=sys.stderr)
         return 130
+
+
+def _analysis_command(args) -> int:
+    commands = {"stability": stability, "map": stability_map, "study": study, "report": report, "regress": regress}
+    return commands[args.command](args)
 
 
 if __name__ == "__main__":

@@ -88,3 +88,28 @@ def test_verbose_logs_the_masters_steps_and_log_fmi_the_fmi_calls(build_dir, tmp
     assert logging.getLogger("caravan_cosim").level == logging.ERROR
     assert main(args) == 0
     assert logging.getLogger("caravan_cosim").level == logging.WARNING      # each command sets its own level
+
+
+def test_sigint_during_an_in_process_stability_job_exits_130_and_keeps_the_finished_speeds(build_dir, tmp_path):
+    """--jobs 1 runs the impulses in this process: Ctrl-C must stop the running one between two
+    steps (never inside an FMU: no fmi2Fatal), keep the speeds already written, exit 130; the
+    same command then completes the job."""
+    out = tmp_path / "stab"
+    cmd = [sys.executable, "-m", "master.cli", "stability", "--ssp", str(build_dir / "CarCaravan.ssp"),
+           "--jobs", "1", "--out", str(out)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    runs = out / "stability_runs.jsonl"
+    deadline = time.time() + 120
+    # the file's first line stamps the job; one line per finished speed follows
+    while time.time() < deadline and not (runs.exists() and runs.read_text().count("\n") >= 2):
+        time.sleep(0.2)                 # the first speed is done, the second is running
+    time.sleep(0.5)
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 130, stdout + stderr
+    assert "Traceback" not in stderr and "fmi2Fatal" not in stdout + stderr and "interrupted" in stderr
+    done = runs.read_text().count("\n") - 1
+    assert 1 <= done < 4 and not (out / "stability.json").exists()
+    again = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert again.returncode == 0, again.stderr
+    assert (out / "stability.json").exists() and runs.read_text().count("\n") == 5
