@@ -547,6 +547,10 @@ def make_parser() -> argparse.ArgumentParser:
     rp.add_argument("--ssp", help="the .ssp (default: build/CarCaravan.ssp, built if missing)")
     rp.add_argument("--out", default="docs/validation", help="output directory (default docs/validation); "
                                                              "studies already there are resumed")
+    xc = sub.add_parser("export-crosscheck", help="each FMU in the FMI cross-check layout: <Model>.fmu, "
+                                                  "<Model>_in.csv, <Model>_ref.csv, <Model>_ref.opt")
+    xc.add_argument("--out", required=True, help="output directory")
+    xc.add_argument("--build", help="folder with fmus/ (default: build/, built if missing)")
     rg = sub.add_parser("regress", help="run the canonical cases against their golden results "
                                         "(regression/cases.toml); exit 1 on a regression")
     rg.add_argument("--only", nargs="+", metavar="CASE", help="just these cases")
@@ -625,6 +629,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "build":
             build(Path(args.out))
             return 0
+        if args.command == "export-crosscheck":
+            return export_crosscheck_command(args)
         if args.command in ("stability", "map", "study", "report", "regress"):
             with deferred_interrupts():   # their in-process runs stop between steps on Ctrl-C
                 return _analysis_command(args)
@@ -636,6 +642,18 @@ def main(argv: list[str] | None = None) -> int:
         print("caravan-cosim: interrupted (what was finished is kept; the same command resumes)",
               file=sys.stderr)
         return 130
+
+
+def export_crosscheck_command(args) -> int:
+    from .crosscheck import export_crosscheck
+    build_dir = Path(args.build) if args.build else DEFAULT_BUILD
+    if not (build_dir / "fmus").is_dir():
+        if args.build:
+            raise UserError(f"no FMUs in {build_dir / 'fmus'}")
+        build(DEFAULT_BUILD, quiet=True)
+    for fmu in export_crosscheck(build_dir / "fmus", Path(args.out)):
+        print(f"{fmu.stem}: {fmu.parent / fmu.stem}_ref.csv")
+    return 0
 
 
 def _analysis_command(args) -> int:

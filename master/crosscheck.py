@@ -1,0 +1,113 @@
+"""`caravan-cosim export-crosscheck`: each FMU in the layout of the FMI cross-check repository.
+
+For every FMU `<Model>`: `<Model>.fmu`, `<Model>_in.csv` (the inputs over time,
+where the FMU needs any), `<Model>_ref.csv` (the reference outputs) and
+`<Model>_ref.opt` (StartTime, StopTime, StepSize, RelTol). The FMU runs alone
+with its default parameters; the reference comes from this project's own FMI
+stepping (master/units.py: inputs set at each communication point, linearly
+interpolated from the input table, then fmi2DoStep), so another importer
+that follows the cross-check rules (FMPy's `simulate_fmu`, the FMU Checker)
+should land inside the cross-check band around it.
+"""
+from __future__ import annotations
+
+import math
+import shutil
+from pathlib import Path
+
+import numpy as np
+
+START, STOP, STEP = 0.0, 10.0, 0.005
+REL_TOL = 1e-4
+
+
+def _pulse(t: np.ndarray, start: float, width: float, height: float) -> np.ndarray:
+    """A half-sine of the given width and height starting at `start`."""
+    inside = (t >= start) & (t <= start + width)
+    return np.where(inside, height * np.sin(math.pi * np.clip(t - start, 0.0, width) / width), 0.0)
+
+
+def _inputs(t: np.ndarray) -> dict[str, dict[str, np.ndarray]]:
+    """Per FMU file name, the input signals of its cross-check case (none: defaults only)."""
+    ball_x = 25.0 * t
+    side = _pulse(t, 1.0, 0.5, 0.002)          # the coupling head pushed 2 mm sideways and back
+    side_rate = np.gradient(side, t)
+    return {
+        # the thesis' impulse: 60 deg of steering wheel for 0.4 s (the car coasts: no drive torque)
+        "Car.fmu": {"steering_wheel_angle": _pulse(t, 1.0, 0.4, math.radians(60.0))},
+        # a lateral push at the coupling; the nose load stays the input's start value
+        "Caravan.fmu": {"hitch_fy": _pulse(t, 1.0, 0.5, 500.0)},
+        "Towball.fmu": {"car_hitch_x": ball_x, "car_hitch_vx": np.full_like(t, 25.0),
+                        "car_hitch_z": np.full_like(t, -0.45), "caravan_hitch_x": ball_x,
+                        "caravan_hitch_y": side, "caravan_hitch_z": np.full_like(t, -0.45),
+                        "caravan_hitch_vx": np.full_like(t, 25.0), "caravan_hitch_vy": side_rate,
+                        "static_nose_load": np.full_like(t, 545.6)},
+        # the speed falls from 25 to 24 m/s, then rises to 27: the speed controller's torque follows
+        # (its default steering is none)
+        "Driver.fmu": {"speed": 25.0 - np.clip(t - 1.0, 0.0, 1.0) + 3.0 * np.clip(t - 4.0, 0.0, 1.0),
+                       "x": 25.0 * t},
+    }
+
+
+OUTPUTS = {
+    "Car.fmu": ["yaw_rate", "lateral_acceleration", "roll", "speed", "hitch_y"],
+    "Caravan.fmu": ["yaw_rate", "roll", "y", "tyre_load_1", "lateral_acceleration"],
+    "Towball.fmu": ["car_fy", "caravan_fy", "deflection_y"],
+    "Driver.fmu": ["drive_torque"],    # its brake output is zero, as in the thesis (DRIV1)
+}
+
+
+def _write_csv(path: Path, t: np.ndarray, columns: dict[str, np.ndarray]) -> None:
+    names = list(columns)
+    with path.open("w") as fh:
+        fh.write(",".join(["time", *(f'"{n}"' for n in names)]) + "\n")
+        for i, ti in enumerate(t):
+            fh.write(",".join([repr(float(ti)), *(repr(float(columns[n][i])) for n in names)]) + "\n")
+
+
+def reference(fmu: Path, inputs: dict[str, np.ndarray], t_in: np.ndarray, outputs: list[str]) -> dict:
+    """Step the FMU alone from START to STOP: inputs interpolated at each communication point."""
+    from .units import FmuUnit
+    n = int(round((STOP - START) / STEP))
+    times = START + STEP * np.arange(n + 1)
+    out = {name: np.empty(n + 1) for name in outputs}
+    unit = FmuUnit(fmu, fmu.stem.lower())
+    try:
+        def set_inputs(t):
+            for name, values in inputs.items():
+                unit.set(name, float(np.interp(t, t_in, values)))
+        set_inputs(START)
+        unit.setup_experiment(START, STOP)
+        unit.enter_initialization_mode()
+        unit.exit_initialization_mode()
+        for name in outputs:
+            out[name][0] = unit.get(name)
+        for k in range(n):
+            set_inputs(times[k])
+            status = unit.do_step(times[k], STEP)
+            if status.name != "OK":
+                raise RuntimeError(f"{fmu.name}: fmi2DoStep at t={times[k]:.4g} s returned {status.name}")
+            for name in outputs:
+                out[name][k + 1] = unit.get(name)
+    finally:
+        unit.close()
+    return {"time": times, **out}
+
+
+def export_crosscheck(fmu_dir: Path, out_dir: Path) -> list[Path]:
+    """Write the cross-check files of every FMU in fmu_dir into out_dir; return the FMUs written."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    t_in = np.linspace(START, STOP, 2001)
+    written = []
+    for file_name, inputs in _inputs(t_in).items():
+        model = Path(file_name).stem
+        fmu = out_dir / file_name
+        shutil.copy2(fmu_dir / file_name, fmu)
+        if inputs:
+            _write_csv(out_dir / f"{model}_in.csv", t_in, inputs)
+        ref = reference(fmu, inputs, t_in, OUTPUTS[file_name])
+        _write_csv(out_dir / f"{model}_ref.csv", ref["time"], {k: v for k, v in ref.items() if k != "time"})
+        (out_dir / f"{model}_ref.opt").write_text(
+            f"StartTime, {START}\nStopTime, {STOP}\nStepSize, {STEP}\nRelTol, {REL_TOL}\n")
+        written.append(fmu)
+    return written
