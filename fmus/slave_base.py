@@ -86,8 +86,12 @@ class PhysicsSlave(Fmi2Slave):
         self.data_dir = own if own is not None and own.is_dir() else DATA_DIR
         defaults = record_from_toml(self.parameter_record, self.data_dir / self.parameter_file)
         self._units: dict[str, str] = {}      # variable -> unit, for the model description
+        self._bounds: dict[str, tuple[float | None, float | None]] = {}   # physical min, max
         for f in dataclasses.fields(self.parameter_record):
             self._units[f.name] = f.metadata.get("unit", "")
+            low = 0.0 if (f.metadata.get("positive") or f.metadata.get("nonnegative")) else None
+            if low is not None or f.metadata.get("maximum") is not None:
+                self._bounds[f.name] = (low, f.metadata.get("maximum"))
             value = getattr(defaults, f.name)
             setattr(self, f.name, value)
             description = f"{f.metadata.get('description', '')} [{f.metadata.get('unit', '')}]"
@@ -145,6 +149,11 @@ class PhysicsSlave(Fmi2Slave):
             real.set("unit", unit_name(unit))
             if sv.get("name") in self.input_nominals and sv.get("causality") == "input":
                 real.set("nominal", repr(float(self.input_nominals[sv.get("name")])))
+            low, high = self._bounds.get(sv.get("name"), (None, None))
+            if low is not None:
+                real.set("min", repr(low))
+            if high is not None:
+                real.set("max", repr(float(high)))
             if unit_name(unit) in DISPLAY_UNITS:
                 real.set("displayUnit", DISPLAY_UNITS[unit_name(unit)][0])
             used.append(unit)

@@ -54,3 +54,10 @@ def test_ssd_connectors_carry_the_fmus_units(build_dir):
     assert reals and all(r.get("unit") in defined for r in reals)
     hitch = root.find(".//ssd:Component[@name='towball']/ssd:Connectors/ssd:Connector[@name='car_fx']/ssc:Real", ns)
     assert hitch.get("unit") == "N"
+
+
+def test_physical_bounds_are_declared_as_min_and_max(fmu_dir):
+    car = {v.name: v for v in read_model_description(str(fmu_dir / "Car.fmu")).modelVariables}
+    assert float(car["sprung_mass"].min) == 0.0 and car["sprung_mass"].max is None
+    assert float(car["substep_stability_fraction"].max) == 1.0
+    assert car["eyebrow_z_front"].min is None          # a signed coordinate: no bound
