@@ -14,8 +14,8 @@ def baseline():
 
 def test_baseline_carries_the_appendix_f4_gains(baseline):
     p = baseline
-    assert (p.pad_lookahead, p.pad_p_gain, p.pad_i_gain, p.pad_d_gain, p.pad_output_gain) == \
-        (5.0, 1.0, 0.033, 0.05, 25.0)
+    assert (p.pad_lookahead, p.pad_p_gain, p.pad_i_gain, p.pad_d_gain) == (5.0, 1.0, 0.033, 0.05)
+    assert p.pad_output_gain == pytest.approx(math.radians(25.0), rel=1e-15)   # F4: 25 deg/m
     assert (p.speed_gain, p.speed_integral_gain) == (500.0, 0.0)
 
 

@@ -29,8 +29,10 @@ def test_a_record_built_from_defaults_equals_its_file(cls, file):
 
 
 def test_the_rear_camber_gradient_has_one_sign():
-    # the code once said -45.28 where the file (and the FMU) said +45.28 (docs/car.md)
-    assert car.CarParameters().camber_rear_1 == _flat("car_sierra.toml")["camber_rear_1"] == 45.28
+    # the code once said -45.28 where the file (and the FMU) said +45.28 deg/m (docs/car.md); radians now
+    import math
+    assert car.CarParameters().camber_rear_1 == _flat("car_sierra.toml")["camber_rear_1"]
+    assert car.CarParameters().camber_rear_1 == pytest.approx(math.radians(45.28), rel=1e-15)
 
 
 def _record(tmp_path, monkeypatch, text_of_file):

@@ -40,8 +40,9 @@ def test_units_carry_the_physics(fmu_dir):
     assert v["speed"].displayUnit == "km/h"
     force = units[v["hitch_fy"].unit].baseUnit
     assert (force.kg, force.m, force.s) == (1, 1, -2)
-    camber = units[v["camber_front_1"].unit].baseUnit     # given in deg per m of ride height
-    assert (camber.rad, camber.m) == (1, -1) and camber.factor == pytest.approx(math.pi / 180)
+    camber = units[v["camber_front_1"].unit].baseUnit     # rad per m of ride height: angles in radians
+    assert (camber.rad, camber.m) == (1, -1) and camber.factor == 1.0
+    assert not [x.name for x in car.modelVariables if x.unit and "deg" in x.unit]
 
 
 def test_ssd_connectors_carry_the_fmus_units(build_dir):

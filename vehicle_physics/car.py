@@ -77,25 +77,25 @@ class CarParameters:
     half_track_rear_0: float = _q("m", "rear wheel-centre half track, constant")
     half_track_rear_1: float = _q("m/m", "rear half track, 1st coefficient")
     half_track_rear_2: float = _q("1/m", "rear half track, 2nd coefficient")
-    camber_front_0: float = _q("deg", "front camber to the body (top outward +), constant")
-    camber_front_1: float = _q("deg/m", "front camber, 1st coefficient")
-    camber_front_2: float = _q("deg/m2", "front camber, 2nd coefficient")
-    camber_rear_0: float = _q("deg", "rear camber to the body (top outward +), constant")
-    camber_rear_1: float = _q("deg/m", "rear camber, 1st coefficient")
-    camber_rear_2: float = _q("deg/m2", "rear camber, 2nd coefficient (not in Appendix F)")
-    toe_front_0: float = _q("deg", "front toe-in (bump steer), constant")
-    toe_front_1: float = _q("deg/m", "front toe-in, 1st coefficient")
-    toe_front_2: float = _q("deg/m2", "front toe-in, 2nd coefficient")
-    toe_rear_0: float = _q("deg", "rear toe-in (bump steer), constant")
-    toe_rear_1: float = _q("deg/m", "rear toe-in, 1st coefficient")
-    toe_rear_2: float = _q("deg/m2", "rear toe-in, 2nd coefficient")
+    camber_front_0: float = _q("rad", "front camber to the body (top outward +), constant")
+    camber_front_1: float = _q("rad/m", "front camber, 1st coefficient")
+    camber_front_2: float = _q("rad/m2", "front camber, 2nd coefficient")
+    camber_rear_0: float = _q("rad", "rear camber to the body (top outward +), constant")
+    camber_rear_1: float = _q("rad/m", "rear camber, 1st coefficient")
+    camber_rear_2: float = _q("rad/m2", "rear camber, 2nd coefficient (not in Appendix F)")
+    toe_front_0: float = _q("rad", "front toe-in (bump steer), constant")
+    toe_front_1: float = _q("rad/m", "front toe-in, 1st coefficient")
+    toe_front_2: float = _q("rad/m2", "front toe-in, 2nd coefficient")
+    toe_rear_0: float = _q("rad", "rear toe-in (bump steer), constant")
+    toe_rear_1: float = _q("rad/m", "rear toe-in, 1st coefficient")
+    toe_rear_2: float = _q("rad/m2", "rear toe-in, 2nd coefficient")
     # compliance steer
-    steer_per_side_force_front: float = _q("deg/N", "front road-wheel steer per tyre side force")
-    steer_per_side_force_rear: float = _q("deg/N", "rear road-wheel steer per tyre side force")
-    toe_per_longitudinal_force_front: float = _q("deg/N", "front toe-in per tyre longitudinal force")
-    toe_per_longitudinal_force_front_2: float = _q("deg/N2", "front toe-in, 2nd coefficient in the longitudinal force")
-    toe_per_longitudinal_force_rear: float = _q("deg/N", "rear toe-in per tyre longitudinal force")
-    toe_per_longitudinal_force_rear_2: float = _q("deg/N2", "rear toe-in, 2nd coefficient in the longitudinal force")
+    steer_per_side_force_front: float = _q("rad/N", "front road-wheel steer per tyre side force")
+    steer_per_side_force_rear: float = _q("rad/N", "rear road-wheel steer per tyre side force")
+    toe_per_longitudinal_force_front: float = _q("rad/N", "front toe-in per tyre longitudinal force")
+    toe_per_longitudinal_force_front_2: float = _q("rad/N2", "front toe-in, 2nd coefficient in the longitudinal force")
+    toe_per_longitudinal_force_rear: float = _q("rad/N", "rear toe-in per tyre longitudinal force")
+    toe_per_longitudinal_force_rear_2: float = _q("rad/N2", "rear toe-in, 2nd coefficient in the longitudinal force")
     # springs: single-wheel bounce force vs the axle's mean ride-height change
     spring_front_0: float = _q("N", "front bounce force polynomial, constant (unused: preload from statics)")
     spring_front_1: float = _q("N/m", "front bounce force, 1st coefficient")
@@ -105,8 +105,8 @@ class CarParameters:
     spring_rear_1: float = _q("N/m", "rear bounce force, 1st coefficient")
     spring_rear_2: float = _q("N/m2", "rear bounce force, 2nd coefficient")
     spring_rear_3: float = _q("N/m3", "rear bounce force, 3rd coefficient")
-    roll_stiffness_front: float = _q("N/deg", "front roll (anti-roll) force per wheel per degree of ride-height difference", nonnegative=True)
-    roll_stiffness_rear: float = _q("N/deg", "rear roll (anti-roll) force per wheel per degree of ride-height difference", nonnegative=True)
+    roll_stiffness_front: float = _q("N/rad", "front roll (anti-roll) force per wheel per radian of ride-height difference", nonnegative=True)
+    roll_stiffness_rear: float = _q("N/rad", "rear roll (anti-roll) force per wheel per radian of ride-height difference", nonnegative=True)
     # dampers: force vs damper velocity (compression > 0, rebound < 0, signed)
     damper_ratio_front: float = _q("1", "front damper to wheel movement ratio", positive=True)
     damper_ratio_rear: float = _q("1", "rear damper to wheel movement ratio", positive=True)
@@ -306,9 +306,9 @@ def derive_car(p: CarParameters) -> CarDerived:
     theta_d = (p.eyebrow_front_minus_rear_at_zero_pitch - (heb_r - heb_f)) / l
     # Kinematic roll centres: contact patch path c(x) = half_track(x) - R_s camber(x) (rad)
     cp_f = (_poly_deriv(p.half_track_front_1, p.half_track_front_2, xd_f)
-            - Rs_f * _poly_deriv(p.camber_front_1, p.camber_front_2, xd_f) * D2R)
+            - Rs_f * _poly_deriv(p.camber_front_1, p.camber_front_2, xd_f))
     cp_r = (_poly_deriv(p.half_track_rear_1, p.half_track_rear_2, xd_r)
-            - Rs_r * _poly_deriv(p.camber_rear_1, p.camber_rear_2, xd_r) * D2R)
+            - Rs_r * _poly_deriv(p.camber_rear_1, p.camber_rear_2, xd_r))
     half = 0.5 * p.track
     hrc_f = -half * cp_f
     hrc_r = -half * cp_r
@@ -333,8 +333,8 @@ def derive_car(p: CarParameters) -> CarDerived:
              "all": (0.25, 0.25, 0.25, 0.25)}[p.drive_axle]
     bf = p.brake_split / (1.0 + p.brake_split)
     brake_share = (0.5 * bf, 0.5 * bf, 0.5 * (1.0 - bf), 0.5 * (1.0 - bf))
-    arb_f = p.roll_stiffness_front / (D2R * p.track)    # N per m of ride-height difference
-    arb_r = p.roll_stiffness_rear / (D2R * p.track)
+    arb_f = p.roll_stiffness_front / p.track    # N per m of ride-height difference
+    arb_r = p.roll_stiffness_rear / p.track
 
     wheels = []
     for i in range(4):
@@ -350,13 +350,13 @@ def derive_car(p: CarParameters) -> CarDerived:
         wheels.append((
             xi, side * half, side, xi - x_s, h_s - heb, getattr(p, f"reference_ride_height_{ax}"),
             h_s - Rs, Rs, 1.0 if front else 0.0,
-            getattr(p, f"camber_{ax}_0") * D2R, getattr(p, f"camber_{ax}_1") * D2R,
-            getattr(p, f"camber_{ax}_2") * D2R,
-            getattr(p, f"toe_{ax}_0") * D2R, getattr(p, f"toe_{ax}_1") * D2R, getattr(p, f"toe_{ax}_2") * D2R,
+            getattr(p, f"camber_{ax}_0"), getattr(p, f"camber_{ax}_1"),
+            getattr(p, f"camber_{ax}_2"),
+            getattr(p, f"toe_{ax}_0"), getattr(p, f"toe_{ax}_1"), getattr(p, f"toe_{ax}_2"),
             getattr(p, f"half_track_{ax}_1"), 2.0 * getattr(p, f"half_track_{ax}_2"),
-            getattr(p, f"toe_per_longitudinal_force_{ax}") * D2R,
-            getattr(p, f"toe_per_longitudinal_force_{ax}_2") * D2R,
-            getattr(p, f"steer_per_side_force_{ax}") * D2R,
+            getattr(p, f"toe_per_longitudinal_force_{ax}"),
+            getattr(p, f"toe_per_longitudinal_force_{ax}_2"),
+            getattr(p, f"steer_per_side_force_{ax}"),
             mf if front else mr, rho, comp, reb, share[i], brake_share[i]))
 
     consts = (

@@ -65,7 +65,7 @@ class DriverParameters:
     pad_p_gain: float = quantity("1", "steer-pad proportional gain", nonnegative=True)
     pad_i_gain: float = quantity("1/s", "steer-pad integral gain", nonnegative=True)
     pad_d_gain: float = quantity("s", "steer-pad derivative gain", nonnegative=True)
-    pad_output_gain: float = quantity("deg/m", "steering-wheel angle per metre of controller signal", nonnegative=True)
+    pad_output_gain: float = quantity("rad/m", "steering-wheel angle per metre of controller signal", nonnegative=True)
     pad_feedforward_wheelbase: float = quantity(
         "m", "wheelbase the driver assumes to start the integral at the kinematic steer (0: start at 0)", nonnegative=True)
     pad_feedforward_ratio: float = quantity("1", "steering ratio the driver assumes for that start value", positive=True)
@@ -274,7 +274,7 @@ def steerpad_error(inputs: DriverInputs, state: DriverState, p: DriverParameters
 def steerpad_steering(inputs: DriverInputs, state: DriverState, p: DriverParameters) -> float:
     e, de = steerpad_error(inputs, state, p)
     signal = p.pad_p_gain * e + p.pad_i_gain * state.radial_integral + p.pad_d_gain * de
-    return p.pad_direction * p.pad_output_gain * D2R * signal
+    return p.pad_direction * p.pad_output_gain * signal
 
 
 # ---------------------------------------------------------------------------
@@ -294,7 +294,7 @@ def driver_initial_state(p: DriverParameters, inputs: DriverInputs) -> DriverSta
             and p.pad_output_gain > 0.0:
         e, de = steerpad_error(inputs, state, p)
         target = p.pad_feedforward_ratio * p.pad_feedforward_wheelbase / p.pad_radius    # rad, magnitude
-        signal = target / (p.pad_output_gain * D2R)
+        signal = target / p.pad_output_gain
         integral = (signal - p.pad_p_gain * e - p.pad_d_gain * de) / p.pad_i_gain
         state = dataclasses.replace(state, radial_integral=float(integral))
     return state
