@@ -234,11 +234,13 @@ class PhysicsSlave(Fmi2Slave):
         if value is None and self._x is not None and self._error is None:
             self._try(self._complete_outputs)
             value = self._values.get(name)
-        if value is None:
-            if self._error is None:
-                self._fail(f"{self.instance_name}: output '{name}' was not computed")
-            return math.nan
-        return value
+        return self._missing_output(name) if value is None else value
+
+    def _missing_output(self, name: str) -> float:
+        """An output the unit did not compute: an error (logged once as the unit's error), NaN."""
+        if self._error is None:
+            self._fail(f"{self.instance_name}: output '{name}' was not computed")
+        return math.nan
 
     def _complete_outputs(self) -> None:
         # a new dict, never an update in place: a saved FMU state may hold the old one
@@ -471,8 +473,4 @@ class FeedthroughSlave(PhysicsSlave):
             if self._try(self.update_outputs):
                 self._outputs_fresh = True
         value = self._values.get(name)
-        if value is None:
-            if self._error is None:
-                self._fail(f"{self.instance_name}: output '{name}' was not computed")
-            return math.nan
-        return value
+        return self._missing_output(name) if value is None else value
