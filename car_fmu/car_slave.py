@@ -7,12 +7,6 @@ from fmus.slave_base import PhysicsSlave
 from vehicle_physics import car as cr
 from vehicle_physics.parameters import ParameterError
 
-_WHEEL_OUTPUTS = (("wheel_load", "N", "vertical tyre load"), ("slip_angle", "rad", "tyre slip angle"),
-                  ("slip_ratio", "1", "longitudinal slip"), ("steer_angle", "rad", "road-wheel steer angle"),
-                  ("camber", "rad", "inclination angle"), ("tyre_fx", "N", "tyre longitudinal force"),
-                  ("tyre_fy", "N", "tyre lateral force"), ("tyre_mz", "N.m", "tyre aligning moment"))
-_WHEELS = {1: "front right", 2: "front left", 3: "rear right", 4: "rear left"}
-
 
 class CarSlave(PhysicsSlave):
     """Ford Sierra 1.8 LX, 14 DOF plus tyre lags (Fratila 1994, Appendix F)."""
@@ -39,29 +33,7 @@ class CarSlave(PhysicsSlave):
     )
     input_nominals = {"hitch_fx": 1000.0, "hitch_fy": 1000.0, "hitch_fz": 1000.0, "hitch_mz": 1000.0,
                       "steering_wheel_angle": 0.1, "drive_torque": 100.0, "brake_torque": 100.0}
-    outputs = (
-        ("hitch_x", "m", "inertial X of the tow-ball centre"),
-        ("hitch_y", "m", "inertial Y of the tow-ball centre"),
-        ("hitch_z", "m", "inertial Z (down) of the tow-ball centre"),
-        ("hitch_vx", "m/s", "inertial X velocity of the tow-ball centre"),
-        ("hitch_vy", "m/s", "inertial Y velocity of the tow-ball centre"),
-        ("hitch_vz", "m/s", "inertial Z velocity of the tow-ball centre"),
-        ("yaw", "rad", "car yaw angle"),
-        ("yaw_rate", "rad/s", "car yaw rate"),
-        ("x", "m", "inertial X of the CoG"),
-        ("y", "m", "inertial Y of the CoG"),
-        ("speed", "m/s", "forward velocity u"),
-        ("lateral_velocity", "m/s", "lateral velocity v"),
-        ("side_slip", "rad", "side-slip angle at the CoG"),
-        ("roll", "rad", "sprung-mass roll angle"),
-        ("roll_rate", "rad/s", "roll rate"),
-        ("pitch", "rad", "sprung-mass pitch angle"),
-        ("pitch_rate", "rad/s", "pitch rate"),
-        ("bounce", "m", "sprung CoG displacement from static (down)"),
-        ("lateral_acceleration", "m/s2", "lateral acceleration at the CoG (result only)"),
-        ("longitudinal_acceleration", "m/s2", "longitudinal acceleration at the CoG (result only)"),
-        ("trim_drive_torque", "N.m", "drive torque of the steady straight run at t = 0"),
-    ) + tuple((f"{n}_{i}", u, f"{w} {d}") for n, u, d in _WHEEL_OUTPUTS for i, w in _WHEELS.items())
+    outputs = cr.CAR_OUTPUTS
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)

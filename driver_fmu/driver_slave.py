@@ -30,14 +30,7 @@ class DriverSlave(FeedthroughSlave):
         ("lateral_velocity", "m/s", "car lateral velocity (optional)"),
         ("feedforward_drive_torque", "N.m", "feed-forward drive torque (the car's trim torque), added to the parameter"),
     )
-    outputs = (
-        ("steering_wheel_angle", "rad", "steering-wheel angle, positive steers right"),
-        ("drive_torque", "N.m", "total drive torque"),
-        ("brake_torque", "N.m", "total car brake torque"),
-        ("caravan_brake_torque", "N.m", "total caravan brake torque"),
-        ("current_set_speed", "m/s", "set speed at this time (the ramp's current value)"),
-        ("radial_error", "m", "steer-pad radial error of the look-ahead point"),
-    )
+    outputs = dv.DRIVER_OUTPUTS
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -82,10 +75,8 @@ class DriverSlave(FeedthroughSlave):
 
     # Outputs follow the inputs, the time and the driver's state: computed when read after a change.
     def update_outputs(self):
-        values = dv.driver_outputs(self._time, self._driver_inputs(self.current_inputs()), self._state,
-                                   self._params(self._model), self._table)
-        values["current_set_speed"] = values.pop("set_speed")
-        self._values = values
+        self._values = dv.driver_outputs(self._time, self._driver_inputs(self.current_inputs()), self._state,
+                                         self._params(self._model), self._table)
 
     def _step(self, t, h):
         if not (h > 0.0 and math.isfinite(h)):

@@ -257,6 +257,30 @@ def pack_ssp(system: str, fmu_dir: Path, out_path: Path, source_dir: Path = SSP_
     return out_path
 
 
+def _pack_files_into_fmu(fmu_bytes: bytes, values: dict[str, tuple[str, Any]]) -> bytes | None:
+    """Files a run's String parameters name by absolute path (a driver's table, a tyre file),
+    copied into the FMU's data folder, the values made relative to it (the FMUs resolve relative
+    paths there). Changes `values`; returns the new FMU, or None if there was nothing to pack."""
+    import io
+    import re
+    files = {n: Path(v) for n, (t, v) in values.items()
+             if t == "String" and v and Path(str(v)).is_absolute() and Path(str(v)).is_file()}
+    if not files:
+        return None
+    with zipfile.ZipFile(io.BytesIO(fmu_bytes)) as zf:
+        data = next((m.group(0) for m in map(re.compile(r"^resources/[^/]+/data/").match, zf.namelist()) if m), None)
+        if data is None:
+            return None               # not one of ours: it keeps its absolute paths
+        out = io.BytesIO()
+        with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as zo:
+            for info in zf.infolist():
+                zo.writestr(info, zf.read(info.filename))
+            for name, path in files.items():
+                zo.write(path, f"{data}run_files/{path.name}")
+                values[name] = ("String", f"run_files/{path.name}")
+    return out.getvalue()
+
+
 def write_run_ssp(path: Path, source_ssp: Path, member: str, applied: Mapping[str, Mapping[str, tuple[str, Any]]],
                   set_name: str) -> Path:
     """An .ssp that repeats a run in any SSP tool: the source archive's FMUs and files, and as
@@ -264,10 +288,17 @@ def write_run_ssp(path: Path, source_ssp: Path, member: str, applied: Mapping[st
     parameter value the run applied (the scenario's driver settings and --set included)."""
     from lxml import etree
     ns = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription"}
+    applied = {comp: dict(values) for comp, values in applied.items()}
     with zipfile.ZipFile(source_ssp) as zin:
         root = etree.fromstring(zin.read(member))
+        fmus = {}          # archive member -> the FMU's bytes with the run's files packed in
         for comp in root.iterfind(".//ssd:Component", ns):
             name = comp.get("name")
+            source = comp.get("source")
+            if name in applied and source in zin.namelist():
+                packed = _pack_files_into_fmu(zin.read(source), applied[name])
+                if packed is not None:
+                    fmus[source] = packed
             old = comp.find("ssd:ParameterBindings", ns)
             children = list(comp)
             # SSP 1.0 order inside a component: Connectors, ElementGeometry, ParameterBindings, ...
@@ -285,7 +316,7 @@ def write_run_ssp(path: Path, source_ssp: Path, member: str, applied: Mapping[st
             for info in zin.infolist():
                 if info.filename.endswith((".ssd", ".ssv")):
                     continue          # one meaning: the run's system and values only
-                zout.writestr(info, zin.read(info.filename))
+                zout.writestr(info, fmus.get(info.filename) or zin.read(info.filename))
             for name, values in applied.items():
                 zout.writestr(f"resources/{name}_run.ssv", ssv_text(set_name, values))
     tmp.replace(path)

@@ -4,6 +4,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 from master.cli import main, exit_code
 
@@ -113,3 +114,30 @@ def test_sigint_during_an_in_process_stability_job_exits_130_and_keeps_the_finis
     again = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert again.returncode == 0, again.stderr
     assert (out / "stability.json").exists() and runs.read_text().count("\n") == 5
+
+
+def test_run_ssp_carries_a_table_scenarios_csv_so_it_runs_after_the_file_is_gone(build_dir, tmp_path):
+    import csv
+    import shutil as sh
+    import numpy as np
+    from master.algorithms import AlgorithmSettings, run_cosimulation
+    from master.ssp_system import load_ssp
+    table = tmp_path / "my_lane_change.csv"
+    sh.copy(Path(__file__).resolve().parents[1] / "examples" / "lane_change.csv", table)
+    out = tmp_path / "run"
+    assert main(["run", "--ssp", str(build_dir / "CarCaravan.ssp"), "--scenario", "table", "--table", str(table),
+                 "--stop-time", "3", "--algorithm", "fixed", "--step", "0.005", "--quiet", "--out", str(out)]) == 0
+    table.unlink()                                   # the run's own copy must be the one used
+    loaded = load_ssp(out / "run.ssp")
+    try:
+        assert loaded.parameters["driver"]["steer_table_file"] == ("String", "run_files/my_lane_change.csv")
+        r = run_cosimulation(loaded.system, AlgorithmSettings("fixed", step=0.005), 0.0, 3.0, 0.01,
+                             ["driver.steering_wheel_angle", "towball.articulation_angle"])
+    finally:
+        loaded.system.close()
+    rows = list(csv.reader((out / "results.csv").open()))
+    col = rows[0].index("towball.articulation_angle")
+    original = np.array([float(row[col]) for row in rows[1:]])
+    assert np.max(np.abs(r["driver.steering_wheel_angle"])) > 0.05
+    # the same run (results.csv holds 10 significant digits)
+    assert np.max(np.abs(r["towball.articulation_angle"] - original)) < 1e-8 * np.max(np.abs(original))

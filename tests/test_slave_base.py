@@ -82,3 +82,20 @@ def test_feedthrough_outputs_follow_each_input_change_and_only_then():
     _set(slave, caravan_hitch_y=0.001)
     fy = _values(slave, "car_fy", "caravan_fy", "car_fx")
     assert len(updates) == 2 and fy[0] != 0.0 and fy[0] == pytest.approx(-fy[1], rel=1e-12)
+
+
+def test_each_unit_publishes_exactly_the_outputs_its_physics_declares():
+    """The output tables live beside the physics (vehicle_physics.*_OUTPUTS); the FMU publishes
+    them, and after a step every one of them has a finite value computed by the unit."""
+    from car_fmu.car_slave import CarSlave
+    from driver_fmu.driver_slave import DriverSlave
+    from vehicle_physics import car, caravan, driver, towball
+    for cls, declared in ((CarSlave, car.CAR_OUTPUTS), (CaravanSlave, caravan.CARAVAN_OUTPUTS),
+                          (TowballSlave, towball.LINK_OUTPUTS), (DriverSlave, driver.DRIVER_OUTPUTS)):
+        slave = _initialised(cls)
+        published = [v.name for v in slave.vars.values() if v.causality.name == "output"]
+        assert published == [name for name, _, _ in declared], cls.__name__
+        assert slave.do_step(0.0, 0.01), slave.log_queue[-1:]
+        values = _values(slave, *published)
+        assert all(math.isfinite(v) for v in values), cls.__name__
+        assert not [m for m in slave.log_queue if "not computed" in m.msg], cls.__name__

@@ -30,21 +30,7 @@ class TowballSlave(FeedthroughSlave):
         + [(f"caravan_hitch_v{c}", "m/s", f"caravan coupling-head velocity {c.upper()}") for c in ("x", "y", "z")]
         + [("caravan_yaw", "rad", "caravan yaw"), ("caravan_yaw_rate", "rad/s", "caravan yaw rate"),
            ("static_nose_load", "N", "static vertical load the link carries at rest (from the caravan)")])
-    outputs = (
-        ("car_fx", "N", "force on the car at the ball, car x"),
-        ("car_fy", "N", "force on the car at the ball, car y"),
-        ("car_fz", "N", "force on the car at the ball, car z (down)"),
-        ("car_mz", "N.m", "yaw moment on the car (stabiliser)"),
-        ("caravan_fx", "N", "force on the caravan at the coupling, caravan x"),
-        ("caravan_fy", "N", "force on the caravan at the coupling, caravan y"),
-        ("caravan_fz", "N", "force on the caravan at the coupling, caravan z (down)"),
-        ("caravan_mz", "N.m", "yaw moment on the caravan (stabiliser)"),
-        ("articulation_angle", "rad", "car yaw minus caravan yaw"),
-        ("articulation_rate", "rad/s", "car yaw rate minus caravan yaw rate"),
-        ("deflection_x", "m", "link deflection, caravan x"),
-        ("deflection_y", "m", "link deflection, caravan y"),
-        ("deflection_z", "m", "link deflection, caravan z"),
-    )
+    outputs = tb.LINK_OUTPUTS
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)

@@ -603,6 +603,38 @@ def hitch_kinematics(x: np.ndarray, d: CarDerived) -> tuple[float, float, float,
             vxb * c - vyb * s, vxb * s + vyb * c, x[W] - (x_b - x_s) * q)
 
 
+_WHEEL_OUTPUTS = (("wheel_load", "N", "vertical tyre load"), ("slip_angle", "rad", "tyre slip angle"),
+                  ("slip_ratio", "1", "longitudinal slip"), ("steer_angle", "rad", "road-wheel steer angle"),
+                  ("camber", "rad", "inclination angle"), ("tyre_fx", "N", "tyre longitudinal force"),
+                  ("tyre_fy", "N", "tyre lateral force"), ("tyre_mz", "N.m", "tyre aligning moment"))
+_WHEELS = {1: "front right", 2: "front left", 3: "rear right", 4: "rear left"}
+
+# The unit's outputs (name, unit, description): what the FMU publishes, computed below.
+CAR_OUTPUTS = (
+    ("hitch_x", "m", "inertial X of the tow-ball centre"),
+    ("hitch_y", "m", "inertial Y of the tow-ball centre"),
+    ("hitch_z", "m", "inertial Z (down) of the tow-ball centre"),
+    ("hitch_vx", "m/s", "inertial X velocity of the tow-ball centre"),
+    ("hitch_vy", "m/s", "inertial Y velocity of the tow-ball centre"),
+    ("hitch_vz", "m/s", "inertial Z velocity of the tow-ball centre"),
+    ("yaw", "rad", "car yaw angle"),
+    ("yaw_rate", "rad/s", "car yaw rate"),
+    ("x", "m", "inertial X of the CoG"),
+    ("y", "m", "inertial Y of the CoG"),
+    ("speed", "m/s", "forward velocity u"),
+    ("lateral_velocity", "m/s", "lateral velocity v"),
+    ("side_slip", "rad", "side-slip angle at the CoG"),
+    ("roll", "rad", "sprung-mass roll angle"),
+    ("roll_rate", "rad/s", "roll rate"),
+    ("pitch", "rad", "sprung-mass pitch angle"),
+    ("pitch_rate", "rad/s", "pitch rate"),
+    ("bounce", "m", "sprung CoG displacement from static (down)"),
+    ("lateral_acceleration", "m/s2", "lateral acceleration at the CoG (result only)"),
+    ("longitudinal_acceleration", "m/s2", "longitudinal acceleration at the CoG (result only)"),
+    ("trim_drive_torque", "N.m", "drive torque of the steady straight run at t = 0"),
+) + tuple((f"{n}_{i}", u, f"{w} {d}") for n, u, d in _WHEEL_OUTPUTS for i, w in _WHEELS.items())
+
+
 def car_state_outputs(x: np.ndarray, d: CarDerived) -> dict[str, float]:
     """The signals that follow from the state alone: the link's and the driver's inputs, the motion."""
     hx, hy, hz, hvx, hvy, hvz = hitch_kinematics(x, d)

@@ -343,6 +343,42 @@ def _free_rolling_slip(tyre: Any, fz: float) -> float:
     return 0.5 * (lo + hi)
 
 
+# The unit's outputs (name, unit, description): what the FMU publishes, computed below.
+CARAVAN_OUTPUTS = (
+    ("hitch_x", "m", "inertial X of the coupling head"),
+    ("hitch_y", "m", "inertial Y of the coupling head"),
+    ("hitch_z", "m", "inertial Z (down) of the coupling head"),
+    ("hitch_vx", "m/s", "inertial X velocity of the coupling head"),
+    ("hitch_vy", "m/s", "inertial Y velocity of the coupling head"),
+    ("hitch_vz", "m/s", "inertial Z velocity of the coupling head"),
+    ("yaw", "rad", "caravan yaw angle"),
+    ("yaw_rate", "rad/s", "caravan yaw rate"),
+    ("static_nose_load", "N", "static vertical load on the ball implied by the parameters"),
+    ("x", "m", "inertial X of the CoG"),
+    ("y", "m", "inertial Y of the CoG"),
+    ("speed", "m/s", "forward velocity u"),
+    ("lateral_velocity", "m/s", "lateral velocity v"),
+    ("roll", "rad", "sprung-mass roll angle"),
+    ("roll_rate", "rad/s", "roll rate"),
+    ("pitch", "rad", "sprung-mass pitch angle"),
+    ("pitch_rate", "rad/s", "pitch rate"),
+    ("bounce", "m", "sprung CoG displacement from static (down)"),
+    ("lateral_acceleration", "m/s2", "lateral acceleration of the CoG"),
+    ("tyre_load_1", "N", "right tyre vertical load"),
+    ("tyre_load_2", "N", "left tyre vertical load"),
+    ("slip_angle_1", "rad", "right tyre slip angle"),
+    ("slip_angle_2", "rad", "left tyre slip angle"),
+    ("slip_ratio_1", "1", "right tyre longitudinal slip"),
+    ("slip_ratio_2", "1", "left tyre longitudinal slip"),
+    ("tyre_fx_1", "N", "right tyre longitudinal force"),
+    ("tyre_fx_2", "N", "left tyre longitudinal force"),
+    ("tyre_fy_1", "N", "right tyre lateral force"),
+    ("tyre_fy_2", "N", "left tyre lateral force"),
+    ("tyre_mz_1", "N.m", "right tyre aligning moment"),
+    ("tyre_mz_2", "N.m", "left tyre aligning moment"),
+)
+
+
 def caravan_state_outputs(x: np.ndarray, m: CaravanModel) -> dict[str, float]:
     """The signals that follow from the state alone: the link's inputs and the motion."""
     hx, hy, hz, hvx, hvy, hvz = hitch_kinematics(x, m)

@@ -300,6 +300,17 @@ def driver_initial_state(p: DriverParameters, inputs: DriverInputs) -> DriverSta
     return state
 
 
+# The unit's outputs (name, unit, description): what the FMU publishes, computed below.
+DRIVER_OUTPUTS = (
+    ("steering_wheel_angle", "rad", "steering-wheel angle, positive steers right"),
+    ("drive_torque", "N.m", "total drive torque"),
+    ("brake_torque", "N.m", "total car brake torque"),
+    ("caravan_brake_torque", "N.m", "total caravan brake torque"),
+    ("current_set_speed", "m/s", "set speed at this time (the ramp's current value)"),
+    ("radial_error", "m", "steer-pad radial error of the look-ahead point"),
+)
+
+
 def driver_outputs(t: float, inputs: DriverInputs, state: DriverState, p: DriverParameters,
                    table: DriverTable | None = None) -> dict[str, float]:
     """steering_wheel_angle, drive_torque, brake_torque, caravan_brake_torque and monitors."""
@@ -317,7 +328,7 @@ def driver_outputs(t: float, inputs: DriverInputs, state: DriverState, p: Driver
                                             and table.brake is not None) else 0.0
     return {"steering_wheel_angle": swa, "drive_torque": drive, "brake_torque": brake,
             "caravan_brake_torque": p.caravan_brake_ratio * brake,
-            "set_speed": set_speed(t, p), "radial_error": radial_error}
+            "current_set_speed": set_speed(t, p), "radial_error": radial_error}
 
 
 def driver_derivatives(t: float, inputs: DriverInputs, state: DriverState,

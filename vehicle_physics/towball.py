@@ -82,6 +82,24 @@ def relative_position(k: LinkKinematics) -> tuple[float, float, float]:
     return (c * ex + s * ey, -s * ex + c * ey, k.car_z - k.caravan_z)
 
 
+# The unit's outputs (name, unit, description): what the FMU publishes, computed below.
+LINK_OUTPUTS = (
+    ("car_fx", "N", "force on the car at the ball, car x"),
+    ("car_fy", "N", "force on the car at the ball, car y"),
+    ("car_fz", "N", "force on the car at the ball, car z (down)"),
+    ("car_mz", "N.m", "yaw moment on the car (stabiliser)"),
+    ("caravan_fx", "N", "force on the caravan at the coupling, caravan x"),
+    ("caravan_fy", "N", "force on the caravan at the coupling, caravan y"),
+    ("caravan_fz", "N", "force on the caravan at the coupling, caravan z (down)"),
+    ("caravan_mz", "N.m", "yaw moment on the caravan (stabiliser)"),
+    ("articulation_angle", "rad", "car yaw minus caravan yaw"),
+    ("articulation_rate", "rad/s", "car yaw rate minus caravan yaw rate"),
+    ("deflection_x", "m", "link deflection, caravan x"),
+    ("deflection_y", "m", "link deflection, caravan y"),
+    ("deflection_z", "m", "link deflection, caravan z"),
+)
+
+
 def link_forces(k: LinkKinematics, p: TowballParameters, rest_offset: tuple[float, float, float],
                 nose_load: float) -> LinkForces:
     """Forces and moments of the link for the given kinematics (pure feedthrough)."""
