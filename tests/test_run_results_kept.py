@@ -141,3 +141,32 @@ def test_run_ssp_carries_a_table_scenarios_csv_so_it_runs_after_the_file_is_gone
     assert np.max(np.abs(r["driver.steering_wheel_angle"])) > 0.05
     # the same run (results.csv holds 10 significant digits)
     assert np.max(np.abs(r["towball.articulation_angle"] - original)) < 1e-8 * np.max(np.abs(original))
+
+
+def test_a_unit_that_fails_ends_the_run_with_exit_code_4_and_keeps_the_results_so_far(tmp_path):
+    """Build the FMUs from a copy of the project whose car lets an exception escape into pythonfmu
+    after 0.5 s (what a broken third-party FMU does: fmi2Error or fmi2Fatal), run the impulse: the
+    run ends cleanly, the rows up to the failure are written, the summary names the unit, exit 4."""
+    import os
+    import shutil as sh
+    root = Path(__file__).resolve().parents[1]
+    for d in ("vehicle_physics", "fmus", "car_fmu", "caravan_fmu", "towball_fmu", "driver_fmu", "master",
+              "analysis", "ssp"):
+        sh.copytree(root / d, tmp_path / d, ignore=sh.ignore_patterns("__pycache__"))
+    script = tmp_path / "car_fmu" / "car_slave.py"
+    text = script.read_text()
+    anchor = "    def derivatives(self, x, inputs, model):\n"
+    assert text.count(anchor) == 1
+    script.write_text(text.replace(anchor, anchor + "        if x[cr.X] > 12.5:   # 0.5 s at 25 m/s\n"
+                                                    "            raise GeneratorExit('deliberate failure')\n"))
+    env = dict(os.environ, PYTHONPATH=str(tmp_path))
+    cli = lambda *a: subprocess.run([sys.executable, "-m", "master.cli", *a], cwd=tmp_path, env=env,
+                                    capture_output=True, text=True, timeout=600)
+    assert cli("build", "--out", str(tmp_path / "build")).returncode == 0
+    proc = cli("run", "--ssp", str(tmp_path / "build" / "CarCaravan.ssp"), "--algorithm", "fixed", "--step", "0.005",
+               "--stop-time", "2", "--quiet", "--out", str(tmp_path / "out"))
+    assert proc.returncode == 4, proc.stdout + proc.stderr
+    s = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert not s["completed"] and "car" in s["end_reason"]
+    rows = (tmp_path / "out" / "results.csv").read_text().splitlines()
+    assert 0.4 < float(rows[-1].split(",")[0]) < 0.6
