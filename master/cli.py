@@ -276,8 +276,10 @@ def _move_results(stage: Path, out: Path) -> None:
 
 
 def _first_error(system) -> str:
-    """The first error-level message any unit logged (the cause, where one unit's failure cascades)."""
-    for name in ("caravan", "towball", "car", "driver"):
+    """The first error-level message any unit logged (the cause, where one unit's failure cascades:
+    a caravan's roll-over is reported before the link and car errors it causes; other units after)."""
+    preferred = [n for n in ("caravan", "towball", "car", "driver") if n in system.units]
+    for name in preferred + [n for n in system.units if n not in preferred]:
         unit = system.units.get(name)
         for m in getattr(unit, "messages", ()):
             if getattr(m, "status", 0) >= 3:
