@@ -7,6 +7,7 @@ half-written is left presented as a result.
 from __future__ import annotations
 
 import argparse
+import logging
 import math
 import os
 import shutil
@@ -121,10 +122,12 @@ def run(args: argparse.Namespace) -> int:
             "radius": args.radius, "final_speed": args.final_speed, "ramp_time": args.ramp_time,
             "stop_time": args.stop_time, "system": args.system}.items() if v is not None}
         scenario = replace(scenario, **changes).resolved()
-        settings = scenario_parameters(scenario)
+        # what the scenario implies for this project's car and driver applies where the .ssp has
+        # them (another system may not); what the user sets (--set, the config's [parameters]) must
+        implied = scenario_parameters(replace(scenario, extra={}))
+        settings = {**scenario.extra, **_parse_sets(args.set)}
     except ScenarioError as exc:
         raise UserError(str(exc)) from None
-    settings.update(_parse_sets(args.set))
     for name, value in (("--step", args.step), ("--tolerance", args.tolerance),
                         ("--output-interval", args.output_interval)):
         if value is not None and (not math.isfinite(value) or value <= 0):
@@ -136,7 +139,7 @@ def run(args: argparse.Namespace) -> int:
 
     ssp = _ssp_path(args.ssp, scenario.system)
     if scenario.system == "CarAlone":
-        settings = {k: v for k, v in settings.items() if not k.startswith(("caravan.", "towball."))}
+        implied = {k: v for k, v in implied.items() if not k.startswith(("caravan.", "towball."))}
     out = Path(args.out)
     # The run writes into a staging folder beside --out; the results move into --out only when
     # they are all written, so an earlier run's results stay readable until then.
@@ -147,10 +150,15 @@ def run(args: argparse.Namespace) -> int:
     except OSError as exc:
         raise UserError(f"cannot write the output directory {out}: {exc}") from None
     try:
-        loaded = load_ssp(ssp, args.parameter_set, settings)
+        loaded = load_ssp(ssp, args.parameter_set, settings, optional_overrides=implied)
     except (SspError, MasterError, OSError) as exc:
         raise UserError(" ".join(part.strip() for part in str(exc).splitlines()) or type(exc).__name__) from None
     system = loaded.system
+    if loaded.skipped_settings:
+        logging.getLogger("caravan_cosim").warning(
+            "the scenario's settings for what %s does not have were not applied: %s",
+            ssp.name, ", ".join(loaded.skipped_settings))
+    settings = {**{k: v for k, v in implied.items() if k not in loaded.skipped_settings}, **settings}
     try:
         algorithm = algorithm_settings(system, args.algorithm, args.step or 1e-3, args.tolerance,
                                        h_max=None, applied=loaded.parameters).resolved()

@@ -331,6 +331,7 @@ class LoadedSystem:
     parameter_set: str
     ssp_path: Path
     ssd_member: str = DEFAULT_SSD                        # the variant .ssd it was loaded from
+    skipped_settings: tuple = ()                         # optional settings the system had no place for
 
 
 def _read_variant(ssp_path: Path, member: str):
@@ -461,7 +462,8 @@ def _select_variant(ssp_path: Path, parameter_set: str | None):
 
 
 def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
-             overrides: Mapping[str, Any] | None = None) -> LoadedSystem:
+             overrides: Mapping[str, Any] | None = None,
+             optional_overrides: Mapping[str, Any] | None = None) -> LoadedSystem:
     """Instantiate an .ssp's components with one parameter set (+ overrides 'comp.param').
 
     The set is a variant of the system: `<set>.ssd` in the archive, or SystemStructure.ssd
@@ -474,6 +476,18 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
     comps = [e for e in ssd.system.elements if e.__class__.__name__ == "Component"]
     names = [c.name for c in comps]
     overrides = dict(overrides or {})
+    # settings a scenario implies (car.initial_speed, driver.*): applied where the system has them
+    skipped = []
+    for key, value in (optional_overrides or {}).items():
+        comp, _, pname = key.partition(".")
+        element = next((e for e in comps if e.name == comp), None)
+        if key in overrides:
+            continue
+        if element is None:
+            skipped.append(key)
+        else:
+            overrides[key] = value      # checked against the FMU below; dropped there if it lacks it
+    optional = set(optional_overrides or {}) - set(skipped)
     for key in overrides:
         comp, _, pname = key.partition(".")
         if comp not in names or not pname:
@@ -517,6 +531,9 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
                 if comp != c.name:
                     continue
                 if pname not in known or known[pname].causality != "parameter":
+                    if key in optional:
+                        skipped.append(key)
+                        continue
                     raise SspError(f"--set {key}: component '{comp}' has no parameter '{pname}'")
                 typ = known[pname].type
                 try:
@@ -569,7 +586,7 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
         # each FmuUnit has extracted its own copy of its FMU: this one is no longer needed
         if extract_dir is not None:
             shutil.rmtree(extract_dir, ignore_errors=True)
-    return LoadedSystem(system, applied, parameter_set, ssp_path, member)
+    return LoadedSystem(system, applied, parameter_set, ssp_path, member, tuple(sorted(skipped)))
 
 
 DEFAULT_TOLERANCE = 1e-2

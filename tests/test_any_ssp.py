@@ -176,3 +176,22 @@ def zipfile_text(ssp) -> str:
     import zipfile
     with zipfile.ZipFile(ssp) as zf:
         return zf.read("SystemStructure.ssd").decode()
+
+
+def test_caravan_cosim_run_runs_the_foreign_system_and_says_which_scenario_settings_had_no_place(
+        foreign_ssp, tmp_path, caplog):
+    import logging
+    from master.cli import main
+    out = tmp_path / "out"
+    with caplog.at_level(logging.WARNING, logger="caravan_cosim"):
+        rc = main(["run", "--ssp", str(foreign_ssp), "--scenario", "straight", "--stop-time", "1",
+                   "--set", "trailer.initial_speed=25", "--record", "trailer.*", "--record", "link.car_f?",
+                   "--quiet", "--out", str(out)])
+    assert rc == 0
+    header = (out / "results.csv").read_text().splitlines()[0].split(",")
+    assert {"trailer.y", "trailer.tyre_load_1", "link.car_fy"} <= set(header)
+    warned = " ".join(r.getMessage() for r in caplog.records)
+    assert "not applied" in warned and "car.initial_speed" in warned and "driver.steering_mode" in warned
+    # what the user asks for is strict: a parameter the system lacks is an error, exit 2
+    assert main(["run", "--ssp", str(foreign_ssp), "--set", "trailer.no_such=1", "--quiet",
+                 "--out", str(tmp_path / "bad")]) == 2
