@@ -198,13 +198,10 @@ class PhysicsSlave(Fmi2Slave):
 
     def substep(self, model: Any, x: np.ndarray, inputs: tuple) -> float:
         """Internal RK4 sub-step: `substep_stability_fraction` of the stability limit at x, at
-        most `max_substep` (model.p); a model without those fields uses max_substep or 1 ms."""
+        most `max_substep` (both fields of the unit's parameter record, model.p)."""
         p = model.p
-        h_max = float(getattr(p, "max_substep", 1e-3))
-        fraction = getattr(p, "substep_stability_fraction", None)
-        if fraction is None:
-            return h_max
-        return stable_substep(lambda xx: self.derivatives(xx, inputs, model), x, float(fraction), h_max)
+        return stable_substep(lambda xx: self.derivatives(xx, inputs, model), x,
+                              p.substep_stability_fraction, p.max_substep)
 
     def check_state(self, x: np.ndarray, model: Any) -> str | None:
         """Return a reason to stop (e.g. roll-over), or None."""

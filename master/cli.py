@@ -20,7 +20,6 @@ from pathlib import Path
 
 from .interrupts import cosimulation_running, deferred_interrupts, stop_requested
 
-ROOT = Path(__file__).resolve().parent.parent
 # relative to the current folder: an installed caravan-cosim builds and finds its FMUs where it is run
 DEFAULT_BUILD = Path("build")
 

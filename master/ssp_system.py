@@ -334,14 +334,23 @@ class LoadedSystem:
     skipped_settings: tuple = ()                         # optional settings the system had no place for
 
 
+_SSD_NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+           "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon"}
+
+
+def _ssd_root(ssp_path: Path, member: str):
+    """The lxml root of one .ssd member of an .ssp (fmpy's dataclasses drop what SSP leaves open)."""
+    from lxml import etree
+    with zipfile.ZipFile(ssp_path) as zf:
+        return etree.parse(zf.open(member)).getroot()
+
+
 def _read_variant(ssp_path: Path, member: str):
     """fmpy's read_ssd for any .ssd member of the archive (it reads SystemStructure.ssd only)."""
     from fmpy.ssp import ssd as fs
-    from lxml import etree
     if member == DEFAULT_SSD:
         return fs.read_ssd(str(ssp_path))
-    with zipfile.ZipFile(ssp_path) as zf:
-        root = etree.parse(zf.open(member)).getroot()
+    root = _ssd_root(ssp_path, member)
     fs.validate_tree(root, "SystemStructureDescription.xsd")
     out = fs.SystemStructureDescription()
     out.version, out.name = root.get("version"), root.get("name")
@@ -373,11 +382,8 @@ def _read_ssd(ssp_path: Path, member: str = DEFAULT_SSD):
 
 def _connector_units(ssp_path: Path, member: str = DEFAULT_SSD) -> dict[tuple[str, str], str]:
     """(component, connector) -> declared unit, read from the .ssd (fmpy's reader drops them)."""
-    from lxml import etree
-    ns = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
-          "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon"}
-    with zipfile.ZipFile(ssp_path) as zf:
-        root = etree.parse(zf.open(member)).getroot()
+    ns = _SSD_NS
+    root = _ssd_root(ssp_path, member)
     out = {}
     for comp in root.iterfind(".//ssd:Component", ns):
         for conn in comp.iterfind("ssd:Connectors/ssd:Connector", ns):
@@ -389,11 +395,8 @@ def _connector_units(ssp_path: Path, member: str = DEFAULT_SSD) -> dict[tuple[st
 
 def _master_annotation(ssp_path: Path, member: str) -> tuple[list[str] | None, list[PowerBond]]:
     """Step order and power bonds from the .ssd's caravan-cosim annotation (None, [] without one)."""
-    from lxml import etree
-    ns = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
-          "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon", "cc": _CC_NS}
-    with zipfile.ZipFile(ssp_path) as zf:
-        root = etree.parse(zf.open(member)).getroot()
+    ns = {**_SSD_NS, "cc": _CC_NS}
+    root = _ssd_root(ssp_path, member)
     ann = root.find(f"ssd:System/ssd:Annotations/ssc:Annotation[@type='{MASTER_ANNOTATION}']/cc:Master", ns)
     if ann is None:
         return None, []
@@ -418,8 +421,7 @@ def default_step_order(names: list[str], units: Mapping[str, Any], connections: 
     order = [n for n in names if not units[n].feedthrough]
     pending = [n for n in names if units[n].feedthrough]
     while pending:
-        ready = [n for n in pending if all(c.source_unit in order or c.source_unit == n
-                                           or c.source_unit not in pending
+        ready = [n for n in pending if all(c.source_unit not in pending or c.source_unit == n
                                            for c in connections if c.target_unit == n)]
         nxt = ready[0] if ready else pending[0]    # an algebraic loop: keep the .ssd's order
         order.append(nxt)

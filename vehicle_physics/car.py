@@ -35,7 +35,6 @@ from .parameters import (defaults_from, ParameterError, data_file, quantity, tex
 from .tyre import load_tyre, relaxation_rate, vertical_tyre_force
 from .tyre.mirror import MirroredTyre
 
-D2R = math.pi / 180.0
 
 
 def _q(unit: str, description: str, **kw: bool) -> Any:

@@ -35,7 +35,6 @@ from typing import Any, NamedTuple
 
 from .parameters import ParameterError, defaults_from, quantity, text, validate_fields
 
-D2R = math.pi / 180.0
 STEERING_MODES = ("none", "impulse", "step", "sine", "table", "steer-pad")
 IMPULSE_SHAPES = ("half-sine", "triangle", "rectangle")
 

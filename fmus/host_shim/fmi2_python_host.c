@@ -149,8 +149,6 @@ typedef int (*int_void_fn)(void);
 typedef void (*void_int_fn)(int);
 typedef int (*run_string_fn)(const char *);
 typedef void *(*save_thread_fn)(void);
-typedef int (*gil_ensure_fn)(void);
-typedef void (*gil_release_fn)(int);
 
 /* Python in this process, loaded and initialised if need be; 0 on success. */
 static int ensure_python(const char *resources, const fmi2CallbackFunctions *cb, fmi2String instance) {
@@ -193,9 +191,7 @@ static int ensure_python(const char *resources, const fmi2CallbackFunctions *cb,
     void_int_fn initialise = (void_int_fn)dlsym(RTLD_DEFAULT, "Py_InitializeEx");
     run_string_fn run = (run_string_fn)dlsym(RTLD_DEFAULT, "PyRun_SimpleString");
     save_thread_fn save_thread = (save_thread_fn)dlsym(RTLD_DEFAULT, "PyEval_SaveThread");
-    gil_ensure_fn gil_ensure = (gil_ensure_fn)dlsym(RTLD_DEFAULT, "PyGILState_Ensure");
-    gil_release_fn gil_release = (gil_release_fn)dlsym(RTLD_DEFAULT, "PyGILState_Release");
-    if (!is_initialised || !initialise || !run || !save_thread || !gil_ensure || !gil_release) {
+    if (!is_initialised || !initialise || !run || !save_thread) {
         report(cb, instance, "the Python library found lacks the embedding API (Py_InitializeEx, ...)");
         return -1;
     }
@@ -224,8 +220,6 @@ static int ensure_python(const char *resources, const fmi2CallbackFunctions *cb,
     }
     int numpy_ok = ok && run("import numpy\n") == 0;
     save_thread();   /* release the GIL: pythonfmu takes it per call, from any thread */
-    (void)gil_ensure;
-    (void)gil_release;
     if (!numpy_ok) {
         report(cb, instance, "this FMU needs numpy: the embedded Python started, but `import numpy` failed "
                "(install numpy for that Python, or rebuild the FMU with a Python that has it)");
