@@ -1,13 +1,15 @@
 """The fidelity tables of docs/validation.md, regenerated from the physics cores.
 
-    python -m analysis.fidelity [modes|classic|critical|variants|all]
+    python -m analysis.fidelity [modes|classic|critical|variants|probes|all]
 
 `modes`: the baseline's lateral modes per speed; `classic`: the classic
 car-trailer model's critical speed with the combination's data; `critical`: the eigenvalue
 critical speed of every chapter-6 case beside the thesis' zero-damping
 speed; `variants`: the formulation and hitch choices (and the fidelity
 issue's non-conservative variant) with D, the least stable mode and the
-critical speed. Everything is the linearised monolithic combination
+critical speed; `probes`: physical effects the data leave open (camber
+thrust, the thesis' ball lever, roll stiffness, tyre damping), each tried on
+the baseline. Everything is the linearised monolithic combination
 (analysis.linear); D is the thesis' amplitude-ratio damping of its impulse
 response.
 """
@@ -19,6 +21,7 @@ from contextlib import contextmanager
 from analysis.linear import (combination, critical_speed, damping_row, least_stable_mode, linearise, modes,
                              roll_mode, snaking_mode)
 from analysis.studies import load_studies
+from vehicle_physics import car as cr
 from vehicle_physics import caravan as cv
 
 SPEEDS = (15.0, 20.0, 25.0, 30.0)
@@ -113,6 +116,57 @@ def variants_table() -> str:
     return "\n".join(head + rows)
 
 
+def _with_camber_thrust(m, car_pky6: float | None, caravan_pky6: float | None):
+    """`m` with the stand-in tyres given a camber stiffness K_y,gamma = PKY6 * F_z (MF 6.1, ISO
+    sign: PKY6 < 0 pushes a wheel leaning right to the right), which the public data lack."""
+    from vehicle_physics.parameters import data_file
+    from vehicle_physics.tyre import MagicFormulaTyre, read_tir
+    from vehicle_physics.tyre.mirror import MirroredTyre
+
+    def tyre(name, pky6):
+        return MagicFormulaTyre(read_tir(data_file(name)).with_values(PKY6=pky6))
+    if car_pky6 is not None:
+        front = tyre(m.car.p.tyre_file, car_pky6)
+        rear = tyre(m.car.p.rear_tyre_file, car_pky6) if m.car.p.rear_tyre_file else front
+        m.car = cr.CarModel(m.car.p, tyres=(MirroredTyre(front), front, MirroredTyre(rear), rear))
+    if caravan_pky6 is not None:
+        m.caravan = cv.CaravanModel(m.caravan.p, tyre=tyre(m.caravan.p.tyre_file, caravan_pky6))
+    return m
+
+
+def probes_table() -> str:
+    """Physical effects the data leave open, each tried on the baseline (not calibrations)."""
+    head = ["| probe | D 15/20/25/30 m/s | least stable lateral mode at 25 m/s | critical speed |",
+            "|---|---|---|---|"]
+    rows = []
+    car, van = cr.CarParameters.baseline(), cv.CaravanParameters.baseline()
+    # the thesis' load shifts (+14.5 % rear, -6.1 % front) follow from a ball 2.31 m behind the rear axle
+    rear_axle_to_cog = car.wheelbase - car.front_axle_to_cog
+    probes = (
+        ("baseline", {}, None),
+        ("camber thrust, caravan tyres (PKY6 = -1: K_y,gamma = F_z per rad)", {}, (None, -1.0)),
+        ("camber thrust, car and caravan tyres", {}, (-1.0, -1.0)),
+        ("camber thrust reversed, caravan (unphysical: the lever's sign)", {}, (None, 1.0)),
+        ("ball 2.31 m behind the car's rear axle (the thesis' load shifts)",
+         {"car.cog_to_hitch": rear_axle_to_cog + car.cog_to_hitch}, None),
+        ("caravan roll stiffness x4 (springs and tyres)",
+         {"caravan.spring_rate": 4 * van.spring_rate,
+          "caravan.tyre_vertical_stiffness": 4 * van.tyre_vertical_stiffness}, None),
+        ("caravan tyre vertical damping 500 N s/m (a tenth)", {"caravan.tyre_vertical_damping": 500.0}, None),
+    )
+    for label, over, camber in probes:
+        def make(v, over=over, camber=camber):
+            m = combination(v, over)
+            return m if camber is None else _with_camber_thrust(m, *camber)
+        row = " / ".join("-" if d is None else f"{d:.2f}" for d in damping_row(make, SPEEDS))
+        ls = least_stable_mode([md for md in modes(linearise(make(25.0))) if md.lateral])
+        r = critical_speed(make, 10.0, 80.0, 15)
+        crit = ("none ≤ 80" if r["critical_speed"] is None
+                else f"{r['critical_speed']:.1f} ({r['kind']}, {r['frequency_hz']:.2f} Hz)")
+        rows.append(f"| {label} | {row} | {_mode(ls)} | {crit} |")
+    return "\n".join(head + rows)
+
+
 def classic_table() -> str:
     """What sets the snaking speed: the classic car-trailer model with the combination's data."""
     from analysis import classic
@@ -139,7 +193,7 @@ def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else argv
     what = args[0] if args else "all"
     parts = {"modes": modes_table, "critical": critical_table, "variants": variants_table,
-             "classic": classic_table}
+             "classic": classic_table, "probes": probes_table}
     if what != "all" and what not in parts:
         print(f"fidelity: error: unknown table {what!r} ({', '.join(parts)} or all)", file=sys.stderr)
         return 2

@@ -151,3 +151,21 @@ def test_damping_evaluators_recover_the_classic_models_eigenvalue():
     assert 0.05 < zeta < 0.5
     assert thesis_damping(t, theta) == pytest.approx(zeta, rel=0.01)
     assert fit_damped_oscillation(t, theta).damping_ratio == pytest.approx(zeta, rel=0.01)
+
+
+def test_probes_camber_thrust_and_roll_stiffness_move_the_damping_as_explained():
+    """docs/validation.md, probes: camber thrust toward the lean (the physical sign) lowers the
+    low-speed damping, the reversed sign raises it, a 4x roll stiffness raises it towards the
+    rigid-roll car-trailer; each by more than 0.02 at 15 m/s (measured 0.27/0.36/0.45 vs 0.30)."""
+    from analysis.fidelity import _with_camber_thrust
+    van = cv.CaravanParameters.baseline()
+
+    def d15(make):
+        return ln.damping_row(make, [15.0])[0]
+    base = d15(lambda v: ln.combination(v))
+    physical = d15(lambda v: _with_camber_thrust(ln.combination(v), None, -1.0))
+    reversed_ = d15(lambda v: _with_camber_thrust(ln.combination(v), None, 1.0))
+    stiff = d15(lambda v: ln.combination(v, {"caravan.spring_rate": 4 * van.spring_rate,
+                                              "caravan.tyre_vertical_stiffness": 4 * van.tyre_vertical_stiffness}))
+    assert physical < base - 0.02 < base + 0.02 < reversed_
+    assert stiff > base + 0.1

@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from vehicle_physics.tyre import MagicFormulaTyre, TirData, read_tir
+from vehicle_physics.tyre import MagicFormulaTyre, read_tir
 
 DATA = Path(__file__).resolve().parents[1] / "vehicle_physics" / "data" / "tyres"
 CARAVAN = DATA / "caravan_165R13_standin.tir"
@@ -14,22 +14,9 @@ FILES = [CARAVAN, CAR]
 LOADS = [800.0, 2000.0, 3700.0, 5500.0, 7800.0]
 
 
-def with_changes(tir, **changes):
-    """Copy of a TirData with some coefficients replaced or added."""
-    sections = {s: dict(v) for s, v in tir.sections.items()}
-    for key, value in changes.items():
-        for sec in sections.values():
-            if key in sec:
-                sec[key] = value
-                break
-        else:
-            sections.setdefault("EXTRA", {})[key] = value
-    return TirData(tir.path, sections, tir.lines)
-
-
 def tno_style(tir):
     """The same tyre written TNO style: mu_y = PDY1 + PDY2 dfz positive."""
-    return with_changes(tir, PDY1=-tir.number("PDY1"), PDY2=-tir.number("PDY2"))
+    return tir.with_values(PDY1=-tir.number("PDY1"), PDY2=-tir.number("PDY2"))
 
 
 # shifts and kappa-induced side force switched on, so that the combined-slip
@@ -60,7 +47,7 @@ def test_cornering_stiffness_analytic_and_numeric(path, fz):
 @pytest.mark.parametrize("gamma", [-0.06, 0.04])
 def test_cornering_stiffness_with_camber_and_shifts_matches_slope(gamma):
     # the analytic slope must include camber (PKY3) and the horizontal shifts
-    tyre = MagicFormulaTyre(with_changes(read_tir(CARAVAN), **SHIFTED))
+    tyre = MagicFormulaTyre(read_tir(CARAVAN).with_values(**SHIFTED))
     for fz in LOADS:
         num = -fd_slope(lambda a: tyre.pure_lateral(fz, a, gamma), 0.0, 1e-5)
         assert tyre.cornering_stiffness(fz, gamma) == pytest.approx(num, rel=1e-6)
@@ -99,7 +86,7 @@ def test_peaks_equal_D(path, fz):
 
 @pytest.mark.parametrize("changes", [{}, SHIFTED], ids=["book", "shifted"])
 def test_combined_reduces_to_pure_at_zero_cross_slip(changes):
-    tyre = MagicFormulaTyre(with_changes(read_tir(CARAVAN), **changes))
+    tyre = MagicFormulaTyre(read_tir(CARAVAN).with_values(**changes))
     for fz in LOADS:
         for gamma in (-0.05, 0.0, 0.03):
             for alpha in (-0.3, -0.04, 0.0, 0.01, 0.12):
@@ -149,7 +136,7 @@ def test_scaling_lky_scales_cornering_stiffness_only():
 
 def test_scaling_multiplies_the_file_factor_and_rejects_unknown_names():
     # a calibrated file factor (LKY = 0.5) composes with a run-time scale: 0.5 x 1.6 = 0.8
-    tir = with_changes(read_tir(CARAVAN), LKY=0.5)
+    tir = read_tir(CARAVAN).with_values(LKY=0.5)
     half = MagicFormulaTyre(tir)
     scaled = MagicFormulaTyre(tir, scaling={"lky": 1.6})   # case-insensitive
     base = MagicFormulaTyre.from_tir(CARAVAN)
@@ -220,7 +207,7 @@ def test_combined_aligning_moment_includes_s_fx():
     # with SSZ1 > 0, driving force adds s*F_x (ISO) i.e. -s*F_x in SAE
     tir = read_tir(CARAVAN)
     on = MagicFormulaTyre(tir)
-    off = MagicFormulaTyre(with_changes(tir, SSZ1=0.0))
+    off = MagicFormulaTyre(tir.with_values(SSZ1=0.0))
     fz, kappa = 3700.0, 0.05
     fx, _, mz_on = on.forces(fz, kappa, 0.0, 0.0)
     mz_off = off.forces(fz, kappa, 0.0, 0.0)[2]
@@ -253,11 +240,11 @@ def test_properties_and_return_types():
 
 
 def test_pressure_terms_vanish_at_nominal_and_act_otherwise():
-    tir = with_changes(read_tir(CARAVAN), PPY1=-0.5, PPY3=0.3)
+    tir = read_tir(CARAVAN).with_values(PPY1=-0.5, PPY3=0.3)
     at_nominal = MagicFormulaTyre(tir)
     base = MagicFormulaTyre.from_tir(CARAVAN)
     assert at_nominal.cornering_stiffness(3000.0) == base.cornering_stiffness(3000.0)
-    low = MagicFormulaTyre(with_changes(tir, INFLPRES=0.8 * tir.number("NOMPRES")))
+    low = MagicFormulaTyre(tir.with_values(INFLPRES=0.8 * tir.number("NOMPRES")))
     # dpi = -0.2: K_y factor (1 + PPY1 dpi) = 1.1, mu_y factor (1 + PPY3 dpi) = 0.94
     assert low.cornering_stiffness(3000.0) == pytest.approx(1.1 * base.cornering_stiffness(3000.0), rel=1e-6)
     assert low.friction_coefficients(3000.0)[1] == pytest.approx(0.94 * base.friction_coefficients(3000.0)[1])
@@ -267,7 +254,7 @@ def test_camber_thrust_direction_survives_the_iso_to_sae_conversion():
     """gamma > 0 tilts the wheel top to its right in both ISO and SAE. A TNO
     camber stiffness PKY6 < 0 gives F_y,ISO < 0 (to the right, y left), so
     the SAE force must be positive (to the right, toward the lean)."""
-    tyre = MagicFormulaTyre(with_changes(read_tir(CARAVAN), PKY6=-0.9))
+    tyre = MagicFormulaTyre(read_tir(CARAVAN).with_values(PKY6=-0.9))
     for fz in (2000.0, 3700.0, 6000.0):
         assert tyre.forces(fz, 0.0, 0.0, 0.05)[1] > 0.0
         assert tyre.forces(fz, 0.0, 0.0, -0.05)[1] < 0.0

@@ -6,21 +6,11 @@ from pathlib import Path
 import pytest
 
 from vehicle_physics.tyre import (MagicFormulaTyre, TableFormatError, TableTyre,
-                                  TirData, load_tyre, read_tir, write_table_csv)
+                                  load_tyre, read_tir, write_table_csv)
 
 DATA = Path(__file__).resolve().parents[1] / "vehicle_physics" / "data" / "tyres"
 CARAVAN = DATA / "caravan_165R13_standin.tir"
 DEG = math.pi / 180.0
-
-
-def with_changes(tir, **changes):
-    sections = {s: dict(v) for s, v in tir.sections.items()}
-    for key, value in changes.items():
-        for sec in sections.values():
-            if key in sec:
-                sec[key] = value
-                break
-    return TirData(tir.path, sections, tir.lines)
 
 
 @pytest.fixture(scope="module")
@@ -31,7 +21,7 @@ def mf():
 @pytest.fixture(scope="module")
 def mf_camber():
     # camber thrust and a ply-steer shift: F_y(alpha = 0) != 0
-    return MagicFormulaTyre(with_changes(read_tir(CARAVAN), PKY6=-0.9, PVY3=-0.2, PHY1=0.004))
+    return MagicFormulaTyre(read_tir(CARAVAN).with_values(PKY6=-0.9, PVY3=-0.2, PHY1=0.004))
 
 
 def grid(df, da, dg):

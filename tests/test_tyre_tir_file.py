@@ -129,3 +129,12 @@ def test_load_tyre_chooses_by_extension(tmp_path):
         load_tyre(csv, scaling={"LKY": 0.8})
     with pytest.raises(ValueError, match="unknown tyre file type"):
         load_tyre(tmp_path / "t.json")
+
+
+def test_with_values_copies_and_refuses_an_unknown_coefficient():
+    tir = read_tir(CARAVAN)
+    changed = tir.with_values(pky6=-0.9)
+    assert changed.number("PKY6") == -0.9 and tir.number("PKY6") == 0.0
+    assert MagicFormulaTyre(changed).forces(3700.0, 0.0, 0.0, 0.02)[1] != 0.0
+    with pytest.raises(TirFormatError, match="NOSUCHKEY"):
+        tir.with_values(NOSUCHKEY=1.0)

@@ -90,6 +90,17 @@ class TirData:
         for key in keys:
             self.number(key)
 
+    def with_values(self, **values: float) -> "TirData":
+        """A copy with these coefficients set (each must exist in the file): a what-if tyre."""
+        sections = {name: dict(sec) for name, sec in self.sections.items()}
+        for key, value in values.items():
+            key = key.upper()
+            home = next((name for name, sec in sections.items() if key in sec), None)
+            if home is None:
+                raise TirFormatError(f"{self.path}: no coefficient {key} to change")
+            sections[home][key] = float(value)
+        return TirData(self.path, sections, self.lines, self.tables)
+
     def __repr__(self) -> str:
         return f"TirData({self.path!r}, {len(self._flat)} keys)"
 
