@@ -20,17 +20,7 @@ class CarSlave(PhysicsSlave):
         ("initial_yaw", 0.0, "rad", "yaw angle at t = 0"),
         ("max_roll_angle", 0.35, "rad", "roll angle beyond which the run stops (small-angle model)"),
     )
-    inputs = (
-        ("steering_wheel_angle", "rad", "steering-wheel angle, positive steers right"),
-        ("drive_torque", "N.m", "total drive torque to the driven (rear) axle"),
-        ("brake_torque", "N.m", "total brake torque, split front/rear by the brake split"),
-        ("hitch_fx", "N", "link force on the car at the ball, car x"),
-        ("hitch_fy", "N", "link force on the car at the ball, car y"),
-        ("hitch_fz", "N", "link force on the car at the ball, car z (down; a nose load is positive)"),
-        ("hitch_mz", "N.m", "link yaw moment on the car"),
-        ("wind_speed", "m/s", "wind speed"),
-        ("wind_direction", "rad", "inertial direction the wind blows towards"),
-    )
+    inputs = cr.CAR_INPUTS
     input_nominals = {"hitch_fx": 1000.0, "hitch_fy": 1000.0, "hitch_fz": 1000.0, "hitch_mz": 1000.0,
                       "steering_wheel_angle": 0.1, "drive_torque": 100.0, "brake_torque": 100.0}
     outputs = cr.CAR_OUTPUTS

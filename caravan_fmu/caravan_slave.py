@@ -19,13 +19,7 @@ class CaravanSlave(PhysicsSlave):
         ("initial_yaw", 0.0, "rad", "yaw angle at t = 0"),
         ("max_roll_angle", 0.35, "rad", "roll angle beyond which the run stops (small-angle model; roll-over)"),
     )
-    inputs = (
-        ("hitch_fx", "N", "link force on the caravan at the coupling, caravan x"),
-        ("hitch_fy", "N", "link force on the caravan at the coupling, caravan y"),
-        ("hitch_fz", "N", "link force on the caravan at the coupling, caravan z (down)"),
-        ("hitch_mz", "N.m", "link yaw moment on the caravan"),
-        ("brake_torque", "N.m", "total caravan brake torque, split evenly"),
-    )
+    inputs = cv.CARAVAN_INPUTS
     input_nominals = {"hitch_fx": 1000.0, "hitch_fy": 1000.0, "hitch_fz": 1000.0, "hitch_mz": 1000.0}
     outputs = cv.CARAVAN_OUTPUTS
 

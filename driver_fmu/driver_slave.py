@@ -21,15 +21,7 @@ class DriverSlave(FeedthroughSlave):
 
     parameter_record = dv.DriverParameters
     parameter_file = "driver_f4.toml"
-    inputs = (
-        ("x", "m", "car CoG inertial X"),
-        ("y", "m", "car CoG inertial Y"),
-        ("yaw", "rad", "car yaw"),
-        ("speed", "m/s", "car forward speed"),
-        ("yaw_rate", "rad/s", "car yaw rate"),
-        ("lateral_velocity", "m/s", "car lateral velocity (optional)"),
-        ("feedforward_drive_torque", "N.m", "feed-forward drive torque (the car's trim torque), added to the parameter"),
-    )
+    inputs = dv.DRIVER_INPUTS
     outputs = dv.DRIVER_OUTPUTS
 
     def __init__(self, **kwargs):

@@ -35,13 +35,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 
-FMU_SCRIPTS = {
-    "caravan": ROOT / "caravan_fmu" / "caravan_slave.py",
-    "towball": ROOT / "towball_fmu" / "towball_slave.py",
-    "car": ROOT / "car_fmu" / "car_slave.py",
-    "driver": ROOT / "driver_fmu" / "driver_slave.py",
-}
-FMU_FILE_NAMES = {"caravan": "Caravan.fmu", "towball": "Towball.fmu", "car": "Car.fmu", "driver": "Driver.fmu"}
+# The project's FMUs: instance name -> pythonfmu script; the FMU file is the capitalised name.
+FMU_SCRIPTS = {name: ROOT / f"{name}_fmu" / f"{name}_slave.py" for name in ("car", "caravan", "towball", "driver")}
+FMU_FILE_NAMES = {name: f"{name.capitalize()}.fmu" for name in FMU_SCRIPTS}
 
 BUILD_OPTIONS = {"canGetAndSetFMUstate": True, "canSerializeFMUstate": True, "needsExecutionTool": False}
 

@@ -6,7 +6,9 @@ from pathlib import Path
 
 from fmpy import read_model_description
 
-ORDER = (("Car", "car"), ("Caravan", "caravan"), ("Towball", "towball"), ("Driver", "driver"))
+from fmus.build import FMU_FILE_NAMES
+
+ORDER = tuple((fmu.removesuffix(".fmu"), instance) for instance, fmu in FMU_FILE_NAMES.items())
 
 
 def interface_markdown(fmu_dir: Path) -> str:

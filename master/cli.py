@@ -32,16 +32,17 @@ class UserError(Exception):
 def build(out: Path, quiet: bool = False) -> dict[str, Path]:
     """Build the four FMUs into out/fmus and pack out/CarCaravan.ssp and out/CarAlone.ssp."""
     from fmus.build import build_all
-    from .ssp_system import SYSTEM_COMPONENTS, pack_ssp, write_ssp_sources
+    from .ssp_system import pack_ssp, write_ssp_sources
+    from .system_description import SYSTEMS
     fmu_dir = out / "fmus"
     fmus = build_all(fmu_dir)
-    missing = [n for n in ("car", "caravan", "towball", "driver") if n not in fmus]
+    missing = [n for n in dict.fromkeys(c for d in SYSTEMS.values() for c in d.components) if n not in fmus]
     if missing:
         raise UserError(f"cannot build the SSP: FMU script(s) missing for {', '.join(missing)}")
     src = out / "ssp"
     write_ssp_sources(fmu_dir, src)
     archives = {}
-    for system in SYSTEM_COMPONENTS:
+    for system in SYSTEMS:
         archives[system] = pack_ssp(system, fmu_dir, out / f"{system}.ssp", src)
         if not quiet:
             print(f"{system}: {archives[system]}")
@@ -91,15 +92,10 @@ def _progress_bar(enabled: bool):
     return progress
 
 
-RECORDED = [
-    "towball.articulation_angle", "towball.articulation_rate",
-    "car.yaw", "car.yaw_rate", "car.speed", "car.x", "car.y", "car.roll", "car.pitch",
-    "car.lateral_acceleration", "car.side_slip",
-    "caravan.yaw", "caravan.yaw_rate", "caravan.speed", "caravan.x", "caravan.y", "caravan.roll",
-    "caravan.pitch", "caravan.lateral_acceleration", "caravan.tyre_load_1", "caravan.tyre_load_2",
-    "towball.car_fx", "towball.car_fy", "towball.car_fz",
-    "driver.steering_wheel_angle", "driver.drive_torque",
-]
+def _default_records(units) -> list[str]:
+    """The signals a run records by default: the system description's, where the units have them."""
+    from .system_description import describing
+    return [n for n in describing(units).recorded if n.split(".")[0] in units and n.split(".", 1)[1] in units[n.split(".")[0]].variables]
 
 
 def run(args: argparse.Namespace) -> int:
@@ -164,8 +160,7 @@ def run(args: argparse.Namespace) -> int:
     except (ValueError, MasterError) as exc:
         system.close()
         raise UserError(str(exc)) from None
-    recorded = [n for n in RECORDED if n.split(".")[0] in system.units
-                and n.split(".", 1)[1] in system.units[n.split(".")[0]].variables]
+    recorded = _default_records(system.units)
     try:
         recorded += [n for n in _recorded_by_pattern(system, args.record or []) if n not in recorded]
     except UserError:
@@ -285,7 +280,8 @@ def _move_results(stage: Path, out: Path) -> None:
 def _first_error(system) -> str:
     """The first error-level message any unit logged (the cause, where one unit's failure cascades:
     a caravan's roll-over is reported before the link and car errors it causes; other units after)."""
-    preferred = [n for n in ("caravan", "towball", "car", "driver") if n in system.units]
+    from .system_description import describing
+    preferred = [n for n in describing(system.units).cause_order if n in system.units]
     for name in preferred + [n for n in system.units if n not in preferred]:
         unit = system.units.get(name)
         for m in getattr(unit, "messages", ()):
@@ -494,7 +490,7 @@ def make_parser() -> argparse.ArgumentParser:
     from analysis.study_run import METHODS
     from .algorithms import ALGORITHMS
     from .scenarios import SCENARIOS
-    from .ssp_system import SYSTEM_COMPONENTS
+    from .system_description import DEFAULT_SYSTEM, SYSTEMS
     codes = "exit codes: " + "; ".join(f"{k} {v}" for k, v in EXIT_CODES.items())
     ap = argparse.ArgumentParser(prog="caravan-cosim", description=(
         "Car-caravan lateral stability (Fratila 1994) as an FMI 2.0 co-simulation."), epilog=codes)
@@ -580,7 +576,7 @@ def make_parser() -> argparse.ArgumentParser:
     r.add_argument("--scenario", choices=SCENARIOS,
                    help="driver input: steering impulse, step with ramp, one-period sine, steer-pad circle "
                         "(DRIV2), straight running, or a CSV time table (default: impulse)")
-    r.add_argument("--system", choices=list(SYSTEM_COMPONENTS), help="system (default: CarCaravan)")
+    r.add_argument("--system", choices=list(SYSTEMS), help=f"system (default: {DEFAULT_SYSTEM})")
     r.add_argument("--speed", type=float, help="initial and set forward speed [m/s] (default 25)")
     r.add_argument("--amplitude", type=float, help="steering-wheel amplitude [deg] (default 60, the thesis' impulse)")
     r.add_argument("--start", type=float, help="start time of the steering input [s] (default 1.0)")

@@ -17,6 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
+from fmus.build import FMU_FILE_NAMES
+
 START, STOP, STEP = 0.0, 10.0, 0.005
 REL_TOL = 1e-4
 
@@ -28,32 +30,32 @@ def _pulse(t: np.ndarray, start: float, width: float, height: float) -> np.ndarr
 
 
 def _inputs(t: np.ndarray) -> dict[str, dict[str, np.ndarray]]:
-    """Per FMU file name, the input signals of its cross-check case (none: defaults only)."""
+    """Per FMU (instance name), the input signals of its cross-check case (none: defaults only)."""
     ball_x = 25.0 * t
     side = _pulse(t, 1.0, 0.5, 0.002)          # the coupling head pushed 2 mm sideways and back
     side_rate = np.gradient(side, t)
     return {
         # the thesis' impulse: 60 deg of steering wheel for 0.4 s (the car coasts: no drive torque)
-        "Car.fmu": {"steering_wheel_angle": _pulse(t, 1.0, 0.4, math.radians(60.0))},
+        "car": {"steering_wheel_angle": _pulse(t, 1.0, 0.4, math.radians(60.0))},
         # a lateral push at the coupling; the nose load stays the input's start value
-        "Caravan.fmu": {"hitch_fy": _pulse(t, 1.0, 0.5, 500.0)},
-        "Towball.fmu": {"car_hitch_x": ball_x, "car_hitch_vx": np.full_like(t, 25.0),
+        "caravan": {"hitch_fy": _pulse(t, 1.0, 0.5, 500.0)},
+        "towball": {"car_hitch_x": ball_x, "car_hitch_vx": np.full_like(t, 25.0),
                         "car_hitch_z": np.full_like(t, -0.45), "caravan_hitch_x": ball_x,
                         "caravan_hitch_y": side, "caravan_hitch_z": np.full_like(t, -0.45),
                         "caravan_hitch_vx": np.full_like(t, 25.0), "caravan_hitch_vy": side_rate,
                         "static_nose_load": np.full_like(t, 545.6)},
         # the speed falls from 25 to 24 m/s, then rises to 27: the speed controller's torque follows
         # (its default steering is none)
-        "Driver.fmu": {"speed": 25.0 - np.clip(t - 1.0, 0.0, 1.0) + 3.0 * np.clip(t - 4.0, 0.0, 1.0),
+        "driver": {"speed": 25.0 - np.clip(t - 1.0, 0.0, 1.0) + 3.0 * np.clip(t - 4.0, 0.0, 1.0),
                        "x": 25.0 * t},
     }
 
 
 OUTPUTS = {
-    "Car.fmu": ["yaw_rate", "lateral_acceleration", "roll", "speed", "hitch_y"],
-    "Caravan.fmu": ["yaw_rate", "roll", "y", "tyre_load_1", "lateral_acceleration"],
-    "Towball.fmu": ["car_fy", "caravan_fy", "deflection_y"],
-    "Driver.fmu": ["drive_torque"],    # its brake output is zero, as in the thesis (DRIV1)
+    "car": ["yaw_rate", "lateral_acceleration", "roll", "speed", "hitch_y"],
+    "caravan": ["yaw_rate", "roll", "y", "tyre_load_1", "lateral_acceleration"],
+    "towball": ["car_fy", "caravan_fy", "deflection_y"],
+    "driver": ["drive_torque"],    # its brake output is zero, as in the thesis (DRIV1)
 }
 
 
@@ -99,13 +101,14 @@ def export_crosscheck(fmu_dir: Path, out_dir: Path) -> list[Path]:
     out_dir.mkdir(parents=True, exist_ok=True)
     t_in = np.linspace(START, STOP, 2001)
     written = []
-    for file_name, inputs in _inputs(t_in).items():
+    for instance, inputs in _inputs(t_in).items():
+        file_name = FMU_FILE_NAMES[instance]
         model = Path(file_name).stem
         fmu = out_dir / file_name
         shutil.copy2(fmu_dir / file_name, fmu)
         if inputs:
             _write_csv(out_dir / f"{model}_in.csv", t_in, inputs)
-        ref = reference(fmu, inputs, t_in, OUTPUTS[file_name])
+        ref = reference(fmu, inputs, t_in, OUTPUTS[instance])
         _write_csv(out_dir / f"{model}_ref.csv", ref["time"], {k: v for k, v in ref.items() if k != "time"})
         (out_dir / f"{model}_ref.opt").write_text(
             f"StartTime, {START}\nStopTime, {STOP}\nStepSize, {STEP}\nRelTol, {REL_TOL}\n")

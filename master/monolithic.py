@@ -26,6 +26,11 @@ from vehicle_physics import driver as dv
 from vehicle_physics import towball as tb
 from vehicle_physics.parameters import record_from_mapping
 
+from .system_description import SYSTEMS, SystemDescription
+
+_CORES = ("car", "caravan", "towball", "driver")     # the components this reference has a core for
+_LINK_KINEMATICS = tuple(name for name, _, _ in tb.LINK_INPUTS[:len(tb.LinkKinematics._fields)])
+
 _EXTRA_NAMES = {"initial_speed", "initial_hitch_x", "initial_hitch_y", "initial_yaw", "max_roll_angle"}
 
 
@@ -45,6 +50,7 @@ class MonolithicSystem:
     caravan_extra: dict | None = None
     link: tb.TowballParameters | None = None
     driver_table: Any = None
+    description: Any = None          # a SystemDescription; None: the project's CarCaravan/CarAlone
 
     @classmethod
     def from_parameters(cls, applied: Mapping[str, Mapping[str, Any]]) -> "MonolithicSystem":
@@ -64,86 +70,126 @@ class MonolithicSystem:
 
 
 class Assembly:
-    """State layout [car | caravan | driver integrators] and the coupled right-hand side."""
+    """State layout [car | caravan | driver integrators] and the coupled right-hand side.
 
-    def __init__(self, m: MonolithicSystem):
+    The cores exchange signals exactly as the system description's connections say
+    (`master.system_description`): the car's and caravan's state outputs first, then the
+    feedthrough units (driver, link) in the description's step order, then each core's
+    input record from what is connected to it (an unconnected input is 0, as in the FMUs)."""
+
+    def __init__(self, m: MonolithicSystem, description: SystemDescription | None = None):
         self.m = m
+        self.description = (description or m.description
+                            or SYSTEMS["CarCaravan" if m.caravan is not None else "CarAlone"])
+        missing = [c for c in self.description.components if c not in _CORES
+                   or (c in ("caravan", "towball") and m.caravan is None)]
+        if missing:
+            raise ValueError(f"the monolithic reference has no core for component(s) {', '.join(missing)} "
+                             f"of system {self.description.name}")
+        self._sources = {c: self.description.sources(c) for c in _CORES}
+        self._plans: dict = {}
+        self._feedthrough = [c for c in self.description.step_order if c in ("driver", "towball")]
         self.nc = cr.N_STATES
         self.nv = cv.N_STATES if m.caravan is not None else 0
         e = m.car_extra
         speed = e.get("initial_speed", 25.0)
-        self.nose = 0.0
         xv0 = None
+        self.nose_output = 0.0
         if m.caravan is not None:
             ce = m.caravan_extra
             xv0 = cv.caravan_initial_state(m.caravan, ce.get("initial_speed", speed), ce.get("initial_hitch_x", 0.0),
                                            ce.get("initial_hitch_y", 0.0), ce.get("initial_yaw", 0.0))
-            self.nose = m.caravan.s.nose_load
-        xc0, torque = cr.car_initial_state(m.car.p, speed, hitch_fz=self.nose, tyres=m.car.tyres,
-                                           derived=m.car.d, yaw=e.get("initial_yaw", 0.0),
-                                           hitch_x=e.get("initial_hitch_x", 0.0),
-                                           hitch_y=e.get("initial_hitch_y", 0.0))
-        self.driver_p = dataclasses.replace(m.driver, feedforward_torque=m.driver.feedforward_torque + torque)
+            self.nose_output = m.caravan.s.nose_load
+        # the link at rest carries only the nose load it is given: what the car trims against
+        self.nose = self._routed("towball", "static_nose_load", {"caravan": {"static_nose_load": self.nose_output}})
+        at_rest = {"towball": {"car_fz": self.nose, "caravan_fz": -self.nose}}
+        hitch = [self._routed("car", f"hitch_f{c}", at_rest) for c in "xyz"]
+        xc0, self.trim_torque = cr.car_initial_state(m.car.p, speed, hitch_fx=hitch[0], hitch_fz=hitch[2],
+                                                     tyres=m.car.tyres, derived=m.car.d,
+                                                     yaw=e.get("initial_yaw", 0.0),
+                                                     hitch_x=e.get("initial_hitch_x", 0.0),
+                                                     hitch_y=e.get("initial_hitch_y", 0.0))
+        start = self._state_outputs(xc0, xv0)
+        feedforward = self._routed("driver", "feedforward_drive_torque", start)
+        self.driver_p = dataclasses.replace(m.driver, feedforward_torque=m.driver.feedforward_torque + feedforward)
         self.rest = (0.0, 0.0, 0.0)
         if m.caravan is not None:
-            self.rest = tb.relative_position(self._kinematics(xc0, xv0))
-        st = dv.driver_initial_state(self.driver_p, self._driver_inputs(xc0))
+            self.rest = tb.relative_position(self._kinematics(start))
+        st = dv.driver_initial_state(self.driver_p, self._driver_inputs(start))
         self.centre = (st.centre_x, st.centre_y)
         self.x0 = np.concatenate([xc0, xv0 if xv0 is not None else [], [st.speed_integral, st.radial_integral]])
 
-    def _kinematics(self, xc, xv):
-        ch = cr.hitch_kinematics(xc, self.m.car.d)
-        vh = cv.hitch_kinematics(xv, self.m.caravan)
-        return tb.LinkKinematics(*ch, xc[cr.YAW], xc[cr.YAW_RATE], *vh, xv[cv.YAW], xv[cv.YAW_RATE])
+    # --- routing by the description's connections
+    def _routed(self, unit: str, name: str, signals: Mapping[str, Mapping[str, float]]) -> float:
+        src = self._sources[unit].get(name)
+        if src is None:
+            return 0.0
+        return float(signals.get(src[0], {}).get(src[1], 0.0))
 
-    @staticmethod
-    def _driver_inputs(xc):
-        return dv.DriverInputs(float(xc[cr.X]), float(xc[cr.Y]), float(xc[cr.YAW]), float(xc[cr.U]),
-                               float(xc[cr.YAW_RATE]), float(xc[cr.V]))
+    def _record(self, unit: str, fields, signals) -> list[float]:
+        """The values connected to `fields` of `unit`, in that order (0 where nothing is)."""
+        plan = self._plans.get((unit, fields))
+        if plan is None:
+            plan = self._plans[(unit, fields)] = [self._sources[unit].get(n) for n in fields]
+        return [0.0 if src is None else signals[src[0]][src[1]] for src in plan]
+
+    def _state_outputs(self, xc, xv) -> dict[str, dict[str, float]]:
+        out = {"car": dict(cr.car_state_outputs(xc, self.m.car.d), trim_drive_torque=self.trim_torque)}
+        if self.nv:
+            out["caravan"] = dict(cv.caravan_state_outputs(xv, self.m.caravan), static_nose_load=self.nose_output)
+        return out
+
+    def _kinematics(self, signals) -> tb.LinkKinematics:
+        return tb.LinkKinematics(*self._record("towball", _LINK_KINEMATICS, signals))
+
+    def _driver_inputs(self, signals) -> dv.DriverInputs:
+        return dv.DriverInputs(*self._record("driver", dv.DriverInputs._fields, signals))
 
     def split(self, y):
         return y[:self.nc], y[self.nc:self.nc + self.nv], y[self.nc + self.nv:]
 
     def evaluate(self, t, y):
-        """All coupling signals at (t, y): link forces, driver outputs and inputs."""
+        """Every unit's signals at (t, y), by unit name; plus the driver's state and inputs."""
         xc, xv, xd = self.split(y)
-        link = None
-        if self.nv:
-            link = tb.link_forces(self._kinematics(xc, xv), self.m.link, self.rest, self.nose)
+        signals = self._state_outputs(xc, xv)
         dstate = dv.DriverState(float(xd[0]), float(xd[1]), *self.centre)
-        dinp = self._driver_inputs(xc)
-        dout = dv.driver_outputs(t, dinp, dstate, self.driver_p, self.m.driver_table)
-        return link, dout, dstate, dinp
+        dinp = None
+        for unit in self._feedthrough:
+            if unit == "driver":
+                dinp = self._driver_inputs(signals)
+                signals["driver"] = dv.driver_outputs(t, dinp, dstate, self.driver_p, self.m.driver_table)
+            elif self.nv:
+                f = tb.link_forces(self._kinematics(signals), self.m.link, self.rest,
+                                   self._routed("towball", "static_nose_load", signals))
+                signals["towball"] = tb.link_outputs(f)
+        return signals, dstate, dinp
+
+    def _car_inputs(self, signals, steering_wheel_angle=None) -> cr.CarInputs:
+        ci = cr.CarInputs(*self._record("car", cr.CarInputs._fields, signals))
+        return ci if steering_wheel_angle is None else ci._replace(steering_wheel_angle=steering_wheel_angle)
 
     def rhs(self, t, y, steering_wheel_angle: float | None = None):
         """dy/dt; `steering_wheel_angle` replaces the driver's steering (linearisation input)."""
         xc, xv, xd = self.split(y)
-        link, dout, dstate, dinp = self.evaluate(t, y)
-        hx = (link.car_fx, link.car_fy, link.car_fz, link.car_mz) if link else (0.0, 0.0, 0.0, 0.0)
-        steer = dout["steering_wheel_angle"] if steering_wheel_angle is None else steering_wheel_angle
-        ci = cr.CarInputs(steer, dout["drive_torque"], dout["brake_torque"], *hx)
-        parts = [cr.car_derivatives(t, xc, ci, self.m.car.p, self.m.car.d, self.m.car.tyres)]
+        signals, dstate, dinp = self.evaluate(t, y)
+        parts = [cr.car_derivatives(t, xc, self._car_inputs(signals, steering_wheel_angle),
+                                    self.m.car.p, self.m.car.d, self.m.car.tyres)]
         if self.nv:
-            vi = cv.CaravanInputs(link.caravan_fx, link.caravan_fy, link.caravan_fz, link.caravan_mz,
-                                  dout["caravan_brake_torque"])
+            vi = cv.CaravanInputs(*self._record("caravan", cv.CaravanInputs._fields, signals))
             parts.append(cv.caravan_derivatives(xv, vi, self.m.caravan))
         parts.append(np.array(dv.driver_derivatives(t, dinp, dstate, self.driver_p)))
         return np.concatenate(parts)
 
     def outputs(self, t, y) -> dict[str, float]:
         xc, xv, xd = self.split(y)
-        link, dout, _, _ = self.evaluate(t, y)
-        hx = (link.car_fx, link.car_fy, link.car_fz, link.car_mz) if link else (0.0, 0.0, 0.0, 0.0)
-        ci = cr.CarInputs(dout["steering_wheel_angle"], dout["drive_torque"], dout["brake_torque"], *hx)
-        out = {f"car.{k}": v for k, v in cr.car_outputs(xc, ci, self.m.car.p, self.m.car.d, self.m.car.tyres).items()}
-        out.update({f"driver.{k}": v for k, v in dout.items()})
+        signals, _, _ = self.evaluate(t, y)
+        out = {f"car.{k}": v for k, v in cr.car_outputs(xc, self._car_inputs(signals), self.m.car.p,
+                                                          self.m.car.d, self.m.car.tyres).items()}
+        out.update({f"driver.{k}": v for k, v in signals.get("driver", {}).items()})
         if self.nv:
-            vi = cv.CaravanInputs(link.caravan_fx, link.caravan_fy, link.caravan_fz, link.caravan_mz,
-                                  dout["caravan_brake_torque"])
+            vi = cv.CaravanInputs(*self._record("caravan", cv.CaravanInputs._fields, signals))
             out.update({f"caravan.{k}": v for k, v in cv.caravan_outputs(xv, vi, self.m.caravan).items()})
-            for name in ("car_fx", "car_fy", "car_fz", "car_mz", "caravan_fx", "caravan_fy", "caravan_fz",
-                         "caravan_mz", "articulation_angle", "articulation_rate"):
-                out[f"towball.{name}"] = getattr(link, name)
+            out.update({f"towball.{k}": v for k, v in signals.get("towball", {}).items()})
         return out
 
 

@@ -24,47 +24,13 @@ from typing import Any, Mapping
 from xml.sax.saxutils import quoteattr
 
 from .system import Connection, PowerBond, System
+from .system_description import SYSTEMS, SystemDescription
 
 ROOT = Path(__file__).resolve().parent.parent
 SSP_SOURCE_DIR = ROOT / "ssp"
 
-FMU_FILES = {"car": "Car.fmu", "caravan": "Caravan.fmu", "towball": "Towball.fmu", "driver": "Driver.fmu"}
-
-_HITCH = ("hitch_x", "hitch_y", "hitch_z", "hitch_vx", "hitch_vy", "hitch_vz", "yaw", "yaw_rate")
-_LINK_OUT = ("fx", "fy", "fz", "mz")
-
-CONNECTIONS: dict[str, list[tuple[str, str, str, str]]] = {
-    "CarAlone": [
-        ("car", "x", "driver", "x"), ("car", "y", "driver", "y"), ("car", "speed", "driver", "speed"),
-        ("car", "yaw", "driver", "yaw"), ("car", "yaw_rate", "driver", "yaw_rate"),
-        ("car", "lateral_velocity", "driver", "lateral_velocity"),
-        ("car", "trim_drive_torque", "driver", "feedforward_drive_torque"),
-        ("driver", "steering_wheel_angle", "car", "steering_wheel_angle"),
-        ("driver", "drive_torque", "car", "drive_torque"),
-        ("driver", "brake_torque", "car", "brake_torque"),
-    ],
-}
-CONNECTIONS["CarCaravan"] = (
-    CONNECTIONS["CarAlone"]
-    + [("car", v, "towball", f"car_{v}") for v in _HITCH]
-    + [("caravan", v, "towball", f"caravan_{v}") for v in _HITCH]
-    + [("caravan", "static_nose_load", "towball", "static_nose_load")]
-    + [("towball", f"car_{v}", "car", f"hitch_{v}") for v in _LINK_OUT]
-    + [("towball", f"caravan_{v}", "caravan", f"hitch_{v}") for v in _LINK_OUT]
-    + [("driver", "caravan_brake_torque", "caravan", "brake_torque")]
-)
-SYSTEM_COMPONENTS = {"CarAlone": ["car", "driver"], "CarCaravan": ["car", "caravan", "towball", "driver"]}
-# Outputs that are states go first; the feedthrough link last (Gauss-Seidel order).
-STEP_ORDER = ["car", "caravan", "driver", "towball"]
-# Energy ports for ECCO: the link's force into each vehicle against that vehicle's hitch velocity.
-POWER_BONDS = {
-    "CarAlone": [],
-    "CarCaravan": [PowerBond(unit_a=side, force_a=tuple(f"hitch_f{c}" for c in "xyz"),
-                             velocity_a=tuple(f"hitch_v{c}" for c in "xyz"), unit_b="towball",
-                             force_b=tuple(f"{side}_f{c}" for c in "xyz"),
-                             velocity_b=tuple(f"{side}_hitch_v{c}" for c in "xyz"), name=f"hitch-{side}")
-                   for side in ("car", "caravan")],
-}
+# The systems' shape (components, connections, step order, power bonds) is stated in
+# master.system_description; this module writes and reads it as SSP.
 # Where SSP leaves a choice (step order, power bonds) the .ssd says it in an annotation of this type.
 MASTER_ANNOTATION = "org.caravan-cosim.master"
 _CC_NS = "https://github.com/caravan-cosim/ssp-master/1.0"
@@ -146,20 +112,22 @@ def component_parameter_values(fmu_path: Path, component: str, overrides: Mappin
     return values
 
 
-def ssd_text(system_name: str, fmu_dir: Path, parameter_set: str) -> str:
-    comps = SYSTEM_COMPONENTS[system_name]
+def ssd_text(system: str | SystemDescription, fmu_dir: Path, parameter_set: str) -> str:
+    """The .ssd of a system (a name of SYSTEMS, or a description) binding one parameter set."""
+    desc = SYSTEMS[system] if isinstance(system, str) else system
+    system_name = desc.name
     lines = ['<?xml version="1.0" encoding="UTF-8"?>',
              '<ssd:SystemStructureDescription xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon"',
              '    xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription"',
              f'    version="1.0" name="{system_name}">',
-             f'  <ssd:System name="{system_name}" description="Fratila 1994 car-caravan model (caravan-cosim)">',
+             f'  <ssd:System name="{system_name}" description="{desc.description}">',
              "    <ssd:Elements>"]
     units: dict = {}
-    for comp in comps:
-        lines.append(f'      <ssd:Component name="{comp}" source="resources/{FMU_FILES[comp]}" '
+    for comp in desc.components:
+        lines.append(f'      <ssd:Component name="{comp}" source="resources/{desc.fmu_file(comp)}" '
                      'type="application/x-fmu-sharedlibrary">')
         lines.append("        <ssd:Connectors>")
-        connectors, definitions = _fmu_connectors(fmu_dir / FMU_FILES[comp])
+        connectors, definitions = _fmu_connectors(fmu_dir / desc.fmu_file(comp))
         for name, causality, typ, unit in connectors:
             kind = causality
             tag = "Real" if typ == "Real" else typ
@@ -174,14 +142,14 @@ def ssd_text(system_name: str, fmu_dir: Path, parameter_set: str) -> str:
         lines.append("      </ssd:Component>")
     lines.append("    </ssd:Elements>")
     lines.append("    <ssd:Connections>")
-    for a, av, b, bv in CONNECTIONS[system_name]:
-        lines.append(f'      <ssd:Connection startElement="{a}" startConnector="{av}" '
-                     f'endElement="{b}" endConnector="{bv}"/>')
+    for c in desc.connections:
+        lines.append(f'      <ssd:Connection startElement="{c.source_unit}" startConnector="{c.source_variable}" '
+                     f'endElement="{c.target_unit}" endConnector="{c.target_variable}"/>')
     lines += ["    </ssd:Connections>", "    <ssd:Annotations>",
               f'      <ssc:Annotation type="{MASTER_ANNOTATION}">',
               f'        <cc:Master xmlns:cc="{_CC_NS}">',
-              f'          <cc:StepOrder>{" ".join(n for n in STEP_ORDER if n in comps)}</cc:StepOrder>']
-    for b in POWER_BONDS[system_name]:
+              f'          <cc:StepOrder>{" ".join(desc.step_order)}</cc:StepOrder>']
+    for b in desc.power_bonds:
         lines.append(f'          <cc:PowerBond name="{b.name}" elementA="{b.unit_a}" forcesA="{" ".join(b.force_a)}" '
                      f'velocitiesA="{" ".join(b.velocity_a)}" elementB="{b.unit_b}" '
                      f'forcesB="{" ".join(b.force_b)}" velocitiesB="{" ".join(b.velocity_b)}"/>')
@@ -207,7 +175,9 @@ def write_ssp_sources(fmu_dir: Path, out_dir: Path = SSP_SOURCE_DIR) -> list[Pat
     written = []
     ssv_dir = out_dir / "resources"
     ssv_dir.mkdir(parents=True, exist_ok=True)
-    for comp, fmu_name in FMU_FILES.items():
+    components = dict.fromkeys(c for d in SYSTEMS.values() for c in d.components)
+    for comp in components:
+        fmu_name = next(d.fmu_file(comp) for d in SYSTEMS.values() if comp in d.components)
         for set_name, overrides in sets.items():
             values = component_parameter_values(fmu_dir / fmu_name, comp, overrides,
                                                 f"parameter set '{set_name}'")
@@ -217,7 +187,7 @@ def write_ssp_sources(fmu_dir: Path, out_dir: Path = SSP_SOURCE_DIR) -> list[Pat
     default_set = next(iter(sets))
     if default_set != DEFAULT_SET:
         raise SspError(f"parameter_sets.toml: the first set must be '{DEFAULT_SET}' (SystemStructure.ssd binds it)")
-    for system in SYSTEM_COMPONENTS:
+    for system in SYSTEMS:
         d = out_dir / system
         d.mkdir(parents=True, exist_ok=True)
         for stale in d.glob("*.ssd"):
@@ -241,11 +211,12 @@ def pack_ssp(system: str, fmu_dir: Path, out_path: Path, source_dir: Path = SSP_
         for variant in sorted((source_dir / system).glob("*.ssd")):
             if variant.name != DEFAULT_SSD:
                 zf.write(variant, variant.name)
-        for comp in SYSTEM_COMPONENTS[system]:
-            fmu = fmu_dir / FMU_FILES[comp]
+        desc = SYSTEMS[system]
+        for comp in desc.components:
+            fmu = fmu_dir / desc.fmu_file(comp)
             if not fmu.exists():
                 raise SspError(f"missing FMU {fmu} for component '{comp}'")
-            zf.write(fmu, f"resources/{FMU_FILES[comp]}")
+            zf.write(fmu, f"resources/{desc.fmu_file(comp)}")
             for ssv in sorted((source_dir / "resources").glob(f"{comp}_*.ssv")):
                 zf.write(ssv, f"resources/{ssv.name}")
         # The tyre property files, for reference and for other tools: each FMU carries its own copy

@@ -23,7 +23,7 @@ def test_fmpy_reproduces_each_reference_within_the_crosscheck_band(crosscheck_di
     inputs = read_csv(crosscheck_dir / f"{model}_in.csv")
     result = simulate_fmu(str(crosscheck_dir / f"{model}.fmu"), start_time=opts["StartTime"],
                           stop_time=opts["StopTime"], step_size=opts["StepSize"],
-                          output_interval=opts["StepSize"], input=inputs, output=OUTPUTS[f"{model}.fmu"])
+                          output_interval=opts["StepSize"], input=inputs, output=OUTPUTS[model.lower()])
     assert validate_result(result, reference, opts["StopTime"]) == 0
     # the case is not trivial: every reference signal moves
     moving = [n for n in reference.dtype.names[1:] if np.ptp(reference[n]) > 1e-6]

@@ -5,7 +5,8 @@ import pytest
 from master.algorithms import AlgorithmSettings, run_cosimulation
 from master.monolithic import MonolithicSystem, run_monolithic
 from master.scenarios import Scenario, scenario_parameters
-from master.ssp_system import SYSTEM_COMPONENTS, algorithm_settings, load_ssp, write_ssp_sources, SSP_SOURCE_DIR
+from master.system_description import SYSTEMS
+from master.ssp_system import algorithm_settings, load_ssp, write_ssp_sources, SSP_SOURCE_DIR
 
 
 def _load(build_dir, scenario, parameter_set="baseline", **extra):
@@ -17,7 +18,7 @@ def _load(build_dir, scenario, parameter_set="baseline", **extra):
 def test_committed_ssp_sources_match_the_fmus(build_dir, tmp_path):
     """ssp/ (the .ssd files and .ssv parameter sets) is what the build writes from the FMUs."""
     write_ssp_sources(build_dir / "fmus", tmp_path)
-    for system in SYSTEM_COMPONENTS:
+    for system in SYSTEMS:
         rel = f"{system}/SystemStructure.ssd"
         assert (tmp_path / rel).read_text() == (SSP_SOURCE_DIR / rel).read_text(), rel
     generated = sorted(f.name for f in (tmp_path / "resources").glob("*.ssv"))

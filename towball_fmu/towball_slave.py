@@ -13,7 +13,6 @@ import math
 from fmus.slave_base import FeedthroughSlave, ModelError
 from vehicle_physics import towball as tb
 
-_KINEMATIC_INPUTS = tb.LinkKinematics._fields
 
 
 class TowballSlave(FeedthroughSlave):
@@ -21,15 +20,7 @@ class TowballSlave(FeedthroughSlave):
 
     parameter_record = tb.TowballParameters
     parameter_file = "towball_link02.toml"
-    inputs = tuple(
-        [(f"{side}_hitch_{c}", "m", f"{side} ball-centre inertial {c.upper()}") for side in ("car",)
-         for c in ("x", "y", "z")]
-        + [(f"car_hitch_v{c}", "m/s", f"car ball-centre inertial velocity {c.upper()}") for c in ("x", "y", "z")]
-        + [("car_yaw", "rad", "car yaw"), ("car_yaw_rate", "rad/s", "car yaw rate")]
-        + [(f"caravan_hitch_{c}", "m", f"caravan coupling-head inertial {c.upper()}") for c in ("x", "y", "z")]
-        + [(f"caravan_hitch_v{c}", "m/s", f"caravan coupling-head velocity {c.upper()}") for c in ("x", "y", "z")]
-        + [("caravan_yaw", "rad", "caravan yaw"), ("caravan_yaw_rate", "rad/s", "caravan yaw rate"),
-           ("static_nose_load", "N", "static vertical load the link carries at rest (from the caravan)")])
+    inputs = tb.LINK_INPUTS
     outputs = tb.LINK_OUTPUTS
 
     def __init__(self, **kwargs):
@@ -46,12 +37,7 @@ class TowballSlave(FeedthroughSlave):
         if not self._rest_frozen:
             self._rest = list(tb.relative_position(kin))
         f = tb.link_forces(kin, self._model, tuple(self._rest), inputs[16])
-        self._values = {
-            "car_fx": f.car_fx, "car_fy": f.car_fy, "car_fz": f.car_fz, "car_mz": f.car_mz,
-            "caravan_fx": f.caravan_fx, "caravan_fy": f.caravan_fy, "caravan_fz": f.caravan_fz,
-            "caravan_mz": f.caravan_mz, "articulation_angle": f.articulation_angle,
-            "articulation_rate": f.articulation_rate,
-            "deflection_x": f.dx, "deflection_y": f.dy, "deflection_z": f.dz}
+        self._values = tb.link_outputs(f)
 
     def build_model(self, params):
         tb.validate_towball(params)

@@ -608,6 +608,19 @@ _WHEEL_OUTPUTS = (("wheel_load", "N", "vertical tyre load"), ("slip_angle", "rad
                   ("tyre_fy", "N", "tyre lateral force"), ("tyre_mz", "N.m", "tyre aligning moment"))
 _WHEELS = {1: "front right", 2: "front left", 3: "rear right", 4: "rear left"}
 
+# The unit's inputs (name, unit, description), in the order of its input record.
+CAR_INPUTS = (
+    ("steering_wheel_angle", "rad", "steering-wheel angle, positive steers right"),
+    ("drive_torque", "N.m", "total drive torque to the driven (rear) axle"),
+    ("brake_torque", "N.m", "total brake torque, split front/rear by the brake split"),
+    ("hitch_fx", "N", "link force on the car at the ball, car x"),
+    ("hitch_fy", "N", "link force on the car at the ball, car y"),
+    ("hitch_fz", "N", "link force on the car at the ball, car z (down; a nose load is positive)"),
+    ("hitch_mz", "N.m", "link yaw moment on the car"),
+    ("wind_speed", "m/s", "wind speed"),
+    ("wind_direction", "rad", "inertial direction the wind blows towards"),
+)
+
 # The unit's outputs (name, unit, description): what the FMU publishes, computed below.
 CAR_OUTPUTS = (
     ("hitch_x", "m", "inertial X of the tow-ball centre"),
@@ -636,19 +649,17 @@ CAR_OUTPUTS = (
 
 def car_state_outputs(x: np.ndarray, d: CarDerived) -> dict[str, float]:
     """The signals that follow from the state alone: the link's and the driver's inputs, the motion."""
+    x = x.tolist()   # Python floats: cheaper arithmetic than numpy scalars, and plain output values
     hx, hy, hz, hvx, hvy, hvz = hitch_kinematics(x, d)
-    u, v, r = float(x[U]), float(x[V]), float(x[YAW_RATE])
-    out = {
+    u, v, r = x[U], x[V], x[YAW_RATE]
+    return {
         "hitch_x": hx, "hitch_y": hy, "hitch_z": hz, "hitch_vx": hvx, "hitch_vy": hvy, "hitch_vz": hvz,
-        "yaw": float(x[YAW]), "yaw_rate": r, "x": float(x[X]), "y": float(x[Y]), "speed": u,
+        "yaw": x[YAW], "yaw_rate": r, "x": x[X], "y": x[Y], "speed": u,
         "lateral_velocity": v, "side_slip": math.atan2(v, max(abs(u), 1e-9)),
-        "roll": float(x[ROLL]), "roll_rate": float(x[ROLL_RATE]),
-        "pitch": float(x[PITCH]), "pitch_rate": float(x[PITCH_RATE]),
-        "bounce": float(x[Z]) - d.z_sprung,
+        "roll": x[ROLL], "roll_rate": x[ROLL_RATE], "pitch": x[PITCH], "pitch_rate": x[PITCH_RATE],
+        "bounce": x[Z] - d.z_sprung, "wheel_speed_1": x[OMEGA1], "wheel_speed_2": x[OMEGA1 + 1],
+        "wheel_speed_3": x[OMEGA1 + 2], "wheel_speed_4": x[OMEGA1 + 3],
     }
-    for i in range(4):
-        out[f"wheel_speed_{i + 1}"] = float(x[OMEGA1 + i])
-    return out
 
 
 def car_outputs(x: np.ndarray, inputs: Sequence[float], p: CarParameters, d: CarDerived,

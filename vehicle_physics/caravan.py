@@ -343,6 +343,15 @@ def _free_rolling_slip(tyre: Any, fz: float) -> float:
     return 0.5 * (lo + hi)
 
 
+# The unit's inputs (name, unit, description), in the order of its input record.
+CARAVAN_INPUTS = (
+    ("hitch_fx", "N", "link force on the caravan at the coupling, caravan x"),
+    ("hitch_fy", "N", "link force on the caravan at the coupling, caravan y"),
+    ("hitch_fz", "N", "link force on the caravan at the coupling, caravan z (down)"),
+    ("hitch_mz", "N.m", "link yaw moment on the caravan"),
+    ("brake_torque", "N.m", "total caravan brake torque, split evenly"),
+)
+
 # The unit's outputs (name, unit, description): what the FMU publishes, computed below.
 CARAVAN_OUTPUTS = (
     ("hitch_x", "m", "inertial X of the coupling head"),
@@ -381,6 +390,7 @@ CARAVAN_OUTPUTS = (
 
 def caravan_state_outputs(x: np.ndarray, m: CaravanModel) -> dict[str, float]:
     """The signals that follow from the state alone: the link's inputs and the motion."""
+    x = x.tolist()   # Python floats: cheaper arithmetic than numpy scalars, and plain output values
     hx, hy, hz, hvx, hvy, hvz = hitch_kinematics(x, m)
     return {
         "hitch_x": hx, "hitch_y": hy, "hitch_z": hz,

@@ -299,6 +299,18 @@ def driver_initial_state(p: DriverParameters, inputs: DriverInputs) -> DriverSta
     return state
 
 
+# The unit's inputs (name, unit, description), in the order of its input record (the FMU declares them).
+# The last one is not part of the record: the feed-forward torque adds to the parameter.
+DRIVER_INPUTS = (
+    ("x", "m", "car CoG inertial X"),
+    ("y", "m", "car CoG inertial Y"),
+    ("yaw", "rad", "car yaw"),
+    ("speed", "m/s", "car forward speed"),
+    ("yaw_rate", "rad/s", "car yaw rate"),
+    ("lateral_velocity", "m/s", "car lateral velocity (optional)"),
+    ("feedforward_drive_torque", "N.m", "feed-forward drive torque (the car's trim torque), added to the parameter"),
+)
+
 # The unit's outputs (name, unit, description): what the FMU publishes, computed below.
 DRIVER_OUTPUTS = (
     ("steering_wheel_angle", "rad", "steering-wheel angle, positive steers right"),

@@ -82,6 +82,17 @@ def relative_position(k: LinkKinematics) -> tuple[float, float, float]:
     return (c * ex + s * ey, -s * ex + c * ey, k.car_z - k.caravan_z)
 
 
+# The unit's inputs (name, unit, description): LinkKinematics in its order, then the nose load.
+LINK_INPUTS = tuple(
+    [(f"{side}_hitch_{c}", "m", f"{side} ball-centre inertial {c.upper()}") for side in ("car",)
+     for c in ("x", "y", "z")]
+    + [(f"car_hitch_v{c}", "m/s", f"car ball-centre inertial velocity {c.upper()}") for c in ("x", "y", "z")]
+    + [("car_yaw", "rad", "car yaw"), ("car_yaw_rate", "rad/s", "car yaw rate")]
+    + [(f"caravan_hitch_{c}", "m", f"caravan coupling-head inertial {c.upper()}") for c in ("x", "y", "z")]
+    + [(f"caravan_hitch_v{c}", "m/s", f"caravan coupling-head velocity {c.upper()}") for c in ("x", "y", "z")]
+    + [("caravan_yaw", "rad", "caravan yaw"), ("caravan_yaw_rate", "rad/s", "caravan yaw rate"),
+       ("static_nose_load", "N", "static vertical load the link carries at rest (from the caravan)")])
+
 # The unit's outputs (name, unit, description): what the FMU publishes, computed below.
 LINK_OUTPUTS = (
     ("car_fx", "N", "force on the car at the ball, car x"),
@@ -121,6 +132,15 @@ def link_forces(k: LinkKinematics, p: TowballParameters, rest_offset: tuple[floa
     car_fx = -(cg * fcx + sg * fcy)
     car_fy = -(-sg * fcx + cg * fcy)
     return LinkForces(car_fx, car_fy, -fcz, -m_st, fcx, fcy, fcz, m_st, gamma, gamma_rate, dx, dy, dz)
+
+
+def link_outputs(f: LinkForces) -> dict[str, float]:
+    """The unit's outputs (LINK_OUTPUTS) from its forces."""
+    return {"car_fx": f.car_fx, "car_fy": f.car_fy, "car_fz": f.car_fz, "car_mz": f.car_mz,
+            "caravan_fx": f.caravan_fx, "caravan_fy": f.caravan_fy, "caravan_fz": f.caravan_fz,
+            "caravan_mz": f.caravan_mz, "articulation_angle": f.articulation_angle,
+            "articulation_rate": f.articulation_rate,
+            "deflection_x": f.dx, "deflection_y": f.dy, "deflection_z": f.dz}
 
 
 def validate_towball(p: TowballParameters) -> None:
