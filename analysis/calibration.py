@@ -43,8 +43,7 @@ from analysis.studies import load_studies
 from vehicle_physics import car as cr
 from vehicle_physics import caravan as cv
 from vehicle_physics.parameters import data_file
-from vehicle_physics.tyre import MagicFormulaTyre, read_tir
-from vehicle_physics.tyre.mirror import MirroredTyre
+from vehicle_physics.tyre import MagicFormulaTyre, mounted_pair, read_tir
 
 CAR_TYRE = "tyres/car_185-65R14_standin.tir"
 CAR_REAR_TYRE = "tyres/car_185-65R14_rear_standin.tir"
@@ -90,7 +89,7 @@ def system_at(speed: float, values: dict, overrides: dict | None = None):
     m = combination(speed, overrides)
     front = _tyre(CAR_TYRE, values["car_front_LKY"])
     rear = _tyre(CAR_TYRE, values["car_rear_LKY"])
-    m.car = cr.CarModel(m.car.p, tyres=(MirroredTyre(front), front, MirroredTyre(rear), rear))
+    m.car = cr.CarModel(m.car.p, tyres=(*mounted_pair(front), *mounted_pair(rear)))
     m.caravan = cv.CaravanModel(m.caravan.p, tyre=_tyre(CARAVAN_TYRE, values["caravan_LKY"],
                                                         values["caravan_LTR"]))
     return m

@@ -120,15 +120,14 @@ def _with_camber_thrust(m, car_pky6: float | None, caravan_pky6: float | None):
     """`m` with the stand-in tyres given a camber stiffness K_y,gamma = PKY6 * F_z (MF 6.1, ISO
     sign: PKY6 < 0 pushes a wheel leaning right to the right), which the public data lack."""
     from vehicle_physics.parameters import data_file
-    from vehicle_physics.tyre import MagicFormulaTyre, read_tir
-    from vehicle_physics.tyre.mirror import MirroredTyre
-
+    from vehicle_physics.tyre import MagicFormulaTyre, mounted_pair, read_tir
+    
     def tyre(name, pky6):
         return MagicFormulaTyre(read_tir(data_file(name)).with_values(PKY6=pky6))
     if car_pky6 is not None:
         front = tyre(m.car.p.tyre_file, car_pky6)
         rear = tyre(m.car.p.rear_tyre_file, car_pky6) if m.car.p.rear_tyre_file else front
-        m.car = cr.CarModel(m.car.p, tyres=(MirroredTyre(front), front, MirroredTyre(rear), rear))
+        m.car = cr.CarModel(m.car.p, tyres=(*mounted_pair(front), *mounted_pair(rear)))
     if caravan_pky6 is not None:
         m.caravan = cv.CaravanModel(m.caravan.p, tyre=tyre(m.caravan.p.tyre_file, caravan_pky6))
     return m

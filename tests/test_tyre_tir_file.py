@@ -138,3 +138,56 @@ def test_with_values_copies_and_refuses_an_unknown_coefficient():
     assert MagicFormulaTyre(changed).forces(3700.0, 0.0, 0.0, 0.02)[1] != 0.0
     with pytest.raises(TirFormatError, match="NOSUCHKEY"):
         tir.with_values(NOSUCHKEY=1.0)
+
+
+def _edited(tmp_path, name, key, value):
+    lines = CARAVAN.read_text().splitlines()
+    n = next(i for i, l in enumerate(lines) if l.split("=")[0].strip() == key)
+    lines[n] = f"{key} = {value}"
+    return write(tmp_path, "\n".join(lines), name), n + 1
+
+
+def test_non_si_units_are_refused_naming_the_key_and_line(tmp_path):
+    path, line = _edited(tmp_path, "mm.tir", "LENGTH", "'mm'")
+    with pytest.raises(TirFormatError, match=rf"mm.tir line {line}: \[UNITS\] LENGTH = 'mm'"):
+        MagicFormulaTyre.from_tir(path)
+    path, _ = _edited(tmp_path, "deg.tir", "ANGLE", "'degrees'")
+    with pytest.raises(TirFormatError, match="ANGLE"):
+        MagicFormulaTyre.from_tir(path)
+
+
+def test_tyreside_puts_the_file_tyre_on_its_own_side(tmp_path):
+    """A file measured on a right wheel is used there, its mirror image on the left: with a ply-steer
+    offset (PHY1) the free-rolling side force of each wheel then keeps the file's sign on its side."""
+    from vehicle_physics.tyre import mounted_pair
+    left_file = MagicFormulaTyre(read_tir(CARAVAN).with_values(PHY1=0.004))
+    right_path, _ = _edited(tmp_path, "right.tir", "TYRESIDE", "'RIGHT'")
+    right_file = MagicFormulaTyre(read_tir(right_path).with_values(PHY1=0.004))
+    fy_file = left_file.forces(3700.0, 0.0, 0.0, 0.0)[1]
+    assert abs(fy_file) > 1.0
+    r, l = mounted_pair(left_file)
+    assert l is left_file and r.forces(3700.0, 0.0, 0.0, 0.0)[1] == pytest.approx(-fy_file)
+    r, l = mounted_pair(right_file)
+    assert r is right_file and l.forces(3700.0, 0.0, 0.0, 0.0)[1] == pytest.approx(-fy_file)
+    bad, line = _edited(tmp_path, "up.tir", "TYRESIDE", "'UP'")
+    with pytest.raises(TirFormatError, match=f"up.tir line {line}: TYRESIDE"):
+        MagicFormulaTyre.from_tir(bad)
+
+
+def test_make_tyre_applies_the_scales_to_either_file_kind(tmp_path):
+    from vehicle_physics.tyre import TyreScales, make_tyre, write_table_csv
+    base = make_tyre(str(CARAVAN))
+    soft = make_tyre(str(CARAVAN), TyreScales(cornering_stiffness=0.8))
+    assert soft.cornering_stiffness(3700.0) == pytest.approx(0.8 * base.cornering_stiffness(3700.0))
+    # the aligning moment is the pneumatic trail's part (scaled) plus the residual moment (not)
+    mz = {k: make_tyre(str(CARAVAN), TyreScales(aligning_moment=k)).forces(3700.0, 0.0, 0.02, 0.0)[2]
+          for k in (0.0, 0.5, 1.0)}
+    assert mz[1.0] - mz[0.0] > 10.0
+    assert mz[0.5] - mz[0.0] == pytest.approx(0.5 * (mz[1.0] - mz[0.0]), rel=1e-9)
+    csv = tmp_path / "t.csv"
+    write_table_csv(base, csv, [2000.0, 4000.0], [-4.0, 0.0, 4.0], [0.0])
+    table = make_tyre(str(csv), TyreScales(cornering_stiffness=0.5))
+    assert table.forces(3000.0, 0.0, 0.02, 0.0)[1] == pytest.approx(
+        0.5 * make_tyre(str(csv)).forces(3000.0, 0.0, 0.02, 0.0)[1])
+    with pytest.raises(ValueError, match="aligning-moment scale applies to .tir"):
+        make_tyre(str(csv), TyreScales(aligning_moment=0.5))

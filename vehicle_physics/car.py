@@ -24,16 +24,14 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any, NamedTuple, Sequence
 
 import numpy as np
 
 from .equilibrium import EquilibriumError, newton_solve
-from .parameters import (defaults_from, ParameterError, data_file, quantity, text,
+from .parameters import (defaults_from, ParameterError, quantity, text,
                          validate_fields)
-from .tyre import load_tyre, relaxation_rate, vertical_tyre_force
-from .tyre.mirror import MirroredTyre
+from .tyre import Tyre, TyreScales, make_tyre, mounted_pair, relaxation_rate, vertical_tyre_force
 
 
 
@@ -385,27 +383,18 @@ def derive_car(p: CarParameters) -> CarDerived:
         consts=consts, wheels=tuple(wheels))
 
 
-def car_tyres(p: CarParameters, tyre: Any = None, data_dir: Any = None) -> tuple:
-    """The four tyres (1 FR, 2 FL, 3 RR, 4 RL): the file's tyre on the left, its mirror on the right.
+def car_tyres(p: CarParameters, tyre: Tyre | None = None, data_dir: Any = None) -> tuple[Tyre, Tyre, Tyre, Tyre]:
+    """The four tyres (1 FR, 2 FL, 3 RR, 4 RL): on each axle the file's tyre on the side it describes
+    (TYRESIDE, normally left), its mirror image on the other.
 
     `tyre` (an object with forces/cornering_stiffness) replaces the files' tyres on both axles;
     otherwise the front axle runs `tyre_file` and the rear `rear_tyre_file` (or the same)."""
     if tyre is not None:
-        right = MirroredTyre(tyre)
-        return (right, tyre, right, tyre)
-
-    def load(name):
-        path = name
-        if not Path(path).is_absolute():
-            path = str(data_file(path) if data_dir is None else Path(data_dir) / path)
-        if path.lower().endswith(".csv"):
-            return load_tyre(path, lateral_scale=p.cornering_stiffness_scale,
-                             cx_per_load=p.longitudinal_stiffness_factor)
-        return load_tyre(path, scaling={"LKY": p.cornering_stiffness_scale, "LTR": p.aligning_moment_scale})
-
-    front = load(p.tyre_file)
-    rear = load(p.rear_tyre_file) if p.rear_tyre_file else front
-    return (MirroredTyre(front), front, MirroredTyre(rear), rear)
+        return (*mounted_pair(tyre), *mounted_pair(tyre))
+    scales = TyreScales(p.cornering_stiffness_scale, p.aligning_moment_scale, p.longitudinal_stiffness_factor)
+    front = make_tyre(p.tyre_file, scales, data_dir)
+    rear = make_tyre(p.rear_tyre_file, scales, data_dir) if p.rear_tyre_file else front
+    return (*mounted_pair(front), *mounted_pair(rear))
 
 
 class CarModel:

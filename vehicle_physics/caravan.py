@@ -10,15 +10,13 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any, NamedTuple
 
 import numpy as np
 
-from .parameters import (defaults_from, ParameterError, data_file, quantity, text,
+from .parameters import (defaults_from, ParameterError, quantity, text,
                          validate_fields)
-from .tyre import load_tyre, relaxation_rate, vertical_tyre_force
-from .tyre.mirror import MirroredTyre
+from .tyre import Tyre, TyreScales, make_tyre, mounted_pair, relaxation_rate, vertical_tyre_force
 
 
 @dataclass(frozen=True)
@@ -146,20 +144,14 @@ def validate_caravan(p: CaravanParameters) -> None:
 class CaravanModel:
     """Parameters, statics and tyre bundled once; the derivative function reads it."""
 
-    def __init__(self, p: CaravanParameters, tyre: Any = None, data_dir: Any = None):
+    def __init__(self, p: CaravanParameters, tyre: Tyre | None = None, data_dir: Any = None):
         validate_caravan(p)
         self.p = p
         self.s = caravan_statics(p)
         if tyre is None:
-            path = p.tyre_file
-            if not path.startswith("/"):
-                path = str(data_file(path) if data_dir is None else Path(data_dir) / path)
-            if path.lower().endswith(".csv"):
-                tyre = load_tyre(path, lateral_scale=p.cornering_stiffness_scale)
-            else:
-                tyre = load_tyre(path, scaling={"LKY": p.cornering_stiffness_scale,
-                                                "LTR": p.aligning_moment_scale})
-        self.tyre = tyre                    # left wheel (2): the file's tyre
+            tyre = make_tyre(p.tyre_file, TyreScales(p.cornering_stiffness_scale, p.aligning_moment_scale),
+                             data_dir)
+        self.tyre_right, self.tyre = mounted_pair(tyre)   # wheel 1 right, 2 left
         self.thesis = p.formulation == "thesis"
         # The two places the formulations differ (docs/model.md): the roll equation's M_s h1 u r
         # and the yaw equation's M_s h1 u p, both as coefficients of u.
@@ -170,7 +162,6 @@ class CaravanModel:
         # the link does no work in roll (eq. b49), as if the head sat on the roll axis.
         self.hitch_roll_arm = (p.hitch_height - p.roll_axis_height if p.hitch_roll_model == "coupling-head"
                                else 0.0)
-        self.tyre_right = MirroredTyre(tyre)  # right wheel (1): its mirror image
 
 
 def caravan_derivatives(x: np.ndarray, inputs: CaravanInputs, m: CaravanModel,

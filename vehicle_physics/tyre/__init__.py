@@ -14,16 +14,18 @@ from .tir_file import TirData, TirFormatError, read_tir
 from .magic_formula import MagicFormulaTyre
 from .table_tyre import TableFormatError, TableTyre, write_table_csv
 from .transient import relaxation_rate, vertical_tyre_force
+from .factory import Tyre, TyreScales, make_tyre, mounted_pair, tyre_path
 
 __all__ = [
     "TirData", "TirFormatError", "read_tir", "MagicFormulaTyre",
     "TableTyre", "TableFormatError", "write_table_csv",
     "relaxation_rate", "vertical_tyre_force", "load_tyre",
+    "Tyre", "TyreScales", "make_tyre", "mounted_pair", "tyre_path",
 ]
 
 
 def load_tyre(path, scaling: dict | None = None, **kwargs):
-    """Tyre model chosen by file extension.
+    """Tyre model chosen by file extension, with the model's own options (vehicles use make_tyre).
 
     ``.tir`` -> MagicFormulaTyre (``scaling``: MF factors such as
     {"LKY": 0.8}); ``.csv`` -> TableTyre (``kwargs``: cx_per_load, mu_x,

@@ -59,6 +59,28 @@ def _sgn(x: float) -> float:
     return 1.0 if x >= 0.0 else -1.0
 
 
+# [UNITS] values this implementation reads as they are: the coefficients are evaluated in SI.
+_SI_UNITS = {"LENGTH": ("meter", "metre", "m"), "FORCE": ("newton", "n"), "ANGLE": ("radian", "radians", "rad"),
+             "MASS": ("kg", "kilogram"), "TIME": ("second", "s", "sec")}
+
+
+def _check_si_units(tir: TirData) -> None:
+    """Refuse a file whose [UNITS] are not SI (its lengths or angles would be misread)."""
+    for key, accepted in _SI_UNITS.items():
+        value = tir.string(key)
+        if value is not None and value.strip().lower() not in accepted:
+            raise TirFormatError(f"{tir._where(key)}: [UNITS] {key} = {value!r} is not supported: "
+                                 f"convert the file to SI ({accepted[0]})")
+
+
+def _tyre_side(tir: TirData) -> str:
+    """The side the file's tyre is mounted on (TYRESIDE): 'left' (also SYMMETRIC or absent) or 'right'."""
+    side = (tir.string("TYRESIDE") or "LEFT").strip().upper()
+    if side not in ("LEFT", "RIGHT", "SYMMETRIC"):
+        raise TirFormatError(f"{tir._where('TYRESIDE')}: TYRESIDE = {side!r}: expected LEFT, RIGHT or SYMMETRIC")
+    return "right" if side == "RIGHT" else "left"
+
+
 class MagicFormulaTyre:
     """MF 6.1 tyre from a TirData; see module docstring for conventions."""
 
@@ -67,6 +89,8 @@ class MagicFormulaTyre:
             raise TypeError("MagicFormulaTyre needs a TirData; use from_tir(path)")
         self.tir = tir
         tir.require(*REQUIRED_KEYS)
+        _check_si_units(tir)
+        self.side = _tyre_side(tir)
         fittyp = tir.get("FITTYP")
         if isinstance(fittyp, float) and int(fittyp) not in (61, 62):
             warnings.warn(

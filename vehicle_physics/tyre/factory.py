@@ -1,0 +1,65 @@
+"""The one way a vehicle gets its tyres: `make_tyre(file, scales)` and `mounted_pair(tyre)`.
+
+A vehicle's parameters name a property file and generic scales (cornering
+stiffness, aligning moment); this module turns them into a tyre behind the
+`Tyre` protocol, whatever the file's model: a Magic Formula `.tir` (the
+scales become its LKY and LTR factors) or a measured `.csv` table.
+"""
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Protocol, runtime_checkable
+
+from .mirror import MirroredTyre
+
+
+@runtime_checkable
+class Tyre(Protocol):
+    """What the vehicles ask of a tyre (SAE wheel axes, see the package docstring)."""
+
+    def forces(self, fz: float, kappa: float, alpha: float, gamma: float) -> tuple[float, float, float]: ...
+
+    def cornering_stiffness(self, fz: float, gamma: float = 0.0) -> float: ...
+
+
+@dataclass(frozen=True)
+class TyreScales:
+    """Changes to a tyre as measured: 1 leaves it as the file says."""
+
+    cornering_stiffness: float = 1.0          # MF LKY; a table's F_y and M_z
+    aligning_moment: float = 1.0              # MF LTR (pneumatic trail); .tir only
+    longitudinal_stiffness_per_load: float | None = None   # a table's C_x / F_z (None: the table default)
+
+
+def tyre_path(file: str, data_dir=None) -> str:
+    """An absolute file as it is; a relative one inside `data_dir` (default: the package data)."""
+    if os.path.isabs(file):
+        return file
+    if data_dir is None:
+        from ..parameters import data_file
+        return str(data_file(file))
+    return str(Path(data_dir) / file)
+
+
+def make_tyre(file: str, scales: TyreScales = TyreScales(), data_dir=None) -> Tyre:
+    """The tyre of a property file (.tir or .csv) with `scales` applied."""
+    from . import load_tyre
+    path = tyre_path(file, data_dir)
+    if path.lower().endswith(".csv"):
+        if scales.aligning_moment != 1.0:
+            raise ValueError(f"{path}: an aligning-moment scale applies to .tir tyres only "
+                             f"(a table's moment scales with its cornering stiffness)")
+        extra = ({} if scales.longitudinal_stiffness_per_load is None
+                 else {"cx_per_load": scales.longitudinal_stiffness_per_load})
+        return load_tyre(path, lateral_scale=scales.cornering_stiffness, **extra)
+    return load_tyre(path, scaling={"LKY": scales.cornering_stiffness, "LTR": scales.aligning_moment})
+
+
+def mounted_pair(tyre: Tyre) -> tuple[Tyre, Tyre]:
+    """(right, left): the file's tyre on the side it describes (TYRESIDE; left unless it says right),
+    its mirror image on the other."""
+    if getattr(tyre, "side", "left") == "right":
+        return tyre, MirroredTyre(tyre)
+    return MirroredTyre(tyre), tyre
