@@ -600,16 +600,10 @@ def algorithm_settings(system: System, name: str = "adaptive", step: float = 1e-
     The adaptive master measures the coupling defect the receivers actually make:
     against the linear extrapolation when every receiving unit extrapolates its
     inputs, against the held value otherwise."""
-    from .algorithms import AlgorithmSettings
-    tol = DEFAULT_TOLERANCE if tolerance is None else tolerance
+    from .algorithms.registry import strategy_class
+    strategy = strategy_class(name)
     nominal = error_nominals(system)
-    if name == "adaptive":
-        receivers = {k.split(".", 1)[0] for k in nominal}
-        estimator = ("extrapolated" if receivers and all(extrapolates_inputs(system, r, applied) for r in receivers)
-                     else "zoh")
-        return AlgorithmSettings(name=name, step=step, rtol=tol, atol=tol, h_max=h_max,
-                                 error_signals=tuple(nominal), nominal=nominal, error_estimator=estimator)
-    if name == "ecco":
-        # power residual in W: an absolute floor of tol x 1 kW keeps steps sane where the power crosses zero
-        return AlgorithmSettings(name=name, step=step, rtol=tol, atol=tol * 1000.0, h_max=h_max)
-    return AlgorithmSettings(name=name, step=step)
+    receivers = {k.split(".", 1)[0] for k in nominal}
+    extrapolating = bool(receivers) and all(extrapolates_inputs(system, r, applied) for r in receivers)
+    return strategy.settings_for(step, DEFAULT_TOLERANCE if tolerance is None else tolerance, h_max,
+                                 nominal, extrapolating)

@@ -320,3 +320,40 @@ def test_feedthrough_flag_only_saves_calls(osc_fmus):
                 res[ft] = run_cosimulation(system, AlgorithmSettings(name, step=1e-3), 0.0, 0.5, 0.01,
                                            osc.RECORDED)
         assert res[False].values.tobytes() == res[True].values.tobytes()
+
+
+# ---------------------------------------------------------------------------
+# the registry: an algorithm is one Strategy class and one registration
+# ---------------------------------------------------------------------------
+
+def test_a_registered_strategy_runs_with_its_declared_defaults(osc_fmus):
+    """A new fixed-step Jacobi variant that steps twice per macro step: registered, it is selectable
+    by name and alias, takes its declared defaults, and halves the fixed step's coupling error."""
+    from master.algorithms.fixed import Fixed
+    from master.algorithms.registry import register, strategy_class, unregister
+
+    class TwoHalfSteps(Fixed):
+        name = "two-half-steps"
+        aliases = ("halves",)
+        default_safety = 0.5
+
+        def step(self, t, h, truncated):
+            np.copyto(self.bus.Bs, self.bus.B)
+            self.step_jacobi(t, 0.5 * h)
+            self.step_jacobi(t + 0.5 * h, 0.5 * h)
+            return 0
+
+    register(TwoHalfSteps)
+    try:
+        assert strategy_class("HALVES") is TwoHalfSteps
+        assert AlgorithmSettings("halves", step=0.01).resolved().safety == 0.5
+        e_half = state_error(run(osc_fmus, AlgorithmSettings("two-half-steps", step=0.02)))
+        e_fixed = state_error(run(osc_fmus, AlgorithmSettings("fixed", step=0.02)))
+        e_fine = state_error(run(osc_fmus, AlgorithmSettings("fixed", step=0.01)))
+        assert e_half == pytest.approx(e_fine, rel=0.05) and e_half < 0.7 * e_fixed
+        with pytest.raises(ValueError, match="taken by 'fixed'"):
+            register(type("Clash", (Fixed,), {"name": "other", "aliases": ("jacobi",)}))
+    finally:
+        unregister("two-half-steps")
+    with pytest.raises(ValueError, match="unknown algorithm 'halves'"):
+        AlgorithmSettings("halves").resolved()

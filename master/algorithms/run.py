@@ -1,0 +1,312 @@
+"""The co-simulation run: initialise the units, march the macro steps to the output grid, report."""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass, field
+from typing import Callable, Iterable
+
+import numpy as np
+
+from ..system import System
+from ..units import MasterError, UnitFailure
+from .base import REJECT, Strategy
+from .bus import SignalBus, StepFailure
+from .registry import STRATEGIES
+from .settings import AlgorithmSettings
+
+@dataclass
+class CosimResult:
+    """Results on the output grid.
+
+    ``values[i, j]`` is variable ``names[j]`` ("unit.variable") at ``time[i]``.
+    """
+
+    time: np.ndarray
+    values: np.ndarray
+    names: list[str]
+    stats: dict
+    end_reason: str
+    completed: bool
+    step_sizes: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        try:
+            return self.values[:, self.names.index(name)]
+        except ValueError:
+            raise KeyError(f"'{name}' was not recorded (recorded: {', '.join(self.names)})") from None
+
+    def column(self, name: str) -> np.ndarray:
+        return self[name]
+
+
+def output_grid(start_time: float, stop_time: float, output_interval: float) -> np.ndarray:
+    """start + k*interval for k = 0.. while <= stop (within 1e-9 intervals), plus stop."""
+    span = stop_time - start_time
+    n = int(math.floor(span / output_interval + 1e-9))
+    times = start_time + output_interval * np.arange(n + 1, dtype=float)
+    if stop_time - times[-1] > 1e-9 * output_interval:
+        times = np.append(times, stop_time)
+    else:
+        times[-1] = stop_time
+    return times
+
+
+def _check_time_args(start_time, stop_time, output_interval):
+    for name, v in (("start_time", start_time), ("stop_time", stop_time),
+                    ("output_interval", output_interval)):
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise ValueError(f"{name} must be a finite number (got {v!r})")
+    if stop_time <= start_time:
+        raise ValueError(f"stop_time (={stop_time}) must be greater than start_time (={start_time})")
+    if output_interval <= 0:
+        raise ValueError(f"output_interval must be > 0 (got {output_interval})")
+
+
+def _normalise_recorded(system: System, recorded) -> list[tuple[str, str]]:
+    if recorded is None:
+        out = []
+        for n in system.step_order:
+            for v in system.units[n].variables.values():
+                if v.causality == "output" and v.type in ("Real", "Integer", "Boolean", "Enumeration"):
+                    out.append((n, v.name))
+        return out
+    out = []
+    for item in recorded:
+        if isinstance(item, str):
+            if "." not in item:
+                raise MasterError(f"recorded variable {item!r}: expected 'unit.variable' or (unit, variable)")
+            un, var = item.split(".", 1)
+        else:
+            un, var = item
+        if un not in system.units:
+            raise MasterError(f"recorded variable '{un}.{var}': no unit named '{un}' in the system "
+                              f"(units: {', '.join(system.units)})")
+        system.units[un].variable(var)  # raises UnknownVariableError naming unit and variable
+        out.append((un, var))
+    return out
+
+
+def run_cosimulation(system: System, algorithm: AlgorithmSettings | str | None = None,
+                     start_time: float = 0.0, stop_time: float = 1.0,
+                     output_interval: float = 0.01,
+                     recorded: Iterable[tuple[str, str] | str] | None = None,
+                     progress: Callable[[float, float], object] | None = None, *,
+                     init_hook: Callable[[System], None] | None = None,
+                     tolerance: float | None = None) -> CosimResult:
+    """Initialise the units of ``system`` and run them from start to stop time.
+
+    ``recorded``: (unit, variable) pairs or "unit.variable" strings (default:
+    every numeric output).  ``progress(t, stop_time)`` is called at every
+    output time; returning ``False`` stops the run cleanly.  ``init_hook(system)``
+    runs in initialization mode, before initial values are propagated along
+    the connections (set initial inputs / start values there).
+    ``tolerance`` is passed to fmi2SetupExperiment.
+
+    The units are terminated at the end (also on errors) but not freed; call
+    ``system.close()`` for that.  Units must be fresh (instantiated, never
+    initialised).
+    """
+    if algorithm is None:
+        algorithm = AlgorithmSettings()
+    elif isinstance(algorithm, str):
+        algorithm = AlgorithmSettings(name=algorithm)
+    s = algorithm.resolved()
+    _check_time_args(start_time, stop_time, output_interval)
+    system.validate()
+    rec = _normalise_recorded(system, recorded)
+    strategy = STRATEGIES[s.name]
+    _check_capabilities(system, strategy)
+    bonds = system.power_bonds if strategy.needs_power_bonds else []
+
+    wall0 = time.perf_counter()
+    bus = SignalBus(system, rec, bonds)
+    t0 = float(start_time)
+    t_stop = float(stop_time)
+    grid = output_grid(t0, t_stop, float(output_interval))
+    n_out = len(grid)
+    names = [f"{u}.{v}" for u, v in rec]
+    values = np.full((n_out + 1, len(rec)), np.nan)
+    times = np.full(n_out + 1, np.nan)
+    step0 = {n: (system.units[n].step_time, system.units[n].step_calls) for n in bus.order}
+
+    strat = strategy(bus, s, t0, system)
+
+    run = _Marching(t=t0)
+    end_reason = "stop time reached"
+    completed = True
+    try:
+        _initialise(system, bus, s, t0, t_stop, tolerance, init_hook)
+        _march(run, strat, bus, grid, values, times, s, float(output_interval), progress, t_stop)
+    except StepFailure as f:
+        end_reason = f.reason()
+        completed = False
+        run.n_rows += _final_row(bus, values, times, run.n_rows, run.t, from_saved=True)
+    except UnitFailure as f:
+        if run.n_rows == 0:
+            raise
+        end_reason = f"{f} (at t={run.t:.6g} s)"
+        completed = False
+        run.n_rows += _final_row(bus, values, times, run.n_rows, run.t, from_saved=True)
+    except _Stop as stop:
+        end_reason = str(stop)
+        completed = False
+        run.n_rows += _final_row(bus, values, times, run.n_rows, run.t, from_saved=False)
+    finally:
+        try:
+            strat.finish()
+        finally:
+            for n in bus.order:
+                try:
+                    system.units[n].terminate()
+                except Exception:
+                    pass
+    wall = time.perf_counter() - wall0
+
+    steps = np.array(run.hist)
+    stats = _statistics(system, bus, s, strat, steps, step0, run.t, run.n_rows, wall)
+    n_rows = run.n_rows
+    return CosimResult(time=times[:n_rows].copy(), values=values[:n_rows].copy(), names=names,
+                       stats=stats, end_reason=end_reason, completed=completed, step_sizes=steps)
+
+
+class _Stop(Exception):
+    pass
+
+
+@dataclass
+class _Marching:
+    """Where a run is: the last accepted time, the output rows written, the accepted steps."""
+    t: float
+    n_rows: int = 0
+    hist: list = field(default_factory=list)
+
+
+def _march(run: _Marching, strat: Strategy, bus: SignalBus, grid: np.ndarray, values: np.ndarray,
+           times: np.ndarray, s: AlgorithmSettings, output_interval: float,
+           progress: Callable[[float, float], object] | None, t_stop: float) -> None:
+    """The first output row, then macro steps until the last output time (rows as they land)."""
+    B, rec_idx = bus.B, bus.rec_idx
+    t0 = run.t
+    for u in bus.units_with_extras:
+        u.get_extras()
+    np.take(B, rec_idx, out=values[0])
+    times[0] = t0
+    run.n_rows = 1
+    if progress is not None and progress(t0, t_stop) is False:
+        raise _Stop(f"stopped by the progress callback at t={t0:.6g} s")
+    eps = 1e-9 * min(output_interval, s.step)
+    max_steps = s.max_steps
+    attempts = 0
+    k = 1
+    n_out = len(grid)
+    variable = strat.variable_step
+    t = t0
+    while k < n_out:
+        t_out = grid[k]
+        h_nom, t_nom = strat.proposal(t)
+        r = t_out - t
+        if t_nom >= t_out - eps:
+            # land exactly on the output time (keep the nominal step if it already does)
+            h = h_nom if abs(t_nom - t_out) <= eps else r
+            t_new = t_out
+            lands = True
+        elif variable and h_nom > 0.5 * r:
+            h = 0.5 * r            # split the rest evenly rather than leave a sliver
+            t_new = t + h
+            lands = False
+        else:
+            h = h_nom
+            t_new = t_nom
+            lands = False
+        attempts += 1
+        if max_steps is not None and attempts > max_steps:
+            raise _Stop(f"step limit (max_steps={max_steps}) reached at t={t:.6g} s")
+        if strat.step(t, h, h < h_nom) == REJECT:
+            continue
+        strat.reached(t_new, eps)
+        run.hist.append(h)
+        run.t = t = t_new
+        if lands:
+            for u in bus.units_with_extras:
+                u.get_extras()
+            np.take(B, rec_idx, out=values[run.n_rows])
+            times[run.n_rows] = t
+            run.n_rows += 1
+            k += 1
+            if progress is not None and progress(t, t_stop) is False:
+                raise _Stop(f"stopped by the progress callback at t={t:.6g} s")
+
+
+def _final_row(bus: SignalBus, values, times, n_rows: int, t: float, from_saved: bool) -> int:
+    """Add a row at the last accepted time t if the last row is earlier; return rows added."""
+    if n_rows == 0 or n_rows >= len(times) or not (t > times[n_rows - 1]):
+        return 0
+    src = bus.Bs if from_saved else bus.B
+    row = np.take(src, bus.rec_idx)
+    row[bus.rec_is_extra] = np.nan
+    values[n_rows] = row
+    times[n_rows] = t
+    return 1
+
+
+def _check_capabilities(system: System, strategy: type[Strategy]) -> None:
+    """What the algorithm needs of the system and its units (declared by its Strategy)."""
+    if strategy.needs_power_bonds and not system.power_bonds:
+        raise MasterError(f"the '{strategy.name}' algorithm needs at least one PowerBond in the system")
+    if strategy.needs_state:
+        for n in system.step_order:
+            if not system.units[n].can_get_set_state:
+                raise MasterError(f"the '{strategy.name}' algorithm needs rollback, but unit '{n}' cannot "
+                                  f"get/set its state (build pythonfmu FMUs with --handle-state)")
+    if strategy.variable_step:
+        for n in system.step_order:
+            if getattr(system.units[n], "can_handle_variable_step", True) is False:
+                raise MasterError(f"the '{strategy.name}' algorithm varies the step, but unit '{n}' has "
+                                  f"canHandleVariableCommunicationStepSize=false")
+
+
+def _initialise(system: System, bus: SignalBus, s: AlgorithmSettings, t0: float, t_stop: float,
+                tolerance: float | None, init_hook: Callable[[System], None] | None) -> None:
+    """Set up the experiment, propagate initial values in initialization mode, leave it."""
+    for n in bus.order:
+        system.units[n].setup_experiment(t0, t_stop, tolerance)
+    for n in bus.order:
+        system.units[n].enter_initialization_mode()
+    if init_hook is not None:
+        init_hook(system)
+    passes = s.init_passes or max(1, len(bus.order))
+    for _ in range(passes):
+        bus.exchange()
+    for n in bus.order:
+        system.units[n].exit_initialization_mode()
+    bus.exchange()
+
+
+def _statistics(system: System, bus: SignalBus, s: AlgorithmSettings, strat: Strategy, steps: np.ndarray,
+                step0: dict, t: float, n_rows: int, wall: float) -> dict:
+    """The run's statistics: steps taken and rejected, step sizes, errors, time in the units."""
+    n_acc = len(steps)
+    dostep_time = {n: system.units[n].step_time - step0[n][0] for n in bus.order}
+    dostep_calls = {n: system.units[n].step_calls - step0[n][1] for n in bus.order}
+    stats = {
+        "algorithm": s.name,
+        "settings": asdict(s),
+        "macro_steps": n_acc,
+        "rejected_steps": strat.rejected,
+        "forced_accepts": strat.forced,
+        "discard_retries": strat.discard_retries,
+        "h_min": float(steps.min()) if n_acc else math.nan,
+        "h_max": float(steps.max()) if n_acc else math.nan,
+        "h_last": float(steps[-1]) if n_acc else math.nan,
+        "error_max": float(strat.err_max),
+        "error_last": float(strat.err),
+        "t_end": float(t),
+        "output_rows": int(n_rows),
+        "wall_time_total": wall,
+        "wall_time_per_step": wall / n_acc if n_acc else math.nan,
+        "dostep_time": dostep_time,
+        "dostep_calls": dostep_calls,
+        "dostep_time_total": float(sum(dostep_time.values())),
+    }
+    return stats
