@@ -105,7 +105,19 @@ def _foreign_system_ssp(fmu_dir, tmp_path):
     xml.append("</ssd:Elements><ssd:Connections>")
     xml += [f'<ssd:Connection startElement="{a}" startConnector="{av}" endElement="{b}" endConnector="{bv}"/>'
             for a, av, b, bv in conns]
-    xml.append("</ssd:Connections></ssd:System></ssd:SystemStructureDescription>")
+    # the energy ports for ECCO, as its author states them (no step order: the master derives it)
+    bonds = [(f"hitch-{side}", comp, f"{prefix}_") for side, comp, prefix in (("car", "tow", "car"),
+                                                                             ("caravan", "trailer", "caravan"))]
+    xml.append("</ssd:Connections><ssd:Annotations>"
+               '<ssc:Annotation type="org.caravan-cosim.master">'
+               '<cc:Master xmlns:cc="https://github.com/caravan-cosim/ssp-master/1.0">')
+    for name, comp, prefix in bonds:
+        xml.append(f'<cc:PowerBond name="{name}" elementA="{comp}" forcesA="hitch_fx hitch_fy hitch_fz" '
+                   f'velocitiesA="hitch_vx hitch_vy hitch_vz" elementB="link" '
+                   f'forcesB="{prefix}fx {prefix}fy {prefix}fz" '
+                   f'velocitiesB="{prefix}hitch_vx {prefix}hitch_vy {prefix}hitch_vz"/>')
+    xml.append("</cc:Master></ssc:Annotation></ssd:Annotations>"
+               "</ssd:System></ssd:SystemStructureDescription>")
     ssp = tmp_path / "Foreign.ssp"
     with zipfile.ZipFile(ssp, "w") as zf:
         zf.writestr("SystemStructure.ssd", "\n".join(xml))
@@ -120,7 +132,7 @@ def foreign_ssp(fmu_dir, tmp_path_factory):
     return _foreign_system_ssp(fmu_dir, tmp_path_factory.mktemp("foreign"))
 
 
-@pytest.mark.parametrize("algorithm", ["fixed", "gauss-seidel", "adaptive"])
+@pytest.mark.parametrize("algorithm", list(SETTINGS))
 def test_our_caravan_behind_a_foreign_tow_vehicle_follows_its_lane_change(foreign_ssp, algorithm):
     # a gentle lane change, 0.2 m out and back in 4 s at 25 m/s (0.25 m/s2 at the ball)
     loaded = load_ssp(foreign_ssp, "baseline", {"trailer.initial_speed": 25.0, "tow.amplitude": 0.1,

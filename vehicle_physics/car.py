@@ -143,8 +143,8 @@ class CarParameters:
     lateral_relaxation_length: float = _q("m", "tyre lateral relaxation length (F_y, M_z)", positive=True)
     longitudinal_relaxation_length: float = _q("m", "tyre longitudinal relaxation length (F_x)", positive=True)
     longitudinal_stiffness_factor: float = _q("1", "C_x / F_z per unit slip; used by a .csv table tyre only", positive=True)
-    cornering_stiffness_scale: float = _q("1", "tyre cornering-stiffness scale (MF LKY)", positive=True)
-    aligning_moment_scale: float = _q("1", "tyre aligning-moment (pneumatic trail) scale (MF LTR)", nonnegative=True)
+    cornering_stiffness_scale: float = _q("1", "tyre cornering-stiffness scale (a .tir: LKY; a table: F_y and M_z)", positive=True)
+    aligning_moment_scale: float = _q("1", "tyre pneumatic-trail scale (a .tir: LTR; 1 for a table)", nonnegative=True)
     tyre_file: str = text("tyre property file (.tir or .csv), relative to the data folder or absolute")
     rear_tyre_file: str = text("rear-axle tyre property file; empty: the same as tyre_file")
     # numerics
