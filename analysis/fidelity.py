@@ -152,6 +152,16 @@ def probes_table() -> str:
          {"caravan.spring_rate": 4 * van.spring_rate,
           "caravan.tyre_vertical_stiffness": 4 * van.tyre_vertical_stiffness}, None),
         ("caravan tyre vertical damping 500 N s/m (a tenth)", {"caravan.tyre_vertical_damping": 500.0}, None),
+        ("caravan spring rate x2 (thesis table 6.13: 0.54/0.34/0.22/0.18)",
+         {"caravan.spring_rate": 2 * van.spring_rate}, None),
+        ("caravan tyre vertical stiffness x2", {"caravan.tyre_vertical_stiffness": 2 * van.tyre_vertical_stiffness},
+         None),
+        ("caravan lateral relaxation length 0.3 m (Appendix F: 0.6 m)",
+         {"caravan.lateral_relaxation_length": 0.3}, None),
+        ("caravan tyres without trail", {"caravan.aligning_moment_scale": 0.0}, None),
+        ("caravan roll axis at the ground (the thesis' words; h1 = 1.27 m)", {"caravan.roll_axis_height": 0.0},
+         None),
+        ("car cornering stiffness x1.2", {"car.cornering_stiffness_scale": 1.2}, None),
     )
     for label, over, camber in probes:
         def make(v, over=over, camber=camber):

@@ -440,6 +440,14 @@ def report(args: argparse.Namespace) -> int:
     if score_line:
         print(score_line.strip("*"))
     print(f"wrote {path} ({time.perf_counter() - t0:.1f} s)")
+    from analysis.validation_page import PAGE, REPORT, PageError, update_page
+    if Path(args.out).resolve() == REPORT.resolve() and args.method == "time" and not args.only:
+        # the project's own report: the tables of docs/validation.md follow it
+        try:
+            update_page(PAGE, REPORT)
+        except PageError as exc:
+            raise UserError(str(exc)) from None
+        print(f"rewrote the tables of {PAGE}")
     return 0
 
 

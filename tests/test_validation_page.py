@@ -1,0 +1,45 @@
+"""docs/validation.md: its tables come from analysis.validation_page, never from a hand."""
+import re
+
+import pytest
+
+from analysis import validation_page as vp
+from analysis.fingerprint import model_fingerprint
+
+
+def test_the_committed_page_was_generated_by_this_model():
+    text = vp.PAGE.read_text()
+    stamp = re.search(r"from model ([0-9a-f]+) -->", text)
+    assert stamp and stamp.group(1) == model_fingerprint(), \
+        "docs/validation.md: tables of another model; run python -m analysis.validation_page"
+    assert set(vp.page_blocks(text)) == set(vp.generators())
+
+
+@pytest.mark.parametrize("name", ["report-score", "baseline", "stabiliser", "linear-check", "classic"])
+def test_a_committed_table_is_what_the_generator_writes(name):
+    """The tables read from the report's committed CSVs (and two cheap linear ones) regenerate
+    exactly: their numbers were not typed."""
+    committed = vp.page_blocks(vp.PAGE.read_text())[name]
+    assert committed == vp.generators()[name]().rstrip("\n") + "\n"
+
+
+def test_update_rewrites_only_the_blocks_and_names_an_unknown_one(tmp_path):
+    page = tmp_path / "page.md"
+    page.write_text("# T\n\nprose 1.23 stays\n<!-- generated: report-score -->\nold\n<!-- end generated -->\n"
+                    "tail 4.56\n")
+    assert vp.update_page(page) == ["report-score"]
+    text = page.read_text()
+    assert "prose 1.23 stays" in text and "tail 4.56" in text and "old" not in text
+    assert vp.page_blocks(text)["report-score"].startswith("**Score:")
+    assert f"from model {model_fingerprint()}" in text
+    page.write_text(text.replace("report-score", "made-up"))
+    with pytest.raises(vp.PageError, match="unknown generated table 'made-up'"):
+        vp.update_page(page)
+
+
+def test_a_missing_report_is_named(tmp_path):
+    page = tmp_path / "page.md"
+    page.write_text("<!-- generated: baseline -->\n<!-- end generated -->\n")
+    with pytest.raises(vp.PageError, match="study.csv: missing"):
+        vp.update_page(page, tmp_path / "no-report")
+    assert vp.main(["--page", str(page), "--report", str(tmp_path / "no-report")]) == 2
