@@ -31,7 +31,7 @@ from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
 from pathlib import Path
 
-from vehicle_physics.integrators import integrate_rk4, stable_substep
+from vehicle_physics.integrators import FrozenJacobianRosenbrock, integrate_rk4, jacobian, stable_substep
 
 from vehicle_physics.equilibrium import EquilibriumError
 from vehicle_physics.tyre import TableFormatError, TirFormatError
@@ -132,6 +132,7 @@ class PhysicsSlave(Fmi2Slave):
         self._inputs: tuple | None = None      # validated input values; None after any change
         self._step_inputs: tuple = ()          # the inputs the last step (or the start) used
         self._h_sub: float | None = None       # internal sub-step, fixed at the initial state
+        self._implicit = None                  # the ros2 integrator (its frozen Jacobian), or None: rk4
         self._last_inputs: tuple | None = None # (time, inputs) of the last step, for extrapolation
 
     def to_xml(self, model_options=None):
@@ -302,7 +303,17 @@ class PhysicsSlave(Fmi2Slave):
         self._model = self.build_model(self.current_parameters())
         inputs = self.current_inputs()
         self._x = self.initial_state(self._model, inputs)
-        self._h_sub = self.substep(self._model, self._x, inputs)
+        self._implicit = None
+        method = getattr(self._model.p, "integrator", "rk4")
+        if method != "rk4":
+            # linearly implicit with the trim's Jacobian: stable on the stiff modes, so the
+            # sub-step is set by accuracy (max_substep) alone
+            model = self._model
+            self._implicit = FrozenJacobianRosenbrock(
+                jacobian(lambda xx: self.derivatives(xx, inputs, model), self._x), method)
+            self._h_sub = model.p.max_substep
+        else:
+            self._h_sub = self.substep(self._model, self._x, inputs)
         self._step_inputs = inputs
         self._last_inputs = None
         self._values = self.output_values(self._x, inputs, self._model)
@@ -342,7 +353,10 @@ class PhysicsSlave(Fmi2Slave):
                 return deriv(x, tuple(a + b * tau for a, b in zip(inputs, slope)), model)
             end_inputs = tuple(a + b * h for a, b in zip(inputs, slope))
         try:
-            x_new = integrate_rk4(f, t, self._x, h, self._h_sub)
+            if self._implicit is None:
+                x_new = integrate_rk4(f, t, self._x, h, self._h_sub)
+            else:
+                x_new = self._implicit.integrate(f, t, self._x, h, self._h_sub)
         except (OverflowError, FloatingPointError):
             x_new = None
         if x_new is None or not np.all(np.isfinite(x_new)):
@@ -390,6 +404,7 @@ class PhysicsSlave(Fmi2Slave):
             "__initialised": self._initialised, "__values": self._values,
             "__inputs": tuple(getattr(self, n) for n in self._input_names),
             "__step_inputs": self._step_inputs, "__h_sub": self._h_sub, "__model": self._model,
+            "__implicit": self._implicit,
             "__last_inputs": self._last_inputs,
             "__built_for": self._built_for,
             # parameters are fixed once initialised: only a state from before needs them
@@ -411,6 +426,7 @@ class PhysicsSlave(Fmi2Slave):
         self._inputs = None
         self._step_inputs = tuple(state["__step_inputs"])
         self._h_sub = state["__h_sub"]
+        self._implicit = state["__implicit"]
         last = state["__last_inputs"]
         self._last_inputs = None if last is None else (float(last[0]), tuple(last[1]))
         if state["__parameters"] is not None:

@@ -38,3 +38,48 @@ def test_stable_substep_keeps_a_stiff_oscillator_bounded_and_the_limit_is_sharp(
     assert amplitude_after(1.02 * limit) > 10.0     # outside: grows
     assert stable_substep(f, x0, 0.6, 1.0) == pytest.approx(0.6 * limit)
     assert stable_substep(f, x0, 0.6, 1e-4) == 1e-4   # max_substep caps it
+
+
+# ----------------------------------------------------------------------------- ROS2 (Rosenbrock-W)
+def _ros2(jac, f, x0, t_end, h, method="ros2"):
+    from vehicle_physics.integrators import FrozenJacobianRosenbrock
+    return FrozenJacobianRosenbrock(jac, method).integrate(f, 0.0, np.asarray(x0, float), t_end, h)
+
+
+def _slow_fast(t, x):
+    """A slow forced nonlinear oscillator (u, v) driven by t, and a stiff variable w relaxing onto u."""
+    u, v, w = x
+    return np.array([v, -4.0 * u - 0.1 * u ** 3 + math.sin(3.0 * t), -5000.0 * (w - u)])
+
+
+@pytest.mark.parametrize("method,order", [("ros2", 2.0), ("ros34pw2", 3.0)])
+def test_rosenbrock_w_keeps_its_order_with_the_exact_and_with_a_wrong_jacobian(method, order):
+    """A W-method: its order whatever the matrix (here the true linear part, and nothing at all)."""
+    x0 = [1.0, 0.0, 0.0]
+    ref = integrate_rk4(_slow_fast, 0.0, np.array(x0), 1.0, 1e-5)
+    j_true = np.array([[0.0, 1.0, 0.0], [-4.0, 0.0, 0.0], [5000.0, 0.0, -5000.0]])
+    for jac, steps in ((j_true, (0.04, 0.02, 0.01)), (np.zeros((3, 3)), (2e-4, 1e-4, 5e-5))):
+        errs = [np.abs(_ros2(jac, _slow_fast, x0, 1.0, h, method)[:2] - ref[:2]).max() for h in steps]
+        orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
+        assert np.all((orders > order - 0.25) & (orders < order + 0.5)), (errs, orders)
+
+
+def test_ros2_is_stable_far_beyond_the_rk4_limit_on_a_stiff_oscillator():
+    """The vehicles' wheel-spin mode in miniature: 400 rad/s, RK4 limit ~7 ms; ROS2 with the
+    Jacobian at the start damps it at 20 ms, where RK4 blows up."""
+    f = _oscillator()
+    x0 = np.array([1.0, 0.0])
+    jac = jacobian(f, x0)
+    assert np.abs(_ros2(jac, lambda _t, x: f(x), x0, 2.0, 0.02)).max() < 1.0
+    assert np.abs(_ros2(jac, lambda _t, x: f(x), x0, 2.0, 0.02, "ros34pw2")).max() < 1.0
+    assert np.abs(integrate_rk4(lambda _t, x: f(x), 0.0, x0, 2.0, 0.02)).max() > 1e3
+
+
+def test_ros2_keeps_w_inverse_for_one_substep_size():
+    from vehicle_physics.integrators import ROS2_GAMMA, FrozenJacobianRosenbrock
+    jac = np.array([[-3.0, 1.0], [0.5, -2.0]])
+    r = FrozenJacobianRosenbrock(jac, "ros2")
+    w = r.w_inv(0.01)
+    assert r.w_inv(0.01) is w
+    np.testing.assert_allclose(w @ (np.eye(2) - ROS2_GAMMA * 0.01 * jac), np.eye(2), atol=1e-14)
+    assert r.w_inv(0.02) is not w

@@ -29,6 +29,7 @@ from typing import Any, NamedTuple, Sequence
 import numpy as np
 
 from .equilibrium import EquilibriumError, newton_solve
+from .integrators import check_integrator
 from .parameters import (defaults_from, ParameterError, quantity, text,
                          validate_fields)
 from .tyre import Tyre, TyreScales, make_tyre, mounted_pair, relaxation_rate, vertical_tyre_force
@@ -151,10 +152,13 @@ class CarParameters:
     gravity: float = _q("m/s2", "gravitational acceleration", positive=True)
     min_slip_speed: float = _q("m/s", "speed below which slip is computed against this speed (low-speed guard)", positive=True)
     brake_smoothing_speed: float = _q("rad/s", "wheel spin rate over which the brake torque builds up (Coulomb regularisation)", positive=True)
-    max_substep: float = _q("s", "longest internal RK4 sub-step (upper bound; see substep_stability_fraction)", positive=True)
+    max_substep: float = _q("s", "longest internal sub-step (rk4: upper bound, see substep_stability_fraction; "
+                                  "ros2: the sub-step)", positive=True)
     substep_stability_fraction: float = _q(
-        "1", "internal sub-step as a fraction of the RK4 stability limit at the initial state",
+        "1", "rk4: internal sub-step as a fraction of its stability limit at the initial state",
         positive=True, maximum=1.0)
+    integrator: str = text("internal integrator: 'rk4' (explicit, sub-step from its stability limit), 'ros2' or 'ros34pw2' "
+                           "(Rosenbrock-W, linearly implicit with the trim's Jacobian, sub-step max_substep)")
 
     def __post_init__(self) -> None:
         validate_car(self)
@@ -199,6 +203,7 @@ STATE_NAMES = (("x", "y", "yaw", "u", "v", "yaw_rate", "pitch", "pitch_rate", "r
 def validate_car(p: CarParameters) -> None:
     """Raise ParameterError naming the first non-physical parameter."""
     validate_fields(p)
+    check_integrator(p.integrator)
     if p.front_axle_to_cog >= p.wheelbase:
         raise ParameterError(
             f"parameter 'wheelbase' ({p.wheelbase} m) must be longer than 'front_axle_to_cog' "

@@ -14,6 +14,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from .integrators import check_integrator
 from .parameters import (defaults_from, ParameterError, quantity, text,
                          validate_fields)
 from .tyre import Tyre, TyreScales, make_tyre, mounted_pair, relaxation_rate, vertical_tyre_force
@@ -49,10 +50,13 @@ class CaravanParameters:
     gravity: float = quantity("m/s2", "gravitational acceleration", positive=True)
     min_slip_speed: float = quantity("m/s", "speed below which slip is computed against this speed (low-speed guard)", positive=True)
     brake_smoothing_speed: float = quantity("rad/s", "wheel spin rate over which the brake torque builds up (Coulomb regularisation)", positive=True)
-    max_substep: float = quantity("s", "longest internal RK4 sub-step (upper bound; see substep_stability_fraction)", positive=True)
+    max_substep: float = quantity("s", "longest internal sub-step (rk4: upper bound, see substep_stability_fraction; "
+                                  "ros2: the sub-step)", positive=True)
     substep_stability_fraction: float = quantity(
-        "1", "internal sub-step as a fraction of the RK4 stability limit at the initial state",
+        "1", "rk4: internal sub-step as a fraction of its stability limit at the initial state",
         positive=True, maximum=1.0)
+    integrator: str = text("internal integrator: 'rk4' (explicit, sub-step from its stability limit), 'ros2' or 'ros34pw2' "
+                           "(Rosenbrock-W, linearly implicit with the trim's Jacobian, sub-step max_substep)")
     formulation: str = text("equations of motion: 'consistent' (docs/model.md) or 'thesis' "
                             "(the thesis' printed roll and yaw equations, eq. 2.6/2.8)")
     hitch_roll_model: str = text("where the link acts in roll: 'roll-axis' (the thesis, eq. b49: the link does no "
@@ -123,6 +127,7 @@ def caravan_statics(p: CaravanParameters) -> CaravanStatics:
 def validate_caravan(p: CaravanParameters) -> None:
     """Raise ParameterError naming the first non-physical parameter."""
     validate_fields(p)
+    check_integrator(p.integrator)
     if p.formulation not in FORMULATIONS:
         raise ParameterError(f"parameter 'formulation' must be one of {', '.join(FORMULATIONS)}, "
                              f"got {p.formulation!r}")

@@ -1,0 +1,84 @@
+"""The vehicles' internal integrators compared in the full co-simulation (baseline impulse, 25 m/s, 10 s).
+
+    python benchmarks/bench_integrators.py [--repeats 3]
+
+For each integrator (`car.integrator` and `caravan.integrator`: rk4, ros2,
+ros34pw2) and master setting: the median wall time of the run loop over the
+repeats (in process, FMUs instantiated fresh each time), the real-time factor,
+and the articulation angle's largest deviation from the monolithic reference
+in percent of its peak (the reference integrates the same physics cores with
+scipy at rtol 1e-8, so the deviation is integration plus coupling error).
+Needs `caravan-cosim build --out build` first.
+"""
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from master.algorithms import AlgorithmSettings, run_cosimulation  # noqa: E402
+from master.monolithic import MonolithicSystem, run_monolithic  # noqa: E402
+from master.scenarios import Scenario, scenario_parameters  # noqa: E402
+from master.ssp_system import algorithm_settings, load_ssp  # noqa: E402
+
+SSP = ROOT / "build" / "CarCaravan.ssp"
+STOP = 10.0
+SIGNAL = "towball.articulation_angle"
+MASTERS = [("fixed 5 ms", "fixed", 0.005), ("fixed 10 ms", "fixed", 0.01),
+           ("adaptive, tol 1e-2", "adaptive", 0.001)]
+
+
+def _params(integrator: str) -> dict:
+    p = scenario_parameters(Scenario(name="impulse", speed=25.0, stop_time=STOP))
+    p.update({"car.integrator": integrator, "caravan.integrator": integrator})
+    return p
+
+
+def run_once(integrator: str, algorithm: str, step: float):
+    loaded = load_ssp(SSP, "baseline", _params(integrator))
+    system = loaded.system
+    try:
+        settings = (AlgorithmSettings("fixed", step=step) if algorithm == "fixed"
+                    else algorithm_settings(system, algorithm, step, None, applied=loaded.parameters))
+        t0 = time.perf_counter()
+        r = run_cosimulation(system, settings, 0.0, STOP, 0.01, [SIGNAL])
+        return time.perf_counter() - t0, r, loaded
+    finally:
+        system.close()
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--repeats", type=int, default=3)
+    args = ap.parse_args(argv)
+    _, _, loaded = run_once("rk4", "fixed", 0.01)
+    ref = run_monolithic(MonolithicSystem.from_parameters(loaded.parameters), STOP, 0.01, [SIGNAL])[SIGNAL]
+    peak = float(np.max(np.abs(ref)))
+    print(f"baseline impulse at 25 m/s, {STOP:g} s; median of {args.repeats} in-process runs")
+    print("| integrator | master | run loop [s] | real time x | macro steps | articulation error [% of peak] |")
+    print("|---|---|---|---|---|---|")
+    for integrator in ("rk4", "ros2", "ros34pw2"):
+        for label, algorithm, step in MASTERS:
+            walls, r = [], None
+            for _ in range(args.repeats):
+                wall, r, _ = run_once(integrator, algorithm, step)
+                walls.append(wall)
+            if not r.completed:
+                print(f"| {integrator} | {label} | – | – | – | failed: {r.end_reason} |")
+                continue
+            med = statistics.median(walls)
+            err = 100.0 * float(np.max(np.abs(r[SIGNAL] - ref))) / peak
+            print(f"| {integrator} | {label} | {med:.2f} | {STOP / med:.1f} | {r.stats['macro_steps']} | {err:.3f} |",
+                  flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

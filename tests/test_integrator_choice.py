@@ -1,0 +1,58 @@
+"""The vehicles' internal integrator (`integrator` = rk4 | ros2 | ros34pw2) in the full co-simulation.
+
+Measured (benchmarks/bench_integrators.py, 10 s impulse at 25 m/s, fixed 10 ms): the articulation
+angle deviates from the monolithic reference by 0.11 % of its peak with rk4 and ros34pw2 (the
+coupling error dominates), 1.5 % with ros2. The bounds below are about 3x those.
+"""
+import numpy as np
+import pytest
+
+from master.algorithms import AlgorithmSettings, run_cosimulation
+from master.monolithic import MonolithicSystem, run_monolithic
+from master.scenarios import Scenario, scenario_parameters
+from master.ssp_system import algorithm_settings, load_ssp
+from vehicle_physics import caravan as cv
+from vehicle_physics.parameters import ParameterError
+
+STOP = 4.0
+SIGNAL = "towball.articulation_angle"
+
+
+def _run(build_dir, integrator, settings_of):
+    p = scenario_parameters(Scenario(name="impulse", speed=25.0, stop_time=STOP))
+    p.update({"car.integrator": integrator, "caravan.integrator": integrator})
+    loaded = load_ssp(build_dir / "CarCaravan.ssp", "baseline", p)
+    try:
+        r = run_cosimulation(loaded.system, settings_of(loaded), 0.0, STOP, 0.01, [SIGNAL])
+    finally:
+        loaded.system.close()
+    assert r.completed, r.end_reason
+    return r, loaded
+
+
+@pytest.fixture(scope="module")
+def reference(build_dir):
+    _, loaded = _run(build_dir, "rk4", lambda ld: AlgorithmSettings("fixed", step=0.01))
+    return run_monolithic(MonolithicSystem.from_parameters(loaded.parameters), STOP, 0.01, [SIGNAL])[SIGNAL]
+
+
+@pytest.mark.parametrize("integrator,bound", [("rk4", 0.004), ("ros34pw2", 0.004), ("ros2", 0.05)])
+def test_each_integrator_meets_the_monolithic_reference_at_10_ms(build_dir, reference, integrator, bound):
+    r, _ = _run(build_dir, integrator, lambda ld: AlgorithmSettings("fixed", step=0.01))
+    peak = np.max(np.abs(reference))
+    assert peak > 0.01
+    assert np.max(np.abs(r[SIGNAL] - reference)) < bound * peak
+
+
+def test_a_rosenbrock_unit_rolls_back_exactly_under_the_adaptive_master(build_dir):
+    """Adaptive runs restore states after rejected steps: two runs agree bit for bit."""
+    settings = lambda ld: algorithm_settings(ld.system, "adaptive", 0.001, None, applied=ld.parameters)
+    a, _ = _run(build_dir, "ros34pw2", settings)
+    b, _ = _run(build_dir, "ros34pw2", settings)
+    assert a.stats["rejected_steps"] > 0
+    assert np.array_equal(a[SIGNAL], b[SIGNAL])
+
+
+def test_an_unknown_integrator_is_named():
+    with pytest.raises(ParameterError, match="'integrator' must be one of rk4, ros2, ros34pw2"):
+        cv.CaravanModel(cv.CaravanParameters.baseline().replace(integrator="euler"))
