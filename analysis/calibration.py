@@ -20,7 +20,8 @@ amplitude, at 1/100 of the cost. `--write` puts the fitted factors into the
 stand-in tyre files (with a comment naming this module) and the pulse
 width into the driver's data file.
 
-    python -m analysis.calibration [--formulation consistent|thesis] [--starts 4] [--write]
+    python -m analysis.calibration [--formulation consistent|thesis] [--starts 4] [--at-40 oscillatory|any|none]
+                                   [--set component.parameter=value] [--write]
 """
 from __future__ import annotations
 
@@ -87,11 +88,13 @@ def _tyre(path: str, lky: float, ltr: float | None = None) -> MagicFormulaTyre:
 def system_at(speed: float, values: dict, overrides: dict | None = None):
     """The baseline combination at `speed` with the tyres of a calibration `values`."""
     m = combination(speed, overrides)
-    front = _tyre(CAR_TYRE, values["car_front_LKY"])
-    rear = _tyre(CAR_TYRE, values["car_rear_LKY"])
+    # a study's scale (e.g. the caravan's cornering stiffness at 80 %) acts on top of the calibration
+    car_scale, van = m.car.p.cornering_stiffness_scale, m.caravan.p
+    front = _tyre(CAR_TYRE, values["car_front_LKY"] * car_scale)
+    rear = _tyre(CAR_TYRE, values["car_rear_LKY"] * car_scale)
     m.car = cr.CarModel(m.car.p, tyres=(*mounted_pair(front), *mounted_pair(rear)))
-    m.caravan = cv.CaravanModel(m.caravan.p, tyre=_tyre(CARAVAN_TYRE, values["caravan_LKY"],
-                                                        values["caravan_LTR"]))
+    m.caravan = cv.CaravanModel(van, tyre=_tyre(CARAVAN_TYRE, values["caravan_LKY"] * van.cornering_stiffness_scale,
+                                                values["caravan_LTR"] * van.aligning_moment_scale))
     return m
 
 
@@ -109,7 +112,11 @@ def growth_rates(values: dict, speed: float, overrides: dict | None = None) -> t
     return max(osc), max(div) if div else -math.inf
 
 
-def _residuals(x, free, fixed, speeds, target, v_zd, overrides):
+AT_40 = ("oscillatory", "any", "none")   # what the fit asks at 40 m/s: a snaking mode unstable (and no
+                                         # divergence), any mode unstable, or nothing
+
+
+def _residuals(x, free, fixed, speeds, target, v_zd, overrides, at_40="oscillatory"):
     values = dict(fixed, **dict(zip(free, x)))
     d = damping_row(values, speeds, overrides)
     d = [-0.5 if di is None else di for di in d]
@@ -125,18 +132,28 @@ def _residuals(x, free, fixed, speeds, target, v_zd, overrides):
     # and the caravan's yaw oscillate and grow, the car's yaw oscillation is sustained): an
     # oscillatory mode must be unstable there and nothing may diverge without oscillating
     # (0.25 s weighs a growth rate of 0.2/s as 0.05 of damping)
+    if at_40 == "none":
+        return res
     osc, div = growth_rates(values, UNSTABLE_SPEED, overrides)
-    res.append(0.25 * max(0.0, -osc))
-    res.append(0.25 * max(0.0, div))
+    if at_40 == "oscillatory":
+        res.append(0.25 * max(0.0, -osc))
+        res.append(0.25 * max(0.0, div))
+    else:
+        res.append(0.25 * max(0.0, -max(osc, div)))
     return res
 
 
 def fit(formulation: str = "consistent", starts: int = 4, free: Sequence[str] = NAMES,
-        seed: int = 1) -> dict:
-    """Multi-start bounded least squares; returns the best values, the residual row and the starts."""
+        seed: int = 1, at_40: str = "oscillatory", overrides: dict | None = None) -> dict:
+    """Multi-start bounded least squares; returns the best values, the residual row and the starts.
+
+    `at_40`: what the fit asks of the combination at 40 m/s (AT_40); `overrides`: model choices
+    (component.parameter) the fit is made for, besides the formulation."""
+    if at_40 not in AT_40:
+        raise ValueError(f"at_40 must be one of {', '.join(AT_40)}, got {at_40!r}")
     tables = load_studies()
     speeds, target = list(tables.speeds), np.asarray(tables.default_damping)
-    overrides = {"caravan.formulation": formulation}
+    overrides = {**(overrides or {}), "caravan.formulation": formulation}
     params = [p for p in PARAMETERS if p.name in free]
     fixed = {p.name: p.start for p in PARAMETERS if p.name not in free}
     lo, hi = np.array([p.lower for p in params]), np.array([p.upper for p in params])
@@ -147,20 +164,35 @@ def fit(formulation: str = "consistent", starts: int = 4, free: Sequence[str] = 
     for x0 in x_starts:
         r = least_squares(_residuals, x0, bounds=(lo, hi), diff_step=1e-3, x_scale=hi - lo,
                           args=([p.name for p in params], fixed, speeds, target,
-                                tables.default_zero_damping_speed, overrides))
+                                tables.default_zero_damping_speed, overrides, at_40))
         tried.append({"start": dict(zip(free, map(float, x0))), "cost": float(r.cost),
                       "values": dict(zip(free, map(float, r.x)))})
         if best is None or r.cost < best.cost:
             best = r
     values = dict(fixed, **dict(zip([p.name for p in params], map(float, best.x))))
     row = damping_row(values, speeds, overrides)
-    return {"formulation": formulation, "values": values, "cost": float(best.cost),
+    return {"formulation": formulation, "at_40": at_40, "overrides": overrides, "values": values,
+            "cost": float(best.cost),
             "growth_rates_at_40": growth_rates(values, UNSTABLE_SPEED, overrides),
             "damping": row, "thesis": list(target),
             "zero_damping_speed": zero_damping_speed(speeds, row) if None not in row else None,
             "at_bound": [p.name for p in params
                          if min(values[p.name] - p.lower, p.upper - values[p.name]) < 1e-3 * (p.upper - p.lower)],
             "starts": tried}
+
+
+def starting_values() -> dict:
+    """The uncalibrated stand-ins (every factor 1) and the driver's pulse width."""
+    return {p.name: p.start for p in PARAMETERS}
+
+
+def out_of_sample(values: dict, overrides: dict | None = None) -> dict:
+    """The chapter-6 score (analysis.studies.score) of the combination with these tyres."""
+    from analysis.studies import run_studies, score
+    tables = load_studies()
+    base = dict(overrides or {})
+    rows = run_studies(lambda over: damping_row(values, tables.speeds, {**base, **over}), {}, None, tables)
+    return score(rows)
 
 
 # ----------------------------------------------------------------------------- writing the result
@@ -209,13 +241,32 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--formulation", choices=cv.FORMULATIONS, default="consistent")
     ap.add_argument("--starts", type=int, default=4, help="multi-start count (the first start is the stand-ins)")
     ap.add_argument("--free", nargs="+", choices=NAMES, default=list(NAMES), help="the parameters to fit")
+    ap.add_argument("--at-40", choices=AT_40, default="oscillatory",
+                    help="what the fit asks at 40 m/s: a snaking mode unstable (default), any mode, nothing")
+    ap.add_argument("--set", action="append", default=[], metavar="COMPONENT.PARAMETER=VALUE",
+                    help="a model choice the fit is made for (e.g. caravan.hitch_roll_model=coupling-head)")
     ap.add_argument("--write", action="store_true", help="write the result into the data files")
     ap.add_argument("--out", help="write the fit record as JSON here")
     args = ap.parse_args(argv)
     if args.starts < 1:
         print("calibration: error: --starts must be >= 1", file=sys.stderr)
         return 2
-    result = fit(args.formulation, args.starts, args.free)
+    overrides = {}
+    for item in args.set:
+        key, sep, value = item.partition("=")
+        if not sep or "." not in key:
+            print(f"calibration: error: --set {item!r} is not COMPONENT.PARAMETER=VALUE", file=sys.stderr)
+            return 2
+        try:
+            overrides[key] = float(value)
+        except ValueError:
+            overrides[key] = value
+    from vehicle_physics.parameters import ParameterError
+    try:
+        result = fit(args.formulation, args.starts, args.free, at_40=args.at_40, overrides=overrides)
+    except ParameterError as exc:
+        print(f"calibration: error: {exc}", file=sys.stderr)
+        return 2
     for p in PARAMETERS:
         v = result["values"][p.name]
         print(f"{p.name:15s} {v:7.4f}   bounds [{p.lower}, {p.upper}]  {p.meaning}")

@@ -5,7 +5,8 @@ Each table of the page sits between ``<!-- generated: NAME -->`` and
 
 - from the physics cores (the linearised combination, seconds): the modes,
   the classic car-trailer, the critical speeds, the formulation variants,
-  the probes and the out-of-sample studies table;
+  the probes and the out-of-sample studies table; and the calibration fits
+  with their out-of-sample scores (minutes);
 - from the time-domain studies of the validation report
   (``docs/validation/studies/*/study.csv``, written by ``caravan-cosim
   report``): the baseline damping rows and the stabiliser cases.
@@ -157,6 +158,47 @@ def linear_check(report: Path = REPORT) -> str:
         "| co-simulation of the FMUs, 60° impulse | " + " | ".join(_fmt(timed.get(v)) for v in speeds) + " |"])
 
 
+# the fits of the calibration table: label, what is asked at 40 m/s, model choices
+CALIBRATIONS = (
+    ("default, fitted", "oscillatory", {}),
+    ("default, fitted to \"some mode unstable at 40 m/s\"", "any", {}),
+    ("link at the coupling head, fitted without the 40 m/s statement", "none",
+     {"caravan.hitch_roll_model": "coupling-head"}),
+)
+
+
+def _at_40(osc: float, div: float) -> str:
+    parts = []
+    if osc > 0.0:
+        parts.append(f"snakes (oscillatory {osc:+.2f}/s)")
+    if div > 0.0:
+        parts.append(f"diverges without oscillating ({div:+.2f}/s)")
+    return ", ".join(parts) or f"stable (oscillatory {osc:+.2f}/s)"
+
+
+def calibration_table(starts: int = 4) -> str:
+    """The calibration fits (analysis.calibration) and each fitted model's out-of-sample score."""
+    from analysis import calibration as cal
+    lines = ["| model and fit | LKY car front / rear / caravan, LTR caravan, pulse | D 15/20/25/30 | at 40 m/s "
+             "| within ±0.05 | directions right |", "|---|---|---|---|---|---|"]
+    tables = load_studies()
+    cases = [("default, uncalibrated", cal.starting_values(), {})]
+    for label, at_40, over in CALIBRATIONS:
+        result = cal.fit("consistent", starts, at_40=at_40, overrides=over)
+        cases.append((label, result["values"], over))
+    for label, values, over in cases:
+        over = {**over, "caravan.formulation": "consistent"}
+        row = cal.damping_row(values, tables.speeds, over)
+        osc, div = cal.growth_rates(values, cal.UNSTABLE_SPEED, over)
+        sc = cal.out_of_sample(values, over)
+        knobs = (f"{values['car_front_LKY']:.2f} / {values['car_rear_LKY']:.2f} / {values['caravan_LKY']:.2f}, "
+                 f"{values['caravan_LTR']:.2f}, {values['pulse_width']:.2f} s")
+        lines.append(f"| {label} | {knobs} | {'/'.join('–' if d is None else f'{d:.2f}' for d in row)} | "
+                     f"{_at_40(osc, div)} | {sc['within_tolerance']}/{sc['entries']} "
+                     f"({100 * sc['fraction_within']:.0f} %) | {sc['directions_right']}/{sc['directions']} |")
+    return "\n".join(lines)
+
+
 def generators(report: Path = REPORT) -> dict[str, Callable[[], str]]:
     from analysis import fidelity
     return {
@@ -169,6 +211,7 @@ def generators(report: Path = REPORT) -> dict[str, Callable[[], str]]:
         "variants": fidelity.variants_table,
         "probes": fidelity.probes_table,
         "studies": studies_table,
+        "calibration": calibration_table,
         "stabiliser": lambda: stabiliser_table(report),
     }
 

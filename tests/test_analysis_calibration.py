@@ -48,3 +48,27 @@ def test_residuals_are_the_damping_row_against_the_thesis_and_the_40_ms_statemen
     osc, div = cal.growth_rates(start, cal.UNSTABLE_SPEED)
     assert osc < 0.0                                            # the stand-ins do not snake at 40 m/s
     assert res[5] == pytest.approx(0.25 * -osc) and res[6] == pytest.approx(0.25 * max(0.0, div))
+
+
+def test_the_40_ms_statement_can_be_any_mode_or_left_out():
+    tables = load_studies()
+    start = cal.starting_values()
+    args = (list(start.values()), list(start), {}, list(tables.speeds), np.asarray(tables.default_damping),
+            tables.default_zero_damping_speed, {"caravan.formulation": "consistent"})
+    osc, div = cal.growth_rates(start, cal.UNSTABLE_SPEED)
+    assert len(cal._residuals(*args, at_40="none")) == 5
+    res_any = cal._residuals(*args, at_40="any")
+    assert len(res_any) == 6 and res_any[5] == pytest.approx(0.25 * -max(osc, div))
+    with pytest.raises(ValueError, match="at_40"):
+        cal.fit(starts=1, at_40="sometimes")
+
+
+def test_out_of_sample_score_of_the_uncalibrated_tyres_is_the_studies_score():
+    """The calibrated model's curve, at factor 1, is the baseline's: a study's scale (the caravan's
+    cornering stiffness at 80 and 120 %) acts on top of the calibration, not instead of it."""
+    from analysis.studies import linear_curve, run_studies, score
+    tables = load_studies()
+    ours = cal.out_of_sample(cal.starting_values(), {"caravan.formulation": "consistent"})
+    direct = score(run_studies(linear_curve(tables.speeds), {}, None, tables))
+    assert ours == direct
+    assert direct["entries"] == 84 and direct["directions"] > 40
