@@ -71,16 +71,17 @@ PLOT_PANELS = [
 
 
 def write_plots(path: Path, time: np.ndarray, names: list[str], values: np.ndarray, title: str) -> None:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    # a Figure on the Agg canvas, without pyplot: its import alone costs 0.3 s of every run
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
     panels = [(lab, [n for n in sig if n in names], k) for lab, sig, k in PLOT_PANELS]
     panels = [p for p in panels if p[1]]
     if not panels:
         return
     height = 2.0 * len(panels)
-    fig, axes = plt.subplots(len(panels), 1, figsize=(8, height), sharex=True)
-    axes = np.atleast_1d(axes)
+    fig = Figure(figsize=(8, height))
+    FigureCanvasAgg(fig)
+    axes = np.atleast_1d(fig.subplots(len(panels), 1, sharex=True))
     for ax, (label, sigs, k) in zip(axes, panels):
         for s in sigs:
             ax.plot(time, values[:, names.index(s)] * k, label=s)
@@ -93,7 +94,6 @@ def write_plots(path: Path, time: np.ndarray, names: list[str], values: np.ndarr
     fig.subplots_adjust(left=0.1, right=0.98, bottom=0.5 / height, top=1.0 - 0.45 / height, hspace=0.12)
     tmp = path.with_name(path.stem + ".part.png")
     fig.savefig(tmp, dpi=90)
-    plt.close(fig)
     os.replace(tmp, path)
 
 
