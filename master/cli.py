@@ -620,13 +620,35 @@ def make_parser() -> argparse.ArgumentParser:
     return ap
 
 
+def _stderr_handler():
+    import logging
+
+    class StderrHandler(logging.StreamHandler):
+        """Writes to the sys.stderr of the moment: a caller that calls main() again after replacing
+        sys.stderr (a notebook, a test) must not get a handler bound to a closed stream."""
+
+        @property
+        def stream(self):
+            return sys.stderr
+
+        @stream.setter
+        def stream(self, value):
+            pass
+
+    return StderrHandler()
+
+
 def _configure_logging(args: argparse.Namespace) -> None:
     import logging
     level = logging.ERROR if args.quiet_log else (logging.DEBUG if args.verbose or args.log_fmi else logging.WARNING)
     root = logging.getLogger("caravan_cosim")
     root.setLevel(level)
+    # the FMUs' own messages only with -v (as its help says): otherwise the command reports the
+    # cause itself, in one line (a user mistake) or in the run's end reason
+    logging.getLogger("caravan_cosim.fmu").setLevel(
+        logging.DEBUG if args.verbose or args.log_fmi else logging.CRITICAL)
     if not any(getattr(h, "_caravan_cosim", False) for h in root.handlers):
-        h = logging.StreamHandler(sys.stderr)
+        h = _stderr_handler()
         h.setFormatter(logging.Formatter("%(levelname)s %(name)s: %(message)s"))
         h._caravan_cosim = True
         root.addHandler(h)

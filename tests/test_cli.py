@@ -92,3 +92,18 @@ def test_reference_option_reports_the_cosimulation_error(build_dir, tmp_path):
     err = json.loads((tmp_path / "summary.json").read_text())["reference"]["errors"]
     e = err["towball.articulation_angle"]
     assert 0.0 < e["relative_to_peak"] < 0.02
+
+
+def test_a_user_mistake_is_one_line_in_a_fresh_process_and_the_fmu_messages_come_with_v(build_dir, tmp_path):
+    """What a user's terminal shows (not pytest's captured stream): one line; with -v, the FMUs' own
+    messages as well."""
+    import subprocess
+    import sys
+    cmd = [sys.executable, "-m", "master.cli", "run", "--ssp", str(build_dir / "CarCaravan.ssp"),
+           "--out", str(tmp_path / "run"), "--stop-time", "0.5", "--quiet", "--set", "caravan.sprung_mass=-5"]
+    plain = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert plain.returncode == 2
+    assert plain.stderr.strip().splitlines() == ["caravan-cosim: error: caravan: parameter 'sprung_mass' "
+                                                 "must be > 0 kg, got -5.0"]
+    verbose = subprocess.run(cmd[:3] + ["-v"] + cmd[3:], capture_output=True, text=True, timeout=300)
+    assert verbose.returncode == 2 and "caravan [logStatusError]" in verbose.stderr
