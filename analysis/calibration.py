@@ -88,10 +88,12 @@ def _tyre(path: str, lky: float, ltr: float | None = None) -> MagicFormulaTyre:
 def system_at(speed: float, values: dict, overrides: dict | None = None):
     """The baseline combination at `speed` with the tyres of a calibration `values`."""
     m = combination(speed, overrides)
-    # a study's scale (e.g. the caravan's cornering stiffness at 80 %) acts on top of the calibration
-    car_scale, van = m.car.p.cornering_stiffness_scale, m.caravan.p
-    front = _tyre(CAR_TYRE, values["car_front_LKY"] * car_scale)
-    rear = _tyre(CAR_TYRE, values["car_rear_LKY"] * car_scale)
+    # a study's scale (e.g. the caravan's cornering stiffness at 80 %) acts on top of the calibration;
+    # the car's own files, scales and trail are kept
+    car, van = m.car.p, m.caravan.p
+    front = _tyre(car.tyre_file, values["car_front_LKY"] * car.cornering_stiffness_scale, car.aligning_moment_scale)
+    rear = _tyre(car.rear_tyre_file or car.tyre_file, values["car_rear_LKY"] * car.cornering_stiffness_scale,
+                 car.aligning_moment_scale)
     m.car = cr.CarModel(m.car.p, tyres=(*mounted_pair(front), *mounted_pair(rear)))
     m.caravan = cv.CaravanModel(van, tyre=_tyre(CARAVAN_TYRE, values["caravan_LKY"] * van.cornering_stiffness_scale,
                                                 values["caravan_LTR"] * van.aligning_moment_scale))
@@ -151,6 +153,8 @@ def fit(formulation: str = "consistent", starts: int = 4, free: Sequence[str] = 
     (component.parameter) the fit is made for, besides the formulation."""
     if at_40 not in AT_40:
         raise ValueError(f"at_40 must be one of {', '.join(AT_40)}, got {at_40!r}")
+    if "caravan.formulation" in (overrides or {}):
+        raise ValueError("set the formulation with formulation= (--formulation), not as an override")
     tables = load_studies()
     speeds, target = list(tables.speeds), np.asarray(tables.default_damping)
     overrides = {**(overrides or {}), "caravan.formulation": formulation}
@@ -264,7 +268,7 @@ def main(argv: list[str] | None = None) -> int:
     from vehicle_physics.parameters import ParameterError
     try:
         result = fit(args.formulation, args.starts, args.free, at_40=args.at_40, overrides=overrides)
-    except ParameterError as exc:
+    except (ParameterError, ValueError) as exc:
         print(f"calibration: error: {exc}", file=sys.stderr)
         return 2
     for p in PARAMETERS:

@@ -118,10 +118,9 @@ def stabiliser_table(report: Path = REPORT) -> str:
         d = f"{float(r['damping']):.3f}" if r["damping"] else "–"
         f = f"{float(r['frequency_hz']):.2f} Hz" if r["frequency_hz"] else "–"
         note = r["note"].replace("no eigenvalues with a friction stabiliser", "").strip("; ")
-        m = re.search(r"caravan roll angle .*? exceeds", note)
+        m = re.search(r"t=([0-9.]+) s: caravan roll angle .*? exceeds max_roll_angle \(([0-9.]+) deg\)", note)
         if m:
-            t = re.search(r"t=([0-9.]+) s", note)
-            note = f"caravan rolls over (roll > 20°) at t = {float(t.group(1)):.1f} s" if t else "caravan rolls over"
+            note = f"caravan rolls over (roll > {float(m.group(2)):.0f}°) at t = {float(m.group(1)):.1f} s"
         lines.append(f"| {r['series']} | {float(r['value']):g} | {float(r['speed']):g} m/s | {d} | {f} | "
                      f"{r['thesis_note']} | {note} |")
     return "\n".join(lines)

@@ -5,8 +5,9 @@ and `FeedthroughSlave` for units whose outputs follow their inputs (tow-ball
 link, driver). A concrete FMU names its parameter record, its inputs and
 outputs, and its hooks (build the model, the initial state, the derivative,
 the outputs). The base publishes every parameter-record field as an FMI
-parameter, integrates over each communication step in RK4 sub-steps (a
-fraction of the RK4 stability limit at the initial state), saves and
+parameter, integrates over each communication step in sub-steps (RK4 at a
+fraction of its stability limit at the initial state, or a Rosenbrock-W
+method with the trim's Jacobian at `max_substep`: parameter `integrator`), saves and
 restores its state in time linear in the state size, and never lets a
 Python exception reach pythonfmu (which would turn it into fmi2Fatal and can
 crash the host): errors are logged with the offending parameter or input
@@ -132,7 +133,7 @@ class PhysicsSlave(Fmi2Slave):
         self._inputs: tuple | None = None      # validated input values; None after any change
         self._step_inputs: tuple = ()          # the inputs the last step (or the start) used
         self._h_sub: float | None = None       # internal sub-step, fixed at the initial state
-        self._implicit = None                  # the ros2 integrator (its frozen Jacobian), or None: rk4
+        self._implicit = None                  # the Rosenbrock-W integrator (its frozen Jacobian), or None: rk4
         self._last_inputs: tuple | None = None # (time, inputs) of the last step, for extrapolation
 
     def to_xml(self, model_options=None):
@@ -426,7 +427,10 @@ class PhysicsSlave(Fmi2Slave):
         self._inputs = None
         self._step_inputs = tuple(state["__step_inputs"])
         self._h_sub = state["__h_sub"]
-        self._implicit = state["__implicit"]
+        implicit = state.get("__implicit")
+        if isinstance(implicit, dict):      # from a serialised state: rebuilt from its Jacobian
+            implicit = FrozenJacobianRosenbrock(np.asarray(implicit["jac"], dtype=float), implicit["method"])
+        self._implicit = implicit
         last = state["__last_inputs"]
         self._last_inputs = None if last is None else (float(last[0]), tuple(last[1]))
         if state["__parameters"] is not None:
@@ -445,6 +449,9 @@ class PhysicsSlave(Fmi2Slave):
         plain = {k: v for k, v in state.items() if k != "__model"}
         if isinstance(plain.get("__x"), np.ndarray):
             plain["__x"] = plain["__x"].tolist()
+        implicit = plain.get("__implicit")
+        if implicit is not None:   # the Rosenbrock integrator as its frozen Jacobian (exact in JSON)
+            plain["__implicit"] = {"jac": implicit.jac.tolist(), "method": implicit.method}
         return json.dumps(plain).encode("utf-8")
 
     @staticmethod

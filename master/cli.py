@@ -441,12 +441,17 @@ def report(args: argparse.Namespace) -> int:
         print(score_line.strip("*"))
     print(f"wrote {path} ({time.perf_counter() - t0:.1f} s)")
     from analysis.validation_page import PAGE, REPORT, PageError, update_page
-    if Path(args.out).resolve() == REPORT.resolve() and args.method == "time" and not args.only:
-        # the project's own report: the tables of docs/validation.md follow it
+    if (Path(args.out).resolve() == REPORT.resolve() and args.method == "time" and not args.only
+            and args.ssp is None):
+        # the project's own report of its own build: the tables of docs/validation.md follow it
+        # (the calibration fits among them take about three minutes)
+        print(f"rewriting the tables of {PAGE} ...", file=sys.stderr)
         try:
             update_page(PAGE, REPORT)
-        except PageError as exc:
+        except (PageError, ParameterError) as exc:
             raise UserError(str(exc)) from None
+        except OSError as exc:
+            raise UserError(f"cannot write {PAGE}: {exc}") from None
         print(f"rewrote the tables of {PAGE}")
     return 0
 

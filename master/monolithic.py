@@ -110,6 +110,12 @@ class Assembly:
                                                      hitch_x=e.get("initial_hitch_x", 0.0),
                                                      hitch_y=e.get("initial_hitch_y", 0.0))
         start = self._state_outputs(xc0, xv0)
+        producible = {**{u: set(v) for u, v in start.items()},
+                      "driver": {n for n, _, _ in dv.DRIVER_OUTPUTS}, "towball": {n for n, _, _ in tb.LINK_OUTPUTS}}
+        for c in self.description.connections:
+            if c.source_variable not in producible.get(c.source_unit, ()):
+                raise ValueError(f"the monolithic reference cannot route {c.label}: it has the vehicles' "
+                                 f"state outputs and the link's and driver's outputs only")
         feedforward = self._routed("driver", "feedforward_drive_torque", start)
         self.driver_p = dataclasses.replace(m.driver, feedforward_torque=m.driver.feedforward_torque + feedforward)
         self.rest = (0.0, 0.0, 0.0)

@@ -120,7 +120,7 @@ def ssd_text(system: str | SystemDescription, fmu_dir: Path, parameter_set: str)
              '<ssd:SystemStructureDescription xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon"',
              '    xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription"',
              f'    version="1.0" name="{system_name}">',
-             f'  <ssd:System name="{system_name}" description="{desc.description}">',
+             f'  <ssd:System name="{system_name}" description={quoteattr(desc.description)}>',
              "    <ssd:Elements>"]
     units: dict = {}
     for comp in desc.components:

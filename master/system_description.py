@@ -46,6 +46,12 @@ class SystemDescription:
         for name in self.components:
             if name not in FMU_FILE_NAMES:
                 raise ValueError(f"system {self.name}: component {name!r} has no FMU (fmus.build.FMU_FILE_NAMES)")
+        named = ([(f"power bond {b.name}", u) for b in self.power_bonds for u in (b.unit_a, b.unit_b)]
+                 + [(f"recorded signal {r}", r.split(".", 1)[0]) for r in self.recorded]
+                 + [("cause order", u) for u in self.cause_order])
+        for what, unit in named:
+            if unit not in known:
+                raise ValueError(f"system {self.name}: {what} names unknown component {unit!r}")
 
     def fmu_file(self, component: str) -> str:
         return FMU_FILE_NAMES[component]

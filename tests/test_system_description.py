@@ -89,3 +89,13 @@ def test_a_description_is_checked_when_it_is_made():
         SystemDescription("S", "", ("car", "driver"), (), ("car",))
     with pytest.raises(ValueError, match="has no FMU"):
         SystemDescription("S", "", ("car", "boat"), (), ("car", "boat"))
+    with pytest.raises(ValueError, match="recorded signal boat.x names unknown component 'boat'"):
+        SystemDescription("S", "", ("car", "driver"), (), ("car", "driver"), recorded=("boat.x",))
+
+
+def test_the_monolithic_reference_names_a_connection_it_cannot_route():
+    full = SYSTEMS["CarCaravan"]
+    odd = full.with_connections(list(full.connections)
+                                + [Connection("car", "lateral_acceleration", "driver", "lateral_velocity")])
+    with pytest.raises(ValueError, match="cannot route car.lateral_acceleration -> driver.lateral_velocity"):
+        Assembly(combination(25.0), odd)

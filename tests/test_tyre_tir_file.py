@@ -5,6 +5,7 @@ from pathlib import Path
 
 import pytest
 
+from vehicle_physics.parameters import ParameterError
 from vehicle_physics.tyre import MagicFormulaTyre, TirFormatError, load_tyre, read_tir
 
 DATA = Path(__file__).resolve().parents[1] / "vehicle_physics" / "data" / "tyres"
@@ -189,5 +190,5 @@ def test_make_tyre_applies_the_scales_to_either_file_kind(tmp_path):
     table = make_tyre(str(csv), TyreScales(cornering_stiffness=0.5))
     assert table.forces(3000.0, 0.0, 0.02, 0.0)[1] == pytest.approx(
         0.5 * make_tyre(str(csv)).forces(3000.0, 0.0, 0.02, 0.0)[1])
-    with pytest.raises(ValueError, match="aligning-moment scale applies to .tir"):
+    with pytest.raises(ParameterError, match="'aligning_moment_scale' .* applies to .tir tyres only"):
         make_tyre(str(csv), TyreScales(aligning_moment=0.5))

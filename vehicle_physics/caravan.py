@@ -51,7 +51,7 @@ class CaravanParameters:
     min_slip_speed: float = quantity("m/s", "speed below which slip is computed against this speed (low-speed guard)", positive=True)
     brake_smoothing_speed: float = quantity("rad/s", "wheel spin rate over which the brake torque builds up (Coulomb regularisation)", positive=True)
     max_substep: float = quantity("s", "longest internal sub-step (rk4: upper bound, see substep_stability_fraction; "
-                                  "ros2: the sub-step)", positive=True)
+                                  "ros2, ros34pw2: the sub-step)", positive=True)
     substep_stability_fraction: float = quantity(
         "1", "rk4: internal sub-step as a fraction of its stability limit at the initial state",
         positive=True, maximum=1.0)

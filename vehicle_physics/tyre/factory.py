@@ -49,8 +49,9 @@ def make_tyre(file: str, scales: TyreScales = TyreScales(), data_dir=None) -> Ty
     path = tyre_path(file, data_dir)
     if path.lower().endswith(".csv"):
         if scales.aligning_moment != 1.0:
-            raise ValueError(f"{path}: an aligning-moment scale applies to .tir tyres only "
-                             f"(a table's moment scales with its cornering stiffness)")
+            from ..parameters import ParameterError
+            raise ParameterError(f"parameter 'aligning_moment_scale' ({scales.aligning_moment:g}) applies to .tir "
+                                 f"tyres only; {path} is a table, whose moment scales with its cornering stiffness")
         extra = ({} if scales.longitudinal_stiffness_per_load is None
                  else {"cx_per_load": scales.longitudinal_stiffness_per_load})
         return load_tyre(path, lateral_scale=scales.cornering_stiffness, **extra)

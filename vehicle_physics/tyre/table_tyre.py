@@ -40,6 +40,8 @@ import bisect
 import math
 import os
 
+from ..parameters import ParameterError   # a bad tyre file is a bad parameter (tyre_file): one error kind
+
 __all__ = ["TableTyre", "TableFormatError", "write_table_csv"]
 
 _atan = math.atan
@@ -53,7 +55,7 @@ _HALF_PI = 0.5 * math.pi
 COLUMNS = ("fz_N", "alpha_deg", "gamma_deg", "fy_N", "mz_Nm")
 
 
-class TableFormatError(ValueError):
+class TableFormatError(ParameterError):
     """A tyre table CSV is missing or malformed (file and line named)."""
 
 

@@ -15,6 +15,8 @@ from __future__ import annotations
 import os
 import re
 
+from ..parameters import ParameterError   # a bad tyre file is a bad parameter (tyre_file): one error kind
+
 __all__ = ["TirData", "TirFormatError", "read_tir"]
 
 _KEY_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
@@ -22,7 +24,7 @@ _SECTION_RE = re.compile(r"^\[\s*([A-Za-z0-9_ ]+?)\s*\]$")
 _FORTRAN_EXP_RE = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)[dD][+-]?\d+$")
 
 
-class TirFormatError(ValueError):
+class TirFormatError(ParameterError):
     """A tyre property file is missing, malformed or incomplete.
 
     The message always names the file and, where one applies, the line.
