@@ -43,3 +43,24 @@ def test_a_missing_report_is_named(tmp_path):
     with pytest.raises(vp.PageError, match="study.csv: missing"):
         vp.update_page(page, tmp_path / "no-report")
     assert vp.main(["--page", str(page), "--report", str(tmp_path / "no-report")]) == 2
+
+
+# decimals in the hand-written prose that are not table results: data, figure and table numbers
+# of the thesis, the handling test's gradients (tests/test_system_cosim.py), a difference of two
+# table entries
+PROSE_FACTS = {"0.885": "ball behind the rear axle [m], Appendix F", "1.43": "suspension track [m]",
+               "6.22": "thesis table number", "6.38": "thesis figure number",
+               "1.28": "understeer, car alone [deg/g] (test_system_cosim)",
+               "0.94": "understeer, with the caravan [deg/g] (test_system_cosim)",
+               "0.04": "spring rate x2 minus baseline at 15 m/s (probes table)"}
+
+
+def test_the_prose_quotes_only_numbers_the_tables_hold():
+    """A finding that quotes a number the tables no longer hold has gone stale: regenerating the
+    tables after a model change makes this fail until the prose is brought up to date."""
+    text = vp.PAGE.read_text()
+    tables = "\n".join(vp.page_blocks(text).values())
+    prose = re.sub(r"<!-- generated: [a-z-]+ -->\n.*?<!-- end generated -->", "", text, flags=re.S)
+    quoted = set(re.findall(r"(?<![\w.])[-+]?\d+\.\d{2,3}(?!\d)", prose))
+    stale = sorted(n for n in quoted if n not in tables and n not in PROSE_FACTS)
+    assert not stale, f"docs/validation.md prose quotes numbers no table holds: {', '.join(stale)}"
