@@ -31,7 +31,7 @@ from master.ssp_system import algorithm_settings, load_ssp  # noqa: E402
 SSP = ROOT / "build" / "CarCaravan.ssp"
 STOP = 10.0
 SIGNAL = "towball.articulation_angle"
-MASTERS = [("fixed 5 ms", "fixed", 0.005), ("fixed 10 ms", "fixed", 0.01),
+MASTERS = [("fixed 2 ms", "fixed", 0.002), ("fixed 5 ms", "fixed", 0.005), ("fixed 10 ms", "fixed", 0.01),
            ("adaptive, tol 1e-2", "adaptive", 0.001)]
 
 
