@@ -116,10 +116,13 @@ def summarise(points: list[SweepPoint]) -> dict:
     out = {"points": [p.__dict__ for p in points]}
     if len(ok) >= 2:
         speeds, d = [p.speed for p in ok], [p.damping for p in ok]
-        out["zero_damping_speed"] = zero_damping_speed(speeds, d)
-        out["speed_at_damping_0.05"] = zero_damping_speed(speeds, d, 0.05)
         c2, c1 = np.polyfit(speeds, d, 1)
         out["damping_at_80_kmh"] = float(c1 + c2 * 80 / 3.6)
+        if c2 < 0.0:
+            out["zero_damping_speed"] = zero_damping_speed(speeds, d)
+            out["speed_at_damping_0.05"] = zero_damping_speed(speeds, d, 0.05)
+        else:   # a line that rises with speed reaches zero at no speed ahead (its root lies behind)
+            out["regression_note"] = "damping does not fall with speed: no zero-damping speed"
     return out
 
 
@@ -163,6 +166,8 @@ def main(argv: list[str] | None = None) -> int:
     if "zero_damping_speed" in summary:
         print(f"zero-damping speed {summary['zero_damping_speed']:.1f} m/s; damping 0.05 at "
               f"{summary['speed_at_damping_0.05']:.1f} m/s; damping at 80 km/h {summary['damping_at_80_kmh']:.3f}")
+    elif "regression_note" in summary:
+        print(f"{summary['regression_note']}; damping at 80 km/h {summary['damping_at_80_kmh']:.3f}")
     if args.out:
         Path(args.out).write_text(json.dumps(summary, indent=2))
     return 0

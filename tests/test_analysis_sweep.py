@@ -29,6 +29,16 @@ def test_summary_skips_runs_without_a_damping():
     assert s["speed_at_damping_0.05"] == pytest.approx(27.5)
 
 
+def test_a_damping_that_rises_with_speed_has_no_zero_damping_speed():
+    """The heavy caravan's D rises with speed: its line's root lies behind (a negative speed), which
+    is no zero-damping speed; the summary says so instead of printing it."""
+    pts = [SweepPoint(15, 0.30, 0.05, 2.0, True, "stop time reached"),
+           SweepPoint(30, 0.35, 0.05, 2.0, True, "stop time reached")]
+    s = summarise(pts)
+    assert "zero_damping_speed" not in s and "does not fall with speed" in s["regression_note"]
+    assert s["damping_at_80_kmh"] == pytest.approx(0.30 + 0.05 / 15 * (80 / 3.6 - 15))
+
+
 def test_impulse_sized_for_a_target_lateral_acceleration(build_dir):
     from analysis.sweep import run_point_at_target
     p = run_point_at_target(build_dir / "CarCaravan.ssp", 15.0, 0.4)
