@@ -255,16 +255,12 @@ def main(argv: list[str] | None = None) -> int:
     if args.starts < 1:
         print("calibration: error: --starts must be >= 1", file=sys.stderr)
         return 2
-    overrides = {}
-    for item in args.set:
-        key, sep, value = item.partition("=")
-        if not sep or "." not in key:
-            print(f"calibration: error: --set {item!r} is not COMPONENT.PARAMETER=VALUE", file=sys.stderr)
-            return 2
-        try:
-            overrides[key] = float(value)
-        except ValueError:
-            overrides[key] = value
+    from analysis.cli_args import parse_sets
+    try:
+        overrides = parse_sets(args.set)
+    except ValueError as exc:
+        print(f"calibration: error: {exc}", file=sys.stderr)
+        return 2
     from vehicle_physics.parameters import ParameterError
     try:
         result = fit(args.formulation, args.starts, args.free, at_40=args.at_40, overrides=overrides)

@@ -188,16 +188,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"studies: error: unknown study {unknown[0]!r} "
               f"(choose from {', '.join(tables.studies)})", file=sys.stderr)
         return 2
-    base = {}
-    for item in args.set:
-        key, sep, value = item.partition("=")
-        if not sep:
-            print(f"studies: error: --set {item!r} is not COMPONENT.PARAMETER=VALUE", file=sys.stderr)
-            return 2
-        try:
-            base[key] = float(value)
-        except ValueError:
-            base[key] = value
+    from analysis.cli_args import parse_sets
+    try:
+        base = parse_sets(args.set)
+    except ValueError as exc:
+        print(f"studies: error: {exc}", file=sys.stderr)
+        return 2
     from vehicle_physics.parameters import ParameterError
     try:
         rows = run_studies(linear_curve(tables.speeds), base, args.study, tables)

@@ -140,13 +140,12 @@ def main(argv: list[str] | None = None) -> int:
                     help="run the speeds in this many processes (Python FMUs hold the GIL: processes, not threads)")
     ap.add_argument("--out", help="write the summary as JSON here")
     args = ap.parse_args(argv)
-    overrides = {}
-    for item in args.set:
-        k, _, v = item.partition("=")
-        try:
-            overrides[k] = float(v)
-        except ValueError:
-            overrides[k] = v
+    from analysis.cli_args import parse_sets
+    try:
+        overrides = parse_sets(args.set)
+    except ValueError as exc:
+        print(f"sweep: error: {exc}", file=sys.stderr)
+        return 2
     if not Path(args.ssp).exists():
         print(f"sweep: error: SSP file not found: {args.ssp} (run `caravan-cosim build` first)", file=sys.stderr)
         return 2

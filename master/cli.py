@@ -62,16 +62,11 @@ def _ssp_path(option: str | None, system: str = "CarCaravan") -> Path:
 
 # ----------------------------------------------------------------------------- run
 def _parse_sets(items: list[str]) -> dict[str, object]:
-    out = {}
-    for item in items or []:
-        key, sep, value = item.partition("=")
-        if not sep or "." not in key or not value:
-            raise UserError(f"--set {item!r}: expected component.parameter=value")
-        try:
-            out[key.strip()] = float(value)
-        except ValueError:
-            out[key.strip()] = value
-    return out
+    from analysis.cli_args import parse_sets
+    try:
+        return parse_sets(items)
+    except ValueError as exc:
+        raise UserError(str(exc)) from None
 
 
 def _progress_bar(enabled: bool):

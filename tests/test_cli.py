@@ -107,3 +107,13 @@ def test_a_user_mistake_is_one_line_in_a_fresh_process_and_the_fmu_messages_come
                                                  "must be > 0 kg, got -5.0"]
     verbose = subprocess.run(cmd[:3] + ["-v"] + cmd[3:], capture_output=True, text=True, timeout=300)
     assert verbose.returncode == 2 and "caravan [logStatusError]" in verbose.stderr
+
+
+def test_every_command_reads_set_the_same_way():
+    """One parser for component.parameter=value (analysis.cli_args): numbers become floats, text stays."""
+    from analysis.cli_args import parse_sets
+    assert parse_sets(["car.initial_speed=20", "caravan.formulation=thesis"]) == {
+        "car.initial_speed": 20.0, "caravan.formulation": "thesis"}
+    for bad in ("nodot=1", "car.speed", "car.speed="):
+        with pytest.raises(ValueError, match="expected component.parameter=value"):
+            parse_sets([bad])

@@ -1,0 +1,17 @@
+"""Command-line settings shared by the project's commands (`caravan-cosim`, `python -m analysis.*`)."""
+from __future__ import annotations
+
+
+def parse_sets(items) -> dict[str, object]:
+    """`component.parameter=value` strings as {key: float, or the text if it is not a number};
+    ValueError naming the first item that is not of that form."""
+    out: dict[str, object] = {}
+    for item in items or []:
+        key, sep, value = item.partition("=")
+        if not sep or "." not in key or not value:
+            raise ValueError(f"--set {item!r}: expected component.parameter=value")
+        try:
+            out[key.strip()] = float(value)
+        except ValueError:
+            out[key.strip()] = value
+    return out
