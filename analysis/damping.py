@@ -96,6 +96,31 @@ def thesis_damping(t: np.ndarray, y: np.ndarray, min_fraction: float = 0.10) -> 
     return lr / math.sqrt(math.pi ** 2 + lr ** 2)
 
 
+REFERENCE_SPEED = 80.0 / 3.6    # m/s: the thesis' reference speed damping is D at 80 km/h (§6.5 d)
+
+
+def damping_regression(speeds, dampings) -> dict:
+    """The thesis' §6.5 straight-line fit D = C1 + C2 v over the speeds with a measured D (None skipped).
+
+    Returns zero_damping_speed, speed_at_damping_0.05, damping_at_80_kmh and note. The two speeds are
+    None where D does not fall with speed (the line's root then lies behind, at no speed ahead),
+    everything is None with fewer than two measured speeds; note says why."""
+    pts = [(float(v), float(d)) for v, d in zip(speeds, dampings) if d is not None]
+    out = {"zero_damping_speed": None, "speed_at_damping_0.05": None, "damping_at_80_kmh": None, "note": None}
+    if len(pts) < 2:
+        out["note"] = "fewer than two speeds with a measured damping: no straight-line fit"
+        return out
+    v, d = np.array(pts).T
+    c2, c1 = np.polyfit(v, d, 1)
+    out["damping_at_80_kmh"] = float(c1 + c2 * REFERENCE_SPEED)
+    if c2 < 0.0:
+        out["zero_damping_speed"] = float(-c1 / c2)
+        out["speed_at_damping_0.05"] = float((0.05 - c1) / c2)
+    else:
+        out["note"] = "damping does not fall with speed: no zero-damping speed"
+    return out
+
+
 def zero_damping_speed(speeds, dampings, level: float = 0.0) -> float:
     """Speed where the straight-line fit D = C1 + C2 v reaches `level` (thesis §6.5 b, c)."""
     c2, c1 = np.polyfit(np.asarray(speeds, float), np.asarray(dampings, float), 1)

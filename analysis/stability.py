@@ -139,7 +139,6 @@ def run_stability(ssp: Path, speeds: Sequence[float], parameter_set: str = "base
             notes.append(f"run ended early: {p.end_reason}")
         else:
             notes.append("fewer than three articulation peaks after the impulse: too well damped to measure")
-    measured = [p for p in points if p.damping is not None]
     out = {
         "speeds": [p.speed for p in points],
         "damping": [p.damping for p in points],
@@ -152,11 +151,8 @@ def run_stability(ssp: Path, speeds: Sequence[float], parameter_set: str = "base
         "damping_at_80kmh": summary.get("damping_at_80_kmh"),
         "parameter_set": parameter_set, "overrides": overrides, "target_g": target_g,
     }
-    if len(measured) < 2:
-        out["regression_note"] = "fewer than two speeds with a measured damping: no straight-line fit"
-    elif np.polyfit([p.speed for p in measured], [p.damping for p in measured], 1)[0] >= 0.0:
-        out["regression_note"] = "damping does not fall with speed: the fitted line reaches zero at no speed ahead"
-        out["zero_damping_speed"] = out["reference_damping_speed"] = None
+    if summary["regression_note"]:
+        out["regression_note"] = summary["regression_note"]
     out["eigen"] = eigen_analysis(eig_over, [p.speed for p in points])
     return out
 

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.damping import oscillation_peaks, thesis_damping, zero_damping_speed
+from analysis.damping import damping_regression, oscillation_peaks, thesis_damping
 
 
 @dataclass(frozen=True)
@@ -112,18 +112,9 @@ def _run_point_args(a):
 
 
 def summarise(points: list[SweepPoint]) -> dict:
-    ok = [p for p in points if p.damping is not None]
-    out = {"points": [p.__dict__ for p in points]}
-    if len(ok) >= 2:
-        speeds, d = [p.speed for p in ok], [p.damping for p in ok]
-        c2, c1 = np.polyfit(speeds, d, 1)
-        out["damping_at_80_kmh"] = float(c1 + c2 * 80 / 3.6)
-        if c2 < 0.0:
-            out["zero_damping_speed"] = zero_damping_speed(speeds, d)
-            out["speed_at_damping_0.05"] = zero_damping_speed(speeds, d, 0.05)
-        else:   # a line that rises with speed reaches zero at no speed ahead (its root lies behind)
-            out["regression_note"] = "damping does not fall with speed: no zero-damping speed"
-    return out
+    fit = damping_regression([p.speed for p in points], [p.damping for p in points])
+    return {"points": [p.__dict__ for p in points], **{k: v for k, v in fit.items() if k != "note"},
+            "regression_note": fit["note"]}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -162,11 +153,13 @@ def main(argv: list[str] | None = None) -> int:
         d = "unstable/none" if p.damping is None else f"{p.damping:.3f}"
         print(f"{p.speed:6.1f} m/s  impulse {p.amplitude_deg:5.1f} deg  damping {d:>8}  peak articulation {math.degrees(p.peak_articulation):6.2f} deg"
               f"  peak caravan a_y {p.peak_caravan_lateral_acceleration / 9.81:5.2f} g  ({p.end_reason})")
-    if "zero_damping_speed" in summary:
+    if summary["zero_damping_speed"] is not None:
         print(f"zero-damping speed {summary['zero_damping_speed']:.1f} m/s; damping 0.05 at "
               f"{summary['speed_at_damping_0.05']:.1f} m/s; damping at 80 km/h {summary['damping_at_80_kmh']:.3f}")
-    elif "regression_note" in summary:
+    elif summary["damping_at_80_kmh"] is not None:
         print(f"{summary['regression_note']}; damping at 80 km/h {summary['damping_at_80_kmh']:.3f}")
+    else:
+        print(summary["regression_note"])
     if args.out:
         Path(args.out).write_text(json.dumps(summary, indent=2))
     return 0

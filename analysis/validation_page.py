@@ -26,7 +26,7 @@ import sys
 from pathlib import Path
 from typing import Callable
 
-from analysis.damping import zero_damping_speed
+from analysis.damping import damping_regression
 from analysis.fingerprint import ROOT, model_fingerprint
 from analysis.studies import load_studies
 
@@ -62,15 +62,14 @@ def _damping_by_speed(rows: list[dict], series: str, value: float | None = None)
 
 
 def _fmt(d: float | None) -> str:
-    return "–" if d is None else ("unstable" if isinstance(d, float) and math.isnan(d) else f"{d:.3f}")
+    return "–" if d is None else f"{d:.3f}"
 
 
 def _fit(speeds, dampings) -> str:
     if any(d is None for d in dampings):
         return "—"
-    if dampings[0] <= dampings[-1]:
-        return "none (D does not fall)"
-    return f"{zero_damping_speed(speeds, dampings):.1f} m/s"
+    vzd = damping_regression(speeds, dampings)["zero_damping_speed"]
+    return "none (D does not fall)" if vzd is None else f"{vzd:.1f} m/s"
 
 
 def baseline_table(report: Path = REPORT) -> str:
@@ -83,9 +82,9 @@ def baseline_table(report: Path = REPORT) -> str:
     default = _damping_by_speed(_study_csv(report, "yaw-inertia"), "default")
     ours = [default.get(v) for v in speeds]
     extra = ""
-    if None not in ours:
-        extra = (f" (v_0.05 {zero_damping_speed(speeds, ours, 0.05):.1f}, "
-                 f"D80 {_d80(speeds, ours):.3f})")
+    fit = damping_regression(speeds, ours)
+    if None not in ours and fit["zero_damping_speed"] is not None:
+        extra = f" (v_0.05 {fit['speed_at_damping_0.05']:.1f}, D80 {fit['damping_at_80_kmh']:.3f})"
     lines.append("| thesis, default | " + " | ".join(f"{d:.2f}" for d in tables.default_damping)
                  + f" | {tables.default_zero_damping_speed:g} m/s |")
     lines.append("| **ours, baseline** | " + " | ".join(_fmt(d) for d in ours) + f" | {_fit(speeds, ours)}{extra} |")
@@ -98,13 +97,6 @@ def baseline_table(report: Path = REPORT) -> str:
         sets = ", ".join(f"`{k}={v:g}`" if isinstance(v, float) else f"`{k}={v}`" for k, v in case.overrides.items())
         lines.append(f"| ours, {sets} | " + " | ".join(_fmt(d) for d in row) + f" | {_fit(speeds, row)} |")
     return "\n".join(lines)
-
-
-def _d80(speeds, dampings) -> float:
-    """The regression line's damping at 80 km/h (thesis §6.5 d)."""
-    import numpy as np
-    c2, c1 = np.polyfit(np.asarray(speeds, float), np.asarray(dampings, float), 1)
-    return float(c1 + c2 * 80.0 / 3.6)
 
 
 def stabiliser_table(report: Path = REPORT) -> str:

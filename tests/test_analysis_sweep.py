@@ -35,7 +35,8 @@ def test_a_damping_that_rises_with_speed_has_no_zero_damping_speed():
     pts = [SweepPoint(15, 0.30, 0.05, 2.0, True, "stop time reached"),
            SweepPoint(30, 0.35, 0.05, 2.0, True, "stop time reached")]
     s = summarise(pts)
-    assert "zero_damping_speed" not in s and "does not fall with speed" in s["regression_note"]
+    assert s["zero_damping_speed"] is None and s["speed_at_damping_0.05"] is None
+    assert "does not fall with speed" in s["regression_note"]
     assert s["damping_at_80_kmh"] == pytest.approx(0.30 + 0.05 / 15 * (80 / 3.6 - 15))
 
 

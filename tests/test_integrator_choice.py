@@ -44,8 +44,9 @@ def test_each_integrator_meets_the_monolithic_reference_at_10_ms(build_dir, refe
     assert np.max(np.abs(r[SIGNAL] - reference)) < bound * peak
 
 
-def test_a_rosenbrock_unit_rolls_back_exactly_under_the_adaptive_master(build_dir):
-    """Adaptive runs restore states after rejected steps: two runs agree bit for bit."""
+def test_a_rosenbrock_run_with_rollbacks_is_reproducible(build_dir):
+    """Adaptive runs restore states after rejected steps; two such runs agree bit for bit. (That a
+    restore is exact, also after serialising, is test_caravan_towball_fmus' state test, per integrator.)"""
     settings = lambda ld: algorithm_settings(ld.system, "adaptive", 0.001, None, applied=ld.parameters)
     a, _ = _run(build_dir, "ros34pw2", settings)
     b, _ = _run(build_dir, "ros34pw2", settings)
