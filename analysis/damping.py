@@ -76,14 +76,54 @@ def oscillation_peaks(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndar
     return np.asarray(t)[idx], y[idx]
 
 
+def half_cycle_peaks(t: np.ndarray, y: np.ndarray, noise_fraction: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
+    """The extrema of y that bound its half-cycles: oscillation_peaks without numerical ripple.
+
+    A wiggle of a few micro-radians (a macro step's hold at the start of the
+    input, a ripple on a flank) is an extremum too, and one such extremum
+    shifts every amplitude pair of the thesis' ratio. Here an extremum counts
+    only once y has turned back from it by more than `noise_fraction` of the
+    largest |y| (a zigzag with that hysteresis), so reversals smaller than
+    that, and the half-cycles of a tail decayed below it, are not counted.
+    The values are y's own at those extrema, as in oscillation_peaks."""
+    y = np.asarray(y, dtype=float)
+    t = np.asarray(t)
+    if len(y) < 3:
+        return t[:0], y[:0]
+    tol = noise_fraction * float(np.max(np.abs(y)))
+    moved = np.nonzero(np.abs(y - y[0]) > tol)[0]
+    if len(moved) == 0:
+        return t[:0], y[:0]
+    j = int(moved[0])
+    rising = y[j] > y[0]
+    ext = j
+    idx = []
+    for i in range(j + 1, len(y)):
+        v = y[i]
+        if rising:
+            if v > y[ext]:
+                ext = i
+            elif y[ext] - v > tol:
+                idx.append(ext)
+                rising, ext = False, i
+        else:
+            if v < y[ext]:
+                ext = i
+            elif v - y[ext] > tol:
+                idx.append(ext)
+                rising, ext = True, i
+    return t[idx], y[idx]
+
+
 def thesis_damping(t: np.ndarray, y: np.ndarray, min_fraction: float = 0.10) -> float:
     """Damping of a decaying oscillation by the thesis' §6.5 method (amplitude ratios, as ISO 9815).
 
-    With A_i the successive absolute extrema, r is the mean of
-    (A_i + A_{i+1}) / (A_{i+1} + A_{i+2}) over the peak pairs whose sum is at
-    least `min_fraction` of the first pair's, and D = ln r / sqrt(pi^2 + ln^2 r).
+    With A_i the successive absolute extrema (half_cycle_peaks: numerical
+    ripple removed), r is the mean of (A_i + A_{i+1}) / (A_{i+1} + A_{i+2})
+    over the peak pairs whose sum is at least `min_fraction` of the first
+    pair's, and D = ln r / sqrt(pi^2 + ln^2 r).
     """
-    _, peaks = oscillation_peaks(t, y)
+    _, peaks = half_cycle_peaks(t, y)
     a = np.abs(peaks)
     if len(a) < 3:
         raise ValueError("fewer than three oscillation peaks: cannot measure damping")

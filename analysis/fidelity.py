@@ -162,6 +162,14 @@ def probes_table() -> str:
         ("caravan roll axis at the ground (the thesis' words; h1 = 1.27 m)", {"caravan.roll_axis_height": 0.0},
          None),
         ("car cornering stiffness x1.2", {"car.cornering_stiffness_scale": 1.2}, None),
+        # the car's own kinematics and compliance, which set its understeer
+        ("car front compliance steer x0.5", {"car.steer_per_side_force_front": 0.5 * car.steer_per_side_force_front},
+         None),
+        ("car rear compliance steer x3", {"car.steer_per_side_force_rear": 3.0 * car.steer_per_side_force_rear},
+         None),
+        ("car bump steer off", {"car.toe_front_1": 0.0, "car.toe_front_2": 0.0, "car.toe_rear_1": 0.0,
+                                "car.toe_rear_2": 0.0}, None),
+        ("car tyres without trail", {"car.aligning_moment_scale": 0.0}, None),
     )
     for label, over, camber in probes:
         def make(v, over=over, camber=camber):

@@ -7,12 +7,13 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 _PATTERNS = ("vehicle_physics/**/*.py", "vehicle_physics/data/**/*.toml", "vehicle_physics/data/**/*.tir",
-             "vehicle_physics/data/**/*.csv", "analysis/data/*.toml", "ssp/parameter_sets.toml")
+             "vehicle_physics/data/**/*.csv", "analysis/data/*.toml", "ssp/parameter_sets.toml",
+             "analysis/damping.py")   # the measure of every D row is part of the result
 
 
 @lru_cache(maxsize=1)
 def model_fingerprint() -> str:
-    """sha256 (first 16 hex digits) over the physics code and every data file it reads."""
+    """sha256 (first 16 hex digits) over the physics code, every data file it reads and the damping measure."""
     h = hashlib.sha256()
     for pattern in _PATTERNS:
         for path in sorted(ROOT.glob(pattern)):

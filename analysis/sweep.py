@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.damping import damping_regression, oscillation_peaks, thesis_damping
+from analysis.damping import damping_regression, half_cycle_peaks, thesis_damping
 
 
 @dataclass(frozen=True)
@@ -78,7 +78,7 @@ def run_point(ssp: Path, speed: float, parameter_set: str = "baseline", override
 
 def articulation_frequency(t: np.ndarray, y: np.ndarray) -> float | None:
     """Frequency [Hz] of an oscillation from the median spacing of its successive extrema."""
-    times, _ = oscillation_peaks(t, y)
+    times, _ = half_cycle_peaks(t, y)
     if len(times) < 3:
         return None
     return float(0.5 / np.median(np.diff(times)))

@@ -4,7 +4,8 @@ import math
 import numpy as np
 import pytest
 
-from analysis.damping import fit_damped_oscillation, thesis_damping, zero_damping_speed
+from analysis.damping import (fit_damped_oscillation, half_cycle_peaks, oscillation_peaks, thesis_damping,
+                              zero_damping_speed)
 
 
 @pytest.mark.parametrize("zeta", [0.05, 0.15, 0.3])
@@ -30,3 +31,39 @@ def test_too_few_peaks_is_a_clear_error():
     t = np.linspace(0, 1, 100)
     with pytest.raises(ValueError, match="peaks"):
         thesis_damping(t, np.exp(-t))
+
+
+def _decay(t, zeta=0.15, wn=2 * math.pi * 0.7, t0=1.0, amp=0.05):
+    """A free decay starting at t0, zero before (as the articulation angle after an impulse)."""
+    wd = wn * math.sqrt(1 - zeta ** 2)
+    tau = np.clip(t - t0, 0.0, None)
+    return amp * np.exp(-zeta * wn * tau) * np.sin(wd * tau)
+
+
+def test_numerical_ripple_does_not_count_as_a_half_cycle():
+    """A micro-radian wiggle ahead of the response (a macro step's hold) and a ripple on a flank are
+    extrema too; counted as half-cycles they shift every amplitude pair. They must not move D."""
+    t = np.linspace(0.0, 10.0, 10001)
+    clean = _decay(t)
+    d_clean = thesis_damping(t, clean)
+    assert d_clean == pytest.approx(0.15, rel=2e-3)
+    noisy = clean.copy()
+    noisy[(t > 0.98) & (t < 1.0)] = -2e-7                              # a dip before the response
+    flank = (t > 1.9) & (t < 2.0)
+    noisy[flank] += 2e-4 * np.sin(2 * math.pi * (t[flank] - 1.9) / 0.05)   # a ripple, 0.4 % of the peak
+    assert thesis_damping(t, noisy) == pytest.approx(d_clean, abs=2e-3)
+    t_clean, _ = half_cycle_peaks(t, clean)
+    t_noisy, _ = half_cycle_peaks(t, noisy)
+    assert len(t_noisy) == len(t_clean)
+    np.testing.assert_allclose(t_noisy, t_clean, atol=0.02)
+
+
+def test_a_real_reversal_larger_than_the_hysteresis_is_kept():
+    """A second mode that turns the signal back by several per cent is a half-cycle of the response
+    (the thesis' method then mixes modes): the hysteresis must not hide it."""
+    t = np.linspace(0.0, 10.0, 10001)
+    y = _decay(t) + _decay(t, zeta=0.05, wn=2 * math.pi * 3.0, amp=0.01)
+    _, raw = oscillation_peaks(t, y)
+    _, kept = half_cycle_peaks(t, y)
+    big = raw[np.abs(raw) > 0.03 * np.max(np.abs(y))]
+    assert len(kept) >= len(big) - 1

@@ -43,7 +43,7 @@ def test_exit_codes_tell_a_model_stop_from_a_unit_failure():
 def test_sigint_stops_between_steps_keeps_the_results_marked_and_exits_130(build_dir, tmp_path):
     out = tmp_path / "out"
     proc = subprocess.Popen([sys.executable, "-m", "master.cli", "run", "--ssp", str(build_dir / "CarCaravan.ssp"),
-                             "--scenario", "steer-pad", "--speed", "5", "--final-speed", "12", "--stop-time", "60",
+                             "--scenario", "steer-pad", "--speed", "5", "--final-speed", "12", "--stop-time", "600",
                              "--out", str(out), "--quiet"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     time.sleep(6.0)                     # FMUs loaded and stepping
@@ -53,7 +53,7 @@ def test_sigint_stops_between_steps_keeps_the_results_marked_and_exits_130(build
     s = _summary(out)
     assert not s["completed"] and s["end_reason"].startswith("interrupted")
     rows = (out / "results.csv").read_text().splitlines()
-    assert len(rows) > 10 and float(rows[-1].split(",")[0]) < 60.0
+    assert len(rows) > 10 and float(rows[-1].split(",")[0]) < 600.0
     assert "KeyboardInterrupt" not in stderr and "fmi2Fatal" not in stdout + stderr
 
 

@@ -10,10 +10,20 @@ accurate at any H the master asks for. Two schemes (`INTEGRATORS`):
 - ``ros2`` and ``ros34pw2``: Rosenbrock-W methods (Verwer et al. 1999: two
   stages, order 2; Rang and Angermann 2005: four stages, order 3), linearly
   implicit with a Jacobian frozen at the start (the trim). As W-methods
-  they keep their order whatever the matrix, and with the trim's Jacobian
-  they are stable on the stiff modes, so their sub-step is set by accuracy
-  alone (two and four derivative calls per sub-step, against RK4's four at
-  a sub-step a third as long).
+  they keep their classical order whatever the matrix, and with the trim's
+  Jacobian they are stable on the stiff modes, so their sub-step is set by
+  accuracy alone (two and four derivative calls per sub-step, against RK4's
+  four at a sub-step a third as long). On the stiff wheel modes ros34pw2's
+  error falls only about as h^2 below 10 ms (the stiff order reduction of
+  Rosenbrock methods with an inexact Jacobian). Refreshing the Jacobian in
+  the manoeuvre recovers rk4's accuracy at 5 ms but is worse at 10 ms
+  (1-1.6 % of the peak articulation against 0.11 %): the baseline impulse
+  lifts a caravan wheel for 0.3 s, and a Jacobian taken then has no stiff
+  spin-slip coupling for that wheel when it lands. The trim's has all of it,
+  but the contact itself is not smooth: at 30 m/s, where the wheel lifts
+  for longer, ros34pw2 at 5 ms is 27 times less accurate than rk4 (0.73 %
+  against 0.027 % of the peak articulation, 7.7 % against 0.3 % of the
+  caravan's lateral acceleration), so rk4 is the default.
 """
 from __future__ import annotations
 
