@@ -132,7 +132,35 @@ def _build_in_process(name: str, out_dir: Path) -> Path:
             shim = compile_host_shim(tmp / "host_shim.so")
             if shim is not None:
                 install_host_shim(Path(fmu), shim)
+    add_bytecode(Path(fmu))
     return Path(fmu)
+
+
+def add_bytecode(fmu: Path) -> None:
+    """Add the compiled modules of every resources/**.py, for the building Python's version.
+
+    A host extracts the FMU into a new folder each time, where no bytecode cache exists
+    yet: without these, each instantiation compiles its ~25 modules again (about a tenth
+    of a second per run of four FMUs). The files are hash-checked (PEP 552): a Python of
+    this version uses them only while the source is unchanged, whatever the files' times
+    after extraction; other versions look for their own tag and compile as before."""
+    import importlib.util
+    import marshal
+    with zipfile.ZipFile(fmu) as zin:
+        entries = [(i.filename, zin.read(i.filename)) for i in zin.infolist()]
+    flags = (0b11).to_bytes(4, "little")          # hash-based, checked against the source
+    tmp = fmu.with_suffix(".tmp")
+    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zout:
+        for name, data in entries:
+            if "/__pycache__/" in name:
+                continue
+            zout.writestr(name, data)
+            if name.startswith("resources/") and name.endswith(".py"):
+                code = compile(data, name, "exec", dont_inherit=True)
+                pyc = (importlib.util.MAGIC_NUMBER + flags + importlib.util.source_hash(data)
+                       + marshal.dumps(code))
+                zout.writestr(importlib.util.cache_from_source(name), pyc)
+    tmp.replace(fmu)
 
 
 HOST_SHIM_SOURCE = ROOT / "fmus" / "host_shim" / "fmi2_python_host.c"

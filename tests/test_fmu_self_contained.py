@@ -1,6 +1,6 @@
 """FMU packaging: every FMU passes fmpy's validation, and an FMU carries the project code it runs
 (in an isolated interpreter started away from the project, the caravan FMU runs and its physics is
-imported from the FMU's own resources)."""
+imported from the FMU's own resources, compiled modules included)."""
 import subprocess
 import sys
 from pathlib import Path
@@ -22,6 +22,8 @@ def test_caravan_fmu_runs_from_its_own_resources(fmu_dir, tmp_path):
     assert proc.returncode == 0, proc.stderr[-2000:]
     lines = proc.stdout.splitlines()
     assert "in FMU dir: True" in lines and "plain name imported: False" in lines
+    # its modules' bytecode comes with it (fmus.build.add_bytecode): nothing to compile per run
+    assert "compiled from source: 0" in lines
     load = float(next(l for l in lines if l.startswith("load")).split("[")[1].rstrip("]"))
     assert abs(load - 3700.8) / 3700.8 < 5e-3
 

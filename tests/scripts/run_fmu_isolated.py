@@ -6,6 +6,14 @@ from fmpy.fmi2 import FMU2Slave
 path = sys.argv[1]
 md = read_model_description(path)
 d = extract(path, unzipdir=tempfile.mkdtemp())
+import importlib.machinery
+compiled = []                       # the FMU's modules compiled from source (none: it ships their bytecode)
+_source_to_code = importlib.machinery.SourceFileLoader.source_to_code
+def counting(self, data, path, *a, **k):
+    if str(path).startswith(str(d)):
+        compiled.append(path)
+    return _source_to_code(self, data, path, *a, **k)
+importlib.machinery.SourceFileLoader.source_to_code = counting
 fmu = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier=md.coSimulation.modelIdentifier, instanceName="caravan")
 fmu.instantiate()
 vr = {v.name: v.valueReference for v in md.modelVariables}
@@ -18,3 +26,4 @@ physics = [m for name, m in sys.modules.items() if name.startswith("vehicle_phys
 print("vehicle_physics from", [m.__file__ for m in physics])
 print("in FMU dir:", len(physics) == 1 and physics[0].__file__.startswith(str(d)))
 print("plain name imported:", "vehicle_physics" in sys.modules)
+print("compiled from source:", len(compiled))
