@@ -1,0 +1,85 @@
+"""A run's plots drawn in a second process, so that loading matplotlib overlaps the run.
+
+Importing matplotlib and drawing the panels is about half a second, as long as
+the whole start-up of a run; on a machine with a second core it need not wait
+for the run. `PlotWorker()` starts `python -m master.plot_worker` before the
+run steps: the worker loads matplotlib, then waits for one job on stdin (a JSON
+line naming the results saved as .npz, the PNG to write and the title), draws
+it with `master.results.write_plots` and exits. `PlotWorker.draw` hands the
+job over and waits for it; where there is no worker (one core, a failed start)
+or it fails, it draws in this process instead, so the plot is the same either
+way. A worker whose job never comes exits at the end of its input (the parent
+gone) or is stopped by `close`.
+"""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+WAIT_S = 120.0
+
+
+class PlotWorker:
+    def __init__(self) -> None:
+        self._proc: subprocess.Popen | None = None
+        if (os.cpu_count() or 1) < 2:
+            return
+        env = dict(os.environ)
+        env["PYTHONPATH"] = os.pathsep.join(p for p in (str(ROOT), env.get("PYTHONPATH")) if p)
+        try:
+            self._proc = subprocess.Popen([sys.executable, "-m", "master.plot_worker"], stdin=subprocess.PIPE,
+                                          stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env)
+        except OSError:
+            self._proc = None
+
+    def draw(self, path: Path, time: np.ndarray, names: list[str], values: np.ndarray, title: str) -> None:
+        """Write the plots to path: by the worker if it is there and succeeds, else here."""
+        from .results import write_plots
+        proc, self._proc = self._proc, None
+        if proc is not None:
+            data = path.with_name(path.stem + ".plotdata.npz")
+            try:
+                np.savez(data, time=time, values=values, names=np.array(names, dtype=str))
+                job = json.dumps({"data": str(data), "png": str(path), "title": title}) + "\n"
+                proc.communicate(job.encode(), timeout=WAIT_S)
+                if proc.returncode == 0 and path.exists():
+                    return
+            except (OSError, ValueError, subprocess.TimeoutExpired):
+                proc.kill()
+                proc.wait()
+            finally:
+                data.unlink(missing_ok=True)
+        write_plots(path, time, names, values, title)
+
+    def close(self) -> None:
+        """Stop a worker that has not been given its job."""
+        proc, self._proc = self._proc, None
+        if proc is not None:
+            proc.kill()
+            proc.wait()
+
+
+def main() -> int:
+    import importlib
+    import signal
+    signal.signal(signal.SIGINT, signal.SIG_IGN)   # Ctrl-C stops the run, whose results are still plotted
+    for module in ("matplotlib.figure", "matplotlib.backends.backend_agg"):   # the slow part, meanwhile
+        importlib.import_module(module)
+    from master.results import write_plots
+    line = sys.stdin.readline()
+    if not line.strip():
+        return 0
+    job = json.loads(line)
+    with np.load(job["data"]) as data:
+        write_plots(Path(job["png"]), data["time"], [str(n) for n in data["names"]], data["values"], job["title"])
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,54 @@
+"""The run's plots drawn by a second process (master.plot_worker): the same figure as in process,
+and the plot still written when the worker is gone."""
+import numpy as np
+import pytest
+
+from master.plot_worker import PlotWorker
+from master.results import write_plots
+
+
+def _results():
+    t = np.linspace(0.0, 5.0, 501)
+    names = ["towball.articulation_angle", "car.yaw_rate", "caravan.yaw_rate", "car.speed"]
+    values = np.column_stack([0.05 * np.exp(-0.5 * t) * np.sin(4 * t), 0.1 * np.sin(t), 0.1 * np.cos(t),
+                              25.0 - 0.01 * t])
+    return t, names, values
+
+
+def _worker_or_skip():
+    w = PlotWorker()
+    if w._proc is None:
+        w.close()
+        pytest.skip("one core: the plots are drawn in process")
+    return w
+
+
+def test_the_worker_draws_the_figure_the_run_would_draw_itself(tmp_path):
+    t, names, values = _results()
+    w = _worker_or_skip()
+    w.draw(tmp_path / "worker.png", t, names, values, "impulse at 25 m/s")
+    write_plots(tmp_path / "here.png", t, names, values, "impulse at 25 m/s")
+    assert (tmp_path / "worker.png").read_bytes() == (tmp_path / "here.png").read_bytes()
+    assert not list(tmp_path.glob("*.npz"))           # its hand-over file is gone
+
+
+def test_a_dead_worker_leaves_the_plot_to_this_process(tmp_path):
+    t, names, values = _results()
+    w = _worker_or_skip()
+    w._proc.kill()
+    w._proc.wait()
+    w.draw(tmp_path / "plots.png", t, names, values, "title")
+    write_plots(tmp_path / "here.png", t, names, values, "title")
+    assert (tmp_path / "plots.png").read_bytes() == (tmp_path / "here.png").read_bytes()
+
+
+def test_a_worker_without_a_job_ends_with_its_input_or_on_close():
+    w = _worker_or_skip()
+    proc = w._proc
+    proc.stdin.close()                                # the parent gone: end of its input
+    assert proc.wait(timeout=60) == 0
+    w2 = _worker_or_skip()
+    proc2 = w2._proc
+    w2.close()
+    assert proc2.poll() is not None and w2._proc is None
+    w2.close()                                        # twice is harmless
