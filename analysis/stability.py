@@ -71,7 +71,7 @@ def eigen_curve(overrides: Mapping[str, Any], v_lo: float, v_hi: float, n: int =
 
 
 POINT_FIELDS = ("speed", "damping", "peak_articulation", "peak_caravan_lateral_acceleration", "completed",
-                "end_reason", "amplitude_deg", "frequency_hz")
+                "end_reason", "amplitude_deg", "frequency_hz", "least_caravan_tyre_load", "caravan_wheel_off_s")
 
 
 def _points_file(out_dir: Path, ssp: Path, parameter_set: str, overrides: Mapping[str, Any],
@@ -134,7 +134,9 @@ def run_stability(ssp: Path, speeds: Sequence[float], parameter_set: str = "base
     notes = []
     for p in points:
         if p.damping is not None:
-            notes.append(None)
+            notes.append(None if not p.caravan_wheel_off_s else
+                         f"a caravan wheel left the road for {p.caravan_wheel_off_s:.2f} s: D is measured "
+                         f"through that nonlinear event")
         elif not p.completed:
             notes.append(f"run ended early: {p.end_reason}")
         else:
@@ -145,6 +147,8 @@ def run_stability(ssp: Path, speeds: Sequence[float], parameter_set: str = "base
         "frequency_hz": [p.frequency_hz for p in points],
         "impulse_deg": [p.amplitude_deg for p in points],
         "peak_caravan_lateral_acceleration_g": [p.peak_caravan_lateral_acceleration / 9.81 for p in points],
+        "least_caravan_tyre_load_n": [p.least_caravan_tyre_load for p in points],
+        "caravan_wheel_off_s": [p.caravan_wheel_off_s for p in points],
         "notes": notes,
         "zero_damping_speed": summary.get("zero_damping_speed"),
         "reference_damping_speed": summary.get("speed_at_damping_0.05"),
@@ -180,6 +184,9 @@ def plot_stability(path: Path, result: dict, eig_over: Mapping[str, Any] | None,
     d = [np.nan if x is None else x for x in result["damping"]]
     fig, ax = plt.subplots(figsize=(7, 4.2))
     ax.plot(speeds, d, "o", color="C0", label="ours: D of the impulse (co-simulation)")
+    for v, x, off in zip(speeds, d, result.get("caravan_wheel_off_s") or [None] * len(d)):
+        if off and not math.isnan(x):
+            ax.annotate(" wheel lift", (v, x), fontsize=6, color="C0")
     ok = [(v, x) for v, x in zip(speeds, d) if not math.isnan(x)]
     v_hi = float(max(speeds.max() + 10.0, EIGEN_RANGE[0] + 5))
     vzd = result.get("zero_damping_speed")
@@ -227,7 +234,8 @@ def describe(result: dict) -> list[str]:
     for v, d, f, n in zip(result["speeds"], result["damping"], result["frequency_hz"], result["notes"]):
         ds = f"D {d:.3f}" if d is not None else f"D -     ({n})"
         fs = f", {f:.2f} Hz" if f is not None else ""
-        lines.append(f"{v:6.1f} m/s  {ds}{fs}")
+        lift = f"  ({n})" if d is not None and n else ""
+        lines.append(f"{v:6.1f} m/s  {ds}{fs}{lift}")
     if result.get("zero_damping_speed") is not None:
         lines.append(f"zero-damping speed {result['zero_damping_speed']:.1f} m/s (straight-line fit), "
                      f"D = 0.05 at {result['reference_damping_speed']:.1f} m/s, "

@@ -33,6 +33,8 @@ class SweepPoint:
     end_reason: str
     amplitude_deg: float = 60.0
     frequency_hz: float | None = None     # of the articulation oscillation, from its peak spacing
+    least_caravan_tyre_load: float | None = None   # N, over the run: 0 once a caravan wheel leaves the road
+    caravan_wheel_off_s: float | None = None       # s with a caravan wheel off the road
 
 
 def run_point_at_target(ssp: Path, speed: float, target_g: float, parameter_set: str = "baseline",
@@ -61,7 +63,8 @@ def run_point(ssp: Path, speed: float, parameter_set: str = "baseline", override
     with cosimulation_running() as keep_going:    # Ctrl-C stops it between steps, never inside an FMU
         try:
             r = run_cosimulation(loaded.system, AlgorithmSettings("fixed", step=step), 0.0, stop_time, 0.01,
-                                 ["towball.articulation_angle", "caravan.lateral_acceleration"],
+                                 ["towball.articulation_angle", "caravan.lateral_acceleration",
+                                  "caravan.tyre_load_1", "caravan.tyre_load_2"],
                                  progress=lambda t, s: keep_going())
         finally:
             loaded.system.close()
@@ -71,9 +74,12 @@ def run_point(ssp: Path, speed: float, parameter_set: str = "baseline", override
         damping = thesis_damping(r.time[keep], art[keep]) if r.completed else None
     except ValueError:
         damping = None
+    load = np.minimum(r["caravan.tyre_load_1"], r["caravan.tyre_load_2"])
+    off = float(np.sum(load <= 0.0) * 0.01)       # the 0.01 s output grid
     return SweepPoint(speed, damping, float(np.max(np.abs(art))),
                       float(np.max(np.abs(r["caravan.lateral_acceleration"]))), r.completed, r.end_reason,
-                      amplitude_deg, articulation_frequency(r.time[keep], art[keep]))
+                      amplitude_deg, articulation_frequency(r.time[keep], art[keep]),
+                      float(np.min(load)) if len(load) else None, off)
 
 
 def articulation_frequency(t: np.ndarray, y: np.ndarray) -> float | None:
@@ -152,7 +158,8 @@ def main(argv: list[str] | None = None) -> int:
     for p in points:
         d = "unstable/none" if p.damping is None else f"{p.damping:.3f}"
         print(f"{p.speed:6.1f} m/s  impulse {p.amplitude_deg:5.1f} deg  damping {d:>8}  peak articulation {math.degrees(p.peak_articulation):6.2f} deg"
-              f"  peak caravan a_y {p.peak_caravan_lateral_acceleration / 9.81:5.2f} g  ({p.end_reason})")
+              f"  peak caravan a_y {p.peak_caravan_lateral_acceleration / 9.81:5.2f} g"
+              f"  caravan wheel off {p.caravan_wheel_off_s or 0.0:4.2f} s  ({p.end_reason})")
     if summary["zero_damping_speed"] is not None:
         print(f"zero-damping speed {summary['zero_damping_speed']:.1f} m/s; damping 0.05 at "
               f"{summary['speed_at_damping_0.05']:.1f} m/s; damping at 80 km/h {summary['damping_at_80_kmh']:.3f}")

@@ -37,6 +37,13 @@ def test_baseline_stability_table_and_plot(build_dir, tmp_path, capsys):
     assert (out / "stability.png").stat().st_size > 10_000
     text = capsys.readouterr().out
     assert "zero-damping speed" in text and "stable up to 80 m/s" in text
+    # the 60 deg impulse lifts a caravan wheel at 30 m/s but not at 15 (docs/validation.md, finding 3):
+    # said beside the D it affects, and only where a wheel left the road
+    loads, off = r["least_caravan_tyre_load_n"], r["caravan_wheel_off_s"]
+    assert loads[0] > 1000.0 and off[0] == 0.0 and r["notes"][0] is None
+    assert loads[3] == 0.0 and off[3] > 0.5 and "left the road" in r["notes"][3]
+    assert all((note is not None) == (o > 0.0) for note, o in zip(r["notes"], off))
+    assert "left the road" in text
 
 
 def test_doubled_yaw_inertia_snakes_and_both_measures_are_reported(build_dir, tmp_path):
@@ -54,8 +61,8 @@ def test_stabiliser_gives_no_eigenvalues_and_unmeasurable_speeds_say_why(build_d
     assert _run(build_dir, out, "--speeds", "15,20,30", "--set", "towball.stabiliser_moment=300") == 0
     r = json.loads((out / "stability.json").read_text())
     assert r["eigen"]["per_speed"] is None and "stabiliser" in r["eigen"]["note"]
-    for d, note in zip(r["damping"], r["notes"]):
-        assert (d is None) == (note is not None)
+    for d, note, off in zip(r["damping"], r["notes"], r["caravan_wheel_off_s"]):
+        assert note is not None if d is None else (note is not None) == (off > 0.0)   # why no D, or wheel lift
     assert any(d is None for d in r["damping"])           # 20 m/s: too well damped to measure
     assert "too well damped" in " ".join(n for n in r["notes"] if n)
 
