@@ -52,7 +52,8 @@ PROSE_FACTS = {"0.885": "ball behind the rear axle [m], Appendix F", "1.43": "su
                "6.22": "thesis table number", "6.38": "thesis figure number",
                "1.28": "understeer, car alone [deg/g] (test_system_cosim)",
                "0.94": "understeer, with the caravan [deg/g] (test_system_cosim)",
-               "0.04": "spring rate x2 minus baseline at 15 m/s (probes table)"}
+               "0.04": "spring rate x2 minus baseline at 15 m/s (probes table)",
+               "0.67": "the caravan's static roll-over limit (B_t/2)/h [g], thesis §6.4 (docs/thesis_results.md)"}
 
 
 def test_the_prose_quotes_only_numbers_the_tables_hold():
