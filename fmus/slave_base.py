@@ -125,6 +125,9 @@ class PhysicsSlave(Fmi2Slave):
                                         initial=Fmi2Initial.exact,
                                         description=f"{description} [{unit}]",
                                         getter=self._output_getter(name)))
+        # value reference -> output name, for get_real's bulk path (pythonfmu numbers the
+        # variables in the order they are registered)
+        self._output_by_vr = {vr: v.name for vr, v in self.vars.items() if v.causality == Fmi2Causality.output}
         self._input_names = [s[0] for s in self.inputs]
         self._parameter_names = ([f.name for f in dataclasses.fields(self.parameter_record)]
                                  + [e[0] for e in (*self.extra_parameters, *self.integration_parameters)])
@@ -222,6 +225,26 @@ class PhysicsSlave(Fmi2Slave):
 
     def _inputs_changed(self) -> None:
         """Hook: an input was set."""
+
+    def get_real(self, vrs):
+        """fmi2GetReal: outputs straight from the last step's values, in one pass.
+
+        pythonfmu's own get_real calls one getter per variable (three Python calls each,
+        a tenth of a run's wall time); anything else (a parameter, an input, an output
+        not computed yet, a unit that has failed) takes that path, unchanged."""
+        if self._initialised and self._error is None:
+            self._refresh_outputs()
+            values, names = self._values, self._output_by_vr
+            try:
+                out = [values[names[vr]] for vr in vrs]
+            except (KeyError, TypeError):
+                out = None
+            if out is not None and None not in out:
+                return out
+        return super().get_real(vrs)
+
+    def _refresh_outputs(self) -> None:
+        """Hook: bring the outputs up to date before they are read (a unit with feedthrough)."""
 
     def _output_getter(self, name: str):
         return lambda: self._output(name)
@@ -486,11 +509,14 @@ class FeedthroughSlave(PhysicsSlave):
     def _inputs_changed(self) -> None:
         self._outputs_fresh = False
 
-    def _output(self, name: str) -> float:
-        if not self._initialised:
-            self._try(self._rebuild_if_changed)
+    def _refresh_outputs(self) -> None:
         if not self._outputs_fresh and self._error is None and self._model is not None:
             if self._try(self.update_outputs):
                 self._outputs_fresh = True
+
+    def _output(self, name: str) -> float:
+        if not self._initialised:
+            self._try(self._rebuild_if_changed)
+        self._refresh_outputs()
         value = self._values.get(name)
         return self._missing_output(name) if value is None else value
