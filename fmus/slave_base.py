@@ -233,14 +233,20 @@ class PhysicsSlave(Fmi2Slave):
         a tenth of a run's wall time); anything else (a parameter, an input, an output
         not computed yet, a unit that has failed) takes that path, unchanged."""
         if self._initialised and self._error is None:
-            self._refresh_outputs()
-            values, names = self._values, self._output_by_vr
+            names = self._output_by_vr
             try:
-                out = [values[names[vr]] for vr in vrs]
+                keys = [names[vr] for vr in vrs]
             except (KeyError, TypeError):
-                out = None
-            if out is not None and None not in out:
-                return out
+                keys = None                  # a parameter or an input among them
+            if keys is not None:
+                self._refresh_outputs()
+                values = self._values
+                if self._x is not None and any(k not in values for k in keys):
+                    self._try(self._complete_outputs)    # the outputs a step leaves to the first read
+                    values = self._values
+                out = [values.get(k) for k in keys]
+                if None not in out:
+                    return out
         return super().get_real(vrs)
 
     def _refresh_outputs(self) -> None:
