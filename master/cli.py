@@ -582,7 +582,7 @@ def make_parser() -> argparse.ArgumentParser:
     rg.add_argument("--build", help="the build folder with the FMUs and .ssp (default build/, built if missing)")
     rg.add_argument("--golden", help="the goldens' folder (default regression/golden)")
     r = sub.add_parser("run", help="run a scenario and write results.csv, summary.json, run.ssv, plots",
-                       formatter_class=argparse.ArgumentDefaultsHelpFormatter, epilog=codes + ". The results "
+                       formatter_class=_DefaultsHelpFormatter, epilog=codes + ". The results "
                        "are written beside --out and moved into it when complete: an earlier run there stays "
                        "readable until then; Ctrl-C or SIGTERM stops between steps and keeps what was computed.")
     r.add_argument("--config", help="scenario TOML file (fields as the options below; [parameters] table "
@@ -624,6 +624,18 @@ def make_parser() -> argparse.ArgumentParser:
                    help="also record every FMU output matching this shell-style pattern in results.csv, "
                         "e.g. 'caravan.tyre_*' or 'car.*' (repeatable)")
     return ap
+
+
+class _DefaultsHelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Adds "(default: X)" only where an option has a default of its own and its help does not
+    already say it: most of run's defaults come from the scenario, and "(default: None)" after
+    "(default 25)" misleads."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        if action.default in (None, False, argparse.SUPPRESS) or "default" in text:
+            return text
+        return super()._get_help_string(action)
 
 
 def _stderr_handler():

@@ -117,3 +117,13 @@ def test_every_command_reads_set_the_same_way():
     for bad in ("nodot=1", "car.speed", "car.speed="):
         with pytest.raises(ValueError, match="expected component.parameter=value"):
             parse_sets([bad])
+
+
+def test_run_help_states_each_default_once(capsys):
+    """Most of run's defaults come from the scenario and are written in the help itself; an
+    appended "(default: None)" would contradict them."""
+    with pytest.raises(SystemExit):
+        main(["run", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "(default: None)" not in text
+    assert "(default 25)" in text and "(default: adaptive)" in text and "(default: baseline)" in text
