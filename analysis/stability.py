@@ -75,11 +75,12 @@ POINT_FIELDS = ("speed", "damping", "peak_articulation", "peak_caravan_lateral_a
 
 
 def _points_file(out_dir: Path, ssp: Path, parameter_set: str, overrides: Mapping[str, Any],
-                 target_g) -> tuple[Path, str]:
+                 target_g, amplitude_deg: float = 60.0) -> tuple[Path, str]:
     from analysis.fingerprint import model_fingerprint
     st = Path(ssp).stat()
     stamp = json.dumps({"ssp": [str(Path(ssp).resolve()), st.st_size, st.st_mtime_ns], "parameter_set": parameter_set,
-                        "overrides": sorted(overrides.items()), "target_g": target_g, "model": model_fingerprint()})
+                        "overrides": sorted(overrides.items()), "target_g": target_g, "amplitude_deg": amplitude_deg,
+                        "model": model_fingerprint()})
     return out_dir / "stability_runs.jsonl", stamp
 
 
@@ -104,7 +105,7 @@ def _read_points(path: Path, stamp: str) -> dict:
 def run_stability(ssp: Path, speeds: Sequence[float], parameter_set: str = "baseline",
                   parameter_set_values: Mapping[str, Any] | None = None, overrides: Mapping[str, Any] | None = None,
                   target_g: float | None = None, jobs: int = 2, scheduler: str | None = None,
-                  out_dir: Path | None = None) -> dict:
+                  out_dir: Path | None = None, amplitude_deg: float = 60.0) -> dict:
     """The stability table; with `out_dir`, each finished speed is written to
     out_dir/stability_runs.jsonl at once, and a job started again with the same settings skips them."""
     overrides = dict(overrides or {})
@@ -113,7 +114,7 @@ def run_stability(ssp: Path, speeds: Sequence[float], parameter_set: str = "base
     done, fh = {}, None
     if out_dir is not None:
         out_dir.mkdir(parents=True, exist_ok=True)
-        path, stamp = _points_file(out_dir, ssp, parameter_set, overrides, target_g)
+        path, stamp = _points_file(out_dir, ssp, parameter_set, overrides, target_g, amplitude_deg)
         done = _read_points(path, stamp)
         if not done:
             path.write_text(stamp + "\n")
@@ -124,7 +125,7 @@ def run_stability(ssp: Path, speeds: Sequence[float], parameter_set: str = "base
             fh.write(json.dumps({k: getattr(p, k) for k in POINT_FIELDS}) + "\n")
             fh.flush()
     try:
-        points = run_sweep(ssp, list(speeds), parameter_set, overrides, jobs=jobs, target_g=target_g,
+        points = run_sweep(ssp, list(speeds), parameter_set, overrides, amplitude_deg, jobs=jobs, target_g=target_g,
                            scheduler=scheduler, done={v: p for v, p in done.items() if v in speeds},
                            on_point=record)
     finally:

@@ -326,6 +326,8 @@ def stability(args: argparse.Namespace) -> int:
     speeds = _speed_list(args.speeds)
     if args.target_g is not None and not (0.0 < args.target_g < 1.5):
         raise UserError("--target-g must be in (0, 1.5) g")
+    if not (math.isfinite(args.amplitude) and 0.0 < args.amplitude <= 720.0):
+        raise UserError(f"--amplitude must be in (0, 720] deg, got {args.amplitude:g}")
     if args.jobs < 1:
         raise UserError("--jobs must be >= 1")
     overrides = _parse_sets(args.set)
@@ -334,7 +336,8 @@ def stability(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     try:
         result = run_stability(ssp, speeds, args.parameter_set, sets[args.parameter_set], overrides,
-                               args.target_g, args.jobs, args.scheduler, out_dir=Path(args.out))
+                               args.target_g, args.jobs, args.scheduler, out_dir=Path(args.out),
+                               amplitude_deg=args.amplitude)
     except (ParameterError, SchedulerError) as exc:
         raise UserError(str(exc)) from None
     changes = ", ".join(f"{k}={v}" for k, v in overrides.items())
@@ -523,8 +526,11 @@ def make_parser() -> argparse.ArgumentParser:
                     help="parameter set of the SSP (baseline, condition2, condition3, unloaded)")
     st.add_argument("--set", action="append", metavar="COMPONENT.PARAMETER=VALUE",
                     help="change any FMU parameter, e.g. caravan.yaw_inertia=2156 (repeatable)")
+    st.add_argument("--amplitude", type=float, default=60.0,
+                    help="steering-wheel amplitude of the impulse [deg] (default 60, the thesis'; with --target-g "
+                         "the trial run's): a smaller one keeps the caravan's wheels on the road")
     st.add_argument("--target-g", type=float, help="size the impulse per speed for this peak caravan lateral "
-                                                   "acceleration [g] (the thesis aimed at 0.4); default 60 deg")
+                                                   "acceleration [g] (the thesis aimed at 0.4); default: --amplitude")
     st.add_argument("--jobs", type=int, default=2, help="speeds run on a local dask cluster of this many "
                                                         "worker processes (default 2; 1: in this process)")
     st.add_argument("--ssp", help="the .ssp to run (default: build/CarCaravan.ssp, built if missing)")

@@ -75,6 +75,7 @@ def test_stabiliser_gives_no_eigenvalues_and_unmeasurable_speeds_say_why(build_d
     (["--set", "caravan.roll_inertia=-3"], "roll_inertia"),
     (["--parameter-set", "nope"], "parameter set"),
     (["--target-g", "3"], "--target-g"),
+    (["--amplitude", "0"], "--amplitude"),
 ])
 def test_bad_input_is_one_line_exit_2_and_keeps_earlier_results(build_dir, tmp_path, capsys, args, needle):
     out = tmp_path / "stab"
@@ -109,3 +110,17 @@ def test_an_interrupted_stability_job_resumes_without_redoing_a_speed(build_dir,
     calls.clear()
     run_stability(ssp, speeds, jobs=1, out_dir=tmp_path, overrides={"caravan.yaw_inertia": 1100.0})
     assert len(calls) == 3                                            # other settings: nothing reused
+
+
+def test_a_small_impulse_keeps_the_wheels_down_and_meets_the_linearised_model(build_dir, tmp_path):
+    """At 20 deg no caravan wheel leaves the road, and the co-simulation's D is the linearised
+    combination's (its D does not depend on the amplitude); at 60 deg the wheel lift at 30 m/s
+    moves it (docs/validation.md, finding 3)."""
+    from analysis.linear import combination, damping_row
+    out = tmp_path / "small"
+    assert _run(build_dir, out, "--speeds", "20,30", "--amplitude", "20") == 0
+    r = json.loads((out / "stability.json").read_text())
+    assert r["impulse_deg"] == [20.0, 20.0] and r["caravan_wheel_off_s"] == [0.0, 0.0]
+    linear = damping_row(lambda v: combination(v), [20.0, 30.0])
+    for d, d_lin in zip(r["damping"], linear):
+        assert abs(d - d_lin) < 0.005
