@@ -615,8 +615,10 @@ def make_parser() -> argparse.ArgumentParser:
                    help="master algorithm")
     r.add_argument("--step", type=float, help="fixed step, or initial step of adaptive/ecco [s] (default 1e-3)")
     r.add_argument("--tolerance", type=float, help="tolerance of adaptive/ecco, relative to each coupling "
-                                                   "signal's size (default 1e-2: within 2 %% of the monolithic "
-                                                   "reference for the baseline impulse)")
+                                                   "signal's size (default 1e-2: on the baseline impulse the "
+                                                   "articulation angle then differs from the monolithic reference "
+                                                   "by 0.13 %% of its peak, the caravan's lateral acceleration by "
+                                                   "0.8 %%; the curve is in the README, Speed)")
     r.add_argument("--stop-time", type=float, help="end time [s] (default per scenario: 10, steer-pad 50)")
     r.add_argument("--output-interval", type=float, help="result sampling interval [s] (default 0.01)")
     r.add_argument("--ssp", help="the .ssp to run (default: build/<system>.ssp, built if missing)")

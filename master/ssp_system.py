@@ -149,6 +149,8 @@ def ssd_text(system: str | SystemDescription, fmu_dir: Path, parameter_set: str)
               f'      <ssc:Annotation type="{MASTER_ANNOTATION}">',
               f'        <cc:Master xmlns:cc="{_CC_NS}">',
               f'          <cc:StepOrder>{" ".join(desc.step_order)}</cc:StepOrder>']
+    if desc.max_step is not None:
+        lines.append(f'          <cc:MaxStep>{desc.max_step!r}</cc:MaxStep>')
     for b in desc.power_bonds:
         lines.append(f'          <cc:PowerBond name="{b.name}" elementA="{b.unit_a}" forcesA="{" ".join(b.force_a)}" '
                      f'velocitiesA="{" ".join(b.velocity_a)}" elementB="{b.unit_b}" '
@@ -364,20 +366,31 @@ def _connector_units(ssp_path: Path, member: str = DEFAULT_SSD) -> dict[tuple[st
     return out
 
 
-def _master_annotation(ssp_path: Path, member: str) -> tuple[list[str] | None, list[PowerBond]]:
-    """Step order and power bonds from the .ssd's caravan-cosim annotation (None, [] without one)."""
+def _master_annotation(ssp_path: Path, member: str) -> tuple[list[str] | None, list[PowerBond], float | None]:
+    """Step order, power bonds and step limit from the .ssd's caravan-cosim annotation
+    (None, [], None without one)."""
     ns = {**_SSD_NS, "cc": _CC_NS}
     root = _ssd_root(ssp_path, member)
     ann = root.find(f"ssd:System/ssd:Annotations/ssc:Annotation[@type='{MASTER_ANNOTATION}']/cc:Master", ns)
     if ann is None:
-        return None, []
+        return None, [], None
     order_el = ann.find("cc:StepOrder", ns)
     order = order_el.text.split() if order_el is not None and order_el.text else None
+    max_el = ann.find("cc:MaxStep", ns)
+    max_step = None
+    if max_el is not None:
+        try:
+            max_step = float(max_el.text)
+        except (TypeError, ValueError):
+            max_step = math.nan
+        if not (math.isfinite(max_step) and max_step > 0.0):
+            raise SspError(f"{ssp_path.name}: {member}: MaxStep of the {MASTER_ANNOTATION} annotation must be "
+                           f"a positive number of seconds, got {max_el.text!r}")
     bonds = [PowerBond(unit_a=b.get("elementA"), force_a=tuple(b.get("forcesA").split()),
                        velocity_a=tuple(b.get("velocitiesA").split()), unit_b=b.get("elementB"),
                        force_b=tuple(b.get("forcesB").split()), velocity_b=tuple(b.get("velocitiesB").split()),
                        name=b.get("name", "")) for b in ann.iterfind("cc:PowerBond", ns)]
-    return order, bonds
+    return order, bonds, max_step
 
 
 def _did_you_mean(name: str, names) -> str:
@@ -540,13 +553,14 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
                 factor *= _UNIT_FACTORS[(ua, ub)]
             connections.append(Connection(conn.startElement, conn.startConnector,
                                           conn.endElement, conn.endConnector, factor, offset))
-        order, bonds = _master_annotation(ssp_path, member)
+        order, bonds, max_step = _master_annotation(ssp_path, member)
         if order is None:
             order = default_step_order(names, units, connections)
         elif sorted(order) != sorted(names):
             raise SspError(f"{ssp_path.name}: {member}: the step order annotation names {', '.join(order)}; "
                            f"the components are {', '.join(names)}")
-        system = System(units=units, connections=connections, power_bonds=bonds, step_order=order)
+        system = System(units=units, connections=connections, power_bonds=bonds, step_order=order,
+                        max_step=max_step)
         system.validate()
     except Exception:
         for u in units.values():
@@ -602,6 +616,8 @@ def algorithm_settings(system: System, name: str = "adaptive", step: float = 1e-
     inputs, against the held value otherwise."""
     from .algorithms.registry import strategy_class
     strategy = strategy_class(name)
+    if h_max is None:
+        h_max = system.max_step          # the system's own coupling limit, if it states one
     nominal = error_nominals(system)
     receivers = {k.split(".", 1)[0] for k in nominal}
     extrapolating = bool(receivers) and all(extrapolates_inputs(system, r, applied) for r in receivers)

@@ -120,6 +120,7 @@ class System:
     connections: list[Connection] = field(default_factory=list)
     power_bonds: list[PowerBond] = field(default_factory=list)
     step_order: list[str] | None = None
+    max_step: float | None = None     # longest stable communication step, if the system states one
 
     def __post_init__(self):
         self.units = dict(self.units)

@@ -34,6 +34,9 @@ class SystemDescription:
     power_bonds: tuple[PowerBond, ...] = ()
     recorded: tuple[str, ...] = ()         # "unit.variable" a run records by default
     cause_order: tuple[str, ...] = ()      # whose error is reported first when failures cascade
+    # the longest communication step [s] at which the explicit coupling is known to stay stable:
+    # a variable-step master's steps are capped there unless told otherwise
+    max_step: float | None = None
 
     def __post_init__(self):
         known = set(self.components)
@@ -64,7 +67,8 @@ class SystemDescription:
     def with_connections(self, connections) -> "SystemDescription":
         """The same system with another connection list (what-if wiring, tests)."""
         return SystemDescription(self.name, self.description, self.components, tuple(connections),
-                                 self.step_order, self.power_bonds, self.recorded, self.cause_order)
+                                 self.step_order, self.power_bonds, self.recorded, self.cause_order,
+                                 self.max_step)
 
 
 def _wire(*pairs: tuple[str, str, str, str]) -> tuple[Connection, ...]:
@@ -119,7 +123,11 @@ SYSTEMS: dict[str, SystemDescription] = {
            "caravan.pitch", "caravan.lateral_acceleration", "caravan.tyre_load_1", "caravan.tyre_load_2",
            "towball.car_fx", "towball.car_fy", "towball.car_fz") + _DRIVER_RECORDED,
         # a caravan's roll-over is reported before the link and car errors it causes
-        cause_order=("caravan", "towball", "car", "driver")),
+        cause_order=("caravan", "towball", "car", "driver"),
+        # the stiff link under explicit coupling: a fixed 20 ms step is stable (0.5 % of the peak
+        # articulation), 40 ms diverges, and ECCO, which cannot reject a step, lets the link ring
+        # from 30 ms (benchmarks/bench_tolerance.py --output-interval 0.05)
+        max_step=0.02),
 }
 DEFAULT_SYSTEM = "CarCaravan"
 

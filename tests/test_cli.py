@@ -76,6 +76,8 @@ def _replace_in(member, old, new):
     (_replace_in("resources/caravan_baseline.ssv", b"<ssv:Parameters>", b"<ssv:Parameters><oops"),
      ["broken.ssp", "line"]),                                        # malformed XML in an .ssv
     (lambda name, data: None if name.endswith("Towball.fmu") else data, ["Towball.fmu"]),   # missing FMU
+    (_replace_in("SystemStructure.ssd", b"<cc:MaxStep>0.02</cc:MaxStep>", b"<cc:MaxStep>soon</cc:MaxStep>"),
+     ["broken.ssp", "MaxStep", "soon"]),                            # a step limit that is not a number
 ])
 def test_broken_ssp_is_reported_in_one_line(build_dir, tmp_path, capsys, edit, needles):
     ssp = edited_ssp(build_dir / "CarCaravan.ssp", tmp_path / "broken.ssp", edit)

@@ -151,3 +151,21 @@ def test_interface_document_matches_the_fmus(build_dir):
     from pathlib import Path
     doc = Path(__file__).resolve().parent.parent / "docs" / "interface.md"
     assert interface_markdown(build_dir / "fmus") == doc.read_text()
+
+
+def test_variable_steps_stay_within_the_systems_coupling_limit(build_dir, impulse_reference):
+    """With results only every 50 ms nothing but the system's stated step limit (its .ssd's
+    MaxStep, 20 ms) holds ECCO, which cannot reject a step, inside the coupling's stability:
+    without it the link rings and the articulation is off by over 20 % of its peak."""
+    s, ref = impulse_reference
+    loaded = _load(build_dir, s)
+    try:
+        assert loaded.system.max_step == pytest.approx(SYSTEMS["CarCaravan"].max_step)
+        settings = algorithm_settings(loaded.system, "ecco")
+        assert settings.h_max == loaded.system.max_step
+        r = run_cosimulation(loaded.system, settings, 0.0, 10.0, 0.05, ["towball.articulation_angle"])
+    finally:
+        loaded.system.close()
+    assert r.completed and r.stats["h_max"] <= loaded.system.max_step + 1e-12
+    err = np.max(np.abs(r["towball.articulation_angle"] - ref[::5])) / np.max(np.abs(ref))
+    assert err < 0.01
