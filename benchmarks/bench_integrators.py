@@ -13,7 +13,6 @@ Needs `caravan-cosim build --out build` first.
 from __future__ import annotations
 
 import argparse
-import statistics
 import sys
 import time
 from pathlib import Path
@@ -27,6 +26,7 @@ from master.algorithms import AlgorithmSettings, run_cosimulation  # noqa: E402
 from master.monolithic import MonolithicSystem, run_monolithic  # noqa: E402
 from master.scenarios import Scenario, scenario_parameters  # noqa: E402
 from master.ssp_system import algorithm_settings, load_ssp  # noqa: E402
+from repeat import median_of  # noqa: E402
 
 SSP = ROOT / "build" / "CarCaravan.ssp"
 STOP = 10.0
@@ -66,14 +66,10 @@ def main(argv=None) -> int:
     print("|---|---|---|---|---|---|")
     for integrator in ("rk4", "ros2", "ros34pw2"):
         for label, algorithm, step in MASTERS:
-            walls, r = [], None
-            for _ in range(args.repeats):
-                wall, r, _ = run_once(integrator, algorithm, step)
-                walls.append(wall)
+            med, r = median_of(lambda: run_once(integrator, algorithm, step), args.repeats)
             if not r.completed:
                 print(f"| {integrator} | {label} | – | – | – | failed: {r.end_reason} |")
                 continue
-            med = statistics.median(walls)
             err = 100.0 * float(np.max(np.abs(r[SIGNAL] - ref))) / peak
             print(f"| {integrator} | {label} | {med:.2f} | {STOP / med:.1f} | {r.stats['macro_steps']} | {err:.3f} |",
                   flush=True)

@@ -13,7 +13,6 @@ of the run loop over the repeats. Needs `caravan-cosim build --out build`.
 from __future__ import annotations
 
 import argparse
-import statistics
 import sys
 import time
 from pathlib import Path
@@ -27,6 +26,7 @@ from master.algorithms import run_cosimulation  # noqa: E402
 from master.monolithic import MonolithicSystem, run_monolithic  # noqa: E402
 from master.scenarios import Scenario, scenario_parameters  # noqa: E402
 from master.ssp_system import algorithm_settings, load_ssp  # noqa: E402
+from repeat import median_of  # noqa: E402
 
 SSP = ROOT / "build" / "CarCaravan.ssp"
 STOP = 10.0
@@ -61,10 +61,7 @@ def main(argv=None) -> int:
     print("|---|---|---|---|---|---|")
     for algorithm in ("adaptive", "ecco"):
         for tol in TOLERANCES:
-            walls, r = [], None
-            for _ in range(args.repeats):
-                wall, r, _ = run_once(algorithm, tol, dt)
-                walls.append(wall)
+            wall, r = median_of(lambda: run_once(algorithm, tol, dt), args.repeats)
             if not r.completed:
                 print(f"| {algorithm} | {tol:g} | failed: {r.end_reason} | | | |")
                 continue
@@ -73,7 +70,7 @@ def main(argv=None) -> int:
                 peak = float(np.max(np.abs(ref[name])))
                 errs.append(100.0 * float(np.max(np.abs(r[name] - ref[name]))) / peak)
             print(f"| {algorithm} | {tol:g} | {errs[0]:.3f} | {errs[1]:.2f} | {r.stats['macro_steps']} "
-                  f"({r.stats.get('rejected_steps', 0)}) | {statistics.median(walls):.2f} |", flush=True)
+                  f"({r.stats.get('rejected_steps', 0)}) | {wall:.2f} |", flush=True)
     return 0
 
 
