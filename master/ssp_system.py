@@ -616,8 +616,9 @@ def algorithm_settings(system: System, name: str = "adaptive", step: float = 1e-
     inputs, against the held value otherwise."""
     from .algorithms.registry import strategy_class
     strategy = strategy_class(name)
-    if h_max is None:
-        h_max = system.max_step          # the system's own coupling limit, if it states one
+    if h_max is None and system.max_step is not None and strategy.variable_step:
+        h_max = system.max_step          # the system's own coupling limit
+        step = min(step, h_max)          # an initial step beyond it starts at it
     nominal = error_nominals(system)
     receivers = {k.split(".", 1)[0] for k in nominal}
     extrapolating = bool(receivers) and all(extrapolates_inputs(system, r, applied) for r in receivers)

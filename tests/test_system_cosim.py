@@ -163,6 +163,10 @@ def test_variable_steps_stay_within_the_systems_coupling_limit(build_dir, impuls
         assert loaded.system.max_step == pytest.approx(SYSTEMS["CarCaravan"].max_step)
         settings = algorithm_settings(loaded.system, "ecco")
         assert settings.h_max == loaded.system.max_step
+        # an initial step beyond the limit starts at it; a fixed step is the user's to choose
+        assert algorithm_settings(loaded.system, "adaptive", step=0.05).step == loaded.system.max_step
+        fixed = algorithm_settings(loaded.system, "fixed", step=0.03)
+        assert fixed.step == 0.03 and fixed.h_max is None
         r = run_cosimulation(loaded.system, settings, 0.0, 10.0, 0.05, ["towball.articulation_angle"])
     finally:
         loaded.system.close()
