@@ -613,7 +613,9 @@ def make_parser() -> argparse.ArgumentParser:
                    help="override one parameter, e.g. caravan.yaw_inertia=2156 (repeatable)")
     r.add_argument("--algorithm", default="adaptive", choices=ALGORITHMS,
                    help="master algorithm")
-    r.add_argument("--step", type=float, help="fixed step, or initial step of adaptive/ecco [s] (default 1e-3)")
+    r.add_argument("--step", type=float, help="fixed step, or initial step of adaptive/ecco [s] (default 1e-3; "
+                                              "their steps stay within the .ssd's MaxStep, 20 ms for the car and "
+                                              "caravan)")
     r.add_argument("--tolerance", type=float, help="tolerance of adaptive/ecco, relative to each coupling "
                                                    "signal's size (default 1e-2: on the baseline impulse the "
                                                    "articulation angle then differs from the monolithic reference "
