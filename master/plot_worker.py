@@ -65,6 +65,20 @@ class PlotWorker:
             proc.wait()
 
 
+def _warm_up(write_plots) -> None:
+    """Draw a throw-away figure while the run steps: fonts, glyph caches and the axes' machinery
+    are loaded on the first draw."""
+    import tempfile
+    from master.results import PLOT_PANELS
+    names = [sig[0] for _, sig, _ in PLOT_PANELS if sig]
+    t = np.linspace(0.0, 1.0, 11)
+    with tempfile.TemporaryDirectory() as tmp:
+        try:
+            write_plots(Path(tmp) / "warm.png", t, names, np.zeros((t.size, len(names))), "warm-up")
+        except Exception:      # a warm-up only: the real job reports its own failure
+            pass
+
+
 def main() -> int:
     import importlib
     import signal
@@ -72,13 +86,15 @@ def main() -> int:
     for module in ("matplotlib.figure", "matplotlib.backends.backend_agg"):   # the slow part, meanwhile
         importlib.import_module(module)
     from master.results import write_plots
+    _warm_up(write_plots)
     line = sys.stdin.readline()
     if not line.strip():
         return 0
     job = json.loads(line)
     with np.load(job["data"]) as data:
         write_plots(Path(job["png"]), data["time"], [str(n) for n in data["names"]], data["values"], job["title"])
-    return 0
+    sys.stderr.flush()
+    os._exit(0)     # the plot is written and closed: skip the interpreter's teardown, which the run waits for
 
 
 if __name__ == "__main__":
