@@ -229,9 +229,9 @@ class PhysicsSlave(Fmi2Slave):
     def get_real(self, vrs):
         """fmi2GetReal: outputs straight from the last step's values, in one pass.
 
-        pythonfmu's own get_real calls one getter per variable (three Python calls each,
-        a tenth of a run's wall time); anything else (a parameter, an input, an output
-        not computed yet, a unit that has failed) takes that path, unchanged."""
+        pythonfmu's own get_real calls one getter per variable (three Python calls each:
+        24 against 16 us for the car's 53 outputs); anything else (a parameter, an input,
+        an output not computed yet, a unit that has failed) takes that path, unchanged."""
         if self._initialised and self._error is None:
             names = self._output_by_vr
             try:

@@ -3,7 +3,8 @@
 Importing matplotlib and drawing the panels is about half a second, as long as
 the whole start-up of a run; on a machine with a second core it need not wait
 for the run. `PlotWorker()` starts `python -m master.plot_worker` before the
-run steps: the worker loads matplotlib, then waits for one job on stdin (a JSON
+run steps: the worker loads matplotlib and draws a throw-away figure (the
+first draw loads fonts and caches), then waits for one job on stdin (a JSON
 line naming the results saved as .npz, the PNG to write and the title), draws
 it with `master.results.write_plots` and exits. `PlotWorker.draw` hands the
 job over and waits for it; where there is no worker (one core, a failed start)
