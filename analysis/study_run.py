@@ -177,6 +177,8 @@ def run_task(task: Task, method: str, ssp: Path | None) -> dict:
         if damping is None:
             notes.append(f"run ended early: {p.end_reason}" if not p.completed
                          else "fewer than three articulation peaks: too well damped to measure")
+        if p.caravan_wheel_off_s:
+            notes.append(f"a caravan wheel off the road for {p.caravan_wheel_off_s:.2f} s")
     else:
         from analysis import linear as ln
         lin = ln.linearise(ln.combination(task.speed, over))

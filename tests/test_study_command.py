@@ -83,6 +83,10 @@ def test_stabiliser_study_in_the_time_domain(build_dir, tmp_path):
     assert d[0.0] < d[300.0] and d[0.0] < d[450.0] and d[450.0] > 0.0
     assert all("no eigenvalues" in r["note"] for v, r in iz.items() if v > 0.0)
     assert all(r["thesis_note"] for r in rows)
+    # the 60 deg impulse lifts a wheel of the default caravan at 30 m/s (as in `stability`): said in its row
+    plain = [r for r in rows if r["series"].startswith("default") and float(r["value"]) == 0.0
+             and float(r["speed"]) == 30.0]
+    assert plain and "wheel off the road" in plain[0]["note"]
 
 
 @pytest.mark.parametrize("args,needle", [
