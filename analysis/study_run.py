@@ -122,7 +122,7 @@ def _section_6_4(task: Task, ssp: Path) -> dict:
     the car's heading change, the caravan's least tyre load and largest roll, and how it ended."""
     import numpy as np
     from analysis.damping import thesis_damping
-    from analysis.sweep import articulation_frequency
+    from analysis.sweep import articulation_frequency, caravan_wheel_lift
     from master.algorithms import AlgorithmSettings, run_cosimulation
     from master.interrupts import cosimulation_running
     from master.scenarios import Scenario, scenario_parameters
@@ -152,8 +152,8 @@ def _section_6_4(task: Task, ssp: Path) -> dict:
         damping = None
     notes = [f"car heading change {np.degrees(r['car.yaw'][-1]):.1f} deg" if r.completed else ""]
     if system != "CarAlone":
-        load = np.minimum(r["caravan.tyre_load_1"], r["caravan.tyre_load_2"])
-        notes.append(f"least caravan tyre load {np.min(load):.0f} N, largest roll "
+        least_load, _ = caravan_wheel_lift(r)
+        notes.append(f"least caravan tyre load {least_load:.0f} N, largest roll "
                      f"{np.degrees(np.max(np.abs(r['caravan.roll']))):.1f} deg")
     if damping is None:
         notes.append("damping: too well damped to measure" if r.completed else f"ended early: {r.end_reason}")

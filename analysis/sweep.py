@@ -74,12 +74,20 @@ def run_point(ssp: Path, speed: float, parameter_set: str = "baseline", override
         damping = thesis_damping(r.time[keep], art[keep]) if r.completed else None
     except ValueError:
         damping = None
-    load = np.minimum(r["caravan.tyre_load_1"], r["caravan.tyre_load_2"])
-    off = float(np.sum(load <= 0.0) * 0.01)       # the 0.01 s output grid
+    least_load, off = caravan_wheel_lift(r)
     return SweepPoint(speed, damping, float(np.max(np.abs(art))),
                       float(np.max(np.abs(r["caravan.lateral_acceleration"]))), r.completed, r.end_reason,
-                      amplitude_deg, articulation_frequency(r.time[keep], art[keep]),
-                      float(np.min(load)) if len(load) else None, off)
+                      amplitude_deg, articulation_frequency(r.time[keep], art[keep]), least_load, off)
+
+
+def caravan_wheel_lift(r) -> tuple[float | None, float]:
+    """The caravan's least tyre load [N] over a run and how long [s] a wheel was off the road,
+    from its recorded caravan.tyre_load_1/2 (sampled on the run's output grid)."""
+    load = np.minimum(r["caravan.tyre_load_1"], r["caravan.tyre_load_2"])
+    if len(load) == 0:
+        return None, 0.0
+    dt = float(np.median(np.diff(r.time))) if len(r.time) > 1 else 0.0
+    return float(np.min(load)), float(np.sum(load <= 0.0) * dt)
 
 
 def articulation_frequency(t: np.ndarray, y: np.ndarray) -> float | None:

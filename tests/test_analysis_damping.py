@@ -63,7 +63,7 @@ def test_a_real_reversal_larger_than_the_hysteresis_is_kept():
     (the thesis' method then mixes modes): the hysteresis must not hide it."""
     t = np.linspace(0.0, 10.0, 10001)
     y = _decay(t) + _decay(t, zeta=0.05, wn=2 * math.pi * 3.0, amp=0.01)
-    _, raw = oscillation_peaks(t, y)
-    _, kept = half_cycle_peaks(t, y)
-    big = raw[np.abs(raw) > 0.03 * np.max(np.abs(y))]
-    assert len(kept) >= len(big) - 1
+    t_raw, raw = oscillation_peaks(t, y)
+    t_kept, _ = half_cycle_peaks(t, y)
+    big = t_raw[np.abs(raw) > 0.03 * np.max(np.abs(y))]     # every extremum above 3 % of the peak
+    assert len(big) >= 10 and set(big) <= set(t_kept)
