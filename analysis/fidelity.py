@@ -1,13 +1,14 @@
 """The fidelity tables of docs/validation.md, regenerated from the physics cores.
 
-    python -m analysis.fidelity [modes|classic|critical|variants|probes|all]
+    python -m analysis.fidelity [modes|classic|critical|variants|thesis-inertia|probes|all]
 
 `modes`: the baseline's lateral modes per speed; `classic`: the classic
 car-trailer model's critical speed with the combination's data; `critical`: the eigenvalue
 critical speed of every chapter-6 case beside the thesis' zero-damping
 speed; `variants`: the formulation and hitch choices (and the fidelity
 issue's non-conservative variant) with D, the least stable mode and the
-critical speed; `probes`: physical effects the data leave open (camber
+critical speed; `thesis-inertia`: why the thesis' printed equations lose
+stability (their yaw term acts as a yaw inertia growing with u^2); `probes`: physical effects the data leave open (camber
 thrust, the thesis' ball lever, roll stiffness, tyre damping), each tried on
 the baseline. Everything is the linearised monolithic combination
 (analysis.linear); D is the thesis' amplitude-ratio damping of its impulse
@@ -116,6 +117,59 @@ def variants_table() -> str:
     return "\n".join(head + rows)
 
 
+def net_roll_stiffness(p: cv.CaravanParameters) -> float:
+    """Quasi-static roll stiffness of the caravan about its roll axis [N m/rad]: the springs
+    (at the suspension track) in series with the tyres (at the tyre track), less gravity's
+    M_s g h1."""
+    springs = 2.0 * p.spring_rate * (0.5 * p.suspension_track) ** 2
+    tyres = 2.0 * p.tyre_vertical_stiffness * (0.5 * p.tyre_track) ** 2
+    return springs * tyres / (springs + tyres) - p.sprung_mass * p.gravity * cv.caravan_statics(p).h1
+
+
+def thesis_added_yaw_inertia(p: cv.CaravanParameters, speed: float) -> float:
+    """What the thesis' printed yaw term M_s h1 u p amounts to below the roll resonance [kg m^2].
+
+    Its roll equation drives the roll by dv/dt alone, so quasi-statically
+    phi = -(M_s h1 / K) dv/dt, and for a caravan swinging about the ball dv/dt ~ -u r'
+    (the yaw acceleration r' times u); the yaw equation's M_s h1 u p then reads
+    (M_s h1 u)^2 / K * r': an extra yaw inertia growing with u^2."""
+    return (p.sprung_mass * cv.caravan_statics(p).h1 * speed) ** 2 / net_roll_stiffness(p)
+
+
+def thesis_inertia_table(speeds=(10.0, 15.0, 20.0, 25.0), stiffer=(4.0, 20.0)) -> str:
+    """The thesis' printed equations beside the consistent model given that extra yaw inertia,
+    and both critical speeds, also with the caravan's springs and tyres made stiffer."""
+    base = cv.CaravanParameters.baseline()
+
+    def cases(factor):
+        over = {} if factor == 1.0 else {"caravan.spring_rate": factor * base.spring_rate,
+                                         "caravan.tyre_vertical_stiffness": factor * base.tyre_vertical_stiffness}
+        van = base.replace(**{k.split(".")[1]: val for k, val in over.items()})
+
+        def inflated(v):
+            return dict(over, **{"caravan.yaw_inertia": van.yaw_inertia + thesis_added_yaw_inertia(van, v)})
+        return van, dict(over, **{"caravan.formulation": "thesis"}), inflated
+
+    def critical(make):
+        r = critical_speed(make, 5.0, 60.0, 12)
+        return ("none ≤ 60" if r["critical_speed"] is None
+                else f"{r['critical_speed']:.1f} m/s ({r['kind']}, {r['frequency_hz']:.2f} Hz)")
+    van, thesis, inflated = cases(1.0)
+    lines = [f"| speed | added yaw inertia (M_s h1 u)^2/K [kg m²] | thesis' printed equations | "
+             f"consistent, yaw inertia {van.yaw_inertia:g} + added |", "|---|---|---|---|"]
+    for v in speeds:
+        a = least_stable_mode(modes(linearise(combination(v, thesis))))
+        b = least_stable_mode(modes(linearise(combination(v, inflated(v)))))
+        lines.append(f"| {v:g} m/s | {thesis_added_yaw_inertia(van, v):.0f} | {_mode(a)} | {_mode(b)} |")
+    for factor in (1.0, *stiffer):
+        van, thesis, inflated = cases(factor)
+        label = "critical speed" + ("" if factor == 1.0 else f", caravan springs and tyres x{factor:g}")
+        lines.append(f"| {label} | K = {net_roll_stiffness(van) / 1e3:.1f} kN m/rad | "
+                     f"{critical(lambda v: combination(v, thesis))} | "
+                     f"{critical(lambda v: combination(v, inflated(v)))} |")
+    return "\n".join(lines)
+
+
 def _with_camber_thrust(m, car_pky6: float | None, caravan_pky6: float | None):
     """`m` with the stand-in tyres given a camber stiffness K_y,gamma = PKY6 * F_z (MF 6.1, ISO
     sign: PKY6 < 0 pushes a wheel leaning right to the right), which the public data lack."""
@@ -210,7 +264,7 @@ def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else argv
     what = args[0] if args else "all"
     parts = {"modes": modes_table, "critical": critical_table, "variants": variants_table,
-             "classic": classic_table, "probes": probes_table}
+             "thesis-inertia": thesis_inertia_table, "classic": classic_table, "probes": probes_table}
     if what != "all" and what not in parts:
         print(f"fidelity: error: unknown table {what!r} ({', '.join(parts)} or all)", file=sys.stderr)
         return 2

@@ -200,6 +200,7 @@ def generators(report: Path = REPORT) -> dict[str, Callable[[], str]]:
         "classic": fidelity.classic_table,
         "critical": fidelity.critical_table,
         "variants": fidelity.variants_table,
+        "thesis-inertia": fidelity.thesis_inertia_table,
         "probes": fidelity.probes_table,
         "studies": studies_table,
         "calibration": calibration_table,

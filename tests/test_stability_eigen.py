@@ -169,3 +169,29 @@ def test_probes_camber_thrust_and_roll_stiffness_move_the_damping_as_explained()
                                               "caravan.tyre_vertical_stiffness": 4 * van.tyre_vertical_stiffness}))
     assert physical < base - 0.02 < base + 0.02 < reversed_
     assert stiff > base + 0.1
+
+
+@pytest.mark.parametrize("stiffness_factor", [1.0, 20.0])
+def test_thesis_printed_yaw_term_acts_as_a_yaw_inertia_growing_with_speed(stiffness_factor):
+    """The thesis' printed eq. 2.6/2.8 drive the roll by dv/dt and put M_s h1 u p in the yaw
+    equation: below the roll resonance that is a yaw inertia (M_s h1 u)^2/K. The consistent
+    model given that inertia must lose stability within 15 % of the thesis' equations' speed,
+    through a mode within 0.15 Hz of theirs (both oscillatory), and a stiffer roll (larger K)
+    must raise both critical speeds together."""
+    from analysis.fidelity import thesis_added_yaw_inertia
+    base = cv.CaravanParameters.baseline()
+    over = {} if stiffness_factor == 1.0 else {
+        "caravan.spring_rate": stiffness_factor * base.spring_rate,
+        "caravan.tyre_vertical_stiffness": stiffness_factor * base.tyre_vertical_stiffness}
+    van = base.replace(**{k.split(".")[1]: v for k, v in over.items()})
+    thesis = ln.critical_speed(lambda v: ln.combination(v, dict(over, **{"caravan.formulation": "thesis"})),
+                               5.0, 60.0, 12)
+    inflated = ln.critical_speed(lambda v: ln.combination(v, dict(over, **{
+        "caravan.yaw_inertia": van.yaw_inertia + thesis_added_yaw_inertia(van, v)})), 5.0, 60.0, 12)
+    assert thesis["kind"] == inflated["kind"] == "oscillatory"
+    assert abs(thesis["critical_speed"] - inflated["critical_speed"]) < 0.15 * inflated["critical_speed"]
+    assert abs(thesis["frequency_hz"] - inflated["frequency_hz"]) < 0.15
+    if stiffness_factor == 1.0:
+        assert thesis["critical_speed"] < 20.0     # the thesis' own runs were stable to 36 m/s
+    else:
+        assert thesis["critical_speed"] > 30.0
