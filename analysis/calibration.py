@@ -118,7 +118,9 @@ AT_40 = ("oscillatory", "any", "none")   # what the fit asks at 40 m/s: a snakin
                                          # divergence), any mode unstable, or nothing
 
 
-def _residuals(x, free, fixed, speeds, target, v_zd, overrides, at_40="oscillatory"):
+def baseline_residuals(x, free, fixed, speeds, target, v_zd, overrides, at_40="oscillatory"):
+    """The fit's residuals: the linearised D row against the thesis' default row, the straight-line
+    zero-damping speed against its 36.3 m/s and, unless at_40 is 'none', its 40 m/s statement."""
     values = dict(fixed, **dict(zip(free, x)))
     d = damping_row(values, speeds, overrides)
     d = [-0.5 if di is None else di for di in d]
@@ -166,7 +168,7 @@ def fit(formulation: str = "consistent", starts: int = 4, free: Sequence[str] = 
                                                         for _ in range(max(0, starts - 1))]
     best, tried = None, []
     for x0 in x_starts:
-        r = least_squares(_residuals, x0, bounds=(lo, hi), diff_step=1e-3, x_scale=hi - lo,
+        r = least_squares(baseline_residuals, x0, bounds=(lo, hi), diff_step=1e-3, x_scale=hi - lo,
                           args=([p.name for p in params], fixed, speeds, target,
                                 tables.default_zero_damping_speed, overrides, at_40))
         tried.append({"start": dict(zip(free, map(float, x0))), "cost": float(r.cost),

@@ -16,6 +16,7 @@ response.
 """
 from __future__ import annotations
 
+import math
 import sys
 from contextlib import contextmanager
 
@@ -170,6 +171,61 @@ def thesis_inertia_table(speeds=(10.0, 15.0, 20.0, 25.0), stiffer=(4.0, 20.0)) -
     return "\n".join(lines)
 
 
+def thesis_program(factor: float, formulation: str = "thesis") -> dict:
+    """Overrides: the caravan's roll stiffness `factor` times Appendix F's, through the springs'
+    roll stiffness (roll_stiffness_factor) and the tyres' vertical stiffness in series with them
+    (without the tyres the springs alone cannot give more than 3.4 times)."""
+    van = cv.CaravanParameters.baseline()
+    return {"caravan.formulation": formulation, "caravan.roll_stiffness_factor": factor,
+            "caravan.tyre_vertical_stiffness": factor * van.tyre_vertical_stiffness}
+
+
+def thesis_program_factor(at_40: str = "oscillatory") -> float:
+    """The roll stiffness factor with which the thesis' printed equations best meet the thesis'
+    baseline row, its zero-damping speed and its 40 m/s statement (the residuals of
+    analysis.calibration, nothing from a sensitivity table), by a bounded scalar search on
+    log(factor) over 1-100."""
+    import numpy as np
+    from scipy.optimize import minimize_scalar
+    from analysis import calibration as cal
+    tables = load_studies()
+    values = cal.starting_values()
+
+    def cost(log_factor):
+        res = cal.baseline_residuals([], [], values, list(tables.speeds), np.asarray(tables.default_damping),
+                                     tables.default_zero_damping_speed, thesis_program(math.exp(log_factor)), at_40)
+        return float(np.sum(np.square(res)))
+    best = minimize_scalar(cost, bounds=(0.0, math.log(100.0)), method="bounded", options={"xatol": 1e-3})
+    return math.exp(best.x)
+
+
+def thesis_program_table() -> str:
+    """The thesis' printed equations with the caravan's roll made stiffer: the baseline row, the
+    critical speed and the out-of-sample score of the chapter-6 tables (linearised model)."""
+    from analysis.studies import linear_curve, run_studies, score
+    from master.ssp_system import parameter_sets
+    tables = load_studies()
+    fitted = thesis_program_factor()
+    lines = ["| model | roll stiffness factor | D 15/20/25/30 m/s | critical speed | "
+             "chapter-6 entries within ±0.05 | directions right |", "|---|---|---|---|---|---|"]
+
+    def row(label, over):
+        s = score(run_studies(linear_curve(tables.speeds), over, None, tables))
+        lines.append(f"| {label} | {over.get('caravan.roll_stiffness_factor', 1.0):.3g} | {_damping_row(over)} | "
+                     f"{_critical(over)} | {s['within_tolerance']}/{s['entries']} | "
+                     f"{s['directions_right']}/{s['directions']} |")
+    the_set = parameter_sets()["thesis-program"]
+    row("consistent (default)", {})
+    row("consistent, as stiff in roll as the set", thesis_program(the_set["caravan.roll_stiffness_factor"],
+                                                                 "consistent"))
+    for factor in (1.0, 10.0):
+        row("thesis' printed equations", thesis_program(factor))
+    row("thesis' printed equations, factor fitted to the baseline row", thesis_program(fitted))
+    row("parameter set `thesis-program`", dict(the_set))
+    row("thesis' printed equations", thesis_program(50.0))
+    return "\n".join(lines)
+
+
 def _with_camber_thrust(m, car_pky6: float | None, caravan_pky6: float | None):
     """`m` with the stand-in tyres given a camber stiffness K_y,gamma = PKY6 * F_z (MF 6.1, ISO
     sign: PKY6 < 0 pushes a wheel leaning right to the right), which the public data lack."""
@@ -264,7 +320,8 @@ def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else argv
     what = args[0] if args else "all"
     parts = {"modes": modes_table, "critical": critical_table, "variants": variants_table,
-             "thesis-inertia": thesis_inertia_table, "classic": classic_table, "probes": probes_table}
+             "thesis-inertia": thesis_inertia_table, "thesis-program": thesis_program_table,
+             "classic": classic_table, "probes": probes_table}
     if what != "all" and what not in parts:
         print(f"fidelity: error: unknown table {what!r} ({', '.join(parts)} or all)", file=sys.stderr)
         return 2

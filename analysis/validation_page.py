@@ -201,6 +201,7 @@ def generators(report: Path = REPORT) -> dict[str, Callable[[], str]]:
         "critical": fidelity.critical_table,
         "variants": fidelity.variants_table,
         "thesis-inertia": fidelity.thesis_inertia_table,
+        "thesis-program": fidelity.thesis_program_table,
         "probes": fidelity.probes_table,
         "studies": studies_table,
         "calibration": calibration_table,

@@ -40,7 +40,7 @@ def test_write_calibration_puts_the_factors_into_the_files(data_copy):
 def test_residuals_are_the_damping_row_against_the_thesis_and_the_40_ms_statement():
     tables = load_studies()
     start = {p.name: p.start for p in cal.PARAMETERS}
-    res = cal._residuals(list(start.values()), list(start), {}, list(tables.speeds),
+    res = cal.baseline_residuals(list(start.values()), list(start), {}, list(tables.speeds),
                          np.asarray(tables.default_damping), tables.default_zero_damping_speed,
                          {"caravan.formulation": "consistent"})
     row = cal.damping_row(start, tables.speeds)
@@ -56,8 +56,8 @@ def test_the_40_ms_statement_can_be_any_mode_or_left_out():
     args = (list(start.values()), list(start), {}, list(tables.speeds), np.asarray(tables.default_damping),
             tables.default_zero_damping_speed, {"caravan.formulation": "consistent"})
     osc, div = cal.growth_rates(start, cal.UNSTABLE_SPEED)
-    assert len(cal._residuals(*args, at_40="none")) == 5
-    res_any = cal._residuals(*args, at_40="any")
+    assert len(cal.baseline_residuals(*args, at_40="none")) == 5
+    res_any = cal.baseline_residuals(*args, at_40="any")
     assert len(res_any) == 6 and res_any[5] == pytest.approx(0.25 * -max(osc, div))
     with pytest.raises(ValueError, match="at_40"):
         cal.fit(starts=1, at_40="sometimes")

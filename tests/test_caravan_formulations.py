@@ -3,6 +3,8 @@
 Both must hold the statics, keep straight running straight and conserve energy without
 dissipation; their difference is the M_s h1 coupling, so it must vanish with h1.
 """
+import math
+
 import numpy as np
 import pytest
 
@@ -161,3 +163,59 @@ def test_energy_is_conserved_without_dissipation(baseline, formulation, yaw_rate
 def test_unknown_formulation_is_named(baseline):
     with pytest.raises(ParameterError, match="formulation"):
         cv.CaravanModel(baseline.replace(formulation="newton"))
+
+
+@pytest.mark.parametrize("factor", [1.0, 23.0])
+def test_roll_stiffness_factor_keeps_the_springs_and_tyres_conservative(baseline, factor):
+    """dE/dt = F . v_ball with the body rolled and the wheels at different heights and moving
+    (both tyres on the road): the factor's forces derive from the energy mechanical_energy
+    states. At rest, where the consistent equations' dropped products (phi u r) vanish."""
+    p = baseline.replace(damping_rate=0.0, tyre_vertical_damping=0.0, roll_stiffness_factor=factor)
+    m = cv.CaravanModel(p, tyre=ZeroTyre())
+    x = cv.caravan_initial_state(m, 0.0)
+    x[cv.ROLL], x[cv.ROLL_RATE], x[cv.W] = 0.002, 0.15, 0.02
+    x[cv.ZW1] += 0.0002
+    x[cv.ZW2] -= 0.0001
+    x[cv.ZWD1], x[cv.ZWD2] = 0.05, -0.03
+    f = np.array([0.0, 800.0, -m.s.nose_load - 200.0])
+    dx = cv.caravan_derivatives(x, cv.CaravanInputs(*f), m)
+    grad = np.empty(cv.N_STATES)
+    for i in range(cv.N_STATES):
+        h = 1e-6 * max(1.0, abs(x[i]))
+        xp, xm = x.copy(), x.copy()
+        xp[i] += h
+        xm[i] -= h
+        grad[i] = (cv.mechanical_energy(xp, m) - cv.mechanical_energy(xm, m)) / (2 * h)
+    power = float(f @ np.array(cv.hitch_kinematics(x, m)[3:]))
+    assert float(grad @ dx) == pytest.approx(power, rel=1e-6)
+    assert abs(power) > 10.0
+
+
+def test_roll_stiffness_factor_scales_roll_and_leaves_bounce(baseline):
+    """Body roll against fixed wheels and wheels moving in opposition: the springs' restoring forces
+    scale with the factor; the body and wheels moving together (bounce) do not change at all."""
+    def accelerations(factor, dphi=0.0, dz_wheels=(0.0, 0.0), dz_body=0.0):
+        m = cv.CaravanModel(baseline.replace(roll_stiffness_factor=factor), tyre=ZeroTyre())
+        x = cv.caravan_initial_state(m, 20.0)
+        x[cv.ROLL] += dphi
+        x[cv.ZW1] += dz_wheels[0]
+        x[cv.ZW2] += dz_wheels[1]
+        x[cv.Z] += dz_body
+        inp = cv.CaravanInputs(hitch_fz=-m.s.nose_load)
+        return cv.caravan_derivatives(x, inp, m) - cv.caravan_derivatives(cv.caravan_initial_state(m, 20.0), inp, m)
+    roll1, roll4 = accelerations(1.0, dphi=0.01), accelerations(4.0, dphi=0.01)
+    gravity = baseline.sprung_mass * baseline.gravity * cv.caravan_statics(baseline).h1 * math.sin(0.01)
+    springs = 2 * baseline.spring_rate * (0.5 * baseline.suspension_track) ** 2 * 0.01
+    # the roll acceleration follows gravity's moment less the springs' (four times as large)
+    assert roll4[cv.ROLL_RATE] / roll1[cv.ROLL_RATE] == pytest.approx(
+        (gravity - 4 * springs) / (gravity - springs), rel=1e-9)
+    # wheels moving in opposition: the springs' pull on the wheel (its acceleration less the
+    # tyre's, which the factor leaves) and the roll moment on the body both scale with it
+    tyre_part = -baseline.tyre_vertical_stiffness * 0.002 / baseline.unsprung_mass   # the tyre's push back
+    anti1 = accelerations(1.0, dz_wheels=(0.002, -0.002))
+    anti4 = accelerations(4.0, dz_wheels=(0.002, -0.002))
+    assert anti4[cv.ZWD1] - tyre_part == pytest.approx(4 * (anti1[cv.ZWD1] - tyre_part), rel=1e-9)
+    assert anti4[cv.ROLL_RATE] == pytest.approx(4 * anti1[cv.ROLL_RATE], rel=1e-9)
+    bounce1 = accelerations(1.0, dz_wheels=(0.002, 0.002), dz_body=0.003)
+    bounce4 = accelerations(4.0, dz_wheels=(0.002, 0.002), dz_body=0.003)
+    assert np.array_equal(bounce1, bounce4) and abs(bounce1[cv.W]) > 0.0

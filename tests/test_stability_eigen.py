@@ -195,3 +195,22 @@ def test_thesis_printed_yaw_term_acts_as_a_yaw_inertia_growing_with_speed(stiffn
         assert thesis["critical_speed"] < 20.0     # the thesis' own runs were stable to 36 m/s
     else:
         assert thesis["critical_speed"] > 30.0
+
+
+def test_the_thesis_program_factor_is_what_the_baseline_row_alone_gives():
+    """The set thesis-program states the factor the baseline-only fit finds (within 5 %), and with
+    it the out-of-sample chapter-6 score is the fidelity issue's target: over 80 % of the entries
+    within ±0.05, at most one direction wrong; the default scores under 50 %."""
+    from analysis.fidelity import thesis_program_factor
+    from analysis.studies import linear_curve, load_studies, run_studies, score
+    from master.ssp_system import parameter_sets
+    the_set = parameter_sets()["thesis-program"]
+    factor = the_set["caravan.roll_stiffness_factor"]
+    assert thesis_program_factor() == pytest.approx(factor, rel=0.05)
+    assert the_set["caravan.tyre_vertical_stiffness"] == pytest.approx(
+        factor * cv.CaravanParameters.baseline().tyre_vertical_stiffness)
+    tables = load_studies()
+    ours = score(run_studies(linear_curve(tables.speeds), dict(the_set), None, tables))
+    default = score(run_studies(linear_curve(tables.speeds), {}, None, tables))
+    assert ours["fraction_within"] > 0.8 and ours["directions"] - ours["directions_right"] <= 1
+    assert default["fraction_within"] < 0.5

@@ -61,6 +61,10 @@ class CaravanParameters:
                             "(the thesis' printed roll and yaw equations, eq. 2.6/2.8)")
     hitch_roll_model: str = text("where the link acts in roll: 'roll-axis' (the thesis, eq. b49: the link does no "
                                  "work in roll) or 'coupling-head' (at the ball's height above the roll axis)")
+    roll_stiffness_factor: float = quantity(
+        "1", "multiplies the springs' roll (left-right antisymmetric) stiffness, not their bounce and pitch "
+        "stiffness, as an anti-roll bar would: 1 is Appendix F (parameter set thesis-program: docs/validation.md)",
+        positive=True)
 
     @classmethod
     def baseline(cls) -> "CaravanParameters":
@@ -167,6 +171,7 @@ class CaravanModel:
         # the link does no work in roll (eq. b49), as if the head sat on the roll axis.
         self.hitch_roll_arm = (p.hitch_height - p.roll_axis_height if p.hitch_roll_model == "coupling-head"
                                else 0.0)
+        self.roll_stiffness_extra = p.roll_stiffness_factor - 1.0   # 0.0 at Appendix F: no change at all
 
 
 def caravan_derivatives(x: np.ndarray, inputs: CaravanInputs, m: CaravanModel,
@@ -190,8 +195,11 @@ def caravan_derivatives(x: np.ndarray, inputs: CaravanInputs, m: CaravanModel,
     dd_body = w + l_s * q
     dd1 = dd_body + half_b * pr - zwd1
     dd2 = dd_body - half_b * pr - zwd2
-    fs1 = s.suspension_preload + p.spring_rate * d1 + p.damping_rate * dd1
-    fs2 = s.suspension_preload + p.spring_rate * d2 + p.damping_rate * dd2
+    # roll_stiffness_factor lam scales the springs' antisymmetric deflection only, as an anti-roll
+    # bar would: potential k (d_sym^2 + lam d_anti^2), conservative; lam = 1: Appendix F.
+    d_anti = m.roll_stiffness_extra * (half_b * phi - 0.5 * (zw1 - zw2))
+    fs1 = s.suspension_preload + p.spring_rate * (d1 + d_anti) + p.damping_rate * dd1
+    fs2 = s.suspension_preload + p.spring_rate * (d2 - d_anti) + p.damping_rate * dd2
 
     # Tyre vertical forces (2.14), compression only.
     fz1 = vertical_tyre_force(zw1 + R0, zwd1, kt, ct)
@@ -439,4 +447,7 @@ def mechanical_energy(x: np.ndarray, m: CaravanModel) -> float:
         defl = zw + p.tyre_free_radius
         if defl > 0.0:
             springs += 0.5 * p.tyre_vertical_stiffness * defl * defl
+    # roll_stiffness_factor: k (lam - 1) d_anti^2 more in the springs (an anti-roll bar's energy)
+    extra = p.roll_stiffness_factor - 1.0
+    springs += extra * p.spring_rate * (half_b * x[ROLL] - 0.5 * (x[ZW1] - x[ZW2])) ** 2
     return kinetic + gravity + springs
