@@ -47,6 +47,21 @@ class Task:
         return (self.series, round(self.value, 9), round(self.speed, 9))
 
 
+@dataclass(frozen=True)
+class StudyContext:
+    """What every case of a study runs on top of: a parameter set and --set changes."""
+    parameter_set: str = "baseline"
+    overrides: tuple = ()         # ((component.parameter, value), ...): the --set changes
+    eigen_base: tuple = ()        # the same for the physics cores: the set's values plus the changes
+
+    @property
+    def stamp(self) -> str:
+        """'' for the plain baseline (the committed report's stamps), else what the results are about."""
+        if self.parameter_set == "baseline" and not self.overrides:
+            return ""
+        return f" set {self.parameter_set}" + "".join(f" {k}={v!r}" for k, v in self.overrides)
+
+
 # §6.4: the thesis' preliminary runs with a 90 deg impulse (its mph at 2.25 mph per m/s)
 SECTION_6_4 = {
     "car-alone": {
@@ -117,7 +132,7 @@ def _eigen(over: dict, speed: float, lin=None) -> tuple[float | None, float | No
     return md.damping_ratio, md.frequency_hz, ""
 
 
-def _section_6_4(task: Task, ssp: Path) -> dict:
+def _section_6_4(task: Task, ssp: Path, parameter_set: str = "baseline", overrides: dict | None = None) -> dict:
     """A 90 deg impulse run of §6.4: damping of the articulation (or the car's yaw rate when alone),
     the car's heading change, the caravan's least tyre load and largest roll, and how it ended."""
     import numpy as np
@@ -130,6 +145,7 @@ def _section_6_4(task: Task, ssp: Path) -> dict:
     system = dict(task.overrides)["system"]
     sc = Scenario(name="impulse", speed=task.speed, amplitude_deg=90.0, stop_time=10.0, system=system)
     params = scenario_parameters(sc)
+    params.update(overrides or {})
     path = Path(ssp)
     if system == "CarAlone":
         params = {k: v for k, v in params.items() if k.split(".")[0] in ("car", "driver")}
@@ -137,7 +153,7 @@ def _section_6_4(task: Task, ssp: Path) -> dict:
     rec = ["car.yaw", "car.yaw_rate"] + ([] if system == "CarAlone" else
                                          ["towball.articulation_angle", "caravan.roll", "caravan.tyre_load_1",
                                           "caravan.tyre_load_2"])
-    loaded = load_ssp(path, "baseline", params)
+    loaded = load_ssp(path, parameter_set, params)
     with cosimulation_running() as keep_going:
         try:
             r = run_cosimulation(loaded.system, AlgorithmSettings("fixed", step=5e-3), 0.0, 10.0, 0.01, rec,
@@ -163,16 +179,18 @@ def _section_6_4(task: Task, ssp: Path) -> dict:
             "thesis_note": task.thesis_note, "note": " ".join("; ".join(n for n in notes if n).split())}
 
 
-def run_task(task: Task, method: str, ssp: Path | None) -> dict:
-    """Our numbers for one task (a worker's unit of work)."""
+def run_task(task: Task, method: str, ssp: Path | None, context: "StudyContext | None" = None) -> dict:
+    """Our numbers for one task (a worker's unit of work), on top of the context's parameter set
+    and changes (the baseline by default)."""
+    ctx = context or StudyContext()
     if task.study in SECTION_6_4:
-        return _section_6_4(task, ssp)
+        return _section_6_4(task, ssp, ctx.parameter_set, dict(ctx.overrides))
     over = dict(task.overrides)
     notes = []
     lin = None
     if method == "time":
         from analysis.sweep import run_point
-        p = run_point(ssp, task.speed, "baseline", over)
+        p = run_point(ssp, task.speed, ctx.parameter_set, {**dict(ctx.overrides), **over})
         damping, freq = p.damping, p.frequency_hz
         if damping is None:
             notes.append(f"run ended early: {p.end_reason}" if not p.completed
@@ -181,14 +199,14 @@ def run_task(task: Task, method: str, ssp: Path | None) -> dict:
             notes.append(f"a caravan wheel off the road for {p.caravan_wheel_off_s:.2f} s")
     else:
         from analysis import linear as ln
-        lin = ln.linearise(ln.combination(task.speed, over))
+        lin = ln.linearise(ln.combination(task.speed, {**dict(ctx.eigen_base), **over}))
         try:
             damping = ln.linear_thesis_damping(lin)
         except ValueError:
             damping = None
             notes.append("fewer than three articulation peaks in the linear response")
         freq = None
-    ez, ef, enote = _eigen(over, task.speed, lin)
+    ez, ef, enote = _eigen({**dict(ctx.eigen_base), **over}, task.speed, lin)
     if enote:
         notes.append(enote)
     if method == "eigen":
@@ -231,8 +249,10 @@ def _done_rows(path: Path) -> dict:
 
 def run_study(name: str, method: str, out_dir: Path, ssp: Path | None = None, jobs: int = 2,
               runner: Callable[[tuple], dict] = _run_task_args,
-              progress: Callable[[int, int], None] | None = None, scheduler: str | None = None) -> list[dict]:
+              progress: Callable[[int, int], None] | None = None, scheduler: str | None = None,
+              context: StudyContext | None = None) -> list[dict]:
     """Every task of the study not yet in out_dir/study.csv; returns the whole table as read back."""
+    context = context or StudyContext()
     if method not in METHODS:
         raise ParameterError(f"unknown method {method!r} (time or eigen)")
     tasks = study_tasks(name)
@@ -243,10 +263,13 @@ def run_study(name: str, method: str, out_dir: Path, ssp: Path | None = None, jo
         raise ParameterError(f"SSP file not found: {ssp}")
     out_dir.mkdir(parents=True, exist_ok=True)
     meta = out_dir / "study.method"
-    stamp = f"{name} {method} model {model_fingerprint()}"
+    stamp = f"{name} {method} model {model_fingerprint()}{context.stamp}"
     if meta.exists() and meta.read_text().strip() != stamp:
         held = meta.read_text().strip()
-        what = "of another model version" if held.split(" model ")[0] == f"{name} {method}" else f"'{held}'"
+        held_study, _, rest = held.partition(" model ")
+        same_but_model = held_study == f"{name} {method}" and rest.split(" ", 1)[0] != model_fingerprint() \
+            and rest.partition(" ")[2] == context.stamp.lstrip()
+        what = "of another model version" if same_but_model else f"'{held}'"
         raise ParameterError(f"{out_dir} holds study results {what}: choose another --out (or remove it)")
     meta.write_text(stamp + "\n")
     path = out_dir / "study.csv"
@@ -258,7 +281,7 @@ def run_study(name: str, method: str, out_dir: Path, ssp: Path | None = None, jo
         if fresh:
             w.writeheader()
             fh.flush()
-        args = [(t, method, ssp) for t in todo]
+        args = [(t, method, ssp, context) for t in todo]
         n = len(tasks) - len(todo)
         with executor(jobs, len(args), scheduler) as imap:
             for _, r in imap(runner, args):

@@ -400,12 +400,23 @@ def study(args: argparse.Namespace) -> int:
     if args.name in TIME_ONLY and args.method == "eigen":
         raise UserError(f"the {args.name} study needs --method time (a friction moment or a large, nonlinear "
                         "run has no eigenvalues)")
+    from analysis.stability import check_parameters, eigen_overrides
+    from analysis.study_run import StudyContext
+    overrides = _parse_sets(args.set)
+    sets = _parameter_sets(args.parameter_set)
+    eigen_base = eigen_overrides(sets[args.parameter_set], overrides)
+    try:
+        check_parameters(eigen_base)
+    except ParameterError as exc:
+        raise UserError(str(exc)) from None
+    context = StudyContext(args.parameter_set, tuple(sorted(overrides.items())), tuple(sorted(eigen_base.items())))
     ssp = _ssp_path(args.ssp) if args.method == "time" or args.name in TIME_ONLY else None
     out = Path(args.out or f"out/study-{args.name}")
     t0 = time.perf_counter()
     try:
         rows = run_study(args.name, args.method, out, ssp, args.jobs,
-                         progress=_count_bar(not args.quiet and sys.stderr.isatty()), scheduler=args.scheduler)
+                         progress=_count_bar(not args.quiet and sys.stderr.isatty()), scheduler=args.scheduler,
+                         context=context)
     except (ParameterError, SchedulerError) as exc:
         raise UserError(str(exc)) from None
     except OSError as exc:
@@ -559,6 +570,11 @@ def make_parser() -> argparse.ArgumentParser:
     sd.add_argument("--jobs", type=int, default=2, help="runs on a local dask cluster of this many worker "
                                                         "processes (default 2; 1: in this process)")
     sd.add_argument("--ssp", help="the .ssp for --method time (default: build/CarCaravan.ssp, built if missing)")
+    sd.add_argument("--parameter-set", default="baseline",
+                    help="parameter set every case is changed from (default baseline; thesis-program: the "
+                         "thesis' tables' model, docs/validation.md)")
+    sd.add_argument("--set", action="append", metavar="COMPONENT.PARAMETER=VALUE",
+                    help="a change to every case, the default included (repeatable); a case's own change wins")
     sd.add_argument("--out", help="output directory (default out/study-NAME); an earlier run there is resumed")
     sd.add_argument("--quiet", action="store_true", help="no progress bar")
     sd.add_argument("--scheduler", help="address of a running dask scheduler (e.g. tcp://host:8786); default: a local cluster of --jobs workers")

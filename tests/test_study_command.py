@@ -127,3 +127,30 @@ def test_results_of_another_model_version_are_never_resumed(tmp_path, monkeypatc
     monkeypatch.setattr(sr, "model_fingerprint", lambda: "0123456789abcdef")
     with pytest.raises(ParameterError, match="another model version"):
         run_study("damping-rate", "eigen", tmp_path, jobs=1)
+
+
+def test_a_study_on_a_parameter_set_runs_every_case_on_it_and_will_not_mix_with_the_baseline(tmp_path, capsys):
+    """`study NAME --parameter-set thesis-program`: the default rows are the set's linearised D, a
+    case's own change (the spring rate) is applied on top of the set, the results say which set
+    they are about, and the same --out is refused for the baseline (one line, exit 2)."""
+    from analysis.fidelity import thesis_program
+    from analysis.linear import combination, damping_row
+    out = tmp_path / "tp"
+    assert main(["study", "spring-rate", "--method", "eigen", "--parameter-set", "thesis-program",
+                 "--jobs", "1", "--quiet", "--out", str(out)]) == 0
+    rows = _read(out / "study.csv")
+    speeds = [15.0, 20.0, 25.0, 30.0]
+    want_default = damping_row(lambda v: combination(v, thesis_program(23.0)), speeds)
+    soft = dict(thesis_program(23.0), **{"caravan.spring_rate": 44410.0})
+    want_soft = damping_row(lambda v: combination(v, soft), speeds)
+    got = {(r["series"], float(r["value"]), float(r["speed"])): float(r["damping"]) for r in rows}
+    for v, d, s in zip(speeds, want_default, want_soft):
+        assert got[("default", 88820.0, v)] == pytest.approx(d, abs=1e-12)
+        assert got[("case", 44410.0, v)] == pytest.approx(s, abs=1e-12)
+    assert "set thesis-program" in (out / "study.method").read_text()
+    capsys.readouterr()
+    assert main(["study", "spring-rate", "--method", "eigen", "--jobs", "1", "--quiet", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "thesis-program" in err[0]
+    assert main(["study", "spring-rate", "--method", "eigen", "--parameter-set", "nope", "--out",
+                 str(tmp_path / "x")]) == 2
