@@ -1,14 +1,15 @@
 """The fidelity tables of docs/validation.md, regenerated from the physics cores.
 
-    python -m analysis.fidelity [modes|classic|critical|variants|thesis-inertia|probes|all]
+    python -m analysis.fidelity [modes|classic|critical|variants|thesis-inertia|thesis-program|probes|all]
 
 `modes`: the baseline's lateral modes per speed; `classic`: the classic
 car-trailer model's critical speed with the combination's data; `critical`: the eigenvalue
 critical speed of every chapter-6 case beside the thesis' zero-damping
 speed; `variants`: the formulation and hitch choices (and the fidelity
 issue's non-conservative variant) with D, the least stable mode and the
-critical speed; `thesis-inertia`: why the thesis' printed equations lose
-stability (their yaw term acts as a yaw inertia growing with u^2); `probes`: physical effects the data leave open (camber
+critical speed; `thesis-inertia` and `thesis-program` (analysis.thesis_program):
+why the thesis' printed equations lose stability, and what its tables imply its
+program computed; `probes`: physical effects the data leave open (camber
 thrust, the thesis' ball lever, roll stiffness, tyre damping), each tried on
 the baseline. Everything is the linearised monolithic combination
 (analysis.linear); D is the thesis' amplitude-ratio damping of its impulse
@@ -16,42 +17,24 @@ response.
 """
 from __future__ import annotations
 
-import math
 import sys
 from contextlib import contextmanager
 
 from analysis.linear import (combination, critical_speed, damping_row, least_stable_mode, linearise, modes,
                              roll_mode, snaking_mode)
+from analysis import thesis_program
+from analysis.fidelity_format import SPEEDS, critical_text, damping_text, mode_text
 from analysis.studies import load_studies
 from vehicle_physics import car as cr
 from vehicle_physics import caravan as cv
-
-SPEEDS = (15.0, 20.0, 25.0, 30.0)
-
-
-def _damping_row(over):
-    return " / ".join("-" if d is None else f"{d:.2f}"
-                      for d in damping_row(lambda v: combination(v, over), SPEEDS))
-
-
-def _critical(over, v_max=80.0):
-    r = critical_speed(lambda v: combination(v, over), 10.0, v_max, 15)
-    if r["critical_speed"] is None:
-        return f"none ≤ {v_max:g}"
-    return f"{r['critical_speed']:.1f} ({r['kind']}, {r['frequency_hz']:.2f} Hz)"
-
-
-def _mode(md):
-    return (f"{md.frequency_hz:.2f} Hz, ζ {md.damping_ratio:+.3f} "
-            f"(art {md.articulation:.2f}, roll {md.caravan_roll:.2f})")
 
 
 def modes_table() -> str:
     lines = ["| speed | least stable lateral mode | roll mode | snaking mode |", "|---|---|---|---|"]
     for v in SPEEDS:
         ms = modes(linearise(combination(v)))
-        lines.append(f"| {v:g} m/s | {_mode(least_stable_mode(ms))} | {_mode(roll_mode(ms))} | "
-                     f"{_mode(snaking_mode(ms))} |")
+        lines.append(f"| {v:g} m/s | {mode_text(least_stablemode_text(ms))} | {mode_text(rollmode_text(ms))} | "
+                     f"{mode_text(snakingmode_text(ms))} |")
     return "\n".join(lines)
 
 
@@ -63,8 +46,8 @@ def critical_table() -> str:
     for name, st in tables.studies.items():
         cases += [(f"{name} {c.value:g}", c.overrides, c.thesis_zero_damping_speed) for c in st.cases]
     for label, over, vzd in cases:
-        ls = least_stable_mode(modes(linearise(combination(25.0, over))))
-        lines.append(f"| {label} | {vzd:g} | {_critical(over)} | {_mode(ls)} |")
+        ls = least_stablemode_text(modes(linearise(combination(25.0, over))))
+        lines.append(f"| {label} | {vzd:g} | {critical_text(over)} | {mode_text(ls)} |")
     return "\n".join(lines)
 
 
@@ -95,8 +78,8 @@ def variants_table() -> str:
 
     def add(label, over, **coeffs):
         with _coefficients(**coeffs):
-            ls = least_stable_mode(modes(linearise(combination(30.0, over))))
-            rows.append(f"| {label} | {_damping_row(over)} | {_mode(ls)} | {_critical(over)} |")
+            ls = least_stablemode_text(modes(linearise(combination(30.0, over))))
+            rows.append(f"| {label} | {damping_text(over)} | {mode_text(ls)} | {critical_text(over)} |")
     ch = {"caravan.hitch_roll_model": "coupling-head"}
     add("consistent, link on the roll axis (default)", {})
     add("consistent, link at the coupling head", ch)
@@ -116,114 +99,6 @@ def variants_table() -> str:
     add("caravan roll rigid (classic car-trailer)", {"caravan.spring_rate": 100 * van.spring_rate,
                                                      "caravan.tyre_vertical_stiffness": 100 * van.tyre_vertical_stiffness})
     return "\n".join(head + rows)
-
-
-def net_roll_stiffness(p: cv.CaravanParameters) -> float:
-    """Quasi-static roll stiffness of the caravan about its roll axis [N m/rad]: the springs
-    (at the suspension track) in series with the tyres (at the tyre track), less gravity's
-    M_s g h1."""
-    springs = 2.0 * p.spring_rate * (0.5 * p.suspension_track) ** 2
-    tyres = 2.0 * p.tyre_vertical_stiffness * (0.5 * p.tyre_track) ** 2
-    return springs * tyres / (springs + tyres) - p.sprung_mass * p.gravity * cv.caravan_statics(p).h1
-
-
-def thesis_added_yaw_inertia(p: cv.CaravanParameters, speed: float) -> float:
-    """What the thesis' printed yaw term M_s h1 u p amounts to below the roll resonance [kg m^2].
-
-    Its roll equation drives the roll by dv/dt alone, so quasi-statically
-    phi = -(M_s h1 / K) dv/dt, and for a caravan swinging about the ball dv/dt ~ -u r'
-    (the yaw acceleration r' times u); the yaw equation's M_s h1 u p then reads
-    (M_s h1 u)^2 / K * r': an extra yaw inertia growing with u^2."""
-    return (p.sprung_mass * cv.caravan_statics(p).h1 * speed) ** 2 / net_roll_stiffness(p)
-
-
-def thesis_inertia_table(speeds=(10.0, 15.0, 20.0, 25.0), stiffer=(4.0, 20.0)) -> str:
-    """The thesis' printed equations beside the consistent model given that extra yaw inertia,
-    and both critical speeds, also with the caravan's springs and tyres made stiffer."""
-    base = cv.CaravanParameters.baseline()
-
-    def cases(factor):
-        over = {} if factor == 1.0 else {"caravan.spring_rate": factor * base.spring_rate,
-                                         "caravan.tyre_vertical_stiffness": factor * base.tyre_vertical_stiffness}
-        van = base.replace(**{k.split(".")[1]: val for k, val in over.items()})
-
-        def inflated(v):
-            return dict(over, **{"caravan.yaw_inertia": van.yaw_inertia + thesis_added_yaw_inertia(van, v)})
-        return van, dict(over, **{"caravan.formulation": "thesis"}), inflated
-
-    def critical(make):
-        r = critical_speed(make, 5.0, 60.0, 12)
-        return ("none ≤ 60" if r["critical_speed"] is None
-                else f"{r['critical_speed']:.1f} m/s ({r['kind']}, {r['frequency_hz']:.2f} Hz)")
-    van, thesis, inflated = cases(1.0)
-    lines = [f"| speed | added yaw inertia (M_s h1 u)^2/K [kg m²] | thesis' printed equations | "
-             f"consistent, yaw inertia {van.yaw_inertia:g} + added |", "|---|---|---|---|"]
-    for v in speeds:
-        a = least_stable_mode(modes(linearise(combination(v, thesis))))
-        b = least_stable_mode(modes(linearise(combination(v, inflated(v)))))
-        lines.append(f"| {v:g} m/s | {thesis_added_yaw_inertia(van, v):.0f} | {_mode(a)} | {_mode(b)} |")
-    for factor in (1.0, *stiffer):
-        van, thesis, inflated = cases(factor)
-        label = "critical speed" + ("" if factor == 1.0 else f", caravan springs and tyres x{factor:g}")
-        lines.append(f"| {label} | K = {net_roll_stiffness(van) / 1e3:.1f} kN m/rad | "
-                     f"{critical(lambda v: combination(v, thesis))} | "
-                     f"{critical(lambda v: combination(v, inflated(v)))} |")
-    return "\n".join(lines)
-
-
-def thesis_program(factor: float, formulation: str = "thesis") -> dict:
-    """Overrides: the caravan's roll stiffness `factor` times Appendix F's, through the springs'
-    roll stiffness (roll_stiffness_factor) and the tyres' vertical stiffness in series with them
-    (without the tyres the springs alone cannot give more than 3.4 times)."""
-    van = cv.CaravanParameters.baseline()
-    return {"caravan.formulation": formulation, "caravan.roll_stiffness_factor": factor,
-            "caravan.tyre_vertical_stiffness": factor * van.tyre_vertical_stiffness}
-
-
-def thesis_program_factor(at_40: str = "oscillatory") -> float:
-    """The roll stiffness factor with which the thesis' printed equations best meet the thesis'
-    baseline row, its zero-damping speed and its 40 m/s statement (the residuals of
-    analysis.calibration, nothing from a sensitivity table), by a bounded scalar search on
-    log(factor) over 1-100."""
-    import numpy as np
-    from scipy.optimize import minimize_scalar
-    from analysis import calibration as cal
-    tables = load_studies()
-    values = cal.starting_values()
-
-    def cost(log_factor):
-        res = cal.baseline_residuals([], [], values, list(tables.speeds), np.asarray(tables.default_damping),
-                                     tables.default_zero_damping_speed, thesis_program(math.exp(log_factor)), at_40)
-        return float(np.sum(np.square(res)))
-    best = minimize_scalar(cost, bounds=(0.0, math.log(100.0)), method="bounded", options={"xatol": 1e-3})
-    return math.exp(best.x)
-
-
-def thesis_program_table() -> str:
-    """The thesis' printed equations with the caravan's roll made stiffer: the baseline row, the
-    critical speed and the out-of-sample score of the chapter-6 tables (linearised model)."""
-    from analysis.studies import linear_curve, run_studies, score
-    from master.ssp_system import parameter_sets
-    tables = load_studies()
-    fitted = thesis_program_factor()
-    lines = ["| model | roll stiffness factor | D 15/20/25/30 m/s | critical speed | "
-             "chapter-6 entries within ±0.05 | directions right |", "|---|---|---|---|---|---|"]
-
-    def row(label, over):
-        s = score(run_studies(linear_curve(tables.speeds), over, None, tables))
-        lines.append(f"| {label} | {over.get('caravan.roll_stiffness_factor', 1.0):.3g} | {_damping_row(over)} | "
-                     f"{_critical(over)} | {s['within_tolerance']}/{s['entries']} | "
-                     f"{s['directions_right']}/{s['directions']} |")
-    the_set = parameter_sets()["thesis-program"]
-    row("consistent (default)", {})
-    row("consistent, as stiff in roll as the set", thesis_program(the_set["caravan.roll_stiffness_factor"],
-                                                                 "consistent"))
-    for factor in (1.0, 10.0):
-        row("thesis' printed equations", thesis_program(factor))
-    row("thesis' printed equations, factor fitted to the baseline row", thesis_program(fitted))
-    row("parameter set `thesis-program`", dict(the_set))
-    row("thesis' printed equations", thesis_program(50.0))
-    return "\n".join(lines)
 
 
 def _with_camber_thrust(m, car_pky6: float | None, caravan_pky6: float | None):
@@ -286,11 +161,11 @@ def probes_table() -> str:
             m = combination(v, over)
             return m if camber is None else _with_camber_thrust(m, *camber)
         row = " / ".join("-" if d is None else f"{d:.2f}" for d in damping_row(make, SPEEDS))
-        ls = least_stable_mode([md for md in modes(linearise(make(25.0))) if md.lateral])
+        ls = least_stablemode_text([md for md in modes(linearise(make(25.0))) if md.lateral])
         r = critical_speed(make, 10.0, 80.0, 15)
         crit = ("none ≤ 80" if r["critical_speed"] is None
                 else f"{r['critical_speed']:.1f} ({r['kind']}, {r['frequency_hz']:.2f} Hz)")
-        rows.append(f"| {label} | {row} | {_mode(ls)} | {crit} |")
+        rows.append(f"| {label} | {row} | {mode_text(ls)} | {crit} |")
     return "\n".join(head + rows)
 
 
@@ -320,8 +195,8 @@ def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else argv
     what = args[0] if args else "all"
     parts = {"modes": modes_table, "critical": critical_table, "variants": variants_table,
-             "thesis-inertia": thesis_inertia_table, "thesis-program": thesis_program_table,
-             "classic": classic_table, "probes": probes_table}
+             "thesis-inertia": thesis_program.thesis_inertia_table,
+             "thesis-program": thesis_program.thesis_program_table, "classic": classic_table, "probes": probes_table}
     if what != "all" and what not in parts:
         print(f"fidelity: error: unknown table {what!r} ({', '.join(parts)} or all)", file=sys.stderr)
         return 2

@@ -191,7 +191,7 @@ def calibration_table(starts: int = 4) -> str:
 
 
 def generators(report: Path = REPORT) -> dict[str, Callable[[], str]]:
-    from analysis import fidelity
+    from analysis import fidelity, thesis_program
     return {
         "report-score": lambda: report_score(report),
         "linear-check": lambda: linear_check(report),
@@ -200,8 +200,8 @@ def generators(report: Path = REPORT) -> dict[str, Callable[[], str]]:
         "classic": fidelity.classic_table,
         "critical": fidelity.critical_table,
         "variants": fidelity.variants_table,
-        "thesis-inertia": fidelity.thesis_inertia_table,
-        "thesis-program": fidelity.thesis_program_table,
+        "thesis-inertia": thesis_program.thesis_inertia_table,
+        "thesis-program": thesis_program.thesis_program_table,
         "probes": fidelity.probes_table,
         "studies": studies_table,
         "calibration": calibration_table,

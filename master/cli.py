@@ -382,6 +382,21 @@ def stability_map(args: argparse.Namespace) -> int:
     return 0
 
 
+def _study_context(args: argparse.Namespace):
+    """--parameter-set and --set of `study` and `report`, checked (one line for a bad name or value)."""
+    from analysis.stability import check_parameters, eigen_overrides
+    from analysis.study_run import StudyContext
+    from vehicle_physics.parameters import ParameterError
+    overrides = _parse_sets(args.set)
+    sets = _parameter_sets(args.parameter_set)
+    eigen_base = eigen_overrides(sets[args.parameter_set], overrides)
+    try:
+        check_parameters(eigen_base)
+    except ParameterError as exc:
+        raise UserError(str(exc)) from None
+    return StudyContext(args.parameter_set, tuple(sorted(overrides.items())), tuple(sorted(eigen_base.items())))
+
+
 def study(args: argparse.Namespace) -> int:
     from analysis.parallel import SchedulerError
     from analysis.study_run import TIME_ONLY, plot_study, run_study, study_names
@@ -400,16 +415,7 @@ def study(args: argparse.Namespace) -> int:
     if args.name in TIME_ONLY and args.method == "eigen":
         raise UserError(f"the {args.name} study needs --method time (a friction moment or a large, nonlinear "
                         "run has no eigenvalues)")
-    from analysis.stability import check_parameters, eigen_overrides
-    from analysis.study_run import StudyContext
-    overrides = _parse_sets(args.set)
-    sets = _parameter_sets(args.parameter_set)
-    eigen_base = eigen_overrides(sets[args.parameter_set], overrides)
-    try:
-        check_parameters(eigen_base)
-    except ParameterError as exc:
-        raise UserError(str(exc)) from None
-    context = StudyContext(args.parameter_set, tuple(sorted(overrides.items())), tuple(sorted(eigen_base.items())))
+    context = _study_context(args)
     ssp = _ssp_path(args.ssp) if args.method == "time" or args.name in TIME_ONLY else None
     out = Path(args.out or f"out/study-{args.name}")
     t0 = time.perf_counter()
@@ -442,11 +448,16 @@ def report(args: argparse.Namespace) -> int:
         raise UserError(f"unknown study {unknown[0]!r} (caravan-cosim study --list names them)")
     if args.jobs < 1:
         raise UserError("--jobs must be >= 1")
+    context = _study_context(args)
+    from analysis.validation_page import REPORT
+    if context.stamp and Path(args.out).resolve() == REPORT.resolve():
+        raise UserError(f"--out {args.out} holds the baseline's report: give another --out for "
+                        f"--parameter-set {args.parameter_set} / --set")
     needs_time = args.method == "time" or bool(set(TIME_ONLY) & set(args.only or names))
     ssp = _ssp_path(args.ssp) if needs_time else None
     t0 = time.perf_counter()
     try:
-        path = write_report(Path(args.out), args.method, ssp, args.jobs, args.only, args.scheduler)
+        path = write_report(Path(args.out), args.method, ssp, args.jobs, args.only, args.scheduler, context)
     except (ParameterError, SchedulerError) as exc:
         raise UserError(str(exc)) from None
     except OSError as exc:
@@ -455,9 +466,9 @@ def report(args: argparse.Namespace) -> int:
     if score_line:
         print(score_line.strip("*"))
     print(f"wrote {path} ({time.perf_counter() - t0:.1f} s)")
-    from analysis.validation_page import PAGE, REPORT, PageError, update_page
+    from analysis.validation_page import PAGE, PageError, update_page
     if (Path(args.out).resolve() == REPORT.resolve() and args.method == "time" and not args.only
-            and args.ssp is None):
+            and args.ssp is None and not context.stamp):
         # the project's own report of its own build: the tables of docs/validation.md follow it
         # (the calibration fits among them take about three minutes)
         print(f"rewriting the tables of {PAGE} ...", file=sys.stderr)
@@ -588,6 +599,11 @@ def make_parser() -> argparse.ArgumentParser:
     rp.add_argument("--ssp", help="the .ssp (default: build/CarCaravan.ssp, built if missing)")
     rp.add_argument("--out", default="docs/validation", help="output directory (default docs/validation); "
                                                              "studies already there are resumed")
+    rp.add_argument("--parameter-set", default="baseline",
+                    help="parameter set every case is changed from (default baseline); another set needs "
+                         "its own --out")
+    rp.add_argument("--set", action="append", metavar="COMPONENT.PARAMETER=VALUE",
+                    help="a change to every case (repeatable); needs its own --out")
     xc = sub.add_parser("export-crosscheck", help="each FMU in the FMI cross-check layout: <Model>.fmu, "
                                                   "<Model>_in.csv, <Model>_ref.csv, <Model>_ref.opt")
     xc.add_argument("--out", required=True, help="output directory")

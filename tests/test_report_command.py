@@ -64,3 +64,22 @@ def test_the_committed_report_was_generated_by_this_model():
     for name, (study, method, _, fp) in stamps.items():
         assert fp == model_fingerprint(), f"{name}: computed with another model; regenerate the report"
     assert "Score:" in (root / "report.md").read_text()
+
+
+def test_a_report_on_a_parameter_set_reruns_the_baselines_studies_and_spares_the_committed_one(tmp_path, capsys):
+    """--parameter-set: a folder of baseline studies is rerun on the set (not resumed), the report says
+    which set it is about, and the committed report's folder is refused (one line, exit 2)."""
+    out = tmp_path / "validation"
+    args = ["report", "--method", "eigen", "--only", "spring-rate", "--jobs", "1", "--out", str(out)]
+    assert main(args) == 0
+    base = (out / "report.md").read_text()
+    assert main(args + ["--parameter-set", "thesis-program"]) == 0
+    text = (out / "report.md").read_text()
+    assert text != base and "every case on parameter set thesis-program" in text
+    assert "set thesis-program" in (out / "studies" / "spring-rate" / "study.method").read_text()
+    row = next(ln for ln in text.splitlines() if ln.startswith("| 88820 (default) |"))
+    assert row.split("|")[2].strip().startswith("0.468 / 0.43")        # the set's D at 15 m/s, linearised
+    capsys.readouterr()
+    assert main(["report", "--method", "eigen", "--parameter-set", "thesis-program"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "docs/validation" in err[0]

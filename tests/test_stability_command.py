@@ -135,7 +135,7 @@ def test_the_thesis_program_set_snakes_near_40_ms_and_its_runs_meet_its_linearis
     assert _run(build_dir, out, "--speeds", "15,20", "--amplitude", "20", "--parameter-set", "thesis-program") == 0
     r = json.loads((out / "stability.json").read_text())
     assert r["parameter_set"] == "thesis-program" and r["caravan_wheel_off_s"] == [0.0, 0.0]
-    from analysis.fidelity import thesis_program
+    from analysis.thesis_program import thesis_program
     from analysis.linear import combination, damping_row
     linear = damping_row(lambda v: combination(v, thesis_program(23.0)), [15.0, 20.0])
     for d, d_lin, thesis in zip(r["damping"], linear, (0.43, 0.28)):

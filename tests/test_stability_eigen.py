@@ -178,7 +178,7 @@ def test_thesis_printed_yaw_term_acts_as_a_yaw_inertia_growing_with_speed(stiffn
     model given that inertia must lose stability within 15 % of the thesis' equations' speed,
     through a mode within 0.15 Hz of theirs (both oscillatory), and a stiffer roll (larger K)
     must raise both critical speeds together."""
-    from analysis.fidelity import thesis_added_yaw_inertia
+    from analysis.thesis_program import thesis_added_yaw_inertia
     base = cv.CaravanParameters.baseline()
     over = {} if stiffness_factor == 1.0 else {
         "caravan.spring_rate": stiffness_factor * base.spring_rate,
@@ -201,7 +201,7 @@ def test_the_thesis_program_factor_is_what_the_baseline_row_alone_gives():
     """The set thesis-program states the factor the baseline-only fit finds (within 5 %), and with
     it the out-of-sample chapter-6 score is the fidelity issue's target: over 80 % of the entries
     within ±0.05, at most one direction wrong; the default scores under 50 %."""
-    from analysis.fidelity import thesis_program_factor
+    from analysis.thesis_program import thesis_program_factor
     from analysis.studies import linear_curve, load_studies, run_studies, score
     from master.ssp_system import parameter_sets
     the_set = parameter_sets()["thesis-program"]

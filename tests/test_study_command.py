@@ -133,7 +133,7 @@ def test_a_study_on_a_parameter_set_runs_every_case_on_it_and_will_not_mix_with_
     """`study NAME --parameter-set thesis-program`: the default rows are the set's linearised D, a
     case's own change (the spring rate) is applied on top of the set, the results say which set
     they are about, and the same --out is refused for the baseline (one line, exit 2)."""
-    from analysis.fidelity import thesis_program
+    from analysis.thesis_program import thesis_program
     from analysis.linear import combination, damping_row
     out = tmp_path / "tp"
     assert main(["study", "spring-rate", "--method", "eigen", "--parameter-set", "thesis-program",

@@ -1,0 +1,23 @@
+"""Cell formats shared by the fidelity tables (analysis.fidelity, analysis.thesis_program)."""
+from __future__ import annotations
+
+from analysis.linear import combination, critical_speed, damping_row
+
+SPEEDS = (15.0, 20.0, 25.0, 30.0)
+
+
+def damping_text(over):
+    return " / ".join("-" if d is None else f"{d:.2f}"
+                      for d in damping_row(lambda v: combination(v, over), SPEEDS))
+
+
+def critical_text(over, v_max=80.0):
+    r = critical_speed(lambda v: combination(v, over), 10.0, v_max, 15)
+    if r["critical_speed"] is None:
+        return f"none ≤ {v_max:g}"
+    return f"{r['critical_speed']:.1f} ({r['kind']}, {r['frequency_hz']:.2f} Hz)"
+
+
+def mode_text(md):
+    return (f"{md.frequency_hz:.2f} Hz, ζ {md.damping_ratio:+.3f} "
+            f"(art {md.articulation:.2f}, roll {md.caravan_roll:.2f})")

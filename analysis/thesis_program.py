@@ -1,0 +1,124 @@
+"""The thesis' printed equations: why they lose stability, and what its tables imply it computed.
+
+    python -m analysis.fidelity thesis-inertia     # the printed yaw term as a yaw inertia growing with u^2
+    python -m analysis.fidelity thesis-program     # its equations on a caravan ~23x stiffer in roll
+
+docs/validation.md, sections "The thesis' own formulation" and "What the thesis' program
+computed"; the parameter set `thesis-program` (ssp/parameter_sets.toml) holds the factor.
+"""
+from __future__ import annotations
+
+import math
+
+from analysis.fidelity_format import critical_text, damping_text, mode_text
+from analysis.linear import combination, critical_speed, least_stable_mode, linearise, modes
+from analysis.studies import load_studies
+from vehicle_physics import caravan as cv
+
+
+def net_roll_stiffness(p: cv.CaravanParameters) -> float:
+    """Quasi-static roll stiffness of the caravan about its roll axis [N m/rad]: the springs
+    (at the suspension track) in series with the tyres (at the tyre track), less gravity's
+    M_s g h1."""
+    springs = 2.0 * p.spring_rate * (0.5 * p.suspension_track) ** 2
+    tyres = 2.0 * p.tyre_vertical_stiffness * (0.5 * p.tyre_track) ** 2
+    return springs * tyres / (springs + tyres) - p.sprung_mass * p.gravity * cv.caravan_statics(p).h1
+
+
+def thesis_added_yaw_inertia(p: cv.CaravanParameters, speed: float) -> float:
+    """What the thesis' printed yaw term M_s h1 u p amounts to below the roll resonance [kg m^2].
+
+    Its roll equation drives the roll by dv/dt alone, so quasi-statically
+    phi = -(M_s h1 / K) dv/dt, and for a caravan swinging about the ball dv/dt ~ -u r'
+    (the yaw acceleration r' times u); the yaw equation's M_s h1 u p then reads
+    (M_s h1 u)^2 / K * r': an extra yaw inertia growing with u^2."""
+    return (p.sprung_mass * cv.caravan_statics(p).h1 * speed) ** 2 / net_roll_stiffness(p)
+
+
+def thesis_inertia_table(speeds=(10.0, 15.0, 20.0, 25.0), stiffer=(4.0, 20.0)) -> str:
+    """The thesis' printed equations beside the consistent model given that extra yaw inertia,
+    and both critical speeds, also with the caravan's springs and tyres made stiffer."""
+    base = cv.CaravanParameters.baseline()
+
+    def cases(factor):
+        over = {} if factor == 1.0 else {"caravan.spring_rate": factor * base.spring_rate,
+                                         "caravan.tyre_vertical_stiffness": factor * base.tyre_vertical_stiffness}
+        van = base.replace(**{k.split(".")[1]: val for k, val in over.items()})
+
+        def inflated(v):
+            return dict(over, **{"caravan.yaw_inertia": van.yaw_inertia + thesis_added_yaw_inertia(van, v)})
+        return van, dict(over, **{"caravan.formulation": "thesis"}), inflated
+
+    def critical(make):
+        r = critical_speed(make, 5.0, 60.0, 12)
+        return ("none ≤ 60" if r["critical_speed"] is None
+                else f"{r['critical_speed']:.1f} m/s ({r['kind']}, {r['frequency_hz']:.2f} Hz)")
+    van, thesis, inflated = cases(1.0)
+    lines = [f"| speed | added yaw inertia (M_s h1 u)^2/K [kg m²] | thesis' printed equations | "
+             f"consistent, yaw inertia {van.yaw_inertia:g} + added |", "|---|---|---|---|"]
+    for v in speeds:
+        a = least_stablemode_text(modes(linearise(combination(v, thesis))))
+        b = least_stablemode_text(modes(linearise(combination(v, inflated(v)))))
+        lines.append(f"| {v:g} m/s | {thesis_added_yaw_inertia(van, v):.0f} | {mode_text(a)} | {mode_text(b)} |")
+    for factor in (1.0, *stiffer):
+        van, thesis, inflated = cases(factor)
+        label = "critical speed" + ("" if factor == 1.0 else f", caravan springs and tyres x{factor:g}")
+        lines.append(f"| {label} | K = {net_roll_stiffness(van) / 1e3:.1f} kN m/rad | "
+                     f"{critical(lambda v: combination(v, thesis))} | "
+                     f"{critical(lambda v: combination(v, inflated(v)))} |")
+    return "\n".join(lines)
+
+
+def thesis_program(factor: float, formulation: str = "thesis") -> dict:
+    """Overrides: the caravan's roll stiffness `factor` times Appendix F's, through the springs'
+    roll stiffness (roll_stiffness_factor) and the tyres' vertical stiffness in series with them
+    (without the tyres the springs alone cannot give more than 3.4 times)."""
+    van = cv.CaravanParameters.baseline()
+    return {"caravan.formulation": formulation, "caravan.roll_stiffness_factor": factor,
+            "caravan.tyre_vertical_stiffness": factor * van.tyre_vertical_stiffness}
+
+
+def thesis_program_factor(at_40: str = "oscillatory") -> float:
+    """The roll stiffness factor with which the thesis' printed equations best meet the thesis'
+    baseline row, its zero-damping speed and its 40 m/s statement (the residuals of
+    analysis.calibration, nothing from a sensitivity table), by a bounded scalar search on
+    log(factor) over 1-100."""
+    import numpy as np
+    from scipy.optimize import minimize_scalar
+    from analysis import calibration as cal
+    tables = load_studies()
+    values = cal.starting_values()
+
+    def cost(log_factor):
+        res = cal.baseline_residuals([], [], values, list(tables.speeds), np.asarray(tables.default_damping),
+                                     tables.default_zero_damping_speed, thesis_program(math.exp(log_factor)), at_40)
+        return float(np.sum(np.square(res)))
+    best = minimize_scalar(cost, bounds=(0.0, math.log(100.0)), method="bounded", options={"xatol": 1e-3})
+    return math.exp(best.x)
+
+
+def thesis_program_table() -> str:
+    """The thesis' printed equations with the caravan's roll made stiffer: the baseline row, the
+    critical speed and the out-of-sample score of the chapter-6 tables (linearised model)."""
+    from analysis.studies import linear_curve, run_studies, score
+    from master.ssp_system import parameter_sets
+    tables = load_studies()
+    fitted = thesis_program_factor()
+    lines = ["| model | roll stiffness factor | D 15/20/25/30 m/s | critical speed | "
+             "chapter-6 entries within ±0.05 | directions right |", "|---|---|---|---|---|---|"]
+
+    def row(label, over):
+        s = score(run_studies(linear_curve(tables.speeds), over, None, tables))
+        lines.append(f"| {label} | {over.get('caravan.roll_stiffness_factor', 1.0):.3g} | {damping_text(over)} | "
+                     f"{critical_text(over)} | {s['within_tolerance']}/{s['entries']} | "
+                     f"{s['directions_right']}/{s['directions']} |")
+    the_set = parameter_sets()["thesis-program"]
+    row("consistent (default)", {})
+    row("consistent, as stiff in roll as the set", thesis_program(the_set["caravan.roll_stiffness_factor"],
+                                                                 "consistent"))
+    for factor in (1.0, 10.0):
+        row("thesis' printed equations", thesis_program(factor))
+    row("thesis' printed equations, factor fitted to the baseline row", thesis_program(fitted))
+    row("parameter set `thesis-program`", dict(the_set))
+    row("thesis' printed equations", thesis_program(50.0))
+    return "\n".join(lines)
