@@ -33,8 +33,8 @@ def modes_table() -> str:
     lines = ["| speed | least stable lateral mode | roll mode | snaking mode |", "|---|---|---|---|"]
     for v in SPEEDS:
         ms = modes(linearise(combination(v)))
-        lines.append(f"| {v:g} m/s | {mode_text(least_stablemode_text(ms))} | {mode_text(rollmode_text(ms))} | "
-                     f"{mode_text(snakingmode_text(ms))} |")
+        lines.append(f"| {v:g} m/s | {mode_text(least_stable_mode(ms))} | {mode_text(roll_mode(ms))} | "
+                     f"{mode_text(snaking_mode(ms))} |")
     return "\n".join(lines)
 
 
@@ -46,7 +46,7 @@ def critical_table() -> str:
     for name, st in tables.studies.items():
         cases += [(f"{name} {c.value:g}", c.overrides, c.thesis_zero_damping_speed) for c in st.cases]
     for label, over, vzd in cases:
-        ls = least_stablemode_text(modes(linearise(combination(25.0, over))))
+        ls = least_stable_mode(modes(linearise(combination(25.0, over))))
         lines.append(f"| {label} | {vzd:g} | {critical_text(over)} | {mode_text(ls)} |")
     return "\n".join(lines)
 
@@ -78,7 +78,7 @@ def variants_table() -> str:
 
     def add(label, over, **coeffs):
         with _coefficients(**coeffs):
-            ls = least_stablemode_text(modes(linearise(combination(30.0, over))))
+            ls = least_stable_mode(modes(linearise(combination(30.0, over))))
             rows.append(f"| {label} | {damping_text(over)} | {mode_text(ls)} | {critical_text(over)} |")
     ch = {"caravan.hitch_roll_model": "coupling-head"}
     add("consistent, link on the roll axis (default)", {})
@@ -161,7 +161,7 @@ def probes_table() -> str:
             m = combination(v, over)
             return m if camber is None else _with_camber_thrust(m, *camber)
         row = " / ".join("-" if d is None else f"{d:.2f}" for d in damping_row(make, SPEEDS))
-        ls = least_stablemode_text([md for md in modes(linearise(make(25.0))) if md.lateral])
+        ls = least_stable_mode([md for md in modes(linearise(make(25.0))) if md.lateral])
         r = critical_speed(make, 10.0, 80.0, 15)
         crit = ("none ≤ 80" if r["critical_speed"] is None
                 else f"{r['critical_speed']:.1f} ({r['kind']}, {r['frequency_hz']:.2f} Hz)")

@@ -57,8 +57,8 @@ def thesis_inertia_table(speeds=(10.0, 15.0, 20.0, 25.0), stiffer=(4.0, 20.0)) -
     lines = [f"| speed | added yaw inertia (M_s h1 u)^2/K [kg m²] | thesis' printed equations | "
              f"consistent, yaw inertia {van.yaw_inertia:g} + added |", "|---|---|---|---|"]
     for v in speeds:
-        a = least_stablemode_text(modes(linearise(combination(v, thesis))))
-        b = least_stablemode_text(modes(linearise(combination(v, inflated(v)))))
+        a = least_stable_mode(modes(linearise(combination(v, thesis))))
+        b = least_stable_mode(modes(linearise(combination(v, inflated(v)))))
         lines.append(f"| {v:g} m/s | {thesis_added_yaw_inertia(van, v):.0f} | {mode_text(a)} | {mode_text(b)} |")
     for factor in (1.0, *stiffer):
         van, thesis, inflated = cases(factor)

@@ -15,9 +15,10 @@ def test_the_committed_page_was_generated_by_this_model():
     assert set(vp.page_blocks(text)) == set(vp.generators())
 
 
-@pytest.mark.parametrize("name", ["report-score", "baseline", "stabiliser", "linear-check", "classic"])
+@pytest.mark.parametrize("name", ["report-score", "baseline", "stabiliser", "linear-check", "classic", "modes",
+                                  "thesis-inertia"])
 def test_a_committed_table_is_what_the_generator_writes(name):
-    """The tables read from the report's committed CSVs (and two cheap linear ones) regenerate
+    """The tables read from the report's committed CSVs (and the cheap linear ones) regenerate
     exactly: their numbers were not typed."""
     committed = vp.page_blocks(vp.PAGE.read_text())[name]
     assert committed == vp.generators()[name]().rstrip("\n") + "\n"
