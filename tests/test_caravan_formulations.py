@@ -28,6 +28,20 @@ def _moving_state(m, speed=20.0):
     return x
 
 
+def _energy_rate_and_link_power(x, f, m):
+    """dE/dt along the equations (central-difference gradient of mechanical_energy) and the link
+    force's power F . v_ball, at state x with link force f (caravan axes, yaw 0)."""
+    dx = cv.caravan_derivatives(x, cv.CaravanInputs(*f), m)
+    grad = np.empty(cv.N_STATES)
+    for i in range(cv.N_STATES):
+        h = 1e-6 * max(1.0, abs(x[i]))
+        xp, xm = x.copy(), x.copy()
+        xp[i] += h
+        xm[i] -= h
+        grad[i] = (cv.mechanical_energy(xp, m) - cv.mechanical_energy(xm, m)) / (2 * h)
+    return float(grad @ dx), float(f @ np.array(cv.hitch_kinematics(x, m)[3:]))
+
+
 @pytest.mark.parametrize("formulation", FORMULATIONS)
 def test_static_equilibrium_is_exact(baseline, formulation):
     m = cv.CaravanModel(baseline.replace(formulation=formulation))
@@ -96,17 +110,8 @@ def test_link_force_power_equals_the_rate_of_energy(baseline, formulation, hitch
     # lateral and vertical link force (a longitudinal one would also meet the wheels' inertia
     # moment in pitch, which the equations keep without its longitudinal counterpart)
     f = np.array([0.0, 800.0, -m.s.nose_load - 200.0])
-    dx = cv.caravan_derivatives(x, cv.CaravanInputs(*f), m)
-    grad = np.empty(cv.N_STATES)
-    for i in range(cv.N_STATES):
-        h = 1e-6 * max(1.0, abs(x[i]))
-        xp, xm = x.copy(), x.copy()
-        xp[i] += h
-        xm[i] -= h
-        grad[i] = (cv.mechanical_energy(xp, m) - cv.mechanical_energy(xm, m)) / (2 * h)
-    ball_velocity = np.array(cv.hitch_kinematics(x, m)[3:])     # yaw 0: caravan axes = inertial
-    power = float(f @ ball_velocity)
-    assert float(grad @ dx) == pytest.approx(power, rel=1e-6)
+    rate, power = _energy_rate_and_link_power(x, f, m)            # yaw 0: caravan axes = inertial
+    assert rate == pytest.approx(power, rel=1e-6)
     assert abs(power) > 100.0
 
 
@@ -178,16 +183,8 @@ def test_roll_stiffness_factor_keeps_the_springs_and_tyres_conservative(baseline
     x[cv.ZW2] -= 0.0001
     x[cv.ZWD1], x[cv.ZWD2] = 0.05, -0.03
     f = np.array([0.0, 800.0, -m.s.nose_load - 200.0])
-    dx = cv.caravan_derivatives(x, cv.CaravanInputs(*f), m)
-    grad = np.empty(cv.N_STATES)
-    for i in range(cv.N_STATES):
-        h = 1e-6 * max(1.0, abs(x[i]))
-        xp, xm = x.copy(), x.copy()
-        xp[i] += h
-        xm[i] -= h
-        grad[i] = (cv.mechanical_energy(xp, m) - cv.mechanical_energy(xm, m)) / (2 * h)
-    power = float(f @ np.array(cv.hitch_kinematics(x, m)[3:]))
-    assert float(grad @ dx) == pytest.approx(power, rel=1e-6)
+    rate, power = _energy_rate_and_link_power(x, f, m)
+    assert rate == pytest.approx(power, rel=1e-6)
     assert abs(power) > 10.0
 
 
