@@ -18,9 +18,9 @@ from vehicle_physics import caravan as cv
 
 def net_roll_stiffness(p: cv.CaravanParameters) -> float:
     """Quasi-static roll stiffness of the caravan about its roll axis [N m/rad]: the springs
-    (at the suspension track) in series with the tyres (at the tyre track), less gravity's
-    M_s g h1."""
-    springs = 2.0 * p.spring_rate * (0.5 * p.suspension_track) ** 2
+    (at the suspension track, times roll_stiffness_factor) in series with the tyres (at the tyre
+    track), less gravity's M_s g h1."""
+    springs = 2.0 * p.spring_rate * p.roll_stiffness_factor * (0.5 * p.suspension_track) ** 2
     tyres = 2.0 * p.tyre_vertical_stiffness * (0.5 * p.tyre_track) ** 2
     return springs * tyres / (springs + tyres) - p.sprung_mass * p.gravity * cv.caravan_statics(p).h1
 
@@ -97,19 +97,30 @@ def thesis_program_factor(at_40: str = "oscillatory") -> float:
     return math.exp(best.x)
 
 
+def roll_yaw_coupling(p: cv.CaravanParameters) -> float:
+    """(M_s h1)^2 / K [kg s^2]: times u^2, the yaw inertia the printed yaw term adds; the one group
+    of the caravan's roll that the thesis' tables fix (K with the roll stiffness factor)."""
+    h1 = cv.caravan_statics(p).h1
+    return (p.sprung_mass * h1) ** 2 / net_roll_stiffness(p)
+
+
 def thesis_program_table() -> str:
-    """The thesis' printed equations with the caravan's roll made stiffer: the baseline row, the
-    critical speed and the out-of-sample score of the chapter-6 tables (linearised model)."""
+    """The thesis' printed equations with the caravan's roll made stiffer (or its CoG nearer the roll
+    axis): the baseline row, the critical speed and the out-of-sample score of the chapter-6 tables
+    (linearised model)."""
     from analysis.studies import linear_curve, run_studies, score
     from master.ssp_system import parameter_sets
     tables = load_studies()
     fitted = thesis_program_factor()
-    lines = ["| model | roll stiffness factor | D 15/20/25/30 m/s | critical speed | "
-             "chapter-6 entries within ±0.05 | directions right |", "|---|---|---|---|---|---|"]
+    base = cv.CaravanParameters.baseline()
+    lines = ["| model | roll stiffness factor | (M_s h1)²/K [kg s²] | D 15/20/25/30 m/s | critical speed | "
+             "chapter-6 entries within ±0.05 | directions right |", "|---|---|---|---|---|---|---|"]
 
     def row(label, over):
         s = score(run_studies(linear_curve(tables.speeds), over, None, tables))
-        lines.append(f"| {label} | {over.get('caravan.roll_stiffness_factor', 1.0):.3g} | {damping_text(over)} | "
+        p = base.replace(**{k.split(".", 1)[1]: v for k, v in over.items() if k.startswith("caravan.")})
+        lines.append(f"| {label} | {over.get('caravan.roll_stiffness_factor', 1.0):.3g} | "
+                     f"{roll_yaw_coupling(p):.2f} | {damping_text(over)} | "
                      f"{critical_text(over)} | {s['within_tolerance']}/{s['entries']} | "
                      f"{s['directions_right']}/{s['directions']} |")
     the_set = parameter_sets()["thesis-program"]
@@ -121,4 +132,7 @@ def thesis_program_table() -> str:
     row("thesis' printed equations, factor fitted to the baseline row", thesis_program(fitted))
     row("parameter set `thesis-program`", dict(the_set))
     row("thesis' printed equations", thesis_program(50.0))
+    h1 = 0.24   # a fifth of Appendix F's 1.17 m: the same (M_s h1)^2/K as the set with Appendix F's springs
+    row(f"thesis' printed equations, h1 = {h1:g} m (Appendix F: {cv.caravan_statics(base).h1:g} m)",
+        {"caravan.formulation": "thesis", "caravan.roll_axis_height": base.cog_height - h1})
     return "\n".join(lines)
