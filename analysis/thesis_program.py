@@ -25,6 +25,13 @@ def net_roll_stiffness(p: cv.CaravanParameters) -> float:
     return springs * tyres / (springs + tyres) - p.sprung_mass * p.gravity * cv.caravan_statics(p).h1
 
 
+def roll_yaw_coupling(p: cv.CaravanParameters) -> float:
+    """(M_s h1)^2 / K [kg s^2]: times u^2, the yaw inertia the printed yaw term adds; the one group
+    of the caravan's roll that the thesis' tables fix (K with the roll stiffness factor)."""
+    h1 = cv.caravan_statics(p).h1
+    return (p.sprung_mass * h1) ** 2 / net_roll_stiffness(p)
+
+
 def thesis_added_yaw_inertia(p: cv.CaravanParameters, speed: float) -> float:
     """What the thesis' printed yaw term M_s h1 u p amounts to below the roll resonance [kg m^2].
 
@@ -32,7 +39,7 @@ def thesis_added_yaw_inertia(p: cv.CaravanParameters, speed: float) -> float:
     phi = -(M_s h1 / K) dv/dt, and for a caravan swinging about the ball dv/dt ~ -u r'
     (the yaw acceleration r' times u); the yaw equation's M_s h1 u p then reads
     (M_s h1 u)^2 / K * r': an extra yaw inertia growing with u^2."""
-    return (p.sprung_mass * cv.caravan_statics(p).h1 * speed) ** 2 / net_roll_stiffness(p)
+    return roll_yaw_coupling(p) * speed * speed
 
 
 def thesis_inertia_table(speeds=(10.0, 15.0, 20.0, 25.0), stiffer=(4.0, 20.0)) -> str:
@@ -95,13 +102,6 @@ def thesis_program_factor(at_40: str = "oscillatory") -> float:
         return float(np.sum(np.square(res)))
     best = minimize_scalar(cost, bounds=(0.0, math.log(100.0)), method="bounded", options={"xatol": 1e-3})
     return math.exp(best.x)
-
-
-def roll_yaw_coupling(p: cv.CaravanParameters) -> float:
-    """(M_s h1)^2 / K [kg s^2]: times u^2, the yaw inertia the printed yaw term adds; the one group
-    of the caravan's roll that the thesis' tables fix (K with the roll stiffness factor)."""
-    h1 = cv.caravan_statics(p).h1
-    return (p.sprung_mass * h1) ** 2 / net_roll_stiffness(p)
 
 
 def thesis_program_table() -> str:
