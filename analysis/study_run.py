@@ -186,6 +186,13 @@ def run_task(task: Task, method: str, ssp: Path | None, context: "StudyContext |
     if task.study in SECTION_6_4:
         return _section_6_4(task, ssp, ctx.parameter_set, dict(ctx.overrides))
     over = dict(task.overrides)
+    if ctx.eigen_base:
+        # a case can be invalid on a set (a CoG below the set's roll axis): a row that says so
+        from analysis.linear import combination
+        try:
+            combination(task.speed, {**dict(ctx.eigen_base), **over})
+        except ParameterError as exc:
+            return _row(task, None, None, None, None, f"not valid on parameter set {ctx.parameter_set}: {exc}")
     notes = []
     lin = None
     if method == "time":
@@ -211,14 +218,19 @@ def run_task(task: Task, method: str, ssp: Path | None, context: "StudyContext |
         notes.append(enote)
     if method == "eigen":
         freq = ef
+    return _row(task, damping, freq, ez, ef, " ".join("; ".join(notes).split()))
+
+
+def _row(task: Task, damping, freq, eigen_damping, eigen_freq, note: str) -> dict:
     thesis = task.thesis_damping
     diff = None
     if damping is not None and thesis is not None and not math.isnan(thesis):
         diff = damping - thesis
     return {"study": task.study, "series": task.series, "value": task.value, "speed": task.speed,
-            "damping": damping, "frequency_hz": freq, "eigen_damping": ez, "eigen_frequency_hz": ef,
+            "damping": damping, "frequency_hz": freq, "eigen_damping": eigen_damping,
+            "eigen_frequency_hz": eigen_freq,
             "thesis_damping": ("unstable" if thesis is not None and math.isnan(thesis) else thesis),
-            "difference": diff, "thesis_note": task.thesis_note, "note": " ".join("; ".join(notes).split())}
+            "difference": diff, "thesis_note": task.thesis_note, "note": note}
 
 
 def _run_task_args(a):

@@ -1,10 +1,10 @@
 """The thesis' printed equations: why they lose stability, and what its tables imply it computed.
 
     python -m analysis.fidelity thesis-inertia     # the printed yaw term as a yaw inertia growing with u^2
-    python -m analysis.fidelity thesis-program     # its equations on a caravan ~23x stiffer in roll
+    python -m analysis.fidelity thesis-program     # its equations on a caravan stiffer in roll or lower in CoG
 
 docs/validation.md, sections "The thesis' own formulation" and "What the thesis' program
-computed"; the parameter set `thesis-program` (ssp/parameter_sets.toml) holds the factor.
+computed"; the parameter set `thesis-program` (ssp/parameter_sets.toml) holds the fitted h1.
 """
 from __future__ import annotations
 
@@ -85,54 +85,68 @@ def thesis_program(factor: float, formulation: str = "thesis") -> dict:
             "caravan.tyre_vertical_stiffness": factor * van.tyre_vertical_stiffness}
 
 
-def thesis_program_factor(at_40: str = "oscillatory") -> float:
-    """The roll stiffness factor with which the thesis' printed equations best meet the thesis'
-    baseline row, its zero-damping speed and its 40 m/s statement (the residuals of
-    analysis.calibration, nothing from a sensitivity table), by a bounded scalar search on
-    log(factor) over 1-100."""
+def _baseline_fit(overrides_of, lower: float, upper: float, at_40: str = "oscillatory") -> float:
+    """The value x in [lower, upper] whose overrides_of(x) best meet the thesis' baseline row, its
+    zero-damping speed and its 40 m/s statement (the residuals of analysis.calibration, nothing
+    from a sensitivity table): a bounded scalar search on log(x)."""
     import numpy as np
     from scipy.optimize import minimize_scalar
     from analysis import calibration as cal
     tables = load_studies()
     values = cal.starting_values()
 
-    def cost(log_factor):
+    def cost(log_x):
         res = cal.baseline_residuals([], [], values, list(tables.speeds), np.asarray(tables.default_damping),
-                                     tables.default_zero_damping_speed, thesis_program(math.exp(log_factor)), at_40)
+                                     tables.default_zero_damping_speed, overrides_of(math.exp(log_x)), at_40)
         return float(np.sum(np.square(res)))
-    best = minimize_scalar(cost, bounds=(0.0, math.log(100.0)), method="bounded", options={"xatol": 1e-3})
+    best = minimize_scalar(cost, bounds=(math.log(lower), math.log(upper)), method="bounded",
+                           options={"xatol": 1e-3})
     return math.exp(best.x)
 
 
+def thesis_program_factor(at_40: str = "oscillatory") -> float:
+    """The roll stiffness factor (1-100) with which the thesis' printed equations best meet its
+    baseline row (_baseline_fit)."""
+    return _baseline_fit(thesis_program, 1.0, 100.0, at_40)
+
+
+def thesis_low_cog(h1: float) -> dict:
+    """Overrides: the thesis' printed equations with the sprung CoG h1 above the roll axis (Appendix
+    F's springs and tyres); the other way to the same (M_s h1)^2/K."""
+    van = cv.CaravanParameters.baseline()
+    return {"caravan.formulation": "thesis", "caravan.roll_axis_height": van.cog_height - h1}
+
+
+def thesis_low_cog_h1() -> float:
+    """The h1 (0.05 m up to Appendix F's) with which the printed equations best meet the baseline row."""
+    return _baseline_fit(thesis_low_cog, 0.05, cv.caravan_statics(cv.CaravanParameters.baseline()).h1)
+
+
 def thesis_program_table() -> str:
-    """The thesis' printed equations with the caravan's roll made stiffer (or its CoG nearer the roll
-    axis): the baseline row, the critical speed and the out-of-sample score of the chapter-6 tables
-    (linearised model)."""
+    """The thesis' printed equations with the caravan's roll made stiffer or its CoG nearer the roll
+    axis, each fitted to the baseline row alone: the baseline row, the critical speed and the
+    out-of-sample score of the chapter-6 tables (linearised model)."""
     from analysis.studies import linear_curve, run_studies, score
     from master.ssp_system import parameter_sets
     tables = load_studies()
-    fitted = thesis_program_factor()
+    factor, h1 = thesis_program_factor(), thesis_low_cog_h1()
     base = cv.CaravanParameters.baseline()
-    lines = ["| model | roll stiffness factor | (M_s h1)²/K [kg s²] | D 15/20/25/30 m/s | critical speed | "
-             "chapter-6 entries within ±0.05 | directions right |", "|---|---|---|---|---|---|---|"]
+    lines = ["| model | roll stiffness factor | h1 [m] | (M_s h1)²/K [kg s²] | D 15/20/25/30 m/s | critical speed | "
+             "chapter-6 entries within ±0.05 | directions right |", "|---|---|---|---|---|---|---|---|"]
 
     def row(label, over):
         s = score(run_studies(linear_curve(tables.speeds), over, None, tables))
         p = base.replace(**{k.split(".", 1)[1]: v for k, v in over.items() if k.startswith("caravan.")})
-        lines.append(f"| {label} | {over.get('caravan.roll_stiffness_factor', 1.0):.3g} | "
+        lines.append(f"| {label} | {p.roll_stiffness_factor:.3g} | {cv.caravan_statics(p).h1:.3g} | "
                      f"{roll_yaw_coupling(p):.2f} | {damping_text(over)} | "
                      f"{critical_text(over)} | {s['within_tolerance']}/{s['entries']} | "
                      f"{s['directions_right']}/{s['directions']} |")
-    the_set = parameter_sets()["thesis-program"]
     row("consistent (default)", {})
-    row("consistent, as stiff in roll as the set", thesis_program(the_set["caravan.roll_stiffness_factor"],
-                                                                 "consistent"))
-    for factor in (1.0, 10.0):
-        row("thesis' printed equations", thesis_program(factor))
-    row("thesis' printed equations, factor fitted to the baseline row", thesis_program(fitted))
-    row("parameter set `thesis-program`", dict(the_set))
+    row("consistent, roll as stiff as the fitted factor's", thesis_program(factor, "consistent"))
+    for f in (1.0, 10.0):
+        row("thesis' printed equations", thesis_program(f))
+    row("thesis' printed equations, roll stiffness factor fitted to the baseline row", thesis_program(factor))
     row("thesis' printed equations", thesis_program(50.0))
-    h1 = 0.24   # a fifth of Appendix F's 1.17 m: the same (M_s h1)^2/K as the set with Appendix F's springs
-    row(f"thesis' printed equations, h1 = {h1:g} m (Appendix F: {cv.caravan_statics(base).h1:g} m)",
-        {"caravan.formulation": "thesis", "caravan.roll_axis_height": base.cog_height - h1})
+    row("thesis' printed equations, h1 fitted to the baseline row", thesis_low_cog(h1))
+    row("parameter set `thesis-program`", dict(parameter_sets()["thesis-program"]))
     return "\n".join(lines)

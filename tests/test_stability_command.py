@@ -127,17 +127,18 @@ def test_a_small_impulse_keeps_the_wheels_down_and_meets_the_linearised_model(bu
 
 
 def test_the_thesis_program_set_snakes_near_40_ms_and_its_runs_meet_its_linearisation(build_dir, tmp_path):
-    """--parameter-set thesis-program (the thesis' printed equations, the caravan 23 times as stiff
-    in roll): with a 20 deg impulse the co-simulated D is the linearised D within 0.01, it stays
+    """--parameter-set thesis-program (the thesis' printed equations, the sprung CoG near the roll
+    axis): with a 20 deg impulse the co-simulated D is the linearised D within 0.01, it stays
     within 0.05 of the thesis' 0.43/0.28 at 15 and 20 m/s, and the eigenvalues find the thesis'
     snaking between 36 and 44 m/s (docs/validation.md, "What the thesis' program computed")."""
     out = tmp_path / "thesis"
     assert _run(build_dir, out, "--speeds", "15,20", "--amplitude", "20", "--parameter-set", "thesis-program") == 0
     r = json.loads((out / "stability.json").read_text())
     assert r["parameter_set"] == "thesis-program" and r["caravan_wheel_off_s"] == [0.0, 0.0]
-    from analysis.thesis_program import thesis_program
     from analysis.linear import combination, damping_row
-    linear = damping_row(lambda v: combination(v, thesis_program(23.0)), [15.0, 20.0])
+    from master.ssp_system import parameter_sets
+    the_set = dict(parameter_sets()["thesis-program"])
+    linear = damping_row(lambda v: combination(v, the_set), [15.0, 20.0])
     for d, d_lin, thesis in zip(r["damping"], linear, (0.43, 0.28)):
         assert abs(d - d_lin) < 0.01 and abs(d - thesis) < 0.05
     crit = r["eigen"]["critical_speed"]

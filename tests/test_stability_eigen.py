@@ -197,20 +197,26 @@ def test_thesis_printed_yaw_term_acts_as_a_yaw_inertia_growing_with_speed(stiffn
         assert thesis["critical_speed"] > 30.0
 
 
-def test_the_thesis_program_factor_is_what_the_baseline_row_alone_gives():
-    """The set thesis-program states the factor the baseline-only fit finds (within 5 %), and with
-    it the out-of-sample chapter-6 score is the fidelity issue's target: over 80 % of the entries
-    within ±0.05, at most one direction wrong; the default scores under 50 %."""
-    from analysis.thesis_program import thesis_program_factor
+def test_the_thesis_program_set_is_what_the_baseline_row_alone_gives():
+    """The set thesis-program states the h1 the baseline-only fit finds (within 3 %); out of sample
+    its linearised chapter-6 score is over 75 % within ±0.05 with at most one direction wrong (the
+    default: under 50 %); and the other realisation of the same group, a 23 times stiffer roll, is
+    what its own baseline-only fit finds (within 5 %) and scores over 80 %."""
+    from analysis.thesis_program import thesis_low_cog_h1, thesis_program, thesis_program_factor
     from analysis.studies import linear_curve, load_studies, run_studies, score
     from master.ssp_system import parameter_sets
     the_set = parameter_sets()["thesis-program"]
-    factor = the_set["caravan.roll_stiffness_factor"]
-    assert thesis_program_factor() == pytest.approx(factor, rel=0.05)
-    assert the_set["caravan.tyre_vertical_stiffness"] == pytest.approx(
-        factor * cv.CaravanParameters.baseline().tyre_vertical_stiffness)
+    base = cv.CaravanParameters.baseline()
+    h1 = base.cog_height - the_set["caravan.roll_axis_height"]
+    assert the_set["caravan.formulation"] == "thesis"
+    assert thesis_low_cog_h1() == pytest.approx(h1, rel=0.03)
+    factor = thesis_program_factor()
+    assert factor == pytest.approx(23.0, rel=0.05)
     tables = load_studies()
-    ours = score(run_studies(linear_curve(tables.speeds), dict(the_set), None, tables))
-    default = score(run_studies(linear_curve(tables.speeds), {}, None, tables))
-    assert ours["fraction_within"] > 0.8 and ours["directions"] - ours["directions_right"] <= 1
+    curve = linear_curve(tables.speeds)
+    ours = score(run_studies(curve, dict(the_set), None, tables))
+    stiff = score(run_studies(curve, thesis_program(factor), None, tables))
+    default = score(run_studies(curve, {}, None, tables))
+    assert ours["fraction_within"] > 0.75 and ours["directions"] - ours["directions_right"] <= 1
+    assert stiff["fraction_within"] > 0.8
     assert default["fraction_within"] < 0.5

@@ -133,15 +133,16 @@ def test_a_study_on_a_parameter_set_runs_every_case_on_it_and_will_not_mix_with_
     """`study NAME --parameter-set thesis-program`: the default rows are the set's linearised D, a
     case's own change (the spring rate) is applied on top of the set, the results say which set
     they are about, and the same --out is refused for the baseline (one line, exit 2)."""
-    from analysis.thesis_program import thesis_program
     from analysis.linear import combination, damping_row
+    from master.ssp_system import parameter_sets
     out = tmp_path / "tp"
     assert main(["study", "spring-rate", "--method", "eigen", "--parameter-set", "thesis-program",
                  "--jobs", "1", "--quiet", "--out", str(out)]) == 0
     rows = _read(out / "study.csv")
     speeds = [15.0, 20.0, 25.0, 30.0]
-    want_default = damping_row(lambda v: combination(v, thesis_program(23.0)), speeds)
-    soft = dict(thesis_program(23.0), **{"caravan.spring_rate": 44410.0})
+    the_set = dict(parameter_sets()["thesis-program"])
+    want_default = damping_row(lambda v: combination(v, the_set), speeds)
+    soft = dict(the_set, **{"caravan.spring_rate": 44410.0})
     want_soft = damping_row(lambda v: combination(v, soft), speeds)
     got = {(r["series"], float(r["value"]), float(r["speed"])): float(r["damping"]) for r in rows}
     for v, d, s in zip(speeds, want_default, want_soft):
@@ -154,3 +155,18 @@ def test_a_study_on_a_parameter_set_runs_every_case_on_it_and_will_not_mix_with_
     assert len(err) == 1 and "thesis-program" in err[0]
     assert main(["study", "spring-rate", "--method", "eigen", "--parameter-set", "nope", "--out",
                  str(tmp_path / "x")]) == 2
+
+
+def test_a_case_that_is_invalid_on_the_set_is_a_row_that_says_why(tmp_path):
+    """On thesis-program (its roll axis at 1.067 m) the cg-height study's 1.0 m CoG would sit below the
+    roll axis: those rows say so, name the parameter, and the study completes with the others."""
+    from analysis.stability import eigen_overrides
+    from analysis.study_run import StudyContext
+    from master.ssp_system import parameter_sets
+    base = eigen_overrides(parameter_sets()["thesis-program"], {})
+    ctx = StudyContext("thesis-program", (), tuple(sorted(base.items())))
+    rows = run_study("cg-height", "eigen", tmp_path, jobs=1, context=ctx)
+    low = [r for r in rows if float(r["value"]) == 1.0]
+    assert len(low) == 4 and all(r["damping"] == "" and "not valid on parameter set thesis-program" in r["note"]
+                                 and "roll_axis_height" in r["note"] for r in low)
+    assert all(r["damping"] != "" for r in rows if float(r["value"]) != 1.0)

@@ -51,7 +51,7 @@ def test_a_missing_report_is_named(tmp_path):
 # table entries
 PROSE_FACTS = {"0.885": "ball behind the rear axle [m], Appendix F", "1.43": "suspension track [m]",
                "6.22": "thesis table number", "6.38": "thesis figure number", "6.32": "thesis figure number",
-               "1.03": "roll axis height giving h1 = 0.24 m (the thesis-program table's last row)",
+               "1.067": "roll axis height of the parameter set thesis-program [m] (ssp/parameter_sets.toml)",
                "1.28": "understeer, car alone [deg/g] (test_system_cosim)",
                "0.94": "understeer, with the caravan [deg/g] (test_system_cosim)",
                "0.04": "spring rate x2 minus baseline at 15 m/s (probes table)",

@@ -63,7 +63,7 @@ class CaravanParameters:
                                  "work in roll) or 'coupling-head' (at the ball's height above the roll axis)")
     roll_stiffness_factor: float = quantity(
         "1", "multiplies the springs' roll (left-right antisymmetric) stiffness, not their bounce and pitch "
-        "stiffness, as an anti-roll bar would: 1 is Appendix F (parameter set thesis-program: docs/validation.md)",
+        "stiffness, as an anti-roll bar would: 1 is Appendix F (docs/validation.md, \"What the thesis' program computed\")",
         positive=True)
 
     @classmethod
