@@ -86,3 +86,13 @@ def test_a_report_on_a_parameter_set_reruns_the_baselines_studies_and_spares_the
     assert main(["report", "--method", "eigen", "--parameter-set", "thesis-program"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "docs/validation" in err[0]
+
+
+def test_a_missing_entry_says_why_in_the_report(tmp_path):
+    """An entry without our D (a case invalid on the set: the cg-height study's 1.0 m CoG below
+    thesis-program's roll axis) shows the reason beside the thesis' number."""
+    out = tmp_path / "validation"
+    assert main(["report", "--method", "eigen", "--only", "cg-height", "--jobs", "1", "--out", str(out),
+                 "--parameter-set", "thesis-program"]) == 0
+    row = next(ln for ln in (out / "report.md").read_text().splitlines() if ln.startswith("| 1 |"))
+    assert "– / 0.44" in row and "not valid on parameter set thesis-program" in row
