@@ -84,7 +84,7 @@ def run_case(name: str, case: Mapping[str, Any], build_dir: Path, overrides: Map
     params.update(overrides)
     if scenario.system == "CarAlone":
         params = {k: v for k, v in params.items() if k.split(".")[0] in ("car", "driver")}
-    loaded = load_ssp(build_dir / f"{scenario.system}.ssp", "baseline", params)
+    loaded = load_ssp(build_dir / f"{scenario.system}.ssp", case.get("parameter_set", "baseline"), params)
     with cosimulation_running() as keep_going:
         try:
             r = run_cosimulation(loaded.system, AlgorithmSettings("fixed", step=STEP), 0.0, scenario.stop_time,

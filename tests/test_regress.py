@@ -30,7 +30,9 @@ def test_band_check_allows_the_stated_time_and_value_tolerances():
 def test_regress_is_green_on_a_clean_checkout(build_dir, tmp_path, capsys):
     assert main(["regress", "--build", str(build_dir), "--report", str(tmp_path)]) == 0
     out = capsys.readouterr().out
-    assert "7/7 cases inside their bands" in out
+    from analysis.regress import load_cases
+    n = len(load_cases())
+    assert n >= 8 and f"{n}/{n} cases inside their bands" in out     # every case, the thesis-program one too
     assert "REGRESSION" not in (tmp_path / "report.md").read_text()
 
 
@@ -78,3 +80,16 @@ def test_unknown_case_is_one_line_exit_2(build_dir, capsys):
     assert main(["regress", "--build", str(build_dir), "--only", "nonsense"]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "nonsense" in err
+
+
+def test_a_case_runs_on_its_parameter_set(build_dir):
+    """thesis-program-30 names its parameter set: run on the baseline instead it leaves its band
+    (the set's caravan rolls less and keeps its wheels down)."""
+    from analysis.regress import GOLDEN_DIR, compare_case, golden_path, load_cases, read_golden, run_case
+    case = dict(load_cases()["thesis-program-30"])
+    golden = read_golden(golden_path("thesis-program-30", case, GOLDEN_DIR))
+    t, sig, _ = run_case("thesis-program-30", case, build_dir, {})
+    assert compare_case("thesis-program-30", case, t, sig, golden).passed
+    case.pop("parameter_set")
+    t, sig, _ = run_case("thesis-program-30", case, build_dir, {})
+    assert not compare_case("thesis-program-30", case, t, sig, golden).passed
