@@ -19,13 +19,12 @@ from typing import Sequence
 
 from analysis.fingerprint import model_fingerprint
 from analysis.studies import CLEAR_CHANGE, TOLERANCE, StudyRow, load_studies, score
-from analysis.study_run import TIME_ONLY, StudyContext, plot_study, run_study, study_names
+from analysis.study_run import TIME_ONLY, StudyContext, plot_study, run_study, study_names, study_stamp
 
 
 def _stale(folder: Path, name: str, method: str, context: StudyContext) -> bool:
     meta = folder / "study.method"
-    return (not meta.exists()
-            or meta.read_text().strip() != f"{name} {method} model {model_fingerprint()}{context.stamp}")
+    return not meta.exists() or meta.read_text().strip() != study_stamp(name, method, context)
 
 
 def _num(x: str) -> float | None:

@@ -259,6 +259,11 @@ def _done_rows(path: Path) -> dict:
     return done
 
 
+def study_stamp(name: str, method: str, context: StudyContext | None = None) -> str:
+    """What out_dir/study.method says its results are: study, method, model, and the set if not the baseline."""
+    return f"{name} {method} model {model_fingerprint()}{(context or StudyContext()).stamp}"
+
+
 def run_study(name: str, method: str, out_dir: Path, ssp: Path | None = None, jobs: int = 2,
               runner: Callable[[tuple], dict] = _run_task_args,
               progress: Callable[[int, int], None] | None = None, scheduler: str | None = None,
@@ -275,7 +280,7 @@ def run_study(name: str, method: str, out_dir: Path, ssp: Path | None = None, jo
         raise ParameterError(f"SSP file not found: {ssp}")
     out_dir.mkdir(parents=True, exist_ok=True)
     meta = out_dir / "study.method"
-    stamp = f"{name} {method} model {model_fingerprint()}{context.stamp}"
+    stamp = study_stamp(name, method, context)
     if meta.exists() and meta.read_text().strip() != stamp:
         held = meta.read_text().strip()
         held_study, _, rest = held.partition(" model ")

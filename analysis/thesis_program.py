@@ -44,17 +44,16 @@ def thesis_added_yaw_inertia(p: cv.CaravanParameters, speed: float) -> float:
 
 def thesis_inertia_table(speeds=(10.0, 15.0, 20.0, 25.0), stiffer=(4.0, 20.0)) -> str:
     """The thesis' printed equations beside the consistent model given that extra yaw inertia,
-    and both critical speeds, also with the caravan's springs and tyres made stiffer."""
+    and both critical speeds, also with the caravan's roll made stiffer (thesis_program)."""
     base = cv.CaravanParameters.baseline()
 
     def cases(factor):
-        over = {} if factor == 1.0 else {"caravan.spring_rate": factor * base.spring_rate,
-                                         "caravan.tyre_vertical_stiffness": factor * base.tyre_vertical_stiffness}
-        van = base.replace(**{k.split(".")[1]: val for k, val in over.items()})
+        stiff = thesis_program(factor, "consistent")
+        van = base.replace(**{k.split(".", 1)[1]: val for k, val in stiff.items()})
 
         def inflated(v):
-            return dict(over, **{"caravan.yaw_inertia": van.yaw_inertia + thesis_added_yaw_inertia(van, v)})
-        return van, dict(over, **{"caravan.formulation": "thesis"}), inflated
+            return dict(stiff, **{"caravan.yaw_inertia": van.yaw_inertia + thesis_added_yaw_inertia(van, v)})
+        return van, thesis_program(factor), inflated
 
     def critical(make):
         r = critical_speed(make, 5.0, 60.0, 12)
@@ -69,7 +68,7 @@ def thesis_inertia_table(speeds=(10.0, 15.0, 20.0, 25.0), stiffer=(4.0, 20.0)) -
         lines.append(f"| {v:g} m/s | {thesis_added_yaw_inertia(van, v):.0f} | {mode_text(a)} | {mode_text(b)} |")
     for factor in (1.0, *stiffer):
         van, thesis, inflated = cases(factor)
-        label = "critical speed" + ("" if factor == 1.0 else f", caravan springs and tyres x{factor:g}")
+        label = "critical speed" + ("" if factor == 1.0 else f", roll stiffness factor {factor:g}")
         lines.append(f"| {label} | K = {net_roll_stiffness(van) / 1e3:.1f} kN m/rad | "
                      f"{critical(lambda v: combination(v, thesis))} | "
                      f"{critical(lambda v: combination(v, inflated(v)))} |")

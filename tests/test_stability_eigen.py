@@ -178,15 +178,11 @@ def test_thesis_printed_yaw_term_acts_as_a_yaw_inertia_growing_with_speed(stiffn
     model given that inertia must lose stability within 15 % of the thesis' equations' speed,
     through a mode within 0.15 Hz of theirs (both oscillatory), and a stiffer roll (larger K)
     must raise both critical speeds together."""
-    from analysis.thesis_program import thesis_added_yaw_inertia
-    base = cv.CaravanParameters.baseline()
-    over = {} if stiffness_factor == 1.0 else {
-        "caravan.spring_rate": stiffness_factor * base.spring_rate,
-        "caravan.tyre_vertical_stiffness": stiffness_factor * base.tyre_vertical_stiffness}
-    van = base.replace(**{k.split(".")[1]: v for k, v in over.items()})
-    thesis = ln.critical_speed(lambda v: ln.combination(v, dict(over, **{"caravan.formulation": "thesis"})),
-                               5.0, 60.0, 12)
-    inflated = ln.critical_speed(lambda v: ln.combination(v, dict(over, **{
+    from analysis.thesis_program import thesis_added_yaw_inertia, thesis_program
+    stiff = thesis_program(stiffness_factor, "consistent")
+    van = cv.CaravanParameters.baseline().replace(**{k.split(".", 1)[1]: v for k, v in stiff.items()})
+    thesis = ln.critical_speed(lambda v: ln.combination(v, thesis_program(stiffness_factor)), 5.0, 60.0, 12)
+    inflated = ln.critical_speed(lambda v: ln.combination(v, dict(stiff, **{
         "caravan.yaw_inertia": van.yaw_inertia + thesis_added_yaw_inertia(van, v)})), 5.0, 60.0, 12)
     assert thesis["kind"] == inflated["kind"] == "oscillatory"
     assert abs(thesis["critical_speed"] - inflated["critical_speed"]) < 0.15 * inflated["critical_speed"]
