@@ -62,6 +62,9 @@ class CarSlave(PhysicsSlave):
         values["trim_drive_torque"] = self._trim_torque
         return values
 
+    def tyre_loads(self, x, model):
+        return cr.car_tyre_loads(x, model.p)
+
     def check_state(self, x, model):
         if abs(x[cr.ROLL]) > float(self.max_roll_angle):
             return (f"car roll angle {math.degrees(x[cr.ROLL]):.1f} deg exceeds max_roll_angle: run stopped")

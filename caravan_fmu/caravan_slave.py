@@ -58,6 +58,9 @@ class CaravanSlave(PhysicsSlave):
         values["static_nose_load"] = model.s.nose_load
         return values
 
+    def tyre_loads(self, x, model):
+        return cv.caravan_tyre_loads(x, model.p)
+
     def check_state(self, x, model):
         if abs(x[cv.ROLL]) > float(self.max_roll_angle):
             return (f"caravan roll angle {math.degrees(x[cv.ROLL]):.1f} deg exceeds max_roll_angle "

@@ -32,7 +32,8 @@ from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
 from pathlib import Path
 
-from vehicle_physics.integrators import FrozenJacobianRosenbrock, integrate_rk4, jacobian, stable_substep
+from vehicle_physics.integrators import (FrozenJacobianRosenbrock, StiffModes, integrate_rk4, jacobian,
+                                         stable_substep)
 
 from vehicle_physics.equilibrium import EquilibriumError
 from vehicle_physics.tyre import TableFormatError, TirFormatError
@@ -137,6 +138,8 @@ class PhysicsSlave(Fmi2Slave):
         self._step_inputs: tuple = ()          # the inputs the last step (or the start) used
         self._h_sub: float | None = None       # internal sub-step, fixed at the initial state
         self._implicit = None                  # the Rosenbrock-W integrator (its frozen Jacobian), or None: rk4
+        self._h_explicit: float | None = None  # RK4's stable sub-step (rk4, and ros34pw2-stiff's fallback)
+        self._unloaded_below: float | None = None  # ros34pw2-stiff: tyre load [N] below which RK4 steps
         self._last_inputs: tuple | None = None # (time, inputs) of the last step, for extrapolation
 
     def to_xml(self, model_options=None):
@@ -207,6 +210,10 @@ class PhysicsSlave(Fmi2Slave):
         p = model.p
         return stable_substep(lambda xx: self.derivatives(xx, inputs, model), x,
                               p.substep_stability_fraction, p.max_substep)
+
+    def tyre_loads(self, x: np.ndarray, model: Any) -> Sequence[float]:
+        """Vertical tyre loads at state x (for 'ros34pw2-stiff': RK4 takes over on an unloaded wheel)."""
+        raise NotImplementedError
 
     def check_state(self, x: np.ndarray, model: Any) -> str | None:
         """Return a reason to stop (e.g. roll-over), or None."""
@@ -334,16 +341,22 @@ class PhysicsSlave(Fmi2Slave):
         inputs = self.current_inputs()
         self._x = self.initial_state(self._model, inputs)
         self._implicit = None
-        method = getattr(self._model.p, "integrator", "rk4")
+        self._unloaded_below = None
+        model = self._model
+        method = getattr(model.p, "integrator", "rk4")
+        self._h_explicit = self._h_sub = self.substep(model, self._x, inputs) if method in ("rk4", "ros34pw2-stiff") else None
         if method != "rk4":
-            # linearly implicit with the trim's Jacobian: stable on the stiff modes, so the
-            # sub-step is set by accuracy (max_substep) alone
-            model = self._model
-            self._implicit = FrozenJacobianRosenbrock(
-                jacobian(lambda xx: self.derivatives(xx, inputs, model), self._x), method)
+            # linearly implicit with the trim's Jacobian (or its stiff modes): stable on the stiff
+            # modes, so the sub-step is set by accuracy (max_substep) alone
+            jac = jacobian(lambda xx: self.derivatives(xx, inputs, model), self._x)
+            if method == "ros34pw2-stiff":
+                jac = StiffModes.of(jac, model.p.max_substep)
+                if jac is None:
+                    raise ModelError("integrator 'ros34pw2-stiff': the stiff modes of the trim Jacobian do not "
+                                     "separate from the others; use 'ros34pw2' or 'rk4'")
+                self._unloaded_below = model.p.unloaded_tyre_fraction * min(self.tyre_loads(self._x, model))
+            self._implicit = FrozenJacobianRosenbrock(jac, method)
             self._h_sub = model.p.max_substep
-        else:
-            self._h_sub = self.substep(self._model, self._x, inputs)
         self._step_inputs = inputs
         self._last_inputs = None
         self._values = self.output_values(self._x, inputs, self._model)
@@ -385,6 +398,10 @@ class PhysicsSlave(Fmi2Slave):
         try:
             if self._implicit is None:
                 x_new = integrate_rk4(f, t, self._x, h, self._h_sub)
+            elif self._unloaded_below is not None and min(self.tyre_loads(self._x, model)) < self._unloaded_below:
+                # a wheel lifting or landing: its spin-slip stiffness is far from the trim's and the
+                # contact has its kink; RK4 at its stable sub-step follows both (README "Speed")
+                x_new = integrate_rk4(f, t, self._x, h, self._h_explicit)
             else:
                 x_new = self._implicit.integrate(f, t, self._x, h, self._h_sub)
         except (OverflowError, FloatingPointError):
@@ -434,6 +451,7 @@ class PhysicsSlave(Fmi2Slave):
             "__initialised": self._initialised, "__values": self._values,
             "__inputs": tuple(getattr(self, n) for n in self._input_names),
             "__step_inputs": self._step_inputs, "__h_sub": self._h_sub, "__model": self._model,
+            "__h_explicit": self._h_explicit, "__unloaded_below": self._unloaded_below,
             "__implicit": self._implicit,
             "__last_inputs": self._last_inputs,
             "__built_for": self._built_for,
@@ -456,9 +474,11 @@ class PhysicsSlave(Fmi2Slave):
         self._inputs = None
         self._step_inputs = tuple(state["__step_inputs"])
         self._h_sub = state["__h_sub"]
+        self._h_explicit = state["__h_explicit"]
+        self._unloaded_below = state["__unloaded_below"]
         implicit = state.get("__implicit")
         if isinstance(implicit, dict):      # from a serialised state: rebuilt from its Jacobian
-            implicit = FrozenJacobianRosenbrock(np.asarray(implicit["jac"], dtype=float), implicit["method"])
+            implicit = FrozenJacobianRosenbrock.from_plain(implicit)
         self._implicit = implicit
         last = state["__last_inputs"]
         self._last_inputs = None if last is None else (float(last[0]), tuple(last[1]))
@@ -480,7 +500,7 @@ class PhysicsSlave(Fmi2Slave):
             plain["__x"] = plain["__x"].tolist()
         implicit = plain.get("__implicit")
         if implicit is not None:   # the Rosenbrock integrator as its frozen Jacobian (exact in JSON)
-            plain["__implicit"] = {"jac": implicit.jac.tolist(), "method": implicit.method}
+            plain["__implicit"] = implicit.to_plain()
         return json.dumps(plain).encode("utf-8")
 
     @staticmethod

@@ -16,7 +16,7 @@ def test_every_appendix_f_quantity_is_a_described_parameter(fmu_dir):
     assert float(params["sprung_mass"].start) == 762.1
 
 
-@pytest.mark.parametrize("integrator", ["rk4", "ros34pw2", "ros2"])
+@pytest.mark.parametrize("integrator", ["ros34pw2-stiff", "rk4", "ros34pw2", "ros2"])
 def test_caravan_runs_in_equilibrium_and_restores_state_exactly(caravan, integrator):
     caravan.init(initial_speed=25.0, integrator=integrator)
     nose = caravan.get("static_nose_load")[0]

@@ -1,8 +1,9 @@
-"""The vehicles' internal integrator (`integrator` = rk4 | ros2 | ros34pw2) in the full co-simulation.
+"""The vehicles' internal integrator (`integrator` = ros34pw2-stiff | rk4 | ros2 | ros34pw2) in the
+full co-simulation.
 
 Measured (benchmarks/bench_integrators.py, 10 s impulse at 25 m/s, fixed 10 ms): the articulation
-angle deviates from the monolithic reference by 0.11 % of its peak with rk4 and ros34pw2 (the
-coupling error dominates), 1.5 % with ros2. The bounds below are about 3x those.
+angle deviates from the monolithic reference by 0.11 % of its peak with ros34pw2-stiff, rk4 and
+ros34pw2 (the coupling error dominates), 1.5 % with ros2. The bounds below are about 3x those.
 """
 import numpy as np
 import pytest
@@ -18,9 +19,9 @@ STOP = 4.0
 SIGNAL = "towball.articulation_angle"
 
 
-def _run(build_dir, integrator, settings_of):
-    p = scenario_parameters(Scenario(name="impulse", speed=25.0, stop_time=STOP))
-    p.update({"car.integrator": integrator, "caravan.integrator": integrator})
+def _run(build_dir, integrator, settings_of, speed=25.0, **extra):
+    p = scenario_parameters(Scenario(name="impulse", speed=speed, stop_time=STOP))
+    p.update({"car.integrator": integrator, "caravan.integrator": integrator, **extra})
     loaded = load_ssp(build_dir / "CarCaravan.ssp", "baseline", p)
     try:
         r = run_cosimulation(loaded.system, settings_of(loaded), 0.0, STOP, 0.01, [SIGNAL])
@@ -36,12 +37,28 @@ def reference(build_dir):
     return run_monolithic(MonolithicSystem.from_parameters(loaded.parameters), STOP, 0.01, [SIGNAL])[SIGNAL]
 
 
-@pytest.mark.parametrize("integrator,bound", [("rk4", 0.004), ("ros34pw2", 0.004), ("ros2", 0.05)])
+@pytest.mark.parametrize("integrator,bound", [("ros34pw2-stiff", 0.004), ("rk4", 0.004), ("ros34pw2", 0.004),
+                                              ("ros2", 0.05)])
 def test_each_integrator_meets_the_monolithic_reference_at_10_ms(build_dir, reference, integrator, bound):
     r, _ = _run(build_dir, integrator, lambda ld: AlgorithmSettings("fixed", step=0.01))
     peak = np.max(np.abs(reference))
     assert peak > 0.01
     assert np.max(np.abs(r[SIGNAL] - reference)) < bound * peak
+
+
+def test_the_stiff_mode_scheme_needs_rk4_while_a_wheel_is_off_the_road(build_dir):
+    """At 30 m/s the impulse lifts the caravan's right wheel (from 1.9 s in the reference). Stepping
+    through that with the trim's stiff modes alone (unloaded_tyre_fraction 0) leaves the reference;
+    handing those steps to RK4 (the default 0.6) keeps rk4's accuracy."""
+    fixed = lambda ld: AlgorithmSettings("fixed", step=0.01)
+    errors = {}
+    for fraction in (0.0, 0.6):
+        extra = {"car.unloaded_tyre_fraction": fraction, "caravan.unloaded_tyre_fraction": fraction}
+        r, loaded = _run(build_dir, "ros34pw2-stiff", fixed, speed=30.0, **extra)
+        ref = run_monolithic(MonolithicSystem.from_parameters(loaded.parameters), STOP, 0.01, [SIGNAL])[SIGNAL]
+        errors[fraction] = np.max(np.abs(r[SIGNAL] - ref)) / np.max(np.abs(ref))
+    assert errors[0.6] < 0.004
+    assert errors[0.0] > 3.0 * errors[0.6], errors
 
 
 def test_a_rosenbrock_run_with_rollbacks_is_reproducible(build_dir):

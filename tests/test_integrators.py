@@ -83,3 +83,73 @@ def test_ros2_keeps_w_inverse_for_one_substep_size():
     assert r.w_inv(0.01) is w
     np.testing.assert_allclose(w @ (np.eye(2) - ROS2_GAMMA * 0.01 * jac), np.eye(2), atol=1e-14)
     assert r.w_inv(0.02) is not w
+
+
+# ----------------------------------------------------------------------------- stiff modes only
+def _with_spectrum(eigenvalues, seed=3):
+    """A real matrix with the given spectrum (complex values in conjugate pairs) in a random basis."""
+    rng = np.random.default_rng(seed)
+    n = len(eigenvalues)
+    block = np.zeros((n, n))
+    i = 0
+    while i < n:
+        lam = eigenvalues[i]
+        if lam.imag:
+            block[i:i + 2, i:i + 2] = [[lam.real, lam.imag], [-lam.imag, lam.real]]
+            i += 2
+        else:
+            block[i, i] = lam.real
+            i += 1
+    basis = rng.normal(size=(n, n)) + 3.0 * np.eye(n)
+    return basis @ block @ np.linalg.inv(basis), basis, block
+
+
+def test_stiff_modes_keep_exactly_the_stiff_part_and_solve_without_a_factorisation():
+    from vehicle_physics.integrators import StiffModes
+    spectrum = [complex(-42.0, 466.0), complex(-42.0, -466.0), -225.0 + 0j, -3.0 + 0j,
+                complex(-0.5, 6.0), complex(-0.5, -6.0)]
+    jac, basis, block = _with_spectrum(spectrum)
+    modes = StiffModes.of(jac, 0.01)      # |lambda| h > 1: the pair and -225
+    assert sorted(np.round(np.abs(modes.lam), 6)) == [225.0, pytest.approx(467.888, abs=1e-3),
+                                                       pytest.approx(467.888, abs=1e-3)]
+    stiff_block = block.copy()
+    stiff_block[3:, 3:] = 0.0
+    expected = basis @ stiff_block @ np.linalg.inv(basis)
+    np.testing.assert_allclose(modes.matrix(), expected, atol=1e-9 * np.abs(jac).max())
+    v = np.arange(1.0, 7.0)
+    np.testing.assert_allclose(modes.times(v), expected @ v, rtol=1e-10, atol=1e-9)
+    for c in (0.0, 0.002, 0.0436):
+        np.testing.assert_allclose(modes.solve(v, c), np.linalg.solve(np.eye(6) - c * expected, v),
+                                   rtol=1e-10, atol=1e-10)
+    # what stays explicit is the rest of the spectrum
+    rest = np.linalg.eigvals(jac - modes.matrix())
+    assert np.max(np.abs(rest)) == pytest.approx(abs(complex(-0.5, 6.0)), rel=1e-6)
+
+
+def test_ros34pw2_stiff_keeps_order_3_and_is_stable_far_beyond_the_rk4_limit():
+    from vehicle_physics.integrators import FrozenJacobianRosenbrock, StiffModes
+    x0 = np.array([1.0, 0.0, 0.0])
+    j_true = np.array([[0.0, 1.0, 0.0], [-4.0, 0.0, 0.0], [5000.0, 0.0, -5000.0]])
+    ref = integrate_rk4(_slow_fast, 0.0, x0, 1.0, 1e-5)
+    errs = []
+    for h in (0.04, 0.02, 0.01):     # h * 5000 = 50..200: RK4 would need h < 0.56 ms
+        scheme = FrozenJacobianRosenbrock(StiffModes.of(j_true, h), "ros34pw2-stiff")
+        errs.append(np.abs(scheme.integrate(_slow_fast, 0.0, x0, 1.0, h)[:2] - ref[:2]).max())
+    orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
+    assert np.all((orders > 2.75) & (orders < 3.5)), (errs, orders)
+    with np.errstate(all="ignore"):
+        blown = integrate_rk4(_slow_fast, 0.0, x0, 1.0, 0.01)
+    assert not np.all(np.abs(blown) < 1e3)     # RK4 at the same step: overflow or nan
+
+
+def test_ros34pw2_stiff_round_trips_through_plain_data_exactly():
+    import json
+    from vehicle_physics.integrators import FrozenJacobianRosenbrock, StiffModes
+    jac, _, _ = _with_spectrum([complex(-42.0, 466.0), complex(-42.0, -466.0), -2.0 + 0j])
+    scheme = FrozenJacobianRosenbrock(StiffModes.of(jac, 0.01), "ros34pw2-stiff")
+    again = FrozenJacobianRosenbrock.from_plain(json.loads(json.dumps(scheme.to_plain())))
+    f = lambda t, x: jac @ x + np.array([math.sin(t), 0.0, 1.0])
+    x0 = np.array([0.3, -0.2, 1.0])
+    assert np.array_equal(scheme.integrate(f, 0.0, x0, 0.05, 0.01), again.integrate(f, 0.0, x0, 0.05, 0.01))
+    with pytest.raises(ValueError, match="StiffModes"):
+        FrozenJacobianRosenbrock(jac, "ros34pw2-stiff")

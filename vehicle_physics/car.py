@@ -153,12 +153,18 @@ class CarParameters:
     min_slip_speed: float = _q("m/s", "speed below which slip is computed against this speed (low-speed guard)", positive=True)
     brake_smoothing_speed: float = _q("rad/s", "wheel spin rate over which the brake torque builds up (Coulomb regularisation)", positive=True)
     max_substep: float = _q("s", "longest internal sub-step (rk4: upper bound, see substep_stability_fraction; "
-                                  "ros2, ros34pw2: the sub-step)", positive=True)
+                                  "ros2, ros34pw2, ros34pw2-stiff: the sub-step)", positive=True)
     substep_stability_fraction: float = _q(
-        "1", "rk4: internal sub-step as a fraction of its stability limit at the initial state",
+        "1", "rk4 (and ros34pw2-stiff on an unloaded tyre): internal sub-step as a fraction of its "
+        "stability limit at the initial state",
         positive=True, maximum=1.0)
-    integrator: str = text("internal integrator: 'rk4' (explicit, sub-step from its stability limit), 'ros2' or 'ros34pw2' "
-                           "(Rosenbrock-W, linearly implicit with the trim's Jacobian, sub-step max_substep)")
+    unloaded_tyre_fraction: float = _q(
+        "1", "ros34pw2-stiff: a step is taken with rk4 while a tyre carries less than this fraction of the "
+        "least static tyre load (a wheel lifting or landing)", nonnegative=True, maximum=1.0)
+    integrator: str = text("internal integrator: 'ros34pw2-stiff' (Rosenbrock-W, linearly implicit on the stiff modes "
+                           "of the trim's Jacobian, explicit on the rest, sub-step max_substep; RK4 while a tyre is "
+                           "unloaded), 'rk4' (explicit, sub-step from its stability limit), 'ros2' or 'ros34pw2' "
+                           "(Rosenbrock-W with the whole trim Jacobian, sub-step max_substep)")
 
     def __post_init__(self) -> None:
         validate_car(self)
@@ -639,6 +645,12 @@ CAR_OUTPUTS = (
     ("longitudinal_acceleration", "m/s2", "longitudinal acceleration at the CoG (result only)"),
     ("trim_drive_torque", "N.m", "drive torque of the steady straight run at t = 0"),
 ) + tuple((f"{n}_{i}", u, f"{w} {d}") for n, u, d in _WHEEL_OUTPUTS for i, w in _WHEELS.items())
+
+
+def car_tyre_loads(x: np.ndarray, p: CarParameters) -> list[float]:
+    """Vertical tyre loads of wheels 1-4 from the state (eq. 2.14, as in car_derivatives) [N]."""
+    return [vertical_tyre_force(x[ZW1 + i] + p.tyre_free_radius, x[ZWD1 + i], p.tyre_vertical_stiffness,
+                                p.tyre_vertical_damping) for i in range(4)]
 
 
 def car_state_outputs(x: np.ndarray, d: CarDerived) -> dict[str, float]:

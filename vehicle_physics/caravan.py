@@ -51,12 +51,18 @@ class CaravanParameters:
     min_slip_speed: float = quantity("m/s", "speed below which slip is computed against this speed (low-speed guard)", positive=True)
     brake_smoothing_speed: float = quantity("rad/s", "wheel spin rate over which the brake torque builds up (Coulomb regularisation)", positive=True)
     max_substep: float = quantity("s", "longest internal sub-step (rk4: upper bound, see substep_stability_fraction; "
-                                  "ros2, ros34pw2: the sub-step)", positive=True)
+                                  "ros2, ros34pw2, ros34pw2-stiff: the sub-step)", positive=True)
     substep_stability_fraction: float = quantity(
-        "1", "rk4: internal sub-step as a fraction of its stability limit at the initial state",
+        "1", "rk4 (and ros34pw2-stiff on an unloaded tyre): internal sub-step as a fraction of its "
+        "stability limit at the initial state",
         positive=True, maximum=1.0)
-    integrator: str = text("internal integrator: 'rk4' (explicit, sub-step from its stability limit), 'ros2' or 'ros34pw2' "
-                           "(Rosenbrock-W, linearly implicit with the trim's Jacobian, sub-step max_substep)")
+    unloaded_tyre_fraction: float = quantity(
+        "1", "ros34pw2-stiff: a step is taken with rk4 while a tyre carries less than this fraction of the "
+        "least static tyre load (a wheel lifting or landing)", nonnegative=True, maximum=1.0)
+    integrator: str = text("internal integrator: 'ros34pw2-stiff' (Rosenbrock-W, linearly implicit on the stiff modes "
+                           "of the trim's Jacobian, explicit on the rest, sub-step max_substep; RK4 while a tyre is "
+                           "unloaded), 'rk4' (explicit, sub-step from its stability limit), 'ros2' or 'ros34pw2' "
+                           "(Rosenbrock-W with the whole trim Jacobian, sub-step max_substep)")
     formulation: str = text("equations of motion: 'consistent' (docs/model.md) or 'thesis' "
                             "(the thesis' printed roll and yaw equations, eq. 2.6/2.8)")
     hitch_roll_model: str = text("where the link acts in roll: 'roll-axis' (the thesis, eq. b49: the link does no "
@@ -390,6 +396,12 @@ CARAVAN_OUTPUTS = (
     ("tyre_mz_1", "N.m", "right tyre aligning moment"),
     ("tyre_mz_2", "N.m", "left tyre aligning moment"),
 )
+
+
+def caravan_tyre_loads(x: np.ndarray, p: CaravanParameters) -> list[float]:
+    """Vertical loads of the right and left tyre from the state (eq. 2.14, as in caravan_derivatives) [N]."""
+    return [vertical_tyre_force(x[zw] + p.tyre_free_radius, x[zwd], p.tyre_vertical_stiffness,
+                                p.tyre_vertical_damping) for zw, zwd in ((ZW1, ZWD1), (ZW2, ZWD2))]
 
 
 def caravan_state_outputs(x: np.ndarray, m: CaravanModel) -> dict[str, float]:

@@ -2,28 +2,36 @@
 
 The FMUs advance over a communication step H in n = ceil(H / h_max) equal
 sub-steps: deterministic (a restored state reproduces a run bit for bit) and
-accurate at any H the master asks for. Two schemes (`INTEGRATORS`):
+accurate at any H the master asks for. The schemes (`INTEGRATORS`):
 
 - ``rk4``: classical Runge-Kutta, explicit; its sub-step must stay inside the
   stability limit of the stiffest mode (for the vehicles: wheel spin against
-  the longitudinal tyre lag, ~74-92 Hz, a limit of ~6.5 ms);
+  the lagged longitudinal tyre force, ~74 Hz, a limit of ~6.3 ms; the
+  sub-step is 0.6 of it, 3.8 ms);
 - ``ros2`` and ``ros34pw2``: Rosenbrock-W methods (Verwer et al. 1999: two
   stages, order 2; Rang and Angermann 2005: four stages, order 3), linearly
   implicit with a Jacobian frozen at the start (the trim). As W-methods
   they keep their classical order whatever the matrix, and with the trim's
   Jacobian they are stable on the stiff modes, so their sub-step is set by
-  accuracy alone (two and four derivative calls per sub-step, against RK4's
-  four at a sub-step a third as long). On the stiff wheel modes ros34pw2's
-  error falls only about as h^2 below 10 ms (the stiff order reduction of
-  Rosenbrock methods with an inexact Jacobian). Refreshing the Jacobian in
-  the manoeuvre recovers rk4's accuracy at 5 ms but is worse at 10 ms
-  (1-1.6 % of the peak articulation against 0.11 %): the baseline impulse
-  lifts a caravan wheel for 0.3 s, and a Jacobian taken then has no stiff
-  spin-slip coupling for that wheel when it lands. The trim's has all of it,
-  but the contact itself is not smooth: at 30 m/s, where the wheel lifts
-  for longer, ros34pw2 at 5 ms is 27 times less accurate than rk4 (0.73 %
-  against 0.027 % of the peak articulation, 7.7 % against 0.3 % of the
-  caravan's lateral acceleration), so rk4 is the default.
+  accuracy alone. With the whole trim Jacobian they mis-state the modes a
+  manoeuvre changes: at 30 m/s, where the baseline impulse lifts a caravan
+  wheel for 1.2 s, ros34pw2 at 5 ms is 27 times less accurate than rk4
+  (0.73 % against 0.027 % of the peak articulation), and refreshing the
+  Jacobian in the manoeuvre is worse (a Jacobian taken while a wheel is off
+  the road has no stiff spin-slip coupling for it when it lands);
+- ``ros34pw2-stiff`` (the default): ROS34PW2 given only the stiff modes of
+  the trim Jacobian (`StiffModes`: |lambda| max_substep > 1, for the
+  vehicles the spin-slip pairs, the longitudinal lag decays and the car's
+  wheel hop), so it is linearly implicit on those and explicit on the body
+  and handling modes (|lambda| h below 0.6 at 10 ms, inside the explicit
+  scheme's region of radius ~1.8). While a tyre carries less than 0.6 of
+  the least static load (a wheel lifting or landing), the unit steps with
+  RK4 at its stable sub-step instead: there the spin-slip stiffness is far
+  from the trim's and the contact has its kink. It matches rk4's error
+  against the monolithic reference (5 ms: 0.027 % of the peak articulation
+  at 25 and 30 m/s, rk4 0.028/0.027 %; 10 ms: 0.108/0.130 %, rk4
+  0.110/0.118 %) with one sub-step of four derivative calls per 10 ms
+  where rk4 takes three (README "Speed").
 """
 from __future__ import annotations
 
@@ -44,7 +52,7 @@ def rk4_step(f: Derivative, t: float, x: np.ndarray, h: float) -> np.ndarray:
     return x + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
 
 
-INTEGRATORS = ("rk4", "ros2", "ros34pw2")
+INTEGRATORS = ("rk4", "ros2", "ros34pw2", "ros34pw2-stiff")
 
 
 def check_integrator(name: str) -> None:
@@ -77,6 +85,11 @@ _ROS34PW2_C = tuple(sum(row) for row in _ROS34PW2_A)
 def ros34pw2_step(f: Derivative, t: float, x: np.ndarray, h: float, w_inv: np.ndarray,
                   jac: np.ndarray) -> np.ndarray:
     """One ROS34PW2 step, w_inv = (I - gamma h J)^-1."""
+    return _ros34pw2(f, t, x, h, w_inv.__matmul__, jac.__matmul__)
+
+
+def _ros34pw2(f: Derivative, t: float, x: np.ndarray, h: float, solve: Callable, times: Callable) -> np.ndarray:
+    """One ROS34PW2 step with v -> (I - gamma h J)^-1 v and v -> J v as functions."""
     ks: list[np.ndarray] = []
     for a, g, c in zip(_ROS34PW2_A, _ROS34PW2_G, _ROS34PW2_C):
         xi = x
@@ -87,22 +100,92 @@ def ros34pw2_step(f: Derivative, t: float, x: np.ndarray, h: float, w_inv: np.nd
             rhs_extra = (h * gj) * kj if rhs_extra is None else rhs_extra + (h * gj) * kj
         rhs = f(t + c * h, xi)
         if rhs_extra is not None:
-            rhs = rhs + jac @ rhs_extra
-        ks.append(w_inv @ rhs)
+            rhs = rhs + times(rhs_extra)
+        ks.append(solve(rhs))
     out = x
     for b, k in zip(_ROS34PW2_B, ks):
         out = out + (h * b) * k
     return out
 
 
-class FrozenJacobianRosenbrock:
-    """Rosenbrock-W sub-stepping ('ros2' or 'ros34pw2') with one Jacobian (of the unit at its trim);
-    (I - gamma dt J)^-1 is kept for the last sub-step size, which a fixed communication step never changes."""
+class StiffModes:
+    """The stiff modes of a Jacobian, J_s = V diag(lambda) L: V its right eigenvectors for the
+    modes with |lambda| h > threshold (n x k, complex), L = (W^T V)^-1 W^T from the left ones,
+    so that L V = I and V L is the spectral projector onto those modes.
 
-    def __init__(self, jac: np.ndarray, method: str = "ros34pw2"):
-        if method not in ("ros2", "ros34pw2"):
+    A W-method given J_s is linearly implicit on the stiff modes alone and explicit (its J = 0
+    scheme) on the rest. For the vehicles the stiff modes are wheel spin against the lagged
+    longitudinal tyre force (~74 Hz) and the fast decays of the tyre lags and the wheel hop;
+    the body and handling modes stay explicit and are followed as they change in a manoeuvre,
+    where a full Jacobian frozen at the trim mis-states them. Being of rank k, J_s gives
+    (I - c J_s)^-1 = I + V diag(c lambda / (1 - c lambda)) L for any c without a new
+    factorisation: a variable communication step costs nothing extra."""
+
+    def __init__(self, vec: np.ndarray, lam: np.ndarray, left: np.ndarray):
+        self.vec = np.asarray(vec, dtype=complex)
+        self.lam = np.asarray(lam, dtype=complex)
+        self.left = np.asarray(left, dtype=complex)
+
+    @classmethod
+    def of(cls, jac: np.ndarray, h: float, threshold: float = 1.0) -> "StiffModes | None":
+        """The modes of jac stiff at step h; None if they do not separate from the others
+        (the projector would not commute with J: a defective or clustered spectrum)."""
+        jac = np.asarray(jac, dtype=float)
+        lam, right = np.linalg.eig(jac)
+        keep = np.abs(lam) * h > threshold
+        lam_left, left = np.linalg.eig(jac.T)
+        keep_left = np.abs(lam_left) * h > threshold
+        if keep.sum() != keep_left.sum():
+            return None
+        v, w = right[:, keep], left[:, keep_left]
+        try:
+            ell = np.linalg.solve(w.T @ v, w.T)
+        except np.linalg.LinAlgError:
+            return None
+        modes = cls(v, lam[keep], ell)
+        part = (v * lam[keep]) @ ell
+        projector = v @ ell
+        scale = float(np.max(np.abs(jac))) if jac.size else 0.0
+        if keep.any() and (np.max(np.abs(part.imag)) > 1e-8 * scale
+                           or np.max(np.abs(part - jac @ projector)) > 1e-8 * scale
+                           or np.max(np.abs(part - projector @ jac)) > 1e-8 * scale):
+            return None
+        return modes
+
+    def matrix(self) -> np.ndarray:
+        """J_s as a real n x n matrix."""
+        return ((self.vec * self.lam) @ self.left).real
+
+    def times(self, v: np.ndarray) -> np.ndarray:
+        return (self.vec @ (self.lam * (self.left @ v))).real
+
+    def solve(self, v: np.ndarray, c: float) -> np.ndarray:
+        """(I - c J_s)^-1 v."""
+        cl = c * self.lam
+        return v + (self.vec @ ((cl / (1.0 - cl)) * (self.left @ v))).real
+
+    def to_plain(self) -> dict:
+        """Exact in JSON (floats by repr)."""
+        return {key: [z.real.tolist(), z.imag.tolist()] for key, z in
+                (("vec", self.vec), ("lam", self.lam), ("left", self.left))}
+
+    @classmethod
+    def from_plain(cls, plain: dict) -> "StiffModes":
+        return cls(*(np.asarray(plain[k][0]) + 1j * np.asarray(plain[k][1]) for k in ("vec", "lam", "left")))
+
+
+class FrozenJacobianRosenbrock:
+    """Rosenbrock-W sub-stepping with one Jacobian (of the unit at its trim): 'ros2' or 'ros34pw2'
+    with the whole matrix, (I - gamma dt J)^-1 kept for the last sub-step size (a fixed
+    communication step never changes it); 'ros34pw2-stiff' with its stiff modes only
+    (`StiffModes`, the caller passes them)."""
+
+    def __init__(self, jac: "np.ndarray | StiffModes", method: str = "ros34pw2"):
+        if method not in ("ros2", "ros34pw2", "ros34pw2-stiff"):
             raise ValueError(f"unknown Rosenbrock-W method {method!r}")
-        self.jac = np.asarray(jac, dtype=float)
+        if (method == "ros34pw2-stiff") != isinstance(jac, StiffModes):
+            raise ValueError("'ros34pw2-stiff' takes StiffModes, the others a matrix")
+        self.jac = jac if isinstance(jac, StiffModes) else np.asarray(jac, dtype=float)
         self.method = method
         self.gamma = ROS2_GAMMA if method == "ros2" else ROS34PW2_GAMMA
         self._dt = None
@@ -119,6 +202,12 @@ class FrozenJacobianRosenbrock:
         """Advance x from t to t + h in equal sub-steps no longer than h_max."""
         n = substep_count(h, h_max)
         dt = h / n
+        if self.method == "ros34pw2-stiff":
+            modes, c = self.jac, self.gamma * dt
+            solve = lambda v: modes.solve(v, c)
+            for i in range(n):
+                x = _ros34pw2(f, t + i * dt, x, dt, solve, modes.times)
+            return x
         w_inv = self.w_inv(dt)
         for i in range(n):
             if self.method == "ros2":
@@ -126,6 +215,16 @@ class FrozenJacobianRosenbrock:
             else:
                 x = ros34pw2_step(f, t + i * dt, x, dt, w_inv, self.jac)
         return x
+
+    def to_plain(self) -> dict:
+        jac = self.jac.to_plain() if isinstance(self.jac, StiffModes) else self.jac.tolist()
+        return {"jac": jac, "method": self.method}
+
+    @classmethod
+    def from_plain(cls, plain: dict) -> "FrozenJacobianRosenbrock":
+        if plain["method"] == "ros34pw2-stiff":
+            return cls(StiffModes.from_plain(plain["jac"]), plain["method"])
+        return cls(np.asarray(plain["jac"], dtype=float), plain["method"])
 
 
 def substep_count(h: float, h_max: float) -> int:
