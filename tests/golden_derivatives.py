@@ -49,7 +49,9 @@ def caravan_cases():
             x[cv.MZ1], x[cv.MZ2] = 25.0 * kick, 18.0 * kick
             inputs = cv.CaravanInputs(hitch_fx=-350.0 * kick, hitch_fy=650.0 * kick,
                                       hitch_fz=-m.s.nose_load - 120.0, hitch_mz=45.0 * kick, brake_torque=60.0)
-            yield f"caravan/{formulation}/{hitch}/{k}", x, cv.caravan_derivatives(x, inputs, m)
+            rhs = lambda lag_rates=True, x=x, inputs=inputs, m=m: cv.caravan_derivatives(x, inputs, m,
+                                                                                     lag_rates=lag_rates)
+            yield f"caravan/{formulation}/{hitch}/{k}", x, rhs(), rhs
 
 
 def car_cases():
@@ -75,11 +77,13 @@ def car_cases():
             x[cr.FX1 + i] += 40.0 * (i - 1.5)
         inputs = cr.CarInputs(0.35 * kick, torque + 150.0, 40.0, 350.0 * kick, -650.0 * kick, 545.6 + 120.0,
                               -45.0 * kick, 4.0, 0.3)
-        yield f"car/{k}", x, model.derivatives(0.0, x, inputs)
+        rhs = lambda lag_rates=True, x=x, inputs=inputs: cr.car_derivatives(0.0, x, inputs, model.p, model.d,
+                                                                           model.tyres, lag_rates=lag_rates)
+        yield f"car/{k}", x, rhs(), rhs
 
 
 def compute() -> dict[str, list[float]]:
-    return {name: [float(v) for v in dx] for name, _, dx in (*caravan_cases(), *car_cases())}
+    return {name: [float(v) for v in dx] for name, _, dx, _ in (*caravan_cases(), *car_cases())}
 
 
 if __name__ == "__main__":

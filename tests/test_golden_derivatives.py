@@ -11,11 +11,11 @@ CASES = list(caravan_cases()) + list(car_cases())
 
 
 def test_every_golden_case_is_computed():
-    assert sorted(STORED) == sorted(name for name, _, _ in CASES)
+    assert sorted(STORED) == sorted(case[0] for case in CASES)
 
 
-@pytest.mark.parametrize("name,x,dx", CASES, ids=[c[0] for c in CASES])
-def test_derivative_vector_matches_golden(name, x, dx):
+@pytest.mark.parametrize("name,x,dx,rhs", CASES, ids=[c[0] for c in CASES])
+def test_derivative_vector_matches_golden(name, x, dx, rhs):
     want = np.asarray(STORED[name])
     # every entry of the state's derivative to 1e-12 of its own size (or of the vector's)
     tol = 1e-12 * np.maximum(np.abs(want), 1e-3 * np.max(np.abs(want)))
@@ -23,8 +23,20 @@ def test_derivative_vector_matches_golden(name, x, dx):
     assert bad.size == 0, f"{name}: entries {bad.tolist()} moved (regenerate only for a deliberate change)"
 
 
-@pytest.mark.parametrize("name,x,dx", CASES, ids=[c[0] for c in CASES])
-def test_golden_states_excite_every_rate(name, x, dx):
+@pytest.mark.parametrize("name,x,dx,rhs", CASES, ids=[c[0] for c in CASES])
+def test_golden_states_excite_every_rate(name, x, dx, rhs):
     # the body rates (u, v, r, q, p, w) must all be non-zero, or a sign there could hide
     idx = [3, 4, 5, 7, 9, 11]
     assert np.all(np.abs(dx[idx]) > 1e-6)
+
+
+
+@pytest.mark.parametrize("name,x,dx,rhs", CASES, ids=[c[0] for c in CASES])
+def test_outputs_skip_only_the_lag_rates(name, x, dx, rhs):
+    """The outputs' derivative call (lag_rates=False, no Magic Formula) gives the same body and
+    wheel rates as the full one, and leaves only the tyre lag rates out."""
+    from golden_derivatives import cr, cv
+    first_lag = cr.FX1 if name.startswith("car/") else cv.FX1
+    partial = rhs(lag_rates=False)
+    assert np.array_equal(partial[:first_lag], dx[:first_lag])
+    assert np.all(partial[first_lag:] == 0.0) and np.all(np.abs(dx[first_lag:]) > 0.0)

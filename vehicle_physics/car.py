@@ -429,11 +429,14 @@ class CarModel:
 
 
 def car_derivatives(t: float, x: np.ndarray, inputs: Sequence[float], p: CarParameters,
-                    d: CarDerived, tyres: Sequence[Any], aux: list | None = None) -> np.ndarray:
+                    d: CarDerived, tyres: Sequence[Any], aux: list | None = None,
+                    lag_rates: bool = True) -> np.ndarray:
     """State derivative of the car (equations in docs/car.md).
 
     `inputs` is a CarInputs (or any 9-sequence in its order). `aux`, if given,
-    receives per-wheel results for car_outputs."""
+    receives per-wheel results for car_outputs. lag_rates=False leaves the tyre
+    lag rates at 0 and skips the Magic Formula, which only they need (for
+    car_outputs: the forces that act are the lag states)."""
     (M, Ms, g, h_ra, h1, Iz, E, S, ia11, ia12, ia22, ib11, ib12, ib22,
      th_d, x_s, h_s, x_b, c_b, hb_ra, inv_ratio, R0, kt, ct, vmin, sig_x, sig_y,
      inv_iw, inv_om_b, qa0, cd, cs,
@@ -526,7 +529,7 @@ def car_derivatives(t: float, x: np.ndarray, inputs: Sequence[float], p: CarPara
         fx_lag, fy_lag, mz_lag = fx, fy, mzs[i]
         mz = mz_lag
         if fz > 0.0:
-            fx_ss, fy_ss, mz_ss = tyres[i].forces(fz, kappa, alpha, gamma)
+            fx_ss, fy_ss, mz_ss = tyres[i].forces(fz, kappa, alpha, gamma) if lag_rates else (fx, fy, mz)
         else:
             # lifted off: no tyre force acts, and the lag states relax towards zero
             fx_ss = fy_ss = mz_ss = 0.0
@@ -677,7 +680,7 @@ def car_outputs(x: np.ndarray, inputs: Sequence[float], p: CarParameters, d: Car
     tyre signals come from one derivative evaluation and use the inputs too
     (results only, not connected to another FMU)."""
     aux: list = []
-    dx = car_derivatives(0.0, x, inputs, p, d, tyres, aux)
+    dx = car_derivatives(0.0, x, inputs, p, d, tyres, aux, lag_rates=False)
     u, v, r = float(x[U]), float(x[V]), float(x[YAW_RATE])
     out = car_state_outputs(x, d)
     out["lateral_acceleration"] = float(dx[V]) + u * r

@@ -181,8 +181,11 @@ class CaravanModel:
 
 
 def caravan_derivatives(x: np.ndarray, inputs: CaravanInputs, m: CaravanModel,
-                        tyre_forces_out: list | None = None) -> np.ndarray:
-    """State derivative of the caravan (equations in docs/model.md)."""
+                        tyre_forces_out: list | None = None, lag_rates: bool = True) -> np.ndarray:
+    """State derivative of the caravan (equations in docs/model.md).
+
+    lag_rates=False leaves the tyre lag rates at 0 and skips the Magic Formula, which only they
+    need: for the outputs (accelerations, tyre signals), which the lag states give."""
     p, s, tyre, tyre_r = m.p, m.s, m.tyre, m.tyre_right
     g = p.gravity
     M, Ms, mw = s.total_mass, p.sprung_mass, p.unsprung_mass
@@ -228,12 +231,14 @@ def caravan_derivatives(x: np.ndarray, inputs: CaravanInputs, m: CaravanModel,
     # the lag states, or nothing while a wheel is off the ground (its lag then decays to 0).
     fx1_lag, fx2_lag, fy1_lag, fy2_lag, mz1_lag, mz2_lag = fx1, fx2, fy1, fy2, mz1, mz2
     if fz1 > 0.0:
-        fx1_ss, fy1_ss, mz1_ss = tyre_r.forces(fz1, kappa1, alpha1, phi)
+        fx1_ss, fy1_ss, mz1_ss = (tyre_r.forces(fz1, kappa1, alpha1, phi) if lag_rates
+                                  else (fx1_lag, fy1_lag, mz1_lag))
     else:
         fx1_ss = fy1_ss = mz1_ss = 0.0
         fx1 = fy1 = mz1 = 0.0
     if fz2 > 0.0:
-        fx2_ss, fy2_ss, mz2_ss = tyre.forces(fz2, kappa2, alpha2, phi)
+        fx2_ss, fy2_ss, mz2_ss = (tyre.forces(fz2, kappa2, alpha2, phi) if lag_rates
+                                  else (fx2_lag, fy2_lag, mz2_lag))
     else:
         fx2_ss = fy2_ss = mz2_ss = 0.0
         fx2 = fy2 = mz2 = 0.0
@@ -421,7 +426,7 @@ def caravan_outputs(x: np.ndarray, inputs: CaravanInputs, m: CaravanModel) -> di
     """Signals for the link, the driver and the user: caravan_state_outputs plus the
     acceleration and tyre signals of one derivative evaluation (no feedthrough to the link)."""
     tyre_data: list = []
-    dx = caravan_derivatives(x, inputs, m, tyre_data)
+    dx = caravan_derivatives(x, inputs, m, tyre_data, lag_rates=False)
     fz1, fz2, a1, a2, k1, k2, fx1, fx2, fy1, fy2, mz1, mz2 = tyre_data
     out = caravan_state_outputs(x, m)
     out.update({
