@@ -1,9 +1,9 @@
-"""The vehicles' internal integrators compared in the full co-simulation (baseline impulse, 25 m/s, 10 s).
+"""The vehicles' internal integrators compared in the full co-simulation (baseline impulse, 10 s).
 
-    python benchmarks/bench_integrators.py [--repeats 3]
+    python benchmarks/bench_integrators.py [--repeats 3] [--speeds 25 30]
 
-For each integrator (`car.integrator` and `caravan.integrator`: rk4, ros2,
-ros34pw2) and master setting: the median wall time of the run loop over the
+For each speed (at 30 m/s the impulse lifts a caravan wheel for 1.2 s), integrator
+(`car.integrator` and `caravan.integrator`: ros34pw2-stiff, rk4, ros34pw2, ros2) and master setting: the median wall time of the run loop over the
 repeats (in process, FMUs instantiated fresh each time), the real-time factor,
 and the articulation angle's largest deviation from the monolithic reference
 in percent of its peak (the reference integrates the same physics cores with
@@ -35,14 +35,14 @@ MASTERS = [("fixed 2 ms", "fixed", 0.002), ("fixed 5 ms", "fixed", 0.005), ("fix
            ("adaptive, tol 1e-2", "adaptive", 0.001)]
 
 
-def _params(integrator: str) -> dict:
-    p = scenario_parameters(Scenario(name="impulse", speed=25.0, stop_time=STOP))
+def _params(integrator: str, speed: float) -> dict:
+    p = scenario_parameters(Scenario(name="impulse", speed=speed, stop_time=STOP))
     p.update({"car.integrator": integrator, "caravan.integrator": integrator})
     return p
 
 
-def run_once(integrator: str, algorithm: str, step: float):
-    loaded = load_ssp(SSP, "baseline", _params(integrator))
+def run_once(integrator: str, algorithm: str, step: float, speed: float):
+    loaded = load_ssp(SSP, "baseline", _params(integrator, speed))
     system = loaded.system
     try:
         settings = (AlgorithmSettings("fixed", step=step) if algorithm == "fixed"
@@ -57,22 +57,24 @@ def run_once(integrator: str, algorithm: str, step: float):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--speeds", type=float, nargs="+", default=[25.0, 30.0])
     args = ap.parse_args(argv)
-    _, _, loaded = run_once("rk4", "fixed", 0.01)
-    ref = run_monolithic(MonolithicSystem.from_parameters(loaded.parameters), STOP, 0.01, [SIGNAL])[SIGNAL]
-    peak = float(np.max(np.abs(ref)))
-    print(f"baseline impulse at 25 m/s, {STOP:g} s; median of {args.repeats} in-process runs")
-    print("| integrator | master | run loop [s] | real time x | macro steps | articulation error [% of peak] |")
-    print("|---|---|---|---|---|---|")
-    for integrator in ("rk4", "ros2", "ros34pw2"):
-        for label, algorithm, step in MASTERS:
-            med, r = median_of(lambda: run_once(integrator, algorithm, step), args.repeats)
-            if not r.completed:
-                print(f"| {integrator} | {label} | – | – | – | failed: {r.end_reason} |")
-                continue
-            err = 100.0 * float(np.max(np.abs(r[SIGNAL] - ref))) / peak
-            print(f"| {integrator} | {label} | {med:.2f} | {STOP / med:.1f} | {r.stats['macro_steps']} | {err:.3f} |",
-                  flush=True)
+    print(f"baseline impulse, {STOP:g} s; median of {args.repeats} in-process runs")
+    print("| speed | integrator | master | run loop [s] | real time x | macro steps | articulation error [% of peak] |")
+    print("|---|---|---|---|---|---|---|")
+    for speed in args.speeds:
+        _, _, loaded = run_once("rk4", "fixed", 0.01, speed)
+        ref = run_monolithic(MonolithicSystem.from_parameters(loaded.parameters), STOP, 0.01, [SIGNAL])[SIGNAL]
+        peak = float(np.max(np.abs(ref)))
+        for integrator in ("ros34pw2-stiff", "rk4", "ros34pw2", "ros2"):
+            for label, algorithm, step in MASTERS:
+                med, r = median_of(lambda: run_once(integrator, algorithm, step, speed), args.repeats)
+                row = f"| {speed:g} m/s | {integrator} | {label} |"
+                if not r.completed:
+                    print(f"{row} – | – | – | failed: {r.end_reason} |")
+                    continue
+                err = 100.0 * float(np.max(np.abs(r[SIGNAL] - ref))) / peak
+                print(f"{row} {med:.2f} | {STOP / med:.1f} | {r.stats['macro_steps']} | {err:.3f} |", flush=True)
     return 0
 
 

@@ -29,7 +29,7 @@ from typing import Any, NamedTuple, Sequence
 import numpy as np
 
 from .equilibrium import EquilibriumError, newton_solve
-from .integrators import check_integrator
+from .integrators import check_integrator, integration_fields
 from .parameters import (defaults_from, ParameterError, quantity, text,
                          validate_fields)
 from .tyre import Tyre, TyreScales, make_tyre, mounted_pair, relaxation_rate, vertical_tyre_force
@@ -38,6 +38,9 @@ from .tyre import Tyre, TyreScales, make_tyre, mounted_pair, relaxation_rate, ve
 
 def _q(unit: str, description: str, **kw: bool) -> Any:
     return quantity(unit, description, **kw)
+
+
+_INTEGRATION = integration_fields()   # shared with the other vehicle's record
 
 
 @dataclass(frozen=True)
@@ -152,19 +155,10 @@ class CarParameters:
     gravity: float = _q("m/s2", "gravitational acceleration", positive=True)
     min_slip_speed: float = _q("m/s", "speed below which slip is computed against this speed (low-speed guard)", positive=True)
     brake_smoothing_speed: float = _q("rad/s", "wheel spin rate over which the brake torque builds up (Coulomb regularisation)", positive=True)
-    max_substep: float = _q("s", "longest internal sub-step (rk4: upper bound, see substep_stability_fraction; "
-                                  "ros2, ros34pw2, ros34pw2-stiff: the sub-step)", positive=True)
-    substep_stability_fraction: float = _q(
-        "1", "rk4 (and ros34pw2-stiff on an unloaded tyre): internal sub-step as a fraction of its "
-        "stability limit at the initial state",
-        positive=True, maximum=1.0)
-    unloaded_tyre_fraction: float = _q(
-        "1", "ros34pw2-stiff: a step is taken with rk4 while a tyre carries less than this fraction of the "
-        "least static tyre load (a wheel lifting or landing)", nonnegative=True, maximum=1.0)
-    integrator: str = text("internal integrator: 'ros34pw2-stiff' (Rosenbrock-W, linearly implicit on the stiff modes "
-                           "of the trim's Jacobian, explicit on the rest, sub-step max_substep; RK4 while a tyre is "
-                           "unloaded), 'rk4' (explicit, sub-step from its stability limit), 'ros2' or 'ros34pw2' "
-                           "(Rosenbrock-W with the whole trim Jacobian, sub-step max_substep)")
+    max_substep: float = _INTEGRATION["max_substep"]
+    substep_stability_fraction: float = _INTEGRATION["substep_stability_fraction"]
+    unloaded_tyre_fraction: float = _INTEGRATION["unloaded_tyre_fraction"]
+    integrator: str = _INTEGRATION["integrator"]
 
     def __post_init__(self) -> None:
         validate_car(self)

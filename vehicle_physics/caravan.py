@@ -14,10 +14,13 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from .integrators import check_integrator
+from .integrators import check_integrator, integration_fields
 from .parameters import (defaults_from, ParameterError, quantity, text,
                          validate_fields)
 from .tyre import Tyre, TyreScales, make_tyre, mounted_pair, relaxation_rate, vertical_tyre_force
+
+
+_INTEGRATION = integration_fields()   # shared with the other vehicle's record
 
 
 @dataclass(frozen=True)
@@ -50,19 +53,10 @@ class CaravanParameters:
     gravity: float = quantity("m/s2", "gravitational acceleration", positive=True)
     min_slip_speed: float = quantity("m/s", "speed below which slip is computed against this speed (low-speed guard)", positive=True)
     brake_smoothing_speed: float = quantity("rad/s", "wheel spin rate over which the brake torque builds up (Coulomb regularisation)", positive=True)
-    max_substep: float = quantity("s", "longest internal sub-step (rk4: upper bound, see substep_stability_fraction; "
-                                  "ros2, ros34pw2, ros34pw2-stiff: the sub-step)", positive=True)
-    substep_stability_fraction: float = quantity(
-        "1", "rk4 (and ros34pw2-stiff on an unloaded tyre): internal sub-step as a fraction of its "
-        "stability limit at the initial state",
-        positive=True, maximum=1.0)
-    unloaded_tyre_fraction: float = quantity(
-        "1", "ros34pw2-stiff: a step is taken with rk4 while a tyre carries less than this fraction of the "
-        "least static tyre load (a wheel lifting or landing)", nonnegative=True, maximum=1.0)
-    integrator: str = text("internal integrator: 'ros34pw2-stiff' (Rosenbrock-W, linearly implicit on the stiff modes "
-                           "of the trim's Jacobian, explicit on the rest, sub-step max_substep; RK4 while a tyre is "
-                           "unloaded), 'rk4' (explicit, sub-step from its stability limit), 'ros2' or 'ros34pw2' "
-                           "(Rosenbrock-W with the whole trim Jacobian, sub-step max_substep)")
+    max_substep: float = _INTEGRATION["max_substep"]
+    substep_stability_fraction: float = _INTEGRATION["substep_stability_fraction"]
+    unloaded_tyre_fraction: float = _INTEGRATION["unloaded_tyre_fraction"]
+    integrator: str = _INTEGRATION["integrator"]
     formulation: str = text("equations of motion: 'consistent' (docs/model.md) or 'thesis' "
                             "(the thesis' printed roll and yaw equations, eq. 2.6/2.8)")
     hitch_roll_model: str = text("where the link acts in roll: 'roll-axis' (the thesis, eq. b49: the link does no "

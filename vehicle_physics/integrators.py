@@ -55,6 +55,26 @@ def rk4_step(f: Derivative, t: float, x: np.ndarray, h: float) -> np.ndarray:
 INTEGRATORS = ("rk4", "ros2", "ros34pw2", "ros34pw2-stiff")
 
 
+def integration_fields() -> dict:
+    """The integration settings both vehicles' parameter records carry, as dataclass fields
+    (values in their data files): one description for the car and the caravan."""
+    from .parameters import quantity, text
+    return {
+        "max_substep": quantity("s", "longest internal sub-step (rk4: upper bound, see substep_stability_fraction; "
+                                     "ros2, ros34pw2, ros34pw2-stiff: the sub-step)", positive=True),
+        "substep_stability_fraction": quantity(
+            "1", "rk4 (and ros34pw2-stiff on an unloaded tyre): internal sub-step as a fraction of its "
+            "stability limit at the initial state", positive=True, maximum=1.0),
+        "unloaded_tyre_fraction": quantity(
+            "1", "ros34pw2-stiff: a step is taken with rk4 while a tyre carries less than this fraction of the "
+            "least static tyre load (a wheel lifting or landing)", nonnegative=True, maximum=1.0),
+        "integrator": text("internal integrator: 'ros34pw2-stiff' (Rosenbrock-W, linearly implicit on the stiff "
+                           "modes of the trim's Jacobian, explicit on the rest, sub-step max_substep; RK4 while a "
+                           "tyre is unloaded), 'rk4' (explicit, sub-step from its stability limit), 'ros2' or "
+                           "'ros34pw2' (Rosenbrock-W with the whole trim Jacobian, sub-step max_substep)"),
+    }
+
+
 def check_integrator(name: str) -> None:
     if name not in INTEGRATORS:
         from .parameters import ParameterError
