@@ -398,9 +398,12 @@ class PhysicsSlave(Fmi2Slave):
         try:
             if self._implicit is None:
                 x_new = integrate_rk4(f, t, self._x, h, self._h_sub)
-            elif self._unloaded_below is not None and min(self.tyre_loads(self._x, model)) < self._unloaded_below:
-                # a wheel lifting or landing: its spin-slip stiffness is far from the trim's and the
-                # contact has its kink; RK4 at its stable sub-step follows both (README "Speed")
+            elif self._unloaded_below is not None and (
+                    h <= self._h_explicit * (1.0 + 1e-9)
+                    or min(self.tyre_loads(self._x, model)) < self._unloaded_below):
+                # ros34pw2-stiff: RK4 where one stable RK4 sub-step covers the step (the same four
+                # derivative calls, one order more), and while a wheel lifts or lands: there its
+                # spin-slip stiffness is far from the trim's and the contact has its kink (README "Speed")
                 x_new = integrate_rk4(f, t, self._x, h, self._h_explicit)
             else:
                 x_new = self._implicit.integrate(f, t, self._x, h, self._h_sub)

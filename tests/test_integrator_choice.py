@@ -61,6 +61,15 @@ def test_the_stiff_mode_scheme_needs_rk4_while_a_wheel_is_off_the_road(build_dir
     assert errors[0.0] > 3.0 * errors[0.6], errors
 
 
+def test_the_stiff_mode_scheme_is_rk4_where_one_stable_rk4_substep_covers_the_step(build_dir):
+    """At 2 ms both vehicles' RK4 takes one sub-step (its stable one is 3.8 ms): ros34pw2-stiff
+    then steps with RK4, bit for bit; at 10 ms it does not."""
+    runs = {(integ, h): _run(build_dir, integ, lambda ld, h=h: AlgorithmSettings("fixed", step=h))[0][SIGNAL]
+            for integ in ("ros34pw2-stiff", "rk4") for h in (0.002, 0.01)}
+    assert np.array_equal(runs["ros34pw2-stiff", 0.002], runs["rk4", 0.002])
+    assert not np.array_equal(runs["ros34pw2-stiff", 0.01], runs["rk4", 0.01])
+
+
 def test_a_rosenbrock_run_with_rollbacks_is_reproducible(build_dir):
     """Adaptive runs restore states after rejected steps; two such runs agree bit for bit. (That a
     restore is exact, also after serialising, is test_caravan_towball_fmus' state test, per integrator.)"""

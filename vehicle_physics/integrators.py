@@ -27,7 +27,9 @@ accurate at any H the master asks for. The schemes (`INTEGRATORS`):
   scheme's region of radius ~1.8). While a tyre carries less than 0.6 of
   the least static load (a wheel lifting or landing), the unit steps with
   RK4 at its stable sub-step instead: there the spin-slip stiffness is far
-  from the trim's and the contact has its kink. It matches rk4's error
+  from the trim's and the contact has its kink. A communication step that one
+  stable RK4 sub-step covers (up to 3.8 ms for the car) is RK4's too: the
+  same four derivative calls, one order more. It matches rk4's error
   against the monolithic reference (5 ms: 0.027 % of the peak articulation
   at 25 and 30 m/s, rk4 0.028/0.027 %; 10 ms: 0.108/0.130 %, rk4
   0.110/0.118 %) with one sub-step of four derivative calls per 10 ms
@@ -70,7 +72,7 @@ def integration_fields() -> dict:
             "least static tyre load (a wheel lifting or landing)", nonnegative=True, maximum=1.0),
         "integrator": text("internal integrator: 'ros34pw2-stiff' (Rosenbrock-W, linearly implicit on the stiff "
                            "modes of the trim's Jacobian, explicit on the rest, sub-step max_substep; RK4 while a "
-                           "tyre is unloaded), 'rk4' (explicit, sub-step from its stability limit), 'ros2' or "
+                           "tyre is unloaded and where one RK4 sub-step covers the step), 'rk4' (explicit, sub-step from its stability limit), 'ros2' or "
                            "'ros34pw2' (Rosenbrock-W with the whole trim Jacobian, sub-step max_substep)"),
     }
 
