@@ -9,8 +9,8 @@ median wall time of the run loop alone (`wall_time_s` in summary.json), the
 macro steps, and, from one extra run with `--reference`, the articulation
 angle's largest deviation from the monolithic reference in percent of its
 peak. Then libcosim (libcosimpy) on the same `.ssp` at the same fixed step
-as our fixed-step master, both in-process, and the `stability` command end to
-end. Needs `caravan-cosim build --out build` first (the default `--ssp`).
+as our fixed-step master, both in-process, the monolithic reference in
+process, and the `stability` command end to end. Needs `caravan-cosim build --out build` first (the default `--ssp`).
 """
 from __future__ import annotations
 
@@ -109,6 +109,26 @@ def bench_libcosim(repeats: int, step: float, ssp: Path) -> None:
         shutil.rmtree(tmp, ignore_errors=True)
 
 
+def bench_monolithic(repeats: int, ssp: Path) -> None:
+    """The monolithic reference (the physics cores in one scipy LSODA integration at rtol 1e-8,
+    what `--reference` compares with), in process, on the same impulse."""
+    from master.monolithic import MonolithicSystem, run_monolithic
+    from master.scenarios import Scenario, scenario_parameters
+    from master.ssp_system import load_ssp
+
+    loaded = load_ssp(ssp, "baseline", scenario_parameters(Scenario(name="impulse", speed=25.0, stop_time=STOP)))
+    loaded.system.close()
+    walls = []
+    for _ in range(repeats):
+        system = MonolithicSystem.from_parameters(loaded.parameters)
+        t0 = time.perf_counter()
+        run_monolithic(system, STOP, 0.01, ["towball.articulation_angle"])
+        walls.append(time.perf_counter() - t0)
+    med = statistics.median(walls)
+    print(f"\nmonolithic reference (scipy LSODA, rtol 1e-8), baseline impulse 25 m/s, in process, median of "
+          f"{repeats}: {med:.2f} s ({STOP / med:.2f}x real time)")
+
+
 def bench_stability(repeats: int, tmp: Path) -> None:
     walls = []
     for _ in range(repeats):
@@ -137,6 +157,7 @@ def main() -> int:
         bench_cases(repeats, not args.no_accuracy, tmp)
         if not args.no_libcosim:
             bench_libcosim(repeats, 0.005, Path(args.ssp))   # libcosim's coupling diverges at 10 ms
+        bench_monolithic(min(repeats, 3), Path(args.ssp))
         bench_stability(min(repeats, 3), tmp)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)

@@ -5,9 +5,11 @@ and `FeedthroughSlave` for units whose outputs follow their inputs (tow-ball
 link, driver). A concrete FMU names its parameter record, its inputs and
 outputs, and its hooks (build the model, the initial state, the derivative,
 the outputs). The base publishes every parameter-record field as an FMI
-parameter, integrates over each communication step in sub-steps (RK4 at a
-fraction of its stability limit at the initial state, or a Rosenbrock-W
-method with the trim's Jacobian at `max_substep`: parameter `integrator`), saves and
+parameter, integrates over each communication step in sub-steps (parameter
+`integrator`: by default ROS34PW2 on the stiff modes of the trim's Jacobian at
+`max_substep`, with RK4 on unloaded tyres and short steps; or RK4 at a fraction
+of its stability limit at the initial state; or a Rosenbrock-W method with the
+whole trim Jacobian), saves and
 restores its state in time linear in the state size, and never lets a
 Python exception reach pythonfmu (which would turn it into fmi2Fatal and can
 crash the host): errors are logged with the offending parameter or input
@@ -477,8 +479,8 @@ class PhysicsSlave(Fmi2Slave):
         self._inputs = None
         self._step_inputs = tuple(state["__step_inputs"])
         self._h_sub = state["__h_sub"]
-        self._h_explicit = state["__h_explicit"]
-        self._unloaded_below = state["__unloaded_below"]
+        self._h_explicit = state.get("__h_explicit")          # absent from states of earlier builds
+        self._unloaded_below = state.get("__unloaded_below")
         implicit = state.get("__implicit")
         if isinstance(implicit, dict):      # from a serialised state: rebuilt from its Jacobian
             implicit = FrozenJacobianRosenbrock.from_plain(implicit)
@@ -502,8 +504,8 @@ class PhysicsSlave(Fmi2Slave):
         if isinstance(plain.get("__x"), np.ndarray):
             plain["__x"] = plain["__x"].tolist()
         implicit = plain.get("__implicit")
-        if implicit is not None:   # the Rosenbrock integrator as its frozen Jacobian (exact in JSON)
-            plain["__implicit"] = implicit.to_plain()
+        if isinstance(implicit, FrozenJacobianRosenbrock):   # as its Jacobian (exact in JSON); a state
+            plain["__implicit"] = implicit.to_plain()         # read back from bytes holds that already
         return json.dumps(plain).encode("utf-8")
 
     @staticmethod

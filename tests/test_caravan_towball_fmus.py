@@ -46,7 +46,9 @@ def test_caravan_runs_in_equilibrium_and_restores_state_exactly(caravan, integra
     assert first == second and abs(first[-1][0]) > 1e-6
     # Serialised state too.
     blob = caravan.fmu.serializeFMUstate(state)
-    caravan.fmu.setFMUstate(caravan.fmu.deSerializeFMUstate(blob))
+    read_back = caravan.fmu.deSerializeFMUstate(blob)
+    assert caravan.fmu.serializeFMUstate(read_back) == blob   # a state read back serialises again
+    caravan.fmu.setFMUstate(read_back)
     caravan.set(hitch_fy=300.0)
     assert caravan.step(t, h) and caravan.get(*names) == first[0]
     caravan.fmu.freeFMUstate(state)

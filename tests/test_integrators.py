@@ -153,3 +153,32 @@ def test_ros34pw2_stiff_round_trips_through_plain_data_exactly():
     assert np.array_equal(scheme.integrate(f, 0.0, x0, 0.05, 0.01), again.integrate(f, 0.0, x0, 0.05, 0.01))
     with pytest.raises(ValueError, match="StiffModes"):
         FrozenJacobianRosenbrock(jac, "ros34pw2-stiff")
+
+
+def test_ros34pw2_stiff_without_a_stiff_mode_round_trips_too():
+    """No mode stiff at the sub-step (k = 0): JSON keeps no shape for the empty arrays."""
+    import json
+    from vehicle_physics.integrators import FrozenJacobianRosenbrock, StiffModes
+    jac = np.array([[-1.0, 0.5], [0.0, -2.0]])
+    scheme = FrozenJacobianRosenbrock(StiffModes.of(jac, 0.01), "ros34pw2-stiff")
+    again = FrozenJacobianRosenbrock.from_plain(json.loads(json.dumps(scheme.to_plain())))
+    f = lambda t, x: jac @ x
+    x0 = np.array([1.0, -1.0])
+    assert np.array_equal(scheme.integrate(f, 0.0, x0, 0.1, 0.01), again.integrate(f, 0.0, x0, 0.1, 0.01))
+
+
+def test_stiff_modes_never_split_a_cluster_at_the_threshold():
+    """At 60 m/s the caravan's lateral tyre-lag decays sit at |lambda| h = 60/0.6 * 0.01 = 1 exactly, where
+    round-off in J and J^T may put them on either side of the threshold: they are kept together."""
+    from vehicle_physics import caravan as cv
+    from vehicle_physics.integrators import StiffModes
+    m = cv.CaravanModel(cv.CaravanParameters.baseline())
+    x0 = cv.caravan_initial_state(m, 60.0)
+    inputs = cv.CaravanInputs(hitch_fz=-m.s.nose_load)
+    jac = jacobian(lambda x: cv.caravan_derivatives(x, inputs, m), x0)
+    modes = StiffModes.of(jac, 0.01)
+    assert modes is not None
+    v = np.linspace(-1.0, 1.0, jac.shape[0])
+    dense = modes.matrix()
+    np.testing.assert_allclose(modes.solve(v, 0.004), np.linalg.solve(np.eye(v.size) - 0.004 * dense, v),
+                               rtol=1e-9, atol=1e-9)

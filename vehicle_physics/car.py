@@ -40,7 +40,7 @@ def _q(unit: str, description: str, **kw: bool) -> Any:
     return quantity(unit, description, **kw)
 
 
-_INTEGRATION = integration_fields()   # shared with the other vehicle's record
+_INTEGRATION = integration_fields()   # fields of this record; their descriptions are shared
 
 
 @dataclass(frozen=True)

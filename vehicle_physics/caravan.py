@@ -20,7 +20,7 @@ from .parameters import (defaults_from, ParameterError, quantity, text,
 from .tyre import Tyre, TyreScales, make_tyre, mounted_pair, relaxation_rate, vertical_tyre_force
 
 
-_INTEGRATION = integration_fields()   # shared with the other vehicle's record
+_INTEGRATION = integration_fields()   # fields of this record; their descriptions are shared
 
 
 @dataclass(frozen=True)

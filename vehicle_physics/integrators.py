@@ -23,8 +23,9 @@ accurate at any H the master asks for. The schemes (`INTEGRATORS`):
   the trim Jacobian (`StiffModes`: |lambda| max_substep > 1, for the
   vehicles the spin-slip pairs, the longitudinal lag decays and the car's
   wheel hop), so it is linearly implicit on those and explicit on the body
-  and handling modes (|lambda| h below 0.6 at 10 ms, inside the explicit
-  scheme's region of radius ~1.8). While a tyre carries less than 0.6 of
+  and handling modes (|lambda| h below 0.7 at 10 ms and 30 m/s, inside the
+  explicit scheme's stability region, which reaches about 1.5 along the
+  imaginary axis and 2.0 along the real one). While a tyre carries less than 0.6 of
   the least static load (a wheel lifting or landing), the unit steps with
   RK4 at its stable sub-step instead: there the spin-slip stiffness is far
   from the trim's and the contact has its kink. A communication step that one
@@ -154,11 +155,15 @@ class StiffModes:
         (the projector would not commute with J: a defective or clustered spectrum)."""
         jac = np.asarray(jac, dtype=float)
         lam, right = np.linalg.eig(jac)
-        keep = np.abs(lam) * h > threshold
         lam_left, left = np.linalg.eig(jac.T)
-        keep_left = np.abs(lam_left) * h > threshold
-        if keep.sum() != keep_left.sum():
-            return None
+        order, order_left = np.argsort(-np.abs(lam)), np.argsort(-np.abs(lam_left))
+        size = np.abs(lam)[order]
+        k = int(np.count_nonzero(size * h > threshold))
+        # the same k modes on both sides, and never half of a cluster (a conjugate pair, or an
+        # eigenvalue within round-off of the threshold, which J and J^T may put on either side)
+        while 0 < k < size.size and size[k] >= size[k - 1] * (1.0 - 1e-6):
+            k += 1
+        keep, keep_left = order[:k], order_left[:k]
         v, w = right[:, keep], left[:, keep_left]
         try:
             ell = np.linalg.solve(w.T @ v, w.T)
@@ -168,7 +173,7 @@ class StiffModes:
         part = (v * lam[keep]) @ ell
         projector = v @ ell
         scale = float(np.max(np.abs(jac))) if jac.size else 0.0
-        if keep.any() and (np.max(np.abs(part.imag)) > 1e-8 * scale
+        if k and (np.max(np.abs(part.imag)) > 1e-8 * scale
                            or np.max(np.abs(part - jac @ projector)) > 1e-8 * scale
                            or np.max(np.abs(part - projector @ jac)) > 1e-8 * scale):
             return None
@@ -188,12 +193,17 @@ class StiffModes:
 
     def to_plain(self) -> dict:
         """Exact in JSON (floats by repr)."""
-        return {key: [z.real.tolist(), z.imag.tolist()] for key, z in
-                (("vec", self.vec), ("lam", self.lam), ("left", self.left))}
+        plain = {key: [z.real.tolist(), z.imag.tolist()] for key, z in
+                 (("vec", self.vec), ("lam", self.lam), ("left", self.left))}
+        plain["n"] = self.vec.shape[0]   # the empty arrays of k = 0 keep no shape in JSON
+        return plain
 
     @classmethod
     def from_plain(cls, plain: dict) -> "StiffModes":
-        return cls(*(np.asarray(plain[k][0]) + 1j * np.asarray(plain[k][1]) for k in ("vec", "lam", "left")))
+        vec, lam, left = (np.asarray(plain[k][0], dtype=float) + 1j * np.asarray(plain[k][1], dtype=float)
+                          for k in ("vec", "lam", "left"))
+        n, k = int(plain["n"]), lam.size
+        return cls(vec.reshape(n, k), lam, left.reshape(k, n))
 
 
 class FrozenJacobianRosenbrock:
