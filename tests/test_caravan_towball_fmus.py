@@ -126,3 +126,37 @@ def test_caravan_alone_with_its_default_inputs_carries_its_nose_load(caravan):
         t += h
     assert abs(caravan.get("bounce")[0]) < 1e-6 and abs(caravan.get("pitch")[0]) < 1e-6
 
+
+
+def test_a_serialised_state_restores_into_a_fresh_instance_exactly(caravan, fmu_dir):
+    """The default integrator's frozen stiff modes, hand-over load and sub-steps travel with a
+    serialised state: a second instance, trimmed at another speed (other stiff modes), continues
+    bit for bit as the first."""
+    from fmu_harness import FmuHandle
+    other = FmuHandle(fmu_dir / "Caravan.fmu", "caravan_b")
+    try:
+        caravan.init(initial_speed=25.0)
+        other.init(initial_speed=18.0)
+        nose = caravan.get("static_nose_load")[0]
+        t, h = 0.0, 0.01
+        caravan.set(hitch_fz=-nose, hitch_fy=400.0)
+        for _ in range(30):
+            assert caravan.step(t, h)
+            t += h
+        state = caravan.fmu.getFMUstate()
+        blob = caravan.fmu.serializeFMUstate(state)
+        other.fmu.setFMUstate(other.fmu.deSerializeFMUstate(blob))
+        names = ("yaw", "roll", "tyre_load_1", "tyre_fy_2")
+        runs = []
+        for unit in (caravan, other):
+            unit.set(hitch_fz=-nose - 2500.0, hitch_fy=-900.0)   # a hard kick: the right tyre unloads
+            out = []
+            for i in range(40):
+                assert unit.step(t + i * h, h)
+                out.append(unit.get(*names))
+            runs.append(out)
+        assert runs[0] == runs[1]
+        assert min(row[2] for row in runs[0]) < 0.6 * 3700.8   # the RK4 hand-over was exercised
+        caravan.fmu.freeFMUstate(state)
+    finally:
+        other.close()

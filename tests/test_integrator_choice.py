@@ -70,12 +70,13 @@ def test_the_stiff_mode_scheme_is_rk4_where_one_stable_rk4_substep_covers_the_st
     assert not np.array_equal(runs["ros34pw2-stiff", 0.01], runs["rk4", 0.01])
 
 
-def test_a_rosenbrock_run_with_rollbacks_is_reproducible(build_dir):
+@pytest.mark.parametrize("integrator", ["ros34pw2-stiff", "ros34pw2"])
+def test_a_rosenbrock_run_with_rollbacks_is_reproducible(build_dir, integrator):
     """Adaptive runs restore states after rejected steps; two such runs agree bit for bit. (That a
     restore is exact, also after serialising, is test_caravan_towball_fmus' state test, per integrator.)"""
     settings = lambda ld: algorithm_settings(ld.system, "adaptive", 0.001, None, applied=ld.parameters)
-    a, _ = _run(build_dir, "ros34pw2", settings)
-    b, _ = _run(build_dir, "ros34pw2", settings)
+    a, _ = _run(build_dir, integrator, settings)
+    b, _ = _run(build_dir, integrator, settings)
     assert a.stats["rejected_steps"] > 0
     assert np.array_equal(a[SIGNAL], b[SIGNAL])
 
