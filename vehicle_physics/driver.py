@@ -113,7 +113,7 @@ class DriverState:
     centre_y: float = 0.0
 
     def as_dict(self) -> dict[str, float]:
-        return dataclasses.asdict(self)
+        return dict(self.__dict__)   # flat floats: no deep copy (dataclasses.asdict costs 30 us per state save)
 
 
 # ---------------------------------------------------------------------------

@@ -20,10 +20,11 @@ accurate at any H the master asks for. The schemes (`INTEGRATORS`):
   Jacobian in the manoeuvre is worse (a Jacobian taken while a wheel is off
   the road has no stiff spin-slip coupling for it when it lands);
 - ``ros34pw2-stiff`` (the default): ROS34PW2 given only the stiff modes of
-  the trim Jacobian (`StiffModes`: |lambda| max_substep > 1, for the
-  vehicles the spin-slip pairs, the longitudinal lag decays and the car's
-  wheel hop), so it is linearly implicit on those and explicit on the body
-  and handling modes (|lambda| h below 0.7 at 10 ms and 30 m/s, inside the
+  the trim Jacobian (`StiffModes`: |lambda| max_substep > 1; with 20 ms, for
+  the vehicles the spin-slip pairs, the longitudinal lag decays, the car's
+  wheel hop and the faster lateral lag decays: 12-17 modes of the car's 36,
+  8 of the caravan's 24), so it is linearly implicit on those and explicit
+  on the body and handling modes (|lambda| max_substep at most 1, inside the
   explicit scheme's stability region, which reaches about 1.5 along the
   imaginary axis and 2.0 along the real one). While a tyre carries less than 0.6 of
   the least static load (a wheel lifting or landing), the unit steps with
@@ -34,7 +35,8 @@ accurate at any H the master asks for. The schemes (`INTEGRATORS`):
   against the monolithic reference (5 ms: 0.027 % of the peak articulation
   at 25 and 30 m/s, rk4 0.028/0.027 %; 10 ms: 0.108/0.130 %, rk4
   0.110/0.118 %) with one sub-step of four derivative calls per 10 ms
-  where rk4 takes three (README "Speed").
+  where rk4 takes three, and one per 20 ms where rk4 takes six (a fixed 20 ms
+  step, the coupling's limit: 0.43 % either way) (README "Speed").
 """
 from __future__ import annotations
 
@@ -145,9 +147,11 @@ class StiffModes:
     factorisation: a variable communication step costs nothing extra."""
 
     def __init__(self, vec: np.ndarray, lam: np.ndarray, left: np.ndarray):
-        self.vec = np.asarray(vec, dtype=complex)
-        self.lam = np.asarray(lam, dtype=complex)
-        self.left = np.asarray(left, dtype=complex)
+        # C order always: BLAS may round a product differently for another memory layout, and a
+        # state restored from JSON must step bit for bit as the instance it was saved from
+        self.vec = np.ascontiguousarray(vec, dtype=complex)
+        self.lam = np.ascontiguousarray(lam, dtype=complex)
+        self.left = np.ascontiguousarray(left, dtype=complex)
 
     @classmethod
     def of(cls, jac: np.ndarray, h: float, threshold: float = 1.0) -> "StiffModes | None":
