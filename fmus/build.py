@@ -102,9 +102,12 @@ def _build_in_process(name: str, out_dir: Path) -> Path:
         raise FileNotFoundError(f"FMU script missing: {script}")
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    tag = code_digest([ROOT / "vehicle_physics", ROOT / "fmus" / "__init__.py", ROOT / "fmus" / "slave_base.py",
-                       ROOT / "fmus" / "units.py", script])
-    names = packed_names(tag)
+    # the packages' digest covers the packages alone, so that the four FMUs of one build carry
+    # identically named, identical packages: a Python host imports them once, not four times
+    library = [ROOT / "vehicle_physics", ROOT / "fmus" / "__init__.py", ROOT / "fmus" / "slave_base.py",
+               ROOT / "fmus" / "units.py"]
+    names = packed_names(code_digest(library))
+    tag = code_digest([*library, script])
     with tempfile.TemporaryDirectory(prefix=f"build_{name}_") as tmp:
         tmp = Path(tmp)
         physics, base = tmp / names["vehicle_physics"], tmp / names["fmus"]

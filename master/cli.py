@@ -94,13 +94,9 @@ def _default_records(units) -> list[str]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from .algorithms import AlgorithmSettings, run_cosimulation
+    from .algorithms import AlgorithmSettings
     from .plot_worker import PlotWorker
-    from .results import (peak_values, write_animation, write_results_csv, write_run_ssv,
-                          write_summary)
     from .scenarios import Scenario, ScenarioError, load_scenario_file, scenario_parameters
-    from .ssp_system import SspError, algorithm_settings, load_ssp, write_run_ssp
-    from .units import MasterError
 
     try:
         if args.config:
@@ -129,6 +125,21 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(str(exc)) from None
 
     ssp = _ssp_path(args.ssp, scenario.system)
+    # matplotlib loads in a second process while the FMUs load and the run steps (master.plot_worker);
+    # every way out of this function from here on closes it
+    plotter = PlotWorker()
+    try:
+        return _run_loaded(args, scenario, implied, settings, ssp, plotter)
+    finally:
+        plotter.close()
+
+
+def _run_loaded(args, scenario, implied, settings, ssp, plotter) -> int:
+    from .algorithms import run_cosimulation
+    from .results import (peak_values, write_animation, write_results_csv, write_run_ssv,
+                          write_summary)
+    from .ssp_system import SspError, algorithm_settings, load_ssp, write_run_ssp
+    from .units import MasterError
     if scenario.system == "CarAlone":
         implied = {k: v for k, v in implied.items() if not k.startswith(("caravan.", "towball."))}
     out = Path(args.out)
@@ -163,76 +174,71 @@ def run(args: argparse.Namespace) -> int:
         system.close()
         shutil.rmtree(stage, ignore_errors=True)
         raise
-    # matplotlib loads in a second process while the run steps (master.plot_worker)
-    plotter = PlotWorker()
+    t0 = time.perf_counter()
     try:
-        t0 = time.perf_counter()
-        try:
-            # SIGINT/SIGTERM stop the run between steps; what was computed is written, marked
-            with deferred_interrupts(), cosimulation_running(raise_after=False) as keep_going:
-                bar = _progress_bar(not args.quiet and sys.stderr.isatty())
-                result = run_cosimulation(system, algorithm, 0.0, scenario.stop_time,
-                                          args.output_interval or 0.01, recorded,
-                                          progress=lambda t, stop: keep_going() and (bar is None or bar(t, stop)))
-                was_interrupted = stop_requested()
-            first_error = _first_error(system)
-        except MasterError as exc:
-            raise UserError(f"initialisation failed: {_first_error(system) or exc}") from None
-        finally:
-            system.close()
-        wall = time.perf_counter() - t0
-        if was_interrupted:
-            result.end_reason = f"interrupted at t={float(result.time[-1]) if len(result.time) else 0.0:.6g} s"
-        elif not result.completed and (len(result.time) == 0 or result.time[-1] <= 0.0):
-            # stopped before the first step: a setting no unit accepts (the first error logged says which)
-            shutil.rmtree(stage, ignore_errors=True)
-            raise UserError(first_error or result.end_reason)
-        final_out, out = out, stage   # from here on every file goes to the stage; _move_results moves them
-        write_results_csv(out / "results.csv", result.time, result.names, result.values)
-        write_run_ssv(out / "run.ssv", loaded.parameters, f"{loaded.parameter_set}+run")
-        write_run_ssp(out / "run.ssp", ssp, loaded.ssd_member, loaded.parameters, f"{loaded.parameter_set}+run")
-        summary = {
-            "scenario": {**scenario.__dict__, "extra": scenario.extra},
-            "system": scenario.system, "ssp": str(ssp), "parameter_set": loaded.parameter_set,
-            "settings": settings, "algorithm": algorithm.__dict__, "statistics": result.stats,
-            "completed": result.completed, "end_reason": result.end_reason,
-            "end_time": float(result.time[-1]) if len(result.time) else 0.0,
-            "wall_time_s": wall,
-            "real_time_factor": (float(result.time[-1]) / wall) if wall > 0 and len(result.time) else None,
-            "peaks": peak_values(result.names, result.values),
-        }
-        if args.reference:
-            from vehicle_physics.equilibrium import EquilibriumError
-            from vehicle_physics.parameters import ParameterError
-            from .monolithic import MonolithicSystem, run_monolithic
-            try:
-                ref = run_monolithic(MonolithicSystem.from_parameters(loaded.parameters), float(result.time[-1]),
-                                     args.output_interval or 0.01, result.names)
-            except (ParameterError, EquilibriumError, OSError) as exc:
-                raise UserError(f"monolithic reference: {exc}") from None
-            write_results_csv(out / "reference.csv", ref.time, ref.names, ref.values)
-            n = min(len(ref.time), len(result.time))
-            errors = {}
-            for j, name in enumerate(result.names):
-                if name in ref.names:
-                    r_col = ref.values[:n, ref.names.index(name)]
-                    peak = float(np.max(np.abs(r_col))) if n else 0.0
-                    diff = float(np.max(np.abs(result.values[:n, j] - r_col))) if n else 0.0
-                    errors[name] = {"max_abs_error": diff, "relative_to_peak": diff / peak if peak > 0 else None}
-            summary["reference"] = {"statistics": ref.stats, "errors": errors}
-        write_summary(out / "summary.json", summary)
-        plotter.draw(out / "plots.png", result.time, result.names, result.values,
-                    f"{scenario.name} at {scenario.speed:g} m/s ({scenario.system}, {loaded.parameter_set}"
-                    + (f" + {', '.join(args.set)}" if args.set else "") + ")")
-        if args.animate:
-            write_animation(out / "animation.gif", result.time, result.names, result.values)
-        _move_results(stage, final_out)
-        status = "completed" if result.completed else ("interrupted" if was_interrupted else "stopped early")
-        print(f"{status}: {result.end_reason}; results in {final_out} "
-              f"({summary['real_time_factor'] or 0:.1f}x real time)")
-        return exit_code(result.completed, result.end_reason, was_interrupted)
+        # SIGINT/SIGTERM stop the run between steps; what was computed is written, marked
+        with deferred_interrupts(), cosimulation_running(raise_after=False) as keep_going:
+            bar = _progress_bar(not args.quiet and sys.stderr.isatty())
+            result = run_cosimulation(system, algorithm, 0.0, scenario.stop_time,
+                                      args.output_interval or 0.01, recorded,
+                                      progress=lambda t, stop: keep_going() and (bar is None or bar(t, stop)))
+            was_interrupted = stop_requested()
+        first_error = _first_error(system)
+    except MasterError as exc:
+        raise UserError(f"initialisation failed: {_first_error(system) or exc}") from None
     finally:
-        plotter.close()
+        system.close()
+    wall = time.perf_counter() - t0
+    if was_interrupted:
+        result.end_reason = f"interrupted at t={float(result.time[-1]) if len(result.time) else 0.0:.6g} s"
+    elif not result.completed and (len(result.time) == 0 or result.time[-1] <= 0.0):
+        # stopped before the first step: a setting no unit accepts (the first error logged says which)
+        shutil.rmtree(stage, ignore_errors=True)
+        raise UserError(first_error or result.end_reason)
+    final_out, out = out, stage   # from here on every file goes to the stage; _move_results moves them
+    write_results_csv(out / "results.csv", result.time, result.names, result.values)
+    write_run_ssv(out / "run.ssv", loaded.parameters, f"{loaded.parameter_set}+run")
+    write_run_ssp(out / "run.ssp", ssp, loaded.ssd_member, loaded.parameters, f"{loaded.parameter_set}+run")
+    summary = {
+        "scenario": {**scenario.__dict__, "extra": scenario.extra},
+        "system": scenario.system, "ssp": str(ssp), "parameter_set": loaded.parameter_set,
+        "settings": settings, "algorithm": algorithm.__dict__, "statistics": result.stats,
+        "completed": result.completed, "end_reason": result.end_reason,
+        "end_time": float(result.time[-1]) if len(result.time) else 0.0,
+        "wall_time_s": wall,
+        "real_time_factor": (float(result.time[-1]) / wall) if wall > 0 and len(result.time) else None,
+        "peaks": peak_values(result.names, result.values),
+    }
+    if args.reference:
+        from vehicle_physics.equilibrium import EquilibriumError
+        from vehicle_physics.parameters import ParameterError
+        from .monolithic import MonolithicSystem, run_monolithic
+        try:
+            ref = run_monolithic(MonolithicSystem.from_parameters(loaded.parameters), float(result.time[-1]),
+                                 args.output_interval or 0.01, result.names)
+        except (ParameterError, EquilibriumError, OSError) as exc:
+            raise UserError(f"monolithic reference: {exc}") from None
+        write_results_csv(out / "reference.csv", ref.time, ref.names, ref.values)
+        n = min(len(ref.time), len(result.time))
+        errors = {}
+        for j, name in enumerate(result.names):
+            if name in ref.names:
+                r_col = ref.values[:n, ref.names.index(name)]
+                peak = float(np.max(np.abs(r_col))) if n else 0.0
+                diff = float(np.max(np.abs(result.values[:n, j] - r_col))) if n else 0.0
+                errors[name] = {"max_abs_error": diff, "relative_to_peak": diff / peak if peak > 0 else None}
+        summary["reference"] = {"statistics": ref.stats, "errors": errors}
+    write_summary(out / "summary.json", summary)
+    plotter.draw(out / "plots.png", result.time, result.names, result.values,
+                f"{scenario.name} at {scenario.speed:g} m/s ({scenario.system}, {loaded.parameter_set}"
+                + (f" + {', '.join(args.set)}" if args.set else "") + ")")
+    if args.animate:
+        write_animation(out / "animation.gif", result.time, result.names, result.values)
+    _move_results(stage, final_out)
+    status = "completed" if result.completed else ("interrupted" if was_interrupted else "stopped early")
+    print(f"{status}: {result.end_reason}; results in {final_out} "
+          f"({summary['real_time_factor'] or 0:.1f}x real time)")
+    return exit_code(result.completed, result.end_reason, was_interrupted)
 
 
 def _recorded_by_pattern(system, patterns: list[str]) -> list[str]:

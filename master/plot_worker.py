@@ -3,10 +3,12 @@
 Importing matplotlib and drawing the panels is about half a second, as long as
 the whole start-up of a run; on a machine with a second core it need not wait
 for the run. `PlotWorker()` starts `python -m master.plot_worker` before the
-run steps: the worker loads matplotlib and draws a throw-away figure (the
-first draw loads fonts and caches), then waits for one job on stdin (a JSON
-line naming the results saved as .npz, the PNG to write and the title), draws
-it with `master.results.write_plots` and exits. `PlotWorker.draw` hands the
+run steps: the worker loads matplotlib, builds the figure of a run that
+records every plotted signal (`master.results.PlotFigure`) and draws it once
+with made-up data (the first draw loads fonts and caches and makes the axes'
+ticks and legends), then waits for one job on stdin (a JSON line naming the
+results saved as .npz, the PNG to write and the title), puts the results into
+that figure (or builds the one the results need) and saves it. `PlotWorker.draw` hands the
 job over and waits for it; where there is no worker (one core, a failed start)
 or it fails, it draws in this process instead, so the plot is the same either
 way. A worker whose job never comes exits at the end of its input (the parent
@@ -66,16 +68,15 @@ class PlotWorker:
             proc.wait()
 
 
-def _warm_up(write_plots) -> None:
-    """Draw a throw-away figure while the run steps: fonts, glyph caches and the axes' machinery
-    are loaded on the first draw."""
+def _warm_up(figure) -> None:
+    """Draw the figure once with made-up data while the run steps: fonts, glyph caches, the axes'
+    ticks and legends are made on the first draw."""
     import tempfile
-    from master.results import PLOT_PANELS
-    names = [sig[0] for _, sig, _ in PLOT_PANELS if sig]
-    t = np.linspace(0.0, 1.0, 11)
+    t = np.linspace(0.0, 10.0, 11)
     with tempfile.TemporaryDirectory() as tmp:
         try:
-            write_plots(Path(tmp) / "warm.png", t, names, np.zeros((t.size, len(names))), "warm-up")
+            figure.save(Path(tmp) / "warm.png", t, figure.signals, np.zeros((t.size, len(figure.signals))),
+                        "warm-up")
         except Exception:      # a warm-up only: the real job reports its own failure
             pass
 
@@ -86,14 +87,19 @@ def main() -> int:
     signal.signal(signal.SIGINT, signal.SIG_IGN)   # Ctrl-C stops the run, whose results are still plotted
     for module in ("matplotlib.figure", "matplotlib.backends.backend_agg"):   # the slow part, meanwhile
         importlib.import_module(module)
-    from master.results import write_plots
-    _warm_up(write_plots)
+    from master.results import PLOT_PANELS, PlotFigure, plot_panels
+    # the figure of a run that records every plotted signal (the default); another gets its own
+    figure = PlotFigure([s for _, sigs, _ in PLOT_PANELS for s in sigs])
+    _warm_up(figure)
     line = sys.stdin.readline()
     if not line.strip():
         return 0
     job = json.loads(line)
     with np.load(job["data"]) as data:
-        write_plots(Path(job["png"]), data["time"], [str(n) for n in data["names"]], data["values"], job["title"])
+        names = [str(n) for n in data["names"]]
+        if plot_panels(names) != figure.panels:
+            figure = PlotFigure(names)
+        figure.save(Path(job["png"]), data["time"], names, data["values"], job["title"])
     sys.stderr.flush()
     os._exit(0)     # the plot is written and closed: skip the interpreter's teardown, which the run waits for
 

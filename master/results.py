@@ -70,31 +70,60 @@ PLOT_PANELS = [
 ]
 
 
+def plot_panels(available: list[str]) -> list[tuple[str, list[str], float]]:
+    """The PLOT_PANELS entries with the signals among `available`; panels without any left out."""
+    panels = [(lab, [n for n in sig if n in available], k) for lab, sig, k in PLOT_PANELS]
+    return [p for p in panels if p[1]]
+
+
+class PlotFigure:
+    """The run plot's figure: one panel per PLOT_PANELS entry whose signals were recorded.
+
+    Built before the data exist (the plot worker builds and draws it while the run steps,
+    which creates its axes, ticks and legends once), then filled with a run's results and saved."""
+
+    def __init__(self, available: list[str]):
+        # a Figure on the Agg canvas, without pyplot: its import alone costs 0.3 s of every run
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+        self.panels = plot_panels(available)
+        self.signals = [s for _, sigs, _ in self.panels for s in sigs]
+        self.fig = self.axes = None
+        self.lines = []
+        if not self.panels:
+            return
+        height = 2.0 * len(self.panels)
+        self.fig = fig = Figure(figsize=(8, height))
+        FigureCanvasAgg(fig)
+        self.axes = np.atleast_1d(fig.subplots(len(self.panels), 1, sharex=True))
+        for ax, (label, sigs, _) in zip(self.axes, self.panels):
+            for s in sigs:
+                self.lines.append(ax.plot([], [], label=s)[0])
+            ax.set_ylabel(label, fontsize=8)
+            ax.grid(True, alpha=0.3)
+            ax.legend(fontsize=7, loc="upper right")
+        self.axes[-1].set_xlabel("time [s]")
+        self.title = fig.suptitle("", fontsize=10)
+        # fixed margins: tight_layout would draw the figure twice (a third of a run's wall time)
+        fig.subplots_adjust(left=0.1, right=0.98, bottom=0.5 / height, top=1.0 - 0.45 / height, hspace=0.12)
+
+    def save(self, path: Path, time: np.ndarray, names: list[str], values: np.ndarray, title: str) -> None:
+        if self.fig is None:
+            return
+        scale = {s: k for _, sigs, k in self.panels for s in sigs}
+        for line, s in zip(self.lines, self.signals):
+            line.set_data(time, values[:, names.index(s)] * scale[s])
+        for ax in self.axes:
+            ax.relim()
+            ax.autoscale_view()
+        self.title.set_text(title)
+        tmp = path.with_name(path.stem + ".part.png")
+        self.fig.savefig(tmp, dpi=90)
+        os.replace(tmp, path)
+
+
 def write_plots(path: Path, time: np.ndarray, names: list[str], values: np.ndarray, title: str) -> None:
-    # a Figure on the Agg canvas, without pyplot: its import alone costs 0.3 s of every run
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-    panels = [(lab, [n for n in sig if n in names], k) for lab, sig, k in PLOT_PANELS]
-    panels = [p for p in panels if p[1]]
-    if not panels:
-        return
-    height = 2.0 * len(panels)
-    fig = Figure(figsize=(8, height))
-    FigureCanvasAgg(fig)
-    axes = np.atleast_1d(fig.subplots(len(panels), 1, sharex=True))
-    for ax, (label, sigs, k) in zip(axes, panels):
-        for s in sigs:
-            ax.plot(time, values[:, names.index(s)] * k, label=s)
-        ax.set_ylabel(label, fontsize=8)
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=7, loc="upper right")
-    axes[-1].set_xlabel("time [s]")
-    fig.suptitle(title, fontsize=10)
-    # fixed margins: tight_layout would draw the figure twice (a third of a run's wall time)
-    fig.subplots_adjust(left=0.1, right=0.98, bottom=0.5 / height, top=1.0 - 0.45 / height, hspace=0.12)
-    tmp = path.with_name(path.stem + ".part.png")
-    fig.savefig(tmp, dpi=90)
-    os.replace(tmp, path)
+    PlotFigure(names).save(path, time, names, values, title)
 
 
 def write_animation(path: Path, time: np.ndarray, names: list[str], values: np.ndarray,

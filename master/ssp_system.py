@@ -218,7 +218,8 @@ def pack_ssp(system: str, fmu_dir: Path, out_path: Path, source_dir: Path = SSP_
             fmu = fmu_dir / desc.fmu_file(comp)
             if not fmu.exists():
                 raise SspError(f"missing FMU {fmu} for component '{comp}'")
-            zf.write(fmu, f"resources/{desc.fmu_file(comp)}")
+            # stored, not deflated: an FMU is a zip already (2 % smaller deflated, at a cost per run)
+            zf.write(fmu, f"resources/{desc.fmu_file(comp)}", compress_type=zipfile.ZIP_STORED)
             for ssv in sorted((source_dir / "resources").glob(f"{comp}_*.ssv")):
                 zf.write(ssv, f"resources/{ssv.name}")
         # The tyre property files, for reference and for other tools: each FMU carries its own copy
@@ -289,6 +290,8 @@ def write_run_ssp(path: Path, source_ssp: Path, member: str, applied: Mapping[st
             for info in zin.infolist():
                 if info.filename.endswith((".ssd", ".ssv")):
                     continue          # one meaning: the run's system and values only
+                if info.filename.endswith(".fmu"):
+                    info.compress_type = zipfile.ZIP_STORED      # a zip already (see write_ssp)
                 zout.writestr(info, fmus.get(info.filename) or zin.read(info.filename))
             for name, values in applied.items():
                 zout.writestr(f"resources/{name}_run.ssv", ssv_text(set_name, values))

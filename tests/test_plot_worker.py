@@ -32,6 +32,19 @@ def test_the_worker_draws_the_figure_the_run_would_draw_itself(tmp_path):
     assert not list(tmp_path.glob("*.npz"))           # its hand-over file is gone
 
 
+def test_the_worker_s_figure_drawn_ahead_gives_the_same_plot_as_a_fresh_one(tmp_path):
+    # a run recording every plotted signal (the default) gets the figure the worker built and
+    # drew with made-up data while the run stepped
+    from master.results import PLOT_PANELS
+    names = [s for _, sigs, _ in PLOT_PANELS for s in sigs]
+    t = np.linspace(0.0, 10.0, 1001)
+    values = np.column_stack([np.sin((j + 1) * t) * (j + 1) for j in range(len(names))])
+    w = _worker_or_skip()
+    w.draw(tmp_path / "worker.png", t, names, values, "impulse at 25 m/s")
+    write_plots(tmp_path / "here.png", t, names, values, "impulse at 25 m/s")
+    assert (tmp_path / "worker.png").read_bytes() == (tmp_path / "here.png").read_bytes()
+
+
 def test_a_dead_worker_leaves_the_plot_to_this_process(tmp_path):
     t, names, values = _results()
     w = _worker_or_skip()

@@ -59,11 +59,17 @@ outputs are read, so with the feedthrough unit last (the tow-ball link, or
 mass 2 of the oscillator) one pass gives consistent signals.
 
 Output grid: ``start_time + k*output_interval`` (k = 0, 1, ...) up to
-``stop_time``; ``stop_time`` is appended when it is not on the grid.  Every
-algorithm shortens the step that would pass an output time so that it lands
-on it exactly (variable-step algorithms split the last two steps evenly to
-avoid a sliver).  For fixed-step runs whose output interval is a multiple of
-the step this changes nothing.
+``stop_time``; ``stop_time`` is appended when it is not on the grid.  A
+fixed-step algorithm shortens the step that would pass an output time so
+that it lands on it exactly (for a fixed step that divides the output
+interval this changes nothing).  A variable-step algorithm is not held to
+the grid: its steps follow its error control alone (up to ``h_max``, which
+is the output interval when no limit is set), it
+lands on ``stop_time`` (the last two steps split evenly to avoid a sliver),
+and the rows between two accepted communication points are interpolated
+linearly (non-Real signals keep the earlier point's value).  Holding it to
+a 10 ms grid made the default adaptive run take 1070 steps of at most 10 ms
+where its error control asks for 20 ms (benchmarks/bench_run.py).
 
 A unit that asks to terminate, discards (except in ``adaptive``) or fails
 ends the run cleanly: the result holds the rows up to the last accepted time

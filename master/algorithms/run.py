@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Callable, Iterable
 
 import numpy as np
@@ -116,6 +116,11 @@ def run_cosimulation(system: System, algorithm: AlgorithmSettings | str | None =
     system.validate()
     rec = _normalise_recorded(system, recorded)
     strategy = STRATEGIES[s.name]
+    if strategy.variable_step and not math.isfinite(s.h_max):
+        # without a stated limit the output interval bounds a variable step (it is not held to the
+        # output grid, so nothing else would keep it within the coupling's stability)
+        s = replace(s, h_max=float(output_interval), step=min(s.step, float(output_interval)))
+        s.h_min = min(s.h_min, s.h_max)
     _check_capabilities(system, strategy)
     bonds = system.power_bonds if strategy.needs_power_bonds else []
 
@@ -137,7 +142,8 @@ def run_cosimulation(system: System, algorithm: AlgorithmSettings | str | None =
     completed = True
     try:
         _initialise(system, bus, s, t0, t_stop, tolerance, init_hook)
-        _march(run, strat, bus, grid, values, times, s, float(output_interval), progress, t_stop)
+        _march(run, strat, bus, grid, values, times, s, float(output_interval), progress, t_stop,
+               _held_columns(system, rec))
     except StepFailure as f:
         end_reason = f.reason()
         completed = False
@@ -184,8 +190,13 @@ class _Marching:
 
 def _march(run: _Marching, strat: Strategy, bus: SignalBus, grid: np.ndarray, values: np.ndarray,
            times: np.ndarray, s: AlgorithmSettings, output_interval: float,
-           progress: Callable[[float, float], object] | None, t_stop: float) -> None:
-    """The first output row, then macro steps until the last output time (rows as they land)."""
+           progress: Callable[[float, float], object] | None, t_stop: float,
+           held_columns: np.ndarray | None = None) -> None:
+    """The first output row, then macro steps until the last output time (rows as they land).
+
+    A fixed step lands on every output time. A variable step goes its own way (to the stop
+    time) and the rows between two accepted communication points are interpolated linearly
+    (`held_columns`: discrete signals, which keep their value until the next point)."""
     B, rec_idx = bus.B, bus.rec_idx
     t0 = run.t
     for u in bus.units_with_extras:
@@ -202,12 +213,14 @@ def _march(run: _Marching, strat: Strategy, bus: SignalBus, grid: np.ndarray, va
     n_out = len(grid)
     variable = strat.variable_step
     t = t0
+    row_prev = values[0].copy()
+    row_new = np.empty_like(row_prev)
     while k < n_out:
-        t_out = grid[k]
+        t_out = t_stop if variable else grid[k]
         h_nom, t_nom = strat.proposal(t)
         r = t_out - t
         if t_nom >= t_out - eps:
-            # land exactly on the output time (keep the nominal step if it already does)
+            # land exactly on the output (variable step: stop) time; keep the nominal step if it does
             h = h_nom if abs(t_nom - t_out) <= eps else r
             t_new = t_out
             lands = True
@@ -226,16 +239,36 @@ def _march(run: _Marching, strat: Strategy, bus: SignalBus, grid: np.ndarray, va
             continue
         strat.reached(t_new, eps)
         run.hist.append(h)
-        run.t = t = t_new
-        if lands:
-            for u in bus.units_with_extras:
-                u.get_extras()
-            np.take(B, rec_idx, out=values[run.n_rows])
-            times[run.n_rows] = t
+        t_prev, t = t, t_new
+        run.t = t
+        if not (lands or variable):
+            continue
+        for u in bus.units_with_extras:
+            u.get_extras()
+        np.take(B, rec_idx, out=row_new)
+        while k < n_out and grid[k] <= t + eps:
+            row = values[run.n_rows]
+            if abs(grid[k] - t) <= eps:
+                row[:] = row_new
+            else:
+                w = (grid[k] - t_prev) / (t - t_prev)
+                np.subtract(row_new, row_prev, out=row)
+                row *= w
+                row += row_prev
+                if held_columns is not None:
+                    row[held_columns] = row_prev[held_columns]
+            times[run.n_rows] = grid[k]
             run.n_rows += 1
             k += 1
-            if progress is not None and progress(t, t_stop) is False:
-                raise _Stop(f"stopped by the progress callback at t={t:.6g} s")
+            if progress is not None and progress(grid[k - 1], t_stop) is False:
+                raise _Stop(f"stopped by the progress callback at t={grid[k - 1]:.6g} s")
+        row_prev, row_new = row_new, row_prev
+
+
+def _held_columns(system: System, rec: list[tuple[str, str]]) -> np.ndarray | None:
+    """Indices of the recorded signals that are not Real (held, never interpolated), or None."""
+    held = [j for j, (un, var) in enumerate(rec) if system.units[un].variable(var).type != "Real"]
+    return np.array(held, dtype=np.intp) if held else None
 
 
 def _final_row(bus: SignalBus, values, times, n_rows: int, t: float, from_saved: bool) -> int:
