@@ -256,6 +256,42 @@ def test_landing_on_output_times_shortens_fixed_steps(osc_fmus):
     assert h[:3].tolist() == [3e-3, 3e-3, 3e-3]  # exactly the nominal step on the grid
 
 
+@pytest.mark.parametrize("name,tol", [("adaptive", 0.3), ("ecco", 1e-2)])
+def test_a_variable_step_is_not_held_to_the_output_grid(osc_fmus, name, tol):
+    # h_max 0.05 with results every 0.01 s: the steps go past output times (held to the grid they
+    # would be at most 0.01 s), the output interval does not change them, and a row between two
+    # communication points lies on the straight line between them
+    s = AlgorithmSettings(name, step=1e-3, rtol=tol, atol=tol, h_max=0.05)
+    res = run(osc_fmus, s, stop=2.0, dt=0.01, params=DAMPED)
+    coarse = run(osc_fmus, s, stop=2.0, dt=0.1, params=DAMPED)
+    h = res.step_sizes
+    assert h.max() > 0.015 and math.isclose(h.sum(), 2.0, rel_tol=1e-12)
+    assert np.array_equal(res.time, output_grid(0.0, 2.0, 0.01))
+    assert h.tobytes() == coarse.step_sizes.tobytes()
+    # three rows inside one step are on one line (the rows are 0.01 s apart)
+    nodes = np.concatenate([[0.0], np.cumsum(h)])
+    step_of = np.searchsorted(nodes, res.time, side="left")
+    off_node = ~np.isclose(res.time[:, None], nodes[None, :], rtol=0, atol=1e-12).any(axis=1)
+    checked = 0
+    for j in range(1, len(res.time) - 1):
+        if off_node[j - 1:j + 2].all() and step_of[j - 1] == step_of[j] == step_of[j + 1]:
+            np.testing.assert_allclose(res.values[j + 1] - res.values[j], res.values[j] - res.values[j - 1],
+                                       rtol=0, atol=1e-12)
+            checked += np.abs(res.values[j + 1, :4] - res.values[j, :4]).max() > 1e-6   # not held
+    assert checked > 5
+    # rows that do not lie inside one step are not on a line (the solution bends)
+    j = np.flatnonzero(step_of[1:-1] != step_of[2:])[0] + 1
+    assert np.any(np.abs(res.values[j + 1] - 2 * res.values[j] + res.values[j - 1]) > 1e-9)
+
+
+def test_a_variable_step_without_a_limit_is_bounded_by_the_output_interval(osc_fmus):
+    # nothing else would keep it within the coupling's stability
+    res = run(osc_fmus, AlgorithmSettings("adaptive", step=1e-3, rtol=1e-1, atol=1e-1), stop=2.0, dt=0.02,
+              params=DAMPED)
+    assert res.step_sizes.max() <= 0.02 * (1 + 1e-9)
+    assert res.stats["settings"]["h_max"] == 0.02
+
+
 def test_statistics(osc_fmus):
     res = run(osc_fmus, AlgorithmSettings("fixed", step=1e-3), stop=0.5)
     st = res.stats
