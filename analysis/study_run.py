@@ -137,7 +137,7 @@ def _section_6_4(task: Task, ssp: Path, parameter_set: str = "baseline", overrid
     the car's heading change, the caravan's least tyre load and largest roll, and how it ended."""
     import numpy as np
     from analysis.damping import thesis_damping
-    from analysis.sweep import articulation_frequency, caravan_wheel_lift
+    from analysis.sweep import STUDY_STEP, articulation_frequency, caravan_wheel_lift
     from master.algorithms import AlgorithmSettings, run_cosimulation
     from master.interrupts import cosimulation_running
     from master.scenarios import Scenario, scenario_parameters
@@ -156,7 +156,7 @@ def _section_6_4(task: Task, ssp: Path, parameter_set: str = "baseline", overrid
     loaded = load_ssp(path, parameter_set, params)
     with cosimulation_running() as keep_going:
         try:
-            r = run_cosimulation(loaded.system, AlgorithmSettings("fixed", step=5e-3), 0.0, 10.0, 0.01, rec,
+            r = run_cosimulation(loaded.system, AlgorithmSettings("fixed", step=STUDY_STEP), 0.0, 10.0, 0.01, rec,
                                  progress=lambda t, s: keep_going())
         finally:
             loaded.system.close()

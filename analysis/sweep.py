@@ -23,6 +23,14 @@ import numpy as np
 from analysis.damping import damping_regression, half_cycle_peaks, thesis_damping
 
 
+#: Fixed communication step of the studies' time-domain runs (stability, sweeps, studies, report).
+#: Against 5 ms it halves each run's time and moves D by at most 4e-4 over the baseline at
+#: 15-30 m/s, the chapter-6 extremes at 30 m/s (the 1572 kg caravan, yaw inertia 2156 kg m2,
+#: ball load 1068 N), the stabiliser at 40 m/s and the set `thesis-program`, and ends the
+#: roll-overs at the same time (benchmarks/bench_stability.py, README "Speed").
+STUDY_STEP = 0.01
+
+
 @dataclass(frozen=True)
 class SweepPoint:
     speed: float
@@ -51,7 +59,7 @@ def run_point_at_target(ssp: Path, speed: float, target_g: float, parameter_set:
 
 
 def run_point(ssp: Path, speed: float, parameter_set: str = "baseline", overrides: dict | None = None,
-              amplitude_deg: float = 60.0, stop_time: float = 10.0, step: float = 5e-3) -> SweepPoint:
+              amplitude_deg: float = 60.0, stop_time: float = 10.0, step: float = STUDY_STEP) -> SweepPoint:
     from master.algorithms import AlgorithmSettings, run_cosimulation
     from master.interrupts import cosimulation_running
     from master.scenarios import Scenario, scenario_parameters
