@@ -232,13 +232,15 @@ def least_stable_mode(ms: list[Mode]) -> Mode:
 
 
 def critical_speed(build: Callable[[float], MonolithicSystem], v_min: float = 5.0, v_max: float = 60.0,
-                   n_scan: int = 12) -> dict[str, Any]:
+                   n_scan: int = 12, least: Callable[[float], Mode] | None = None) -> dict[str, Any]:
     """Lowest speed in [v_min, v_max] where a lateral mode's real part crosses zero (brentq on a scan bracket).
 
     Returns {"critical_speed": v or None, "kind": "oscillatory"|"divergent"|None,
-    "frequency_hz": at v, "stable_up_to": v_max when none crosses}."""
-    def least(v):
-        return least_stable_mode(modes(linearise(build(v))))
+    "frequency_hz": at v, "stable_up_to": v_max when none crosses}. `least(v)`, if given, is the
+    least stable lateral mode of `build(v)` (a caller that keeps what it has computed)."""
+    if least is None:
+        def least(v):
+            return least_stable_mode(modes(linearise(build(v))))
 
     def found(v, note=None):
         md = least(v)

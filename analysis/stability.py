@@ -45,29 +45,35 @@ def check_parameters(overrides: Mapping[str, Any]) -> None:
 
 
 def eigen_analysis(overrides: Mapping[str, Any], speeds: Sequence[float]) -> dict:
-    """Per speed the snaking, roll and least stable lateral modes; the critical speed."""
+    """Per speed the snaking, roll and least stable lateral modes; the critical speed; and `curve`,
+    the least stable lateral mode's damping ratio at every speed the analysis linearised at (the
+    test speeds, the critical-speed scan and its root search), which the plot draws."""
     if float(overrides.get("towball.stabiliser_moment", 0.0)) > 0.0:
         return {"per_speed": None, "critical_speed": None, "kind": None, "stable_up_to": None,
                 "note": "a friction stabiliser has no linearisation: no eigenvalues (time domain only)"}
+    seen: dict[float, ln.Mode] = {}
+
+    def least(v: float, ms=None) -> ln.Mode:
+        if v not in seen:
+            seen[v] = ln.least_stable_mode(ms if ms is not None else
+                                           ln.modes(ln.linearise(ln.combination(v, overrides))))
+        return seen[v]
+
     per_speed = []
     for v in speeds:
         ms = ln.modes(ln.linearise(ln.combination(v, overrides)))
-        entry: dict[str, Any] = {"speed": v, "least_stable": ln.least_stable_mode(ms).as_dict()}
+        entry: dict[str, Any] = {"speed": v, "least_stable": least(float(v), ms).as_dict()}
         try:
             entry["snaking"] = ln.snaking_mode(ms).as_dict()
             entry["roll"] = ln.roll_mode(ms).as_dict()
         except ValueError as exc:
             entry["note"] = str(exc)
         per_speed.append(entry)
-    crit = ln.critical_speed(lambda v: ln.combination(v, overrides), *EIGEN_RANGE, n_scan=16)
-    return {"per_speed": per_speed, **crit}
-
-
-def eigen_curve(overrides: Mapping[str, Any], v_lo: float, v_hi: float, n: int = 24) -> tuple[list, list]:
-    """Damping ratio of the least stable lateral mode over a fine speed grid (for the plot)."""
-    vs = list(np.linspace(v_lo, v_hi, n))
-    zs = [ln.least_stable_mode(ln.modes(ln.linearise(ln.combination(v, overrides)))).damping_ratio for v in vs]
-    return [float(v) for v in vs], [float(z) for z in zs]
+    crit = ln.critical_speed(lambda v: ln.combination(v, overrides), *EIGEN_RANGE, n_scan=16, least=least)
+    vs = sorted(seen)
+    curve = {"speeds": vs, "damping_ratio": [float(seen[v].damping_ratio) for v in vs],
+             "frequency_hz": [float(seen[v].frequency_hz) for v in vs]}
+    return {"per_speed": per_speed, **crit, "curve": curve}
 
 
 POINT_FIELDS = ("speed", "damping", "peak_articulation", "peak_caravan_lateral_acceleration", "completed",
@@ -162,13 +168,13 @@ def run_stability(ssp: Path, speeds: Sequence[float], parameter_set: str = "base
     return out
 
 
-def write_stability(out_dir: Path, result: dict, eig_over: Mapping[str, Any] | None = None, title: str = "") -> None:
+def write_stability(out_dir: Path, result: dict, title: str = "") -> None:
     """stability.json and stability.png, each written beside and moved into place when complete."""
     out_dir.mkdir(parents=True, exist_ok=True)
     tmp = out_dir / "stability.json.part"
     tmp.write_text(json.dumps(result, indent=2, allow_nan=False, default=_json_default) + "\n")
     os.replace(tmp, out_dir / "stability.json")
-    plot_stability(out_dir / "stability.png", result, eig_over, title)
+    plot_stability(out_dir / "stability.png", result, title)
 
 
 def _json_default(x):
@@ -177,7 +183,7 @@ def _json_default(x):
     raise TypeError(f"not JSON serialisable: {type(x).__name__}")
 
 
-def plot_stability(path: Path, result: dict, eig_over: Mapping[str, Any] | None, title: str) -> None:
+def plot_stability(path: Path, result: dict, title: str) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -201,9 +207,11 @@ def plot_stability(path: Path, result: dict, eig_over: Mapping[str, Any] | None,
             ax.axvline(vzd, color="C0", ls=":", lw=1)
             ax.annotate(f"v_zd {vzd:.1f} m/s", (vzd, 0.02), fontsize=8, color="C0", rotation=90, va="bottom")
     eig = result.get("eigen") or {}
-    if eig.get("per_speed") is not None and eig_over is not None:
-        vs, zs = eigen_curve(eig_over, max(5.0, speeds.min() - 5.0), v_hi)
-        ax.plot(vs, zs, "-", color="C3", lw=1.5, label="ours: ζ of the least stable lateral mode (eigenvalues)")
+    if eig.get("curve"):
+        lo = max(EIGEN_RANGE[0], speeds.min() - 5.0)
+        pts = [(v, z) for v, z in zip(eig["curve"]["speeds"], eig["curve"]["damping_ratio"]) if lo <= v <= v_hi]
+        ax.plot([p[0] for p in pts], [p[1] for p in pts], ".-", color="C3", lw=1.5, ms=3,
+                label="ours: ζ of the least stable lateral mode (eigenvalues)")
         vc = eig.get("critical_speed")
         if vc is not None and vc <= v_hi:
             ax.axvline(vc, color="C3", ls="--", lw=1)

@@ -326,7 +326,7 @@ def _speed_list(text: str) -> list[float]:
 
 def stability(args: argparse.Namespace) -> int:
     from analysis.parallel import SchedulerError
-    from analysis.stability import describe, eigen_overrides, run_stability, write_stability
+    from analysis.stability import describe, run_stability, write_stability
     from vehicle_physics.parameters import ParameterError
 
     speeds = _speed_list(args.speeds)
@@ -349,7 +349,7 @@ def stability(args: argparse.Namespace) -> int:
     changes = ", ".join(f"{k}={v}" for k, v in overrides.items())
     title = f"stability, parameter set {args.parameter_set}" + (f", {changes}" if changes else "")
     try:
-        write_stability(Path(args.out), result, eigen_overrides(sets[args.parameter_set], overrides), title)
+        write_stability(Path(args.out), result, title)
     except OSError as exc:
         raise UserError(f"cannot write the output directory {args.out}: {exc}") from None
     for line in describe(result):

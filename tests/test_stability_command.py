@@ -52,6 +52,16 @@ def test_doubled_yaw_inertia_snakes_and_both_measures_are_reported(build_dir, tm
     r = json.loads((out / "stability.json").read_text())
     eig = r["eigen"]
     assert eig["kind"] == "oscillatory" and 30.0 < eig["critical_speed"] < 60.0
+    # the curve the plot draws: every speed linearised at, the test speeds' least stable modes among
+    # them, and the damping ratio changing sign across the critical speed
+    curve = eig["curve"]
+    assert curve["speeds"][0] == 5.0 and curve["speeds"][-1] > eig["critical_speed"]
+    for e in eig["per_speed"]:
+        i = curve["speeds"].index(e["speed"])
+        assert curve["damping_ratio"][i] == e["least_stable"]["damping_ratio"]
+    zs = dict(zip(curve["speeds"], curve["damping_ratio"]))
+    assert min(z for v, z in zs.items() if v < eig["critical_speed"] - 0.5) > 0.0
+    assert max(z for v, z in zs.items() if v > eig["critical_speed"] + 0.5) < 0.0
     assert 25.0 < r["zero_damping_speed"] < 45.0
     assert r["damping"][0] < 0.25                                                 # less than the baseline's
 
