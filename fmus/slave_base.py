@@ -131,6 +131,7 @@ class PhysicsSlave(Fmi2Slave):
         # value reference -> output name, for get_real's bulk path (pythonfmu numbers the
         # variables in the order they are registered)
         self._output_by_vr = {vr: v.name for vr, v in self.vars.items() if v.causality == Fmi2Causality.output}
+        self._input_by_vr = {vr: v.name for vr, v in self.vars.items() if v.causality == Fmi2Causality.input}
         self._input_names = [s[0] for s in self.inputs]
         self._parameter_names = ([f.name for f in dataclasses.fields(self.parameter_record)]
                                  + [e[0] for e in (*self.extra_parameters, *self.integration_parameters)])
@@ -257,6 +258,19 @@ class PhysicsSlave(Fmi2Slave):
                 if None not in out:
                     return out
         return super().get_real(vrs)
+
+    def set_real(self, vrs, values):
+        """fmi2SetReal: inputs set in one pass, the unit told once (pythonfmu's own calls one setter
+        per variable); anything but inputs takes that path, unchanged."""
+        names = self._input_by_vr
+        try:
+            keys = [names[vr] for vr in vrs]
+        except (KeyError, TypeError):
+            return super().set_real(vrs, values)
+        for name, value in zip(keys, values):
+            setattr(self, name, value)
+        self._inputs = None
+        self._inputs_changed()
 
     def _refresh_outputs(self) -> None:
         """Hook: bring the outputs up to date before they are read (a unit with feedthrough)."""
@@ -395,7 +409,7 @@ class PhysicsSlave(Fmi2Slave):
         else:
             def f(tt, x):
                 tau = tt - t
-                return deriv(x, tuple(a + b * tau for a, b in zip(inputs, slope)), model)
+                return deriv(x, [a + b * tau for a, b in zip(inputs, slope)], model)
             end_inputs = tuple(a + b * h for a, b in zip(inputs, slope))
         try:
             if self._implicit is None:
