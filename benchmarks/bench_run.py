@@ -32,6 +32,9 @@ STOP = 10.0
 CASES = [
     ("adaptive (default, tol 1e-2)", ["--algorithm", "adaptive"]),
     ("adaptive, tol 1e-2, output every 50 ms", ["--algorithm", "adaptive", "--output-interval", "0.05"]),
+    ("adaptive, tol 3e-2 (about 1 % of peak)", ["--algorithm", "adaptive", "--tolerance", "0.03"]),
+    ("fixed 20 ms, output every 20 ms (the coupling's limit)", ["--algorithm", "fixed", "--step", "0.02",
+                                                                 "--output-interval", "0.02"]),
     ("fixed 10 ms", ["--algorithm", "fixed", "--step", "0.01"]),
     ("fixed 5 ms", ["--algorithm", "fixed", "--step", "0.005"]),
     ("fixed 1 ms (its default)", ["--algorithm", "fixed"]),
@@ -53,6 +56,7 @@ def run_cli(args: list[str], out: Path) -> tuple[float, dict]:
 
 def bench_cases(repeats: int, accuracy: bool, tmp: Path) -> None:
     print(f"`caravan-cosim run`, baseline impulse 25 m/s, {STOP:g} s simulated; median of {repeats} processes")
+    run_cli(["run", *CASES[0][1]], tmp / "run")      # untimed: the first process after a build pays for cold caches
     print("| case | whole process [s] | real time x | run loop [s] | macro steps | articulation error [% of peak] |")
     print("|---|---|---|---|---|---|")
     for label, args in CASES:
