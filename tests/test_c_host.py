@@ -70,3 +70,18 @@ def test_a_c_host_without_the_python_named_in_the_fmu_gets_a_message_not_a_crash
     proc = _run(c_host, tmp_path / "fmu", guid, model, list(outputs.values())[:1])
     assert proc.returncode == 5                              # fmi2Instantiate returned NULL
     assert "needs Python" in proc.stderr and "libpython-not-there.so" in proc.stderr
+
+
+@pytest.mark.skipif(shutil.which("valgrind") is None, reason="needs valgrind")
+def test_the_exit_of_a_c_host_touches_no_freed_memory(c_host, fmu_dir, tmp_path):
+    # pythonfmu's binary releases its interpreter state from a library destructor that runs after
+    # its static destructors have freed it; in a C host that aborted the process now and then after
+    # all work was done ("free(): corrupted unsorted chunks", exit code 134). The shim releases it
+    # first (fmus/host_shim); valgrind sees the use after free every time it happens.
+    guid, model, outputs = _extract(fmu_dir / "Towball.fmu", tmp_path / "fmu")
+    proc = subprocess.run(["valgrind", "--error-exitcode=0", str(c_host), str(tmp_path / "fmu"), model, guid,
+                           "0.02", "0.01", *map(str, list(outputs.values())[:2])],
+                          env={"PATH": "/usr/bin:/bin"}, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "ERROR SUMMARY" in proc.stderr                      # valgrind ran it
+    assert "finalizePythonInterpreter" not in proc.stderr, proc.stderr[-3000:]

@@ -99,6 +99,18 @@ FORWARDED(DECLARE_POINTER)
 static fmi2Component (*p_fmi2Instantiate)(fmi2String, fmi2Type, fmi2String, fmi2String,
                                           const fmi2CallbackFunctions *, fmi2Boolean, fmi2Boolean) = NULL;
 static void (*p_fmi2FreeInstance)(fmi2Component) = NULL;
+static void (*p_finalize_python_state)(void) = NULL;
+
+/* pythonfmu's binary holds its interpreter state in a static shared pointer and releases it
+ * again from a library destructor that runs after the static destructors at exit: a use after
+ * free of that pointer, which corrupts the heap now and then and aborts the process after all
+ * work is done (valgrind: invalid read in finalizePythonInterpreter). Released here first, at
+ * exit or when this library is unloaded (handlers registered after the pythonfmu binary was
+ * loaded run before its static destructors), both later releases find nothing to free. With
+ * the interpreter started here, or by a Python host, releasing it finalises nothing. */
+static void release_pythonfmu_state(void) {
+    if (p_finalize_python_state) p_finalize_python_state();
+}
 
 /* the exported functions: each one hands over (an instance exists only after the load) */
 #define DEFINE_FORWARDER(name, ret, params, args) \
@@ -246,6 +258,8 @@ static int load_real_library(const char *binary_dir, const char *model, const fm
         return -1;
     }
     real_lib = lib;
+    *(void **)(&p_finalize_python_state) = dlsym(lib, "finalizePythonInterpreter");
+    if (p_finalize_python_state) atexit(release_pythonfmu_state);
     return 0;
 }
 
