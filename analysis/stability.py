@@ -69,7 +69,12 @@ def eigen_analysis(overrides: Mapping[str, Any], speeds: Sequence[float]) -> dic
         except ValueError as exc:
             entry["note"] = str(exc)
         per_speed.append(entry)
-    crit = ln.critical_speed(lambda v: ln.combination(v, overrides), *EIGEN_RANGE, n_scan=16, least=least)
+    scan = [float(v) for v in np.linspace(*EIGEN_RANGE, 16)]
+    crit = ln.critical_speed(lambda v: ln.combination(v, overrides), *EIGEN_RANGE, n_scan=len(scan), least=least)
+    if crit["critical_speed"] is not None:
+        # the scan stops at the first unstable speed: two more of its speeds show the curve past it
+        for v in [v for v in scan if v > max(seen)][:2]:
+            least(v)
     vs = sorted(seen)
     curve = {"speeds": vs, "damping_ratio": [float(seen[v].damping_ratio) for v in vs],
              "frequency_hz": [float(seen[v].frequency_hz) for v in vs]}
@@ -83,10 +88,11 @@ POINT_FIELDS = ("speed", "damping", "peak_articulation", "peak_caravan_lateral_a
 def _points_file(out_dir: Path, ssp: Path, parameter_set: str, overrides: Mapping[str, Any],
                  target_g, amplitude_deg: float = 60.0) -> tuple[Path, str]:
     from analysis.fingerprint import model_fingerprint
+    from analysis.sweep import STUDY_STEP
     st = Path(ssp).stat()
     stamp = json.dumps({"ssp": [str(Path(ssp).resolve()), st.st_size, st.st_mtime_ns], "parameter_set": parameter_set,
                         "overrides": sorted(overrides.items()), "target_g": target_g, "amplitude_deg": amplitude_deg,
-                        "model": model_fingerprint()})
+                        "model": model_fingerprint(), "step": STUDY_STEP})
     return out_dir / "stability_runs.jsonl", stamp
 
 

@@ -260,8 +260,11 @@ def _done_rows(path: Path) -> dict:
 
 
 def study_stamp(name: str, method: str, context: StudyContext | None = None) -> str:
-    """What out_dir/study.method says its results are: study, method, model, and the set if not the baseline."""
-    return f"{name} {method} model {model_fingerprint()}{(context or StudyContext()).stamp}"
+    """What out_dir/study.method says its results are: study, method (with the time-domain runs'
+    step), model, and the set if not the baseline."""
+    from analysis.sweep import STUDY_STEP
+    method_part = f"{method} step {STUDY_STEP:g}" if method == "time" else method
+    return f"{name} {method_part} model {model_fingerprint()}{(context or StudyContext()).stamp}"
 
 
 def run_study(name: str, method: str, out_dir: Path, ssp: Path | None = None, jobs: int = 2,
@@ -284,7 +287,7 @@ def run_study(name: str, method: str, out_dir: Path, ssp: Path | None = None, jo
     if meta.exists() and meta.read_text().strip() != stamp:
         held = meta.read_text().strip()
         held_study, _, rest = held.partition(" model ")
-        same_but_model = held_study == f"{name} {method}" and rest.split(" ", 1)[0] != model_fingerprint() \
+        same_but_model = held_study == stamp.partition(" model ")[0] and rest.split(" ", 1)[0] != model_fingerprint() \
             and rest.partition(" ")[2] == context.stamp.lstrip()
         what = "of another model version" if same_but_model else f"'{held}'"
         raise ParameterError(f"{out_dir} holds study results {what}: choose another --out (or remove it)")

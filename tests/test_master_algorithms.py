@@ -284,6 +284,19 @@ def test_a_variable_step_is_not_held_to_the_output_grid(osc_fmus, name, tol):
     assert np.any(np.abs(res.values[j + 1] - 2 * res.values[j] + res.values[j - 1]) > 1e-9)
 
 
+def test_a_variable_step_stopped_between_its_rows_ends_at_the_row_it_was_stopped_at(osc_fmus):
+    system = osc.make_system(osc_fmus, DAMPED, order=("mass1", "mass2"))
+    try:
+        res = run_cosimulation(system, AlgorithmSettings("ecco", step=1e-3, rtol=1e-2, atol=1e-2, h_max=0.05),
+                               0.0, 2.0, 0.01, osc.RECORDED, progress=lambda t, stop: bool(t < 1.95 - 1e-9))
+    finally:
+        system.close()
+    assert not res.completed and "t=1.95 s" in res.end_reason
+    assert res.step_sizes.max() > 0.015                      # steps spanning several rows
+    assert res.time[-1] == pytest.approx(1.95, abs=1e-12)    # no row past the one the callback named
+    np.testing.assert_allclose(np.diff(res.time), 0.01, atol=1e-12)
+
+
 def test_a_variable_step_without_a_limit_is_bounded_by_the_output_interval(osc_fmus):
     # nothing else would keep it within the coupling's stability
     res = run(osc_fmus, AlgorithmSettings("adaptive", step=1e-3, rtol=1e-1, atol=1e-1), stop=2.0, dt=0.02,

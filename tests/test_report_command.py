@@ -57,12 +57,15 @@ def test_the_committed_report_was_generated_by_this_model():
     change, regenerate it with `caravan-cosim report --out docs/validation`."""
     from pathlib import Path
     from analysis.fingerprint import model_fingerprint
-    from analysis.study_run import study_names
+    from analysis.study_run import study_names, study_stamp
     root = Path(__file__).resolve().parent.parent / "docs" / "validation"
-    stamps = {p.parent.name: p.read_text().split() for p in (root / "studies").glob("*/study.method")}
+    stamps = {p.parent.name: p.read_text().strip() for p in (root / "studies").glob("*/study.method")}
     assert set(stamps) == set(study_names())
-    for name, (study, method, _, fp) in stamps.items():
-        assert fp == model_fingerprint(), f"{name}: computed with another model; regenerate the report"
+    for name, stamp in stamps.items():
+        method = stamp.split()[1]
+        assert f"model {model_fingerprint()}" in stamp, f"{name}: computed with another model; regenerate the report"
+        # and with the studies' step of today (analysis.sweep.STUDY_STEP)
+        assert stamp == study_stamp(name, method), f"{name}: computed with other settings; regenerate the report"
     assert "Score:" in (root / "report.md").read_text()
 
 

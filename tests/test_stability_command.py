@@ -55,7 +55,7 @@ def test_doubled_yaw_inertia_snakes_and_both_measures_are_reported(build_dir, tm
     # the curve the plot draws: every speed linearised at, the test speeds' least stable modes among
     # them, and the damping ratio changing sign across the critical speed
     curve = eig["curve"]
-    assert curve["speeds"][0] == 5.0 and curve["speeds"][-1] > eig["critical_speed"]
+    assert curve["speeds"][0] == 5.0 and curve["speeds"][-1] > eig["critical_speed"] + 5.0
     for e in eig["per_speed"]:
         i = curve["speeds"].index(e["speed"])
         assert curve["damping_ratio"][i] == e["least_stable"]["damping_ratio"]

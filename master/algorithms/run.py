@@ -240,11 +240,12 @@ def _march(run: _Marching, strat: Strategy, bus: SignalBus, grid: np.ndarray, va
         strat.reached(t_new, eps)
         run.hist.append(h)
         t_prev, t = t, t_new
-        run.t = t
         if not (lands or variable):
+            run.t = t
             continue
         for u in bus.units_with_extras:
             u.get_extras()
+        run.t = t        # after the extras: a unit failing to give them leaves the last point at t_prev
         np.take(B, rec_idx, out=row_new)
         while k < n_out and grid[k] <= t + eps:
             row = values[run.n_rows]
@@ -261,6 +262,7 @@ def _march(run: _Marching, strat: Strategy, bus: SignalBus, grid: np.ndarray, va
             run.n_rows += 1
             k += 1
             if progress is not None and progress(grid[k - 1], t_stop) is False:
+                run.t = grid[k - 1]     # the result ends at the row the callback stopped at
                 raise _Stop(f"stopped by the progress callback at t={grid[k - 1]:.6g} s")
         row_prev, row_new = row_new, row_prev
 
