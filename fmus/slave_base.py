@@ -207,12 +207,13 @@ class PhysicsSlave(Fmi2Slave):
         """The outputs that need the state only (computed every step); None: all need the inputs."""
         return None
 
-    def substep(self, model: Any, x: np.ndarray, inputs: tuple) -> float:
+    def substep(self, model: Any, x: np.ndarray, inputs: tuple, jac: np.ndarray | None = None) -> float:
         """Internal RK4 sub-step: `substep_stability_fraction` of the stability limit at x, at
-        most `max_substep` (both fields of the unit's parameter record, model.p)."""
+        most `max_substep` (both fields of the unit's parameter record, model.p); `jac` the
+        Jacobian at x if the caller has it."""
         p = model.p
         return stable_substep(lambda xx: self.derivatives(xx, inputs, model), x,
-                              p.substep_stability_fraction, p.max_substep)
+                              p.substep_stability_fraction, p.max_substep, jac)
 
     def tyre_loads(self, x: np.ndarray, model: Any) -> Sequence[float]:
         """Vertical tyre loads at state x (for 'ros34pw2-stiff': RK4 takes over on an unloaded wheel)."""
@@ -360,11 +361,13 @@ class PhysicsSlave(Fmi2Slave):
         self._unloaded_below = None
         model = self._model
         method = getattr(model.p, "integrator", "rk4")
-        self._h_explicit = self._h_sub = self.substep(model, self._x, inputs) if method in ("rk4", "ros34pw2-stiff") else None
+        # the trim's Jacobian, once: RK4's stable sub-step and the Rosenbrock-W methods both need it
+        jac = jacobian(lambda xx: self.derivatives(xx, inputs, model), self._x)
+        self._h_explicit = self._h_sub = (self.substep(model, self._x, inputs, jac)
+                                          if method in ("rk4", "ros34pw2-stiff") else None)
         if method != "rk4":
             # linearly implicit with the trim's Jacobian (or its stiff modes): stable on the stiff
             # modes, so the sub-step is set by accuracy (max_substep) alone
-            jac = jacobian(lambda xx: self.derivatives(xx, inputs, model), self._x)
             if method == "ros34pw2-stiff":
                 jac = StiffModes.of(jac, model.p.max_substep)
                 if jac is None:

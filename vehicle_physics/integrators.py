@@ -322,13 +322,14 @@ def jacobian(f: Callable[[np.ndarray], np.ndarray], x: np.ndarray, rel_step: flo
 
 
 def stable_substep(f: Callable[[np.ndarray], np.ndarray], x: np.ndarray, fraction: float,
-                   h_max: float) -> float:
+                   h_max: float, jac: np.ndarray | None = None) -> float:
     """Sub-step for RK4: `fraction` of its stability limit at x, at most h_max.
 
     The limit comes from the eigenvalues of the Jacobian at x (for the
     vehicles: steady straight running, where the stiffest modes, wheel spin
     against the longitudinal tyre lag and wheel hop, are stiffest); the
     fraction leaves room for the stiffening a manoeuvre brings (wheel loads
-    rise, tyre lag rates follow speed)."""
-    limit = rk4_stable_step(np.linalg.eigvals(jacobian(f, x)))
+    rise, tyre lag rates follow speed). `jac`: that Jacobian, if the caller
+    has it already."""
+    limit = rk4_stable_step(np.linalg.eigvals(jacobian(f, x) if jac is None else jac))
     return min(h_max, fraction * limit)
