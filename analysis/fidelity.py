@@ -17,6 +17,7 @@ response.
 """
 from __future__ import annotations
 
+import math
 import sys
 from contextlib import contextmanager
 
@@ -27,6 +28,11 @@ from analysis.fidelity_format import SPEEDS, critical_text, damping_text, mode_t
 from analysis.studies import load_studies
 from vehicle_physics import car as cr
 from vehicle_physics import caravan as cv
+
+# Appendix E (the road-rig bounce test of the caravan's suspension, eq. e11): the fitted damping
+# ratio and natural frequency. Used by the probes table only.
+APPENDIX_E_BOUNCE_ZETA = 0.15
+APPENDIX_E_BOUNCE_HZ = 5.1
 
 
 def modes_table() -> str:
@@ -126,6 +132,13 @@ def probes_table() -> str:
     car, van = cr.CarParameters.baseline(), cv.CaravanParameters.baseline()
     # the thesis' load shifts (+14.5 % rear, -6.1 % front) follow from a ball 2.31 m behind the rear axle
     rear_axle_to_cog = car.wheelbase - car.front_axle_to_cog
+    # Appendix E fits the road-rig bounce test (hubs on the actuators, eq. e1: M z'' = -2k dz - 2c dz')
+    # with zeta = 0.15 at f_n = 5.1 Hz and quotes c = 344 N s/m, which is zeta w_n M for M = 72 kg.
+    # The same fit on the caravan's sprung mass gives k = M w_n^2 / 2 and c = zeta w_n M per side.
+    w_n = 2.0 * math.pi * APPENDIX_E_BOUNCE_HZ
+    rig_spring = van.sprung_mass * w_n * w_n / 2.0
+    rig_damper = APPENDIX_E_BOUNCE_ZETA * w_n * van.sprung_mass
+    rig_mass = van.damping_rate / (APPENDIX_E_BOUNCE_ZETA * w_n)
     probes = (
         ("baseline", {}, None),
         ("camber thrust, caravan tyres (PKY6 = -1: K_y,gamma = F_z per rad)", {}, (None, -1.0)),
@@ -136,6 +149,12 @@ def probes_table() -> str:
         ("caravan roll stiffness x4 (springs and tyres)",
          {"caravan.spring_rate": 4 * van.spring_rate,
           "caravan.tyre_vertical_stiffness": 4 * van.tyre_vertical_stiffness}, None),
+        (f"caravan springs {rig_spring / 1e3:.0f} kN/m (Appendix E's 5.1 Hz bounce on the "
+         f"{van.sprung_mass:.0f} kg sprung mass)", {"caravan.spring_rate": rig_spring}, None),
+        (f"caravan dampers {rig_damper:.0f} N s/m (Appendix E's zeta 0.15 at 5.1 Hz on {van.sprung_mass:.0f} kg; "
+         f"its {van.damping_rate:.0f} N s/m fits {rig_mass:.0f} kg)", {"caravan.damping_rate": rig_damper}, None),
+        ("both (the rig's suspension on the caravan's mass)",
+         {"caravan.spring_rate": rig_spring, "caravan.damping_rate": rig_damper}, None),
         ("caravan tyre vertical damping 500 N s/m (a tenth)", {"caravan.tyre_vertical_damping": 500.0}, None),
         ("caravan spring rate x2 (thesis table 6.13: 0.54/0.34/0.22/0.18)",
          {"caravan.spring_rate": 2 * van.spring_rate}, None),
