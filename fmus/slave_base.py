@@ -508,6 +508,11 @@ class PhysicsSlave(Fmi2Slave):
             for name, value in zip(self._parameter_names, state["__parameters"]):
                 setattr(self, name, value)
         self._built_for = None if state["__built_for"] is None else tuple(state["__built_for"])
+        if state["__parameters"] is None and self._built_for is not None:
+            # initialised: the parameters are those the model was built from (the key's head), so
+            # a state restored into another instance (or rebuilt from bytes) carries them too
+            for name, value in zip(self._parameter_names, self._built_for):
+                setattr(self, name, value)
         self._model = state.get("__model")
         self.restore_extra_state({k: v for k, v in state.items() if not k.startswith("__")})
         self._inputs_changed()

@@ -130,13 +130,14 @@ def test_caravan_alone_with_its_default_inputs_carries_its_nose_load(caravan):
 
 def test_a_serialised_state_restores_into_a_fresh_instance_exactly(caravan, fmu_dir):
     """The default integrator's frozen stiff modes, hand-over load and sub-steps travel with a
-    serialised state: a second instance, trimmed at another speed (other stiff modes), continues
-    bit for bit as the first."""
+    serialised state: a second instance, trimmed at another speed and another ball load (other
+    stiff modes, another tyre load and so another RK4 hand-over load), continues bit for bit as
+    the first."""
     from fmu_harness import FmuHandle
     other = FmuHandle(fmu_dir / "Caravan.fmu", "caravan_b")
     try:
         caravan.init(initial_speed=25.0)
-        other.init(initial_speed=18.0)
+        other.init(initial_speed=18.0, hitch_to_cog=2.9)   # static tyre load 3.4 instead of 3.7 kN
         nose = caravan.get("static_nose_load")[0]
         t, h = 0.0, 0.01
         caravan.set(hitch_fz=-nose, hitch_fy=400.0)
@@ -146,6 +147,8 @@ def test_a_serialised_state_restores_into_a_fresh_instance_exactly(caravan, fmu_
         state = caravan.fmu.getFMUstate()
         blob = caravan.fmu.serializeFMUstate(state)
         other.fmu.setFMUstate(other.fmu.deSerializeFMUstate(blob))
+        # the state carries the parameters it was built from (FMI: a state holds every variable)
+        assert other.get("hitch_to_cog", "static_nose_load") == caravan.get("hitch_to_cog", "static_nose_load")
         names = ("yaw", "roll", "tyre_load_1", "tyre_fy_2")
         runs = []
         for unit in (caravan, other):

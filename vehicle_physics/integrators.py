@@ -192,8 +192,13 @@ class StiffModes:
 
     def solve(self, v: np.ndarray, c: float) -> np.ndarray:
         """(I - c J_s)^-1 v."""
+        return self.solver(c)(v)
+
+    def solver(self, c: float) -> Callable[[np.ndarray], np.ndarray]:
+        """v -> (I - c J_s)^-1 v, with the modal factors c lambda / (1 - c lambda) computed once."""
         cl = c * self.lam
-        return v + (self.vec @ ((cl / (1.0 - cl)) * (self.left @ v))).real
+        factor, vec, left = cl / (1.0 - cl), self.vec, self.left
+        return lambda v: v + (vec @ (factor * (left @ v))).real
 
     def to_plain(self) -> dict:
         """Exact in JSON (floats by repr)."""
@@ -239,8 +244,8 @@ class FrozenJacobianRosenbrock:
         n = substep_count(h, h_max)
         dt = h / n
         if self.method == "ros34pw2-stiff":
-            modes, c = self.jac, self.gamma * dt
-            solve = lambda v: modes.solve(v, c)
+            modes = self.jac
+            solve = modes.solver(self.gamma * dt)
             for i in range(n):
                 x = _ros34pw2(f, t + i * dt, x, dt, solve, modes.times)
             return x
