@@ -504,15 +504,12 @@ class PhysicsSlave(Fmi2Slave):
         self._implicit = implicit
         last = state["__last_inputs"]
         self._last_inputs = None if last is None else (float(last[0]), tuple(last[1]))
-        if state["__parameters"] is not None:
-            for name, value in zip(self._parameter_names, state["__parameters"]):
-                setattr(self, name, value)
         self._built_for = None if state["__built_for"] is None else tuple(state["__built_for"])
-        if state["__parameters"] is None and self._built_for is not None:
-            # initialised: the parameters are those the model was built from (the key's head), so
-            # a state restored into another instance (or rebuilt from bytes) carries them too
-            for name, value in zip(self._parameter_names, self._built_for):
-                setattr(self, name, value)
+        # once initialised, the parameters are those the model was built from (the key's head), so
+        # a state restored into another instance (or rebuilt from bytes) carries them too
+        parameters = state["__parameters"] if state["__parameters"] is not None else self._built_for
+        for name, value in zip(self._parameter_names, parameters or ()):
+            setattr(self, name, value)
         self._model = state.get("__model")
         self.restore_extra_state({k: v for k, v in state.items() if not k.startswith("__")})
         self._inputs_changed()

@@ -291,7 +291,7 @@ def write_run_ssp(path: Path, source_ssp: Path, member: str, applied: Mapping[st
                 if info.filename.endswith((".ssd", ".ssv")):
                     continue          # one meaning: the run's system and values only
                 if info.filename.endswith(".fmu"):
-                    info.compress_type = zipfile.ZIP_STORED      # a zip already (see write_ssp)
+                    info.compress_type = zipfile.ZIP_STORED      # a zip already (see pack_ssp)
                 zout.writestr(info, fmus.get(info.filename) or zin.read(info.filename))
             for name, values in applied.items():
                 zout.writestr(f"resources/{name}_run.ssv", ssv_text(set_name, values))

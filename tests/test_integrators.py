@@ -119,7 +119,7 @@ def test_stiff_modes_keep_exactly_the_stiff_part_and_solve_without_a_factorisati
     v = np.arange(1.0, 7.0)
     np.testing.assert_allclose(modes.times(v), expected @ v, rtol=1e-10, atol=1e-9)
     for c in (0.0, 0.002, 0.0436):
-        np.testing.assert_allclose(modes.solve(v, c), np.linalg.solve(np.eye(6) - c * expected, v),
+        np.testing.assert_allclose(modes.solver(c)(v), np.linalg.solve(np.eye(6) - c * expected, v),
                                    rtol=1e-10, atol=1e-10)
     # what stays explicit is the rest of the spectrum
     rest = np.linalg.eigvals(jac - modes.matrix())
@@ -180,5 +180,5 @@ def test_stiff_modes_never_split_a_cluster_at_the_threshold():
     assert modes is not None
     v = np.linspace(-1.0, 1.0, jac.shape[0])
     dense = modes.matrix()
-    np.testing.assert_allclose(modes.solve(v, 0.004), np.linalg.solve(np.eye(v.size) - 0.004 * dense, v),
+    np.testing.assert_allclose(modes.solver(0.004)(v), np.linalg.solve(np.eye(v.size) - 0.004 * dense, v),
                                rtol=1e-9, atol=1e-9)

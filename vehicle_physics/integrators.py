@@ -190,10 +190,6 @@ class StiffModes:
     def times(self, v: np.ndarray) -> np.ndarray:
         return (self.vec @ (self.lam * (self.left @ v))).real
 
-    def solve(self, v: np.ndarray, c: float) -> np.ndarray:
-        """(I - c J_s)^-1 v."""
-        return self.solver(c)(v)
-
     def solver(self, c: float) -> Callable[[np.ndarray], np.ndarray]:
         """v -> (I - c J_s)^-1 v, with the modal factors c lambda / (1 - c lambda) computed once."""
         cl = c * self.lam

@@ -119,8 +119,8 @@ def run_cosimulation(system: System, algorithm: AlgorithmSettings | str | None =
     if strategy.variable_step and not math.isfinite(s.h_max):
         # without a stated limit the output interval bounds a variable step (it is not held to the
         # output grid, so nothing else would keep it within the coupling's stability)
-        s = replace(s, h_max=float(output_interval), step=min(s.step, float(output_interval)))
-        s.h_min = min(s.h_min, s.h_max)
+        h_max = float(output_interval)
+        s = replace(s, h_max=h_max, step=min(s.step, h_max), h_min=min(s.h_min, h_max))
     _check_capabilities(system, strategy)
     bonds = system.power_bonds if strategy.needs_power_bonds else []
 
