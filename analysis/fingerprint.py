@@ -7,8 +7,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 _PATTERNS = ("vehicle_physics/**/*.py", "vehicle_physics/data/**/*.toml", "vehicle_physics/data/**/*.tir",
-             "vehicle_physics/data/**/*.csv", "analysis/data/*.toml", "ssp/parameter_sets.toml",
+             "vehicle_physics/data/**/*.csv", "analysis/data/thesis_*.toml", "ssp/parameter_sets.toml",
              "analysis/damping.py")   # the measure of every D row is part of the result
+# (the thesis' tables are, as the studies' cases; analysis/data/levers.toml is not: no stored result uses it)
 
 
 @lru_cache(maxsize=1)

@@ -24,6 +24,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from analysis import linear as ln
+from analysis.levers import describe_levers, lever_table, plot_levers
 from analysis.sweep import run_sweep, summarise
 from vehicle_physics.parameters import ParameterError
 
@@ -171,6 +172,8 @@ def run_stability(ssp: Path, speeds: Sequence[float], parameter_set: str = "base
     if summary["regression_note"]:
         out["regression_note"] = summary["regression_note"]
     out["eigen"] = eigen_analysis(eig_over, [p.speed for p in points])
+    out["levers"] = (None if out["eigen"]["per_speed"] is None else
+                     lever_table(eig_over, out["eigen"]["critical_speed"], v_range=EIGEN_RANGE))
     return out
 
 
@@ -181,6 +184,8 @@ def write_stability(out_dir: Path, result: dict, title: str = "") -> None:
     tmp.write_text(json.dumps(result, indent=2, allow_nan=False, default=_json_default) + "\n")
     os.replace(tmp, out_dir / "stability.json")
     plot_stability(out_dir / "stability.png", result, title)
+    if result.get("levers"):
+        plot_levers(out_dir / "levers.png", result["levers"], title)
 
 
 def _json_default(x):
@@ -265,6 +270,8 @@ def describe(result: dict) -> list[str]:
                      f"({eig['frequency_hz']:.2f} Hz)")
     else:
         lines.append(f"eigenvalues: every lateral mode stable up to {eig['stable_up_to']:.0f} m/s")
+    if result.get("levers"):
+        lines.extend(describe_levers(result["levers"]))
     return lines
 
 

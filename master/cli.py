@@ -354,7 +354,7 @@ def stability(args: argparse.Namespace) -> int:
         raise UserError(f"cannot write the output directory {args.out}: {exc}") from None
     for line in describe(result):
         print(line)
-    print(f"wrote {Path(args.out) / 'stability.json'} and stability.png ({time.perf_counter() - t0:.1f} s)")
+    print(f"wrote {Path(args.out) / 'stability.json'} and stability.png{', levers.png' if result.get('levers') else ''} ({time.perf_counter() - t0:.1f} s)")
     return 0
 
 

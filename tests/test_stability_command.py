@@ -6,7 +6,7 @@ import pytest
 from master.cli import main
 
 KEYS = {"speeds", "damping", "frequency_hz", "zero_damping_speed", "reference_damping_speed", "damping_at_80kmh",
-        "eigen", "notes"}
+        "eigen", "notes", "levers"}
 
 
 def _run(build_dir, out, *extra):
@@ -71,6 +71,7 @@ def test_stabiliser_gives_no_eigenvalues_and_unmeasurable_speeds_say_why(build_d
     assert _run(build_dir, out, "--speeds", "15,20,30", "--set", "towball.stabiliser_moment=300") == 0
     r = json.loads((out / "stability.json").read_text())
     assert r["eigen"]["per_speed"] is None and "stabiliser" in r["eigen"]["note"]
+    assert r["levers"] is None and not (out / "levers.png").exists()      # no linearisation, no levers
     for d, note, off in zip(r["damping"], r["notes"], r["caravan_wheel_off_s"]):
         assert note is not None if d is None else (note is not None) == (off > 0.0)   # why no D, or wheel lift
     assert any(d is None for d in r["damping"])           # 20 m/s: too well damped to measure

@@ -1,0 +1,213 @@
+"""What would make a combination safer: each lever's effect on the least stable lateral mode.
+
+A lever (`analysis/data/levers.toml`) is a quantity an owner or designer can
+change: the caravan's mass, ball load, inertias, drawbar, track, suspension,
+tyres, the tow car's mass. Each is moved by -step and +step (relative) about
+the combination being analysed, and the linearised model (`analysis.linear`)
+gives the least stable lateral mode at the lever speed: its damping ratio and
+decay rate, and, where the combination has a critical speed, the critical
+speed found again near it. The levers are ranked by the larger gain in damping
+ratio either way. Local slopes, not a study: a lever's effect over a wide range
+is `caravan-cosim study` or `map`.
+"""
+from __future__ import annotations
+
+import os
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping
+
+from scipy.optimize import brentq
+
+from analysis import linear as ln
+from vehicle_physics.caravan import caravan_statics
+from vehicle_physics.parameters import ParameterError
+
+LEVERS_FILE = Path(__file__).resolve().parent / "data" / "levers.toml"
+NO_EFFECT = 1e-3     # a change of the damping ratio below this is no effect
+
+
+@dataclass(frozen=True)
+class Lever:
+    name: str
+    label: str
+    scale: tuple = ()            # parameters moved by one factor
+    target: str | None = None    # a CaravanStatics field reached by solving for `solve`
+    solve: str | None = None
+
+
+@dataclass(frozen=True)
+class LeverSettings:
+    step: float
+    speed: float
+    levers: tuple
+
+
+def load_levers(path: Path = LEVERS_FILE) -> LeverSettings:
+    with open(path, "rb") as fh:
+        raw = tomllib.load(fh)
+    levers = []
+    for i, entry in enumerate(raw.get("lever", [])):
+        lever = Lever(entry["name"], entry["label"], tuple(entry.get("scale", ())),
+                      entry.get("target"), entry.get("solve"))
+        if bool(lever.scale) == bool(lever.target) or bool(lever.target) != bool(lever.solve):
+            raise ValueError(f"{path}: lever {i + 1} ({lever.name}): give either 'scale' or 'target' with 'solve'")
+        levers.append(lever)
+    return LeverSettings(float(raw["step"]), float(raw["speed"]), tuple(levers))
+
+
+def _value(system, key: str) -> float:
+    comp, _, name = key.partition(".")
+    record = {"car": system.car.p, "caravan": system.caravan.p}[comp]
+    return float(getattr(record, name))
+
+
+def lever_settings(lever: Lever, factor: float, overrides: Mapping[str, Any]) -> dict[str, float]:
+    """The parameter values that move `lever`'s quantity by `factor` about the combination `overrides`."""
+    base = ln.combination(20.0, overrides)
+    if lever.scale:
+        return {k: _value(base, k) * factor for k in lever.scale}
+    wanted = getattr(caravan_statics(base.caravan.p), lever.target) * factor
+    p0 = _value(base, lever.solve)
+    name = lever.solve.partition(".")[2]
+
+    def miss(x: float) -> float:
+        return getattr(caravan_statics(base.caravan.p.replace(**{name: x})), lever.target) - wanted
+    lo, hi = p0 * 0.5, p0 * 1.5
+    if miss(lo) * miss(hi) > 0.0:
+        raise ParameterError(f"lever {lever.name}: no {lever.solve} within 0.5-1.5 x {p0:g} gives "
+                             f"{lever.target} = {wanted:g}")
+    return {lever.solve: brentq(miss, lo, hi, xtol=1e-9)}
+
+
+def _least(v: float, overrides: Mapping[str, Any]) -> ln.Mode:
+    return ln.least_stable_mode(ln.modes(ln.linearise(ln.combination(v, overrides))))
+
+
+def _critical_near(v_c: float, slope: float, overrides: Mapping[str, Any],
+                   v_range: tuple[float, float]) -> float | None:
+    """The speed near v_c where the least stable mode's real part crosses zero, or None above v_range.
+
+    Secant steps from v_c, the first one along the unchanged combination's slope d(sigma)/dv there
+    (a lever moves the crossing smoothly); where they do not settle, a bracket stepped out from v_c."""
+    lo_v, hi_v = v_range
+
+    def sigma(v):
+        return _least(v, overrides).eigenvalue.real
+    v0, s0 = v_c, sigma(v_c)
+    v1 = min(max(v_c - s0 / slope, lo_v), hi_v) if slope > 0.0 else v_c + 2.5
+    for _ in range(8):
+        s1 = sigma(v1)
+        if v1 >= hi_v and s1 < 0.0:
+            return None
+        if v1 <= lo_v and s1 >= 0.0:
+            return lo_v
+        if s1 == s0:
+            break
+        v2 = min(max(v1 - s1 * (v1 - v0) / (s1 - s0), lo_v), hi_v)
+        if abs(v2 - v1) < 0.05:
+            return v2
+        v0, s0, v1 = v1, s1, v2
+    return _critical_bracketed(v_c, sigma, v_range)
+
+
+def _critical_bracketed(v_c: float, sigma, v_range: tuple[float, float]) -> float | None:
+    lo_v, hi_v = v_range
+    step = 2.5
+    if sigma(v_c) >= 0.0:                     # unstable at v_c: the crossing lies below
+        v_hi, v = v_c, v_c - step
+        while v >= lo_v:
+            if sigma(v) < 0.0:
+                return brentq(sigma, v, v_hi, xtol=0.05)
+            v_hi, v = v, v - step
+        return lo_v
+    v_lo, v = v_c, v_c + step
+    while v <= hi_v:
+        if sigma(v) >= 0.0:
+            return brentq(sigma, v_lo, v, xtol=0.05)
+        v_lo, v = v, v + step
+    return None
+
+
+def lever_table(overrides: Mapping[str, Any], critical_speed: float | None = None,
+                settings: LeverSettings | None = None, v_range: tuple[float, float] = (5.0, 80.0)) -> dict:
+    """The levers of the combination `overrides` (component.parameter values of the physics cores).
+
+    `critical_speed`: the combination's own (from `analysis.stability.eigen_analysis`), or None when it is
+    stable over `v_range`; each lever's critical speeds are then searched near it."""
+    s = settings or load_levers()
+    base = _least(s.speed, overrides)
+    slope = (None if critical_speed is None else
+             _least(critical_speed + 1.0, overrides).eigenvalue.real - _least(critical_speed, overrides).eigenvalue.real)
+    rows = []
+    for lever in s.levers:
+        row: dict[str, Any] = {"name": lever.name, "label": lever.label, "parameters": {}, "damping_ratio": [],
+                               "change": [], "real_part": [], "critical_speed": []}
+        for factor in (1.0 - s.step, 1.0 + s.step):
+            changed = lever_settings(lever, factor, overrides)
+            for k, x in changed.items():
+                row["parameters"].setdefault(k, []).append(x)
+            over = {**overrides, **changed}
+            md = _least(s.speed, over)
+            row["damping_ratio"].append(md.damping_ratio)
+            row["change"].append(md.damping_ratio - base.damping_ratio)
+            row["real_part"].append(md.eigenvalue.real)
+            row["critical_speed"].append(None if critical_speed is None else
+                                         _critical_near(critical_speed, slope, over, v_range))
+        row["gain"] = max(row["change"])
+        if max(abs(c) for c in row["change"]) < NO_EFFECT:
+            row["safer"] = "no effect"
+        elif row["gain"] < NO_EFFECT:
+            row["safer"] = "neither (near its best)"
+        else:
+            row["safer"] = "lower" if row["change"][0] > row["change"][1] else "higher"
+        rows.append(row)
+    rows.sort(key=lambda r: -r["gain"])
+    return {"speed": s.speed, "step": s.step, "damping_ratio": base.damping_ratio,
+            "frequency_hz": base.frequency_hz, "critical_speed": critical_speed, "levers": rows}
+
+
+def describe_levers(table: dict) -> list[str]:
+    """The levers as the command prints them, the most effective first."""
+    pct = round(100 * table["step"])
+    head = (f"levers at {table['speed']:.1f} m/s ({3.6 * table['speed']:.0f} km/h), each quantity -/+{pct} %: "
+            f"least stable mode zeta {table['damping_ratio']:.3f}; change of zeta, the largest gain first")
+    lines = [head]
+    for r in table["levers"]:
+        lo, hi = r["change"]
+        crit = ""
+        if table["critical_speed"] is not None:
+            cs = ["stable" if c is None else f"{c:.1f}" for c in r["critical_speed"]]
+            crit = f", critical speed {cs[0]} / {cs[1]} m/s"
+        verdict = r["safer"] if r["safer"] in ("no effect",) or r["safer"].startswith("neither") \
+            else f"safer {r['safer']}"
+        lines.append(f"  {r['label']:<48s} zeta {lo:+.3f} / {hi:+.3f}{crit}  -> {verdict}")
+    return lines
+
+
+def plot_levers(path: Path, table: dict, title: str = "") -> None:
+    """A tornado chart: each lever's change of the least stable mode's damping ratio, -step and +step."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    rows = table["levers"][::-1]                      # the most effective on top
+    pct = round(100 * table["step"])
+    fig, ax = plt.subplots(figsize=(7, 0.32 * len(rows) + 1.4))
+    y = range(len(rows))
+    ax.barh(y, [r["change"][0] for r in rows], color="C0", height=0.4, align="edge", label=f"-{pct} %")
+    ax.barh([i - 0.4 for i in y], [r["change"][1] for r in rows], color="C3", height=0.4, align="edge",
+            label=f"+{pct} %")
+    ax.set_yticks(list(y))
+    ax.set_yticklabels([r["label"] for r in rows], fontsize=7)
+    ax.axvline(0.0, color="k", lw=0.6)
+    ax.set_xlabel(f"change of the least stable mode's damping ratio at {table['speed']:.1f} m/s "
+                  f"(ζ = {table['damping_ratio']:.3f}) [-]", fontsize=8)
+    ax.set_title((title + "\n" if title else "") + "levers: what makes the combination safer (right)", fontsize=9)
+    ax.grid(True, axis="x", alpha=0.3)
+    ax.legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    tmp = path.with_name(path.stem + ".part.png")
+    fig.savefig(tmp, dpi=100)
+    plt.close(fig)
+    os.replace(tmp, path)

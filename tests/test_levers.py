@@ -1,0 +1,89 @@
+"""The levers table ("what would make it safer?"): each quantity moved -/+10 % about a combination."""
+import json
+
+import pytest
+
+from analysis import linear as ln
+from analysis.levers import LeverSettings, Lever, lever_settings, lever_table, load_levers
+from master.cli import main
+from vehicle_physics.caravan import caravan_statics
+
+SNAKING = {"caravan.yaw_inertia": 2156.0}     # the thesis' heavy-ended caravan: snakes at 46.8 m/s in ours
+
+
+def _lever(name):
+    return next(lv for lv in load_levers().levers if lv.name == name)
+
+
+def _statics(overrides):
+    return caravan_statics(ln.combination(20.0, overrides).caravan.p)
+
+
+def test_the_ball_load_lever_reaches_its_load_and_the_drawbar_lever_keeps_it():
+    base = _statics({})
+    for factor in (0.9, 1.1):
+        changed = lever_settings(_lever("ball-load"), factor, {})
+        assert set(changed) == {"caravan.hitch_to_cog"}
+        assert _statics(changed).nose_load == pytest.approx(factor * base.nose_load, rel=1e-9)
+        # a longer drawbar with the CoG in proportion leaves the ball load as it was
+        longer = lever_settings(_lever("drawbar"), factor, {})
+        assert longer["caravan.hitch_to_axle"] == pytest.approx(factor * 3.35)
+        assert _statics(longer).nose_load == pytest.approx(base.nose_load, rel=1e-9)
+    # about another combination the lever moves from that combination's value, not Appendix F's
+    heavy = {"caravan.sprung_mass": 1000.0}
+    assert lever_settings(_lever("caravan-mass"), 1.1, heavy) == {"caravan.sprung_mass": pytest.approx(1100.0)}
+
+
+def test_the_levers_move_the_damping_the_way_car_trailer_analyses_say():
+    t = lever_table({})
+    rows = {r["name"]: r for r in t["levers"]}
+    assert set(rows) == {lv.name for lv in load_levers().levers}
+    # the classic rules (thesis ch. 6, and every car-trailer analysis): less yaw inertia, more ball load,
+    # a longer drawbar and stiffer caravan tyres damp the snaking
+    assert rows["yaw-inertia"]["change"][0] > 0.0 > rows["yaw-inertia"]["change"][1]
+    assert rows["yaw-inertia"]["safer"] == "lower"
+    for name in ("ball-load", "drawbar", "caravan-tyres"):
+        assert rows[name]["change"][0] < 0.0 < rows[name]["change"][1], name
+        assert rows[name]["safer"] == "higher"
+    # the suspension dampers hardly act on a mode whose roll the tyres' vertical damping carries
+    assert rows["dampers"]["safer"] == "no effect"
+    # ranked by the larger gain, and each row's damping ratio is its own linearisation's
+    gains = [r["gain"] for r in t["levers"]]
+    assert gains == sorted(gains, reverse=True)
+    assert t["critical_speed"] is None and all(r["critical_speed"] == [None, None] for r in t["levers"])
+    md = ln.least_stable_mode(ln.modes(ln.linearise(ln.combination(t["speed"], {}))))
+    assert t["damping_ratio"] == pytest.approx(md.damping_ratio, rel=1e-12)
+
+
+def test_a_levers_critical_speed_is_the_one_a_full_search_finds():
+    settings = LeverSettings(0.1, 27.78, (Lever("yaw-inertia", "caravan yaw inertia", ("caravan.yaw_inertia",)),))
+    crit = ln.critical_speed(lambda v: ln.combination(v, SNAKING), 5.0, 80.0, n_scan=16)["critical_speed"]
+    row = lever_table(SNAKING, crit, settings)["levers"][0]
+    lower, higher = row["critical_speed"]
+    assert higher < crit < lower           # more yaw inertia snakes earlier
+    for factor, found in zip((0.9, 1.1), (lower, higher)):
+        over = {"caravan.yaw_inertia": 2156.0 * factor}
+        full = ln.critical_speed(lambda v: ln.combination(v, over), 5.0, 80.0, n_scan=16)["critical_speed"]
+        assert found == pytest.approx(full, abs=0.1)
+
+
+def test_a_malformed_lever_file_names_the_lever(tmp_path):
+    bad = tmp_path / "levers.toml"
+    bad.write_text('step = 0.1\nspeed = 27.78\n[[lever]]\nname = "odd"\nlabel = "x"\n'
+                   'scale = ["caravan.spring_rate"]\ntarget = "nose_load"\n')
+    with pytest.raises(ValueError, match="lever 1 \\(odd\\)"):
+        load_levers(bad)
+
+
+def test_the_stability_command_writes_the_levers(build_dir, tmp_path, capsys, monkeypatch):
+    # the levers' part of the command only: the time-domain runs are tested in test_stability_command
+    out = tmp_path / "stab"
+    assert main(["stability", "--ssp", str(build_dir / "CarCaravan.ssp"), "--out", str(out),
+                 "--speeds", "20,25", "--jobs", "1", "--set", "caravan.yaw_inertia=2156"]) == 0
+    r = json.loads((out / "stability.json").read_text())
+    lv = r["levers"]
+    assert lv["critical_speed"] == r["eigen"]["critical_speed"]
+    assert all(len(row["critical_speed"]) == 2 and None not in row["critical_speed"] for row in lv["levers"])
+    assert (out / "levers.png").stat().st_size > 10_000
+    text = capsys.readouterr().out
+    assert "levers at 27.8 m/s" in text and "critical speed" in text
