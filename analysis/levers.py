@@ -165,7 +165,8 @@ def lever_table(overrides: Mapping[str, Any], critical_speed: float | None = Non
         rows.append(row)
     rows.sort(key=lambda r: -r["gain"])
     return {"speed": s.speed, "step": s.step, "damping_ratio": base.damping_ratio,
-            "frequency_hz": base.frequency_hz, "critical_speed": critical_speed, "levers": rows}
+            "frequency_hz": base.frequency_hz, "critical_speed": critical_speed, "stable_up_to": v_range[1],
+            "levers": rows}
 
 
 def describe_levers(table: dict) -> list[str]:
@@ -178,7 +179,7 @@ def describe_levers(table: dict) -> list[str]:
         lo, hi = r["change"]
         crit = ""
         if table["critical_speed"] is not None:
-            cs = ["stable" if c is None else f"{c:.1f}" for c in r["critical_speed"]]
+            cs = [f"none <= {table['stable_up_to']:.0f}" if c is None else f"{c:.1f}" for c in r["critical_speed"]]
             crit = f", critical speed {cs[0]} / {cs[1]} m/s"
         verdict = r["safer"] if r["safer"] in ("no effect",) or r["safer"].startswith("neither") \
             else f"safer {r['safer']}"

@@ -7,6 +7,7 @@ half-written is left presented as a result.
 from __future__ import annotations
 
 import argparse
+import json
 import logging
 import math
 import os
@@ -388,6 +389,55 @@ def stability_map(args: argparse.Namespace) -> int:
     return 0
 
 
+def levers(args: argparse.Namespace) -> int:
+    import dataclasses
+    from analysis.levers import describe_levers, lever_table, load_levers, plot_levers
+    from analysis.linear import critical_speed, combination
+    from analysis.stability import EIGEN_RANGE, check_parameters, eigen_overrides
+    from vehicle_physics.parameters import ParameterError
+
+    settings = load_levers()
+    if args.speed is not None:
+        if not (math.isfinite(args.speed) and args.speed > 0.0):
+            raise UserError(f"--speed must be > 0 m/s, got {args.speed:g}")
+        settings = dataclasses.replace(settings, speed=args.speed)
+    if args.step is not None:
+        if not (math.isfinite(args.step) and 0.0 < args.step < 0.5):
+            raise UserError(f"--step must be in (0, 0.5), got {args.step:g}")
+        settings = dataclasses.replace(settings, step=args.step)
+    overrides = _parse_sets(args.set)
+    sets = _parameter_sets(args.parameter_set)
+    base = eigen_overrides(sets[args.parameter_set], overrides)
+    if float(base.get("towball.stabiliser_moment", 0.0)) > 0.0:
+        raise UserError("a friction stabiliser has no linearisation: no levers (caravan-cosim stability runs it "
+                        "in the time domain)")
+    t0 = time.perf_counter()
+    try:
+        check_parameters(base)
+        crit = critical_speed(lambda v: combination(v, base), *EIGEN_RANGE, n_scan=16)["critical_speed"]
+        table = lever_table(base, crit, settings, v_range=EIGEN_RANGE)
+    except ParameterError as exc:
+        raise UserError(str(exc)) from None
+    changes = ", ".join(f"{k}={v}" for k, v in overrides.items())
+    title = f"parameter set {args.parameter_set}" + (f", {changes}" if changes else "")
+    out = Path(args.out)
+    table = {"parameter_set": args.parameter_set, "overrides": overrides, **table}
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        tmp = out / "levers.json.part"
+        tmp.write_text(json.dumps(table, indent=2, allow_nan=False) + "\n")
+        os.replace(tmp, out / "levers.json")
+        plot_levers(out / "levers.png", table, title)
+    except OSError as exc:
+        raise UserError(f"cannot write the output directory {out}: {exc}") from None
+    print(("critical speed " + f"{crit:.1f} m/s" if crit is not None else
+           f"every lateral mode stable up to {EIGEN_RANGE[1]:.0f} m/s"))
+    for line in describe_levers(table):
+        print(line)
+    print(f"wrote {out / 'levers.json'} and levers.png ({time.perf_counter() - t0:.1f} s)")
+    return 0
+
+
 def _study_context(args: argparse.Namespace):
     """--parameter-set and --set of `study` and `report`, checked (one line for a bad name or value)."""
     from analysis.stability import check_parameters, eigen_overrides
@@ -578,6 +628,14 @@ def make_parser() -> argparse.ArgumentParser:
                                                      "same grid there is resumed")
     mp.add_argument("--quiet", action="store_true", help="no progress bar")
     mp.add_argument("--scheduler", help="address of a running dask scheduler (e.g. tcp://host:8786); default: a local cluster of --jobs workers")
+    lv = sub.add_parser("levers", help="what would make the combination safer: each lever (analysis/data/levers.toml) "
+                                       "moved -/+ a step, from the eigenvalues: DIR/levers.json and levers.png")
+    lv.add_argument("--parameter-set", default="baseline", help="parameter set the levers are about (default baseline)")
+    lv.add_argument("--set", action="append", metavar="COMPONENT.PARAMETER=VALUE",
+                    help="change any FMU parameter first, e.g. caravan.yaw_inertia=2156 (repeatable)")
+    lv.add_argument("--speed", type=float, help="speed the damping ratios are taken at [m/s] (default 27.78, 100 km/h)")
+    lv.add_argument("--step", type=float, help="relative change of each quantity (default 0.1)")
+    lv.add_argument("--out", default="out/levers", help="output directory (default out/levers)")
     sd = sub.add_parser("study", help="one of the thesis' studies, case by case beside the thesis' numbers: "
                                       "DIR/study.csv (resumable) and study.png")
     sd.add_argument("name", nargs="?", help="the study (see --list)")
@@ -732,9 +790,9 @@ def main(argv: list[str] | None = None) -> int:
             return 0
         if args.command == "export-crosscheck":
             return export_crosscheck_command(args)
-        if args.command in ("stability", "map", "study", "report", "regress"):
+        if args.command in ANALYSIS_COMMANDS:
             with deferred_interrupts():   # their in-process runs stop between steps on Ctrl-C
-                return _analysis_command(args)
+                return ANALYSIS_COMMANDS[args.command](args)
         return run(args)
     except UserError as exc:
         print(f"caravan-cosim: error: {exc}", file=sys.stderr)
@@ -757,9 +815,8 @@ def export_crosscheck_command(args) -> int:
     return 0
 
 
-def _analysis_command(args) -> int:
-    commands = {"stability": stability, "map": stability_map, "study": study, "report": report, "regress": regress}
-    return commands[args.command](args)
+ANALYSIS_COMMANDS = {"stability": stability, "levers": levers, "map": stability_map, "study": study,
+                     "report": report, "regress": regress}
 
 
 if __name__ == "__main__":

@@ -87,3 +87,22 @@ def test_the_stability_command_writes_the_levers(build_dir, tmp_path, capsys, mo
     assert (out / "levers.png").stat().st_size > 10_000
     text = capsys.readouterr().out
     assert "levers at 27.8 m/s" in text and "critical speed" in text
+
+
+def test_the_levers_command_alone(tmp_path, capsys):
+    out = tmp_path / "lv"
+    assert main(["levers", "--set", "caravan.yaw_inertia=2156", "--speed", "22.2", "--out", str(out)]) == 0
+    t = json.loads((out / "levers.json").read_text())
+    assert t["speed"] == 22.2 and t["step"] == load_levers().step
+    assert t["overrides"] == {"caravan.yaw_inertia": 2156.0}
+    assert 40.0 < t["critical_speed"] < 55.0
+    assert (out / "levers.png").stat().st_size > 10_000
+    # a bad value, a stabiliser (no linearisation), an unknown parameter: one line, exit 2, files kept
+    for args, needle in ((["--step", "0.7"], "--step"), (["--speed", "-1"], "--speed"),
+                         (["--set", "towball.stabiliser_moment=300"], "stabiliser"),
+                         (["--set", "caravan.mass=3"], "mass")):
+        capsys.readouterr()
+        assert main(["levers", "--out", str(out), *args]) == 2
+        err = capsys.readouterr().err.strip()
+        assert needle in err and len(err.splitlines()) == 1
+    assert json.loads((out / "levers.json").read_text()) == t
