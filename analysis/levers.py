@@ -159,7 +159,7 @@ def lever_table(overrides: Mapping[str, Any], critical_speed: float | None = Non
         if max(abs(c) for c in row["change"]) < NO_EFFECT:
             row["safer"] = "no effect"
         elif row["gain"] < NO_EFFECT:
-            row["safer"] = "neither (near its best)"
+            row["safer"] = "worse either way"
         else:
             row["safer"] = "lower" if row["change"][0] > row["change"][1] else "higher"
         rows.append(row)
@@ -181,8 +181,7 @@ def describe_levers(table: dict) -> list[str]:
         if table["critical_speed"] is not None:
             cs = [f"none <= {table['stable_up_to']:.0f}" if c is None else f"{c:.1f}" for c in r["critical_speed"]]
             crit = f", critical speed {cs[0]} / {cs[1]} m/s"
-        verdict = r["safer"] if r["safer"] in ("no effect",) or r["safer"].startswith("neither") \
-            else f"safer {r['safer']}"
+        verdict = f"safer {r['safer']}" if r["safer"] in ("lower", "higher") else r["safer"]
         lines.append(f"  {r['label']:<48s} zeta {lo:+.3f} / {hi:+.3f}{crit}  -> {verdict}")
     return lines
 
