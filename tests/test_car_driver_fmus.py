@@ -115,3 +115,24 @@ def test_substep_fraction_above_the_limit_is_refused_by_name(car):
     car.init(substep_stability_fraction=1.5)
     assert not car.step(0.0, 0.01)
     assert any("substep_stability_fraction" in m and "<= 1.0" in m for m in car.messages)
+
+
+@pytest.mark.parametrize("unit", ["car", "caravan", "towball", "driver"])
+def test_a_hosts_bad_value_reference_is_a_logged_error_not_a_fatal_one(unit, request):
+    # pythonfmu makes any Python exception in a get/set call fmi2Fatal (an unusable instance);
+    # a host's unknown value reference or wrong type is the unit's error instead: logged by
+    # name, NaN/0/"" read, the next step discarded, and the instance still answers
+    h = request.getfixturevalue(unit)
+    h.init()
+    assert h.step(0.0, 0.01)
+    real_vr = next(v.valueReference for v in h.md.modelVariables if v.type == "Real")
+    values = h.fmu.getReal([real_vr, 99999])
+    assert values[1] != values[1]                                    # NaN, never a made-up value
+    assert h.fmu.getInteger([99999]) == [0] and h.fmu.getString([99999]) == [b""]
+    h.fmu.setReal([99999], [1.0])
+    assert h.fmu.getInteger([real_vr]) == [0]                        # a Real read as an Integer
+    assert any("unknown value reference 99999" in m for m in h.messages)
+    assert any("fmi2GetInteger" in m and "not of type Integer" in m for m in h.messages)
+    assert not any("Fatal" in m for m in h.messages)
+    assert not h.step(0.01, 0.01)                                    # discarded, with the cause
+    assert h.fmu.getReal([real_vr])                                  # still alive
