@@ -25,7 +25,7 @@ import numpy as np
 
 from analysis import linear as ln
 from analysis.levers import describe_levers, lever_table, plot_levers
-from analysis.sweep import run_sweep, summarise
+from analysis.sweep import check_runs, run_sweep, summarise
 from vehicle_physics.parameters import ParameterError
 
 THESIS_DEFAULT = {"speeds": [15.0, 20.0, 25.0, 30.0], "damping": [0.43, 0.28, 0.18, 0.15]}
@@ -38,6 +38,18 @@ def eigen_overrides(parameter_set_values: Mapping[str, Any], overrides: Mapping[
     out.update(overrides)
     # the initial speed and the driver's test input belong to the time-domain run
     return {k: v for k, v in out.items() if not k.endswith(".initial_speed") and not k.startswith("driver.")}
+
+
+def physics_parameters(applied: Mapping[str, Mapping[str, Any]]) -> dict | None:
+    """The component.parameter values of the physics cores among an .ssp's applied parameters
+    ({component: {parameter: value}}), or None where its system is not the car-caravan one."""
+    import dataclasses
+    from vehicle_physics import car, caravan, towball
+    records = {"car": car.CarParameters, "caravan": caravan.CaravanParameters, "towball": towball.TowballParameters}
+    if not set(records) <= set(applied):
+        return None
+    return {f"{comp}.{f.name}": applied[comp][f.name] for comp, cls in records.items()
+            for f in dataclasses.fields(cls) if f.name in applied[comp]}
 
 
 def check_parameters(overrides: Mapping[str, Any]) -> None:
@@ -122,8 +134,12 @@ def run_stability(ssp: Path, speeds: Sequence[float], parameter_set: str = "base
     """The stability table; with `out_dir`, each finished speed is written to
     out_dir/stability_runs.jsonl at once, and a job started again with the same settings skips them."""
     overrides = dict(overrides or {})
-    eig_over = eigen_overrides(parameter_set_values or {}, overrides)
-    check_parameters(eig_over)
+    check_parameters(eigen_overrides(parameter_set_values or {}, overrides))
+    # the .ssp's own values, as its runs apply them (another .ssp than the build's may differ), checked
+    # by the units once before anything in out_dir is touched
+    eig_over = physics_parameters(check_runs(ssp, parameter_set, overrides, float(speeds[0])))
+    if eig_over is not None:
+        check_parameters(eig_over)
     done, fh = {}, None
     if out_dir is not None:
         out_dir.mkdir(parents=True, exist_ok=True)
@@ -171,7 +187,9 @@ def run_stability(ssp: Path, speeds: Sequence[float], parameter_set: str = "base
     }
     if summary["regression_note"]:
         out["regression_note"] = summary["regression_note"]
-    out["eigen"] = eigen_analysis(eig_over, [p.speed for p in points])
+    out["eigen"] = (eigen_analysis(eig_over, [p.speed for p in points]) if eig_over is not None else
+                    {"per_speed": None, "critical_speed": None, "kind": None, "stable_up_to": None,
+                     "note": f"{Path(ssp).name} is not the project's car-caravan system: no eigenvalues"})
     out["levers"] = (None if out["eigen"]["per_speed"] is None else
                      lever_table(eig_over, out["eigen"]["critical_speed"], v_range=EIGEN_RANGE))
     return out

@@ -18,6 +18,7 @@ import os
 import tomllib
 from analysis.fingerprint import model_fingerprint
 from analysis.parallel import executor
+from analysis.sweep import check_runs
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Sequence
@@ -281,6 +282,9 @@ def run_study(name: str, method: str, out_dir: Path, ssp: Path | None = None, jo
                              "run has no eigenvalues)")
     if method == "time" and (ssp is None or not Path(ssp).exists()):
         raise ParameterError(f"SSP file not found: {ssp}")
+    if method == "time" and runner is _run_task_args:
+        # the .ssp and the common changes, checked by the units once before anything is run or written
+        check_runs(Path(ssp), context.parameter_set, dict(context.overrides))
     out_dir.mkdir(parents=True, exist_ok=True)
     meta = out_dir / "study.method"
     stamp = study_stamp(name, method, context)

@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from analysis.damping import damping_regression, half_cycle_peaks, thesis_damping
+from vehicle_physics.parameters import ParameterError
 
 
 #: Fixed communication step of the studies' time-domain runs (stability, sweeps, studies, report).
@@ -86,6 +87,38 @@ def run_point(ssp: Path, speed: float, parameter_set: str = "baseline", override
     return SweepPoint(speed, damping, float(np.max(np.abs(art))),
                       float(np.max(np.abs(r["caravan.lateral_acceleration"]))), r.completed, r.end_reason,
                       amplitude_deg, articulation_frequency(r.time[keep], art[keep]), least_load, off)
+
+
+def check_runs(ssp: Path, parameter_set: str = "baseline", overrides: dict | None = None,
+               speed: float = 20.0) -> dict:
+    """Load the system and initialise it once, as each run of a sweep will, before any runs.
+
+    A broken .ssp or a setting no unit accepts (one that only an FMU checks, or one in the .ssp's own
+    parameter set) is a ParameterError naming it, before anything is run or written. Returns the
+    parameter values the runs apply ({component: {parameter: value}})."""
+    from master.algorithms import AlgorithmSettings, run_cosimulation
+    from master.scenarios import Scenario, scenario_parameters
+    from master.ssp_system import SspError, load_ssp
+    from master.system_description import first_error
+    from master.units import MasterError
+    params = scenario_parameters(Scenario(name="impulse", speed=speed, stop_time=STUDY_STEP))
+    params.update(overrides or {})
+    try:
+        loaded = load_ssp(ssp, parameter_set, params)
+    except (SspError, MasterError, OSError) as exc:
+        raise ParameterError(" ".join(part.strip() for part in str(exc).splitlines()) or type(exc).__name__) from None
+    try:
+        r = run_cosimulation(loaded.system, AlgorithmSettings("fixed", step=STUDY_STEP), 0.0, STUDY_STEP,
+                             STUDY_STEP, [])
+        cause = first_error(loaded.system)
+    except MasterError as exc:
+        raise ParameterError(f"initialisation failed: {first_error(loaded.system) or exc}") from None
+    finally:
+        loaded.system.close()
+    if not r.completed:
+        raise ParameterError(cause or r.end_reason)
+    return {comp: {k: (v[1] if isinstance(v, tuple) else v) for k, v in values.items()}
+            for comp, values in loaded.parameters.items()}
 
 
 def caravan_wheel_lift(r) -> tuple[float | None, float]:

@@ -35,6 +35,8 @@ def build(out: Path, quiet: bool = False) -> dict[str, Path]:
     from fmus.build import build_all
     from .ssp_system import pack_ssp, write_ssp_sources
     from .system_description import SYSTEMS
+    if out.exists() and not out.is_dir():
+        raise UserError(f"cannot build into {out}: it is a file, not a folder")
     fmu_dir = out / "fmus"
     fmus = build_all(fmu_dir)
     missing = [n for n in dict.fromkeys(c for d in SYSTEMS.values() for c in d.components) if n not in fmus]
@@ -99,6 +101,8 @@ def run(args: argparse.Namespace) -> int:
     from .plot_worker import PlotWorker
     from .scenarios import Scenario, ScenarioError, load_scenario_file, scenario_parameters
 
+    if not Path(args.out).name or Path(args.out).resolve() == Path("/"):
+        raise UserError(f"--out must name a folder for the results, got {args.out!r}")
     try:
         if args.config:
             scenario = load_scenario_file(Path(args.config))
@@ -140,6 +144,7 @@ def _run_loaded(args, scenario, implied, settings, ssp, plotter) -> int:
     from .results import (peak_values, write_animation, write_results_csv, write_run_ssv,
                           write_summary)
     from .ssp_system import SspError, algorithm_settings, load_ssp, write_run_ssp
+    from .system_description import first_error
     from .units import MasterError
     if scenario.system == "CarAlone":
         implied = {k: v for k, v in implied.items() if not k.startswith(("caravan.", "towball."))}
@@ -184,9 +189,9 @@ def _run_loaded(args, scenario, implied, settings, ssp, plotter) -> int:
                                       args.output_interval or 0.01, recorded,
                                       progress=lambda t, stop: keep_going() and (bar is None or bar(t, stop)))
             was_interrupted = stop_requested()
-        first_error = _first_error(system)
+        first_error = first_error(system)
     except MasterError as exc:
-        raise UserError(f"initialisation failed: {_first_error(system) or exc}") from None
+        raise UserError(f"initialisation failed: {first_error(system) or exc}") from None
     finally:
         system.close()
     wall = time.perf_counter() - t0
@@ -285,19 +290,6 @@ def _move_results(stage: Path, out: Path) -> None:
         raise UserError(f"cannot write the output directory {out}: {exc}") from None
 
 
-def _first_error(system) -> str:
-    """The first error-level message any unit logged (the cause, where one unit's failure cascades:
-    a caravan's roll-over is reported before the link and car errors it causes; other units after)."""
-    from .system_description import describing
-    preferred = [n for n in describing(system.units).cause_order if n in system.units]
-    for name in preferred + [n for n in system.units if n not in preferred]:
-        unit = system.units.get(name)
-        for m in getattr(unit, "messages", ()):
-            if getattr(m, "status", 0) >= 3:
-                return str(getattr(m, "message", m)).splitlines()[0]
-    return ""
-
-
 # ----------------------------------------------------------------------------- entry point
 # ----------------------------------------------------------------------------- stability
 def _parameter_sets(name: str) -> dict:
@@ -320,6 +312,9 @@ def _speed_list(text: str) -> list[float]:
     bad = [v for v in speeds if not (math.isfinite(v) and v > 0.0)]
     if bad:
         raise UserError(f"--speeds: every speed must be > 0 m/s, got {bad[0]:g}")
+    twice = sorted({v for v in speeds if speeds.count(v) > 1})
+    if twice:
+        raise UserError(f"--speeds: {twice[0]:g} m/s is given twice")
     if len(speeds) < 2:
         raise UserError("--speeds: at least two speeds are needed for the straight-line fit")
     return speeds
@@ -796,6 +791,10 @@ def main(argv: list[str] | None = None) -> int:
         return run(args)
     except UserError as exc:
         print(f"caravan-cosim: error: {exc}", file=sys.stderr)
+        return 2
+    except (FileExistsError, NotADirectoryError, IsADirectoryError, PermissionError) as exc:
+        # an --out, --report or --build that names a file, or a folder this user cannot write
+        print(f"caravan-cosim: error: cannot use {exc.filename or 'the path'}: {exc.strerror or exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("caravan-cosim: interrupted (what was finished is kept; the same command resumes)",

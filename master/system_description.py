@@ -137,3 +137,16 @@ def describing(unit_names) -> SystemDescription:
     one, whose records and cause order then apply to the units it shares with it."""
     names = set(unit_names)
     return next((d for d in SYSTEMS.values() if set(d.components) == names), SYSTEMS[DEFAULT_SYSTEM])
+
+
+def first_error(system) -> str:
+    """The first error-level message any unit of a running system logged (the cause, where one unit's
+    failure cascades: a caravan's roll-over is reported before the link and car errors it causes;
+    other units after)."""
+    preferred = [n for n in describing(system.units).cause_order if n in system.units]
+    for name in preferred + [n for n in system.units if n not in preferred]:
+        unit = system.units.get(name)
+        for m in getattr(unit, "messages", ()):
+            if getattr(m, "status", 0) >= 3:
+                return str(getattr(m, "message", m)).splitlines()[0]
+    return ""

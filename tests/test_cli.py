@@ -129,3 +129,20 @@ def test_run_help_states_each_default_once(capsys):
     text = " ".join(capsys.readouterr().out.split())
     assert "(default: None)" not in text
     assert "(default 25)" in text and "(default: adaptive)" in text and "(default: baseline)" in text
+
+
+@pytest.mark.parametrize("command", [["run", "--out", "/"], ["run", "--out", ""], ["build", "--out", "{file}"],
+                                     ["export-crosscheck", "--out", "{file}"],
+                                     ["stability", "--speeds", "25,30", "--out", "{file}"]])
+def test_an_output_path_that_cannot_be_a_folder_is_one_line_exit_2(build_dir, tmp_path, capsys, command):
+    a_file = tmp_path / "a_file"
+    a_file.write_text("kept")
+    args = [c.replace("{file}", str(a_file)) for c in command]
+    if args[0] in ("run", "stability"):
+        args += ["--ssp", str(build_dir / "CarCaravan.ssp")]
+    if args[0] == "export-crosscheck":
+        args += ["--build", str(build_dir)]
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "error" in err
+    assert a_file.read_text() == "kept"

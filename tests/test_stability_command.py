@@ -81,6 +81,10 @@ def test_stabiliser_gives_no_eigenvalues_and_unmeasurable_speeds_say_why(build_d
 @pytest.mark.parametrize("args,needle", [
     (["--speeds", "15"], "at least two speeds"),
     (["--speeds", "15,0"], "must be > 0"),
+    (["--speeds", "20,20"], "given twice"),
+    (["--set", "towball.stabiliser_moment=-1"], "stabiliser_moment"),     # checked by the FMU only
+    (["--set", "caravan.tyre_file=tyre.txt"], "unknown tyre file type"),
+    (["--set", "driver.nonexist=1"], "nonexist"),
     (["--speeds", "15,fast"], "--speeds"),
     (["--set", "caravan.nonsense=3"], "nonsense"),
     (["--set", "caravan.roll_inertia=-3"], "roll_inertia"),
@@ -154,3 +158,25 @@ def test_the_thesis_program_set_snakes_near_40_ms_and_its_runs_meet_its_linearis
         assert abs(d - d_lin) < 0.01 and abs(d - thesis) < 0.05
     crit = r["eigen"]["critical_speed"]
     assert crit is not None and 36.0 < crit < 44.0 and r["eigen"]["kind"] == "oscillatory"
+
+
+def test_another_ssps_values_drive_the_eigenvalues_too_and_a_broken_one_keeps_the_journal(build_dir, tmp_path):
+    from ssp_edit import edited_ssp
+
+    def no_ball_load(name, data):
+        if name == "resources/caravan_baseline.ssv":
+            return data.replace(b'name="hitch_to_cog"><ssv:Real value="3.12"/>',
+                                b'name="hitch_to_cog"><ssv:Real value="3.35"/>')
+        return data
+    ssp = edited_ssp(build_dir / "CarCaravan.ssp", tmp_path / "noload.ssp", no_ball_load)
+    out = tmp_path / "stab"
+    assert main(["stability", "--ssp", str(ssp), "--out", str(out), "--speeds", "25,30", "--jobs", "1"]) == 0
+    r = json.loads((out / "stability.json").read_text())
+    # the eigenvalues are of the .ssp's caravan (no ball load: snakes at 37 m/s), not of the built-in set's
+    assert r["eigen"]["kind"] == "oscillatory" and 30.0 < r["eigen"]["critical_speed"] < 45.0
+    journal = (out / "stability_runs.jsonl").read_text()
+    bad = tmp_path / "notzip.ssp"
+    bad.write_text("not a zip")
+    assert main(["stability", "--ssp", str(bad), "--out", str(out), "--speeds", "25,30", "--jobs", "1"]) == 2
+    assert (out / "stability_runs.jsonl").read_text() == journal
+    assert json.loads((out / "stability.json").read_text()) == r

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 
+from ..parameters import ParameterError
 from .tir_file import TirData, TirFormatError, read_tir
 from .magic_formula import MagicFormulaTyre
 from .table_tyre import TableFormatError, TableTyre, write_table_csv
@@ -40,4 +41,4 @@ def load_tyre(path, scaling: dict | None = None, **kwargs):
             raise ValueError("MF scaling factors do not apply to a table tyre; "
                              "use lateral_scale=")
         return TableTyre(path, **kwargs)
-    raise ValueError(f"{path}: unknown tyre file type {ext!r} (expected .tir or .csv)")
+    raise ParameterError(f"{path}: unknown tyre file type {ext!r} (expected .tir or .csv)")
