@@ -68,8 +68,8 @@ def run_point(ssp: Path, speed: float, parameter_set: str = "baseline", override
     s = Scenario(name="impulse", speed=speed, amplitude_deg=amplitude_deg, stop_time=stop_time)
     params = scenario_parameters(s)
     params.update(overrides or {})
-    loaded = load_ssp(ssp, parameter_set, params)
     with cosimulation_running() as keep_going:    # Ctrl-C stops it between steps, never inside an FMU
+        loaded = load_ssp(ssp, parameter_set, params)     # (nor inside one's instantiation)
         try:
             r = run_cosimulation(loaded.system, AlgorithmSettings("fixed", step=step), 0.0, stop_time, 0.01,
                                  ["towball.articulation_angle", "caravan.lateral_acceleration",
