@@ -12,7 +12,6 @@ is `caravan-cosim study` or `map`.
 """
 from __future__ import annotations
 
-import os
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -191,6 +190,7 @@ def plot_levers(path: Path, table: dict, title: str = "") -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from master.results import save_figure
     rows = table["levers"][::-1]                      # the most effective on top
     pct = round(100 * table["step"])
     fig, ax = plt.subplots(figsize=(7, 0.32 * len(rows) + 1.4))
@@ -207,7 +207,5 @@ def plot_levers(path: Path, table: dict, title: str = "") -> None:
     ax.grid(True, axis="x", alpha=0.3)
     ax.legend(fontsize=7, loc="lower right")
     fig.tight_layout()
-    tmp = path.with_name(path.stem + ".part.png")
-    fig.savefig(tmp, dpi=100)
+    save_figure(fig, path)
     plt.close(fig)
-    os.replace(tmp, path)

@@ -30,6 +30,7 @@ from vehicle_physics.parameters import ParameterError
 
 THESIS_DEFAULT = {"speeds": [15.0, 20.0, 25.0, 30.0], "damping": [0.43, 0.28, 0.18, 0.15]}
 EIGEN_RANGE = (5.0, 80.0)        # m/s searched for the critical speed
+EIGEN_SCAN = 16                  # speeds of the scan that brackets it
 
 
 def eigen_overrides(parameter_set_values: Mapping[str, Any], overrides: Mapping[str, Any]) -> dict:
@@ -57,6 +58,11 @@ def check_parameters(overrides: Mapping[str, Any]) -> None:
     ln.combination(20.0, overrides)
 
 
+def find_critical_speed(overrides: Mapping[str, Any], least=None) -> dict:
+    """The combination's critical speed over EIGEN_RANGE (analysis.linear.critical_speed's result)."""
+    return ln.critical_speed(lambda v: ln.combination(v, overrides), *EIGEN_RANGE, n_scan=EIGEN_SCAN, least=least)
+
+
 def eigen_analysis(overrides: Mapping[str, Any], speeds: Sequence[float]) -> dict:
     """Per speed the snaking, roll and least stable lateral modes; the critical speed; and `curve`,
     the least stable lateral mode's damping ratio at every speed the analysis linearised at (the
@@ -82,8 +88,8 @@ def eigen_analysis(overrides: Mapping[str, Any], speeds: Sequence[float]) -> dic
         except ValueError as exc:
             entry["note"] = str(exc)
         per_speed.append(entry)
-    scan = [float(v) for v in np.linspace(*EIGEN_RANGE, 16)]
-    crit = ln.critical_speed(lambda v: ln.combination(v, overrides), *EIGEN_RANGE, n_scan=len(scan), least=least)
+    scan = [float(v) for v in np.linspace(*EIGEN_RANGE, EIGEN_SCAN)]
+    crit = find_critical_speed(overrides, least)
     if crit["critical_speed"] is not None:
         # the scan stops at the first unstable speed: two more of its speeds show the curve past it
         for v in [v for v in scan if v > max(seen)][:2]:
@@ -216,6 +222,7 @@ def plot_stability(path: Path, result: dict, title: str) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from master.results import save_figure
     speeds = np.asarray(result["speeds"], float)
     d = [np.nan if x is None else x for x in result["damping"]]
     fig, ax = plt.subplots(figsize=(7, 4.2))
@@ -260,10 +267,8 @@ def plot_stability(path: Path, result: dict, title: str) -> None:
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7, loc="upper right")
     fig.tight_layout()
-    tmp = path.with_name(path.stem + ".part.png")
-    fig.savefig(tmp, dpi=100)
+    save_figure(fig, path)
     plt.close(fig)
-    os.replace(tmp, path)
 
 
 def describe(result: dict) -> list[str]:

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import csv
 import math
-import os
 from analysis.fingerprint import model_fingerprint
 from analysis.parallel import executor
 from dataclasses import dataclass
@@ -142,6 +141,7 @@ def plot_map(path: Path, x: Axis, y: Axis, rows: Sequence[dict], title: str = ""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from master.results import save_figure
     z = np.array([[V_RANGE[1] if r["critical_speed"] is None else r["critical_speed"]
                    for r in rows[j * len(x.values):(j + 1) * len(x.values)]] for j in range(len(y.values))])
     fig, ax = plt.subplots(figsize=(7, 5))
@@ -159,10 +159,8 @@ def plot_map(path: Path, x: Axis, y: Axis, rows: Sequence[dict], title: str = ""
     ax.set_ylabel(y.parameter)
     ax.set_title(title or "critical speed of the car-caravan combination (eigenvalues)", fontsize=9)
     fig.tight_layout()
-    tmp = path.with_name(path.stem + ".part.png")
-    fig.savefig(tmp, dpi=100)
+    save_figure(fig, path)
     plt.close(fig)
-    os.replace(tmp, path)
 
 
 __all__ = ["Axis", "run_map", "plot_map", "point_critical_speed", "parameter_value"]

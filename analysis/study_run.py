@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import csv
 import math
-import os
 import tomllib
 from analysis.fingerprint import model_fingerprint
 from analysis.parallel import executor
@@ -322,6 +321,7 @@ def plot_study(path: Path, name: str, rows: Sequence[dict]) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from master.results import save_figure
     fig, ax = plt.subplots(figsize=(7, 4.2))
     groups: dict = {}
     for r in rows:
@@ -342,7 +342,5 @@ def plot_study(path: Path, name: str, rows: Sequence[dict]) -> None:
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=6, ncol=2)
     fig.tight_layout()
-    tmp = path.with_name(path.stem + ".part.png")
-    fig.savefig(tmp, dpi=100)
+    save_figure(fig, path)
     plt.close(fig)
-    os.replace(tmp, path)

@@ -68,8 +68,8 @@ def run_point(ssp: Path, speed: float, parameter_set: str = "baseline", override
     s = Scenario(name="impulse", speed=speed, amplitude_deg=amplitude_deg, stop_time=stop_time)
     params = scenario_parameters(s)
     params.update(overrides or {})
+    loaded = load_ssp(ssp, parameter_set, params)
     with cosimulation_running() as keep_going:    # Ctrl-C stops it between steps, never inside an FMU
-        loaded = load_ssp(ssp, parameter_set, params)     # (nor inside one's instantiation)
         try:
             r = run_cosimulation(loaded.system, AlgorithmSettings("fixed", step=step), 0.0, stop_time, 0.01,
                                  ["towball.articulation_angle", "caravan.lateral_acceleration",
@@ -98,7 +98,7 @@ def check_runs(ssp: Path, parameter_set: str = "baseline", overrides: dict | Non
     parameter values the runs apply ({component: {parameter: value}})."""
     from master.algorithms import AlgorithmSettings, run_cosimulation
     from master.scenarios import Scenario, scenario_parameters
-    from master.ssp_system import SspError, load_ssp
+    from master.ssp_system import SspError, load_ssp, one_line
     from master.system_description import first_error
     from master.units import MasterError
     params = scenario_parameters(Scenario(name="impulse", speed=speed, stop_time=STUDY_STEP))
@@ -106,7 +106,7 @@ def check_runs(ssp: Path, parameter_set: str = "baseline", overrides: dict | Non
     try:
         loaded = load_ssp(ssp, parameter_set, params)
     except (SspError, MasterError, OSError) as exc:
-        raise ParameterError(" ".join(part.strip() for part in str(exc).splitlines()) or type(exc).__name__) from None
+        raise ParameterError(one_line(exc)) from None
     try:
         r = run_cosimulation(loaded.system, AlgorithmSettings("fixed", step=STUDY_STEP), 0.0, STUDY_STEP,
                              STUDY_STEP, [])

@@ -143,7 +143,7 @@ def _run_loaded(args, scenario, implied, settings, ssp, plotter) -> int:
     from .algorithms import run_cosimulation
     from .results import (peak_values, write_animation, write_results_csv, write_run_ssv,
                           write_summary)
-    from .ssp_system import SspError, algorithm_settings, load_ssp, write_run_ssp
+    from .ssp_system import SspError, algorithm_settings, load_ssp, one_line, write_run_ssp
     from .system_description import first_error
     from .units import MasterError
     if scenario.system == "CarAlone":
@@ -160,7 +160,7 @@ def _run_loaded(args, scenario, implied, settings, ssp, plotter) -> int:
     try:
         loaded = load_ssp(ssp, args.parameter_set, settings, optional_overrides=implied)
     except (SspError, MasterError, OSError) as exc:
-        raise UserError(" ".join(part.strip() for part in str(exc).splitlines()) or type(exc).__name__) from None
+        raise UserError(one_line(exc)) from None
     system = loaded.system
     if loaded.skipped_settings:
         logging.getLogger("caravan_cosim").warning(
@@ -387,8 +387,7 @@ def stability_map(args: argparse.Namespace) -> int:
 def levers(args: argparse.Namespace) -> int:
     import dataclasses
     from analysis.levers import describe_levers, lever_table, load_levers, plot_levers
-    from analysis.linear import critical_speed, combination
-    from analysis.stability import EIGEN_RANGE, check_parameters, eigen_overrides
+    from analysis.stability import EIGEN_RANGE, check_parameters, eigen_overrides, find_critical_speed
     from vehicle_physics.parameters import ParameterError
 
     settings = load_levers()
@@ -409,7 +408,7 @@ def levers(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     try:
         check_parameters(base)
-        crit = critical_speed(lambda v: combination(v, base), *EIGEN_RANGE, n_scan=16)["critical_speed"]
+        crit = find_critical_speed(base)["critical_speed"]
         table = lever_table(base, crit, settings, v_range=EIGEN_RANGE)
     except ParameterError as exc:
         raise UserError(str(exc)) from None

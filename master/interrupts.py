@@ -56,4 +56,5 @@ def cosimulation_running(raise_after: bool = True) -> Iterator[Callable[[], bool
     finally:
         _state["running"] -= 1
     if raise_after and _state["requested"]:
+        _state["requested"] = False          # raised once: a later run in this process is not stopped by it
         raise KeyboardInterrupt

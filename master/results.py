@@ -117,9 +117,15 @@ class PlotFigure:
             ax.relim()
             ax.autoscale_view()
         self.title.set_text(title)
-        tmp = path.with_name(path.stem + ".part.png")
-        self.fig.savefig(tmp, dpi=90)
-        os.replace(tmp, path)
+        save_figure(self.fig, path, dpi=90)
+
+
+def save_figure(fig, path: Path, dpi: int = 100) -> None:
+    """fig as a PNG at path, written beside it and moved into place when complete (a reader never
+    sees half a file; an earlier plot stays until then)."""
+    tmp = path.with_name(path.stem + ".part.png")
+    fig.savefig(tmp, dpi=dpi)
+    os.replace(tmp, path)
 
 
 def write_plots(path: Path, time: np.ndarray, names: list[str], values: np.ndarray, title: str) -> None:

@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any, Mapping
 from xml.sax.saxutils import quoteattr
 
+from .interrupts import cosimulation_running
 from .system import Connection, PowerBond, System
 from .system_description import SYSTEMS, SystemDescription
 
@@ -47,6 +48,11 @@ def variant_ssd(parameter_set: str, default_set: str) -> str:
 
 class SspError(ValueError):
     """A problem with an SSP file or a parameter set; the message names the file (and line)."""
+
+
+def one_line(exc: BaseException) -> str:
+    """An error's message in one line (a schema error spans several), for a one-line report."""
+    return " ".join(part.strip() for part in str(exc).splitlines()) or type(exc).__name__
 
 
 # ----------------------------------------------------------------------------- parameter sets
@@ -485,87 +491,90 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
     applied: dict[str, dict[str, tuple[str, Any]]] = {}
     extract_dir = None
     try:
-        extract_dir = Path(tempfile.mkdtemp(prefix="ssp_"))
-        with zipfile.ZipFile(ssp_path) as zf:
-            zf.extractall(extract_dir)
-        for c in comps:
-            fmu = extract_dir / c.source
-            if not fmu.exists():
-                raise SspError(f"{ssp_path.name}: component '{c.name}' refers to missing {c.source}")
-            unit = FmuUnit(fmu, c.name)
-            units[c.name] = unit
-            known = {v.name: v for v in unit.model_description.modelVariables}
-            values: dict[str, tuple[str, Any]] = {}
-            for b in c.parameterBindings:
-                for ps in b.parameterValues:
-                    for p in ps.parameters:
-                        name, value = p.name, _convert(p.value, p.type)
-                        # .ssm mapping: rename, and transform Real values linearly where declared
-                        for mapping in b.parameterMapping:
-                            for entry in mapping.mappingEntries:
-                                if entry.source == p.name:
-                                    name = entry.target
-                                    lt = entry.transformation
-                                    if lt is not None and p.type == "Real":
-                                        value = float(lt.factor) * value + float(lt.offset)
-                        if name not in known or known[name].causality != "parameter":
-                            raise SspError(f"{ssp_path.name}: {b.source}: unknown parameter '{p.name}' "
-                                           f"for component '{c.name}'")
-                        if p.type != known[name].type:
-                            raise SspError(f"{ssp_path.name}: {b.source}: parameter '{p.name}' is given as "
-                                           f"{p.type}, but '{c.name}.{name}' is a {known[name].type}")
-                        values[name] = (p.type, value)
-            for key, value in overrides.items():
-                comp, _, pname = key.partition(".")
-                if comp != c.name:
-                    continue
-                if pname not in known or known[pname].causality != "parameter":
-                    if key in optional:
-                        skipped.append(key)
+        # a Ctrl-C while the FMUs are instantiated and set up is held until they are (pythonfmu makes a
+        # KeyboardInterrupt inside an FMU's Python fmi2Fatal); raised on leaving, the units then freed
+        with cosimulation_running():
+            extract_dir = Path(tempfile.mkdtemp(prefix="ssp_"))
+            with zipfile.ZipFile(ssp_path) as zf:
+                zf.extractall(extract_dir)
+            for c in comps:
+                fmu = extract_dir / c.source
+                if not fmu.exists():
+                    raise SspError(f"{ssp_path.name}: component '{c.name}' refers to missing {c.source}")
+                unit = FmuUnit(fmu, c.name)
+                units[c.name] = unit
+                known = {v.name: v for v in unit.model_description.modelVariables}
+                values: dict[str, tuple[str, Any]] = {}
+                for b in c.parameterBindings:
+                    for ps in b.parameterValues:
+                        for p in ps.parameters:
+                            name, value = p.name, _convert(p.value, p.type)
+                            # .ssm mapping: rename, and transform Real values linearly where declared
+                            for mapping in b.parameterMapping:
+                                for entry in mapping.mappingEntries:
+                                    if entry.source == p.name:
+                                        name = entry.target
+                                        lt = entry.transformation
+                                        if lt is not None and p.type == "Real":
+                                            value = float(lt.factor) * value + float(lt.offset)
+                            if name not in known or known[name].causality != "parameter":
+                                raise SspError(f"{ssp_path.name}: {b.source}: unknown parameter '{p.name}' "
+                                               f"for component '{c.name}'")
+                            if p.type != known[name].type:
+                                raise SspError(f"{ssp_path.name}: {b.source}: parameter '{p.name}' is given as "
+                                               f"{p.type}, but '{c.name}.{name}' is a {known[name].type}")
+                            values[name] = (p.type, value)
+                for key, value in overrides.items():
+                    comp, _, pname = key.partition(".")
+                    if comp != c.name:
                         continue
-                    raise SspError(f"--set {key}: component '{comp}' has no parameter '{pname}'")
-                typ = known[pname].type
-                try:
-                    values[pname] = (typ, _convert(value, typ) if typ != "Real" else float(value))
-                except ValueError:
-                    raise SspError(f"--set {key}={value}: not a valid {typ}") from None
-            unit.set_parameters({n: v for n, (t, v) in values.items()})
-            applied[c.name] = values
-        connections = []
-        connector_units = _connector_units(ssp_path, member)
-        for conn in ssd.system.connections:
-            factor, offset = 1.0, 0.0
-            lt = getattr(conn, "linearTransformation", None)
-            if lt is not None:
-                factor, offset = float(lt.factor), float(lt.offset)
-            label = f"{conn.startElement}.{conn.startConnector} -> {conn.endElement}.{conn.endConnector}"
-            ends = []
-            for element, connector in ((conn.startElement, conn.startConnector), (conn.endElement, conn.endConnector)):
-                if element not in units:
-                    raise SspError(f"{ssp_path.name}: connection {label}: no component '{element}'")
-                if connector not in units[element].variables:
-                    raise SspError(f"{ssp_path.name}: connection {label}: component '{element}' has no "
-                                   f"connector '{connector}'" + _did_you_mean(connector, units[element].variables))
-                ends.append(units[element].variables[connector].unit)
-            # the .ssd's connector units where it declares them, else the FMUs' own
-            ua = connector_units.get((conn.startElement, conn.startConnector)) or ends[0]
-            ub = connector_units.get((conn.endElement, conn.endConnector)) or ends[1]
-            if ua and ub and ua != ub:
-                if (ua, ub) not in _UNIT_FACTORS:
-                    raise SspError(f"{ssp_path.name}: connection {label}: cannot convert {ua} to {ub}")
-                factor *= _UNIT_FACTORS[(ua, ub)]
-            connections.append(Connection(conn.startElement, conn.startConnector,
-                                          conn.endElement, conn.endConnector, factor, offset))
-        order, bonds, max_step = _master_annotation(ssp_path, member)
-        if order is None:
-            order = default_step_order(names, units, connections)
-        elif sorted(order) != sorted(names):
-            raise SspError(f"{ssp_path.name}: {member}: the step order annotation names {', '.join(order)}; "
-                           f"the components are {', '.join(names)}")
-        system = System(units=units, connections=connections, power_bonds=bonds, step_order=order,
-                        max_step=max_step)
-        system.validate()
-    except Exception:
+                    if pname not in known or known[pname].causality != "parameter":
+                        if key in optional:
+                            skipped.append(key)
+                            continue
+                        raise SspError(f"--set {key}: component '{comp}' has no parameter '{pname}'")
+                    typ = known[pname].type
+                    try:
+                        values[pname] = (typ, _convert(value, typ) if typ != "Real" else float(value))
+                    except ValueError:
+                        raise SspError(f"--set {key}={value}: not a valid {typ}") from None
+                unit.set_parameters({n: v for n, (t, v) in values.items()})
+                applied[c.name] = values
+            connections = []
+            connector_units = _connector_units(ssp_path, member)
+            for conn in ssd.system.connections:
+                factor, offset = 1.0, 0.0
+                lt = getattr(conn, "linearTransformation", None)
+                if lt is not None:
+                    factor, offset = float(lt.factor), float(lt.offset)
+                label = f"{conn.startElement}.{conn.startConnector} -> {conn.endElement}.{conn.endConnector}"
+                ends = []
+                for element, connector in ((conn.startElement, conn.startConnector), (conn.endElement, conn.endConnector)):
+                    if element not in units:
+                        raise SspError(f"{ssp_path.name}: connection {label}: no component '{element}'")
+                    if connector not in units[element].variables:
+                        raise SspError(f"{ssp_path.name}: connection {label}: component '{element}' has no "
+                                       f"connector '{connector}'" + _did_you_mean(connector, units[element].variables))
+                    ends.append(units[element].variables[connector].unit)
+                # the .ssd's connector units where it declares them, else the FMUs' own
+                ua = connector_units.get((conn.startElement, conn.startConnector)) or ends[0]
+                ub = connector_units.get((conn.endElement, conn.endConnector)) or ends[1]
+                if ua and ub and ua != ub:
+                    if (ua, ub) not in _UNIT_FACTORS:
+                        raise SspError(f"{ssp_path.name}: connection {label}: cannot convert {ua} to {ub}")
+                    factor *= _UNIT_FACTORS[(ua, ub)]
+                connections.append(Connection(conn.startElement, conn.startConnector,
+                                              conn.endElement, conn.endConnector, factor, offset))
+            order, bonds, max_step = _master_annotation(ssp_path, member)
+            if order is None:
+                order = default_step_order(names, units, connections)
+            elif sorted(order) != sorted(names):
+                raise SspError(f"{ssp_path.name}: {member}: the step order annotation names {', '.join(order)}; "
+                               f"the components are {', '.join(names)}")
+            system = System(units=units, connections=connections, power_bonds=bonds, step_order=order,
+                            max_step=max_step)
+            system.validate()
+    except BaseException:
         for u in units.values():
             try:
                 u.close()

@@ -6,6 +6,8 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
+
 from master.cli import main, exit_code
 
 
@@ -170,3 +172,26 @@ def test_a_unit_that_fails_ends_the_run_with_exit_code_4_and_keeps_the_results_s
     assert not s["completed"] and "car" in s["end_reason"]
     rows = (tmp_path / "out" / "results.csv").read_text().splitlines()
     assert 0.4 < float(rows[-1].split(",")[0]) < 0.6
+
+
+def test_a_ctrl_c_while_the_fmus_load_is_held_until_they_are_loaded_then_they_are_freed(build_dir, monkeypatch):
+    # pythonfmu makes a KeyboardInterrupt inside an FMU's Python fmi2Fatal: load_ssp holds the signal
+    # while it instantiates and sets up the units, frees them, and only then raises it
+    import os
+    import master.units as mu
+    from master.interrupts import deferred_interrupts, stop_requested
+    from master.ssp_system import load_ssp
+    made, original = [], mu.FmuUnit.__init__
+
+    def instantiate(self, *args, **kwargs):
+        original(self, *args, **kwargs)
+        made.append(self)
+        if len(made) == 1:
+            os.kill(os.getpid(), signal.SIGINT)
+    monkeypatch.setattr(mu.FmuUnit, "__init__", instantiate)
+    with deferred_interrupts():
+        with pytest.raises(KeyboardInterrupt):
+            load_ssp(build_dir / "CarCaravan.ssp")
+    assert len(made) == 4                                   # every unit made, none interrupted
+    assert all(u._state == mu._FREED for u in made)         # and all freed
+    assert not stop_requested()                             # raised once, not again by a later run
