@@ -8,7 +8,8 @@ def parse_sets(items) -> dict[str, object]:
     out: dict[str, object] = {}
     for item in items or []:
         key, sep, value = item.partition("=")
-        if not sep or "." not in key or not value:
+        component, _, name = key.strip().partition(".")
+        if not sep or not component or not name or not value:
             raise ValueError(f"--set {item!r}: expected component.parameter=value")
         try:
             out[key.strip()] = float(value)

@@ -184,6 +184,10 @@ def run_regression(build_dir: Path, names: Sequence[str] | None = None, update: 
     unknown = [n for n in names or [] if n not in cases]
     if unknown:
         raise RegressError(f"unknown regression case {unknown[0]!r} (choose from {', '.join(cases)})")
+    if overrides:
+        # a change no unit accepts is the user's mistake, not a regression (nor a golden to --update)
+        from analysis.sweep import check_runs
+        check_runs(build_dir / "CarCaravan.ssp", "baseline", dict(overrides))
     results = []
     for name in names or list(cases):
         case = cases[name]

@@ -130,6 +130,16 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(str(exc)) from None
 
     ssp = _ssp_path(args.ssp, scenario.system)
+    if args.ssp:
+        # the system is the .ssp's: --system (or a config's) only where it says the same
+        from .ssp_system import ssd_system_name
+        from .system_description import SYSTEMS
+        named = ssd_system_name(ssp)
+        if named in SYSTEMS and named != scenario.system:
+            if args.system or scenario.system != Scenario().system:     # asked for by name
+                raise UserError(f"--system {scenario.system}: {ssp.name} describes the system {named}")
+            scenario = replace(scenario, system=named).resolved()
+            implied = scenario_parameters(replace(scenario, extra={}))
     # matplotlib loads in a second process while the FMUs load and the run steps (master.plot_worker);
     # every way out of this function from here on closes it
     plotter = PlotWorker()
@@ -160,6 +170,7 @@ def _run_loaded(args, scenario, implied, settings, ssp, plotter) -> int:
     try:
         loaded = load_ssp(ssp, args.parameter_set, settings, optional_overrides=implied)
     except (SspError, MasterError, OSError) as exc:
+        shutil.rmtree(stage, ignore_errors=True)
         raise UserError(one_line(exc)) from None
     system = loaded.system
     if loaded.skipped_settings:
@@ -172,6 +183,7 @@ def _run_loaded(args, scenario, implied, settings, ssp, plotter) -> int:
                                        h_max=None, applied=loaded.parameters).resolved()
     except (ValueError, MasterError) as exc:
         system.close()
+        shutil.rmtree(stage, ignore_errors=True)
         raise UserError(str(exc)) from None
     recorded = _default_records(system.units)
     try:
@@ -189,8 +201,9 @@ def _run_loaded(args, scenario, implied, settings, ssp, plotter) -> int:
                                       args.output_interval or 0.01, recorded,
                                       progress=lambda t, stop: keep_going() and (bar is None or bar(t, stop)))
             was_interrupted = stop_requested()
-        first_error = first_error(system)
+        cause = first_error(system)
     except MasterError as exc:
+        shutil.rmtree(stage, ignore_errors=True)
         raise UserError(f"initialisation failed: {first_error(system) or exc}") from None
     finally:
         system.close()
@@ -200,7 +213,7 @@ def _run_loaded(args, scenario, implied, settings, ssp, plotter) -> int:
     elif not result.completed and (len(result.time) == 0 or result.time[-1] <= 0.0):
         # stopped before the first step: a setting no unit accepts (the first error logged says which)
         shutil.rmtree(stage, ignore_errors=True)
-        raise UserError(first_error or result.end_reason)
+        raise UserError(cause or result.end_reason)
     final_out, out = out, stage   # from here on every file goes to the stage; _move_results moves them
     write_results_csv(out / "results.csv", result.time, result.names, result.values)
     write_run_ssv(out / "run.ssv", loaded.parameters, f"{loaded.parameter_set}+run")
@@ -292,6 +305,15 @@ def _move_results(stage: Path, out: Path) -> None:
 
 # ----------------------------------------------------------------------------- entry point
 # ----------------------------------------------------------------------------- stability
+def _set_names() -> str:
+    """The parameter sets' names for a help text, from ssp/parameter_sets.toml (their one source)."""
+    from .ssp_system import SspError, parameter_sets
+    try:
+        return ", ".join(parameter_sets())
+    except SspError:
+        return "see ssp/parameter_sets.toml"
+
+
 def _parameter_sets(name: str) -> dict:
     """Every parameter set of the SSP sources, after checking that `name` is one of them."""
     from .ssp_system import SspError, parameter_sets
@@ -595,7 +617,7 @@ def make_parser() -> argparse.ArgumentParser:
                                           "the critical speed: DIR/stability.json and stability.png")
     st.add_argument("--speeds", default="15,20,25,30", help="test speeds [m/s], comma separated (default 15,20,25,30)")
     st.add_argument("--parameter-set", default="baseline",
-                    help="parameter set of the SSP (baseline, condition2, condition3, unloaded)")
+                    help=f"parameter set of the SSP ({_set_names()})")
     st.add_argument("--set", action="append", metavar="COMPONENT.PARAMETER=VALUE",
                     help="change any FMU parameter, e.g. caravan.yaw_inertia=2156 (repeatable)")
     st.add_argument("--amplitude", type=float, default=60.0,
@@ -697,8 +719,7 @@ def make_parser() -> argparse.ArgumentParser:
                                                       "(steer-pad default 15)")
     r.add_argument("--ramp-time", type=float, help="duration of the speed ramp [s] (default 50)")
     r.add_argument("--parameter-set", default="baseline",
-                   help="SSP parameter set: baseline (Appendix F, test condition 1), condition2, "
-                        "condition3, unloaded")
+                   help=f"SSP parameter set (baseline: Appendix F, test condition 1): {_set_names()}")
     r.add_argument("--set", action="append", metavar="COMPONENT.PARAMETER=VALUE",
                    help="override one parameter, e.g. caravan.yaw_inertia=2156 (repeatable)")
     r.add_argument("--algorithm", default="adaptive", choices=ALGORITHMS,
@@ -707,10 +728,9 @@ def make_parser() -> argparse.ArgumentParser:
                                               "their steps stay within the .ssd's MaxStep, 20 ms for the car and "
                                               "caravan)")
     r.add_argument("--tolerance", type=float, help="tolerance of adaptive/ecco, relative to each coupling "
-                                                   "signal's size (default 1e-2: on the baseline impulse the "
-                                                   "articulation angle then differs from the monolithic reference "
-                                                   "by 0.13 %% of its peak, the caravan's lateral acceleration by "
-                                                   "0.8 %%; the curve is in the README, Speed)")
+                                                   "signal's size (default 1e-2; what each tolerance gives "
+                                                   "against the monolithic reference is measured in the README, "
+                                                   "Speed)")
     r.add_argument("--stop-time", type=float, help="end time [s] (default per scenario: 10, steer-pad 50)")
     r.add_argument("--output-interval", type=float, help="result sampling interval [s] (default 0.01)")
     r.add_argument("--ssp", help="the .ssp to run (default: build/<system>.ssp, built if missing)")

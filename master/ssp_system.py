@@ -251,10 +251,12 @@ def _pack_files_into_fmu(fmu_bytes: bytes, values: dict[str, tuple[str, Any]]) -
         data = next((m.group(0) for m in map(re.compile(r"^resources/[^/]+/data/").match, zf.namelist()) if m), None)
         if data is None:
             return None               # not one of ours: it keeps its absolute paths
+        packed = {f"{data}run_files/{path.name}" for path in files.values()}
         out = io.BytesIO()
         with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as zo:
             for info in zf.infolist():
-                zo.writestr(info, zf.read(info.filename))
+                if info.filename not in packed:     # a run.ssp run again: its earlier copy is replaced
+                    zo.writestr(info, zf.read(info.filename))
             for name, path in files.items():
                 zo.write(path, f"{data}run_files/{path.name}")
                 values[name] = ("String", f"run_files/{path.name}")
@@ -325,6 +327,15 @@ def _ssd_root(ssp_path: Path, member: str):
     from lxml import etree
     with zipfile.ZipFile(ssp_path) as zf:
         return etree.parse(zf.open(member)).getroot()
+
+
+def ssd_system_name(ssp_path: Path) -> str | None:
+    """The name of the system an .ssp describes (its SystemStructure.ssd), or None where it cannot be read
+    (load_ssp then says why)."""
+    try:
+        return _ssd_root(ssp_path, DEFAULT_SSD).get("name")
+    except Exception:
+        return None
 
 
 def _read_variant(ssp_path: Path, member: str):
@@ -534,6 +545,8 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
                             continue
                         raise SspError(f"--set {key}: component '{comp}' has no parameter '{pname}'")
                     typ = known[pname].type
+                    if typ == "String" and isinstance(value, float):
+                        value = format(value, "g")     # a --set text that reads as a number: its text
                     try:
                         values[pname] = (typ, _convert(value, typ) if typ != "Real" else float(value))
                     except ValueError:

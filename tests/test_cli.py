@@ -54,6 +54,9 @@ def test_animation_is_written_on_request(build_dir, tmp_path):
     (["--set", "caravan.sprung_mass=-5"], "sprung_mass"),
     (["--set", "caravan.hitch_to_cog=40"], "hitch_to_cog"),
     (["--config", "no/such/scenario.toml"], "no/such/scenario.toml"),
+    (["--set", "caravan.=5"], "component.parameter=value"),
+    (["--set", "caravan.tyre_file=5"], "data/5:"),             # a text parameter keeps its text, not '5.0'
+    (["--system", "CarAlone"], "describes the system CarCaravan"),
 ])
 def test_user_mistakes_exit_2_with_one_line(build_dir, tmp_path, capsys, args, needle):
     if "--ssp" not in args:
@@ -64,6 +67,7 @@ def test_user_mistakes_exit_2_with_one_line(build_dir, tmp_path, capsys, args, n
     assert rc == 2
     assert len(err.splitlines()) == 1 and needle in err
     assert not (out / "results.csv").exists()
+    assert not (tmp_path / ".run.part").exists()              # no staging folder left behind
 
 
 def _replace_in(member, old, new):
@@ -146,3 +150,19 @@ def test_an_output_path_that_cannot_be_a_folder_is_one_line_exit_2(build_dir, tm
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "error" in err
     assert a_file.read_text() == "kept"
+
+
+def test_the_system_is_the_ssps_and_a_table_runs_run_ssp_runs_again_cleanly(build_dir, tmp_path, recwarn):
+    import zipfile
+    out = tmp_path / "alone"
+    assert main(["run", "--ssp", str(build_dir / "CarAlone.ssp"), "--out", str(out), "--stop-time", "0.5",
+                 "--quiet"]) == 0
+    assert json.loads((out / "summary.json").read_text())["system"] == "CarAlone"
+    first, again = tmp_path / "lane", tmp_path / "lane2"
+    table = ["--scenario", "table", "--table", "examples/lane_change.csv", "--stop-time", "0.5", "--quiet"]
+    assert main(["run", "--ssp", str(build_dir / "CarCaravan.ssp"), "--out", str(first), *table]) == 0
+    assert main(["run", "--ssp", str(first / "run.ssp"), "--out", str(again), *table]) == 0
+    with zipfile.ZipFile(again / "run.ssp") as ssp, zipfile.ZipFile(ssp.open("resources/Driver.fmu")) as fmu:
+        names = fmu.namelist()
+    assert len(names) == len(set(names)) and any(n.endswith("run_files/lane_change.csv") for n in names)
+    assert not [w for w in recwarn if "Duplicate name" in str(w.message)]

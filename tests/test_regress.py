@@ -82,6 +82,15 @@ def test_unknown_case_is_one_line_exit_2(build_dir, capsys):
     assert len(err.splitlines()) == 1 and "nonsense" in err
 
 
+def test_a_change_no_unit_accepts_is_one_line_exit_2_not_a_regression(build_dir, tmp_path, capsys):
+    golden = tmp_path / "golden"
+    assert main(["regress", "--build", str(build_dir), "--only", "impulse-20", "--update", "--golden", str(golden),
+                 "--set", "caravan.sprung_mass=-1"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "sprung_mass" in err
+    assert not golden.exists()                  # no golden written from it
+
+
 def test_a_case_runs_on_its_parameter_set(build_dir):
     """thesis-program-30 names its parameter set: run on the baseline instead it leaves its band
     (the set's caravan rolls less and keeps its wheels down)."""
