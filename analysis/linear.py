@@ -52,6 +52,7 @@ def combination(speed: float, overrides: Mapping[str, Any] | None = None,
                "towball": tb.TowballParameters, "driver": dv.DriverParameters}
     # the records' defaults are the data files' values: the baseline with these changes
     built = {comp: record_from_mapping(cls, groups[comp], comp) for comp, cls in records.items()}
+    tb.validate_towball(built["towball"])     # (the vehicles' models check their own records)
     drv = built["driver"].replace(steering_mode="none", set_speed=speed, final_set_speed=speed)
     m = MonolithicSystem(car=cr.CarModel(built["car"]), driver=drv, car_extra={"initial_speed": speed})
     if with_caravan:
@@ -257,6 +258,16 @@ def critical_speed(build: Callable[[float], MonolithicSystem], v_min: float = 5.
             return found(brentq(lambda s: least(s).eigenvalue.real, prev_v, float(v), xtol=0.01))
         prev_v = float(v)
     return {"critical_speed": None, "kind": None, "frequency_hz": None, "stable_up_to": float(v_max)}
+
+
+SEARCH_RANGE = (5.0, 80.0)    # m/s searched for a combination's critical speed (stability, levers, map)
+SEARCH_SCAN = 16              # speeds of the scan that brackets it
+
+
+def critical_speed_of(overrides: Mapping[str, Any] | None = None,
+                      least: Callable[[float], Mode] | None = None) -> dict[str, Any]:
+    """critical_speed of the combination `overrides` over SEARCH_RANGE."""
+    return critical_speed(lambda v: combination(v, overrides), *SEARCH_RANGE, n_scan=SEARCH_SCAN, least=least)
 
 
 def impulse_response(lin: LinearModel, steering: Callable[[float], float], stop_time: float,

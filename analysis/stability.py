@@ -29,8 +29,7 @@ from analysis.sweep import check_runs, run_sweep, summarise
 from vehicle_physics.parameters import ParameterError
 
 THESIS_DEFAULT = {"speeds": [15.0, 20.0, 25.0, 30.0], "damping": [0.43, 0.28, 0.18, 0.15]}
-EIGEN_RANGE = (5.0, 80.0)        # m/s searched for the critical speed
-EIGEN_SCAN = 16                  # speeds of the scan that brackets it
+EIGEN_RANGE = ln.SEARCH_RANGE    # m/s searched for the critical speed
 
 
 def eigen_overrides(parameter_set_values: Mapping[str, Any], overrides: Mapping[str, Any]) -> dict:
@@ -58,11 +57,6 @@ def check_parameters(overrides: Mapping[str, Any]) -> None:
     ln.combination(20.0, overrides)
 
 
-def find_critical_speed(overrides: Mapping[str, Any], least=None) -> dict:
-    """The combination's critical speed over EIGEN_RANGE (analysis.linear.critical_speed's result)."""
-    return ln.critical_speed(lambda v: ln.combination(v, overrides), *EIGEN_RANGE, n_scan=EIGEN_SCAN, least=least)
-
-
 def eigen_analysis(overrides: Mapping[str, Any], speeds: Sequence[float]) -> dict:
     """Per speed the snaking, roll and least stable lateral modes; the critical speed; and `curve`,
     the least stable lateral mode's damping ratio at every speed the analysis linearised at (the
@@ -88,8 +82,8 @@ def eigen_analysis(overrides: Mapping[str, Any], speeds: Sequence[float]) -> dic
         except ValueError as exc:
             entry["note"] = str(exc)
         per_speed.append(entry)
-    scan = [float(v) for v in np.linspace(*EIGEN_RANGE, EIGEN_SCAN)]
-    crit = find_critical_speed(overrides, least)
+    scan = [float(v) for v in np.linspace(*EIGEN_RANGE, ln.SEARCH_SCAN)]
+    crit = ln.critical_speed_of(overrides, least)
     if crit["critical_speed"] is not None:
         # the scan stops at the first unstable speed: two more of its speeds show the curve past it
         for v in [v for v in scan if v > max(seen)][:2]:

@@ -25,7 +25,8 @@ import numpy as np
 from analysis import linear as ln
 from vehicle_physics.parameters import ParameterError
 
-V_RANGE = (5.0, 80.0)
+V_RANGE = ln.SEARCH_RANGE
+MAX_AXIS_POINTS = 200         # per axis: 40 000 points take about 2 h on two cores
 COLUMNS = ("x", "y", "critical_speed", "kind", "frequency_hz", "stable_up_to")
 
 
@@ -47,6 +48,11 @@ class Axis:
             raise ParameterError(f"grid axis {spec!r}: start and stop must be numbers and count an integer") from None
         if count < 2 or not (math.isfinite(start) and math.isfinite(stop)) or start == stop:
             raise ParameterError(f"grid axis {spec!r}: needs two different finite ends and count >= 2")
+        if count > MAX_AXIS_POINTS:
+            raise ParameterError(f"grid axis {spec!r}: at most {MAX_AXIS_POINTS} points per axis")
+        if name.strip().partition(".")[0] == "driver":
+            raise ParameterError(f"grid axis {spec!r}: the linearised model holds the steering fixed, "
+                                 f"so no driver parameter enters it")
         return cls(name.strip(), tuple(float(v) for v in np.linspace(start, stop, count)))
 
 
@@ -55,7 +61,7 @@ def point_critical_speed(args: tuple) -> dict:
     base, xname, x, yname, y = args
     over = dict(base)
     over[xname], over[yname] = x, y
-    r = ln.critical_speed(lambda v: ln.combination(v, over), *V_RANGE, n_scan=16)
+    r = ln.critical_speed_of(over)
     return {"x": x, "y": y, "critical_speed": r["critical_speed"], "kind": r["kind"],
             "frequency_hz": r["frequency_hz"], "stable_up_to": r["stable_up_to"]}
 

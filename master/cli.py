@@ -23,6 +23,7 @@ from .interrupts import cosimulation_running, deferred_interrupts, stop_requeste
 
 # relative to the current folder: an installed caravan-cosim builds and finds its FMUs where it is run
 DEFAULT_BUILD = Path("build")
+DEFAULT_OUTPUT_INTERVAL = 0.01     # s between result rows of `run`
 
 
 class UserError(Exception):
@@ -97,7 +98,7 @@ def _default_records(units) -> list[str]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from .algorithms import AlgorithmSettings
+    from .algorithms import STRATEGIES, AlgorithmSettings
     from .plot_worker import PlotWorker
     from .scenarios import Scenario, ScenarioError, load_scenario_file, scenario_parameters
 
@@ -120,14 +121,27 @@ def run(args: argparse.Namespace) -> int:
         settings = {**scenario.extra, **_parse_sets(args.set)}
     except ScenarioError as exc:
         raise UserError(str(exc)) from None
+    if args.start is not None and scenario.name in ("impulse", "step", "sine") \
+            and scenario.start_time >= scenario.stop_time:
+        logging.getLogger("caravan_cosim").warning(
+            "the %s input starts at t = %g s, not before the run's end at %g s: the run has no steering input",
+            scenario.name, scenario.start_time, scenario.stop_time)
     for name, value in (("--step", args.step), ("--tolerance", args.tolerance),
                         ("--output-interval", args.output_interval)):
         if value is not None and (not math.isfinite(value) or value <= 0):
             raise UserError(f"{name} must be > 0, got {value}")
     try:
-        AlgorithmSettings(name=args.algorithm, step=args.step or 1e-3).resolved()
+        resolved = AlgorithmSettings(name=args.algorithm, step=args.step or 1e-3).resolved()
     except ValueError as exc:
         raise UserError(str(exc)) from None
+    if args.step is not None and not STRATEGIES[resolved.name].variable_step:
+        # a fixed step lands on every result time: a longer one needs results at least that far apart
+        interval = args.output_interval or DEFAULT_OUTPUT_INTERVAL
+        if args.step > interval * (1.0 + 1e-9):
+            if args.output_interval is not None:
+                raise UserError(f"--step {args.step:g} s is longer than --output-interval {interval:g} s: "
+                                f"a fixed step lands on every result time")
+            args.output_interval = args.step       # results every step
 
     ssp = _ssp_path(args.ssp, scenario.system)
     if args.ssp:
@@ -198,7 +212,7 @@ def _run_loaded(args, scenario, implied, settings, ssp, plotter) -> int:
         with deferred_interrupts(), cosimulation_running(raise_after=False) as keep_going:
             bar = _progress_bar(not args.quiet and sys.stderr.isatty())
             result = run_cosimulation(system, algorithm, 0.0, scenario.stop_time,
-                                      args.output_interval or 0.01, recorded,
+                                      args.output_interval or DEFAULT_OUTPUT_INTERVAL, recorded,
                                       progress=lambda t, stop: keep_going() and (bar is None or bar(t, stop)))
             was_interrupted = stop_requested()
         cause = first_error(system)
@@ -234,7 +248,7 @@ def _run_loaded(args, scenario, implied, settings, ssp, plotter) -> int:
         from .monolithic import MonolithicSystem, run_monolithic
         try:
             ref = run_monolithic(MonolithicSystem.from_parameters(loaded.parameters), float(result.time[-1]),
-                                 args.output_interval or 0.01, result.names)
+                                 args.output_interval or DEFAULT_OUTPUT_INTERVAL, result.names)
         except (ParameterError, EquilibriumError, OSError) as exc:
             raise UserError(f"monolithic reference: {exc}") from None
         write_results_csv(out / "reference.csv", ref.time, ref.names, ref.values)
@@ -409,7 +423,8 @@ def stability_map(args: argparse.Namespace) -> int:
 def levers(args: argparse.Namespace) -> int:
     import dataclasses
     from analysis.levers import describe_levers, lever_table, load_levers, plot_levers
-    from analysis.stability import EIGEN_RANGE, check_parameters, eigen_overrides, find_critical_speed
+    from analysis.linear import critical_speed_of
+    from analysis.stability import EIGEN_RANGE, check_parameters, eigen_overrides
     from vehicle_physics.parameters import ParameterError
 
     settings = load_levers()
@@ -430,7 +445,7 @@ def levers(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     try:
         check_parameters(base)
-        crit = find_critical_speed(base)["critical_speed"]
+        crit = critical_speed_of(base)["critical_speed"]
         table = lever_table(base, crit, settings, v_range=EIGEN_RANGE)
     except ParameterError as exc:
         raise UserError(str(exc)) from None
@@ -732,7 +747,8 @@ def make_parser() -> argparse.ArgumentParser:
                                                    "against the monolithic reference is measured in the README, "
                                                    "Speed)")
     r.add_argument("--stop-time", type=float, help="end time [s] (default per scenario: 10, steer-pad 50)")
-    r.add_argument("--output-interval", type=float, help="result sampling interval [s] (default 0.01)")
+    r.add_argument("--output-interval", type=float, help=f"result sampling interval [s] (default {DEFAULT_OUTPUT_INTERVAL:g}; "
+                        "a fixed --step longer than that: every step)")
     r.add_argument("--ssp", help="the .ssp to run (default: build/<system>.ssp, built if missing)")
     r.add_argument("--out", default="out/run", help="output directory")
     r.add_argument("--animate", action="store_true", help="also write a top-view animation (animation.gif)")

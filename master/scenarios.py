@@ -69,6 +69,9 @@ class Scenario:
                 raise ScenarioError("scenario 'table' needs a table file (--table FILE)")
             if not Path(s.table_file).is_file():
                 raise ScenarioError(f"table file not found: {s.table_file}")
+        elif s.table_file:
+            raise ScenarioError(f"a table file ({s.table_file}) is read only by the scenario 'table', "
+                                f"not '{s.name}' (--scenario table)")
         if s.system not in ("CarCaravan", "CarAlone"):
             raise ScenarioError(f"unknown system '{s.system}' (CarCaravan or CarAlone)")
         return s

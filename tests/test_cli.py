@@ -57,6 +57,8 @@ def test_animation_is_written_on_request(build_dir, tmp_path):
     (["--set", "caravan.=5"], "component.parameter=value"),
     (["--set", "caravan.tyre_file=5"], "data/5:"),             # a text parameter keeps its text, not '5.0'
     (["--system", "CarAlone"], "describes the system CarCaravan"),
+    (["--algorithm", "fixed", "--step", "0.05", "--output-interval", "0.01"], "--output-interval"),
+    (["--table", "examples/lane_change.csv"], "scenario 'table'"),          # read by no other scenario
 ])
 def test_user_mistakes_exit_2_with_one_line(build_dir, tmp_path, capsys, args, needle):
     if "--ssp" not in args:
@@ -166,3 +168,22 @@ def test_the_system_is_the_ssps_and_a_table_runs_run_ssp_runs_again_cleanly(buil
         names = fmu.namelist()
     assert len(names) == len(set(names)) and any(n.endswith("run_files/lane_change.csv") for n in names)
     assert not [w for w in recwarn if "Duplicate name" in str(w.message)]
+
+
+def test_a_fixed_step_longer_than_the_result_interval_is_taken_with_results_every_step(build_dir, tmp_path):
+    import csv
+    out = tmp_path / "coarse"
+    assert main(["run", "--ssp", str(build_dir / "CarCaravan.ssp"), "--out", str(out), "--algorithm", "fixed",
+                 "--step", "0.02", "--stop-time", "0.4", "--quiet"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["algorithm"]["step"] == 0.02
+    assert summary["statistics"]["macro_steps"] == 20                      # 0.4 s in steps of 20 ms, not 10
+    with open(out / "results.csv") as fh:
+        times = [float(row["time"]) for row in csv.DictReader(fh)]
+    assert times[1] - times[0] == pytest.approx(0.02) and times[-1] == pytest.approx(0.4)
+
+
+def test_an_input_after_the_runs_end_is_said(build_dir, tmp_path, caplog):
+    assert main(["run", "--ssp", str(build_dir / "CarCaravan.ssp"), "--out", str(tmp_path / "r"),
+                 "--start", "20", "--stop-time", "0.2", "--quiet"]) == 0
+    assert any("no steering input" in r.getMessage() for r in caplog.records)

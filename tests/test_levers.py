@@ -100,7 +100,8 @@ def test_the_levers_command_alone(tmp_path, capsys):
     # a bad value, a stabiliser (no linearisation), an unknown parameter: one line, exit 2, files kept
     for args, needle in ((["--step", "0.7"], "--step"), (["--speed", "-1"], "--speed"),
                          (["--set", "towball.stabiliser_moment=300"], "stabiliser"),
-                         (["--set", "caravan.mass=3"], "mass")):
+                         (["--set", "caravan.mass=3"], "mass"),
+                         (["--set", "towball.stiffness_x=-1"], "stiffness_x")):
         capsys.readouterr()
         assert main(["levers", "--out", str(out), *args]) == 2
         err = capsys.readouterr().err.strip()

@@ -69,6 +69,9 @@ def test_map_command_with_two_processes_writes_csv_and_plot(tmp_path, capsys):
     (["--x", "caravan.nonsense=1:2:3", "--y", X], "nonsense"),
     (["--x", Y, "--y", Y], "both name"),
     (["--x", X, "--y", Y, "--set", "towball.stabiliser_moment=300"], "stabiliser_moment"),
+    (["--x", "towball.stiffness_x=-1:2:2", "--y", Y], "stiffness_x"),          # the link's record is checked
+    (["--x", "driver.speed_gain=1:2:2", "--y", Y], "holds the steering fixed"),
+    (["--x", "caravan.yaw_inertia=500:900:100000", "--y", X], "at most 200"),
 ])
 def test_bad_grids_are_one_line_exit_2(tmp_path, capsys, args, needle):
     assert main(["map", "--out", str(tmp_path / "m"), "--quiet", *args]) == 2
