@@ -58,3 +58,19 @@ def cosimulation_running(raise_after: bool = True) -> Iterator[Callable[[], bool
     if raise_after and _state["requested"]:
         _state["requested"] = False          # raised once: a later run in this process is not stopped by it
         raise KeyboardInterrupt
+
+
+@contextlib.contextmanager
+def fmu_calls() -> Iterator[None]:
+    """Around FMU calls outside a run's steps (instantiating, setting up, freeing units): a signal that
+    comes meanwhile is held, and raised as KeyboardInterrupt on leaving, unless a run's block encloses
+    this one (that run then stops between steps) or the signal had come before (its handler decides)."""
+    before = _state["requested"]
+    _state["running"] += 1
+    try:
+        yield
+    finally:
+        _state["running"] -= 1
+    if _state["requested"] and not before and not _state["running"]:
+        _state["requested"] = False
+        raise KeyboardInterrupt

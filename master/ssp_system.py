@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Any, Mapping
 from xml.sax.saxutils import quoteattr
 
-from .interrupts import cosimulation_running
+from .interrupts import fmu_calls
 from .system import Connection, PowerBond, System
 from .system_description import SYSTEMS, SystemDescription
 
@@ -504,7 +504,7 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
     try:
         # a Ctrl-C while the FMUs are instantiated and set up is held until they are (pythonfmu makes a
         # KeyboardInterrupt inside an FMU's Python fmi2Fatal); raised on leaving, the units then freed
-        with cosimulation_running():
+        with fmu_calls():
             extract_dir = Path(tempfile.mkdtemp(prefix="ssp_"))
             with zipfile.ZipFile(ssp_path) as zf:
                 zf.extractall(extract_dir)

@@ -9,6 +9,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Sequence
 
+from .interrupts import fmu_calls
 from .units import MasterError, Unit
 
 __all__ = ["Connection", "PowerBond", "System"]
@@ -190,12 +191,14 @@ class System:
                                           f"is not connected")
 
     def close(self) -> None:
-        """Terminate and free every unit (errors are swallowed; idempotent)."""
-        for u in self.units.values():
-            try:
-                u.close()
-            except Exception:
-                pass
+        """Terminate and free every unit (errors are swallowed; idempotent); a Ctrl-C meanwhile waits
+        until all are freed."""
+        with fmu_calls():
+            for u in self.units.values():
+                try:
+                    u.close()
+                except Exception:
+                    pass
 
     def __enter__(self):
         return self

@@ -70,6 +70,8 @@ from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 
+from .interrupts import fmu_calls
+
 __all__ = [
     "MasterError",
     "UnknownVariableError",
@@ -292,11 +294,13 @@ class Unit(ABC):
         pass
 
     def close(self) -> None:
-        """terminate() (if needed) and free(); safe to call more than once."""
-        try:
-            self.terminate()
-        finally:
-            self.free()
+        """terminate() (if needed) and free(); safe to call more than once. A Ctrl-C meanwhile waits
+        until both are done (master.interrupts.fmu_calls)."""
+        with fmu_calls():
+            try:
+                self.terminate()
+            finally:
+                self.free()
 
     # -- fast I/O -----------------------------------------------------------
     @abstractmethod

@@ -195,3 +195,25 @@ def test_a_ctrl_c_while_the_fmus_load_is_held_until_they_are_loaded_then_they_ar
     assert len(made) == 4                                   # every unit made, none interrupted
     assert all(u._state == mu._FREED for u in made)         # and all freed
     assert not stop_requested()                             # raised once, not again by a later run
+
+
+
+def test_a_ctrl_c_while_the_units_are_freed_waits_until_all_are(build_dir, monkeypatch):
+    import os
+    import master.units as mu
+    from master.interrupts import deferred_interrupts
+    from master.ssp_system import load_ssp
+    original = mu.FmuUnit.free
+    calls = []
+
+    def free(self):
+        calls.append(self)
+        if len(calls) == 1:
+            os.kill(os.getpid(), signal.SIGINT)
+        original(self)
+    with deferred_interrupts():
+        loaded = load_ssp(build_dir / "CarCaravan.ssp")
+        monkeypatch.setattr(mu.FmuUnit, "free", free)
+        with pytest.raises(KeyboardInterrupt):
+            loaded.system.close()
+    assert all(u._state == mu._FREED for u in loaded.system.units.values())
