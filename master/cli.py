@@ -182,7 +182,9 @@ def _run_loaded(args, scenario, implied, settings, ssp, plotter) -> int:
     except OSError as exc:
         raise UserError(f"cannot write the output directory {out}: {exc}") from None
     try:
-        loaded = load_ssp(ssp, args.parameter_set, settings, optional_overrides=implied)
+        cli_sets = _parse_sets(args.set)
+        origins = {k: f"{args.config}: [parameters]" for k in scenario.extra if k not in cli_sets}
+        loaded = load_ssp(ssp, args.parameter_set, settings, optional_overrides=implied, origins=origins)
     except (SspError, MasterError, OSError) as exc:
         shutil.rmtree(stage, ignore_errors=True)
         raise UserError(one_line(exc)) from None

@@ -91,6 +91,10 @@ def load_scenario_file(path: Path) -> Scenario:
     extra = raw.pop("parameters", {})
     if not isinstance(extra, dict):
         raise ScenarioError(f"{path}: [parameters] must be a table of \"component.parameter\" = value")
+    for key, value in extra.items():
+        component, _, name = key.partition(".")
+        if not component or not name or isinstance(value, (dict, list)):
+            raise ScenarioError(f"{path}: [parameters] {key}: expected \"component.parameter\" = value")
     known = {f.name for f in fields(Scenario)} - {"extra"}
     unknown = sorted(set(raw) - known)
     if unknown:

@@ -469,8 +469,11 @@ def _select_variant(ssp_path: Path, parameter_set: str | None):
 
 def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
              overrides: Mapping[str, Any] | None = None,
-             optional_overrides: Mapping[str, Any] | None = None) -> LoadedSystem:
+             optional_overrides: Mapping[str, Any] | None = None,
+             origins: Mapping[str, str] | None = None) -> LoadedSystem:
     """Instantiate an .ssp's components with one parameter set (+ overrides 'comp.param').
+
+    `origins` names where an override came from, for its error message (default "--set").
 
     The set is a variant of the system: `<set>.ssd` in the archive, or SystemStructure.ssd
     when that binds a ParameterSet of that name. All bindings of the chosen .ssd apply, in
@@ -478,6 +481,9 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
     an error naming the .ssv file and the parameter."""
     from .units import FmuUnit
     ssp_path = Path(ssp_path)
+
+    def origin(key: str) -> str:
+        return f"{(origins or {}).get(key, '--set')} {key}"
     ssd, member = _select_variant(ssp_path, parameter_set)
     comps = [e for e in ssd.system.elements if e.__class__.__name__ == "Component"]
     names = [c.name for c in comps]
@@ -497,7 +503,7 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
     for key in overrides:
         comp, _, pname = key.partition(".")
         if comp not in names or not pname:
-            raise SspError(f"--set {key}: no component '{comp}' in {ssp_path.name} (components: {', '.join(names)})")
+            raise SspError(f"{origin(key)}: no component '{comp}' in {ssp_path.name} (components: {', '.join(names)})")
     units: dict[str, Any] = {}
     applied: dict[str, dict[str, tuple[str, Any]]] = {}
     extract_dir = None
@@ -543,14 +549,14 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
                         if key in optional:
                             skipped.append(key)
                             continue
-                        raise SspError(f"--set {key}: component '{comp}' has no parameter '{pname}'")
+                        raise SspError(f"{origin(key)}: component '{comp}' has no parameter '{pname}'")
                     typ = known[pname].type
                     if typ == "String" and isinstance(value, float):
                         value = format(value, "g")     # a --set text that reads as a number: its text
                     try:
                         values[pname] = (typ, _convert(value, typ) if typ != "Real" else float(value))
                     except ValueError:
-                        raise SspError(f"--set {key}={value}: not a valid {typ}") from None
+                        raise SspError(f"{origin(key)}={value}: not a valid {typ}") from None
                 unit.set_parameters({n: v for n, (t, v) in values.items()})
                 applied[c.name] = values
             connections = []

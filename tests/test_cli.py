@@ -187,3 +187,16 @@ def test_an_input_after_the_runs_end_is_said(build_dir, tmp_path, caplog):
     assert main(["run", "--ssp", str(build_dir / "CarCaravan.ssp"), "--out", str(tmp_path / "r"),
                  "--start", "20", "--stop-time", "0.2", "--quiet"]) == 0
     assert any("no steering input" in r.getMessage() for r in caplog.records)
+
+
+@pytest.mark.parametrize("parameters,needle", [
+    ('"caravan.nonexist" = 1', "[parameters] caravan.nonexist: component 'caravan' has no parameter"),
+    ('caravan = { sprung_mass = 700 }', "[parameters] caravan: expected"),
+])
+def test_a_config_files_parameter_mistake_names_the_file(build_dir, tmp_path, capsys, parameters, needle):
+    config = tmp_path / "scenario.toml"
+    config.write_text(f'name = "straight"\nstop_time = 0.2\n[parameters]\n{parameters}\n')
+    assert main(["run", "--ssp", str(build_dir / "CarCaravan.ssp"), "--config", str(config),
+                 "--out", str(tmp_path / "r"), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "scenario.toml" in err and needle in err
