@@ -2,6 +2,15 @@
 from __future__ import annotations
 
 
+class SetNumber(float):
+    """A --set value that reads as a number, keeping the text it was given (for a text parameter)."""
+
+    def __new__(cls, text):
+        number = super().__new__(cls, text)
+        number.text = str(text)
+        return number
+
+
 def parse_sets(items) -> dict[str, object]:
     """`component.parameter=value` strings as {key: float, or the text if it is not a number};
     ValueError naming the first item that is not of that form."""
@@ -12,7 +21,7 @@ def parse_sets(items) -> dict[str, object]:
         if not sep or not component or not name or not value:
             raise ValueError(f"--set {item!r}: expected component.parameter=value")
         try:
-            out[key.strip()] = float(value)
+            out[key.strip()] = SetNumber(value)
         except ValueError:
             out[key.strip()] = value
     return out

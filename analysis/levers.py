@@ -58,7 +58,9 @@ def load_levers(path: Path = LEVERS_FILE) -> LeverSettings:
 
 def _value(system, key: str) -> float:
     comp, _, name = key.partition(".")
-    record = {"car": system.car.p, "caravan": system.caravan.p}[comp]
+    record = {"car": system.car.p, "caravan": system.caravan.p, "towball": system.link}.get(comp)
+    if record is None or not hasattr(record, name):
+        raise ParameterError(f"lever parameter {key!r}: not a parameter of the car, caravan or towball")
     return float(getattr(record, name))
 
 
@@ -115,22 +117,22 @@ def _critical_bracketed(v_c: float, sigma, v_range: tuple[float, float]) -> floa
     lo_v, hi_v = v_range
     step = 2.5
     if sigma(v_c) >= 0.0:                     # unstable at v_c: the crossing lies below
-        v_hi, v = v_c, v_c - step
-        while v >= lo_v:
+        v_hi, v = v_c, max(v_c - step, lo_v)
+        while v_hi > lo_v:
             if sigma(v) < 0.0:
                 return brentq(sigma, v, v_hi, xtol=0.05)
-            v_hi, v = v, v - step
+            v_hi, v = v, max(v - step, lo_v)
         return lo_v
-    v_lo, v = v_c, v_c + step
-    while v <= hi_v:
+    v_lo, v = v_c, min(v_c + step, hi_v)
+    while v_lo < hi_v:
         if sigma(v) >= 0.0:
             return brentq(sigma, v_lo, v, xtol=0.05)
-        v_lo, v = v, v + step
+        v_lo, v = v, min(v + step, hi_v)
     return None
 
 
 def lever_table(overrides: Mapping[str, Any], critical_speed: float | None = None,
-                settings: LeverSettings | None = None, v_range: tuple[float, float] = (5.0, 80.0)) -> dict:
+                settings: LeverSettings | None = None, v_range: tuple[float, float] = ln.SEARCH_RANGE) -> dict:
     """The levers of the combination `overrides` (component.parameter values of the physics cores).
 
     `critical_speed`: the combination's own (from `analysis.stability.eigen_analysis`), or None when it is
@@ -143,17 +145,21 @@ def lever_table(overrides: Mapping[str, Any], critical_speed: float | None = Non
     for lever in s.levers:
         row: dict[str, Any] = {"name": lever.name, "label": lever.label, "parameters": {}, "damping_ratio": [],
                                "change": [], "real_part": [], "critical_speed": []}
-        for factor in (1.0 - s.step, 1.0 + s.step):
-            changed = lever_settings(lever, factor, overrides)
-            for k, x in changed.items():
-                row["parameters"].setdefault(k, []).append(x)
-            over = {**overrides, **changed}
-            md = _least(s.speed, over)
-            row["damping_ratio"].append(md.damping_ratio)
-            row["change"].append(md.damping_ratio - base.damping_ratio)
-            row["real_part"].append(md.eigenvalue.real)
-            row["critical_speed"].append(None if critical_speed is None else
-                                         _critical_near(critical_speed, slope, over, v_range))
+        try:
+            for factor in (1.0 - s.step, 1.0 + s.step):
+                changed = lever_settings(lever, factor, overrides)
+                for k, x in changed.items():
+                    row["parameters"].setdefault(k, []).append(x)
+                over = {**overrides, **changed}
+                md = _least(s.speed, over)
+                row["damping_ratio"].append(md.damping_ratio)
+                row["change"].append(md.damping_ratio - base.damping_ratio)
+                row["real_part"].append(md.eigenvalue.real)
+                row["critical_speed"].append(None if critical_speed is None else
+                                             _critical_near(critical_speed, slope, over, v_range))
+        except ParameterError as exc:    # the combination cannot be moved that way (a CoG below its roll axis)
+            rows.append({"name": lever.name, "label": lever.label, "gain": None, "safer": "n/a", "note": str(exc)})
+            continue
         row["gain"] = max(row["change"])
         if max(abs(c) for c in row["change"]) < NO_EFFECT:
             row["safer"] = "no effect"
@@ -162,7 +168,7 @@ def lever_table(overrides: Mapping[str, Any], critical_speed: float | None = Non
         else:
             row["safer"] = "lower" if row["change"][0] > row["change"][1] else "higher"
         rows.append(row)
-    rows.sort(key=lambda r: -r["gain"])
+    rows.sort(key=lambda r: (r["gain"] is None, -(r["gain"] or 0.0)))
     return {"speed": s.speed, "step": s.step, "damping_ratio": base.damping_ratio,
             "frequency_hz": base.frequency_hz, "critical_speed": critical_speed, "stable_up_to": v_range[1],
             "levers": rows}
@@ -175,6 +181,9 @@ def describe_levers(table: dict) -> list[str]:
             f"least stable mode zeta {table['damping_ratio']:.3f}; change of zeta, the largest gain first")
     lines = [head]
     for r in table["levers"]:
+        if r["gain"] is None:
+            lines.append(f"  {r['label']:<48s} n/a: {r['note']}")
+            continue
         lo, hi = r["change"]
         crit = ""
         if table["critical_speed"] is not None:
@@ -191,7 +200,7 @@ def plot_levers(path: Path, table: dict, title: str = "") -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from master.results import save_figure
-    rows = table["levers"][::-1]                      # the most effective on top
+    rows = [r for r in table["levers"] if r["gain"] is not None][::-1]      # the most effective on top
     pct = round(100 * table["step"])
     fig, ax = plt.subplots(figsize=(7, 0.32 * len(rows) + 1.4))
     y = range(len(rows))

@@ -70,7 +70,8 @@ def run_case(name: str, case: Mapping[str, Any], build_dir: Path, overrides: Map
     """(time, {signal: values}, note) of one case."""
     if case.get("kind") == "stability":
         from analysis.stability import run_stability
-        r = run_stability(build_dir / "CarCaravan.ssp", case["speeds"], overrides=dict(overrides), jobs=1)
+        r = run_stability(build_dir / "CarCaravan.ssp", case["speeds"], overrides=dict(overrides), jobs=1,
+                          levers=False)
         return None, {"damping": r["damping"], "zero_damping_speed": r["zero_damping_speed"],
                       "reference_damping_speed": r["reference_damping_speed"]}, ""
     from master.algorithms import AlgorithmSettings, run_cosimulation
@@ -185,9 +186,14 @@ def run_regression(build_dir: Path, names: Sequence[str] | None = None, update: 
     if unknown:
         raise RegressError(f"unknown regression case {unknown[0]!r} (choose from {', '.join(cases)})")
     if overrides:
-        # a change no unit accepts is the user's mistake, not a regression (nor a golden to --update)
+        # a change no unit accepts is the user's mistake, not a regression (nor a golden to --update):
+        # checked on each system and parameter set the chosen cases run
         from analysis.sweep import check_runs
-        check_runs(build_dir / "CarCaravan.ssp", "baseline", dict(overrides))
+        for system, parameter_set in sorted({(cases[n].get("scenario", {}).get("system", "CarCaravan"),
+                                              cases[n].get("parameter_set", "baseline")) for n in names or cases}):
+            mine = {k: v for k, v in overrides.items()
+                    if system != "CarAlone" or k.split(".")[0] in ("car", "driver")}
+            check_runs(build_dir / f"{system}.ssp", parameter_set, mine)
     results = []
     for name in names or list(cases):
         case = cases[name]

@@ -57,13 +57,17 @@ def check_parameters(overrides: Mapping[str, Any]) -> None:
     ln.combination(20.0, overrides)
 
 
+def no_eigenvalues(note: str) -> dict:
+    """The `eigen` entry where there are none, saying why."""
+    return {"per_speed": None, "critical_speed": None, "kind": None, "stable_up_to": None, "note": note}
+
+
 def eigen_analysis(overrides: Mapping[str, Any], speeds: Sequence[float]) -> dict:
     """Per speed the snaking, roll and least stable lateral modes; the critical speed; and `curve`,
     the least stable lateral mode's damping ratio at every speed the analysis linearised at (the
     test speeds, the critical-speed scan and its root search), which the plot draws."""
     if float(overrides.get("towball.stabiliser_moment", 0.0)) > 0.0:
-        return {"per_speed": None, "critical_speed": None, "kind": None, "stable_up_to": None,
-                "note": "a friction stabiliser has no linearisation: no eigenvalues (time domain only)"}
+        return no_eigenvalues("a friction stabiliser has no linearisation: no eigenvalues (time domain only)")
     seen: dict[float, ln.Mode] = {}
 
     def least(v: float, ms=None) -> ln.Mode:
@@ -130,7 +134,7 @@ def _read_points(path: Path, stamp: str) -> dict:
 def run_stability(ssp: Path, speeds: Sequence[float], parameter_set: str = "baseline",
                   parameter_set_values: Mapping[str, Any] | None = None, overrides: Mapping[str, Any] | None = None,
                   target_g: float | None = None, jobs: int = 2, scheduler: str | None = None,
-                  out_dir: Path | None = None, amplitude_deg: float = 60.0) -> dict:
+                  out_dir: Path | None = None, amplitude_deg: float = 60.0, levers: bool = True) -> dict:
     """The stability table; with `out_dir`, each finished speed is written to
     out_dir/stability_runs.jsonl at once, and a job started again with the same settings skips them."""
     overrides = dict(overrides or {})
@@ -188,9 +192,8 @@ def run_stability(ssp: Path, speeds: Sequence[float], parameter_set: str = "base
     if summary["regression_note"]:
         out["regression_note"] = summary["regression_note"]
     out["eigen"] = (eigen_analysis(eig_over, [p.speed for p in points]) if eig_over is not None else
-                    {"per_speed": None, "critical_speed": None, "kind": None, "stable_up_to": None,
-                     "note": f"{Path(ssp).name} is not the project's car-caravan system: no eigenvalues"})
-    out["levers"] = (None if out["eigen"]["per_speed"] is None else
+                    no_eigenvalues(f"{Path(ssp).name} is not the project's car-caravan system: no eigenvalues"))
+    out["levers"] = (None if not levers or out["eigen"]["per_speed"] is None else
                      lever_table(eig_over, out["eigen"]["critical_speed"], v_range=EIGEN_RANGE))
     return out
 

@@ -270,8 +270,9 @@ def study_stamp(name: str, method: str, context: StudyContext | None = None) -> 
 def run_study(name: str, method: str, out_dir: Path, ssp: Path | None = None, jobs: int = 2,
               runner: Callable[[tuple], dict] = _run_task_args,
               progress: Callable[[int, int], None] | None = None, scheduler: str | None = None,
-              context: StudyContext | None = None) -> list[dict]:
-    """Every task of the study not yet in out_dir/study.csv; returns the whole table as read back."""
+              context: StudyContext | None = None, check: bool = True) -> list[dict]:
+    """Every task of the study not yet in out_dir/study.csv; returns the whole table as read back.
+    `check`: for --method time, load the .ssp with the common changes once first (analysis.sweep.check_runs)."""
     context = context or StudyContext()
     if method not in METHODS:
         raise ParameterError(f"unknown method {method!r} (time or eigen)")
@@ -281,7 +282,7 @@ def run_study(name: str, method: str, out_dir: Path, ssp: Path | None = None, jo
                              "run has no eigenvalues)")
     if method == "time" and (ssp is None or not Path(ssp).exists()):
         raise ParameterError(f"SSP file not found: {ssp}")
-    if method == "time" and runner is _run_task_args:
+    if method == "time" and check:
         # the .ssp and the common changes, checked by the units once before anything is run or written
         check_runs(Path(ssp), context.parameter_set, dict(context.overrides))
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -59,26 +59,42 @@ def run_point_at_target(ssp: Path, speed: float, target_g: float, parameter_set:
     return run_point(ssp, speed, parameter_set, overrides, scaled)
 
 
-def run_point(ssp: Path, speed: float, parameter_set: str = "baseline", overrides: dict | None = None,
-              amplitude_deg: float = 60.0, stop_time: float = 10.0, step: float = STUDY_STEP) -> SweepPoint:
+def _impulse_run(ssp: Path, speed: float, parameter_set: str, overrides: dict | None, amplitude_deg: float,
+                 stop_time: float, step: float, recorded: list[str]):
+    """(result, loaded system, first unit error) of the thesis' impulse co-simulated with the fixed step;
+    a Ctrl-C stops it between steps, never inside an FMU."""
     from master.algorithms import AlgorithmSettings, run_cosimulation
     from master.interrupts import cosimulation_running
     from master.scenarios import Scenario, scenario_parameters
     from master.ssp_system import load_ssp
-    s = Scenario(name="impulse", speed=speed, amplitude_deg=amplitude_deg, stop_time=stop_time)
-    params = scenario_parameters(s)
-    params.update(overrides or {})
-    loaded = load_ssp(ssp, parameter_set, params)
-    with cosimulation_running() as keep_going:    # Ctrl-C stops it between steps, never inside an FMU
+    from master.system_description import first_error
+    from master.units import MasterError
+    implied = scenario_parameters(Scenario(name="impulse", speed=speed, amplitude_deg=amplitude_deg,
+                                           stop_time=stop_time))
+    # the scenario's settings apply where the system has them (the car alone has no caravan); the user's must
+    loaded = load_ssp(ssp, parameter_set, dict(overrides or {}),
+                      optional_overrides={k: v for k, v in implied.items() if k not in (overrides or {})})
+    with cosimulation_running() as keep_going:
         try:
-            r = run_cosimulation(loaded.system, AlgorithmSettings("fixed", step=step), 0.0, stop_time, 0.01,
-                                 ["towball.articulation_angle", "caravan.lateral_acceleration",
-                                  "caravan.tyre_load_1", "caravan.tyre_load_2"],
-                                 progress=lambda t, s: keep_going())
+            r = run_cosimulation(loaded.system, AlgorithmSettings("fixed", step=step), 0.0, stop_time,
+                                 min(0.01, stop_time), recorded, progress=lambda t, s: keep_going())
+            cause = first_error(loaded.system)
+        except MasterError as exc:          # an initialisation a unit refused: the unit's own words
+            raise MasterError(first_error(loaded.system) or str(exc)) from None
         finally:
             loaded.system.close()
+    return r, loaded, cause
+
+
+def run_point(ssp: Path, speed: float, parameter_set: str = "baseline", overrides: dict | None = None,
+              amplitude_deg: float = 60.0, stop_time: float = 10.0, step: float = STUDY_STEP) -> SweepPoint:
+    from master.scenarios import Scenario
+    start_time = Scenario(name="impulse").start_time
+    r, _, _ = _impulse_run(ssp, speed, parameter_set, overrides, amplitude_deg, stop_time, step,
+                           ["towball.articulation_angle", "caravan.lateral_acceleration",
+                            "caravan.tyre_load_1", "caravan.tyre_load_2"])
     art = r["towball.articulation_angle"]
-    keep = r.time >= s.start_time
+    keep = r.time >= start_time
     try:
         damping = thesis_damping(r.time[keep], art[keep]) if r.completed else None
     except ValueError:
@@ -91,30 +107,19 @@ def run_point(ssp: Path, speed: float, parameter_set: str = "baseline", override
 
 def check_runs(ssp: Path, parameter_set: str = "baseline", overrides: dict | None = None,
                speed: float = 20.0) -> dict:
-    """Load the system and initialise it once, as each run of a sweep will, before any runs.
+    """Load the system and take one step, as each run of a sweep will, before any runs.
 
     A broken .ssp or a setting no unit accepts (one that only an FMU checks, or one in the .ssp's own
     parameter set) is a ParameterError naming it, before anything is run or written. Returns the
     parameter values the runs apply ({component: {parameter: value}})."""
-    from master.algorithms import AlgorithmSettings, run_cosimulation
-    from master.scenarios import Scenario, scenario_parameters
-    from master.ssp_system import SspError, load_ssp, one_line
-    from master.system_description import first_error
+    from master.ssp_system import SspError, one_line
     from master.units import MasterError
-    params = scenario_parameters(Scenario(name="impulse", speed=speed, stop_time=STUDY_STEP))
-    params.update(overrides or {})
     try:
-        loaded = load_ssp(ssp, parameter_set, params)
-    except (SspError, MasterError, OSError) as exc:
+        r, loaded, cause = _impulse_run(ssp, speed, parameter_set, overrides, 60.0, STUDY_STEP, STUDY_STEP, [])
+    except (SspError, OSError) as exc:
         raise ParameterError(one_line(exc)) from None
-    try:
-        r = run_cosimulation(loaded.system, AlgorithmSettings("fixed", step=STUDY_STEP), 0.0, STUDY_STEP,
-                             STUDY_STEP, [])
-        cause = first_error(loaded.system)
     except MasterError as exc:
-        raise ParameterError(f"initialisation failed: {first_error(loaded.system) or exc}") from None
-    finally:
-        loaded.system.close()
+        raise ParameterError(f"initialisation failed: {one_line(exc)}") from None   # (the unit's message)
     if not r.completed:
         raise ParameterError(cause or r.end_reason)
     return {comp: {k: (v[1] if isinstance(v, tuple) else v) for k, v in values.items()}

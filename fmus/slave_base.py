@@ -240,38 +240,44 @@ class PhysicsSlave(Fmi2Slave):
     # ----- fmi2Get*/fmi2Set*: pythonfmu turns any exception here into fmi2Fatal (and an unusable
     # instance), so a host's mistake (an unknown value reference, a wrong type) is logged as the
     # unit's error instead: the values read are NaN/0/false/"", the next fmi2DoStep discards.
-    def _guarded(self, what: str, call, fallback):
+    def _guarded(self, what: str, vrs, call, fallback):
         try:
             return call()
-        except KeyError as exc:
-            self._fail(f"{self.instance_name}: {what}: unknown value reference {exc.args[0]!r}")
         except Exception as exc:
-            self._fail(f"{self.instance_name}: {what}: {type(exc).__name__}: {exc}")
+            try:
+                unknown = [vr for vr in vrs if vr not in self.vars]
+            except Exception:                 # vrs not even a list of value references
+                unknown = ["?"]
+            if unknown:
+                self._fail(f"{self.instance_name}: {what}: unknown value reference {unknown[0]!r}")
+            else:                             # a type mismatch, or a bug in a getter: with its traceback
+                self._fail(f"{self.instance_name}: {what}: {type(exc).__name__}: {exc}\n"
+                           + traceback.format_exc(limit=4))
         return fallback
 
     def get_real(self, vrs):
-        return self._guarded("fmi2GetReal", lambda: self._get_real(vrs), [math.nan] * len(vrs))
+        return self._guarded("fmi2GetReal", vrs, lambda: self._get_real(vrs), [math.nan] * len(vrs))
 
     def get_integer(self, vrs):
-        return self._guarded("fmi2GetInteger", lambda: super(PhysicsSlave, self).get_integer(vrs), [0] * len(vrs))
+        return self._guarded("fmi2GetInteger", vrs, lambda: super(PhysicsSlave, self).get_integer(vrs), [0] * len(vrs))
 
     def get_boolean(self, vrs):
-        return self._guarded("fmi2GetBoolean", lambda: super(PhysicsSlave, self).get_boolean(vrs), [False] * len(vrs))
+        return self._guarded("fmi2GetBoolean", vrs, lambda: super(PhysicsSlave, self).get_boolean(vrs), [False] * len(vrs))
 
     def get_string(self, vrs):
-        return self._guarded("fmi2GetString", lambda: super(PhysicsSlave, self).get_string(vrs), [""] * len(vrs))
+        return self._guarded("fmi2GetString", vrs, lambda: super(PhysicsSlave, self).get_string(vrs), [""] * len(vrs))
 
     def set_real(self, vrs, values):
-        self._guarded("fmi2SetReal", lambda: self._set_real(vrs, values), None)
+        self._guarded("fmi2SetReal", vrs, lambda: self._set_real(vrs, values), None)
 
     def set_integer(self, vrs, values):
-        self._guarded("fmi2SetInteger", lambda: super(PhysicsSlave, self).set_integer(vrs, values), None)
+        self._guarded("fmi2SetInteger", vrs, lambda: super(PhysicsSlave, self).set_integer(vrs, values), None)
 
     def set_boolean(self, vrs, values):
-        self._guarded("fmi2SetBoolean", lambda: super(PhysicsSlave, self).set_boolean(vrs, values), None)
+        self._guarded("fmi2SetBoolean", vrs, lambda: super(PhysicsSlave, self).set_boolean(vrs, values), None)
 
     def set_string(self, vrs, values):
-        self._guarded("fmi2SetString", lambda: super(PhysicsSlave, self).set_string(vrs, values), None)
+        self._guarded("fmi2SetString", vrs, lambda: super(PhysicsSlave, self).set_string(vrs, values), None)
 
     def _get_real(self, vrs):
         """fmi2GetReal: outputs straight from the last step's values, in one pass.

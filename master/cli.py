@@ -163,30 +163,17 @@ def run(args: argparse.Namespace) -> int:
         plotter.close()
 
 
-def _run_loaded(args, scenario, implied, settings, ssp, plotter) -> int:
+def _load_and_run(args, scenario, implied, settings, ssp):
+    """Load the .ssp and run it: (loaded system, settings applied, algorithm, result, wall time, interrupted)."""
     from .algorithms import run_cosimulation
-    from .results import (peak_values, write_animation, write_results_csv, write_run_ssv,
-                          write_summary)
-    from .ssp_system import SspError, algorithm_settings, load_ssp, one_line, write_run_ssp
+    from .ssp_system import SspError, algorithm_settings, load_ssp, one_line
     from .system_description import first_error
     from .units import MasterError
-    if scenario.system == "CarAlone":
-        implied = {k: v for k, v in implied.items() if not k.startswith(("caravan.", "towball."))}
-    out = Path(args.out)
-    # The run writes into a staging folder beside --out; the results move into --out only when
-    # they are all written, so an earlier run's results stay readable until then.
-    stage = out.with_name(f".{out.name}.part")
-    try:
-        shutil.rmtree(stage, ignore_errors=True)
-        stage.mkdir(parents=True)
-    except OSError as exc:
-        raise UserError(f"cannot write the output directory {out}: {exc}") from None
     try:
         cli_sets = _parse_sets(args.set)
         origins = {k: f"{args.config}: [parameters]" for k in scenario.extra if k not in cli_sets}
         loaded = load_ssp(ssp, args.parameter_set, settings, optional_overrides=implied, origins=origins)
     except (SspError, MasterError, OSError) as exc:
-        shutil.rmtree(stage, ignore_errors=True)
         raise UserError(one_line(exc)) from None
     system = loaded.system
     if loaded.skipped_settings:
@@ -199,14 +186,12 @@ def _run_loaded(args, scenario, implied, settings, ssp, plotter) -> int:
                                        h_max=None, applied=loaded.parameters).resolved()
     except (ValueError, MasterError) as exc:
         system.close()
-        shutil.rmtree(stage, ignore_errors=True)
         raise UserError(str(exc)) from None
     recorded = _default_records(system.units)
     try:
         recorded += [n for n in _recorded_by_pattern(system, args.record or []) if n not in recorded]
     except UserError:
         system.close()
-        shutil.rmtree(stage, ignore_errors=True)
         raise
     t0 = time.perf_counter()
     try:
@@ -219,7 +204,6 @@ def _run_loaded(args, scenario, implied, settings, ssp, plotter) -> int:
             was_interrupted = stop_requested()
         cause = first_error(system)
     except MasterError as exc:
-        shutil.rmtree(stage, ignore_errors=True)
         raise UserError(f"initialisation failed: {first_error(system) or exc}") from None
     finally:
         system.close()
@@ -228,8 +212,31 @@ def _run_loaded(args, scenario, implied, settings, ssp, plotter) -> int:
         result.end_reason = f"interrupted at t={float(result.time[-1]) if len(result.time) else 0.0:.6g} s"
     elif not result.completed and (len(result.time) == 0 or result.time[-1] <= 0.0):
         # stopped before the first step: a setting no unit accepts (the first error logged says which)
-        shutil.rmtree(stage, ignore_errors=True)
         raise UserError(cause or result.end_reason)
+    return loaded, settings, algorithm, result, wall, was_interrupted
+
+
+def _run_loaded(args, scenario, implied, settings, ssp, plotter) -> int:
+    from .results import (peak_values, write_animation, write_results_csv, write_run_ssv,
+                          write_summary)
+    from .ssp_system import write_run_ssp
+    if scenario.system == "CarAlone":
+        implied = {k: v for k, v in implied.items() if not k.startswith(("caravan.", "towball."))}
+    out = Path(args.out)
+    # The run writes into a staging folder beside --out; the results move into --out only when
+    # they are all written, so an earlier run's results stay readable until then.
+    stage = out.with_name(f".{out.name}.part")
+    try:
+        shutil.rmtree(stage, ignore_errors=True)
+        stage.mkdir(parents=True)
+    except OSError as exc:
+        raise UserError(f"cannot write the output directory {out}: {exc}") from None
+    try:
+        loaded, settings, algorithm, result, wall, was_interrupted = _load_and_run(args, scenario, implied,
+                                                                                   settings, ssp)
+    except BaseException:
+        shutil.rmtree(stage, ignore_errors=True)     # nothing was computed: no staging folder is left behind
+        raise
     final_out, out = out, stage   # from here on every file goes to the stage; _move_results moves them
     write_results_csv(out / "results.csv", result.time, result.names, result.values)
     write_run_ssv(out / "run.ssv", loaded.parameters, f"{loaded.parameter_set}+run")
@@ -441,9 +448,6 @@ def levers(args: argparse.Namespace) -> int:
     overrides = _parse_sets(args.set)
     sets = _parameter_sets(args.parameter_set)
     base = eigen_overrides(sets[args.parameter_set], overrides)
-    if float(base.get("towball.stabiliser_moment", 0.0)) > 0.0:
-        raise UserError("a friction stabiliser has no linearisation: no levers (caravan-cosim stability runs it "
-                        "in the time domain)")
     t0 = time.perf_counter()
     try:
         check_parameters(base)
@@ -666,8 +670,9 @@ def make_parser() -> argparse.ArgumentParser:
     lv.add_argument("--parameter-set", default="baseline", help="parameter set the levers are about (default baseline)")
     lv.add_argument("--set", action="append", metavar="COMPONENT.PARAMETER=VALUE",
                     help="change any FMU parameter first, e.g. caravan.yaw_inertia=2156 (repeatable)")
-    lv.add_argument("--speed", type=float, help="speed the damping ratios are taken at [m/s] (default 27.78, 100 km/h)")
-    lv.add_argument("--step", type=float, help="relative change of each quantity (default 0.1)")
+    lv.add_argument("--speed", type=float, help="speed the damping ratios are taken at [m/s] "
+                                                "(default: analysis/data/levers.toml's)")
+    lv.add_argument("--step", type=float, help="relative change of each quantity (default: levers.toml's)")
     lv.add_argument("--out", default="out/levers", help="output directory (default out/levers)")
     sd = sub.add_parser("study", help="one of the thesis' studies, case by case beside the thesis' numbers: "
                                       "DIR/study.csv (resumable) and study.png")
@@ -822,10 +827,10 @@ def main(argv: list[str] | None = None) -> int:
             return 0
         if args.command == "export-crosscheck":
             return export_crosscheck_command(args)
-        if args.command in ANALYSIS_COMMANDS:
-            with deferred_interrupts():   # their in-process runs stop between steps on Ctrl-C
+        with deferred_interrupts():   # in-process runs stop between steps on Ctrl-C, never inside an FMU
+            if args.command in ANALYSIS_COMMANDS:
                 return ANALYSIS_COMMANDS[args.command](args)
-        return run(args)
+            return run(args)
     except UserError as exc:
         print(f"caravan-cosim: error: {exc}", file=sys.stderr)
         return 2
@@ -834,8 +839,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"caravan-cosim: error: cannot use {exc.filename or 'the path'}: {exc.strerror or exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("caravan-cosim: interrupted (what was finished is kept; the same command resumes)",
-              file=sys.stderr)
+        resumes = "; the same command resumes" if args.command in ANALYSIS_COMMANDS else ""
+        print(f"caravan-cosim: interrupted (what was finished is kept{resumes})", file=sys.stderr)
         return 130
 
 

@@ -71,6 +71,7 @@ def fmu_calls() -> Iterator[None]:
         yield
     finally:
         _state["running"] -= 1
-    if _state["requested"] and not before and not _state["running"]:
-        _state["requested"] = False
-        raise KeyboardInterrupt
+        # in `finally`: a signal held while the block failed is still an interrupt, not lost
+        if _state["requested"] and not before and not _state["running"]:
+            _state["requested"] = False
+            raise KeyboardInterrupt

@@ -24,7 +24,7 @@ from typing import Any, Mapping
 from xml.sax.saxutils import quoteattr
 
 from .interrupts import fmu_calls
-from .system import Connection, PowerBond, System
+from .system import Connection, PowerBond, System, close_units
 from .system_description import SYSTEMS, SystemDescription
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -552,7 +552,7 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
                         raise SspError(f"{origin(key)}: component '{comp}' has no parameter '{pname}'")
                     typ = known[pname].type
                     if typ == "String" and isinstance(value, float):
-                        value = format(value, "g")     # a --set text that reads as a number: its text
+                        value = getattr(value, "text", format(value, "g"))   # a --set text that reads as a number
                     try:
                         values[pname] = (typ, _convert(value, typ) if typ != "Real" else float(value))
                     except ValueError:
@@ -594,11 +594,7 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
                             max_step=max_step)
             system.validate()
     except BaseException:
-        for u in units.values():
-            try:
-                u.close()
-            except Exception:
-                pass
+        close_units(units.values())
         raise
     finally:
         # each FmuUnit has extracted its own copy of its FMU: this one is no longer needed

@@ -15,6 +15,16 @@ from .units import MasterError, Unit
 __all__ = ["Connection", "PowerBond", "System"]
 
 
+def close_units(units) -> None:
+    """Terminate and free each unit, swallowing their errors; a Ctrl-C meanwhile waits until all are freed."""
+    with fmu_calls():
+        for u in units:
+            try:
+                u.close()
+            except Exception:
+                pass
+
+
 @dataclass(frozen=True)
 class Connection:
     """``target = factor * source + offset`` at every communication point.
@@ -191,14 +201,8 @@ class System:
                                           f"is not connected")
 
     def close(self) -> None:
-        """Terminate and free every unit (errors are swallowed; idempotent); a Ctrl-C meanwhile waits
-        until all are freed."""
-        with fmu_calls():
-            for u in self.units.values():
-                try:
-                    u.close()
-                except Exception:
-                    pass
+        """Terminate and free every unit (errors are swallowed; idempotent)."""
+        close_units(self.units.values())
 
     def __enter__(self):
         return self

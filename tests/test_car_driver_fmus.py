@@ -135,4 +135,4 @@ def test_a_hosts_bad_value_reference_is_a_logged_error_not_a_fatal_one(unit, req
     assert any("fmi2GetInteger" in m and "not of type Integer" in m for m in h.messages)
     assert not any("Fatal" in m for m in h.messages)
     assert not h.step(0.01, 0.01)                                    # discarded, with the cause
-    assert h.fmu.getReal([real_vr])                                  # still alive
+    assert all(v == v for v in h.fmu.getReal([real_vr]))             # still alive: the known variable reads

@@ -75,8 +75,8 @@ def test_a_malformed_lever_file_names_the_lever(tmp_path):
         load_levers(bad)
 
 
-def test_the_stability_command_writes_the_levers(build_dir, tmp_path, capsys, monkeypatch):
-    # the levers' part of the command only: the time-domain runs are tested in test_stability_command
+def test_the_stability_command_writes_the_levers(build_dir, tmp_path, capsys):
+    # two speeds in this process: what the levers add to the command (its runs: test_stability_command)
     out = tmp_path / "stab"
     assert main(["stability", "--ssp", str(build_dir / "CarCaravan.ssp"), "--out", str(out),
                  "--speeds", "20,25", "--jobs", "1", "--set", "caravan.yaw_inertia=2156"]) == 0
@@ -107,3 +107,12 @@ def test_the_levers_command_alone(tmp_path, capsys):
         err = capsys.readouterr().err.strip()
         assert needle in err and len(err.splitlines()) == 1
     assert json.loads((out / "levers.json").read_text()) == t
+
+
+def test_a_lever_the_combination_cannot_take_is_said_and_the_others_stand():
+    # a roll axis at 1.2 m: the CoG 10 % lower would sit below it
+    t = lever_table({"caravan.roll_axis_height": 1.2})
+    rows = {r["name"]: r for r in t["levers"]}
+    assert rows["cog-height"]["safer"] == "n/a" and "roll_axis_height" in rows["cog-height"]["note"]
+    assert t["levers"][-1]["name"] == "cog-height"                        # ranked last
+    assert all(len(r["change"]) == 2 for n, r in rows.items() if n != "cog-height")

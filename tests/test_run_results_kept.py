@@ -217,3 +217,14 @@ def test_a_ctrl_c_while_the_units_are_freed_waits_until_all_are(build_dir, monke
         with pytest.raises(KeyboardInterrupt):
             loaded.system.close()
     assert all(u._state == mu._FREED for u in loaded.system.units.values())
+
+
+def test_a_signal_held_while_fmu_calls_fail_is_still_an_interrupt():
+    import os
+    from master.interrupts import deferred_interrupts, fmu_calls, stop_requested
+    with deferred_interrupts():
+        with pytest.raises(KeyboardInterrupt):
+            with fmu_calls():
+                os.kill(os.getpid(), signal.SIGINT)
+                raise ValueError("a unit failed meanwhile")
+    assert not stop_requested()

@@ -116,6 +116,9 @@ def run_cosimulation(system: System, algorithm: AlgorithmSettings | str | None =
     system.validate()
     rec = _normalise_recorded(system, recorded)
     strategy = STRATEGIES[s.name]
+    if not strategy.variable_step and s.step > output_interval * (1.0 + 1e-9):
+        raise ValueError(f"a fixed step of {s.step:g} s is longer than the output interval {output_interval:g} s: "
+                         f"a fixed step lands on every output time (give an output interval of at least the step)")
     if strategy.variable_step and not math.isfinite(s.h_max):
         # without a stated limit the output interval bounds a variable step (it is not held to the
         # output grid, so nothing else would keep it within the coupling's stability)
