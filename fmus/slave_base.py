@@ -453,8 +453,15 @@ class PhysicsSlave(Fmi2Slave):
         self._try(self._rebuild_if_changed)
 
     def exit_initialization_mode(self):
-        if self._try(self._rebuild_if_changed) and self._error is None:
-            self._initialised = True
+        if self._try(self._rebuild_if_changed):
+            if self._error is None:
+                self._initialised = True
+            else:
+                # an earlier (provisional) error still stands and nothing changed since: said again
+                # in this call, so that the host's binary can return fmi2Error from it (fmus/host_shim)
+                standing = self._error.removeprefix(f"{self.instance_name}: ")
+                self.log(f"{self.instance_name}: cannot leave initialisation mode: {standing}",
+                         Fmi2Status.error, "logStatusError")
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         if self._error is not None:

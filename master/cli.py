@@ -258,8 +258,8 @@ def _load_and_run(args, scenario, implied, settings, ssp):
                                       progress=lambda t, stop: keep_going() and (bar is None or bar(t, stop)))
             was_interrupted = stop_requested()
         cause = first_error(system)
-    except MasterError as exc:
-        raise UserError(f"initialisation failed: {first_error(system) or exc}") from None
+    except MasterError as exc:          # a unit refused to initialise: its own words say why
+        raise UserError(first_error(system) or f"initialisation failed: {exc}") from None
     finally:
         system.close()
     wall = time.perf_counter() - t0

@@ -5,7 +5,7 @@ import tempfile
 
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
-from ctypes import byref
+from ctypes import byref, c_char_p, c_double, c_int, c_uint
 
 from fmpy import calloc, free
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
@@ -53,6 +53,28 @@ class FmuHandle:
         self.fmu.setupExperiment(startTime=t0)
         self.fmu.enterInitializationMode()
         self.fmu.exitInitializationMode()
+
+    def init_status(self, t0=0.0, **values) -> int:
+        """init, returning fmi2ExitInitializationMode's status (0 fmi2OK, 3 fmi2Error) instead of raising."""
+        try:
+            self.init(t0, **values)
+            return 0
+        except FMICallException as exc:
+            return exc.status
+
+    _C_TYPES = {"Real": c_double, "Integer": c_int, "Boolean": c_int, "String": c_char_p}
+
+    def get_status(self, kind: str, vrs) -> tuple[int, list]:
+        """fmi2Get<kind> called directly: (its status, the values it wrote), never raising."""
+        values = (self._C_TYPES[kind] * len(vrs))()
+        status = getattr(self.fmu.dll, f"fmi2Get{kind}")(self.fmu.component, (c_uint * len(vrs))(*vrs),
+                                                         len(vrs), values)
+        return status, list(values)
+
+    def set_real_status(self, vrs, values) -> int:
+        """fmi2SetReal called directly: its status, never raising."""
+        return self.fmu.dll.fmi2SetReal(self.fmu.component, (c_uint * len(vrs))(*vrs), len(vrs),
+                                        (c_double * len(vrs))(*values))
 
     def step(self, t, h):
         """doStep; returns True on ok, False on discard/error (the message is in self.messages)."""

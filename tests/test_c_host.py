@@ -85,3 +85,16 @@ def test_the_exit_of_a_c_host_touches_no_freed_memory(c_host, fmu_dir, tmp_path)
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "ERROR SUMMARY" in proc.stderr                      # valgrind ran it
     assert "finalizePythonInterpreter" not in proc.stderr, proc.stderr[-3000:]
+
+
+def test_a_refused_parameter_is_an_error_with_its_message_in_a_host_that_logs_nothing(c_host, fmu_dir, tmp_path):
+    # the host instantiates with loggingOn = fmi2False; pythonfmu alone would stay silent and return
+    # fmi2OK from fmi2ExitInitializationMode, the first step then a bare fmi2Discard (fmus/host_shim)
+    guid, model, outputs = _extract(fmu_dir / "Caravan.fmu", tmp_path / "fmu")
+    root = ET.parse(tmp_path / "fmu" / "modelDescription.xml").getroot()
+    vr = next(int(v.get("valueReference")) for v in root.iter("ScalarVariable") if v.get("name") == "yaw_inertia")
+    proc = _run(c_host, tmp_path / "fmu", guid, model, [list(outputs.values())[0], f"{vr}=-5"])
+    assert proc.returncode == 4, proc.stderr[-3000:]              # a call did not return fmi2OK ...
+    assert "exit_init(c) returned 3" in proc.stderr                # ... fmi2ExitInitializationMode: fmi2Error
+    assert "parameter 'yaw_inertia' must be > 0 kg m2, got -5.0" in proc.stderr   # with the FMU's reason
+    assert " 3 logStatusError]" in proc.stderr                     # logged at error level

@@ -40,7 +40,7 @@ def test_car_trims_with_a_nose_load_and_restores_state_exactly(car):
 
 
 def test_car_bad_parameter_is_named(car):
-    car.init(front_axle_to_cog=3.0)   # longer than the wheelbase
+    assert car.init_status(front_axle_to_cog=3.0) == 3   # longer than the wheelbase: fmi2Error
     assert not car.step(0.0, 0.01)
     assert any("front_axle_to_cog" in m for m in car.messages)
 
@@ -76,7 +76,7 @@ def test_driver_malformed_table_names_the_line(driver, tmp_path):
     table = tmp_path / "bad.csv"
     table.write_text("time_s,steering_wheel_angle_rad\n0,0\n1,abc\n")
     driver.set(steering_mode="table", steer_table_file=str(table))
-    driver.init()
+    assert driver.init_status() == 3
     assert not driver.step(0.0, 0.01)
     assert any("bad.csv" in m and ":3" in m for m in driver.messages)
 
@@ -112,7 +112,7 @@ def test_car_sub_step_follows_the_stability_limit_at_long_macro_steps(car):
 
 
 def test_substep_fraction_above_the_limit_is_refused_by_name(car):
-    car.init(substep_stability_fraction=1.5)
+    assert car.init_status(substep_stability_fraction=1.5) == 3
     assert not car.step(0.0, 0.01)
     assert any("substep_stability_fraction" in m and "<= 1.0" in m for m in car.messages)
 
@@ -121,18 +121,19 @@ def test_substep_fraction_above_the_limit_is_refused_by_name(car):
 def test_a_hosts_bad_value_reference_is_a_logged_error_not_a_fatal_one(unit, request):
     # pythonfmu makes any Python exception in a get/set call fmi2Fatal (an unusable instance);
     # a host's unknown value reference or wrong type is the unit's error instead: logged by
-    # name, NaN/0/"" read, the next step discarded, and the instance still answers
+    # name, the call fmi2Error (fmus/host_shim), NaN/0/"" read, the next step discarded, and the
+    # instance still answers
     h = request.getfixturevalue(unit)
     h.init()
     assert h.step(0.0, 0.01)
     real_vr = next(v.valueReference for v in h.md.modelVariables if v.type == "Real")
-    values = h.fmu.getReal([real_vr, 99999])
-    assert values[1] != values[1]                                    # NaN, never a made-up value
-    assert h.fmu.getInteger([99999]) == [0] and h.fmu.getString([99999]) == [b""]
-    h.fmu.setReal([99999], [1.0])
-    assert h.fmu.getInteger([real_vr]) == [0]                        # a Real read as an Integer
+    status, values = h.get_status("Real", [real_vr, 99999])
+    assert status == 3 and values[1] != values[1]                    # NaN, never a made-up value
+    assert h.get_status("Integer", [99999]) == (3, [0]) and h.get_status("String", [99999]) == (3, [b""])
+    assert h.set_real_status([99999], [1.0]) == 3
+    assert h.get_status("Integer", [real_vr]) == (3, [0])            # a Real read as an Integer
     output = next(v for v in h.md.modelVariables if v.type == "Real" and v.causality == "output")
-    h.fmu.setReal([output.valueReference], [1.0])                    # an output is no host's to set
+    assert h.set_real_status([output.valueReference], [1.0]) == 3    # an output is no host's to set
     assert any(f"'{output.name}' is a variable of causality output, which a host cannot set" in m
                for m in h.messages)
     assert not any("'NoneType' object is not callable" in m for m in h.messages)   # no missing setter called
@@ -140,4 +141,5 @@ def test_a_hosts_bad_value_reference_is_a_logged_error_not_a_fatal_one(unit, req
     assert any("fmi2GetInteger" in m and "not of type Integer" in m for m in h.messages)
     assert not any("Fatal" in m for m in h.messages)
     assert not h.step(0.01, 0.01)                                    # discarded, with the cause
-    assert all(v == v for v in h.fmu.getReal([real_vr]))             # still alive: the known variable reads
+    status, values = h.get_status("Real", [real_vr])
+    assert status == 0 and all(v == v for v in values)              # still alive: the known variable reads

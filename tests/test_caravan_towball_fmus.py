@@ -55,13 +55,32 @@ def test_caravan_runs_in_equilibrium_and_restores_state_exactly(caravan, integra
 
 
 def test_bad_parameter_is_reported_by_name_and_instance_can_be_freed(caravan):
-    caravan.init(sprung_mass=-5.0)
+    assert caravan.init_status(sprung_mass=-5.0) == 3      # fmi2ExitInitializationMode: fmi2Error
     assert not caravan.step(0.0, 0.01)
     assert any("sprung_mass" in m for m in caravan.messages)
 
 
+def test_fmpys_simulate_fmu_without_logging_reports_a_refused_parameter(fmu_dir):
+    # simulate_fmu instantiates with loggingOn = fmi2False: it used to return two rows of zeros in
+    # silence; the FMU's binary (fmus/host_shim) passes errors on and fails the call that logged one
+    from fmpy import simulate_fmu
+    from fmpy.fmi1 import FMICallException
+    messages = []
+
+    def logger(component, instance, status, category, message):
+        messages.append((status, message.decode()))
+
+    with pytest.raises(FMICallException, match="fmi2ExitInitializationMode failed with status 3"):
+        simulate_fmu(str(fmu_dir / "Caravan.fmu"), stop_time=0.1, start_values={"yaw_inertia": -5.0},
+                     logger=logger)
+    assert any(status == 3 and "parameter 'yaw_inertia' must be > 0" in m for status, m in messages)
+    messages.clear()
+    rows = simulate_fmu(str(fmu_dir / "Caravan.fmu"), stop_time=0.1, logger=logger)
+    assert len(rows) > 2 and messages == []           # a good run: nothing said, every step taken
+
+
 def test_missing_tyre_file_is_reported(caravan):
-    caravan.init(tyre_file="tyres/no_such_tyre.tir")
+    assert caravan.init_status(tyre_file="tyres/no_such_tyre.tir") == 3
     assert not caravan.step(0.0, 0.01)
     assert any("no_such_tyre.tir" in m for m in caravan.messages)
 
@@ -109,7 +128,7 @@ def test_malformed_tyre_file_names_the_line(caravan, tmp_path):
     lines[bad_line] = "PKY1 = not-a-number"
     bad = tmp_path / "broken.tir"
     bad.write_text("\n".join(lines) + "\n")
-    caravan.init(tyre_file=str(bad))
+    assert caravan.init_status(tyre_file=str(bad)) == 3
     assert not caravan.step(0.0, 0.01)
     msg = next(m for m in caravan.messages if "broken.tir" in m)
     assert f"line {bad_line + 1}" in msg and "internal error" not in msg

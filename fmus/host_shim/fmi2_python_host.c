@@ -21,6 +21,17 @@
  * and then forwards every FMI call to it. Anything missing is reported
  * through the host's logger and fmi2Instantiate returns NULL: no crash.
  *
+ * pythonfmu passes the FMU's messages on only while the host has logging on,
+ * and its Python side cannot return fmi2Error: a host that instantiates with
+ * loggingOn = fmi2False (fmpy's simulate_fmu, many tools) saw a refused
+ * parameter as a silent fmi2Discard at the first step. So each instance here
+ * runs pythonfmu with logging on and filters what reaches the host itself:
+ * warnings and errors always, other messages as the host's loggingOn and
+ * fmi2SetDebugLogging ask. A call during which the FMU logged an error
+ * returns fmi2Error (where pythonfmu said fmi2OK or fmi2Warning), except in
+ * initialisation mode, where a unit waits for its inputs and an error may be
+ * provisional: fmi2ExitInitializationMode reports what still stands.
+ *
  * Built by fmus/build.py with the system compiler: cc -shared -fPIC -O2 ... -ldl
  * The FMI 2.0 types are declared here (they are plain C types, FMI 2.0 spec ch. 2.1).
  */
@@ -48,6 +59,7 @@ typedef int fmi2Status;   /* fmi2OK = 0, ..., fmi2Error = 3, fmi2Fatal = 4 */
 typedef int fmi2Type;
 typedef int fmi2StatusKind;
 enum { fmi2OK = 0, fmi2Warning = 1, fmi2Discard = 2, fmi2Error = 3, fmi2Fatal = 4 };
+enum { fmi2False = 0, fmi2True = 1 };
 
 typedef void (*fmi2CallbackLogger)(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String, ...);
 typedef struct {
@@ -62,10 +74,7 @@ static pthread_mutex_t load_lock = PTHREAD_MUTEX_INITIALIZER;
 static void *real_lib = NULL;   /* the pythonfmu binary; never closed (see above) */
 
 #define FORWARDED(X)                                                                        \
-    X(fmi2SetDebugLogging, fmi2Status, (fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cat[]), (c, on, n, cat)) \
     X(fmi2SetupExperiment, fmi2Status, (fmi2Component c, fmi2Boolean tol_def, fmi2Real tol, fmi2Real t0, fmi2Boolean stop_def, fmi2Real stop), (c, tol_def, tol, t0, stop_def, stop)) \
-    X(fmi2EnterInitializationMode, fmi2Status, (fmi2Component c), (c)) \
-    X(fmi2ExitInitializationMode, fmi2Status, (fmi2Component c), (c)) \
     X(fmi2Terminate, fmi2Status, (fmi2Component c), (c)) \
     X(fmi2Reset, fmi2Status, (fmi2Component c), (c)) \
     X(fmi2GetReal, fmi2Status, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[]), (c, vr, n, v)) \
@@ -96,6 +105,9 @@ static void *real_lib = NULL;   /* the pythonfmu binary; never closed (see above
 /* pointers into the pythonfmu binary */
 #define DECLARE_POINTER(name, ret, params, args) static ret(*p_##name) params = NULL;
 FORWARDED(DECLARE_POINTER)
+static fmi2Status (*p_fmi2SetDebugLogging)(fmi2Component, fmi2Boolean, size_t, const fmi2String[]) = NULL;
+static fmi2Status (*p_fmi2EnterInitializationMode)(fmi2Component) = NULL;
+static fmi2Status (*p_fmi2ExitInitializationMode)(fmi2Component) = NULL;
 static fmi2Component (*p_fmi2Instantiate)(fmi2String, fmi2Type, fmi2String, fmi2String,
                                           const fmi2CallbackFunctions *, fmi2Boolean, fmi2Boolean) = NULL;
 static void (*p_fmi2FreeInstance)(fmi2Component) = NULL;
@@ -112,10 +124,96 @@ static void release_pythonfmu_state(void) {
     if (p_finalize_python_state) p_finalize_python_state();
 }
 
-/* the exported functions: each one hands over (an instance exists only after the load) */
-#define DEFINE_FORWARDER(name, ret, params, args) \
-    __attribute__((visibility("default"))) ret name params { return p_##name ? p_##name args : fmi2Error; }
+/* One instance as the host sees it: pythonfmu's component and what the shim keeps beside it. */
+typedef struct {
+    fmi2Component real;
+    fmi2CallbackFunctions own;    /* given to pythonfmu (which keeps the pointer): logger = forward_log */
+    fmi2CallbackFunctions host;   /* the host's, copied */
+    int host_logging;             /* loggingOn, then the last fmi2SetDebugLogging */
+    size_t n_categories;          /* the categories the host asked for; none: all */
+    char **categories;
+    int initialising;             /* between fmi2EnterInitializationMode and fmi2ExitInitializationMode */
+    int error_logged;             /* the FMU logged an error or fatal message in the current call */
+} Instance;
+
+static int category_wanted(const Instance *inst, fmi2String category) {
+    if (inst->n_categories == 0) return 1;
+    for (size_t i = 0; i < inst->n_categories; ++i)
+        if (category && strcmp(category, inst->categories[i]) == 0) return 1;
+    return 0;
+}
+
+/* pythonfmu's logger: the message is its format argument, passed on as it came */
+static void forward_log(fmi2ComponentEnvironment env, fmi2String instance, fmi2Status status, fmi2String category,
+                        fmi2String message, ...) {
+    Instance *inst = (Instance *)env;
+    if (!inst) return;
+    if (status >= fmi2Error) inst->error_logged = 1;
+    if (inst->host.logger && (status >= fmi2Warning || (inst->host_logging && category_wanted(inst, category))))
+        inst->host.logger(inst->host.componentEnvironment, instance, status, category, message);
+}
+
+static void forget_categories(Instance *inst) {
+    for (size_t i = 0; i < inst->n_categories; ++i) free(inst->categories[i]);
+    free(inst->categories);
+    inst->categories = NULL;
+    inst->n_categories = 0;
+}
+
+/* what the host is told: an error the FMU logged is an fmi2Error, whatever pythonfmu returned */
+static fmi2Status checked(const Instance *inst, fmi2Status status) {
+    return inst->error_logged && !inst->initialising && status < fmi2Discard ? fmi2Error : status;
+}
+
+/* the exported functions: each one hands over (an instance exists only after the load); inside,
+   `c` is pythonfmu's component */
+#define DEFINE_FORWARDER(name, ret, params, args)                           \
+    __attribute__((visibility("default"))) ret name params {              \
+        Instance *inst = (Instance *)c;                                     \
+        if (!inst || !p_##name) return fmi2Error;                           \
+        inst->error_logged = 0;                                             \
+        fmi2Status status;                                                  \
+        {                                                                   \
+            fmi2Component c = inst->real;                                   \
+            status = p_##name args;                                         \
+        }                                                                   \
+        return checked(inst, status);                                       \
+    }
 FORWARDED(DEFINE_FORWARDER)
+
+/* pythonfmu logs everything (it was instantiated with logging on); the host's wish filters here */
+__attribute__((visibility("default")))
+fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const fmi2String categories[]) {
+    Instance *inst = (Instance *)c;
+    if (!inst || !p_fmi2SetDebugLogging) return fmi2Error;
+    forget_categories(inst);
+    inst->host_logging = on != 0;
+    if (on && n > 0 && categories) {
+        inst->categories = calloc(n, sizeof *inst->categories);
+        for (size_t i = 0; inst->categories && i < n; ++i) {
+            if (!categories[i]) continue;
+            inst->categories[inst->n_categories] = strdup(categories[i]);
+            if (inst->categories[inst->n_categories]) ++inst->n_categories;
+        }
+        if (inst->n_categories == 0) { free(inst->categories); inst->categories = NULL; }
+    }
+    return fmi2OK;
+}
+
+__attribute__((visibility("default"))) fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
+    Instance *inst = (Instance *)c;
+    if (!inst || !p_fmi2EnterInitializationMode) return fmi2Error;
+    inst->initialising = 1;
+    return p_fmi2EnterInitializationMode(inst->real);
+}
+
+__attribute__((visibility("default"))) fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
+    Instance *inst = (Instance *)c;
+    if (!inst || !p_fmi2ExitInitializationMode) return fmi2Error;
+    inst->error_logged = 0;
+    inst->initialising = 0;
+    return checked(inst, p_fmi2ExitInitializationMode(inst->real));
+}
 
 __attribute__((visibility("default"))) const char *fmi2GetTypesPlatform(void) { return "default"; }
 __attribute__((visibility("default"))) const char *fmi2GetVersion(void) { return "2.0"; }
@@ -251,6 +349,9 @@ static int load_real_library(const char *binary_dir, const char *model, const fm
     }
 #define RESOLVE(name, ret, params, args) *(void **)(&p_##name) = dlsym(lib, #name);
     FORWARDED(RESOLVE)
+    *(void **)(&p_fmi2SetDebugLogging) = dlsym(lib, "fmi2SetDebugLogging");
+    *(void **)(&p_fmi2EnterInitializationMode) = dlsym(lib, "fmi2EnterInitializationMode");
+    *(void **)(&p_fmi2ExitInitializationMode) = dlsym(lib, "fmi2ExitInitializationMode");
     *(void **)(&p_fmi2Instantiate) = dlsym(lib, "fmi2Instantiate");
     *(void **)(&p_fmi2FreeInstance) = dlsym(lib, "fmi2FreeInstance");
     if (!p_fmi2Instantiate || !p_fmi2FreeInstance || !p_fmi2DoStep) {
@@ -291,9 +392,28 @@ fmi2Component fmi2Instantiate(fmi2String instance, fmi2Type type, fmi2String gui
     }
     pthread_mutex_unlock(&load_lock);
     if (failed) return NULL;
-    return p_fmi2Instantiate(instance, type, guid, resource_uri, cb, visible, logging_on);
+    Instance *inst = calloc(1, sizeof *inst);
+    if (!inst) {
+        report(cb, instance, "out of memory");
+        return NULL;
+    }
+    if (cb) inst->host = *cb;
+    inst->own = inst->host;
+    inst->own.logger = forward_log;
+    inst->own.componentEnvironment = inst;
+    inst->host_logging = logging_on != 0;
+    inst->real = p_fmi2Instantiate(instance, type, guid, resource_uri, &inst->own, visible, fmi2True);
+    if (!inst->real) {
+        free(inst);
+        return NULL;
+    }
+    return inst;
 }
 
 __attribute__((visibility("default"))) void fmi2FreeInstance(fmi2Component c) {
-    if (p_fmi2FreeInstance && c) p_fmi2FreeInstance(c);
+    Instance *inst = (Instance *)c;
+    if (!inst) return;
+    if (p_fmi2FreeInstance && inst->real) p_fmi2FreeInstance(inst->real);
+    forget_categories(inst);
+    free(inst);
 }
