@@ -6,9 +6,17 @@ tyres, the tow car's mass. Each is moved by -step and +step (relative) about
 the combination being analysed, and the linearised model (`analysis.linear`)
 gives the least stable lateral mode at the lever speed: its damping ratio and
 decay rate, and, where the combination has a critical speed, the critical
-speed found again near it. The levers are ranked by the larger gain in damping
-ratio either way. Local slopes, not a study: a lever's effect over a wide range
-is `caravan-cosim study` or `map`.
+speed found again near it.
+
+The verdict (which side is safer) and the ranking follow the critical speed
+where the combination has one: the mode least stable at the lever speed need
+not be the one that goes unstable (a caravan's wider track damps the 100 km/h
+mode a little and lowers the speed where another one snakes), and the speed
+where it starts to snake is what a change should raise. Where the
+combination is stable over the searched range they follow the damping ratio
+at the lever speed. A row says when the two measures point different ways.
+Local slopes, not a study: a lever's effect over a wide range is
+`caravan-cosim study` or `map`.
 """
 from __future__ import annotations
 
@@ -25,6 +33,7 @@ from vehicle_physics.parameters import ParameterError
 
 LEVERS_FILE = Path(__file__).resolve().parent / "data" / "levers.toml"
 NO_EFFECT = 1e-3     # a change of the damping ratio below this is no effect
+NO_EFFECT_SPEED = 0.2   # m/s: a change of the critical speed below this is no effect (the search's xtol is 0.05)
 
 
 @dataclass(frozen=True)
@@ -160,26 +169,44 @@ def lever_table(overrides: Mapping[str, Any], critical_speed: float | None = Non
         except ParameterError as exc:    # the combination cannot be moved that way (a CoG below its roll axis)
             rows.append({"name": lever.name, "label": lever.label, "gain": None, "safer": "n/a", "note": str(exc)})
             continue
-        row["gain"] = max(row["change"])
-        if max(abs(c) for c in row["change"]) < NO_EFFECT:
-            row["safer"] = "no effect"
-        elif row["gain"] < NO_EFFECT:
-            row["safer"] = "worse either way"
+        by_damping = _verdict(row["change"], NO_EFFECT)
+        if critical_speed is None:
+            row["gain"], row["safer"] = max(row["change"]), by_damping
         else:
-            row["safer"] = "lower" if row["change"][0] > row["change"][1] else "higher"
+            # a side with no crossing in the searched range snakes (if at all) beyond it
+            gained = [(v_range[1] if c is None else c) - critical_speed for c in row["critical_speed"]]
+            row["gain"], row["safer"] = max(gained), _verdict(gained, NO_EFFECT_SPEED)
+            row["critical_speed_change"] = gained
+            row["damping_disagrees"] = (by_damping in ("lower", "higher") and row["safer"] in ("lower", "higher")
+                                        and by_damping != row["safer"])
         rows.append(row)
-    rows.sort(key=lambda r: (r["gain"] is None, -(r["gain"] or 0.0)))
+    # sides beyond the searched range tie on the critical speed: the damping ratio's gain ranks those
+    rows.sort(key=lambda r: (r["gain"] is None, -(r["gain"] or 0.0), -max(r.get("change") or [0.0])))
     return {"speed": s.speed, "step": s.step, "damping_ratio": base.damping_ratio,
             "frequency_hz": base.frequency_hz, "critical_speed": critical_speed,
             "stable_up_to": None if critical_speed is not None else v_range[1], "searched_up_to": v_range[1],
+            "verdict_from": "damping_ratio" if critical_speed is None else "critical_speed",
             "levers": rows}
+
+
+def _verdict(changes: list[float], no_effect: float) -> str:
+    """Which side of a lever is safer, from its two changes (-step, +step) of a measure where more is safer."""
+    if max(abs(c) for c in changes) < no_effect:
+        return "no effect"
+    if max(changes) < no_effect:
+        return "worse either way"
+    return "lower" if changes[0] > changes[1] else "higher"
 
 
 def describe_levers(table: dict) -> list[str]:
     """The levers as the command prints them, the most effective first."""
     pct = round(100 * table["step"])
+    if table["critical_speed"] is not None:
+        ranked = "change of zeta and the critical speed, the most critical speed gained first"
+    else:
+        ranked = "change of zeta, the largest gain first"
     head = (f"levers at {table['speed']:.1f} m/s ({3.6 * table['speed']:.0f} km/h), each quantity -/+{pct} %: "
-            f"least stable mode zeta {table['damping_ratio']:.3f}; change of zeta, the largest gain first")
+            f"least stable mode zeta {table['damping_ratio']:.3f}; {ranked}")
     lines = [head]
     for r in table["levers"]:
         if r["gain"] is None:
@@ -191,12 +218,16 @@ def describe_levers(table: dict) -> list[str]:
             cs = [f"none <= {table['searched_up_to']:.0f}" if c is None else f"{c:.1f}" for c in r["critical_speed"]]
             crit = f", critical speed {cs[0]} / {cs[1]} m/s"
         verdict = f"safer {r['safer']}" if r["safer"] in ("lower", "higher") else r["safer"]
+        if r.get("damping_disagrees"):
+            verdict += f" (zeta at {table['speed']:.1f} m/s points the other way)"
         lines.append(f"  {r['label']:<48s} zeta {lo:+.3f} / {hi:+.3f}{crit}  -> {verdict}")
     return lines
 
 
 def plot_levers(path: Path, table: dict, title: str = "") -> None:
-    """A tornado chart: each lever's change of the least stable mode's damping ratio, -step and +step."""
+    """A tornado chart: each lever's change, -step and +step, of what its verdict follows: the critical
+    speed where the combination has one (a side with no crossing is drawn to the searched range's end),
+    else the least stable mode's damping ratio at the lever speed."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -205,14 +236,22 @@ def plot_levers(path: Path, table: dict, title: str = "") -> None:
     pct = round(100 * table["step"])
     fig, ax = plt.subplots(figsize=(7, 0.32 * len(rows) + 1.4))
     y = range(len(rows))
-    ax.barh(y, [r["change"][0] for r in rows], color="C0", height=0.4, align="edge", label=f"-{pct} %")
-    ax.barh([i - 0.4 for i in y], [r["change"][1] for r in rows], color="C3", height=0.4, align="edge",
+    by_speed = table.get("verdict_from") == "critical_speed"
+    key = "critical_speed_change" if by_speed else "change"
+    ax.barh(y, [r[key][0] for r in rows], color="C0", height=0.4, align="edge", label=f"-{pct} %")
+    ax.barh([i - 0.4 for i in y], [r[key][1] for r in rows], color="C3", height=0.4, align="edge",
             label=f"+{pct} %")
     ax.set_yticks(list(y))
     ax.set_yticklabels([r["label"] for r in rows], fontsize=7)
     ax.axvline(0.0, color="k", lw=0.6)
-    ax.set_xlabel(f"change of the least stable mode's damping ratio at {table['speed']:.1f} m/s "
-                  f"(ζ = {table['damping_ratio']:.3f}) [-]", fontsize=8)
+    if by_speed:
+        beyond = any(c is None for r in rows for c in r["critical_speed"])
+        ax.set_xlabel(f"change of the critical speed from {table['critical_speed']:.1f} m/s [m/s]"
+                      + (f"\n(a bar to {table['searched_up_to']:.0f} m/s: no crossing up to there)" if beyond else ""),
+                      fontsize=8)
+    else:
+        ax.set_xlabel(f"change of the least stable mode's damping ratio at {table['speed']:.1f} m/s "
+                      f"(ζ = {table['damping_ratio']:.3f}) [-]", fontsize=8)
     ax.set_title((title + "\n" if title else "") + "levers: what makes the combination safer (right)", fontsize=9)
     ax.grid(True, axis="x", alpha=0.3)
     ax.legend(fontsize=7, loc="lower right")

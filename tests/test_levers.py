@@ -4,7 +4,7 @@ import json
 import pytest
 
 from analysis import linear as ln
-from analysis.levers import LeverSettings, Lever, lever_settings, lever_table, load_levers
+from analysis.levers import LeverSettings, Lever, describe_levers, lever_settings, lever_table, load_levers
 from master.cli import main
 from vehicle_physics.caravan import caravan_statics
 
@@ -65,6 +65,28 @@ def test_a_levers_critical_speed_is_the_one_a_full_search_finds():
         over = {"caravan.yaw_inertia": 2156.0 * factor}
         full = ln.critical_speed(lambda v: ln.combination(v, over), 5.0, 80.0, n_scan=16)["critical_speed"]
         assert found == pytest.approx(full, abs=0.1)
+
+
+def test_where_the_combination_snakes_the_verdict_follows_the_critical_speed():
+    # the mode least stable at 100 km/h is not the one that snakes at 46.8 m/s: a wider caravan track
+    # damps the first a little and lowers the speed where the second goes unstable
+    crit = ln.critical_speed(lambda v: ln.combination(v, SNAKING), 5.0, 80.0, n_scan=16)["critical_speed"]
+    t = lever_table(SNAKING, crit)
+    assert t["verdict_from"] == "critical_speed"
+    rows = {r["name"]: r for r in t["levers"]}
+    track = rows["track"]
+    assert track["change"][1] > 0.0 and track["critical_speed"][1] < crit < track["critical_speed"][0]
+    assert track["safer"] == "lower" and track["damping_disagrees"]
+    assert any("caravan track" in line and "safer lower (zeta at 27.8 m/s points the other way)" in line
+               for line in describe_levers(t))
+    # each verdict names the side whose crossing is higher, and the rows are ranked by that gain
+    for r in t["levers"]:
+        low, high = r["critical_speed"]
+        if r["safer"] in ("lower", "higher"):
+            assert (low > high) == (r["safer"] == "lower"), r["name"]
+    gains = [r["gain"] for r in t["levers"]]
+    assert gains == sorted(gains, reverse=True)
+    assert rows["dampers"]["safer"] == "no effect"
 
 
 def test_a_malformed_lever_file_names_the_lever(tmp_path):
