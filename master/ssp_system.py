@@ -19,6 +19,7 @@ import tempfile
 import tomllib
 import zipfile
 from contextlib import contextmanager
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
 from typing import Any, Mapping
@@ -517,6 +518,36 @@ def unit_definitions(root) -> dict[str, tuple[tuple[int, ...], float, float]]:
     return out
 
 
+def fmu_units(model_description) -> dict[str, tuple[tuple[int, ...], float, float]]:
+    """name -> (SI exponents, factor, offset) of an FMU's UnitDefinitions (FMI 2.0: the same meaning
+    as SSP's), their display units too (a display value is factor * v + offset of the unit's v)."""
+    out = {}
+    for unit in getattr(model_description, "unitDefinitions", None) or []:
+        base = unit.baseUnit
+        if base is None:
+            continue
+        exponents = tuple(int(getattr(base, e, 0) or 0) for e in _BASE_EXPONENTS)
+        factor, offset = float(base.factor or 1.0), float(base.offset or 0.0)
+        out[unit.name] = (exponents, factor, offset)
+        for d in getattr(unit, "displayUnits", None) or []:
+            df, do = float(d.factor or 1.0), float(d.offset or 0.0)
+            out.setdefault(d.name, (exponents, factor / df, offset - factor * do / df))
+    return out
+
+
+def ssv_units(path: Path) -> dict[str, tuple[tuple[int, ...], float, float]]:
+    """The unit definitions of an .ssv file (its <ssv:Units>, which FMPy's reader leaves out)."""
+    from lxml import etree
+    ns = {"ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues", "ssc": _SSD_NS["ssc"]}
+    out = {}
+    for unit in etree.parse(str(path)).getroot().iterfind("ssv:Units/ssc:Unit", ns):
+        base = unit.find("ssc:BaseUnit", ns)
+        if base is not None:
+            out[unit.get("name")] = (tuple(int(base.get(e, 0)) for e in _BASE_EXPONENTS),
+                                     float(base.get("factor", 1.0)), float(base.get("offset", 0.0)))
+    return out
+
+
 def unit_conversion(ua: str, ub: str, defined: Mapping[str, tuple]) -> tuple[float, float] | None:
     """(factor, offset) taking a value in unit ua to unit ub: from the .ssd's unit definitions where
     it defines both (the same base dimensions), else from the few it may leave undefined; None when
@@ -574,6 +605,35 @@ def connection_transformations(root) -> dict[tuple, tuple[float, float, bool]]:
     top = root.find("ssd:System", ns)
     walk(top, (top.get("name"),))
     return out
+
+
+def fill_inline_mappings(system, xml_system) -> None:
+    """Give fmpy's parsed `system` the .ssm mappings written inline in the .ssd (a ParameterMapping
+    without a source holding an ssm:ParameterMapping), which FMPy (0.3) reads as empty: each
+    binding's, on systems and components, matched by element name and binding order."""
+    from fmpy.ssp.ssd import LinearTransformation, MappingEntry
+    ns = {**_SSD_NS, "ssm": "http://ssp-standard.org/SSP1/SystemStructureParameterMapping"}
+
+    def fill(obj, xml) -> None:
+        xml_bindings = xml.findall("ssd:ParameterBindings/ssd:ParameterBinding", ns)
+        for binding, xml_binding in zip(getattr(obj, "parameterBindings", []), xml_bindings):
+            xml_mappings = xml_binding.findall("ssd:ParameterMapping", ns)
+            for mapping, xml_mapping in zip(binding.parameterMapping, xml_mappings):
+                if xml_mapping.get("source") or mapping.mappingEntries:
+                    continue
+                for entry in xml_mapping.iterfind("ssm:ParameterMapping/ssm:MappingEntry", ns):
+                    me = MappingEntry(**entry.attrib)
+                    lt = entry.find("ssc:LinearTransformation", ns)
+                    me.transformation = None if lt is None else LinearTransformation(**lt.attrib)
+                    mapping.mappingEntries.append(me)
+        if obj.__class__.__name__ != "System":
+            return
+        xml_elements = {e.get("name"): e for e in xml.find("ssd:Elements", ns) if isinstance(e.tag, str)} \
+            if xml.find("ssd:Elements", ns) is not None else {}
+        for element in obj.elements:
+            if element.name in xml_elements:
+                fill(element, xml_elements[element.name])
+    fill(system, xml_system)
 
 
 def flatten_system(system, where: str, transformations: Mapping[tuple, tuple[float, float, bool]] | None = None
@@ -680,21 +740,54 @@ class FlatSystem:
     parameter_sets: set      # the names of the ParameterSets any binding in the tree holds
 
 
+@dataclass(frozen=True)
+class BoundValue:
+    """One value a ParameterBinding gives a parameter, as the .ssv states it: in `unit` (None: the
+    parameter's own), and, through an .ssm entry, to be transformed by (factor, offset) after its
+    unit is converted to the parameter's (SSP 1.0, as on connections)."""
+    given: str                     # the name in the .ssv
+    name: str                      # the name it binds (prefix and mapping applied)
+    type: str
+    value: Any
+    unit: str | None = None
+    transformation: tuple[float, float] | None = None
+    convert_units: bool = True     # False where the mapping entry suppresses unit conversion
+    source: str | None = None      # the binding's .ssv (None: inline in the .ssd)
+
+
 def binding_values(b):
-    """(name as given, the name it binds, type, value) of every parameter of a ParameterBinding.
-    The binding's prefix comes first, then the .ssm mapping (SSP 1.0): a source mapped to several
-    targets binds each, a mapped Real takes its entry's linear transformation."""
+    """A BoundValue for every parameter of a ParameterBinding. The binding's prefix comes first,
+    then the .ssm mapping (SSP 1.0): a source mapped to several targets binds each, a mapped Real
+    takes its entry's linear transformation."""
     entries = [e for m in b.parameterMapping for e in m.mappingEntries]
     for ps in b.parameterValues:
         for p in ps.parameters:
             name, value = (b.prefix or "") + p.name, _convert(p.value, p.type)
+            unit = p.unit if p.type == "Real" else None
             mapped = [e for e in entries if e.source == name]
             if not mapped:
-                yield p.name, name, p.type, value
+                yield BoundValue(p.name, name, p.type, value, unit, source=b.source)
             for e in mapped:
-                lt = e.transformation
-                yield p.name, e.target, p.type, (float(lt.factor) * value + float(lt.offset)
-                                                  if lt is not None and p.type == "Real" else value)
+                lt = e.transformation if p.type == "Real" else None
+                yield BoundValue(p.name, e.target, p.type, value, unit,
+                                 None if lt is None else (float(lt.factor or 1.0), float(lt.offset or 0.0)),
+                                 str(e.suppressUnitConversion).lower() != "true", b.source)
+
+
+def value_in_parameter_unit(bv: BoundValue, unit: str | None, defined: Mapping[str, tuple]) -> Any:
+    """A bound Real in the parameter's `unit` (conversion first, then the mapping's transformation);
+    ValueError where the value's unit does not convert to it."""
+    value = bv.value
+    if bv.type != "Real":
+        return value
+    if bv.unit and unit and bv.unit != unit and bv.convert_units:
+        converted = unit_conversion(bv.unit, unit, defined)
+        if converted is None:
+            raise ValueError(f"is given in {bv.unit}, which does not convert to the parameter's {unit}")
+        value = converted[0] * value + converted[1]
+    if bv.transformation is not None:
+        value = bv.transformation[0] * value + bv.transformation[1]
+    return value
 
 
 def _system_values(bindings, tree, where: str) -> dict:
@@ -702,7 +795,8 @@ def _system_values(bindings, tree, where: str) -> dict:
     elements below the binding's system, dot-separated, ending in the component's parameter."""
     out: dict[str, list] = {}
     for path, b in bindings:
-        for given, name, typ, value in binding_values(b):
+        for bv in binding_values(b):
+            given, name = bv.given, bv.name
             head, _, rest = name.partition(".")
             kinds = tree[path]
             while rest and kinds.get(head, (None,))[0] == "system":
@@ -711,7 +805,7 @@ def _system_values(bindings, tree, where: str) -> dict:
             if not rest or kinds.get(head, (None,))[0] != "component":
                 raise SspError(f"{where}: {b.source}: parameter '{given}' of the system '{'/'.join(path)}' "
                                f"names no component's parameter (a system's own parameters are not supported)")
-            out.setdefault(kinds[head][1], []).append((given, rest, typ, value, b.source))
+            out.setdefault(kinds[head][1], []).append(dataclasses.replace(bv, name=rest))
     return out
 
 
@@ -759,6 +853,7 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
         transformations = connection_transformations(root)
     except SspError as exc:
         raise SspError(f"{where}: {exc}") from None
+    fill_inline_mappings(ssd.system, root.find("ssd:System", _SSD_NS))
     flat = flatten_system(ssd.system, where, transformations)
     comps, flat_connections = flat.components, flat.connections
     names = [c.name for c in comps]
@@ -791,6 +886,8 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
             extract_dir = Path(tempfile.mkdtemp(prefix="ssp_"))
             with zipfile.ZipFile(ssp_path) as zf:
                 zf.extractall(extract_dir)
+            defined_units = unit_definitions(root)
+            ssv_defined: dict[str, dict] = {}     # .ssv member -> its own unit definitions
             for c in comps:
                 fmu = extract_dir / c.source
                 if not fmu.exists():
@@ -801,16 +898,24 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
                 values: dict[str, tuple[str, Any]] = {}
                 # the component's own bindings (.ssm mappings applied), then those of the systems
                 # around it, in flatten_system's order
-                bound_values = [(given, name, typ, value, b.source) for b in c.parameterBindings
-                                for given, name, typ, value in binding_values(b)]
+                bound_values = [bv for b in c.parameterBindings for bv in binding_values(b)]
                 bound_values += flat.system_values.get(c.name, [])
-                for given, name, typ, value, source in bound_values:
+                for bv in bound_values:
+                    name, typ, source = bv.name, bv.type, bv.source or member
                     if name not in known or known[name].causality != "parameter":
-                        raise SspError(f"{ssp_path.name}: {source}: unknown parameter '{given}' "
+                        raise SspError(f"{ssp_path.name}: {source}: unknown parameter '{bv.given}' "
                                        f"for component '{c.name}'")
                     if typ != known[name].type:
-                        raise SspError(f"{ssp_path.name}: {source}: parameter '{given}' is given as "
+                        raise SspError(f"{ssp_path.name}: {source}: parameter '{bv.given}' is given as "
                                        f"{typ}, but '{c.name}.{name}' is a {known[name].type}")
+                    if bv.source and bv.source not in ssv_defined:
+                        ssv_defined[bv.source] = ssv_units(extract_dir / bv.source)
+                    try:
+                        value = value_in_parameter_unit(bv, known[name].unit, {
+                            **fmu_units(unit.model_description), **defined_units,
+                            **ssv_defined.get(bv.source, {})})
+                    except ValueError as exc:
+                        raise SspError(f"{ssp_path.name}: {source}: parameter '{bv.given}' {exc}") from None
                     values[name] = (typ, value)
                     sources[f"{c.name}.{name}"] = f"{ssp_path.name}: {source}"
                 for key, value in overrides.items():
@@ -834,7 +939,7 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
                 applied[c.name] = values
             connections = []
             connector_units = _connector_units(root)
-            defined_units = unit_definitions(root)
+            # the .ssd's definitions where it has them, else the two FMUs' own
             for conn in flat_connections:
                 factor, offset, label = conn.factor, conn.offset, conn.label
                 ends = []
@@ -849,7 +954,9 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
                 ua = connector_units.get(conn.start) or ends[0]
                 ub = connector_units.get(conn.end) or ends[1]
                 if ua and ub and ua != ub and conn.convert_units:
-                    converted = unit_conversion(ua, ub, defined_units)
+                    converted = unit_conversion(ua, ub, {
+                        **fmu_units(units[conn.start[0]].model_description),
+                        **fmu_units(units[conn.end[0]].model_description), **defined_units})
                     if converted is None:
                         raise SspError(f"{ssp_path.name}: connection {label}: cannot convert {ua} to {ub}")
                     # the unit's conversion first, then the connection's transformation, which

@@ -435,3 +435,66 @@ def test_transformations_compose_in_path_order_and_a_suppressed_unit_conversion_
     conn = next(c for c in flatten_system(sysd, "n.ssp", lts).connections
                 if c.start == ("towball", "car_fy") and c.end == ("car", "hitch_fy"))
     assert (conn.factor, conn.offset) == (pytest.approx(6.0), pytest.approx(0.8)) and not conn.convert_units
+
+
+def _ssv_with_units(values: dict, units: str = "") -> bytes:
+    """An .ssv whose values carry units ({name: (value, unit)}), with <ssv:Units> definitions."""
+    rows = "".join(f'<ssv:Parameter name="{k}"><ssv:Real value="{v}" unit="{u}"/></ssv:Parameter>'
+                   for k, (v, u) in values.items())
+    return ('<?xml version="1.0" encoding="UTF-8"?>\n<ssv:ParameterSet '
+            'xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" '
+            'xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues" version="1.0" '
+            f'name="integrator"><ssv:Parameters>{rows}</ssv:Parameters>'
+            + (f"<ssv:Units>{units}</ssv:Units>" if units else "") + '</ssv:ParameterSet>').encode()
+
+
+def _with_top_binding(build_dir, tmp_path, binding: bytes, extra=()):
+    def edit(name, data):
+        return data.replace(b"<ssd:Elements>", binding + b"<ssd:Elements>", 1) if name == "SystemStructure.ssd" else data
+    return edited_ssp(build_dir / "CarCaravan.ssp", tmp_path / "units.ssp", edit, extra_files=extra)
+
+
+def test_a_value_given_in_another_unit_is_converted_to_the_parameters(build_dir, tmp_path):
+    # units defined in the .ssv itself, and a display unit the FMU declares (the driver's km/h)
+    ssv = _ssv_with_units({"caravan.yaw_inertia": (2156000.0, "g.m2"), "caravan.hitch_to_axle": (3400.0, "mm"),
+                           "driver.set_speed": (90.0, "km/h"), "caravan.roll_inertia": (706.7, "kg.m2")},
+                          '<ssc:Unit name="g.m2"><ssc:BaseUnit kg="1" m="2" factor="0.001"/></ssc:Unit>'
+                          '<ssc:Unit name="mm"><ssc:BaseUnit m="1" factor="0.001"/></ssc:Unit>')
+    ssp = _with_top_binding(build_dir, tmp_path, _binding("resources/with_units.ssv"),
+                            [("resources/with_units.ssv", ssv)])
+    got = _applied(ssp, "caravan.yaw_inertia", "caravan.hitch_to_axle", "driver.set_speed", "caravan.roll_inertia")
+    assert got == pytest.approx([2156.0, 3.4, 25.0, 706.7], rel=1e-12)
+
+
+def test_a_value_whose_unit_does_not_convert_names_the_file_and_the_parameter(build_dir, tmp_path):
+    from master.ssp_system import SspError
+    ssv = _ssv_with_units({"caravan.yaw_inertia": (1.2, "m")})
+    ssp = _with_top_binding(build_dir, tmp_path, _binding("resources/with_units.ssv"),
+                            [("resources/with_units.ssv", ssv)])
+    with pytest.raises(SspError, match=re.escape("resources/with_units.ssv: parameter 'caravan.yaw_inertia' is "
+                                                 "given in m, which does not convert to the parameter's kg.m2")):
+        load_ssp(ssp, "baseline")
+
+
+def test_an_ssm_mapping_written_inline_in_the_ssd_is_applied(build_dir, tmp_path):
+    # FMPy reads a ParameterMapping without a source as empty; the loader reads its entries itself
+    inline = (b'<ssd:ParameterBindings><ssd:ParameterBinding source="resources/system_values.ssv" prefix="caravan.">'
+              b'<ssd:ParameterMapping><ssm:ParameterMapping '
+              b'xmlns:ssm="http://ssp-standard.org/SSP1/SystemStructureParameterMapping">'
+              b'<ssm:MappingEntry source="caravan.I" target="caravan.yaw_inertia">'
+              b'<ssc:LinearTransformation factor="2" offset="0"/></ssm:MappingEntry>'
+              b'<ssm:MappingEntry source="caravan.I" target="caravan.roll_inertia"/>'
+              b'</ssm:ParameterMapping></ssd:ParameterMapping></ssd:ParameterBinding></ssd:ParameterBindings>')
+    ssp = _with_top_binding(build_dir, tmp_path, inline, [("resources/system_values.ssv", _ssv({"I": 1000.0}))])
+    assert _applied(ssp, "caravan.yaw_inertia", "caravan.roll_inertia") == [2000.0, 1000.0]
+
+
+def test_an_fmus_own_unit_and_display_unit_definitions_convert(fmu_dir):
+    # what a connection or a value between two units neither the .ssd nor the .ssv defines falls back on
+    import math
+    from fmpy import read_model_description
+    from master.ssp_system import fmu_units, unit_conversion
+    defined = fmu_units(read_model_description(str(fmu_dir / "Driver.fmu")))
+    assert unit_conversion("deg/s", "rad/s", defined) == pytest.approx((math.pi / 180.0, 0.0), rel=1e-15)
+    assert unit_conversion("m/s", "km/h", defined) == pytest.approx((3.6, 0.0), rel=1e-15)
+    assert unit_conversion("N.m", "N/m", defined) is None                 # different dimensions
