@@ -888,6 +888,7 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
                 zf.extractall(extract_dir)
             defined_units = unit_definitions(root)
             ssv_defined: dict[str, dict] = {}     # .ssv member -> its own unit definitions
+            fmu_defined: dict[str, dict] = {}     # component -> its FMU's
             for c in comps:
                 fmu = extract_dir / c.source
                 if not fmu.exists():
@@ -895,6 +896,7 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
                 unit = FmuUnit(fmu, c.name)
                 units[c.name] = unit
                 known = {v.name: v for v in unit.model_description.modelVariables}
+                fmu_defined[c.name] = fmu_units(unit.model_description)
                 values: dict[str, tuple[str, Any]] = {}
                 # the component's own bindings (.ssm mappings applied), then those of the systems
                 # around it, in flatten_system's order
@@ -912,8 +914,8 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
                         ssv_defined[bv.source] = ssv_units(extract_dir / bv.source)
                     try:
                         value = value_in_parameter_unit(bv, known[name].unit, {
-                            **fmu_units(unit.model_description), **defined_units,
-                            **ssv_defined.get(bv.source, {})})
+                            **fmu_defined[c.name], **defined_units, **ssv_defined.get(bv.source, {})}
+                            if bv.unit else {})
                     except ValueError as exc:
                         raise SspError(f"{ssp_path.name}: {source}: parameter '{bv.given}' {exc}") from None
                     values[name] = (typ, value)
@@ -954,9 +956,8 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
                 ua = connector_units.get(conn.start) or ends[0]
                 ub = connector_units.get(conn.end) or ends[1]
                 if ua and ub and ua != ub and conn.convert_units:
-                    converted = unit_conversion(ua, ub, {
-                        **fmu_units(units[conn.start[0]].model_description),
-                        **fmu_units(units[conn.end[0]].model_description), **defined_units})
+                    converted = unit_conversion(ua, ub, {**fmu_defined[conn.start[0]], **fmu_defined[conn.end[0]],
+                                                         **defined_units})
                     if converted is None:
                         raise SspError(f"{ssp_path.name}: connection {label}: cannot convert {ua} to {ub}")
                     # the unit's conversion first, then the connection's transformation, which
