@@ -510,7 +510,7 @@ class PhysicsSlave(Fmi2Slave):
         self._values = self._end_of_step_outputs(x_new, end_inputs)
         reason = self.check_state(x_new, model)
         if reason:
-            raise ModelError(f"t={self._time:.4f} s: {reason}")
+            raise ModelError(f"{reason} (t={self._time:.4f} s)")
 
     def _input_slope(self, t: float, inputs: tuple) -> tuple | None:
         """d(input)/dt from the last two communication points, or None (hold)."""

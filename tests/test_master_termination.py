@@ -39,7 +39,7 @@ def test_terminate_request_ends_the_run_cleanly(osc_fmus):
     with system_with_stopper(osc_fmus, t_terminate=0.5, reason="rollover 100% %s") as system:
         res = run_cosimulation(system, AlgorithmSettings("fixed", step=1e-3), 0.0, 1.0, 0.03, RECORDED)
     assert res.completed is False
-    assert res.end_reason.startswith("unit 'stopper' asked to terminate at t=0.5 s: ")
+    assert res.end_reason.startswith("unit 'stopper' asked to terminate in the step from t=0.5 s: ")
     assert "rollover 100% %s" in res.end_reason  # the FMU's log message, verbatim
     # the grid up to the last accepted time, plus a row at that time
     assert np.allclose(res.time[:-1], np.arange(17) * 0.03)
@@ -67,7 +67,7 @@ def test_every_algorithm_stops_on_request(osc_fmus, name, fail_mode):
         res = run_cosimulation(system, AlgorithmSettings(name, step=1e-3, rtol=1e-2, atol=1e-2),
                                0.0, 1.0, 0.02, RECORDED)
     assert not res.completed
-    assert res.end_reason.startswith("unit 'stopper' asked to terminate at t=")
+    assert res.end_reason.startswith("unit 'stopper' asked to terminate in the step from t=")
     t_end = res.time[-1]
     assert 0.45 < t_end <= 0.5 and res.stats["t_end"] == t_end
     assert np.all(np.diff(res.time) > 0)

@@ -36,7 +36,7 @@ def test_a_roll_over_ends_with_exit_3_and_keeps_the_results(build_dir, tmp_path)
 
 def test_exit_codes_tell_a_model_stop_from_a_unit_failure():
     assert exit_code(True, "stop time reached") == 0
-    assert exit_code(False, "unit 'caravan' asked to terminate at t=2 s: roll-over") == 3
+    assert exit_code(False, "unit 'caravan' asked to terminate in the step from t=2 s: roll-over") == 3
     assert exit_code(False, "unit 'car' discarded the step at t=2 s (h=0.005 s)") == 3
     assert exit_code(False, "unit 'car' failed (fmi2Error) at t=2 s") == 4
     assert exit_code(False, "anything", interrupted=True) == 130

@@ -187,10 +187,11 @@ class StepFailure(Exception):
 
     def reason(self) -> str:
         text = " ".join(self.message.split())  # one line
+        text = text.removeprefix(f"{self.unit}: ")   # the FMU's instance name: the unit is named already
         msg = f": {text}" if text else ""
         t = f"{self.t:.6g}"
         if self.status == StepStatus.TERMINATE:
-            return f"unit '{self.unit}' asked to terminate at t={t} s{msg}"
+            return f"unit '{self.unit}' asked to terminate in the step from t={t} s{msg}"
         if self.status == StepStatus.DISCARD:
             return f"unit '{self.unit}' discarded the step at t={t} s (h={self.h:.3g} s){msg}"
         if self.status == StepStatus.FATAL:
