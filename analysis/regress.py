@@ -42,6 +42,18 @@ class SignalCheck:
     worst_time: float
     band: float             # dv
     passed: bool
+    new_value: float | None = None         # ours where it is worst (stability: our value)
+    golden_range: tuple | None = None      # the golden's [min, max] over the time window there (stability: its value)
+
+
+def miss_text(check: SignalCheck) -> str:
+    """Ours against the golden where a check is worst: "new 345.6, golden 320.1 to 328"."""
+    if check.new_value is None and check.golden_range is None:
+        return ""
+    ours = "none" if check.new_value is None else f"{check.new_value:.4g}"
+    lo, hi = check.golden_range if check.golden_range is not None else (None, None)
+    gold = "none" if lo is None else f"{lo:.4g}" if hi is None or f"{lo:.4g}" == f"{hi:.4g}" else f"{lo:.4g} to {hi:.4g}"
+    return f"new {ours}, golden {gold}"
 
 
 def at_time(check: SignalCheck, form: str = " at {:.2f} s") -> str:
@@ -151,6 +163,13 @@ def band_check(t_ref: np.ndarray, ref: np.ndarray, t_new: np.ndarray, new: np.nd
     return worst, when
 
 
+def golden_window(t_ref: np.ndarray, ref: np.ndarray, t: float, dt: float) -> tuple[float, float]:
+    """The golden's [min, max] over [t - dt, t + dt] (linear between its samples): the band before dv."""
+    lo_i, hi_i = np.searchsorted(t_ref, [t - dt, t + dt])
+    window = np.concatenate((ref[lo_i:hi_i], np.interp([t - dt, t + dt], t_ref, ref)))
+    return float(window.min()), float(window.max())
+
+
 def compare_case(name: str, case: Mapping[str, Any], time, new: Mapping[str, Any], golden: tuple,
                  note: str = "") -> CaseResult:
     t_ref, ref = golden
@@ -161,12 +180,13 @@ def compare_case(name: str, case: Mapping[str, Any], time, new: Mapping[str, Any
             ok = (a is None) == (b is None) and (a is None or abs(a - b) <= tol_d)
             res.checks.append(SignalCheck(f"damping at {case['speeds'][i]:g} m/s",
                                           0.0 if ok else (math.inf if a is None or b is None else abs(a - b) - tol_d),
-                                          float("nan"), tol_d, ok))
+                                          float("nan"), tol_d, ok, a, (b, None)))
         for key in ("zero_damping_speed", "reference_damping_speed"):
             a, b = new[key], ref[key]
             ok = (a is None) == (b is None) and (a is None or abs(a - b) <= tol_v)
             res.checks.append(SignalCheck(key, 0.0 if ok else (math.inf if a is None or b is None
-                                                               else abs(a - b) - tol_v), float("nan"), tol_v, ok))
+                                                               else abs(a - b) - tol_v), float("nan"), tol_v, ok,
+                                          a, (b, None)))
     else:
         if time is None or len(time) == 0:
             raise RegressError(f"case {name}: the run produced no output")
@@ -179,7 +199,11 @@ def compare_case(name: str, case: Mapping[str, Any], time, new: Mapping[str, Any
             worst, when = band_check(t_ref, ref[sig], time, new[sig], dt, dv)
             if abs(time[-1] - t_ref[-1]) > dt:
                 worst, when = max(worst, math.inf), float(time[-1])
-            res.checks.append(SignalCheck(sig, worst, when, dv, worst == 0.0))
+            ours = golden = None
+            if worst > 0.0 and t_ref[0] - dt <= when <= t_ref[-1] + dt:
+                ours = float(np.interp(when, time, new[sig]))
+                golden = golden_window(t_ref, ref[sig], when, dt)
+            res.checks.append(SignalCheck(sig, worst, when, dv, worst == 0.0, ours, golden))
     res.passed = all(c.passed for c in res.checks)
     return res
 
@@ -242,7 +266,7 @@ def write_junit(path: Path, results: Sequence[CaseResult]) -> Path:
         bad = [c for c in r.checks if not c.passed]
         if not r.passed:
             lines = [f"{c.name}: {c.worst:.4g} beyond the band of +-{c.band:.4g}{at_time(c, ' at t = {:.2f} s')}"
-                     for c in bad]
+                     + (f" ({miss_text(c)})" if miss_text(c) else "") for c in bad]
             head = f"{len(bad)} of {len(r.checks)} signals outside their bands" + (f" ({r.note})" if r.note else "")
             ET.SubElement(tc, "failure", message=head, type="regression").text = "\n".join(lines)
         out = [f"{c.name}: {'ok' if c.passed else 'REGRESSION'}, worst {c.worst:.4g}, band +-{c.band:.4g}"
@@ -268,13 +292,14 @@ def write_report(out: Path, results: Sequence[CaseResult]) -> Path:
             old.unlink()
     lines = ["# Regression report", "",
              f"{sum(r.passed for r in results)}/{len(results)} cases inside their bands.", "",
-             "| case | signal | worst excursion beyond the band | at t [s] | band half-width | result |",
-             "|---|---|---|---|---|---|"]
+             "| case | signal | worst excursion beyond the band | at t [s] | band half-width | there: ours, golden "
+             "| result |",
+             "|---|---|---|---|---|---|---|"]
     rows = [(r, c) for r in results for c in r.checks]
     rows.sort(key=lambda rc: (rc[1].passed, -(rc[1].worst / rc[1].band if rc[1].band else 0.0)))
     for r, c in rows:
         lines.append(f"| {r.case} | {c.name} | {c.worst:.4g} | {at_time(c, '{:.2f}') or '–'} | {c.band:.3g} | "
-                     f"{'ok' if c.passed else '**REGRESSION**'} |")
+                     f"{miss_text(c) or '–'} | {'ok' if c.passed else '**REGRESSION**'} |")
     plots = [(r, c) for r, c in rows if not c.passed and r.time is not None and c.name in r.golden]
     if plots:
         import matplotlib

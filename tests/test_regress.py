@@ -57,6 +57,14 @@ def test_a_one_percent_parameter_change_fails_and_the_report_names_the_signals(b
     bad = [line.split(":")[0] for line in failure.text.splitlines()]
     assert failure.get("message").startswith(f"{len(bad)} of 6 signals outside their bands")
     assert "towball.car_fy" in bad and "beyond the band" in failure.text
+    # each line says ours and the golden's range where it is worst, and they make its excursion
+    import re
+    for line in failure.text.splitlines():
+        m = re.search(r": (\S+) beyond the band of \+-(\S+) at t = \S+ s \(new (\S+), golden (\S+) to (\S+)\)$", line)
+        assert m, line
+        worst, band, ours, lo, hi = map(float, m.groups())
+        printed = 5e-4 * (abs(ours) + max(abs(lo), abs(hi)) + band + worst)     # four significant digits each
+        assert max(lo - band - ours, ours - hi - band) == pytest.approx(worst, abs=printed), line
     # each signal inside its band is named only in the case's output, not in the failure
     passed = set(_case_signals("impulse-30")) - set(bad)
     assert passed and not any(p in failure.text for p in passed)
