@@ -432,6 +432,47 @@ def _read_ssd(ssp_path: Path, member: str = DEFAULT_SSD):
         raise SspError(f"{ssp_path}: {exc}") from None
 
 
+def system_connector_units(root) -> dict[tuple[tuple, str], str]:
+    """(system path, connector) -> the unit a system's own connector declares (fmpy drops them)."""
+    ns = _SSD_NS
+    out = {}
+
+    def walk(system, path):
+        for conn in system.iterfind("ssd:Connectors/ssd:Connector", ns):
+            real = conn.find("ssc:Real", ns)
+            if real is not None and real.get("unit"):
+                out[(path, conn.get("name"))] = real.get("unit")
+        for sub in system.iterfind("ssd:Elements/ssd:System", ns):
+            walk(sub, path + (sub.get("name"),))
+    top = root.find("ssd:System", ns)
+    if top is not None:
+        walk(top, (top.get("name"),))
+    return out
+
+
+def connection_factor(conn: FlatConnection, units_on_the_way: list, defined: Mapping[str, tuple],
+                      ) -> tuple[float, float] | None:
+    """(factor, offset) of a flattened connection with its unit conversions, None where two units on
+    the way do not convert. `units_on_the_way`: the start's unit, then each hop's end connector's
+    (None where it declares none). An undeclared connector takes the next declared unit downstream,
+    so that without units on subsystem connectors the conversion comes first, then every
+    transformation, in the end connector's unit (SSP 1.0, as on a single connection)."""
+    if not conn.convert_units:
+        return conn.factor, conn.offset
+    units = list(units_on_the_way)
+    for i in range(len(units) - 2, -1, -1):
+        units[i] = units[i] or units[i + 1]
+    factor, offset = 1.0, 0.0
+    for (_, f, o), ua, ub in zip(conn.hops or ((None, conn.factor, conn.offset),), units, units[1:]):
+        if ua and ub and ua != ub:
+            converted = unit_conversion(ua, ub, defined)
+            if converted is None:
+                return None
+            factor, offset = converted[0] * factor, converted[0] * offset + converted[1]
+        factor, offset = f * factor, f * offset + o
+    return factor, offset
+
+
 def _connector_units(root) -> dict[tuple[str, str], str]:
     """(component, connector) -> declared unit, read from the .ssd's XML (fmpy's reader drops them)."""
     ns = _SSD_NS
@@ -571,6 +612,10 @@ class FlatConnection:
     factor: float = 1.0
     offset: float = 0.0
     convert_units: bool = True     # False where a connection on the way suppresses unit conversion
+    # each connection on the way: (the connector it ends at, its factor, its offset); the last
+    # ends at `end`. Through a subsystem connector that declares a unit, the conversion goes hop
+    # by hop (each connection's transformation works in its end connector's unit)
+    hops: tuple = ()
 
     @property
     def label(self) -> str:
@@ -706,20 +751,21 @@ def flatten_system(system, where: str, transformations: Mapping[tuple, tuple[flo
         onward.setdefault(a, []).append((b, hop))
     flat, traced = [], set()
 
-    def follow(start, at, factor, offset, convert, seen):
+    def follow(start, at, factor, offset, convert, seen, hops):
         for nxt, (f, o, conv) in onward.get(at, []):
             if nxt in seen:
                 continue
             # y = f (factor x + offset) + o: the transformations compose along the path
             comp_f, comp_o, comp_conv = f * factor, f * offset + o, convert and conv
+            path = hops + ((nxt, f, o),)
             if nxt[0] == "component":
-                flat.append(FlatConnection(start, (nxt[1], nxt[2]), comp_f, comp_o, comp_conv))
+                flat.append(FlatConnection(start, (nxt[1], nxt[2]), comp_f, comp_o, comp_conv, path))
             else:
-                follow(start, nxt, comp_f, comp_o, comp_conv, seen | {nxt})
+                follow(start, nxt, comp_f, comp_o, comp_conv, seen | {nxt}, path)
     for a, _b, _hop in edges:
         if a[0] == "component" and a not in traced:      # each output once, all its branches
             traced.add(a)
-            follow((a[1], a[2]), a, 1.0, 0.0, True, {a})
+            follow((a[1], a[2]), a, 1.0, 0.0, True, {a}, ())
     pairs = [(fc.start, fc.end) for fc in flat]
     twice = next((p for p in pairs if pairs.count(p) > 1), None)
     if twice:
@@ -941,9 +987,9 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
                 applied[c.name] = values
             connections = []
             connector_units = _connector_units(root)
-            # the .ssd's definitions where it has them, else the two FMUs' own
+            subsystem_units = system_connector_units(root)
             for conn in flat_connections:
-                factor, offset, label = conn.factor, conn.offset, conn.label
+                label = conn.label
                 ends = []
                 for element, connector in (conn.start, conn.end):
                     if element not in units:
@@ -951,19 +997,18 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
                     if connector not in units[element].variables:
                         raise SspError(f"{ssp_path.name}: connection {label}: component '{element}' has no "
                                        f"connector '{connector}'" + _did_you_mean(connector, units[element].variables))
-                    ends.append(units[element].variables[connector].unit)
-                # the .ssd's connector units where it declares them, else the FMUs' own
-                ua = connector_units.get(conn.start) or ends[0]
-                ub = connector_units.get(conn.end) or ends[1]
-                if ua and ub and ua != ub and conn.convert_units:
-                    converted = unit_conversion(ua, ub, {**fmu_defined[conn.start[0]], **fmu_defined[conn.end[0]],
-                                                         **defined_units})
-                    if converted is None:
-                        raise SspError(f"{ssp_path.name}: connection {label}: cannot convert {ua} to {ub}")
-                    # the unit's conversion first, then the connection's transformation, which
-                    # works in the end connector's unit: y = f (fu x + ou) + o
-                    factor, offset = factor * converted[0], factor * converted[1] + offset
-                connections.append(Connection(*conn.start, *conn.end, factor, offset))
+                    # the .ssd's connector unit where it declares one, else the FMU's own
+                    ends.append(connector_units.get((element, connector)) or units[element].variables[connector].unit)
+                on_the_way = [ends[0]] + [subsystem_units.get((node[1], node[2])) for node, _, _ in conn.hops[:-1]] \
+                    + [ends[1]]
+                # the .ssd's definitions where it has them, else the two FMUs' own
+                found = connection_factor(conn, on_the_way, {**fmu_defined[conn.start[0]],
+                                                             **fmu_defined[conn.end[0]], **defined_units})
+                if found is None:
+                    declared = [u for u in on_the_way if u]
+                    raise SspError(f"{ssp_path.name}: connection {label}: cannot convert "
+                                   f"{' to '.join(dict.fromkeys(declared))}")
+                connections.append(Connection(*conn.start, *conn.end, *found))
             order, bonds, max_step = _master_annotation(root, where)
             if order is None:
                 order = default_step_order(names, units, connections)

@@ -498,3 +498,34 @@ def test_an_fmus_own_unit_and_display_unit_definitions_convert(fmu_dir):
     assert unit_conversion("deg/s", "rad/s", defined) == pytest.approx((math.pi / 180.0, 0.0), rel=1e-15)
     assert unit_conversion("m/s", "km/h", defined) == pytest.approx((3.6, 0.0), rel=1e-15)
     assert unit_conversion("N.m", "N/m", defined) is None                 # different dimensions
+
+
+@pytest.mark.parametrize("declared,offset", [("kN", 500.0), (None, 0.5)])
+def test_a_unit_on_a_subsystem_connector_converts_hop_by_hop(build_dir, tmp_path, declared, offset):
+    """towball.car_fy [N] -> TowCar.car_hitch_fy -> car.hitch_fy [N], the outer hop offset by 0.5 in its
+    end connector's unit: 0.5 kN (500 N) where the subsystem's connector is declared in kN; where it
+    declares no unit, the conversion comes first and the offset is the end's 0.5 N."""
+    from lxml import etree
+    from ssp_edit import nest_in_subsystem
+    ns = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+          "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon"}
+
+    def edit(name, data):
+        if name != "SystemStructure.ssd":
+            return data
+        root = etree.fromstring(nest_in_subsystem(data, ("car", "driver"), "TowCar"))
+        if declared:
+            real = root.find(".//ssd:System[@name='TowCar']/ssd:Connectors/ssd:Connector[@name='car_hitch_fy']/ssc:Real", ns)
+            real.set("unit", declared)
+            unit = etree.SubElement(root.find("ssd:Units", ns), "{%s}Unit" % ns["ssc"], name="kN")
+            etree.SubElement(unit, "{%s}BaseUnit" % ns["ssc"], kg="1", m="1", s="-2", factor="1000")
+        outer = root.find(".//ssd:Connection[@startElement='towball'][@startConnector='car_fy']", ns)
+        etree.SubElement(outer, "{%s}LinearTransformation" % ns["ssc"], factor="1", offset="0.5")
+        return etree.tostring(root, xml_declaration=True, encoding="UTF-8")
+    loaded = load_ssp(edited_ssp(build_dir / "CarCaravan.ssp", tmp_path / "units.ssp", edit), "baseline")
+    try:
+        conn = next(c for c in loaded.system.connections if (c.source_unit, c.source_variable, c.target_unit,
+                                                              c.target_variable) == ("towball", "car_fy", "car", "hitch_fy"))
+        assert (conn.factor, conn.offset) == (pytest.approx(1.0, rel=1e-12), pytest.approx(offset, rel=1e-12))
+    finally:
+        loaded.system.close()
