@@ -652,21 +652,48 @@ def connection_transformations(root) -> dict[tuple, tuple[float, float, bool]]:
     return out
 
 
-def fill_inline_mappings(system, xml_system) -> None:
+_SSM_NS = {**_SSD_NS, "ssm": "http://ssp-standard.org/SSP1/SystemStructureParameterMapping"}
+
+
+def _refuse_other_transformations(entries, where: str) -> None:
+    """A mapping entry with a transformation other than a linear one (a Boolean, Integer or
+    Enumeration mapping) is refused by name: FMPy would pass the value on untransformed."""
+    from lxml import etree
+    for entry in entries:
+        for child in entry:
+            tag = etree.QName(child).localname if isinstance(child.tag, str) else None
+            if tag and tag not in ("LinearTransformation", "Annotations"):
+                raise SspError(f"{where}: mapping entry {entry.get('source')} -> {entry.get('target')}: "
+                               f"its {tag} is not supported (only linear transformations)")
+
+
+def fill_inline_mappings(system, xml_system, read_member=None, where: str = "") -> None:
     """Give fmpy's parsed `system` the .ssm mappings written inline in the .ssd (a ParameterMapping
     without a source holding an ssm:ParameterMapping), which FMPy (0.3) reads as empty: each
-    binding's, on systems and components, matched by element name and binding order."""
+    binding's, on systems and components, matched by element name and binding order. A mapping
+    entry (inline, or in an .ssm that `read_member` opens) whose transformation is not linear is
+    an error naming it."""
     from fmpy.ssp.ssd import LinearTransformation, MappingEntry
-    ns = {**_SSD_NS, "ssm": "http://ssp-standard.org/SSP1/SystemStructureParameterMapping"}
+    from lxml import etree
+    ns = _SSM_NS
 
     def fill(obj, xml) -> None:
         xml_bindings = xml.findall("ssd:ParameterBindings/ssd:ParameterBinding", ns)
         for binding, xml_binding in zip(getattr(obj, "parameterBindings", []), xml_bindings):
             xml_mappings = xml_binding.findall("ssd:ParameterMapping", ns)
             for mapping, xml_mapping in zip(binding.parameterMapping, xml_mappings):
-                if xml_mapping.get("source") or mapping.mappingEntries:
+                source = xml_mapping.get("source")
+                if source:
+                    if read_member is not None:
+                        _refuse_other_transformations(
+                            etree.fromstring(read_member(source)).iterfind("ssm:MappingEntry", ns),
+                            f"{where}: {source}")
                     continue
-                for entry in xml_mapping.iterfind("ssm:ParameterMapping/ssm:MappingEntry", ns):
+                entries = list(xml_mapping.iterfind("ssm:ParameterMapping/ssm:MappingEntry", ns))
+                _refuse_other_transformations(entries, where)
+                if mapping.mappingEntries:
+                    continue
+                for entry in entries:
                     me = MappingEntry(**entry.attrib)
                     lt = entry.find("ssc:LinearTransformation", ns)
                     me.transformation = None if lt is None else LinearTransformation(**lt.attrib)
@@ -899,7 +926,8 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
         transformations = connection_transformations(root)
     except SspError as exc:
         raise SspError(f"{where}: {exc}") from None
-    fill_inline_mappings(ssd.system, root.find("ssd:System", _SSD_NS))
+    with zipfile.ZipFile(ssp_path) as zf:
+        fill_inline_mappings(ssd.system, root.find("ssd:System", _SSD_NS), zf.read, where)
     flat = flatten_system(ssd.system, where, transformations)
     comps, flat_connections = flat.components, flat.connections
     names = [c.name for c in comps]

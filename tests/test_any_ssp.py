@@ -529,3 +529,25 @@ def test_a_unit_on_a_subsystem_connector_converts_hop_by_hop(build_dir, tmp_path
         assert (conn.factor, conn.offset) == (pytest.approx(1.0, rel=1e-12), pytest.approx(offset, rel=1e-12))
     finally:
         loaded.system.close()
+
+
+@pytest.mark.parametrize("inline", [False, True])
+def test_a_mapping_entry_with_another_transformation_is_refused_by_name(build_dir, tmp_path, inline):
+    # FMPy passes such a value on untransformed; an integer mapping of the caravan's yaw inertia
+    from master.ssp_system import SspError
+    entry = (b'<ssm:MappingEntry source="caravan.I" target="caravan.yaw_inertia"><ssc:IntegerMappingTransformation>'
+             b'<ssc:MapEntry source="1" target="2"/></ssc:IntegerMappingTransformation></ssm:MappingEntry>')
+    ssm_ns = b'xmlns:ssm="http://ssp-standard.org/SSP1/SystemStructureParameterMapping"'
+    if inline:
+        binding = (b'<ssd:ParameterBindings><ssd:ParameterBinding source="resources/system_values.ssv" '
+                   b'prefix="caravan."><ssd:ParameterMapping><ssm:ParameterMapping ' + ssm_ns + b'>' + entry
+                   + b'</ssm:ParameterMapping></ssd:ParameterMapping></ssd:ParameterBinding></ssd:ParameterBindings>')
+        ssp = _with_top_binding(build_dir, tmp_path, binding, [("resources/system_values.ssv", _ssv({"I": 1.0}))])
+    else:
+        ssm = (b'<?xml version="1.0" encoding="UTF-8"?><ssm:ParameterMapping '
+               b'xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" ' + ssm_ns + b' version="1.0">'
+               + entry + b'</ssm:ParameterMapping>')
+        ssp = _with_system_binding(build_dir, tmp_path, {"I": 1.0}, prefix="caravan.", ssm=ssm)
+    with pytest.raises(SspError, match="mapping entry caravan.I -> caravan.yaw_inertia: its IntegerMappingTransformation "
+                                       "is not supported"):
+        load_ssp(ssp, "baseline")
