@@ -177,6 +177,9 @@ def lever_table(overrides: Mapping[str, Any], critical_speed: float | None = Non
             gained = [(v_range[1] if c is None else c) - critical_speed for c in row["critical_speed"]]
             row["gain"], row["safer"] = max(gained), _verdict(gained, NO_EFFECT_SPEED)
             row["critical_speed_change"] = gained
+            if abs(gained[0] - gained[1]) < NO_EFFECT_SPEED and max(gained) >= NO_EFFECT_SPEED:
+                # both sides move the crossing up alike (both beyond the search, say): zeta tells them apart
+                row["safer"] = by_damping if by_damping in ("lower", "higher") else "either way"
             row["damping_disagrees"] = (by_damping in ("lower", "higher") and row["safer"] in ("lower", "higher")
                                         and by_damping != row["safer"])
         rows.append(row)
@@ -217,7 +220,7 @@ def describe_levers(table: dict) -> list[str]:
         if table["critical_speed"] is not None:
             cs = [f"none <= {table['searched_up_to']:.0f}" if c is None else f"{c:.1f}" for c in r["critical_speed"]]
             crit = f", critical speed {cs[0]} / {cs[1]} m/s"
-        verdict = f"safer {r['safer']}" if r["safer"] in ("lower", "higher") else r["safer"]
+        verdict = f"safer {r['safer']}" if r["safer"] in ("lower", "higher", "either way") else r["safer"]
         if r.get("damping_disagrees"):
             verdict += f" (zeta at {table['speed']:.1f} m/s points the other way)"
         lines.append(f"  {r['label']:<48s} zeta {lo:+.3f} / {hi:+.3f}{crit}  -> {verdict}")

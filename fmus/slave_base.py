@@ -55,6 +55,11 @@ HOST_REQUIREMENT = ("Needs Python 3.11 with numpy on the host: in a Python host 
                     "in a C host the one named in resources/python_host.txt.")
 
 
+def _printable(message: str) -> str:
+    """A log message without '%': some hosts pass it through printf as the format string."""
+    return message.replace("%", " percent")
+
+
 class PhysicsSlave(Fmi2Slave):
     """Base of the car, caravan, tow-ball and driver FMUs."""
 
@@ -79,6 +84,9 @@ class PhysicsSlave(Fmi2Slave):
     def __init__(self, **kwargs: Any):
         super().__init__(**kwargs)
         self._error: str | None = None
+        # a host's mistake (an unknown value reference, an output set): unlike a rebuild's error in
+        # initialisation mode it is not provisional, and no later change of settings clears it
+        self._host_error: str | None = None
         self._time = 0.0
         self._x: np.ndarray | None = None
         self._model: Any = None
@@ -249,10 +257,10 @@ class PhysicsSlave(Fmi2Slave):
             except Exception:                 # vrs not even a list of value references
                 unknown = ["?"]
             if unknown:
-                self._fail(f"{self.instance_name}: {what}: unknown value reference {unknown[0]!r}")
+                self._fail(f"{self.instance_name}: {what}: unknown value reference {unknown[0]!r}", host=True)
             else:                             # a type mismatch, or a bug in a getter: with its traceback
                 self._fail(f"{self.instance_name}: {what}: {type(exc).__name__}: {exc}\n"
-                           + traceback.format_exc(limit=4))
+                           + traceback.format_exc(limit=4), host=True)
         return fallback
 
     def get_real(self, vrs):
@@ -283,7 +291,7 @@ class PhysicsSlave(Fmi2Slave):
             v = fixed[0]
             causality = getattr(getattr(v, "causality", None), "name", "output")
             self._fail(f"{self.instance_name}: {what}: '{v.name}' is a variable of causality {causality}, "
-                       f"which a host cannot set")
+                       f"which a host cannot set", host=True)
         return not fixed
 
     def set_real(self, vrs, values):
@@ -377,12 +385,16 @@ class PhysicsSlave(Fmi2Slave):
             self._rebuild()
             self._error = None
 
-    def _fail(self, message: str) -> None:
-        # Some hosts pass the message through printf as a format string: no '%' in it.
-        message = message.replace("%", " percent")
+    def _fail(self, message: str, host: bool = False) -> None:
+        message = _printable(message)
         if self._error is None or not self._initialised:
             self._error = message
+        if host and self._host_error is None:
+            self._host_error = message
         self.log(message, Fmi2Status.error, "logStatusError")
+
+    def _standing_error(self) -> str | None:
+        return self._error or self._host_error
 
     def _try(self, fn, *args) -> bool:
         try:
@@ -454,22 +466,24 @@ class PhysicsSlave(Fmi2Slave):
 
     def exit_initialization_mode(self):
         if self._try(self._rebuild_if_changed):
-            if self._error is None:
+            standing = self._standing_error()
+            if standing is None:
                 self._initialised = True
             else:
-                # an earlier (provisional) error still stands and nothing changed since: said again
-                # in this call, so that the host's binary can return fmi2Error from it (fmus/host_shim)
-                standing = self._error.removeprefix(f"{self.instance_name}: ")
-                self.log(f"{self.instance_name}: cannot leave initialisation mode: {standing}",
+                # an earlier error still stands and nothing changed since: said again in this call, so
+                # that the host's binary can return fmi2Error from it (fmus/host_shim)
+                name = _printable(self.instance_name)
+                self.log(f"{name}: cannot leave initialisation mode: {standing.removeprefix(name + ': ')}",
                          Fmi2Status.error, "logStatusError")
 
     def do_step(self, current_time: float, step_size: float) -> bool:
-        if self._error is not None:
-            self.log(f"{self.instance_name}: cannot step: {self._error}".replace("%", " percent"),
+        standing = self._standing_error()
+        if standing is not None:
+            self.log(_printable(f"{self.instance_name}: cannot step: {standing}"),
                      Fmi2Status.discard,
                      "logStatusDiscard")
             return False
-        return self._try(self._step, current_time, step_size) and self._error is None
+        return self._try(self._step, current_time, step_size) and self._standing_error() is None
 
     def _step(self, t: float, h: float) -> None:
         if not (h > 0.0 and math.isfinite(h)):
@@ -541,7 +555,7 @@ class PhysicsSlave(Fmi2Slave):
 
     def _collect_state(self) -> dict[str, Any]:
         state = {
-            "__x": self._x, "__time": self._time, "__error": self._error,
+            "__x": self._x, "__time": self._time, "__error": self._error, "__host_error": self._host_error,
             "__initialised": self._initialised, "__values": self._values,
             "__inputs": tuple(getattr(self, n) for n in self._input_names),
             "__step_inputs": self._step_inputs, "__h_sub": self._h_sub, "__model": self._model,
@@ -561,6 +575,7 @@ class PhysicsSlave(Fmi2Slave):
         self._x = None if x is None else np.asarray(x, dtype=float)
         self._time = state["__time"]
         self._error = state["__error"]
+        self._host_error = state["__host_error"]
         self._initialised = state["__initialised"]
         self._values = dict(state["__values"])
         for name, value in zip(self._input_names, state["__inputs"]):

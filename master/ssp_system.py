@@ -423,7 +423,13 @@ def _read_ssd(ssp_path: Path, member: str = DEFAULT_SSD):
         raise SspError(f"{ssp_path}: not an intact SSP archive (its zip directory does not end the file: "
                        "cut off or damaged)")
     try:
-        return _read_variant(Path(ssp_path), member)
+        ssd = _read_variant(Path(ssp_path), member)
+        with zipfile.ZipFile(ssp_path) as zf:
+            root = _ssd_root(Path(ssp_path), member)
+            fill_inline_mappings(ssd.system, root.find("ssd:System", _SSD_NS), zf.read, f"{Path(ssp_path).name}: {member}")
+        return ssd
+    except SspError:
+        raise
     except zipfile.BadZipFile:
         raise SspError(f"{ssp_path}: not an SSP archive (bad zip)") from None
     except KeyError as exc:
@@ -844,12 +850,13 @@ def binding_values(b):
                 lt = e.transformation if p.type == "Real" else None
                 yield BoundValue(p.name, e.target, p.type, value, unit,
                                  None if lt is None else (float(lt.factor or 1.0), float(lt.offset or 0.0)),
-                                 str(e.suppressUnitConversion).lower() != "true", b.source)
+                                 str(e.suppressUnitConversion).lower() not in ("true", "1"), b.source)
 
 
 def value_in_parameter_unit(bv: BoundValue, unit: str | None, defined: Mapping[str, tuple]) -> Any:
     """A bound Real in the parameter's `unit` (conversion first, then the mapping's transformation);
-    ValueError where the value's unit does not convert to it."""
+    ValueError where the value's unit does not convert to it. A parameter that declares no unit
+    (neither its FMU nor the .ssd) takes the value as it is: there is nothing to convert to."""
     value = bv.value
     if bv.type != "Real":
         return value
@@ -926,8 +933,6 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
         transformations = connection_transformations(root)
     except SspError as exc:
         raise SspError(f"{where}: {exc}") from None
-    with zipfile.ZipFile(ssp_path) as zf:
-        fill_inline_mappings(ssd.system, root.find("ssd:System", _SSD_NS), zf.read, where)
     flat = flatten_system(ssd.system, where, transformations)
     comps, flat_connections = flat.components, flat.connections
     names = [c.name for c in comps]
@@ -961,6 +966,7 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
             with zipfile.ZipFile(ssp_path) as zf:
                 zf.extractall(extract_dir)
             defined_units = unit_definitions(root)
+            connector_units = _connector_units(root)
             ssv_defined: dict[str, dict] = {}     # .ssv member -> its own unit definitions
             fmu_defined: dict[str, dict] = {}     # component -> its FMU's
             for c in comps:
@@ -987,7 +993,8 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
                     if bv.source and bv.source not in ssv_defined:
                         ssv_defined[bv.source] = ssv_units(extract_dir / bv.source)
                     try:
-                        value = value_in_parameter_unit(bv, known[name].unit, {
+                        value = value_in_parameter_unit(bv, unit.variables[name].unit
+                                                        or connector_units.get((c.name, name)), {
                             **fmu_defined[c.name], **defined_units, **ssv_defined.get(bv.source, {})}
                             if bv.unit else {})
                     except ValueError as exc:
@@ -1014,7 +1021,6 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
                 unit.set_parameters({n: v for n, (t, v) in values.items()})
                 applied[c.name] = values
             connections = []
-            connector_units = _connector_units(root)
             subsystem_units = system_connector_units(root)
             for conn in flat_connections:
                 label = conn.label

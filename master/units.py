@@ -453,6 +453,11 @@ class _Block:
         self.bool_pos = np.array(bool_pos, dtype=np.intp)
 
 
+def variable_unit(v) -> str | None:
+    """A model variable's unit: its own, else its declared type's (FMI 2.0, which fmpy does not copy)."""
+    return getattr(v, "unit", None) or getattr(getattr(v, "declaredType", None), "unit", None)
+
+
 class FmuUnit(Unit):
     """An FMI 2.0 co-simulation FMU (e.g. built by pythonfmu) driven through fmpy.
 
@@ -515,7 +520,7 @@ class FmuUnit(Unit):
                 name=v.name, value_reference=int(v.valueReference), type=str(v.type),
                 causality=str(v.causality), variability=str(v.variability),
                 initial=None if v.initial is None else str(v.initial), start=v.start,
-                unit=getattr(v, "unit", None), description=v.description,
+                unit=variable_unit(v), description=v.description,
                 nominal=None if getattr(v, "nominal", None) is None else float(v.nominal))
         self._vars = vars_
         if feedthrough is None:

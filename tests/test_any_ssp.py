@@ -476,17 +476,53 @@ def test_a_value_whose_unit_does_not_convert_names_the_file_and_the_parameter(bu
         load_ssp(ssp, "baseline")
 
 
-def test_an_ssm_mapping_written_inline_in_the_ssd_is_applied(build_dir, tmp_path):
-    # FMPy reads a ParameterMapping without a source as empty; the loader reads its entries itself
-    inline = (b'<ssd:ParameterBindings><ssd:ParameterBinding source="resources/system_values.ssv" prefix="caravan.">'
-              b'<ssd:ParameterMapping><ssm:ParameterMapping '
-              b'xmlns:ssm="http://ssp-standard.org/SSP1/SystemStructureParameterMapping">'
-              b'<ssm:MappingEntry source="caravan.I" target="caravan.yaw_inertia">'
-              b'<ssc:LinearTransformation factor="2" offset="0"/></ssm:MappingEntry>'
-              b'<ssm:MappingEntry source="caravan.I" target="caravan.roll_inertia"/>'
-              b'</ssm:ParameterMapping></ssd:ParameterMapping></ssd:ParameterBinding></ssd:ParameterBindings>')
+@pytest.mark.parametrize("prefix,source", [("caravan.", "caravan.I"), ("", "I")])
+def test_an_ssm_mapping_written_inline_in_the_ssd_is_applied(build_dir, tmp_path, prefix, source):
+    # FMPy reads a ParameterMapping without a source as empty; the loader reads its entries itself,
+    # before it resolves the names (a source that is no component's parameter is renamed first)
+    inline = (f'<ssd:ParameterBindings><ssd:ParameterBinding source="resources/system_values.ssv" prefix="{prefix}">'
+              f'<ssd:ParameterMapping><ssm:ParameterMapping '
+              f'xmlns:ssm="http://ssp-standard.org/SSP1/SystemStructureParameterMapping">'
+              f'<ssm:MappingEntry source="{source}" target="caravan.yaw_inertia">'
+              f'<ssc:LinearTransformation factor="2" offset="0"/></ssm:MappingEntry>'
+              f'<ssm:MappingEntry source="{source}" target="caravan.roll_inertia"/>'
+              f'</ssm:ParameterMapping></ssd:ParameterMapping></ssd:ParameterBinding></ssd:ParameterBindings>').encode()
     ssp = _with_top_binding(build_dir, tmp_path, inline, [("resources/system_values.ssv", _ssv({"I": 1000.0}))])
     assert _applied(ssp, "caravan.yaw_inertia", "caravan.roll_inertia") == [2000.0, 1000.0]
+
+
+@pytest.mark.parametrize("suppress,expected", [(None, 50.0), ("true", 180.0), ("1", 180.0), ("false", 50.0)])
+def test_a_mapping_entry_can_suppress_the_unit_conversion(build_dir, tmp_path, suppress, expected):
+    # 90 km/h for the driver's set speed [m/s], mapped with a factor 2: converted first (25 m/s x 2),
+    # or, with suppressUnitConversion (xs:boolean: true or 1), taken as it is (90 x 2)
+    flag = f' suppressUnitConversion="{suppress}"' if suppress else ""
+    inline = (f'<ssd:ParameterBindings><ssd:ParameterBinding source="resources/with_units.ssv">'
+              f'<ssd:ParameterMapping><ssm:ParameterMapping '
+              f'xmlns:ssm="http://ssp-standard.org/SSP1/SystemStructureParameterMapping">'
+              f'<ssm:MappingEntry source="S" target="driver.set_speed"{flag}>'
+              f'<ssc:LinearTransformation factor="2" offset="0"/></ssm:MappingEntry>'
+              f'</ssm:ParameterMapping></ssd:ParameterMapping></ssd:ParameterBinding></ssd:ParameterBindings>').encode()
+    ssp = _with_top_binding(build_dir, tmp_path, inline,
+                            [("resources/with_units.ssv", _ssv_with_units({"S": (90.0, "km/h")}))])
+    assert _applied(ssp, "driver.set_speed") == [pytest.approx(expected, rel=1e-12)]
+
+
+def test_a_parameters_unit_may_come_from_its_declared_type(tmp_path):
+    # FMI 2.0: a variable without a unit of its own has its declared type's (fmpy does not copy it)
+    from fmpy import read_model_description
+    from master.units import variable_unit
+    md = tmp_path / "modelDescription.xml"
+    md.write_text('<?xml version="1.0" encoding="UTF-8"?><fmiModelDescription fmiVersion="2.0" modelName="m" '
+                  'guid="{0}"><CoSimulation modelIdentifier="m"/><UnitDefinitions><Unit name="m/s">'
+                  '<BaseUnit m="1" s="-1"/></Unit></UnitDefinitions><TypeDefinitions><SimpleType name="Velocity">'
+                  '<Real unit="m/s"/></SimpleType></TypeDefinitions><ModelVariables>'
+                  '<ScalarVariable name="v" valueReference="0" causality="parameter" variability="fixed">'
+                  '<Real declaredType="Velocity" start="1"/></ScalarVariable>'
+                  '<ScalarVariable name="w" valueReference="1" causality="parameter" variability="fixed">'
+                  '<Real start="1"/></ScalarVariable></ModelVariables><ModelStructure/></fmiModelDescription>')
+    variables = {v.name: v for v in read_model_description(str(md), validate=False).modelVariables}
+    assert variables["v"].unit is None and variable_unit(variables["v"]) == "m/s"
+    assert variable_unit(variables["w"]) is None
 
 
 def test_an_fmus_own_unit_and_display_unit_definitions_convert(fmu_dir):

@@ -79,6 +79,34 @@ def test_fmpys_simulate_fmu_without_logging_reports_a_refused_parameter(fmu_dir)
     assert len(rows) > 2 and messages == []           # a good run: nothing said, every step taken
 
 
+def test_a_hosts_mistake_in_initialisation_mode_still_stands_when_it_leaves(caravan):
+    # a rebuild's error there is provisional (a later setting may mend it); an unknown value
+    # reference is the host's mistake, which no later setting clears
+    caravan.fmu.setupExperiment(startTime=0.0)
+    caravan.fmu.enterInitializationMode()
+    assert caravan.set_real_status([99999], [1.0]) == 0              # provisional in this mode (fmus/host_shim)
+    caravan.set(yaw_inertia=2000.0)                                  # a rebuild that succeeds
+    from fmpy.fmi1 import FMICallException
+    with pytest.raises(FMICallException, match="status 3"):
+        caravan.fmu.exitInitializationMode()
+    assert any("cannot leave initialisation mode" in m and "unknown value reference 99999" in m
+               for m in caravan.messages)
+    assert not caravan.step(0.0, 0.01)
+
+
+def test_no_message_carries_a_percent_sign_a_printf_host_would_read(fmu_dir):
+    # some hosts pass the message to printf as its format: an instance named with '%' crashed one
+    from fmu_harness import FmuHandle
+    h = FmuHandle(fmu_dir / "Caravan.fmu", "van%s%n")
+    try:
+        assert h.init_status(yaw_inertia=-5.0) == 3
+        assert not h.step(0.0, 0.01)
+        assert len(h.messages) >= 3 and not any("%" in m for m in h.messages)
+        assert any("cannot leave initialisation mode: parameter 'yaw_inertia'" in m for m in h.messages)
+    finally:
+        h.close()
+
+
 def test_missing_tyre_file_is_reported(caravan):
     assert caravan.init_status(tyre_file="tyres/no_such_tyre.tir") == 3
     assert not caravan.step(0.0, 0.01)

@@ -89,6 +89,17 @@ def test_where_the_combination_snakes_the_verdict_follows_the_critical_speed():
     assert rows["dampers"]["safer"] == "no effect"
 
 
+def test_sides_that_raise_the_crossing_alike_are_told_apart_by_zeta(monkeypatch):
+    # both sides beyond the searched range (no crossing either way) tie on the critical speed
+    import analysis.levers as lv
+    crit = 46.8
+    monkeypatch.setattr(lv, "_critical_near", lambda *args, **kwargs: None)
+    settings = LeverSettings(0.1, 27.78, (Lever("yaw-inertia", "caravan yaw inertia", ("caravan.yaw_inertia",)),))
+    row = lever_table(SNAKING, crit, settings)["levers"][0]
+    assert row["critical_speed"] == [None, None] and row["critical_speed_change"][0] == row["critical_speed_change"][1]
+    assert row["change"][0] > 0.0 > row["change"][1] and row["safer"] == "lower" and not row["damping_disagrees"]
+
+
 def test_a_malformed_lever_file_names_the_lever(tmp_path):
     bad = tmp_path / "levers.toml"
     bad.write_text('step = 0.1\nspeed = 27.78\n[[lever]]\nname = "odd"\nlabel = "x"\n'

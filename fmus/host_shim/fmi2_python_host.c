@@ -26,8 +26,8 @@
  * loggingOn = fmi2False (fmpy's simulate_fmu, many tools) saw a refused
  * parameter as a silent fmi2Discard at the first step. So each instance here
  * runs pythonfmu with logging on and filters what reaches the host itself:
- * warnings and errors always, other messages as the host's loggingOn and
- * fmi2SetDebugLogging ask. A call during which the FMU logged an error
+ * warnings and errors always, other messages while the host's loggingOn (or
+ * its last fmi2SetDebugLogging) is on. A call during which the FMU logged an error
  * returns fmi2Error (where pythonfmu said fmi2OK or fmi2Warning), except in
  * initialisation mode, where a unit waits for its inputs and an error may be
  * provisional: fmi2ExitInitializationMode reports what still stands.
@@ -76,7 +76,6 @@ static void *real_lib = NULL;   /* the pythonfmu binary; never closed (see above
 #define FORWARDED(X)                                                                        \
     X(fmi2SetupExperiment, fmi2Status, (fmi2Component c, fmi2Boolean tol_def, fmi2Real tol, fmi2Real t0, fmi2Boolean stop_def, fmi2Real stop), (c, tol_def, tol, t0, stop_def, stop)) \
     X(fmi2Terminate, fmi2Status, (fmi2Component c), (c)) \
-    X(fmi2Reset, fmi2Status, (fmi2Component c), (c)) \
     X(fmi2GetReal, fmi2Status, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[]), (c, vr, n, v)) \
     X(fmi2GetInteger, fmi2Status, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer v[]), (c, vr, n, v)) \
     X(fmi2GetBoolean, fmi2Status, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[]), (c, vr, n, v)) \
@@ -105,7 +104,7 @@ static void *real_lib = NULL;   /* the pythonfmu binary; never closed (see above
 /* pointers into the pythonfmu binary */
 #define DECLARE_POINTER(name, ret, params, args) static ret(*p_##name) params = NULL;
 FORWARDED(DECLARE_POINTER)
-static fmi2Status (*p_fmi2SetDebugLogging)(fmi2Component, fmi2Boolean, size_t, const fmi2String[]) = NULL;
+static fmi2Status (*p_fmi2Reset)(fmi2Component) = NULL;
 static fmi2Status (*p_fmi2EnterInitializationMode)(fmi2Component) = NULL;
 static fmi2Status (*p_fmi2ExitInitializationMode)(fmi2Component) = NULL;
 static fmi2Component (*p_fmi2Instantiate)(fmi2String, fmi2Type, fmi2String, fmi2String,
@@ -130,18 +129,9 @@ typedef struct {
     fmi2CallbackFunctions own;    /* given to pythonfmu (which keeps the pointer): logger = forward_log */
     fmi2CallbackFunctions host;   /* the host's, copied */
     int host_logging;             /* loggingOn, then the last fmi2SetDebugLogging */
-    size_t n_categories;          /* the categories the host asked for; none: all */
-    char **categories;
     int initialising;             /* between fmi2EnterInitializationMode and fmi2ExitInitializationMode */
     int error_logged;             /* the FMU logged an error or fatal message in the current call */
 } Instance;
-
-static int category_wanted(const Instance *inst, fmi2String category) {
-    if (inst->n_categories == 0) return 1;
-    for (size_t i = 0; i < inst->n_categories; ++i)
-        if (category && strcmp(category, inst->categories[i]) == 0) return 1;
-    return 0;
-}
 
 /* pythonfmu's logger: the message is its format argument, passed on as it came */
 static void forward_log(fmi2ComponentEnvironment env, fmi2String instance, fmi2Status status, fmi2String category,
@@ -149,15 +139,8 @@ static void forward_log(fmi2ComponentEnvironment env, fmi2String instance, fmi2S
     Instance *inst = (Instance *)env;
     if (!inst) return;
     if (status >= fmi2Error) inst->error_logged = 1;
-    if (inst->host.logger && (status >= fmi2Warning || (inst->host_logging && category_wanted(inst, category))))
+    if (inst->host.logger && (status >= fmi2Warning || inst->host_logging))
         inst->host.logger(inst->host.componentEnvironment, instance, status, category, message);
-}
-
-static void forget_categories(Instance *inst) {
-    for (size_t i = 0; i < inst->n_categories; ++i) free(inst->categories[i]);
-    free(inst->categories);
-    inst->categories = NULL;
-    inst->n_categories = 0;
 }
 
 /* what the host is told: an error the FMU logged is an fmi2Error, whatever pythonfmu returned */
@@ -181,23 +164,25 @@ static fmi2Status checked(const Instance *inst, fmi2Status status) {
     }
 FORWARDED(DEFINE_FORWARDER)
 
-/* pythonfmu logs everything (it was instantiated with logging on); the host's wish filters here */
+/* pythonfmu logs everything (it was instantiated with logging on); the host's wish filters here.
+   Its categories are not told apart: the FMUs log only warnings and errors, which always pass. */
 __attribute__((visibility("default")))
 fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const fmi2String categories[]) {
+    (void)n;
+    (void)categories;
     Instance *inst = (Instance *)c;
-    if (!inst || !p_fmi2SetDebugLogging) return fmi2Error;
-    forget_categories(inst);
+    if (!inst) return fmi2Error;
     inst->host_logging = on != 0;
-    if (on && n > 0 && categories) {
-        inst->categories = calloc(n, sizeof *inst->categories);
-        for (size_t i = 0; inst->categories && i < n; ++i) {
-            if (!categories[i]) continue;
-            inst->categories[inst->n_categories] = strdup(categories[i]);
-            if (inst->categories[inst->n_categories]) ++inst->n_categories;
-        }
-        if (inst->n_categories == 0) { free(inst->categories); inst->categories = NULL; }
-    }
     return fmi2OK;
+}
+
+/* back to the instantiated state: not in initialisation mode any more */
+__attribute__((visibility("default"))) fmi2Status fmi2Reset(fmi2Component c) {
+    Instance *inst = (Instance *)c;
+    if (!inst || !p_fmi2Reset) return fmi2Error;
+    inst->error_logged = 0;
+    inst->initialising = 0;
+    return checked(inst, p_fmi2Reset(inst->real));
 }
 
 __attribute__((visibility("default"))) fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
@@ -349,7 +334,7 @@ static int load_real_library(const char *binary_dir, const char *model, const fm
     }
 #define RESOLVE(name, ret, params, args) *(void **)(&p_##name) = dlsym(lib, #name);
     FORWARDED(RESOLVE)
-    *(void **)(&p_fmi2SetDebugLogging) = dlsym(lib, "fmi2SetDebugLogging");
+    *(void **)(&p_fmi2Reset) = dlsym(lib, "fmi2Reset");
     *(void **)(&p_fmi2EnterInitializationMode) = dlsym(lib, "fmi2EnterInitializationMode");
     *(void **)(&p_fmi2ExitInitializationMode) = dlsym(lib, "fmi2ExitInitializationMode");
     *(void **)(&p_fmi2Instantiate) = dlsym(lib, "fmi2Instantiate");
@@ -400,6 +385,7 @@ fmi2Component fmi2Instantiate(fmi2String instance, fmi2Type type, fmi2String gui
     if (cb) inst->host = *cb;
     inst->own = inst->host;
     inst->own.logger = forward_log;
+    inst->own.stepFinished = NULL;        /* no asynchronous steps (and its environment is the host's) */
     inst->own.componentEnvironment = inst;
     inst->host_logging = logging_on != 0;
     inst->real = p_fmi2Instantiate(instance, type, guid, resource_uri, &inst->own, visible, fmi2True);
@@ -414,6 +400,5 @@ __attribute__((visibility("default"))) void fmi2FreeInstance(fmi2Component c) {
     Instance *inst = (Instance *)c;
     if (!inst) return;
     if (p_fmi2FreeInstance && inst->real) p_fmi2FreeInstance(inst->real);
-    forget_categories(inst);
     free(inst);
 }
