@@ -98,3 +98,14 @@ def test_a_refused_parameter_is_an_error_with_its_message_in_a_host_that_logs_no
     assert "exit_init(c) returned 3" in proc.stderr                # ... fmi2ExitInitializationMode: fmi2Error
     assert "parameter 'yaw_inertia' must be > 0 kg m2, got -5.0" in proc.stderr   # with the FMU's reason
     assert " 3 logStatusError]" in proc.stderr                     # logged at error level
+
+
+def test_resources_without_the_fmus_python_code_are_a_message_not_a_crash(c_host, fmu_dir, tmp_path):
+    # pythonfmu calls into a module it could not import (a resource location that is not the FMU's own,
+    # a damaged extraction): the binary checks for the code first (fmus/host_shim)
+    guid, model, outputs = _extract(fmu_dir / "Towball.fmu", tmp_path / "fmu")
+    module = (tmp_path / "fmu" / "resources" / "slavemodule.txt").read_text().strip()
+    (tmp_path / "fmu" / "resources" / f"{module}.py").unlink()
+    proc = _run(c_host, tmp_path / "fmu", guid, model, list(outputs.values())[:1])
+    assert proc.returncode == 5, proc.stderr[-3000:]                 # fmi2Instantiate returned NULL
+    assert f"this FMU's Python code {tmp_path / 'fmu' / 'resources' / module}.py is missing" in proc.stderr

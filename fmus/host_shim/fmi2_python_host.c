@@ -349,18 +349,47 @@ static int load_real_library(const char *binary_dir, const char *model, const fm
     return 0;
 }
 
+/* pythonfmu imports resources/<slavemodule.txt's name>.py and crashes (PyObject_Call on NULL) where it
+   is not there: a resource location that is not this FMU's own, or a damaged extraction. 0 if there. */
+static int check_slave_module(const char *resources, const fmi2CallbackFunctions *cb, fmi2String instance) {
+    char path[PATH_MAX], module[256] = "";
+    snprintf(path, sizeof path, "%s/slavemodule.txt", resources);
+    FILE *f = fopen(path, "r");
+    if (f) {
+        if (!fgets(module, sizeof module, f)) module[0] = 0;
+        fclose(f);
+    }
+    module[strcspn(module, "\r\n")] = 0;
+    if (!module[0]) {
+        report(cb, instance, "%s is missing or empty: is fmuResourceLocation this FMU's own resources folder?", path);
+        return -1;
+    }
+    snprintf(path, sizeof path, "%s/%s.py", resources, module);
+    FILE *py = fopen(path, "r");
+    if (!py) {
+        report(cb, instance, "this FMU's Python code %s is missing: is fmuResourceLocation this FMU's own "
+               "resources folder?", path);
+        return -1;
+    }
+    fclose(py);
+    return 0;
+}
+
 __attribute__((visibility("default")))
 fmi2Component fmi2Instantiate(fmi2String instance, fmi2Type type, fmi2String guid, fmi2String resource_uri,
                               const fmi2CallbackFunctions *cb, fmi2Boolean visible, fmi2Boolean logging_on) {
+    char resources[PATH_MAX];
+    if (!resource_uri || !uri_to_path(resource_uri, resources, sizeof resources)) {
+        report(cb, instance, "fmuResourceLocation is missing or not a file URI");
+        return NULL;
+    }
+    if (check_slave_module(resources, cb, instance) != 0) return NULL;
     pthread_mutex_lock(&load_lock);
     int failed = 0;
     if (!real_lib) {
-        char resources[PATH_MAX], binary_dir[PATH_MAX], model[256];
+        char binary_dir[PATH_MAX], model[256];
         Dl_info self;
-        if (!resource_uri || !uri_to_path(resource_uri, resources, sizeof resources)) {
-            report(cb, instance, "fmuResourceLocation is missing or not a file URI");
-            failed = 1;
-        } else if (!dladdr((void *)&fmi2Instantiate, &self) || !self.dli_fname) {
+        if (!dladdr((void *)&fmi2Instantiate, &self) || !self.dli_fname) {
             report(cb, instance, "cannot tell where this FMU's binary is");
             failed = 1;
         } else {
