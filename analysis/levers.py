@@ -34,6 +34,7 @@ from vehicle_physics.parameters import ParameterError
 LEVERS_FILE = Path(__file__).resolve().parent / "data" / "levers.toml"
 NO_EFFECT = 1e-3     # a change of the damping ratio below this is no effect
 NO_EFFECT_SPEED = 0.2   # m/s: a change of the critical speed below this is no effect (the search's xtol is 0.05)
+OTHER_MODE = 0.25       # a side whose least stable mode's frequency differs by more than this share is another mode
 
 
 @dataclass(frozen=True)
@@ -153,8 +154,9 @@ def lever_table(overrides: Mapping[str, Any], critical_speed: float | None = Non
     rows = []
     for lever in s.levers:
         row: dict[str, Any] = {"name": lever.name, "label": lever.label, "parameters": {}, "damping_ratio": [],
-                               "change": [], "real_part": [], "critical_speed": []}
+                               "frequency_hz": [], "change": [], "real_part": [], "critical_speed": []}
         try:
+            _movable(lever, overrides)
             for factor in (1.0 - s.step, 1.0 + s.step):
                 changed = lever_settings(lever, factor, overrides)
                 for k, x in changed.items():
@@ -162,6 +164,7 @@ def lever_table(overrides: Mapping[str, Any], critical_speed: float | None = Non
                 over = {**overrides, **changed}
                 md = _least(s.speed, over)
                 row["damping_ratio"].append(md.damping_ratio)
+                row["frequency_hz"].append(md.frequency_hz)
                 row["change"].append(md.damping_ratio - base.damping_ratio)
                 row["real_part"].append(md.eigenvalue.real)
                 row["critical_speed"].append(None if critical_speed is None else
@@ -177,19 +180,43 @@ def lever_table(overrides: Mapping[str, Any], critical_speed: float | None = Non
             gained = [(v_range[1] if c is None else c) - critical_speed for c in row["critical_speed"]]
             row["gain"], row["safer"] = max(gained), _verdict(gained, NO_EFFECT_SPEED)
             row["critical_speed_change"] = gained
+            # a side with no crossing up to the search's end gained at least this much
+            row["gain_is_a_lower_bound"] = any(c is None for c in row["critical_speed"])
             if abs(gained[0] - gained[1]) < NO_EFFECT_SPEED and max(gained) >= NO_EFFECT_SPEED:
                 # both sides move the crossing up alike (both beyond the search, say): zeta tells them apart
                 row["safer"] = by_damping if by_damping in ("lower", "higher") else "either way"
             row["damping_disagrees"] = (by_damping in ("lower", "higher") and row["safer"] in ("lower", "higher")
                                         and by_damping != row["safer"])
+            row["damping_worse_either_way"] = by_damping == "worse either way" and row["safer"] in ("lower", "higher")
+        # which side's least stable mode is another mode than the combination's own (a roll mode, say)
+        row["other_mode"] = [abs(f - base.frequency_hz) > OTHER_MODE * base.frequency_hz for f in row["frequency_hz"]]
         rows.append(row)
-    # sides beyond the searched range tie on the critical speed: the damping ratio's gain ranks those
-    rows.sort(key=lambda r: (r["gain"] is None, -(r["gain"] or 0.0), -max(r.get("change") or [0.0])))
+    # sides beyond the searched range tie on the critical speed: the damping ratio's change on the side
+    # recommended ranks those
+    rows.sort(key=lambda r: (r["gain"] is None, -(r["gain"] or 0.0), -_recommended_change(r)))
     return {"speed": s.speed, "step": s.step, "damping_ratio": base.damping_ratio,
             "frequency_hz": base.frequency_hz, "critical_speed": critical_speed,
             "stable_up_to": None if critical_speed is not None else v_range[1], "searched_up_to": v_range[1],
             "verdict_from": "damping_ratio" if critical_speed is None else "critical_speed",
             "levers": rows}
+
+
+def _movable(lever: Lever, overrides: Mapping[str, Any]) -> None:
+    """ParameterError where a relative step of the lever's quantity means nothing: a ball load at or
+    below zero (a step of nothing is nothing, and of an uplift its sign reads backwards)."""
+    if lever.target == "nose_load":
+        load = caravan_statics(ln.combination(20.0, overrides).caravan.p).nose_load
+        if load <= 1.0:
+            raise ParameterError(f"the static ball load is {load:.0f} N: a relative step of it is "
+                                 f"{'no change' if abs(load) <= 1.0 else 'an uplift read backwards'}; "
+                                 f"move the CoG (caravan.hitch_to_cog) for a ball load above zero")
+
+
+def _recommended_change(row: dict) -> float:
+    """The change of zeta on the side a row calls safer (the larger one where it names none)."""
+    change = row.get("change") or [0.0]
+    side = {"lower": 0, "higher": 1}.get(row.get("safer"))
+    return change[side] if side is not None else max(change)
 
 
 def _verdict(changes: list[float], no_effect: float) -> str:
@@ -223,6 +250,11 @@ def describe_levers(table: dict) -> list[str]:
         verdict = f"safer {r['safer']}" if r["safer"] in ("lower", "higher", "either way") else r["safer"]
         if r.get("damping_disagrees"):
             verdict += f" (zeta at {table['speed']:.1f} m/s points the other way)"
+        elif r.get("damping_worse_either_way"):
+            verdict += f" (zeta at {table['speed']:.1f} m/s is worse either way)"
+        for side, other, f in zip((f"-{pct} %", f"+{pct} %"), r["other_mode"], r["frequency_hz"]):
+            if other:
+                verdict += f" (at {side} a {f:.2f} Hz mode is the least stable)"
         lines.append(f"  {r['label']:<48s} zeta {lo:+.3f} / {hi:+.3f}{crit}  -> {verdict}")
     return lines
 

@@ -100,6 +100,25 @@ def test_sides_that_raise_the_crossing_alike_are_told_apart_by_zeta(monkeypatch)
     assert row["change"][0] > 0.0 > row["change"][1] and row["safer"] == "lower" and not row["damping_disagrees"]
 
 
+def test_a_ball_load_at_zero_is_no_lever_and_says_why():
+    # a relative step of no load is no load (and of an uplift it would read backwards)
+    rows = {r["name"]: r for r in lever_table({"caravan.hitch_to_cog": 3.35})["levers"]}
+    assert rows["ball-load"]["safer"] == "n/a" and "static ball load is 0 N" in rows["ball-load"]["note"]
+    assert rows["yaw-inertia"]["safer"] == "lower"                    # the others stand
+
+
+def test_a_side_whose_least_stable_mode_is_another_says_so(tmp_path, capsys):
+    # the thesis-program set's lower CoG (-10 %) makes a 1.40 Hz roll mode the least stable at 100 km/h,
+    # where the base's is the 0.7 Hz snaking mode: zeta there is worse either way, the crossing higher
+    assert main(["levers", "--parameter-set", "thesis-program", "--out", str(tmp_path)]) == 0
+    t = json.loads((tmp_path / "levers.json").read_text())
+    row = next(r for r in t["levers"] if r["name"] == "cog-height")
+    assert row["other_mode"] == [True, False] and row["frequency_hz"][0] > 1.5 * t["frequency_hz"]
+    assert row["damping_worse_either_way"] and row["safer"] == "lower"
+    line = next(x for x in capsys.readouterr().out.splitlines() if "caravan CoG height" in x)
+    assert "(zeta at 27.8 m/s is worse either way)" in line and "(at -10 % a 1.40 Hz mode is the least stable)" in line
+
+
 def test_a_malformed_lever_file_names_the_lever(tmp_path):
     bad = tmp_path / "levers.toml"
     bad.write_text('step = 0.1\nspeed = 27.78\n[[lever]]\nname = "odd"\nlabel = "x"\n'
