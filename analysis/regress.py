@@ -44,16 +44,26 @@ class SignalCheck:
     passed: bool
     new_value: float | None = None         # ours where it is worst (stability: our value)
     golden_range: tuple | None = None      # the golden's [min, max] over the time window there (stability: its value)
+    unit: str = ""
+
+
+def quantity(x: float, check: SignalCheck, form: str = "{:.4g}") -> str:
+    """A value of a check's signal with its unit ("6.841 N"; a ratio bare)."""
+    return form.format(x) + (f" {check.unit}" if check.unit not in ("", "1") else "")
 
 
 def miss_text(check: SignalCheck) -> str:
-    """Ours against the golden where a check is worst: "new 345.6, golden 320.1 to 328"."""
+    """Ours against the band where a check is worst: "new 344.1 N, band 305.1 to 337.3 N" (the
+    golden's range over the time window there, widened by the value tolerance)."""
     if check.new_value is None and check.golden_range is None:
         return ""
-    ours = "none" if check.new_value is None else f"{check.new_value:.4g}"
+    unit = f" {check.unit}" if check.unit not in ("", "1") else ""
+    ours = "none" if check.new_value is None else f"{check.new_value:.6g}{unit}"
     lo, hi = check.golden_range if check.golden_range is not None else (None, None)
-    gold = "none" if lo is None else f"{lo:.4g}" if hi is None or f"{lo:.4g}" == f"{hi:.4g}" else f"{lo:.4g} to {hi:.4g}"
-    return f"new {ours}, golden {gold}"
+    if lo is None:
+        return f"new {ours}, golden none"
+    hi = lo if hi is None else hi
+    return f"new {ours}, band {lo - check.band:.6g} to {hi + check.band:.6g}{unit}"
 
 
 def at_time(check: SignalCheck, form: str = " at {:.2f} s") -> str:
@@ -85,12 +95,15 @@ def load_cases(path: Path = CASES_FILE) -> dict[str, dict]:
 
 
 # ----------------------------------------------------------------------------- running a case
-def run_case(name: str, case: Mapping[str, Any], build_dir: Path, overrides: Mapping[str, Any]) -> tuple:
-    """(time, {signal: values}, note) of one case."""
+def run_case(name: str, case: Mapping[str, Any], build_dir: Path, overrides: Mapping[str, Any],
+             units: dict | None = None) -> tuple:
+    """(time, {signal: values}, note) of one case; `units` (if given) receives each signal's unit."""
     if case.get("kind") == "stability":
         from analysis.stability import run_stability
         r = run_stability(build_dir / "CarCaravan.ssp", case["speeds"], overrides=dict(overrides), jobs=1,
                           levers=False)
+        if units is not None:
+            units.update({"damping": "1", "zero_damping_speed": "m/s", "reference_damping_speed": "m/s"})
         return None, {"damping": r["damping"], "zero_damping_speed": r["zero_damping_speed"],
                       "reference_damping_speed": r["reference_damping_speed"]}, ""
     from master.algorithms import AlgorithmSettings, run_cosimulation
@@ -105,6 +118,11 @@ def run_case(name: str, case: Mapping[str, Any], build_dir: Path, overrides: Map
     if scenario.system == "CarAlone":
         params = {k: v for k, v in params.items() if k.split(".")[0] in ("car", "driver")}
     loaded = load_ssp(build_dir / f"{scenario.system}.ssp", case.get("parameter_set", "baseline"), params)
+    if units is not None:
+        for sig in case["signals"]:
+            unit, _, variable = sig.partition(".")
+            info = loaded.system.units[unit].variables.get(variable) if unit in loaded.system.units else None
+            units[sig] = getattr(info, "unit", None) or ""
     with cosimulation_running() as keep_going:
         try:
             r = run_cosimulation(loaded.system, AlgorithmSettings("fixed", step=STEP), 0.0, scenario.stop_time,
@@ -171,7 +189,7 @@ def golden_window(t_ref: np.ndarray, ref: np.ndarray, t: float, dt: float) -> tu
 
 
 def compare_case(name: str, case: Mapping[str, Any], time, new: Mapping[str, Any], golden: tuple,
-                 note: str = "") -> CaseResult:
+                 note: str = "", units: Mapping[str, str] | None = None) -> CaseResult:
     t_ref, ref = golden
     res = CaseResult(name, True, note=note, time=time, new=dict(new), golden=dict(ref), golden_time=t_ref)
     if case.get("kind") == "stability":
@@ -204,6 +222,8 @@ def compare_case(name: str, case: Mapping[str, Any], time, new: Mapping[str, Any
                 ours = float(np.interp(when, time, new[sig]))
                 golden = golden_window(t_ref, ref[sig], when, dt)
             res.checks.append(SignalCheck(sig, worst, when, dv, worst == 0.0, ours, golden))
+    for c in res.checks:
+        c.unit = (units or {}).get("damping" if c.name.startswith("damping at") else c.name, "")
     res.passed = all(c.passed for c in res.checks)
     return res
 
@@ -233,7 +253,8 @@ def run_regression(build_dir: Path, names: Sequence[str] | None = None, update: 
     for name in names or list(cases):
         case = cases[name]
         started = _clock()
-        time, new, note = run_case(name, case, build_dir, overrides or {})
+        units: dict[str, str] = {}
+        time, new, note = run_case(name, case, build_dir, overrides or {}, units)
         seconds = _clock() - started
         path = golden_path(name, case, golden_dir)
         if update:
@@ -243,11 +264,11 @@ def run_regression(build_dir: Path, names: Sequence[str] | None = None, update: 
             if old is None:
                 r = CaseResult(name, True, note="new golden")
             else:
-                r = compare_case(name, case, time, new, old, note)
+                r = compare_case(name, case, time, new, old, note, units)
                 r.note = "updated" + (": within the tolerances of the old golden" if r.passed
                                       else ": changed beyond the tolerances")
         else:
-            r = compare_case(name, case, time, new, read_golden(path), note)
+            r = compare_case(name, case, time, new, read_golden(path), note, units)
         r.seconds = seconds
         results.append(r)
     return results
@@ -265,7 +286,8 @@ def write_junit(path: Path, results: Sequence[CaseResult]) -> Path:
         tc = ET.SubElement(suite, "testcase", classname="regress", name=r.case, time=f"{r.seconds:.3f}")
         bad = [c for c in r.checks if not c.passed]
         if not r.passed:
-            lines = [f"{c.name}: {c.worst:.4g} beyond the band of +-{c.band:.4g}{at_time(c, ' at t = {:.2f} s')}"
+            lines = [f"{c.name}: {quantity(c.worst, c)} beyond the band of +-{quantity(c.band, c)}"
+                     f"{at_time(c, ' at t = {:.2f} s')}"
                      + (f" ({miss_text(c)})" if miss_text(c) else "") for c in bad]
             head = f"{len(bad)} of {len(r.checks)} signals outside their bands" + (f" ({r.note})" if r.note else "")
             ET.SubElement(tc, "failure", message=head, type="regression").text = "\n".join(lines)
@@ -292,13 +314,14 @@ def write_report(out: Path, results: Sequence[CaseResult]) -> Path:
             old.unlink()
     lines = ["# Regression report", "",
              f"{sum(r.passed for r in results)}/{len(results)} cases inside their bands.", "",
-             "| case | signal | worst excursion beyond the band | at t [s] | band half-width | there: ours, golden "
+             "| case | signal | worst excursion beyond the band | at t [s] | band half-width | there: ours, the band "
              "| result |",
              "|---|---|---|---|---|---|---|"]
     rows = [(r, c) for r in results for c in r.checks]
     rows.sort(key=lambda rc: (rc[1].passed, -(rc[1].worst / rc[1].band if rc[1].band else 0.0)))
     for r, c in rows:
-        lines.append(f"| {r.case} | {c.name} | {c.worst:.4g} | {at_time(c, '{:.2f}') or '–'} | {c.band:.3g} | "
+        lines.append(f"| {r.case} | {c.name} | {quantity(c.worst, c)} | {at_time(c, '{:.2f}') or '–'} | "
+                     f"{quantity(c.band, c, '{:.3g}')} | "
                      f"{miss_text(c) or '–'} | {'ok' if c.passed else '**REGRESSION**'} |")
     plots = [(r, c) for r, c in rows if not c.passed and r.time is not None and c.name in r.golden]
     if plots:

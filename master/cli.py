@@ -658,7 +658,7 @@ def report(args: argparse.Namespace) -> int:
 
 
 def regress(args: argparse.Namespace) -> int:
-    from analysis.regress import GOLDEN_DIR, RegressError, at_time, miss_text, run_regression, write_junit, write_report
+    from analysis.regress import GOLDEN_DIR, RegressError, at_time, miss_text, quantity, run_regression, write_junit, write_report
     from vehicle_physics.parameters import ParameterError
     from .ssp_system import SspError
     from .units import MasterError
@@ -693,9 +693,10 @@ def regress(args: argparse.Namespace) -> int:
     for r in results:
         bad = [c for c in r.checks if not c.passed]
         state = "written" if args.update else "ok" if r.passed else "REGRESSION"
-        detail = ", ".join(f"{c.name} ({c.worst:.3g} beyond ±{c.band:.3g}" + at_time(c)
-                           + (f": {miss_text(c)}" if miss_text(c) else "") + ")" for c in bad)
-        print(f"{r.case:{width}s}  {state}" + (f" - {r.note}" if r.note else "") + (f": {detail}" if detail else ""))
+        print(f"{r.case:{width}s}  {state}" + (f" - {r.note}" if r.note else ""))
+        for c in bad:      # one line per signal outside its band
+            print(f"{'':{width}s}    {c.name}: {quantity(c.worst, c, '{:.3g}')} beyond ±{quantity(c.band, c, '{:.3g}')}"
+                  + at_time(c) + (f" ({miss_text(c)})" if miss_text(c) else ""))
     if args.report:
         print(f"report: {write_report(Path(args.report), results)}")
     if args.junit:

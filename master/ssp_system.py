@@ -863,6 +863,9 @@ def value_in_parameter_unit(bv: BoundValue, unit: str | None, defined: Mapping[s
     if bv.unit and unit and bv.unit != unit and bv.convert_units:
         converted = unit_conversion(bv.unit, unit, defined)
         if converted is None:
+            if bv.unit not in defined and not any(bv.unit in pair for pair in _UNIT_FACTORS):
+                raise ValueError(f"is given in {bv.unit}, a unit that neither the .ssv, the .ssd nor the FMU "
+                                 f"defines")
             raise ValueError(f"is given in {bv.unit}, which does not convert to the parameter's {unit}")
         value = converted[0] * value + converted[1]
     if bv.transformation is not None:

@@ -466,13 +466,15 @@ def test_a_value_given_in_another_unit_is_converted_to_the_parameters(build_dir,
     assert got == pytest.approx([2156.0, 3.4, 25.0, 706.7], rel=1e-12)
 
 
-def test_a_value_whose_unit_does_not_convert_names_the_file_and_the_parameter(build_dir, tmp_path):
+@pytest.mark.parametrize("unit,why", [("m", "which does not convert to the parameter's kg.m2"),
+                                       ("furlong", "a unit that neither the .ssv, the .ssd nor the FMU defines")])
+def test_a_value_whose_unit_does_not_convert_names_the_file_and_the_parameter(build_dir, tmp_path, unit, why):
     from master.ssp_system import SspError
-    ssv = _ssv_with_units({"caravan.yaw_inertia": (1.2, "m")})
+    ssv = _ssv_with_units({"caravan.yaw_inertia": (1.2, unit)})
     ssp = _with_top_binding(build_dir, tmp_path, _binding("resources/with_units.ssv"),
                             [("resources/with_units.ssv", ssv)])
-    with pytest.raises(SspError, match=re.escape("resources/with_units.ssv: parameter 'caravan.yaw_inertia' is "
-                                                 "given in m, which does not convert to the parameter's kg.m2")):
+    with pytest.raises(SspError, match=re.escape(f"resources/with_units.ssv: parameter 'caravan.yaw_inertia' is "
+                                                 f"given in {unit}, {why}")):
         load_ssp(ssp, "baseline")
 
 

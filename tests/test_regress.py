@@ -57,14 +57,19 @@ def test_a_one_percent_parameter_change_fails_and_the_report_names_the_signals(b
     bad = [line.split(":")[0] for line in failure.text.splitlines()]
     assert failure.get("message").startswith(f"{len(bad)} of 6 signals outside their bands")
     assert "towball.car_fy" in bad and "beyond the band" in failure.text
-    # each line says ours and the golden's range where it is worst, and they make its excursion
+    # each line says ours and the band where it is worst, with the unit, and they make its excursion
     import re
+    units = {"towball.car_fy": "N", "caravan.roll": "rad", "caravan.lateral_acceleration": "m/s2"}
     for line in failure.text.splitlines():
-        m = re.search(r": (\S+) beyond the band of \+-(\S+) at t = \S+ s \(new (\S+), golden (\S+) to (\S+)\)$", line)
+        m = re.search(r"^(\S+): (\S+)( \S+)? beyond the band of \+-\S+(?: \S+)? at t = \S+ s "
+                      r"\(new (\S+)(?: \S+)?, band (\S+) to (\S+)(?: \S+)?\)$", line)
         assert m, line
-        worst, band, ours, lo, hi = map(float, m.groups())
-        printed = 5e-4 * (abs(ours) + max(abs(lo), abs(hi)) + band + worst)     # four significant digits each
-        assert max(lo - band - ours, ours - hi - band) == pytest.approx(worst, abs=printed), line
+        name, worst, unit = m.group(1), float(m.group(2)), m.group(3)
+        ours, lo, hi = map(float, m.groups()[3:])
+        if name in units:
+            assert unit == f" {units[name]}", line
+        printed = 5e-4 * abs(worst) + 5e-6 * (abs(ours) + max(abs(lo), abs(hi)))    # 4 and 6 significant digits
+        assert max(lo - ours, ours - hi) == pytest.approx(worst, abs=printed), line
     # each signal inside its band is named only in the case's output, not in the failure
     passed = set(_case_signals("impulse-30")) - set(bad)
     assert passed and not any(p in failure.text for p in passed)
