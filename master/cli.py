@@ -207,6 +207,10 @@ def _set_changes_nothing_here(name: str, system) -> list[str]:
     return components if components and not any(c in system.units for c in components) else []
 
 
+def _shown(value) -> str:
+    return f"{value:.6g}" if isinstance(value, float) else repr(value)
+
+
 def _load_and_run(args, scenario, implied, settings, ssp):
     """Load the .ssp and run it: (loaded system, settings applied, algorithm, result, wall time, interrupted)."""
     from .algorithms import run_cosimulation
@@ -229,6 +233,11 @@ def _load_and_run(args, scenario, implied, settings, ssp):
         logging.getLogger("caravan_cosim").warning(
             "the scenario's settings for what %s does not have were not applied: %s",
             ssp.name, ", ".join(loaded.skipped_settings))
+    if loaded.replaced_bindings:
+        logging.getLogger("caravan_cosim").warning(
+            "the %s scenario replaced values %s binds: %s (its options, or --set component.parameter=value, "
+            "choose them)", scenario.name, ssp.name,
+            ", ".join(f"{k} {_shown(b)} -> {_shown(n)}" for k, b, n in loaded.replaced_bindings))
     settings = {**{k: v for k, v in implied.items() if k not in loaded.skipped_settings}, **settings}
     try:
         algorithm = algorithm_settings(system, args.algorithm, args.step or 1e-3, args.tolerance,

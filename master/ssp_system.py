@@ -322,6 +322,9 @@ class LoadedSystem:
     ssp_path: Path
     ssd_member: str = DEFAULT_SSD                        # the variant .ssd it was loaded from
     skipped_settings: tuple = ()                         # optional settings the system had no place for
+    # optional settings that replaced a value the .ssp binds away from its FMU's default:
+    # (component.parameter, the bound value, the value applied)
+    replaced_bindings: tuple = ()
 
 
 _SSD_NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
@@ -958,6 +961,7 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
         if comp not in names or not pname:
             raise SspError(f"{origin(key)}: no component '{comp}' in {ssp_path.name} (components: {', '.join(names)})")
     units: dict[str, Any] = {}
+    replaced: list[tuple] = []
     applied: dict[str, dict[str, tuple[str, Any]]] = {}
     sources: dict[str, str] = {}
     extract_dir = None
@@ -1017,9 +1021,14 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
                     if typ == "String" and isinstance(value, float):
                         value = getattr(value, "text", format(value, "g"))   # a --set text that reads as a number
                     try:
-                        values[pname] = (typ, _convert(value, typ) if typ != "Real" else float(value))
+                        new = (typ, _convert(value, typ) if typ != "Real" else float(value))
                     except ValueError:
                         raise SspError(f"{origin(key)}={value}: not a valid {typ}") from None
+                    bound = values.get(pname)
+                    if key in optional and bound is not None and bound != new \
+                            and bound[1] != _convert(str(known[pname].start), typ):
+                        replaced.append((key, bound[1], new[1]))
+                    values[pname] = new
                     sources[key] = f"the scenario's {key}" if key in optional else origin(key)
                 unit.set_parameters({n: v for n, (t, v) in values.items()})
                 applied[c.name] = values
@@ -1062,7 +1071,7 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
         # each FmuUnit has extracted its own copy of its FMU: this one is no longer needed
         if extract_dir is not None:
             shutil.rmtree(extract_dir, ignore_errors=True)
-    return LoadedSystem(system, applied, parameter_set, ssp_path, member, tuple(sorted(skipped)))
+    return LoadedSystem(system, applied, parameter_set, ssp_path, member, tuple(sorted(skipped)), tuple(replaced))
 
 
 DEFAULT_TOLERANCE = 1e-2

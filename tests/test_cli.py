@@ -245,6 +245,21 @@ def test_settings_that_are_likely_mistakes_are_said_before_the_run(build_dir, tm
     assert any(said in r.getMessage() for r in caplog.records)
 
 
+def test_a_value_the_ssp_binds_that_the_scenario_replaces_is_said(build_dir, tmp_path, caplog):
+    # an .ssp made for 30 m/s runs the impulse scenario at its default 25 m/s: said, not silent
+    ssp = edited_ssp(build_dir / "CarCaravan.ssp", tmp_path / "fast.ssp", _replace_in(
+        "resources/driver_baseline.ssv", b'<ssv:Parameter name="set_speed"><ssv:Real value="25.0"/>',
+        b'<ssv:Parameter name="set_speed"><ssv:Real value="30.0"/>'))
+    assert main(["run", "--ssp", str(ssp), "--out", str(tmp_path / "r"), "--stop-time", "0.1", "--quiet"]) == 0
+    said = [r.getMessage() for r in caplog.records if "replaced values" in r.getMessage()]
+    assert said == ["the impulse scenario replaced values fast.ssp binds: driver.set_speed 30 -> 25 (its options, "
+                    "or --set component.parameter=value, choose them)"]
+    caplog.clear()                                   # the project's own .ssp binds the FMUs' defaults: nothing
+    assert main(["run", "--ssp", str(build_dir / "CarCaravan.ssp"), "--out", str(tmp_path / "r2"),
+                 "--stop-time", "0.1", "--quiet"]) == 0
+    assert not any("replaced values" in r.getMessage() for r in caplog.records)
+
+
 @pytest.mark.parametrize("parameters,needle", [
     ('"caravan.nonexist" = 1', "[parameters] caravan.nonexist: component 'caravan' has no parameter"),
     ('caravan = { sprung_mass = 700 }', "[parameters] caravan: expected"),
