@@ -107,6 +107,13 @@ def test_no_message_carries_a_percent_sign_a_printf_host_would_read(fmu_dir):
         h.close()
 
 
+def test_after_a_refused_initialisation_a_reset_and_a_good_value_run(caravan):
+    assert caravan.init_status(yaw_inertia=-5.0) == 3
+    caravan.fmu.reset()                                   # back to the instantiated state (fmus/host_shim)
+    assert caravan.init_status(yaw_inertia=1078.8) == 0
+    assert caravan.step(0.0, 0.01)
+
+
 def test_missing_tyre_file_is_reported(caravan):
     assert caravan.init_status(tyre_file="tyres/no_such_tyre.tir") == 3
     assert not caravan.step(0.0, 0.01)

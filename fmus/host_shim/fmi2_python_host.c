@@ -176,13 +176,18 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const 
     return fmi2OK;
 }
 
-/* back to the instantiated state: not in initialisation mode any more */
-__attribute__((visibility("default"))) fmi2Status fmi2Reset(fmi2Component c) {
+/* a call that ends initialisation mode (fmi2ExitInitializationMode, or fmi2Reset back to the
+   instantiated state): what it logs is no longer provisional */
+static fmi2Status leaving_initialisation(fmi2Component c, fmi2Status (*call)(fmi2Component)) {
     Instance *inst = (Instance *)c;
-    if (!inst || !p_fmi2Reset) return fmi2Error;
+    if (!inst || !call) return fmi2Error;
     inst->error_logged = 0;
     inst->initialising = 0;
-    return checked(inst, p_fmi2Reset(inst->real));
+    return checked(inst, call(inst->real));
+}
+
+__attribute__((visibility("default"))) fmi2Status fmi2Reset(fmi2Component c) {
+    return leaving_initialisation(c, p_fmi2Reset);
 }
 
 __attribute__((visibility("default"))) fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
@@ -193,11 +198,7 @@ __attribute__((visibility("default"))) fmi2Status fmi2EnterInitializationMode(fm
 }
 
 __attribute__((visibility("default"))) fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
-    Instance *inst = (Instance *)c;
-    if (!inst || !p_fmi2ExitInitializationMode) return fmi2Error;
-    inst->error_logged = 0;
-    inst->initialising = 0;
-    return checked(inst, p_fmi2ExitInitializationMode(inst->real));
+    return leaving_initialisation(c, p_fmi2ExitInitializationMode);
 }
 
 __attribute__((visibility("default"))) const char *fmi2GetTypesPlatform(void) { return "default"; }
