@@ -516,6 +516,7 @@ def levers(args: argparse.Namespace) -> int:
             raise UserError(f"--speed must be >= {lowest:g} m/s (the linearised analysis' lowest speed), "
                             f"got {args.speed:g}")
         settings = dataclasses.replace(settings, speed=args.speed)
+        _say_if_kmh_meant([args.speed])
     if args.step is not None:
         if not (math.isfinite(args.step) and 0.0 < args.step < 0.5):
             raise UserError(f"--step must be in (0, 0.5), got {args.step:g}")

@@ -141,6 +141,11 @@ def test_the_stability_command_writes_the_levers(build_dir, tmp_path, capsys):
     assert "levers at 27.8 m/s" in text and "critical speed" in text
 
 
+def test_a_levers_speed_that_reads_as_km_h_is_said(tmp_path, caplog):
+    assert main(["levers", "--speed", "80", "--out", str(tmp_path)]) == 0
+    assert any("speeds are in m/s: 80 m/s is 288 km/h" in r.getMessage() for r in caplog.records)
+
+
 def test_the_levers_command_alone(tmp_path, capsys):
     out = tmp_path / "lv"
     assert main(["levers", "--set", "caravan.yaw_inertia=2156", "--speed", "22.2", "--out", str(out)]) == 0
