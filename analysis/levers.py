@@ -34,6 +34,7 @@ from vehicle_physics.parameters import ParameterError
 LEVERS_FILE = Path(__file__).resolve().parent / "data" / "levers.toml"
 NO_EFFECT = 1e-3     # a change of the damping ratio below this is no effect
 NO_EFFECT_SPEED = 0.2   # m/s: a change of the critical speed below this is no effect (the search's xtol is 0.05)
+TARGET_AT_ZERO = 1.0    # a target quantity (a ball load in N) at or below this: no relative step of it
 OTHER_MODE = 0.25       # a side whose least stable mode's frequency differs by more than this share is another mode
 
 
@@ -79,7 +80,13 @@ def lever_settings(lever: Lever, factor: float, overrides: Mapping[str, Any]) ->
     base = ln.combination(20.0, overrides)
     if lever.scale:
         return {k: _value(base, k) * factor for k in lever.scale}
-    wanted = getattr(caravan_statics(base.caravan.p), lever.target) * factor
+    now = getattr(caravan_statics(base.caravan.p), lever.target)
+    if now <= TARGET_AT_ZERO:
+        # a relative step of nothing is nothing, and of a negative quantity (an uplift) reads backwards
+        raise ParameterError(f"lever {lever.name}: {lever.target} is {now:.3g}: a relative step of it is "
+                             f"{'no change' if abs(now) <= TARGET_AT_ZERO else 'the wrong way round'}; "
+                             f"give a combination where it is above zero")
+    wanted = now * factor
     p0 = _value(base, lever.solve)
     name = lever.solve.partition(".")[2]
 
@@ -156,7 +163,6 @@ def lever_table(overrides: Mapping[str, Any], critical_speed: float | None = Non
         row: dict[str, Any] = {"name": lever.name, "label": lever.label, "parameters": {}, "damping_ratio": [],
                                "frequency_hz": [], "change": [], "real_part": [], "critical_speed": []}
         try:
-            _movable(lever, overrides)
             for factor in (1.0 - s.step, 1.0 + s.step):
                 changed = lever_settings(lever, factor, overrides)
                 for k, x in changed.items():
@@ -180,8 +186,6 @@ def lever_table(overrides: Mapping[str, Any], critical_speed: float | None = Non
             gained = [(v_range[1] if c is None else c) - critical_speed for c in row["critical_speed"]]
             row["gain"], row["safer"] = max(gained), _verdict(gained, NO_EFFECT_SPEED)
             row["critical_speed_change"] = gained
-            # a side with no crossing up to the search's end gained at least this much
-            row["gain_is_a_lower_bound"] = any(c is None for c in row["critical_speed"])
             if abs(gained[0] - gained[1]) < NO_EFFECT_SPEED and max(gained) >= NO_EFFECT_SPEED:
                 # both sides move the crossing up alike (both beyond the search, say): zeta tells them apart
                 row["safer"] = by_damping if by_damping in ("lower", "higher") else "either way"
@@ -199,17 +203,6 @@ def lever_table(overrides: Mapping[str, Any], critical_speed: float | None = Non
             "stable_up_to": None if critical_speed is not None else v_range[1], "searched_up_to": v_range[1],
             "verdict_from": "damping_ratio" if critical_speed is None else "critical_speed",
             "levers": rows}
-
-
-def _movable(lever: Lever, overrides: Mapping[str, Any]) -> None:
-    """ParameterError where a relative step of the lever's quantity means nothing: a ball load at or
-    below zero (a step of nothing is nothing, and of an uplift its sign reads backwards)."""
-    if lever.target == "nose_load":
-        load = caravan_statics(ln.combination(20.0, overrides).caravan.p).nose_load
-        if load <= 1.0:
-            raise ParameterError(f"the static ball load is {load:.0f} N: a relative step of it is "
-                                 f"{'no change' if abs(load) <= 1.0 else 'an uplift read backwards'}; "
-                                 f"move the CoG (caravan.hitch_to_cog) for a ball load above zero")
 
 
 def _recommended_change(row: dict) -> float:

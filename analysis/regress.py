@@ -57,13 +57,11 @@ def miss_text(check: SignalCheck) -> str:
     golden's range over the time window there, widened by the value tolerance)."""
     if check.new_value is None and check.golden_range is None:
         return ""
-    unit = f" {check.unit}" if check.unit not in ("", "1") else ""
-    ours = "none" if check.new_value is None else f"{check.new_value:.6g}{unit}"
-    lo, hi = check.golden_range if check.golden_range is not None else (None, None)
-    if lo is None:
+    ours = "none" if check.new_value is None else quantity(check.new_value, check, "{:.6g}")
+    if check.golden_range is None:
         return f"new {ours}, golden none"
-    hi = lo if hi is None else hi
-    return f"new {ours}, band {lo - check.band:.6g} to {hi + check.band:.6g}{unit}"
+    lo, hi = check.golden_range
+    return f"new {ours}, band {lo - check.band:.6g} to {quantity(hi + check.band, check, '{:.6g}')}"
 
 
 def at_time(check: SignalCheck, form: str = " at {:.2f} s") -> str:
@@ -168,14 +166,11 @@ def band_check(t_ref: np.ndarray, ref: np.ndarray, t_new: np.ndarray, new: np.nd
                dt: float, dv: float) -> tuple[float, float]:
     """(worst excursion outside the golden's band, its time); 0 when inside everywhere."""
     worst, when = 0.0, float("nan")
-    ends_lo = np.interp(t_new - dt, t_ref, ref)      # the golden, linear between its samples,
-    ends_hi = np.interp(t_new + dt, t_ref, ref)      # at both ends of each time window
     for i, t in enumerate(t_new):
         if t < t_ref[0] - dt or t > t_ref[-1] + dt:
             return math.inf, float(t)      # no golden near this time
-        lo_i, hi_i = np.searchsorted(t_ref, [t - dt, t + dt])
-        window = np.concatenate((ref[lo_i:hi_i], (ends_lo[i], ends_hi[i])))
-        out = max(window.min() - dv - new[i], new[i] - window.max() - dv, 0.0)
+        lo, hi = golden_window(t_ref, ref, t, dt)
+        out = max(lo - dv - new[i], new[i] - hi - dv, 0.0)
         if out > worst:
             worst, when = float(out), float(t)
     return worst, when
@@ -191,6 +186,9 @@ def golden_window(t_ref: np.ndarray, ref: np.ndarray, t: float, dt: float) -> tu
 def compare_case(name: str, case: Mapping[str, Any], time, new: Mapping[str, Any], golden: tuple,
                  note: str = "", units: Mapping[str, str] | None = None) -> CaseResult:
     t_ref, ref = golden
+
+    def unit_of(signal: str) -> str:
+        return (units or {}).get(signal, "")
     res = CaseResult(name, True, note=note, time=time, new=dict(new), golden=dict(ref), golden_time=t_ref)
     if case.get("kind") == "stability":
         tol_d, tol_v = float(case["damping_tolerance"]), float(case["speed_tolerance"])
@@ -198,13 +196,13 @@ def compare_case(name: str, case: Mapping[str, Any], time, new: Mapping[str, Any
             ok = (a is None) == (b is None) and (a is None or abs(a - b) <= tol_d)
             res.checks.append(SignalCheck(f"damping at {case['speeds'][i]:g} m/s",
                                           0.0 if ok else (math.inf if a is None or b is None else abs(a - b) - tol_d),
-                                          float("nan"), tol_d, ok, a, (b, None)))
+                                          float("nan"), tol_d, ok, a, None if b is None else (b, b), unit_of("damping")))
         for key in ("zero_damping_speed", "reference_damping_speed"):
             a, b = new[key], ref[key]
             ok = (a is None) == (b is None) and (a is None or abs(a - b) <= tol_v)
             res.checks.append(SignalCheck(key, 0.0 if ok else (math.inf if a is None or b is None
                                                                else abs(a - b) - tol_v), float("nan"), tol_v, ok,
-                                          a, (b, None)))
+                                          a, None if b is None else (b, b), unit_of(key)))
     else:
         if time is None or len(time) == 0:
             raise RegressError(f"case {name}: the run produced no output")
@@ -215,15 +213,13 @@ def compare_case(name: str, case: Mapping[str, Any], time, new: Mapping[str, Any
             span = float(np.ptp(ref[sig])) or 1.0
             dv = float(case["value_tolerance"]) * span
             worst, when = band_check(t_ref, ref[sig], time, new[sig], dt, dv)
-            if abs(time[-1] - t_ref[-1]) > dt:
-                worst, when = max(worst, math.inf), float(time[-1])
             ours = golden = None
-            if worst > 0.0 and t_ref[0] - dt <= when <= t_ref[-1] + dt:
+            if abs(time[-1] - t_ref[-1]) > dt:      # a run that ended elsewhere than the golden: no values to show
+                worst, when = math.inf, float(time[-1])
+            elif worst > 0.0 and math.isfinite(worst):
                 ours = float(np.interp(when, time, new[sig]))
                 golden = golden_window(t_ref, ref[sig], when, dt)
-            res.checks.append(SignalCheck(sig, worst, when, dv, worst == 0.0, ours, golden))
-    for c in res.checks:
-        c.unit = (units or {}).get("damping" if c.name.startswith("damping at") else c.name, "")
+            res.checks.append(SignalCheck(sig, worst, when, dv, worst == 0.0, ours, golden, unit_of(sig)))
     res.passed = all(c.passed for c in res.checks)
     return res
 

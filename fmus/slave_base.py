@@ -483,7 +483,7 @@ class PhysicsSlave(Fmi2Slave):
                      Fmi2Status.discard,
                      "logStatusDiscard")
             return False
-        return self._try(self._step, current_time, step_size) and self._standing_error() is None
+        return self._try(self._step, current_time, step_size) and self._error is None   # a step's own error
 
     def _step(self, t: float, h: float) -> None:
         if not (h > 0.0 and math.isfinite(h)):

@@ -516,7 +516,6 @@ def levers(args: argparse.Namespace) -> int:
             raise UserError(f"--speed must be >= {lowest:g} m/s (the linearised analysis' lowest speed), "
                             f"got {args.speed:g}")
         settings = dataclasses.replace(settings, speed=args.speed)
-        _say_if_kmh_meant([args.speed])
     if args.step is not None:
         if not (math.isfinite(args.step) and 0.0 < args.step < 0.5):
             raise UserError(f"--step must be in (0, 0.5), got {args.step:g}")
@@ -537,6 +536,8 @@ def levers(args: argparse.Namespace) -> int:
         raise UserError(f"--speed {settings.speed:g}: {exc}") from None
     if found.get("note"):
         table["note"] = found["note"]
+    if args.speed is not None:
+        _say_if_kmh_meant([args.speed])     # after the analysis: a refused speed is one line
     changes = ", ".join(f"{k}={v}" for k, v in overrides.items())
     title = f"parameter set {args.parameter_set}" + (f", {changes}" if changes else "")
     out = Path(args.out)

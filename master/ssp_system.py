@@ -441,38 +441,47 @@ def _read_ssd(ssp_path: Path, member: str = DEFAULT_SSD):
         raise SspError(f"{ssp_path}: {exc}") from None
 
 
-def system_connector_units(root) -> dict[tuple[tuple, str], str]:
-    """(system path, connector) -> the unit a system's own connector declares (fmpy drops them)."""
+def declared_units(root) -> dict[tuple, str]:
+    """The units the .ssd's connectors declare (fmpy's reader drops them), keyed as flatten_system's
+    nodes: ("component", name, connector) and ("system", path, connector)."""
+    from lxml import etree
     ns = _SSD_NS
     out = {}
 
-    def walk(system, path):
-        for conn in system.iterfind("ssd:Connectors/ssd:Connector", ns):
+    def declare(key, element) -> None:
+        for conn in element.iterfind("ssd:Connectors/ssd:Connector", ns):
             real = conn.find("ssc:Real", ns)
             if real is not None and real.get("unit"):
-                out[(path, conn.get("name"))] = real.get("unit")
-        for sub in system.iterfind("ssd:Elements/ssd:System", ns):
-            walk(sub, path + (sub.get("name"),))
+                out[key(conn.get("name"))] = real.get("unit")
+
+    def walk(system, path) -> None:
+        declare(lambda c: ("system", path, c), system)
+        for element in system.iterfind("ssd:Elements/*", ns):
+            kind = etree.QName(element).localname if isinstance(element.tag, str) else None
+            if kind == "Component":
+                declare(lambda c, name=element.get("name"): ("component", name, c), element)
+            elif kind == "System":
+                walk(element, path + (element.get("name"),))
     top = root.find("ssd:System", ns)
     if top is not None:
         walk(top, (top.get("name"),))
     return out
 
 
-def connection_factor(conn: FlatConnection, units_on_the_way: list, defined: Mapping[str, tuple],
-                      ) -> tuple[float, float] | None:
+def connection_factor(conn: FlatConnection, start_unit: str | None, end_unit: str | None,
+                      declared: Mapping[tuple, str], defined: Mapping[str, tuple]) -> tuple[float, float] | None:
     """(factor, offset) of a flattened connection with its unit conversions, None where two units on
-    the way do not convert. `units_on_the_way`: the start's unit, then each hop's end connector's
-    (None where it declares none). An undeclared connector takes the next declared unit downstream,
-    so that without units on subsystem connectors the conversion comes first, then every
-    transformation, in the end connector's unit (SSP 1.0, as on a single connection)."""
+    the way do not convert. `start_unit`, `end_unit`: the two component connectors' (connector_unit).
+    Each subsystem connector on the way that declares a unit converts, and each connection's
+    transformation works in its end connector's unit (SSP 1.0); an undeclared one takes the next
+    declared unit downstream, so that without declarations the conversion comes first."""
     if not conn.convert_units:
         return conn.factor, conn.offset
-    units = list(units_on_the_way)
+    units = [start_unit] + [declared.get(node) for node, _, _ in conn.hops[:-1]] + [end_unit]
     for i in range(len(units) - 2, -1, -1):
         units[i] = units[i] or units[i + 1]
     factor, offset = 1.0, 0.0
-    for (_, f, o), ua, ub in zip(conn.hops or ((None, conn.factor, conn.offset),), units, units[1:]):
+    for (_, f, o), ua, ub in zip(conn.hops, units, units[1:]):
         if ua and ub and ua != ub:
             converted = unit_conversion(ua, ub, defined)
             if converted is None:
@@ -482,16 +491,11 @@ def connection_factor(conn: FlatConnection, units_on_the_way: list, defined: Map
     return factor, offset
 
 
-def _connector_units(root) -> dict[tuple[str, str], str]:
-    """(component, connector) -> declared unit, read from the .ssd's XML (fmpy's reader drops them)."""
-    ns = _SSD_NS
-    out = {}
-    for comp in root.iterfind(".//ssd:Component", ns):
-        for conn in comp.iterfind("ssd:Connectors/ssd:Connector", ns):
-            real = conn.find("ssc:Real", ns)
-            if real is not None and real.get("unit"):
-                out[(comp.get("name"), conn.get("name"))] = real.get("unit")
-    return out
+def connector_unit(declared: Mapping[tuple, str], unit, component: str, connector: str) -> str | None:
+    """A component connector's unit: the .ssd's where it declares one (SSP 1.0: the FMU's is the
+    default), else its FMU's variable's."""
+    info = unit.variables.get(connector)
+    return declared.get(("component", component, connector)) or (info.unit if info is not None else None)
 
 
 def _master_annotation(root, where: str) -> tuple[list[str] | None, list[PowerBond], float | None]:
@@ -973,7 +977,7 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
             with zipfile.ZipFile(ssp_path) as zf:
                 zf.extractall(extract_dir)
             defined_units = unit_definitions(root)
-            connector_units = _connector_units(root)
+            declared = declared_units(root)
             ssv_defined: dict[str, dict] = {}     # .ssv member -> its own unit definitions
             fmu_defined: dict[str, dict] = {}     # component -> its FMU's
             for c in comps:
@@ -1000,8 +1004,7 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
                     if bv.source and bv.source not in ssv_defined:
                         ssv_defined[bv.source] = ssv_units(extract_dir / bv.source)
                     try:
-                        value = value_in_parameter_unit(bv, unit.variables[name].unit
-                                                        or connector_units.get((c.name, name)), {
+                        value = value_in_parameter_unit(bv, connector_unit(declared, unit, c.name, name), {
                             **fmu_defined[c.name], **defined_units, **ssv_defined.get(bv.source, {})}
                             if bv.unit else {})
                     except ValueError as exc:
@@ -1033,7 +1036,6 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
                 unit.set_parameters({n: v for n, (t, v) in values.items()})
                 applied[c.name] = values
             connections = []
-            subsystem_units = system_connector_units(root)
             for conn in flat_connections:
                 label = conn.label
                 ends = []
@@ -1043,17 +1045,14 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
                     if connector not in units[element].variables:
                         raise SspError(f"{ssp_path.name}: connection {label}: component '{element}' has no "
                                        f"connector '{connector}'" + _did_you_mean(connector, units[element].variables))
-                    # the .ssd's connector unit where it declares one, else the FMU's own
-                    ends.append(connector_units.get((element, connector)) or units[element].variables[connector].unit)
-                on_the_way = [ends[0]] + [subsystem_units.get((node[1], node[2])) for node, _, _ in conn.hops[:-1]] \
-                    + [ends[1]]
+                    ends.append(connector_unit(declared, units[element], element, connector))
                 # the .ssd's definitions where it has them, else the two FMUs' own
-                found = connection_factor(conn, on_the_way, {**fmu_defined[conn.start[0]],
-                                                             **fmu_defined[conn.end[0]], **defined_units})
+                found = connection_factor(conn, *ends, declared, {**fmu_defined[conn.start[0]],
+                                                                  **fmu_defined[conn.end[0]], **defined_units})
                 if found is None:
-                    declared = [u for u in on_the_way if u]
+                    on_the_way = [ends[0]] + [declared.get(node) for node, _, _ in conn.hops[:-1]] + [ends[1]]
                     raise SspError(f"{ssp_path.name}: connection {label}: cannot convert "
-                                   f"{' to '.join(dict.fromkeys(declared))}")
+                                   f"{' to '.join(dict.fromkeys(u for u in on_the_way if u))}")
                 connections.append(Connection(*conn.start, *conn.end, *found))
             order, bonds, max_step = _master_annotation(root, where)
             if order is None:

@@ -538,11 +538,13 @@ def test_an_fmus_own_unit_and_display_unit_definitions_convert(fmu_dir):
     assert unit_conversion("N.m", "N/m", defined) is None                 # different dimensions
 
 
-@pytest.mark.parametrize("declared,offset", [("kN", 500.0), (None, 0.5)])
-def test_a_unit_on_a_subsystem_connector_converts_hop_by_hop(build_dir, tmp_path, declared, offset):
-    """towball.car_fy [N] -> TowCar.car_hitch_fy -> car.hitch_fy [N], the outer hop offset by 0.5 in its
-    end connector's unit: 0.5 kN (500 N) where the subsystem's connector is declared in kN; where it
-    declares no unit, the conversion comes first and the offset is the end's 0.5 N."""
+@pytest.mark.parametrize("sub,end,factor,offset", [("kN", None, 1.0, 500.0), (None, "kN", 1e-3, 0.5),
+                                                    ("N", "kN", 1e-3, 5e-4)])
+def test_a_unit_on_a_subsystem_connector_converts_hop_by_hop(build_dir, tmp_path, sub, end, factor, offset):
+    """towball.car_fy [N] -> TowCar.car_hitch_fy [sub] -> car.hitch_fy [end, else the FMU's N], the outer
+    hop offset by 0.5 in its end connector's unit: 500 N through a kN subsystem connector; with the
+    subsystem's undeclared and the end in kN, the conversion comes first (0.5 kN); with it in N, the
+    offset is 0.5 N, converted to kN after it."""
     from lxml import etree
     from ssp_edit import nest_in_subsystem
     ns = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
@@ -552,11 +554,14 @@ def test_a_unit_on_a_subsystem_connector_converts_hop_by_hop(build_dir, tmp_path
         if name != "SystemStructure.ssd":
             return data
         root = etree.fromstring(nest_in_subsystem(data, ("car", "driver"), "TowCar"))
-        if declared:
-            real = root.find(".//ssd:System[@name='TowCar']/ssd:Connectors/ssd:Connector[@name='car_hitch_fy']/ssc:Real", ns)
-            real.set("unit", declared)
-            unit = etree.SubElement(root.find("ssd:Units", ns), "{%s}Unit" % ns["ssc"], name="kN")
-            etree.SubElement(unit, "{%s}BaseUnit" % ns["ssc"], kg="1", m="1", s="-2", factor="1000")
+        unit = etree.SubElement(root.find("ssd:Units", ns), "{%s}Unit" % ns["ssc"], name="kN")
+        etree.SubElement(unit, "{%s}BaseUnit" % ns["ssc"], kg="1", m="1", s="-2", factor="1000")
+        if sub:
+            root.find(".//ssd:System[@name='TowCar']/ssd:Connectors/ssd:Connector[@name='car_hitch_fy']/ssc:Real",
+                      ns).set("unit", sub)
+        if end:
+            root.find(".//ssd:Component[@name='car']/ssd:Connectors/ssd:Connector[@name='hitch_fy']/ssc:Real",
+                      ns).set("unit", end)
         outer = root.find(".//ssd:Connection[@startElement='towball'][@startConnector='car_fy']", ns)
         etree.SubElement(outer, "{%s}LinearTransformation" % ns["ssc"], factor="1", offset="0.5")
         return etree.tostring(root, xml_declaration=True, encoding="UTF-8")
@@ -564,7 +569,7 @@ def test_a_unit_on_a_subsystem_connector_converts_hop_by_hop(build_dir, tmp_path
     try:
         conn = next(c for c in loaded.system.connections if (c.source_unit, c.source_variable, c.target_unit,
                                                               c.target_variable) == ("towball", "car_fy", "car", "hitch_fy"))
-        assert (conn.factor, conn.offset) == (pytest.approx(1.0, rel=1e-12), pytest.approx(offset, rel=1e-12))
+        assert (conn.factor, conn.offset) == (pytest.approx(factor, rel=1e-12), pytest.approx(offset, rel=1e-12))
     finally:
         loaded.system.close()
 

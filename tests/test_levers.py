@@ -103,7 +103,8 @@ def test_sides_that_raise_the_crossing_alike_are_told_apart_by_zeta(monkeypatch)
 def test_a_ball_load_at_zero_is_no_lever_and_says_why():
     # a relative step of no load is no load (and of an uplift it would read backwards)
     rows = {r["name"]: r for r in lever_table({"caravan.hitch_to_cog": 3.35})["levers"]}
-    assert rows["ball-load"]["safer"] == "n/a" and "static ball load is 0 N" in rows["ball-load"]["note"]
+    assert rows["ball-load"]["safer"] == "n/a" and "nose_load is " in rows["ball-load"]["note"]
+    assert "a relative step of it is no change" in rows["ball-load"]["note"]
     assert rows["yaw-inertia"]["safer"] == "lower"                    # the others stand
 
 

@@ -1,4 +1,5 @@
 """`caravan-cosim regress`: golden co-simulation results, band comparison, update, and what it catches."""
+import math
 import os
 import shutil
 import subprocess
@@ -26,6 +27,18 @@ def test_band_check_allows_the_stated_time_and_value_tolerances():
     assert band_check(t, ref, t, ref + 0.9e-3, 0.0, 1e-3)[0] == 0.0                  # offset < dv
     worst, when = band_check(t, ref, t, ref + np.where(t > 3.0, 2e-3, 0.0), 0.0, 1e-3)
     assert worst == pytest.approx(1e-3) and when > 3.0
+
+
+def test_a_run_that_ends_early_is_outside_without_made_up_values():
+    # identical to the golden until it stops at 1.5 s of 2: no "ours" or band at a time where ours is inside
+    from analysis.regress import compare_case, miss_text
+    t = np.arange(0.0, 2.0 + 1e-9, 0.02)
+    case = {"signals": ["x"], "time_tolerance": 0.01, "value_tolerance": 0.01}
+    short = t <= 1.5
+    r = compare_case("c", case, t[short], {"x": np.sin(t[short])}, (t, {"x": np.sin(t)}), units={"x": "rad"})
+    c = r.checks[0]
+    assert not r.passed and c.worst == math.inf and c.worst_time == pytest.approx(1.5)
+    assert c.new_value is None and miss_text(c) == "" and c.unit == "rad"
 
 
 def test_regress_is_green_on_a_clean_checkout(build_dir, tmp_path, capsys):
