@@ -430,6 +430,7 @@ def _read_ssd(ssp_path: Path, member: str = DEFAULT_SSD):
         with zipfile.ZipFile(ssp_path) as zf:
             root = _ssd_root(Path(ssp_path), member)
             fill_inline_mappings(ssd.system, root.find("ssd:System", _SSD_NS), zf.read, f"{Path(ssp_path).name}: {member}")
+        ssd.xml_root = root       # the XML itself, for what fmpy's dataclasses drop (parsed once per read)
         return ssd
     except SspError:
         raise
@@ -938,7 +939,7 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
         return f"{(origins or {}).get(key, '--set')} {key}"
     ssd, member = _select_variant(ssp_path, parameter_set)
     where = f"{ssp_path.name}: {member}"
-    root = _ssd_root(ssp_path, member)      # the XML itself, for what fmpy's dataclasses drop
+    root = ssd.xml_root                     # the XML itself, for what fmpy's dataclasses drop
     try:
         transformations = connection_transformations(root)
     except SspError as exc:
