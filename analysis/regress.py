@@ -166,21 +166,32 @@ def band_check(t_ref: np.ndarray, ref: np.ndarray, t_new: np.ndarray, new: np.nd
                dt: float, dv: float) -> tuple[float, float]:
     """(worst excursion outside the golden's band, its time); 0 when inside everywhere."""
     worst, when = 0.0, float("nan")
+    # the windows' ends, for every sample at once
+    lo_i, hi_i = np.searchsorted(t_ref, t_new - dt), np.searchsorted(t_ref, t_new + dt)
+    ends_lo, ends_hi = np.interp(t_new - dt, t_ref, ref), np.interp(t_new + dt, t_ref, ref)
     for i, t in enumerate(t_new):
         if t < t_ref[0] - dt or t > t_ref[-1] + dt:
             return math.inf, float(t)      # no golden near this time
-        lo, hi = golden_window(t_ref, ref, t, dt)
+        lo, hi = _window(ref, lo_i[i], hi_i[i], ends_lo[i], ends_hi[i])
         out = max(lo - dv - new[i], new[i] - hi - dv, 0.0)
         if out > worst:
             worst, when = float(out), float(t)
     return worst, when
 
 
+def _window(ref: np.ndarray, lo_i: int, hi_i: int, end_lo: float, end_hi: float) -> tuple[float, float]:
+    """[min, max] of the golden's samples lo_i:hi_i and its values at the window's two ends."""
+    inner = ref[lo_i:hi_i]
+    if len(inner) == 0:
+        return min(end_lo, end_hi), max(end_lo, end_hi)
+    return float(min(inner.min(), end_lo, end_hi)), float(max(inner.max(), end_lo, end_hi))
+
+
 def golden_window(t_ref: np.ndarray, ref: np.ndarray, t: float, dt: float) -> tuple[float, float]:
     """The golden's [min, max] over [t - dt, t + dt] (linear between its samples): the band before dv."""
     lo_i, hi_i = np.searchsorted(t_ref, [t - dt, t + dt])
-    window = np.concatenate((ref[lo_i:hi_i], np.interp([t - dt, t + dt], t_ref, ref)))
-    return float(window.min()), float(window.max())
+    end_lo, end_hi = np.interp([t - dt, t + dt], t_ref, ref)
+    return _window(ref, lo_i, hi_i, float(end_lo), float(end_hi))
 
 
 def compare_case(name: str, case: Mapping[str, Any], time, new: Mapping[str, Any], golden: tuple,
