@@ -594,3 +594,23 @@ def test_a_mapping_entry_with_another_transformation_is_refused_by_name(build_di
     with pytest.raises(SspError, match="mapping entry caravan.I -> caravan.yaw_inertia: its IntegerMappingTransformation "
                                        "is not supported"):
         load_ssp(ssp, "baseline")
+
+
+@pytest.mark.parametrize("declared,expected", [('<ssc:Real unit="m/s"/>', 25.0), ("<ssc:Real/>", 90.0)])
+def test_a_unitless_fmu_parameter_takes_the_unit_its_ssd_connector_declares(foreign_ssp, tmp_path, declared, expected):
+    # the foreign tow vehicle's 'speed' has no unit in its FMU: the .ssd's connector says m/s, so 90 km/h
+    # is converted; where nothing declares a unit the value is taken as it is
+    tow = b'<ssd:Component name="tow" source="resources/LaneChangeTow.fmu"/>'
+    with_binding = (b'<ssd:Component name="tow" source="resources/LaneChangeTow.fmu"><ssd:Connectors>'
+                    b'<ssd:Connector name="speed" kind="parameter">' + declared.encode() + b'</ssd:Connector>'
+                    b'</ssd:Connectors><ssd:ParameterBindings><ssd:ParameterBinding source="resources/tow.ssv"/>'
+                    b'</ssd:ParameterBindings></ssd:Component>')
+
+    def edit(name, data):
+        if name == "SystemStructure.ssd":
+            assert tow in data
+            return data.replace(tow, with_binding)
+        return data
+    ssp = edited_ssp(foreign_ssp, tmp_path / "tow.ssp", edit,
+                     [("resources/tow.ssv", _ssv_with_units({"speed": (90.0, "km/h")}))])
+    assert _applied(ssp, "tow.speed") == [pytest.approx(expected, rel=1e-12)]
