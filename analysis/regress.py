@@ -45,6 +45,7 @@ class SignalCheck:
     new_value: float | None = None         # ours where it is worst (stability: our value)
     golden_range: tuple | None = None      # the golden's [min, max] over the time window there (stability: its value)
     unit: str = ""
+    time_tolerance: float = 0.0            # dt: the band's window is [t - dt, t + dt]
 
 
 def quantity(x: float, check: SignalCheck, form: str = "{:.4g}") -> str:
@@ -230,7 +231,7 @@ def compare_case(name: str, case: Mapping[str, Any], time, new: Mapping[str, Any
             elif worst > 0.0 and math.isfinite(worst):
                 ours = float(np.interp(when, time, new[sig]))
                 golden = golden_window(t_ref, ref[sig], when, dt)
-            res.checks.append(SignalCheck(sig, worst, when, dv, worst == 0.0, ours, golden, unit_of(sig)))
+            res.checks.append(SignalCheck(sig, worst, when, dv, worst == 0.0, ours, golden, unit_of(sig), dt))
     res.passed = all(c.passed for c in res.checks)
     return res
 
@@ -337,17 +338,29 @@ def write_report(out: Path, results: Sequence[CaseResult]) -> Path:
         import matplotlib.pyplot as plt
         lines += ["", "## Signals outside their bands", ""]
         for r, c in plots:
+            # what the check measures: the band (the golden over each time window, widened by the value
+            # tolerance) and how far this run leaves it
+            t_ref, ref = np.asarray(r.golden_time), np.asarray(r.golden[c.name])
+            t_new, new = np.asarray(r.time), np.asarray(r.new[c.name])
+            band = np.array([golden_window(t_ref, ref, t, c.time_tolerance) for t in t_ref])
+            inside = (t_new >= t_ref[0] - c.time_tolerance) & (t_new <= t_ref[-1] + c.time_tolerance)
+            windows = np.array([golden_window(t_ref, ref, t, c.time_tolerance) for t in t_new[inside]])
+            beyond = np.maximum.reduce([windows[:, 0] - c.band - new[inside], new[inside] - windows[:, 1] - c.band,
+                                        np.zeros(int(inside.sum()))]) if inside.any() else np.zeros(0)
+            unit = f" [{c.unit}]" if c.unit not in ("", "1") else ""
             fig, (ax, ax2) = plt.subplots(2, 1, figsize=(7, 4.5), sharex=True)
-            ax.plot(r.golden_time, r.golden[c.name], color="0.5", lw=2, label="golden")
-            ax.plot(r.time, r.new[c.name], color="C3", lw=1, label="this run")
+            ax.fill_between(t_ref, band[:, 0] - c.band, band[:, 1] + c.band, color="0.85", label="band")
+            ax.plot(t_ref, ref, color="0.5", lw=1.5, label="golden")
+            ax.plot(t_new, new, color="C3", lw=1, label="this run")
+            if c.new_value is not None:
+                ax.plot([c.worst_time], [c.new_value], "kx", ms=7, label="worst")
             ax.set_title(f"{r.case}: {c.name}", fontsize=9)
+            ax.set_ylabel(f"{c.name}{unit}", fontsize=7)
             ax.legend(fontsize=7)
             ax.grid(True, alpha=0.3)
-            n = min(len(r.time), len(r.golden_time))
-            ax2.plot(r.time[:n], r.new[c.name][:n] - r.golden[c.name][:n], color="C3", lw=1,
-                     label="this run - golden")
-            ax2.axhspan(-c.band, c.band, color="0.85", label="value tolerance")
+            ax2.plot(t_new[inside], beyond, color="C3", lw=1, label="this run beyond the band")
             ax2.set_xlabel("time [s]")
+            ax2.set_ylabel(f"beyond{unit}", fontsize=7)
             ax2.legend(fontsize=7)
             ax2.grid(True, alpha=0.3)
             fig.tight_layout()
