@@ -387,6 +387,7 @@ def _read_variant_unchecked(ssp_path: Path, member: str):
     out.system = fs.handle_system(root.find("ssd:System", namespaces=fs.ns), filename=str(ssp_path))
     fs.add_tree_info(out.system)
     out.system.parent = None
+    out.xml_root = root
     return out
 
 
@@ -428,7 +429,9 @@ def _read_ssd(ssp_path: Path, member: str = DEFAULT_SSD):
     try:
         ssd = _read_variant(Path(ssp_path), member)
         with zipfile.ZipFile(ssp_path) as zf:
-            root = _ssd_root(Path(ssp_path), member)
+            root = getattr(ssd, "xml_root", None)          # a variant's was read with it
+            if root is None:
+                root = _ssd_root(Path(ssp_path), member)
             fill_inline_mappings(ssd.system, root.find("ssd:System", _SSD_NS), zf.read, f"{Path(ssp_path).name}: {member}")
         ssd.xml_root = root       # the XML itself, for what fmpy's dataclasses drop (parsed once per read)
         return ssd
