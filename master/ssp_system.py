@@ -563,12 +563,14 @@ _UNIT_FACTORS = {("rad", "deg"): 180.0 / math.pi, ("deg", "rad"): math.pi / 180.
 _BASE_EXPONENTS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
 
 
-def unit_definitions(root) -> dict[str, tuple[tuple[int, ...], float, float]]:
-    """name -> (SI exponents, factor, offset) of the .ssd's <ssd:Units> (SSP 1.0: a value v in the
-    unit is factor * v + offset in its base unit)."""
+def unit_definitions(root, path: str = "ssd:Units") -> dict[str, tuple[tuple[int, ...], float, float]]:
+    """name -> (SI exponents, factor, offset) of the ssc:Unit elements under `path` of an XML root: the
+    .ssd's <ssd:Units>, an .ssv's <ssv:Units> (SSP 1.0: a value v in the unit is factor * v + offset in
+    its base unit)."""
+    ns = {**_SSD_NS, "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues"}
     out = {}
-    for unit in root.iterfind("ssd:Units/ssc:Unit", _SSD_NS):
-        base = unit.find("ssc:BaseUnit", _SSD_NS)
+    for unit in root.iterfind(f"{path}/ssc:Unit", ns):
+        base = unit.find("ssc:BaseUnit", ns)
         if base is None:
             continue
         out[unit.get("name")] = (tuple(int(base.get(e, 0)) for e in _BASE_EXPONENTS),
@@ -596,14 +598,7 @@ def fmu_units(model_description) -> dict[str, tuple[tuple[int, ...], float, floa
 def ssv_units(path: Path) -> dict[str, tuple[tuple[int, ...], float, float]]:
     """The unit definitions of an .ssv file (its <ssv:Units>, which FMPy's reader leaves out)."""
     from lxml import etree
-    ns = {"ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues", "ssc": _SSD_NS["ssc"]}
-    out = {}
-    for unit in etree.parse(str(path)).getroot().iterfind("ssv:Units/ssc:Unit", ns):
-        base = unit.find("ssc:BaseUnit", ns)
-        if base is not None:
-            out[unit.get("name")] = (tuple(int(base.get(e, 0)) for e in _BASE_EXPONENTS),
-                                     float(base.get("factor", 1.0)), float(base.get("offset", 0.0)))
-    return out
+    return unit_definitions(etree.parse(str(path)).getroot(), "ssv:Units")
 
 
 def unit_conversion(ua: str, ub: str, defined: Mapping[str, tuple]) -> tuple[float, float] | None:
