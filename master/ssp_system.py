@@ -640,7 +640,6 @@ def connection_transformations(root) -> dict[tuple, tuple[float, float, bool]]:
     from the .ssd's XML: the schema puts the transformation in the ssc namespace, where fmpy's reader
     (0.3) does not look, so it would be dropped. Another transformation (a Boolean, Integer or
     Enumeration mapping) is refused by name."""
-    from lxml import etree
     ns = _SSD_NS
     out = {}
 
@@ -649,14 +648,13 @@ def connection_transformations(root) -> dict[tuple, tuple[float, float, bool]]:
             key = (path, c.get("startElement"), c.get("startConnector"), c.get("endElement"), c.get("endConnector"))
             if c.get("suppressUnitConversion") in ("true", "1"):
                 out[key] = (1.0, 0.0, False)
-            for t in c:
-                tag = etree.QName(t).localname
-                if tag == "LinearTransformation":
-                    out[key] = (float(t.get("factor", 1.0)), float(t.get("offset", 0.0)),
-                                out.get(key, (1.0, 0.0, True))[2])
-                elif tag.endswith("MappingTransformation"):
-                    raise SspError(f"connection {key[1] or ''}.{key[2]} -> {key[3] or ''}.{key[4]} in "
-                                   f"'{'/'.join(path)}': a {tag} is not supported")
+            lt = c.find("ssc:LinearTransformation", ns)
+            if lt is not None:
+                out[key] = (float(lt.get("factor", 1.0)), float(lt.get("offset", 0.0)), out.get(key, (1.0, 0.0, True))[2])
+            other = _mapping_transformation(c)
+            if other:
+                raise SspError(f"connection {key[1] or ''}.{key[2]} -> {key[3] or ''}.{key[4]} in "
+                               f"'{'/'.join(path)}': a {other} is not supported")
         for sub in system.iterfind("ssd:Elements/ssd:System", ns):
             walk(sub, path + (sub.get("name"),))
     top = root.find("ssd:System", ns)
@@ -667,19 +665,28 @@ def connection_transformations(root) -> dict[tuple, tuple[float, float, bool]]:
 _SSM_NS = {**_SSD_NS, "ssm": "http://ssp-standard.org/SSP1/SystemStructureParameterMapping"}
 
 
-def _refuse_other_transformations(entries, where: str) -> None:
-    """A mapping entry with a transformation other than a linear one (a Boolean, Integer or
-    Enumeration mapping) is refused by name: FMPy would pass the value on untransformed."""
+def _mapping_transformation(element) -> str | None:
+    """The name of a Boolean, Integer or Enumeration mapping transformation on a connection or a
+    parameter mapping entry (FMPy reads only linear ones), or None."""
     from lxml import etree
+    for child in element:
+        tag = etree.QName(child).localname if isinstance(child.tag, str) else ""
+        if tag.endswith("MappingTransformation"):
+            return tag
+    return None
+
+
+def _refuse_other_transformations(entries, where: str) -> None:
+    """A mapping entry with a transformation other than a linear one is refused by name: FMPy would
+    pass the value on untransformed."""
     for entry in entries:
-        for child in entry:
-            tag = etree.QName(child).localname if isinstance(child.tag, str) else None
-            if tag and tag not in ("LinearTransformation", "Annotations"):
-                raise SspError(f"{where}: mapping entry {entry.get('source')} -> {entry.get('target')}: "
-                               f"its {tag} is not supported (only linear transformations)")
+        other = _mapping_transformation(entry)
+        if other:
+            raise SspError(f"{where}: mapping entry {entry.get('source')} -> {entry.get('target')}: "
+                           f"its {other} is not supported (only linear transformations)")
 
 
-def fill_inline_mappings(system, xml_system, read_member=None, where: str = "") -> None:
+def fill_inline_mappings(system, xml_system, read_member, where: str = "") -> None:
     """Give fmpy's parsed `system` the .ssm mappings written inline in the .ssd (a ParameterMapping
     without a source holding an ssm:ParameterMapping), which FMPy (0.3) reads as empty: each
     binding's, on systems and components, matched by element name and binding order. A mapping
@@ -696,10 +703,8 @@ def fill_inline_mappings(system, xml_system, read_member=None, where: str = "") 
             for mapping, xml_mapping in zip(binding.parameterMapping, xml_mappings):
                 source = xml_mapping.get("source")
                 if source:
-                    if read_member is not None:
-                        _refuse_other_transformations(
-                            etree.fromstring(read_member(source)).iterfind("ssm:MappingEntry", ns),
-                            f"{where}: {source}")
+                    _refuse_other_transformations(
+                        etree.fromstring(read_member(source)).iterfind("ssm:MappingEntry", ns), f"{where}: {source}")
                     continue
                 entries = list(xml_mapping.iterfind("ssm:ParameterMapping/ssm:MappingEntry", ns))
                 _refuse_other_transformations(entries, where)
@@ -712,8 +717,7 @@ def fill_inline_mappings(system, xml_system, read_member=None, where: str = "") 
                     mapping.mappingEntries.append(me)
         if obj.__class__.__name__ != "System":
             return
-        xml_elements = {e.get("name"): e for e in xml.find("ssd:Elements", ns) if isinstance(e.tag, str)} \
-            if xml.find("ssd:Elements", ns) is not None else {}
+        xml_elements = {e.get("name"): e for e in xml.iterfind("ssd:Elements/*", ns)}
         for element in obj.elements:
             if element.name in xml_elements:
                 fill(element, xml_elements[element.name])
