@@ -7,7 +7,9 @@ golden's band: [min - dv, max + dv] of the golden over [t - dt, t + dt]
 (dt the case's time tolerance, dv its value tolerance times the golden
 signal's range; the golden is taken as linear between its samples), the
 way the FMI cross-check tools compare results. The report (markdown, an overlay plot of every signal that left its band, the
-table of the worst deviations) goes to --report DIR.
+table of the worst deviations) goes to --report DIR. Goldens written with --set (into a folder of
+one's own, --golden DIR) are noted in that folder's settings.json, and a run whose --set differs
+says so beside its verdict.
 """
 from __future__ import annotations
 
@@ -151,6 +153,51 @@ def write_golden(path: Path, time, signals: Mapping[str, Any]) -> None:
     os.replace(tmp, path)
 
 
+SETTINGS_FILE = "settings.json"
+
+
+def _set_text(overrides: Mapping[str, Any]) -> str:
+    return " ".join(f"--set {k}={v}" for k, v in sorted(overrides.items())) or "no --set"
+
+
+def read_golden_settings(golden_dir: Path) -> dict[str, dict]:
+    """{case: the --set values its golden was written with} of a folder of goldens (none: {})."""
+    path = Path(golden_dir) / SETTINGS_FILE
+    if not path.exists():
+        return {}
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise RegressError(f"{path}: cannot read it ({exc})") from None
+    if not isinstance(data, dict) or not all(isinstance(v, dict) for v in data.values()):
+        raise RegressError(f"{path}: expected an object of case -> {{parameter: value}}")
+    return data
+
+
+def record_golden_settings(golden_dir: Path, case: str, overrides: Mapping[str, Any]) -> None:
+    """Note the --set values a golden was written with (a golden of the model as it is leaves no
+    entry, so the project's goldens carry no such file)."""
+    data = read_golden_settings(golden_dir)
+    if overrides:
+        data[case] = json.loads(json.dumps(dict(overrides)))
+    else:
+        data.pop(case, None)
+    path = Path(golden_dir) / SETTINGS_FILE
+    if data:
+        tmp = path.with_name(path.name + ".part")
+        tmp.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
+        os.replace(tmp, path)
+    else:
+        path.unlink(missing_ok=True)
+
+
+def settings_mismatch(recorded: Mapping[str, Any], overrides: Mapping[str, Any]) -> str:
+    """'' when a run's --set values are those its golden was written with, else what differs."""
+    if json.loads(json.dumps(dict(overrides))) == dict(recorded):
+        return ""
+    return f"the golden was written with {_set_text(recorded)}, this run has {_set_text(overrides)}"
+
+
 def read_golden(path: Path) -> tuple:
     if not path.exists():
         raise RegressError(f"no golden result {path} (create it with caravan-cosim regress --update)")
@@ -257,6 +304,7 @@ def run_regression(build_dir: Path, names: Sequence[str] | None = None, update: 
             mine = {k: v for k, v in overrides.items()
                     if system != "CarAlone" or k.split(".")[0] in ("car", "driver")}
             check_runs(build_dir / f"{system}.ssp", parameter_set, mine)
+    recorded = read_golden_settings(golden_dir)
     results = []
     for name in names or list(cases):
         case = cases[name]
@@ -269,6 +317,7 @@ def run_regression(build_dir: Path, names: Sequence[str] | None = None, update: 
             old = read_golden(path) if path.exists() else None
             golden_dir.mkdir(parents=True, exist_ok=True)
             write_golden(path, time, new)
+            record_golden_settings(golden_dir, name, overrides or {})
             if old is None:
                 r = CaseResult(name, True, note="new golden")
             else:
@@ -277,6 +326,9 @@ def run_regression(build_dir: Path, names: Sequence[str] | None = None, update: 
                                       else ": changed beyond the tolerances")
         else:
             r = compare_case(name, case, time, new, read_golden(path), note, units)
+            differs = settings_mismatch(recorded.get(name, {}), overrides or {})
+            if differs:         # not a regression of the model the golden holds: say which model it holds
+                r.note = "; ".join(n for n in (r.note, differs) if n)
         r.seconds = seconds
         results.append(r)
     return results

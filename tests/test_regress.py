@@ -1,4 +1,5 @@
 """`caravan-cosim regress`: golden co-simulation results, band comparison, update, and what it catches."""
+import json
 import math
 import os
 import shutil
@@ -107,12 +108,19 @@ def test_update_then_regress_is_green(build_dir, tmp_path, capsys):
     out = capsys.readouterr().out
     assert "car-alone  written - updated: changed beyond the tolerances" in out    # it says what moved
     assert "1 golden(s) written, 1 of them changed beyond the tolerances" in out
+    # the folder says which model its golden holds
+    assert json.loads((golden / "settings.json").read_text()) == {"car-alone": {"car.yaw_inertia": 2700.0}}
     assert main(args + change) == 0
+    assert "car-alone  ok\n" in capsys.readouterr().out
     assert main(args) == 1                                                  # the old physics now fails
+    out = capsys.readouterr().out               # and is told apart from a regression of the golden's model
+    assert ("car-alone  REGRESSION - the golden was written with --set car.yaw_inertia=2700.0, "
+            "this run has no --set") in out
     (golden / "car-alone.csv.gz").unlink()
     assert main(args + ["--only", "car-alone", "--update"]) == 0        # named twice (--only extends): runs once
     out = capsys.readouterr().out
     assert out.count("car-alone  written - new golden") == 1 and "1 golden(s) written, 0 of them" in out
+    assert not (golden / "settings.json").exists()          # the golden of the model as it is: nothing to note
 
 
 def test_junit_with_update_is_refused(build_dir, capsys):
