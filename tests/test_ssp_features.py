@@ -173,3 +173,44 @@ def test_an_ssv_that_fails_the_schema_is_named_not_the_ssd(build_dir, tmp_path):
     with pytest.raises(SspError, match=r"Failed to validate caravan_baseline.ssv:\nERROR \(line \d+.*'abc'") as err:
         load_ssp(ssp, "baseline")
     assert "SystemStructure.ssd" not in str(err.value)
+
+
+def _driver_angle_in_degrees_by_declared_type(name, data):
+    """The driver FMU states its steering output's unit only through a declared type (deg), and the
+    .ssd's connector states none: the FMU's declared type is the unit left to convert by."""
+    import io
+    import zipfile
+    if name == "SystemStructure.ssd":
+        text = data.decode()
+        drv = text.index('<ssd:Component name="driver"')
+        tag = '<ssd:Connector name="steering_wheel_angle" kind="output"><ssc:Real unit="rad"/>'
+        i = text.index(tag, drv)
+        return (text[:i] + tag.replace(' unit="rad"', '') + text[i + len(tag):]).encode()
+    if name != "resources/Driver.fmu":
+        return data
+    out = io.BytesIO()
+    with zipfile.ZipFile(io.BytesIO(data)) as zin, zipfile.ZipFile(out, "w") as zout:
+        for item in zin.infolist():
+            member = zin.read(item.filename)
+            if item.filename == "modelDescription.xml":
+                md = member.decode()
+                md = md.replace("</UnitDefinitions>", '<Unit name="deg"><BaseUnit rad="1" factor="0.017453292519943295"/>'
+                                '</Unit></UnitDefinitions><TypeDefinitions><SimpleType name="AngleInDegrees">'
+                                '<Real quantity="Angle" unit="deg"/></SimpleType></TypeDefinitions>', 1)
+                i = md.index('<ScalarVariable name="steering_wheel_angle"')
+                j = md.index("</ScalarVariable>", i)
+                md = md[:i] + md[i:j].replace('<Real start="0" unit="rad" displayUnit="deg"/>',
+                                              '<Real start="0" declaredType="AngleInDegrees"/>') + md[j:]
+                member = md.encode()
+            zout.writestr(item, member)
+    return out.getvalue()
+
+
+def test_an_fmu_variables_declared_type_gives_its_unit_to_the_connection(build_dir, tmp_path):
+    loaded = load_ssp(_edited(build_dir, tmp_path, _driver_angle_in_degrees_by_declared_type), "baseline")
+    try:
+        conn = next(c for c in loaded.system.connections
+                    if c.source == "driver.steering_wheel_angle" and c.target == "car.steering_wheel_angle")
+        assert conn.factor == pytest.approx(math.pi / 180.0)
+    finally:
+        loaded.system.close()
