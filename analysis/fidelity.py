@@ -1,9 +1,10 @@
 """The fidelity tables of docs/validation.md, regenerated from the physics cores.
 
-    python -m analysis.fidelity [modes|classic|critical|variants|thesis-inertia|thesis-program|probes|all]
+    python -m analysis.fidelity [modes|classic|levers-classic|critical|variants|thesis-inertia|thesis-program|probes|all]
 
 `modes`: the baseline's lateral modes per speed; `classic`: the classic
-car-trailer model's critical speed with the combination's data; `critical`: the eigenvalue
+car-trailer model's critical speed with the combination's data; `levers-classic`: each lever
+of `caravan-cosim levers` in ours beside the classic model; `critical`: the eigenvalue
 critical speed of every chapter-6 case beside the thesis' zero-damping
 speed; `variants`: the formulation and hitch choices (and the fidelity
 issue's non-conservative variant) with D, the least stable mode and the
@@ -210,12 +211,61 @@ def classic_table() -> str:
     return "\n".join(lines)
 
 
+def _classic_zeta(p, speed: float) -> float:
+    """Damping ratio of the classic model's least damped oscillatory mode at `speed`."""
+    from analysis import classic
+    ev = [e for e in classic.eigenvalues(p, speed) if abs(e.imag) > 1e-9]
+    e = max(ev, key=lambda e: e.real)
+    return -e.real / abs(e)
+
+
+def levers_classic_table() -> str:
+    """Each lever of `caravan-cosim levers` in our model beside the classic rigid-roll car-trailer
+    (analysis.classic) fed with the same change: its axle cornering stiffnesses at the changed
+    combination's trim loads, so a heavier caravan's tyres stiffen as ours do. Where the two point
+    different ways, the roll coupling (which the classic model lacks) decides ours."""
+    from analysis.levers import lever_settings, load_levers
+    from analysis.linear import classic_equivalent
+    levers = load_levers()
+    v, step = levers.speed, levers.step
+    lin0 = linearise(combination(v))
+    ours0, classic0 = least_stable_mode(modes(lin0)).damping_ratio, _classic_zeta(classic_equivalent(lin0), v)
+    lines = [f"| lever, -/+{100 * step:.0f} % at {v:.1f} m/s | ours: change of ζ (least stable mode, "
+             f"{ours0:.3f}) | classic rigid-roll car-trailer: change of ζ ({classic0:.3f}) | the two |",
+             "|---|---|---|---|"]
+    for lever in levers.levers:
+        ours, classic = [], []
+        for f in (1.0 - step, 1.0 + step):
+            try:
+                lin = linearise(combination(v, lever_settings(lever, f, {})))
+            except ValueError as exc:            # a lever the baseline cannot take
+                ours = classic = None
+                why = str(exc)
+                break
+            ours.append(least_stable_mode(modes(lin)).damping_ratio - ours0)
+            classic.append(_classic_zeta(classic_equivalent(lin), v) - classic0)
+        if ours is None:
+            lines.append(f"| {lever.label} | n/a ({why}) | | |")
+            continue
+        small = 5e-4
+
+        def sense(d):     # the side that damps more: -1 lower, +1 higher, 0 no effect
+            return 0 if max(abs(d[0]), abs(d[1])) < small else (1 if d[1] > d[0] else -1)
+        a, b = sense(ours), sense(classic)
+        verdict = ("no effect in either" if a == b == 0 else "none in the classic model" if b == 0
+                   else "same way" if a == b else "ours has no effect" if a == 0 else "**opposite ways**")
+        lines.append(f"| {lever.label} | {ours[0]:+.3f} / {ours[1]:+.3f} | {classic[0]:+.3f} / {classic[1]:+.3f} "
+                     f"| {verdict} |")
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else argv
     what = args[0] if args else "all"
     parts = {"modes": modes_table, "critical": critical_table, "variants": variants_table,
              "thesis-inertia": thesis_program.thesis_inertia_table,
-             "thesis-program": thesis_program.thesis_program_table, "classic": classic_table, "probes": probes_table}
+             "thesis-program": thesis_program.thesis_program_table, "classic": classic_table,
+             "levers-classic": levers_classic_table, "probes": probes_table}
     if what != "all" and what not in parts:
         print(f"fidelity: error: unknown table {what!r} ({', '.join(parts)} or all)", file=sys.stderr)
         return 2

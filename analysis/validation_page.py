@@ -4,7 +4,7 @@ Each table of the page sits between ``<!-- generated: NAME -->`` and
 ``<!-- end generated -->`` and is rewritten here:
 
 - from the physics cores (the linearised combination, seconds): the modes,
-  the classic car-trailer, the critical speeds, the formulation variants,
+  the classic car-trailer (and the levers beside it), the critical speeds, the formulation variants,
   the probes and the out-of-sample studies table; and the calibration fits
   with their out-of-sample scores (minutes);
 - from the time-domain studies of the validation report
@@ -198,6 +198,7 @@ def generators(report: Path = REPORT) -> dict[str, Callable[[], str]]:
         "baseline": lambda: baseline_table(report),
         "modes": fidelity.modes_table,
         "classic": fidelity.classic_table,
+        "levers-classic": fidelity.levers_classic_table,
         "critical": fidelity.critical_table,
         "variants": fidelity.variants_table,
         "thesis-inertia": thesis_program.thesis_inertia_table,

@@ -16,7 +16,7 @@ def test_the_committed_page_was_generated_by_this_model():
 
 
 @pytest.mark.parametrize("name", ["report-score", "baseline", "stabiliser", "linear-check", "classic", "modes",
-                                  "thesis-inertia"])
+                                  "thesis-inertia", "levers-classic"])
 def test_a_committed_table_is_what_the_generator_writes(name):
     """The tables read from the report's committed CSVs (and the cheap linear ones) regenerate
     exactly: their numbers were not typed."""
