@@ -80,11 +80,12 @@ class Scenario:
             s = replace(s, final_speed=STEER_PAD_FINAL_SPEED)
         for name in ("speed", "amplitude_deg", "start_time", "duration", "radius", "ramp_time", "stop_time"):
             v = getattr(s, name)
-            if not isinstance(v, (int, float)) or not math.isfinite(v):
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
                 raise ScenarioError(f"scenario setting '{name}' must be a finite number, got {v!r}")
         if s.speed < 0:
             raise ScenarioError(f"speed must be >= 0 m/s, got {s.speed}")
-        if s.final_speed is not None and (not math.isfinite(s.final_speed) or s.final_speed < 0):
+        if s.final_speed is not None and (isinstance(s.final_speed, bool) or not isinstance(s.final_speed, (int, float))
+                                          or not math.isfinite(s.final_speed) or s.final_speed < 0):
             raise ScenarioError(f"final speed must be >= 0 m/s, got {s.final_speed}")
         if s.stop_time <= 0:
             raise ScenarioError(f"stop time must be > 0 s, got {s.stop_time}")
@@ -108,6 +109,8 @@ class Scenario:
 
 
 SCENARIO_FIELDS = tuple(f.name for f in fields(Scenario) if f.name != "extra")   # a scenario file's keys
+NUMERIC_FIELDS = ("speed", "amplitude_deg", "start_time", "duration", "radius", "final_speed", "ramp_time",
+                  "stop_time")
 
 
 def load_scenario_file(path: Path) -> Scenario:
@@ -143,6 +146,12 @@ def load_scenario_file(path: Path) -> Scenario:
     if unread:
         raise ScenarioError(f"{path}: the scenario '{name}' does not read "
                             f"{', '.join(unread)}")
+    for key, value in raw.items():      # the file's own mistakes name the file
+        if key in NUMERIC_FIELDS and (isinstance(value, bool) or not isinstance(value, (int, float))
+                                      or not math.isfinite(value)):
+            raise ScenarioError(f"{path}: scenario setting '{key}' must be a finite number, got {value!r}")
+        if key in ("name", "table_file", "system") and not isinstance(value, str):
+            raise ScenarioError(f"{path}: scenario setting '{key}' must be a string, got {value!r}")
     if "table_file" in raw and raw["table_file"] and not Path(raw["table_file"]).is_absolute():
         raw["table_file"] = str((Path(path).parent / raw["table_file"]).resolve())
     try:

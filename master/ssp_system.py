@@ -1024,6 +1024,9 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
                             continue
                         raise SspError(f"{origin(key)}: component '{comp}' has no parameter '{pname}'")
                     typ = known[pname].type
+                    if isinstance(value, bool) and typ != "Boolean":    # TOML's true is no number
+                        raise SspError(f"{origin(key)}={str(value).lower()}: not a valid {typ} "
+                                       f"(a true/false for a {typ} parameter)")
                     if typ == "String" and isinstance(value, float):
                         value = getattr(value, "text", format(value, "g"))   # a --set text that reads as a number
                     try:

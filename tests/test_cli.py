@@ -263,6 +263,8 @@ def test_a_value_the_ssp_binds_that_the_scenario_replaces_is_said(build_dir, tmp
 @pytest.mark.parametrize("parameters,needle", [
     ('"caravan.nonexist" = 1', "[parameters] caravan.nonexist: component 'caravan' has no parameter"),
     ('caravan = { sprung_mass = 700 }', "[parameters] caravan: expected"),
+    # TOML's true is no number: it would run as a yaw inertia of 1 kg m2
+    ('"caravan.yaw_inertia" = true', "[parameters] caravan.yaw_inertia=true: not a valid Real"),
 ])
 def test_a_config_files_parameter_mistake_names_the_file(build_dir, tmp_path, capsys, parameters, needle):
     config = tmp_path / "scenario.toml"
@@ -279,6 +281,8 @@ def test_a_config_files_parameter_mistake_names_the_file(build_dir, tmp_path, ca
     ('start = 2.0', "start (did you mean start_time?); the settings are name, speed,"),
     ('name = "impulsee"\namplitude_deg = 30.0', "unknown scenario 'impulsee' (choose from impulse,"),
     ('name = ["impulse"]', "unknown scenario ['impulse']"),
+    ('speed = true', "scenario setting 'speed' must be a finite number, got True"),
+    ('amplitude_deg = "large"', "scenario setting 'amplitude_deg' must be a finite number, got 'large'"),
 ])
 def test_a_config_files_scenario_mistake_names_the_file_and_the_setting(build_dir, tmp_path, capsys,
                                                                        settings, needle):
