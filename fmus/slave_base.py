@@ -517,14 +517,14 @@ class PhysicsSlave(Fmi2Slave):
         if x_new is None or not np.all(np.isfinite(x_new)):
             raise ModelError(f"state diverged in the step from t={t:.6g} s (h={h:.3g} s): the communication "
                              f"step may be too long for the host's coupling of the stiff tow-ball link")
+        reason = self.check_state(x_new, model)
+        if reason:      # the step is discarded: state and outputs stay those of t, the last successful time
+            raise ModelError(f"{reason} (t={t + h:.4f} s)")
         self._x = x_new
         self._time = t + h
         self._last_inputs = (t, inputs)
         self._step_inputs = end_inputs
         self._values = self._end_of_step_outputs(x_new, end_inputs)
-        reason = self.check_state(x_new, model)
-        if reason:
-            raise ModelError(f"{reason} (t={self._time:.4f} s)")
 
     def _input_slope(self, t: float, inputs: tuple) -> tuple | None:
         """d(input)/dt from the last two communication points, or None (hold)."""

@@ -79,6 +79,22 @@ def test_fmpys_simulate_fmu_without_logging_reports_a_refused_parameter(fmu_dir)
     assert len(rows) > 2 and messages == []           # a good run: nothing said, every step taken
 
 
+def test_a_discarded_step_leaves_the_outputs_of_the_last_successful_time(fmu_dir):
+    """A side force the caravan alone cannot take rolls it over: the step that rolls it is
+    discarded, so what a host reads afterwards is the state at the last successful time (it
+    used to be the state past the roll-over limit, with NaN accelerations and tyre forces)."""
+    import numpy as np
+    from fmpy import simulate_fmu
+    rows = simulate_fmu(str(fmu_dir / "Caravan.fmu"), stop_time=2.0, start_values={"hitch_fy": 3000.0},
+                        output=["roll", "lateral_acceleration", "tyre_load_2", "tyre_fy_2", "hitch_y"],
+                        logger=lambda *a: None)
+    last, before = rows[-1], rows[-2]
+    assert last["time"] < 1.0                                     # it stopped at the roll-over
+    assert all(np.isfinite(last[n]) for n in rows.dtype.names)
+    assert all(last[n] == before[n] for n in rows.dtype.names)    # the row of the last successful step
+    assert abs(last["roll"]) <= 0.35                              # inside max_roll_angle, never past it
+
+
 def test_a_hosts_mistake_in_initialisation_mode_still_stands_when_it_leaves(caravan):
     # a rebuild's error there is provisional (a later setting may mend it); an unknown value
     # reference is the host's mistake, which no later setting clears
