@@ -436,6 +436,7 @@ def stability(args: argparse.Namespace) -> int:
     from analysis.parallel import SchedulerError
     from analysis.stability import describe, run_stability, write_stability
     from vehicle_physics.parameters import ParameterError
+    from .units import MasterError
 
     speeds = _speed_list(args.speeds)
     if args.target_g is not None and not (0.0 < args.target_g < 1.5):
@@ -452,8 +453,8 @@ def stability(args: argparse.Namespace) -> int:
         result = run_stability(ssp, speeds, args.parameter_set, sets[args.parameter_set], overrides,
                                args.target_g, args.jobs, args.scheduler, out_dir=Path(args.out),
                                amplitude_deg=args.amplitude)
-    except (ParameterError, SchedulerError) as exc:
-        raise UserError(str(exc)) from None
+    except (ParameterError, SchedulerError, MasterError) as exc:   # MasterError: a trim a unit refused
+        raise UserError(" ".join(str(exc).split())) from None
     changes = ", ".join(f"{k}={v}" for k, v in overrides.items())
     title = f"stability, parameter set {args.parameter_set}" + (f", {changes}" if changes else "")
     try:
@@ -471,6 +472,7 @@ def stability_map(args: argparse.Namespace) -> int:
     from analysis.stability import eigen_overrides
     from analysis.stability_map import V_RANGE, Axis, parameter_value, plot_map, run_map
     from vehicle_physics.parameters import ParameterError
+    from .units import MasterError
 
     if args.jobs < 1:
         raise UserError("--jobs must be >= 1")
@@ -487,8 +489,8 @@ def stability_map(args: argparse.Namespace) -> int:
                                      f"at every point")
         rows = run_map(x, y, base, out, args.jobs, progress=_count_bar(not args.quiet and sys.stderr.isatty()),
                        scheduler=args.scheduler)
-    except (ParameterError, SchedulerError) as exc:
-        raise UserError(str(exc)) from None
+    except (ParameterError, SchedulerError, MasterError) as exc:   # MasterError: a trim a unit refused
+        raise UserError(" ".join(str(exc).split())) from None
     except OSError as exc:
         raise UserError(f"cannot write the output directory {out}: {exc}") from None
     plot_map(out / "map.png", x, y, rows, f"critical speed, parameter set {args.parameter_set}",
@@ -577,6 +579,7 @@ def study(args: argparse.Namespace) -> int:
     from analysis.parallel import SchedulerError
     from analysis.study_run import TIME_ONLY, plot_study, run_study, study_names
     from vehicle_physics.parameters import ParameterError
+    from .units import MasterError
 
     if args.list:
         for name, line in study_names().items():
@@ -609,8 +612,8 @@ def study(args: argparse.Namespace) -> int:
         rows = run_study(args.name, args.method, out, ssp, args.jobs,
                          progress=_count_bar(not args.quiet and sys.stderr.isatty()), scheduler=args.scheduler,
                          context=context)
-    except (ParameterError, SchedulerError) as exc:
-        raise UserError(str(exc)) from None
+    except (ParameterError, SchedulerError, MasterError) as exc:   # MasterError: a trim a unit refused
+        raise UserError(" ".join(str(exc).split())) from None
     except OSError as exc:
         raise UserError(f"cannot write the output directory {out}: {exc}") from None
     plot_study(out / "study.png", args.name, rows, about)
@@ -627,6 +630,7 @@ def report(args: argparse.Namespace) -> int:
     from analysis.report import write_report
     from analysis.study_run import TIME_ONLY, study_names
     from vehicle_physics.parameters import ParameterError
+    from .units import MasterError
 
     names = study_names()
     unknown = [n for n in (args.only or []) if n not in names]
@@ -644,8 +648,8 @@ def report(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     try:
         path = write_report(Path(args.out), args.method, ssp, args.jobs, args.only, args.scheduler, context)
-    except (ParameterError, SchedulerError) as exc:
-        raise UserError(str(exc)) from None
+    except (ParameterError, SchedulerError, MasterError) as exc:   # MasterError: a trim a unit refused
+        raise UserError(" ".join(str(exc).split())) from None
     except OSError as exc:
         raise UserError(f"cannot write the output directory {args.out}: {exc}") from None
     score_line = next((ln for ln in path.read_text().splitlines() if ln.startswith("**Score")), "")
