@@ -63,6 +63,7 @@ def test_animation_is_written_on_request(build_dir, tmp_path):
     (["--scenario", "straight", "--amplitude", "20"], "--amplitude: not read by the scenario 'straight'"),
     (["--scenario", "steer-pad", "--duration", "1"], "--duration: not read by the scenario 'steer-pad'"),
     (["--radius", "20"], "--radius: not read by the scenario 'impulse'"),
+    (["--stop-time", "1e9"], "1e+11 result rows, more than 5,000,000: give a longer --output-interval"),
 ])
 def test_user_mistakes_exit_2_with_one_line(build_dir, tmp_path, capsys, args, needle):
     if "--ssp" not in args:

@@ -40,6 +40,9 @@ class CosimResult:
         return self[name]
 
 
+MAX_RESULT_ROWS = 5_000_000      # rows of the in-memory result table (at 30 signals, 1.2 GB)
+
+
 def output_grid(start_time: float, stop_time: float, output_interval: float) -> np.ndarray:
     """start + k*interval for k = 0.. while <= stop (within 1e-9 intervals), plus stop."""
     span = stop_time - start_time
@@ -61,6 +64,10 @@ def _check_time_args(start_time, stop_time, output_interval):
         raise ValueError(f"stop_time (={stop_time}) must be greater than start_time (={start_time})")
     if output_interval <= 0:
         raise ValueError(f"output_interval must be > 0 (got {output_interval})")
+    rows = (stop_time - start_time) / output_interval
+    if rows > MAX_RESULT_ROWS:       # the result table is held in memory: refuse before it is allocated
+        raise ValueError(f"stop_time {stop_time:g} s with results every {output_interval:g} s is {rows:.3g} "
+                         f"result rows, more than {MAX_RESULT_ROWS:,}: give a longer output_interval")
 
 
 def _normalise_recorded(system: System, recorded) -> list[tuple[str, str]]:
