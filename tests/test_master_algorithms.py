@@ -233,7 +233,7 @@ def test_output_grid_definition():
     assert len(g) == 11 and g[-1] == 1.0
 
 
-def test_a_result_table_too_large_to_hold_is_refused_before_the_run(osc_fmus):
+def test_a_result_table_too_large_to_hold_is_refused_before_the_run():
     # 1e9 s at 10 ms would allocate hundreds of GB; the units are not even initialised
     with pytest.raises(ValueError, match="result rows, more than 5,000,000: give a longer output_interval"):
         run_cosimulation(None, "fixed", 0.0, 1e9, 0.01)
