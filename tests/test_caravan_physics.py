@@ -209,3 +209,23 @@ def test_a_lifted_wheel_carries_no_force_and_its_lag_decays(model):
     dx = cv.caravan_derivatives(x, cv.CaravanInputs(hitch_fz=-model.s.nose_load), model)
     # first-order decay towards zero at the rolling speed over the relaxation length
     assert dx[cv.FY1] == pytest.approx(-500.0 * 20.0 / model.p.lateral_relaxation_length, rel=1e-6)
+
+
+def test_the_link_refuses_a_start_the_two_vehicles_cannot_be_coupled_in():
+    """A ball 2 cm above the coupling head, both at 25 m/s and yawed alike, is a start the link takes
+    (its rest length absorbs it); metres apart or different speeds are two vehicles started apart."""
+    from vehicle_physics.towball import LinkKinematics, start_mismatch
+    yaw = 0.3
+
+    def kin(dx=0.0, dy=0.0, dz=0.02, caravan_speed=25.0):
+        c, s = math.cos(yaw), math.sin(yaw)
+        return LinkKinematics(dx, dy, dz, 25.0 * c, 25.0 * s, 0.0, yaw, 0.0,
+                              0.0, 0.0, 0.0, caravan_speed * c, caravan_speed * s, 0.0, yaw, 0.0)
+    assert start_mismatch(kin()) is None
+    assert start_mismatch(kin(dx=0.45 * math.cos(yaw), dy=0.45 * math.sin(yaw), dz=0.0)) is None
+    apart = start_mismatch(kin(dx=50.0 * math.cos(yaw), dy=50.0 * math.sin(yaw)))
+    assert apart.startswith("the car's ball and the caravan's coupling head start 50 m apart (caravan axes x +50,")
+    assert "initial positions disagree" in apart
+    assert start_mismatch(kin(caravan_speed=24.6)) is None
+    slower = start_mismatch(kin(caravan_speed=5.0))
+    assert "start 20 m/s apart in velocity (car 25 m/s, caravan 5 m/s" in slower and "initial speeds" in slower

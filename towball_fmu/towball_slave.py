@@ -51,6 +51,10 @@ class TowballSlave(FeedthroughSlave):
     def _step(self, t, h):
         if not (h > 0.0 and math.isfinite(h)):
             raise ModelError(f"step size must be positive and finite, got {h}")
+        if not self._rest_frozen:         # the start: two vehicles that can be coupled as they are
+            why = tb.start_mismatch(tb.LinkKinematics(*self.current_inputs()[:16]))
+            if why:
+                raise ModelError(why)
         if not self._outputs_fresh:
             self.update_outputs()
         self._rest_frozen = True

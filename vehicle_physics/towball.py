@@ -134,6 +134,31 @@ def link_forces(k: LinkKinematics, p: TowballParameters, rest_offset: tuple[floa
     return LinkForces(car_fx, car_fy, -fcz, -m_st, fcx, fcy, fcz, m_st, gamma, gamma_rate, dx, dy, dz)
 
 
+# How far apart the ball and the coupling head may start, in place and in velocity: the link
+# absorbs a start offset of a few centimetres (heights, the trim) into its rest length, but one
+# of metres or m/s is two vehicles started in different places or at different speeds.
+START_OFFSET_LIMIT = 0.5       # m
+START_SPEED_LIMIT = 0.5        # m/s
+
+
+def start_mismatch(k: LinkKinematics) -> str | None:
+    """Why the two vehicles cannot be coupled as they start (None: they can)."""
+    rx, ry, rz = relative_position(k)
+    apart = math.sqrt(rx * rx + ry * ry + rz * rz)
+    if apart > START_OFFSET_LIMIT:
+        return (f"the car's ball and the caravan's coupling head start {apart:.3g} m apart (caravan axes "
+                f"x {rx:+.3g}, y {ry:+.3g}, z {rz:+.3g} m; at most {START_OFFSET_LIMIT:g} m): the two "
+                f"vehicles' initial positions disagree (initial_hitch_x, initial_hitch_y, initial_yaw)")
+    ex, ey, ez = k.car_vx - k.caravan_vx, k.car_vy - k.caravan_vy, k.car_vz - k.caravan_vz
+    closing = math.sqrt(ex * ex + ey * ey + ez * ez)
+    if closing > START_SPEED_LIMIT:
+        return (f"the car's ball and the caravan's coupling head start {closing:.3g} m/s apart in velocity "
+                f"(car {math.hypot(k.car_vx, k.car_vy):.3g} m/s, caravan {math.hypot(k.caravan_vx, k.caravan_vy):.3g}"
+                f" m/s; at most {START_SPEED_LIMIT:g} m/s): the two vehicles' initial speeds disagree "
+                f"(initial_speed)")
+    return None
+
+
 def link_outputs(f: LinkForces) -> dict[str, float]:
     """The unit's outputs (LINK_OUTPUTS) from its forces."""
     return {"car_fx": f.car_fx, "car_fy": f.car_fy, "car_fz": f.car_fz, "car_mz": f.car_mz,
