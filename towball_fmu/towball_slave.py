@@ -2,8 +2,10 @@
 
 The link is pure feedthrough: its outputs are computed from the current
 inputs whenever they are read. Until its first step the rest offset follows
-the inputs, so the link starts unloaded but for the nose load whatever the
-two vehicles' initial positions; at the first step it freezes.
+the inputs, so the link starts unloaded but for the nose load; at the first
+step it freezes, unless the two vehicles start too far apart in place or
+speed to be coupled (vehicle_physics.towball.start_mismatch): then the step
+is refused with the reason.
 """
 from __future__ import annotations
 
