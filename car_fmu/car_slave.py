@@ -19,6 +19,7 @@ class CarSlave(PhysicsSlave):
         ("initial_hitch_y", 0.0, "m", "inertial Y of the tow-ball centre at t = 0"),
         ("initial_yaw", 0.0, "rad", "yaw angle at t = 0"),
         ("max_roll_angle", 0.35, "rad", "roll angle beyond which the run stops (small-angle model)"),
+        ("max_pitch_angle", 0.35, "rad", "pitch angle beyond which the run stops (small-angle model; pitch-over)"),
     )
     inputs = cr.CAR_INPUTS
     input_nominals = {"hitch_fx": 1000.0, "hitch_fy": 1000.0, "hitch_fz": 1000.0, "hitch_mz": 1000.0,
@@ -36,11 +37,13 @@ class CarSlave(PhysicsSlave):
         return cr.CarModel(params, data_dir=self.data_dir)
 
     def initial_state(self, model, inputs):
-        for name in ("initial_speed", "initial_hitch_x", "initial_hitch_y", "initial_yaw", "max_roll_angle"):
+        for name in ("initial_speed", "initial_hitch_x", "initial_hitch_y", "initial_yaw", "max_roll_angle",
+                     "max_pitch_angle"):
             if not math.isfinite(float(getattr(self, name))):
                 raise ParameterError(f"parameter '{name}' must be finite")
-        if float(self.max_roll_angle) <= 0.0:
-            raise ParameterError("parameter 'max_roll_angle' must be > 0")
+        for name in ("max_roll_angle", "max_pitch_angle"):
+            if float(getattr(self, name)) <= 0.0:
+                raise ParameterError(f"parameter '{name}' must be > 0")
         ci = cr.CarInputs(*inputs)
         x0, torque = cr.car_initial_state(model.p, float(self.initial_speed), hitch_fz=ci.hitch_fz,
                                           hitch_fx=ci.hitch_fx, tyres=model.tyres, derived=model.d,
@@ -68,6 +71,9 @@ class CarSlave(PhysicsSlave):
     def check_state(self, x, model):
         if abs(x[cr.ROLL]) > float(self.max_roll_angle):
             return (f"car roll angle {math.degrees(x[cr.ROLL]):.1f} deg exceeds max_roll_angle: run stopped")
+        if abs(x[cr.PITCH]) > float(self.max_pitch_angle):
+            return (f"car pitch angle {math.degrees(x[cr.PITCH]):.1f} deg exceeds max_pitch_angle "
+                    f"({math.degrees(float(self.max_pitch_angle)):.1f} deg): pitch-over, run stopped")
         return None
 
     def extra_state(self):

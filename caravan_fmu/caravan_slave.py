@@ -18,6 +18,7 @@ class CaravanSlave(PhysicsSlave):
         ("initial_hitch_y", 0.0, "m", "inertial Y of the coupling head at t = 0"),
         ("initial_yaw", 0.0, "rad", "yaw angle at t = 0"),
         ("max_roll_angle", 0.35, "rad", "roll angle beyond which the run stops (small-angle model; roll-over)"),
+        ("max_pitch_angle", 0.35, "rad", "pitch angle beyond which the run stops (small-angle model; pitch-over)"),
     )
     inputs = cv.CARAVAN_INPUTS
     input_nominals = {"hitch_fx": 1000.0, "hitch_fy": 1000.0, "hitch_fz": 1000.0, "hitch_mz": 1000.0}
@@ -37,11 +38,13 @@ class CaravanSlave(PhysicsSlave):
         return {"hitch_fz": -cv.CaravanModel(defaults, data_dir=self.data_dir).s.nose_load}
 
     def initial_state(self, model, inputs):
-        for name in ("initial_speed", "initial_hitch_x", "initial_hitch_y", "initial_yaw", "max_roll_angle"):
+        for name in ("initial_speed", "initial_hitch_x", "initial_hitch_y", "initial_yaw", "max_roll_angle",
+                     "max_pitch_angle"):
             if not math.isfinite(float(getattr(self, name))):
                 raise cv.ParameterError(f"parameter '{name}' must be finite")
-        if float(self.max_roll_angle) <= 0.0:
-            raise cv.ParameterError("parameter 'max_roll_angle' must be > 0")
+        for name in ("max_roll_angle", "max_pitch_angle"):
+            if float(getattr(self, name)) <= 0.0:
+                raise cv.ParameterError(f"parameter '{name}' must be > 0")
         return cv.caravan_initial_state(model, float(self.initial_speed), float(self.initial_hitch_x),
                                         float(self.initial_hitch_y), float(self.initial_yaw))
 
@@ -65,4 +68,7 @@ class CaravanSlave(PhysicsSlave):
         if abs(x[cv.ROLL]) > float(self.max_roll_angle):
             return (f"caravan roll angle {math.degrees(x[cv.ROLL]):.1f} deg exceeds max_roll_angle "
                     f"({math.degrees(float(self.max_roll_angle)):.1f} deg): roll-over, run stopped")
+        if abs(x[cv.PITCH]) > float(self.max_pitch_angle):
+            return (f"caravan pitch angle {math.degrees(x[cv.PITCH]):.1f} deg exceeds max_pitch_angle "
+                    f"({math.degrees(float(self.max_pitch_angle)):.1f} deg): pitch-over, run stopped")
         return None

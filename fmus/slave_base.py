@@ -516,7 +516,8 @@ class PhysicsSlave(Fmi2Slave):
             x_new = None
         if x_new is None or not np.all(np.isfinite(x_new)):
             raise ModelError(f"state diverged in the step from t={t:.6g} s (h={h:.3g} s): the communication "
-                             f"step may be too long for the host's coupling of the stiff tow-ball link")
+                             f"step may be too long for the host's coupling (the stiff tow-ball link), or the "
+                             f"inputs beyond what the model takes")
         reason = self.check_state(x_new, model)
         if reason:      # the step is discarded: state and outputs stay those of t, the last successful time
             raise ModelError(f"{reason} (t={t + h:.4f} s)")

@@ -95,6 +95,24 @@ def test_a_discarded_step_leaves_the_outputs_of_the_last_successful_time(fmu_dir
     assert abs(last["roll"]) <= 0.35                              # inside max_roll_angle, never past it
 
 
+@pytest.mark.parametrize("fmu,start,needle", [
+    # the caravan's nose pulled down by 100 kN: it pitches over, it used to run on 1.9 km below ground
+    ("Caravan.fmu", {"hitch_fz": 1.0e5}, "caravan pitch angle -2"),
+    # the car under 50 kN m of drive torque: it used to turn eleven back-flips in 5 s
+    ("Car.fmu", {"drive_torque": 5.0e4}, "car pitch angle 2"),
+])
+def test_a_vehicle_that_pitches_over_stops_with_the_reason(fmu_dir, fmu, start, needle):
+    from fmpy import simulate_fmu
+    messages = []
+    rows = simulate_fmu(str(fmu_dir / fmu), stop_time=5.0, start_values=start, output=["pitch"],
+                        logger=lambda c, i, status, cat, m: messages.append(m.decode()))
+    assert rows["time"][-1] < 1.0 and abs(rows["pitch"][-1]) <= 0.35      # stopped, inside the limit
+    assert any(needle in m and "exceeds max_pitch_angle (20.1 deg): pitch-over" in m for m in messages)
+    with pytest.raises(Exception, match="status 3"):
+        simulate_fmu(str(fmu_dir / fmu), stop_time=0.1, start_values={"max_pitch_angle": 0.0},
+                     logger=lambda *a: None)
+
+
 def test_a_hosts_mistake_in_initialisation_mode_still_stands_when_it_leaves(caravan):
     # a rebuild's error there is provisional (a later setting may mend it); an unknown value
     # reference is the host's mistake, which no later setting clears
