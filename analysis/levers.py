@@ -20,6 +20,7 @@ Local slopes, not a study: a lever's effect over a wide range is
 """
 from __future__ import annotations
 
+import math
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,7 +33,8 @@ from vehicle_physics.caravan import caravan_statics
 from vehicle_physics.parameters import ParameterError
 
 LEVERS_FILE = Path(__file__).resolve().parent / "data" / "levers.toml"
-NO_EFFECT = 1e-3     # a change of the damping ratio below this is no effect
+NO_EFFECT = 1e-3     # a change of the damping ratio below this is no effect, for a step of REFERENCE_STEP
+REFERENCE_STEP = 0.1       # (a smaller step moves zeta in proportion: its threshold scales with it)
 NO_EFFECT_SPEED = 0.2   # m/s: a change of the critical speed below this is no effect (the search's xtol is 0.05)
 TARGET_AT_ZERO = 1.0    # a target quantity (a ball load in N) at or below this: no relative step of it
 OTHER_MODE = 0.25       # a side whose least stable mode's frequency differs by more than this share is another mode
@@ -178,7 +180,7 @@ def lever_table(overrides: Mapping[str, Any], critical_speed: float | None = Non
         except ParameterError as exc:    # the combination cannot be moved that way (a CoG below its roll axis)
             rows.append({"name": lever.name, "label": lever.label, "gain": None, "safer": "n/a", "note": str(exc)})
             continue
-        by_damping = _verdict(row["change"], NO_EFFECT)
+        by_damping = _verdict(row["change"], NO_EFFECT * min(1.0, s.step / REFERENCE_STEP))
         if critical_speed is None:
             row["gain"], row["safer"] = max(row["change"]), by_damping
         else:
@@ -221,9 +223,14 @@ def _verdict(changes: list[float], no_effect: float) -> str:
     return "lower" if changes[0] > changes[1] else "higher"
 
 
+def percent(step: float) -> str:
+    """A relative step in percent as it was given (0.001 is 0.1 %, not 0 %)."""
+    return f"{100 * step:.3g}"
+
+
 def describe_levers(table: dict) -> list[str]:
     """The levers as the command prints them, the most effective first."""
-    pct = round(100 * table["step"])
+    pct = percent(table["step"])
     if table["critical_speed"] is not None:
         ranked = "change of zeta and the critical speed, the most critical speed gained first"
     else:
@@ -231,6 +238,8 @@ def describe_levers(table: dict) -> list[str]:
     head = (f"levers at {table['speed']:.1f} m/s ({3.6 * table['speed']:.0f} km/h), each quantity -/+{pct} %: "
             f"least stable mode zeta {table['damping_ratio']:.3f}; {ranked}")
     lines = [head]
+    # three decimals at the reference step, one more for each tenth of it (a change moves with the step)
+    digits = 3 + max(0, math.ceil(math.log10(REFERENCE_STEP / table["step"]) - 1e-9))
     for r in table["levers"]:
         if r["gain"] is None:
             lines.append(f"  {r['label']:<48s} n/a: {r['note']}")
@@ -248,7 +257,7 @@ def describe_levers(table: dict) -> list[str]:
         for side, other, f in zip((f"-{pct} %", f"+{pct} %"), r["other_mode"], r["frequency_hz"]):
             if other:
                 verdict += f" (at {side} a {f:.2f} Hz mode is the least stable)"
-        lines.append(f"  {r['label']:<48s} zeta {lo:+.3f} / {hi:+.3f}{crit}  -> {verdict}")
+        lines.append(f"  {r['label']:<48s} zeta {lo:+.{digits}f} / {hi:+.{digits}f}{crit}  -> {verdict}")
     return lines
 
 
@@ -261,7 +270,7 @@ def plot_levers(path: Path, table: dict, title: str = "") -> None:
     import matplotlib.pyplot as plt
     from master.results import save_figure
     rows = [r for r in table["levers"] if r["gain"] is not None][::-1]      # the most effective on top
-    pct = round(100 * table["step"])
+    pct = percent(table["step"])
     fig, ax = plt.subplots(figsize=(7, 0.32 * len(rows) + 1.4))
     y = range(len(rows))
     by_speed = table.get("verdict_from") == "critical_speed"

@@ -177,3 +177,20 @@ def test_a_lever_the_combination_cannot_take_is_said_and_the_others_stand():
     assert rows["cog-height"]["safer"] == "n/a" and "roll_axis_height" in rows["cog-height"]["note"]
     assert t["levers"][-1]["name"] == "cog-height"                        # ranked last
     assert all(len(r["change"]) == 2 for n, r in rows.items() if n != "cog-height")
+
+
+def test_a_small_step_is_said_as_given_and_its_changes_are_not_called_no_effect():
+    """A step of 0.1 % moves zeta a hundredth as much as 10 %: the no-effect threshold scales with
+    the step (it called every lever 'no effect'), the header says 0.1 % (it said 0 %) and the
+    changes carry the digits that show them; each side stays the one the 10 % step names."""
+    small = LeverSettings(0.001, 27.78, tuple(lv for lv in load_levers().levers
+                                              if lv.name in ("drawbar", "yaw-inertia", "dampers")))
+    t = lever_table({}, settings=small)
+    rows = {r["name"]: r for r in t["levers"]}
+    assert rows["drawbar"]["safer"] == "higher" and rows["yaw-inertia"]["safer"] == "lower"
+    assert rows["dampers"]["safer"] == "no effect"
+    lines = describe_levers(t)
+    assert "each quantity -/+0.1 %" in lines[0]
+    drawbar = next(line for line in lines if line.lstrip().startswith("ball-to-axle length"))
+    lo, hi = rows["drawbar"]["change"]
+    assert f"zeta {lo:+.5f} / {hi:+.5f}" in drawbar and abs(lo) >= 1e-5      # five decimals, not -0.000
