@@ -15,6 +15,8 @@ system with a stabiliser are refused.
 """
 from __future__ import annotations
 
+import dataclasses
+import difflib
 import math
 from dataclasses import dataclass
 from typing import Any, Callable, Mapping, Sequence
@@ -50,6 +52,13 @@ def combination(speed: float, overrides: Mapping[str, Any] | None = None,
         groups[comp][name] = value
     records = {"car": cr.CarParameters, "caravan": cv.CaravanParameters,
                "towball": tb.TowballParameters, "driver": dv.DriverParameters}
+    for comp, values in groups.items():       # said as the run command says it, with a suggestion
+        known = [f.name for f in dataclasses.fields(records[comp])]
+        for name in values:
+            if name not in known:
+                near = difflib.get_close_matches(name, known, 1)
+                raise ParameterError(f"--set {comp}.{name}: component '{comp}' has no parameter '{name}'"
+                                     + (f" (did you mean '{near[0]}'?)" if near else ""))
     # the records' defaults are the data files' values: the baseline with these changes
     built = {comp: record_from_mapping(cls, groups[comp], comp) for comp, cls in records.items()}
     tb.validate_towball(built["towball"])     # (the vehicles' models check their own records)

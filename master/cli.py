@@ -56,6 +56,10 @@ def build(out: Path, quiet: bool = False) -> dict[str, Path]:
 def _ssp_path(option: str | None, system: str = "CarCaravan") -> Path:
     """The .ssp to run: the one named (which must exist), or build/<system>.ssp, built if missing."""
     ssp = Path(option) if option else DEFAULT_BUILD / f"{system}.ssp"
+    if option and ssp.is_dir():
+        inside = sorted(p.name for p in ssp.glob("*.ssp"))
+        raise UserError(f"--ssp {ssp}: a folder, not an .ssp file"
+                        + (f" (it holds {', '.join(inside)})" if inside else ""))
     if not ssp.exists():
         if option:
             raise UserError(f"SSP file not found: {ssp}")
@@ -422,8 +426,12 @@ def _parameter_sets(name: str) -> dict:
 
 
 def _speed_list(text: str) -> list[float]:
+    parts = [part.strip() for part in text.split(",")]
+    if len(parts) > 1 and "" in parts:      # "15,,20": a speed left out, not one to skip
+        raise UserError(f"--speeds {text!r}: an empty item between commas; expected numbers separated "
+                        f"by commas, e.g. 15,20,25,30")
     try:
-        speeds = [float(x) for x in text.replace(" ", ",").split(",") if x]
+        speeds = [float(x) for part in parts for x in part.split()]
     except ValueError:
         raise UserError(f"--speeds {text!r}: expected numbers separated by commas, e.g. 15,20,25,30") from None
     bad = [v for v in speeds if not (math.isfinite(v) and v > 0.0)]

@@ -934,7 +934,7 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
     when that binds a ParameterSet of that name. All bindings of the chosen .ssd apply, in
     order, later values winning (SSP 1.0). A value whose type is not the FMU variable's is
     an error naming the .ssv file and the parameter."""
-    from .units import FmuUnit
+    from .units import FmuUnit, MasterError
     ssp_path = Path(ssp_path)
 
     def origin(key: str) -> str:
@@ -987,7 +987,11 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
                 fmu = extract_dir / c.source
                 if not fmu.exists():
                     raise SspError(f"{ssp_path.name}: component '{c.name}' refers to missing {c.source}")
-                unit = FmuUnit(fmu, c.name)
+                try:
+                    unit = FmuUnit(fmu, c.name)
+                except MasterError as exc:     # named by the .ssp and its member, not the scratch copy
+                    raise SspError(f"{ssp_path.name}: component '{c.name}': {c.source}: "
+                                   f"{str(exc).replace(f' of {fmu}', '')}") from None
                 units[c.name] = unit
                 known = {v.name: v for v in unit.model_description.modelVariables}
                 fmu_defined[c.name] = fmu_units(unit.model_description)

@@ -51,6 +51,7 @@ def test_animation_is_written_on_request(build_dir, tmp_path):
     (["--tolerance", "0"], "tolerance"),
     (["--scenario", "table", "--table", "no/such/file.csv"], "no/such/file.csv"),
     (["--ssp", "no_such.ssp"], "no_such.ssp"),
+    (["--ssp", "examples"], "--ssp examples: a folder, not an .ssp file"),
     (["--set", "caravan.sprung_mass=-5"], "sprung_mass"),
     (["--set", "caravan.hitch_to_cog=40"], "hitch_to_cog"),
     (["--config", "no/such/scenario.toml"], "no/such/scenario.toml"),

@@ -74,6 +74,9 @@ def test_csv_table_interpolates_linearly_and_holds_the_ends(tmp_path, baseline):
     assert out["brake_torque"] == pytest.approx(250.0)
     two = dr.read_driver_table(write(tmp_path, "time_s,steering_wheel_angle_rad\n0,0\n1,1\n", "two.csv"))
     assert two.drive is None and two.brake is None
+    # a spreadsheet's "CSV UTF-8" starts with a byte-order mark: the same table
+    bom = dr.read_driver_table(write(tmp_path, "\ufefftime_s,steering_wheel_angle_rad\n0,0\n1,1\n", "bom.csv"))
+    assert bom.time == two.time and bom.steering == two.steering
 
 
 @pytest.mark.parametrize("body, line", [

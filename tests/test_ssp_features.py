@@ -214,3 +214,13 @@ def test_an_fmu_variables_declared_type_gives_its_unit_to_the_connection(build_d
         assert conn.factor == pytest.approx(math.pi / 180.0)
     finally:
         loaded.system.close()
+
+
+def test_a_broken_fmu_inside_the_ssp_is_named_by_the_ssp_and_its_member(build_dir, tmp_path):
+    """Not by the scratch folder the .ssp was unpacked into, which is gone when the user reads it."""
+    ssp = _edited(build_dir, tmp_path, lambda name, data: b"not a zip" if name == "resources/Towball.fmu" else data)
+    with pytest.raises(SspError) as err:
+        load_ssp(ssp, "baseline")
+    assert str(err.value).startswith("edited.ssp: component 'towball': resources/Towball.fmu: cannot read the "
+                                     "model description")
+    assert "/tmp" not in str(err.value) and "ssp_" not in str(err.value)

@@ -146,7 +146,7 @@ def read_driver_table(path: str | Path) -> DriverTable:
     strictly. Errors name the file and the line (ParameterError)."""
     path = Path(path)
     try:
-        lines = path.read_text(encoding="utf-8").splitlines()
+        lines = path.read_text(encoding="utf-8-sig").splitlines()     # -sig: a spreadsheet's byte-order mark
     except FileNotFoundError:
         raise ParameterError(f"driver table not found: {path}") from None
     except (OSError, UnicodeDecodeError) as exc:
