@@ -23,7 +23,7 @@ import sys
 from contextlib import contextmanager
 
 from analysis.linear import (combination, critical_speed, damping_row, least_stable_mode, linearise, modes,
-                             roll_mode, snaking_mode)
+                             tracked_modes)
 from analysis import thesis_program
 from analysis.fidelity_format import SPEEDS, critical_text, damping_text, mode_text
 from analysis.studies import load_studies
@@ -37,11 +37,13 @@ APPENDIX_E_BOUNCE_HZ = 5.1
 
 
 def modes_table() -> str:
+    """The baseline's lateral modes per speed: the roll and snaking modes named at 15 m/s by their
+    shapes and followed up in speed (analysis.linear.tracked_modes)."""
     lines = ["| speed | least stable lateral mode | roll mode | snaking mode |", "|---|---|---|---|"]
-    for v in SPEEDS:
+    for v, named in zip(SPEEDS, tracked_modes(combination, SPEEDS)):
         ms = modes(linearise(combination(v)))
-        lines.append(f"| {v:g} m/s | {mode_text(least_stable_mode(ms))} | {mode_text(roll_mode(ms))} | "
-                     f"{mode_text(snaking_mode(ms))} |")
+        lines.append(f"| {v:g} m/s | {mode_text(least_stable_mode(ms))} | {mode_text(named['roll'])} | "
+                     f"{mode_text(named['snaking'])} |")
     return "\n".join(lines)
 
 

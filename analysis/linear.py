@@ -235,6 +235,48 @@ def snaking_mode(ms: list[Mode]) -> Mode:
     return max(cand, key=lambda md: md.articulation)
 
 
+TRACK_STEP = 1.0      # m/s: the widest speed step over which a mode is followed (tracked_modes)
+
+
+def _mode_distance(a: Mode, b: Mode) -> float:
+    """How unlike two modes of neighbouring speeds are: eigenvalue (relative) and shape shares."""
+    return (abs(b.eigenvalue - a.eigenvalue) / max(abs(a.eigenvalue), 1e-9)
+            + abs(b.articulation - a.articulation) + abs(b.caravan_roll - a.caravan_roll))
+
+
+def tracked_modes(build: Callable[[float], MonolithicSystem], speeds: Sequence[float],
+                  step: float = TRACK_STEP) -> list[dict[str, Mode]]:
+    """{"roll": ..., "snaking": ...} at each of `speeds`, each mode followed from the lowest speed.
+
+    At the lowest speed the two are named by their shapes (roll_mode, snaking_mode); from there each
+    is followed over speed steps of at most `step` to the mode of the next speed most like it, so a
+    name stays with one branch of the root locus however its shares change along it (the baseline's
+    modes trade roll and articulation between 15 and 30 m/s, and named by shares at each speed alone
+    the names jumped between branches). A branch that leaves the snaking band is named afresh."""
+    wanted = sorted({float(v) for v in speeds})
+    if not wanted:
+        return []
+    grid = [wanted[0]]
+    for v in wanted[1:]:
+        n = max(1, math.ceil((v - grid[-1]) / step - 1e-9))
+        grid += [grid[-1] + (v - grid[-1]) * k / n for k in range(1, n)] + [v]
+    out: dict[float, dict[str, Mode]] = {}
+    named: dict[str, Mode] | None = None
+    for v in grid:
+        ms = [md for md in modes(linearise(build(v))) if _in_band(md)]
+        if not ms:
+            raise ValueError(f"no oscillatory lateral mode in the snaking band at {v:g} m/s")
+        if named is None or len(ms) < 2:
+            named = {"roll": roll_mode(ms), "snaking": snaking_mode(ms)}
+        else:
+            roll = min(ms, key=lambda md: _mode_distance(named["roll"], md))
+            rest = [md for md in ms if md is not roll]
+            named = {"roll": roll, "snaking": min(rest, key=lambda md: _mode_distance(named["snaking"], md))}
+        if v in wanted:
+            out[v] = dict(named)
+    return [out[float(v)] for v in speeds]
+
+
 def least_stable_mode(ms: list[Mode]) -> Mode:
     """The least damped lateral mode (snaking band or non-oscillatory): what sets the critical speed."""
     cand = [md for md in ms if _in_band(md) or (md.lateral and md.frequency_hz == 0.0)]

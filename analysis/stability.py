@@ -77,15 +77,19 @@ def eigen_analysis(overrides: Mapping[str, Any], speeds: Sequence[float]) -> dic
                                            ln.modes(ln.linearise(ln.combination(v, overrides))))
         return seen[v]
 
+    try:
+        named = ln.tracked_modes(lambda v: ln.combination(v, overrides), speeds)
+        why = None
+    except ValueError as exc:
+        named, why = None, str(exc)
     per_speed = []
-    for v in speeds:
-        ms = ln.modes(ln.linearise(ln.combination(v, overrides)))
-        entry: dict[str, Any] = {"speed": v, "least_stable": least(float(v), ms).as_dict()}
-        try:
-            entry["snaking"] = ln.snaking_mode(ms).as_dict()
-            entry["roll"] = ln.roll_mode(ms).as_dict()
-        except ValueError as exc:
-            entry["note"] = str(exc)
+    for i, v in enumerate(speeds):
+        entry: dict[str, Any] = {"speed": v, "least_stable": least(float(v)).as_dict()}
+        if named is not None:
+            entry["snaking"] = named[i]["snaking"].as_dict()
+            entry["roll"] = named[i]["roll"].as_dict()
+        else:
+            entry["note"] = why
         per_speed.append(entry)
     v_min, v_max, n_scan = ln.search_range(max(speeds))
     scan = [float(v) for v in np.linspace(v_min, v_max, n_scan)]

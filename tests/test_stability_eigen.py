@@ -216,3 +216,23 @@ def test_the_thesis_program_set_is_what_the_baseline_row_alone_gives():
     assert ours["fraction_within"] > 0.75 and ours["directions"] - ours["directions_right"] <= 1
     assert stiff["fraction_within"] > 0.8
     assert default["fraction_within"] < 0.5
+
+
+def test_the_roll_and_snaking_modes_are_followed_along_their_branches():
+    """Named at 15 m/s by their shapes and followed up in speed: each name stays on one branch
+    (named by shares at each speed, the snaking mode jumped from 0.89 Hz to 1.61 Hz at 20 m/s)."""
+    speeds = [15.0, 20.0, 25.0, 30.0]
+    named = ln.tracked_modes(ln.combination, speeds)
+    first = ln.modes(ln.linearise(ln.combination(15.0)))
+    assert named[0]["roll"].eigenvalue == ln.roll_mode(first).eigenvalue
+    assert named[0]["snaking"].eigenvalue == ln.snaking_mode(first).eigenvalue
+    for name in ("roll", "snaking"):
+        f = [n[name].frequency_hz for n in named]
+        assert max(abs(b - a) for a, b in zip(f, f[1:])) < 0.2, (name, f)
+    for v, n in zip(speeds, named):
+        assert n["roll"].eigenvalue != n["snaking"].eigenvalue
+        # the baseline's least stable mode is the roll branch at every speed (docs/validation.md)
+        least = ln.least_stable_mode(ln.modes(ln.linearise(ln.combination(v))))
+        assert abs(least.eigenvalue - n["roll"].eigenvalue) < 1e-9, v
+    # the shares move along the branches: at 30 m/s the roll branch has the more articulation
+    assert named[-1]["roll"].articulation > named[-1]["snaking"].articulation
