@@ -278,9 +278,13 @@ def describe(result: dict) -> list[str]:
     lines = []
     # beside each impulse's D, the least stable lateral mode there: the two measures side by side
     least = {e["speed"]: e["least_stable"] for e in (result["eigen"].get("per_speed") or [])}
-    for v, d, f, n in zip(result["speeds"], result["damping"], result["frequency_hz"], result["notes"]):
+    sized = result.get("target_g") is not None
+    impulses = result.get("impulse_deg") or [None] * len(result["speeds"])
+    for v, d, f, n, a in zip(result["speeds"], result["damping"], result["frequency_hz"], result["notes"], impulses):
         ds = f"D {d:.3f}" if d is not None else "D -    "
         fs = f", {f:.2f} Hz" if f is not None else ""
+        if sized and a is not None:      # the impulse --target-g chose at this speed
+            fs += f", impulse {a:.0f} deg"
         md = least.get(v)
         ms = f"  | least stable mode zeta {md['damping_ratio']:.3f}, {md['frequency_hz']:.2f} Hz" if md else ""
         lines.append(f"{v:6.1f} m/s  {ds}{fs}{ms}" + (f"  ({n})" if n else ""))

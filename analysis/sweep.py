@@ -47,16 +47,27 @@ class SweepPoint:
     damping_note: str | None = None                # why there is no damping, where there is none
 
 
+TARGET_RETRIES = 3     # smaller trials after one the model stopped (run_point_at_target)
+
+
 def run_point_at_target(ssp: Path, speed: float, target_g: float, parameter_set: str = "baseline",
                         overrides: dict | None = None, amplitude_deg: float = 60.0) -> SweepPoint:
     """Size the impulse so the caravan's peak lateral acceleration is target_g (thesis §6.4: 0.4 g).
 
     One trial at amplitude_deg, then one run at the amplitude scaled by target / peak (the
-    response is close to linear at these levels)."""
-    trial = run_point(ssp, speed, parameter_set, overrides, amplitude_deg)
+    response is close to linear at these levels). A trial the model stops (a roll-over) is
+    tried again smaller, by target / its peak so far and at least by half, up to
+    TARGET_RETRIES times: its peak says only that the impulse was too large."""
+    amplitude = amplitude_deg
+    trial = run_point(ssp, speed, parameter_set, overrides, amplitude)
+    for _ in range(TARGET_RETRIES):
+        if trial.completed or trial.peak_caravan_lateral_acceleration <= 0.0:
+            break
+        amplitude *= min(0.5, target_g * 9.81 / trial.peak_caravan_lateral_acceleration)
+        trial = run_point(ssp, speed, parameter_set, overrides, amplitude)
     if not trial.completed or trial.peak_caravan_lateral_acceleration <= 0.0:
         return trial
-    scaled = amplitude_deg * target_g * 9.81 / trial.peak_caravan_lateral_acceleration
+    scaled = amplitude * target_g * 9.81 / trial.peak_caravan_lateral_acceleration
     return run_point(ssp, speed, parameter_set, overrides, scaled)
 
 

@@ -56,3 +56,15 @@ def test_impulse_sized_for_a_target_lateral_acceleration(build_dir):
     assert p.completed
     assert p.peak_caravan_lateral_acceleration / 9.81 == pytest.approx(0.4, rel=0.1)
     assert p.amplitude_deg > 60.0   # at 15 m/s the 60 deg pulse gives only ~0.2 g
+
+
+def test_a_sizing_trial_the_model_stops_is_tried_again_smaller(build_dir):
+    """At 35 m/s the 60 deg trial rolls the caravan over: it used to be the answer (no D, 60 deg);
+    now smaller trials follow until one runs, and the impulse is sized from that one."""
+    from analysis.sweep import run_point, run_point_at_target
+    ssp = build_dir / "CarCaravan.ssp"
+    first = run_point(ssp, 35.0, amplitude_deg=60.0)
+    assert not first.completed                      # the premise: 60 deg rolls it over there
+    p = run_point_at_target(ssp, 35.0, 0.4)
+    assert p.completed and p.damping is not None
+    assert p.peak_caravan_lateral_acceleration / 9.81 == pytest.approx(0.4, rel=0.15)
