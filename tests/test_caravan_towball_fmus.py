@@ -240,7 +240,9 @@ def test_a_serialised_state_restores_into_a_fresh_instance_exactly(caravan, fmu_
         names = ("yaw", "roll", "tyre_load_1", "tyre_fy_2")
         runs = []
         for unit in (caravan, other):
-            unit.set(hitch_fz=-nose - 2500.0, hitch_fy=-900.0)   # a hard kick: the right tyre unloads
+            # a hard kick: the right tyre unloads (1 kN up at the nose pitches it 13 deg; the 2.5 kN
+            # this test once used pitched it 32 deg, past max_pitch_angle)
+            unit.set(hitch_fz=-nose - 1000.0, hitch_fy=-900.0)
             out = []
             for i in range(40):
                 assert unit.step(t + i * h, h)
