@@ -235,7 +235,9 @@ def snaking_mode(ms: list[Mode]) -> Mode:
     return max(cand, key=lambda md: md.articulation)
 
 
-TRACK_STEP = 1.0      # m/s: the widest speed step over which a mode is followed (tracked_modes)
+TRACK_REFERENCE_SPEED = 15.0   # m/s: where the roll and snaking modes are named by their shapes
+TRACK_STEP = 1.0               # m/s: the widest speed step over which a mode is followed
+TRACK_LOST = 0.5               # a best match further than this (_mode_distance) continues no branch
 
 
 def _mode_distance(a: Mode, b: Mode) -> float:
@@ -244,37 +246,63 @@ def _mode_distance(a: Mode, b: Mode) -> float:
             + abs(b.articulation - a.articulation) + abs(b.caravan_roll - a.caravan_roll))
 
 
-def tracked_modes(build: Callable[[float], MonolithicSystem], speeds: Sequence[float],
-                  step: float = TRACK_STEP) -> list[dict[str, Mode]]:
-    """{"roll": ..., "snaking": ...} at each of `speeds`, each mode followed from the lowest speed.
+def _named_by_shape(ms: list[Mode], speed: float) -> dict[str, Any] | None:
+    """The roll and snaking modes by their shapes at one speed (None: fewer than two in the band)."""
+    band = [md for md in ms if _in_band(md)]
+    if len(band) < 2:
+        return None
+    return {"roll": roll_mode(band), "snaking": snaking_mode(band), "named_at": speed}
 
-    At the lowest speed the two are named by their shapes (roll_mode, snaking_mode); from there each
-    is followed over speed steps of at most `step` to the mode of the next speed most like it, so a
-    name stays with one branch of the root locus however its shares change along it (the baseline's
-    modes trade roll and articulation between 15 and 30 m/s, and named by shares at each speed alone
-    the names jumped between branches). A branch that leaves the snaking band is named afresh."""
+
+def _followed(named: dict[str, Any], ms: list[Mode]) -> dict[str, Any] | None:
+    """`named`'s two modes at a neighbouring speed: the most like each among every oscillatory lateral
+    mode (in the band or not); None where either is lost (no close match, or it left the band)."""
+    cand = [md for md in ms if md.lateral and md.frequency_hz > 0.0]
+    out = {"named_at": named["named_at"]}
+    for name in ("roll", "snaking"):
+        left = [md for md in cand if all(md is not out.get(k) for k in ("roll", "snaking"))]
+        if not left:
+            return None
+        best = min(left, key=lambda md: _mode_distance(named[name], md))
+        if _mode_distance(named[name], best) > TRACK_LOST or not _in_band(best):
+            return None
+        out[name] = best
+    return out
+
+
+def tracked_modes(build: Callable[[float], MonolithicSystem], speeds: Sequence[float],
+                  step: float = TRACK_STEP, reference: float = TRACK_REFERENCE_SPEED) -> list[dict[str, Any] | None]:
+    """{"roll": Mode, "snaking": Mode, "named_at": speed} at each of `speeds` (None where there are not two).
+
+    The two are named by their shapes (roll_mode, snaking_mode) at the reference speed, whatever
+    speeds are asked, and each is followed from there, up and down, over speed steps of at most
+    `step` to the mode of the next speed most like it. So a name stays with one branch of the root
+    locus however its shares change along it (the baseline's modes trade roll and articulation
+    between 15 and 30 m/s; named by shares at each speed alone the names jumped between branches).
+    Where a branch is lost (no close match, or it leaves the snaking band) the two are named by
+    their shapes afresh, and `named_at` says where."""
     wanted = sorted({float(v) for v in speeds})
     if not wanted:
         return []
-    grid = [wanted[0]]
-    for v in wanted[1:]:
-        n = max(1, math.ceil((v - grid[-1]) / step - 1e-9))
-        grid += [grid[-1] + (v - grid[-1]) * k / n for k in range(1, n)] + [v]
-    out: dict[float, dict[str, Mode]] = {}
-    named: dict[str, Mode] | None = None
-    for v in grid:
-        ms = [md for md in modes(linearise(build(v))) if _in_band(md)]
-        if not ms:
-            raise ValueError(f"no oscillatory lateral mode in the snaking band at {v:g} m/s")
-        if named is None or len(ms) < 2:
-            named = {"roll": roll_mode(ms), "snaking": snaking_mode(ms)}
-        else:
-            roll = min(ms, key=lambda md: _mode_distance(named["roll"], md))
-            rest = [md for md in ms if md is not roll]
-            named = {"roll": roll, "snaking": min(rest, key=lambda md: _mode_distance(named["snaking"], md))}
-        if v in wanted:
-            out[v] = dict(named)
-    return [out[float(v)] for v in speeds]
+    cache: dict[float, list[Mode]] = {}
+
+    def modes_at(v: float) -> list[Mode]:
+        if v not in cache:
+            cache[v] = modes(linearise(build(v)))
+        return cache[v]
+
+    start = _named_by_shape(modes_at(reference), reference)
+    found: dict[float, dict[str, Any] | None] = {reference: start}
+    for targets in ([v for v in wanted if v > reference], [v for v in reversed(wanted) if v < reference]):
+        named, at = start, reference
+        for target in targets:
+            n = max(1, math.ceil(abs(target - at) / step - 1e-9))
+            for k in range(1, n + 1):
+                v = target if k == n else at + (target - at) * k / n
+                ms = modes_at(v)
+                named = (_followed(named, ms) if named is not None else None) or _named_by_shape(ms, v)
+            found[target], at = named, target
+    return [found[float(v)] for v in speeds]
 
 
 def least_stable_mode(ms: list[Mode]) -> Mode:

@@ -77,19 +77,16 @@ def eigen_analysis(overrides: Mapping[str, Any], speeds: Sequence[float]) -> dic
                                            ln.modes(ln.linearise(ln.combination(v, overrides))))
         return seen[v]
 
-    try:
-        named = ln.tracked_modes(lambda v: ln.combination(v, overrides), speeds)
-        why = None
-    except ValueError as exc:
-        named, why = None, str(exc)
+    named = ln.tracked_modes(lambda v: ln.combination(v, overrides), speeds)
     per_speed = []
-    for i, v in enumerate(speeds):
+    for v, two in zip(speeds, named):
         entry: dict[str, Any] = {"speed": v, "least_stable": least(float(v)).as_dict()}
-        if named is not None:
-            entry["snaking"] = named[i]["snaking"].as_dict()
-            entry["roll"] = named[i]["roll"].as_dict()
+        if two is not None:
+            entry["snaking"] = two["snaking"].as_dict()
+            entry["roll"] = two["roll"].as_dict()
+            entry["modes_named_at"] = two["named_at"]      # the speed whose shapes gave the two names
         else:
-            entry["note"] = why
+            entry["note"] = "fewer than two oscillatory lateral modes in the snaking band: no roll and snaking modes"
         per_speed.append(entry)
     v_min, v_max, n_scan = ln.search_range(max(speeds))
     scan = [float(v) for v in np.linspace(v_min, v_max, n_scan)]

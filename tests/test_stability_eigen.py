@@ -236,3 +236,21 @@ def test_the_roll_and_snaking_modes_are_followed_along_their_branches():
         assert abs(least.eigenvalue - n["roll"].eigenvalue) < 1e-9, v
     # the shares move along the branches: at 30 m/s the roll branch has the more articulation
     assert named[-1]["roll"].articulation > named[-1]["snaking"].articulation
+    # the names do not depend on which speeds are asked: they are given at 15 m/s whatever the list
+    for asked in ([25.0, 30.0], [2.0, 25.0]):
+        again = ln.tracked_modes(ln.combination, asked)[asked.index(25.0)]
+        assert again["named_at"] == 15.0
+        assert {k: again[k].eigenvalue for k in ("roll", "snaking")} == \
+            {k: named[2][k].eigenvalue for k in ("roll", "snaking")}
+
+
+def test_a_branch_that_has_no_close_continuation_is_lost_not_handed_on():
+    """The mode most like a 3 Hz roll mode among modes near 0.7 Hz is no continuation of it."""
+    def mode(f, zeta, art, roll):
+        w = 2 * np.pi * f / np.sqrt(1 - zeta ** 2)
+        return ln.Mode(complex(-zeta * w, 2 * np.pi * f), f, zeta, art, roll, 0.0, 0.5, 0.5)
+    named = {"roll": mode(3.0, 0.2, 0.1, 0.8), "snaking": mode(0.7, 0.2, 0.5, 0.4), "named_at": 15.0}
+    near = [mode(0.69, 0.2, 0.5, 0.4), mode(0.72, 0.3, 0.3, 0.6)]
+    assert ln._followed(named, near) is None
+    named["roll"] = mode(0.73, 0.3, 0.3, 0.6)
+    assert ln._followed(named, near)["roll"] is near[1]
