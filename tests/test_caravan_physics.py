@@ -228,4 +228,11 @@ def test_the_link_refuses_a_start_the_two_vehicles_cannot_be_coupled_in():
     assert "initial positions disagree" in apart
     assert start_mismatch(kin(caravan_speed=24.6)) is None
     slower = start_mismatch(kin(caravan_speed=5.0))
-    assert "start 20 m/s apart in velocity (car 25 m/s, caravan 5 m/s" in slower and "initial speeds" in slower
+    assert "start 20 m/s apart in velocity" in slower
+    assert "initial speeds disagree (car 25 m/s, caravan 5 m/s; initial_speed)" in slower
+    # both at 25 m/s, the car yawed 0.3 rad and the caravan not: the heading, not the speed
+    c = math.cos(yaw)
+    turned = start_mismatch(LinkKinematics(0.0, 0.0, 0.02, 25.0 * c, 25.0 * math.sin(yaw), 0.0, yaw, 0.0,
+                                           0.0, 0.0, 0.0, 25.0, 0.0, 0.0, 0.0, 0.0))
+    assert "their headings differ by 17.2 deg (car yaw 17.2 deg, caravan yaw 0 deg)" in turned
+    assert "initial yaw angles disagree (initial_yaw)" in turned and "speeds disagree" not in turned

@@ -27,7 +27,10 @@ class TowballSlave(FeedthroughSlave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.description = "Compliant tow-ball link with friction stabiliser (Fratila 1994, LINK02)"
+        self.description = ("Compliant tow-ball link with friction stabiliser (Fratila 1994, LINK02). Its first "
+                            "step refuses two vehicles whose ball and coupling head start more than "
+                            f"{tb.START_OFFSET_LIMIT:g} m or {tb.START_SPEED_LIMIT:g} m/s apart (they cannot be "
+                            "coupled as they are: set their initial positions, yaw and speed alike)")
         self.author = "caravan-cosim authors"
         self.license = "MIT"
         self._rest = [0.0, 0.0, 0.0]

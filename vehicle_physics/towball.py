@@ -152,10 +152,17 @@ def start_mismatch(k: LinkKinematics) -> str | None:
     ex, ey, ez = k.car_vx - k.caravan_vx, k.car_vy - k.caravan_vy, k.car_vz - k.caravan_vz
     closing = math.sqrt(ex * ex + ey * ey + ez * ez)
     if closing > START_SPEED_LIMIT:
-        return (f"the car's ball and the caravan's coupling head start {closing:.3g} m/s apart in velocity "
-                f"(car {math.hypot(k.car_vx, k.car_vy):.3g} m/s, caravan {math.hypot(k.caravan_vx, k.caravan_vy):.3g}"
-                f" m/s; at most {START_SPEED_LIMIT:g} m/s): the two vehicles' initial speeds disagree "
-                f"(initial_speed)")
+        car, van = math.hypot(k.car_vx, k.car_vy), math.hypot(k.caravan_vx, k.caravan_vy)
+        head = (f"the car's ball and the caravan's coupling head start {closing:.3g} m/s apart in velocity "
+                f"(at most {START_SPEED_LIMIT:g} m/s): ")
+        if abs(car - van) > 0.5 * closing:      # mostly a difference of speed
+            return head + (f"the two vehicles' initial speeds disagree (car {car:.3g} m/s, caravan {van:.3g} m/s; "
+                           f"initial_speed)")
+        apart = math.degrees(math.atan2(k.car_vx * k.caravan_vy - k.car_vy * k.caravan_vx,
+                                        k.car_vx * k.caravan_vx + k.car_vy * k.caravan_vy))
+        return head + (f"their headings differ by {abs(apart):.3g} deg (car yaw {math.degrees(k.car_yaw):.3g} deg, "
+                       f"caravan yaw {math.degrees(k.caravan_yaw):.3g} deg): the two vehicles' initial yaw "
+                       f"angles disagree (initial_yaw)")
     return None
 
 
