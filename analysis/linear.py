@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any, Callable, Mapping, Sequence
@@ -38,6 +39,18 @@ SNAKING_BAND_HZ = (0.1, 4.0)
 NEUTRAL = 1e-3
 
 
+@functools.lru_cache(maxsize=None)
+def fmu_only_parameters(component: str) -> frozenset[str]:
+    """The parameters a unit's FMU has beyond its physics record (read only to say so in an error)."""
+    import importlib
+    try:
+        module = importlib.import_module(f"{component}_fmu.{component}_slave")
+    except ImportError:
+        return frozenset()
+    slaves = [c for c in vars(module).values() if isinstance(c, type) and hasattr(c, "extra_parameters")]
+    return frozenset(p[0] for c in slaves for p in (*c.extra_parameters, *getattr(c, "integration_parameters", ())))
+
+
 def combination(speed: float, overrides: Mapping[str, Any] | None = None,
                 with_caravan: bool = True) -> MonolithicSystem:
     """The baseline combination (Appendix F) with `component.parameter` overrides, at `speed`."""
@@ -56,6 +69,9 @@ def combination(speed: float, overrides: Mapping[str, Any] | None = None,
         known = [f.name for f in dataclasses.fields(records[comp])]
         for name in values:
             if name not in known:
+                if name in fmu_only_parameters(comp):
+                    raise ParameterError(f"--set {comp}.{name}: a setting of the {comp} FMU (its start, limits "
+                                         f"or numerics), which the linearised analysis does not take")
                 near = difflib.get_close_matches(name, known, 1)
                 raise ParameterError(f"--set {comp}.{name}: component '{comp}' has no parameter '{name}'"
                                      + (f" (did you mean '{near[0]}'?)" if near else ""))

@@ -33,12 +33,19 @@ THESIS_DEFAULT = {"speeds": [15.0, 20.0, 25.0, 30.0], "damping": [0.43, 0.28, 0.
 EIGEN_RANGE = ln.SEARCH_RANGE    # m/s searched for the critical speed
 
 
-def eigen_overrides(parameter_set_values: Mapping[str, Any], overrides: Mapping[str, Any]) -> dict:
-    """The component.parameter settings of the physics cores for a parameter set plus --set changes."""
+def eigen_overrides(parameter_set_values: Mapping[str, Any], overrides: Mapping[str, Any],
+                    time_domain: bool = False) -> dict:
+    """The component.parameter settings of the physics cores for a parameter set plus --set changes.
+
+    `time_domain`: the job also runs the FMUs, which take the settings of their own (start, limits,
+    numerics: a max_roll_angle, say); those are theirs, not the linearised analysis' to refuse."""
     out = dict(parameter_set_values)
     out.update(overrides)
     # the initial speed and the driver's test input belong to the time-domain run
-    return {k: v for k, v in out.items() if not k.endswith(".initial_speed") and not k.startswith("driver.")}
+    out = {k: v for k, v in out.items() if not k.endswith(".initial_speed") and not k.startswith("driver.")}
+    if time_domain:
+        out = {k: v for k, v in out.items() if k.partition(".")[2] not in ln.fmu_only_parameters(k.partition(".")[0])}
+    return out
 
 
 def physics_parameters(applied: Mapping[str, Mapping[str, Any]]) -> dict | None:
@@ -141,7 +148,7 @@ def run_stability(ssp: Path, speeds: Sequence[float], parameter_set: str = "base
     """The stability table; with `out_dir`, each finished speed is written to
     out_dir/stability_runs.jsonl at once, and a job started again with the same settings skips them."""
     overrides = dict(overrides or {})
-    check_parameters(eigen_overrides(parameter_set_values or {}, overrides))
+    check_parameters(eigen_overrides(parameter_set_values or {}, overrides, time_domain=True))
     # the .ssp's own values, as its runs apply them (another .ssp than the build's may differ), checked
     # by the units once before anything in out_dir is touched
     eig_over = physics_parameters(check_runs(ssp, parameter_set, overrides, float(speeds[0])))

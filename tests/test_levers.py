@@ -162,6 +162,8 @@ def test_the_levers_command_alone(tmp_path, capsys):
                          (["--speed", "130"], "--speed 130: car trim at 130.0 m/s failed"),   # no trim there
                          (["--set", "towball.stabiliser_moment=300"], "stabiliser"),
                          (["--set", "caravan.mass=3"], "mass"),
+                         (["--set", "caravan.max_roll_angle=0.6"],                # the FMU's, not the physics'
+                          "--set caravan.max_roll_angle: a setting of the caravan FMU"),
                          (["--set", "towball.stiffness_x=-1"], "stiffness_x")):
         capsys.readouterr()
         assert main(["levers", "--out", str(out), *args]) == 2

@@ -122,6 +122,17 @@ def test_a_speed_the_trim_cannot_reach_is_one_line_on_the_cluster_too(build_dir,
     assert {d["speed"] for d in done if "speed" in d} <= {15.0}      # no row made up for 150 m/s
 
 
+def test_an_fmu_setting_goes_to_the_time_domain_runs(build_dir, tmp_path):
+    """max_roll_angle is the caravan FMU's, not the physics cores': the job takes it (the linearised
+    part refused it as an unknown parameter), and its runs stop where it says."""
+    out = tmp_path / "stab"
+    assert _run(build_dir, out, "--speeds", "25,30", "--jobs", "1", "--set", "caravan.max_roll_angle=0.1") == 0
+    result = json.loads((out / "stability.json").read_text())
+    assert result["overrides"] == {"caravan.max_roll_angle": 0.1}
+    # 30 m/s rolls the caravan 10 deg (docs/validation.md): past 0.1 rad the run stops
+    assert any("max_roll_angle" in (n or "") for n in result["notes"])
+
+
 def test_an_interrupted_stability_job_resumes_without_redoing_a_speed(build_dir, tmp_path, monkeypatch):
     import analysis.sweep as sw
     from analysis.stability import run_stability
