@@ -990,8 +990,8 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
                 try:
                     unit = FmuUnit(fmu, c.name)
                 except MasterError as exc:     # named by the .ssp and its member, not the scratch copy
-                    raise SspError(f"{ssp_path.name}: component '{c.name}': {c.source}: "
-                                   f"{str(exc).replace(f' of {fmu}', '')}") from None
+                    said = str(exc).replace(f" of {fmu}", "").replace(f"{fmu}: ", "").replace(f" {fmu}", "")
+                    raise SspError(f"{ssp_path.name}: component '{c.name}': {c.source}: {said}") from None
                 units[c.name] = unit
                 known = {v.name: v for v in unit.model_description.modelVariables}
                 fmu_defined[c.name] = fmu_units(unit.model_description)

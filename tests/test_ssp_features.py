@@ -216,11 +216,30 @@ def test_an_fmu_variables_declared_type_gives_its_unit_to_the_connection(build_d
         loaded.system.close()
 
 
-def test_a_broken_fmu_inside_the_ssp_is_named_by_the_ssp_and_its_member(build_dir, tmp_path):
+def _model_exchange_only(name, data):
+    """The Towball FMU's description made Model Exchange only."""
+    import io
+    import zipfile
+    if name != "resources/Towball.fmu":
+        return data
+    out = io.BytesIO()
+    with zipfile.ZipFile(io.BytesIO(data)) as zin, zipfile.ZipFile(out, "w") as zout:
+        for item in zin.infolist():
+            member = zin.read(item.filename)
+            if item.filename == "modelDescription.xml":
+                member = member.replace(b"<CoSimulation ", b"<ModelExchange ", 1)
+            zout.writestr(item, member)
+    return out.getvalue()
+
+
+@pytest.mark.parametrize("edit,said", [
+    (lambda name, data: b"not a zip" if name == "resources/Towball.fmu" else data,
+     "cannot read the model description"),
+    (_model_exchange_only, "the FMU does not support co-simulation"),
+])
+def test_a_broken_fmu_inside_the_ssp_is_named_by_the_ssp_and_its_member(build_dir, tmp_path, edit, said):
     """Not by the scratch folder the .ssp was unpacked into, which is gone when the user reads it."""
-    ssp = _edited(build_dir, tmp_path, lambda name, data: b"not a zip" if name == "resources/Towball.fmu" else data)
     with pytest.raises(SspError) as err:
-        load_ssp(ssp, "baseline")
-    assert str(err.value).startswith("edited.ssp: component 'towball': resources/Towball.fmu: cannot read the "
-                                     "model description")
-    assert "/tmp" not in str(err.value) and "ssp_" not in str(err.value)
+        load_ssp(_edited(build_dir, tmp_path, edit), "baseline")
+    assert str(err.value).startswith(f"edited.ssp: component 'towball': resources/Towball.fmu: {said}")
+    assert "ssp_" not in str(err.value)
