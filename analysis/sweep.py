@@ -55,18 +55,20 @@ def run_point_at_target(ssp: Path, speed: float, target_g: float, parameter_set:
     """Size the impulse so the caravan's peak lateral acceleration is target_g (thesis §6.4: 0.4 g).
 
     One trial at amplitude_deg, then one run at the amplitude scaled by target / peak (the
-    response is close to linear at these levels). A trial the model stops (a roll-over) is
-    tried again smaller, by target / its peak so far and at least by half, up to
-    TARGET_RETRIES times: its peak says only that the impulse was too large."""
+    response is close to linear at these levels). A trial the model stops at one of its angle
+    limits (a roll-over) past the target is tried again smaller, by target / its peak so far and
+    at least by half, up to TARGET_RETRIES times: its peak says only that the impulse was too
+    large. If none runs (above a critical speed every impulse grows), the first trial stands."""
     amplitude = amplitude_deg
-    trial = run_point(ssp, speed, parameter_set, overrides, amplitude)
+    first = trial = run_point(ssp, speed, parameter_set, overrides, amplitude)
     for _ in range(TARGET_RETRIES):
-        if trial.completed or trial.peak_caravan_lateral_acceleration <= 0.0:
+        if trial.completed or not (trial.peak_caravan_lateral_acceleration > target_g * 9.81
+                                   and "exceeds max_" in trial.end_reason):
             break
         amplitude *= min(0.5, target_g * 9.81 / trial.peak_caravan_lateral_acceleration)
         trial = run_point(ssp, speed, parameter_set, overrides, amplitude)
     if not trial.completed or trial.peak_caravan_lateral_acceleration <= 0.0:
-        return trial
+        return first
     scaled = amplitude * target_g * 9.81 / trial.peak_caravan_lateral_acceleration
     return run_point(ssp, speed, parameter_set, overrides, scaled)
 
