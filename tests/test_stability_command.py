@@ -111,15 +111,18 @@ def test_bad_input_is_one_line_exit_2_and_keeps_earlier_results(build_dir, tmp_p
 
 def test_a_speed_the_trim_cannot_reach_is_one_line_on_the_cluster_too(build_dir, tmp_path, capsys):
     """150 m/s is beyond the car's trim: the command says so in one line, exit 2 (it was a traceback),
-    a speed finished before stays in the job's record, and the dask workers neither log the failure nor pass
-    the FMUs' messages on (those come only with -v, as in this process)."""
+    a speed finished before stays in the job's record, and the dask workers neither log the failure
+    nor pass the FMUs' messages on (those come only with -v, as in this process)."""
     out = tmp_path / "stab"
-    assert _run(build_dir, out, "--speeds", "15,150", "--jobs", "2") == 2
+    assert _run(build_dir, out, "--speeds", "15,150", "--jobs", "1") == 2      # in order: 15 m/s first
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("caravan-cosim: error: car: car trim at 150.0 m/s failed")
+    done = [json.loads(line) for line in (out / "stability_runs.jsonl").read_text().splitlines()]
+    assert [d["speed"] for d in done if "speed" in d] == [15.0]
+    assert _run(build_dir, tmp_path / "on_dask", "--speeds", "15,150", "--jobs", "2") == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert err[-1].startswith("caravan-cosim: error: car: car trim at 150.0 m/s failed")
     assert [line for line in err[:-1] if "km/h" not in line] == []     # only the m/s hint besides it
-    done = [json.loads(line) for line in (out / "stability_runs.jsonl").read_text().splitlines()]
-    assert {d["speed"] for d in done if "speed" in d} <= {15.0}      # no row made up for 150 m/s
 
 
 def test_an_fmu_setting_goes_to_the_time_domain_runs(build_dir, tmp_path):
