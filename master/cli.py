@@ -279,6 +279,8 @@ def _load_and_run(args, scenario, implied, settings, ssp):
         cause = first_error(system)
     except MasterError as exc:          # a unit refused to initialise: its own words say why
         raise UserError(first_error(system) or f"initialisation failed: {exc}") from None
+    except ValueError as exc:           # the run's settings (a result table too large to hold)
+        raise UserError(str(exc).replace("output_interval", "--output-interval")) from None
     finally:
         system.close()
     wall = time.perf_counter() - t0

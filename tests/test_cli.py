@@ -65,6 +65,7 @@ def test_animation_is_written_on_request(build_dir, tmp_path):
     (["--scenario", "steer-pad", "--duration", "1"], "--duration: not read by the scenario 'steer-pad'"),
     (["--radius", "20"], "--radius: not read by the scenario 'impulse'"),
     (["--stop-time", "1e9"], "1e+11 result rows, more than 5,000,000: give a longer --output-interval"),
+    (["--stop-time", "40000", "--record", "*"], "result values, more than 150,000,000: record fewer signals"),
     # the scenario starts both vehicles alike; a start of one alone cannot be coupled
     (["--set", "caravan.initial_speed=5"], "towball: the car's ball and the caravan's coupling head start 20 m/s"),
     (["--set", "caravan.initial_hitch_x=50"], "start 50 m apart"),

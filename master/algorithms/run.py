@@ -40,7 +40,8 @@ class CosimResult:
         return self[name]
 
 
-MAX_RESULT_ROWS = 5_000_000      # rows of the in-memory result table (at 30 signals, 1.2 GB)
+MAX_RESULT_ROWS = 5_000_000        # rows of the in-memory result table
+MAX_RESULT_VALUES = 150_000_000    # its values, times and signals (1.2 GB of float64)
 
 
 def output_grid(start_time: float, stop_time: float, output_interval: float) -> np.ndarray:
@@ -122,6 +123,11 @@ def run_cosimulation(system: System, algorithm: AlgorithmSettings | str | None =
     _check_time_args(start_time, stop_time, output_interval)
     system.validate()
     rec = _normalise_recorded(system, recorded)
+    values = (int((stop_time - start_time) / output_interval) + 2) * (len(rec) + 1)
+    if values > MAX_RESULT_VALUES:
+        raise ValueError(f"{len(rec)} recorded signals every {output_interval:g} s for {stop_time - start_time:g} s "
+                         f"are {values:.3g} result values, more than {MAX_RESULT_VALUES:,}: record fewer "
+                         f"signals or give a longer output_interval")
     strategy = STRATEGIES[s.name]
     if not strategy.variable_step and s.step > output_interval * (1.0 + 1e-9):
         raise ValueError(f"a fixed step of {s.step:g} s is longer than the output interval {output_interval:g} s: "
