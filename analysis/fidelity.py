@@ -217,6 +217,8 @@ def _classic_zeta(p, speed: float) -> float:
     """Damping ratio of the classic model's least damped oscillatory mode at `speed`."""
     from analysis import classic
     ev = [e for e in classic.eigenvalues(p, speed) if abs(e.imag) > 1e-9]
+    if not ev:
+        return math.nan         # no oscillatory mode: nothing to compare
     e = max(ev, key=lambda e: e.real)
     return -e.real / abs(e)
 
@@ -226,13 +228,13 @@ def levers_classic_table() -> str:
     (analysis.classic) fed with the same change: its axle cornering stiffnesses at the changed
     combination's trim loads, so a heavier caravan's tyres stiffen as ours do. Where the two point
     different ways, the roll coupling (which the classic model lacks) decides ours."""
-    from analysis.levers import lever_settings, load_levers
+    from analysis.levers import NO_EFFECT, REFERENCE_STEP, lever_settings, load_levers, percent
     from analysis.linear import classic_equivalent
     levers = load_levers()
     v, step = levers.speed, levers.step
     lin0 = linearise(combination(v))
     ours0, classic0 = least_stable_mode(modes(lin0)).damping_ratio, _classic_zeta(classic_equivalent(lin0), v)
-    lines = [f"| lever, -/+{100 * step:.0f} % at {v:.1f} m/s | ours: change of ζ (least stable mode, "
+    lines = [f"| lever, -/+{percent(step)} % at {v:.1f} m/s | ours: change of ζ (least stable mode, "
              f"{ours0:.3f}) | classic rigid-roll car-trailer: change of ζ ({classic0:.3f}) | the two |",
              "|---|---|---|---|"]
     for lever in levers.levers:
@@ -249,7 +251,7 @@ def levers_classic_table() -> str:
         if ours is None:
             lines.append(f"| {lever.label} | n/a ({why}) | | |")
             continue
-        small = 5e-4
+        small = NO_EFFECT * min(1.0, step / REFERENCE_STEP)        # the levers' own "no effect"
 
         def sense(d):     # the side that damps more: -1 lower, +1 higher, 0 no effect
             return 0 if max(abs(d[0]), abs(d[1])) < small else (1 if d[1] > d[0] else -1)

@@ -53,13 +53,16 @@ def executor(jobs: int = 1, n_tasks: int = 2, scheduler: str | None = None):
             raise SchedulerError(f"cannot reach the dask scheduler at {scheduler}: "
                                  f"{' '.join(str(exc).split()) or type(exc).__name__}") from None
     else:
-        # a case that fails is re-raised here, in the command's own words: the worker need not log it
         cluster = LocalCluster(n_workers=min(jobs, n_tasks), threads_per_worker=1, processes=True,
-                               dashboard_address=":0", silence_logs=logging.CRITICAL)
+                               dashboard_address=":0", silence_logs=logging.ERROR)
         client = Client(cluster)
     try:
-        # the workers say what this process would (the command's -q/-v, the FMUs' messages only with -v)
-        client.run(_set_log_levels, {name: logging.getLogger(name).level for name in LOGGERS})
+        if cluster is not None:
+            # our own workers say what this process would (the command's -q/-v, the FMUs' messages
+            # only with -v), and a case that fails is re-raised here, in the command's words, so the
+            # worker need not log it too; a user's cluster keeps its own logging
+            levels = {name: logging.getLogger(name).level for name in LOGGERS}
+            client.run(_set_log_levels, {**levels, "distributed.worker": logging.CRITICAL})
         yield lambda fn, items: cases_done(_on_dask(client, fn, list(items)), len(items))
     finally:
         client.close()

@@ -308,7 +308,16 @@ def run_study(name: str, method: str, out_dir: Path, ssp: Path | None = None, jo
                 if progress:
                     progress(n, len(tasks))
     table = _done_rows(path)
-    return [table[t.key] for t in tasks]
+    rows = [table[t.key] for t in tasks]
+    # the cases finish in any order; the complete table is kept in the study's, so that a rerun
+    # gives the same file (a committed report does not churn)
+    tmp = path.with_name(path.name + ".part")
+    with tmp.open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=COLUMNS)
+        w.writeheader()
+        w.writerows(rows)
+    tmp.replace(path)
+    return rows
 
 
 def plot_study(path: Path, name: str, rows: Sequence[dict], about: str = "") -> None:

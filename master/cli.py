@@ -430,8 +430,8 @@ def _parameter_sets(name: str) -> dict:
 def _speed_list(text: str) -> list[float]:
     parts = [part.strip() for part in text.split(",")]
     if len(parts) > 1 and "" in parts:      # "15,,20": a speed left out, not one to skip
-        raise UserError(f"--speeds {text!r}: an empty item between commas; expected numbers separated "
-                        f"by commas, e.g. 15,20,25,30")
+        raise UserError(f"--speeds {text!r}: an empty item (two commas together, or one at an end); "
+                        f"expected numbers separated by commas, e.g. 15,20,25,30")
     try:
         speeds = [float(x) for part in parts for x in part.split()]
     except ValueError:

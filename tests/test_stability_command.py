@@ -91,7 +91,7 @@ def test_stabiliser_gives_no_eigenvalues_and_unmeasurable_speeds_say_why(build_d
     (["--set", "caravan.tyre_file=tyre.txt"], "unknown tyre file type"),
     (["--set", "driver.nonexist=1"], "nonexist"),
     (["--speeds", "15,fast"], "--speeds"),
-    (["--speeds", "15,,20"], "an empty item between commas"),
+    (["--speeds", "15,,20"], "an empty item (two commas together, or one at an end)"),
     (["--set", "caravan.nonsense=3"], "--set caravan.nonsense: component 'caravan' has no parameter 'nonsense'"),
     (["--set", "caravan.sprung_mas=700"], "(did you mean 'sprung_mass'?)"),
     (["--set", "caravan.roll_inertia=-3"], "roll_inertia"),

@@ -75,8 +75,8 @@ def test_an_interrupted_study_redoes_none_of_its_finished_cases(tmp_path):
     run_study("damping-rate", "eigen", tmp_path / "a", jobs=1, runner=runner)
     assert len(calls) == len(study_tasks("damping-rate")) - 5     # none of the five done again
     run_study("damping-rate", "eigen", tmp_path / "b", jobs=1)
-    key = lambda r: (r["series"], r["value"], r["speed"])
-    assert sorted(_read(tmp_path / "a" / "study.csv"), key=key) == sorted(_read(tmp_path / "b" / "study.csv"), key=key)
+    # the same file as a run in one go: the complete table is kept in the study's order
+    assert (tmp_path / "a" / "study.csv").read_bytes() == (tmp_path / "b" / "study.csv").read_bytes()
 
 
 def test_stabiliser_study_in_the_time_domain(build_dir, tmp_path):
@@ -107,11 +107,10 @@ def test_bad_study_requests_are_one_line_exit_2(tmp_path, capsys, args, needle):
 
 
 def test_a_two_worker_dask_cluster_runs_a_study_with_the_same_table(tmp_path):
-    key = lambda r: (r["series"], r["value"], r["speed"])
     run_study("damping-rate", "eigen", tmp_path / "dask", jobs=2)          # LocalCluster, 2 workers
     run_study("damping-rate", "eigen", tmp_path / "here", jobs=1)
-    assert sorted(_read(tmp_path / "dask" / "study.csv"), key=key) == \
-        sorted(_read(tmp_path / "here" / "study.csv"), key=key)
+    # whatever order the workers finish in, the same file
+    assert (tmp_path / "dask" / "study.csv").read_bytes() == (tmp_path / "here" / "study.csv").read_bytes()
 
 
 @pytest.mark.parametrize("command", [["study", "damping-rate", "--method", "eigen"],
