@@ -31,6 +31,7 @@ from vehicle_physics import car as cr
 from vehicle_physics import caravan as cv
 from vehicle_physics import driver as dv
 from vehicle_physics import towball as tb
+from vehicle_physics.equilibrium import EquilibriumError
 from vehicle_physics.parameters import ParameterError, record_from_mapping
 
 # Oscillatory modes slower than this are rigid-body drift, faster ones suspension/wheel modes.
@@ -347,7 +348,16 @@ def critical_speed(build: Callable[[float], MonolithicSystem], v_min: float = 5.
 
     prev_v = None
     for v in np.linspace(v_min, v_max, n_scan):
-        if least(float(v)).eigenvalue.real >= 0.0:
+        try:
+            real = least(float(v)).eigenvalue.real
+        except EquilibriumError as exc:
+            if prev_v is None:       # no straight running even at the lowest speed: nothing to search
+                raise
+            # the car cannot run straight this fast (a drag it cannot overcome): searched up to here
+            return {"critical_speed": None, "kind": None, "frequency_hz": None, "stable_up_to": prev_v,
+                    "note": f"no steady straight running at {float(v):g} m/s ({exc}): every lateral mode "
+                            f"stable up to {prev_v:g} m/s, as far as it runs"}
+        if real >= 0.0:
             if prev_v is None:
                 return found(float(v), "unstable already at the lowest speed searched")
             return found(brentq(lambda s: least(s).eigenvalue.real, prev_v, float(v), xtol=0.01))

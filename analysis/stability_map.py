@@ -24,11 +24,12 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from analysis import linear as ln
+from vehicle_physics.equilibrium import EquilibriumError
 from vehicle_physics.parameters import ParameterError
 
 V_RANGE = ln.SEARCH_RANGE
 MAX_AXIS_POINTS = 200         # per axis: 40 000 points take about 2 h on two cores
-COLUMNS = ("x", "y", "critical_speed", "kind", "frequency_hz", "stable_up_to")
+COLUMNS = ("x", "y", "critical_speed", "kind", "frequency_hz", "stable_up_to", "note")
 
 
 @dataclass(frozen=True)
@@ -62,9 +63,13 @@ def point_critical_speed(args: tuple) -> dict:
     base, xname, x, yname, y = args
     over = dict(base)
     over[xname], over[yname] = x, y
-    r = ln.critical_speed_of(over)
+    try:
+        r = ln.critical_speed_of(over)
+    except EquilibriumError as exc:      # no straight running even at the search's lowest speed
+        r = {"critical_speed": None, "kind": None, "frequency_hz": None, "stable_up_to": None,
+             "note": f"no steady straight running: {exc}"}
     return {"x": x, "y": y, "critical_speed": r["critical_speed"], "kind": r["kind"],
-            "frequency_hz": r["frequency_hz"], "stable_up_to": r["stable_up_to"]}
+            "frequency_hz": r["frequency_hz"], "stable_up_to": r["stable_up_to"], "note": r.get("note")}
 
 
 def _key(x: float, y: float) -> tuple:
@@ -86,6 +91,7 @@ def _read_done(path: Path, header: list[str]) -> dict:
         conv = {k: (None if rec[k] in ("", "None") else float(rec[k]))
                 for k in ("x", "y", "critical_speed", "frequency_hz", "stable_up_to")}
         conv["kind"] = rec["kind"] or None
+        conv["note"] = rec["note"] or None
         done[_key(conv["x"], conv["y"])] = conv
     return done
 
@@ -138,7 +144,16 @@ def run_map(x: Axis, y: Axis, base: Mapping[str, Any], out_dir: Path, jobs: int 
                 n += 1
                 if progress:
                     progress(n, n_total)
-    return [done[_key(xv, yv)] for yv in y.values for xv in x.values]
+    rows = [done[_key(xv, yv)] for yv in y.values for xv in x.values]
+    # the points finish in any order; the complete map is kept in grid order (x fastest), so that a
+    # rerun gives the same file
+    tmp = path.with_name(path.name + ".part")
+    with tmp.open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(header)
+        w.writerows([r[c] if r[c] is not None else "" for c in COLUMNS] for r in rows)
+    tmp.replace(path)
+    return rows
 
 
 def parameter_value(name: str, base: Mapping[str, Any]) -> float | None:
@@ -157,14 +172,18 @@ def plot_map(path: Path, x: Axis, y: Axis, rows: Sequence[dict], title: str = ""
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from master.results import save_figure
-    z = np.array([[V_RANGE[1] if r["critical_speed"] is None else r["critical_speed"]
-                   for r in rows[j * len(x.values):(j + 1) * len(x.values)]] for j in range(len(y.values))])
+    def shown(r):   # a stable point at the speed it is stable up to (the range's end, or as far as it runs)
+        if r["critical_speed"] is not None:
+            return r["critical_speed"]
+        return np.nan if r["stable_up_to"] is None else min(r["stable_up_to"], V_RANGE[1])
+    z = np.array([[shown(r) for r in rows[j * len(x.values):(j + 1) * len(x.values)]]
+                  for j in range(len(y.values))], dtype=float)
     fig, ax = plt.subplots(figsize=(7, 5))
-    levels = np.linspace(min(10.0, float(z.min())), V_RANGE[1], 15)
+    levels = np.linspace(min(10.0, float(np.nanmin(z)) if np.isfinite(z).any() else 10.0), V_RANGE[1], 15)
     cs = ax.contourf(x.values, y.values, z, levels=levels, cmap="RdYlGn")
     fig.colorbar(cs, ax=ax, label=f"critical speed [m/s] ({V_RANGE[1]:g} = stable up to {V_RANGE[1]:g})")
     for v, label in ((80 / 3.6, "80 km/h"), (100 / 3.6, "100 km/h")):
-        if z.min() < v < z.max():
+        if np.nanmin(z) < v < np.nanmax(z):
             c = ax.contour(x.values, y.values, z, levels=[v], colors="k", linewidths=1.5)
             ax.clabel(c, fmt={v: label}, fontsize=8)
     if mark is not None and None not in mark:

@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Callable, Sequence
 
 from analysis.studies import load_studies
+from vehicle_physics.equilibrium import EquilibriumError
 from vehicle_physics.parameters import ParameterError
 
 STABILISER_FILE = Path(__file__).resolve().parent / "data" / "thesis_stabiliser.toml"
@@ -190,11 +191,22 @@ def run_task(task: Task, method: str, ssp: Path | None, context: "StudyContext |
             combination(task.speed, {**dict(ctx.eigen_base), **over})
         except ParameterError as exc:
             return _row(task, None, None, None, None, f"not valid on parameter set {ctx.parameter_set}: {exc}")
+    try:
+        return _run_case(task, method, ssp, ctx, over)
+    except EquilibriumError as exc:      # a case whose car cannot run straight at the speed: a row says so
+        return _row(task, None, None, None, None, f"no steady straight running: {exc}")
+
+
+def _run_case(task: Task, method: str, ssp: Path | None, ctx: "StudyContext", over: dict) -> dict:
     notes = []
     lin = None
     if method == "time":
         from analysis.sweep import run_point
-        p = run_point(ssp, task.speed, ctx.parameter_set, {**dict(ctx.overrides), **over})
+        from master.units import MasterError
+        try:
+            p = run_point(ssp, task.speed, ctx.parameter_set, {**dict(ctx.overrides), **over})
+        except MasterError as exc:       # a unit refused the case's start (its trim): a row says so
+            return _row(task, None, None, None, None, f"the run could not start: {exc}")
         damping, freq = p.damping, p.frequency_hz
         if damping is None:
             notes.append(p.damping_note or f"run ended early: {p.end_reason}")

@@ -512,9 +512,16 @@ def stability_map(args: argparse.Namespace) -> int:
     plot_map(out / "map.png", x, y, rows, f"critical speed, parameter set {args.parameter_set}",
              (parameter_value(x.parameter, base), parameter_value(y.parameter, base)))
     crit = [r["critical_speed"] for r in rows if r["critical_speed"] is not None]
+    short = [r for r in rows if r["critical_speed"] is None and r.get("note")]   # the car's trim ends first
     top = f"stable up to {V_RANGE[1]:g} m/s"
-    print(f"{len(rows)} points: " + (f"critical speed {min(crit):.1f} to {max(crit):.1f} m/s, "
-                                    f"{len(rows) - len(crit)} {top}" if crit else f"all {top}"))
+    parts = [f"critical speed {min(crit):.1f} to {max(crit):.1f} m/s" if crit else "",
+             f"{len(rows) - len(crit) - len(short)} {top}" if len(rows) - len(crit) - len(short) else ""]
+    if short:
+        reach = [r["stable_up_to"] for r in short if r["stable_up_to"] is not None]
+        parts.append(f"{len(short)} stable only as far as the car runs straight"
+                     + (f" ({min(reach):g}{'' if min(reach) == max(reach) else f' to {max(reach):g}'} m/s; "
+                        f"map.csv says why)" if reach else " (map.csv says why)"))
+    print(f"{len(rows)} points: " + ", ".join(p for p in parts if p))
     print(f"wrote {out / 'map.csv'} and map.png ({time.perf_counter() - t0:.1f} s)")
     return 0
 
@@ -551,9 +558,12 @@ def levers(args: argparse.Namespace) -> int:
     except ParameterError as exc:
         raise UserError(str(exc)) from None
     except EquilibriumError as exc:      # no steady straight running to linearise about
-        raise UserError(f"--speed {settings.speed:g}: {exc}") from None
+        said = f"--speed {settings.speed:g}" if args.speed is not None else f"the levers' speed {settings.speed:g} m/s"
+        raise UserError(f"{said}: {exc}") from None
     if found.get("note"):
         table["note"] = found["note"]
+        if crit is None:              # the search ended where the car stops running straight
+            table["stable_up_to"] = found["stable_up_to"]
     if args.speed is not None:
         _say_if_kmh_meant([args.speed])     # after the analysis: a refused speed is one line
     changes = ", ".join(f"{k}={v}" for k, v in overrides.items())
@@ -569,7 +579,7 @@ def levers(args: argparse.Namespace) -> int:
     except OSError as exc:
         raise UserError(f"cannot write the output directory {out}: {exc}") from None
     print(("critical speed " + f"{crit:.1f} m/s" + (f" ({found['note']})" if found.get("note") else "")
-           if crit is not None else f"every lateral mode stable up to {v_max:.0f} m/s"))
+           if crit is not None else found.get("note") or f"every lateral mode stable up to {v_max:.0f} m/s"))
     for line in describe_levers(table):
         print(line)
     print(f"wrote {out / 'levers.json'} and levers.png ({time.perf_counter() - t0:.1f} s)")

@@ -196,3 +196,16 @@ def test_a_small_step_is_said_as_given_and_its_changes_are_not_called_no_effect(
     drawbar = next(line for line in lines if line.lstrip().startswith("ball-to-axle length"))
     lo, hi = rows["drawbar"]["change"]
     assert f"zeta {lo:+.5f} / {hi:+.5f}" in drawbar and abs(lo) >= 1e-5      # five decimals, not -0.000
+
+
+def test_a_car_that_cannot_run_straight_fast_is_searched_as_far_as_it_runs(tmp_path, capsys):
+    """Drag coefficient 6: the trim fails from 40 m/s. The levers at 100 km/h stand, and the search
+    says where it ended (it blamed --speed, which was not given, and produced nothing)."""
+    out = tmp_path / "lv"
+    assert main(["levers", "--set", "car.drag_coefficient=6", "--out", str(out)]) == 0
+    first = capsys.readouterr().out.splitlines()[0]
+    assert first.startswith("no steady straight running at 40 m/s") and "stable up to 35 m/s" in first
+    t = json.loads((out / "levers.json").read_text())
+    assert t["critical_speed"] is None and t["stable_up_to"] == 35.0 and len(t["levers"]) > 5
+    assert main(["levers", "--set", "car.drag_coefficient=25", "--out", str(out)]) == 2
+    assert "the levers' speed 27.78 m/s: car trim at 27.78 m/s failed" in capsys.readouterr().err

@@ -83,3 +83,21 @@ def test_bad_grids_are_one_line_exit_2(tmp_path, capsys, args, needle):
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and needle in err
     assert not (tmp_path / "m" / "map.csv").exists()                  # refused before any point
+
+
+def test_a_point_whose_car_cannot_run_straight_fast_is_stable_only_as_far_as_it_runs(tmp_path, capsys):
+    """A drag coefficient of 6: the car's trim fails from 40 m/s, so the search ends at 35 m/s with a
+    note, and the map completes (it was a traceback that no rerun got past); the file is in grid order."""
+    from master.cli import main
+    rows = run_map(Axis.parse("car.drag_coefficient=0.3:6:2"), Axis.parse("caravan.yaw_inertia=1000:1100:2"),
+                   {}, tmp_path / "m", jobs=1)
+    slow = [r for r in rows if r["x"] == 6.0]
+    assert len(slow) == 2 and all(r["critical_speed"] is None and r["stable_up_to"] == 35.0
+                                  and "no steady straight running at 40 m/s" in r["note"] for r in slow)
+    assert all(r["stable_up_to"] == 80.0 and not r["note"] for r in rows if r["x"] == 0.3)
+    lines = (tmp_path / "m" / "map.csv").read_text().splitlines()
+    assert [line.split(",")[:2] for line in lines[1:]] == [["0.3", "1000.0"], ["6.0", "1000.0"],
+                                                           ["0.3", "1100.0"], ["6.0", "1100.0"]]
+    assert main(["map", "--x", "car.drag_coefficient=0.3:6:2", "--y", "caravan.yaw_inertia=1000:1100:2",
+                 "--jobs", "1", "--out", str(tmp_path / "cli")]) == 0
+    assert "2 stable only as far as the car runs straight (35 m/s; map.csv says why)" in capsys.readouterr().out

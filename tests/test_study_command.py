@@ -176,3 +176,15 @@ def test_a_case_that_is_invalid_on_the_set_is_a_row_that_says_why(tmp_path):
     assert len(low) == 4 and all(r["damping"] == "" and "not valid on parameter set thesis-program" in r["note"]
                                  and "roll_axis_height" in r["note"] for r in low)
     assert all(r["damping"] != "" for r in rows if float(r["value"]) != 1.0)
+
+
+def test_a_case_whose_car_cannot_run_straight_is_a_row_that_says_so(tmp_path):
+    """With a drag the car can overcome only at low speed its trim fails at 20 m/s and above: those
+    rows say so and the study completes (it was a traceback after one row)."""
+    from analysis.study_run import StudyContext
+    change = (("car.drag_coefficient", 25.0),)
+    rows = run_study("damping-rate", "eigen", tmp_path, jobs=1, context=StudyContext("baseline", change, change))
+    slow = [r for r in rows if float(r["speed"]) == 15.0]
+    fast = [r for r in rows if float(r["speed"]) > 15.0]
+    assert slow and all(r["damping"] != "" for r in slow)
+    assert fast and all(r["damping"] == "" and "no steady straight running: car trim at" in r["note"] for r in fast)
