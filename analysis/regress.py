@@ -364,6 +364,24 @@ def write_junit(path: Path, results: Sequence[CaseResult]) -> Path:
     return path
 
 
+def write_junit_error(path: Path, cases: Sequence[str], message: str) -> Path:
+    """A JUnit file for a check that could not run (a bad --set, a missing golden): each case named
+    an error with the reason, so that a CI server shows what stopped it instead of no report."""
+    from xml.etree import ElementTree as ET
+    suite = ET.Element("testsuite", name="caravan-cosim regress", tests=str(len(cases)), failures="0",
+                       errors=str(len(cases)), skipped="0", time="0.000")
+    for case in cases:
+        tc = ET.SubElement(suite, "testcase", classname="regress", name=case, time="0.000")
+        ET.SubElement(tc, "error", message=message, type="not checked").text = message
+    root = ET.Element("testsuites", name="caravan-cosim", tests=str(len(cases)), errors=str(len(cases)))
+    root.append(suite)
+    path = Path(path)
+    tmp = path.with_name(path.name + ".part")
+    ET.ElementTree(root).write(tmp, encoding="utf-8", xml_declaration=True)
+    os.replace(tmp, path)
+    return path
+
+
 def write_report(out: Path, results: Sequence[CaseResult]) -> Path:
     """report.md with the worst deviations, and an overlay plot of every signal outside its band.
     An earlier report's plots go first, so that none stands beside a report that passed."""

@@ -729,7 +729,18 @@ def regress(args: argparse.Namespace) -> int:
         results = run_regression(build_dir, args.only, args.update,
                                  Path(args.golden) if args.golden else GOLDEN_DIR, _parse_sets(args.set))
     except (RegressError, ParameterError, SspError, MasterError) as exc:
-        raise UserError(" ".join(str(exc).split())) from None
+        message = " ".join(str(exc).split())
+        if args.junit:               # CI reads the file: it says why nothing ran
+            from analysis.regress import load_cases, write_junit_error
+            try:
+                cases = list(dict.fromkeys(args.only)) if args.only else list(load_cases())
+            except RegressError:
+                cases = ["regress"]
+            try:
+                write_junit_error(Path(args.junit), cases, message)
+            except OSError:
+                pass
+        raise UserError(message) from None
     width = max((len(r.case) for r in results), default=0)
     for r in results:
         bad = [c for c in r.checks if not c.passed]

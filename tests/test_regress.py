@@ -186,6 +186,22 @@ def test_a_change_no_unit_accepts_is_one_line_exit_2_not_a_regression(build_dir,
     assert not golden.exists()                  # no golden written from it
 
 
+def test_a_check_that_cannot_run_still_writes_its_junit_report(build_dir, tmp_path, capsys):
+    """A CI server reads the JUnit file: when the check cannot run (a change no unit accepts, a
+    golden missing) each case it was asked for is an error with the reason, not a missing report."""
+    junit = tmp_path / "ci" / "regress.xml"
+    assert main(["regress", "--build", str(build_dir), "--only", "impulse-20", "car-alone",
+                 "--set", "caravan.sprung_mass=-1", "--junit", str(junit)]) == 2
+    err = capsys.readouterr().err.strip()
+    suite = ElementTree.parse(junit).getroot().find("testsuite")
+    assert suite.get("errors") == "2" and [tc.get("name") for tc in suite] == ["impulse-20", "car-alone"]
+    assert all(tc.find("error").get("message") in err for tc in suite)
+    assert main(["regress", "--build", str(build_dir), "--only", "car-alone", "--golden", str(tmp_path / "none"),
+                 "--junit", str(junit)]) == 2
+    suite = ElementTree.parse(junit).getroot().find("testsuite")
+    assert "no golden result" in suite.find("testcase").find("error").get("message")
+
+
 def test_a_case_runs_on_its_parameter_set(build_dir):
     """thesis-program-30 names its parameter set: run on the baseline instead it leaves its band
     (the set's caravan rolls less and keeps its wheels down)."""
