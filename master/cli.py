@@ -357,6 +357,12 @@ def _run_loaded(args, scenario, implied, settings, ssp, plotter) -> int:
     print(f"{status}: {result.end_reason}; results in {final_out} "
           f"(the run loop at {summary['real_time_factor'] or 0:.1f}x real time; loading, results and plots "
           f"come on top)")
+    if summary.get("reference"):     # the check asked for, said where it is read
+        worst = max(((n, e["relative_to_peak"]) for n, e in summary["reference"]["errors"].items()
+                     if e["relative_to_peak"] is not None), key=lambda ne: ne[1], default=None)
+        if worst is not None:
+            print(f"against the monolithic reference: largest deviation {100 * worst[1]:.2g} % of its peak "
+                  f"({worst[0]}); every signal in summary.json, the reference in reference.csv")
     return exit_code(result.completed, result.end_reason, was_interrupted)
 
 

@@ -152,21 +152,23 @@ def write_animation(path: Path, time: np.ndarray, names: list[str], values: np.n
         c, s = math.cos(yaw), math.sin(yaw)
         pts = [(length / 2, width / 2), (length / 2, -width / 2), (-length / 2, -width / 2),
                (-length / 2, width / 2), (length / 2, width / 2)]
-        # SAE: Y to the right; plot with Y up-screen reversed so the view is from above.
-        return [x + px * c - py * s for px, py in pts], [-(y + px * s + py * c) for px, py in pts]
+        # SAE: Y to the right of X; drawn with the Y axis inverted (down-screen), a view from above
+        return [x + px * c - py * s for px, py in pts], [y + px * s + py * c for px, py in pts]
 
     def draw(i):
         ax.clear()
         xs, ys = box(col["car.x"][i], col["car.y"][i], col["car.yaw"][i], car_length, 1.7)
-        ax.plot(xs, ys, "b-")
+        ax.plot(xs, ys, "b-", label="car")
         if "caravan.x" in col:
             xs2, ys2 = box(col["caravan.x"][i], col["caravan.y"][i], col["caravan.yaw"][i], caravan_length, 2.1)
-            ax.plot(xs2, ys2, "r-")
-        cx = col["car.x"][i]
+            ax.plot(xs2, ys2, "r-", label="caravan")
+        cx, cy = col["car.x"][i], col["car.y"][i]
         ax.set_xlim(cx - 15, cx + 8)
-        cy = -col["car.y"][i]
-        ax.set_ylim(cy - 8, cy + 8)
+        ax.set_ylim(cy + 8, cy - 8)          # inverted: Y (to the right of X) points down-screen
         ax.set_aspect("equal")
+        ax.set_xlabel("X [m]")
+        ax.set_ylabel("Y [m]")
+        ax.legend(fontsize=7, loc="upper left")
         ax.set_title(f"t = {time[i]:.2f} s (top view, X right, Y down-screen)", fontsize=9)
 
     anim = FuncAnimation(fig, draw, frames=idx, interval=1000 / fps)

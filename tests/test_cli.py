@@ -142,13 +142,18 @@ def test_a_cut_off_ssp_is_called_damaged_not_read_as_its_last_fmu(build_dir, tmp
     assert "cut.ssp: not an intact SSP archive" in err and "SystemStructure.ssd" not in err
 
 
-def test_reference_option_reports_the_cosimulation_error(build_dir, tmp_path):
+def test_reference_option_reports_the_cosimulation_error(build_dir, tmp_path, capsys):
     rc = main(["run", "--ssp", str(build_dir / "CarCaravan.ssp"), "--scenario", "impulse", "--stop-time", "1.5",
                "--out", str(tmp_path), "--quiet", "--reference"])
     assert rc == 0 and (tmp_path / "reference.csv").exists()
     err = json.loads((tmp_path / "summary.json").read_text())["reference"]["errors"]
     e = err["towball.articulation_angle"]
     assert 0.0 < e["relative_to_peak"] < 0.02
+    # the console names the worst signal, so that the check is seen where it was asked for
+    name, worst = max(((n, v["relative_to_peak"]) for n, v in err.items() if v["relative_to_peak"] is not None),
+                      key=lambda nv: nv[1])
+    assert (f"against the monolithic reference: largest deviation {100 * worst:.2g} % of its peak ({name})"
+            in capsys.readouterr().out)
 
 
 def test_a_user_mistake_is_one_line_in_a_fresh_process_and_the_fmu_messages_come_with_v(build_dir, tmp_path):
