@@ -80,7 +80,7 @@ OUTPUTS = {
 def _write_csv(path: Path, t: np.ndarray, columns: dict[str, np.ndarray]) -> None:
     names = list(columns)
     with path.open("w") as fh:
-        fh.write(",".join(["time", *(f'"{n}"' for n in names)]) + "\n")
+        fh.write(",".join(f'"{n}"' for n in ("time", *names)) + "\n")   # every name quoted (the rules)
         for i, ti in enumerate(t):
             fh.write(",".join([repr(float(ti)), *(repr(float(columns[n][i])) for n in names)]) + "\n")
 

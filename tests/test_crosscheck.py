@@ -23,6 +23,10 @@ def test_the_tree_passes_fmpys_check_of_a_vendor_repository(crosscheck_dir):
     for model in ("Car", "Caravan", "Towball", "Driver"):
         readme = (models_dir(crosscheck_dir) / model / "ReadMe.md").read_text()
         assert f"# {model}.fmu" in readme and "Case: " in readme
+        # the rules: every name of a CSV's first line in double quotes, "time" first
+        for csv_file in (models_dir(crosscheck_dir) / model).glob("*.csv"):
+            names = csv_file.read_text().splitlines()[0].split(",")
+            assert names[0] == '"time"' and all(n.startswith('"') and n.endswith('"') for n in names), csv_file
 
 
 @pytest.mark.parametrize("model", ["Car", "Caravan", "Towball", "Driver"])
