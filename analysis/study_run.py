@@ -223,6 +223,10 @@ def _run_case(task: Task, method: str, ssp: Path | None, ctx: "StudyContext", ov
     ez, ef, enote = _eigen({**dict(ctx.eigen_base), **over}, task.speed, lin)
     if enote:
         notes.append(enote)
+    from analysis.levers import OTHER_MODE
+    if method == "eigen" and ef is not None and freq and abs(ef - freq) > OTHER_MODE * freq:
+        # the eigen columns are the least stable mode's; the linear response's D may be another mode's
+        notes.append(f"the least stable mode ({ef:.2f} Hz) is not the one the response shows ({freq:.2f} Hz)")
     return _row(task, damping, freq, ez, ef, " ".join("; ".join(notes).split()))
 
 

@@ -188,3 +188,19 @@ def test_a_case_whose_car_cannot_run_straight_is_a_row_that_says_so(tmp_path):
     fast = [r for r in rows if float(r["speed"]) > 15.0]
     assert slow and all(r["damping"] != "" for r in slow)
     assert fast and all(r["damping"] == "" and "no steady straight running: car trim at" in r["note"] for r in fast)
+
+
+def test_an_eigen_row_says_when_its_least_stable_mode_is_not_the_responses():
+    """On thesis-program at 15 m/s the linear response oscillates at 0.93 Hz while the least stable
+    mode is a 1.36 Hz one: the row says so (nothing said that the two columns were other modes)."""
+    from analysis.stability import eigen_overrides
+    from analysis.study_run import StudyContext, run_task, study_tasks
+    from master.ssp_system import parameter_sets
+    base = eigen_overrides(parameter_sets()["thesis-program"], {})
+    ctx = StudyContext("thesis-program", (), tuple(sorted(base.items())))
+    task = next(t for t in study_tasks("towball-load") if t.series == "default" and t.speed == 15.0)
+    row = run_task(task, "eigen", None, ctx)
+    assert abs(row["eigen_frequency_hz"] - row["frequency_hz"]) > 0.25 * row["frequency_hz"]
+    assert f"the least stable mode ({row['eigen_frequency_hz']:.2f} Hz) is not the one the response shows" in row["note"]
+    plain = run_task(task, "eigen", None)           # the baseline: the same mode, nothing to say
+    assert "not the one the response shows" not in plain["note"]
