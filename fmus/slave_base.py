@@ -131,9 +131,11 @@ class PhysicsSlave(Fmi2Slave):
         for name, unit, description in self.outputs:
             self._units[name] = unit
             self._values[name] = 0.0
+            # calculated: an output at t = 0 follows the parameters and inputs (the trim), so no
+            # start value can say what it will be
             self.register_variable(Real(name, causality=Fmi2Causality.output,
                                         variability=Fmi2Variability.continuous,
-                                        initial=Fmi2Initial.exact,
+                                        initial=Fmi2Initial.calculated,
                                         description=f"{description} [{unit}]",
                                         getter=self._output_getter(name)))
         # value reference -> output name, for get_real's bulk path (pythonfmu numbers the
@@ -191,6 +193,14 @@ class PhysicsSlave(Fmi2Slave):
         dependencies = " ".join(str(index[n]) for n in self._input_names) if self.direct_feedthrough else ""
         for unknown in root.iterfind("ModelStructure/Outputs/Unknown"):
             unknown.set("dependencies", dependencies)
+        # InitialUnknowns (FMI 2.0: every output that is not initial="exact"): in initialisation
+        # mode each depends on the parameters and inputs, which no dependencies attribute says
+        structure = root.find("ModelStructure")
+        outputs = [u.get("index") for u in root.iterfind("ModelStructure/Outputs/Unknown")]
+        if structure is not None and outputs:
+            initial = ET.SubElement(structure, "InitialUnknowns")
+            for i in outputs:
+                ET.SubElement(initial, "Unknown", index=i)
         return root
 
     # ----- hooks for the concrete FMU -------------------------------------------------

@@ -253,3 +253,22 @@ def test_a_serialised_state_restores_into_a_fresh_instance_exactly(caravan, fmu_
         caravan.fmu.freeFMUstate(state)
     finally:
         other.close()
+
+
+@pytest.mark.parametrize("fmu", ["Car.fmu", "Caravan.fmu", "Towball.fmu", "Driver.fmu"])
+def test_every_output_is_calculated_and_an_initial_unknown(fmu_dir, fmu):
+    """An output at t = 0 follows the parameters and inputs (the car's initial_speed, the caravan's
+    ball load): it is initial="calculated", without a start, and listed in InitialUnknowns in the
+    order of Outputs (FMI 2.0); declared "exact" with the default trim's value, a tool that starts
+    from start values began from the wrong ones."""
+    import zipfile
+    from xml.etree import ElementTree
+    with zipfile.ZipFile(fmu_dir / fmu) as zf:
+        root = ElementTree.fromstring(zf.read("modelDescription.xml"))
+    variables = list(root.iter("ScalarVariable"))
+    outputs = [str(i) for i, v in enumerate(variables, start=1) if v.get("causality") == "output"]
+    assert outputs and all(variables[int(i) - 1].get("initial") == "calculated"
+                           and variables[int(i) - 1].find("Real").get("start") is None for i in outputs)
+    listed = [u.get("index") for u in root.iterfind("ModelStructure/Outputs/Unknown")]
+    initial = [u.get("index") for u in root.iterfind("ModelStructure/InitialUnknowns/Unknown")]
+    assert listed == outputs and initial == outputs
