@@ -109,3 +109,11 @@ def test_resources_without_the_fmus_python_code_are_a_message_not_a_crash(c_host
     proc = _run(c_host, tmp_path / "fmu", guid, model, list(outputs.values())[:1])
     assert proc.returncode == 5, proc.stderr[-3000:]                 # fmi2Instantiate returned NULL
     assert f"this FMU's Python code {tmp_path / 'fmu' / 'resources' / module}.py is missing" in proc.stderr
+
+
+def test_a_resource_uri_with_a_percent_that_is_no_escape_is_read_as_it_is(c_host, fmu_dir, tmp_path):
+    """The host here writes the folder into the URI as it is: '%zz' is no percent-escape and stands
+    for itself (it was decoded to a NUL, which cut the path short and lost the FMU's resources)."""
+    guid, model, outputs = _extract(fmu_dir / "Towball.fmu", tmp_path / "fmu%zz")
+    proc = _run(c_host, tmp_path / "fmu%zz", guid, model, outputs.values(), stop=0.05)
+    assert proc.returncode == 0, proc.stderr[-3000:]

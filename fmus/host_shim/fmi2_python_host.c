@@ -36,6 +36,7 @@
  * The FMI 2.0 types are declared here (they are plain C types, FMI 2.0 spec ch. 2.1).
  */
 #define _GNU_SOURCE
+#include <ctype.h>
 #include <dlfcn.h>
 #include <limits.h>
 #include <pthread.h>
@@ -228,9 +229,11 @@ static int uri_to_path(const char *uri, char *out, size_t size) {
     }
     size_t n = 0;
     for (; *p && n + 1 < size; ++p) {
-        if (p[0] == '%' && p[1] && p[2]) {
+        if (p[0] == '%' && isxdigit((unsigned char)p[1]) && isxdigit((unsigned char)p[2])) {
             char hex[3] = {p[1], p[2], 0};
-            out[n++] = (char)strtol(hex, NULL, 16);
+            char c = (char)strtol(hex, NULL, 16);
+            if (c == '\0') return 0;          /* %00 would cut the path short: no such file URI */
+            out[n++] = c;
             p += 2;
         } else {
             out[n++] = *p;
