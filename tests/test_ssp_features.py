@@ -199,8 +199,9 @@ def _driver_angle_in_degrees_by_declared_type(name, data):
                                 '<Real quantity="Angle" unit="deg"/></SimpleType></TypeDefinitions>', 1)
                 i = md.index('<ScalarVariable name="steering_wheel_angle"')
                 j = md.index("</ScalarVariable>", i)
-                md = md[:i] + md[i:j].replace('<Real start="0" unit="rad" displayUnit="deg"/>',
-                                              '<Real start="0" declaredType="AngleInDegrees"/>') + md[j:]
+                edited = md[i:j].replace('unit="rad" displayUnit="deg"', 'declaredType="AngleInDegrees"')
+                assert edited != md[i:j], "the steering output's unit attributes were not found"
+                md = md[:i] + edited + md[j:]
                 member = md.encode()
             zout.writestr(item, member)
     return out.getvalue()

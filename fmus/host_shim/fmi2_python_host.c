@@ -141,7 +141,9 @@ static void forward_log(fmi2ComponentEnvironment env, fmi2String instance, fmi2S
     if (!inst) return;
     if (status >= fmi2Error) inst->error_logged = 1;
     if (inst->host.logger && (status >= fmi2Warning || inst->host_logging))
-        inst->host.logger(inst->host.componentEnvironment, instance, status, category, "%s", message);
+        /* the message itself as the format, without arguments: hosts that read no varargs (FMPy's
+         * logger takes five arguments) show it as it is, and slave_base keeps '%' out of it */
+        inst->host.logger(inst->host.componentEnvironment, instance, status, category, message);
 }
 
 /* what the host is told: an error the FMU logged is an fmi2Error, whatever pythonfmu returned */
