@@ -68,3 +68,16 @@ def nest_in_subsystem(ssd: bytes, members, subsystem: str, factor: float = 1.0) 
                 scaled(half, 1.0 / factor)
     # the schema wants Connectors, Elements, Connections in this order: the subsystem's are
     return etree.tostring(root, xml_declaration=True, encoding="UTF-8")
+
+
+def with_model_description(fmu_data: bytes, edit) -> bytes:
+    """An FMU (its zip's bytes) whose modelDescription.xml is edit(text) -> text; the rest as it was."""
+    import io
+    out = io.BytesIO()
+    with zipfile.ZipFile(io.BytesIO(fmu_data)) as zin, zipfile.ZipFile(out, "w") as zout:
+        for item in zin.infolist():
+            member = zin.read(item.filename)
+            if item.filename == "modelDescription.xml":
+                member = edit(member.decode()).encode()
+            zout.writestr(item, member)
+    return out.getvalue()

@@ -4,7 +4,7 @@ import math
 import pytest
 
 from master.ssp_system import SspError, load_ssp
-from ssp_edit import edited_ssp
+from ssp_edit import edited_ssp, with_model_description
 
 
 def _edited(build_dir, tmp_path, edit, extra_files=()):
@@ -178,8 +178,6 @@ def test_an_ssv_that_fails_the_schema_is_named_not_the_ssd(build_dir, tmp_path):
 def _driver_angle_in_degrees_by_declared_type(name, data):
     """The driver FMU states its steering output's unit only through a declared type (deg), and the
     .ssd's connector states none: the FMU's declared type is the unit left to convert by."""
-    import io
-    import zipfile
     if name == "SystemStructure.ssd":
         text = data.decode()
         drv = text.index('<ssd:Component name="driver"')
@@ -188,23 +186,17 @@ def _driver_angle_in_degrees_by_declared_type(name, data):
         return (text[:i] + tag.replace(' unit="rad"', '') + text[i + len(tag):]).encode()
     if name != "resources/Driver.fmu":
         return data
-    out = io.BytesIO()
-    with zipfile.ZipFile(io.BytesIO(data)) as zin, zipfile.ZipFile(out, "w") as zout:
-        for item in zin.infolist():
-            member = zin.read(item.filename)
-            if item.filename == "modelDescription.xml":
-                md = member.decode()
-                md = md.replace("</UnitDefinitions>", '<Unit name="deg"><BaseUnit rad="1" factor="0.017453292519943295"/>'
-                                '</Unit></UnitDefinitions><TypeDefinitions><SimpleType name="AngleInDegrees">'
-                                '<Real quantity="Angle" unit="deg"/></SimpleType></TypeDefinitions>', 1)
-                i = md.index('<ScalarVariable name="steering_wheel_angle"')
-                j = md.index("</ScalarVariable>", i)
-                edited = md[i:j].replace('unit="rad" displayUnit="deg"', 'declaredType="AngleInDegrees"')
-                assert edited != md[i:j], "the steering output's unit attributes were not found"
-                md = md[:i] + edited + md[j:]
-                member = md.encode()
-            zout.writestr(item, member)
-    return out.getvalue()
+
+    def declared(md):
+        md = md.replace("</UnitDefinitions>", '<Unit name="deg"><BaseUnit rad="1" factor="0.017453292519943295"/>'
+                        '</Unit></UnitDefinitions><TypeDefinitions><SimpleType name="AngleInDegrees">'
+                        '<Real quantity="Angle" unit="deg"/></SimpleType></TypeDefinitions>', 1)
+        i = md.index('<ScalarVariable name="steering_wheel_angle"')
+        j = md.index("</ScalarVariable>", i)
+        edited = md[i:j].replace('unit="rad" displayUnit="deg"', 'declaredType="AngleInDegrees"')
+        assert edited != md[i:j], "the steering output's unit attributes were not found"
+        return md[:i] + edited + md[j:]
+    return with_model_description(data, declared)
 
 
 def test_an_fmu_variables_declared_type_gives_its_unit_to_the_connection(build_dir, tmp_path):
@@ -219,18 +211,9 @@ def test_an_fmu_variables_declared_type_gives_its_unit_to_the_connection(build_d
 
 def _model_exchange_only(name, data):
     """The Towball FMU's description made Model Exchange only."""
-    import io
-    import zipfile
     if name != "resources/Towball.fmu":
         return data
-    out = io.BytesIO()
-    with zipfile.ZipFile(io.BytesIO(data)) as zin, zipfile.ZipFile(out, "w") as zout:
-        for item in zin.infolist():
-            member = zin.read(item.filename)
-            if item.filename == "modelDescription.xml":
-                member = member.replace(b"<CoSimulation ", b"<ModelExchange ", 1)
-            zout.writestr(item, member)
-    return out.getvalue()
+    return with_model_description(data, lambda md: md.replace("<CoSimulation ", "<ModelExchange ", 1))
 
 
 @pytest.mark.parametrize("edit,said", [
