@@ -288,7 +288,8 @@ def _followed(named: dict[str, Any], ms: list[Mode]) -> dict[str, Any] | None:
 
 
 def tracked_modes(build: Callable[[float], MonolithicSystem], speeds: Sequence[float],
-                  step: float = TRACK_STEP, reference: float = TRACK_REFERENCE_SPEED) -> list[dict[str, Any] | None]:
+                  step: float = TRACK_STEP, reference: float = TRACK_REFERENCE_SPEED,
+                  cache: dict[float, list[Mode]] | None = None) -> list[dict[str, Any] | None]:
     """{"roll": Mode, "snaking": Mode, "named_at": speed} at each of `speeds` (None where there are not two).
 
     The two are named by their shapes (roll_mode, snaking_mode) at the reference speed, whatever
@@ -297,11 +298,12 @@ def tracked_modes(build: Callable[[float], MonolithicSystem], speeds: Sequence[f
     locus however its shares change along it (the baseline's modes trade roll and articulation
     between 15 and 30 m/s; named by shares at each speed alone the names jumped between branches).
     Where a branch is lost (no close match, or it leaves the snaking band) the two are named by
-    their shapes afresh, and `named_at` says where."""
+    their shapes afresh, and `named_at` says where. `cache` ({speed: modes}), if given, is read and
+    filled, so that a caller keeps the linearisations."""
     wanted = sorted({float(v) for v in speeds})
     if not wanted:
         return []
-    cache: dict[float, list[Mode]] = {}
+    cache = {} if cache is None else cache
 
     def modes_at(v: float) -> list[Mode]:
         if v not in cache:

@@ -354,10 +354,17 @@ def write_junit(path: Path, results: Sequence[CaseResult]) -> Path:
         out = [f"{c.name}: {'ok' if c.passed else 'REGRESSION'}, worst {c.worst:.4g}, band +-{c.band:.4g}"
                for c in r.checks]
         ET.SubElement(tc, "system-out").text = "\n".join(([r.note] if r.note else []) + out)
+    return _write_suite(path, suite)
+
+
+def _write_suite(path: Path, suite) -> Path:
+    """The one <testsuite> inside <testsuites> (its counts repeated there), written whole, then moved in place."""
+    from xml.etree import ElementTree as ET
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".part")
-    root = ET.Element("testsuites", name="caravan-cosim", tests=str(len(results)), failures=str(len(failed)))
+    root = ET.Element("testsuites", name="caravan-cosim",
+                      **{k: suite.get(k) for k in ("tests", "failures", "errors")})
     root.append(suite)
     ET.ElementTree(root).write(tmp, encoding="utf-8", xml_declaration=True)
     os.replace(tmp, path)
@@ -373,13 +380,7 @@ def write_junit_error(path: Path, cases: Sequence[str], message: str) -> Path:
     for case in cases:
         tc = ET.SubElement(suite, "testcase", classname="regress", name=case, time="0.000")
         ET.SubElement(tc, "error", message=message, type="not checked").text = message
-    root = ET.Element("testsuites", name="caravan-cosim", tests=str(len(cases)), errors=str(len(cases)))
-    root.append(suite)
-    path = Path(path)
-    tmp = path.with_name(path.name + ".part")
-    ET.ElementTree(root).write(tmp, encoding="utf-8", xml_declaration=True)
-    os.replace(tmp, path)
-    return path
+    return _write_suite(path, suite)
 
 
 def write_report(out: Path, results: Sequence[CaseResult]) -> Path:

@@ -84,10 +84,11 @@ def eigen_analysis(overrides: Mapping[str, Any], speeds: Sequence[float]) -> dic
                                            ln.modes(ln.linearise(ln.combination(v, overrides))))
         return seen[v]
 
-    named = ln.tracked_modes(lambda v: ln.combination(v, overrides), speeds)
+    linearised: dict[float, list[ln.Mode]] = {}     # the tracking's modes, each speed linearised once
+    named = ln.tracked_modes(lambda v: ln.combination(v, overrides), speeds, cache=linearised)
     per_speed = []
     for v, two in zip(speeds, named):
-        entry: dict[str, Any] = {"speed": v, "least_stable": least(float(v)).as_dict()}
+        entry: dict[str, Any] = {"speed": v, "least_stable": least(float(v), linearised[float(v)]).as_dict()}
         if two is not None:
             entry["snaking"] = two["snaking"].as_dict()
             entry["roll"] = two["roll"].as_dict()

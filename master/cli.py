@@ -176,12 +176,12 @@ def run(args: argparse.Namespace) -> int:
                 raise UserError(f"--step {args.step:g} s is longer than --output-interval {interval:g} s: "
                                 f"a fixed step lands on every result time")
             args.output_interval = args.step       # results every step
-    from .algorithms.run import MAX_RESULT_ROWS
-    interval = args.output_interval or DEFAULT_OUTPUT_INTERVAL
-    if scenario.stop_time / interval > MAX_RESULT_ROWS:     # before anything is loaded or allocated
-        raise UserError(f"--stop-time {scenario.stop_time:g} s with results every {interval:g} s is "
-                        f"{scenario.stop_time / interval:.3g} result rows, more than {MAX_RESULT_ROWS:,}: "
-                        f"give a longer --output-interval")
+    from .algorithms.run import check_time_args
+    try:                      # the master's own check, before anything is loaded or allocated
+        check_time_args(0.0, scenario.stop_time, args.output_interval or DEFAULT_OUTPUT_INTERVAL)
+    except ValueError as exc:
+        raise UserError(str(exc).replace("stop_time", "--stop-time").replace("output_interval",
+                                                                              "--output-interval")) from None
 
     ssp = _ssp_path(args.ssp, scenario.system)
     if args.ssp:

@@ -56,7 +56,8 @@ def output_grid(start_time: float, stop_time: float, output_interval: float) -> 
     return times
 
 
-def _check_time_args(start_time, stop_time, output_interval):
+def check_time_args(start_time, stop_time, output_interval):
+    """ValueError naming the problem with a run's times (also what the result table would hold)."""
     for name, v in (("start_time", start_time), ("stop_time", stop_time),
                     ("output_interval", output_interval)):
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
@@ -120,7 +121,7 @@ def run_cosimulation(system: System, algorithm: AlgorithmSettings | str | None =
     elif isinstance(algorithm, str):
         algorithm = AlgorithmSettings(name=algorithm)
     s = algorithm.resolved()
-    _check_time_args(start_time, stop_time, output_interval)
+    check_time_args(start_time, stop_time, output_interval)
     system.validate()
     rec = _normalise_recorded(system, recorded)
     values = (int((stop_time - start_time) / output_interval) + 2) * (len(rec) + 1)
