@@ -1,6 +1,10 @@
 """Command-line settings shared by the project's commands (`caravan-cosim`, `python -m analysis.*`)."""
 from __future__ import annotations
 
+# How a study is computed: time-domain runs of the FMUs, or the linearised monolithic model. Here,
+# not in analysis.study_run, so that the command line can offer them without importing the studies.
+STUDY_METHODS = ("time", "eigen")
+
 
 class SetNumber(float):
     """A --set value that reads as a number, keeping the text it was given (for a text parameter)."""

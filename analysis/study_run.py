@@ -15,6 +15,7 @@ from __future__ import annotations
 import csv
 import math
 import tomllib
+from analysis.cli_args import STUDY_METHODS as METHODS
 from analysis.fingerprint import model_fingerprint
 from analysis.parallel import executor
 from analysis.sweep import check_runs
@@ -27,7 +28,6 @@ from vehicle_physics.equilibrium import EquilibriumError
 from vehicle_physics.parameters import ParameterError
 
 STABILISER_FILE = Path(__file__).resolve().parent / "data" / "thesis_stabiliser.toml"
-METHODS = ("time", "eigen")
 COLUMNS = ("study", "series", "value", "speed", "damping", "frequency_hz", "eigen_damping", "eigen_frequency_hz",
            "thesis_damping", "difference", "thesis_note", "note")
 

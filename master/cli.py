@@ -784,7 +784,7 @@ def _count_bar(enabled: bool):
 
 
 def make_parser() -> argparse.ArgumentParser:
-    from analysis.study_run import METHODS
+    from analysis.cli_args import STUDY_METHODS as METHODS
     from .algorithms import ALGORITHMS
     from .scenarios import (DEFAULT_SPEED, DEFAULT_STOP_TIME, SCENARIO_FIELDS, SCENARIOS, STEER_PAD_FINAL_SPEED,
                             TOWING_SPEED, Scenario)
