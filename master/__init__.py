@@ -9,12 +9,21 @@ Core API (see the submodules for details):
 * :mod:`master.algorithms`: :class:`~master.algorithms.AlgorithmSettings`,
   :func:`~master.algorithms.run_cosimulation`, :class:`~master.algorithms.CosimResult`
 """
-from .algorithms import ALGORITHMS, AlgorithmSettings, CosimResult, output_grid, run_cosimulation
-from .system import Connection, PowerBond, System
-from .units import FmuUnit, MasterError, StepStatus, Unit, UnitFailure, UnknownVariableError
+import importlib
 
-__all__ = [
-    "ALGORITHMS", "AlgorithmSettings", "CosimResult", "output_grid", "run_cosimulation",
-    "Connection", "PowerBond", "System",
-    "FmuUnit", "MasterError", "StepStatus", "Unit", "UnitFailure", "UnknownVariableError",
-]
+# Where each name of the core API lives; imported on first use (PEP 562), so that a process that
+# needs one submodule (the plot worker, master.results) does not import them all.
+_EXPORTS = {
+    "ALGORITHMS": "algorithms", "AlgorithmSettings": "algorithms", "CosimResult": "algorithms",
+    "output_grid": "algorithms", "run_cosimulation": "algorithms",
+    "Connection": "system", "PowerBond": "system", "System": "system",
+    "FmuUnit": "units", "MasterError": "units", "StepStatus": "units", "Unit": "units",
+    "UnitFailure": "units", "UnknownVariableError": "units",
+}
+__all__ = list(_EXPORTS)
+
+
+def __getattr__(name: str):
+    if name in _EXPORTS:
+        return getattr(importlib.import_module(f".{_EXPORTS[name]}", __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
