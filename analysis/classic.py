@@ -11,10 +11,12 @@ v2 = v1 - c r + U theta - d r2.
 
 `tests/test_stability_eigen.py` checks that the 24-DOF combination made
 stiff in roll, link and tyre lag collapses onto it; `analysis.fidelity`
-uses it to show what sets the snaking speed of the thesis' combination.
+uses it to show what sets the snaking speed of the thesis' combination, and the levers
+(`analysis.levers`) set each lever's effect in it beside the full model's.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -70,6 +72,15 @@ def state_matrix(p: CarTrailer, speed: float) -> np.ndarray:
 
 def eigenvalues(p: CarTrailer, speed: float) -> np.ndarray:
     return np.linalg.eigvals(state_matrix(p, speed))
+
+
+def least_damped_ratio(p: CarTrailer, speed: float) -> float:
+    """Damping ratio of the least damped oscillatory mode at `speed` (NaN where none oscillates)."""
+    ev = [e for e in eigenvalues(p, speed) if abs(e.imag) > 1e-9]
+    if not ev:
+        return math.nan
+    e = max(ev, key=lambda e: e.real)
+    return float(-e.real / abs(e))
 
 
 def critical_speed(p: CarTrailer, v_max: float = 150.0, dv: float = 0.25) -> float | None:

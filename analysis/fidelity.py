@@ -213,53 +213,33 @@ def classic_table() -> str:
     return "\n".join(lines)
 
 
-def _classic_zeta(p, speed: float) -> float:
-    """Damping ratio of the classic model's least damped oscillatory mode at `speed`."""
-    from analysis import classic
-    ev = [e for e in classic.eigenvalues(p, speed) if abs(e.imag) > 1e-9]
-    if not ev:
-        return math.nan         # no oscillatory mode: nothing to compare
-    e = max(ev, key=lambda e: e.real)
-    return -e.real / abs(e)
-
-
 def levers_classic_table() -> str:
     """Each lever of `caravan-cosim levers` in our model beside the classic rigid-roll car-trailer
-    (analysis.classic) fed with the same change: its axle cornering stiffnesses at the changed
-    combination's trim loads, so a heavier caravan's tyres stiffen as ours do. Where the two point
-    different ways, the roll coupling (which the classic model lacks) decides ours."""
-    from analysis.levers import NO_EFFECT, REFERENCE_STEP, lever_settings, load_levers, percent
-    from analysis.linear import classic_equivalent
-    levers = load_levers()
-    v, step = levers.speed, levers.step
-    lin0 = linearise(combination(v))
-    ours0, classic0 = least_stable_mode(modes(lin0)).damping_ratio, _classic_zeta(classic_equivalent(lin0), v)
-    lines = [f"| lever, -/+{percent(step)} % at {v:.1f} m/s | ours: change of ζ (least stable mode, "
-             f"{ours0:.3f}) | classic rigid-roll car-trailer: change of ζ ({classic0:.3f}) | the two |",
+    (analysis.classic) fed with the same change, as the levers table gives both (analysis.levers:
+    the classic model's axle cornering stiffnesses at the changed combination's trim loads, so a
+    heavier caravan's tyres stiffen as ours do). Where the two point different ways, the roll
+    coupling (which the classic model lacks) decides ours."""
+    from analysis.levers import lever_table, load_levers, percent
+    table = lever_table({})
+    lines = [f"| lever, -/+{percent(table['step'])} % at {table['speed']:.1f} m/s | ours: change of ζ (least "
+             f"stable mode, {table['damping_ratio']:.3f}) | classic rigid-roll car-trailer: change of ζ "
+             f"({table['classic_damping_ratio']:.3f}) | the two |",
              "|---|---|---|---|"]
-    for lever in levers.levers:
-        ours, classic = [], []
-        for f in (1.0 - step, 1.0 + step):
-            try:
-                lin = linearise(combination(v, lever_settings(lever, f, {})))
-            except ValueError as exc:            # a lever the baseline cannot take
-                ours = classic = None
-                why = str(exc)
-                break
-            ours.append(least_stable_mode(modes(lin)).damping_ratio - ours0)
-            classic.append(_classic_zeta(classic_equivalent(lin), v) - classic0)
-        if ours is None:
-            lines.append(f"| {lever.label} | n/a ({why}) | | |")
+    by_name = {r["name"]: r for r in table["levers"]}
+    for lever in load_levers().levers:           # in the levers file's order, not ranked
+        r = by_name[lever.name]
+        if r["gain"] is None:
+            lines.append(f"| {r['label']} | n/a ({r['note']}) | | |")
             continue
-        small = NO_EFFECT * min(1.0, step / REFERENCE_STEP)        # the levers' own "no effect"
-
-        def sense(d):     # the side that damps more: -1 lower, +1 higher, 0 no effect
-            return 0 if max(abs(d[0]), abs(d[1])) < small else (1 if d[1] > d[0] else -1)
-        a, b = sense(ours), sense(classic)
-        verdict = ("no effect in either" if a == b == 0 else "none in the classic model" if b == 0
-                   else "same way" if a == b else "ours has no effect" if a == 0 else "**opposite ways**")
-        lines.append(f"| {lever.label} | {ours[0]:+.3f} / {ours[1]:+.3f} | {classic[0]:+.3f} / {classic[1]:+.3f} "
-                     f"| {verdict} |")
+        ours, theirs = r["safer"], r["classic_safer"]
+        verdict = ("not in the classic model" if theirs == "not in it"
+                   else "no effect in either" if ours == theirs == "no effect"
+                   else "no effect in the classic model" if theirs == "no effect"
+                   else "same way" if ours == theirs else "ours has no effect" if ours == "no effect"
+                   else "**opposite ways**")
+        classic = ("- / -" if theirs == "not in it"
+                   else " / ".join(f"{c:+.3f}" for c in r["classic_change"]))
+        lines.append(f"| {r['label']} | {r['change'][0]:+.3f} / {r['change'][1]:+.3f} | {classic} | {verdict} |")
     return "\n".join(lines)
 
 

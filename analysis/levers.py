@@ -20,6 +20,7 @@ Local slopes, not a study: a lever's effect over a wide range is
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import tomllib
 from dataclasses import dataclass
@@ -28,6 +29,7 @@ from typing import Any, Mapping
 
 from scipy.optimize import brentq
 
+from analysis import classic
 from analysis import linear as ln
 from vehicle_physics.caravan import caravan_statics
 from vehicle_physics.parameters import ParameterError
@@ -105,6 +107,15 @@ def _least(v: float, overrides: Mapping[str, Any]) -> ln.Mode:
     return ln.least_stable_mode(ln.modes(ln.linearise(ln.combination(v, overrides))))
 
 
+def _least_and_classic(v: float, overrides: Mapping[str, Any]) -> tuple[ln.Mode, classic.CarTrailer, float]:
+    """The least stable lateral mode at v; the classic rigid-roll car-trailer (analysis.classic) fed
+    with the same combination (its axle cornering stiffnesses at this combination's trim loads, so a
+    heavier caravan's tyres stiffen in both), and its damping ratio at v."""
+    lin = ln.linearise(ln.combination(v, overrides))
+    equivalent = ln.classic_equivalent(lin)
+    return ln.least_stable_mode(ln.modes(lin)), equivalent, classic.least_damped_ratio(equivalent, v)
+
+
 def _critical_near(v_c: float, slope: float, overrides: Mapping[str, Any],
                    v_range: tuple[float, float]) -> float | None:
     """The speed near v_c where the least stable mode's real part crosses zero, or None above v_range.
@@ -157,20 +168,25 @@ def lever_table(overrides: Mapping[str, Any], critical_speed: float | None = Non
     `critical_speed`: the combination's own (from `analysis.stability.eigen_analysis`), or None when it is
     stable over `v_range`; each lever's critical speeds are then searched near it."""
     s = settings or load_levers()
-    base = _least(s.speed, overrides)
+    base, classic_model, classic_base = _least_and_classic(s.speed, overrides)
     slope = (None if critical_speed is None else
              _least(critical_speed + 1.0, overrides).eigenvalue.real - _least(critical_speed, overrides).eigenvalue.real)
     rows = []
     for lever in s.levers:
         row: dict[str, Any] = {"name": lever.name, "label": lever.label, "parameters": {}, "damping_ratio": [],
-                               "frequency_hz": [], "change": [], "real_part": [], "critical_speed": []}
+                               "frequency_hz": [], "change": [], "real_part": [], "critical_speed": [],
+                               "classic_change": []}
+        in_classic = False
         try:
             for factor in (1.0 - s.step, 1.0 + s.step):
                 changed = lever_settings(lever, factor, overrides)
                 for k, x in changed.items():
                     row["parameters"].setdefault(k, []).append(x)
                 over = {**overrides, **changed}
-                md = _least(s.speed, over)
+                md, equivalent, classic_zeta = _least_and_classic(s.speed, over)
+                in_classic = in_classic or not _same_car_trailer(equivalent, classic_model)
+                change = classic_zeta - classic_base
+                row["classic_change"].append(change if math.isfinite(change) else None)
                 row["damping_ratio"].append(md.damping_ratio)
                 row["frequency_hz"].append(md.frequency_hz)
                 row["change"].append(md.damping_ratio - base.damping_ratio)
@@ -180,7 +196,12 @@ def lever_table(overrides: Mapping[str, Any], critical_speed: float | None = Non
         except ParameterError as exc:    # the combination cannot be moved that way (a CoG below its roll axis)
             rows.append({"name": lever.name, "label": lever.label, "gain": None, "safer": "n/a", "note": str(exc)})
             continue
-        by_damping = _verdict(row["change"], NO_EFFECT * min(1.0, s.step / REFERENCE_STEP))
+        no_effect = NO_EFFECT * min(1.0, s.step / REFERENCE_STEP)
+        by_damping = _verdict(row["change"], no_effect)
+        # the same lever in the classic rigid-roll car-trailer, by its damping ratio at the lever speed:
+        # where the two point different ways, the caravan's roll coupling (which it lacks) decides ours
+        row["classic_safer"] = ("not in it" if not in_classic else "n/a" if None in row["classic_change"]
+                                else _verdict(row["classic_change"], no_effect))
         if critical_speed is None:
             row["gain"], row["safer"] = max(row["change"]), by_damping
         else:
@@ -201,10 +222,16 @@ def lever_table(overrides: Mapping[str, Any], critical_speed: float | None = Non
     # recommended ranks those
     rows.sort(key=lambda r: (r["gain"] is None, -(r["gain"] or 0.0), -_recommended_change(r)))
     return {"speed": s.speed, "step": s.step, "damping_ratio": base.damping_ratio,
-            "frequency_hz": base.frequency_hz, "critical_speed": critical_speed,
+            "frequency_hz": base.frequency_hz, "classic_damping_ratio": classic_base if math.isfinite(classic_base) else None, "critical_speed": critical_speed,
             "stable_up_to": None if critical_speed is not None else v_range[1], "searched_up_to": v_range[1],
             "verdict_from": "damping_ratio" if critical_speed is None else "critical_speed",
             "levers": rows}
+
+
+def _same_car_trailer(a: classic.CarTrailer, b: classic.CarTrailer) -> bool:
+    """Whether two classic models are the same but for rounding (a lever it has no quantity for, a
+    spring rate say, changes its trim loads, and so its cornering stiffnesses, by parts in 1e9)."""
+    return all(math.isclose(x, y, rel_tol=1e-7) for x, y in zip(dataclasses.astuple(a), dataclasses.astuple(b)))
 
 
 def _recommended_change(row: dict) -> float:
@@ -238,6 +265,10 @@ def describe_levers(table: dict) -> list[str]:
     head = (f"levers at {table['speed']:.1f} m/s ({3.6 * table['speed']:.0f} km/h), each quantity -/+{pct} %: "
             f"least stable mode zeta {table['damping_ratio']:.3f}; {ranked}")
     lines = [head]
+    if table.get("classic_damping_ratio") is not None:
+        lines.append(f"  (after '|': the same lever in the classic rigid-roll car-trailer, zeta "
+                     f"{table['classic_damping_ratio']:.3f} at {table['speed']:.1f} m/s, '-' where it has no such "
+                     f"quantity; where the two differ, the caravan's roll decides ours)")
     # three decimals at the reference step, one more for each tenth of it (a change moves with the step)
     digits = 3 + max(0, math.ceil(math.log10(REFERENCE_STEP / table["step"]) - 1e-9))
     for r in table["levers"]:
@@ -257,8 +288,19 @@ def describe_levers(table: dict) -> list[str]:
         for side, other, f in zip((f"-{pct} %", f"+{pct} %"), r["other_mode"], r["frequency_hz"]):
             if other:
                 verdict += f" (at {side} a {f:.2f} Hz mode is the least stable)"
-        lines.append(f"  {r['label']:<48s} zeta {lo:+.{digits}f} / {hi:+.{digits}f}{crit}  -> {verdict}")
+        lines.append(f"  {r['label']:<48s} zeta {lo:+.{digits}f} / {hi:+.{digits}f}{crit}  -> {verdict:<13s}"
+                     + _classic_note(r))
     return lines
+
+
+def _classic_note(row: dict) -> str:
+    """The classic car-trailer's verdict on a lever, marked where it is the opposite of ours."""
+    theirs = row.get("classic_safer")
+    if theirs is None or theirs == "n/a":
+        return ""
+    said = f"safer {theirs}" if theirs in ("lower", "higher") else "-" if theirs == "not in it" else theirs
+    opposite = {"lower": "higher", "higher": "lower"}.get(row["safer"]) == theirs
+    return f"  | classic: {said}" + ("  (the opposite of ours)" if opposite else "")
 
 
 def plot_levers(path: Path, table: dict, title: str = "") -> None:

@@ -3,6 +3,7 @@ import json
 
 import pytest
 
+from analysis import classic
 from analysis import linear as ln
 from analysis.levers import LeverSettings, Lever, describe_levers, lever_settings, lever_table, load_levers
 from master.cli import main
@@ -53,6 +54,32 @@ def test_the_levers_move_the_damping_the_way_car_trailer_analyses_say():
     assert t["critical_speed"] is None and all(r["critical_speed"] == [None, None] for r in t["levers"])
     md = ln.least_stable_mode(ln.modes(ln.linearise(ln.combination(t["speed"], {}))))
     assert t["damping_ratio"] == pytest.approx(md.damping_ratio, rel=1e-12)
+
+
+def test_each_lever_is_set_beside_the_classic_rigid_roll_car_trailer():
+    t = lever_table({})
+    rows = {r["name"]: r for r in t["levers"]}
+    # the classic model's own zeta, from the same trim
+    lin = ln.linearise(ln.combination(t["speed"], {}))
+    assert t["classic_damping_ratio"] == pytest.approx(
+        classic.least_damped_ratio(ln.classic_equivalent(lin), t["speed"]), rel=1e-12)
+    # textbook car-trailer rules hold in it: trailer yaw inertia destabilises, ball load, a longer
+    # drawbar, stiffer trailer tyres and a heavier tow car stabilise
+    assert rows["yaw-inertia"]["classic_safer"] == "lower"
+    for name in ("ball-load", "drawbar", "caravan-tyres", "car-mass"):
+        assert rows[name]["classic_change"][0] < 0.0 < rows[name]["classic_change"][1], name
+        assert rows[name]["classic_safer"] == "higher", name
+    # a quantity it has no place for leaves it as it is (not "no effect" from a computed zero)
+    for name in ("roll-inertia", "springs", "dampers", "track", "cog-height"):
+        assert rows[name]["classic_safer"] == "not in it", name
+    # the console marks exactly the levers where the two models point opposite ways
+    text = describe_levers(t)
+    for r in t["levers"]:
+        line = next(x for x in text if x.startswith(f"  {r['label']} "))
+        opposite = {r["safer"], r["classic_safer"]} == {"lower", "higher"}
+        assert ("(the opposite of ours)" in line) == opposite, line
+        assert line.endswith("| classic: -") == (r["classic_safer"] == "not in it"), line
+    assert any("(the opposite of ours)" in x for x in text)    # the tow car's mass (docs/validation.md)
 
 
 def test_a_levers_critical_speed_is_the_one_a_full_search_finds():
