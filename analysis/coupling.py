@@ -1,0 +1,282 @@
+"""Stability of the co-simulation's coupling: the linearised macro-step map of the four units.
+
+    python -m analysis.coupling [--speed 25] [--steps 0.005,0.01,...] [--set c.p=v ...]
+
+The monolithic linearisation (`analysis.linear`) says how the combination behaves;
+this says how the co-simulation of it behaves at a macro step H. Each unit's core
+is linearised on its own about the straight-running trim (car, caravan, driver:
+x' = A x + B u; the link and the driver's outputs are feedthrough), and the
+inputs of every unit are what the master gives them: the feedthrough evaluated
+at the communication point t_n and, over the step, held (zero-order hold) or
+extrapolated linearly from the last two points (the vehicles' `input_extrapolation`,
+their default; the driver holds its inputs). Each unit then integrates its step exactly (matrix exponential),
+so what is left is the coupling's own error: the map
+
+    z_{n+1} = (Phi + Gamma0 G + e Gamma1 G) z_n - e Gamma1 G z_{n-1}
+
+(z all states, G the inputs' dependence on them, e = 1 with extrapolation) is
+stable where its eigenvalues mu lie inside the unit circle. `log|mu| / H` is the
+growth rate a run would show; the monolithic model's least stable rate is the
+reference it must approach as H -> 0. The units' own integrators are left out
+(their sub-steps follow the stiff modes, and a co-simulation with sub-steps of a
+quarter still diverges where a full one does), so this is the coupling limit.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from dataclasses import dataclass
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+from scipy.linalg import expm
+
+from analysis import linear as ln
+from vehicle_physics import car as cr
+from vehicle_physics import caravan as cv
+from vehicle_physics import driver as dv
+from vehicle_physics.equilibrium import EquilibriumError
+
+DEFAULT_STEPS = (0.005, 0.01, 0.015, 0.02, 0.025, 0.03, 0.04)
+UNSTABLE_RATE = 0.05     # 1/s: a growth rate above this is a coupling instability (neutral modes sit at 0)
+
+
+@dataclass
+class UnitModel:
+    """One core linearised: x' = a x + b u, its states at `states` of the assembled vector, and
+    g: its inputs' dependence on all assembled states (through the feedthrough units)."""
+    name: str
+    states: slice
+    a: np.ndarray
+    b: np.ndarray
+    g: np.ndarray
+
+
+@dataclass
+class CouplingModel:
+    speed: float
+    units: list[UnitModel]
+    monolithic: np.ndarray        # the assembled Jacobian (analysis.linear), the reference
+
+
+def _jacobian(f, x0: np.ndarray, rel_step: float = 1e-6) -> np.ndarray:
+    """Central differences of f about x0 (columns by x0's entries)."""
+    f0 = np.asarray(f(x0), dtype=float)
+    out = np.empty((f0.size, x0.size))
+    for j in range(x0.size):
+        h = rel_step * max(1.0, abs(x0[j]))
+        xp, xm = x0.copy(), x0.copy()
+        xp[j] += h
+        xm[j] -= h
+        out[:, j] = (np.asarray(f(xp), dtype=float) - np.asarray(f(xm), dtype=float)) / (2.0 * h)
+    return out
+
+
+def coupling_model(speed: float, overrides: Mapping[str, Any] | None = None) -> CouplingModel:
+    """Each unit's core linearised apart about the combination's straight-running trim."""
+    lin = ln.linearise(ln.combination(speed, overrides))
+    asm, z0 = lin.assembly, lin.x0
+    m = asm.m
+    nc, nv = asm.nc, asm.nv
+    car_s, van_s, drv_s = slice(0, nc), slice(nc, nc + nv), slice(nc + nv, len(z0))
+
+    def inputs(z):
+        signals, dstate, dinp = asm.evaluate(0.0, z)
+        car = asm._car_inputs(signals)
+        van = asm._record("caravan", cv.CaravanInputs._fields, signals)
+        return np.array(car), np.array(van), np.array(dinp)
+    uc0, uv0, ud0 = inputs(z0)
+    g_car = _jacobian(lambda z: inputs(z)[0], z0)
+    g_van = _jacobian(lambda z: inputs(z)[1], z0)
+    g_drv = _jacobian(lambda z: inputs(z)[2], z0)
+
+    def car_rhs(xu):
+        return cr.car_derivatives(0.0, xu[:nc], cr.CarInputs(*xu[nc:]), m.car.p, m.car.d, m.car.tyres)
+
+    def van_rhs(xu):
+        return cv.caravan_derivatives(xu[:nv], cv.CaravanInputs(*xu[nv:]), m.caravan)
+    centre = asm.centre
+
+    def drv_rhs(xu):
+        state = dv.DriverState(float(xu[0]), float(xu[1]), *centre)
+        return np.array(dv.driver_derivatives(0.0, dv.DriverInputs(*xu[2:]), state, asm.driver_p))
+    units = []
+    for name, sl, rhs, u0, g in (("car", car_s, car_rhs, uc0, g_car), ("caravan", van_s, van_rhs, uv0, g_van),
+                                 ("driver", drv_s, drv_rhs, ud0, g_drv)):
+        n = sl.stop - sl.start
+        jac = _jacobian(rhs, np.concatenate([z0[sl], u0]))
+        units.append(UnitModel(name, sl, jac[:, :n], jac[:, n:], g))
+    return CouplingModel(speed, units, lin.a)
+
+
+def assembled(cm: CouplingModel) -> np.ndarray:
+    """The monolithic Jacobian as the units' parts give it: blockdiag(A) + blockdiag(B) G."""
+    n = cm.monolithic.shape[0]
+    out = np.zeros((n, n))
+    for u in cm.units:
+        out[u.states, u.states] += u.a
+        out[u.states, :] += u.b @ u.g
+    return out
+
+
+EXTRAPOLATING_UNITS = ("car", "caravan")    # the units with an `input_extrapolation` parameter
+INPUT_NAMES = {"car": cr.CarInputs._fields, "caravan": cv.CaravanInputs._fields, "driver": dv.DriverInputs._fields}
+
+
+def step_map(cm: CouplingModel, h: float, extrapolate: bool = True,
+             exact: frozenset[tuple[str, str]] = frozenset(),
+             own: frozenset[tuple[str, str]] = frozenset()) -> np.ndarray:
+    """The macro-step map on [z_n, z_{n-1}] of a Jacobi co-simulation at step h.
+
+    `exact`: (unit, input) channels taken as in the monolithic model, along the step (as an
+    implicit or iterated coupling of that channel would), to see which channel limits the step.
+    `own`: channels whose dependence on the receiving unit's own states is taken along the step
+    (a unit that evaluates the link law itself), the rest from the communication points."""
+    n = cm.monolithic.shape[0]
+    a = np.zeros((n, n))
+    cols, rows, units_of = [], [], []       # the explicit channels: B column (all states), G row, unit
+    for u in cm.units:
+        a[u.states, u.states] += u.a
+        for k, name in enumerate(INPUT_NAMES[u.name]):
+            col = np.zeros(n)
+            col[u.states] = u.b[:, k]
+            g_row = u.g[k]
+            if (u.name, name) in exact:
+                a += np.outer(col, g_row)
+                continue
+            if (u.name, name) in own:
+                g_own = np.zeros(n)
+                g_own[u.states] = g_row[u.states]
+                a += np.outer(col, g_own)
+                g_row = g_row - g_own
+            if np.any(col) and np.any(g_row):
+                cols.append(col)
+                rows.append(g_row)
+                units_of.append(u.name)
+    m_in = len(cols)
+    b, g = np.array(cols).T.reshape(n, m_in), np.array(rows).reshape(m_in, n)
+    # which channels a unit extrapolates: the vehicles (their `input_extrapolation`); the driver holds
+    e = np.array([1.0 if extrapolate and unit in EXTRAPOLATING_UNITS else 0.0 for unit in units_of])
+    # x' = A x + B a, a' = c / h, c' = 0: a(s) = u_n + c s / h with c = e (u_n - u_{n-1}); the units'
+    # own states and inputs are block-diagonal in A and B, so one exponential steps them all apart
+    aug = np.zeros((n + 2 * m_in, n + 2 * m_in))
+    aug[:n, :n] = a
+    aug[:n, n:n + m_in] = b
+    aug[n:n + m_in, n + m_in:] = np.eye(m_in) / h
+    big = expm(aug * h)
+    phi, gam0, gam1 = big[:n, :n], big[:n, n:n + m_in], big[:n, n + m_in:]
+    gam1 = gam1 * e
+    now = phi + (gam0 + gam1) @ g
+    before = -gam1 @ g
+    return np.block([[now, before], [np.eye(n), np.zeros((n, n))]])
+
+
+@dataclass(frozen=True)
+class CouplingStability:
+    step: float
+    extrapolate: bool
+    growth_rate: float            # 1/s, log|mu|/h of the map's largest eigenvalue (0: the neutral modes)
+    frequency_hz: float           # of that eigenvalue, as a run samples it (at most 1/(2h))
+
+    @property
+    def stable(self) -> bool:
+        return self.growth_rate <= UNSTABLE_RATE
+
+
+def coupling_stability(cm: CouplingModel, h: float, extrapolate: bool = True,
+                       exact: frozenset[tuple[str, str]] = frozenset(),
+                       own: frozenset[tuple[str, str]] = frozenset()) -> CouplingStability:
+    mu = np.linalg.eigvals(step_map(cm, h, extrapolate, exact, own))
+    top = mu[int(np.argmax(np.abs(mu)))]
+    return CouplingStability(h, extrapolate, math.log(abs(top)) / h, abs(np.angle(top)) / (2 * math.pi * h))
+
+
+def step_limit(cm: CouplingModel, extrapolate: bool = True, lo: float = 0.002, hi: float = 0.1,
+               tol: float = 2e-4, exact: frozenset[tuple[str, str]] = frozenset(),
+               own: frozenset[tuple[str, str]] = frozenset()) -> float | None:
+    """The longest macro step at which the map is stable (bisection), None if it is stable at hi, 0.0 if
+    not even at lo.
+    (The growth rate need not rise monotonically with the step: this is the first crossing that
+    bisection between lo and hi finds, checked against the time domain in the tests.)"""
+    def stable(h):
+        return coupling_stability(cm, h, extrapolate, exact=exact, own=own).stable
+    if stable(hi):
+        return None
+    if not stable(lo):
+        return 0.0
+    while hi - lo > tol:
+        mid = 0.5 * (lo + hi)
+        if stable(mid):
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+def link_channels(directions: str = "xyz", sides: Sequence[str] = ("car", "caravan")) -> frozenset[tuple[str, str]]:
+    """The link's force inputs of the vehicles: directions from x, y, z and m (its yaw moment)."""
+    names = {"x": "hitch_fx", "y": "hitch_fy", "z": "hitch_fz", "m": "hitch_mz"}
+    return frozenset((side, names[d]) for side in sides for d in directions)
+
+
+# What is taken exactly (as an implicit coupling would; `own`: from the receiver's own motion only,
+# as a unit that evaluated the link law itself would) for the attribution table, and its label.
+ATTRIBUTION = (
+    ("nothing (the co-simulation as it runs)", frozenset(), frozenset()),
+    ("the link's vertical force", link_channels("z"), frozenset()),
+    ("the link's lateral force", link_channels("y"), frozenset()),
+    ("the link's lateral and vertical forces", link_channels("yz"), frozenset()),
+    ("the link's forces in all three directions", link_channels("xyz"), frozenset()),
+    ("every input of the caravan from the link", link_channels("xyzm", ("caravan",)), frozenset()),
+    ("every input of the car from the link", link_channels("xyzm", ("car",)), frozenset()),
+    ("each vehicle's link forces from its own motion, the other's from the last points", frozenset(),
+     link_channels("xyzm")),
+)
+
+
+def _limit_text(lim: float | None) -> str:
+    return "none up to 100 ms" if lim is None else "unstable from 2 ms" if lim == 0.0 else f"{1e3 * lim:.1f} ms"
+
+
+def table(speed: float, steps: Sequence[float], overrides: Mapping[str, Any] | None = None) -> str:
+    cm = coupling_model(speed, overrides)
+    lines = [f"| macro step at {speed:g} m/s | inputs held: growth rate [1/s] | inputs extrapolated (the FMUs' "
+             "default): growth rate [1/s] | its frequency |", "|---|---|---|---|"]
+    for h in steps:
+        held, extra = coupling_stability(cm, h, False), coupling_stability(cm, h, True)
+        lines.append(f"| {1e3 * h:g} ms | {held.growth_rate:+.2f}{'' if held.stable else ' unstable'} "
+                     f"| {extra.growth_rate:+.2f}{'' if extra.stable else ' unstable'} "
+                     f"| {'-' if extra.stable else f'{extra.frequency_hz:.1f} Hz'} |")
+    lines += ["", "| taken exactly along the step, the rest explicit | step limit, inputs held "
+              "| step limit, inputs extrapolated |", "|---|---|---|"]
+    for label, exact, own in ATTRIBUTION:
+        lines.append(f"| {label} | {_limit_text(step_limit(cm, False, exact=exact, own=own))} "
+                     f"| {_limit_text(step_limit(cm, True, exact=exact, own=own))} |")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    from analysis.cli_args import parse_sets
+    ap = argparse.ArgumentParser(prog="python -m analysis.coupling", description=__doc__.splitlines()[0])
+    ap.add_argument("--speed", type=float, default=25.0)
+    ap.add_argument("--steps", default=",".join(f"{h:g}" for h in DEFAULT_STEPS),
+                    help="macro steps [s], comma-separated")
+    ap.add_argument("--set", action="append", default=[], metavar="COMPONENT.PARAMETER=VALUE")
+    args = ap.parse_args(argv)
+    try:
+        try:
+            steps = [float(x) for x in args.steps.split(",")]
+        except ValueError:
+            raise ValueError(f"--steps: expected macro steps in s, comma-separated, got {args.steps!r}") from None
+        if not all(math.isfinite(h) and h > 0.0 for h in steps):
+            raise ValueError(f"--steps must be > 0, got {args.steps}")
+        print(table(args.speed, steps, parse_sets(args.set)))
+    except (ValueError, EquilibriumError) as exc:
+        print(f"python -m analysis.coupling: error: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

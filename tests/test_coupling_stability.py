@@ -1,0 +1,84 @@
+"""The coupling's stability: the linearised macro-step map of the units (analysis.coupling) against
+the monolithic model and against the co-simulation itself."""
+import numpy as np
+import pytest
+
+from analysis import coupling as cp
+from master.algorithms import AlgorithmSettings, run_cosimulation
+from master.scenarios import Scenario, scenario_parameters
+from master.ssp_system import load_ssp
+from master.system_description import SYSTEMS
+
+
+@pytest.fixture(scope="module")
+def model():
+    return cp.coupling_model(25.0)
+
+
+def test_the_units_parts_assemble_the_monolithic_jacobian(model):
+    """blockdiag(A) + blockdiag(B) G, each unit linearised alone and its inputs routed through the
+    link and the driver, is the Jacobian of the assembled system."""
+    a = cp.assembled(model)
+    assert np.max(np.abs(a - model.monolithic)) < 1e-9 * np.max(np.abs(model.monolithic))
+
+
+def test_a_short_step_has_the_monolithic_models_eigenvalues(model):
+    """At 1 ms the map's eigenvalues mu give log(mu)/h within 1 % of the monolithic model's
+    least damped oscillatory eigenvalues (the coupling's error vanishes with the step)."""
+    h = 1e-3
+    lam = np.linalg.eigvals(model.monolithic)
+    lam = sorted((x for x in lam if x.imag > 0.5), key=lambda x: -x.real)[:6]
+    mu = np.linalg.eigvals(cp.step_map(model, h))
+    rates = np.log(mu[np.abs(mu) > 1e-6].astype(complex)) / h
+    for x in lam:
+        assert np.min(np.abs(rates - x)) < 0.01 * abs(x), x
+
+
+def _diverges(build_dir, h, held=False):
+    s = Scenario(name="impulse", speed=25.0, stop_time=10.0)
+    extra = {"car.input_extrapolation": 0.0, "caravan.input_extrapolation": 0.0} if held else {}
+    loaded = load_ssp(build_dir / "CarCaravan.ssp", "baseline", {**scenario_parameters(s), **extra})
+    try:
+        r = run_cosimulation(loaded.system, AlgorithmSettings("fixed", step=h), 0.0, 10.0, h,
+                             ["towball.articulation_angle"])
+    finally:
+        loaded.system.close()
+    return not r.completed
+
+
+@pytest.mark.parametrize("held", [False, True])
+def test_the_predicted_step_limit_is_where_the_cosimulation_diverges(build_dir, model, held):
+    """Below the map's limit the 60-degree impulse at 25 m/s runs its 10 s; at 1.3 times it the
+    co-simulation of the FMUs diverges (within 10 s: the growth rate there is over 1/s). Linear
+    extrapolation of the inputs (the vehicles' default) more than doubles the limit of held ones;
+    the system's stated step limit (its .ssd's MaxStep) lies inside the extrapolated one."""
+    limit = cp.step_limit(model, extrapolate=not held)
+    assert limit is not None and limit > 0.0
+    assert cp.coupling_stability(model, 1.3 * limit, extrapolate=not held).growth_rate > 1.0
+    assert not _diverges(build_dir, round(0.85 * limit, 4), held)
+    assert _diverges(build_dir, round(1.3 * limit, 4), held)
+    if not held:
+        assert SYSTEMS["CarCaravan"].max_step < limit
+        assert limit > 2.0 * cp.step_limit(model, extrapolate=False)
+
+
+def test_the_explicit_link_sets_the_step_limit(model):
+    """Taken exactly along the step, the link's forces in all three directions leave no limit up to
+    100 ms; its lateral and vertical forces each hold the limit near where it is when left explicit
+    alone, and together take it past 50 ms; a stiffer lateral link lowers it."""
+    base = cp.step_limit(model)
+    assert cp.step_limit(model, exact=cp.link_channels("xyz")) is None
+    assert cp.step_limit(model, exact=cp.link_channels("yz")) > 2.0 * base
+    for alone in ("y", "z"):
+        rest = cp.link_channels("xyz".replace(alone, ""))
+        assert cp.step_limit(model, exact=rest) < 1.1 * base, alone
+    stiff = cp.coupling_model(25.0, {"towball.stiffness_y": 2e5})
+    assert cp.step_limit(stiff) < 0.7 * base
+
+
+def test_the_coupling_command(capsys):
+    assert cp.main(["--steps", "0.01,0.03"]) == 0
+    out = capsys.readouterr().out
+    assert "| 30 ms |" in out and "unstable" in out and "step limit" in out
+    assert cp.main(["--steps", "0.01,-1"]) == 2
+    assert "--steps must be > 0" in capsys.readouterr().err
