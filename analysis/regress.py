@@ -18,6 +18,7 @@ import io
 import json
 import math
 import os
+import re
 import tomllib
 from time import perf_counter as _clock
 from dataclasses import dataclass, field
@@ -85,14 +86,26 @@ class CaseResult:
     seconds: float = 0.0    # wall time of the case's run
 
 
+SETTINGS_FILE = "settings.json"      # the --set values goldens were written with (record_golden_settings)
+CASE_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]*")
+
+
 def load_cases(path: Path = CASES_FILE) -> dict[str, dict]:
     try:
         with open(path, "rb") as fh:
-            return tomllib.load(fh)
+            cases = tomllib.load(fh)
     except FileNotFoundError:
         raise RegressError(f"regression cases file not found: {path}") from None
     except tomllib.TOMLDecodeError as exc:
         raise RegressError(f"{path}: {exc}") from None
+    for name in cases:
+        # a case's name is its golden's file name in the golden folder, beside SETTINGS_FILE
+        if not CASE_NAME.fullmatch(name):
+            raise RegressError(f"{path}: case name {name!r}: use letters, digits, '_', '-' and '.' only "
+                               f"(it names the case's golden file)")
+        if f"{name}.json" == SETTINGS_FILE:
+            raise RegressError(f"{path}: case name {name!r} is taken by the golden folder's {SETTINGS_FILE}")
+    return cases
 
 
 # ----------------------------------------------------------------------------- running a case
@@ -152,8 +165,6 @@ def write_golden(path: Path, time, signals: Mapping[str, Any]) -> None:
             fh.write(buf.getvalue().encode())
     os.replace(tmp, path)
 
-
-SETTINGS_FILE = "settings.json"
 
 
 def _set_text(overrides: Mapping[str, Any]) -> str:

@@ -213,3 +213,17 @@ def test_a_case_runs_on_its_parameter_set(build_dir):
     case.pop("parameter_set")
     t, sig, _ = run_case("thesis-program-30", case, build_dir, {})
     assert not compare_case("thesis-program-30", case, t, sig, golden).passed
+
+
+@pytest.mark.parametrize("name, said", [("settings", "taken by the golden folder's settings.json"),
+                                        ("../elsewhere", "letters, digits"), ("a b", "letters, digits")])
+def test_a_case_name_that_cannot_name_its_golden_is_refused(tmp_path, name, said):
+    from analysis.regress import RegressError, load_cases
+    cases = tmp_path / "cases.toml"
+    cases.write_text(f'["{name}"]\nkind = "stability"\nspeeds = [15.0, 20.0]\n')
+    with pytest.raises(RegressError, match=said) as err:
+        load_cases(cases)
+    assert str(cases) in str(err.value) and repr(name) in str(err.value)
+    ok = tmp_path / "ok.toml"
+    ok.write_text('["impulse-20.v2"]\nkind = "stability"\nspeeds = [15.0, 20.0]\n')
+    assert list(load_cases(ok)) == ["impulse-20.v2"]
