@@ -126,8 +126,12 @@ INPUT_NAMES = {"car": cr.CarInputs._fields, "caravan": cv.CaravanInputs._fields,
 
 def step_map(cm: CouplingModel, h: float, extrapolate: bool = True,
              exact: frozenset[tuple[str, str]] = frozenset(),
-             own: frozenset[tuple[str, str]] = frozenset()) -> np.ndarray:
+             own: frozenset[tuple[str, str]] = frozenset(), passes: int = 1) -> np.ndarray:
     """The macro-step map on [z_n, z_{n-1}] of a Jacobi co-simulation at step h.
+
+    `passes` > 1: the step is taken again from its start (a rollback) that many times in all, each
+    input now interpolated linearly from its value at t_n to the one the last pass gave at t_n+1
+    (a waveform iteration; its inputs need FMI's input derivatives, which pythonfmu has not).
 
     `exact`: (unit, input) channels taken as in the monolithic model, along the step (as an
     implicit or iterated coupling of that channel would), to see which channel limits the step.
@@ -166,10 +170,12 @@ def step_map(cm: CouplingModel, h: float, extrapolate: bool = True,
     aug[n:n + m_in, n + m_in:] = np.eye(m_in) / h
     big = expm(aug * h)
     phi, gam0, gam1 = big[:n, :n], big[:n, n:n + m_in], big[:n, n + m_in:]
-    gam1 = gam1 * e
-    now = phi + (gam0 + gam1) @ g
-    before = -gam1 @ g
-    return np.block([[now, before], [np.eye(n), np.zeros((n, n))]])
+    # the end state as a map of [z_n, z_{n-1}]; then each further pass from the same start
+    at_n = np.hstack([np.eye(n), np.zeros((n, n))])
+    end = phi @ at_n + (gam0 + gam1 * e) @ g @ at_n - (gam1 * e) @ g @ np.hstack([np.zeros((n, n)), np.eye(n)])
+    for _ in range(passes - 1):
+        end = phi @ at_n + gam0 @ g @ at_n + gam1 @ g @ (end - at_n)
+    return np.vstack([end, at_n])
 
 
 @dataclass(frozen=True)
@@ -186,21 +192,21 @@ class CouplingStability:
 
 def coupling_stability(cm: CouplingModel, h: float, extrapolate: bool = True,
                        exact: frozenset[tuple[str, str]] = frozenset(),
-                       own: frozenset[tuple[str, str]] = frozenset()) -> CouplingStability:
-    mu = np.linalg.eigvals(step_map(cm, h, extrapolate, exact, own))
+                       own: frozenset[tuple[str, str]] = frozenset(), passes: int = 1) -> CouplingStability:
+    mu = np.linalg.eigvals(step_map(cm, h, extrapolate, exact, own, passes))
     top = mu[int(np.argmax(np.abs(mu)))]
     return CouplingStability(h, extrapolate, math.log(abs(top)) / h, abs(np.angle(top)) / (2 * math.pi * h))
 
 
 def step_limit(cm: CouplingModel, extrapolate: bool = True, lo: float = 0.002, hi: float = 0.1,
                tol: float = 2e-4, exact: frozenset[tuple[str, str]] = frozenset(),
-               own: frozenset[tuple[str, str]] = frozenset()) -> float | None:
+               own: frozenset[tuple[str, str]] = frozenset(), passes: int = 1) -> float | None:
     """The longest macro step at which the map is stable (bisection), None if it is stable at hi, 0.0 if
     not even at lo.
     (The growth rate need not rise monotonically with the step: this is the first crossing that
     bisection between lo and hi finds, checked against the time domain in the tests.)"""
     def stable(h):
-        return coupling_stability(cm, h, extrapolate, exact=exact, own=own).stable
+        return coupling_stability(cm, h, extrapolate, exact=exact, own=own, passes=passes).stable
     if stable(hi):
         return None
     if not stable(lo):
@@ -253,6 +259,10 @@ def table(speed: float, steps: Sequence[float], overrides: Mapping[str, Any] | N
     for label, exact, own in ATTRIBUTION:
         lines.append(f"| {label} | {_limit_text(step_limit(cm, False, exact=exact, own=own))} "
                      f"| {_limit_text(step_limit(cm, True, exact=exact, own=own))} |")
+    for passes in (2, 3):
+        lines.append(f"| nothing, but each step taken {passes} times from its start, the inputs interpolated "
+                     f"to the last pass's end values | {_limit_text(step_limit(cm, False, passes=passes))} "
+                     f"| {_limit_text(step_limit(cm, True, passes=passes))} |")
     return "\n".join(lines)
 
 

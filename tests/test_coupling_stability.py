@@ -82,3 +82,14 @@ def test_the_coupling_command(capsys):
     assert "| 30 ms |" in out and "unstable" in out and "step limit" in out
     assert cp.main(["--steps", "0.01,-1"]) == 2
     assert "--steps must be > 0" in capsys.readouterr().err
+
+
+def test_a_step_taken_again_with_interpolated_inputs_buys_no_wall_time(model):
+    """Taking each step twice from its start (the inputs interpolated to the first pass's end values)
+    more than doubles the limit, but not per pass: two passes at the new limit step the units as
+    often per simulated second as one pass at the old. A third pass lowers the limit again: at
+    such steps the iteration does not converge."""
+    one, two, three = (cp.step_limit(model, passes=k) for k in (1, 2, 3))
+    assert two > 2.0 * one
+    assert two / 2.0 < 1.1 * one
+    assert three < two
