@@ -55,16 +55,23 @@ def run_cli(args: list[str], out: Path) -> tuple[float, dict]:
 
 
 def bench_cases(repeats: int, accuracy: bool, tmp: Path) -> None:
-    print(f"`caravan-cosim run`, baseline impulse 25 m/s, {STOP:g} s simulated; median of {repeats} processes")
+    print(f"`caravan-cosim run`, baseline impulse 25 m/s, {STOP:g} s simulated; median of {repeats} processes "
+          "(the cases in turn, round robin)")
     run_cli(["run", *CASES[0][1]], tmp / "run")      # untimed: the first process after a build pays for cold caches
     print("| case | whole process [s] | real time x | run loop [s] | macro steps | articulation error [% of peak] |")
     print("|---|---|---|---|---|---|")
+    # round robin: each repeat runs every case once, so that a slow spell of the machine (or the first
+    # processes after the untimed one) does not fall on one case's repeats alone
+    walls_of = {label: [] for label, _ in CASES}
+    loops_of = {label: [] for label, _ in CASES}
+    summary_of: dict[str, dict] = {}
+    for _ in range(repeats):
+        for label, args in CASES:
+            w, summary_of[label] = run_cli(["run", *args], tmp / "run")
+            walls_of[label].append(w)
+            loops_of[label].append(summary_of[label].get("wall_time_s", float("nan")))
     for label, args in CASES:
-        walls, loops, summary = [], [], {}
-        for _ in range(repeats):
-            w, summary = run_cli(["run", *args], tmp / "run")
-            walls.append(w)
-            loops.append(summary.get("wall_time_s", float("nan")))
+        walls, loops, summary = walls_of[label], loops_of[label], summary_of[label]
         err = ""
         if accuracy:
             _, s = run_cli(["run", *args, "--reference"], tmp / "ref")
