@@ -39,7 +39,8 @@ from vehicle_physics import driver as dv
 from vehicle_physics.equilibrium import EquilibriumError
 
 DEFAULT_STEPS = (0.005, 0.01, 0.015, 0.02, 0.025, 0.03, 0.04)
-UNSTABLE_RATE = 0.05     # 1/s: a growth rate above this is a coupling instability (neutral modes sit at 0)
+UNSTABLE_RATE = 0.05     # 1/s: a growth rate this far above the monolithic model's is the coupling's
+MIN_STEP = 1e-5          # s: the shortest macro step the command takes
 
 
 @dataclass
@@ -58,6 +59,9 @@ class CouplingModel:
     speed: float
     units: list[UnitModel]
     monolithic: np.ndarray        # the assembled Jacobian (analysis.linear), the reference
+    # its largest real part, at least 0 (the neutral modes): the growth a co-simulation may show
+    # without the coupling being to blame (a combination past its critical speed snakes in both)
+    monolithic_rate: float = 0.0
 
 
 def _jacobian(f, x0: np.ndarray, rel_step: float = 1e-6) -> np.ndarray:
@@ -107,7 +111,7 @@ def coupling_model(speed: float, overrides: Mapping[str, Any] | None = None) -> 
         n = sl.stop - sl.start
         jac = _jacobian(rhs, np.concatenate([z0[sl], u0]))
         units.append(UnitModel(name, sl, jac[:, :n], jac[:, n:], g))
-    return CouplingModel(speed, units, lin.a)
+    return CouplingModel(speed, units, lin.a, max(0.0, float(np.max(np.linalg.eigvals(lin.a).real))))
 
 
 def assembled(cm: CouplingModel) -> np.ndarray:
@@ -173,8 +177,9 @@ def step_map(cm: CouplingModel, h: float, extrapolate: bool = True,
     # the end state as a map of [z_n, z_{n-1}]; then each further pass from the same start
     at_n = np.hstack([np.eye(n), np.zeros((n, n))])
     end = phi @ at_n + (gam0 + gam1 * e) @ g @ at_n - (gam1 * e) @ g @ np.hstack([np.zeros((n, n)), np.eye(n)])
-    for _ in range(passes - 1):
-        end = phi @ at_n + gam0 @ g @ at_n + gam1 @ g @ (end - at_n)
+    interpolating = np.array([1.0 if unit in EXTRAPOLATING_UNITS else 0.0 for unit in units_of])
+    for _ in range(passes - 1):       # the vehicles interpolate to the last pass's end inputs, the driver holds
+        end = phi @ at_n + gam0 @ g @ at_n + (gam1 * interpolating) @ g @ (end - at_n)
     return np.vstack([end, at_n])
 
 
@@ -184,10 +189,11 @@ class CouplingStability:
     extrapolate: bool
     growth_rate: float            # 1/s, log|mu|/h of the map's largest eigenvalue (0: the neutral modes)
     frequency_hz: float           # of that eigenvalue, as a run samples it (at most 1/(2h))
+    reference_rate: float         # the monolithic model's (CouplingModel.monolithic_rate)
 
     @property
     def stable(self) -> bool:
-        return self.growth_rate <= UNSTABLE_RATE
+        return self.growth_rate <= self.reference_rate + UNSTABLE_RATE
 
 
 def coupling_stability(cm: CouplingModel, h: float, extrapolate: bool = True,
@@ -195,7 +201,8 @@ def coupling_stability(cm: CouplingModel, h: float, extrapolate: bool = True,
                        own: frozenset[tuple[str, str]] = frozenset(), passes: int = 1) -> CouplingStability:
     mu = np.linalg.eigvals(step_map(cm, h, extrapolate, exact, own, passes))
     top = mu[int(np.argmax(np.abs(mu)))]
-    return CouplingStability(h, extrapolate, math.log(abs(top)) / h, abs(np.angle(top)) / (2 * math.pi * h))
+    return CouplingStability(h, extrapolate, math.log(abs(top)) / h, abs(np.angle(top)) / (2 * math.pi * h),
+                             cm.monolithic_rate)
 
 
 def step_limit(cm: CouplingModel, extrapolate: bool = True, lo: float = 0.002, hi: float = 0.1,
@@ -242,13 +249,16 @@ ATTRIBUTION = (
 
 
 def _limit_text(lim: float | None) -> str:
-    return "none up to 100 ms" if lim is None else "unstable from 2 ms" if lim == 0.0 else f"{1e3 * lim:.1f} ms"
+    return ("none up to 100 ms" if lim is None else "unstable at every step from 2 ms" if lim == 0.0
+            else f"{1e3 * lim:.1f} ms")
 
 
 def table(speed: float, steps: Sequence[float], overrides: Mapping[str, Any] | None = None) -> str:
     cm = coupling_model(speed, overrides)
-    lines = [f"| macro step at {speed:g} m/s | inputs held: growth rate [1/s] | inputs extrapolated (the FMUs' "
-             "default): growth rate [1/s] | its frequency |", "|---|---|---|---|"]
+    lines = [f"monolithic model's largest growth rate at {speed:g} m/s: {cm.monolithic_rate:+.3f} 1/s "
+             f"(a step is unstable where the co-simulation grows faster by over {UNSTABLE_RATE:g} 1/s)", "",
+             f"| macro step at {speed:g} m/s | inputs held: growth rate [1/s] | inputs extrapolated (the FMUs' "
+             "default): growth rate [1/s] | frequency of the extrapolated one |", "|---|---|---|---|"]
     for h in steps:
         held, extra = coupling_stability(cm, h, False), coupling_stability(cm, h, True)
         lines.append(f"| {1e3 * h:g} ms | {held.growth_rate:+.2f}{'' if held.stable else ' unstable'} "
@@ -260,8 +270,8 @@ def table(speed: float, steps: Sequence[float], overrides: Mapping[str, Any] | N
         lines.append(f"| {label} | {_limit_text(step_limit(cm, False, exact=exact, own=own))} "
                      f"| {_limit_text(step_limit(cm, True, exact=exact, own=own))} |")
     for passes in (2, 3):
-        lines.append(f"| nothing, but each step taken {passes} times from its start, the inputs interpolated "
-                     f"to the last pass's end values | {_limit_text(step_limit(cm, False, passes=passes))} "
+        lines.append(f"| nothing, but each step taken {passes} times from its start, the vehicles' inputs "
+                     f"interpolated to the previous pass's end values | {_limit_text(step_limit(cm, False, passes=passes))} "
                      f"| {_limit_text(step_limit(cm, True, passes=passes))} |")
     return "\n".join(lines)
 
@@ -279,8 +289,8 @@ def main(argv: list[str] | None = None) -> int:
             steps = [float(x) for x in args.steps.split(",")]
         except ValueError:
             raise ValueError(f"--steps: expected macro steps in s, comma-separated, got {args.steps!r}") from None
-        if not all(math.isfinite(h) and h > 0.0 for h in steps):
-            raise ValueError(f"--steps must be > 0, got {args.steps}")
+        if not all(math.isfinite(h) and h >= MIN_STEP for h in steps):
+            raise ValueError(f"--steps must be at least {MIN_STEP:g} s, got {args.steps}")
         print(table(args.speed, steps, parse_sets(args.set)))
     except (ValueError, EquilibriumError) as exc:
         print(f"python -m analysis.coupling: error: {exc}", file=sys.stderr)

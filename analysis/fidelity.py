@@ -221,9 +221,10 @@ def levers_classic_table() -> str:
     coupling (which the classic model lacks) decides ours."""
     from analysis.levers import lever_table, load_levers, percent
     table = lever_table({})
+    zeta = table["classic_damping_ratio"]
     lines = [f"| lever, -/+{percent(table['step'])} % at {table['speed']:.1f} m/s | ours: change of ζ (least "
              f"stable mode, {table['damping_ratio']:.3f}) | classic rigid-roll car-trailer: change of ζ "
-             f"({table['classic_damping_ratio']:.3f}) | the two |",
+             f"({'n/a' if zeta is None else f'{zeta:.3f}'}) | the two |",
              "|---|---|---|---|"]
     by_name = {r["name"]: r for r in table["levers"]}
     for lever in load_levers().levers:           # in the levers file's order, not ranked
@@ -231,14 +232,14 @@ def levers_classic_table() -> str:
         if r["gain"] is None:
             lines.append(f"| {r['label']} | n/a ({r['note']}) | | |")
             continue
-        ours, theirs = r["safer"], r["classic_safer"]
-        verdict = ("not in the classic model" if theirs == "not in it"
+        ours, theirs = r["damping_safer"], r["classic_safer"]
+        verdict = ("not in the classic model" if theirs == "not in model"
+                   else "n/a in the classic model" if theirs == "n/a"
                    else "no effect in either" if ours == theirs == "no effect"
                    else "no effect in the classic model" if theirs == "no effect"
                    else "same way" if ours == theirs else "ours has no effect" if ours == "no effect"
-                   else "**opposite ways**")
-        classic = ("- / -" if theirs == "not in it"
-                   else " / ".join(f"{c:+.3f}" for c in r["classic_change"]))
+                   else "**opposite ways**" if {ours, theirs} == {"lower", "higher"} else "differ")
+        classic = " / ".join("-" if c is None else f"{c:+.3f}" for c in r["classic_change"])
         lines.append(f"| {r['label']} | {r['change'][0]:+.3f} / {r['change'][1]:+.3f} | {classic} | {verdict} |")
     return "\n".join(lines)
 

@@ -40,6 +40,7 @@ REFERENCE_STEP = 0.1       # (a smaller step moves zeta in proportion: its thres
 NO_EFFECT_SPEED = 0.2   # m/s: a change of the critical speed below this is no effect (the search's xtol is 0.05)
 TARGET_AT_ZERO = 1.0    # a target quantity (a ball load in N) at or below this: no relative step of it
 OTHER_MODE = 0.25       # a side whose least stable mode's frequency differs by more than this share is another mode
+CLASSIC_OVERDAMPED = 0.7   # the classic model's least damped mode above this zeta (low speed): no verdict from it
 
 
 @dataclass(frozen=True)
@@ -186,7 +187,8 @@ def lever_table(overrides: Mapping[str, Any], critical_speed: float | None = Non
                 md, equivalent, classic_zeta = _least_and_classic(s.speed, over)
                 in_classic = in_classic or not _same_car_trailer(equivalent, classic_model)
                 change = classic_zeta - classic_base
-                row["classic_change"].append(change if math.isfinite(change) else None)
+                row["classic_change"].append(change if math.isfinite(change) and classic_zeta < CLASSIC_OVERDAMPED
+                                             else None)
                 row["damping_ratio"].append(md.damping_ratio)
                 row["frequency_hz"].append(md.frequency_hz)
                 row["change"].append(md.damping_ratio - base.damping_ratio)
@@ -197,11 +199,16 @@ def lever_table(overrides: Mapping[str, Any], critical_speed: float | None = Non
             rows.append({"name": lever.name, "label": lever.label, "gain": None, "safer": "n/a", "note": str(exc)})
             continue
         no_effect = NO_EFFECT * min(1.0, s.step / REFERENCE_STEP)
-        by_damping = _verdict(row["change"], no_effect)
-        # the same lever in the classic rigid-roll car-trailer, by its damping ratio at the lever speed:
-        # where the two point different ways, the caravan's roll coupling (which it lacks) decides ours
-        row["classic_safer"] = ("not in it" if not in_classic else "n/a" if None in row["classic_change"]
-                                else _verdict(row["classic_change"], no_effect))
+        by_damping = row["damping_safer"] = _verdict(row["change"], no_effect)
+        # the same lever in the classic rigid-roll car-trailer, by its damping ratio at the lever speed
+        # (set beside ours by zeta): where the two point different ways, what it lacks (mostly the
+        # caravan's roll) decides ours. n/a where its mode is overdamped (low speed) or not oscillatory.
+        if not in_classic:
+            row["classic_safer"], row["classic_change"] = "not in model", [None, None]
+        elif None in row["classic_change"] or not classic_base < CLASSIC_OVERDAMPED:
+            row["classic_safer"] = "n/a"
+        else:
+            row["classic_safer"] = _verdict(row["classic_change"], no_effect)
         if critical_speed is None:
             row["gain"], row["safer"] = max(row["change"]), by_damping
         else:
@@ -222,16 +229,19 @@ def lever_table(overrides: Mapping[str, Any], critical_speed: float | None = Non
     # recommended ranks those
     rows.sort(key=lambda r: (r["gain"] is None, -(r["gain"] or 0.0), -_recommended_change(r)))
     return {"speed": s.speed, "step": s.step, "damping_ratio": base.damping_ratio,
-            "frequency_hz": base.frequency_hz, "classic_damping_ratio": classic_base if math.isfinite(classic_base) else None, "critical_speed": critical_speed,
+            "frequency_hz": base.frequency_hz,
+            "classic_damping_ratio": classic_base if math.isfinite(classic_base) else None,
+            "critical_speed": critical_speed,
             "stable_up_to": None if critical_speed is not None else v_range[1], "searched_up_to": v_range[1],
             "verdict_from": "damping_ratio" if critical_speed is None else "critical_speed",
             "levers": rows}
 
 
 def _same_car_trailer(a: classic.CarTrailer, b: classic.CarTrailer) -> bool:
-    """Whether two classic models are the same but for rounding (a lever it has no quantity for, a
-    spring rate say, changes its trim loads, and so its cornering stiffnesses, by parts in 1e9)."""
-    return all(math.isclose(x, y, rel_tol=1e-7) for x, y in zip(dataclasses.astuple(a), dataclasses.astuple(b)))
+    """Whether two classic models are the same: a lever it has no quantity for (a spring rate, a roll
+    inertia) leaves every field as it is (to the last bit at the baseline); the tolerance only keeps
+    rounding out, far below the smallest step a lever takes."""
+    return all(math.isclose(x, y, rel_tol=1e-12) for x, y in zip(dataclasses.astuple(a), dataclasses.astuple(b)))
 
 
 def _recommended_change(row: dict) -> float:
@@ -267,8 +277,9 @@ def describe_levers(table: dict) -> list[str]:
     lines = [head]
     if table.get("classic_damping_ratio") is not None:
         lines.append(f"  (after '|': the same lever in the classic rigid-roll car-trailer, zeta "
-                     f"{table['classic_damping_ratio']:.3f} at {table['speed']:.1f} m/s, '-' where it has no such "
-                     f"quantity; where the two differ, the caravan's roll decides ours)")
+                     f"{table['classic_damping_ratio']:.3f} at {table['speed']:.1f} m/s, set beside our zeta's "
+                     f"change; '-' where it has no such quantity; where the two differ, what it lacks, mostly the "
+                     f"caravan's roll, decides ours)")
     # three decimals at the reference step, one more for each tenth of it (a change moves with the step)
     digits = 3 + max(0, math.ceil(math.log10(REFERENCE_STEP / table["step"]) - 1e-9))
     for r in table["levers"]:
@@ -288,18 +299,19 @@ def describe_levers(table: dict) -> list[str]:
         for side, other, f in zip((f"-{pct} %", f"+{pct} %"), r["other_mode"], r["frequency_hz"]):
             if other:
                 verdict += f" (at {side} a {f:.2f} Hz mode is the least stable)"
-        lines.append(f"  {r['label']:<48s} zeta {lo:+.{digits}f} / {hi:+.{digits}f}{crit}  -> {verdict:<13s}"
-                     + _classic_note(r))
+        note = _classic_note(r)
+        lines.append(f"  {r['label']:<48s} zeta {lo:+.{digits}f} / {hi:+.{digits}f}{crit}  -> "
+                     + (f"{verdict:<13s}{note}" if note else verdict))
     return lines
 
 
 def _classic_note(row: dict) -> str:
-    """The classic car-trailer's verdict on a lever, marked where it is the opposite of ours."""
+    """The classic car-trailer's verdict on a lever, marked where it is the opposite of ours by zeta."""
     theirs = row.get("classic_safer")
-    if theirs is None or theirs == "n/a":
+    if theirs is None:
         return ""
-    said = f"safer {theirs}" if theirs in ("lower", "higher") else "-" if theirs == "not in it" else theirs
-    opposite = {"lower": "higher", "higher": "lower"}.get(row["safer"]) == theirs
+    said = f"safer {theirs}" if theirs in ("lower", "higher") else "-" if theirs == "not in model" else theirs
+    opposite = {row.get("damping_safer"), theirs} == {"lower", "higher"}
     return f"  | classic: {said}" + ("  (the opposite of ours)" if opposite else "")
 
 

@@ -9,7 +9,7 @@ Core API (see the submodules for details):
 * :mod:`master.algorithms`: :class:`~master.algorithms.AlgorithmSettings`,
   :func:`~master.algorithms.run_cosimulation`, :class:`~master.algorithms.CosimResult`
 """
-import importlib
+import importlib as _importlib
 
 # Where each name of the core API lives; imported on first use (PEP 562), so that a process that
 # needs one submodule (the plot worker, master.results) does not import them all.
@@ -25,5 +25,9 @@ __all__ = list(_EXPORTS)
 
 def __getattr__(name: str):
     if name in _EXPORTS:
-        return getattr(importlib.import_module(f".{_EXPORTS[name]}", __name__), name)
+        return getattr(_importlib.import_module(f".{_EXPORTS[name]}", __name__), name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_EXPORTS))

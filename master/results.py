@@ -14,7 +14,6 @@ from typing import Any, Mapping
 import numpy as np
 
 
-
 def _atomic_write_text(path: Path, text: str) -> None:
     tmp = path.with_name(path.name + ".part")
     tmp.write_text(text)

@@ -22,16 +22,36 @@ def test_the_units_parts_assemble_the_monolithic_jacobian(model):
     assert np.max(np.abs(a - model.monolithic)) < 1e-9 * np.max(np.abs(model.monolithic))
 
 
-def test_a_short_step_has_the_monolithic_models_eigenvalues(model):
-    """At 1 ms the map's eigenvalues mu give log(mu)/h within 1 % of the monolithic model's
-    least damped oscillatory eigenvalues (the coupling's error vanishes with the step)."""
-    h = 1e-3
+def _eigenvalue_error(model, h, extrapolate):
+    """Largest relative distance of the monolithic model's six least damped oscillatory eigenvalues
+    from the nearest log(mu)/h of the map at step h."""
     lam = np.linalg.eigvals(model.monolithic)
     lam = sorted((x for x in lam if x.imag > 0.5), key=lambda x: -x.real)[:6]
-    mu = np.linalg.eigvals(cp.step_map(model, h))
+    mu = np.linalg.eigvals(cp.step_map(model, h, extrapolate))
     rates = np.log(mu[np.abs(mu) > 1e-6].astype(complex)) / h
-    for x in lam:
-        assert np.min(np.abs(rates - x)) < 0.01 * abs(x), x
+    return max(np.min(np.abs(rates - x)) / abs(x) for x in lam)
+
+
+def test_a_short_step_has_the_monolithic_models_eigenvalues_to_the_couplings_order(model):
+    """The map's eigenvalues approach exp(lambda h) of the monolithic model's as h -> 0, with the
+    coupling's order: halving a 2 ms step cuts the error about 4x with the vehicles' inputs
+    extrapolated linearly (second order), about 2x with them held (first order)."""
+    for extrapolate, (lo, hi) in ((True, (3.0, 5.0)), (False, (1.6, 2.6))):
+        e2, e1 = _eigenvalue_error(model, 2e-3, extrapolate), _eigenvalue_error(model, 1e-3, extrapolate)
+        assert lo < e2 / e1 < hi, (extrapolate, e2, e1)
+    assert _eigenvalue_error(model, 1e-3, True) < 1e-3
+
+
+def test_a_combination_past_its_critical_speed_is_not_the_couplings_fault():
+    """Where the combination itself snakes (no ball load, the 2156 kg m2 caravan, at 50 m/s), a
+    short step still counts as stable: its growth is the monolithic model's, not the coupling's,
+    and the coupling's own limit is where it is for the baseline."""
+    past = cp.coupling_model(50.0, {"caravan.hitch_to_cog": 3.35, "caravan.yaw_inertia": 2156.0})
+    assert past.monolithic_rate > 0.3
+    short = cp.coupling_stability(past, 2e-3)
+    assert short.stable and short.growth_rate == pytest.approx(past.monolithic_rate, abs=0.02)
+    assert not cp.coupling_stability(past, 0.04).stable
+    assert 0.02 < cp.step_limit(past) < 0.03
 
 
 def _diverges(build_dir, h, held=False):
@@ -80,8 +100,10 @@ def test_the_coupling_command(capsys):
     assert cp.main(["--steps", "0.01,0.03"]) == 0
     out = capsys.readouterr().out
     assert "| 30 ms |" in out and "unstable" in out and "step limit" in out
-    assert cp.main(["--steps", "0.01,-1"]) == 2
-    assert "--steps must be > 0" in capsys.readouterr().err
+    for bad in ("0.01,-1", "1e-300"):
+        assert cp.main(["--steps", bad]) == 2
+        assert "--steps must be at least" in capsys.readouterr().err
+    assert cp.main(["--steps", "x"]) == 2 and "--steps: expected" in capsys.readouterr().err
 
 
 def test_a_step_taken_again_with_interpolated_inputs_buys_no_wall_time(model):

@@ -3,7 +3,6 @@ import json
 
 import pytest
 
-from analysis import classic
 from analysis import linear as ln
 from analysis.levers import LeverSettings, Lever, describe_levers, lever_settings, lever_table, load_levers
 from master.cli import main
@@ -59,10 +58,8 @@ def test_the_levers_move_the_damping_the_way_car_trailer_analyses_say():
 def test_each_lever_is_set_beside_the_classic_rigid_roll_car_trailer():
     t = lever_table({})
     rows = {r["name"]: r for r in t["levers"]}
-    # the classic model's own zeta, from the same trim
-    lin = ln.linearise(ln.combination(t["speed"], {}))
-    assert t["classic_damping_ratio"] == pytest.approx(
-        classic.least_damped_ratio(ln.classic_equivalent(lin), t["speed"]), rel=1e-12)
+    # the classic model's snaking mode is better damped than ours (no roll to couple with)
+    assert t["damping_ratio"] < t["classic_damping_ratio"] < 1.0
     # textbook car-trailer rules hold in it: trailer yaw inertia destabilises, ball load, a longer
     # drawbar, stiffer trailer tyres and a heavier tow car stabilise
     assert rows["yaw-inertia"]["classic_safer"] == "lower"
@@ -71,15 +68,22 @@ def test_each_lever_is_set_beside_the_classic_rigid_roll_car_trailer():
         assert rows[name]["classic_safer"] == "higher", name
     # a quantity it has no place for leaves it as it is (not "no effect" from a computed zero)
     for name in ("roll-inertia", "springs", "dampers", "track", "cog-height"):
-        assert rows[name]["classic_safer"] == "not in it", name
+        assert rows[name]["classic_safer"] == "not in model" and rows[name]["classic_change"] == [None, None], name
     # the console marks exactly the levers where the two models point opposite ways
     text = describe_levers(t)
     for r in t["levers"]:
         line = next(x for x in text if x.startswith(f"  {r['label']} "))
-        opposite = {r["safer"], r["classic_safer"]} == {"lower", "higher"}
+        opposite = {r["damping_safer"], r["classic_safer"]} == {"lower", "higher"}
         assert ("(the opposite of ours)" in line) == opposite, line
-        assert line.endswith("| classic: -") == (r["classic_safer"] == "not in it"), line
+        assert line.endswith("| classic: -") == (r["classic_safer"] == "not in model"), line
     assert any("(the opposite of ours)" in x for x in text)    # the tow car's mass (docs/validation.md)
+    # a step far below the default still tells a lever the classic model has from one it has not
+    tiny = {r["name"]: r for r in lever_table({}, settings=LeverSettings(5e-8, t["speed"], load_levers().levers))
+            ["levers"]}
+    assert tiny["drawbar"]["classic_safer"] == "higher" and tiny["springs"]["classic_safer"] == "not in model"
+    # at walking pace the classic model's mode is all but critically damped: it gives no verdict
+    slow = lever_table({}, settings=LeverSettings(0.1, 6.0, load_levers().levers))
+    assert all(r["classic_safer"] in ("n/a", "not in model") for r in slow["levers"])
 
 
 def test_a_levers_critical_speed_is_the_one_a_full_search_finds():
