@@ -124,9 +124,10 @@ SYSTEMS: dict[str, SystemDescription] = {
            "towball.car_fx", "towball.car_fy", "towball.car_fz") + _DRIVER_RECORDED,
         # a caravan's roll-over is reported before the link and car errors it causes
         cause_order=("caravan", "towball", "car", "driver"),
-        # the stiff link under explicit coupling: a fixed 20 ms step is stable (0.5 % of the peak
-        # articulation), 40 ms diverges, and ECCO, which cannot reject a step, lets the link ring
-        # from 30 ms (benchmarks/bench_tolerance.py --output-interval 0.05)
+        # the stiff link under explicit coupling: the macro-step map is stable to 22.9 ms with the
+        # vehicles' inputs extrapolated (python -m analysis.coupling; a fixed 25 ms diverges within
+        # 10 s), a fixed 20 ms gives 0.5 % of the peak articulation, and ECCO, which cannot reject a
+        # step, lets the link ring from 30 ms (benchmarks/bench_tolerance.py --output-interval 0.05)
         max_step=0.02),
 }
 DEFAULT_SYSTEM = "CarCaravan"
