@@ -1,6 +1,6 @@
 """The fidelity tables of docs/validation.md, regenerated from the physics cores.
 
-    python -m analysis.fidelity [modes|classic|levers-classic|critical|variants|thesis-inertia|thesis-program|probes|all]
+    python -m analysis.fidelity [modes|classic|levers-classic|critical|variants|thesis-inertia|thesis-program|probes|integrator|all]
 
 `modes`: the baseline's lateral modes per speed; `classic`: the classic
 car-trailer model's critical speed with the combination's data; `levers-classic`: each lever
@@ -12,7 +12,8 @@ critical speed; `thesis-inertia` and `thesis-program` (analysis.thesis_program):
 why the thesis' printed equations lose stability, and what its tables imply its
 program computed; `probes`: physical effects the data leave open (camber
 thrust, the thesis' ball lever, roll stiffness, tyre damping), each tried on
-the baseline. Everything is the linearised monolithic combination
+the baseline; `integrator`: whether a low-order implicit integrator's numerical damping could
+have made the thesis' printed equations stable. Everything is the linearised monolithic combination
 (analysis.linear); D is the thesis' amplitude-ratio damping of its impulse
 response.
 """
@@ -108,6 +109,53 @@ def variants_table() -> str:
     add("caravan roll rigid (classic car-trailer)", {"caravan.spring_rate": 100 * van.spring_rate,
                                                      "caravan.tyre_vertical_stiffness": 100 * van.tyre_vertical_stiffness})
     return "\n".join(head + rows)
+
+
+def _implicit_impulse_damping(lin, h: float, method: str, stop_time: float = 9.0) -> float | None:
+    """The thesis' D of the linear model's impulse response integrated with a fixed-step implicit
+    method instead of exactly: backward Euler ("bdf1") or the second-order BDF ("bdf2", started
+    with one backward-Euler step); None where it does not oscillate measurably."""
+    import numpy as np
+    from analysis.damping import damping_and_frequency
+    from analysis.linear import half_sine_pulse
+    from vehicle_physics.driver import DriverParameters
+    n = len(lin.x0)
+    steer = half_sine_pulse(width=DriverParameters.baseline().steer_duration)
+    one = np.linalg.inv(np.eye(n) - h * lin.a)
+    two = np.linalg.inv(np.eye(n) - (2.0 / 3.0) * h * lin.a)
+    t = np.arange(int(round(stop_time / h)) + 1) * h
+    x = np.zeros(n)
+    before = x
+    art = np.empty(len(t))
+    for i, ti in enumerate(t):
+        art[i] = x[cr.YAW] - x[lin.n_car + cv.YAW]
+        u = steer(ti + h)
+        if method == "bdf1" or i == 0:
+            new = one @ (x + h * lin.b * u)
+        else:
+            new = two @ ((4.0 * x - before) / 3.0 + (2.0 / 3.0) * h * lin.b * u)
+        before, x = x, new
+    try:
+        return damping_and_frequency(t, art)[0]
+    except ValueError:
+        return None
+
+
+def integrator_table() -> str:
+    """Could the thesis' program's integrator have damped its printed equations into stability?
+    The linearised combination integrated with fixed-step implicit methods of order 1 and 2 (Bathfp
+    chose among its integration algorithms automatically; the thesis does not say which ran)."""
+    lines = ["| model | integration of the linearised model | D 15/20/25/30 m/s |", "|---|---|---|"]
+    for label, over in (("thesis' printed equations", {"caravan.formulation": "thesis"}),
+                        ("consistent (default)", {})):
+        lins = [linearise(combination(v, over)) for v in SPEEDS]
+        lines.append(f"| {label} | exact (matrix exponential) | {damping_text(over)} |")
+        for method, name, h in (("bdf1", "backward Euler", 0.01), ("bdf1", "backward Euler", 0.05),
+                                ("bdf2", "BDF2", 0.05)):
+            row = [_implicit_impulse_damping(lin, h, method) for lin in lins]
+            text = " / ".join("-" if d is None else f"{d:.2f}" for d in row)
+            lines.append(f"| {label} | {name}, {1e3 * h:g} ms steps | {text} |")
+    return "\n".join(lines)
 
 
 def _with_camber_thrust(m, car_pky6: float | None, caravan_pky6: float | None):
@@ -250,7 +298,7 @@ def main(argv: list[str] | None = None) -> int:
     parts = {"modes": modes_table, "critical": critical_table, "variants": variants_table,
              "thesis-inertia": thesis_program.thesis_inertia_table,
              "thesis-program": thesis_program.thesis_program_table, "classic": classic_table,
-             "levers-classic": levers_classic_table, "probes": probes_table}
+             "levers-classic": levers_classic_table, "probes": probes_table, "integrator": integrator_table}
     if what != "all" and what not in parts:
         print(f"fidelity: error: unknown table {what!r} ({', '.join(parts)} or all)", file=sys.stderr)
         return 2
