@@ -993,9 +993,13 @@ def _configure_logging(args: argparse.Namespace) -> None:
     trace_fmi_calls(args.log_fmi)
 
 
+_ENDED: dict[str, str] = {}      # the command main() last ran (entry() reads it)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = make_parser()
     args = ap.parse_args(argv)
+    _ENDED["command"] = args.command
     _configure_logging(args)
     try:
         if args.command == "build":
@@ -1040,5 +1044,24 @@ ANALYSIS_COMMANDS = {"stability": stability, "levers": levers, "map": stability_
                      "report": report, "regress": regress}
 
 
+def entry() -> None:
+    """The `caravan-cosim` command: main(); after a co-simulation run, without the interpreter's
+    teardown (about 40 ms of a one-second run). By then every file is written and closed, the FMUs
+    are freed and their folders removed; what is left is unloading modules, which the exit does
+    anyway, and pythonfmu's exit crash, which is disarmed first (master.units)."""
+    code = main(sys.argv[1:])
+    if _ENDED.get("command") != "run":
+        sys.exit(code)
+    logging.shutdown()
+    try:
+        sys.stdout.flush()
+        sys.stderr.flush()
+    except BrokenPipeError:        # the reader went away: nothing more to say
+        pass
+    from .units import neutralise_pythonfmu_exit_crash
+    neutralise_pythonfmu_exit_crash()
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    raise SystemExit(main())
+    entry()

@@ -312,3 +312,32 @@ def test_a_setting_the_final_scenario_does_not_read_is_refused_wherever_it_was_g
     # the defaults of settings it does not read are no mistake; the steer-pad starts at 2 m/s
     assert scenario_parameters(Scenario(name="steer-pad"))["car.initial_speed"] == 2.0
     assert scenario_parameters(Scenario(name="straight"))["car.initial_speed"] == 25.0
+
+
+def test_a_run_in_a_fresh_process_ends_with_everything_written_and_nothing_left(build_dir, tmp_path):
+    """The command skips the interpreter's teardown after a run (master.cli.entry): its results,
+    summary and plot are complete, its last line is printed, the exit code is the run's, and the
+    FMUs' extracted folders are gone; a user mistake still exits 2 with its line."""
+    import os
+    import subprocess
+    import sys
+    scratch = tmp_path / "tmp"
+    scratch.mkdir()
+    env = {**os.environ, "TMPDIR": str(scratch)}
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "master.cli", "run", "--ssp", str(build_dir / "CarCaravan.ssp"),
+           "--out", str(out), "--stop-time", "2", "--quiet"]
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip().splitlines()[-1].startswith("completed: stop time reached")
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["completed"] and summary["end_time"] == pytest.approx(2.0)
+    assert len((out / "results.csv").read_text().splitlines()) == 202     # header and 0..2 s every 10 ms
+    assert (out / "plots.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert list(scratch.iterdir()) == []
+    stopped = subprocess.run(cmd + ["--set", "caravan.max_roll_angle=0.001", "--amplitude", "90"],
+                             capture_output=True, text=True, timeout=300, env=env)
+    assert stopped.returncode == 3 and "stopped early" in stopped.stdout
+    bad = subprocess.run(cmd + ["--step", "-1"], capture_output=True, text=True, timeout=300, env=env)
+    assert bad.returncode == 2 and bad.stderr.strip() == "caravan-cosim: error: --step must be > 0, got -1.0"
+    assert list(scratch.iterdir()) == []
