@@ -141,21 +141,56 @@ def _implicit_impulse_damping(lin, h: float, method: str, stop_time: float = 9.0
         return None
 
 
+def _implicit_growth_at(v: float, over, h: float, method: str) -> float:
+    """The largest growth rate log|mu|/h of the method's step map at speed v (0: the neutral modes):
+    backward Euler's (I - h A)^-1, BDF2's companion [[4/3 M, -1/3 M], [I, 0]], M = (I - 2/3 h A)^-1."""
+    import numpy as np
+    a = linearise(combination(v, over)).a
+    n = len(a)
+    if method == "bdf1":
+        step = np.linalg.inv(np.eye(n) - h * a)
+    else:
+        m = np.linalg.inv(np.eye(n) - (2.0 / 3.0) * h * a)
+        step = np.block([[4.0 / 3.0 * m, -1.0 / 3.0 * m], [np.eye(n), np.zeros((n, n))]])
+    return float(np.log(np.max(np.abs(np.linalg.eigvals(step)))) / h)
+
+
 def integrator_table() -> str:
-    """Could the thesis' program's integrator have damped its printed equations into stability?
-    The linearised combination integrated with fixed-step implicit methods of order 1 and 2 (Bathfp
-    chose among its integration algorithms automatically; the thesis does not say which ran)."""
-    lines = ["| model | integration of the linearised model | D 15/20/25/30 m/s |", "|---|---|---|"]
-    for label, over in (("thesis' printed equations", {"caravan.formulation": "thesis"}),
-                        ("consistent (default)", {})):
-        lins = [linearise(combination(v, over)) for v in SPEEDS]
-        lines.append(f"| {label} | exact (matrix exponential) | {damping_text(over)} |")
-        for method, name, h in (("bdf1", "backward Euler", 0.01), ("bdf1", "backward Euler", 0.05),
-                                ("bdf2", "BDF2", 0.05)):
-            row = [_implicit_impulse_damping(lin, h, method) for lin in lins]
-            text = " / ".join("-" if d is None else f"{d:.2f}" for d in row)
-            lines.append(f"| {label} | {name}, {1e3 * h:g} ms steps | {text} |")
+    """Could the thesis' program's integrator have damped its printed equations into stability, or
+    our consistent model up to its damping? The linearised combination integrated with fixed-step
+    implicit methods of order 1 and 2 (Bathfp chose among its integration algorithms
+    automatically; the thesis does not say which ran), scored on the chapter-6 tables as
+    `analysis.studies` scores the exact integration."""
+    from analysis import studies as st
+    tables = load_studies()
+    lines = ["| model | integration of the linearised model | D 15/20/25/30 m/s | at 40 m/s | "
+             "chapter-6 entries within ±0.05 | directions right |", "|---|---|---|---|---|---|"]
+    for label, over, cases in (("thesis' printed equations", {"caravan.formulation": "thesis"},
+                                ((None, 0.0), ("bdf1", 0.05), ("bdf1", 0.1), ("bdf2", 0.05))),
+                               ("consistent (default)", {},
+                                ((None, 0.0), ("bdf1", 0.01), ("bdf1", 0.03), ("bdf1", 0.05), ("bdf2", 0.05)))):
+        for method, h in cases:
+            if method is None:
+                curve = st.linear_curve(tables.speeds)
+                name, growth = "exact (matrix exponential)", _exact_growth_at(40.0, over)
+            else:
+                def curve(o, method=method, h=h):
+                    return [_implicit_impulse_damping(linearise(combination(float(v), o)), h, method)
+                            for v in tables.speeds]
+                name = f"{'backward Euler' if method == 'bdf1' else 'BDF2'}, {1e3 * h:g} ms steps"
+                growth = _implicit_growth_at(40.0, over, h, method)
+            sc = st.score(st.run_studies(curve, over, None, tables))
+            row = " / ".join("-" if d is None else f"{d:.2f}" for d in curve(over))
+            at_40 = f"grows ({growth:+.2f} 1/s)" if growth > 1e-3 else "decays"
+            lines.append(f"| {label} | {name} | {row} | {at_40} | {sc['within_tolerance']}/{sc['entries']} "
+                         f"| {sc['directions_right']}/{sc['directions']} |")
     return "\n".join(lines)
+
+
+def _exact_growth_at(v: float, over) -> float:
+    """The largest real part of the linearised combination's eigenvalues at v (0: the neutral modes)."""
+    import numpy as np
+    return max(0.0, float(np.max(np.linalg.eigvals(linearise(combination(v, over)).a).real)))
 
 
 def _with_camber_thrust(m, car_pky6: float | None, caravan_pky6: float | None):
