@@ -40,7 +40,7 @@ from vehicle_physics.equilibrium import EquilibriumError
 
 DEFAULT_STEPS = (0.005, 0.01, 0.015, 0.02, 0.025, 0.03, 0.04)
 UNSTABLE_RATE = 0.05     # 1/s: a growth rate this far above the monolithic model's is the coupling's
-MIN_STEP = 1e-5          # s: the shortest macro step the command takes
+MIN_STEP, MAX_STEP = 1e-5, 1.0     # s: the macro steps the command takes
 
 
 @dataclass
@@ -279,18 +279,20 @@ def table(speed: float, steps: Sequence[float], overrides: Mapping[str, Any] | N
 def main(argv: list[str] | None = None) -> int:
     from analysis.cli_args import parse_sets
     ap = argparse.ArgumentParser(prog="python -m analysis.coupling", description=__doc__.splitlines()[0])
-    ap.add_argument("--speed", type=float, default=25.0)
+    ap.add_argument("--speed", type=float, default=25.0, help="straight-running speed of the trim [m/s] "
+                    "(default 25)")
     ap.add_argument("--steps", default=",".join(f"{h:g}" for h in DEFAULT_STEPS),
-                    help="macro steps [s], comma-separated")
-    ap.add_argument("--set", action="append", default=[], metavar="COMPONENT.PARAMETER=VALUE")
+                    help="macro steps [s], comma-separated (default %(default)s)")
+    ap.add_argument("--set", action="append", default=[], metavar="COMPONENT.PARAMETER=VALUE",
+                    help="a parameter of the combination (e.g. towball.stiffness_y=2e5); repeatable")
     args = ap.parse_args(argv)
     try:
         try:
             steps = [float(x) for x in args.steps.split(",")]
         except ValueError:
             raise ValueError(f"--steps: expected macro steps in s, comma-separated, got {args.steps!r}") from None
-        if not all(math.isfinite(h) and h >= MIN_STEP for h in steps):
-            raise ValueError(f"--steps must be at least {MIN_STEP:g} s, got {args.steps}")
+        if not all(math.isfinite(h) and MIN_STEP <= h <= MAX_STEP for h in steps):
+            raise ValueError(f"--steps must be between {MIN_STEP:g} and {MAX_STEP:g} s, got {args.steps}")
         print(table(args.speed, steps, parse_sets(args.set)))
     except (ValueError, EquilibriumError) as exc:
         print(f"python -m analysis.coupling: error: {exc}", file=sys.stderr)

@@ -196,7 +196,8 @@ def lever_table(overrides: Mapping[str, Any], critical_speed: float | None = Non
                 row["critical_speed"].append(None if critical_speed is None else
                                              _critical_near(critical_speed, slope, over, v_range))
         except ParameterError as exc:    # the combination cannot be moved that way (a CoG below its roll axis)
-            rows.append({"name": lever.name, "label": lever.label, "gain": None, "safer": "n/a", "note": str(exc)})
+            rows.append({"name": lever.name, "label": lever.label, "gain": None, "safer": "n/a", "note": str(exc),
+                         "damping_safer": "n/a", "classic_safer": "n/a", "classic_change": [None, None]})
             continue
         no_effect = NO_EFFECT * min(1.0, s.step / REFERENCE_STEP)
         by_damping = row["damping_safer"] = _verdict(row["change"], no_effect)
@@ -255,8 +256,8 @@ def _verdict(changes: list[float], no_effect: float) -> str:
     """Which side of a lever is safer, from its two changes (-step, +step) of a measure where more is safer."""
     if max(abs(c) for c in changes) < no_effect:
         return "no effect"
-    if max(changes) < no_effect:
-        return "worse either way"
+    if max(changes) <= -no_effect:       # both sides clearly worse (an optimum); one within the
+        return "worse either way"        # threshold of none is the safer side, however little
     return "lower" if changes[0] > changes[1] else "higher"
 
 
@@ -276,10 +277,11 @@ def describe_levers(table: dict) -> list[str]:
             f"least stable mode zeta {table['damping_ratio']:.3f}; {ranked}")
     lines = [head]
     if table.get("classic_damping_ratio") is not None:
-        lines.append(f"  (after '|': the same lever in the classic rigid-roll car-trailer, zeta "
-                     f"{table['classic_damping_ratio']:.3f} at {table['speed']:.1f} m/s, set beside our zeta's "
-                     f"change; '-' where it has no such quantity; where the two differ, what it lacks, mostly the "
-                     f"caravan's roll, decides ours)")
+        lines.append(f"  (after '|': the side the classic rigid-roll car-trailer finds safer by its zeta "
+                     f"({table['classic_damping_ratio']:.3f} at {table['speed']:.1f} m/s), beside ours by zeta; "
+                     f"'-' where it has no such quantity, n/a where its mode is overdamped (zeta above "
+                     f"{CLASSIC_OVERDAMPED:g}); where the two differ, what it lacks, mostly the caravan's roll, "
+                     f"decides ours)")
     # three decimals at the reference step, one more for each tenth of it (a change moves with the step)
     digits = 3 + max(0, math.ceil(math.log10(REFERENCE_STEP / table["step"]) - 1e-9))
     for r in table["levers"]:

@@ -130,6 +130,8 @@ def run(args: argparse.Namespace) -> int:
 
     if not Path(args.out).name or Path(args.out).resolve() == Path("/"):
         raise UserError(f"--out must name a folder for the results, got {args.out!r}")
+    if Path(args.out).exists() and not Path(args.out).is_dir():    # said before the run, not after it
+        raise UserError(f"--out {args.out}: a file, not a folder for the results")
     try:
         if args.config:
             scenario = load_scenario_file(Path(args.config))
@@ -284,6 +286,13 @@ def _load_and_run(args, scenario, implied, settings, ssp):
     finally:
         system.close()
     wall = time.perf_counter() - t0
+    if (not result.completed and not was_interrupted and args.step is not None and system.max_step is not None
+            and args.step > system.max_step * (1 + 1e-9) and not STRATEGIES[algorithm.name].variable_step):
+        # a model check that fires in a step beyond the coupling's limit is most likely the coupling
+        # diverging (its accelerations run to hundreds of g first), not the combination rolling over
+        result.end_reason += (f"; the step ({1e3 * args.step:g} ms) is beyond {ssp.name}'s stable coupling "
+                              f"step (MaxStep {1e3 * system.max_step:g} ms): most likely the co-simulation's "
+                              f"coupling diverged, not the model (python -m analysis.coupling)")
     if was_interrupted:
         result.end_reason = f"interrupted at t={float(result.time[-1]) if len(result.time) else 0.0:.6g} s"
     elif not result.completed and (len(result.time) == 0 or result.time[-1] <= 0.0):
@@ -384,7 +393,8 @@ def _recorded_by_pattern(system, patterns: list[str]) -> list[str]:
 # Exit codes of every command (documented in --help and the README).
 EXIT_CODES = {0: "completed", 2: "user error (bad option, parameter or file)",
               3: "ended early by the model (a roll-over, a discarded step), results kept",
-              4: "a unit failed (fmi2Error/fmi2Fatal), results up to then kept", 130: "interrupted, results so far kept"}
+              4: "a unit failed (fmi2Error/fmi2Fatal), results up to then kept", 130: "interrupted, results so far kept",
+              141: "the reader of the output went away (| head), files written"}
 
 
 def exit_code(completed: bool, end_reason: str, interrupted: bool = False) -> int:

@@ -70,15 +70,18 @@ class PlotWorker:
 
 def _warm_up(figure) -> None:
     """Draw the figure once with made-up data while the run steps: fonts, glyph caches, the axes'
-    ticks and legends are made on the first draw."""
-    import tempfile
+    ticks and legends are made on the first draw. Into memory: the worker may be killed meanwhile
+    (a run that fails), and a file of its own would then be left behind."""
+    import io
+    from master.results import PLOT_DPI
+    if figure.fig is None:
+        return
     t = np.linspace(0.0, 10.0, 11)
-    with tempfile.TemporaryDirectory() as tmp:
-        try:
-            figure.save(Path(tmp) / "warm.png", t, figure.signals, np.zeros((t.size, len(figure.signals))),
-                        "warm-up")
-        except Exception:      # a warm-up only: the real job reports its own failure
-            pass
+    try:
+        figure.fill(t, figure.signals, np.zeros((t.size, len(figure.signals))), "warm-up")
+        figure.fig.savefig(io.BytesIO(), dpi=PLOT_DPI, format="png")
+    except Exception:      # a warm-up only: the real job reports its own failure
+        pass
 
 
 def main() -> int:

@@ -109,6 +109,11 @@ class PlotFigure:
     def save(self, path: Path, time: np.ndarray, names: list[str], values: np.ndarray, title: str) -> None:
         if self.fig is None:
             return
+        self.fill(time, names, values, title)
+        save_figure(self.fig, path, dpi=PLOT_DPI)
+
+    def fill(self, time: np.ndarray, names: list[str], values: np.ndarray, title: str) -> None:
+        """Put a run's results into the figure's lines, axes and title."""
         scale = {s: k for _, sigs, k in self.panels for s in sigs}
         for line, s in zip(self.lines, self.signals):
             line.set_data(time, values[:, names.index(s)] * scale[s])
@@ -116,7 +121,9 @@ class PlotFigure:
             ax.relim()
             ax.autoscale_view()
         self.title.set_text(title)
-        save_figure(self.fig, path, dpi=90)
+
+
+PLOT_DPI = 90     # the run plot's resolution
 
 
 def save_figure(fig, path: Path, dpi: int = 100) -> None:

@@ -341,3 +341,24 @@ def test_a_run_in_a_fresh_process_ends_with_everything_written_and_nothing_left(
     bad = subprocess.run(cmd + ["--step", "-1"], capture_output=True, text=True, timeout=300, env=env)
     assert bad.returncode == 2 and bad.stderr.strip() == "caravan-cosim: error: --step must be > 0, got -1.0"
     assert list(scratch.iterdir()) == []
+
+
+def test_a_stop_after_a_step_beyond_the_coupling_limit_says_the_coupling_diverged(build_dir, tmp_path):
+    """A fixed 30 ms step (the .ssd's MaxStep is 20 ms, the coupling's limit 22.9 ms) ends in a
+    'pitch-over' at 3.3 s with accelerations of hundreds of g: the line and the summary say that the
+    coupling most likely diverged; a stop at a step within the limit says nothing of the kind."""
+    args = ["run", "--ssp", str(build_dir / "CarCaravan.ssp"), "--algorithm", "fixed", "--quiet"]
+    assert main(args + ["--step", "0.03", "--output-interval", "0.03", "--out", str(tmp_path / "a")]) == 3
+    reason = json.loads((tmp_path / "a" / "summary.json").read_text())["end_reason"]
+    assert "most likely the co-simulation's coupling diverged" in reason and "MaxStep 20 ms" in reason
+    assert main(args + ["--step", "0.01", "--out", str(tmp_path / "b"), "--stop-time", "3",
+                        "--set", "caravan.max_roll_angle=0.001"]) == 3
+    assert "coupling diverged" not in json.loads((tmp_path / "b" / "summary.json").read_text())["end_reason"]
+
+
+def test_out_naming_a_file_is_refused_before_the_run(tmp_path, capsys):
+    target = tmp_path / "notes.txt"
+    target.write_text("mine")
+    assert main(["run", "--out", str(target), "--quiet"]) == 2
+    assert "a file, not a folder for the results" in capsys.readouterr().err
+    assert target.read_text() == "mine" and sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt"]

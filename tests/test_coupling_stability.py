@@ -100,9 +100,9 @@ def test_the_coupling_command(capsys):
     assert cp.main(["--steps", "0.01,0.03"]) == 0
     out = capsys.readouterr().out
     assert "| 30 ms |" in out and "unstable" in out and "step limit" in out
-    for bad in ("0.01,-1", "1e-300"):
+    for bad in ("0.01,-1", "1e-300", "5"):
         assert cp.main(["--steps", bad]) == 2
-        assert "--steps must be at least" in capsys.readouterr().err
+        assert "--steps must be between" in capsys.readouterr().err
     assert cp.main(["--steps", "x"]) == 2 and "--steps: expected" in capsys.readouterr().err
 
 

@@ -240,3 +240,12 @@ def test_a_car_that_cannot_run_straight_fast_is_searched_as_far_as_it_runs(tmp_p
     assert t["critical_speed"] is None and t["stable_up_to"] == 35.0 and len(t["levers"]) > 5
     assert main(["levers", "--set", "car.drag_coefficient=25", "--out", str(out)]) == 2
     assert "the levers' speed 27.78 m/s: car trim at 27.78 m/s failed" in capsys.readouterr().err
+
+
+def test_a_verdict_names_the_safer_side_unless_both_are_clearly_worse():
+    from analysis.levers import _verdict
+    assert _verdict([-0.0014, 0.0004], 0.001) == "higher"      # one side worse, the other within noise
+    assert _verdict([0.0004, -0.0014], 0.001) == "lower"
+    assert _verdict([-0.002, -0.0015], 0.001) == "worse either way"
+    assert _verdict([0.0005, -0.0003], 0.001) == "no effect"
+    assert _verdict([0.003, 0.002], 0.001) == "lower"          # both better: the larger gain
