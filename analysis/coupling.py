@@ -24,6 +24,8 @@ quarter still diverges where a full one does), so this is the coupling limit.
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import functools
 import math
 import sys
 from dataclasses import dataclass
@@ -36,6 +38,7 @@ from analysis import linear as ln
 from vehicle_physics import car as cr
 from vehicle_physics import caravan as cv
 from vehicle_physics import driver as dv
+from vehicle_physics import towball as tb
 from vehicle_physics.equilibrium import EquilibriumError
 
 DEFAULT_STEPS = (0.005, 0.01, 0.015, 0.02, 0.025, 0.03, 0.04)
@@ -225,6 +228,46 @@ def step_limit(cm: CouplingModel, extrapolate: bool = True, lo: float = 0.002, h
         else:
             hi = mid
     return lo
+
+
+LINK_SAFETY = 0.9        # a run's steps are capped at this share of the computed limit
+
+
+@functools.lru_cache(maxsize=32)
+def _limit_of(overrides: tuple) -> float | None:
+    return step_limit(coupling_model(25.0, dict(overrides)))
+
+
+def link_limit(applied: Mapping[str, Mapping[str, Any]]) -> float | None:
+    """The coupling's step limit (vehicles' inputs extrapolated) of the car-caravan system as an .ssp
+    applies it ({component: {parameter: value}}), where its link's parameters differ from the
+    baseline's: of what a user changes, the link's stiffness moves the limit by far the most
+    (1e5 N/m: 22.9 ms; 2e5: 13.9 ms; 1e6: 4.5 ms; a caravan of half the mass: 22.3 ms). None where
+    the link is the baseline's, or the system is another. The friction stabiliser is left out (a
+    friction moment has no linearisation)."""
+    over = ln.physics_parameters(applied)
+    if over is None:
+        return None
+    base = tb.TowballParameters.baseline()
+    changed = [f.name for f in dataclasses.fields(base) if f.name != "stabiliser_moment"
+               and f"towball.{f.name}" in over and float(over[f"towball.{f.name}"]) != float(getattr(base, f.name))]
+    if not changed:
+        return None
+    over["towball.stabiliser_moment"] = 0.0
+    return _limit_of(tuple(sorted(over.items())))
+
+
+def cap_to_link(loaded) -> float | None:
+    """Lower a loaded car-caravan system's step limit (its `max_step`, from the .ssd's MaxStep) to
+    LINK_SAFETY times its link's computed limit where that is lower; the limit where it did, else None."""
+    applied = {comp: {name: value for name, (_, value) in params.items()}
+               for comp, params in loaded.parameters.items()}
+    limit = link_limit(applied)
+    system = loaded.system
+    if limit is None or system.max_step is None or LINK_SAFETY * limit >= system.max_step:
+        return None
+    system.max_step = LINK_SAFETY * limit
+    return limit
 
 
 def link_channels(directions: str = "xyz", sides: Sequence[str] = ("car", "caravan")) -> frozenset[tuple[str, str]]:

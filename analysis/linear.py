@@ -88,6 +88,16 @@ def combination(speed: float, overrides: Mapping[str, Any] | None = None,
     return m
 
 
+def physics_parameters(applied: Mapping[str, Mapping[str, Any]]) -> dict | None:
+    """The component.parameter values of the physics cores among an .ssp's applied parameters
+    ({component: {parameter: value}}), or None where its system is not the car-caravan one."""
+    records = {"car": cr.CarParameters, "caravan": cv.CaravanParameters, "towball": tb.TowballParameters}
+    if not set(records) <= set(applied):
+        return None
+    return {f"{comp}.{f.name}": applied[comp][f.name] for comp, cls in records.items()
+            for f in dataclasses.fields(cls) if f.name in applied[comp]}
+
+
 @dataclass
 class LinearModel:
     speed: float

@@ -25,6 +25,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from analysis import linear as ln
+from analysis.linear import physics_parameters
 from analysis.levers import describe_levers, lever_table, plot_levers
 from analysis.sweep import SweepPoint, check_runs, run_sweep, summarise
 from vehicle_physics.parameters import ParameterError
@@ -46,18 +47,6 @@ def eigen_overrides(parameter_set_values: Mapping[str, Any], overrides: Mapping[
     if time_domain:
         out = {k: v for k, v in out.items() if k.partition(".")[2] not in ln.fmu_only_parameters(k.partition(".")[0])}
     return out
-
-
-def physics_parameters(applied: Mapping[str, Mapping[str, Any]]) -> dict | None:
-    """The component.parameter values of the physics cores among an .ssp's applied parameters
-    ({component: {parameter: value}}), or None where its system is not the car-caravan one."""
-    import dataclasses
-    from vehicle_physics import car, caravan, towball
-    records = {"car": car.CarParameters, "caravan": caravan.CaravanParameters, "towball": towball.TowballParameters}
-    if not set(records) <= set(applied):
-        return None
-    return {f"{comp}.{f.name}": applied[comp][f.name] for comp, cls in records.items()
-            for f in dataclasses.fields(cls) if f.name in applied[comp]}
 
 
 def check_parameters(overrides: Mapping[str, Any]) -> None:

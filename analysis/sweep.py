@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import math
 import sys
 from dataclasses import dataclass
@@ -83,15 +84,23 @@ def _impulse_run(ssp: Path, speed: float, parameter_set: str, overrides: dict | 
     from master.ssp_system import load_ssp
     from master.system_description import first_error
     from master.units import MasterError
+    from analysis.coupling import cap_to_link
     implied = scenario_parameters(Scenario(name="impulse", speed=speed, amplitude_deg=amplitude_deg,
                                            stop_time=stop_time))
     # the scenario's settings apply where the system has them (the car alone has no caravan); the user's must
     loaded = load_ssp(ssp, parameter_set, dict(overrides or {}),
                       optional_overrides={k: v for k, v in implied.items() if k not in (overrides or {})})
+    output_interval = min(0.01, stop_time)
+    if cap_to_link(loaded) is not None and step > loaded.system.max_step:
+        # a link stiffer than the baseline's couples stably only at shorter steps: a whole number of
+        # them per result interval, so that the rows stay on the same grid
+        step = output_interval / math.ceil(output_interval / loaded.system.max_step - 1e-9)
+        logging.getLogger(__name__).info("the link as set needs steps of at most %.3g s: this run steps %.3g s",
+                                         loaded.system.max_step, step)
     with cosimulation_running() as keep_going:
         try:
             r = run_cosimulation(loaded.system, AlgorithmSettings("fixed", step=step), 0.0, stop_time,
-                                 min(0.01, stop_time), recorded, progress=lambda t, s: keep_going())
+                                 output_interval, recorded, progress=lambda t, s: keep_going())
             cause = first_error(loaded.system)
         except MasterError as exc:          # an initialisation a unit refused: the unit's own words
             raise MasterError(first_error(loaded.system) or str(exc)) from None

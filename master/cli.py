@@ -251,6 +251,12 @@ def _load_and_run(args, scenario, implied, settings, ssp):
             "choose them)", scenario.name, ssp.name,
             ", ".join(f"{k} {_shown(b)} -> {_shown(n)}" for k, b, n in loaded.replaced_bindings))
     settings = {**{k: v for k, v in implied.items() if k not in loaded.skipped_settings}, **settings}
+    from analysis.coupling import cap_to_link
+    limit = cap_to_link(loaded)
+    if limit is not None:
+        logging.getLogger("caravan_cosim").warning(
+            "the link as set is stable in this co-simulation only up to %.1f ms steps (python -m analysis.coupling), "
+            "below %s's MaxStep: steps are capped at %.1f ms", 1e3 * limit, ssp.name, 1e3 * system.max_step)
     try:
         algorithm = algorithm_settings(system, args.algorithm, args.step or 1e-3, args.tolerance,
                                        h_max=None, applied=loaded.parameters).resolved()
@@ -261,8 +267,8 @@ def _load_and_run(args, scenario, implied, settings, ssp):
     if args.step is not None and system.max_step is not None and args.step > system.max_step * (1 + 1e-9) \
             and not STRATEGIES[algorithm.name].variable_step:
         logging.getLogger("caravan_cosim").warning(
-            "--step %g s is longer than %s's MaxStep (%g s), the longest step at which its explicit "
-            "coupling is known to stay stable: the run may diverge", args.step, ssp.name, system.max_step)
+            "--step %g s is longer than %g s, the longest step at which %s's explicit coupling is known to "
+            "stay stable: the run may diverge", args.step, system.max_step, ssp.name)
     recorded = _default_records(system.units)
     try:
         recorded += [n for n in _recorded_by_pattern(system, args.record or []) if n not in recorded]
@@ -291,8 +297,9 @@ def _load_and_run(args, scenario, implied, settings, ssp):
         # a model check that fires in a step beyond the coupling's limit is most likely the coupling
         # diverging (its accelerations run to hundreds of g first), not the combination rolling over
         result.end_reason += (f"; the step ({1e3 * args.step:g} ms) is beyond {ssp.name}'s stable coupling "
-                              f"step (MaxStep {1e3 * system.max_step:g} ms): most likely the co-simulation's "
-                              f"coupling diverged, not the model (python -m analysis.coupling)")
+                              f"step ({'MaxStep ' if limit is None else ''}{1e3 * system.max_step:.3g} ms): most "
+                              f"likely the co-simulation's coupling diverged, not the model "
+                              f"(python -m analysis.coupling)")
     if was_interrupted:
         result.end_reason = f"interrupted at t={float(result.time[-1]) if len(result.time) else 0.0:.6g} s"
     elif not result.completed and (len(result.time) == 0 or result.time[-1] <= 0.0):

@@ -1,5 +1,7 @@
 """The coupling's stability: the linearised macro-step map of the units (analysis.coupling) against
 the monolithic model and against the co-simulation itself."""
+import json
+
 import numpy as np
 import pytest
 
@@ -115,3 +117,57 @@ def test_a_step_taken_again_with_interpolated_inputs_buys_no_wall_time(model):
     assert two > 2.0 * one
     assert two / 2.0 < 1.1 * one
     assert three < two
+
+
+def _applied(**towball):
+    import dataclasses
+    from vehicle_physics import car, caravan, towball as tb
+    out = {}
+    for comp, cls in (("car", car.CarParameters), ("caravan", caravan.CaravanParameters),
+                      ("towball", tb.TowballParameters)):
+        base = cls.baseline()
+        out[comp] = {f.name: getattr(base, f.name) for f in dataclasses.fields(base)}
+    out["towball"].update(towball)
+    return out
+
+
+def test_the_link_limit_is_computed_only_for_a_changed_link():
+    assert cp.link_limit(_applied()) is None                         # the baseline: MaxStep stands
+    assert cp.link_limit(_applied(stabiliser_moment=300.0)) is None  # friction: no linearisation
+    assert cp.link_limit({"car": {}, "driver": {}}) is None           # the car alone, another system
+    stiff = cp.link_limit(_applied(stiffness_y=2e5))
+    assert stiff == pytest.approx(cp.step_limit(cp.coupling_model(25.0, {"towball.stiffness_y": 2e5})))
+    assert 0.012 < stiff < 0.016
+
+
+def test_a_stiffer_link_caps_a_runs_steps_at_its_own_limit(build_dir, tmp_path, caplog):
+    """With the link twice as stiff (limit 13.9 ms, under the .ssd's 20 ms) ECCO, which cannot reject a
+    step, let the link ring (the link's lateral force 250 % of its peak off a 5 ms run) before its steps
+    were capped at 0.9 of the computed limit; now it follows the 5 ms run."""
+    import csv
+    from master.cli import main
+    stiff = [a for d in "xyz" for a in ("--set", f"towball.stiffness_{d}=2e5")]
+    base = ["run", "--ssp", str(build_dir / "CarCaravan.ssp"), "--quiet", *stiff]
+    assert main(base + ["--algorithm", "ecco", "--out", str(tmp_path / "ecco")]) == 0
+    assert "steps are capped at 12.5 ms" in caplog.text
+    stats = json.loads((tmp_path / "ecco" / "summary.json").read_text())["statistics"]
+    assert stats["h_max"] <= 0.9 * 0.0139 + 1e-4
+    assert main(base + ["--algorithm", "fixed", "--step", "0.005", "--out", str(tmp_path / "fixed")]) == 0
+
+    def column(run, name):
+        rows = list(csv.reader((tmp_path / run / "results.csv").open()))
+        return np.array([float(r[rows[0].index(name)]) for r in rows[1:]])
+    for name, tol in (("towball.articulation_angle", 0.01), ("towball.car_fy", 0.2)):
+        ref = column("fixed", name)
+        assert np.max(np.abs(column("ecco", name) - ref)) < tol * np.max(np.abs(ref)), name
+
+
+def test_a_studys_run_steps_within_a_stiff_links_limit(build_dir):
+    """The studies' fixed 10 ms step is past the limit of a link of 1e6 N/m (4.5 ms): such a case is
+    run with a whole number of shorter steps per result interval, and its D is the oscillation's."""
+    from analysis.sweep import run_point
+    stiff = {f"towball.stiffness_{d}": 1e6 for d in "xyz"}
+    point = run_point(build_dir / "CarCaravan.ssp", 25.0, overrides=stiff)
+    assert point.completed and point.damping is not None
+    baseline = run_point(build_dir / "CarCaravan.ssp", 25.0)
+    assert point.damping == pytest.approx(baseline.damping, abs=0.03)
