@@ -253,10 +253,6 @@ def _load_and_run(args, scenario, implied, settings, ssp):
     settings = {**{k: v for k, v in implied.items() if k not in loaded.skipped_settings}, **settings}
     from analysis.coupling import cap_to_link
     limit = cap_to_link(loaded)
-    if limit is not None:
-        logging.getLogger("caravan_cosim").warning(
-            "the link as set is stable in this co-simulation only up to %.1f ms steps (python -m analysis.coupling), "
-            "below %s's MaxStep: steps are capped at %.1f ms", 1e3 * limit, ssp.name, 1e3 * system.max_step)
     try:
         algorithm = algorithm_settings(system, args.algorithm, args.step or 1e-3, args.tolerance,
                                        h_max=None, applied=loaded.parameters).resolved()
@@ -264,11 +260,16 @@ def _load_and_run(args, scenario, implied, settings, ssp):
         system.close()
         raise UserError(str(exc)) from None
     from .algorithms import STRATEGIES
+    if limit is not None and STRATEGIES[algorithm.name].variable_step:
+        logging.getLogger("caravan_cosim").warning(
+            "the link as set is stable in this co-simulation only up to %.1f ms steps (python -m analysis.coupling), "
+            "below %s's MaxStep: steps are capped at %.1f ms", 1e3 * limit, ssp.name, 1e3 * system.max_step)
     if args.step is not None and system.max_step is not None and args.step > system.max_step * (1 + 1e-9) \
             and not STRATEGIES[algorithm.name].variable_step:
         logging.getLogger("caravan_cosim").warning(
-            "--step %g s is longer than %g s, the longest step at which %s's explicit coupling is known to "
-            "stay stable: the run may diverge", args.step, system.max_step, ssp.name)
+            "--step %g s is longer than %s (%g s), the longest step at which its explicit coupling is "
+            "known to stay stable: the run may diverge", args.step,
+            f"{ssp.name}'s MaxStep" if limit is None else "the step limit of the link as set", system.max_step)
     recorded = _default_records(system.units)
     try:
         recorded += [n for n in _recorded_by_pattern(system, args.record or []) if n not in recorded]
