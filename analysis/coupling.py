@@ -257,19 +257,6 @@ def link_limit(applied: Mapping[str, Mapping[str, Any]]) -> float | None:
     return _limit_of(tuple(sorted(over.items())))
 
 
-def cap_to_link(loaded) -> float | None:
-    """Lower a loaded car-caravan system's step limit (its `max_step`, from the .ssd's MaxStep) to
-    LINK_SAFETY times its link's computed limit where that is lower; the limit where it did, else None."""
-    applied = {comp: {name: value for name, (_, value) in params.items()}
-               for comp, params in loaded.parameters.items()}
-    limit = link_limit(applied)
-    system = loaded.system
-    if limit is None or system.max_step is None or LINK_SAFETY * limit >= system.max_step:
-        return None
-    system.max_step = LINK_SAFETY * limit
-    return limit
-
-
 def link_channels(directions: str = "xyz", sides: Sequence[str] = ("car", "caravan")) -> frozenset[tuple[str, str]]:
     """The link's force inputs of the vehicles: directions from x, y, z and m (its yaw moment)."""
     names = {"x": "hitch_fx", "y": "hitch_fy", "z": "hitch_fz", "m": "hitch_mz"}

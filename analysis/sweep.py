@@ -84,7 +84,7 @@ def _impulse_run(ssp: Path, speed: float, parameter_set: str, overrides: dict | 
     from master.ssp_system import load_ssp
     from master.system_description import first_error
     from master.units import MasterError
-    from analysis.coupling import cap_to_link
+    from analysis.link_guard import cap_to_link
     implied = scenario_parameters(Scenario(name="impulse", speed=speed, amplitude_deg=amplitude_deg,
                                            stop_time=stop_time))
     # the scenario's settings apply where the system has them (the car alone has no caravan); the user's must

@@ -251,7 +251,7 @@ def _load_and_run(args, scenario, implied, settings, ssp):
             "choose them)", scenario.name, ssp.name,
             ", ".join(f"{k} {_shown(b)} -> {_shown(n)}" for k, b, n in loaded.replaced_bindings))
     settings = {**{k: v for k, v in implied.items() if k not in loaded.skipped_settings}, **settings}
-    from analysis.coupling import cap_to_link
+    from analysis.link_guard import cap_to_link
     limit = cap_to_link(loaded)
     try:
         algorithm = algorithm_settings(system, args.algorithm, args.step or 1e-3, args.tolerance,

@@ -171,3 +171,27 @@ def test_a_studys_run_steps_within_a_stiff_links_limit(build_dir):
     assert point.completed and point.damping is not None
     baseline = run_point(build_dir / "CarCaravan.ssp", 25.0)
     assert point.damping == pytest.approx(baseline.damping, abs=0.03)
+
+
+def test_only_a_changed_link_is_analysed(build_dir):
+    """Whether the link differs from its FMU's defaults is read from the loaded system; the baseline
+    (and a parameter set or setting that leaves the link) imports no linear analysis in a run."""
+    import subprocess
+    import sys
+    from analysis.link_guard import link_changed
+    from master.ssp_system import load_ssp
+    for settings, changed in (({}, False), ({"towball.stabiliser_moment": 300.0}, False),
+                              ({"caravan.sprung_mass": 900.0}, False), ({"towball.damping_y": 800.0}, True)):
+        loaded = load_ssp(build_dir / "CarCaravan.ssp", "baseline", settings)
+        try:
+            assert link_changed(loaded) == changed, settings
+        finally:
+            loaded.system.close()
+    probe = ("import sys, runpy; sys.argv = ['caravan-cosim', 'run', '--ssp', sys.argv[1], '--out', sys.argv[2], "
+             "'--stop-time', '0.5', '--quiet']\n"
+             "from master.cli import main\nassert main(sys.argv[1:]) == 0\n"
+             "print('scipy' in sys.modules, 'analysis.coupling' in sys.modules)")
+    done = subprocess.run([sys.executable, "-c", probe, str(build_dir / "CarCaravan.ssp"), str(build_dir / "probe")],
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip().splitlines()[-1] == "False False"
