@@ -67,19 +67,6 @@ class CouplingModel:
     monolithic_rate: float = 0.0
 
 
-def _jacobian(f, x0: np.ndarray, rel_step: float = 1e-6) -> np.ndarray:
-    """Central differences of f about x0 (columns by x0's entries)."""
-    f0 = np.asarray(f(x0), dtype=float)
-    out = np.empty((f0.size, x0.size))
-    for j in range(x0.size):
-        h = rel_step * max(1.0, abs(x0[j]))
-        xp, xm = x0.copy(), x0.copy()
-        xp[j] += h
-        xm[j] -= h
-        out[:, j] = (np.asarray(f(xp), dtype=float) - np.asarray(f(xm), dtype=float)) / (2.0 * h)
-    return out
-
-
 def coupling_model(speed: float, overrides: Mapping[str, Any] | None = None) -> CouplingModel:
     """Each unit's core linearised apart about the combination's straight-running trim."""
     lin = ln.linearise(ln.combination(speed, overrides))
@@ -88,15 +75,12 @@ def coupling_model(speed: float, overrides: Mapping[str, Any] | None = None) -> 
     nc, nv = asm.nc, asm.nv
     car_s, van_s, drv_s = slice(0, nc), slice(nc, nc + nv), slice(nc + nv, len(z0))
 
-    def inputs(z):
-        signals, dstate, dinp = asm.evaluate(0.0, z)
-        car = asm._car_inputs(signals)
-        van = asm._record("caravan", cv.CaravanInputs._fields, signals)
-        return np.array(car), np.array(van), np.array(dinp)
-    uc0, uv0, ud0 = inputs(z0)
-    g_car = _jacobian(lambda z: inputs(z)[0], z0)
-    g_van = _jacobian(lambda z: inputs(z)[1], z0)
-    g_drv = _jacobian(lambda z: inputs(z)[2], z0)
+    names = ("car", "caravan", "driver")
+    u0 = asm.unit_inputs(0.0, z0)
+    sizes = [len(u0[n]) for n in names]
+    # each core's inputs as they depend on every state, through the link and the driver
+    g_all = ln.central_jacobian(lambda z: np.concatenate([asm.unit_inputs(0.0, z)[n] for n in names]), z0)
+    g = dict(zip(names, np.split(g_all, np.cumsum(sizes)[:-1])))
 
     def car_rhs(xu):
         return cr.car_derivatives(0.0, xu[:nc], cr.CarInputs(*xu[nc:]), m.car.p, m.car.d, m.car.tyres)
@@ -109,11 +93,10 @@ def coupling_model(speed: float, overrides: Mapping[str, Any] | None = None) -> 
         state = dv.DriverState(float(xu[0]), float(xu[1]), *centre)
         return np.array(dv.driver_derivatives(0.0, dv.DriverInputs(*xu[2:]), state, asm.driver_p))
     units = []
-    for name, sl, rhs, u0, g in (("car", car_s, car_rhs, uc0, g_car), ("caravan", van_s, van_rhs, uv0, g_van),
-                                 ("driver", drv_s, drv_rhs, ud0, g_drv)):
+    for name, sl, rhs in (("car", car_s, car_rhs), ("caravan", van_s, van_rhs), ("driver", drv_s, drv_rhs)):
         n = sl.stop - sl.start
-        jac = _jacobian(rhs, np.concatenate([z0[sl], u0]))
-        units.append(UnitModel(name, sl, jac[:, :n], jac[:, n:], g))
+        jac = ln.central_jacobian(rhs, np.concatenate([z0[sl], u0[name]]))
+        units.append(UnitModel(name, sl, jac[:, :n], jac[:, n:], g[name]))
     return CouplingModel(speed, units, lin.a, max(0.0, float(np.max(np.linalg.eigvals(lin.a).real))))
 
 

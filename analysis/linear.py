@@ -138,6 +138,18 @@ class Mode:
                 "caravan_yaw_share": self.caravan_yaw, "car_yaw_share": self.car_yaw, "vertical_share": self.vertical}
 
 
+def central_jacobian(f: Callable[[np.ndarray], Any], x0: np.ndarray, rel_step: float = 1e-6) -> np.ndarray:
+    """Central differences of f about x0, one column per entry of x0 (step rel_step, at least absolute)."""
+    cols = []
+    for j in range(len(x0)):
+        h = rel_step * max(1.0, abs(x0[j]))
+        xp, xm = x0.copy(), x0.copy()
+        xp[j] += h
+        xm[j] -= h
+        cols.append((np.asarray(f(xp), dtype=float) - np.asarray(f(xm), dtype=float)) / (2.0 * h))
+    return np.column_stack(cols)
+
+
 def linearise(m: MonolithicSystem, rel_step: float = 1e-6) -> LinearModel:
     """Central-difference Jacobian of the assembled right-hand side about its initial trim."""
     if m.link is not None and m.link.stabiliser_moment > 0.0:
@@ -145,15 +157,8 @@ def linearise(m: MonolithicSystem, rel_step: float = 1e-6) -> LinearModel:
                              "a friction moment has no linearisation (use the time-domain method)")
     asm = Assembly(m)
     x0 = asm.x0.copy()
-    n = len(x0)
     f = asm.rhs
-    a = np.empty((n, n))
-    for j in range(n):
-        h = rel_step * max(1.0, abs(x0[j]))
-        xp, xm = x0.copy(), x0.copy()
-        xp[j] += h
-        xm[j] -= h
-        a[:, j] = (f(0.0, xp) - f(0.0, xm)) / (2.0 * h)
+    a = central_jacobian(lambda x: f(0.0, x), x0, rel_step)
     hs = 1e-5
     b = (f(0.0, x0, hs) - f(0.0, x0, -hs)) / (2.0 * hs)
     return LinearModel(float(x0[cr.U]), a, b, x0, asm)

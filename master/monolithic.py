@@ -186,6 +186,14 @@ class Assembly:
         parts.append(np.array(dv.driver_derivatives(t, dinp, dstate, self.driver_p)))
         return np.concatenate(parts)
 
+    def unit_inputs(self, t, y) -> dict[str, tuple]:
+        """Each core's input record at (t, y), as the connections route it (car, caravan, driver)."""
+        signals, _, dinp = self.evaluate(t, y)
+        out = {"car": tuple(self._car_inputs(signals)), "driver": tuple(dinp)}
+        if self.nv:
+            out["caravan"] = tuple(self._record("caravan", cv.CaravanInputs._fields, signals))
+        return out
+
     def outputs(self, t, y) -> dict[str, float]:
         xc, xv, xd = self.split(y)
         signals, _, _ = self.evaluate(t, y)
