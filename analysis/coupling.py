@@ -216,9 +216,12 @@ def step_limit(cm: CouplingModel, extrapolate: bool = True, lo: float = 0.002, h
 LINK_SAFETY = 0.9        # a run's steps are capped at this share of the computed limit
 
 
+LINK_SEARCH_FROM = 1e-4  # s: the shortest step link_limit looks at (a link stiffer than any ball)
+
+
 @functools.lru_cache(maxsize=32)
 def _limit_of(overrides: tuple) -> float | None:
-    return step_limit(coupling_model(25.0, dict(overrides)))
+    return step_limit(coupling_model(25.0, dict(overrides)), lo=LINK_SEARCH_FROM, tol=min(2e-4, LINK_SEARCH_FROM))
 
 
 def link_limit(applied: Mapping[str, Mapping[str, Any]]) -> float | None:
@@ -227,7 +230,8 @@ def link_limit(applied: Mapping[str, Mapping[str, Any]]) -> float | None:
     baseline's: of what a user changes, the link's stiffness moves the limit by far the most
     (1e5 N/m: 22.9 ms; 2e5: 13.9 ms; 1e6: 4.5 ms; a caravan of half the mass: 22.3 ms). None where
     the link is the baseline's, or the system is another. The friction stabiliser is left out (a
-    friction moment has no linearisation)."""
+    friction moment has no linearisation). 0.0 where even LINK_SEARCH_FROM is too long; a ParameterError
+    for a value the physics refuses (a stiffness <= 0)."""
     over = ln.physics_parameters(applied)
     if over is None:
         return None

@@ -31,11 +31,14 @@ def cap_to_link(loaded) -> float | None:
     system = loaded.system
     if system.max_step is None or not link_changed(loaded):
         return None
-    from analysis.coupling import LINK_SAFETY, link_limit
+    from analysis.coupling import LINK_SAFETY, LINK_SEARCH_FROM, link_limit
     applied = {comp: {name: value for name, (_, value) in params.items()}
                for comp, params in loaded.parameters.items()}
-    limit = link_limit(applied)
+    try:
+        limit = link_limit(applied)
+    except (ValueError, RuntimeError, ArithmeticError):
+        return None      # a value the physics refuses: the FMU says so itself when the run initialises
     if limit is None or LINK_SAFETY * limit >= system.max_step:
         return None
-    system.max_step = LINK_SAFETY * limit
+    system.max_step = LINK_SAFETY * max(limit, LINK_SEARCH_FROM)
     return limit

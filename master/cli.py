@@ -262,8 +262,9 @@ def _load_and_run(args, scenario, implied, settings, ssp):
     from .algorithms import STRATEGIES
     if limit is not None and STRATEGIES[algorithm.name].variable_step:
         logging.getLogger("caravan_cosim").warning(
-            "the link as set is stable in this co-simulation only up to %.1f ms steps (python -m analysis.coupling), "
-            "below %s's MaxStep: steps are capped at %.1f ms", 1e3 * limit, ssp.name, 1e3 * system.max_step)
+            "the link as set is stable in this co-simulation only at steps %s (python -m analysis.coupling), "
+            "below %s's MaxStep: steps are capped at %.3g ms",
+            f"up to {1e3 * limit:.1f} ms" if limit > 0.0 else "below 0.1 ms", ssp.name, 1e3 * system.max_step)
     if args.step is not None and system.max_step is not None and args.step > system.max_step * (1 + 1e-9) \
             and not STRATEGIES[algorithm.name].variable_step:
         logging.getLogger("caravan_cosim").warning(

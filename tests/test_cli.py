@@ -362,3 +362,13 @@ def test_out_naming_a_file_is_refused_before_the_run(tmp_path, capsys):
     assert main(["run", "--out", str(target), "--quiet"]) == 2
     assert "a file, not a folder for the results" in capsys.readouterr().err
     assert target.read_text() == "mine" and sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt"]
+
+
+def test_a_link_value_the_physics_refuses_is_said_by_the_fmu_not_by_the_link_check(tmp_path, capsys):
+    """The link check (analysis.link_guard) linearises a changed link; a stiffness it cannot take is
+    left to the FMU, whose refusal is the one line the user gets."""
+    assert main(["run", "--set", "towball.stiffness_y=-5", "--out", str(tmp_path / "r"), "--stop-time", "1",
+                 "--quiet"]) == 2
+    assert capsys.readouterr().err.strip().splitlines()[-1] == (
+        "caravan-cosim: error: towball: parameter 'stiffness_y' must be > 0 N/m, got -5.0 "
+        "(set in --set towball.stiffness_y)")
