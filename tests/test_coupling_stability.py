@@ -136,7 +136,8 @@ def test_the_link_limit_is_computed_only_for_a_changed_link():
     assert cp.link_limit(_applied(stabiliser_moment=300.0)) is None  # friction: no linearisation
     assert cp.link_limit({"car": {}, "driver": {}}) is None           # the car alone, another system
     stiff = cp.link_limit(_applied(stiffness_y=2e5))
-    assert stiff == pytest.approx(cp.step_limit(cp.coupling_model(25.0, {"towball.stiffness_y": 2e5})))
+    # the same limit as the analysis finds, to its bisection's tolerance (2e-4 s)
+    assert stiff == pytest.approx(cp.step_limit(cp.coupling_model(25.0, {"towball.stiffness_y": 2e5})), abs=2e-4)
     assert 0.012 < stiff < 0.016
 
 
