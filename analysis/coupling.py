@@ -24,7 +24,6 @@ quarter still diverges where a full one does), so this is the coupling limit.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import functools
 import math
 import sys
@@ -38,7 +37,6 @@ from analysis import linear as ln
 from vehicle_physics import car as cr
 from vehicle_physics import caravan as cv
 from vehicle_physics import driver as dv
-from vehicle_physics import towball as tb
 from vehicle_physics.equilibrium import EquilibriumError
 
 DEFAULT_STEPS = (0.005, 0.01, 0.015, 0.02, 0.025, 0.03, 0.04)
@@ -127,6 +125,9 @@ def step_map(cm: CouplingModel, h: float, extrapolate: bool = True,
     implicit or iterated coupling of that channel would), to see which channel limits the step.
     `own`: channels whose dependence on the receiving unit's own states is taken along the step
     (a unit that evaluates the link law itself), the rest from the communication points."""
+    unknown = sorted(f"{u}.{c}" for u, c in exact | own if c not in INPUT_NAMES.get(u, ()))
+    if unknown:
+        raise ValueError(f"no such input channel: {', '.join(unknown)}")
     n = cm.monolithic.shape[0]
     a = np.zeros((n, n))
     cols, rows, units_of = [], [], []       # the explicit channels: B column (all states), G row, unit
@@ -150,8 +151,10 @@ def step_map(cm: CouplingModel, h: float, extrapolate: bool = True,
                 units_of.append(u.name)
     m_in = len(cols)
     b, g = np.array(cols).T.reshape(n, m_in), np.array(rows).reshape(m_in, n)
-    # which channels a unit extrapolates: the vehicles (their `input_extrapolation`); the driver holds
-    e = np.array([1.0 if extrapolate and unit in EXTRAPOLATING_UNITS else 0.0 for unit in units_of])
+    # which channels a unit extrapolates (or, in a repeated pass, interpolates): the vehicles (their
+    # `input_extrapolation`); the driver holds its inputs
+    vehicle = np.array([1.0 if unit in EXTRAPOLATING_UNITS else 0.0 for unit in units_of])
+    e = vehicle if extrapolate else np.zeros_like(vehicle)
     # x' = A x + B a, a' = c / h, c' = 0: a(s) = u_n + c s / h with c = e (u_n - u_{n-1}); the units'
     # own states and inputs are block-diagonal in A and B, so one exponential steps them all apart
     aug = np.zeros((n + 2 * m_in, n + 2 * m_in))
@@ -163,9 +166,8 @@ def step_map(cm: CouplingModel, h: float, extrapolate: bool = True,
     # the end state as a map of [z_n, z_{n-1}]; then each further pass from the same start
     at_n = np.hstack([np.eye(n), np.zeros((n, n))])
     end = phi @ at_n + (gam0 + gam1 * e) @ g @ at_n - (gam1 * e) @ g @ np.hstack([np.zeros((n, n)), np.eye(n)])
-    interpolating = np.array([1.0 if unit in EXTRAPOLATING_UNITS else 0.0 for unit in units_of])
-    for _ in range(passes - 1):       # the vehicles interpolate to the last pass's end inputs, the driver holds
-        end = phi @ at_n + gam0 @ g @ at_n + (gam1 * interpolating) @ g @ (end - at_n)
+    for _ in range(passes - 1):
+        end = phi @ at_n + gam0 @ g @ at_n + (gam1 * vehicle) @ g @ (end - at_n)
     return np.vstack([end, at_n])
 
 
@@ -226,19 +228,13 @@ def _limit_of(overrides: tuple) -> float | None:
 
 def link_limit(applied: Mapping[str, Mapping[str, Any]]) -> float | None:
     """The coupling's step limit (vehicles' inputs extrapolated) of the car-caravan system as an .ssp
-    applies it ({component: {parameter: value}}), where its link's parameters differ from the
-    baseline's: of what a user changes, the link's stiffness moves the limit by far the most
-    (1e5 N/m: 22.9 ms; 2e5: 13.9 ms; 1e6: 4.5 ms; a caravan of half the mass: 22.3 ms). None where
-    the link is the baseline's, or the system is another. The friction stabiliser is left out (a
-    friction moment has no linearisation). 0.0 where even LINK_SEARCH_FROM is too long; a ParameterError
-    for a value the physics refuses (a stiffness <= 0)."""
+    applies it ({component: {parameter: value}}); None where the system is another. Of what a user
+    changes, the link's stiffness moves it by far the most (1e5 N/m: 22.9 ms; 2e5: 13.9 ms; 1e6:
+    4.5 ms; a caravan of half the mass: 22.3 ms), so analysis.link_guard asks only for a changed
+    link. The friction stabiliser is left out (a friction moment has no linearisation). 0.0 where
+    even LINK_SEARCH_FROM is too long; a ParameterError for a value the physics refuses."""
     over = ln.physics_parameters(applied)
     if over is None:
-        return None
-    base = tb.TowballParameters.baseline()
-    changed = [f.name for f in dataclasses.fields(base) if f.name != "stabiliser_moment"
-               and f"towball.{f.name}" in over and float(over[f"towball.{f.name}"]) != float(getattr(base, f.name))]
-    if not changed:
         return None
     over["towball.stabiliser_moment"] = 0.0
     return _limit_of(tuple(sorted(over.items())))

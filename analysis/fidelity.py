@@ -113,30 +113,14 @@ def variants_table() -> str:
 
 def _implicit_impulse_damping(lin, h: float, method: str, stop_time: float = 9.0) -> float | None:
     """The thesis' D of the linear model's impulse response integrated with a fixed-step implicit
-    method instead of exactly: backward Euler ("bdf1") or the second-order BDF ("bdf2", started
-    with one backward-Euler step); None where it does not oscillate measurably."""
-    import numpy as np
+    method (analysis.linear.impulse_response: "bdf1" or "bdf2") instead of exactly; None where it
+    does not oscillate measurably."""
     from analysis.damping import damping_and_frequency
-    from analysis.linear import half_sine_pulse
+    from analysis.linear import half_sine_pulse, impulse_response
     from vehicle_physics.driver import DriverParameters
-    n = len(lin.x0)
     steer = half_sine_pulse(width=DriverParameters.baseline().steer_duration)
-    one = np.linalg.inv(np.eye(n) - h * lin.a)
-    two = np.linalg.inv(np.eye(n) - (2.0 / 3.0) * h * lin.a)
-    t = np.arange(int(round(stop_time / h)) + 1) * h
-    x = np.zeros(n)
-    before = x
-    art = np.empty(len(t))
-    for i, ti in enumerate(t):
-        art[i] = x[cr.YAW] - x[lin.n_car + cv.YAW]
-        u = steer(ti + h)
-        if method == "bdf1" or i == 0:
-            new = one @ (x + h * lin.b * u)
-        else:
-            new = two @ ((4.0 * x - before) / 3.0 + (2.0 / 3.0) * h * lin.b * u)
-        before, x = x, new
     try:
-        return damping_and_frequency(t, art)[0]
+        return damping_and_frequency(*impulse_response(lin, steer, stop_time, h, method))[0]
     except ValueError:
         return None
 

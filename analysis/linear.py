@@ -403,21 +403,35 @@ def critical_speed_of(overrides: Mapping[str, Any] | None = None,
 
 
 def impulse_response(lin: LinearModel, steering: Callable[[float], float], stop_time: float,
-                     dt: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
-    """Articulation angle of the linear model under a steering-wheel input (exact ZOH discretisation)."""
+                     dt: float = 0.01, method: str = "exact") -> tuple[np.ndarray, np.ndarray]:
+    """Articulation angle of the linear model under a steering-wheel input: integrated exactly (ZOH
+    discretisation, the input at mid-step) or, for analysis.fidelity's integrator probe, with
+    backward Euler ("bdf1") or the second-order BDF ("bdf2", started by one backward-Euler step),
+    the input at the step's end."""
     n = len(lin.x0)
-    big = np.zeros((n + 1, n + 1))
-    big[:n, :n] = lin.a * dt
-    big[:n, n] = lin.b * dt
-    phi = expm(big)
-    ad, bd = phi[:n, :n], phi[:n, n]
+    if method == "exact":
+        big = np.zeros((n + 1, n + 1))
+        big[:n, :n] = lin.a * dt
+        big[:n, n] = lin.b * dt
+        phi = expm(big)
+        ad, bd = phi[:n, :n], phi[:n, n]
+    elif method in ("bdf1", "bdf2"):
+        one = np.linalg.inv(np.eye(n) - dt * lin.a)
+        two = np.linalg.inv(np.eye(n) - (2.0 / 3.0) * dt * lin.a)
+    else:
+        raise ValueError(f"method must be exact, bdf1 or bdf2, got {method!r}")
     nc = lin.n_car
     t = np.arange(int(round(stop_time / dt)) + 1) * dt
-    x = np.zeros(n)
+    x = before = np.zeros(n)
     art = np.empty(len(t))
     for i, ti in enumerate(t):
         art[i] = x[cr.YAW] - x[nc + cv.YAW]
-        x = ad @ x + bd * steering(ti + 0.5 * dt)
+        if method == "exact":
+            x = ad @ x + bd * steering(ti + 0.5 * dt)
+        elif method == "bdf1" or i == 0:
+            before, x = x, one @ (x + dt * lin.b * steering(ti + dt))
+        else:
+            before, x = x, two @ ((4.0 * x - before) / 3.0 + (2.0 / 3.0) * dt * lin.b * steering(ti + dt))
     return t, art
 
 

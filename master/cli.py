@@ -265,8 +265,9 @@ def _load_and_run(args, scenario, implied, settings, ssp):
             "the link as set is stable in this co-simulation only at steps %s (python -m analysis.coupling), "
             "below %s's MaxStep: steps are capped at %.3g ms",
             f"up to {1e3 * limit:.1f} ms" if limit > 0.0 else "below 0.1 ms", ssp.name, 1e3 * system.max_step)
-    if args.step is not None and system.max_step is not None and args.step > system.max_step * (1 + 1e-9) \
-            and not STRATEGIES[algorithm.name].variable_step:
+    beyond_limit = (args.step is not None and system.max_step is not None
+                    and args.step > system.max_step * (1 + 1e-9) and not STRATEGIES[algorithm.name].variable_step)
+    if beyond_limit:
         logging.getLogger("caravan_cosim").warning(
             "--step %g s is longer than %s (%g s), the longest step at which its explicit coupling is "
             "known to stay stable: the run may diverge", args.step,
@@ -294,8 +295,7 @@ def _load_and_run(args, scenario, implied, settings, ssp):
     finally:
         system.close()
     wall = time.perf_counter() - t0
-    if (not result.completed and not was_interrupted and args.step is not None and system.max_step is not None
-            and args.step > system.max_step * (1 + 1e-9) and not STRATEGIES[algorithm.name].variable_step):
+    if beyond_limit and not result.completed and not was_interrupted:
         # a model check that fires in a step beyond the coupling's limit is most likely the coupling
         # diverging (its accelerations run to hundreds of g first), not the combination rolling over
         result.end_reason += (f"; the step ({1e3 * args.step:g} ms) is beyond {ssp.name}'s stable coupling "

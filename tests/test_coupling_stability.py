@@ -131,10 +131,13 @@ def _applied(**towball):
     return out
 
 
-def test_the_link_limit_is_computed_only_for_a_changed_link():
-    assert cp.link_limit(_applied()) is None                         # the baseline: MaxStep stands
-    assert cp.link_limit(_applied(stabiliser_moment=300.0)) is None  # friction: no linearisation
+def test_the_link_limit_of_an_applied_parameter_set():
+    base = cp.link_limit(_applied())                                 # the baseline: inside MaxStep
+    assert base > 0.02
+    assert cp.link_limit(_applied(stabiliser_moment=300.0)) == base  # friction: left out
     assert cp.link_limit({"car": {}, "driver": {}}) is None           # the car alone, another system
+    with pytest.raises(ValueError, match="no such input channel: caravan.hitch_fq"):
+        cp.step_map(cp.coupling_model(25.0), 0.01, exact=frozenset({("caravan", "hitch_fq")}))
     stiff = cp.link_limit(_applied(stiffness_y=2e5))
     # the same limit as the analysis finds, to its bisection's tolerance (2e-4 s)
     assert stiff == pytest.approx(cp.step_limit(cp.coupling_model(25.0, {"towball.stiffness_y": 2e5})), abs=2e-4)
