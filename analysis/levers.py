@@ -284,9 +284,10 @@ def describe_levers(table: dict) -> list[str]:
                      f"decides ours)")
     # three decimals at the reference step, one more for each tenth of it (a change moves with the step)
     digits = 3 + max(0, math.ceil(math.log10(REFERENCE_STEP / table["step"]) - 1e-9))
+    rows = []           # (the lever and its changes, the verdict, the classic model's, remarks)
     for r in table["levers"]:
         if r["gain"] is None:
-            lines.append(f"  {r['label']:<48s} n/a: {r['note']}")
+            rows.append((f"  {r['label']:<48s} n/a: {r['note']}", None, "", ""))
             continue
         lo, hi = r["change"]
         crit = ""
@@ -294,16 +295,22 @@ def describe_levers(table: dict) -> list[str]:
             cs = [f"none <= {table['searched_up_to']:.0f}" if c is None else f"{c:.1f}" for c in r["critical_speed"]]
             crit = f", critical speed {cs[0]} / {cs[1]} m/s"
         verdict = f"safer {r['safer']}" if r["safer"] in ("lower", "higher", "either way") else r["safer"]
+        remarks = ""            # after the classic column, so that its '|' stays in line
         if r.get("damping_disagrees"):
-            verdict += f" (zeta at {table['speed']:.1f} m/s points the other way)"
+            remarks += f" (zeta at {table['speed']:.1f} m/s points the other way)"
         elif r.get("damping_worse_either_way"):
-            verdict += f" (zeta at {table['speed']:.1f} m/s is worse either way)"
+            remarks += f" (zeta at {table['speed']:.1f} m/s is worse either way)"
         for side, other, f in zip((f"-{pct} %", f"+{pct} %"), r["other_mode"], r["frequency_hz"]):
             if other:
-                verdict += f" (at {side} a {f:.2f} Hz mode is the least stable)"
+                remarks += f" (at {side} a {f:.2f} Hz mode is the least stable)"
         note = _classic_note(r)
-        lines.append(f"  {r['label']:<48s} zeta {lo:+.{digits}f} / {hi:+.{digits}f}{crit}  -> "
-                     + (f"{verdict:<13s}{note}" if note else verdict))
+        rows.append((f"  {r['label']:<48s} zeta {lo:+.{digits}f} / {hi:+.{digits}f}{crit}", verdict, note, remarks))
+    width = max((len(left) for left, verdict, *_ in rows if verdict is not None), default=0)
+    for left, verdict, note, remarks in rows:      # n/a rows are whole already
+        if verdict is None:
+            lines.append(left)
+        else:
+            lines.append(f"{left:<{width}s}  -> {verdict:<16s}{note} {remarks}".rstrip())
     return lines
 
 
@@ -314,7 +321,7 @@ def _classic_note(row: dict) -> str:
         return ""
     said = f"safer {theirs}" if theirs in ("lower", "higher") else "-" if theirs == "not in model" else theirs
     opposite = {row.get("damping_safer"), theirs} == {"lower", "higher"}
-    return f"  | classic: {said}" + ("  (the opposite of ours)" if opposite else "")
+    return f"| classic: {said:<12s}" + ("  (the opposite of ours)" if opposite else "")
 
 
 def plot_levers(path: Path, table: dict, title: str = "") -> None:

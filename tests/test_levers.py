@@ -108,8 +108,11 @@ def test_where_the_combination_snakes_the_verdict_follows_the_critical_speed():
     track = rows["track"]
     assert track["change"][1] > 0.0 and track["critical_speed"][1] < crit < track["critical_speed"][0]
     assert track["safer"] == "lower" and track["damping_disagrees"]
-    assert any("caravan track" in line and "safer lower (zeta at 27.8 m/s points the other way)" in line
-               for line in describe_levers(t))
+    assert any("caravan track" in line and "safer lower" in line
+               and line.endswith("(zeta at 27.8 m/s points the other way)") for line in describe_levers(t))
+    # the classic model's column stays in line whatever remarks a row carries
+    bars = {line.index("| classic") for line in describe_levers(t) if "| classic" in line}
+    assert len(bars) == 1
     # each verdict names the side whose crossing is higher, and the rows are ranked by that gain
     for r in t["levers"]:
         low, high = r["critical_speed"]
