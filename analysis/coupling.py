@@ -274,8 +274,8 @@ def table(speed: float, steps: Sequence[float], overrides: Mapping[str, Any] | N
              "default): growth rate [1/s] | frequency of the extrapolated one |", "|---|---|---|---|"]
     for h in steps:
         held, extra = coupling_stability(cm, h, False), coupling_stability(cm, h, True)
-        lines.append(f"| {1e3 * h:g} ms | {held.growth_rate:+.2f}{'' if held.stable else ' unstable'} "
-                     f"| {extra.growth_rate:+.2f}{'' if extra.stable else ' unstable'} "
+        lines.append(f"| {1e3 * h:g} ms | {held.growth_rate:+.2f}{' stable' if held.stable else ' unstable'} "
+                     f"| {extra.growth_rate:+.2f}{' stable' if extra.stable else ' unstable'} "
                      f"| {'-' if extra.stable else f'{extra.frequency_hz:.1f} Hz'} |")
     lines += ["", "| taken exactly along the step, the rest explicit | step limit, inputs held "
               "| step limit, inputs extrapolated |", "|---|---|---|"]
