@@ -14,7 +14,7 @@ import sys
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Mapping, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 from analysis.damping import zero_damping_speed
 
@@ -39,6 +39,9 @@ class Study:
     how: str
     cases: tuple
     default_value: float = float("nan")    # the quantity's value in the default caravan
+    # parameters the quantity's values follow from besides those the cases set (a ball load from the
+    # CoG's position also follows from the mass and the axle's): changed, the values would be false
+    depends_on: tuple = ()
 
 
 @dataclass(frozen=True)
@@ -47,6 +50,30 @@ class ThesisTables:
     default_damping: tuple
     default_zero_damping_speed: float
     studies: dict = field(default_factory=dict)
+
+
+def refused_change(study: Study, overrides: Mapping[str, Any], set_name: str,
+                   set_values: Mapping[str, Any]) -> str | None:
+    """Why a study cannot run with these changes (--set values, a parameter set's), or None. A case
+    sets its parameters over --set, which would vanish, and over a parameter set's, where the default
+    row would be labelled with the thesis' value; a change of what the values follow from besides
+    (`depends_on`) makes every value false."""
+    studied = sorted({k for c in study.cases for k in c.overrides})
+    for key in sorted(overrides):
+        if key in studied:
+            return (f"--set {key}: the {study.name} study sets it in its cases (its value column would be "
+                    f"false); change another parameter, or use map or levers")
+    for key in study.depends_on:
+        if key in overrides:
+            return (f"--set {key}: the {study.name} study's values ({study.quantity}) are the thesis' "
+                    f"caravan's, set through {', '.join(studied)}; with another {key.partition('.')[2]} they "
+                    f"would be other values. Use map or levers on this caravan (e.g. caravan-cosim map "
+                    f"--x {studied[0]}=START:STOP:COUNT ...)")
+    for key in (*studied, *study.depends_on):
+        if key in set_values:
+            return (f"the parameter set {set_name} changes {key}, which the {study.name} study's values "
+                    f"({study.quantity}) follow from: they would be false; use map or levers on it")
+    return None
 
 
 def load_studies(path: Path = STUDIES_FILE) -> ThesisTables:
@@ -58,7 +85,8 @@ def load_studies(path: Path = STUDIES_FILE) -> ThesisTables:
             continue
         cases = tuple(Case(float(c["value"]), dict(c["set"]), tuple(float(d) for d in c["damping"]),
                            float(c["zero_damping_speed"])) for c in s["cases"])
-        studies[name] = Study(name, s["table"], s["quantity"], s["how"], cases, float(s["default_value"]))
+        studies[name] = Study(name, s["table"], s["quantity"], s["how"], cases, float(s["default_value"]),
+                              tuple(s.get("depends_on", ())))
     return ThesisTables(tuple(raw["speeds"]), tuple(raw["default_damping"]),
                         float(raw["default_zero_damping_speed"]), studies)
 

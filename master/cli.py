@@ -646,13 +646,12 @@ def study(args: argparse.Namespace) -> int:
         raise UserError(f"the {args.name} study needs --method time (a friction moment or a large, nonlinear "
                         "run has no eigenvalues)")
     context = _study_context(args)
-    from analysis.studies import load_studies
+    from analysis.studies import load_studies, refused_change
     st = load_studies().studies.get(args.name)        # (the §6.4 and chapter-7 runs are not tables)
-    studied = {k for c in st.cases for k in c.overrides} if st else set()
-    fixed = sorted(k for k, _ in context.overrides if k in studied)
-    if fixed:
-        raise UserError(f"--set {fixed[0]}: the {args.name} study sets it in its cases (its value column "
-                        f"would be false); change another parameter, or use map or levers")
+    refused = refused_change(st, dict(context.overrides), args.parameter_set,
+                             _parameter_sets(args.parameter_set)[args.parameter_set]) if st else None
+    if refused:
+        raise UserError(refused)
     about = f"parameter set {args.parameter_set}" + "".join(f", {k}={v:g}" if isinstance(v, float) else f", {k}={v}"
                                                          for k, v in context.overrides) + f"; method {args.method}"
     print(f"study {args.name} ({about})")
@@ -873,7 +872,7 @@ def make_parser() -> argparse.ArgumentParser:
                     help="parameter set every case is changed from (default baseline; thesis-program: the "
                          "thesis' tables' model, docs/validation.md)")
     sd.add_argument("--set", action="append", metavar="COMPONENT.PARAMETER=VALUE",
-                    help="a change to every case, the default included (repeatable); a case's own change wins")
+                    help="a change to every case, the default included (repeatable); not of what the study's cases set")
     sd.add_argument("--out", help="output directory (default out/study-NAME); an earlier run there is resumed")
     sd.add_argument("--quiet", action="store_true", help="no progress bar")
     sd.add_argument("--scheduler", help="address of a running dask scheduler (e.g. tcp://host:8786); default: a local cluster of --jobs workers")

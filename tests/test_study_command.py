@@ -99,6 +99,13 @@ def test_stabiliser_study_in_the_time_domain(build_dir, tmp_path):
     (["study", "stabiliser", "--method", "eigen"], "--method time"),
     (["study", "yaw-inertia", "--method", "eigen", "--set", "caravan.yaw_inertia=2156"],
      "--set caravan.yaw_inertia: the yaw-inertia study sets it in its cases"),    # its rows would lie
+    # the ball loads follow from the mass and the axle as well as from the CoG the cases move
+    (["study", "towball-load", "--method", "eigen", "--set", "caravan.sprung_mass=1152"],
+     "with another sprung_mass they would be other values"),
+    (["study", "towball-load", "--method", "eigen", "--parameter-set", "unloaded"],
+     "the parameter set unloaded changes caravan.hitch_to_cog"),
+    (["study", "mass", "--method", "eigen", "--parameter-set", "unloaded"],      # its default row: 810.1 kg
+     "the parameter set unloaded changes caravan.sprung_mass"),
 ])
 def test_bad_study_requests_are_one_line_exit_2(tmp_path, capsys, args, needle):
     assert main(args + ["--out", str(tmp_path / "s"), "--quiet"]) == 2
@@ -204,3 +211,23 @@ def test_an_eigen_row_says_when_its_least_stable_mode_is_not_the_responses():
     assert f"the least stable mode ({row['eigen_frequency_hz']:.2f} Hz) is not the one the response shows" in row["note"]
     plain = run_task(task, "eigen", None)           # the baseline: the same mode, nothing to say
     assert "not the one the response shows" not in plain["note"]
+
+
+def test_a_study_names_every_parameter_its_values_follow_from():
+    """The ball-load study's values are static ball loads: each parameter it refuses a change of moves
+    the load at the cases' CoG positions, and a parameter it allows (the yaw inertia) does not."""
+    import dataclasses
+    from analysis.studies import load_studies
+    from vehicle_physics.caravan import CaravanParameters, caravan_statics
+    st = load_studies().studies["towball-load"]
+    base = CaravanParameters()
+    for case in st.cases:
+        p = dataclasses.replace(base, hitch_to_cog=case.overrides["caravan.hitch_to_cog"])
+        assert caravan_statics(p).nose_load == pytest.approx(case.value, abs=1.0)    # the label holds
+        for key in st.depends_on:
+            name = key.partition(".")[2]
+            moved = dataclasses.replace(p, **{name: 1.1 * getattr(p, name)})
+            if case.value > 0.0 or name == "hitch_to_axle":     # (with the CoG over the axle no mass moves it)
+                assert abs(caravan_statics(moved).nose_load - case.value) > 1.0, key
+        other = dataclasses.replace(p, yaw_inertia=1.1 * p.yaw_inertia)
+        assert caravan_statics(other).nose_load == pytest.approx(caravan_statics(p).nose_load)
