@@ -29,3 +29,18 @@ def parse_sets(items) -> dict[str, object]:
         except ValueError:
             out[key.strip()] = value
     return out
+
+
+def atypical_settings(settings: dict[str, object]) -> list[str]:
+    """Lines for the `component.parameter` values (of the car, caravan and link) outside the range
+    their record declares typical of a car or caravan (`vehicle_physics.parameters.atypical`)."""
+    from vehicle_physics.car import CarParameters
+    from vehicle_physics.caravan import CaravanParameters
+    from vehicle_physics.parameters import atypical
+    from vehicle_physics.towball import TowballParameters
+    records = {"car": CarParameters, "caravan": CaravanParameters, "towball": TowballParameters}
+    lines = []
+    for component, record in records.items():
+        mine = {k.partition(".")[2]: v for k, v in settings.items() if k.partition(".")[0] == component}
+        lines += atypical(component, record, mine)
+    return lines

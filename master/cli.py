@@ -7,6 +7,7 @@ half-written is left presented as a result.
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import logging
 import math
@@ -72,9 +73,21 @@ def _ssp_path(option: str | None, system: str = "CarCaravan") -> Path:
 def _parse_sets(items: list[str]) -> dict[str, object]:
     from analysis.cli_args import parse_sets
     try:
-        return parse_sets(items)
+        sets = parse_sets(items)
     except ValueError as exc:
         raise UserError(str(exc)) from None
+    _warn_atypical(tuple(sorted((k, str(v)) for k, v in sets.items())))
+    return sets
+
+
+@functools.lru_cache(maxsize=None)      # once per command, however often its --set is read
+def _warn_atypical(sets: tuple) -> None:
+    """A warning for each value far outside what a car or caravan has (a unit slip, most likely)."""
+    if not sets:
+        return
+    from analysis.cli_args import atypical_settings
+    for line in atypical_settings(dict(sets)):
+        logging.getLogger("caravan_cosim").warning("%s", line)
 
 
 def _progress_bar(enabled: bool):

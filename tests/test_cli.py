@@ -77,7 +77,12 @@ def test_user_mistakes_exit_2_with_one_line(build_dir, tmp_path, capsys, args, n
     rc = main(["run", "--out", str(out), "--stop-time", "0.5", "--quiet"] + args)
     err = capsys.readouterr().err.strip()
     assert rc == 2
-    assert len(err.splitlines()) == 1 and needle in err
+    *before, line = err.splitlines()
+    assert needle in line
+    # a value far outside a car or caravan is said before the physics refuses it, and nothing else is
+    assert all(b.startswith(f"WARNING caravan_cosim: {needle}") or
+               b.startswith(f"WARNING caravan_cosim: caravan.{needle} =") for b in before), before
+    assert len(before) == (needle == "hitch_to_cog")
     assert not (out / "results.csv").exists()
     assert not (tmp_path / ".run.part").exists()              # no staging folder left behind
 

@@ -55,3 +55,33 @@ def test_a_file_missing_a_value_or_with_an_extra_key_is_named(tmp_path, monkeypa
         _record(tmp_path, monkeypatch, 'mass = "heavy"\nname = "x"\n')
     rec = _record(tmp_path, monkeypatch, 'mass = 2\nname = "x"\n')
     assert rec().mass == 2.0 and rec().name == "x"
+
+
+def test_a_value_far_outside_a_car_or_caravan_is_said_with_the_unit_slip():
+    from analysis.cli_args import atypical_settings
+    lines = atypical_settings({"caravan.hitch_to_axle": 3600.0, "caravan.yaw_inertia": 1.8,
+                               "car.sprung_mass": 1.4, "caravan.tyre_track": 17.0,
+                               "car.wheelbase": 2.61, "caravan.formulation": "thesis"})
+    assert len(lines) == 4
+    said = {line.split(" =")[0]: line for line in lines}
+    assert said["caravan.hitch_to_axle"].endswith("a value in mm?")
+    assert said["caravan.yaw_inertia"].endswith("a value in t m2?")
+    assert said["car.sprung_mass"].endswith("a value in t?")
+    assert "(0.8 to 2.8 m)" in said["caravan.tyre_track"] and "?" not in said["caravan.tyre_track"]
+
+
+def test_the_baseline_every_thesis_case_and_parameter_set_are_typical():
+    """The typical ranges hold Appendix F's car and caravan, every value the thesis' studies and the
+    project's parameter sets use: none of them is said to be a slip."""
+    from analysis.cli_args import atypical_settings
+    from analysis.studies import load_studies
+    from master.ssp_system import parameter_sets
+    for component, record in (("car", car.CarParameters), ("caravan", caravan.CaravanParameters)):
+        values = {f"{component}.{f.name}": getattr(record(), f.name) for f in dataclasses.fields(record)}
+        assert atypical_settings(values) == []
+        assert any(f.metadata.get("typical") for f in dataclasses.fields(record))
+    for study in load_studies().studies.values():
+        for case in study.cases:
+            assert atypical_settings(dict(case.overrides)) == [], (study.name, case.value)
+    for name, values in parameter_sets().items():
+        assert atypical_settings(values) == [], name

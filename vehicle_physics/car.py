@@ -36,7 +36,7 @@ from .tyre import Tyre, TyreScales, make_tyre, mounted_pair, relaxation_rate, ve
 
 
 
-def _q(unit: str, description: str, **kw: bool) -> Any:
+def _q(unit: str, description: str, **kw: Any) -> Any:
     return quantity(unit, description, **kw)
 
 
@@ -48,20 +48,20 @@ _INTEGRATION = integration_fields()   # fields of this record; their description
 class CarParameters:
     """Appendix F2 (and table 4.2) of the thesis: the Ford Sierra 1.8 LX."""
     # masses and inertias
-    sprung_mass: float = _q("kg", "sprung mass", positive=True)
-    unsprung_mass_front: float = _q("kg", "unsprung mass of one front wheel station", positive=True)
-    unsprung_mass_rear: float = _q("kg", "unsprung mass of one rear wheel station", positive=True)
-    yaw_inertia: float = _q("kg m2", "yaw moment of inertia of the whole car about its CoG", positive=True)
-    pitch_inertia: float = _q("kg m2", "pitch moment of inertia of the sprung mass", positive=True)
-    roll_inertia: float = _q("kg m2", "roll moment of inertia of the sprung mass about its CoG", positive=True)
+    sprung_mass: float = _q("kg", "sprung mass", positive=True, typical=(400, 4000))
+    unsprung_mass_front: float = _q("kg", "unsprung mass of one front wheel station", positive=True, typical=(10, 150))
+    unsprung_mass_rear: float = _q("kg", "unsprung mass of one rear wheel station", positive=True, typical=(10, 150))
+    yaw_inertia: float = _q("kg m2", "yaw moment of inertia of the whole car about its CoG", positive=True, typical=(300, 12000))
+    pitch_inertia: float = _q("kg m2", "pitch moment of inertia of the sprung mass", positive=True, typical=(300, 12000))
+    roll_inertia: float = _q("kg m2", "roll moment of inertia of the sprung mass about its CoG", positive=True, typical=(50, 3000))
     # geometry
-    wheelbase: float = _q("m", "wheelbase", positive=True)
-    front_axle_to_cog: float = _q("m", "front axle to the whole car's CoG (horizontal)", positive=True)
-    track: float = _q("m", "nominal track width (moment arms of the wheel stations)", positive=True)
-    cog_height: float = _q("m", "whole car's CoG height above the road (table 4.2)", positive=True)
+    wheelbase: float = _q("m", "wheelbase", positive=True, typical=(1.8, 4.5))
+    front_axle_to_cog: float = _q("m", "front axle to the whole car's CoG (horizontal)", positive=True, typical=(0.3, 3))
+    track: float = _q("m", "nominal track width (moment arms of the wheel stations)", positive=True, typical=(1, 2.2))
+    cog_height: float = _q("m", "whole car's CoG height above the road (table 4.2)", positive=True, typical=(0.2, 1.5))
     sprung_cog_above_eyebrow_plane: float = _q(
         "m", "Appendix F sprung CoG height above the eyebrow plane; informational, see docs/car.md")
-    cog_to_hitch: float = _q("m", "whole car's CoG to the tow-ball centre (horizontal)", positive=True)
+    cog_to_hitch: float = _q("m", "whole car's CoG to the tow-ball centre (horizontal)", positive=True, typical=(1, 5))
     hitch_below_rear_eyebrow: float = _q("m", "tow-ball centre below the rear eyebrow", positive=True)
     eyebrow_z_front: float = _q("m", "front eyebrow height at the design state (z down)")
     eyebrow_z_rear: float = _q("m", "rear eyebrow height at the design state (z down)")

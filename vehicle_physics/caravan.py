@@ -27,25 +27,25 @@ _INTEGRATION = integration_fields()   # fields of this record; their description
 @defaults_from("caravan_bailey.toml")
 class CaravanParameters:
     """Appendix F, test condition 1 (Bailey caravan on an AL-KO chassis)."""
-    sprung_mass: float = quantity("kg", "sprung mass", positive=True)
-    unsprung_mass: float = quantity("kg", "unsprung mass of one wheel station", positive=True)
-    yaw_inertia: float = quantity("kg m2", "yaw moment of inertia of the whole caravan about its CoG", positive=True)
-    pitch_inertia: float = quantity("kg m2", "pitch moment of inertia of the sprung mass", positive=True)
-    roll_inertia: float = quantity("kg m2", "roll moment of inertia of the sprung mass about its CoG", positive=True)
-    cog_height: float = quantity("m", "sprung-mass CoG height above the road", positive=True)
-    roll_axis_height: float = quantity("m", "roll axis height above the road (cog_height - h1)", nonnegative=True)
-    hitch_to_axle: float = quantity("m", "tow-ball to axle distance L", positive=True)
-    hitch_to_cog: float = quantity("m", "tow-ball to whole-caravan CoG distance a_c", positive=True)
-    hitch_height: float = quantity("m", "coupling-head (tow-ball centre) height above the road", positive=True)
-    suspension_track: float = quantity("m", "secondary suspension track B", positive=True)
-    tyre_track: float = quantity("m", "tyre contact-patch track B_t", positive=True)
-    spring_rate: float = quantity("N/m", "suspension spring rate per side", positive=True)
-    damping_rate: float = quantity("N.s/m", "suspension damping rate per side", nonnegative=True)
+    sprung_mass: float = quantity("kg", "sprung mass", positive=True, typical=(150, 3000))
+    unsprung_mass: float = quantity("kg", "unsprung mass of one wheel station", positive=True, typical=(5, 150))
+    yaw_inertia: float = quantity("kg m2", "yaw moment of inertia of the whole caravan about its CoG", positive=True, typical=(100, 10000))
+    pitch_inertia: float = quantity("kg m2", "pitch moment of inertia of the sprung mass", positive=True, typical=(100, 12000))
+    roll_inertia: float = quantity("kg m2", "roll moment of inertia of the sprung mass about its CoG", positive=True, typical=(30, 5000))
+    cog_height: float = quantity("m", "sprung-mass CoG height above the road", positive=True, typical=(0.3, 2.5))
+    roll_axis_height: float = quantity("m", "roll axis height above the road (cog_height - h1)", nonnegative=True, typical=(0, 1.5))
+    hitch_to_axle: float = quantity("m", "tow-ball to axle distance L", positive=True, typical=(1.5, 8))
+    hitch_to_cog: float = quantity("m", "tow-ball to whole-caravan CoG distance a_c", positive=True, typical=(1, 8))
+    hitch_height: float = quantity("m", "coupling-head (tow-ball centre) height above the road", positive=True, typical=(0.2, 0.8))
+    suspension_track: float = quantity("m", "secondary suspension track B", positive=True, typical=(0.5, 2.6))
+    tyre_track: float = quantity("m", "tyre contact-patch track B_t", positive=True, typical=(0.8, 2.8))
+    spring_rate: float = quantity("N/m", "suspension spring rate per side", positive=True, typical=(5000, 1e+06))
+    damping_rate: float = quantity("N.s/m", "suspension damping rate per side", nonnegative=True, typical=(0, 20000))
     wheel_spin_inertia: float = quantity("kg m2", "wheel spin inertia", positive=True)
-    tyre_vertical_stiffness: float = quantity("N/m", "tyre vertical stiffness", positive=True)
+    tyre_vertical_stiffness: float = quantity("N/m", "tyre vertical stiffness", positive=True, typical=(50000, 1e+06))
     tyre_vertical_damping: float = quantity("N.s/m", "tyre vertical damping", nonnegative=True)
-    tyre_free_radius: float = quantity("m", "tyre free (unloaded) radius", positive=True)
-    lateral_relaxation_length: float = quantity("m", "tyre lateral relaxation length (F_y, M_z)", positive=True)
+    tyre_free_radius: float = quantity("m", "tyre free (unloaded) radius", positive=True, typical=(0.15, 0.6))
+    lateral_relaxation_length: float = quantity("m", "tyre lateral relaxation length (F_y, M_z)", positive=True, typical=(0.01, 3))
     longitudinal_relaxation_length: float = quantity("m", "tyre longitudinal relaxation length (F_x)", positive=True)
     cornering_stiffness_scale: float = quantity("1", "tyre cornering-stiffness scale (a .tir: LKY; a table: F_y and M_z)", positive=True)
     aligning_moment_scale: float = quantity("1", "tyre pneumatic-trail scale (a .tir: LTR; 1 for a table)", nonnegative=True)
@@ -144,10 +144,13 @@ def validate_caravan(p: CaravanParameters) -> None:
         raise ParameterError("parameter 'hitch_height' must be below 'cog_height'")
     s = caravan_statics(p)
     if s.suspension_preload <= 0.0:
-        raise ParameterError("the parameters give a non-positive suspension load: check 'hitch_to_cog'")
+        raise ParameterError(f"the parameters give a non-positive suspension load ({s.suspension_preload:.0f} N "
+                             f"per side: a sprung mass of {p.sprung_mass:g} kg with its CoG "
+                             f"{s.sprung_cog_behind_hitch:.3g} m behind the ball): check 'sprung_mass', "
+                             "'unsprung_mass' and 'hitch_to_cog'")
     if s.loaded_radius <= 0.0:
         raise ParameterError(f"the static tyre load ({s.tyre_load:.0f} N) flattens the tyre: check "
-                             "'hitch_to_cog' (ball load) and 'tyre_vertical_stiffness'")
+                             "'sprung_mass', 'hitch_to_cog' (ball load) and 'tyre_vertical_stiffness'")
 
 
 class CaravanModel:

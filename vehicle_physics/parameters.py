@@ -25,12 +25,42 @@ class ParameterError(ValueError):
 
 
 def quantity(unit: str, description: str, *, positive: bool = False, nonnegative: bool = False,
-             maximum: float | None = None) -> Any:
+             maximum: float | None = None, typical: tuple[float, float] | None = None) -> Any:
     """A dataclass field for a physical quantity with unit, description, sign rule and
-    optional upper bound (its default comes from the data file: `defaults_from`)."""
+    optional upper bound (its default comes from the data file: `defaults_from`). `typical` is the
+    range a passenger car or caravan has: a value outside it is allowed, but said (`atypical`), since
+    it is most likely a slip of unit (millimetres for metres, tonnes for kilograms)."""
     return dataclasses.field(metadata={"unit": unit, "description": description, "kind": "number",
                                        "positive": positive, "nonnegative": nonnegative,
-                                       "maximum": maximum})
+                                       "maximum": maximum, "typical": typical})
+
+
+def atypical(component: str, record_type: type, values: dict[str, Any]) -> list[str]:
+    """A line for each of `values` ({field: value}) outside its field's typical range, with the
+    unit slip that would bring it into the range where one does."""
+    fields = {f.name: f for f in dataclasses.fields(record_type)}
+    lines = []
+    for name, value in values.items():
+        f = fields.get(name)
+        span = f.metadata.get("typical") if f is not None else None
+        try:
+            v = float(value)
+        except (TypeError, ValueError):
+            continue
+        if span is None or not math.isfinite(v) or span[0] <= v <= span[1]:
+            continue
+        meta = f.metadata
+        if (meta["positive"] and v <= 0.0) or (meta["nonnegative"] and v < 0.0) \
+                or (meta["maximum"] is not None and v > meta["maximum"]):
+            continue            # refused by the record's own validation, with its own line
+        unit = f.metadata["unit"]
+        slip = {"m": ("mm", 1e-3), "kg": ("t", 1e3), "kg m2": ("t m2", 1e3)}.get(unit)
+        hint = ""
+        if slip and span[0] <= v * slip[1] <= span[1]:
+            hint = f": a value in {slip[0]}?"
+        lines.append(f"{component}.{name} = {v:g} {unit} is outside what a car or caravan has "
+                     f"({span[0]:g} to {span[1]:g} {unit}){hint}")
+    return lines
 
 
 def text(description: str) -> Any:
