@@ -331,7 +331,7 @@ def plot_levers(path: Path, table: dict, title: str = "") -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from master.results import save_figure
+    from master.results import save_figure, wrapped_title
     rows = [r for r in table["levers"] if r["gain"] is not None][::-1]      # the most effective on top
     pct = percent(table["step"])
     fig, ax = plt.subplots(figsize=(7, 0.32 * len(rows) + 1.4))
@@ -352,7 +352,8 @@ def plot_levers(path: Path, table: dict, title: str = "") -> None:
     else:
         ax.set_xlabel(f"change of the least stable mode's damping ratio at {table['speed']:.1f} m/s "
                       f"(ζ = {table['damping_ratio']:.3f}) [-]", fontsize=8)
-    ax.set_title((title + "\n" if title else "") + "levers: what makes the combination safer (right)", fontsize=9)
+    ax.set_title(wrapped_title((title + "\n" if title else "") + "levers: what makes the combination safer (right)",
+                               60), fontsize=9)        # (the axes sit right of the levers' names)
     ax.grid(True, axis="x", alpha=0.3)
     ax.legend(fontsize=7, loc="lower right")
     fig.tight_layout()

@@ -131,6 +131,34 @@ def _read_points(path: Path, stamp: str) -> dict:
     return done
 
 
+def combination_summary(values: Mapping[str, Any]) -> dict:
+    """What a weighbridge would say of the combination analysed (`component.parameter` values of the
+    physics cores): the caravan's total mass and static ball load, the tow car's mass."""
+    from vehicle_physics.car import CarParameters
+    from vehicle_physics.caravan import CaravanParameters, caravan_statics
+    from vehicle_physics.parameters import record_from_mapping
+
+    def record(cls, component):
+        return record_from_mapping(cls, {k.partition(".")[2]: v for k, v in values.items()
+                                         if k.partition(".")[0] == component}, component)
+    car, caravan = record(CarParameters, "car"), record(CaravanParameters, "caravan")
+    statics = caravan_statics(caravan)
+    car_mass = car.sprung_mass + 2.0 * (car.unsprung_mass_front + car.unsprung_mass_rear)
+    return {"caravan_total_mass_kg": statics.total_mass, "caravan_static_ball_load_n": statics.nose_load,
+            "ball_load_share_of_caravan_weight": statics.nose_load / (statics.total_mass * caravan.gravity),
+            "car_total_mass_kg": car_mass, "caravan_to_car_mass_ratio": statics.total_mass / car_mass}
+
+
+def describe_combination(c: dict) -> str:
+    """The combination in one line, as an owner checks it against the loading rules."""
+    line = (f"caravan {c['caravan_total_mass_kg']:.1f} kg, static ball load {c['caravan_static_ball_load_n']:.1f} N "
+            f"({100 * c['ball_load_share_of_caravan_weight']:.1f} % of its weight); car {c['car_total_mass_kg']:.1f} kg, "
+            f"caravan/car mass ratio {c['caravan_to_car_mass_ratio']:.2f}")
+    if c["caravan_static_ball_load_n"] < 0.0:
+        line += " (tail-heavy: the caravan lifts the car's tow ball)"
+    return line
+
+
 def run_stability(ssp: Path, speeds: Sequence[float], parameter_set: str = "baseline",
                   parameter_set_values: Mapping[str, Any] | None = None, overrides: Mapping[str, Any] | None = None,
                   target_g: float | None = None, jobs: int = 2, scheduler: str | None = None,
@@ -189,6 +217,8 @@ def run_stability(ssp: Path, speeds: Sequence[float], parameter_set: str = "base
     }
     if summary["regression_note"]:
         out["regression_note"] = summary["regression_note"]
+    if eig_over is not None:
+        out["combination"] = combination_summary(eig_over)
     out["eigen"] = (eigen_analysis(eig_over, [p.speed for p in points]) if eig_over is not None else
                     no_eigenvalues(f"{Path(ssp).name} is not the project's car-caravan system: no eigenvalues"))
     out["levers"] = (None if not levers or out["eigen"]["per_speed"] is None else
@@ -218,7 +248,7 @@ def plot_stability(path: Path, result: dict, title: str) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from master.results import save_figure
+    from master.results import save_figure, wrapped_title
     speeds = np.asarray(result["speeds"], float)
     d = [np.nan if x is None else x for x in result["damping"]]
     fig, ax = plt.subplots(figsize=(7, 4.2))
@@ -259,7 +289,7 @@ def plot_stability(path: Path, result: dict, title: str) -> None:
     ax.text(100 / 3.6, y0, " 100 km/h", fontsize=7, color="0.5", va="bottom")
     ax.set_xlabel("speed [m/s]")
     ax.set_ylabel("articulation damping D, damping ratio ζ [-]")
-    ax.set_title(title or "articulation-angle damping against speed", fontsize=9)
+    ax.set_title(wrapped_title(title or "articulation-angle damping against speed", 80), fontsize=9)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7, loc="upper right")
     fig.tight_layout()
@@ -269,7 +299,7 @@ def plot_stability(path: Path, result: dict, title: str) -> None:
 
 def describe(result: dict) -> list[str]:
     """The lines the command prints."""
-    lines = []
+    lines = [describe_combination(result["combination"])] if result.get("combination") else []
     # beside each impulse's D, the least stable lateral mode there: the two measures side by side
     least = {e["speed"]: e["least_stable"] for e in (result["eigen"].get("per_speed") or [])}
     sized = result.get("target_g") is not None

@@ -26,6 +26,7 @@ import numpy as np
 from analysis import linear as ln
 from vehicle_physics.equilibrium import EquilibriumError
 from vehicle_physics.parameters import ParameterError
+from vehicle_physics import car as cr, caravan as cv, towball as tb
 
 V_RANGE = ln.SEARCH_RANGE
 MAX_AXIS_POINTS = 200         # per axis: 40 000 points take about 2 h on two cores
@@ -68,8 +69,13 @@ def point_critical_speed(args: tuple) -> dict:
     except EquilibriumError as exc:      # no straight running even at the search's lowest speed
         r = {"critical_speed": None, "kind": None, "frequency_hz": None, "stable_up_to": None,
              "note": f"no steady straight running: {exc}"}
+    note = r.get("note")
+    from analysis.stability import combination_summary
+    ball = combination_summary(over)["caravan_static_ball_load_n"]
+    if ball < 0.0:          # allowed (the ball is pulled up), but a loading no owner should tow with
+        note = f"tail-heavy: ball load {ball:.0f} N" + (f"; {note}" if note else "")
     return {"x": x, "y": y, "critical_speed": r["critical_speed"], "kind": r["kind"],
-            "frequency_hz": r["frequency_hz"], "stable_up_to": r["stable_up_to"], "note": r.get("note")}
+            "frequency_hz": r["frequency_hz"], "stable_up_to": r["stable_up_to"], "note": note}
 
 
 def _key(x: float, y: float) -> tuple:
@@ -166,12 +172,23 @@ def parameter_value(name: str, base: Mapping[str, Any]) -> float | None:
     return float(value) if isinstance(value, (int, float)) else None
 
 
+def _axis_label(name: str) -> str:
+    """`component.parameter [unit]`, the unit from the parameter's record."""
+    import dataclasses
+    records = {"car": cr.CarParameters, "caravan": cv.CaravanParameters, "towball": tb.TowballParameters}
+    component, _, field = name.partition(".")
+    unit = next((f.metadata.get("unit", "") for f in dataclasses.fields(records.get(component, object))
+                 if f.name == field), "") if component in records else ""
+    return f"{name} [{unit}]" if unit else name
+
+
 def plot_map(path: Path, x: Axis, y: Axis, rows: Sequence[dict], title: str = "",
              mark: tuple | None = None) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from master.results import save_figure
+    from master.results import save_figure, wrapped_title
+
     def shown(r):   # a stable point at the speed it is stable up to (the range's end, or as far as it runs)
         if r["critical_speed"] is not None:
             return r["critical_speed"]
@@ -186,12 +203,15 @@ def plot_map(path: Path, x: Axis, y: Axis, rows: Sequence[dict], title: str = ""
         if np.nanmin(z) < v < np.nanmax(z):
             c = ax.contour(x.values, y.values, z, levels=[v], colors="k", linewidths=1.5)
             ax.clabel(c, fmt={v: label}, fontsize=8)
-    if mark is not None and None not in mark:
+    inside = mark is not None and None not in mark and all(
+        min(a.values) <= m <= max(a.values) for a, m in zip((x, y), mark))
+    if inside:              # (outside the grid it would stretch the axes away from the map)
         ax.plot(*mark, "k*", ms=10, label="the combination without the map's changes")
         ax.legend(fontsize=7, loc="lower left")
-    ax.set_xlabel(x.parameter)
-    ax.set_ylabel(y.parameter)
-    ax.set_title(title or "critical speed of the car-caravan combination (eigenvalues)", fontsize=9)
+    ax.set_xlabel(_axis_label(x.parameter))
+    ax.set_ylabel(_axis_label(y.parameter))
+    ax.set_title(wrapped_title(title or "critical speed of the car-caravan combination (eigenvalues)", 80),
+                 fontsize=9)
     fig.tight_layout()
     save_figure(fig, path)
     plt.close(fig)

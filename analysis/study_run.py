@@ -342,7 +342,7 @@ def plot_study(path: Path, name: str, rows: Sequence[dict], about: str = "") -> 
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from master.results import save_figure
+    from master.results import save_figure, wrapped_title
     fig, ax = plt.subplots(figsize=(7, 4.2))
     groups: dict = {}
     for r in rows:
@@ -359,7 +359,7 @@ def plot_study(path: Path, name: str, rows: Sequence[dict], about: str = "") -> 
     ax.axhline(0.0, color="k", lw=0.6)
     ax.set_xlabel("speed [m/s]")
     ax.set_ylabel("articulation damping D [-]")
-    ax.set_title(f"study {name}" + (f" ({about})" if about else ""), fontsize=9)
+    ax.set_title(wrapped_title(f"study {name}" + (f" ({about})" if about else ""), 80), fontsize=9)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=6, ncol=2)
     fig.tight_layout()

@@ -547,7 +547,8 @@ def stability_map(args: argparse.Namespace) -> int:
         raise UserError(" ".join(str(exc).split())) from None
     except OSError as exc:
         raise UserError(f"cannot write the output directory {out}: {exc}") from None
-    plot_map(out / "map.png", x, y, rows, f"critical speed, parameter set {args.parameter_set}",
+    changes = "".join(f", {k}={v}" for k, v in given.items())
+    plot_map(out / "map.png", x, y, rows, f"critical speed, parameter set {args.parameter_set}{changes}",
              (parameter_value(x.parameter, base), parameter_value(y.parameter, base)))
     crit = [r["critical_speed"] for r in rows if r["critical_speed"] is not None]
     short = [r for r in rows if r["critical_speed"] is None and r.get("note")]   # the car's trim ends first
@@ -559,6 +560,9 @@ def stability_map(args: argparse.Namespace) -> int:
         parts.append(f"{len(short)} stable only as far as the car runs straight"
                      + (f" ({min(reach):g}{'' if min(reach) == max(reach) else f' to {max(reach):g}'} m/s; "
                         f"map.csv says why)" if reach else " (map.csv says why)"))
+    heavy = sum(1 for r in rows if (r.get("note") or "").startswith("tail-heavy"))
+    if heavy:
+        parts.append(f"{heavy} tail-heavy (a ball load below zero; map.csv)")
     print(f"{len(rows)} points: " + ", ".join(p for p in parts if p))
     print(f"wrote {out / 'map.csv'} and map.png ({time.perf_counter() - t0:.1f} s)")
     return 0
@@ -568,7 +572,8 @@ def levers(args: argparse.Namespace) -> int:
     import dataclasses
     from analysis.levers import describe_levers, lever_table, load_levers, plot_levers
     from analysis.linear import critical_speed_of, search_range
-    from analysis.stability import EIGEN_RANGE, check_parameters, eigen_overrides
+    from analysis.stability import (EIGEN_RANGE, check_parameters, combination_summary, describe_combination,
+                                    eigen_overrides)
     from vehicle_physics.equilibrium import EquilibriumError
     from vehicle_physics.parameters import ParameterError
 
@@ -607,7 +612,8 @@ def levers(args: argparse.Namespace) -> int:
     changes = ", ".join(f"{k}={v}" for k, v in overrides.items())
     title = f"parameter set {args.parameter_set}" + (f", {changes}" if changes else "")
     out = Path(args.out)
-    table = {"parameter_set": args.parameter_set, "overrides": overrides, **table}
+    table = {"parameter_set": args.parameter_set, "overrides": overrides,
+             "combination": combination_summary(base), **table}
     try:
         out.mkdir(parents=True, exist_ok=True)
         tmp = out / "levers.json.part"
@@ -618,6 +624,7 @@ def levers(args: argparse.Namespace) -> int:
         raise UserError(f"cannot write the output directory {out}: {exc}") from None
     print(("critical speed " + f"{crit:.1f} m/s" + (f" ({found['note']})" if found.get("note") else "")
            if crit is not None else found.get("note") or f"every lateral mode stable up to {v_max:.0f} m/s"))
+    print(describe_combination(table["combination"]))
     for line in describe_levers(table):
         print(line)
     print(f"wrote {out / 'levers.json'} and levers.png ({time.perf_counter() - t0:.1f} s)")

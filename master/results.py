@@ -126,6 +126,13 @@ class PlotFigure:
 PLOT_DPI = 90     # the run plot's resolution
 
 
+def wrapped_title(text: str, width: int = 95) -> str:
+    """A plot title broken into lines that fit the figure (a title with many --set changes ran off both
+    edges)."""
+    import textwrap
+    return "\n".join(textwrap.fill(part, width, break_on_hyphens=False) for part in text.split("\n"))
+
+
 def save_figure(fig, path: Path, dpi: int = 100) -> None:
     """fig as a PNG at path, written beside it and moved into place when complete (a reader never
     sees half a file; an earlier plot stays until then)."""

@@ -27,6 +27,8 @@ def test_baseline_stability_table_and_plot(build_dir, tmp_path, capsys):
     slope = 0.05 / (r["reference_damping_speed"] - r["zero_damping_speed"])
     assert r["damping_at_80kmh"] == pytest.approx(slope * (80 / 3.6 - r["zero_damping_speed"]), rel=1e-9)
     assert d[3] < r["damping_at_80kmh"] < d[0]
+    # what the combination weighs, as its runs applied it: Appendix F's 810.1 kg and 545.6 N
+    assert r["combination"]["caravan_static_ball_load_n"] == pytest.approx(545.6, abs=0.1)
     eig = r["eigen"]
     # the default combination has no lateral mode crossing zero in the searched range (a finding:
     # the thesis' diverges at 40 m/s, docs/validation.md); said as such, not invented
@@ -37,6 +39,7 @@ def test_baseline_stability_table_and_plot(build_dir, tmp_path, capsys):
     assert (out / "stability.png").stat().st_size > 10_000
     text = capsys.readouterr().out
     assert "zero-damping speed" in text and "stable up to 80 m/s" in text
+    assert "caravan 810.1 kg, static ball load 545.6 N" in text.splitlines()[0]
     assert "extrapolates the impulse D in a straight line" in text   # the two answers reconciled
     # each speed's line holds both measures: the impulse's D and the least stable mode's zeta
     for v, m in zip(r["speeds"], least):

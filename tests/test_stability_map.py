@@ -101,3 +101,28 @@ def test_a_point_whose_car_cannot_run_straight_fast_is_stable_only_as_far_as_it_
     assert main(["map", "--x", "car.drag_coefficient=0.3:6:2", "--y", "caravan.yaw_inertia=1000:1100:2",
                  "--jobs", "1", "--out", str(tmp_path / "cli")]) == 0
     assert "2 stable only as far as the car runs straight (35 m/s; map.csv says why)" in capsys.readouterr().out
+
+
+def test_a_tail_heavy_point_is_computed_and_said_and_the_weighbridge_figures_follow_the_statics():
+    """A CoG behind the axle pulls the ball up: the point is still analysed, its note says so; the
+    combination's figures are the thesis' (545.6 N on the ball of the 810.1 kg caravan)."""
+    from analysis.stability import combination_summary
+    base = combination_summary({})
+    assert base["caravan_static_ball_load_n"] == pytest.approx(545.6, abs=0.1)
+    assert base["caravan_total_mass_kg"] == pytest.approx(810.1)
+    assert base["car_total_mass_kg"] == pytest.approx(1358.4 + 2 * (58.3 + 35.8))
+    # moments about the axle: a CoG 0.15 m behind it lifts the ball by M g 0.15 / L
+    behind = combination_summary({"caravan.hitch_to_cog": 3.5})
+    assert behind["caravan_static_ball_load_n"] == pytest.approx(-810.1 * 9.81 * 0.15 / 3.35, rel=1e-6)
+    row = point_critical_speed(({}, "caravan.hitch_to_cog", 3.5, "caravan.yaw_inertia", 1078.8))
+    assert row["note"].startswith("tail-heavy: ball load -356 N") and row["critical_speed"] is not None
+    front = point_critical_speed(({}, "caravan.hitch_to_cog", 3.1, "caravan.yaw_inertia", 1078.8))
+    assert not (front["note"] or "").startswith("tail-heavy")
+
+
+def test_a_long_title_is_wrapped_to_the_figure():
+    from master.results import wrapped_title
+    title = "critical speed, parameter set baseline" + "".join(f", caravan.p{i}=1234.5" for i in range(8))
+    lines = wrapped_title(title, 80).split("\n")
+    assert len(lines) > 1 and all(len(line) <= 80 for line in lines)
+    assert " ".join(lines) == title
