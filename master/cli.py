@@ -80,6 +80,23 @@ def _parse_sets(items: list[str]) -> dict[str, object]:
     return sets
 
 
+PARAMETERS_HELP = ("a TOML file describing the combination: [caravan] (and [car], [towball]) tables of "
+                   "parameter = value, over the parameter set; --set goes over it (examples/caravan_1200kg.toml)")
+
+
+def _changes(args: argparse.Namespace) -> dict[str, object]:
+    """The combination's changes: --parameters FILE's values, then each --set over them."""
+    from analysis.cli_args import read_parameter_file
+    from vehicle_physics.parameters import ParameterError
+    try:
+        from_file = read_parameter_file(args.parameters) if args.parameters else {}
+    except ParameterError as exc:
+        raise UserError(str(exc)) from None
+    sets = _parse_sets(args.set)
+    _warn_atypical(tuple(sorted((k, str(v)) for k, v in from_file.items() if k not in sets)))
+    return {**from_file, **sets}
+
+
 @functools.lru_cache(maxsize=None)      # once per command, however often its --set is read
 def _warn_atypical(sets: tuple) -> None:
     """A warning for each value far outside what a car or caravan has (a unit slip, most likely)."""
@@ -499,7 +516,7 @@ def stability(args: argparse.Namespace) -> int:
         raise UserError(f"--amplitude must be in (0, 720] deg, got {args.amplitude:g}")
     if args.jobs < 1:
         raise UserError("--jobs must be >= 1")
-    overrides = _parse_sets(args.set)
+    overrides = _changes(args)
     sets = _parameter_sets(args.parameter_set)
     ssp = _ssp_path(args.ssp)
     t0 = time.perf_counter()
@@ -531,7 +548,7 @@ def stability_map(args: argparse.Namespace) -> int:
     if args.jobs < 1:
         raise UserError("--jobs must be >= 1")
     sets = _parameter_sets(args.parameter_set)
-    given = _parse_sets(args.set)
+    given = _changes(args)
     base = eigen_overrides(sets[args.parameter_set], given)
     out = Path(args.out)
     t0 = time.perf_counter()
@@ -588,7 +605,7 @@ def levers(args: argparse.Namespace) -> int:
         if not (math.isfinite(args.step) and 0.0 < args.step < 0.5):
             raise UserError(f"--step must be in (0, 0.5), got {args.step:g}")
         settings = dataclasses.replace(settings, step=args.step)
-    overrides = _parse_sets(args.set)
+    overrides = _changes(args)
     sets = _parameter_sets(args.parameter_set)
     base = eigen_overrides(sets[args.parameter_set], overrides)
     t0 = time.perf_counter()
@@ -636,7 +653,7 @@ def _study_context(args: argparse.Namespace):
     from analysis.stability import check_parameters, eigen_overrides
     from analysis.study_run import StudyContext
     from vehicle_physics.parameters import ParameterError
-    overrides = _parse_sets(args.set)
+    overrides = _changes(args)
     sets = _parameter_sets(args.parameter_set)
     eigen_base = eigen_overrides(sets[args.parameter_set], overrides)
     try:
@@ -844,6 +861,7 @@ def make_parser() -> argparse.ArgumentParser:
     st.add_argument("--speeds", default="15,20,25,30", help="test speeds [m/s], comma separated (default 15,20,25,30)")
     st.add_argument("--parameter-set", default="baseline",
                     help=f"parameter set of the SSP ({_set_names()})")
+    st.add_argument("--parameters", metavar="FILE", help=PARAMETERS_HELP)
     st.add_argument("--set", action="append", metavar="COMPONENT.PARAMETER=VALUE",
                     help="change any FMU parameter, e.g. caravan.yaw_inertia=2156 (repeatable)")
     st.add_argument("--amplitude", type=float, default=60.0,
@@ -863,6 +881,7 @@ def make_parser() -> argparse.ArgumentParser:
     mp.add_argument("--y", required=True, metavar="COMPONENT.PARAMETER=START:STOP:COUNT",
                     help="second axis, e.g. caravan.yaw_inertia=539:2156:11")
     mp.add_argument("--parameter-set", default="baseline", help="parameter set the grid is about (default baseline)")
+    mp.add_argument("--parameters", metavar="FILE", help=PARAMETERS_HELP)
     mp.add_argument("--set", action="append", metavar="COMPONENT.PARAMETER=VALUE", help="further changes (repeatable)")
     mp.add_argument("--jobs", type=int, default=2, help="points computed on a local dask cluster of this many "
                                                         "worker processes (default 2; 1: in this process)")
@@ -873,6 +892,7 @@ def make_parser() -> argparse.ArgumentParser:
     lv = sub.add_parser("levers", help="what would make the combination safer: each lever (analysis/data/levers.toml) "
                                        "moved -/+ a step, from the eigenvalues: DIR/levers.json and levers.png")
     lv.add_argument("--parameter-set", default="baseline", help="parameter set the levers are about (default baseline)")
+    lv.add_argument("--parameters", metavar="FILE", help=PARAMETERS_HELP)
     lv.add_argument("--set", action="append", metavar="COMPONENT.PARAMETER=VALUE",
                     help="change any FMU parameter first, e.g. caravan.yaw_inertia=2156 (repeatable)")
     lv.add_argument("--speed", type=float, help="speed the damping ratios are taken at [m/s] "
@@ -891,6 +911,7 @@ def make_parser() -> argparse.ArgumentParser:
     sd.add_argument("--parameter-set", default="baseline",
                     help="parameter set every case is changed from (default baseline; thesis-program: the "
                          "thesis' tables' model, docs/validation.md)")
+    sd.add_argument("--parameters", metavar="FILE", help=PARAMETERS_HELP)
     sd.add_argument("--set", action="append", metavar="COMPONENT.PARAMETER=VALUE",
                     help="a change to every case, the default included (repeatable); not of what the study's cases set")
     sd.add_argument("--out", help="output directory (default out/study-NAME); an earlier run there is resumed")
@@ -909,6 +930,7 @@ def make_parser() -> argparse.ArgumentParser:
     rp.add_argument("--parameter-set", default="baseline",
                     help="parameter set every case is changed from (default baseline); another set needs "
                          "its own --out")
+    rp.add_argument("--parameters", metavar="FILE", help=PARAMETERS_HELP)
     rp.add_argument("--set", action="append", metavar="COMPONENT.PARAMETER=VALUE",
                     help="a change to every case (repeatable); needs its own --out")
     from .crosscheck import models_dir
