@@ -160,8 +160,6 @@ def run(args: argparse.Namespace) -> int:
 
     if not Path(args.out).name or Path(args.out).resolve() == Path("/"):
         raise UserError(f"--out must name a folder for the results, got {args.out!r}")
-    if Path(args.out).exists() and not Path(args.out).is_dir():    # said before the run, not after it
-        raise UserError(f"--out {args.out}: a file, not a folder for the results")
     try:
         if args.config:
             scenario = load_scenario_file(Path(args.config))
@@ -1062,6 +1060,10 @@ def main(argv: list[str] | None = None) -> int:
     _ENDED["command"] = args.command
     _configure_logging(args)
     try:
+        for option in ("out", "report"):        # every command's output folder, said alike and first
+            value = getattr(args, option, None)
+            if value and Path(value).exists() and not Path(value).is_dir():
+                raise UserError(f"--{option} {value}: a file, not a folder for the results")
         if args.command == "build":
             build(Path(args.out))
             return 0

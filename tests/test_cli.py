@@ -377,3 +377,16 @@ def test_a_link_value_the_physics_refuses_is_said_by_the_fmu_not_by_the_link_che
     assert capsys.readouterr().err.strip().splitlines()[-1] == (
         "caravan-cosim: error: towball: parameter 'stiffness_y' must be > 0 N/m, got -5.0 "
         "(set in --set towball.stiffness_y)")
+
+
+@pytest.mark.parametrize("command", [["stability"], ["levers"], ["study", "mass", "--method", "eigen"],
+                                     ["map", "--x", "caravan.yaw_inertia=1000:1100:2",
+                                      "--y", "caravan.hitch_to_cog=3.1:3.2:2"],
+                                     ["report", "--method", "eigen"], ["run"], ["build"]])
+def test_an_output_folder_that_is_a_file_is_said_alike_by_every_command(tmp_path, capsys, command):
+    taken = tmp_path / "taken"
+    taken.write_text("mine")
+    assert main([*command, "--out", str(taken)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == f"caravan-cosim: error: --out {taken}: a file, not a folder for the results"
+    assert taken.read_text() == "mine"
