@@ -108,6 +108,23 @@ def load_cases(path: Path = CASES_FILE) -> dict[str, dict]:
     return cases
 
 
+def describe_case(case: Mapping[str, Any]) -> str:
+    """A case in one line: its scenario, speed, parameter set and what it compares."""
+    if case.get("kind") == "stability":
+        speeds = ", ".join(f"{v:g}" for v in case.get("speeds", []))
+        return f"the baseline stability table at {speeds} m/s (damping, zero-damping speed, eigenvalues)"
+    sc = case.get("scenario", {})
+    said = [sc.get("name", "impulse") + (f" on {sc['system']}" if "system" in sc else "")]
+    if "speed" in sc:
+        said.append(f"{sc['speed']:g} m/s" + (f" to {sc['final_speed']:g}" if "final_speed" in sc else ""))
+    if "amplitude_deg" in sc:
+        said.append(f"{sc['amplitude_deg']:g} deg")
+    said.append(f"parameter set {case.get('parameter_set', 'baseline')}")
+    said += [f"{k}={v:g}" for k, v in sc.get("extra", {}).items()]
+    signals = case.get("signals", [])
+    return ", ".join(said) + f"; {len(signals)} signals ({', '.join(signals[:3])}{', ...' if len(signals) > 3 else ''})"
+
+
 # ----------------------------------------------------------------------------- running a case
 def run_case(name: str, case: Mapping[str, Any], build_dir: Path, overrides: Mapping[str, Any],
              units: dict | None = None) -> tuple:

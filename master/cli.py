@@ -763,6 +763,17 @@ def regress(args: argparse.Namespace) -> int:
     from .ssp_system import SspError
     from .units import MasterError
 
+    from analysis.regress import describe_case, load_cases
+    if args.list:
+        try:
+            cases = load_cases()
+        except RegressError as exc:
+            raise UserError(str(exc)) from None
+        for name, case in cases.items():
+            print(f"{name:18s} {describe_case(case)}")
+        return 0
+    if args.only:             # "a,b" as well as "a b"
+        args.only = [n for item in args.only for n in item.split(",") if n]
     build_dir = Path(args.build) if args.build else DEFAULT_BUILD
     if not (build_dir / "CarCaravan.ssp").exists():
         if args.build:
@@ -939,7 +950,9 @@ def make_parser() -> argparse.ArgumentParser:
     xc.add_argument("--build", help="folder with fmus/ (default: build/, built if missing)")
     rg = sub.add_parser("regress", help="run the canonical cases against their golden results "
                                         "(regression/cases.toml); exit 1 on a regression")
-    rg.add_argument("--only", nargs="+", action="extend", metavar="CASE", help="just these cases")
+    rg.add_argument("--only", nargs="+", action="extend", metavar="CASE",
+                    help="just these cases (space or comma separated; --list names them)")
+    rg.add_argument("--list", action="store_true", help="name every case with one line each")
     rg.add_argument("--update", action="store_true", help="rewrite the goldens (a deliberate change) and "
                                                           "say what moved")
     rg.add_argument("--report", metavar="DIR", help="write DIR/report.md and overlay plots of every signal "

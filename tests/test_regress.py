@@ -227,3 +227,16 @@ def test_a_case_name_that_cannot_name_its_golden_is_refused(tmp_path, name, said
     ok = tmp_path / "ok.toml"
     ok.write_text('["impulse-20.v2"]\nkind = "stability"\nspeeds = [15.0, 20.0]\n')
     assert list(load_cases(ok)) == ["impulse-20.v2"]
+
+
+def test_the_cases_are_listed_one_line_each_and_only_takes_commas(build_dir, capsys):
+    from analysis.regress import load_cases
+    assert main(["regress", "--list"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert [line.split()[0] for line in lines] == list(load_cases())
+    said = dict(line.split(None, 1) for line in lines)
+    assert said["stabiliser-40"].startswith("impulse, 40 m/s") and "stabiliser_moment=300" in said["stabiliser-40"]
+    assert "on CarAlone" in said["car-alone"] and "parameter set thesis-program" in said["thesis-program-30"]
+    # "a,b" names the same cases as "a b": an unknown one among them is refused by name before any runs
+    assert main(["regress", "--build", str(build_dir), "--only", "impulse-20,nope"]) == 2
+    assert "unknown regression case 'nope'" in capsys.readouterr().err
