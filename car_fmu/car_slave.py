@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import math
 
-from fmus.slave_base import PhysicsSlave
+from fmus.slave_base import PhysicsSlave, diverged_angle
 from vehicle_physics import car as cr
 from vehicle_physics.parameters import ParameterError
 
@@ -69,6 +69,8 @@ class CarSlave(PhysicsSlave):
         return cr.car_tyre_loads(x, model.p)
 
     def check_state(self, x, model):
+        if abs(x[cr.ROLL]) > 0.5 * math.pi:     # past 90 deg in the one step after the last check: no roll-over
+            return diverged_angle("car roll", x[cr.ROLL])
         if abs(x[cr.ROLL]) > float(self.max_roll_angle):
             return (f"car roll angle {math.degrees(x[cr.ROLL]):.1f} deg exceeds max_roll_angle: run stopped")
         if abs(x[cr.PITCH]) > float(self.max_pitch_angle):

@@ -60,6 +60,14 @@ def _printable(message: str) -> str:
     return message.replace("%", " percent")
 
 
+def diverged_angle(what: str, angle: float) -> str:
+    """The reason to stop where an angle is past 90 degrees one step after it was checked below the
+    roll-over limit: the integration diverged (a roll-over is caught at the limit, far below)."""
+    return (f"{what} angle {math.degrees(angle):.3g} deg one step after it was within limits: the state "
+            f"diverged, not a roll-over (the step may be too long for parameters this far from a car's or "
+            f"caravan's, or the inputs beyond what the model takes), run stopped")
+
+
 class PhysicsSlave(Fmi2Slave):
     """Base of the car, caravan, tow-ball and driver FMUs."""
 
