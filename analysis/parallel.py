@@ -53,8 +53,9 @@ def executor(jobs: int = 1, n_tasks: int = 2, scheduler: str | None = None):
             raise SchedulerError(f"cannot reach the dask scheduler at {scheduler}: "
                                  f"{' '.join(str(exc).split()) or type(exc).__name__}") from None
     else:
-        cluster = LocalCluster(n_workers=min(jobs, n_tasks), threads_per_worker=1, processes=True,
-                               dashboard_address=":0", silence_logs=logging.ERROR)
+        with _workers_ignore_ctrl_c():
+            cluster = LocalCluster(n_workers=min(jobs, n_tasks), threads_per_worker=1, processes=True,
+                                   dashboard_address=":0", silence_logs=logging.ERROR)
         client = Client(cluster)
     try:
         if cluster is not None:
@@ -68,6 +69,23 @@ def executor(jobs: int = 1, n_tasks: int = 2, scheduler: str | None = None):
         client.close()
         if cluster is not None:
             cluster.close()
+
+
+@contextmanager
+def _workers_ignore_ctrl_c():
+    """Start processes that ignore SIGINT: a terminal's Ctrl-C reaches the whole process group, and the
+    workers printed a KeyboardInterrupt traceback each; this process handles it and closes them. (A
+    Python started with SIGINT ignored keeps it ignored.)"""
+    import signal
+    import threading
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 LOGGERS = ("caravan_cosim", "caravan_cosim.fmu")

@@ -229,3 +229,25 @@ def test_a_signal_held_while_fmu_calls_fail_is_still_an_interrupt():
                 os.kill(os.getpid(), signal.SIGINT)
                 raise ValueError("a unit failed meanwhile")
     assert not stop_requested()
+
+
+def test_ctrl_c_on_a_terminal_stops_a_dask_study_without_worker_tracebacks(build_dir, tmp_path):
+    """A terminal's Ctrl-C reaches the whole process group: the dask workers ignore it (they each
+    printed a KeyboardInterrupt traceback), the command stops them, keeps its finished rows, exits 130."""
+    import os
+    out = tmp_path / "study"
+    cmd = [sys.executable, "-m", "master.cli", "study", "damping-rate", "--method", "time", "--jobs", "2",
+           "--ssp", str(build_dir / "CarCaravan.ssp"), "--out", str(out), "--quiet"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)          # a process group of its own, as a terminal's
+    rows = out / "study.csv"
+    deadline = time.time() + 120
+    while time.time() < deadline and not (rows.exists() and rows.read_text().count("\n") >= 2):
+        time.sleep(0.2)                 # the workers are up and a case is done
+    os.killpg(proc.pid, signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=120)
+    if proc.returncode == 0:
+        pytest.skip("the study finished before the interrupt reached it")
+    assert proc.returncode == 130, stdout + stderr
+    assert "Traceback" not in stderr and "KeyboardInterrupt" not in stderr, stderr
+    assert "interrupted" in stderr and rows.read_text().count("\n") >= 2
