@@ -338,6 +338,19 @@ def _load_and_run(args, scenario, implied, settings, ssp):
     return loaded, settings, algorithm, result, wall, was_interrupted
 
 
+def _result_units(system, names) -> dict[str, str]:
+    """The unit of each results.csv column, as its FMU declares it ('' where none is declared)."""
+    from .units import MasterError
+    units = {"time": "s"}
+    for name in names:
+        unit, _, variable = name.partition(".")
+        try:
+            units[name] = system.unit(unit).variable(variable).unit or ""
+        except (MasterError, KeyError):     # a column of no unit's variable (the master records none)
+            units[name] = ""
+    return units
+
+
 def _run_loaded(args, scenario, implied, settings, ssp, plotter) -> int:
     from .results import (peak_values, write_animation, write_results_csv, write_run_ssv,
                           write_summary)
@@ -372,6 +385,7 @@ def _run_loaded(args, scenario, implied, settings, ssp, plotter) -> int:
         "wall_time_s": wall,
         "real_time_factor": (float(result.time[-1]) / wall) if wall > 0 and len(result.time) else None,
         "peaks": peak_values(result.names, result.values),
+        "units": _result_units(loaded.system, result.names),
     }
     if args.reference:
         from vehicle_physics.equilibrium import EquilibriumError

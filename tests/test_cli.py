@@ -29,6 +29,10 @@ def test_each_scenario_writes_its_results(build_dir, tmp_path, scenario, extra):
     assert summary["end_reason"] == "stop time reached"
     assert summary["statistics"]["macro_steps"] > 0
     assert "towball.articulation_angle" in summary["peaks"]
+    # every column's unit, as its FMU declares it
+    assert list(summary["units"]) == header
+    assert summary["units"]["time"] == "s" and summary["units"]["towball.articulation_angle"] == "rad"
+    assert summary["units"]["caravan.lateral_acceleration"] == "m/s2" and summary["units"]["towball.car_fy"] == "N"
     ps = read_ssv(str(out / "run.ssv"))
     values = {p.name: p.value for p in ps.parameters}
     assert float(values["caravan.sprung_mass"]) == pytest.approx(762.1)
