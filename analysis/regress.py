@@ -379,8 +379,8 @@ def write_junit(path: Path, results: Sequence[CaseResult]) -> Path:
                      + (f" ({miss_text(c)})" if miss_text(c) else "") for c in bad]
             head = f"{len(bad)} of {len(r.checks)} signals outside their bands" + (f" ({r.note})" if r.note else "")
             ET.SubElement(tc, "failure", message=head, type="regression").text = "\n".join(lines)
-        out = [f"{c.name}: {'ok' if c.passed else 'REGRESSION'}, worst {c.worst:.4g}, band +-{c.band:.4g}"
-               for c in r.checks]
+        out = [f"{c.name}: {'ok' if c.passed else 'REGRESSION'}, worst {quantity(c.worst, c)}, "
+               f"band +-{quantity(c.band, c)}" for c in r.checks]
         ET.SubElement(tc, "system-out").text = "\n".join(([r.note] if r.note else []) + out)
     return _write_suite(path, suite)
 

@@ -56,6 +56,8 @@ def test_regress_is_green_on_a_clean_checkout(build_dir, tmp_path, capsys):
     cases = suite.findall("testcase")
     assert [c.get("name") for c in cases] == list(load_cases())
     assert all(c.find("failure") is None and float(c.get("time")) > 0.0 for c in cases)
+    said = dict(line.split(": ", 1) for line in cases[0].find("system-out").text.splitlines())
+    assert said["towball.car_fy"].startswith("ok, worst 0 N, band +-") and said["towball.car_fy"].endswith(" N")
 
 
 def test_a_one_percent_parameter_change_fails_and_the_report_names_the_signals(build_dir, tmp_path, capsys):
