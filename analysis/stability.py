@@ -112,6 +112,26 @@ def _points_file(out_dir: Path, ssp: Path, parameter_set: str, overrides: Mappin
     return out_dir / "stability_runs.jsonl", stamp
 
 
+def _aside(path: Path, stamp: str) -> Path:
+    """Where the runs of a job with this stamp wait while another job uses `path`."""
+    import hashlib
+    return path.with_name(f"{path.stem}.{hashlib.sha256(stamp.encode()).hexdigest()[:12]}{path.suffix}")
+
+
+def _swap_in_runs_of(path: Path, stamp: str) -> None:
+    """Before a job uses the runs file: an earlier job's runs under other settings are put aside
+    (not overwritten: started again, that job resumes too), and this job's, if put aside, come back."""
+    if path.exists():
+        first = path.read_text().split("\n", 1)[0]
+        if first == stamp:
+            return
+        if first:
+            os.replace(path, _aside(path, first))
+    mine = _aside(path, stamp)
+    if mine.exists():
+        os.replace(mine, path)
+
+
 def _read_points(path: Path, stamp: str) -> dict:
     """The runs an earlier, interrupted job with the same settings and model finished."""
     if not path.exists():
@@ -176,9 +196,11 @@ def run_stability(ssp: Path, speeds: Sequence[float], parameter_set: str = "base
     if out_dir is not None:
         out_dir.mkdir(parents=True, exist_ok=True)
         path, stamp = _points_file(out_dir, ssp, parameter_set, overrides, target_g, amplitude_deg)
+        _swap_in_runs_of(path, stamp)
         done = _read_points(path, stamp)
-        if not done:
-            path.write_text(stamp + "\n")
+        # the runs kept, whole: a line an interruption cut short would glue onto the next one appended
+        path.write_text(stamp + "\n" + "".join(json.dumps({k: getattr(pt, k) for k in POINT_FIELDS}) + "\n"
+                                                for pt in done.values()))
         fh = path.open("a")
 
     def record(p):

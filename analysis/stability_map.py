@@ -17,6 +17,7 @@ import math
 import re
 from analysis.fingerprint import model_fingerprint
 from analysis.parallel import executor
+from master.results import end_last_line
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
@@ -136,6 +137,7 @@ def run_map(x: Axis, y: Axis, base: Mapping[str, Any], out_dir: Path, jobs: int 
     todo = [(dict(base), x.parameter, xv, y.parameter, yv) for yv in y.values for xv in x.values
             if _key(xv, yv) not in done]
     new_file = not path.exists()
+    end_last_line(path)
     with path.open("a", newline="") as fh:
         w = csv.writer(fh)
         if new_file:

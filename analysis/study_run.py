@@ -18,6 +18,7 @@ import tomllib
 from analysis.cli_args import STUDY_METHODS as METHODS
 from analysis.fingerprint import model_fingerprint
 from analysis.parallel import executor
+from master.results import end_last_line
 from analysis.sweep import check_runs
 from dataclasses import dataclass
 from pathlib import Path
@@ -309,6 +310,7 @@ def run_study(name: str, method: str, out_dir: Path, ssp: Path | None = None, jo
     done = _done_rows(path)
     todo = [t for t in tasks if t.key not in done]
     fresh = not path.exists()
+    end_last_line(path)
     with path.open("a", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=COLUMNS)
         if fresh:

@@ -126,6 +126,16 @@ class PlotFigure:
 PLOT_DPI = 90     # the run plot's resolution
 
 
+def end_last_line(path: Path) -> None:
+    """Before rows are appended to a file a run was writing: a last line an interruption cut short
+    is ended, so that the next row does not glue onto it and get lost with it."""
+    if path.exists() and path.stat().st_size:
+        with path.open("rb+") as fh:
+            fh.seek(-1, 2)
+            if fh.read(1) != b"\n":
+                fh.write(b"\n")
+
+
 def wrapped_title(text: str, width: int = 95) -> str:
     """A plot title broken into lines that fit the figure (a title with many --set changes ran off both
     edges)."""

@@ -163,6 +163,13 @@ def test_an_interrupted_stability_job_resumes_without_redoing_a_speed(build_dir,
     calls.clear()
     run_stability(ssp, speeds, jobs=1, out_dir=tmp_path, overrides={"caravan.yaw_inertia": 1100.0})
     assert len(calls) == 3                                            # other settings: nothing reused
+    # the first job's runs were put aside, not overwritten: started again, it runs nothing, and so
+    # does the second after it
+    calls.clear()
+    assert run_stability(ssp, speeds, jobs=1, out_dir=tmp_path)["damping"] == first["damping"]
+    run_stability(ssp, speeds, jobs=1, out_dir=tmp_path, overrides={"caravan.yaw_inertia": 1100.0})
+    assert calls == []
+    assert len(list(tmp_path.glob("stability_runs*.jsonl"))) == 2
 
 
 def test_a_small_impulse_keeps_the_wheels_down_and_meets_the_linearised_model(build_dir, tmp_path):

@@ -126,3 +126,30 @@ def test_a_long_title_is_wrapped_to_the_figure():
     lines = wrapped_title(title, 80).split("\n")
     assert len(lines) > 1 and all(len(line) <= 80 for line in lines)
     assert " ".join(lines) == title
+
+
+def test_a_row_cut_short_by_an_interruption_costs_that_point_only(tmp_path):
+    """A kill during a write leaves half a row without its line end: the next run computes that point
+    again on a line of its own (it used to glue its row onto the cut one, and lose it too when that
+    run was interrupted as well)."""
+    calls = []
+
+    def counting(limit):
+        def compute(args):
+            if len(calls) >= limit:
+                raise KeyboardInterrupt
+            calls.append(args)
+            return point_critical_speed(args)
+        return compute
+    out = tmp_path / "a"
+    with pytest.raises(KeyboardInterrupt):
+        run_map(Axis.parse(X), Axis.parse(Y), {}, out, jobs=1, compute=counting(3))
+    path = out / "map.csv"
+    text = path.read_text().splitlines(keepends=True)
+    path.write_text("".join(text[:-1]) + text[-1][:15])          # the third row cut mid-way
+    calls.clear()
+    with pytest.raises(KeyboardInterrupt):                         # the cut point again, then stopped
+        run_map(Axis.parse(X), Axis.parse(Y), {}, out, jobs=1, compute=counting(1))
+    calls.clear()
+    run_map(Axis.parse(X), Axis.parse(Y), {}, out, jobs=1, compute=counting(99))
+    assert len(calls) == 3                                        # only the three never done
