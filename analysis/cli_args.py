@@ -31,34 +31,37 @@ def parse_sets(items) -> dict[str, object]:
     return out
 
 
+def changes_text(changes: dict[str, object]) -> str:
+    """", k=v" for each change, as titles and headings show them (a number as %g)."""
+    return "".join(f", {k}={getattr(v, 'text', None) or format(v, 'g')}" if isinstance(v, (int, float))
+                   else f", {k}={v}" for k, v in changes.items())
+
+
 def atypical_settings(settings: dict[str, object]) -> list[str]:
-    """Lines for the `component.parameter` values (of the car, caravan and link) outside the range
-    their record declares typical of a car or caravan (`vehicle_physics.parameters.atypical`)."""
-    from vehicle_physics.car import CarParameters
-    from vehicle_physics.caravan import CaravanParameters
+    """Lines for the `component.parameter` values of the car and caravan outside the range their
+    record declares typical of a car or caravan (`vehicle_physics.parameters.atypical`)."""
     from vehicle_physics.parameters import atypical
-    from vehicle_physics.towball import TowballParameters
-    records = {"car": CarParameters, "caravan": CaravanParameters, "towball": TowballParameters}
+    from vehicle_physics.records import VEHICLE_RECORDS
     lines = []
-    for component, record in records.items():
+    for component, record in VEHICLE_RECORDS.items():
         mine = {k.partition(".")[2]: v for k, v in settings.items() if k.partition(".")[0] == component}
         lines += atypical(component, record, mine)
     return lines
 
 
-def read_parameter_file(path) -> dict[str, object]:
-    """A combination described in a TOML file: `[caravan]` (`[car]`, `[towball]`) tables of
-    `parameter = value`, or quoted `"caravan.parameter" = value` keys, as {component.parameter: value}.
-    ParameterError naming the file and line of what is not a parameter of the car, caravan or link."""
+def read_parameter_file(path) -> tuple[dict[str, object], dict[str, str]]:
+    """A combination described in a TOML file: `[caravan]` (`[car]`, `[towball]`, `[driver]`) tables
+    of `parameter = value`, or `"caravan.parameter" = value` keys before any table, as
+    ({component.parameter: value}, {component.parameter: "FILE line N"}). ParameterError naming the
+    file and line of a name that is not a parameter, a value of the wrong kind or sign, a name
+    given twice."""
     import dataclasses
-    import difflib
-    import re
+    import math
     import tomllib
     from pathlib import Path
-    from vehicle_physics.car import CarParameters
-    from vehicle_physics.caravan import CaravanParameters
+    from analysis.linear import parameter_name_problem
     from vehicle_physics.parameters import ParameterError
-    from vehicle_physics.towball import TowballParameters
+    from vehicle_physics.records import RECORDS
     path = Path(path)
     try:
         text = path.read_text()
@@ -67,35 +70,87 @@ def read_parameter_file(path) -> dict[str, object]:
         raise ParameterError(f"--parameters {path}: {exc.strerror or exc}") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ParameterError(f"--parameters {path}: {exc}") from None
-    lines = text.splitlines()
-
-    def line_of(component: str, name: str) -> str:
-        quoted = re.compile(rf'^\s*["\']{re.escape(component)}\.{re.escape(name)}["\']\s*=')
-        table, header = None, re.compile(r"^\s*\[\s*([^\]]+?)\s*\]")
-        for i, line in enumerate(lines, 1):
-            m = header.match(line)
-            if m:
-                table = m.group(1).strip("\"'")
-            elif quoted.match(line) or (table == component and re.match(rf"^\s*{re.escape(name)}\s*=", line)):
-                return f" line {i}"
-        return ""
-    records = {"car": CarParameters, "caravan": CaravanParameters, "towball": TowballParameters}
-    out: dict[str, object] = {}
+    all_lines = _key_lines(text)
+    lines = {k: f" line {v[0]}" for k, v in all_lines.items()}
+    values: dict[str, object] = {}
+    where: dict[str, str] = {}
     for key, value in raw.items():
-        items = [(f"{key}.{k}" if isinstance(value, dict) else key, v)
-                 for k, v in (value.items() if isinstance(value, dict) else [(None, value)])]
+        if isinstance(value, dict):
+            items = []
+            for name, v in value.items():
+                full = f"{key}.{name}"
+                if isinstance(v, dict):
+                    raise ParameterError(f"{path}{lines.get(full, '')}: [{full}]: a table is one component, "
+                                         f"[{key}], holding its parameters (tables nest one level only)")
+                if "." in name:
+                    raise ParameterError(f"{path}{lines.get(full, '')}: {name!r} inside [{key}]: write the "
+                                         f"parameter's own name there (the dotted form belongs before any table)")
+                items.append((full, v))
+        else:
+            items = [(key, value)]
         for full, v in items:
+            at = f"{path}{lines.get(full, '')}"
+            if full in values:
+                at_both = " and ".join(str(n) for n in all_lines.get(full, []))
+                raise ParameterError(f"{path}" + (f" lines {at_both}" if at_both else "")
+                                     + f": {full} is given twice in the file")
+            problem = parameter_name_problem(full)
+            if problem:
+                raise ParameterError(f"{at}: {full}: {problem}")
             component, _, name = full.partition(".")
-            where = f"{path}{line_of(component, name)}"
-            if component not in records or not name:
-                raise ParameterError(f"{where}: {full!r} is not component.parameter with component one of "
-                                     f"{', '.join(records)}")
-            known = [f.name for f in dataclasses.fields(records[component])]
-            if name not in known:
-                near = difflib.get_close_matches(name, known, 1)
-                raise ParameterError(f"{where}: component '{component}' has no parameter '{name}'"
-                                     + (f" (did you mean '{near[0]}'?)" if near else ""))
-            if isinstance(v, bool) or not isinstance(v, (int, float, str)):
-                raise ParameterError(f"{where}: {full} must be a number or a text, got {v!r}")
-            out[full] = float(v) if isinstance(v, int) else v
-    return out
+            meta = {f.name: f.metadata for f in dataclasses.fields(RECORDS[component])}[name]
+            number = meta.get("kind") == "number"
+            # a number for a number field, a text for a text field (TOML has no other kinds we take)
+            if isinstance(v, bool) or not isinstance(v, (int, float, str)) or number == isinstance(v, str):
+                raise ParameterError(f"{at}: {full} must be {'a number' if number else 'a text'}, got {v!r}")
+            if number:
+                try:
+                    v = float(v)
+                except OverflowError:
+                    v = math.inf
+                if not math.isfinite(v):
+                    raise ParameterError(f"{at}: {full} must be finite, got {v!r}")
+                unit = meta.get("unit", "")
+                if (meta.get("positive") and v <= 0.0) or (meta.get("nonnegative") and v < 0.0):
+                    raise ParameterError(f"{at}: {full} must be {'>' if meta.get('positive') else '>='} 0 "
+                                         f"{unit}, got {v:g}".replace("  ", " "))
+                if meta.get("maximum") is not None and v > meta["maximum"]:
+                    raise ParameterError(f"{at}: {full} must be <= {meta['maximum']:g} {unit}, got {v:g}")
+            values[full] = v
+            where[full] = at
+    return values, where
+
+
+def _key_lines(text: str) -> dict[str, list[int]]:
+    """The lines on which a TOML text gives each component.parameter: under a [component] header, as
+    a dotted or quoted key before any table, or inside an inline table."""
+    import re
+    found: dict[str, list[int]] = {}
+    bare = r"[A-Za-z0-9_-]+"
+    name = rf"(?:{bare}|\"[^\"]*\"|'[^']*')"
+    table = None
+    in_string = None
+    for i, line in enumerate(text.splitlines(), 1):
+        if in_string:                        # inside a multi-line string: no keys here
+            if in_string in line:
+                in_string = None
+            continue
+        stripped = line.split("#", 1)[0].strip() if '"' not in line and "'" not in line else line.strip()
+        m = re.match(rf"^\[\s*({name})\s*\]", stripped)
+        if m:
+            table = m.group(1).strip("\"'")
+            continue
+        m = re.match(rf"^({name}(?:\s*\.\s*{name})*)\s*=\s*(.*)$", stripped)
+        if not m:
+            continue
+        parts = [x.strip().strip("\"'") for x in re.findall(name, m.group(1))]
+        key = ".".join(([table] if table else []) + parts)
+        rest = m.group(2)
+        for quote in ('"""', "'''"):
+            if rest.startswith(quote) and rest.count(quote) == 1:
+                in_string = quote
+        if rest.startswith("{"):             # an inline table: component = { name = value, ... }
+            for inner in re.findall(rf"({name})\s*=", rest):
+                found.setdefault(f"{key}.{inner.strip(chr(34) + chr(39))}", []).append(i)
+        found.setdefault(key, []).append(i)
+    return found

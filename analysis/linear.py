@@ -33,6 +33,7 @@ from vehicle_physics import driver as dv
 from vehicle_physics import towball as tb
 from vehicle_physics.equilibrium import EquilibriumError
 from vehicle_physics.parameters import ParameterError, record_from_mapping
+from vehicle_physics.records import RECORDS, VEHICLE_RECORDS
 
 # Oscillatory modes slower than this are rigid-body drift, faster ones suspension/wheel modes.
 SNAKING_BAND_HZ = (0.1, 4.0)
@@ -52,30 +53,34 @@ def fmu_only_parameters(component: str) -> frozenset[str]:
     return frozenset(p[0] for c in slaves for p in (*c.extra_parameters, *getattr(c, "integration_parameters", ())))
 
 
+def parameter_name_problem(key: str) -> str | None:
+    """What is wrong with `component.parameter` as a name the linearised analysis takes, or None."""
+    comp, _, name = key.partition(".")
+    if comp not in RECORDS or not name:
+        return f"not component.parameter with component one of {', '.join(RECORDS)}"
+    known = [f.name for f in dataclasses.fields(RECORDS[comp])]
+    if name in known:
+        return None
+    if name in fmu_only_parameters(comp):
+        return (f"a setting of the {comp} FMU (its start, limits or numerics), which the linearised "
+                f"analysis does not take")
+    near = difflib.get_close_matches(name, known, 1)
+    return f"component '{comp}' has no parameter '{name}'" + (f" (did you mean '{near[0]}'?)" if near else "")
+
+
 def combination(speed: float, overrides: Mapping[str, Any] | None = None,
                 with_caravan: bool = True) -> MonolithicSystem:
     """The baseline combination (Appendix F) with `component.parameter` overrides, at `speed`."""
     if not (math.isfinite(speed) and speed > 0.0):
         raise ParameterError(f"speed must be > 0 m/s, got {speed!r}")
-    groups: dict[str, dict[str, Any]] = {"car": {}, "caravan": {}, "towball": {}, "driver": {}}
+    groups: dict[str, dict[str, Any]] = {comp: {} for comp in RECORDS}
     for key, value in (overrides or {}).items():
+        problem = parameter_name_problem(key)
+        if problem:                   # said as the run command says it, with a suggestion
+            raise ParameterError(f"--set {key}: {problem}")
         comp, _, name = key.partition(".")
-        if comp not in groups or not name:
-            raise ParameterError(f"unknown parameter {key!r}: expected component.parameter with "
-                                 f"component one of {', '.join(groups)}")
         groups[comp][name] = value
-    records = {"car": cr.CarParameters, "caravan": cv.CaravanParameters,
-               "towball": tb.TowballParameters, "driver": dv.DriverParameters}
-    for comp, values in groups.items():       # said as the run command says it, with a suggestion
-        known = [f.name for f in dataclasses.fields(records[comp])]
-        for name in values:
-            if name not in known:
-                if name in fmu_only_parameters(comp):
-                    raise ParameterError(f"--set {comp}.{name}: a setting of the {comp} FMU (its start, limits "
-                                         f"or numerics), which the linearised analysis does not take")
-                near = difflib.get_close_matches(name, known, 1)
-                raise ParameterError(f"--set {comp}.{name}: component '{comp}' has no parameter '{name}'"
-                                     + (f" (did you mean '{near[0]}'?)" if near else ""))
+    records = RECORDS
     # the records' defaults are the data files' values: the baseline with these changes
     built = {comp: record_from_mapping(cls, groups[comp], comp) for comp, cls in records.items()}
     tb.validate_towball(built["towball"])     # (the vehicles' models check their own records)
@@ -91,7 +96,7 @@ def combination(speed: float, overrides: Mapping[str, Any] | None = None,
 def physics_parameters(applied: Mapping[str, Mapping[str, Any]]) -> dict | None:
     """The component.parameter values of the physics cores among an .ssp's applied parameters
     ({component: {parameter: value}}), or None where its system is not the car-caravan one."""
-    records = {"car": cr.CarParameters, "caravan": cv.CaravanParameters, "towball": tb.TowballParameters}
+    records = VEHICLE_RECORDS
     if not set(records) <= set(applied):
         return None
     return {f"{comp}.{f.name}": applied[comp][f.name] for comp, cls in records.items()

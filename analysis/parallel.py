@@ -75,7 +75,8 @@ def executor(jobs: int = 1, n_tasks: int = 2, scheduler: str | None = None):
 def _workers_ignore_ctrl_c():
     """Start processes that ignore SIGINT: a terminal's Ctrl-C reaches the whole process group, and the
     workers printed a KeyboardInterrupt traceback each; this process handles it and closes them. (A
-    Python started with SIGINT ignored keeps it ignored.)"""
+    Python started with SIGINT ignored keeps it ignored, and so do the workers a nanny starts again.)
+    The price: a Ctrl-C in the second or two the cluster takes to start is not seen."""
     import signal
     import threading
     if threading.current_thread() is not threading.main_thread():

@@ -98,7 +98,9 @@ def load_cases(path: Path = CASES_FILE) -> dict[str, dict]:
         raise RegressError(f"regression cases file not found: {path}") from None
     except tomllib.TOMLDecodeError as exc:
         raise RegressError(f"{path}: {exc}") from None
-    for name in cases:
+    for name, case in cases.items():
+        if not isinstance(case, dict):
+            raise RegressError(f"{path}: {name} = {case!r}: each case is a table ([{name}])")
         # a case's name is its golden's file name in the golden folder, beside SETTINGS_FILE
         if not CASE_NAME.fullmatch(name):
             raise RegressError(f"{path}: case name {name!r}: use letters, digits, '_', '-' and '.' only "
@@ -111,17 +113,21 @@ def load_cases(path: Path = CASES_FILE) -> dict[str, dict]:
 def describe_case(case: Mapping[str, Any]) -> str:
     """A case in one line: its scenario, speed, parameter set and what it compares."""
     if case.get("kind") == "stability":
-        speeds = ", ".join(f"{v:g}" for v in case.get("speeds", []))
+        speeds = ", ".join(format(v, "g") if isinstance(v, (int, float)) else str(v) for v in case.get("speeds", []))
         return f"the baseline stability table at {speeds} m/s (damping, zero-damping speed, eigenvalues)"
+    def num(v) -> str:
+        return format(v, "g") if isinstance(v, (int, float)) and not isinstance(v, bool) else str(v)
     sc = case.get("scenario", {})
-    said = [sc.get("name", "impulse") + (f" on {sc['system']}" if "system" in sc else "")]
+    sc = sc if isinstance(sc, dict) else {}
+    said = [str(sc.get("name", "impulse")) + (f" on {sc['system']}" if "system" in sc else "")]
     if "speed" in sc:
-        said.append(f"{sc['speed']:g} m/s" + (f" to {sc['final_speed']:g}" if "final_speed" in sc else ""))
+        said.append(f"{num(sc['speed'])} m/s" + (f" to {num(sc['final_speed'])}" if "final_speed" in sc else ""))
     if "amplitude_deg" in sc:
-        said.append(f"{sc['amplitude_deg']:g} deg")
+        said.append(f"{num(sc['amplitude_deg'])} deg")
     said.append(f"parameter set {case.get('parameter_set', 'baseline')}")
-    said += [f"{k}={v:g}" for k, v in sc.get("extra", {}).items()]
-    signals = case.get("signals", [])
+    extra = sc.get("extra", {})
+    said += [f"{k}={num(v)}" for k, v in (extra.items() if isinstance(extra, dict) else [])]
+    signals = [str(n) for n in case.get("signals", [])] if isinstance(case.get("signals"), list) else []
     return ", ".join(said) + f"; {len(signals)} signals ({', '.join(signals[:3])}{', ...' if len(signals) > 3 else ''})"
 
 

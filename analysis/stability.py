@@ -154,7 +154,7 @@ def _read_points(path: Path, stamp: str) -> dict:
 def combination_summary(values: Mapping[str, Any]) -> dict:
     """What a weighbridge would say of the combination analysed (`component.parameter` values of the
     physics cores): the caravan's total mass and static ball load, the tow car's mass."""
-    from vehicle_physics.car import CarParameters
+    from vehicle_physics.car import CarParameters, derive_car
     from vehicle_physics.caravan import CaravanParameters, caravan_statics
     from vehicle_physics.parameters import record_from_mapping
 
@@ -163,7 +163,7 @@ def combination_summary(values: Mapping[str, Any]) -> dict:
                                          if k.partition(".")[0] == component}, component)
     car, caravan = record(CarParameters, "car"), record(CaravanParameters, "caravan")
     statics = caravan_statics(caravan)
-    car_mass = car.sprung_mass + 2.0 * (car.unsprung_mass_front + car.unsprung_mass_rear)
+    car_mass = derive_car(car).total_mass
     return {"caravan_total_mass_kg": statics.total_mass, "caravan_static_ball_load_n": statics.nose_load,
             "ball_load_share_of_caravan_weight": statics.nose_load / (statics.total_mass * caravan.gravity),
             "car_total_mass_kg": car_mass, "caravan_to_car_mass_ratio": statics.total_mass / car_mass}

@@ -27,11 +27,11 @@ import numpy as np
 from analysis import linear as ln
 from vehicle_physics.equilibrium import EquilibriumError
 from vehicle_physics.parameters import ParameterError
-from vehicle_physics import car as cr, caravan as cv, towball as tb
+from vehicle_physics.records import VEHICLE_RECORDS
 
 V_RANGE = ln.SEARCH_RANGE
 MAX_AXIS_POINTS = 200         # per axis: 40 000 points take about 2 h on two cores
-COLUMNS = ("x", "y", "critical_speed", "kind", "frequency_hz", "stable_up_to", "note")
+COLUMNS = ("x", "y", "critical_speed", "kind", "frequency_hz", "stable_up_to", "ball_load_n", "note")
 
 
 @dataclass(frozen=True)
@@ -74,9 +74,9 @@ def point_critical_speed(args: tuple) -> dict:
     from analysis.stability import combination_summary
     ball = combination_summary(over)["caravan_static_ball_load_n"]
     if ball < 0.0:          # allowed (the ball is pulled up), but a loading no owner should tow with
-        note = f"tail-heavy: ball load {ball:.0f} N" + (f"; {note}" if note else "")
+        note = "tail-heavy: the caravan lifts the tow ball" + (f"; {note}" if note else "")
     return {"x": x, "y": y, "critical_speed": r["critical_speed"], "kind": r["kind"],
-            "frequency_hz": r["frequency_hz"], "stable_up_to": r["stable_up_to"], "note": note}
+            "frequency_hz": r["frequency_hz"], "stable_up_to": r["stable_up_to"], "ball_load_n": ball, "note": note}
 
 
 def _key(x: float, y: float) -> tuple:
@@ -96,7 +96,7 @@ def _read_done(path: Path, header: list[str]) -> dict:
             continue    # a line cut short by an interruption: computed again
         rec = dict(zip(COLUMNS, row))
         conv = {k: (None if rec[k] in ("", "None") else float(rec[k]))
-                for k in ("x", "y", "critical_speed", "frequency_hz", "stable_up_to")}
+                for k in ("x", "y", "critical_speed", "frequency_hz", "stable_up_to", "ball_load_n")}
         conv["kind"] = rec["kind"] or None
         conv["note"] = rec["note"] or None
         done[_key(conv["x"], conv["y"])] = conv
@@ -177,7 +177,7 @@ def parameter_value(name: str, base: Mapping[str, Any]) -> float | None:
 def _axis_label(name: str) -> str:
     """`component.parameter [unit]`, the unit from the parameter's record."""
     import dataclasses
-    records = {"car": cr.CarParameters, "caravan": cv.CaravanParameters, "towball": tb.TowballParameters}
+    records = VEHICLE_RECORDS
     component, _, field = name.partition(".")
     unit = next((f.metadata.get("unit", "") for f in dataclasses.fields(records.get(component, object))
                  if f.name == field), "") if component in records else ""

@@ -53,19 +53,24 @@ class ThesisTables:
 
 
 def refused_change(study: Study, overrides: Mapping[str, Any], set_name: str,
-                   set_values: Mapping[str, Any]) -> str | None:
+                   set_values: Mapping[str, Any], origins: Mapping[str, str] | None = None) -> str | None:
     """Why a study cannot run with these changes (--set values, a parameter set's), or None. A case
     sets its parameters over --set, which would vanish, and over a parameter set's, where the default
     row would be labelled with the thesis' value; a change of what the values follow from besides
-    (`depends_on`) makes every value false."""
+    (`depends_on`) makes every value false. `origins` says where each change was given (default
+    "--set"; a --parameters file's line)."""
     studied = sorted({k for c in study.cases for k in c.overrides})
+
+    def said(key: str) -> str:
+        where = (origins or {}).get(key, "--set")
+        return f"--set {key}" if where == "--set" else f"{where}: {key}"
     for key in sorted(overrides):
         if key in studied:
-            return (f"--set {key}: the {study.name} study sets it in its cases (its value column would be "
+            return (f"{said(key)}: the {study.name} study sets it in its cases (its value column would be "
                     f"false); change another parameter, or use map or levers")
     for key in study.depends_on:
         if key in overrides:
-            return (f"--set {key}: the {study.name} study's values ({study.quantity}) are the thesis' "
+            return (f"{said(key)}: the {study.name} study's values ({study.quantity}) are the thesis' "
                     f"caravan's, set through {', '.join(studied)}; with another {key.partition('.')[2]} they "
                     f"would be other values. Use map or levers on this caravan (e.g. caravan-cosim map "
                     f"--x {studied[0]}=START:STOP:COUNT ...)")

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import math
 
-from fmus.slave_base import PhysicsSlave, diverged_angle
+from fmus.slave_base import PhysicsSlave, angle_limit_reason
 from vehicle_physics import car as cr
 from vehicle_physics.parameters import ParameterError
 
@@ -69,14 +69,9 @@ class CarSlave(PhysicsSlave):
         return cr.car_tyre_loads(x, model.p)
 
     def check_state(self, x, model):
-        if abs(x[cr.ROLL]) > 0.5 * math.pi:     # past 90 deg in the one step after the last check: no roll-over
-            return diverged_angle("car roll", x[cr.ROLL])
-        if abs(x[cr.ROLL]) > float(self.max_roll_angle):
-            return (f"car roll angle {math.degrees(x[cr.ROLL]):.1f} deg exceeds max_roll_angle: run stopped")
-        if abs(x[cr.PITCH]) > float(self.max_pitch_angle):
-            return (f"car pitch angle {math.degrees(x[cr.PITCH]):.1f} deg exceeds max_pitch_angle "
-                    f"({math.degrees(float(self.max_pitch_angle)):.1f} deg): pitch-over, run stopped")
-        return None
+        return (angle_limit_reason("car roll", x[cr.ROLL], float(self.max_roll_angle), "roll-over", "max_roll_angle")
+                or angle_limit_reason("car pitch", x[cr.PITCH], float(self.max_pitch_angle), "pitch-over",
+                                      "max_pitch_angle"))
 
     def extra_state(self):
         return {"_trim_torque": self._trim_torque}

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import math
 
-from fmus.slave_base import PhysicsSlave, diverged_angle
+from fmus.slave_base import PhysicsSlave, angle_limit_reason
 from vehicle_physics import caravan as cv
 
 
@@ -65,12 +65,6 @@ class CaravanSlave(PhysicsSlave):
         return cv.caravan_tyre_loads(x, model.p)
 
     def check_state(self, x, model):
-        if abs(x[cv.ROLL]) > 0.5 * math.pi:     # past 90 deg in the one step after the last check: no roll-over
-            return diverged_angle("caravan roll", x[cv.ROLL])
-        if abs(x[cv.ROLL]) > float(self.max_roll_angle):
-            return (f"caravan roll angle {math.degrees(x[cv.ROLL]):.1f} deg exceeds max_roll_angle "
-                    f"({math.degrees(float(self.max_roll_angle)):.1f} deg): roll-over, run stopped")
-        if abs(x[cv.PITCH]) > float(self.max_pitch_angle):
-            return (f"caravan pitch angle {math.degrees(x[cv.PITCH]):.1f} deg exceeds max_pitch_angle "
-                    f"({math.degrees(float(self.max_pitch_angle)):.1f} deg): pitch-over, run stopped")
-        return None
+        return (angle_limit_reason("caravan roll", x[cv.ROLL], float(self.max_roll_angle), "roll-over", "max_roll_angle")
+                or angle_limit_reason("caravan pitch", x[cv.PITCH], float(self.max_pitch_angle), "pitch-over",
+                                      "max_pitch_angle"))

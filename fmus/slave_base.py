@@ -60,12 +60,18 @@ def _printable(message: str) -> str:
     return message.replace("%", " percent")
 
 
-def diverged_angle(what: str, angle: float) -> str:
-    """The reason to stop where an angle is past 90 degrees one step after it was checked below the
-    roll-over limit: the integration diverged (a roll-over is caught at the limit, far below)."""
-    return (f"{what} angle {math.degrees(angle):.3g} deg one step after it was within limits: the state "
-            f"diverged, not a roll-over (the step may be too long for parameters this far from a car's or "
-            f"caravan's, or the inputs beyond what the model takes), run stopped")
+def angle_limit_reason(what: str, angle: float, limit: float, event: str, option: str) -> str | None:
+    """Why a step must stop at this roll or pitch angle, or None. Past its limit it is an `event`
+    (a roll-over); past 90 degrees where the limit is below that, the angle got there within the one
+    step after it was checked below the limit: the integration diverged."""
+    if abs(angle) > 0.5 * math.pi > limit:
+        return (f"{what} angle {math.degrees(angle):.3g} deg one step after it was within {option}: the state "
+                f"diverged, not a {event} (the step may be too long for parameters this far from a car's "
+                f"or caravan's, or the inputs beyond what the model takes), run stopped")
+    if abs(angle) > limit:
+        return f"{what} angle {math.degrees(angle):.1f} deg exceeds {option} ({math.degrees(limit):.1f} deg): " \
+               f"{event}, run stopped"
+    return None
 
 
 class PhysicsSlave(Fmi2Slave):

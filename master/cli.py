@@ -7,7 +7,6 @@ half-written is left presented as a result.
 from __future__ import annotations
 
 import argparse
-import functools
 import json
 import logging
 import math
@@ -73,38 +72,41 @@ def _ssp_path(option: str | None, system: str = "CarCaravan") -> Path:
 def _parse_sets(items: list[str]) -> dict[str, object]:
     from analysis.cli_args import parse_sets
     try:
-        sets = parse_sets(items)
+        return parse_sets(items)
     except ValueError as exc:
         raise UserError(str(exc)) from None
-    _warn_atypical(tuple(sorted((k, str(v)) for k, v in sets.items())))
-    return sets
 
 
 PARAMETERS_HELP = ("a TOML file describing the combination: [caravan] (and [car], [towball]) tables of "
                    "parameter = value, over the parameter set; --set goes over it (examples/caravan_1200kg.toml)")
 
 
-def _changes(args: argparse.Namespace) -> dict[str, object]:
-    """The combination's changes: --parameters FILE's values, then each --set over them."""
+def _changes(args: argparse.Namespace) -> tuple[dict[str, object], dict[str, str]]:
+    """The combination's changes, --parameters FILE's values and each --set over them, and where
+    each was given ("--set", or the file and line) for the messages about them."""
     from analysis.cli_args import read_parameter_file
     from vehicle_physics.parameters import ParameterError
     try:
-        from_file = read_parameter_file(args.parameters) if args.parameters else {}
+        from_file, where = read_parameter_file(args.parameters) if args.parameters else ({}, {})
     except ParameterError as exc:
         raise UserError(str(exc)) from None
     sets = _parse_sets(args.set)
-    _warn_atypical(tuple(sorted((k, str(v)) for k, v in from_file.items() if k not in sets)))
-    return {**from_file, **sets}
+    values = {**from_file, **sets}
+    origins = {**where, **{k: "--set" for k in sets}}
+    _warn_atypical(values, origins)
+    return values, origins
 
 
-@functools.lru_cache(maxsize=None)      # once per command, however often its --set is read
-def _warn_atypical(sets: tuple) -> None:
-    """A warning for each value far outside what a car or caravan has (a unit slip, most likely)."""
-    if not sets:
+def _warn_atypical(values: dict[str, object], origins: dict[str, str] | None = None) -> None:
+    """A warning for each value far outside what a car or caravan has (a unit slip, most likely), once
+    per command: each command calls this where it has read its changes."""
+    if not values:
         return
     from analysis.cli_args import atypical_settings
-    for line in atypical_settings(dict(sets)):
-        logging.getLogger("caravan_cosim").warning("%s", line)
+    for line in atypical_settings(values):
+        key = line.split(" =", 1)[0]
+        where = (origins or {}).get(key, "--set")
+        logging.getLogger("caravan_cosim").warning("%s", line if where == "--set" else f"{where}: {line}")
 
 
 def _progress_bar(enabled: bool):
@@ -178,6 +180,8 @@ def run(args: argparse.Namespace) -> int:
         # them (another system may not); what the user sets (--set, the config's [parameters]) must
         implied = scenario_parameters(replace(scenario, extra={}))
         settings = {**scenario.extra, **_parse_sets(args.set)}
+        _warn_atypical(settings, {k: f"{args.config}: [parameters]" for k in scenario.extra
+                                  if k not in _parse_sets(args.set)})
     except ScenarioError as exc:
         raise UserError(str(exc)) from None
     if args.start is not None and scenario.name in ("impulse", "step", "sine") \
@@ -516,6 +520,7 @@ def _speed_list(text: str) -> list[float]:
 
 
 def stability(args: argparse.Namespace) -> int:
+    from analysis.cli_args import changes_text
     from analysis.parallel import SchedulerError
     from analysis.stability import describe, run_stability, write_stability
     from vehicle_physics.parameters import ParameterError
@@ -528,7 +533,7 @@ def stability(args: argparse.Namespace) -> int:
         raise UserError(f"--amplitude must be in (0, 720] deg, got {args.amplitude:g}")
     if args.jobs < 1:
         raise UserError("--jobs must be >= 1")
-    overrides = _changes(args)
+    overrides, _ = _changes(args)
     sets = _parameter_sets(args.parameter_set)
     ssp = _ssp_path(args.ssp)
     t0 = time.perf_counter()
@@ -538,8 +543,7 @@ def stability(args: argparse.Namespace) -> int:
                                amplitude_deg=args.amplitude)
     except (ParameterError, SchedulerError, MasterError) as exc:   # MasterError: a trim a unit refused
         raise UserError(" ".join(str(exc).split())) from None
-    changes = ", ".join(f"{k}={v}" for k, v in overrides.items())
-    title = f"stability, parameter set {args.parameter_set}" + (f", {changes}" if changes else "")
+    title = f"stability, parameter set {args.parameter_set}{changes_text(overrides)}"
     try:
         write_stability(Path(args.out), result, title)
     except OSError as exc:
@@ -551,6 +555,7 @@ def stability(args: argparse.Namespace) -> int:
 
 
 def stability_map(args: argparse.Namespace) -> int:
+    from analysis.cli_args import changes_text
     from analysis.parallel import SchedulerError
     from analysis.stability import eigen_overrides
     from analysis.stability_map import V_RANGE, Axis, parameter_value, plot_map, run_map
@@ -560,24 +565,26 @@ def stability_map(args: argparse.Namespace) -> int:
     if args.jobs < 1:
         raise UserError("--jobs must be >= 1")
     sets = _parameter_sets(args.parameter_set)
-    given = _changes(args)
+    given, origins = _changes(args)
+    try:
+        x, y = Axis.parse(args.x), Axis.parse(args.y)
+    except ParameterError as exc:
+        raise UserError(" ".join(str(exc).split())) from None
+    for option, axis in (("--x", x), ("--y", y)):
+        if origins.get(axis.parameter) == "--set":
+            raise UserError(f"--set {axis.parameter}: it is the map's {option} axis, which sets it at every point")
+        given.pop(axis.parameter, None)      # a file's value of it: the axis moves it, as a parameter set's
     base = eigen_overrides(sets[args.parameter_set], given)
     out = Path(args.out)
     t0 = time.perf_counter()
     try:
-        x, y = Axis.parse(args.x), Axis.parse(args.y)
-        for option, axis in (("--x", x), ("--y", y)):
-            if axis.parameter in given:
-                raise ParameterError(f"--set {axis.parameter}: it is the map's {option} axis, which sets it "
-                                     f"at every point")
         rows = run_map(x, y, base, out, args.jobs, progress=_count_bar(not args.quiet and sys.stderr.isatty()),
                        scheduler=args.scheduler)
     except (ParameterError, SchedulerError, MasterError) as exc:   # MasterError: a trim a unit refused
         raise UserError(" ".join(str(exc).split())) from None
     except OSError as exc:
         raise UserError(f"cannot write the output directory {out}: {exc}") from None
-    changes = "".join(f", {k}={v}" for k, v in given.items())
-    plot_map(out / "map.png", x, y, rows, f"critical speed, parameter set {args.parameter_set}{changes}",
+    plot_map(out / "map.png", x, y, rows, f"critical speed, parameter set {args.parameter_set}{changes_text(given)}",
              (parameter_value(x.parameter, base), parameter_value(y.parameter, base)))
     crit = [r["critical_speed"] for r in rows if r["critical_speed"] is not None]
     short = [r for r in rows if r["critical_speed"] is None and r.get("note")]   # the car's trim ends first
@@ -589,7 +596,7 @@ def stability_map(args: argparse.Namespace) -> int:
         parts.append(f"{len(short)} stable only as far as the car runs straight"
                      + (f" ({min(reach):g}{'' if min(reach) == max(reach) else f' to {max(reach):g}'} m/s; "
                         f"map.csv says why)" if reach else " (map.csv says why)"))
-    heavy = sum(1 for r in rows if (r.get("note") or "").startswith("tail-heavy"))
+    heavy = sum(1 for r in rows if r["ball_load_n"] is not None and r["ball_load_n"] < 0.0)
     if heavy:
         parts.append(f"{heavy} tail-heavy (a ball load below zero; map.csv)")
     print(f"{len(rows)} points: " + ", ".join(p for p in parts if p))
@@ -598,6 +605,7 @@ def stability_map(args: argparse.Namespace) -> int:
 
 
 def levers(args: argparse.Namespace) -> int:
+    from analysis.cli_args import changes_text
     import dataclasses
     from analysis.levers import describe_levers, lever_table, load_levers, plot_levers
     from analysis.linear import critical_speed_of, search_range
@@ -617,7 +625,7 @@ def levers(args: argparse.Namespace) -> int:
         if not (math.isfinite(args.step) and 0.0 < args.step < 0.5):
             raise UserError(f"--step must be in (0, 0.5), got {args.step:g}")
         settings = dataclasses.replace(settings, step=args.step)
-    overrides = _changes(args)
+    overrides, _ = _changes(args)
     sets = _parameter_sets(args.parameter_set)
     base = eigen_overrides(sets[args.parameter_set], overrides)
     t0 = time.perf_counter()
@@ -638,8 +646,7 @@ def levers(args: argparse.Namespace) -> int:
             table["stable_up_to"] = found["stable_up_to"]
     if args.speed is not None:
         _say_if_kmh_meant([args.speed])     # after the analysis: a refused speed is one line
-    changes = ", ".join(f"{k}={v}" for k, v in overrides.items())
-    title = f"parameter set {args.parameter_set}" + (f", {changes}" if changes else "")
+    title = f"parameter set {args.parameter_set}{changes_text(overrides)}"
     out = Path(args.out)
     table = {"parameter_set": args.parameter_set, "overrides": overrides,
              "combination": combination_summary(base), **table}
@@ -665,14 +672,15 @@ def _study_context(args: argparse.Namespace):
     from analysis.stability import check_parameters, eigen_overrides
     from analysis.study_run import StudyContext
     from vehicle_physics.parameters import ParameterError
-    overrides = _changes(args)
+    overrides, origins = _changes(args)
     sets = _parameter_sets(args.parameter_set)
     eigen_base = eigen_overrides(sets[args.parameter_set], overrides)
     try:
         check_parameters(eigen_base)
     except ParameterError as exc:
         raise UserError(str(exc)) from None
-    return StudyContext(args.parameter_set, tuple(sorted(overrides.items())), tuple(sorted(eigen_base.items())))
+    context = StudyContext(args.parameter_set, tuple(sorted(overrides.items())), tuple(sorted(eigen_base.items())))
+    return context, origins
 
 
 def study(args: argparse.Namespace) -> int:
@@ -694,15 +702,15 @@ def study(args: argparse.Namespace) -> int:
     if args.name in TIME_ONLY and args.method == "eigen":
         raise UserError(f"the {args.name} study needs --method time (a friction moment or a large, nonlinear "
                         "run has no eigenvalues)")
-    context = _study_context(args)
+    context, origins = _study_context(args)
+    from analysis.cli_args import changes_text
     from analysis.studies import load_studies, refused_change
     st = load_studies().studies.get(args.name)        # (the §6.4 and chapter-7 runs are not tables)
     refused = refused_change(st, dict(context.overrides), args.parameter_set,
-                             _parameter_sets(args.parameter_set)[args.parameter_set]) if st else None
+                             _parameter_sets(args.parameter_set)[args.parameter_set], origins) if st else None
     if refused:
         raise UserError(refused)
-    about = f"parameter set {args.parameter_set}" + "".join(f", {k}={v:g}" if isinstance(v, float) else f", {k}={v}"
-                                                         for k, v in context.overrides) + f"; method {args.method}"
+    about = f"parameter set {args.parameter_set}{changes_text(dict(context.overrides))}; method {args.method}"
     print(f"study {args.name} ({about})")
     ssp = _ssp_path(args.ssp) if args.method == "time" or args.name in TIME_ONLY else None
     out = Path(args.out or f"out/study-{args.name}")
@@ -732,12 +740,21 @@ def report(args: argparse.Namespace) -> int:
     from .units import MasterError
 
     names = study_names()
+    if args.only:             # "a,b" as well as "a b"
+        args.only = [n for item in args.only for n in item.split(",") if n]
     unknown = [n for n in (args.only or []) if n not in names]
     if unknown:
         raise UserError(f"unknown study {unknown[0]!r} (caravan-cosim study --list names them)")
     if args.jobs < 1:
         raise UserError("--jobs must be >= 1")
-    context = _study_context(args)
+    context, origins = _study_context(args)
+    from analysis.studies import load_studies, refused_change
+    named = _parameter_sets(args.parameter_set)[args.parameter_set]
+    for name, st in load_studies().studies.items():      # a table the report would label falsely
+        if name in (args.only or names):
+            refused = refused_change(st, dict(context.overrides), args.parameter_set, named, origins)
+            if refused:
+                raise UserError(f"{refused} (leave the {name} study out with --only)")
     from analysis.validation_page import REPORT
     if context.stamp and Path(args.out).resolve() == REPORT.resolve():
         raise UserError(f"--out {args.out} holds the baseline's report: give another --out for "
@@ -808,10 +825,12 @@ def regress(args: argparse.Namespace) -> int:
             Path(args.junit).parent.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise UserError(f"--junit {args.junit}: cannot make its folder ({exc.strerror or exc})") from None
+    regress_sets = _parse_sets(args.set)
+    _warn_atypical(regress_sets)
     t0 = time.perf_counter()
     try:
         results = run_regression(build_dir, args.only, args.update,
-                                 Path(args.golden) if args.golden else GOLDEN_DIR, _parse_sets(args.set))
+                                 Path(args.golden) if args.golden else GOLDEN_DIR, regress_sets)
     except (RegressError, ParameterError, SspError, MasterError) as exc:
         message = " ".join(str(exc).split())
         if args.junit:               # CI reads the file: it says why nothing ran

@@ -276,20 +276,26 @@ def test_every_output_is_calculated_and_an_initial_unknown(fmu_dir, fmu):
 
 @pytest.mark.parametrize("module,slave_name,physics", [("caravan_fmu.caravan_slave", "CaravanSlave", "caravan"),
                                                        ("car_fmu.car_slave", "CarSlave", "car")])
-def test_a_roll_past_90_degrees_in_one_step_is_a_divergence_not_a_roll_over(module, slave_name, physics):
-    """The roll-over limit (20 deg) is checked after every step: a roll beyond 90 deg one step later
-    is an integration that blew up (it read '8990338 deg ... roll-over' with a 1.8 kg m2 caravan)."""
+def test_an_angle_past_90_degrees_in_one_step_is_a_divergence_not_a_roll_over(module, slave_name, physics):
+    """The roll-over and pitch-over limits (20 deg) are checked after every step: an angle beyond
+    90 deg one step later is an integration that blew up (it read '8990338 deg ... roll-over' with a
+    1.8 kg m2 caravan). A limit set above 90 deg is the user's: past it is a roll-over."""
     import importlib
     import types
     import numpy as np
     slave = getattr(importlib.import_module(module), slave_name)
-    roll_index = importlib.import_module(f"vehicle_physics.{physics}").ROLL
+    states = importlib.import_module(f"vehicle_physics.{physics}")
     limits = types.SimpleNamespace(max_roll_angle=0.35, max_pitch_angle=0.35)
-    x = np.zeros(roll_index + 1)
-    x[roll_index] = math.radians(25.0)
-    assert "exceeds max_roll_angle" in slave.check_state(limits, x, None)
-    x[roll_index] = -math.radians(100.0)
-    said = slave.check_state(limits, x, None)
-    assert "-100 deg" in said and "diverged, not a roll-over" in said
-    x[roll_index] = math.radians(10.0)
-    assert slave.check_state(limits, x, None) is None
+    for index, event in ((states.ROLL, "roll-over"), (states.PITCH, "pitch-over")):
+        x = np.zeros(max(states.ROLL, states.PITCH) + 1)
+        x[index] = math.radians(25.0)
+        assert f"deg): {event}, run stopped" in slave.check_state(limits, x, None)
+        x[index] = -math.radians(100.0)
+        said = slave.check_state(limits, x, None)
+        assert "-100 deg" in said and f"diverged, not a {event}" in said
+        x[index] = math.radians(10.0)
+        assert slave.check_state(limits, x, None) is None
+    x = np.zeros(max(states.ROLL, states.PITCH) + 1)
+    x[states.ROLL] = math.radians(100.0)
+    wide = types.SimpleNamespace(max_roll_angle=math.radians(95.0), max_pitch_angle=0.35)
+    assert "roll-over, run stopped" in slave.check_state(wide, x, None)

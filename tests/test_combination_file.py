@@ -12,7 +12,8 @@ EXAMPLE = Path(__file__).resolve().parent.parent / "examples" / "caravan_1200kg.
 
 
 def test_the_example_reads_as_the_sets_it_stands_for_and_a_set_goes_over_it(tmp_path, capsys):
-    values = read_parameter_file(EXAMPLE)
+    values, where = read_parameter_file(EXAMPLE)
+    assert where["caravan.hitch_to_axle"] == f"{EXAMPLE} line 10"
     assert values["caravan.sprung_mass"] == 1152.0 and values["caravan.hitch_to_axle"] == 3.6
     sets = [f"--set={k}={v:g}" for k, v in values.items()]
     assert main(["levers", "--parameters", str(EXAMPLE), "--out", str(tmp_path / "file")]) == 0
@@ -28,12 +29,22 @@ def test_the_example_reads_as_the_sets_it_stands_for_and_a_set_goes_over_it(tmp_
 
 
 @pytest.mark.parametrize("text,needle", [
-    ("[caravan]\nsprung_mass = 1152.0\nyaw_inertai = 1800\n", "line 3: component 'caravan' has no parameter "
-                                                              "'yaw_inertai' (did you mean 'yaw_inertia'?)"),
-    ('"caravan.sprung_mass" = 1152\n"carvan.sprung_mass" = 1\n', "line 2: 'carvan.sprung_mass' is not component"),
+    ("[caravan]\nsprung_mass = 1152.0\nyaw_inertai = 1800\n",
+     "line 3: caravan.yaw_inertai: component 'caravan' has no parameter 'yaw_inertai' (did you mean 'yaw_inertia'?)"),
+    ('"caravan.sprung_mass" = 1152\n"carvan.sprung_mass" = 1\n', "line 2: carvan.sprung_mass: not component.parameter"),
+    ("caravan.yaw_inertai = 1\n", "line 1: caravan.yaw_inertai: component 'caravan' has no"),      # a dotted key
+    ("car = { wheelbase = 2.6, trak = 1.5 }\n", "line 1: car.trak: component 'car' has no parameter"),  # inline
     ("[caravan]\nsprung_mass = \n", "Invalid value (at line 2"),
-    ("[caravan]\nsprung_mass = [1, 2]\n", "line 2: caravan.sprung_mass must be a number or a text"),
-    ("[caravan]\nsprung_mass = true\n", "must be a number or a text, got True"),
+    ("[caravan]\nsprung_mass = [1, 2]\n", "line 2: caravan.sprung_mass must be a number, got [1, 2]"),
+    ("[caravan]\nsprung_mass = true\n", "line 2: caravan.sprung_mass must be a number, got True"),
+    ("[caravan]\nformulation = 3\n", "line 2: caravan.formulation must be a text, got 3"),
+    ("[caravan]\nsprung_mass = -5\n", "line 2: caravan.sprung_mass must be > 0 kg, got -5"),
+    ("[caravan]\nsprung_mass = nan\n", "line 2: caravan.sprung_mass must be finite"),
+    ("[caravan]\nsprung_mass = 1" + "0" * 400 + "\n", "line 2: caravan.sprung_mass must be finite"),
+    ('"caravan.sprung_mass" = 1000\n[caravan]\nsprung_mass = 1152\n', "lines 1 and 3: caravan.sprung_mass is given twice"),
+    ("[caravan.tyre]\nx = 1\n", "tables nest one level only"),
+    ('[caravan]\n"caravan.sprung_mass" = 1\n', "the dotted form belongs before any table"),
+    ("[caravan]\nmax_roll_angle = 0.5\n", "line 2: caravan.max_roll_angle: a setting of the caravan FMU"),
 ])
 def test_a_bad_file_names_itself_and_the_line(tmp_path, capsys, text, needle):
     path = tmp_path / "mine.toml"
@@ -49,3 +60,19 @@ def test_a_bad_file_names_itself_and_the_line(tmp_path, capsys, text, needle):
 def test_a_missing_file_is_one_line(tmp_path, capsys):
     assert main(["stability", "--parameters", str(tmp_path / "none.toml"), "--out", str(tmp_path / "o")]) == 2
     assert "none.toml: No such file" in capsys.readouterr().err
+
+
+def test_a_file_value_a_study_or_map_takes_is_named_by_its_line(tmp_path, capsys):
+    """What is wrong with a file's value is said with the file's line, not as a --set; a map's axis
+    moves a file's value of it (as a parameter set's)."""
+    assert main(["study", "towball-load", "--method", "eigen", "--parameters", str(EXAMPLE),
+                 "--out", str(tmp_path / "s")]) == 2
+    err = capsys.readouterr().err
+    assert f"{EXAMPLE} line 11: caravan.hitch_to_cog: the towball-load study sets it" in err and "--set" not in err
+    assert main(["map", "--x", "caravan.hitch_to_cog=3.3:3.5:2", "--y", "caravan.yaw_inertia=1500:2100:2",
+                 "--parameters", str(EXAMPLE), "--out", str(tmp_path / "m"), "--quiet"]) == 0
+    path = tmp_path / "a.toml"
+    path.write_text("[caravan]\nhitch_to_axle = 3600\n")
+    assert main(["levers", "--parameters", str(path), "--out", str(tmp_path / "l")]) == 2     # refused by physics
+    err = capsys.readouterr().err
+    assert f"{path} line 2: caravan.hitch_to_axle = 3600 m is outside" in err and "a value in mm?" in err

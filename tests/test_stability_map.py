@@ -110,23 +110,36 @@ def test_a_tail_heavy_point_is_computed_and_said_and_the_weighbridge_figures_fol
     base = combination_summary({})
     assert base["caravan_static_ball_load_n"] == pytest.approx(545.6, abs=0.1)
     assert base["caravan_total_mass_kg"] == pytest.approx(810.1)
-    assert base["car_total_mass_kg"] == pytest.approx(1358.4 + 2 * (58.3 + 35.8))
+    # the car's mass is what its four tyres carry, trimmed alone (no ball load)
+    from vehicle_physics import car as cr
+    p = cr.CarParameters()
+    x0, _ = cr.car_initial_state(p, 1.0)
+    assert sum(cr.car_tyre_loads(x0, p)) / p.gravity == pytest.approx(base["car_total_mass_kg"], rel=1e-6)
     # moments about the axle: a CoG 0.15 m behind it lifts the ball by M g 0.15 / L
     behind = combination_summary({"caravan.hitch_to_cog": 3.5})
     assert behind["caravan_static_ball_load_n"] == pytest.approx(-810.1 * 9.81 * 0.15 / 3.35, rel=1e-6)
     row = point_critical_speed(({}, "caravan.hitch_to_cog", 3.5, "caravan.yaw_inertia", 1078.8))
-    assert row["note"].startswith("tail-heavy: ball load -356 N") and row["critical_speed"] is not None
+    assert row["note"].startswith("tail-heavy") and row["critical_speed"] is not None
+    assert row["ball_load_n"] == pytest.approx(behind["caravan_static_ball_load_n"])
     front = point_critical_speed(({}, "caravan.hitch_to_cog", 3.1, "caravan.yaw_inertia", 1078.8))
     assert not (front["note"] or "").startswith("tail-heavy")
 
 
-def test_a_long_title_is_wrapped_to_the_figure():
-    from master.results import wrapped_title
+def test_a_long_title_is_wrapped_to_the_figure(tmp_path, monkeypatch):
+    """A map of many --set changes titles its plot in lines that fit (the title ran off both edges)."""
+    import matplotlib.axes
+    titles = []
+    real = matplotlib.axes.Axes.set_title
+    monkeypatch.setattr(matplotlib.axes.Axes, "set_title", lambda ax, text, *a, **k: (titles.append(text),
+                                                                                       real(ax, text, *a, **k))[1])
+    from analysis.stability_map import plot_map
     title = "critical speed, parameter set baseline" + "".join(f", caravan.p{i}=1234.5" for i in range(8))
-    lines = wrapped_title(title, 80).split("\n")
-    assert len(lines) > 1 and all(len(line) <= 80 for line in lines)
-    assert " ".join(lines) == title
-
+    x, y = Axis.parse(X), Axis.parse(Y)
+    rows = [point_critical_speed(({}, x.parameter, xv, y.parameter, yv)) for yv in y.values for xv in x.values]
+    plot_map(tmp_path / "map.png", x, y, rows, title)
+    lines = titles[-1].split("\n")
+    assert len(lines) > 1 and all(len(line) <= 80 for line in lines) and " ".join(lines) == title
+    assert (tmp_path / "map.png").stat().st_size > 10_000
 
 def test_a_row_cut_short_by_an_interruption_costs_that_point_only(tmp_path):
     """A kill during a write leaves half a row without its line end: the next run computes that point

@@ -214,20 +214,24 @@ def test_an_eigen_row_says_when_its_least_stable_mode_is_not_the_responses():
 
 
 def test_a_study_names_every_parameter_its_values_follow_from():
-    """The ball-load study's values are static ball loads: each parameter it refuses a change of moves
-    the load at the cases' CoG positions, and a parameter it allows (the yaw inertia) does not."""
+    """The ball-load study's values are static ball loads: of every number of the caravan's record,
+    exactly those it refuses a change of (besides the one its cases set) move the load at the
+    cases' CoG positions (the mass with the CoG over the axle excepted: there no mass moves it)."""
     import dataclasses
     from analysis.studies import load_studies
     from vehicle_physics.caravan import CaravanParameters, caravan_statics
     st = load_studies().studies["towball-load"]
+    guarded = {k.partition(".")[2] for k in st.depends_on}
     base = CaravanParameters()
+    numbers = [f.name for f in dataclasses.fields(CaravanParameters) if f.metadata.get("kind") == "number"]
     for case in st.cases:
         p = dataclasses.replace(base, hitch_to_cog=case.overrides["caravan.hitch_to_cog"])
-        assert caravan_statics(p).nose_load == pytest.approx(case.value, abs=1.0)    # the label holds
-        for key in st.depends_on:
-            name = key.partition(".")[2]
-            moved = dataclasses.replace(p, **{name: 1.1 * getattr(p, name)})
-            if case.value > 0.0 or name == "hitch_to_axle":     # (with the CoG over the axle no mass moves it)
-                assert abs(caravan_statics(moved).nose_load - case.value) > 1.0, key
-        other = dataclasses.replace(p, yaw_inertia=1.1 * p.yaw_inertia)
-        assert caravan_statics(other).nose_load == pytest.approx(caravan_statics(p).nose_load)
+        load = caravan_statics(p).nose_load
+        assert load == pytest.approx(case.value, abs=1.0)                  # the label holds
+        for name in numbers:
+            if name == "hitch_to_cog":
+                continue
+            moved = caravan_statics(dataclasses.replace(p, **{name: 1.1 * getattr(p, name) + 1e-3})).nose_load
+            if case.value == 0.0 and name != "hitch_to_axle":
+                continue
+            assert (abs(moved - load) > 1.0) == (name in guarded), name

@@ -144,10 +144,11 @@ def validate_caravan(p: CaravanParameters) -> None:
         raise ParameterError("parameter 'hitch_height' must be below 'cog_height'")
     s = caravan_statics(p)
     if s.suspension_preload <= 0.0:
+        a_s = s.sprung_cog_behind_hitch
         raise ParameterError(f"the parameters give a non-positive suspension load ({s.suspension_preload:.0f} N "
-                             f"per side: a sprung mass of {p.sprung_mass:g} kg with its CoG "
-                             f"{s.sprung_cog_behind_hitch:.3g} m behind the ball): check 'sprung_mass', "
-                             "'unsprung_mass' and 'hitch_to_cog'")
+                             f"per side: a sprung mass of {p.sprung_mass:g} kg with its CoG {abs(a_s):.3g} m "
+                             f"{'behind' if a_s >= 0.0 else 'ahead of'} the ball, the axle {p.hitch_to_axle:g} m "
+                             "behind it): check 'sprung_mass', 'unsprung_mass', 'hitch_to_cog' and 'hitch_to_axle'")
     if s.loaded_radius <= 0.0:
         raise ParameterError(f"the static tyre load ({s.tyre_load:.0f} N) flattens the tyre: check "
                              "'sprung_mass', 'hitch_to_cog' (ball load) and 'tyre_vertical_stiffness'")

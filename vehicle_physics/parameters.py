@@ -43,6 +43,8 @@ def atypical(component: str, record_type: type, values: dict[str, Any]) -> list[
     for name, value in values.items():
         f = fields.get(name)
         span = f.metadata.get("typical") if f is not None else None
+        if isinstance(value, bool):          # not a number, whatever Python says: refused elsewhere
+            continue
         try:
             v = float(value)
         except (TypeError, ValueError):
@@ -54,7 +56,7 @@ def atypical(component: str, record_type: type, values: dict[str, Any]) -> list[
                 or (meta["maximum"] is not None and v > meta["maximum"]):
             continue            # refused by the record's own validation, with its own line
         unit = f.metadata["unit"]
-        slip = {"m": ("mm", 1e-3), "kg": ("t", 1e3), "kg m2": ("t m2", 1e3)}.get(unit)
+        slip = {"m": ("mm", 1e-3), "kg": ("t", 1e3), "kg m2": ("t m2", 1e3), "N/m": ("N/mm", 1e3)}.get(unit)
         hint = ""
         if slip and span[0] <= v * slip[1] <= span[1]:
             hint = f": a value in {slip[0]}?"
