@@ -338,9 +338,10 @@ def run_study(name: str, method: str, out_dir: Path, ssp: Path | None = None, jo
     return rows
 
 
-def plot_study(path: Path, name: str, rows: Sequence[dict], about: str = "") -> None:
+def plot_study(path: Path, name: str, rows: Sequence[dict], about: str = "", changed: bool = False) -> None:
     """The study's D against speed, ours beside the thesis'; `about` (the parameter set, changes and
-    method the rows are for) goes into the title."""
+    method the rows are for) goes into the title. `changed`: the rows are of a combination the user
+    changed, so the thesis' curves are of another caravan (its own) and are labelled so."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -357,7 +358,8 @@ def plot_study(path: Path, name: str, rows: Sequence[dict], about: str = "") -> 
         ax.plot(vs, ours, "o-", color=f"C{i}", label=f"ours {label}")
         th = [float(r["thesis_damping"]) if r["thesis_damping"] not in ("", "unstable") else math.nan for r in rs]
         if any(not math.isnan(t) for t in th):
-            ax.plot(vs, th, "s--", mfc="none", color=f"C{i}", label=f"thesis {label}")
+            ax.plot(vs, th, "s--", mfc="none", color=f"C{i}",
+                    label=f"thesis {label}" + (" (its own caravan)" if changed else ""))
     ax.axhline(0.0, color="k", lw=0.6)
     ax.set_xlabel("speed [m/s]")
     ax.set_ylabel("articulation damping D [-]")

@@ -712,6 +712,8 @@ def study(args: argparse.Namespace) -> int:
         raise UserError(refused)
     about = f"parameter set {args.parameter_set}{changes_text(dict(context.overrides))}; method {args.method}"
     print(f"study {args.name} ({about})")
+    if context.overrides:       # the thesis' columns stay: what its own caravan gave, for a comparison
+        print("  (the thesis' D beside ours is its own caravan's, Appendix F's, not this combination's)")
     ssp = _ssp_path(args.ssp) if args.method == "time" or args.name in TIME_ONLY else None
     out = Path(args.out or f"out/study-{args.name}")
     t0 = time.perf_counter()
@@ -723,7 +725,7 @@ def study(args: argparse.Namespace) -> int:
         raise UserError(" ".join(str(exc).split())) from None
     except OSError as exc:
         raise UserError(f"cannot write the output directory {out}: {exc}") from None
-    plot_study(out / "study.png", args.name, rows, about)
+    plot_study(out / "study.png", args.name, rows, about, changed=bool(context.overrides))
     for r in rows:
         d = f"{float(r['damping']):.3f}" if r["damping"] else "  -  "
         th = r["thesis_damping"] or r["thesis_note"]

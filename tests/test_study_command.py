@@ -161,8 +161,9 @@ def test_a_study_on_a_parameter_set_runs_every_case_on_it_and_will_not_mix_with_
         assert got[("default", 88820.0, v)] == pytest.approx(d, abs=1e-12)
         assert got[("case", 44410.0, v)] == pytest.approx(s, abs=1e-12)
     assert "set thesis-program" in (out / "study.method").read_text()
-    assert "study spring-rate (parameter set thesis-program; method eigen)" in capsys.readouterr().out
-    capsys.readouterr()
+    said = capsys.readouterr().out
+    assert "study spring-rate (parameter set thesis-program; method eigen)" in said
+    assert "its own caravan's" not in said          # a parameter set is compared with the thesis as it is
     assert main(["study", "spring-rate", "--method", "eigen", "--jobs", "1", "--quiet", "--out", str(out)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "thesis-program" in err[0]
@@ -235,3 +236,11 @@ def test_a_study_names_every_parameter_its_values_follow_from():
             if case.value == 0.0 and name != "hitch_to_axle":
                 continue
             assert (abs(moved - load) > 1.0) == (name in guarded), name
+
+
+def test_a_study_of_a_changed_combination_says_the_thesis_values_are_its_own_caravans(tmp_path, capsys):
+    assert main(["study", "damping-rate", "--method", "eigen", "--set", "caravan.tyre_track=1.8",
+                 "--jobs", "1", "--quiet", "--out", str(tmp_path / "s")]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0] == "study damping-rate (parameter set baseline, caravan.tyre_track=1.8; method eigen)"
+    assert "the thesis' D beside ours is its own caravan's" in lines[1]
