@@ -233,8 +233,21 @@ def probes_table() -> str:
         ("caravan lateral relaxation length 0.3 m (Appendix F: 0.6 m)",
          {"caravan.lateral_relaxation_length": 0.3}, None),
         ("caravan tyres without trail", {"caravan.aligning_moment_scale": 0.0}, None),
-        ("caravan roll axis at the ground (the thesis' words; h1 = 1.27 m)", {"caravan.roll_axis_height": 0.0},
+        # the roll axis' own height does nothing here (the tyres' side forces act at it, not at the
+        # ground): this row is h1 = 1.27 m, the roll axis at the ground as the thesis words it
+        ("caravan roll axis at the ground (the thesis' words): h1 = 1.27 m", {"caravan.roll_axis_height": 0.0},
          None),
+        # the wheel stations sit at the suspension track (thesis eq. 2.10), so the tyres act in roll at
+        # 1.43 m; a beam axle puts them at the tyre track: their vertical rates scaled by (B_t / B)^2
+        (f"caravan tyres acting in roll at the tyre track {van.tyre_track:g} m (a beam axle: tyre rates "
+         f"x(B_t/B)^2 = {(van.tyre_track / van.suspension_track) ** 2:.2f})",
+         {"caravan.tyre_vertical_stiffness": van.tyre_vertical_stiffness * (van.tyre_track / van.suspension_track) ** 2,
+          "caravan.tyre_vertical_damping": van.tyre_vertical_damping * (van.tyre_track / van.suspension_track) ** 2},
+         None),
+        # a trailing-arm axle whose 88.8 kN/m is a wheel rate (Appendix E's rig drove the hubs): springs,
+        # dampers and tyres all at the tyre track
+        (f"caravan springs, dampers and tyres at the tyre track {van.tyre_track:g} m (a trailing arm, "
+         f"Appendix F's rates at the wheel)", {"caravan.suspension_track": van.tyre_track}, None),
         ("car cornering stiffness x1.2", {"car.cornering_stiffness_scale": 1.2}, None),
         # the car's own kinematics and compliance, which set its understeer
         ("car front compliance steer x0.5", {"car.steer_per_side_force_front": 0.5 * car.steer_per_side_force_front},

@@ -17,11 +17,12 @@ from vehicle_physics import caravan as cv
 
 
 def net_roll_stiffness(p: cv.CaravanParameters) -> float:
-    """Quasi-static roll stiffness of the caravan about its roll axis [N m/rad]: the springs
-    (at the suspension track, times roll_stiffness_factor) in series with the tyres (at the tyre
-    track), less gravity's M_s g h1."""
+    """Quasi-static roll stiffness of the caravan about its roll axis [N m/rad]: the springs (times
+    roll_stiffness_factor) in series with the tyres, both at the suspension track, where the model's
+    wheel stations are (as the thesis' eq. 2.10 puts them: the tyre track enters only the yaw terms
+    and the contact velocities), less gravity's M_s g h1."""
     springs = 2.0 * p.spring_rate * p.roll_stiffness_factor * (0.5 * p.suspension_track) ** 2
-    tyres = 2.0 * p.tyre_vertical_stiffness * (0.5 * p.tyre_track) ** 2
+    tyres = 2.0 * p.tyre_vertical_stiffness * (0.5 * p.suspension_track) ** 2
     return springs * tyres / (springs + tyres) - p.sprung_mass * p.gravity * cv.caravan_statics(p).h1
 
 
