@@ -64,7 +64,7 @@ def read_parameter_file(path) -> tuple[dict[str, object], dict[str, str]]:
     from vehicle_physics.records import RECORDS
     path = Path(path)
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8-sig")          # (a byte-order mark, as Notepad writes)
         raw = tomllib.loads(text)
     except OSError as exc:
         raise ParameterError(f"--parameters {path}: {exc.strerror or exc}") from None
@@ -118,6 +118,9 @@ def read_parameter_file(path) -> tuple[dict[str, object], dict[str, str]]:
                     raise ParameterError(f"{at}: {full} must be <= {meta['maximum']:g} {unit}, got {v:g}")
             values[full] = v
             where[full] = at
+    if not values:
+        raise ParameterError(f"--parameters {path}: the file sets no parameter (a [caravan] table of "
+                             f"name = value lines, say)")
     return values, where
 
 

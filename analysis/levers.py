@@ -88,6 +88,13 @@ def lever_settings(lever: Lever, factor: float, overrides: Mapping[str, Any]) ->
     now = getattr(caravan_statics(base.caravan.p), lever.target)
     if now <= TARGET_AT_ZERO:
         # a relative step of nothing is nothing, and of a negative quantity (an uplift) reads backwards
+        if lever.target == "nose_load":          # said as the loading rule an owner knows
+            raise ParameterError(
+                f"the static ball load is {0.0 if abs(now) <= TARGET_AT_ZERO else now:.0f} N"
+                + (" (tail-heavy: the caravan lifts the tow ball)"
+                                                          if now < -TARGET_AT_ZERO else "")
+                + ": move load forward until the ball carries some (commonly 4-7 % of the caravan's weight), "
+                "then ask again; a relative step of no load is none")
         raise ParameterError(f"lever {lever.name}: {lever.target} is {now:.3g}: a relative step of it is "
                              f"{'no change' if abs(now) <= TARGET_AT_ZERO else 'the wrong way round'}; "
                              f"give a combination where it is above zero")

@@ -57,7 +57,9 @@ def parameter_name_problem(key: str) -> str | None:
     """What is wrong with `component.parameter` as a name the linearised analysis takes, or None."""
     comp, _, name = key.partition(".")
     if comp not in RECORDS or not name:
-        return f"not component.parameter with component one of {', '.join(RECORDS)}"
+        near = difflib.get_close_matches(comp, list(RECORDS), 1)
+        return (f"not component.parameter with component one of {', '.join(RECORDS)}"
+                + (f" (did you mean '{near[0]}'?)" if near and name else ""))
     known = [f.name for f in dataclasses.fields(RECORDS[comp])]
     if name in known:
         return None

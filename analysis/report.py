@@ -89,7 +89,7 @@ def write_report(out: Path, method: str = "time", ssp: Path | None = None, jobs:
         if folder.exists() and _stale(folder, name, m, context):
             shutil.rmtree(folder)      # another model, method or set: the report reruns it
         rows = run_study(name, m, folder, ssp, jobs, scheduler=scheduler, context=context)
-        plot_study(out / f"{name}.png", name, rows)
+        plot_study(out / f"{name}.png", name, rows, changed=bool(context.overrides))
         info = study_names()[name]
         part = [f"## {name}", "", info, "", _table(name, rows), "", f"![{name}]({name}.png)", ""]
         if name not in TIME_ONLY:
@@ -110,6 +110,10 @@ def write_report(out: Path, method: str = "time", ssp: Path | None = None, jobs:
             "difference; \"unstable\" where the thesis printed no value because the run diverged. "
             f"A direction counts where the thesis' change from the default is at least {CLEAR_CHANGE}. "
             "The findings that explain these numbers are in `docs/validation.md`.", ""]
+    if context.overrides:         # the user's own combination: the thesis' numbers are of another caravan
+        head += ["**This combination is not the thesis' (changed by --set or --parameters): the thesis' D "
+                 "beside ours is its own caravan's, so the score below measures how far this combination is "
+                 "from it, not how well the model reproduces the thesis.**", ""]
     if s:
         head += [f"**Score: {s['within_tolerance']}/{s['entries']} entries within ±{TOLERANCE} of the thesis "
                  f"({100 * s['fraction_within']:.0f} %), {s['directions_right']}/{s['directions']} directions "

@@ -114,6 +114,11 @@ def run_map(x: Axis, y: Axis, base: Mapping[str, Any], out_dir: Path, jobs: int 
     if max(moments) > 0.0:
         raise ParameterError("parameter 'stabiliser_moment' must be 0 for a map: a friction moment has no "
                              "eigenvalues")
+    for option, axis in (("--x", x), ("--y", y)):
+        problem = ln.parameter_name_problem(axis.parameter)
+        if problem:
+            raise ParameterError(f"{option} {axis.parameter}: {problem}")
+    ln.combination(20.0, base)                      # the combination itself first: its own mistakes
     for xv in (x.values[0], x.values[-1]):          # every corner must be a valid combination
         for yv in (y.values[0], y.values[-1]):
             try:

@@ -97,6 +97,20 @@ def _changes(args: argparse.Namespace) -> tuple[dict[str, object], dict[str, str
     return values, origins
 
 
+def _refused(exc: Exception, origins: dict[str, str]) -> "UserError":
+    """A refusal of a value, in one line, saying where the value was given when the physics' message
+    names only the parameter ("parameter 'sprung_mass' must be > 0 kg")."""
+    import re
+    message = " ".join(str(exc).split())
+    named = set(re.findall(r"parameter '(\w+)'", message))
+    given = [k for k in origins if k.partition(".")[2] in named]
+    if len(given) == 1 and given[0] not in message:
+        key = given[0]
+        where = origins[key]
+        message += f" (set in --set {key})" if where == "--set" else f" (set in {where}: {key})"
+    return UserError(message)
+
+
 def _warn_atypical(values: dict[str, object], origins: dict[str, str] | None = None) -> None:
     """A warning for each value far outside what a car or caravan has (a unit slip, most likely), once
     per command: each command calls this where it has read its changes."""
@@ -533,7 +547,7 @@ def stability(args: argparse.Namespace) -> int:
         raise UserError(f"--amplitude must be in (0, 720] deg, got {args.amplitude:g}")
     if args.jobs < 1:
         raise UserError("--jobs must be >= 1")
-    overrides, _ = _changes(args)
+    overrides, origins = _changes(args)
     sets = _parameter_sets(args.parameter_set)
     ssp = _ssp_path(args.ssp)
     t0 = time.perf_counter()
@@ -542,7 +556,7 @@ def stability(args: argparse.Namespace) -> int:
                                args.target_g, args.jobs, args.scheduler, out_dir=Path(args.out),
                                amplitude_deg=args.amplitude)
     except (ParameterError, SchedulerError, MasterError) as exc:   # MasterError: a trim a unit refused
-        raise UserError(" ".join(str(exc).split())) from None
+        raise _refused(exc, origins) from None
     title = f"stability, parameter set {args.parameter_set}{changes_text(overrides)}"
     try:
         write_stability(Path(args.out), result, title)
@@ -571,6 +585,8 @@ def stability_map(args: argparse.Namespace) -> int:
     except ParameterError as exc:
         raise UserError(" ".join(str(exc).split())) from None
     for option, axis in (("--x", x), ("--y", y)):
+        for end in sorted({axis.values[0], axis.values[-1]}):       # a grid typed in mm, say
+            _warn_atypical({axis.parameter: end}, {axis.parameter: option})
         if origins.get(axis.parameter) == "--set":
             raise UserError(f"--set {axis.parameter}: it is the map's {option} axis, which sets it at every point")
         given.pop(axis.parameter, None)      # a file's value of it: the axis moves it, as a parameter set's
@@ -581,13 +597,15 @@ def stability_map(args: argparse.Namespace) -> int:
         rows = run_map(x, y, base, out, args.jobs, progress=_count_bar(not args.quiet and sys.stderr.isatty()),
                        scheduler=args.scheduler)
     except (ParameterError, SchedulerError, MasterError) as exc:   # MasterError: a trim a unit refused
-        raise UserError(" ".join(str(exc).split())) from None
+        raise _refused(exc, origins) from None
     except OSError as exc:
         raise UserError(f"cannot write the output directory {out}: {exc}") from None
     plot_map(out / "map.png", x, y, rows, f"critical speed, parameter set {args.parameter_set}{changes_text(given)}",
              (parameter_value(x.parameter, base), parameter_value(y.parameter, base)))
     crit = [r["critical_speed"] for r in rows if r["critical_speed"] is not None]
-    short = [r for r in rows if r["critical_speed"] is None and r.get("note")]   # the car's trim ends first
+    # stable, but only as far as the car's trim reaches (its note says why), not to the range's end
+    short = [r for r in rows if r["critical_speed"] is None
+             and (r["stable_up_to"] is None or r["stable_up_to"] < V_RANGE[1])]
     top = f"stable up to {V_RANGE[1]:g} m/s"
     parts = [f"critical speed {min(crit):.1f} to {max(crit):.1f} m/s" if crit else "",
              f"{len(rows) - len(crit) - len(short)} {top}" if len(rows) - len(crit) - len(short) else ""]
@@ -625,7 +643,7 @@ def levers(args: argparse.Namespace) -> int:
         if not (math.isfinite(args.step) and 0.0 < args.step < 0.5):
             raise UserError(f"--step must be in (0, 0.5), got {args.step:g}")
         settings = dataclasses.replace(settings, step=args.step)
-    overrides, _ = _changes(args)
+    overrides, origins = _changes(args)
     sets = _parameter_sets(args.parameter_set)
     base = eigen_overrides(sets[args.parameter_set], overrides)
     t0 = time.perf_counter()
@@ -636,7 +654,7 @@ def levers(args: argparse.Namespace) -> int:
         crit = found["critical_speed"]
         table = lever_table(base, crit, settings, v_range=(v_min, v_max))
     except ParameterError as exc:
-        raise UserError(str(exc)) from None
+        raise _refused(exc, origins) from None
     except EquilibriumError as exc:      # no steady straight running to linearise about
         said = f"--speed {settings.speed:g}" if args.speed is not None else f"the levers' speed {settings.speed:g} m/s"
         raise UserError(f"{said}: {exc}") from None
@@ -658,9 +676,9 @@ def levers(args: argparse.Namespace) -> int:
         plot_levers(out / "levers.png", table, title)
     except OSError as exc:
         raise UserError(f"cannot write the output directory {out}: {exc}") from None
+    print(describe_combination(table["combination"]))
     print(("critical speed " + f"{crit:.1f} m/s" + (f" ({found['note']})" if found.get("note") else "")
            if crit is not None else found.get("note") or f"every lateral mode stable up to {v_max:.0f} m/s"))
-    print(describe_combination(table["combination"]))
     for line in describe_levers(table):
         print(line)
     print(f"wrote {out / 'levers.json'} and levers.png ({time.perf_counter() - t0:.1f} s)")
@@ -678,7 +696,7 @@ def _study_context(args: argparse.Namespace):
     try:
         check_parameters(eigen_base)
     except ParameterError as exc:
-        raise UserError(str(exc)) from None
+        raise _refused(exc, origins) from None
     context = StudyContext(args.parameter_set, tuple(sorted(overrides.items())), tuple(sorted(eigen_base.items())))
     return context, origins
 
@@ -752,11 +770,13 @@ def report(args: argparse.Namespace) -> int:
     context, origins = _study_context(args)
     from analysis.studies import load_studies, refused_change
     named = _parameter_sets(args.parameter_set)[args.parameter_set]
-    for name, st in load_studies().studies.items():      # a table the report would label falsely
-        if name in (args.only or names):
-            refused = refused_change(st, dict(context.overrides), args.parameter_set, named, origins)
-            if refused:
-                raise UserError(f"{refused} (leave the {name} study out with --only)")
+    refused = {name: why for name, st in load_studies().studies.items() if name in (args.only or names)
+               for why in [refused_change(st, dict(context.overrides), args.parameter_set, named, origins)] if why}
+    if refused:                # tables the report would label falsely: all of them said at once
+        first, why = next(iter(refused.items()))
+        others = [n for n in (args.only or names) if n not in refused]
+        raise UserError(f"{why}; the studies that cannot run on this combination: {', '.join(refused)} "
+                        f"(the others: --only {','.join(others)})")
     from analysis.validation_page import REPORT
     if context.stamp and Path(args.out).resolve() == REPORT.resolve():
         raise UserError(f"--out {args.out} holds the baseline's report: give another --out for "
@@ -772,7 +792,8 @@ def report(args: argparse.Namespace) -> int:
         raise UserError(f"cannot write the output directory {args.out}: {exc}") from None
     score_line = next((ln for ln in path.read_text().splitlines() if ln.startswith("**Score")), "")
     if score_line:
-        print(score_line.strip("*"))
+        print(score_line.strip("*") + (" (against the thesis' own caravan: this combination is not the thesis')"
+                                       if context.overrides else ""))
     print(f"wrote {path} ({time.perf_counter() - t0:.1f} s)")
     from analysis.validation_page import PAGE, PageError, update_page
     if (Path(args.out).resolve() == REPORT.resolve() and args.method == "time" and not args.only
@@ -805,8 +826,10 @@ def regress(args: argparse.Namespace) -> int:
         for name, case in cases.items():
             print(f"{name:18s} {describe_case(case)}")
         return 0
-    if args.only:             # "a,b" as well as "a b"
+    if args.only is not None:       # "a,b" as well as "a b"; an empty one (a CI variable unset) is no list
         args.only = [n for item in args.only for n in item.split(",") if n]
+        if not args.only:
+            raise UserError("--only names no case (regress --list names them)")
     build_dir = Path(args.build) if args.build else DEFAULT_BUILD
     if not (build_dir / "CarCaravan.ssp").exists():
         if args.build:

@@ -45,6 +45,8 @@ def test_the_example_reads_as_the_sets_it_stands_for_and_a_set_goes_over_it(tmp_
     ("[caravan.tyre]\nx = 1\n", "tables nest one level only"),
     ('[caravan]\n"caravan.sprung_mass" = 1\n', "the dotted form belongs before any table"),
     ("[caravan]\nmax_roll_angle = 0.5\n", "line 2: caravan.max_roll_angle: a setting of the caravan FMU"),
+    ("[carvan]\nsprung_mass = 1000\n", "(did you mean 'caravan'?)"),
+    ("# only a comment\n", "the file sets no parameter"),
 ])
 def test_a_bad_file_names_itself_and_the_line(tmp_path, capsys, text, needle):
     path = tmp_path / "mine.toml"
@@ -76,3 +78,18 @@ def test_a_file_value_a_study_or_map_takes_is_named_by_its_line(tmp_path, capsys
     assert main(["levers", "--parameters", str(path), "--out", str(tmp_path / "l")]) == 2     # refused by physics
     err = capsys.readouterr().err
     assert f"{path} line 2: caravan.hitch_to_axle = 3600 m is outside" in err and "a value in mm?" in err
+
+
+def test_a_file_with_a_byte_order_mark_reads_as_without(tmp_path):
+    path = tmp_path / "notepad.toml"
+    path.write_bytes("\ufeff[caravan]\nsprung_mass = 1000\n".encode("utf-8"))
+    assert read_parameter_file(path)[0] == {"caravan.sprung_mass": 1000.0}
+
+
+def test_a_refused_value_says_where_it_was_given(tmp_path, capsys):
+    path = tmp_path / "mine.toml"
+    path.write_text('[caravan]\nformulation = "thesiss"\n')
+    assert main(["levers", "--parameters", str(path), "--out", str(tmp_path / "l")]) == 2
+    assert f"got 'thesiss' (set in {path} line 2: caravan.formulation)" in capsys.readouterr().err
+    assert main(["levers", "--set", "caravan.sprung_mass=-5", "--out", str(tmp_path / "l")]) == 2
+    assert "must be > 0 kg, got -5.0 (set in --set caravan.sprung_mass)" in capsys.readouterr().err

@@ -137,9 +137,12 @@ def test_sides_that_raise_the_crossing_alike_are_told_apart_by_zeta(monkeypatch)
 def test_a_ball_load_at_zero_is_no_lever_and_says_why():
     # a relative step of no load is no load (and of an uplift it would read backwards)
     rows = {r["name"]: r for r in lever_table({"caravan.hitch_to_cog": 3.35})["levers"]}
-    assert rows["ball-load"]["safer"] == "n/a" and "nose_load is " in rows["ball-load"]["note"]
-    assert "a relative step of it is no change" in rows["ball-load"]["note"]
+    assert rows["ball-load"]["safer"] == "n/a" and "the static ball load is 0 N" in rows["ball-load"]["note"]
+    assert "move load forward" in rows["ball-load"]["note"] and "tail-heavy" not in rows["ball-load"]["note"]
     assert rows["yaw-inertia"]["safer"] == "lower"                    # the others stand
+    # a tail-heavy caravan: said as such, with the loading rule that helps
+    heavy = {r["name"]: r for r in lever_table({"caravan.hitch_to_cog": 3.45})["levers"]}["ball-load"]
+    assert heavy["safer"] == "n/a" and "-237 N (tail-heavy" in heavy["note"]
 
 
 def test_a_side_whose_least_stable_mode_is_another_says_so(tmp_path, capsys):
@@ -237,7 +240,9 @@ def test_a_car_that_cannot_run_straight_fast_is_searched_as_far_as_it_runs(tmp_p
     says where it ended (it blamed --speed, which was not given, and produced nothing)."""
     out = tmp_path / "lv"
     assert main(["levers", "--set", "car.drag_coefficient=6", "--out", str(out)]) == 0
-    first = capsys.readouterr().out.splitlines()[0]
+    said = capsys.readouterr().out.splitlines()
+    assert said[0].startswith("caravan 810.1 kg, static ball load")         # what is analysed, first
+    first = said[1]
     assert first.startswith("no steady straight running at 40 m/s") and "stable up to 35 m/s" in first
     t = json.loads((out / "levers.json").read_text())
     assert t["critical_speed"] is None and t["stable_up_to"] == 35.0 and len(t["levers"]) > 5

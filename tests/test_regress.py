@@ -242,3 +242,5 @@ def test_the_cases_are_listed_one_line_each_and_only_takes_commas(build_dir, cap
     # "a,b" names the same cases as "a b": an unknown one among them is refused by name before any runs
     assert main(["regress", "--build", str(build_dir), "--only", "impulse-20,nope"]) == 2
     assert "unknown regression case 'nope'" in capsys.readouterr().err
+    assert main(["regress", "--build", str(build_dir), "--only", ""]) == 2      # an unset CI variable: no run
+    assert "--only names no case" in capsys.readouterr().err

@@ -1,5 +1,6 @@
 """`caravan-cosim report`: the validation report regenerated from the studies."""
 import re
+from pathlib import Path
 
 from master.cli import main
 
@@ -99,3 +100,20 @@ def test_a_missing_entry_says_why_in_the_report(tmp_path):
                  "--parameter-set", "thesis-program"]) == 0
     row = next(ln for ln in (out / "report.md").read_text().splitlines() if ln.startswith("| 1 |"))
     assert "– / 0.44" in row and "not valid on parameter set thesis-program" in row
+
+
+def test_a_report_on_ones_own_caravan_names_every_study_it_cannot_run_and_marks_its_score(tmp_path, capsys):
+    """A combination that changes what studies set is refused with every such study named and the
+    --only that runs the rest; run on the rest, the report says its score is against the thesis'
+    own caravan."""
+    example = Path(__file__).resolve().parent.parent / "examples" / "caravan_1200kg.toml"
+    assert main(["report", "--method", "eigen", "--parameters", str(example), "--out", str(tmp_path / "r")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1
+    assert "cannot run on this combination: mass, yaw-inertia, roll-inertia, towball-load, wheel-track, " \
+           "axle-position" in err and "(the others: --only cg-height,spring-rate," in err
+    assert main(["report", "--method", "eigen", "--parameters", str(example), "--only", "spring-rate,damping-rate",
+                 "--jobs", "1", "--out", str(tmp_path / "r")]) == 0
+    assert "against the thesis' own caravan" in capsys.readouterr().out
+    text = (tmp_path / "r" / "report.md").read_text()
+    assert "This combination is not the thesis'" in text and text.index("not the thesis'") < text.index("**Score")

@@ -166,3 +166,18 @@ def test_a_row_cut_short_by_an_interruption_costs_that_point_only(tmp_path):
     calls.clear()
     run_map(Axis.parse(X), Axis.parse(Y), {}, out, jobs=1, compute=counting(99))
     assert len(calls) == 3                                        # only the three never done
+
+
+def test_the_map_counts_tail_heavy_points_apart_and_warns_of_an_axis_in_millimetres(tmp_path, capsys):
+    assert main(["map", "--x", "caravan.hitch_to_cog=3.2:3.45:2", "--y", "caravan.yaw_inertia=1000:1100:2",
+                 "--jobs", "1", "--quiet", "--out", str(tmp_path / "m")]) == 0
+    said = capsys.readouterr().out
+    assert "2 tail-heavy (a ball load below zero; map.csv)" in said
+    assert "stable only as far as" not in said             # a tail-heavy note is no short reach
+    assert main(["map", "--x", "caravan.hitch_to_axle=3000:4000:2", "--y", "caravan.yaw_inertia=1000:1100:2",
+                 "--quiet", "--out", str(tmp_path / "mm")]) == 2
+    err = capsys.readouterr().err
+    assert "--x: caravan.hitch_to_axle = 3000 m is outside" in err and "a value in mm?" in err
+    assert main(["map", "--x", "caravan.hitch_to_cogg=3:3.1:2", "--y", "caravan.yaw_inertia=1000:1100:2",
+                 "--quiet", "--out", str(tmp_path / "t")]) == 2
+    assert "--x caravan.hitch_to_cogg: component 'caravan' has no parameter" in capsys.readouterr().err
