@@ -558,8 +558,10 @@ def stability(args: argparse.Namespace) -> int:
     except (ParameterError, SchedulerError, MasterError) as exc:   # MasterError: a trim a unit refused
         raise _refused(exc, origins) from None
     title = f"stability, parameter set {args.parameter_set}{changes_text(overrides)}"
+    from .interrupts import uninterrupted
     try:
-        write_stability(Path(args.out), result, title)
+        with uninterrupted():       # stability.json, stability.png and levers.png are one result
+            write_stability(Path(args.out), result, title)
     except OSError as exc:
         raise UserError(f"cannot write the output directory {args.out}: {exc}") from None
     for line in describe(result):
@@ -670,10 +672,12 @@ def levers(args: argparse.Namespace) -> int:
              "combination": combination_summary(base), **table}
     try:
         out.mkdir(parents=True, exist_ok=True)
-        tmp = out / "levers.json.part"
-        tmp.write_text(json.dumps(table, indent=2, allow_nan=False) + "\n")
-        os.replace(tmp, out / "levers.json")
-        plot_levers(out / "levers.png", table, title)
+        from .interrupts import uninterrupted
+        with uninterrupted():       # levers.json and levers.png are one result
+            tmp = out / "levers.json.part"
+            tmp.write_text(json.dumps(table, indent=2, allow_nan=False) + "\n")
+            os.replace(tmp, out / "levers.json")
+            plot_levers(out / "levers.png", table, title)
     except OSError as exc:
         raise UserError(f"cannot write the output directory {out}: {exc}") from None
     print(describe_combination(table["combination"]))

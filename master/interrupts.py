@@ -75,3 +75,11 @@ def fmu_calls() -> Iterator[None]:
         if _state["requested"] and not before and not _state["running"]:
             _state["requested"] = False
             raise KeyboardInterrupt
+
+
+@contextlib.contextmanager
+def uninterrupted() -> Iterator[None]:
+    """Around writes that belong together (a result's files): a signal meanwhile is raised as
+    KeyboardInterrupt once they are all written, so the folder never mixes two results."""
+    with cosimulation_running():
+        yield

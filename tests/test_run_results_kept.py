@@ -251,3 +251,22 @@ def test_ctrl_c_on_a_terminal_stops_a_dask_study_without_worker_tracebacks(build
     assert proc.returncode == 130, stdout + stderr
     assert "Traceback" not in stderr and "KeyboardInterrupt" not in stderr, stderr
     assert "interrupted" in stderr and rows.read_text().count("\n") >= 2
+
+
+def test_a_ctrl_c_while_a_results_files_are_written_waits_until_all_are(tmp_path):
+    """stability.json, stability.png and levers.png are one result: a signal while they are written is
+    raised once the last is in place (an interrupted job left a new stability.json beside an old
+    levers.png)."""
+    import os
+    from master.interrupts import deferred_interrupts, uninterrupted
+    written = []
+    with deferred_interrupts():
+        with pytest.raises(KeyboardInterrupt):
+            with uninterrupted():
+                for name in ("stability.json", "stability.png", "levers.png"):
+                    if name == "stability.png":
+                        os.kill(os.getpid(), signal.SIGINT)      # Ctrl-C between two of the files
+                        time.sleep(0.05)
+                    (tmp_path / name).write_text("new")
+                    written.append(name)
+    assert written == ["stability.json", "stability.png", "levers.png"]
