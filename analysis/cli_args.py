@@ -49,17 +49,18 @@ def atypical_settings(settings: dict[str, object]) -> list[str]:
     return lines
 
 
-def read_parameter_file(path) -> tuple[dict[str, object], dict[str, str]]:
+def read_parameter_file(path, fmu_settings: bool = False) -> tuple[dict[str, object], dict[str, str]]:
     """A combination described in a TOML file: `[caravan]` (`[car]`, `[towball]`, `[driver]`) tables
     of `parameter = value`, or `"caravan.parameter" = value` keys before any table, as
     ({component.parameter: value}, {component.parameter: "FILE line N"}). ParameterError naming the
     file and line of a name that is not a parameter, a value of the wrong kind or sign, a name
-    given twice."""
+    given twice. `fmu_settings`: an FMU's own settings (its start, limits, numerics) are taken too,
+    as `run` takes them (the FMU checks their values)."""
     import dataclasses
     import math
     import tomllib
     from pathlib import Path
-    from analysis.linear import parameter_name_problem
+    from analysis.linear import fmu_only_parameters, parameter_name_problem
     from vehicle_physics.parameters import ParameterError
     from vehicle_physics.records import RECORDS
     path = Path(path)
@@ -94,10 +95,13 @@ def read_parameter_file(path) -> tuple[dict[str, object], dict[str, str]]:
                 at_both = " and ".join(str(n) for n in all_lines.get(full, []))
                 raise ParameterError(f"{path}" + (f" lines {at_both}" if at_both else "")
                                      + f": {full} is given twice in the file")
+            component, _, name = full.partition(".")
+            if fmu_settings and component in RECORDS and name in fmu_only_parameters(component):
+                values[full], where[full] = v, at
+                continue
             problem = parameter_name_problem(full)
             if problem:
                 raise ParameterError(f"{at}: {full}: {problem}")
-            component, _, name = full.partition(".")
             meta = {f.name: f.metadata for f in dataclasses.fields(RECORDS[component])}[name]
             number = meta.get("kind") == "number"
             # a number for a number field, a text for a text field (TOML has no other kinds we take)

@@ -81,15 +81,22 @@ PARAMETERS_HELP = ("a TOML file describing the combination: [caravan] (and [car]
                    "parameter = value, over the parameter set; --set goes over it (examples/caravan_1200kg.toml)")
 
 
-def _changes(args: argparse.Namespace) -> tuple[dict[str, object], dict[str, str]]:
-    """The combination's changes, --parameters FILE's values and each --set over them, and where
-    each was given ("--set", or the file and line) for the messages about them."""
+def _parameter_file(path: str | None, fmu_settings: bool = False) -> tuple[dict[str, object], dict[str, str]]:
+    """--parameters FILE's values and where each was given (the file and line); none without one."""
+    if not path:
+        return {}, {}
     from analysis.cli_args import read_parameter_file
     from vehicle_physics.parameters import ParameterError
     try:
-        from_file, where = read_parameter_file(args.parameters) if args.parameters else ({}, {})
+        return read_parameter_file(path, fmu_settings)
     except ParameterError as exc:
         raise UserError(str(exc)) from None
+
+
+def _changes(args: argparse.Namespace) -> tuple[dict[str, object], dict[str, str]]:
+    """The combination's changes, --parameters FILE's values and each --set over them, and where
+    each was given ("--set", or the file and line) for the messages about them."""
+    from_file, where = _parameter_file(args.parameters)
     sets = _parse_sets(args.set)
     values = {**from_file, **sets}
     origins = {**where, **{k: "--set" for k in sets}}
@@ -193,9 +200,13 @@ def run(args: argparse.Namespace) -> int:
         # what the scenario implies for this project's car and driver applies where the .ssp has
         # them (another system may not); what the user sets (--set, the config's [parameters]) must
         implied = scenario_parameters(replace(scenario, extra={}))
-        settings = {**scenario.extra, **_parse_sets(args.set)}
-        _warn_atypical(settings, {k: f"{args.config}: [parameters]" for k in scenario.extra
-                                  if k not in _parse_sets(args.set)})
+        from_file, file_where = _parameter_file(args.parameters, fmu_settings=True)
+        sets = _parse_sets(args.set)
+        settings = {**scenario.extra, **from_file, **sets}
+        # where each change was given, for the messages about it: the config, the file, or --set
+        origins = {**{k: f"{args.config}: [parameters]" for k in scenario.extra}, **file_where}
+        origins = {k: v for k, v in origins.items() if k not in sets}
+        _warn_atypical(settings, origins)
     except ScenarioError as exc:
         raise UserError(str(exc)) from None
     if args.start is not None and scenario.name in ("impulse", "step", "sine") \
@@ -246,7 +257,7 @@ def run(args: argparse.Namespace) -> int:
     # every way out of this function from here on closes it
     plotter = PlotWorker()
     try:
-        return _run_loaded(args, scenario, implied, settings, ssp, plotter)
+        return _run_loaded(args, scenario, implied, settings, ssp, plotter, origins)
     finally:
         plotter.close()
 
@@ -269,15 +280,13 @@ def _shown(value) -> str:
     return f"{value:.6g}" if isinstance(value, float) else repr(value)
 
 
-def _load_and_run(args, scenario, implied, settings, ssp):
+def _load_and_run(args, scenario, implied, settings, ssp, origins):
     """Load the .ssp and run it: (loaded system, settings applied, algorithm, result, wall time, interrupted)."""
     from .algorithms import run_cosimulation
     from .ssp_system import SspError, algorithm_settings, load_ssp, one_line
     from .system_description import first_error
     from .units import MasterError
     try:
-        cli_sets = _parse_sets(args.set)
-        origins = {k: f"{args.config}: [parameters]" for k in scenario.extra if k not in cli_sets}
         loaded = load_ssp(ssp, args.parameter_set, settings, optional_overrides=implied, origins=origins)
     except (SspError, MasterError, OSError) as exc:
         raise UserError(one_line(exc)) from None
@@ -369,7 +378,7 @@ def _result_units(system, names) -> dict[str, str]:
     return units
 
 
-def _run_loaded(args, scenario, implied, settings, ssp, plotter) -> int:
+def _run_loaded(args, scenario, implied, settings, ssp, plotter, origins) -> int:
     from .results import (peak_values, write_animation, write_results_csv, write_run_ssv,
                           write_summary)
     from .ssp_system import write_run_ssp
@@ -386,7 +395,7 @@ def _run_loaded(args, scenario, implied, settings, ssp, plotter) -> int:
         raise UserError(f"cannot write the output directory {out}: {exc}") from None
     try:
         loaded, settings, algorithm, result, wall, was_interrupted = _load_and_run(args, scenario, implied,
-                                                                                   settings, ssp)
+                                                                                   settings, ssp, origins)
     except BaseException:
         shutil.rmtree(stage, ignore_errors=True)     # nothing was computed: no staging folder is left behind
         raise
@@ -1050,6 +1059,7 @@ def make_parser() -> argparse.ArgumentParser:
     r.add_argument("--ramp-time", type=float, help=f"duration of the speed ramp [s] (default {sc.ramp_time:g})")
     r.add_argument("--parameter-set", default="baseline",
                    help=f"SSP parameter set (baseline: Appendix F, test condition 1): {_set_names()}")
+    r.add_argument("--parameters", metavar="FILE", help=PARAMETERS_HELP + "; the FMUs' own settings too")
     r.add_argument("--set", action="append", metavar="COMPONENT.PARAMETER=VALUE",
                    help="override one parameter, e.g. caravan.yaw_inertia=2156 (repeatable)")
     r.add_argument("--algorithm", default="adaptive", choices=ALGORITHMS,

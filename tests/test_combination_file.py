@@ -93,3 +93,19 @@ def test_a_refused_value_says_where_it_was_given(tmp_path, capsys):
     assert f"got 'thesiss' (set in {path} line 2: caravan.formulation)" in capsys.readouterr().err
     assert main(["levers", "--set", "caravan.sprung_mass=-5", "--out", str(tmp_path / "l")]) == 2
     assert "must be > 0 kg, got -5.0 (set in --set caravan.sprung_mass)" in capsys.readouterr().err
+
+
+def test_run_takes_the_file_and_the_fmus_own_settings_in_it(build_dir, tmp_path, capsys):
+    from fmpy.ssp.ssd import read_ssv
+    path = tmp_path / "mine.toml"
+    path.write_text(EXAMPLE.read_text() + "max_roll_angle = 0.5\n")      # a setting of the caravan FMU
+    assert main(["run", "--ssp", str(build_dir / "CarCaravan.ssp"), "--parameters", str(path),
+                 "--set", "caravan.yaw_inertia=1700", "--stop-time", "0.5", "--out", str(tmp_path / "r"),
+                 "--quiet"]) == 0
+    applied = {p.name: p.value for p in read_ssv(str(tmp_path / "r" / "run.ssv")).parameters}
+    assert float(applied["caravan.sprung_mass"]) == 1152.0 and float(applied["caravan.max_roll_angle"]) == 0.5
+    assert float(applied["caravan.yaw_inertia"]) == 1700.0                # --set over the file
+    path.write_text("[caravan]\nmax_roll_angle = -0.5\n")
+    assert main(["run", "--ssp", str(build_dir / "CarCaravan.ssp"), "--parameters", str(path),
+                 "--stop-time", "0.5", "--out", str(tmp_path / "r2"), "--quiet"]) == 2
+    assert f"{path} line 2" in capsys.readouterr().err                    # the FMU's refusal, placed

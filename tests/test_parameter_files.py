@@ -68,6 +68,8 @@ def test_a_value_far_outside_a_car_or_caravan_is_said_with_the_unit_slip():
     assert said["caravan.yaw_inertia"].endswith("a value in t m2?")
     assert said["car.sprung_mass"].endswith("a value in t?")
     assert "(0.8 to 2.8 m)" in said["caravan.tyre_track"] and "?" not in said["caravan.tyre_track"]
+    assert atypical_settings({"caravan.cog_height": 127.0})[0].endswith("a value in cm?")
+    assert atypical_settings({"caravan.spring_rate": 88.82})[0].endswith("a value in N/mm?")
 
 
 def test_the_baseline_every_thesis_case_and_parameter_set_are_typical():

@@ -56,10 +56,9 @@ def atypical(component: str, record_type: type, values: dict[str, Any]) -> list[
                 or (meta["maximum"] is not None and v > meta["maximum"]):
             continue            # refused by the record's own validation, with its own line
         unit = f.metadata["unit"]
-        slip = {"m": ("mm", 1e-3), "kg": ("t", 1e3), "kg m2": ("t m2", 1e3), "N/m": ("N/mm", 1e3)}.get(unit)
-        hint = ""
-        if slip and span[0] <= v * slip[1] <= span[1]:
-            hint = f": a value in {slip[0]}?"
+        slips = {"m": (("mm", 1e-3), ("cm", 1e-2)), "kg": (("t", 1e3),), "kg m2": (("t m2", 1e3),),
+                 "N/m": (("N/mm", 1e3),)}.get(unit, ())
+        hint = next((f": a value in {name}?" for name, factor in slips if span[0] <= v * factor <= span[1]), "")
         lines.append(f"{component}.{name} = {v:g} {unit} is outside what a car or caravan has "
                      f"({span[0]:g} to {span[1]:g} {unit}){hint}")
     return lines
