@@ -161,7 +161,8 @@ def linearise(m: MonolithicSystem, rel_step: float = 1e-6) -> LinearModel:
     """Central-difference Jacobian of the assembled right-hand side about its initial trim."""
     if m.link is not None and m.link.stabiliser_moment > 0.0:
         raise ParameterError("parameter 'stabiliser_moment' must be 0 for an eigenvalue analysis: "
-                             "a friction moment has no linearisation (use the time-domain method)")
+                             "a friction moment has no linearisation (its effect: caravan-cosim study stabiliser, "
+                             "or stability, which runs the impulse in the time domain)")
     asm = Assembly(m)
     x0 = asm.x0.copy()
     f = asm.rhs
