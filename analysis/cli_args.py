@@ -57,11 +57,10 @@ def read_parameter_file(path, fmu_settings: bool = False) -> tuple[dict[str, obj
     given twice. `fmu_settings`: an FMU's own settings (its start, limits, numerics) are taken too,
     as `run` takes them (the FMU checks their values)."""
     import dataclasses
-    import math
     import tomllib
     from pathlib import Path
     from analysis.linear import fmu_only_parameters, parameter_name_problem
-    from vehicle_physics.parameters import ParameterError
+    from vehicle_physics.parameters import ParameterError, check_number
     from vehicle_physics.records import RECORDS
     path = Path(path)
     try:
@@ -102,24 +101,18 @@ def read_parameter_file(path, fmu_settings: bool = False) -> tuple[dict[str, obj
             problem = parameter_name_problem(full)
             if problem:
                 raise ParameterError(f"{at}: {full}: {problem}")
-            meta = {f.name: f.metadata for f in dataclasses.fields(RECORDS[component])}[name]
-            number = meta.get("kind") == "number"
-            # a number for a number field, a text for a text field (TOML has no other kinds we take)
-            if isinstance(v, bool) or not isinstance(v, (int, float, str)) or number == isinstance(v, str):
-                raise ParameterError(f"{at}: {full} must be {'a number' if number else 'a text'}, got {v!r}")
-            if number:
+            field = {f.name: f for f in dataclasses.fields(RECORDS[component])}[name]
+            if field.metadata.get("kind") == "number":
                 try:
-                    v = float(v)
+                    v = float(v) if isinstance(v, int) and not isinstance(v, bool) else v
+                    check_number(field, v)          # the record's own rule for the value
                 except OverflowError:
-                    v = math.inf
-                if not math.isfinite(v):
-                    raise ParameterError(f"{at}: {full} must be finite, got {v!r}")
-                unit = meta.get("unit", "")
-                if (meta.get("positive") and v <= 0.0) or (meta.get("nonnegative") and v < 0.0):
-                    raise ParameterError(f"{at}: {full} must be {'>' if meta.get('positive') else '>='} 0 "
-                                         f"{unit}, got {v:g}".replace("  ", " "))
-                if meta.get("maximum") is not None and v > meta["maximum"]:
-                    raise ParameterError(f"{at}: {full} must be <= {meta['maximum']:g} {unit}, got {v:g}")
+                    raise ParameterError(f"{at}: parameter '{name}' must be finite, got a number of "
+                                         f"{len(str(v))} digits") from None
+                except ParameterError as exc:
+                    raise ParameterError(f"{at}: {exc}") from None
+            elif not isinstance(v, str):
+                raise ParameterError(f"{at}: parameter '{name}' must be a text, got {v!r}")
             values[full] = v
             where[full] = at
     if not values:

@@ -112,6 +112,11 @@ def _points_file(out_dir: Path, ssp: Path, parameter_set: str, overrides: Mappin
     return out_dir / "stability_runs.jsonl", stamp
 
 
+def _point_line(p: SweepPoint) -> str:
+    """A finished run as its line of the runs file."""
+    return json.dumps({k: getattr(p, k) for k in POINT_FIELDS}) + "\n"
+
+
 def _aside(path: Path, stamp: str) -> Path:
     """Where the runs of a job with this stamp wait while another job uses `path`."""
     import hashlib
@@ -199,13 +204,12 @@ def run_stability(ssp: Path, speeds: Sequence[float], parameter_set: str = "base
         _swap_in_runs_of(path, stamp)
         done = _read_points(path, stamp)
         # the runs kept, whole: a line an interruption cut short would glue onto the next one appended
-        path.write_text(stamp + "\n" + "".join(json.dumps({k: getattr(pt, k) for k in POINT_FIELDS}) + "\n"
-                                                for pt in done.values()))
+        path.write_text(stamp + "\n" + "".join(_point_line(pt) for pt in done.values()))
         fh = path.open("a")
 
     def record(p):
         if fh is not None:
-            fh.write(json.dumps({k: getattr(p, k) for k in POINT_FIELDS}) + "\n")
+            fh.write(_point_line(p))
             fh.flush()
     try:
         points = run_sweep(ssp, list(speeds), parameter_set, overrides, amplitude_deg, jobs=jobs, target_g=target_g,

@@ -81,6 +81,11 @@ PARAMETERS_HELP = ("a TOML file describing the combination: [caravan] (and [car]
                    "parameter = value, over the parameter set; --set goes over it (examples/caravan_1200kg.toml)")
 
 
+def _names_listed(items: list[str]) -> list[str]:
+    """--only's names, given as "a b" or "a,b"."""
+    return [n for item in items for n in item.split(",") if n]
+
+
 def _parameter_file(path: str | None, fmu_settings: bool = False) -> tuple[dict[str, object], dict[str, str]]:
     """--parameters FILE's values and where each was given (the file and line); none without one."""
     if not path:
@@ -634,8 +639,8 @@ def stability_map(args: argparse.Namespace) -> int:
 
 
 def levers(args: argparse.Namespace) -> int:
-    from analysis.cli_args import changes_text
     import dataclasses
+    from analysis.cli_args import changes_text
     from analysis.levers import describe_levers, lever_table, load_levers, plot_levers
     from analysis.linear import critical_speed_of, search_range
     from analysis.stability import (EIGEN_RANGE, check_parameters, combination_summary, describe_combination,
@@ -773,8 +778,8 @@ def report(args: argparse.Namespace) -> int:
     from .units import MasterError
 
     names = study_names()
-    if args.only:             # "a,b" as well as "a b"
-        args.only = [n for item in args.only for n in item.split(",") if n]
+    if args.only:
+        args.only = _names_listed(args.only)
     unknown = [n for n in (args.only or []) if n not in names]
     if unknown:
         raise UserError(f"unknown study {unknown[0]!r} (caravan-cosim study --list names them)")
@@ -786,7 +791,7 @@ def report(args: argparse.Namespace) -> int:
     refused = {name: why for name, st in load_studies().studies.items() if name in (args.only or names)
                for why in [refused_change(st, dict(context.overrides), args.parameter_set, named, origins)] if why}
     if refused:                # tables the report would label falsely: all of them said at once
-        first, why = next(iter(refused.items()))
+        why = next(iter(refused.values()))
         others = [n for n in (args.only or names) if n not in refused]
         raise UserError(f"{why}; the studies that cannot run on this combination: {', '.join(refused)} "
                         f"(the others: --only {','.join(others)})")
@@ -839,8 +844,8 @@ def regress(args: argparse.Namespace) -> int:
         for name, case in cases.items():
             print(f"{name:18s} {describe_case(case)}")
         return 0
-    if args.only is not None:       # "a,b" as well as "a b"; an empty one (a CI variable unset) is no list
-        args.only = [n for item in args.only for n in item.split(",") if n]
+    if args.only is not None:       # an empty one (a CI variable unset) is no list, not every case
+        args.only = _names_listed(args.only)
         if not args.only:
             raise UserError("--only names no case (regress --list names them)")
     build_dir = Path(args.build) if args.build else DEFAULT_BUILD

@@ -35,12 +35,12 @@ def test_the_example_reads_as_the_sets_it_stands_for_and_a_set_goes_over_it(tmp_
     ("caravan.yaw_inertai = 1\n", "line 1: caravan.yaw_inertai: component 'caravan' has no"),      # a dotted key
     ("car = { wheelbase = 2.6, trak = 1.5 }\n", "line 1: car.trak: component 'car' has no parameter"),  # inline
     ("[caravan]\nsprung_mass = \n", "Invalid value (at line 2"),
-    ("[caravan]\nsprung_mass = [1, 2]\n", "line 2: caravan.sprung_mass must be a number, got [1, 2]"),
-    ("[caravan]\nsprung_mass = true\n", "line 2: caravan.sprung_mass must be a number, got True"),
-    ("[caravan]\nformulation = 3\n", "line 2: caravan.formulation must be a text, got 3"),
-    ("[caravan]\nsprung_mass = -5\n", "line 2: caravan.sprung_mass must be > 0 kg, got -5"),
-    ("[caravan]\nsprung_mass = nan\n", "line 2: caravan.sprung_mass must be finite"),
-    ("[caravan]\nsprung_mass = 1" + "0" * 400 + "\n", "line 2: caravan.sprung_mass must be finite"),
+    ("[caravan]\nsprung_mass = [1, 2]\n", "line 2: parameter 'sprung_mass' must be a number, got [1, 2]"),
+    ("[caravan]\nsprung_mass = true\n", "line 2: parameter 'sprung_mass' must be a number, got True"),
+    ("[caravan]\nformulation = 3\n", "line 2: parameter 'formulation' must be a text, got 3"),
+    ("[caravan]\nsprung_mass = -5\n", "line 2: parameter 'sprung_mass' must be > 0 kg, got -5.0"),
+    ("[caravan]\nsprung_mass = nan\n", "line 2: parameter 'sprung_mass' must be finite"),
+    ("[caravan]\nsprung_mass = 1" + "0" * 400 + "\n", "line 2: parameter 'sprung_mass' must be finite"),
     ('"caravan.sprung_mass" = 1000\n[caravan]\nsprung_mass = 1152\n', "lines 1 and 3: caravan.sprung_mass is given twice"),
     ("[caravan.tyre]\nx = 1\n", "tables nest one level only"),
     ('[caravan]\n"caravan.sprung_mass" = 1\n', "the dotted form belongs before any table"),

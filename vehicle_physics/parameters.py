@@ -112,19 +112,23 @@ def validate_fields(record: Any) -> None:
     """Check every numeric field for finiteness and its sign rule; raise ParameterError naming it."""
     for f in dataclasses.fields(record):
         value = getattr(record, f.name)
-        if isinstance(value, str):
-            continue
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ParameterError(f"parameter '{f.name}' must be a number, got {value!r}")
-        if not math.isfinite(value):
-            raise ParameterError(f"parameter '{f.name}' must be finite, got {value!r}")
-        if f.metadata.get("positive") and value <= 0.0:
-            raise ParameterError(f"parameter '{f.name}' must be > 0 {f.metadata['unit']}, got {value!r}")
-        if f.metadata.get("nonnegative") and value < 0.0:
-            raise ParameterError(f"parameter '{f.name}' must be >= 0 {f.metadata['unit']}, got {value!r}")
-        maximum = f.metadata.get("maximum")
-        if maximum is not None and value > maximum:
-            raise ParameterError(f"parameter '{f.name}' must be <= {maximum} {f.metadata['unit']}, got {value!r}")
+        if not isinstance(value, str):
+            check_number(f, value)
+
+
+def check_number(f: dataclasses.Field, value: Any) -> None:
+    """One numeric field's value: a finite number within its sign rule and bound (ParameterError)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ParameterError(f"parameter '{f.name}' must be a number, got {value!r}")
+    if not math.isfinite(value):
+        raise ParameterError(f"parameter '{f.name}' must be finite, got {value!r}")
+    if f.metadata.get("positive") and value <= 0.0:
+        raise ParameterError(f"parameter '{f.name}' must be > 0 {f.metadata['unit']}, got {value!r}")
+    if f.metadata.get("nonnegative") and value < 0.0:
+        raise ParameterError(f"parameter '{f.name}' must be >= 0 {f.metadata['unit']}, got {value!r}")
+    maximum = f.metadata.get("maximum")
+    if maximum is not None and value > maximum:
+        raise ParameterError(f"parameter '{f.name}' must be <= {maximum} {f.metadata['unit']}, got {value!r}")
 
 
 def load_toml(path: Path | str) -> dict[str, Any]:
