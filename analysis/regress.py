@@ -112,11 +112,11 @@ def load_cases(path: Path = CASES_FILE) -> dict[str, dict]:
 
 def describe_case(case: Mapping[str, Any]) -> str:
     """A case in one line: its scenario, speed, parameter set and what it compares."""
-    if case.get("kind") == "stability":
-        speeds = ", ".join(format(v, "g") if isinstance(v, (int, float)) else str(v) for v in case.get("speeds", []))
-        return f"the baseline stability table at {speeds} m/s (damping, zero-damping speed, eigenvalues)"
-    def num(v) -> str:
+    def num(v) -> str:          # the file's values as written, a number shortest (the shape is not checked)
         return format(v, "g") if isinstance(v, (int, float)) and not isinstance(v, bool) else str(v)
+    if case.get("kind") == "stability":
+        speeds = ", ".join(num(v) for v in case.get("speeds", []))
+        return f"the baseline stability table at {speeds} m/s (damping, zero-damping speed, eigenvalues)"
     sc = case.get("scenario", {})
     sc = sc if isinstance(sc, dict) else {}
     said = [str(sc.get("name", "impulse")) + (f" on {sc['system']}" if "system" in sc else "")]

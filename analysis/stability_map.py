@@ -182,10 +182,9 @@ def parameter_value(name: str, base: Mapping[str, Any]) -> float | None:
 def _axis_label(name: str) -> str:
     """`component.parameter [unit]`, the unit from the parameter's record."""
     import dataclasses
-    records = VEHICLE_RECORDS
     component, _, field = name.partition(".")
-    unit = next((f.metadata.get("unit", "") for f in dataclasses.fields(records.get(component, object))
-                 if f.name == field), "") if component in records else ""
+    fields = dataclasses.fields(VEHICLE_RECORDS[component]) if component in VEHICLE_RECORDS else ()
+    unit = next((f.metadata.get("unit", "") for f in fields if f.name == field), "")
     return f"{name} [{unit}]" if unit else name
 
 

@@ -132,6 +132,10 @@ def test_a_long_title_is_wrapped_to_the_figure(tmp_path, monkeypatch):
     real = matplotlib.axes.Axes.set_title
     monkeypatch.setattr(matplotlib.axes.Axes, "set_title", lambda ax, text, *a, **k: (titles.append(text),
                                                                                        real(ax, text, *a, **k))[1])
+    labels = []
+    real_x = matplotlib.axes.Axes.set_xlabel
+    monkeypatch.setattr(matplotlib.axes.Axes, "set_xlabel", lambda ax, text, *a, **k: (labels.append(text),
+                                                                                         real_x(ax, text, *a, **k))[1])
     from analysis.stability_map import plot_map
     title = "critical speed, parameter set baseline" + "".join(f", caravan.p{i}=1234.5" for i in range(8))
     x, y = Axis.parse(X), Axis.parse(Y)
@@ -139,6 +143,7 @@ def test_a_long_title_is_wrapped_to_the_figure(tmp_path, monkeypatch):
     plot_map(tmp_path / "map.png", x, y, rows, title)
     lines = titles[-1].split("\n")
     assert len(lines) > 1 and all(len(line) <= 80 for line in lines) and " ".join(lines) == title
+    assert labels[-1] == "caravan.hitch_to_cog [m]"                  # the axis with its record's unit
     assert (tmp_path / "map.png").stat().st_size > 10_000
 
 def test_a_row_cut_short_by_an_interruption_costs_that_point_only(tmp_path):
