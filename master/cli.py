@@ -98,13 +98,17 @@ def _parameter_file(path: str | None, fmu_settings: bool = False) -> tuple[dict[
         raise UserError(str(exc)) from None
 
 
-def _changes(args: argparse.Namespace) -> tuple[dict[str, object], dict[str, str]]:
-    """The combination's changes, --parameters FILE's values and each --set over them, and where
-    each was given ("--set", or the file and line) for the messages about them."""
-    from_file, where = _parameter_file(args.parameters)
+def _changes(args: argparse.Namespace, *, fmu_settings: bool = False, under: dict | None = None,
+             under_origin: str = "") -> tuple[dict[str, object], dict[str, str]]:
+    """The combination's changes: `under` (a run config's [parameters]), --parameters FILE's values
+    over them and each --set over those; and where each was given (`under_origin`, the file and
+    line, or "--set") for the messages about them. `fmu_settings`: the file may hold the FMUs' own
+    settings too (run)."""
+    under = dict(under or {})
+    from_file, where = _parameter_file(args.parameters, fmu_settings=fmu_settings)
     sets = _parse_sets(args.set)
-    values = {**from_file, **sets}
-    origins = {**where, **{k: "--set" for k in sets}}
+    values = {**under, **from_file, **sets}
+    origins = {**{k: under_origin for k in under}, **where, **{k: "--set" for k in sets}}
     _warn_atypical(values, origins)
     return values, origins
 
@@ -205,13 +209,8 @@ def run(args: argparse.Namespace) -> int:
         # what the scenario implies for this project's car and driver applies where the .ssp has
         # them (another system may not); what the user sets (--set, the config's [parameters]) must
         implied = scenario_parameters(replace(scenario, extra={}))
-        from_file, file_where = _parameter_file(args.parameters, fmu_settings=True)
-        sets = _parse_sets(args.set)
-        settings = {**scenario.extra, **from_file, **sets}
-        # where each change was given, for the messages about it: the config, the file, or --set
-        origins = {**{k: f"{args.config}: [parameters]" for k in scenario.extra}, **file_where}
-        origins = {k: v for k, v in origins.items() if k not in sets}
-        _warn_atypical(settings, origins)
+        settings, origins = _changes(args, fmu_settings=True, under=scenario.extra,
+                                     under_origin=f"{args.config}: [parameters]")
     except ScenarioError as exc:
         raise UserError(str(exc)) from None
     if args.start is not None and scenario.name in ("impulse", "step", "sine") \
