@@ -20,7 +20,7 @@ import json
 import math
 import os
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -187,9 +187,11 @@ def describe_combination(c: dict) -> str:
 def run_stability(ssp: Path, speeds: Sequence[float], parameter_set: str = "baseline",
                   parameter_set_values: Mapping[str, Any] | None = None, overrides: Mapping[str, Any] | None = None,
                   target_g: float | None = None, jobs: int = 2, scheduler: str | None = None,
-                  out_dir: Path | None = None, amplitude_deg: float = 60.0, levers: bool = True) -> dict:
+                  out_dir: Path | None = None, amplitude_deg: float = 60.0, levers: bool = True,
+                  on_resume: Callable[[int, int], None] | None = None) -> dict:
     """The stability table; with `out_dir`, each finished speed is written to
-    out_dir/stability_runs.jsonl at once, and a job started again with the same settings skips them."""
+    out_dir/stability_runs.jsonl at once, and a job started again with the same settings skips them
+    (`on_resume(kept, total)` is told how many, where any are)."""
     overrides = dict(overrides or {})
     check_parameters(eigen_overrides(parameter_set_values or {}, overrides, time_domain=True))
     # the .ssp's own values, as its runs apply them (another .ssp than the build's may differ), checked
@@ -206,6 +208,9 @@ def run_stability(ssp: Path, speeds: Sequence[float], parameter_set: str = "base
         # the runs kept, whole: a line an interruption cut short would glue onto the next one appended
         path.write_text(stamp + "\n" + "".join(_point_line(pt) for pt in done.values()))
         fh = path.open("a")
+        kept = sum(1 for v in done if v in speeds)
+        if kept and on_resume is not None:
+            on_resume(kept, len(speeds))
 
     def record(p):
         if fh is not None:

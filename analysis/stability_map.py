@@ -105,8 +105,9 @@ def _read_done(path: Path, header: list[str]) -> dict:
 
 def run_map(x: Axis, y: Axis, base: Mapping[str, Any], out_dir: Path, jobs: int = 2,
             progress: Callable[[int, int], None] | None = None, compute=point_critical_speed,
-            scheduler: str | None = None) -> list[dict]:
-    """Every grid point, skipping those `out_dir/map.csv` already holds; returns all, x fastest."""
+            scheduler: str | None = None, on_resume: Callable[[int, int], None] | None = None) -> list[dict]:
+    """Every grid point, skipping those `out_dir/map.csv` already holds (`on_resume(kept, total)` is
+    told how many, where any); returns all, x fastest."""
     if x.parameter == y.parameter:
         raise ParameterError(f"--x and --y both name {x.parameter}")
     stabiliser = "towball.stabiliser_moment"
@@ -141,6 +142,9 @@ def run_map(x: Axis, y: Axis, base: Mapping[str, Any], out_dir: Path, jobs: int 
     done = _read_done(path, header)
     todo = [(dict(base), x.parameter, xv, y.parameter, yv) for yv in y.values for xv in x.values
             if _key(xv, yv) not in done]
+    total = len(x.values) * len(y.values)
+    if len(todo) < total and on_resume is not None:
+        on_resume(total - len(todo), total)
     new_file = not path.exists()
     end_last_line(path)
     with path.open("a", newline="") as fh:

@@ -280,9 +280,11 @@ def study_stamp(name: str, method: str, context: StudyContext | None = None) -> 
 def run_study(name: str, method: str, out_dir: Path, ssp: Path | None = None, jobs: int = 2,
               runner: Callable[[tuple], dict] = _run_task_args,
               progress: Callable[[int, int], None] | None = None, scheduler: str | None = None,
-              context: StudyContext | None = None, check: bool = True) -> list[dict]:
+              context: StudyContext | None = None, check: bool = True,
+              on_resume: Callable[[int, int], None] | None = None) -> list[dict]:
     """Every task of the study not yet in out_dir/study.csv; returns the whole table as read back.
-    `check`: for --method time, load the .ssp with the common changes once first (analysis.sweep.check_runs)."""
+    `check`: for --method time, load the .ssp with the common changes once first (analysis.sweep.check_runs).
+    `on_resume(kept, total)` is told how many cases an earlier run there had finished, where any."""
     context = context or StudyContext()
     if method not in METHODS:
         raise ParameterError(f"unknown method {method!r} (time or eigen)")
@@ -309,6 +311,8 @@ def run_study(name: str, method: str, out_dir: Path, ssp: Path | None = None, jo
     path = out_dir / "study.csv"
     done = _done_rows(path)
     todo = [t for t in tasks if t.key not in done]
+    if len(todo) < len(tasks) and on_resume is not None:
+        on_resume(len(tasks) - len(todo), len(tasks))
     fresh = not path.exists()
     end_last_line(path)
     with path.open("a", newline="") as fh:

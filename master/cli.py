@@ -127,6 +127,14 @@ def _refused(exc: Exception, origins: dict[str, str]) -> "UserError":
     return UserError(message)
 
 
+def _resumed(out: Path | str, what: str):
+    """What a command started again on its own --out says of the work it finds done there."""
+    def say(kept: int, total: int) -> None:
+        print(f"resuming {out}: {kept} of {total} {what} an earlier run of the same job finished there "
+              "are kept, not run again")
+    return say
+
+
 def _warn_atypical(values: dict[str, object], origins: dict[str, str] | None = None) -> None:
     """A warning for each value far outside what a car or caravan has (a unit slip, most likely), once
     per command: each command calls this where it has read its changes."""
@@ -567,7 +575,7 @@ def stability(args: argparse.Namespace) -> int:
     try:
         result = run_stability(ssp, speeds, args.parameter_set, sets[args.parameter_set], overrides,
                                args.target_g, args.jobs, args.scheduler, out_dir=Path(args.out),
-                               amplitude_deg=args.amplitude)
+                               amplitude_deg=args.amplitude, on_resume=_resumed(args.out, "speeds"))
     except (ParameterError, SchedulerError, MasterError) as exc:   # MasterError: a trim a unit refused
         raise _refused(exc, origins) from None
     title = f"stability, parameter set {args.parameter_set}{changes_text(overrides)}"
@@ -610,7 +618,7 @@ def stability_map(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     try:
         rows = run_map(x, y, base, out, args.jobs, progress=_count_bar(not args.quiet and sys.stderr.isatty()),
-                       scheduler=args.scheduler)
+                       scheduler=args.scheduler, on_resume=_resumed(out, "points"))
     except (ParameterError, SchedulerError, MasterError) as exc:   # MasterError: a trim a unit refused
         raise _refused(exc, origins) from None
     except OSError as exc:
@@ -755,7 +763,7 @@ def study(args: argparse.Namespace) -> int:
     try:
         rows = run_study(args.name, args.method, out, ssp, args.jobs,
                          progress=_count_bar(not args.quiet and sys.stderr.isatty()), scheduler=args.scheduler,
-                         context=context)
+                         context=context, on_resume=_resumed(out, "cases"))
     except (ParameterError, SchedulerError, MasterError) as exc:   # MasterError: a trim a unit refused
         raise UserError(" ".join(str(exc).split())) from None
     except OSError as exc:

@@ -42,8 +42,11 @@ def test_an_interrupted_map_resumes_without_redoing_a_point(tmp_path):
                 compute=lambda a: counting(a, stop_after=2))
     assert len(calls) == 3                          # two finished and written, the third interrupted
     calls.clear()
-    run_map(Axis.parse(X), Axis.parse(Y), {}, tmp_path / "a", jobs=1, compute=counting)
+    told = []
+    run_map(Axis.parse(X), Axis.parse(Y), {}, tmp_path / "a", jobs=1, compute=counting,
+            on_resume=lambda *n: told.append(n))
     assert len(calls) == 4                          # only the four not yet written
+    assert told == [(2, 6)]                         # and it says so
     run_map(Axis.parse(X), Axis.parse(Y), {}, tmp_path / "b", jobs=1)
     assert _table(tmp_path / "a" / "map.csv") == _table(tmp_path / "b" / "map.csv")
 
@@ -60,7 +63,11 @@ def test_map_command_with_two_processes_writes_csv_and_plot(tmp_path, capsys):
     assert len(_table(out / "map.csv")) == 5 and (out / "map.png").stat().st_size > 10_000
     header = (out / "map.csv").read_text().splitlines()[0].split(",")
     assert header[:3] == ["x:caravan.hitch_to_cog", "y:caravan.yaw_inertia", "critical_speed"]
-    assert "4 points" in capsys.readouterr().out
+    said = capsys.readouterr().out
+    assert "4 points" in said and "resuming" not in said
+    # started again on its --out: all four are there, and the command says it runs none of them
+    assert main(["map", "--x", X, "--y", "caravan.yaw_inertia=1078.8:2156:2", "--out", str(out), "--quiet"]) == 0
+    assert f"resuming {out}: 4 of 4 points" in capsys.readouterr().out
 
 
 @pytest.mark.parametrize("args,needle", [

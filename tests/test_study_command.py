@@ -72,9 +72,12 @@ def test_an_interrupted_study_redoes_none_of_its_finished_cases(tmp_path):
         run_study("damping-rate", "eigen", tmp_path / "a", jobs=1, runner=lambda a: runner(a, stop_after=5))
     assert len(_read(tmp_path / "a" / "study.csv")) == 5
     calls.clear()
-    run_study("damping-rate", "eigen", tmp_path / "a", jobs=1, runner=runner)
+    told = []
+    run_study("damping-rate", "eigen", tmp_path / "a", jobs=1, runner=runner, on_resume=lambda *n: told.append(n))
     assert len(calls) == len(study_tasks("damping-rate")) - 5     # none of the five done again
-    run_study("damping-rate", "eigen", tmp_path / "b", jobs=1)
+    assert told == [(5, len(study_tasks("damping-rate")))]         # and it says so
+    run_study("damping-rate", "eigen", tmp_path / "b", jobs=1, on_resume=lambda *n: told.append(n))
+    assert len(told) == 1                                         # a fresh folder: nothing to say
     # the same file as a run in one go: the complete table is kept in the study's order
     assert (tmp_path / "a" / "study.csv").read_bytes() == (tmp_path / "b" / "study.csv").read_bytes()
 
