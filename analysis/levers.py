@@ -31,6 +31,7 @@ from scipy.optimize import brentq
 
 from analysis import classic
 from analysis import linear as ln
+from analysis.studies import load_studies, thesis_side
 from vehicle_physics.caravan import caravan_statics
 from vehicle_physics.parameters import ParameterError
 
@@ -50,6 +51,7 @@ class Lever:
     scale: tuple = ()            # parameters moved by one factor
     target: str | None = None    # a CaravanStatics field reached by solving for `solve`
     solve: str | None = None
+    thesis: str | None = None    # the thesis study that moves the same quantity (its verdict beside ours)
 
 
 @dataclass(frozen=True)
@@ -65,9 +67,11 @@ def load_levers(path: Path = LEVERS_FILE) -> LeverSettings:
     levers = []
     for i, entry in enumerate(raw.get("lever", [])):
         lever = Lever(entry["name"], entry["label"], tuple(entry.get("scale", ())),
-                      entry.get("target"), entry.get("solve"))
+                      entry.get("target"), entry.get("solve"), entry.get("thesis"))
         if bool(lever.scale) == bool(lever.target) or bool(lever.target) != bool(lever.solve):
             raise ValueError(f"{path}: lever {i + 1} ({lever.name}): give either 'scale' or 'target' with 'solve'")
+        if lever.thesis is not None and lever.thesis not in load_studies().studies:
+            raise ValueError(f"{path}: lever {i + 1} ({lever.name}): no thesis study {lever.thesis!r}")
         levers.append(lever)
     return LeverSettings(float(raw["step"]), float(raw["speed"]), tuple(levers))
 
@@ -180,10 +184,15 @@ def lever_table(overrides: Mapping[str, Any], critical_speed: float | None = Non
     slope = (None if critical_speed is None else
              _least(critical_speed + 1.0, overrides).eigenvalue.real - _least(critical_speed, overrides).eigenvalue.real)
     rows = []
+    tables = load_studies()
     for lever in s.levers:
+        # the thesis' own verdict, from its table for its caravan (a reference for the direction)
+        thesis = ({"thesis_safer": thesis_side(tables, lever.thesis, s.speed),
+                   "thesis_table": tables.studies[lever.thesis].table} if lever.thesis else
+                  {"thesis_safer": None, "thesis_table": None})
         row: dict[str, Any] = {"name": lever.name, "label": lever.label, "parameters": {}, "damping_ratio": [],
                                "frequency_hz": [], "change": [], "real_part": [], "critical_speed": [],
-                               "classic_change": []}
+                               "classic_change": [], **thesis}
         in_classic = False
         try:
             for factor in (1.0 - s.step, 1.0 + s.step):
@@ -204,7 +213,7 @@ def lever_table(overrides: Mapping[str, Any], critical_speed: float | None = Non
                                              _critical_near(critical_speed, slope, over, v_range))
         except ParameterError as exc:    # the combination cannot be moved that way (a CoG below its roll axis)
             rows.append({"name": lever.name, "label": lever.label, "gain": None, "safer": "n/a", "note": str(exc),
-                         "damping_safer": "n/a", "classic_safer": "n/a", "classic_change": [None, None]})
+                         "damping_safer": "n/a", "classic_safer": "n/a", "classic_change": [None, None], **thesis})
             continue
         no_effect = NO_EFFECT * min(1.0, s.step / REFERENCE_STEP)
         by_damping = row["damping_safer"] = _verdict(row["change"], no_effect)
@@ -265,6 +274,8 @@ def _verdict(changes: list[float], no_effect: float) -> str:
         return "no effect"
     if max(changes) <= -no_effect:       # both sides clearly worse (an optimum); one within the
         return "worse either way"        # threshold of none is the safer side, however little
+    if min(changes) >= no_effect and abs(changes[0] - changes[1]) < no_effect:
+        return "either way"              # both better, alike: the combination sits at a worst point
     return "lower" if changes[0] > changes[1] else "higher"
 
 
@@ -288,7 +299,8 @@ def describe_levers(table: dict) -> list[str]:
                      f"({table['classic_damping_ratio']:.3f} at {table['speed']:.1f} m/s), beside ours by zeta; "
                      f"'-' where it has no such quantity, n/a where its mode is overdamped (zeta above "
                      f"{CLASSIC_OVERDAMPED:g}); where the two differ, what it lacks, mostly the caravan's roll, "
-                     f"decides ours)")
+                     f"decides ours; 'thesis': the side the thesis' own table finds safer for its caravan at "
+                     f"this speed (chapter 6), '-' where it has no such study)")
     # three decimals at the reference step, one more for each tenth of it (a change moves with the step)
     digits = 3 + max(0, math.ceil(math.log10(REFERENCE_STEP / table["step"]) - 1e-9))
     rows = []           # (the lever and its changes, the verdict, the classic model's, remarks)
@@ -310,8 +322,10 @@ def describe_levers(table: dict) -> list[str]:
         for side, other, f in zip((f"-{pct} %", f"+{pct} %"), r["other_mode"], r["frequency_hz"]):
             if other:
                 remarks += f" (at {side} a {f:.2f} Hz mode is the least stable)"
-        note = _classic_note(r)
-        rows.append((f"  {r['label']:<48s} zeta {lo:+.{digits}f} / {hi:+.{digits}f}{crit}", verdict, note, remarks))
+        (classic_col, classic_remark), (thesis_col, thesis_remark) = _classic_note(r), _thesis_note(r)
+        remarks = classic_remark + thesis_remark + remarks
+        rows.append((f"  {r['label']:<48s} zeta {lo:+.{digits}f} / {hi:+.{digits}f}{crit}", verdict,
+                     (classic_col + thesis_col) if classic_col else thesis_col.lstrip(), remarks))
     width = max((len(left) for left, verdict, *_ in rows if verdict is not None), default=0)
     for left, verdict, note, remarks in rows:      # n/a rows are whole already
         if verdict is None:
@@ -321,14 +335,26 @@ def describe_levers(table: dict) -> list[str]:
     return lines
 
 
-def _classic_note(row: dict) -> str:
-    """The classic car-trailer's verdict on a lever, marked where it is the opposite of ours by zeta."""
+def _classic_note(row: dict) -> tuple[str, str]:
+    """The classic car-trailer's verdict on a lever (its column) and, where it is the opposite of
+    ours by zeta, a remark saying so."""
     theirs = row.get("classic_safer")
     if theirs is None:
-        return ""
+        return "", ""
     said = f"safer {theirs}" if theirs in ("lower", "higher") else "-" if theirs == "not in model" else theirs
     opposite = {row.get("damping_safer"), theirs} == {"lower", "higher"}
-    return f"| classic: {said:<12s}" + ("  (the opposite of ours)" if opposite else "")
+    return f"| classic: {said:<12s}", " (classic: the opposite of ours)" if opposite else ""
+
+
+def _thesis_note(row: dict) -> tuple[str, str]:
+    """The thesis' verdict on a lever, from its own caravan's table (its column), and, where it is the
+    opposite of ours, a remark naming the table."""
+    theirs = row.get("thesis_safer")
+    if not row.get("thesis_table"):
+        return f" | thesis: {'-':<15s}", ""
+    said = f"safer {theirs}" if theirs in ("lower", "higher") else theirs or "-"
+    opposite = {row.get("safer"), theirs} == {"lower", "higher"}
+    return f" | thesis: {said:<15s}", f" (thesis, table {row['thesis_table']}: the opposite of ours)" if opposite else ""
 
 
 def plot_levers(path: Path, table: dict, title: str = "") -> None:

@@ -96,6 +96,33 @@ def load_studies(path: Path = STUDIES_FILE) -> ThesisTables:
                         float(raw["default_zero_damping_speed"]), studies)
 
 
+def thesis_side(tables: ThesisTables, name: str, speed: float) -> str | None:
+    """Which side of study `name`'s quantity the thesis' own table finds safer at `speed` (its D
+    interpolated linearly between its speeds, "unstable" as a large fall): "lower", "higher", "no
+    clear change" (neither neighbouring case moves D by CLEAR_CHANGE), or "unclear" (both move it
+    the same way); None outside the table's speeds. For the thesis' caravan about its default."""
+    if not min(tables.speeds) <= speed <= max(tables.speeds):
+        return None
+    study = tables.studies[name]
+
+    def at(damping: Sequence[float]) -> float:
+        d = [-1.0 if math.isnan(x) else x for x in damping]
+        return float(next(d[i] + (d[i + 1] - d[i]) * (speed - v) / (tables.speeds[i + 1] - v)
+                          for i, v in enumerate(tables.speeds[:-1]) if speed <= tables.speeds[i + 1]))
+    d0 = at(tables.default_damping)
+    below = [c for c in study.cases if c.value < study.default_value]
+    above = [c for c in study.cases if c.value > study.default_value]
+    d_low = at(max(below, key=lambda c: c.value).thesis_damping) - d0 if below else 0.0
+    d_high = at(min(above, key=lambda c: c.value).thesis_damping) - d0 if above else 0.0
+    if max(abs(d_low), abs(d_high)) < CLEAR_CHANGE:
+        return "no clear change"
+    if d_high - d_low >= CLEAR_CHANGE and d_high > -CLEAR_CHANGE and d_low < CLEAR_CHANGE:
+        return "higher"
+    if d_low - d_high >= CLEAR_CHANGE and d_low > -CLEAR_CHANGE and d_high < CLEAR_CHANGE:
+        return "lower"
+    return "unclear"
+
+
 DampingCurve = Callable[[Mapping[str, float]], Sequence[float | None]]
 
 

@@ -65,3 +65,20 @@ def test_a_calibrated_scale_is_multiplied_by_the_study_scale():
     run_studies(lambda o: seen.append(dict(o)) or [0.1] * 4, {"caravan.cornering_stiffness_scale": 1.5},
                 ["tyre-stiffness"])
     assert [o["caravan.cornering_stiffness_scale"] for o in seen] == [1.5, pytest.approx(1.2), pytest.approx(1.8)]
+
+
+def test_the_thesis_verdict_on_a_quantity_reads_its_table_between_speeds():
+    from analysis.studies import Case, Study, ThesisTables, thesis_side
+
+    def tables(low, high):
+        cases = (Case(0.5, {}, low, 30.0), Case(2.0, {}, high, 30.0))
+        return ThesisTables((20.0, 30.0), (0.30, 0.20), 35.0, {"q": Study("q", "6.x", "q", "", cases, 1.0)})
+    nan = float("nan")
+    assert thesis_side(tables((0.20, 0.10), (0.40, 0.30)), "q", 25.0) == "higher"
+    assert thesis_side(tables((0.40, 0.30), (0.20, nan)), "q", 25.0) == "lower"          # unstable: a fall
+    assert thesis_side(tables((0.31, 0.21), (0.29, 0.19)), "q", 25.0) == "no clear change"
+    assert thesis_side(tables((0.20, 0.10), (0.20, 0.10)), "q", 25.0) == "unclear"     # worse either way
+    # read between the speeds: a change that appears at 30 m/s only is half as large at 25 m/s
+    assert thesis_side(tables((0.30, 0.17), (0.30, 0.23)), "q", 30.0) == "higher"
+    assert thesis_side(tables((0.30, 0.17), (0.30, 0.23)), "q", 25.0) == "no clear change"
+    assert thesis_side(tables((0.20, 0.10), (0.40, 0.30)), "q", 31.0) is None          # beyond its table

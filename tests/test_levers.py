@@ -30,8 +30,13 @@ def test_the_ball_load_lever_reaches_its_load_and_the_drawbar_lever_keeps_it():
         assert longer["caravan.hitch_to_axle"] == pytest.approx(factor * 3.35)
         assert _statics(longer).nose_load == pytest.approx(base.nose_load, rel=1e-9)
     # about another combination the lever moves from that combination's value, not Appendix F's
-    heavy = {"caravan.sprung_mass": 1000.0}
-    assert lever_settings(_lever("caravan-mass"), 1.1, heavy) == {"caravan.sprung_mass": pytest.approx(1100.0)}
+    heavy = {"caravan.sprung_mass": 1000.0, "caravan.yaw_inertia": 1500.0}
+    more = lever_settings(_lever("caravan-mass"), 1.1, heavy)
+    assert more["caravan.sprung_mass"] == pytest.approx(1100.0)
+    # the mass is added as the caravan's own is spread: every inertia in proportion (radii of gyration held)
+    base = ln.combination(20.0, heavy).caravan.p
+    for name in ("yaw_inertia", "roll_inertia", "pitch_inertia"):
+        assert more[f"caravan.{name}"] == pytest.approx(1.1 * getattr(base, name), rel=1e-12), name
 
 
 def test_the_levers_move_the_damping_the_way_car_trailer_analyses_say():
@@ -74,9 +79,9 @@ def test_each_lever_is_set_beside_the_classic_rigid_roll_car_trailer():
     for r in t["levers"]:
         line = next(x for x in text if x.startswith(f"  {r['label']} "))
         opposite = {r["damping_safer"], r["classic_safer"]} == {"lower", "higher"}
-        assert ("(the opposite of ours)" in line) == opposite, line
-        assert line.endswith("| classic: -") == (r["classic_safer"] == "not in model"), line
-    assert any("(the opposite of ours)" in x for x in text)    # the tow car's mass (docs/validation.md)
+        assert ("(classic: the opposite of ours)" in line) == opposite, line
+        assert ("| classic: - " in line) == (r["classic_safer"] == "not in model"), line
+    assert any("(classic: the opposite of ours)" in x for x in text)    # the tow car's mass (docs/validation.md)
     # a step far below the default still tells a lever the classic model has from one it has not
     tiny = {r["name"]: r for r in lever_table({}, settings=LeverSettings(5e-8, t["speed"], load_levers().levers))
             ["levers"]}
@@ -84,6 +89,34 @@ def test_each_lever_is_set_beside_the_classic_rigid_roll_car_trailer():
     # at walking pace the classic model's mode is all but critically damped: it gives no verdict
     slow = lever_table({}, settings=LeverSettings(0.1, 6.0, load_levers().levers))
     assert all(r["classic_safer"] in ("n/a", "not in model") for r in slow["levers"])
+
+
+def test_beside_ours_each_lever_has_the_thesis_own_verdict_and_is_marked_where_it_is_the_opposite():
+    crit = ln.critical_speed(lambda v: ln.combination(v, SNAKING), 5.0, 80.0, n_scan=16)["critical_speed"]
+    base, snaking = lever_table({}), lever_table(SNAKING, crit)
+    for t in (base, snaking):
+        rows = {r["name"]: r for r in t["levers"]}
+        # the thesis' tables (chapter 6) for its caravan at 100 km/h: the classic rules, and the
+        # CoG height and the dampers without a clear effect
+        assert {n: rows[n]["thesis_safer"] for n in ("ball-load", "drawbar", "yaw-inertia", "roll-inertia",
+                                                     "springs", "track", "caravan-tyres", "cog-height", "dampers")} \
+            == {"ball-load": "higher", "drawbar": "higher", "yaw-inertia": "lower", "roll-inertia": "lower",
+                "springs": "higher", "track": "higher", "caravan-tyres": "higher", "cog-height": "no clear change",
+                "dampers": "no clear change"}
+        # the caravan's and the car's mass with their inertias are no study of the thesis' (it held them)
+        assert rows["caravan-mass"]["thesis_table"] is None and rows["car-tyres"]["thesis_safer"] is None
+        text = describe_levers(t)
+        assert len({line.index("| thesis") for line in text if "| thesis" in line}) == 1     # one column
+        for r in t["levers"]:
+            line = next(x for x in text if x.startswith(f"  {r['label']} "))
+            opposite = {r["safer"], r["thesis_safer"]} == {"lower", "higher"}
+            assert ("the opposite of ours)" in line and "(thesis, table" in line) == opposite, line
+    # the baseline's verdicts agree with the thesis' everywhere it has one; the heavy-ended caravan's,
+    # ranked by the critical speed where its roll-coupled mode snakes, do not for the springs, the roll
+    # inertia and the track (docs/validation.md, the levers)
+    assert not any("(thesis, table" in line for line in describe_levers(base))
+    marked = {r["name"] for r in snaking["levers"] if {r["safer"], r["thesis_safer"]} == {"lower", "higher"}}
+    assert marked == {"springs", "roll-inertia", "track"}
 
 
 def test_a_levers_critical_speed_is_the_one_a_full_search_finds():
@@ -257,3 +290,4 @@ def test_a_verdict_names_the_safer_side_unless_both_are_clearly_worse():
     assert _verdict([-0.002, -0.0015], 0.001) == "worse either way"
     assert _verdict([0.0005, -0.0003], 0.001) == "no effect"
     assert _verdict([0.003, 0.002], 0.001) == "lower"          # both better: the larger gain
+    assert _verdict([0.0012, 0.0011], 0.001) == "either way"   # both better alike: neither side is
