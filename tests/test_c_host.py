@@ -72,6 +72,32 @@ def test_a_c_host_without_the_python_named_in_the_fmu_gets_a_message_not_a_crash
     assert "needs Python" in proc.stderr and "libpython-not-there.so" in proc.stderr
 
 
+def test_on_another_machine_the_fmu_takes_the_home_of_the_python_it_finds(c_host, fmu_dir, tmp_path):
+    # python_host.txt names the building machine's paths; where its home is not there but a libpython
+    # is, Python given that home would end the host's process ("No module named 'encodings'") from
+    # Py_InitializeEx: the library's own installation is the home instead (fmus/host_shim)
+    guid, model, outputs = _extract(fmu_dir / "Towball.fmu", tmp_path / "fmu")
+    host_file = tmp_path / "fmu" / "resources" / "python_host.txt"
+    lines = host_file.read_text().splitlines()
+    host_file.write_text("\n".join("home=/nonexistent/python" if x.startswith("home=") else x for x in lines) + "\n")
+    proc = _run(c_host, tmp_path / "fmu", guid, model, list(outputs.values())[:1])
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    # a library with no standard library anywhere near it: a message and NULL, not the process' end
+    import sysconfig
+    libdir = Path(sysconfig.get_config_var("LIBDIR"))
+    library = libdir / sysconfig.get_config_var("INSTSONAME")
+    if not library.is_file():
+        pytest.skip(f"this Python has no shared library to copy ({library})")
+    alone = tmp_path / "elsewhere" / "lib"
+    alone.mkdir(parents=True)
+    shutil.copy(library, alone / library.name)
+    host_file.write_text(f"home=/nonexistent/python\nlibrary={alone / library.name}\n")
+    proc = _run(c_host, tmp_path / "fmu", guid, model, list(outputs.values())[:1])
+    assert proc.returncode == 5, proc.stderr[-3000:]                 # fmi2Instantiate returned NULL
+    assert "has no standard library in /nonexistent/python" in proc.stderr
+    assert str(tmp_path / "elsewhere") in proc.stderr                 # where it looked beside the library
+
+
 @pytest.mark.skipif(shutil.which("valgrind") is None, reason="needs valgrind")
 def test_the_exit_of_a_c_host_touches_no_freed_memory(c_host, fmu_dir, tmp_path):
     # pythonfmu's binary releases its interpreter state from a library destructor that runs after

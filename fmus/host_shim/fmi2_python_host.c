@@ -45,6 +45,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
 typedef void *fmi2Component;
 typedef void *fmi2ComponentEnvironment;
@@ -250,6 +251,55 @@ typedef int (*int_void_fn)(void);
 typedef void (*void_int_fn)(int);
 typedef int (*run_string_fn)(const char *);
 typedef void *(*save_thread_fn)(void);
+typedef const char *(*str_void_fn)(void);
+
+/* Whether `prefix` holds the standard library of Python `version` ("3.11"): its landmark, os.py. */
+static int has_stdlib(const char *prefix, const char *version) {
+    char landmark[PATH_MAX + 32];
+    snprintf(landmark, sizeof landmark, "%s/lib/python%s/os.py", prefix, version);
+    return access(landmark, R_OK) == 0;
+}
+
+/* The interpreter's home: the build's (python_host.txt) where this machine has its standard library
+   there, else the installation the loaded library belongs to (<prefix>/lib/libpython*.so, or a
+   multiarch <prefix>/lib/<triplet>/). Python given a home without its standard library exits the
+   process from Py_InitializeEx ("No module named 'encodings'"): this is checked first, so that a
+   moved or other machine gets a message and NULL instead. Returns 0 with `out` set, -1 if none. */
+static int python_home(const char *configured, char *out, size_t size, char *looked, size_t looked_size) {
+    str_void_fn get_version = (str_void_fn)dlsym(RTLD_DEFAULT, "Py_GetVersion");
+    const char *full = get_version ? get_version() : NULL;
+    char version[16] = "";
+    int major = 0, minor = 0;
+    if (!full || sscanf(full, "%d.%d", &major, &minor) != 2) return -1;
+    snprintf(version, sizeof version, "%d.%d", major, minor);
+    looked[0] = 0;
+    if (configured[0]) {
+        if (has_stdlib(configured, version)) {
+            snprintf(out, size, "%s", configured);
+            return 0;
+        }
+        snprintf(looked, looked_size, " %s", configured);
+    }
+    Dl_info info;
+    if (!dladdr((void *)get_version, &info) || !info.dli_fname || info.dli_fname[0] != '/') return -1;
+    char dir[PATH_MAX];
+    snprintf(dir, sizeof dir, "%s", info.dli_fname);
+    for (int up = 0; up < 3; ++up) {          /* the library's folder, its parent, its grandparent */
+        char *slash = strrchr(dir, '/');
+        if (!slash || slash == dir) break;
+        *slash = 0;
+        if (up == 0) continue;                /* dir is now the library's folder: its prefix is above */
+        if (has_stdlib(dir, version)) {
+            snprintf(out, size, "%s", dir);
+            return 0;
+        }
+        if (strlen(looked) + strlen(dir) + 2 < looked_size) {
+            strcat(looked, " ");
+            strcat(looked, dir);
+        }
+    }
+    return -1;
+}
 
 /* Python in this process, loaded and initialised if need be; 0 on success. */
 static int ensure_python(const char *resources, const fmi2CallbackFunctions *cb, fmi2String instance) {
@@ -297,8 +347,20 @@ static int ensure_python(const char *resources, const fmi2CallbackFunctions *cb,
         return -1;
     }
     /* The library's own installation is the interpreter's home: left to itself, Python would
-       look for its standard library beside whatever `python3` is first on the host's PATH. */
-    if (home[0]) {
+       look for its standard library beside whatever `python3` is first on the host's PATH. A
+       PYTHONHOME the host's environment sets is its user's choice, and left to them. */
+    if (!getenv("PYTHONHOME")) {
+        char found[PATH_MAX], looked[2048];
+        if (python_home(home, found, sizeof found, looked, sizeof looked) != 0) {
+            str_void_fn get_version = (str_void_fn)dlsym(RTLD_DEFAULT, "Py_GetVersion");
+            report(cb, instance, "this FMU needs Python >= 3.11 with numpy: the Python library found (%.16s) has "
+                   "no standard library in%s (install that Python whole, or set PYTHONHOME)",
+                   get_version ? get_version() : "?", looked[0] ? looked : " its installation");
+            return -1;
+        }
+        snprintf(home, sizeof home, "%s", found);
+    }
+    if (home[0] && !getenv("PYTHONHOME")) {
         typedef void *(*decode_fn)(const char *, size_t *);
         typedef void (*set_home_fn)(const void *);
         decode_fn decode = (decode_fn)dlsym(RTLD_DEFAULT, "Py_DecodeLocale");
