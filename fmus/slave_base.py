@@ -306,6 +306,18 @@ class PhysicsSlave(Fmi2Slave):
         if unsettable is None:                # once: the set is fixed when the variables are registered
             unsettable = self._unsettable_vrs = frozenset(vr for vr, v in self.vars.items() if v.setter is None)
         try:
+            if self._initialised:
+                # every parameter is fixed: constant after initialisation (FMI 2.0 2.2.7; in step mode a
+                # host sets inputs and tunable parameters only, 4.2.4), so a set is refused, not ignored
+                params = self.__dict__.get("_parameter_vrs")
+                if params is None:
+                    params = self._parameter_vrs = frozenset(
+                        vr for vr, v in self.vars.items() if v.causality == Fmi2Causality.parameter)
+                late = [self.vars[vr] for vr in vrs if vr in params] if not params.isdisjoint(vrs) else []
+                if late:
+                    self._fail(f"{self.instance_name}: {what}: '{late[0].name}' is a fixed parameter: it takes "
+                               "a value before fmi2ExitInitializationMode only (or after fmi2Reset)", host=True)
+                    return False
             if unsettable.isdisjoint(vrs):    # the every-step path: one C-level check
                 return True
             fixed = [self.vars[vr] for vr in vrs if vr in unsettable]

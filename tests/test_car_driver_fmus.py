@@ -1,4 +1,6 @@
 """The car and driver FMUs in fmpy: trim, state save/restore, bad input (validation: test_fmu_self_contained.py)."""
+from ctypes import c_char_p, c_uint
+
 import pytest
 from fmpy import read_model_description
 
@@ -143,3 +145,24 @@ def test_a_hosts_bad_value_reference_is_a_logged_error_not_a_fatal_one(unit, req
     assert not h.step(0.01, 0.01)                                    # discarded, with the cause
     status, values = h.get_status("Real", [real_vr])
     assert status == 0 and all(v == v for v in values)              # still alive: the known variable reads
+
+
+@pytest.mark.parametrize("unit", ["car", "caravan", "towball", "driver"])
+def test_a_parameter_set_after_initialisation_is_refused_not_ignored(unit, request):
+    # every parameter is fixed (FMI 2.0 2.2.7, 4.2.4): a set in step mode was fmi2OK and read back the
+    # new value, while the run went on with the old one
+    h = request.getfixturevalue(unit)
+    h.init()
+    assert h.step(0.0, 0.01)
+    param = next(v for v in h.md.modelVariables if v.causality == "parameter" and v.type == "Real")
+    before = h.fmu.getReal([param.valueReference])[0]
+    assert h.set_real_status([param.valueReference], [2.0 * before + 1.0]) == 3          # fmi2Error
+    assert any(f"'{param.name}' is a fixed parameter" in m for m in h.messages)
+    assert h.fmu.getReal([param.valueReference])[0] == before                          # not taken
+    text = next((v for v in h.md.modelVariables if v.causality == "parameter" and v.type == "String"), None)
+    if text is not None:
+        vr = (c_uint * 1)(text.valueReference)
+        assert h.fmu.dll.fmi2SetString(h.fmu.component, vr, 1, (c_char_p * 1)(b"bogus")) == 3
+    # after fmi2Reset the parameters are the host's to set again
+    h.fmu.reset()
+    assert h.set_real_status([param.valueReference], [before]) == 0
