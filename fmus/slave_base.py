@@ -29,7 +29,8 @@ import xml.etree.ElementTree as ET
 from typing import Any, Sequence
 
 import numpy as np
-from pythonfmu import DefaultExperiment, Fmi2Causality, Fmi2Slave, Fmi2Variability, Real, String
+from pythonfmu import DefaultExperiment, Fmi2Causality, Fmi2Slave, Fmi2Variability, String
+from pythonfmu import Real as _PythonfmuReal
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
 from pathlib import Path
@@ -72,6 +73,20 @@ def angle_limit_reason(what: str, angle: float, limit: float, event: str, option
         return f"{what} angle {math.degrees(angle):.1f} deg exceeds {option} ({math.degrees(limit):.1f} deg): " \
                f"{event}, run stopped"
     return None
+
+
+class Real(_PythonfmuReal):
+    """pythonfmu's Real with its start value written as Python writes a float (the shortest text that
+    reads back as the same number): pythonfmu writes 16 significant digits, which move some values by
+    a bit (1.0471975511965976 read 1.047197551196598), so that a host applying the start values (and
+    the .ssv files copied from them) did not run the FMU's own defaults."""
+
+    def to_xml(self):
+        parent = super().to_xml()
+        real = parent.find("Real")
+        if real is not None and self.start is not None:
+            real.set("start", repr(float(self.start)))
+        return parent
 
 
 class PhysicsSlave(Fmi2Slave):

@@ -98,6 +98,14 @@ def test_on_another_machine_the_fmu_takes_the_home_of_the_python_it_finds(c_host
     assert str(tmp_path / "elsewhere") in proc.stderr                 # where it looked beside the library
 
 
+def test_a_host_with_another_fmus_guid_gets_a_message_not_this_fmu(c_host, fmu_dir, tmp_path):
+    guid, model, outputs = _extract(fmu_dir / "Towball.fmu", tmp_path / "fmu")
+    other = "{00000000-0000-0000-0000-000000000000}"
+    proc = _run(c_host, tmp_path / "fmu", other, model, list(outputs.values())[:1])
+    assert proc.returncode == 5, proc.stderr[-3000:]                 # fmi2Instantiate returned NULL
+    assert f"GUID {other} is not this FMU's ({guid} in its modelDescription.xml)" in proc.stderr
+
+
 @pytest.mark.skipif(shutil.which("valgrind") is None, reason="needs valgrind")
 def test_the_exit_of_a_c_host_touches_no_freed_memory(c_host, fmu_dir, tmp_path):
     # pythonfmu's binary releases its interpreter state from a library destructor that runs after

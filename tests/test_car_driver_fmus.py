@@ -166,3 +166,35 @@ def test_a_parameter_set_after_initialisation_is_refused_not_ignored(unit, reque
     # after fmi2Reset the parameters are the host's to set again
     h.fmu.reset()
     assert h.set_real_status([param.valueReference], [before]) == 0
+
+
+@pytest.mark.parametrize("unit", ["car", "caravan", "towball", "driver"])
+def test_the_start_values_are_the_fmus_own_values_to_the_last_bit(unit, request):
+    # a host that applies the start values (and the .ssv files, copied from them) runs the FMU's own
+    # defaults: pythonfmu wrote 16 digits (1.047197551196598 for 1.0471975511965976)
+    h = request.getfixturevalue(unit)
+    reals = [v for v in h.md.modelVariables if v.type == "Real" and v.start is not None]
+    held = h.fmu.getReal([v.valueReference for v in reals])
+    assert [float(v.start) for v in reals] == held
+
+
+def test_a_host_asking_for_model_exchange_gets_no_instance(fmu_dir, tmp_path):
+    # the FMUs declare co-simulation only (FMI 2.0 2.1.5): pythonfmu instantiated one anyway
+    import ctypes
+    from pathlib import Path
+    from fmpy import extract
+    from fmpy.fmi2 import fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+    md = read_model_description(str(fmu_dir / "Towball.fmu"))
+    root = Path(extract(str(fmu_dir / "Towball.fmu"), unzipdir=str(tmp_path)))
+    lib = ctypes.CDLL(str(root / "binaries" / "linux64" / f"{md.coSimulation.modelIdentifier}.so"))
+    lib.fmi2Instantiate.restype = ctypes.c_void_p
+    said = []
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = fmi2CallbackLoggerTYPE(lambda env, inst, status, cat, msg: said.append(msg.decode()))
+    uri = (root / "resources").as_uri().encode()
+    for fmu_type, expected in ((0, None), (1, "instance")):        # fmi2ModelExchange, fmi2CoSimulation
+        c = lib.fmi2Instantiate(b"towball", fmu_type, md.guid.encode(), uri, ctypes.byref(callbacks), 0, 0)
+        assert (c is None) == (expected is None)
+        if c is not None:
+            lib.fmi2FreeInstance(ctypes.c_void_p(c))
+    assert any("co-simulation only" in m and "fmuType 0" in m for m in said)

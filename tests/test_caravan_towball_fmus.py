@@ -299,3 +299,39 @@ def test_an_angle_past_90_degrees_in_one_step_is_a_divergence_not_a_roll_over(mo
     x[states.ROLL] = math.radians(100.0)
     wide = types.SimpleNamespace(max_roll_angle=math.radians(95.0), max_pitch_angle=0.35)
     assert "roll-over, run stopped" in slave.check_state(wide, x, None)
+
+
+def test_a_caravan_that_rolls_over_asks_to_end_the_run_and_a_rollback_takes_that_back(fmu_dir):
+    """A discarded step is one the unit cannot take at any step size: fmi2Terminated says so (FMI 2.0
+    4.2.3), so that a master ends at the last successful time instead of retrying smaller steps; a
+    state set again takes it back (fmus/host_shim)."""
+    from ctypes import byref, c_int
+    from tests.fmu_harness import FmuHandle
+    h = FmuHandle(fmu_dir / "Caravan.fmu", "caravan")
+    try:
+        h.init(hitch_fy=3000.0)
+        terminated = c_int(-1)
+
+        def asks_to_end():
+            assert h.fmu.dll.fmi2GetBooleanStatus(h.fmu.component, 3, byref(terminated)) == 0
+            return bool(terminated.value)
+        t, state = 0.0, None
+        while h.step(t, 0.01):
+            state = h.fmu.getFMUstate()
+            t += 0.01
+            assert not asks_to_end() and t < 2.0
+        assert asks_to_end() and any("roll-over" in m for m in h.messages)
+        h.fmu.setFMUstate(state)
+        assert not asks_to_end()
+        # bytes that are no state of this FMU, with printf conversions in them: the host's mistake,
+        # fmi2Error (not the instance's end), and no '%' reaches a host's logger as a conversion (FMPy's
+        # logger proxy formats the message as printf does: unescaped, '%n' would write to memory)
+        bad = b"%x%s%n\xff\xfe" * 4
+        from ctypes import c_char, c_size_t, c_void_p
+        out = c_void_p()
+        assert h.fmu.dll.fmi2DeSerializeFMUstate(h.fmu.component, (c_char * len(bad)).from_buffer_copy(bad),
+                                                 c_size_t(len(bad)), byref(out)) == 3
+        assert any("b'%x%s%n" in m for m in h.messages), h.messages[-1:]      # shown as it came
+        assert h.fmu.getReal([h.vr["roll"]])[0] == h.fmu.getReal([h.vr["roll"]])[0]   # still answers
+    finally:
+        h.close()

@@ -87,25 +87,29 @@ static void *real_lib = NULL;   /* the pythonfmu binary; never closed (see above
     X(fmi2SetBoolean, fmi2Status, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Boolean v[]), (c, vr, n, v)) \
     X(fmi2SetString, fmi2Status, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2String v[]), (c, vr, n, v)) \
     X(fmi2GetFMUstate, fmi2Status, (fmi2Component c, fmi2FMUstate *s), (c, s)) \
-    X(fmi2SetFMUstate, fmi2Status, (fmi2Component c, fmi2FMUstate s), (c, s)) \
     X(fmi2FreeFMUstate, fmi2Status, (fmi2Component c, fmi2FMUstate *s), (c, s)) \
     X(fmi2SerializedFMUstateSize, fmi2Status, (fmi2Component c, fmi2FMUstate s, size_t *n), (c, s, n)) \
     X(fmi2SerializeFMUstate, fmi2Status, (fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t n), (c, s, b, n)) \
-    X(fmi2DeSerializeFMUstate, fmi2Status, (fmi2Component c, const fmi2Byte b[], size_t n, fmi2FMUstate *s), (c, b, n, s)) \
     X(fmi2GetDirectionalDerivative, fmi2Status, (fmi2Component c, const fmi2ValueReference u[], size_t nu, const fmi2ValueReference z[], size_t nz, const fmi2Real dv[], fmi2Real dz[]), (c, u, nu, z, nz, dv, dz)) \
     X(fmi2SetRealInputDerivatives, fmi2Status, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer order[], const fmi2Real v[]), (c, vr, n, order, v)) \
     X(fmi2GetRealOutputDerivatives, fmi2Status, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer order[], fmi2Real v[]), (c, vr, n, order, v)) \
-    X(fmi2DoStep, fmi2Status, (fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean no_prior), (c, t, h, no_prior)) \
     X(fmi2CancelStep, fmi2Status, (fmi2Component c), (c)) \
     X(fmi2GetStatus, fmi2Status, (fmi2Component c, const fmi2StatusKind k, fmi2Status *v), (c, k, v)) \
     X(fmi2GetRealStatus, fmi2Status, (fmi2Component c, const fmi2StatusKind k, fmi2Real *v), (c, k, v)) \
     X(fmi2GetIntegerStatus, fmi2Status, (fmi2Component c, const fmi2StatusKind k, fmi2Integer *v), (c, k, v)) \
-    X(fmi2GetBooleanStatus, fmi2Status, (fmi2Component c, const fmi2StatusKind k, fmi2Boolean *v), (c, k, v)) \
     X(fmi2GetStringStatus, fmi2Status, (fmi2Component c, const fmi2StatusKind k, fmi2String *v), (c, k, v))
+
+/* the calls whose body is written out below (what the shim adds to them), resolved like the rest */
+#define OWN_BODY(X)                                                                         \
+    X(fmi2SetFMUstate, fmi2Status, (fmi2Component c, fmi2FMUstate s), (c, s)) \
+    X(fmi2DeSerializeFMUstate, fmi2Status, (fmi2Component c, const fmi2Byte b[], size_t n, fmi2FMUstate *s), (c, b, n, s)) \
+    X(fmi2DoStep, fmi2Status, (fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean no_prior), (c, t, h, no_prior)) \
+    X(fmi2GetBooleanStatus, fmi2Status, (fmi2Component c, const fmi2StatusKind k, fmi2Boolean *v), (c, k, v))
 
 /* pointers into the pythonfmu binary */
 #define DECLARE_POINTER(name, ret, params, args) static ret(*p_##name) params = NULL;
 FORWARDED(DECLARE_POINTER)
+OWN_BODY(DECLARE_POINTER)
 static fmi2Status (*p_fmi2Reset)(fmi2Component) = NULL;
 static fmi2Status (*p_fmi2EnterInitializationMode)(fmi2Component) = NULL;
 static fmi2Status (*p_fmi2ExitInitializationMode)(fmi2Component) = NULL;
@@ -133,7 +137,28 @@ typedef struct {
     int host_logging;             /* loggingOn, then the last fmi2SetDebugLogging */
     int initialising;             /* between fmi2EnterInitializationMode and fmi2ExitInitializationMode */
     int error_logged;             /* the FMU logged an error or fatal message in the current call */
+    int terminated;               /* the last step was discarded: the unit asks to end the run */
 } Instance;
+
+/* A message to a host's logger as the format itself, without arguments: hosts that read no varargs
+ * (FMPy's logger takes five arguments) show it as it is. slave_base keeps '%' out of its messages;
+ * any other (one of pythonfmu's, an exception's text that may echo a host's bytes, a path) has each
+ * '%' doubled, so that no host reads it as a conversion. */
+static void log_text(fmi2CallbackLogger logger, fmi2ComponentEnvironment env, fmi2String instance,
+                     fmi2Status status, fmi2String category, const char *message) {
+    char escaped[4096];
+    const char *text = message ? message : "";
+    if (strchr(text, '%')) {
+        size_t j = 0;
+        for (const char *q = text; *q && j + 2 < sizeof escaped; ++q) {
+            if (*q == '%') escaped[j++] = '%';
+            escaped[j++] = *q;
+        }
+        escaped[j] = 0;
+        text = escaped;
+    }
+    logger(env, instance ? instance : "", status, category, text);
+}
 
 /* pythonfmu's logger: the message is its format argument, passed on as it came */
 static void forward_log(fmi2ComponentEnvironment env, fmi2String instance, fmi2Status status, fmi2String category,
@@ -141,10 +166,11 @@ static void forward_log(fmi2ComponentEnvironment env, fmi2String instance, fmi2S
     Instance *inst = (Instance *)env;
     if (!inst) return;
     if (status >= fmi2Error) inst->error_logged = 1;
-    if (inst->host.logger && (status >= fmi2Warning || inst->host_logging))
-        /* the message itself as the format, without arguments: hosts that read no varargs (FMPy's
-         * logger takes five arguments) show it as it is, and slave_base keeps '%' out of it */
-        inst->host.logger(inst->host.componentEnvironment, instance, status, category, message);
+    if (inst->host.logger && (status >= fmi2Warning || inst->host_logging)) {
+        if (!category) category = status >= fmi2Error ? "logStatusError" : status == fmi2Warning ? "logStatusWarning"
+                                                                                                 : "logAll";
+        log_text(inst->host.logger, inst->host.componentEnvironment, instance, status, category, message);
+    }
 }
 
 /* what the host is told: an error the FMU logged is an fmi2Error, whatever pythonfmu returned */
@@ -168,6 +194,54 @@ static fmi2Status checked(const Instance *inst, fmi2Status status) {
     }
 FORWARDED(DEFINE_FORWARDER)
 
+/* Every step a unit discards is one it cannot take at any step size (a roll-over, an error that
+   stands): the unit asks to end the run, and says so through fmi2Terminated (FMI 2.0 4.2.3), which
+   pythonfmu does not answer, so that a master ends at fmi2LastSuccessfulTime instead of retrying
+   smaller steps. A state set again (a rollback) or a reset takes that back. */
+__attribute__((visibility("default")))
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean no_prior) {
+    Instance *inst = (Instance *)c;
+    if (!inst || !p_fmi2DoStep) return fmi2Error;
+    inst->error_logged = 0;
+    fmi2Status status = checked(inst, p_fmi2DoStep(inst->real, t, h, no_prior));
+    inst->terminated = status == fmi2Discard;
+    return status;
+}
+
+__attribute__((visibility("default")))
+fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind k, fmi2Boolean *v) {
+    Instance *inst = (Instance *)c;
+    if (!inst) return fmi2Error;
+    if (k == 3 && v) {                    /* fmi2Terminated */
+        *v = inst->terminated ? fmi2True : fmi2False;
+        return fmi2OK;
+    }
+    if (!p_fmi2GetBooleanStatus) return fmi2Error;
+    inst->error_logged = 0;
+    return checked(inst, p_fmi2GetBooleanStatus(inst->real, k, v));
+}
+
+__attribute__((visibility("default")))
+fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate s) {
+    Instance *inst = (Instance *)c;
+    if (!inst || !p_fmi2SetFMUstate) return fmi2Error;
+    inst->error_logged = 0;
+    fmi2Status status = checked(inst, p_fmi2SetFMUstate(inst->real, s));
+    if (status <= fmi2Warning) inst->terminated = 0;
+    return status;
+}
+
+/* A buffer pythonfmu cannot read (not one of this FMU's states) is the host's mistake, not the end of
+   the instance: its fmi2Fatal (any exception on its way into Python) becomes fmi2Error. */
+__attribute__((visibility("default")))
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], size_t n, fmi2FMUstate *s) {
+    Instance *inst = (Instance *)c;
+    if (!inst || !p_fmi2DeSerializeFMUstate) return fmi2Error;
+    inst->error_logged = 0;
+    fmi2Status status = checked(inst, p_fmi2DeSerializeFMUstate(inst->real, b, n, s));
+    return status == fmi2Fatal ? fmi2Error : status;
+}
+
 /* pythonfmu logs everything (it was instantiated with logging on); the host's wish filters here.
    Its categories are not told apart: the FMUs log only warnings and errors, which always pass. */
 __attribute__((visibility("default")))
@@ -187,6 +261,7 @@ static fmi2Status leaving_initialisation(fmi2Component c, fmi2Status (*call)(fmi
     if (!inst || !call) return fmi2Error;
     inst->error_logged = 0;
     inst->initialising = 0;
+    inst->terminated = 0;
     return checked(inst, call(inst->real));
 }
 
@@ -215,7 +290,7 @@ static void report(const fmi2CallbackFunctions *cb, fmi2String instance, const c
     vsnprintf(msg, sizeof msg, fmt, ap);
     va_end(ap);
     if (cb && cb->logger) {
-        cb->logger(cb->componentEnvironment, instance ? instance : "", fmi2Error, "logStatusError", "%s", msg);
+        log_text(cb->logger, cb->componentEnvironment, instance, fmi2Error, "logStatusError", msg);
     } else {
         fprintf(stderr, "%s: %s\n", instance ? instance : "FMU", msg);
     }
@@ -402,6 +477,7 @@ static int load_real_library(const char *binary_dir, const char *model, const fm
     }
 #define RESOLVE(name, ret, params, args) *(void **)(&p_##name) = dlsym(lib, #name);
     FORWARDED(RESOLVE)
+    OWN_BODY(RESOLVE)
     *(void **)(&p_fmi2Reset) = dlsym(lib, "fmi2Reset");
     *(void **)(&p_fmi2EnterInitializationMode) = dlsym(lib, "fmi2EnterInitializationMode");
     *(void **)(&p_fmi2ExitInitializationMode) = dlsym(lib, "fmi2ExitInitializationMode");
@@ -443,6 +519,30 @@ static int check_slave_module(const char *resources, const fmi2CallbackFunctions
     return 0;
 }
 
+/* The host's GUID against the model description's beside resources/ (FMI 2.0 2.1.5: a mismatch is an
+   FMU other than the one the host read); where the host extracted no model description there, nothing
+   to compare. 0 if they agree. */
+static int check_guid(const char *resources, fmi2String guid, const fmi2CallbackFunctions *cb,
+                      fmi2String instance) {
+    char path[PATH_MAX + 32], head[8192];
+    snprintf(path, sizeof path, "%s/../modelDescription.xml", resources);
+    FILE *f = fopen(path, "r");
+    if (!f) return 0;
+    size_t n = fread(head, 1, sizeof head - 1, f);
+    fclose(f);
+    head[n] = 0;
+    const char *at = strstr(head, " guid=\"");
+    if (!at) return 0;
+    at += 7;
+    const char *end = strchr(at, '"');
+    if (!end) return 0;
+    size_t len = (size_t)(end - at);
+    if (guid && strlen(guid) == len && strncmp(guid, at, len) == 0) return 0;
+    report(cb, instance, "fmi2Instantiate: GUID %s is not this FMU's (%.*s in its modelDescription.xml)",
+           guid ? guid : "(none)", (int)len, at);
+    return -1;
+}
+
 __attribute__((visibility("default")))
 fmi2Component fmi2Instantiate(fmi2String instance, fmi2Type type, fmi2String guid, fmi2String resource_uri,
                               const fmi2CallbackFunctions *cb, fmi2Boolean visible, fmi2Boolean logging_on) {
@@ -452,6 +552,11 @@ fmi2Component fmi2Instantiate(fmi2String instance, fmi2Type type, fmi2String gui
         return NULL;
     }
     if (check_slave_module(resources, cb, instance) != 0) return NULL;
+    if (type != 1) {                      /* fmi2CoSimulation: the only interface the FMU declares */
+        report(cb, instance, "this FMU is for co-simulation only: fmi2Instantiate asked for fmuType %d", type);
+        return NULL;
+    }
+    if (check_guid(resources, guid, cb, instance) != 0) return NULL;
     pthread_mutex_lock(&load_lock);
     int failed = 0;
     if (!real_lib) {
