@@ -157,12 +157,12 @@ def add_bytecode(fmu: Path) -> None:
         for name, data in entries:
             if "/__pycache__/" in name:
                 continue
-            zout.writestr(name, data)
+            zout.writestr(readable_member(name) if not name.endswith("/") else name, data)
             if name.startswith("resources/") and name.endswith(".py"):
                 code = compile(data, name, "exec", dont_inherit=True)
                 pyc = (importlib.util.MAGIC_NUMBER + flags + importlib.util.source_hash(data)
                        + marshal.dumps(code))
-                zout.writestr(importlib.util.cache_from_source(name), pyc)
+                zout.writestr(readable_member(importlib.util.cache_from_source(name)), pyc)
     tmp.replace(fmu)
 
 
@@ -201,6 +201,17 @@ def compile_host_shim(out: Path) -> Path | None:
     return out
 
 
+def readable_member(name: str, date_time: tuple | None = None) -> zipfile.ZipInfo:
+    """A zip entry as a regular file everyone may read (a binary also run, 0755; else 0644): the
+    default of `writestr` with a name, 0600 and no file type, leaves files that a service extracting
+    an FMU or an .ssp as one user cannot read as another."""
+    import time
+    info = zipfile.ZipInfo(name, date_time=date_time or time.localtime()[:6])
+    info.external_attr = (0o100755 if name.endswith((".so", ".dll", ".dylib")) else 0o100644) << 16
+    info.compress_type = zipfile.ZIP_DEFLATED
+    return info
+
+
 def install_host_shim(fmu: Path, shim: Path) -> None:
     """Put the shim in front of pythonfmu's linux64 binary and add resources/python_host.txt."""
     with zipfile.ZipFile(fmu) as zin:
@@ -215,9 +226,12 @@ def install_host_shim(fmu: Path, shim: Path) -> None:
     with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zout:
         for info, data in entries:
             name = f"binaries/linux64/pythonfmu_{model}.so" if info.filename == binary else info.filename
-            zout.writestr(name, data)
-        zout.write(shim, binary)
-        zout.writestr(f"resources/{PYTHON_HOST_FILE}", "\n".join(python_host_lines()) + "\n")
+            if name.endswith("/"):
+                zout.writestr(info, data)                 # a folder entry, as it was
+            else:
+                zout.writestr(readable_member(name, info.date_time), data)
+        zout.writestr(readable_member(binary), shim.read_bytes())
+        zout.writestr(readable_member(f"resources/{PYTHON_HOST_FILE}"), "\n".join(python_host_lines()) + "\n")
     tmp.replace(fmu)
 
 

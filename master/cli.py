@@ -414,7 +414,8 @@ def _run_loaded(args, scenario, implied, settings, ssp, plotter, origins) -> int
     final_out, out = out, stage   # from here on every file goes to the stage; _move_results moves them
     write_results_csv(out / "results.csv", result.time, result.names, result.values)
     write_run_ssv(out / "run.ssv", loaded.parameters, f"{loaded.parameter_set}+run")
-    write_run_ssp(out / "run.ssp", ssp, loaded.ssd_member, loaded.parameters, f"{loaded.parameter_set}+run")
+    write_run_ssp(out / "run.ssp", ssp, loaded.ssd_member, loaded.parameters, f"{loaded.parameter_set}+run",
+                  stop_time=scenario.stop_time)
     summary = {
         "scenario": {**scenario.__dict__, "extra": scenario.extra},
         "system": scenario.system, "ssp": str(ssp), "parameter_set": loaded.parameter_set,

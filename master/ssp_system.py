@@ -266,10 +266,11 @@ def _pack_files_into_fmu(fmu_bytes: bytes, values: dict[str, tuple[str, Any]]) -
 
 
 def write_run_ssp(path: Path, source_ssp: Path, member: str, applied: Mapping[str, Mapping[str, tuple[str, Any]]],
-                  set_name: str) -> Path:
+                  set_name: str, start_time: float | None = None, stop_time: float | None = None) -> Path:
     """An .ssp that repeats a run in any SSP tool: the source archive's FMUs and files, and as
     SystemStructure.ssd the variant the run used, each component bound to one .ssv holding every
-    parameter value the run applied (the scenario's driver settings and --set included)."""
+    parameter value the run applied (the scenario's driver settings and --set included), and its
+    DefaultExperiment the run's start and stop time, where given."""
     from lxml import etree
     ns = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription"}
     applied = {comp: dict(values) for comp, values in applied.items()}
@@ -298,9 +299,17 @@ def write_run_ssp(path: Path, source_ssp: Path, member: str, applied: Mapping[st
         for system in root.iter(f"{{{ns['ssd']}}}System"):
             for old in system.findall("ssd:ParameterBindings", ns):
                 system.remove(old)
+        if start_time is not None or stop_time is not None:
+            experiment = root.find("ssd:DefaultExperiment", ns)
+            if experiment is None:
+                experiment = etree.SubElement(root, f"{{{ns['ssd']}}}DefaultExperiment")
+            for name, value in (("startTime", start_time), ("stopTime", stop_time)):
+                if value is not None:
+                    experiment.set(name, repr(float(value)))
+        from fmus.build import readable_member
         tmp = Path(path).with_suffix(".ssp.part")
         with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zout:
-            zout.writestr(DEFAULT_SSD, etree.tostring(root, xml_declaration=True, encoding="UTF-8"))
+            zout.writestr(readable_member(DEFAULT_SSD), etree.tostring(root, xml_declaration=True, encoding="UTF-8"))
             for info in zin.infolist():
                 if info.filename.endswith((".ssd", ".ssv")):
                     continue          # one meaning: the run's system and values only
@@ -308,7 +317,7 @@ def write_run_ssp(path: Path, source_ssp: Path, member: str, applied: Mapping[st
                     info.compress_type = zipfile.ZIP_STORED      # a zip already (see pack_ssp)
                 zout.writestr(info, fmus.get(info.filename) or zin.read(info.filename))
             for name, values in applied.items():
-                zout.writestr(f"resources/{name}_run.ssv", ssv_text(set_name, values))
+                zout.writestr(readable_member(f"resources/{name}_run.ssv"), ssv_text(set_name, values))
     tmp.replace(path)
     return Path(path)
 

@@ -231,6 +231,9 @@ def test_the_system_is_the_ssps_and_a_table_runs_run_ssp_runs_again_cleanly(buil
         names = fmu.namelist()
     assert len(names) == len(set(names)) and any(n.endswith("run_files/lane_change.csv") for n in names)
     assert not [w for w in recwarn if "Duplicate name" in str(w.message)]
+    # another tool repeats the run to its end: the run's stop time is the system's default experiment
+    with zipfile.ZipFile(again / "run.ssp") as ssp:
+        assert 'stopTime="0.5"' in ssp.read("SystemStructure.ssd").decode()
 
 
 def test_a_fixed_step_longer_than_the_result_interval_is_taken_with_results_every_step(build_dir, tmp_path):

@@ -75,3 +75,19 @@ def test_a_second_instance_runs_after_the_first_ones_files_are_gone(fmu_dir):
             h.close()
             shutil.rmtree(h.dir)
     assert speeds[0] == speeds[1] and 19.9 < speeds[0] < 20.0
+
+
+def test_every_file_in_the_fmus_and_the_ssp_is_readable_by_everyone(fmu_dir, build_dir):
+    # writestr's default mode (0600, no file type) left an FMU that a service extracting it as one
+    # user could not read as another; the binaries are also executable
+    import stat
+    import zipfile
+    for archive in [*sorted(fmu_dir.glob("*.fmu")), build_dir / "CarCaravan.ssp"]:
+        with zipfile.ZipFile(archive) as z:
+            for info in z.infolist():
+                if info.is_dir():
+                    continue
+                mode = info.external_attr >> 16
+                assert stat.S_ISREG(mode) and mode & 0o444 == 0o444, (archive.name, info.filename, oct(mode))
+                if info.filename.endswith(".so"):
+                    assert mode & 0o111 == 0o111, (archive.name, info.filename)
