@@ -1,4 +1,6 @@
 """The car-caravan system in co-simulation: trim, accuracy against the monolithic reference, SSP."""
+import math
+
 import numpy as np
 import pytest
 
@@ -118,7 +120,9 @@ def test_fixed_step_error_falls_with_the_coupling_order(build_dir, impulse_refer
 
 def _understeer_gradient(build_dir, system):
     """Steer-pad (DRIV2) on 32.2 m while the speed rises 5 -> 12 m/s over 20 s: slope of the
-    road-wheel steer (steering-wheel angle / ratio) over lateral acceleration [rad per m/s^2]."""
+    road-wheel steer (steering-wheel angle / ratio) less the kinematic steer l/R = l r / u, over
+    lateral acceleration [rad per m/s^2] (SAE J266: the driver's radius drifts by about a metre over
+    the ramp, which the raw slope of the steer would count as understeer, by 30 %)."""
     s = Scenario(name="steer-pad", speed=5.0, final_speed=12.0, ramp_time=20.0, stop_time=22.0, system=system)
     params = scenario_parameters(s)
     if system == "CarAlone":
@@ -126,15 +130,18 @@ def _understeer_gradient(build_dir, system):
     loaded = load_ssp(build_dir / f"{system}.ssp", "baseline", params)
     try:
         r = run_cosimulation(loaded.system, AlgorithmSettings("fixed", step=5e-3), 0.0, 22.0, 0.1,
-                             ["driver.steering_wheel_angle", "car.lateral_acceleration", "driver.radial_error"])
+                             ["driver.steering_wheel_angle", "car.lateral_acceleration", "driver.radial_error",
+                              "car.yaw_rate", "car.speed"])
         ratio = loaded.system.units["car"].get("steering_ratio")
+        wheelbase = loaded.system.units["car"].get("wheelbase")
     finally:
         loaded.system.close()
     assert r.completed
     keep = (r.time > 6.0) & (r.time < 21.0)
     assert np.max(np.abs(r["driver.radial_error"][keep])) < 1.0   # the driver holds the circle
-    slope = np.polyfit(r["car.lateral_acceleration"][keep], r["driver.steering_wheel_angle"][keep] / ratio, 1)[0]
-    return slope
+    kinematic = wheelbase * r["car.yaw_rate"][keep] / r["car.speed"][keep]
+    steer = r["driver.steering_wheel_angle"][keep] / ratio - kinematic
+    return np.polyfit(r["car.lateral_acceleration"][keep], steer, 1)[0]
 
 
 def test_car_understeers_and_less_so_with_the_caravan(build_dir):
@@ -142,6 +149,8 @@ def test_car_understeers_and_less_so_with_the_caravan(build_dir):
     unloads the front axle and the combination understeers less."""
     alone = _understeer_gradient(build_dir, "CarAlone")
     combined = _understeer_gradient(build_dir, "CarCaravan")
+    print(f"understeer gradient: {math.degrees(alone) * 9.81:.2f} deg/g alone, "
+          f"{math.degrees(combined) * 9.81:.2f} deg/g with the caravan")
     assert alone > 0.0
     assert combined < 0.95 * alone
 

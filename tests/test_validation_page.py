@@ -50,10 +50,13 @@ def test_a_missing_report_is_named(tmp_path):
 # of the thesis, the handling test's gradients (tests/test_system_cosim.py), a difference of two
 # table entries
 PROSE_FACTS = {"0.885": "ball behind the rear axle [m], Appendix F", "1.43": "suspension track [m]",
-               "6.22": "thesis table number", "6.38": "thesis figure number", "6.32": "thesis figure number",
+               "6.22": "thesis table number", "2.14": "thesis equation number", "6.38": "thesis figure number", "6.32": "thesis figure number",
                "1.067": "roll axis height of the parameter set thesis-program [m] (ssp/parameter_sets.toml)",
-               "1.28": "understeer, car alone [deg/g] (test_system_cosim)",
-               "0.94": "understeer, with the caravan [deg/g] (test_system_cosim)",
+               "0.51": "lateral acceleration [g] where the caravan's inner wheel lifts on a steer-pad ramp (the command beside it)",
+               "1.72": "understeer, car alone [deg/g] (test_system_cosim)",
+               "1.36": "understeer, with the caravan [deg/g] (test_system_cosim)",
+               "1.28": "raw steer slope, car alone [deg/g], before the kinematic steer was taken off",
+               "0.94": "raw steer slope, with the caravan [deg/g], as above",
                "0.04": "spring rate x2 minus baseline at 15 m/s (probes table)",
                "0.67": "the caravan's static roll-over limit (B_t/2)/h [g], thesis §6.4 (docs/thesis_results.md)"}
 
