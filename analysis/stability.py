@@ -54,6 +54,14 @@ def check_parameters(overrides: Mapping[str, Any]) -> None:
     ln.combination(20.0, overrides)
 
 
+MODES_NOTE = ("least_stable is the lateral mode the articulation's oscillation shows after the impulse and "
+              "the critical speed follows; 'snaking' and 'roll' are the two branches of the snaking band, "
+              "named by their shapes (the most articulation, the most caravan roll) at modes_named_at and "
+              "followed along the root locus. Where the caravan's roll couples with its yaw, as in Appendix "
+              "F's caravan, both carry both motions and the lightly damped one can be the 'roll' branch: "
+              "least_stable_is says which it is")
+
+
 def no_eigenvalues(note: str) -> dict:
     """The `eigen` entry where there are none, saying why."""
     return {"per_speed": None, "critical_speed": None, "kind": None, "stable_up_to": None, "note": note}
@@ -77,11 +85,15 @@ def eigen_analysis(overrides: Mapping[str, Any], speeds: Sequence[float]) -> dic
     named = ln.tracked_modes(lambda v: ln.combination(v, overrides), speeds, cache=linearised)
     per_speed = []
     for v, two in zip(speeds, named):
-        entry: dict[str, Any] = {"speed": v, "least_stable": least(float(v), linearised[float(v)]).as_dict()}
+        weakest = least(float(v), linearised[float(v)])
+        entry: dict[str, Any] = {"speed": v, "least_stable": weakest.as_dict()}
         if two is not None:
             entry["snaking"] = two["snaking"].as_dict()
             entry["roll"] = two["roll"].as_dict()
             entry["modes_named_at"] = two["named_at"]      # the speed whose shapes gave the two names
+            # which branch the least stable mode is: the one the articulation's oscillation shows
+            entry["least_stable_is"] = next((k for k in ("roll", "snaking")
+                                             if two[k].eigenvalue == weakest.eigenvalue), "another")
         else:
             entry["note"] = "fewer than two oscillatory lateral modes in the snaking band: no roll and snaking modes"
         per_speed.append(entry)
@@ -95,7 +107,7 @@ def eigen_analysis(overrides: Mapping[str, Any], speeds: Sequence[float]) -> dic
     vs = sorted(seen)
     curve = {"speeds": vs, "damping_ratio": [float(seen[v].damping_ratio) for v in vs],
              "frequency_hz": [float(seen[v].frequency_hz) for v in vs]}
-    return {"per_speed": per_speed, **crit, "curve": curve}
+    return {"per_speed": per_speed, **crit, "curve": curve, "modes_note": MODES_NOTE}
 
 
 POINT_FIELDS = tuple(f.name for f in dataclasses.fields(SweepPoint))    # a journal line's keys

@@ -36,6 +36,12 @@ def test_baseline_stability_table_and_plot(build_dir, tmp_path, capsys):
     assert len(eig["per_speed"]) == 4
     least = [e["least_stable"] for e in eig["per_speed"]]
     assert all(0.0 < m["damping_ratio"] < 0.3 for m in least)
+    # the oscillation the runs show is the roll branch's, not the well damped 'snaking' branch
+    # (both are roll-coupled here): each speed says which named mode is the least stable one
+    for e in eig["per_speed"]:
+        assert e["least_stable_is"] == "roll" and e["roll"] == e["least_stable"]
+        assert e["snaking"]["damping_ratio"] > 0.5
+    assert "least_stable_is" in eig["modes_note"]
     assert (out / "stability.png").stat().st_size > 10_000
     text = capsys.readouterr().out
     assert "zero-damping speed" in text and "stable up to 80 m/s" in text

@@ -105,6 +105,10 @@ def test_snaking_and_roll_modes_are_told_apart():
                   "caravan.tyre_vertical_stiffness": 100 * van.tyre_vertical_stiffness}
     snake = ln.snaking_mode(ln.modes(ln.linearise(ln.combination(20.0, stiff_roll))))
     assert snake.articulation > 0.8 and snake.caravan_roll < 0.1
+    # and it is the least stable one, where Appendix F's soft roll makes that the roll branch
+    from analysis.stability import eigen_analysis
+    assert eigen_analysis(stiff_roll, [20.0])["per_speed"][0]["least_stable_is"] == "snaking"
+    assert eigen_analysis({}, [20.0])["per_speed"][0]["least_stable_is"] == "roll"
 
 
 def test_critical_speed_is_a_bracketed_root_where_the_real_part_crosses_zero():
