@@ -28,6 +28,8 @@ def interface_markdown(fmu_dir: Path) -> str:
                 lines += [f"### {causality}s", "", "| name | type | default | description |", "|---|---|---|---|"]
                 for v in vars_:
                     start = "" if v.start is None else str(v.start)
+                    if v.type == "Real" and start.endswith(".0"):
+                        start = start[:-2]          # as the data files write a whole number
                     lines.append(f"| `{v.name}` | {v.type} | {start} | {v.description or ''} |")
             else:
                 lines += [f"### {causality}s", "", "| name | type | description |", "|---|---|---|"]

@@ -37,6 +37,9 @@ SSP_SOURCE_DIR = ROOT / "ssp"
 # Where SSP leaves a choice (step order, power bonds) the .ssd says it in an annotation of this type.
 MASTER_ANNOTATION = "org.caravan-cosim.master"
 _CC_NS = "https://github.com/caravan-cosim/ssp-master/1.0"
+OMS_ANNOTATION = "org.openmodelica"
+_OMS_NS = "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd"
+FOREIGN_MASTER_STEP = 1e-3     # s: a fixed step with held inputs that the link's coupling takes at any speed
 
 
 DEFAULT_SSD = "SystemStructure.ssd"
@@ -163,7 +166,18 @@ def ssd_text(system: str | SystemDescription, fmu_dir: Path, parameter_set: str)
         lines.append(f'          <cc:PowerBond name="{b.name}" elementA="{b.unit_a}" forcesA="{" ".join(b.force_a)}" '
                      f'velocitiesA="{" ".join(b.velocity_a)}" elementB="{b.unit_b}" '
                      f'forcesB="{" ".join(b.force_b)}" velocitiesB="{" ".join(b.velocity_b)}"/>')
-    lines += ["        </cc:Master>", "      </ssc:Annotation>", "    </ssd:Annotations>",
+    lines += ["        </cc:Master>", "      </ssc:Annotation>",
+              # OMSimulator imports an .ssp only with its own master named (SSP 1.0 cannot say whether a
+              # system is weakly or strongly coupled): its fixed-step master, at the step a master that
+              # holds its inputs needs for the stiff link (libcosim's, docs/toolchains.md)
+              f'      <ssc:Annotation type="{OMS_ANNOTATION}">',
+              f'        <oms:Annotations xmlns:oms="{_OMS_NS}">',
+              "          <oms:SimulationInformation>",
+              f'            <oms:FixedStepMaster description="oms-ma" stepSize="{FOREIGN_MASTER_STEP!r}"/>',
+              "          </oms:SimulationInformation>",
+              "        </oms:Annotations>",
+              "      </ssc:Annotation>",
+              "    </ssd:Annotations>",
               "  </ssd:System>", "  <ssd:Units>"]
     for name in sorted(units):
         base = units[name]

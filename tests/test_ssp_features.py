@@ -227,3 +227,23 @@ def test_a_broken_fmu_inside_the_ssp_is_named_by_the_ssp_and_its_member(build_di
         load_ssp(_edited(build_dir, tmp_path, edit), "baseline")
     assert str(err.value).startswith(f"edited.ssp: component 'towball': resources/Towball.fmu: {said}")
     assert "ssp_" not in str(err.value)
+
+
+def test_every_ssd_of_the_build_is_valid_ssp_1_0_and_names_a_master_for_omsimulator(build_dir):
+    # OMSimulator imports an .ssp only with its own master annotation (SSP 1.0 cannot say how the
+    # system is coupled; OpenModelica/OMSimulator#1094, #1318); the schema's any-content lets it in
+    import zipfile
+    from pathlib import Path
+    import fmpy.ssp
+    from lxml import etree
+    from master.ssp_system import FOREIGN_MASTER_STEP
+    schema = etree.XMLSchema(etree.parse(str(Path(fmpy.ssp.__file__).parent / "schema" / "SystemStructureDescription.xsd")))
+    oms = "{https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd}"
+    for archive in ("CarCaravan.ssp", "CarAlone.ssp"):
+        with zipfile.ZipFile(build_dir / archive) as z:
+            for name in (n for n in z.namelist() if n.endswith(".ssd")):
+                root = etree.fromstring(z.read(name))
+                assert schema.validate(root), (archive, name, schema.error_log.last_error)
+                master = root.find(f".//{oms}FixedStepMaster")
+                assert master is not None and master.get("description") == "oms-ma", (archive, name)
+                assert float(master.get("stepSize")) == FOREIGN_MASTER_STEP
