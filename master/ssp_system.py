@@ -23,7 +23,6 @@ import dataclasses
 from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
 from typing import Any, Mapping
-from xml.sax.saxutils import quoteattr
 
 from .interrupts import fmu_calls
 from .system import Connection, PowerBond, System, close_units
@@ -93,6 +92,15 @@ def _fmu_connectors(fmu_path: Path) -> tuple[list[tuple[str, str, str, str | Non
 
 
 # ----------------------------------------------------------------------------- writing
+def quoteattr(value: str) -> str:
+    """An XML attribute value in double quotes, escaped as xml.sax.saxutils.quoteattr escapes it
+    (which imports urllib.request and http.client with it: 15 ms of every run's start)."""
+    for raw, escaped in (("&", "&amp;"), ("<", "&lt;"), (">", "&gt;"), ('"', "&quot;"),
+                         ("\n", "&#10;"), ("\r", "&#13;"), ("\t", "&#9;")):
+        value = value.replace(raw, escaped)
+    return f'"{value}"'
+
+
 def ssv_text(set_name: str, values: Mapping[str, tuple[str, Any]]) -> str:
     lines = ['<?xml version="1.0" encoding="UTF-8"?>',
              '<ssv:ParameterSet xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon"',

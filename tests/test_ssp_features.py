@@ -247,3 +247,13 @@ def test_every_ssd_of_the_build_is_valid_ssp_1_0_and_names_a_master_for_omsimula
                 master = root.find(f".//{oms}FixedStepMaster")
                 assert master is not None and master.get("description") == "oms-ma", (archive, name)
                 assert float(master.get("stepSize")) == FOREIGN_MASTER_STEP
+
+
+def test_an_ssv_value_with_xml_characters_reads_back_as_it_was():
+    from lxml import etree
+    from master.ssp_system import ssv_text
+    text = 'a "quoted" <path> & it\'s\tall\nhere'
+    root = etree.fromstring(ssv_text('set "x" & y', {"tyre_file": ("String", text)}).encode())
+    ns = {"ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues"}
+    assert root.get("name") == 'set "x" & y'
+    assert root.find(".//ssv:String", ns).get("value") == text
