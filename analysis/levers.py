@@ -65,12 +65,13 @@ def load_levers(path: Path = LEVERS_FILE) -> LeverSettings:
     with open(path, "rb") as fh:
         raw = tomllib.load(fh)
     levers = []
+    studies = load_studies().studies
     for i, entry in enumerate(raw.get("lever", [])):
         lever = Lever(entry["name"], entry["label"], tuple(entry.get("scale", ())),
                       entry.get("target"), entry.get("solve"), entry.get("thesis"))
         if bool(lever.scale) == bool(lever.target) or bool(lever.target) != bool(lever.solve):
             raise ValueError(f"{path}: lever {i + 1} ({lever.name}): give either 'scale' or 'target' with 'solve'")
-        if lever.thesis is not None and lever.thesis not in load_studies().studies:
+        if lever.thesis is not None and lever.thesis not in studies:
             raise ValueError(f"{path}: lever {i + 1} ({lever.name}): no thesis study {lever.thesis!r}")
         levers.append(lever)
     return LeverSettings(float(raw["step"]), float(raw["speed"]), tuple(levers))
@@ -300,7 +301,8 @@ def describe_levers(table: dict) -> list[str]:
                      f"'-' where it has no such quantity, n/a where its mode is overdamped (zeta above "
                      f"{CLASSIC_OVERDAMPED:g}); where the two differ, what it lacks, mostly the caravan's roll, "
                      f"decides ours; 'thesis': the side the thesis' own table finds safer for its caravan at "
-                     f"this speed (chapter 6), '-' where it has no such study)")
+                     f"this speed (its D, chapter 6), '-' where it has no such study, marked where it is the "
+                     f"opposite of the verdict shown)")
     # three decimals at the reference step, one more for each tenth of it (a change moves with the step)
     digits = 3 + max(0, math.ceil(math.log10(REFERENCE_STEP / table["step"]) - 1e-9))
     rows = []           # (the lever and its changes, the verdict, the classic model's, remarks)

@@ -236,27 +236,35 @@ def pack_ssp(system: str, fmu_dir: Path, out_path: Path, source_dir: Path = SSP_
     ssd = source_dir / system / DEFAULT_SSD
     if not ssd.exists():
         raise SspError(f"missing {ssd}")
+    from fmus.build import readable_member
     out_path.parent.mkdir(parents=True, exist_ok=True)
     tmp = out_path.with_suffix(".ssp.part")
+
+    def add(path: Path, name: str, stored: bool = False) -> None:
+        # as a file everyone may read, whatever its mode here (a umask of 077, say)
+        info = readable_member(name)
+        if stored:
+            info.compress_type = zipfile.ZIP_STORED
+        zf.writestr(info, path.read_bytes())
     with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
-        zf.write(ssd, DEFAULT_SSD)
+        add(ssd, DEFAULT_SSD)
         for variant in sorted((source_dir / system).glob("*.ssd")):
             if variant.name != DEFAULT_SSD:
-                zf.write(variant, variant.name)
+                add(variant, variant.name)
         desc = SYSTEMS[system]
         for comp in desc.components:
             fmu = fmu_dir / desc.fmu_file(comp)
             if not fmu.exists():
                 raise SspError(f"missing FMU {fmu} for component '{comp}'")
             # stored, not deflated: an FMU is a zip already (2 % smaller deflated, at a cost per run)
-            zf.write(fmu, f"resources/{desc.fmu_file(comp)}", compress_type=zipfile.ZIP_STORED)
+            add(fmu, f"resources/{desc.fmu_file(comp)}", stored=True)
             for ssv in sorted((source_dir / "resources").glob(f"{comp}_*.ssv")):
-                zf.write(ssv, f"resources/{ssv.name}")
+                add(ssv, f"resources/{ssv.name}")
         # The tyre property files, for reference and for other tools: each FMU carries its own copy
         # (its `tyre_file` parameter is relative to the FMU's data folder, or an absolute path).
         for tir in sorted((ROOT / "vehicle_physics" / "data" / "tyres").iterdir()):
             if tir.suffix in (".tir", ".csv", ".md"):
-                zf.write(tir, f"resources/tyres/{tir.name}")
+                add(tir, f"resources/tyres/{tir.name}")
     tmp.replace(out_path)
     return out_path
 
@@ -281,18 +289,19 @@ def _pack_files_into_fmu(fmu_bytes: bytes, values: dict[str, tuple[str, Any]]) -
             for info in zf.infolist():
                 if info.filename not in packed:     # a run.ssp run again: its earlier copy is replaced
                     zo.writestr(info, zf.read(info.filename))
+            from fmus.build import readable_member
             for name, path in files.items():
-                zo.write(path, f"{data}run_files/{path.name}")
+                zo.writestr(readable_member(f"{data}run_files/{path.name}"), path.read_bytes())
                 values[name] = ("String", f"run_files/{path.name}")
     return out.getvalue()
 
 
 def write_run_ssp(path: Path, source_ssp: Path, member: str, applied: Mapping[str, Mapping[str, tuple[str, Any]]],
-                  set_name: str, start_time: float | None = None, stop_time: float | None = None) -> Path:
+                  set_name: str, stop_time: float | None = None) -> Path:
     """An .ssp that repeats a run in any SSP tool: the source archive's FMUs and files, and as
     SystemStructure.ssd the variant the run used, each component bound to one .ssv holding every
     parameter value the run applied (the scenario's driver settings and --set included), and its
-    DefaultExperiment the run's start and stop time, where given."""
+    DefaultExperiment the run's stop time, where given (a run starts at 0)."""
     from lxml import etree
     ns = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription"}
     applied = {comp: dict(values) for comp, values in applied.items()}
@@ -321,13 +330,11 @@ def write_run_ssp(path: Path, source_ssp: Path, member: str, applied: Mapping[st
         for system in root.iter(f"{{{ns['ssd']}}}System"):
             for old in system.findall("ssd:ParameterBindings", ns):
                 system.remove(old)
-        if start_time is not None or stop_time is not None:
+        if stop_time is not None:
             experiment = root.find("ssd:DefaultExperiment", ns)
             if experiment is None:
                 experiment = etree.SubElement(root, f"{{{ns['ssd']}}}DefaultExperiment")
-            for name, value in (("startTime", start_time), ("stopTime", stop_time)):
-                if value is not None:
-                    experiment.set(name, repr(float(value)))
+            experiment.set("stopTime", repr(float(stop_time)))
         from fmus.build import readable_member
         tmp = Path(path).with_suffix(".ssp.part")
         with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zout:

@@ -378,7 +378,8 @@ _NEXT_ENV_ID = [1]
 def _dispatch_log(env, instance_name, status, category, message):  # C callback: never raise
     try:
         unit = _LOG_TARGETS.get(int(env or 0))
-        msg = message.decode("utf-8", "replace") if message else ""
+        # the message is a printf format (FMI 2.0 2.1.5), read here as text: a literal '%' is '%%'
+        msg = message.decode("utf-8", "replace").replace("%%", "%") if message else ""
         cat = category.decode("utf-8", "replace") if category else ""
         if unit is not None:
             unit._on_log(int(status), cat, msg)

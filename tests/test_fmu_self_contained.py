@@ -91,3 +91,23 @@ def test_every_file_in_the_fmus_and_the_ssp_is_readable_by_everyone(fmu_dir, bui
                 assert stat.S_ISREG(mode) and mode & 0o444 == 0o444, (archive.name, info.filename, oct(mode))
                 if info.filename.endswith(".so"):
                     assert mode & 0o111 == 0o111, (archive.name, info.filename)
+
+
+def test_an_ssp_packed_from_files_only_their_owner_may_read_is_readable_by_everyone(fmu_dir, tmp_path):
+    # pack_ssp wrote each file with its mode on disk: under a umask of 077 the .ssp's members were 0600
+    import shutil
+    import stat
+    import zipfile
+    from master.ssp_system import SSP_SOURCE_DIR, pack_ssp
+    fmus, sources = tmp_path / "fmus", tmp_path / "ssp"
+    shutil.copytree(fmu_dir, fmus)
+    shutil.copytree(SSP_SOURCE_DIR, sources)
+    for path in [*fmus.rglob("*"), *sources.rglob("*")]:
+        if path.is_file():
+            path.chmod(0o600)
+    out = pack_ssp("CarCaravan", fmus, tmp_path / "private.ssp", sources)
+    with zipfile.ZipFile(out) as z:
+        modes = {i.filename: i.external_attr >> 16 for i in z.infolist() if not i.is_dir()}
+        stored = {i.filename for i in z.infolist() if i.compress_type == zipfile.ZIP_STORED}
+    assert all(stat.S_ISREG(m) and m & 0o444 == 0o444 for m in modes.values()), modes
+    assert {n for n in modes if n.endswith(".fmu")} == stored          # an FMU is a zip already: stored

@@ -205,3 +205,23 @@ def test_mixed_type_inputs_and_outputs(osc_fmus):
         u.set_inputs()
         u.get_outputs()
         assert yout[1:3].tolist() == [8.0, 1.0]
+
+
+def test_a_logged_message_is_read_as_the_printf_format_it_is():
+    # FMI 2.0 2.1.5: the message is a format, so an FMU writes a literal '%' as '%%' (the FMUs' binary
+    # does so for any message that has one); the master reads it as text and shows one '%'
+    from master import units
+
+    class Unit:
+        def __init__(self):
+            self.said = []
+
+        def _on_log(self, status, category, message):
+            self.said.append((status, category, message))
+    unit = Unit()
+    units._LOG_TARGETS[987654] = unit
+    try:
+        units._dispatch_log(987654, b"caravan", 3, b"logStatusError", b"100%% of b'%%x' read")
+    finally:
+        del units._LOG_TARGETS[987654]
+    assert unit.said == [(3, "logStatusError", "100% of b'%x' read")]

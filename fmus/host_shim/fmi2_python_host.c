@@ -140,8 +140,9 @@ typedef struct {
     int terminated;               /* the last step was discarded: the unit asks to end the run */
 } Instance;
 
-/* A message to a host's logger as the format itself, without arguments: hosts that read no varargs
- * (FMPy's logger takes five arguments) show it as it is. slave_base keeps '%' out of its messages;
+/* A message to a host's logger as the format itself, without arguments (FMI 2.0 2.1.5: the message
+ * is a printf format; a host that formats it, as FMPy's logger proxy does, prints it as it is, and one
+ * that reads it as text sees each '%' doubled). slave_base keeps '%' out of its messages;
  * any other (one of pythonfmu's, an exception's text that may echo a host's bytes, a path) has each
  * '%' doubled, so that no host reads it as a conversion. */
 static void log_text(fmi2CallbackLogger logger, fmi2ComponentEnvironment env, fmi2String instance,
@@ -160,7 +161,7 @@ static void log_text(fmi2CallbackLogger logger, fmi2ComponentEnvironment env, fm
     logger(env, instance ? instance : "", status, category, text);
 }
 
-/* pythonfmu's logger: the message is its format argument, passed on as it came */
+/* pythonfmu's logger: its message (the format argument) goes on through log_text */
 static void forward_log(fmi2ComponentEnvironment env, fmi2String instance, fmi2Status status, fmi2String category,
                         fmi2String message, ...) {
     Instance *inst = (Instance *)env;
@@ -194,10 +195,11 @@ static fmi2Status checked(const Instance *inst, fmi2Status status) {
     }
 FORWARDED(DEFINE_FORWARDER)
 
-/* Every step a unit discards is one it cannot take at any step size (a roll-over, an error that
-   stands): the unit asks to end the run, and says so through fmi2Terminated (FMI 2.0 4.2.3), which
-   pythonfmu does not answer, so that a master ends at fmi2LastSuccessfulTime instead of retrying
-   smaller steps. A state set again (a rollback) or a reset takes that back. */
+/* After a step it discards a unit cannot go on from where it is (a roll-over, or an error that stands
+   until a rollback or a reset: a diverged state whose message says a shorter step may do): fmi2Terminated
+   says so (FMI 2.0 4.2.3), so that a master that cannot roll back ends at fmi2LastSuccessfulTime rather
+   than retrying. pythonfmu keeps a flag of its own for it, which neither a rollback nor a reset clears:
+   here a state set again (fmi2SetFMUstate) or a reset takes it back, and any other step sets it anew. */
 __attribute__((visibility("default")))
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean no_prior) {
     Instance *inst = (Instance *)c;
@@ -211,8 +213,8 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean no_pr
 __attribute__((visibility("default")))
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind k, fmi2Boolean *v) {
     Instance *inst = (Instance *)c;
-    if (!inst) return fmi2Error;
-    if (k == 3 && v) {                    /* fmi2Terminated */
+    if (!inst || !v) return fmi2Error;
+    if (k == 3) {                         /* fmi2Terminated */
         *v = inst->terminated ? fmi2True : fmi2False;
         return fmi2OK;
     }
@@ -232,7 +234,9 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate s) {
 }
 
 /* A buffer pythonfmu cannot read (not one of this FMU's states) is the host's mistake, not the end of
-   the instance: its fmi2Fatal (any exception on its way into Python) becomes fmi2Error. */
+   the instance: its fmi2Fatal becomes fmi2Error. pythonfmu returns fmi2Fatal for any Python exception;
+   in deserialisation the only Python work is reading the host's bytes into a new state object, which
+   leaves the instance's own state as it was. */
 __attribute__((visibility("default")))
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], size_t n, fmi2FMUstate *s) {
     Instance *inst = (Instance *)c;
@@ -328,11 +332,19 @@ typedef int (*run_string_fn)(const char *);
 typedef void *(*save_thread_fn)(void);
 typedef const char *(*str_void_fn)(void);
 
-/* Whether `prefix` holds the standard library of Python `version` ("3.11"): its landmark, os.py. */
+/* Whether `prefix` holds the standard library of Python `version` ("3.11"): its landmark, os.py (or
+   only its bytecode), in lib/ or, where Python was built with platlibdir lib64 (Fedora, RHEL, openSUSE),
+   lib64/; a free-threaded build's folder ends in "t". */
 static int has_stdlib(const char *prefix, const char *version) {
-    char landmark[PATH_MAX + 32];
-    snprintf(landmark, sizeof landmark, "%s/lib/python%s/os.py", prefix, version);
-    return access(landmark, R_OK) == 0;
+    static const char *const libs[] = {"lib", "lib64"}, *const tags[] = {"", "t"}, *const marks[] = {"os.py", "os.pyc"};
+    char landmark[PATH_MAX + 64];
+    for (int i = 0; i < 2; ++i)
+        for (int j = 0; j < 2; ++j)
+            for (int k = 0; k < 2; ++k) {
+                snprintf(landmark, sizeof landmark, "%s/%s/python%s%s/%s", prefix, libs[i], version, tags[j], marks[k]);
+                if (access(landmark, R_OK) == 0) return 1;
+            }
+    return 0;
 }
 
 /* The interpreter's home: the build's (python_host.txt) where this machine has its standard library
