@@ -52,6 +52,7 @@ class Lever:
     target: str | None = None    # a CaravanStatics field reached by solving for `solve`
     solve: str | None = None
     thesis: str | None = None    # the thesis study that moves the same quantity (its verdict beside ours)
+    practice: str | None = None  # the side towing practice calls safer ("lower"/"higher"), where it is firm
 
 
 @dataclass(frozen=True)
@@ -68,11 +69,14 @@ def load_levers(path: Path = LEVERS_FILE) -> LeverSettings:
     studies = load_studies().studies
     for i, entry in enumerate(raw.get("lever", [])):
         lever = Lever(entry["name"], entry["label"], tuple(entry.get("scale", ())),
-                      entry.get("target"), entry.get("solve"), entry.get("thesis"))
+                      entry.get("target"), entry.get("solve"), entry.get("thesis"), entry.get("practice"))
         if bool(lever.scale) == bool(lever.target) or bool(lever.target) != bool(lever.solve):
             raise ValueError(f"{path}: lever {i + 1} ({lever.name}): give either 'scale' or 'target' with 'solve'")
         if lever.thesis is not None and lever.thesis not in studies:
             raise ValueError(f"{path}: lever {i + 1} ({lever.name}): no thesis study {lever.thesis!r}")
+        if lever.practice not in (None, "lower", "higher"):
+            raise ValueError(f"{path}: lever {i + 1} ({lever.name}): practice must be 'lower' or 'higher', "
+                             f"got {lever.practice!r}")
         levers.append(lever)
     return LeverSettings(float(raw["step"]), float(raw["speed"]), tuple(levers))
 
@@ -191,6 +195,7 @@ def lever_table(overrides: Mapping[str, Any], critical_speed: float | None = Non
         thesis = ({"thesis_safer": thesis_side(tables, lever.thesis, s.speed),
                    "thesis_table": tables.studies[lever.thesis].table} if lever.thesis else
                   {"thesis_safer": None, "thesis_table": None})
+        thesis["practice_safer"] = lever.practice
         row: dict[str, Any] = {"name": lever.name, "label": lever.label, "parameters": {}, "damping_ratio": [],
                                "frequency_hz": [], "change": [], "real_part": [], "critical_speed": [],
                                "classic_change": [], **thesis}
@@ -240,6 +245,7 @@ def lever_table(overrides: Mapping[str, Any], critical_speed: float | None = Non
             row["damping_disagrees"] = (by_damping in ("lower", "higher") and row["safer"] in ("lower", "higher")
                                         and by_damping != row["safer"])
             row["damping_worse_either_way"] = by_damping == "worse either way" and row["safer"] in ("lower", "higher")
+        row["against_practice"] = {row["safer"], row["practice_safer"]} == {"lower", "higher"}
         # which side's least stable mode is another mode than the combination's own (a roll mode, say)
         row["other_mode"] = [abs(f - base.frequency_hz) > OTHER_MODE * base.frequency_hz for f in row["frequency_hz"]]
         rows.append(row)
@@ -296,13 +302,14 @@ def describe_levers(table: dict) -> list[str]:
             f"least stable mode zeta {table['damping_ratio']:.3f}; {ranked}")
     lines = [head]
     if table.get("classic_damping_ratio") is not None:
-        lines.append(f"  (after '|': the side the classic rigid-roll car-trailer finds safer by its zeta "
-                     f"({table['classic_damping_ratio']:.3f} at {table['speed']:.1f} m/s), beside ours by zeta; "
-                     f"'-' where it has no such quantity, n/a where its mode is overdamped (zeta above "
-                     f"{CLASSIC_OVERDAMPED:g}); where the two differ, what it lacks, mostly the caravan's roll, "
-                     f"decides ours; 'thesis': the side the thesis' own table finds safer for its caravan at "
-                     f"this speed (its D, chapter 6), '-' where it has no such study, marked where it is the "
-                     f"opposite of the verdict shown)")
+        lines += [f"  column 'classic': the side the classic rigid-roll car-trailer finds safer by its zeta "
+                  f"({table['classic_damping_ratio']:.3f} at {table['speed']:.1f} m/s), beside ours by zeta;",
+                  f"    '-' where it has no such quantity, n/a where its mode is overdamped (zeta above "
+                  f"{CLASSIC_OVERDAMPED:g}); where the two differ, what it lacks",
+                  "    (mostly the caravan's roll) decides ours"]
+    lines += ["  column 'thesis': the side the thesis' own table finds safer for its caravan at this speed (its D, "
+              "chapter 6);",
+              "    '-' where it has no such study; marked where it is the opposite of the verdict shown"]
     # three decimals at the reference step, one more for each tenth of it (a change moves with the step)
     digits = 3 + max(0, math.ceil(math.log10(REFERENCE_STEP / table["step"]) - 1e-9))
     rows = []           # (the lever and its changes, the verdict, the classic model's, remarks)
@@ -325,7 +332,7 @@ def describe_levers(table: dict) -> list[str]:
             if other:
                 remarks += f" (at {side} a {f:.2f} Hz mode is the least stable)"
         (classic_col, classic_remark), (thesis_col, thesis_remark) = _classic_note(r), _thesis_note(r)
-        remarks = classic_remark + thesis_remark + remarks
+        remarks = _practice_remark(r) + classic_remark + thesis_remark + remarks
         rows.append((f"  {r['label']:<48s} zeta {lo:+.{digits}f} / {hi:+.{digits}f}{crit}", verdict,
                      (classic_col + thesis_col) if classic_col else thesis_col.lstrip(), remarks))
     width = max((len(left) for left, verdict, *_ in rows if verdict is not None), default=0)
@@ -334,6 +341,12 @@ def describe_levers(table: dict) -> list[str]:
             lines.append(left)
         else:
             lines.append(f"{left:<{width}s}  -> {verdict:<16s}{note} {remarks}".rstrip())
+    against = [r["label"] for r in table["levers"] if r.get("against_practice")]
+    if against:
+        lines.append(f"  {len(against)} verdict{'s' if len(against) > 1 else ''} above "
+                     f"{'are' if len(against) > 1 else 'is'} against towing practice ({'; '.join(against)}): "
+                     "where this model's caravan rolls and yaws together it answers for that caravan, not as a "
+                     "loading rule (docs/validation.md, the levers)")
     return lines
 
 
@@ -346,6 +359,15 @@ def _classic_note(row: dict) -> tuple[str, str]:
     said = f"safer {theirs}" if theirs in ("lower", "higher") else "-" if theirs == "not in model" else theirs
     opposite = {row.get("damping_safer"), theirs} == {"lower", "higher"}
     return f"| classic: {said:<12s}", " (classic: the opposite of ours)" if opposite else ""
+
+
+def _practice_remark(row: dict) -> str:
+    """Where our verdict is the opposite of what towing practice calls safer: said first, since an owner
+    acts on it (load low, a light caravan behind a heavy car), with where the model's reason is."""
+    if not row.get("against_practice"):
+        return ""
+    return (f" (AGAINST TOWING PRACTICE, which calls {row['practice_safer']} safer: this verdict follows this "
+            f"model's roll-coupled caravan, docs/validation.md; do not act on it)")
 
 
 def _thesis_note(row: dict) -> tuple[str, str]:

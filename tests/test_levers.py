@@ -119,6 +119,25 @@ def test_beside_ours_each_lever_has_the_thesis_own_verdict_and_is_marked_where_i
     assert marked == {"springs", "roll-inertia", "track"}
 
 
+def test_a_verdict_against_towing_practice_is_marked_and_summed_up():
+    # load low and off the ends, a heavy car: where this model's roll-coupled caravan answers otherwise
+    # (a higher CoG raises the 2156 kg m2 caravan's crossing), an owner must not act on the verdict
+    crit = ln.critical_speed(lambda v: ln.combination(v, SNAKING), 5.0, 80.0, n_scan=16)["critical_speed"]
+    t = lever_table(SNAKING, crit)
+    rows = {r["name"]: r for r in t["levers"]}
+    assert rows["cog-height"]["safer"] == "higher" and rows["cog-height"]["against_practice"]
+    for name in ("ball-load", "drawbar", "yaw-inertia", "caravan-tyres"):     # the classic rules hold
+        assert not rows[name]["against_practice"], name
+    against = {r["name"] for r in t["levers"] if r["against_practice"]}
+    text = describe_levers(t)
+    for r in t["levers"]:
+        line = next(x for x in text if x.startswith(f"  {r['label']} "))
+        assert ("AGAINST TOWING PRACTICE" in line) == (r["name"] in against), line
+    assert text[-1].startswith(f"  {len(against)} verdict") and "against towing practice" in text[-1]
+    # a lever without a firm rule of practice is never marked
+    assert all(not r["against_practice"] for r in t["levers"] if r["practice_safer"] is None)
+
+
 def test_a_levers_critical_speed_is_the_one_a_full_search_finds():
     settings = LeverSettings(0.1, 27.78, (Lever("yaw-inertia", "caravan yaw inertia", ("caravan.yaw_inertia",)),))
     crit = ln.critical_speed(lambda v: ln.combination(v, SNAKING), 5.0, 80.0, n_scan=16)["critical_speed"]
