@@ -30,7 +30,6 @@ from analysis.levers import describe_levers, lever_table, plot_levers
 from analysis.sweep import SweepPoint, check_runs, run_sweep, summarise
 from vehicle_physics.parameters import ParameterError
 
-THESIS_DEFAULT = {"speeds": [15.0, 20.0, 25.0, 30.0], "damping": [0.43, 0.28, 0.18, 0.15]}
 EIGEN_RANGE = ln.SEARCH_RANGE    # m/s searched for the critical speed
 
 
@@ -312,17 +311,30 @@ def plot_stability(path: Path, result: dict, title: str) -> None:
             ax.axvline(vzd, color="C0", ls=":", lw=1)
             ax.annotate(f"v_zd {vzd:.1f} m/s", (vzd, 0.02), fontsize=8, color="C0", rotation=90, va="bottom")
     eig = result.get("eigen") or {}
+    vc = eig.get("critical_speed")
+    if vc is not None and vc < 100.0:
+        v_hi = max(v_hi, vc + 5.0)          # the crossing on the plot, not past its edge
     if eig.get("curve"):
         lo = max(EIGEN_RANGE[0], speeds.min() - 5.0)
         pts = [(v, z) for v, z in zip(eig["curve"]["speeds"], eig["curve"]["damping_ratio"]) if lo <= v <= v_hi]
         ax.plot([p[0] for p in pts], [p[1] for p in pts], ".-", color="C3", lw=1.5, ms=3,
                 label="ours: ζ of the least stable lateral mode (eigenvalues)")
-        vc = eig.get("critical_speed")
         if vc is not None and vc <= v_hi:
             ax.axvline(vc, color="C3", ls="--", lw=1)
             ax.annotate(f"critical {vc:.1f} m/s ({eig.get('kind')})", (vc, 0.02), fontsize=8, color="C3",
                         rotation=90, va="bottom")
-    ax.plot(THESIS_DEFAULT["speeds"], THESIS_DEFAULT["damping"], "s", mfc="none", color="0.4",
+    from analysis.studies import load_studies, thesis_case
+    tables = load_studies()
+    found = (thesis_case(result.get("overrides") or {}, tables)
+             if result.get("parameter_set", "baseline") == "baseline" else None)
+    if found is not None:      # the thesis ran this very caravan: its row, beside its default's
+        study, case = found
+        ax.plot(tables.speeds, case.thesis_damping, "D", mfc="none", color="0.2",
+                label=f"thesis, {study.quantity.split(' [')[0]} {case.value:g} (table {study.table})")
+        for v, x in zip(tables.speeds, case.thesis_damping):
+            if math.isnan(x):           # the thesis' "unstable": said where its mark would be
+                ax.annotate("thesis: unstable", (v, 0.0), fontsize=7, color="0.2", rotation=90, va="bottom")
+    ax.plot(tables.speeds, tables.default_damping, "s", mfc="none", color="0.4",
             label="thesis, default caravan (table 6.3)")
     ax.axhline(0.0, color="k", lw=0.6)
     ax.axvline(80 / 3.6, color="0.7", lw=0.8)

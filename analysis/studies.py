@@ -123,6 +123,21 @@ def thesis_side(tables: ThesisTables, name: str, speed: float) -> str | None:
     return "unclear"
 
 
+def thesis_case(overrides: Mapping[str, Any], tables: ThesisTables | None = None) -> tuple[Study, Case] | None:
+    """The thesis' study case that is exactly this change of Appendix F's caravan (`component.parameter`
+    values; yaw inertia 2156, say), or None."""
+    tables = tables or load_studies()
+    given = {k: float(v) for k, v in overrides.items() if not isinstance(v, str)}
+    if not given or len(given) != len(overrides):
+        return None
+    for study in tables.studies.values():
+        for case in study.cases:
+            if case.overrides.keys() == given.keys() and all(
+                    math.isclose(float(case.overrides[k]), given[k], rel_tol=1e-9) for k in given):
+                return study, case
+    return None
+
+
 DampingCurve = Callable[[Mapping[str, float]], Sequence[float | None]]
 
 

@@ -242,3 +242,25 @@ def test_the_eigen_search_reaches_the_highest_test_speed():
     e = eigen_analysis({}, [20.0, 95.0])
     assert e["critical_speed"] is None and e["stable_up_to"] == 95.0
     assert max(e["curve"]["speeds"]) == 95.0 and e["per_speed"][1]["least_stable"]["damping_ratio"] > 0.0
+
+
+def test_the_plot_shows_the_critical_speed_and_the_thesis_row_of_the_same_caravan(tmp_path, monkeypatch):
+    # with the 2156 kg m2 caravan the crossing lay at 46.8 m/s, past the plot's right edge, and only the
+    # thesis' default row was drawn where the thesis has this caravan's own (table 6.5)
+    import master.results
+    from analysis.stability import plot_stability
+    from analysis.studies import thesis_case
+    drawn = {}
+    monkeypatch.setattr(master.results, "save_figure", lambda fig, path: drawn.update(
+        texts=[t.get_text() for ax in fig.axes for t in ax.texts],
+        labels=[line.get_label() for ax in fig.axes for line in ax.lines],
+        xlim=fig.axes[0].get_xlim()))
+    result = {"speeds": [15.0, 20.0, 25.0, 30.0], "damping": [0.21, 0.125, 0.069, 0.063],
+              "zero_damping_speed": 34.2, "parameter_set": "baseline", "overrides": {"caravan.yaw_inertia": 2156.0},
+              "eigen": {"critical_speed": 46.8, "kind": "oscillatory",
+                        "curve": {"speeds": [15.0, 30.0, 45.0, 50.0], "damping_ratio": [0.16, 0.06, 0.004, -0.01]}}}
+    plot_stability(tmp_path / "p.png", result, "")
+    assert drawn["xlim"][1] > 46.8 and "critical 46.8 m/s (oscillatory)" in drawn["texts"]
+    assert "thesis, caravan yaw inertia 2156 (table 6.5/6.6)" in drawn["labels"]
+    assert "thesis: unstable" in drawn["texts"]                     # its 30 m/s entry
+    assert thesis_case({"caravan.yaw_inertia": 2157.0}) is None and thesis_case({}) is None
