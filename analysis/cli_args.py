@@ -38,14 +38,24 @@ def changes_text(changes: dict[str, object]) -> str:
 
 
 def atypical_settings(settings: dict[str, object]) -> list[str]:
-    """Lines for the `component.parameter` values of the car and caravan outside the range their
-    record declares typical of a car or caravan (`vehicle_physics.parameters.atypical`)."""
+    """Lines for the `component.parameter` values outside the range their record declares typical of
+    a car, caravan or driver (`vehicle_physics.parameters.atypical`), and for an FMU's own angle setting
+    (a roll-over limit, say) of more than a turn: degrees typed where radians belong."""
+    import math
+    from analysis.linear import fmu_only_units
     from vehicle_physics.parameters import atypical
-    from vehicle_physics.records import VEHICLE_RECORDS
+    from vehicle_physics.records import RECORDS
     lines = []
-    for component, record in VEHICLE_RECORDS.items():
+    for component, record in RECORDS.items():
         mine = {k.partition(".")[2]: v for k, v in settings.items() if k.partition(".")[0] == component}
         lines += atypical(component, record, mine)
+        units = fmu_only_units(component) if any(k in fmu_only_units(component) for k in mine) else {}
+        for name, value in mine.items():
+            if units.get(name) != "rad" or isinstance(value, bool) or not isinstance(value, (int, float)):
+                continue
+            if math.isfinite(value) and abs(value) > 2.0 * math.pi:
+                lines.append(f"{component}.{name} = {value:g} rad is more than a turn: a value in deg? "
+                             f"({value:g} deg = {math.radians(value):.4g} rad)")
     return lines
 
 

@@ -70,6 +70,13 @@ def test_a_value_far_outside_a_car_or_caravan_is_said_with_the_unit_slip():
     assert "(0.8 to 2.8 m)" in said["caravan.tyre_track"] and "?" not in said["caravan.tyre_track"]
     assert atypical_settings({"caravan.cog_height": 127.0})[0].endswith("a value in cm?")
     assert atypical_settings({"caravan.spring_rate": 88.82})[0].endswith("a value in N/mm?")
+    # degrees typed for radians: the driver's amplitude (its record's range), an FMU's roll-over limit
+    # (more than a turn; 20 "rad" switched the roll-over stop off)
+    assert atypical_settings({"driver.steer_amplitude": 60.0})[0].endswith("a value in deg?")
+    assert atypical_settings({"driver.steer_amplitude": 1.047}) == []
+    limit = atypical_settings({"caravan.max_roll_angle": 20.0})
+    assert len(limit) == 1 and "more than a turn: a value in deg? (20 deg = 0.3491 rad)" in limit[0]
+    assert atypical_settings({"caravan.max_roll_angle": 0.35, "car.max_pitch_angle": 1.0}) == []
 
 
 def test_the_baseline_every_thesis_case_and_parameter_set_are_typical():

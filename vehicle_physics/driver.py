@@ -46,7 +46,8 @@ class DriverParameters:
     steering_mode: str = text("steering input: none, impulse, step, sine, table or steer-pad")
     impulse_shape: str = text("impulse pulse shape: half-sine, triangle or rectangle")
     steer_table_file: str = text("CSV time table: time_s,steering_wheel_angle_rad[,drive_torque_Nm,brake_torque_Nm]")
-    steer_amplitude: float = quantity("rad", "steering-wheel amplitude of the impulse/step/sine")
+    steer_amplitude: float = quantity("rad", "steering-wheel amplitude of the impulse/step/sine",
+                                      typical=(-6.3, 6.3))       # a turn of the wheel either way
     steer_start: float = quantity("s", "start time of the steering input", nonnegative=True)
     steer_duration: float = quantity("s", "pulse width, ramp time of the step, or period of the sine", positive=True)
     set_speed: float = quantity("m/s", "set speed (start of the ramp)", nonnegative=True)

@@ -57,9 +57,10 @@ def atypical(component: str, record_type: type, values: dict[str, Any]) -> list[
             continue            # refused by the record's own validation, with its own line
         unit = f.metadata["unit"]
         slips = {"m": (("mm", 1e-3), ("cm", 1e-2)), "kg": (("t", 1e3),), "kg m2": (("t m2", 1e3),),
-                 "N/m": (("N/mm", 1e3),)}.get(unit, ())
+                 "N/m": (("N/mm", 1e3),), "rad": (("deg", math.pi / 180.0),)}.get(unit, ())
         hint = next((f": a value in {name}?" for name, factor in slips if span[0] <= v * factor <= span[1]), "")
-        lines.append(f"{component}.{name} = {v:g} {unit} is outside what a car or caravan has "
+        what = "a driver's input takes" if component == "driver" else "a car or caravan has"
+        lines.append(f"{component}.{name} = {v:g} {unit} is outside what {what} "
                      f"({span[0]:g} to {span[1]:g} {unit}){hint}")
     return lines
 
