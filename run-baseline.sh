@@ -5,5 +5,12 @@
 set -euo pipefail
 cd "$(dirname "$0")"
 bash scripts/setup-venv
-.venv/bin/caravan-cosim build --out build
+# build only where the FMUs or the .ssp are missing or older than what they are built from: a rebuilt
+# .ssp is another .ssp to the stability job, which then runs again what it has (it resumes otherwise)
+sources="fmus car_fmu caravan_fmu towball_fmu driver_fmu vehicle_physics ssp master pyproject.toml"
+# shellcheck disable=SC2086
+if [ ! -f build/CarCaravan.ssp ] || [ ! -f build/CarAlone.ssp ] \
+   || [ -n "$(find $sources -newer build/CarCaravan.ssp -type f -not -path '*/__pycache__/*' -print -quit)" ]; then
+  .venv/bin/caravan-cosim build --out build
+fi
 .venv/bin/caravan-cosim stability --out out/baseline "$@"
