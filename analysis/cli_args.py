@@ -37,19 +37,31 @@ def changes_text(changes: dict[str, object]) -> str:
                    else f", {k}={v}" for k, v in changes.items())
 
 
+def fmu_only_units(component: str) -> dict[str, str]:
+    """The parameters a unit's FMU has beyond its physics record, with their units (read only to say
+    so in a message: an error, a unit slip). Here, not in analysis.linear, so that `run` reads them
+    without importing the linear analysis."""
+    import importlib
+    try:
+        module = importlib.import_module(f"{component}_fmu.{component}_slave")
+    except ImportError:
+        return {}
+    slaves = [c for c in vars(module).values() if isinstance(c, type) and hasattr(c, "extra_parameters")]
+    return {p[0]: p[2] for c in slaves for p in (*c.extra_parameters, *getattr(c, "integration_parameters", ()))}
+
+
 def atypical_settings(settings: dict[str, object]) -> list[str]:
     """Lines for the `component.parameter` values outside the range their record declares typical of
     a car, caravan or driver (`vehicle_physics.parameters.atypical`), and for an FMU's own angle setting
     (a roll-over limit, say) of more than a turn: degrees typed where radians belong."""
     import math
-    from analysis.linear import fmu_only_units
     from vehicle_physics.parameters import atypical
     from vehicle_physics.records import RECORDS
     lines = []
     for component, record in RECORDS.items():
         mine = {k.partition(".")[2]: v for k, v in settings.items() if k.partition(".")[0] == component}
         lines += atypical(component, record, mine)
-        units = fmu_only_units(component) if any(k in fmu_only_units(component) for k in mine) else {}
+        units = fmu_only_units(component) if mine else {}
         for name, value in mine.items():
             if units.get(name) != "rad" or isinstance(value, bool) or not isinstance(value, (int, float)):
                 continue

@@ -42,20 +42,9 @@ NEUTRAL = 1e-3
 
 
 @functools.lru_cache(maxsize=None)
-def fmu_only_units(component: str) -> dict[str, str]:
-    """The parameters a unit's FMU has beyond its physics record, with their units (read only to say
-    so in a message: an error, a unit slip)."""
-    import importlib
-    try:
-        module = importlib.import_module(f"{component}_fmu.{component}_slave")
-    except ImportError:
-        return {}
-    slaves = [c for c in vars(module).values() if isinstance(c, type) and hasattr(c, "extra_parameters")]
-    return {p[0]: p[2] for c in slaves for p in (*c.extra_parameters, *getattr(c, "integration_parameters", ()))}
-
-
 def fmu_only_parameters(component: str) -> frozenset[str]:
-    """The names of `fmu_only_units`."""
+    """The parameters a unit's FMU has beyond its physics record (read only to say so in an error)."""
+    from analysis.cli_args import fmu_only_units
     return frozenset(fmu_only_units(component))
 
 

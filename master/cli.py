@@ -393,6 +393,7 @@ def _result_units(system, names) -> dict[str, str]:
 def _run_loaded(args, scenario, implied, settings, ssp, plotter, origins) -> int:
     from .results import (peak_values, write_animation, write_results_csv, write_run_ssv,
                           write_summary)
+    user_settings = dict(settings)       # the user's changes, before the scenario's are merged in
     from .ssp_system import write_run_ssp
     if scenario.system == "CarAlone":
         implied = {k: v for k, v in implied.items() if not k.startswith(("caravan.", "towball."))}
@@ -447,9 +448,12 @@ def _run_loaded(args, scenario, implied, settings, ssp, plotter, origins) -> int
                 errors[name] = {"max_abs_error": diff, "relative_to_peak": diff / peak if peak > 0 else None}
         summary["reference"] = {"statistics": ref.stats, "errors": errors}
     write_summary(out / "summary.json", summary)
+    # the title names every change the user gave (--config's [parameters], --parameters FILE, --set)
+    given = ", ".join(f"{k}={v:g}" if isinstance(v, (int, float)) and not isinstance(v, bool) else f"{k}={v}"
+                      for k, v in user_settings.items())
     plotter.draw(out / "plots.png", result.time, result.names, result.values,
-                f"{scenario.name} at {scenario.speed:g} m/s ({scenario.system}, {loaded.parameter_set}"
-                + (f" + {', '.join(args.set)}" if args.set else "") + ")")
+                 f"{scenario.name} at {scenario.speed:g} m/s ({scenario.system}, {loaded.parameter_set}"
+                 + (f" + {given}" if given else "") + ")")
     if args.animate:
         write_animation(out / "animation.gif", result.time, result.names, result.values)
     _move_results(stage, final_out)

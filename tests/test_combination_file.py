@@ -109,3 +109,16 @@ def test_run_takes_the_file_and_the_fmus_own_settings_in_it(build_dir, tmp_path,
     assert main(["run", "--ssp", str(build_dir / "CarCaravan.ssp"), "--parameters", str(path),
                  "--stop-time", "0.5", "--out", str(tmp_path / "r2"), "--quiet"]) == 2
     assert f"{path} line 2" in capsys.readouterr().err                    # the FMU's refusal, placed
+
+
+def test_a_runs_plot_title_names_the_changes_of_its_parameter_file(build_dir, tmp_path, monkeypatch):
+    # the file's 1200 kg caravan ran under a title that said only "baseline"
+    import master.plot_worker
+    from master.cli import main
+    titles = []
+    monkeypatch.setattr(master.plot_worker.PlotWorker, "draw", lambda self, path, t, n, v, title: titles.append(title))
+    path = tmp_path / "mine.toml"
+    path.write_text("[caravan]\nyaw_inertia = 1500\n")
+    assert main(["run", "--ssp", str(build_dir / "CarCaravan.ssp"), "--parameters", str(path),
+                 "--set", "caravan.cog_height=1.2", "--stop-time", "0.05", "--out", str(tmp_path / "r"), "--quiet"]) == 0
+    assert titles and "caravan.yaw_inertia=1500" in titles[0] and "caravan.cog_height=1.2" in titles[0]
