@@ -774,10 +774,13 @@ def study(args: argparse.Namespace) -> int:
     except OSError as exc:
         raise UserError(f"cannot write the output directory {out}: {exc}") from None
     plot_study(out / "study.png", args.name, rows, about, changed=bool(context.overrides))
+    print(f"  (D: the thesis' amplitude-ratio damping of the impulse, {'co-simulated' if args.method == 'time' else 'linearised'}"
+          "; zeta: the least stable lateral mode's damping ratio; they differ where modes mix: docs/validation.md)")
     for r in rows:
         d = f"{float(r['damping']):.3f}" if r["damping"] else "  -  "
+        z = f"{float(r['eigen_damping']):.3f}" if r["eigen_damping"] else "  -  "
         th = r["thesis_damping"] or r["thesis_note"]
-        print(f"{r['series']:>22s} {float(r['value']):9g} {float(r['speed']):5g} m/s  D {d}   thesis {th}")
+        print(f"{r['series']:>22s} {float(r['value']):9g} {float(r['speed']):5g} m/s  D {d}  zeta {z}   thesis {th}")
     print(f"wrote {out / 'study.csv'} and study.png ({time.perf_counter() - t0:.1f} s)")
     return 0
 
@@ -1001,7 +1004,8 @@ def make_parser() -> argparse.ArgumentParser:
     sd.add_argument("name", nargs="?", help="the study (see --list)")
     sd.add_argument("--list", action="store_true", help="name every study with one line each")
     sd.add_argument("--method", choices=METHODS, default="time",
-                    help="time: co-simulated impulses (as the thesis); eigen: the linearised model (fast)")
+                    help="time: co-simulated impulses, as the thesis (default); eigen: the linearised model "
+                         "(fast; D of its impulse response, beside the least stable mode's zeta)")
     sd.add_argument("--jobs", type=int, default=2, help="runs on a local dask cluster of this many worker "
                                                         "processes (default 2; 1: in this process)")
     sd.add_argument("--ssp", help="the .ssp for --method time (default: build/CarCaravan.ssp, built if missing)")

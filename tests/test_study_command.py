@@ -247,3 +247,16 @@ def test_a_study_of_a_changed_combination_says_the_thesis_values_are_its_own_car
     lines = capsys.readouterr().out.splitlines()
     assert lines[0] == "study damping-rate (parameter set baseline, caravan.tyre_track=1.8; method eigen)"
     assert "the thesis' D beside ours is its own caravan's" in lines[1]
+
+
+def test_a_studys_console_table_holds_both_measures(tmp_path, capsys):
+    # --method eigen printed the impulse's D alone, its zeta only in study.csv
+    from master.cli import main
+    assert main(["study", "damping-rate", "--method", "eigen", "--jobs", "1", "--out", str(tmp_path), "--quiet"]) == 0
+    rows = {(r["value"], r["speed"]): r for r in _read(tmp_path / "study.csv")}
+    lines = [x for x in capsys.readouterr().out.splitlines() if " m/s  D " in x]
+    assert len(lines) == len(rows)
+    for line in lines:
+        value, speed = line.split()[1], line.split()[2]
+        r = rows[next(k for k in rows if float(k[0]) == float(value) and float(k[1]) == float(speed))]
+        assert f"D {float(r['damping']):.3f}  zeta {float(r['eigen_damping']):.3f}" in line
