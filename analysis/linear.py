@@ -61,8 +61,8 @@ def parameter_name_problem(key: str) -> str | None:
     if name in fmu_only_parameters(comp):
         return (f"a setting of the {comp} FMU (its start, limits or numerics), which the linearised "
                 f"analysis does not take")
-    near = difflib.get_close_matches(name, known, 1)
-    return f"component '{comp}' has no parameter '{name}'" + (f" (did you mean '{near[0]}'?)" if near else "")
+    from master.suggest import did_you_mean
+    return f"component '{comp}' has no parameter '{name}'" + did_you_mean(name, known)
 
 
 def combination(speed: float, overrides: Mapping[str, Any] | None = None,

@@ -669,7 +669,7 @@ def levers(args: argparse.Namespace) -> int:
         settings = dataclasses.replace(settings, speed=args.speed)
     if args.step is not None:
         if not (math.isfinite(args.step) and 0.0 < args.step < 0.5):
-            raise UserError(f"--step must be in (0, 0.5), got {args.step:g}")
+            raise UserError(f"--step must be in (0, 0.5), a fraction of each quantity (0.1: 10 %), got {args.step:g}")
         settings = dataclasses.replace(settings, step=args.step)
     overrides, origins = _changes(args)
     sets = _parameter_sets(args.parameter_set)
@@ -744,7 +744,9 @@ def study(args: argparse.Namespace) -> int:
     if not args.name:
         raise UserError("name a study (caravan-cosim study --list names them)")
     if args.name not in study_names():
-        raise UserError(f"unknown study {args.name!r} (caravan-cosim study --list names them)")
+        from .suggest import did_you_mean
+        raise UserError(f"unknown study {args.name!r}{did_you_mean(args.name.replace('_', '-'), study_names())} "
+                        "(caravan-cosim study --list names them)")
     if args.jobs < 1:
         raise UserError("--jobs must be >= 1")
     if args.name in TIME_ONLY and args.method == "eigen":
@@ -797,7 +799,9 @@ def report(args: argparse.Namespace) -> int:
         args.only = _names_listed(args.only)
     unknown = [n for n in (args.only or []) if n not in names]
     if unknown:
-        raise UserError(f"unknown study {unknown[0]!r} (caravan-cosim study --list names them)")
+        from .suggest import did_you_mean
+        raise UserError(f"unknown study {unknown[0]!r}{did_you_mean(unknown[0].replace('_', '-'), names)} "
+                        "(caravan-cosim study --list names them)")
     if args.jobs < 1:
         raise UserError("--jobs must be >= 1")
     context, origins = _study_context(args)

@@ -567,9 +567,8 @@ def _master_annotation(root, where: str) -> tuple[list[str] | None, list[PowerBo
 
 
 def _did_you_mean(name: str, names) -> str:
-    import difflib
-    close = difflib.get_close_matches(name, list(names), n=3)
-    return f" (did you mean {', '.join(repr(c) for c in close)}?)" if close else ""
+    from .suggest import did_you_mean
+    return did_you_mean(name, names)
 
 
 def default_step_order(names: list[str], units: Mapping[str, Any], connections: list[Connection]) -> list[str]:

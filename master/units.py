@@ -325,9 +325,8 @@ class Unit(ABC):
 
 
 def _close_matches(name: str, names: Iterable[str]) -> str:
-    import difflib
-
-    m = difflib.get_close_matches(name, list(names), n=3)
+    from .suggest import close_names
+    m = close_names(name, names)
     return ("did you mean " + ", ".join(repr(x) for x in m) + "?") if m else ""
 
 

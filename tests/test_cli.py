@@ -397,3 +397,12 @@ def test_an_output_folder_that_is_a_file_is_said_alike_by_every_command(tmp_path
     err = capsys.readouterr().err.strip()
     assert err == f"caravan-cosim: error: --out {taken}: a file, not a folder for the results"
     assert taken.read_text() == "mine"
+
+
+def test_a_mistyped_name_is_answered_with_the_names_meant():
+    from master.suggest import close_names
+    known = ["sprung_mass", "unsprung_mass", "spring_rate", "yaw_inertia", "roll_inertia"]
+    assert close_names("sprung_mas", known) == ["sprung_mass"]            # a slip of a letter: that one
+    assert close_names("yaw_inertai", known) == ["yaw_inertia"]
+    assert close_names("mass", known) == ["sprung_mass", "unsprung_mass"]  # a part of a name: those holding it
+    assert close_names("colour", known) == []
