@@ -141,7 +141,8 @@ def damping_and_frequency(t: np.ndarray, y: np.ndarray, min_fraction: float = 0.
     times, peaks = half_cycle_peaks(t, y, noise_fraction)
     a = np.abs(peaks)
     if len(a) < 3:
-        raise ValueError("fewer than three oscillation peaks: no decaying oscillation to measure")
+        raise ValueError("fewer than three oscillation peaks: the articulation settles without a decaying "
+                         "oscillation to measure (heavily damped, or the run too short)")
     sums = a[:-1] + a[1:]
     keep = int(np.sum(sums >= min_fraction * sums[0]))
     sums = sums[:max(keep, 2)]
@@ -178,6 +179,9 @@ def damping_regression(speeds, dampings) -> dict:
     v, d = np.array(pts).T
     c2, c1 = np.polyfit(v, d, 1)
     notes = []
+    if len(pts) == 2 and len(pts) < len(list(speeds)):     # a line through two points is no fit to judge
+        notes.append(f"the line passes through the only two speeds with a measured damping ({v[0]:g} and "
+                     f"{v[1]:g} m/s): read it as a rough extrapolation")
     if v.min() <= REFERENCE_SPEED <= v.max():
         out["damping_at_80_kmh"] = float(c1 + c2 * REFERENCE_SPEED)
     else:            # the thesis reads it inside its 15-30 m/s; a line's far end is no measurement

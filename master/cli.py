@@ -961,7 +961,8 @@ def make_parser() -> argparse.ArgumentParser:
     b = sub.add_parser("build", help="build the four FMUs and the CarCaravan/CarAlone .ssp archives")
     b.add_argument("--out", default=str(DEFAULT_BUILD), help="output directory (default: build/)")
     st = sub.add_parser("stability", help="articulation damping over speed, zero-damping speed, eigenvalues and "
-                                          "the critical speed: DIR/stability.json and stability.png")
+                                          "the critical speed, and the levers: DIR/stability.json, stability.png "
+                                          "and levers.png")
     st.add_argument("--speeds", default="15,20,25,30", help="test speeds [m/s], comma separated (default 15,20,25,30)")
     st.add_argument("--parameter-set", default="baseline",
                     help=f"parameter set of the SSP ({_set_names()})")

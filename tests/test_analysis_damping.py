@@ -90,3 +90,13 @@ def test_a_growing_oscillation_keeps_its_negative_damping():
     """An unstable response (the thesis' printed equations at 30 m/s) is measured, not refused: D < 0."""
     t = np.linspace(0.0, 8.0, 8001)
     assert thesis_damping(t, _decay(t, zeta=-0.08)) == pytest.approx(-0.08, abs=0.01)
+
+
+def test_a_fit_through_the_only_two_measured_speeds_says_so():
+    from analysis.damping import damping_regression
+    two = damping_regression([15.0, 20.0, 25.0, 30.0], [None, None, 0.12, 0.06])
+    assert two["zero_damping_speed"] == pytest.approx(35.0)
+    assert "only two speeds with a measured damping (25 and 30 m/s)" in two["note"]
+    # two speeds asked, two measured: that is the fit asked for, nothing to say of it
+    assert damping_regression([20.0, 30.0], [0.2, 0.1])["note"] is None
+    assert "only two" not in (damping_regression([15.0, 20.0, 25.0], [0.3, 0.2, 0.1])["note"] or "")
