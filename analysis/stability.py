@@ -386,6 +386,11 @@ def describe(result: dict) -> list[str]:
                         "no mode's damping reaches zero there)"
                         if result.get("zero_damping_speed") is not None
                         and result["zero_damping_speed"] < eig["stable_up_to"] else ""))
+    if eig.get("per_speed") is not None:
+        # the one thing every answer here inherits, said where the answer is read
+        lines.append("  (read with the model's known disagreement: with Appendix F's caravan it finds no "
+                     "instability where the thesis' combination snakes, at about 36-40 m/s, and its damping is "
+                     "lower at 15-20 m/s; docs/validation.md, finding 1)")
     if result.get("levers"):
         lines.extend(describe_levers(result["levers"]))
     return lines

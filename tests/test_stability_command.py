@@ -47,6 +47,7 @@ def test_baseline_stability_table_and_plot(build_dir, tmp_path, capsys):
     assert "zero-damping speed" in text and "stable up to 80 m/s" in text
     assert "caravan 810.1 kg, static ball load 545.6 N" in text.splitlines()[0]
     assert "extrapolates the impulse D in a straight line" in text   # the two answers reconciled
+    assert "known disagreement" in text and "finding 1" in text      # said where the answer is read
     # each speed's line holds both measures: the impulse's D and the least stable mode's zeta
     for v, m in zip(r["speeds"], least):
         line = next(x for x in text.splitlines() if x.strip().startswith(f"{v:.1f} m/s"))
