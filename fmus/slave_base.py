@@ -599,8 +599,9 @@ class PhysicsSlave(Fmi2Slave):
 
     def _set_fmu_state(self, state: dict[str, Any]) -> None:
         try:
-            if state.get("__broken"):
-                raise ModelError("the saved state is incomplete (saving it failed)")
+            broken = state.get("__broken")
+            if broken:
+                raise ModelError(broken if isinstance(broken, str) else "the saved state is incomplete (saving it failed)")
             self._apply_state(state)
         except Exception as exc:   # never into pythonfmu
             self._fail(f"{self.instance_name}: cannot restore the FMU state: {type(exc).__name__}: {exc}")
@@ -668,7 +669,17 @@ class PhysicsSlave(Fmi2Slave):
 
     @staticmethod
     def _fmu_state_from_bytes(data: bytes) -> dict[str, Any]:
-        return json.loads(data.decode("utf-8"))
+        # never raises: pythonfmu makes any exception here fmi2Fatal and releases the instance's Python
+        # objects (a host that frees it then, or goes on, crashes the process later). Bytes that are no
+        # state of this FMU become a state that fmi2SetFMUstate refuses, with the reason.
+        try:
+            state = json.loads(bytes(data).decode("utf-8"))
+            if isinstance(state, dict) and "__x" in state:
+                return state
+            reason = "it holds no state of this FMU"
+        except Exception as exc:
+            reason = f"{type(exc).__name__}: {_printable(str(exc))[:200]}"
+        return {"__broken": f"the serialised state cannot be read ({reason})"}
 
     def extra_state(self) -> dict[str, Any]:
         """Unit-specific internal state (keys without a leading '__')."""

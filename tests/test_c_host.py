@@ -145,6 +145,18 @@ def test_resources_without_the_fmus_python_code_are_a_message_not_a_crash(c_host
     assert f"this FMU's Python code {tmp_path / 'fmu' / 'resources' / module}.py is missing" in proc.stderr
 
 
+def test_a_message_with_printf_conversions_in_it_reaches_a_printf_logger_as_text(c_host, fmu_dir, tmp_path):
+    # the host's logger formats each message (FMI 2.0: it is a format); a '%n' in a path it names would
+    # write to the host's memory, a '%s' read past its arguments: each '%' goes doubled (fmus/host_shim)
+    folder = tmp_path / "fmu%s%n%x"
+    guid, model, outputs = _extract(fmu_dir / "Towball.fmu", folder)
+    module = (folder / "resources" / "slavemodule.txt").read_text().strip()
+    (folder / "resources" / f"{module}.py").unlink()
+    proc = _run(c_host, folder, guid, model, list(outputs.values())[:1])
+    assert proc.returncode == 5, proc.stderr[-3000:]                 # fmi2Instantiate returned NULL, no crash
+    assert f"{folder / 'resources' / module}.py is missing" in proc.stderr
+
+
 def test_a_resource_uri_with_a_percent_that_is_no_escape_is_read_as_it_is(c_host, fmu_dir, tmp_path):
     """The host here writes the folder into the URI as it is: '%zz' is no percent-escape and stands
     for itself (it was decoded to a NUL, which cut the path short and lost the FMU's resources)."""

@@ -323,15 +323,19 @@ def test_a_caravan_that_rolls_over_asks_to_end_the_run_and_a_rollback_takes_that
         assert asks_to_end() and any("roll-over" in m for m in h.messages)
         h.fmu.setFMUstate(state)
         assert not asks_to_end()
-        # bytes that are no state of this FMU, with printf conversions in them: the host's mistake,
-        # fmi2Error (not the instance's end), and no '%' reaches a host's logger as a conversion (FMPy's
-        # logger proxy formats the message as printf does: unescaped, '%n' would write to memory)
+        # bytes that are no state of this FMU, with printf conversions in them: the host's mistake. pythonfmu
+        # makes an exception in reading them fmi2Fatal and releases the instance's Python objects (freeing
+        # it then crashed the process later, in a garbage collection): the unit reads them into a state
+        # that fmi2SetFMUstate refuses, with the reason, and the instance goes on
         bad = b"%x%s%n\xff\xfe" * 4
         from ctypes import c_char, c_size_t, c_void_p
         out = c_void_p()
         assert h.fmu.dll.fmi2DeSerializeFMUstate(h.fmu.component, (c_char * len(bad)).from_buffer_copy(bad),
-                                                 c_size_t(len(bad)), byref(out)) == 3
-        assert any("b'%x%s%n" in m for m in h.messages), h.messages[-1:]      # shown as it came
-        assert h.fmu.getReal([h.vr["roll"]])[0] == h.fmu.getReal([h.vr["roll"]])[0]   # still answers
+                                                 c_size_t(len(bad)), byref(out)) == 0
+        assert h.fmu.dll.fmi2SetFMUstate(h.fmu.component, out) == 3
+        assert any("the serialised state cannot be read (UnicodeDecodeError" in m for m in h.messages)
+        assert h.fmu.dll.fmi2FreeFMUstate(h.fmu.component, byref(out)) == 0
+        h.fmu.setFMUstate(state)                                       # a good state: it steps on
+        assert h.step(t, 0.01) or any("roll-over" in m for m in h.messages[-2:])
     finally:
         h.close()

@@ -90,6 +90,7 @@ static void *real_lib = NULL;   /* the pythonfmu binary; never closed (see above
     X(fmi2FreeFMUstate, fmi2Status, (fmi2Component c, fmi2FMUstate *s), (c, s)) \
     X(fmi2SerializedFMUstateSize, fmi2Status, (fmi2Component c, fmi2FMUstate s, size_t *n), (c, s, n)) \
     X(fmi2SerializeFMUstate, fmi2Status, (fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t n), (c, s, b, n)) \
+    X(fmi2DeSerializeFMUstate, fmi2Status, (fmi2Component c, const fmi2Byte b[], size_t n, fmi2FMUstate *s), (c, b, n, s)) \
     X(fmi2GetDirectionalDerivative, fmi2Status, (fmi2Component c, const fmi2ValueReference u[], size_t nu, const fmi2ValueReference z[], size_t nz, const fmi2Real dv[], fmi2Real dz[]), (c, u, nu, z, nz, dv, dz)) \
     X(fmi2SetRealInputDerivatives, fmi2Status, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer order[], const fmi2Real v[]), (c, vr, n, order, v)) \
     X(fmi2GetRealOutputDerivatives, fmi2Status, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer order[], fmi2Real v[]), (c, vr, n, order, v)) \
@@ -102,7 +103,6 @@ static void *real_lib = NULL;   /* the pythonfmu binary; never closed (see above
 /* the calls whose body is written out below (what the shim adds to them), resolved like the rest */
 #define OWN_BODY(X)                                                                         \
     X(fmi2SetFMUstate, fmi2Status, (fmi2Component c, fmi2FMUstate s), (c, s)) \
-    X(fmi2DeSerializeFMUstate, fmi2Status, (fmi2Component c, const fmi2Byte b[], size_t n, fmi2FMUstate *s), (c, b, n, s)) \
     X(fmi2DoStep, fmi2Status, (fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean no_prior), (c, t, h, no_prior)) \
     X(fmi2GetBooleanStatus, fmi2Status, (fmi2Component c, const fmi2StatusKind k, fmi2Boolean *v), (c, k, v))
 
@@ -233,18 +233,7 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate s) {
     return status;
 }
 
-/* A buffer pythonfmu cannot read (not one of this FMU's states) is the host's mistake, not the end of
-   the instance: its fmi2Fatal becomes fmi2Error. pythonfmu returns fmi2Fatal for any Python exception;
-   in deserialisation the only Python work is reading the host's bytes into a new state object, which
-   leaves the instance's own state as it was. */
-__attribute__((visibility("default")))
-fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], size_t n, fmi2FMUstate *s) {
-    Instance *inst = (Instance *)c;
-    if (!inst || !p_fmi2DeSerializeFMUstate) return fmi2Error;
-    inst->error_logged = 0;
-    fmi2Status status = checked(inst, p_fmi2DeSerializeFMUstate(inst->real, b, n, s));
-    return status == fmi2Fatal ? fmi2Error : status;
-}
+
 
 /* pythonfmu logs everything (it was instantiated with logging on); the host's wish filters here.
    Its categories are not told apart: the FMUs log only warnings and errors, which always pass. */
