@@ -442,7 +442,13 @@ class PhysicsSlave(Fmi2Slave):
             self._error = message
         if host and self._host_error is None:
             self._host_error = message
-        self.log(message, Fmi2Status.error, "logStatusError")
+        if not self._initialised and not host:
+            # provisional until initialisation ends (an input may still be on its way from another
+            # unit): a warning now, an error from fmi2ExitInitializationMode if it still stands; so the
+            # host's binary (fmus/host_shim) fails a call for its errors alone, in every mode
+            self.log(message, Fmi2Status.warning, "logStatusWarning")
+        else:
+            self.log(message, Fmi2Status.error, "logStatusError")
 
     def _standing_error(self) -> str | None:
         return self._error or self._host_error

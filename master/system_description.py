@@ -149,7 +149,9 @@ def first_error(system) -> str:
         unit = system.units.get(name)
         for m in getattr(unit, "messages", ()):
             if getattr(m, "status", 0) >= 3:
-                return _with_source(str(getattr(m, "message", m)).splitlines()[0], name, system)
+                # the unit's reason, without the FMI call it came from
+                text = str(getattr(m, "message", m)).splitlines()[0].replace("cannot leave initialisation mode: ", "")
+                return _with_source(text, name, system)
     return ""
 
 

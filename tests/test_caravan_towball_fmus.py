@@ -113,12 +113,18 @@ def test_a_vehicle_that_pitches_over_stops_with_the_reason(fmu_dir, fmu, start, 
                      logger=lambda *a: None)
 
 
-def test_a_hosts_mistake_in_initialisation_mode_still_stands_when_it_leaves(caravan):
-    # a rebuild's error there is provisional (a later setting may mend it); an unknown value
-    # reference is the host's mistake, which no later setting clears
+def test_a_hosts_mistake_in_initialisation_mode_is_an_error_at_once_and_still_stands_when_it_leaves(caravan):
+    # a rebuild's error there is provisional (a later setting may mend it: a warning until the mode ends);
+    # an unknown value reference is the host's mistake: fmi2Error from that call (it was fmi2OK), and no
+    # later setting clears it
     caravan.fmu.setupExperiment(startTime=0.0)
     caravan.fmu.enterInitializationMode()
-    assert caravan.set_real_status([99999], [1.0]) == 0              # provisional in this mode (fmus/host_shim)
+    assert caravan.set_real_status([99999], [1.0]) == 3
+    status, values = caravan.get_status("Real", [99999])
+    assert status == 3 and values[0] != values[0]                    # and read: an error, NaN
+    caravan.set(yaw_inertia=-5.0)                                    # a value it refuses: said, not yet failed
+    assert caravan.get_status("Real", [caravan.vr["roll"]])[0] == 0
+    assert any("must be > 0" in m for m in caravan.messages)
     caravan.set(yaw_inertia=2000.0)                                  # a rebuild that succeeds
     from fmpy.fmi1 import FMICallException
     with pytest.raises(FMICallException, match="status 3"):

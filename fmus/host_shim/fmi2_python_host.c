@@ -28,9 +28,10 @@
  * runs pythonfmu with logging on and filters what reaches the host itself:
  * warnings and errors always, other messages while the host's loggingOn (or
  * its last fmi2SetDebugLogging) is on. A call during which the FMU logged an error
- * returns fmi2Error (where pythonfmu said fmi2OK or fmi2Warning), except in
- * initialisation mode, where a unit waits for its inputs and an error may be
- * provisional: fmi2ExitInitializationMode reports what still stands.
+ * returns fmi2Error (where pythonfmu said fmi2OK or fmi2Warning), in every mode: a
+ * host's mistake is an error at once; what may still change in initialisation
+ * mode (a unit waiting for its inputs) the unit logs as a warning, and
+ * fmi2ExitInitializationMode reports what still stands as an error.
  *
  * Built by fmus/build.py with the system compiler: cc -shared -fPIC -O2 ... -ldl
  * The FMI 2.0 types are declared here (they are plain C types, FMI 2.0 spec ch. 2.1).
@@ -135,7 +136,6 @@ typedef struct {
     fmi2CallbackFunctions own;    /* given to pythonfmu (which keeps the pointer): logger = forward_log */
     fmi2CallbackFunctions host;   /* the host's, copied */
     int host_logging;             /* loggingOn, then the last fmi2SetDebugLogging */
-    int initialising;             /* between fmi2EnterInitializationMode and fmi2ExitInitializationMode */
     int error_logged;             /* the FMU logged an error or fatal message in the current call */
     int terminated;               /* the last step was discarded: the unit asks to end the run */
 } Instance;
@@ -176,7 +176,7 @@ static void forward_log(fmi2ComponentEnvironment env, fmi2String instance, fmi2S
 
 /* what the host is told: an error the FMU logged is an fmi2Error, whatever pythonfmu returned */
 static fmi2Status checked(const Instance *inst, fmi2Status status) {
-    return inst->error_logged && !inst->initialising && status < fmi2Discard ? fmi2Error : status;
+    return inst->error_logged && status < fmi2Discard ? fmi2Error : status;
 }
 
 /* the exported functions: each one hands over (an instance exists only after the load); inside,
@@ -247,30 +247,26 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const 
     return fmi2OK;
 }
 
-/* a call that ends initialisation mode (fmi2ExitInitializationMode, or fmi2Reset back to the
-   instantiated state): what it logs is no longer provisional */
-static fmi2Status leaving_initialisation(fmi2Component c, fmi2Status (*call)(fmi2Component)) {
+/* fmi2EnterInitializationMode, fmi2ExitInitializationMode, fmi2Reset: forwarded as the others; a reset
+   (back to the instantiated state) also takes back a request to terminate */
+static fmi2Status mode_call(fmi2Component c, fmi2Status (*call)(fmi2Component), int resets) {
     Instance *inst = (Instance *)c;
     if (!inst || !call) return fmi2Error;
     inst->error_logged = 0;
-    inst->initialising = 0;
-    inst->terminated = 0;
+    if (resets) inst->terminated = 0;
     return checked(inst, call(inst->real));
 }
 
 __attribute__((visibility("default"))) fmi2Status fmi2Reset(fmi2Component c) {
-    return leaving_initialisation(c, p_fmi2Reset);
+    return mode_call(c, p_fmi2Reset, 1);
 }
 
 __attribute__((visibility("default"))) fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
-    Instance *inst = (Instance *)c;
-    if (!inst || !p_fmi2EnterInitializationMode) return fmi2Error;
-    inst->initialising = 1;
-    return p_fmi2EnterInitializationMode(inst->real);
+    return mode_call(c, p_fmi2EnterInitializationMode, 0);
 }
 
 __attribute__((visibility("default"))) fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
-    return leaving_initialisation(c, p_fmi2ExitInitializationMode);
+    return mode_call(c, p_fmi2ExitInitializationMode, 0);
 }
 
 __attribute__((visibility("default"))) const char *fmi2GetTypesPlatform(void) { return "default"; }
