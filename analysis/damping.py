@@ -171,6 +171,7 @@ def damping_regression(speeds, dampings) -> dict:
     Returns zero_damping_speed, speed_at_damping_0.05, damping_at_80_kmh and note. The two speeds are
     None where D does not fall with speed (the line's root then lies behind, at no speed ahead),
     everything is None with fewer than two measured speeds; note says why."""
+    speeds = list(speeds)
     pts = [(float(v), float(d)) for v, d in zip(speeds, dampings) if d is not None]
     out = {"zero_damping_speed": None, "speed_at_damping_0.05": None, "damping_at_80_kmh": None, "note": None}
     if len(pts) < 2:
@@ -179,7 +180,7 @@ def damping_regression(speeds, dampings) -> dict:
     v, d = np.array(pts).T
     c2, c1 = np.polyfit(v, d, 1)
     notes = []
-    if len(pts) == 2 and len(pts) < len(list(speeds)):     # a line through two points is no fit to judge
+    if len(pts) == 2 and len(pts) < len(speeds):     # a line through two points is no fit to judge
         notes.append(f"the line passes through the only two speeds with a measured damping ({v[0]:g} and "
                      f"{v[1]:g} m/s): read it as a rough extrapolation")
     if v.min() <= REFERENCE_SPEED <= v.max():

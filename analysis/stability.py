@@ -389,8 +389,9 @@ def describe(result: dict) -> list[str]:
     if eig.get("per_speed") is not None:
         # the one thing every answer here inherits, said where the answer is read
         lines.append("  (read with the model's known disagreement: with Appendix F's caravan it finds no "
-                     "instability where the thesis' combination snakes, at about 36-40 m/s, and its damping is "
-                     "lower at 15-20 m/s; docs/validation.md, finding 1)")
+                     "instability where the thesis' combination snakes, at about 36-40 m/s, its damping is lower "
+                     "at 15-20 m/s, and where both find a crossing ours lies 7-19 m/s higher; "
+                     "docs/validation.md, finding 1)")
     if result.get("levers"):
         lines.extend(describe_levers(result["levers"]))
     return lines

@@ -75,6 +75,10 @@ def angle_limit_reason(what: str, angle: float, limit: float, event: str, option
     return None
 
 
+class _ForeignState(ModelError):
+    """A state a host passed that is none of this unit's (unreadable bytes, another unit's)."""
+
+
 class Real(_PythonfmuReal):
     """pythonfmu's Real with its start value written as Python writes a float (the shortest text that
     reads back as the same number): pythonfmu writes 16 significant digits, which move some values by
@@ -121,6 +125,7 @@ class PhysicsSlave(Fmi2Slave):
         self._model: Any = None
         self._values: dict[str, float] = {}
         self._initialised = False
+        self._leaving = False     # in fmi2ExitInitializationMode: what fails now stands (an error)
         # Data files from this instance's own resources: identical code of the same build may have
         # been imported from another instance's extraction, which its host may have deleted since.
         own = Path(self.resources) / DATA_DIR.parent.name / "data" if self.resources else None
@@ -442,7 +447,7 @@ class PhysicsSlave(Fmi2Slave):
             self._error = message
         if host and self._host_error is None:
             self._host_error = message
-        if not self._initialised and not host:
+        if not self._initialised and not host and not self._leaving:
             # provisional until initialisation ends (an input may still be on its way from another
             # unit): a warning now, an error from fmi2ExitInitializationMode if it still stands; so the
             # host's binary (fmus/host_shim) fails a call for its errors alone, in every mode
@@ -522,7 +527,12 @@ class PhysicsSlave(Fmi2Slave):
         self._try(self._rebuild_if_changed)
 
     def exit_initialization_mode(self):
-        if self._try(self._rebuild_if_changed):
+        self._leaving = True       # a rebuild that fails here is no longer provisional
+        try:
+            rebuilt = self._try(self._rebuild_if_changed)
+        finally:
+            self._leaving = False
+        if rebuilt:
             standing = self._standing_error()
             if standing is None:
                 self._initialised = True
@@ -607,8 +617,18 @@ class PhysicsSlave(Fmi2Slave):
         try:
             broken = state.get("__broken")
             if broken:
-                raise ModelError(broken if isinstance(broken, str) else "the saved state is incomplete (saving it failed)")
+                raise _ForeignState(broken if isinstance(broken, str) else "the saved state is incomplete "
+                                                                            "(saving it failed)")
+            # another unit's state (a host's mix-up) is refused before anything of it is applied
+            own = self._collect_state()
+            x, own_x = state.get("__x"), own.get("__x")
+            if set(state) - {"__model"} != set(own) - {"__model"} or (   # (a serialised state has no model)
+                    x is not None and own_x is not None and len(x) != len(own_x)):
+                raise _ForeignState(f"the state is not one of this unit's ({type(self).__name__}: its entries "
+                                    "differ)")
             self._apply_state(state)
+        except _ForeignState as exc:   # the host's mistake: an error that stands until a good state or a reset
+            self._fail(f"{self.instance_name}: cannot restore the FMU state: {exc}", host=True)
         except Exception as exc:   # never into pythonfmu
             self._fail(f"{self.instance_name}: cannot restore the FMU state: {type(exc).__name__}: {exc}")
 

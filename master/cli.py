@@ -390,6 +390,9 @@ def _result_units(system, names) -> dict[str, str]:
     return units
 
 
+TITLE_CHANGES = 4     # a run's plot title names this many of its changes, and how many more there are
+
+
 def _run_loaded(args, scenario, implied, settings, ssp, plotter, origins) -> int:
     from .results import (peak_values, write_animation, write_results_csv, write_run_ssv,
                           write_summary)
@@ -449,8 +452,11 @@ def _run_loaded(args, scenario, implied, settings, ssp, plotter, origins) -> int
         summary["reference"] = {"statistics": ref.stats, "errors": errors}
     write_summary(out / "summary.json", summary)
     # the title names every change the user gave (--config's [parameters], --parameters FILE, --set)
+    applied = {k: v for k, v in user_settings.items() if k.partition(".")[0] in loaded.system.units}
     given = ", ".join(f"{k}={v:g}" if isinstance(v, (int, float)) and not isinstance(v, bool) else f"{k}={v}"
-                      for k, v in user_settings.items())
+                      for k, v in list(applied.items())[:TITLE_CHANGES])
+    if len(applied) > TITLE_CHANGES:
+        given += f" and {len(applied) - TITLE_CHANGES} more (summary.json)"
     plotter.draw(out / "plots.png", result.time, result.names, result.values,
                  f"{scenario.name} at {scenario.speed:g} m/s ({scenario.system}, {loaded.parameter_set}"
                  + (f" + {given}" if given else "") + ")")

@@ -345,3 +345,46 @@ def test_a_caravan_that_rolls_over_asks_to_end_the_run_and_a_rollback_takes_that
         assert h.step(t, 0.01) or any("roll-over" in m for m in h.messages[-2:])
     finally:
         h.close()
+
+
+def test_a_value_refused_when_the_unit_leaves_initialisation_is_an_error_of_that_call(caravan):
+    # set after the last rebuild (an input set between enter and exit, as fmpy's simulate_fmu does), the
+    # refusal comes from the rebuild inside fmi2ExitInitializationMode: it stands, so that call fails
+    from fmpy.fmi1 import FMICallException
+    caravan.fmu.setupExperiment(startTime=0.0)
+    caravan.fmu.enterInitializationMode()
+    caravan.get("roll")                                  # a rebuild with good values
+    caravan.set(yaw_inertia=-5.0)                        # then one it refuses, and no read before the exit
+    with pytest.raises(FMICallException, match="status 3"):
+        caravan.fmu.exitInitializationMode()
+    assert any("must be > 0" in m for m in caravan.messages)
+
+
+def test_a_state_of_another_unit_is_refused_before_any_of_it_is_applied(fmu_dir):
+    # the car's state given to the caravan: refused with the reason, the caravan's own state untouched,
+    # and, as for any error, no step until a good state is set again
+    from tests.fmu_harness import FmuHandle
+    car, van = FmuHandle(fmu_dir / "Car.fmu", "car"), FmuHandle(fmu_dir / "Caravan.fmu", "caravan")
+    try:
+        car.init()
+        van.init()
+        assert van.step(0.0, 0.01)
+        good = van.fmu.getFMUstate()
+        roll_before = van.get("roll")
+        data = car.fmu.serializeFMUstate(car.fmu.getFMUstate())
+        foreign = van.fmu.deSerializeFMUstate(data)
+        from fmpy.fmi1 import FMICallException
+        with pytest.raises(FMICallException, match="status 3"):
+            van.fmu.setFMUstate(foreign)
+        assert any("the state is not one of this unit's" in m for m in van.messages)
+        assert van.get("roll") == roll_before
+        assert not van.step(0.01, 0.01)                  # the error stands ...
+        van.fmu.setFMUstate(good)                        # ... until a good state is set
+        assert van.step(0.01, 0.01)
+        # a serialised state of its own reads back and restores as before
+        mine = van.fmu.deSerializeFMUstate(van.fmu.serializeFMUstate(good))
+        van.fmu.setFMUstate(mine)
+        assert van.step(0.01, 0.01)
+    finally:
+        car.close()
+        van.close()

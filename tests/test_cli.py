@@ -406,3 +406,7 @@ def test_a_mistyped_name_is_answered_with_the_names_meant():
     assert close_names("yaw_inertai", known) == ["yaw_inertia"]
     assert close_names("mass", known) == ["sprung_mass", "unsprung_mass"]  # a part of a name: those holding it
     assert close_names("colour", known) == []
+    # names equally like the one typed are all said, not one of them at random; a short part says none
+    loads = ["tyre_load_1", "tyre_load_2", "tyre_load_3", "tyre_load_4"]
+    assert close_names("tyre_load", loads) == loads[:3]
+    assert close_names("a", known) == []

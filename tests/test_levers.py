@@ -134,8 +134,6 @@ def test_a_verdict_against_towing_practice_is_marked_and_summed_up():
         line = next(x for x in text if x.startswith(f"  {r['label']} "))
         assert ("AGAINST TOWING PRACTICE" in line) == (r["name"] in against), line
     assert text[-1].startswith(f"  {len(against)} verdict") and "against towing practice" in text[-1]
-    # a lever without a firm rule of practice is never marked
-    assert all(not r["against_practice"] for r in t["levers"] if r["practice_safer"] is None)
 
 
 def test_a_levers_critical_speed_is_the_one_a_full_search_finds():

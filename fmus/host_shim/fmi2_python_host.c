@@ -233,8 +233,6 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate s) {
     return status;
 }
 
-
-
 /* pythonfmu logs everything (it was instantiated with logging on); the host's wish filters here.
    Its categories are not told apart: the FMUs log only warnings and errors, which always pass. */
 __attribute__((visibility("default")))

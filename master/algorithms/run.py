@@ -330,16 +330,18 @@ def _initialise(system: System, bus: SignalBus, s: AlgorithmSettings, t0: float,
     passes = s.init_passes or max(1, len(bus.order))
     for _ in range(passes):
         bus.exchange()
-    failure = None
+    failures: dict[str, MasterError] = {}
     for n in bus.order:
         # every unit leaves (or says why it cannot): an error one unit takes for its own (a car whose trim
         # fails on the caravan's missing forces) may be caused by a later unit's, which only it can say
         try:
             system.units[n].exit_initialization_mode()
         except MasterError as exc:
-            failure = failure or exc
-    if failure is not None:
-        raise failure
+            failures[n] = exc
+    if failures:
+        from ..system_description import describing
+        causes = [n for n in describing(system.units).cause_order if n in failures]
+        raise failures[(causes or list(failures))[0]]      # the cause first, as first_error says it
     bus.exchange()
 
 
