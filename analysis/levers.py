@@ -245,7 +245,7 @@ def lever_table(overrides: Mapping[str, Any], critical_speed: float | None = Non
             row["damping_disagrees"] = (by_damping in ("lower", "higher") and row["safer"] in ("lower", "higher")
                                         and by_damping != row["safer"])
             row["damping_worse_either_way"] = by_damping == "worse either way" and row["safer"] in ("lower", "higher")
-        row["against_practice"] = {row["safer"], row["practice_safer"]} == {"lower", "higher"}
+        row["against_practice"] = _opposite(row["safer"], row["practice_safer"])
         # which side's least stable mode is another mode than the combination's own (a roll mode, say)
         row["other_mode"] = [abs(f - base.frequency_hz) > OTHER_MODE * base.frequency_hz for f in row["frequency_hz"]]
         rows.append(row)
@@ -273,6 +273,11 @@ def _recommended_change(row: dict) -> float:
     change = row.get("change") or [0.0]
     side = {"lower": 0, "higher": 1}.get(row.get("safer"))
     return change[side] if side is not None else max(change)
+
+
+def _opposite(one: str | None, other: str | None) -> bool:
+    """Whether two verdicts name opposite sides (one "lower", the other "higher")."""
+    return {one, other} == {"lower", "higher"}
 
 
 def _verdict(changes: list[float], no_effect: float) -> str:
@@ -357,7 +362,7 @@ def _classic_note(row: dict) -> tuple[str, str]:
     if theirs is None:
         return "", ""
     said = f"safer {theirs}" if theirs in ("lower", "higher") else "-" if theirs == "not in model" else theirs
-    opposite = {row.get("damping_safer"), theirs} == {"lower", "higher"}
+    opposite = _opposite(row.get("damping_safer"), theirs)
     return f"| classic: {said:<12s}", " (classic: the opposite of ours)" if opposite else ""
 
 
@@ -377,7 +382,7 @@ def _thesis_note(row: dict) -> tuple[str, str]:
     if not row.get("thesis_table"):
         return f" | thesis: {'-':<15s}", ""
     said = f"safer {theirs}" if theirs in ("lower", "higher") else theirs or "-"
-    opposite = {row.get("safer"), theirs} == {"lower", "higher"}
+    opposite = _opposite(row.get("safer"), theirs)
     return f" | thesis: {said:<15s}", f" (thesis, table {row['thesis_table']}: the opposite of ours)" if opposite else ""
 
 

@@ -25,6 +25,7 @@ from pathlib import Path, PurePosixPath
 from typing import Any, Mapping
 
 from .interrupts import fmu_calls
+from .suggest import did_you_mean
 from .system import Connection, PowerBond, System, close_units
 from .system_description import SYSTEMS, SystemDescription
 
@@ -566,11 +567,6 @@ def _master_annotation(root, where: str) -> tuple[list[str] | None, list[PowerBo
     return order, bonds, max_step
 
 
-def _did_you_mean(name: str, names) -> str:
-    from .suggest import did_you_mean
-    return did_you_mean(name, names)
-
-
 def default_step_order(names: list[str], units: Mapping[str, Any], connections: list[Connection]) -> list[str]:
     """Where the .ssd does not say: units with states first, then feedthrough units, each after
     the units that feed it where possible (a topological order; ties keep the .ssd's order)."""
@@ -1091,7 +1087,7 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
                         raise SspError(f"{ssp_path.name}: connection {label}: no component '{element}'")
                     if connector not in units[element].variables:
                         raise SspError(f"{ssp_path.name}: connection {label}: component '{element}' has no "
-                                       f"connector '{connector}'" + _did_you_mean(connector, units[element].variables))
+                                       f"connector '{connector}'" + did_you_mean(connector, units[element].variables))
                     ends.append(connector_unit(declared, units[element], element, connector))
                 # the .ssd's definitions where it has them, else the two FMUs' own
                 found = connection_factor(conn, *ends, declared, {**fmu_defined[conn.start[0]],
