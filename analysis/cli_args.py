@@ -68,6 +68,32 @@ def atypical_settings(settings: dict[str, object]) -> list[str]:
             if math.isfinite(value) and abs(value) > 2.0 * math.pi:
                 lines.append(f"{component}.{name} = {value:g} rad is more than a turn: a value in deg? "
                              f"({value:g} deg = {math.radians(value):.4g} rad)")
+    return lines + _unusual_geometry(settings)
+
+
+def _unusual_geometry(settings: dict[str, object]) -> list[str]:
+    """Lines for a geometry each value of which is typical but which together no car or caravan has: a
+    tow ball ahead of the car's rear axle (a gooseneck's place, not a tow bar's), caravan springs
+    outboard of its wheels. The records' own checks refuse what the model cannot take at all."""
+    from vehicle_physics.car import CarParameters, derive_car
+    from vehicle_physics.caravan import CaravanParameters
+    from vehicle_physics.parameters import ParameterError, record_from_mapping
+    lines = []
+    mine = {c: {k.partition(".")[2]: v for k, v in settings.items() if k.partition(".")[0] == c} for c in ("car", "caravan")}
+    try:
+        if {"cog_to_hitch", "wheelbase", "front_axle_to_cog"} & set(mine["car"]):
+            car = record_from_mapping(CarParameters, mine["car"], "car")
+            behind = derive_car(car).cog_to_rear_axle
+            if car.cog_to_hitch <= behind:
+                lines.append(f"car.cog_to_hitch = {car.cog_to_hitch:g} m puts the tow ball ahead of the car's rear "
+                             f"axle ({behind:g} m behind its CoG): a tow bar's ball sits behind the rear bumper")
+        if {"suspension_track", "tyre_track"} & set(mine["caravan"]):
+            caravan = record_from_mapping(CaravanParameters, mine["caravan"], "caravan")
+            if caravan.suspension_track > caravan.tyre_track:
+                lines.append(f"caravan.suspension_track = {caravan.suspension_track:g} m is wider than its tyre track "
+                             f"({caravan.tyre_track:g} m): springs outboard of the wheels")
+    except (ParameterError, TypeError, ValueError):
+        pass                    # a value the records refuse: said by their own check, with its line
     return lines
 
 

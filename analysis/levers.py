@@ -53,6 +53,7 @@ class Lever:
     solve: str | None = None
     thesis: str | None = None    # the thesis study that moves the same quantity (its verdict beside ours)
     practice: str | None = None  # the side towing practice calls safer ("lower"/"higher"), where it is firm
+    floor_weight_share: float | None = None   # a target lever's step: at least step x this x the caravan's weight
 
 
 @dataclass(frozen=True)
@@ -69,7 +70,8 @@ def load_levers(path: Path = LEVERS_FILE) -> LeverSettings:
     studies = load_studies().studies
     for i, entry in enumerate(raw.get("lever", [])):
         lever = Lever(entry["name"], entry["label"], tuple(entry.get("scale", ())),
-                      entry.get("target"), entry.get("solve"), entry.get("thesis"), entry.get("practice"))
+                      entry.get("target"), entry.get("solve"), entry.get("thesis"), entry.get("practice"),
+                      entry.get("floor_weight_share"))
         if bool(lever.scale) == bool(lever.target) or bool(lever.target) != bool(lever.solve):
             raise ValueError(f"{path}: lever {i + 1} ({lever.name}): give either 'scale' or 'target' with 'solve'")
         if lever.thesis is not None and lever.thesis not in studies:
@@ -79,6 +81,29 @@ def load_levers(path: Path = LEVERS_FILE) -> LeverSettings:
                              f"got {lever.practice!r}")
         levers.append(lever)
     return LeverSettings(float(raw["step"]), float(raw["speed"]), tuple(levers))
+
+
+def load_practice(path: Path = LEVERS_FILE) -> dict:
+    """Towing practice's loading guidance ([practice] of levers.toml): max_mass_ratio, ball_load_share."""
+    with open(path, "rb") as fh:
+        practice = tomllib.load(fh)["practice"]
+    return {"max_mass_ratio": float(practice["max_mass_ratio"]),
+            "ball_load_share": tuple(float(x) for x in practice["ball_load_share"])}
+
+
+def practice_notes(combination: dict) -> list[str]:
+    """Where a combination (analysis.stability.combination_summary) falls outside towing practice."""
+    practice = load_practice()
+    notes = []
+    ratio = combination["caravan_to_car_mass_ratio"]
+    if ratio > practice["max_mass_ratio"]:
+        notes.append(f"a mass ratio above the {practice['max_mass_ratio']:g} towing practice allows")
+    lo, hi = practice["ball_load_share"]
+    share = combination["ball_load_share_of_caravan_weight"]
+    if 0.0 <= share < lo:
+        notes.append(f"a ball load below the {100 * lo:g}-{100 * hi:g} % of the caravan's weight practice asks "
+                     f"for: move load forward")
+    return notes
 
 
 def _value(system, key: str) -> float:
@@ -107,7 +132,7 @@ def lever_settings(lever: Lever, factor: float, overrides: Mapping[str, Any]) ->
         raise ParameterError(f"lever {lever.name}: {lever.target} is {now:.3g}: a relative step of it is "
                              f"{'no change' if abs(now) <= TARGET_AT_ZERO else 'the wrong way round'}; "
                              f"give a combination where it is above zero")
-    wanted = now * factor
+    wanted = now + (factor - 1.0) * max(now, _floor(lever, base))
     p0 = _value(base, lever.solve)
     name = lever.solve.partition(".")[2]
 
@@ -118,6 +143,27 @@ def lever_settings(lever: Lever, factor: float, overrides: Mapping[str, Any]) ->
         raise ParameterError(f"lever {lever.name}: no {lever.solve} within 0.5-1.5 x {p0:g} gives "
                              f"{lever.target} = {wanted:g}")
     return {lever.solve: brentq(miss, lo, hi, xtol=1e-9)}
+
+
+def _floor(lever: Lever, base) -> float:
+    """The least quantity a target lever's relative step is taken of (its floor_weight_share of the
+    caravan's weight), 0 without one."""
+    if lever.floor_weight_share is None:
+        return 0.0
+    statics = caravan_statics(base.caravan.p)
+    return lever.floor_weight_share * statics.total_mass * base.caravan.p.gravity
+
+
+def step_note(lever: Lever, step: float, overrides: Mapping[str, Any]) -> str | None:
+    """What a target lever's step is where its floor sets it (the quantity is below the floor)."""
+    if not lever.target:
+        return None
+    base = ln.combination(20.0, overrides)
+    now, floor = getattr(caravan_statics(base.caravan.p), lever.target), _floor(lever, base)
+    if not TARGET_AT_ZERO < now < floor:
+        return None
+    return (f"-/+{step * floor:.0f} N, {percent(step)} % of {100 * lever.floor_weight_share:g} % of the caravan's "
+            f"weight: the {now:.0f} N on the ball is less")
 
 
 def _least(v: float, overrides: Mapping[str, Any]) -> ln.Mode:
@@ -196,6 +242,10 @@ def lever_table(overrides: Mapping[str, Any], critical_speed: float | None = Non
                    "thesis_table": tables.studies[lever.thesis].table} if lever.thesis else
                   {"thesis_safer": None, "thesis_table": None})
         thesis["practice_safer"] = lever.practice
+        try:
+            thesis["step_note"] = step_note(lever, s.step, overrides)
+        except ParameterError:
+            thesis["step_note"] = None          # (the row says why the lever cannot move)
         row: dict[str, Any] = {"name": lever.name, "label": lever.label, "parameters": {}, "damping_ratio": [],
                                "frequency_hz": [], "change": [], "real_part": [], "critical_speed": [],
                                "classic_change": [], **thesis}
@@ -338,6 +388,8 @@ def describe_levers(table: dict) -> list[str]:
                 remarks += f" (at {side} a {f:.2f} Hz mode is the least stable)"
         (classic_col, classic_remark), (thesis_col, thesis_remark) = _classic_note(r), _thesis_note(r)
         remarks = _practice_remark(r) + classic_remark + thesis_remark + remarks
+        if r.get("step_note"):
+            remarks = f" (step {r['step_note']})" + remarks
         rows.append((f"  {r['label']:<48s} zeta {lo:+.{digits}f} / {hi:+.{digits}f}{crit}", verdict,
                      (classic_col + thesis_col) if classic_col else thesis_col.lstrip(), remarks))
     width = max((len(left) for left, verdict, *_ in rows if verdict is not None), default=0)
@@ -396,7 +448,7 @@ def plot_levers(path: Path, table: dict, title: str = "") -> None:
     from master.results import save_figure, wrapped_title
     rows = [r for r in table["levers"] if r["gain"] is not None][::-1]      # the most effective on top
     pct = percent(table["step"])
-    fig, ax = plt.subplots(figsize=(7, 0.32 * len(rows) + 1.4))
+    fig, ax = plt.subplots(figsize=(9, 0.32 * len(rows) + 1.9))
     y = range(len(rows))
     by_speed = table.get("verdict_from") == "critical_speed"
     key = "critical_speed_change" if by_speed else "change"
@@ -404,7 +456,11 @@ def plot_levers(path: Path, table: dict, title: str = "") -> None:
     ax.barh([i - 0.4 for i in y], [r[key][1] for r in rows], color="C3", height=0.4, align="edge",
             label=f"+{pct} %")
     ax.set_yticks(list(y))
-    ax.set_yticklabels([r["label"] for r in rows], fontsize=7)
+    # a verdict against towing practice is marked on the chart too: the picture travels without the console
+    ax.set_yticklabels([r["label"] + (" (AGAINST TOWING PRACTICE)" if r.get("against_practice") else "") for r in rows], fontsize=7)
+    for tick, r in zip(ax.get_yticklabels(), rows):
+        if r.get("against_practice"):
+            tick.set_color("C3")
     ax.axvline(0.0, color="k", lw=0.6)
     if by_speed:
         beyond = any(c is None for r in rows for c in r["critical_speed"])
@@ -412,10 +468,11 @@ def plot_levers(path: Path, table: dict, title: str = "") -> None:
                       + (f"\n(a bar to {table['searched_up_to']:.0f} m/s: no crossing up to there)" if beyond else ""),
                       fontsize=8)
     else:
-        ax.set_xlabel(f"change of the least stable mode's damping ratio at {table['speed']:.1f} m/s "
+        ax.set_xlabel(f"change of the least stable mode's damping ratio at {table['speed']:.1f} m/s\n"
                       f"(ζ = {table['damping_ratio']:.3f}) [-]", fontsize=8)
-    ax.set_title(wrapped_title((title + "\n" if title else "") + "levers: what makes the combination safer (right)",
-                               60), fontsize=9)        # (the axes sit right of the levers' names)
+    # over the whole figure: the axes sit right of the levers' names, and a title over them ran off its edge
+    fig.suptitle(wrapped_title((title + "\n" if title else "") + "levers: what makes the combination safer (right)",
+                               100), fontsize=9)
     ax.grid(True, axis="x", alpha=0.3)
     ax.legend(fontsize=7, loc="lower right")
     fig.tight_layout()

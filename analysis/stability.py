@@ -134,18 +134,29 @@ def _aside(path: Path, stamp: str) -> Path:
     return path.with_name(f"{path.stem}.{hashlib.sha256(stamp.encode()).hexdigest()[:12]}{path.suffix}")
 
 
+RESULT_FILES = ("stability.json", "stability.png", "levers.png")     # what a finished job writes beside its runs
+
+
 def _swap_in_runs_of(path: Path, stamp: str) -> None:
     """Before a job uses the runs file: an earlier job's runs under other settings are put aside
-    (not overwritten: started again, that job resumes too), and this job's, if put aside, come back."""
+    (not overwritten: started again, that job resumes too), with the results it wrote (so that an
+    interrupted job leaves no other job's stability.json beside its runs), and this job's, if put
+    aside, come back."""
     if path.exists():
         first = path.read_text().split("\n", 1)[0]
         if first == stamp:
             return
         if first:
             os.replace(path, _aside(path, first))
+            for name in RESULT_FILES:
+                if (path.parent / name).exists():
+                    os.replace(path.parent / name, _aside(path.parent / name, first))
     mine = _aside(path, stamp)
     if mine.exists():
         os.replace(mine, path)
+        for name in RESULT_FILES:
+            if _aside(path.parent / name, stamp).exists():
+                os.replace(_aside(path.parent / name, stamp), path.parent / name)
 
 
 def _read_points(path: Path, stamp: str) -> dict:
@@ -192,6 +203,10 @@ def describe_combination(c: dict) -> str:
             f"caravan/car mass ratio {c['caravan_to_car_mass_ratio']:.2f}")
     if c["caravan_static_ball_load_n"] < 0.0:
         line += " (tail-heavy: the caravan lifts the car's tow ball)"
+    from analysis.levers import practice_notes
+    notes = practice_notes(c)
+    if notes:
+        line += f" (against towing practice: {'; '.join(notes)})"
     return line
 
 
@@ -235,6 +250,8 @@ def run_stability(ssp: Path, speeds: Sequence[float], parameter_set: str = "base
         if fh is not None:
             fh.close()
     summary = summarise(points)
+    measured = [p.speed for p in points if p.damping is not None]
+    vzd = summary.get("zero_damping_speed")
     notes = []
     for p in points:
         if p.damping is not None:
@@ -252,7 +269,10 @@ def run_stability(ssp: Path, speeds: Sequence[float], parameter_set: str = "base
         "least_caravan_tyre_load_n": [p.least_caravan_tyre_load for p in points],
         "caravan_wheel_off_s": [p.caravan_wheel_off_s for p in points],
         "notes": notes,
-        "zero_damping_speed": summary.get("zero_damping_speed"),
+        **large_amplitude(points),
+        "zero_damping_speed": vzd,
+        # a speed past the highest one with a D is the line's far end, not a measurement
+        "zero_damping_speed_extrapolated": None if vzd is None else bool(vzd > max(measured)),
         "reference_damping_speed": summary.get("speed_at_damping_0.05"),
         "damping_at_80kmh": summary.get("damping_at_80_kmh"),
         "parameter_set": parameter_set, "overrides": overrides, "target_g": target_g,
@@ -267,6 +287,14 @@ def run_stability(ssp: Path, speeds: Sequence[float], parameter_set: str = "base
                      lever_table(eig_over, out["eigen"]["critical_speed"],
                                  v_range=ln.search_range(max(speeds))[:2]))
     return out
+
+
+def large_amplitude(points: Sequence[SweepPoint]) -> dict:
+    """Where the test's impulse took the combination past the small-angle model: the speeds whose run
+    ended in a roll-over (an angle limit, not a diverged state) and those where a caravan wheel left
+    the road. A roll-over ends the test before any snaking found above it, so it is said beside them."""
+    return {"rolled_over_at": [p.speed for p in points if not p.completed and "roll-over, run stopped" in p.end_reason],
+            "wheel_lift_at": [p.speed for p in points if p.caravan_wheel_off_s]}
 
 
 def write_stability(out_dir: Path, result: dict, title: str = "") -> None:
@@ -309,7 +337,13 @@ def plot_stability(path: Path, result: dict, title: str) -> None:
         ax.plot(vv, c1 + c2 * vv, "-", color="C0", lw=1, label="straight-line fit (thesis §6.5)")
         if vzd is not None and 0.0 < vzd < v_hi:
             ax.axvline(vzd, color="C0", ls=":", lw=1)
-            ax.annotate(f"v_zd {vzd:.1f} m/s", (vzd, 0.02), fontsize=8, color="C0", rotation=90, va="bottom")
+            ax.annotate(f"v_zd {vzd:.1f} m/s" + (" (extrapolated)" if result.get("zero_damping_speed_extrapolated")
+                                                 else ""), (vzd, 0.02), fontsize=8, color="C0", rotation=90,
+                        va="bottom")
+    rolled = result.get("rolled_over_at") or []
+    if rolled:          # no D there: the test ended first, which the picture must not leave out
+        ax.plot(rolled, [0.0] * len(rolled), "x", color="k", ms=8, mew=2,
+                label="ours: the impulse rolled the combination over (no D)")
     eig = result.get("eigen") or {}
     vc = eig.get("critical_speed")
     if vc is not None and vc < 100.0:
@@ -367,11 +401,27 @@ def describe(result: dict) -> list[str]:
         md = least.get(v)
         ms = f"  | least stable mode zeta {md['damping_ratio']:.3f}, {md['frequency_hz']:.2f} Hz" if md else ""
         lines.append(f"{v:6.1f} m/s  {ds}{fs}{ms}" + (f"  ({n})" if n else ""))
-    if result.get("zero_damping_speed") is not None:
+    rolled, lifted = result.get("rolled_over_at") or [], result.get("wheel_lift_at") or []
+    if rolled or lifted:
+        said = [f"rolled the combination over at {_speeds(rolled)}" if rolled else "",
+                f"lifted a caravan wheel at {_speeds(lifted)}" if lifted else ""]
+        lines.append("large amplitude: the impulse " + " and ".join(x for x in said if x)
+                     + (" (a roll-over ends the test before any snaking found above it)" if rolled else
+                        " (D there is measured through wheel lift)"))
+    vzd = result.get("zero_damping_speed")
+    if vzd is not None:
         d80 = result["damping_at_80kmh"]
-        lines.append(f"zero-damping speed {result['zero_damping_speed']:.1f} m/s (straight-line fit), "
+        measured = max(v for v, d in zip(result["speeds"], result["damping"]) if d is not None)
+        where = []
+        if result.get("zero_damping_speed_extrapolated"):
+            where.append(f"extrapolated {vzd - measured:.0f} m/s past the highest speed with a D, {measured:g} m/s")
+        if rolled and vzd > min(rolled):
+            where.append(f"above the {min(rolled):g} m/s where the impulse rolled the combination over")
+        lines.append(f"zero-damping speed {vzd:.1f} m/s (straight-line fit{''.join('; ' + w for w in where)}), "
                      f"D = 0.05 at {result['reference_damping_speed']:.1f} m/s"
                      + (f", D at 80 km/h {d80:.3f}" if d80 is not None else ""))
+        lines.append("  (the fit follows the impulse D, which its forced first peak lifts most at low speed: "
+                     "compare designs by the least stable mode's zeta at a speed or by the critical speed)")
     if result.get("regression_note"):
         lines.append(result["regression_note"])
     eig = result["eigen"]
@@ -381,20 +431,22 @@ def describe(result: dict) -> list[str]:
         lines.append(f"eigenvalues: {eig['kind']} instability from {eig['critical_speed']:.1f} m/s "
                      f"({eig['frequency_hz']:.2f} Hz)")
     else:
-        lines.append(f"eigenvalues: every lateral mode stable up to {eig['stable_up_to']:.0f} m/s"
+        lines.append(f"eigenvalues: no lateral mode crosses zero up to {eig['stable_up_to']:.0f} m/s, the top "
+                     f"of the range searched"
                      + (" (the zero-damping speed above extrapolates the impulse D in a straight line; "
                         "no mode's damping reaches zero there)"
                         if result.get("zero_damping_speed") is not None
                         and result["zero_damping_speed"] < eig["stable_up_to"] else ""))
     if eig.get("per_speed") is not None:
         # the one thing every answer here inherits, said where the answer is read
-        lines.append("  (read with the model's known disagreement: with Appendix F's caravan it finds no "
-                     "instability where the thesis' combination snakes, at about 36-40 m/s, its damping is lower "
-                     "at 15-20 m/s, and where both find a crossing ours lies 7-19 m/s higher; "
-                     "docs/validation.md, finding 1)")
+        lines.append(f"  ({ln.KNOWN_DISAGREEMENT})")
     if result.get("levers"):
         lines.extend(describe_levers(result["levers"]))
     return lines
+
+
+def _speeds(speeds: Sequence[float]) -> str:
+    return (", ".join(f"{v:g}" for v in speeds[:-1]) + " and " if len(speeds) > 1 else "") + f"{speeds[-1]:g} m/s"
 
 
 __all__ = ["run_stability", "write_stability", "describe", "eigen_overrides", "ParameterError"]

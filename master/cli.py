@@ -221,6 +221,8 @@ def run(args: argparse.Namespace) -> int:
                                      under_origin=f"{args.config}: [parameters]")
     except ScenarioError as exc:
         raise UserError(str(exc)) from None
+    if scenario.name == "table":
+        _warn_table_in_degrees(scenario.table_file)
     if args.start is not None and scenario.name in ("impulse", "step", "sine") \
             and scenario.start_time >= scenario.stop_time:
         logging.getLogger("caravan_cosim").warning(
@@ -462,9 +464,15 @@ def _run_loaded(args, scenario, implied, settings, ssp, plotter, origins) -> int
                  + (f" + {given}" if given else "") + ")")
     if args.animate:
         write_animation(out / "animation.gif", result.time, result.names, result.values)
-    _move_results(stage, final_out)
+    where = final_out
+    if was_interrupted and _completed_run_in(final_out):
+        # an interruption must not cost the complete run it would replace: both are kept
+        where = final_out / INTERRUPTED_FOLDER
+        shutil.rmtree(where, ignore_errors=True)
+        print(f"the earlier completed run in {final_out} is kept; this interrupted one's results go to {where}")
+    _move_results(stage, where)
     status = "completed" if result.completed else ("interrupted" if was_interrupted else "stopped early")
-    print(f"{status}: {result.end_reason}; results in {final_out} "
+    print(f"{status}: {result.end_reason}; results in {where} "
           f"(the run loop at {summary['real_time_factor'] or 0:.1f}x real time; loading, results and plots "
           f"come on top)")
     if summary.get("reference"):     # the check asked for, said where it is read
@@ -504,6 +512,17 @@ def exit_code(completed: bool, end_reason: str, interrupted: bool = False) -> in
     if completed:
         return 0
     return 4 if "failed" in end_reason else 3
+
+
+INTERRUPTED_FOLDER = "interrupted"     # inside --out: an interrupted run's results beside a complete one
+
+
+def _completed_run_in(out: Path) -> bool:
+    """Whether `out` holds the results of a run that reached its stop time."""
+    try:
+        return bool(json.loads((out / "summary.json").read_text()).get("completed")) and (out / "results.csv").exists()
+    except (OSError, ValueError, AttributeError):
+        return False
 
 
 def _move_results(stage: Path, out: Path) -> None:
@@ -579,7 +598,8 @@ def stability(args: argparse.Namespace) -> int:
         raise UserError(f"--amplitude must be in (0, 720] deg, got {args.amplitude:g}")
     if args.jobs < 1:
         raise UserError("--jobs must be >= 1")
-    overrides, origins = _changes(args)
+    # the job runs the FMUs too: their own settings (a max_roll_angle) go to those runs, from a file as from --set
+    overrides, origins = _changes(args, fmu_settings=True)
     sets = _parameter_sets(args.parameter_set)
     ssp = _ssp_path(args.ssp)
     t0 = time.perf_counter()
@@ -605,6 +625,7 @@ def stability(args: argparse.Namespace) -> int:
 def stability_map(args: argparse.Namespace) -> int:
     from analysis.cli_args import changes_text
     from analysis.parallel import SchedulerError
+    from analysis.linear import KNOWN_DISAGREEMENT
     from analysis.stability import eigen_overrides
     from analysis.stability_map import V_RANGE, Axis, parameter_value, plot_map, run_map
     from vehicle_physics.parameters import ParameterError
@@ -624,6 +645,7 @@ def stability_map(args: argparse.Namespace) -> int:
         if origins.get(axis.parameter) == "--set":
             raise UserError(f"--set {axis.parameter}: it is the map's {option} axis, which sets it at every point")
         given.pop(axis.parameter, None)      # a file's value of it: the axis moves it, as a parameter set's
+        _warn_moved_alone(axis.parameter, option)
     base = eigen_overrides(sets[args.parameter_set], given)
     out = Path(args.out)
     t0 = time.perf_counter()
@@ -640,7 +662,7 @@ def stability_map(args: argparse.Namespace) -> int:
     # stable, but only as far as the car's trim reaches (its note says why), not to the range's end
     short = [r for r in rows if r["critical_speed"] is None
              and (r["stable_up_to"] is None or r["stable_up_to"] < V_RANGE[1])]
-    top = f"stable up to {V_RANGE[1]:g} m/s"
+    top = f"without a crossing up to {V_RANGE[1]:g} m/s (the top of the range searched)"
     parts = [f"critical speed {min(crit):.1f} to {max(crit):.1f} m/s" if crit else "",
              f"{len(rows) - len(crit) - len(short)} {top}" if len(rows) - len(crit) - len(short) else ""]
     if short:
@@ -652,15 +674,47 @@ def stability_map(args: argparse.Namespace) -> int:
     if heavy:
         parts.append(f"{heavy} tail-heavy (a ball load below zero; map.csv)")
     print(f"{len(rows)} points: " + ", ".join(p for p in parts if p))
+    print(f"  ({KNOWN_DISAGREEMENT})")
     print(f"wrote {out / 'map.csv'} and map.png ({time.perf_counter() - t0:.1f} s)")
     return 0
+
+
+def _warn_table_in_degrees(path: str) -> None:
+    """A steering table whose angles lie beyond what a driver's input takes (degrees typed for radians,
+    most likely), said as the steering amplitude's slip is; an unreadable table is the driver FMU's to refuse."""
+    import dataclasses
+    from vehicle_physics.driver import DriverParameters, read_driver_table
+    from vehicle_physics.parameters import ParameterError
+    try:
+        table = read_driver_table(path)
+    except ParameterError:
+        return
+    lo, hi = next(f for f in dataclasses.fields(DriverParameters) if f.name == "steer_amplitude").metadata["typical"]
+    worst = max(table.steering, key=abs)
+    if not lo <= worst <= hi:
+        logging.getLogger("caravan_cosim").warning(
+            "%s", f"{path}: a steering-wheel angle of {worst:g} rad is outside what a driver's input takes "
+                  f"({lo:g} to {hi:g} rad)" + (": a value in deg?" if lo <= math.radians(worst) <= hi else ""))
+
+
+def _warn_moved_alone(parameter: str, option: str) -> None:
+    """A map axis that a lever moves together with others (a mass with its inertias): the map moves it
+    alone, which answers another question (a heavier, more compact body); said once, naming the lever."""
+    from analysis.levers import load_levers
+    for lever in load_levers().levers:
+        if lever.scale[:1] == (parameter,) and len(lever.scale) > 1:
+            others = ", ".join(k for k in lever.scale if k != parameter)
+            logging.getLogger("caravan_cosim").warning(
+                "%s", f"{option} {parameter} moves it alone, with {others} held; the lever "
+                      f"'{lever.label}' moves them together")
+            return
 
 
 def levers(args: argparse.Namespace) -> int:
     import dataclasses
     from analysis.cli_args import changes_text
     from analysis.levers import describe_levers, lever_table, load_levers, plot_levers
-    from analysis.linear import critical_speed_of, search_range
+    from analysis.linear import KNOWN_DISAGREEMENT, critical_speed_of, search_range
     from analysis.stability import (EIGEN_RANGE, check_parameters, combination_summary, describe_combination,
                                     eigen_overrides)
     from vehicle_physics.equilibrium import EquilibriumError
@@ -714,7 +768,9 @@ def levers(args: argparse.Namespace) -> int:
         raise UserError(f"cannot write the output directory {out}: {exc}") from None
     print(describe_combination(table["combination"]))
     print(("critical speed " + f"{crit:.1f} m/s" + (f" ({found['note']})" if found.get("note") else "")
-           if crit is not None else found.get("note") or f"every lateral mode stable up to {v_max:.0f} m/s"))
+           if crit is not None else found.get("note")
+           or f"no lateral mode crosses zero up to {v_max:.0f} m/s, the top of the range searched"))
+    print(f"  ({KNOWN_DISAGREEMENT})")
     for line in describe_levers(table):
         print(line)
     print(f"wrote {out / 'levers.json'} and levers.png ({time.perf_counter() - t0:.1f} s)")

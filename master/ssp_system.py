@@ -1059,7 +1059,8 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
                         if key in optional:
                             skipped.append(key)
                             continue
-                        raise SspError(f"{origin(key)}: component '{comp}' has no parameter '{pname}'")
+                        raise SspError(f"{origin(key)}: component '{comp}' has no parameter '{pname}'" + did_you_mean(
+                            pname, [n for n, v in known.items() if v.causality == "parameter"]))
                     typ = known[pname].type
                     if isinstance(value, bool) and typ != "Boolean":    # TOML's true is no number
                         raise SspError(f"{origin(key)}={str(value).lower()}: not a valid {typ} "

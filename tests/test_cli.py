@@ -285,6 +285,7 @@ def test_a_value_the_ssp_binds_that_the_scenario_replaces_is_said(build_dir, tmp
 
 @pytest.mark.parametrize("parameters,needle", [
     ('"caravan.nonexist" = 1', "[parameters] caravan.nonexist: component 'caravan' has no parameter"),
+    ('"caravan.yaw_inerta" = 1', "has no parameter 'yaw_inerta' (did you mean 'yaw_inertia'?)"),   # as --set says
     ('caravan = { sprung_mass = 700 }', "[parameters] caravan: expected"),
     # TOML's true is no number: it would run as a yaw inertia of 1 kg m2
     ('"caravan.yaw_inertia" = true', "[parameters] caravan.yaw_inertia=true: not a valid Real"),

@@ -79,6 +79,30 @@ def test_a_value_far_outside_a_car_or_caravan_is_said_with_the_unit_slip():
     assert atypical_settings({"caravan.max_roll_angle": 0.35, "car.max_pitch_angle": 1.0}) == []
 
 
+def test_a_geometry_no_car_or_caravan_has_is_said_though_each_value_is_typical():
+    from analysis.cli_args import atypical_settings
+    ahead = atypical_settings({"car.cog_to_hitch": 1.0})      # the rear axle is 1.425 m behind the CoG
+    assert len(ahead) == 1 and ahead[0].startswith("car.cog_to_hitch = 1 m puts the tow ball ahead of the car's rear axle")
+    assert atypical_settings({"car.cog_to_hitch": 1.5}) == []
+    # the same ball with the axle moved behind it (a longer wheelbase) is said too
+    assert len(atypical_settings({"car.wheelbase": 3.7})) == 1
+    wide = atypical_settings({"caravan.suspension_track": 2.0})
+    assert len(wide) == 1 and "wider than its tyre track (1.7 m)" in wide[0]
+    assert atypical_settings({"caravan.suspension_track": 1.6}) == []
+
+
+def test_a_steering_table_in_degrees_is_said(tmp_path, caplog):
+    from master.cli import _warn_table_in_degrees
+    table = tmp_path / "steer.csv"
+    table.write_text("time_s,steering_wheel_angle_rad\n0,0\n1.5,-30\n3,0\n")
+    _warn_table_in_degrees(str(table))
+    assert "angle of -30 rad is outside what a driver's input takes (-6.3 to 6.3 rad): a value in deg?" in caplog.text
+    caplog.clear()
+    table.write_text("time_s,steering_wheel_angle_rad\n0,0\n1.5,-0.5\n3,0\n")
+    _warn_table_in_degrees(str(table))
+    assert caplog.text == ""
+
+
 def test_the_baseline_every_thesis_case_and_parameter_set_are_typical():
     """The typical ranges hold Appendix F's car and caravan, every value the thesis' studies and the
     project's parameter sets use: none of them is said to be a slip."""

@@ -42,8 +42,14 @@ def test_exit_codes_tell_a_model_stop_from_a_unit_failure():
     assert exit_code(False, "anything", interrupted=True) == 130
 
 
-def test_sigint_stops_between_steps_keeps_the_results_marked_and_exits_130(build_dir, tmp_path):
+@pytest.mark.parametrize("earlier_complete_run", [False, True])
+def test_sigint_stops_between_steps_keeps_the_results_marked_and_exits_130(build_dir, tmp_path,
+                                                                            earlier_complete_run):
     out = tmp_path / "out"
+    if earlier_complete_run:      # an interruption does not cost the complete run it would replace
+        assert main(["run", "--ssp", str(build_dir / "CarCaravan.ssp"), "--stop-time", "0.5", "--out", str(out),
+                     "--quiet"]) == 0
+        before = (out / "results.csv").read_bytes()
     proc = subprocess.Popen([sys.executable, "-m", "master.cli", "run", "--ssp", str(build_dir / "CarCaravan.ssp"),
                              "--scenario", "steer-pad", "--speed", "5", "--final-speed", "12", "--stop-time", "600",
                              "--out", str(out), "--quiet"],
@@ -52,6 +58,10 @@ def test_sigint_stops_between_steps_keeps_the_results_marked_and_exits_130(build
     proc.send_signal(signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 130, stdout + stderr
+    if earlier_complete_run:
+        assert _summary(out)["completed"] and (out / "results.csv").read_bytes() == before
+        assert "the earlier completed run" in stdout
+        out = out / "interrupted"
     s = _summary(out)
     assert not s["completed"] and s["end_reason"].startswith("interrupted")
     rows = (out / "results.csv").read_text().splitlines()

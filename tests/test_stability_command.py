@@ -44,7 +44,11 @@ def test_baseline_stability_table_and_plot(build_dir, tmp_path, capsys):
     assert "least_stable_is" in eig["modes_note"]
     assert (out / "stability.png").stat().st_size > 10_000
     text = capsys.readouterr().out
-    assert "zero-damping speed" in text and "stable up to 80 m/s" in text
+    assert "zero-damping speed" in text and "no lateral mode crosses zero up to 80 m/s" in text
+    # the fit's 43 m/s lies past the highest test speed: said so, in the JSON and where it is printed
+    assert r["zero_damping_speed_extrapolated"] is True and "extrapolated" in text
+    assert r["rolled_over_at"] == [] and r["wheel_lift_at"] == [v for v, o in zip(r["speeds"], r["caravan_wheel_off_s"]) if o]
+    assert "large amplitude: the impulse lifted a caravan wheel at " in text
     assert "caravan 810.1 kg, static ball load 545.6 N" in text.splitlines()[0]
     assert "extrapolates the impulse D in a straight line" in text   # the two answers reconciled
     assert "known disagreement" in text and "finding 1" in text      # said where the answer is read
@@ -139,16 +143,21 @@ def test_an_fmu_setting_goes_to_the_time_domain_runs(build_dir, tmp_path):
     """max_roll_angle is the caravan FMU's, not the physics cores': the job takes it (the linearised
     part refused it as an unknown parameter), and its runs stop where it says."""
     out = tmp_path / "stab"
-    assert _run(build_dir, out, "--speeds", "25,30", "--jobs", "1", "--set", "caravan.max_roll_angle=0.1") == 0
+    mine = tmp_path / "mine.toml"              # from a combination file as from --set (run takes both)
+    mine.write_text("[caravan]\nmax_roll_angle = 0.1\n")
+    assert _run(build_dir, out, "--speeds", "25,30", "--jobs", "1", "--parameters", str(mine)) == 0
     result = json.loads((out / "stability.json").read_text())
     assert result["overrides"] == {"caravan.max_roll_angle": 0.1}
-    # 30 m/s rolls the caravan 10 deg (docs/validation.md): past 0.1 rad the run stops
+    # 30 m/s rolls the caravan 10 deg (docs/validation.md): past 0.1 rad the run stops, a roll-over by
+    # that limit, which the result names beside the speeds (no D there)
     assert any("max_roll_angle" in (n or "") for n in result["notes"])
+    assert 30.0 in result["rolled_over_at"]
+    assert result["rolled_over_at"] == [v for v, n in zip(result["speeds"], result["notes"]) if "max_roll_angle" in (n or "")]
 
 
 def test_an_interrupted_stability_job_resumes_without_redoing_a_speed(build_dir, tmp_path, monkeypatch):
     import analysis.sweep as sw
-    from analysis.stability import run_stability
+    from analysis.stability import run_stability, write_stability
     calls = []
     real = sw.run_point
 
@@ -170,12 +179,17 @@ def test_an_interrupted_stability_job_resumes_without_redoing_a_speed(build_dir,
     assert again["damping"] == first["damping"] and again["zero_damping_speed"] == first["zero_damping_speed"]
     assert again["notes"] == first["notes"] and again["frequency_hz"] == first["frequency_hz"]   # all kept
     calls.clear()
+    write_stability(tmp_path, again)
+    written = (tmp_path / "stability.json").read_text()
     run_stability(ssp, speeds, jobs=1, out_dir=tmp_path, overrides={"caravan.yaw_inertia": 1100.0})
     assert len(calls) == 3                                            # other settings: nothing reused
+    # nor is the first job's stability.json left beside the other job's runs (as if it were theirs)
+    assert not any((tmp_path / name).exists() for name in ("stability.json", "stability.png", "levers.png"))
     # the first job's runs were put aside, not overwritten: started again, it runs nothing, and so
     # does the second after it
     calls.clear()
     assert run_stability(ssp, speeds, jobs=1, out_dir=tmp_path)["damping"] == first["damping"]
+    assert (tmp_path / "stability.json").read_text() == written       # its results came back with its runs
     run_stability(ssp, speeds, jobs=1, out_dir=tmp_path, overrides={"caravan.yaw_inertia": 1100.0})
     assert calls == []
     assert len(list(tmp_path.glob("stability_runs*.jsonl"))) == 2
