@@ -166,9 +166,13 @@ def _progress_bar(enabled: bool):
 
 
 def _default_records(units) -> list[str]:
-    """The signals a run records by default: the system description's, where the units have them."""
+    """The signals a run records by default: the system description's, where the units have them; in
+    a system that has none of them (another project's), every numeric output of every unit."""
     from .system_description import describing
-    return [n for n in describing(units).recorded if n.split(".")[0] in units and n.split(".", 1)[1] in units[n.split(".")[0]].variables]
+    ours = [n for n in describing(units).recorded
+            if n.split(".")[0] in units and n.split(".", 1)[1] in units[n.split(".")[0]].variables]
+    return ours or [f"{u}.{v.name}" for u, unit in units.items() for v in unit.variables.values()
+                    if v.causality == "output" and v.type in ("Real", "Integer", "Boolean")]
 
 
 # above this a speed [m/s] is more likely meant in km/h: said, not refused
@@ -267,6 +271,12 @@ def run(args: argparse.Namespace) -> int:
                 raise UserError(f"--system {scenario.system}: {ssp.name} describes the system {named}")
             scenario = replace(scenario, system=named).resolved()
             implied = scenario_parameters(replace(scenario, extra={}))
+        if named not in SYSTEMS and args.stop_time is None and not args.config:
+            # another system's .ssp: its own DefaultExperiment says how long it runs, not the scenario
+            from .ssp_system import ssd_default_stop_time
+            stop = ssd_default_stop_time(ssp)
+            if stop is not None:
+                scenario = replace(scenario, stop_time=stop)
     # matplotlib loads in a second process while the FMUs load and the run steps (master.plot_worker);
     # every way out of this function from here on closes it
     plotter = PlotWorker()
@@ -399,7 +409,7 @@ def _run_loaded(args, scenario, implied, settings, ssp, plotter, origins) -> int
     from .results import (peak_values, write_animation, write_results_csv, write_run_ssv,
                           write_summary)
     user_settings = dict(settings)       # the user's changes, before the scenario's are merged in
-    from .ssp_system import write_run_ssp
+    from .ssp_system import ssd_system_name, write_run_ssp
     if scenario.system == "CarAlone":
         implied = {k: v for k, v in implied.items() if not k.startswith(("caravan.", "towball."))}
     out = Path(args.out)
@@ -424,7 +434,7 @@ def _run_loaded(args, scenario, implied, settings, ssp, plotter, origins) -> int
                   stop_time=scenario.stop_time)
     summary = {
         "scenario": {**scenario.__dict__, "extra": scenario.extra},
-        "system": scenario.system, "ssp": str(ssp), "parameter_set": loaded.parameter_set,
+        "system": ssd_system_name(ssp) or scenario.system, "ssp": str(ssp), "parameter_set": loaded.parameter_set,
         "settings": settings, "algorithm": algorithm.__dict__, "statistics": result.stats,
         "completed": result.completed, "end_reason": result.end_reason,
         "end_time": float(result.time[-1]) if len(result.time) else 0.0,
@@ -471,6 +481,13 @@ def _run_loaded(args, scenario, implied, settings, ssp, plotter, origins) -> int
         shutil.rmtree(where, ignore_errors=True)
         print(f"the earlier completed run in {final_out} is kept; this interrupted one's results go to {where}")
     _move_results(stage, where)
+    forced = result.stats.get("forced_accepts") or 0
+    if forced:      # the tolerance was not met there: a result that says "completed" may still be far off
+        logging.getLogger("caravan_cosim").warning(
+            "the %s master accepted %d of %d steps at its smallest step (%g s) without meeting its tolerance: "
+            "the result may be far off (a jump no step size resolves, such as an output feeding straight "
+            "through); check it with --algorithm fixed --step", algorithm.name, forced,
+            result.stats.get("macro_steps", 0), algorithm.h_min)
     status = "completed" if result.completed else ("interrupted" if was_interrupted else "stopped early")
     print(f"{status}: {result.end_reason}; results in {where} "
           f"(the run loop at {summary['real_time_factor'] or 0:.1f}x real time; loading, results and plots "

@@ -13,6 +13,7 @@ that picks by name (Ecos) all get the baseline from `SystemStructure.ssd`;
 """
 from __future__ import annotations
 
+import copy
 import math
 import shutil
 import tempfile
@@ -110,6 +111,10 @@ def ssv_text(set_name: str, values: Mapping[str, tuple[str, Any]]) -> str:
     for name, (typ, value) in values.items():
         if typ == "String":
             body = f"<ssv:String value={quoteattr(str(value))}/>"
+        elif typ == "Boolean":      # each value as its own type: a reader checks it against the FMU's
+            body = f'<ssv:Boolean value="{str(_convert(value, "Boolean")).lower()}"/>'
+        elif typ == "Integer":
+            body = f'<ssv:Integer value="{_convert(value, "Integer")}"/>'
         else:
             body = f'<ssv:Real value="{float(value)!r}"/>'
         lines.append(f"    <ssv:Parameter name={quoteattr(name)}>{body}</ssv:Parameter>")
@@ -343,9 +348,11 @@ def write_run_ssp(path: Path, source_ssp: Path, member: str, applied: Mapping[st
             for info in zin.infolist():
                 if info.filename.endswith((".ssd", ".ssv")):
                     continue          # one meaning: the run's system and values only
+                data = fmus.get(info.filename) or zin.read(info.filename)
+                out_info = copy.copy(info)          # (the source archive's own entry reads its data)
                 if info.filename.endswith(".fmu"):
-                    info.compress_type = zipfile.ZIP_STORED      # a zip already (see pack_ssp)
-                zout.writestr(info, fmus.get(info.filename) or zin.read(info.filename))
+                    out_info.compress_type = zipfile.ZIP_STORED      # a zip already (see pack_ssp)
+                zout.writestr(out_info, data)
             for name, values in applied.items():
                 zout.writestr(readable_member(f"resources/{name}_run.ssv"), ssv_text(set_name, values))
     tmp.replace(path)
@@ -384,6 +391,22 @@ def ssd_system_name(ssp_path: Path) -> str | None:
         return _ssd_root(ssp_path, DEFAULT_SSD).get("name")
     except Exception:
         return None
+
+
+def _bindable(variable) -> bool:
+    """Whether a parameter binding may set this FMU variable: a parameter, or the start value of an
+    input that is not constant (SSP 1.0, 5.3.5: parameters and the start values of other variables)."""
+    return variable.causality == "parameter" or (variable.causality == "input" and variable.variability != "constant")
+
+
+def ssd_default_stop_time(ssp_path: Path) -> float | None:
+    """The stopTime of the .ssp's DefaultExperiment (SystemStructure.ssd), or None where it states none."""
+    try:
+        experiment = _ssd_root(ssp_path, DEFAULT_SSD).find("ssd:DefaultExperiment", _SSD_NS)
+        stop = float(experiment.get("stopTime")) if experiment is not None and experiment.get("stopTime") else None
+    except Exception:
+        return None              # (load_ssp says what is wrong with the file)
+    return stop if stop is not None and math.isfinite(stop) and stop > 0.0 else None
 
 
 @contextmanager
@@ -818,6 +841,10 @@ def flatten_system(system, where: str, transformations: Mapping[tuple, tuple[flo
     # outer systems' bindings after inner ones: the integrator's level has the last word
     bindings.sort(key=lambda pb: -len(pb[0]))
     names = [c.name for c in comps]
+    dotted = next((n for n in names if "." in n), None)
+    if dotted:          # component.variable is how --set, --record and system bindings name things
+        raise SspError(f"{where}: component name '{dotted}' holds a dot, which this master splits names at "
+                       f"(component.variable): rename it in the .ssd")
     twice = sorted({n for n in names if names.count(n) > 1})
     if twice:
         raise SspError(f"{where}: component name '{twice[0]}' is used in more than one system: "
@@ -929,7 +956,8 @@ def _system_values(bindings, tree, where: str) -> dict:
                 kinds = tree[kinds[head][1]]
                 head, _, rest = rest.partition(".")
             if not rest or kinds.get(head, (None,))[0] != "component":
-                raise SspError(f"{where}: {b.source}: parameter '{given}' of the system '{'/'.join(path)}' "
+                raise SspError(f"{where}: {b.source or 'its inline parameter values'}: parameter '{given}' of the "
+                               f"system '{'/'.join(path)}' "
                                f"names no component's parameter (a system's own parameters are not supported)")
             out.setdefault(kinds[head][1], []).append(dataclasses.replace(bv, name=rest))
     return out
@@ -1035,9 +1063,12 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
                 bound_values += flat.system_values.get(c.name, [])
                 for bv in bound_values:
                     name, typ, source = bv.name, bv.type, bv.source or member
-                    if name not in known or known[name].causality != "parameter":
-                        raise SspError(f"{ssp_path.name}: {source}: unknown parameter '{bv.given}' "
-                                       f"for component '{c.name}'")
+                    if name not in known or not _bindable(known[name]):
+                        mapped = f" ('{name}' in the FMU)" if name != bv.given else ""
+                        what = (f"an {known[name].causality} ({known[name].variability}) of component '{c.name}': "
+                                f"a binding sets a parameter or an input's start value" if name in known
+                                else f"unknown for component '{c.name}'")
+                        raise SspError(f"{ssp_path.name}: {source}: parameter '{bv.given}'{mapped} is {what}")
                     if typ != known[name].type:
                         raise SspError(f"{ssp_path.name}: {source}: parameter '{bv.given}' is given as "
                                        f"{typ}, but '{c.name}.{name}' is a {known[name].type}")

@@ -71,7 +71,7 @@ def test_without_the_annotation_the_order_follows_feedthrough_and_ecco_says_what
     try:
         nominal = algorithm_settings(loaded.system, "adaptive").nominal   # declared by the FMUs themselves
         assert nominal["trailer.hitch_fy"] == 1000.0 and nominal["tow_vehicle.steering_wheel_angle"] == 0.1
-        with pytest.raises(Exception, match="needs at least one PowerBond"):
+        with pytest.raises(Exception, match="needs at least one PowerBond.*org.caravan-cosim.master annotation"):
             run_cosimulation(loaded.system, algorithm_settings(loaded.system, "ecco"), 0.0, 0.1, 0.01, [])
     finally:
         loaded.system.close()
@@ -379,7 +379,10 @@ def test_a_binding_on_a_system_reaches_components_by_their_path_and_has_the_last
 @pytest.mark.parametrize("name,needle", [
     ("yaw_inertia", "parameter 'yaw_inertia' of the system 'CarCaravan' names no component's parameter"),
     ("TowCar.nobody.mass", "parameter 'TowCar.nobody.mass' of the system 'CarCaravan' names no component"),
-    ("caravan.nonexistent", "unknown parameter 'caravan.nonexistent' for component 'caravan'"),
+    ("caravan.nonexistent", "parameter 'caravan.nonexistent' ('nonexistent' in the FMU) is unknown for component 'caravan'"),
+    # an output is no start value a binding may set (an input's is: SSP 1.0, 5.3.5)
+    ("caravan.yaw_rate", "parameter 'caravan.yaw_rate' ('yaw_rate' in the FMU) is an output (continuous) of "
+                         "component 'caravan': a binding sets a parameter or an input's start value"),
 ])
 def test_a_system_binding_that_names_no_components_parameter_is_an_error(build_dir, tmp_path, name, needle):
     from master.ssp_system import SspError
@@ -614,3 +617,90 @@ def test_a_unitless_fmu_parameter_takes_the_unit_its_ssd_connector_declares(fore
     ssp = edited_ssp(foreign_ssp, tmp_path / "tow.ssp", edit,
                      [("resources/tow.ssv", _ssv_with_units({"speed": (90.0, "km/h")}))])
     assert _applied(ssp, "tow.speed") == [pytest.approx(expected, rel=1e-12)]
+
+
+# ----------------------------------------------------------------------------- a system of another project
+def _tow_alone_ssp(foreign_ssp, path, name="tow", stop_time=None, deflate=False):
+    """An .ssp of the foreign tow vehicle alone (nothing of this project in it), as another tool packs
+    one: its FMU deflated inside the zip where `deflate`, its DefaultExperiment where `stop_time`."""
+    import zipfile
+    experiment = f'<ssd:DefaultExperiment stopTime="{stop_time}"/>' if stop_time else ""
+    ssd = ('<?xml version="1.0" encoding="UTF-8"?>'
+           '<ssd:SystemStructureDescription xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" '
+           'xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription" version="1.0" name="TowAlone">'
+           f'<ssd:System name="TowAlone"><ssd:Elements><ssd:Component name="{name}" '
+           'source="resources/LaneChangeTow.fmu"/></ssd:Elements></ssd:System>'
+           f'{experiment}</ssd:SystemStructureDescription>')
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED if deflate else zipfile.ZIP_STORED) as zf:
+        zf.writestr("SystemStructure.ssd", ssd)
+        zf.write(foreign_ssp.parent / "LaneChangeTow.fmu", "resources/LaneChangeTow.fmu")
+    return path
+
+
+def test_another_projects_deflated_ssp_runs_to_its_default_experiment_recording_every_output(foreign_ssp, tmp_path):
+    """What most tools write: FMUs deflated inside the .ssp (run.ssp's copy of them read the source's
+    deflated bytes as stored and crashed after the run); no signal of this project's, so every output
+    is recorded; its DefaultExperiment's stop time, not the scenario's 10 s."""
+    import json
+    import zipfile
+    ssp = _tow_alone_ssp(foreign_ssp, tmp_path / "alone.ssp", stop_time=1.5, deflate=True)
+    out = tmp_path / "out"
+    assert main(["run", "--ssp", str(ssp), "--algorithm", "fixed", "--step", "0.01", "--quiet", "--out", str(out)]) == 0
+    rows = (out / "results.csv").read_text().splitlines()
+    assert rows[0].split(",")[1:] == [f"tow.{n}" for n in ("hitch_x", "hitch_y", "hitch_z", "hitch_vx", "hitch_vy",
+                                                            "hitch_vz", "yaw", "yaw_rate")]
+    assert float(rows[-1].split(",")[0]) == pytest.approx(1.5)
+    # the lane change of the fixture: y = 0.5 (1 - cos(2 pi (t - 0.5) / 2)) at t = 1.5 s
+    assert float(rows[-1].split(",")[2]) == pytest.approx(1.0, abs=1e-9)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["system"] == "TowAlone" and summary["completed"]
+    with zipfile.ZipFile(out / "run.ssp") as zf:
+        assert zf.testzip() is None
+        inner = zf.read("resources/LaneChangeTow.fmu")
+    with zipfile.ZipFile(__import__("io").BytesIO(inner)) as fmu:
+        assert fmu.testzip() is None and "modelDescription.xml" in fmu.namelist()
+    # and the run.ssp repeats the run
+    assert main(["run", "--ssp", str(out / "run.ssp"), "--algorithm", "fixed", "--step", "0.01", "--quiet",
+                 "--out", str(tmp_path / "again")]) == 0
+    assert (tmp_path / "again" / "results.csv").read_text() == (out / "results.csv").read_text()
+
+
+def test_a_unit_whose_output_turns_nan_ends_the_run_naming_it(foreign_ssp, tmp_path, capsys):
+    ssp = _tow_alone_ssp(foreign_ssp, tmp_path / "alone.ssp")
+    out = tmp_path / "out"
+    rc = main(["run", "--ssp", str(ssp), "--algorithm", "fixed", "--step", "0.01", "--stop-time", "2",
+               "--set", "tow.amplitude=nan", "--quiet", "--out", str(out)])
+    said = capsys.readouterr().out
+    assert rc == 4 and "unit 'tow' failed: its output 'hitch_y' is nan at t=0.5" in said
+    rows = (out / "results.csv").read_text().splitlines()
+    assert float(rows[-1].split(",")[0]) == pytest.approx(0.5)      # the row that shows it, and no later one
+
+
+def test_a_component_name_with_a_dot_is_refused_at_load(foreign_ssp, tmp_path):
+    from master.ssp_system import SspError
+    with pytest.raises(SspError, match=r"component name 'tow\.1' holds a dot"):
+        load_ssp(_tow_alone_ssp(foreign_ssp, tmp_path / "dotted.ssp", name="tow.1"), "baseline")
+
+
+def test_the_run_ssv_writes_each_value_as_its_type(tmp_path):
+    """run.ssp's values are read back by SSP readers against the FMUs' types: an Integer or Boolean
+    written as a Real was refused (fmpy's reader here, as any conforming one)."""
+    from fmpy.ssp.ssd import read_ssv
+    from master.ssp_system import ssv_text
+    path = tmp_path / "v.ssv"
+    path.write_text(ssv_text("run", {"n": ("Integer", 3), "on": ("Boolean", True), "off": ("Boolean", "false"),
+                                     "x": ("Real", 0.1), "s": ("String", "a<b")}))
+    read = {p.name: (p.type, str(p.value)) for p in read_ssv(str(path)).parameters}     # (fmpy keeps the text)
+    assert read == {"n": ("Integer", "3"), "on": ("Boolean", "true"), "off": ("Boolean", "false"),
+                    "x": ("Real", "0.1"), "s": ("String", "a<b")}
+
+
+def test_a_binding_sets_an_inputs_start_value_as_ssp_allows(build_dir, tmp_path):
+    """SSP 1.0 (5.3.5): bindings set parameters and the start values of other variables, an input's too
+    (it was refused as an unknown parameter); an output's is refused (the parametrised test above)."""
+    loaded = load_ssp(_with_system_binding(build_dir, tmp_path, {"caravan.hitch_fy": 12.5}), "baseline")
+    try:
+        assert loaded.parameters["caravan"]["hitch_fy"] == ("Real", 12.5)
+        assert loaded.system.units["caravan"].variable("hitch_fy").causality == "input"
+    finally:
+        loaded.system.close()

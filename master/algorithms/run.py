@@ -230,6 +230,7 @@ def _march(run: _Marching, strat: Strategy, bus: SignalBus, grid: np.ndarray, va
     n_out = len(grid)
     variable = strat.variable_step
     t = t0
+    outputs = B[bus.y_slice]       # every unit's outputs the bus exchanges: a NaN there spreads to all
     row_prev = values[0].copy()
     row_new = np.empty_like(row_prev)
     while k < n_out:
@@ -256,6 +257,9 @@ def _march(run: _Marching, strat: Strategy, bus: SignalBus, grid: np.ndarray, va
             continue
         strat.reached(t_new, eps)
         run.hist.append(h)
+        if not np.isfinite(outputs).all():
+            run.t = t_new           # the row at t_new shows it
+            raise _Stop(_not_finite(bus, outputs, t_new))
         t_prev, t = t, t_new
         if not (lands or variable):
             run.t = t
@@ -284,6 +288,14 @@ def _march(run: _Marching, strat: Strategy, bus: SignalBus, grid: np.ndarray, va
         row_prev, row_new = row_new, row_prev
 
 
+def _not_finite(bus: SignalBus, outputs: np.ndarray, t: float) -> str:
+    """Why a run stops where a unit's output turned NaN or infinite: the first such output, named."""
+    j = int(np.flatnonzero(~np.isfinite(outputs))[0])
+    unit, var = next((un, v) for (kind, un, v), i in bus.index.items() if kind == "y" and i == j)
+    return (f"unit '{unit}' failed: its output '{var}' is {outputs[j]} at t={t:.6g} s (the FMU's model "
+            f"diverged or the step is too long for it; the run stopped there)")
+
+
 def _held_columns(system: System, rec: list[tuple[str, str]]) -> np.ndarray | None:
     """Indices of the recorded signals that are not Real (held, never interpolated), or None."""
     held = [j for j, (un, var) in enumerate(rec) if system.units[un].variable(var).type != "Real"]
@@ -305,12 +317,15 @@ def _final_row(bus: SignalBus, values, times, n_rows: int, t: float, from_saved:
 def _check_capabilities(system: System, strategy: type[Strategy]) -> None:
     """What the algorithm needs of the system and its units (declared by its Strategy)."""
     if strategy.needs_power_bonds and not system.power_bonds:
-        raise MasterError(f"the '{strategy.name}' algorithm needs at least one PowerBond in the system")
+        raise MasterError(f"the '{strategy.name}' algorithm needs at least one PowerBond in the system (a "
+                          f"<cc:PowerBond> in the .ssd's org.caravan-cosim.master annotation, docs/toolchains.md); "
+                          f"the fixed, gauss-seidel and adaptive algorithms need none")
     if strategy.needs_state:
         for n in system.step_order:
             if not system.units[n].can_get_set_state:
                 raise MasterError(f"the '{strategy.name}' algorithm needs rollback, but unit '{n}' cannot "
-                                  f"get/set its state (build pythonfmu FMUs with --handle-state)")
+                                  f"get/set its state (canGetAndSetFMUstate; a pythonfmu FMU is built with "
+                                  f"--handle-state): the fixed and gauss-seidel algorithms need no rollback")
     if strategy.variable_step:
         for n in system.step_order:
             if getattr(system.units[n], "can_handle_variable_step", True) is False:
