@@ -14,6 +14,7 @@ that picks by name (Ecos) all get the baseline from `SystemStructure.ssd`;
 from __future__ import annotations
 
 import copy
+import logging
 import math
 import shutil
 import tempfile
@@ -393,6 +394,19 @@ def ssd_system_name(ssp_path: Path) -> str | None:
         return None
 
 
+def _not_an_archive(path) -> str:
+    """What a file given as an .ssp that is no zip is, as far as one can tell."""
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(256).lstrip()
+    except OSError:
+        head = b""
+    if head.startswith(b"<") and b"SystemStructureDescription" in head or str(path).endswith(".ssd"):
+        return (f"{path}: a system structure description (.ssd), not an .ssp archive: zip it with the "
+                f"resources/ it names (its FMUs, .ssv files) as an .ssp")
+    return f"{path}: not an SSP archive (bad zip)"
+
+
 def _bindable(variable) -> bool:
     """Whether a parameter binding may set this FMU variable: a parameter, or the start value of an
     input that is not constant (SSP 1.0, 5.3.5: parameters and the start values of other variables)."""
@@ -500,7 +514,7 @@ def _read_ssd(ssp_path: Path, member: str = DEFAULT_SSD):
     except SspError:
         raise
     except zipfile.BadZipFile:
-        raise SspError(f"{ssp_path}: not an SSP archive (bad zip)") from None
+        raise SspError(_not_an_archive(ssp_path)) from None
     except KeyError as exc:
         raise SspError(f"{ssp_path}: missing member {exc}") from None
     except Exception as exc:  # schema validation and XML syntax errors carry line numbers
@@ -971,7 +985,7 @@ def _select_variant(ssp_path: Path, parameter_set: str | None):
     try:
         members = ssd_variants(ssp_path)
     except zipfile.BadZipFile:
-        raise SspError(f"{ssp_path}: not an SSP archive (bad zip)") from None
+        raise SspError(_not_an_archive(ssp_path)) from None
     if f"{parameter_set}.ssd" in members:
         return _read_ssd(ssp_path, f"{parameter_set}.ssd"), f"{parameter_set}.ssd"
     ssd = _read_ssd(ssp_path)
@@ -1048,6 +1062,16 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
                 fmu = extract_dir / c.source
                 if not fmu.exists():
                     raise SspError(f"{ssp_path.name}: component '{c.name}' refers to missing {c.source}")
+                # (fmpy's reader keeps neither attribute: read from the XML)
+                xml = next((e for e in root.iter(f"{{{_SSD_NS['ssd']}}}Component") if e.get("name") == c.name), None)
+                kind, implementation = (xml.get("type"), xml.get("implementation")) if xml is not None else (None, None)
+                if kind == "application/x-ssp-package" or c.source.endswith(".ssp"):
+                    raise SspError(f"{ssp_path.name}: component '{c.name}' is an SSP package ({c.source}), which "
+                                   f"this master does not run: put its system into the .ssd as a subsystem")
+                if implementation == "ModelExchange":
+                    logging.getLogger("caravan_cosim").warning(
+                        "%s: component '%s' asks for ModelExchange; this master runs it as co-simulation",
+                        ssp_path.name, c.name)
                 try:
                     unit = FmuUnit(fmu, c.name)
                 except MasterError as exc:     # named by the .ssp and its member, not the scratch copy

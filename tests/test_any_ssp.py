@@ -704,3 +704,34 @@ def test_a_binding_sets_an_inputs_start_value_as_ssp_allows(build_dir, tmp_path)
         assert loaded.system.units["caravan"].variable("hitch_fy").causality == "input"
     finally:
         loaded.system.close()
+
+
+def test_what_the_master_does_not_run_is_said_by_name(foreign_ssp, tmp_path, caplog):
+    """A nested .ssp component, a bare .ssd given as the .ssp: refused saying what they are; a component
+    that asks for model exchange runs as co-simulation, which is said."""
+    import logging
+    import zipfile
+    from master.ssp_system import SspError
+    alone = _tow_alone_ssp(foreign_ssp, tmp_path / "alone.ssp")
+    with zipfile.ZipFile(alone) as zf:
+        ssd = zf.read("SystemStructure.ssd").decode()
+    nested = tmp_path / "nested.ssp"
+    with zipfile.ZipFile(nested, "w") as zf:
+        zf.writestr("SystemStructure.ssd", ssd.replace('source="resources/LaneChangeTow.fmu"',
+                                                       'source="resources/alone.ssp" type="application/x-ssp-package"'))
+        zf.write(alone, "resources/alone.ssp")
+    with pytest.raises(SspError, match=r"component 'tow' is an SSP package \(resources/alone.ssp\), which this "
+                                       r"master does not run"):
+        load_ssp(nested, "baseline")
+    bare = tmp_path / "System.ssd"
+    bare.write_text(ssd)
+    with pytest.raises(SspError, match=r"a system structure description \(.ssd\), not an .ssp archive"):
+        load_ssp(bare, "baseline")
+    me = tmp_path / "me.ssp"
+    with zipfile.ZipFile(me, "w") as zf:
+        zf.writestr("SystemStructure.ssd", ssd.replace('<ssd:Component name="tow"',
+                                                       '<ssd:Component name="tow" implementation="ModelExchange"'))
+        zf.write(foreign_ssp.parent / "LaneChangeTow.fmu", "resources/LaneChangeTow.fmu")
+    with caplog.at_level(logging.WARNING, logger="caravan_cosim"):
+        load_ssp(me, "baseline").system.close()
+    assert "component 'tow' asks for ModelExchange; this master runs it as co-simulation" in caplog.text
