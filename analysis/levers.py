@@ -53,7 +53,7 @@ class Lever:
     solve: str | None = None
     thesis: str | None = None    # the thesis study that moves the same quantity (its verdict beside ours)
     practice: str | None = None  # the side towing practice calls safer ("lower"/"higher"), where it is firm
-    floor_weight_share: float | None = None   # a target lever's step: at least step x this x the caravan's weight
+    step_of_practice: bool = False   # a target lever's step: of at least practice's least ball load
 
 
 @dataclass(frozen=True)
@@ -71,7 +71,7 @@ def load_levers(path: Path = LEVERS_FILE) -> LeverSettings:
     for i, entry in enumerate(raw.get("lever", [])):
         lever = Lever(entry["name"], entry["label"], tuple(entry.get("scale", ())),
                       entry.get("target"), entry.get("solve"), entry.get("thesis"), entry.get("practice"),
-                      entry.get("floor_weight_share"))
+                      bool(entry.get("step_of_practice", False)))
         if bool(lever.scale) == bool(lever.target) or bool(lever.target) != bool(lever.solve):
             raise ValueError(f"{path}: lever {i + 1} ({lever.name}): give either 'scale' or 'target' with 'solve'")
         if lever.thesis is not None and lever.thesis not in studies:
@@ -127,12 +127,12 @@ def lever_settings(lever: Lever, factor: float, overrides: Mapping[str, Any]) ->
                 f"the static ball load is {0.0 if abs(now) <= TARGET_AT_ZERO else now:.0f} N"
                 + (" (tail-heavy: the caravan lifts the tow ball)"
                                                           if now < -TARGET_AT_ZERO else "")
-                + ": move load forward until the ball carries some (commonly 4-7 % of the caravan's weight), "
-                "then ask again; a relative step of no load is none")
+                + f": move load forward until the ball carries some ({_practice_share_text()} of the caravan's "
+                f"weight, as practice asks), then ask again; a relative step of no load is none")
         raise ParameterError(f"lever {lever.name}: {lever.target} is {now:.3g}: a relative step of it is "
                              f"{'no change' if abs(now) <= TARGET_AT_ZERO else 'the wrong way round'}; "
                              f"give a combination where it is above zero")
-    wanted = now + (factor - 1.0) * max(now, _floor(lever, base))
+    wanted = now + (factor - 1.0) * _step_base(lever, base, now, abs(factor - 1.0))
     p0 = _value(base, lever.solve)
     name = lever.solve.partition(".")[2]
 
@@ -145,25 +145,36 @@ def lever_settings(lever: Lever, factor: float, overrides: Mapping[str, Any]) ->
     return {lever.solve: brentq(miss, lo, hi, xtol=1e-9)}
 
 
-def _floor(lever: Lever, base) -> float:
-    """The least quantity a target lever's relative step is taken of (its floor_weight_share of the
-    caravan's weight), 0 without one."""
-    if lever.floor_weight_share is None:
-        return 0.0
+def _practice_share_text() -> str:
+    lo, hi = load_practice()["ball_load_share"]
+    return f"{100 * lo:g}-{100 * hi:g} %"
+
+
+def _step_base(lever: Lever, base, now: float, step: float) -> float:
+    """What a target lever's relative step is taken of: the quantity itself, or, for a lever stepped
+    of practice, at least practice's least ball load, but no more than keeps half the quantity on
+    the lower side (a step past zero would be a tail-heavy caravan)."""
+    if not lever.step_of_practice:
+        return now
     statics = caravan_statics(base.caravan.p)
-    return lever.floor_weight_share * statics.total_mass * base.caravan.p.gravity
+    floor = load_practice()["ball_load_share"][0] * statics.total_mass * base.caravan.p.gravity
+    return max(now, min(floor, 0.5 * now / step))
 
 
 def step_note(lever: Lever, step: float, overrides: Mapping[str, Any]) -> str | None:
-    """What a target lever's step is where its floor sets it (the quantity is below the floor)."""
+    """What a target lever's step is where practice's least ball load sets it (the load is below it)."""
     if not lever.target:
         return None
     base = ln.combination(20.0, overrides)
-    now, floor = getattr(caravan_statics(base.caravan.p), lever.target), _floor(lever, base)
-    if not TARGET_AT_ZERO < now < floor:
+    now = getattr(caravan_statics(base.caravan.p), lever.target)
+    if now <= TARGET_AT_ZERO:
         return None
-    return (f"-/+{step * floor:.0f} N, {percent(step)} % of {100 * lever.floor_weight_share:g} % of the caravan's "
-            f"weight: the {now:.0f} N on the ball is less")
+    used = _step_base(lever, base, now, step)
+    if used <= now:
+        return None
+    return (f"-/+{step * used:.0f} N: {percent(step)} % of {used:.0f} N, towards practice's least ball load "
+            f"({100 * load_practice()['ball_load_share'][0]:g} % of the caravan's weight), the {now:.0f} N on the "
+            f"ball being less")
 
 
 def _least(v: float, overrides: Mapping[str, Any]) -> ln.Mode:

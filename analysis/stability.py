@@ -414,7 +414,7 @@ def describe(result: dict) -> list[str]:
         measured = max(v for v, d in zip(result["speeds"], result["damping"]) if d is not None)
         where = []
         if result.get("zero_damping_speed_extrapolated"):
-            where.append(f"extrapolated {vzd - measured:.0f} m/s past the highest speed with a D, {measured:g} m/s")
+            where.append(f"extrapolated {vzd - measured:.1f} m/s past the highest speed with a D, {measured:g} m/s")
         if rolled and vzd > min(rolled):
             where.append(f"above the {min(rolled):g} m/s where the impulse rolled the combination over")
         lines.append(f"zero-damping speed {vzd:.1f} m/s (straight-line fit{''.join('; ' + w for w in where)}), "

@@ -475,12 +475,21 @@ def _run_loaded(args, scenario, implied, settings, ssp, plotter, origins) -> int
     if args.animate:
         write_animation(out / "animation.gif", result.time, result.names, result.values)
     where = final_out
-    if was_interrupted and _completed_run_in(final_out):
+    if result.completed:        # an interrupted run kept beside an earlier one is superseded now
+        shutil.rmtree(final_out / INTERRUPTED_FOLDER, ignore_errors=True)
+    elif was_interrupted and _completed_run_in(final_out):
         # an interruption must not cost the complete run it would replace: both are kept
         where = final_out / INTERRUPTED_FOLDER
         shutil.rmtree(where, ignore_errors=True)
         print(f"the earlier completed run in {final_out} is kept; this interrupted one's results go to {where}")
     _move_results(stage, where)
+    body = result.values[:-1] if not result.completed else result.values    # (a stopped run's last row may lack extras)
+    nan_from = [(name, float(result.time[np.flatnonzero(~np.isfinite(body[:, j]))[0]]))
+                for j, name in enumerate(result.names) if len(body) and not np.isfinite(body[:, j]).all()]
+    if nan_from:      # recorded only, read by no other unit: the run went on, but the column is no result
+        logging.getLogger("caravan_cosim").warning(
+            "results.csv: %s", "; ".join(f"{n} is not finite from t={t:g} s" for n, t in nan_from[:5])
+            + (f" and {len(nan_from) - 5} more" if len(nan_from) > 5 else ""))
     forced = result.stats.get("forced_accepts") or 0
     if forced:      # the tolerance was not met there: a result that says "completed" may still be far off
         logging.getLogger("caravan_cosim").warning(

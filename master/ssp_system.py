@@ -1042,6 +1042,13 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
         comp, _, pname = key.partition(".")
         if comp not in names or not pname:
             raise SspError(f"{origin(key)}: no component '{comp}' in {ssp_path.name} (components: {', '.join(names)})")
+    # (fmpy's reader keeps neither a component's type nor its implementation: read from the XML)
+    xml_components = {e.get("name"): e for e in root.iter(f"{{{_SSD_NS['ssd']}}}Component")}
+    implementations = {n: e.get("implementation") for n, e in xml_components.items()}
+    for c in comps:        # before any FMU is instantiated
+        if xml_components[c.name].get("type") == "application/x-ssp-package" or c.source.endswith(".ssp"):
+            raise SspError(f"{ssp_path.name}: component '{c.name}' is an SSP package ({c.source}), which "
+                           f"this master does not run: put its system into the .ssd as a subsystem")
     units: dict[str, Any] = {}
     replaced: list[tuple] = []
     applied: dict[str, dict[str, tuple[str, Any]]] = {}
@@ -1062,13 +1069,7 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
                 fmu = extract_dir / c.source
                 if not fmu.exists():
                     raise SspError(f"{ssp_path.name}: component '{c.name}' refers to missing {c.source}")
-                # (fmpy's reader keeps neither attribute: read from the XML)
-                xml = next((e for e in root.iter(f"{{{_SSD_NS['ssd']}}}Component") if e.get("name") == c.name), None)
-                kind, implementation = (xml.get("type"), xml.get("implementation")) if xml is not None else (None, None)
-                if kind == "application/x-ssp-package" or c.source.endswith(".ssp"):
-                    raise SspError(f"{ssp_path.name}: component '{c.name}' is an SSP package ({c.source}), which "
-                                   f"this master does not run: put its system into the .ssd as a subsystem")
-                if implementation == "ModelExchange":
+                if implementations.get(c.name) == "ModelExchange":
                     logging.getLogger("caravan_cosim").warning(
                         "%s: component '%s' asks for ModelExchange; this master runs it as co-simulation",
                         ssp_path.name, c.name)
@@ -1089,7 +1090,7 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
                     name, typ, source = bv.name, bv.type, bv.source or member
                     if name not in known or not _bindable(known[name]):
                         mapped = f" ('{name}' in the FMU)" if name != bv.given else ""
-                        what = (f"an {known[name].causality} ({known[name].variability}) of component '{c.name}': "
+                        what = (f"the {known[name].causality} variable ({known[name].variability}) of component '{c.name}': "
                                 f"a binding sets a parameter or an input's start value" if name in known
                                 else f"unknown for component '{c.name}'")
                         raise SspError(f"{ssp_path.name}: {source}: parameter '{bv.given}'{mapped} is {what}")

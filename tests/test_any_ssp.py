@@ -381,7 +381,7 @@ def test_a_binding_on_a_system_reaches_components_by_their_path_and_has_the_last
     ("TowCar.nobody.mass", "parameter 'TowCar.nobody.mass' of the system 'CarCaravan' names no component"),
     ("caravan.nonexistent", "parameter 'caravan.nonexistent' ('nonexistent' in the FMU) is unknown for component 'caravan'"),
     # an output is no start value a binding may set (an input's is: SSP 1.0, 5.3.5)
-    ("caravan.yaw_rate", "parameter 'caravan.yaw_rate' ('yaw_rate' in the FMU) is an output (continuous) of "
+    ("caravan.yaw_rate", "parameter 'caravan.yaw_rate' ('yaw_rate' in the FMU) is the output variable (continuous) of "
                          "component 'caravan': a binding sets a parameter or an input's start value"),
 ])
 def test_a_system_binding_that_names_no_components_parameter_is_an_error(build_dir, tmp_path, name, needle):
@@ -620,16 +620,19 @@ def test_a_unitless_fmu_parameter_takes_the_unit_its_ssd_connector_declares(fore
 
 
 # ----------------------------------------------------------------------------- a system of another project
-def _tow_alone_ssp(foreign_ssp, path, name="tow", stop_time=None, deflate=False):
+def _tow_alone_ssp(foreign_ssp, path, name="tow", stop_time=None, deflate=False, loop=False):
     """An .ssp of the foreign tow vehicle alone (nothing of this project in it), as another tool packs
-    one: its FMU deflated inside the zip where `deflate`, its DefaultExperiment where `stop_time`."""
+    one: its FMU deflated inside the zip where `deflate`, its DefaultExperiment where `stop_time`; where
+    `loop`, its ball's y fed back into its (ignored) lateral force input, a signal another unit reads."""
     import zipfile
     experiment = f'<ssd:DefaultExperiment stopTime="{stop_time}"/>' if stop_time else ""
+    loop = ('<ssd:Connections><ssd:Connection startElement="tow" startConnector="hitch_y" endElement="tow" '
+            'endConnector="hitch_fy"/></ssd:Connections>') if loop else ""
     ssd = ('<?xml version="1.0" encoding="UTF-8"?>'
            '<ssd:SystemStructureDescription xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" '
            'xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription" version="1.0" name="TowAlone">'
            f'<ssd:System name="TowAlone"><ssd:Elements><ssd:Component name="{name}" '
-           'source="resources/LaneChangeTow.fmu"/></ssd:Elements></ssd:System>'
+           f'source="resources/LaneChangeTow.fmu"/></ssd:Elements>{loop}</ssd:System>'
            f'{experiment}</ssd:SystemStructureDescription>')
     with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED if deflate else zipfile.ZIP_STORED) as zf:
         zf.writestr("SystemStructure.ssd", ssd)
@@ -665,15 +668,21 @@ def test_another_projects_deflated_ssp_runs_to_its_default_experiment_recording_
     assert (tmp_path / "again" / "results.csv").read_text() == (out / "results.csv").read_text()
 
 
-def test_a_unit_whose_output_turns_nan_ends_the_run_naming_it(foreign_ssp, tmp_path, capsys):
-    ssp = _tow_alone_ssp(foreign_ssp, tmp_path / "alone.ssp")
+def test_a_unit_output_another_reads_ends_the_run_where_it_turns_nan(foreign_ssp, tmp_path, capsys, caplog):
+    import logging
     out = tmp_path / "out"
-    rc = main(["run", "--ssp", str(ssp), "--algorithm", "fixed", "--step", "0.01", "--stop-time", "2",
-               "--set", "tow.amplitude=nan", "--quiet", "--out", str(out)])
+    rc = main(["run", "--ssp", str(_tow_alone_ssp(foreign_ssp, tmp_path / "loop.ssp", loop=True)), "--algorithm",
+               "fixed", "--step", "0.01", "--stop-time", "2", "--set", "tow.amplitude=nan", "--quiet", "--out", str(out)])
     said = capsys.readouterr().out
     assert rc == 4 and "unit 'tow' failed: its output 'hitch_y' is nan at t=0.5" in said
     rows = (out / "results.csv").read_text().splitlines()
     assert float(rows[-1].split(",")[0]) == pytest.approx(0.5)      # the row that shows it, and no later one
+    # recorded only (read by no unit), a NaN does not spread: the run goes on, and the column is said
+    with caplog.at_level(logging.WARNING, logger="caravan_cosim"):
+        rc = main(["run", "--ssp", str(_tow_alone_ssp(foreign_ssp, tmp_path / "alone.ssp")), "--algorithm", "fixed",
+                   "--step", "0.01", "--stop-time", "2", "--set", "tow.amplitude=nan", "--quiet",
+                   "--out", str(tmp_path / "out2")])
+    assert rc == 0 and "results.csv: tow.hitch_y is not finite from t=0.5" in caplog.text
 
 
 def test_a_component_name_with_a_dot_is_refused_at_load(foreign_ssp, tmp_path):
@@ -695,13 +704,24 @@ def test_the_run_ssv_writes_each_value_as_its_type(tmp_path):
                     "x": ("Real", "0.1"), "s": ("String", "a<b")}
 
 
-def test_a_binding_sets_an_inputs_start_value_as_ssp_allows(build_dir, tmp_path):
+def test_a_binding_sets_an_inputs_start_value_as_ssp_allows(foreign_ssp, tmp_path):
     """SSP 1.0 (5.3.5): bindings set parameters and the start values of other variables, an input's too
-    (it was refused as an unknown parameter); an output's is refused (the parametrised test above)."""
-    loaded = load_ssp(_with_system_binding(build_dir, tmp_path, {"caravan.hitch_fy": 12.5}), "baseline")
+    (it was refused as an unknown parameter): the tow vehicle's unconnected input holds the bound value
+    (an output's is refused: the parametrised test above)."""
+    import zipfile
+    alone = _tow_alone_ssp(foreign_ssp, tmp_path / "alone.ssp")
+    bound = tmp_path / "bound.ssp"
+    with zipfile.ZipFile(alone) as zin, zipfile.ZipFile(bound, "w") as zout:
+        ssd = zin.read("SystemStructure.ssd").replace(b'source="resources/LaneChangeTow.fmu"/>',
+                                                      b'source="resources/LaneChangeTow.fmu">'
+                                                      + _binding("resources/tow.ssv") + b"</ssd:Component>")
+        zout.writestr("SystemStructure.ssd", ssd)
+        zout.writestr("resources/LaneChangeTow.fmu", zin.read("resources/LaneChangeTow.fmu"))
+        zout.writestr("resources/tow.ssv", _ssv({"hitch_fx": 12.5}))
+    loaded = load_ssp(bound, "baseline")
     try:
-        assert loaded.parameters["caravan"]["hitch_fy"] == ("Real", 12.5)
-        assert loaded.system.units["caravan"].variable("hitch_fy").causality == "input"
+        assert loaded.system.units["tow"].variable("hitch_fx").causality == "input"
+        assert loaded.system.units["tow"].get("hitch_fx") == 12.5 and loaded.parameters["tow"]["hitch_fx"] == ("Real", 12.5)
     finally:
         loaded.system.close()
 

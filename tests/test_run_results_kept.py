@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from master.cli import main, exit_code
+from master.cli import INTERRUPTED_FOLDER, main, exit_code
 
 
 def _summary(out):
@@ -61,7 +61,7 @@ def test_sigint_stops_between_steps_keeps_the_results_marked_and_exits_130(build
     if earlier_complete_run:
         assert _summary(out)["completed"] and (out / "results.csv").read_bytes() == before
         assert "the earlier completed run" in stdout
-        out = out / "interrupted"
+        out = out / INTERRUPTED_FOLDER
     s = _summary(out)
     assert not s["completed"] and s["end_reason"].startswith("interrupted")
     rows = (out / "results.csv").read_text().splitlines()

@@ -47,7 +47,7 @@ def test_baseline_stability_table_and_plot(build_dir, tmp_path, capsys):
     assert "zero-damping speed" in text and "no lateral mode crosses zero up to 80 m/s" in text
     # the fit's 43 m/s lies past the highest test speed: said so, in the JSON and where it is printed
     assert r["zero_damping_speed_extrapolated"] is True and "extrapolated" in text
-    assert r["rolled_over_at"] == [] and r["wheel_lift_at"] == [v for v, o in zip(r["speeds"], r["caravan_wheel_off_s"]) if o]
+    assert r["rolled_over_at"] == [] and r["wheel_lift_at"] == [25.0, 30.0]     # docs/validation.md, finding 3
     assert "large amplitude: the impulse lifted a caravan wheel at " in text
     assert "caravan 810.1 kg, static ball load 545.6 N" in text.splitlines()[0]
     assert "extrapolates the impulse D in a straight line" in text   # the two answers reconciled

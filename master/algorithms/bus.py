@@ -79,6 +79,11 @@ class SignalBus:
         by_src: dict[str, list[Connection]] = {n: [] for n in order}
         for c in system.connections:
             by_src[c.source_unit].append(c)
+        # the outputs other units read (connections, power bonds): a NaN there spreads; one only recorded does not
+        exchanged = {self.index[("y", c.source_unit, c.source_variable)] for c in system.connections}
+        exchanged |= {self.index[("y", un, v)] for b in bonds for un, forces, vels in b.sides()
+                      for v in (*forces, *vels) if ("y", un, v) in self.index}
+        self.exchanged_outputs = np.array(sorted(exchanged), dtype=np.intp)
         sources_of: dict[str, set[str]] = {n: set() for n in order}
         for c in system.connections:
             sources_of[c.target_unit].add(c.source_unit)

@@ -230,7 +230,8 @@ def _march(run: _Marching, strat: Strategy, bus: SignalBus, grid: np.ndarray, va
     n_out = len(grid)
     variable = strat.variable_step
     t = t0
-    outputs = B[bus.y_slice]       # every unit's outputs the bus exchanges: a NaN there spreads to all
+    exchanged = bus.exchanged_outputs      # the outputs other units read: a NaN there spreads to all
+    outputs, zeros = np.empty(len(exchanged)), np.zeros(len(exchanged))
     row_prev = values[0].copy()
     row_new = np.empty_like(row_prev)
     while k < n_out:
@@ -257,7 +258,8 @@ def _march(run: _Marching, strat: Strategy, bus: SignalBus, grid: np.ndarray, va
             continue
         strat.reached(t_new, eps)
         run.hist.append(h)
-        if not np.isfinite(outputs).all():
+        np.take(B, exchanged, out=outputs)
+        if math.isnan(outputs @ zeros):       # (0 x inf is NaN too: one test, no array made)
             run.t = t_new           # the row at t_new shows it
             raise _Stop(_not_finite(bus, outputs, t_new))
         t_prev, t = t, t_new
@@ -290,9 +292,9 @@ def _march(run: _Marching, strat: Strategy, bus: SignalBus, grid: np.ndarray, va
 
 def _not_finite(bus: SignalBus, outputs: np.ndarray, t: float) -> str:
     """Why a run stops where a unit's output turned NaN or infinite: the first such output, named."""
-    j = int(np.flatnonzero(~np.isfinite(outputs))[0])
+    j = int(bus.exchanged_outputs[np.flatnonzero(~np.isfinite(outputs))[0]])
     unit, var = next((un, v) for (kind, un, v), i in bus.index.items() if kind == "y" and i == j)
-    return (f"unit '{unit}' failed: its output '{var}' is {outputs[j]} at t={t:.6g} s (the FMU's model "
+    return (f"unit '{unit}' failed: its output '{var}' is {bus.B[j]} at t={t:.6g} s (the FMU's model "
             f"diverged or the step is too long for it; the run stopped there)")
 
 
