@@ -39,6 +39,11 @@ from vehicle_physics.records import RECORDS, VEHICLE_RECORDS
 SNAKING_BAND_HZ = (0.1, 4.0)
 # |lambda| below this [1/s] is a neutral rigid-body motion (heading, lateral position, path).
 NEUTRAL = 1e-3
+def no_crossing_text(up_to: float) -> str:
+    """How a stable answer is said: stable only as far as the search went, not beyond."""
+    return f"no lateral mode crosses zero up to {up_to:.0f} m/s, the top of the range searched"
+
+
 # What every answer of the eigenvalues inherits, said where one is read (stability, levers, map).
 KNOWN_DISAGREEMENT = ("read with the model's known disagreement: with Appendix F's caravan it finds no instability "
                       "where the thesis' combination snakes, at about 36-40 m/s, its damping is lower at "

@@ -431,8 +431,7 @@ def describe(result: dict) -> list[str]:
         lines.append(f"eigenvalues: {eig['kind']} instability from {eig['critical_speed']:.1f} m/s "
                      f"({eig['frequency_hz']:.2f} Hz)")
     else:
-        lines.append(f"eigenvalues: no lateral mode crosses zero up to {eig['stable_up_to']:.0f} m/s, the top "
-                     f"of the range searched"
+        lines.append(f"eigenvalues: {ln.no_crossing_text(eig['stable_up_to'])}"
                      + (" (the zero-damping speed above extrapolates the impulse D in a straight line; "
                         "no mode's damping reaches zero there)"
                         if result.get("zero_damping_speed") is not None

@@ -171,8 +171,8 @@ def _default_records(units) -> list[str]:
     from .system_description import describing
     ours = [n for n in describing(units).recorded
             if n.split(".")[0] in units and n.split(".", 1)[1] in units[n.split(".")[0]].variables]
-    return ours or [f"{u}.{v.name}" for u, unit in units.items() for v in unit.variables.values()
-                    if v.causality == "output" and v.type in ("Real", "Integer", "Boolean")]
+    from .system import numeric_outputs
+    return ours or [f"{u}.{v}" for u, v in numeric_outputs(units)]
 
 
 # above this a speed [m/s] is more likely meant in km/h: said, not refused
@@ -254,12 +254,14 @@ def run(args: argparse.Namespace) -> int:
                                 f"a fixed step lands on every result time")
             args.output_interval = args.step       # results every step
     from .algorithms.run import check_time_args
-    try:                      # the master's own check, before anything is loaded or allocated
-        check_time_args(0.0, scenario.stop_time, args.output_interval or DEFAULT_OUTPUT_INTERVAL)
-    except ValueError as exc:
-        raise UserError(str(exc).replace("stop_time", "--stop-time").replace("output_interval",
-                                                                              "--output-interval")) from None
 
+    def check_times(stop_from: str) -> None:      # the master's own check, before anything is loaded
+        try:
+            check_time_args(0.0, scenario.stop_time, args.output_interval or DEFAULT_OUTPUT_INTERVAL)
+        except ValueError as exc:
+            raise UserError(str(exc).replace("stop_time", stop_from).replace("output_interval",
+                                                                              "--output-interval")) from None
+    check_times("--stop-time")        # (before a build of a missing .ssp, too)
     ssp = _ssp_path(args.ssp, scenario.system)
     if args.ssp:
         # the system is the .ssp's: --system (or a config's) only where it says the same
@@ -277,6 +279,7 @@ def run(args: argparse.Namespace) -> int:
             stop = ssd_default_stop_time(ssp)
             if stop is not None:
                 scenario = replace(scenario, stop_time=stop)
+                check_times(f"{ssp.name}'s DefaultExperiment stopTime")
     # matplotlib loads in a second process while the FMUs load and the run steps (master.plot_worker);
     # every way out of this function from here on closes it
     plotter = PlotWorker()
@@ -428,13 +431,14 @@ def _run_loaded(args, scenario, implied, settings, ssp, plotter, origins) -> int
         shutil.rmtree(stage, ignore_errors=True)     # nothing was computed: no staging folder is left behind
         raise
     final_out, out = out, stage   # from here on every file goes to the stage; _move_results moves them
+    system_name = ssd_system_name(ssp) or scenario.system      # the .ssp's own (another project's, say)
     write_results_csv(out / "results.csv", result.time, result.names, result.values)
     write_run_ssv(out / "run.ssv", loaded.parameters, f"{loaded.parameter_set}+run")
     write_run_ssp(out / "run.ssp", ssp, loaded.ssd_member, loaded.parameters, f"{loaded.parameter_set}+run",
                   stop_time=scenario.stop_time)
     summary = {
         "scenario": {**scenario.__dict__, "extra": scenario.extra},
-        "system": ssd_system_name(ssp) or scenario.system, "ssp": str(ssp), "parameter_set": loaded.parameter_set,
+        "system": system_name, "ssp": str(ssp), "parameter_set": loaded.parameter_set,
         "settings": settings, "algorithm": algorithm.__dict__, "statistics": result.stats,
         "completed": result.completed, "end_reason": result.end_reason,
         "end_time": float(result.time[-1]) if len(result.time) else 0.0,
@@ -470,7 +474,7 @@ def _run_loaded(args, scenario, implied, settings, ssp, plotter, origins) -> int
     if len(applied) > TITLE_CHANGES:
         given += f" and {len(applied) - TITLE_CHANGES} more (summary.json)"
     plotter.draw(out / "plots.png", result.time, result.names, result.values,
-                 f"{scenario.name} at {scenario.speed:g} m/s ({scenario.system}, {loaded.parameter_set}"
+                 f"{scenario.name} at {scenario.speed:g} m/s ({system_name}, {loaded.parameter_set}"
                  + (f" + {given}" if given else "") + ")")
     if args.animate:
         write_animation(out / "animation.gif", result.time, result.names, result.values)
@@ -513,8 +517,8 @@ def _run_loaded(args, scenario, implied, settings, ssp, plotter, origins) -> int
 def _recorded_by_pattern(system, patterns: list[str]) -> list[str]:
     """Every numeric output "unit.variable" matching one of the shell-style patterns (e.g. caravan.tyre_*)."""
     import fnmatch
-    outputs = [f"{u}.{v.name}" for u, unit in system.units.items() for v in unit.variables.values()
-               if v.causality == "output" and v.type in ("Real", "Integer", "Boolean")]
+    from .system import numeric_outputs
+    outputs = [f"{u}.{v}" for u, v in numeric_outputs(system.units)]
     found = []
     for pat in patterns:
         hits = [n for n in outputs if fnmatch.fnmatchcase(n, pat)]
@@ -740,7 +744,7 @@ def levers(args: argparse.Namespace) -> int:
     import dataclasses
     from analysis.cli_args import changes_text
     from analysis.levers import describe_levers, lever_table, load_levers, plot_levers
-    from analysis.linear import KNOWN_DISAGREEMENT, critical_speed_of, search_range
+    from analysis.linear import KNOWN_DISAGREEMENT, critical_speed_of, no_crossing_text, search_range
     from analysis.stability import (EIGEN_RANGE, check_parameters, combination_summary, describe_combination,
                                     eigen_overrides)
     from vehicle_physics.equilibrium import EquilibriumError
@@ -795,7 +799,7 @@ def levers(args: argparse.Namespace) -> int:
     print(describe_combination(table["combination"]))
     print(("critical speed " + f"{crit:.1f} m/s" + (f" ({found['note']})" if found.get("note") else "")
            if crit is not None else found.get("note")
-           or f"no lateral mode crosses zero up to {v_max:.0f} m/s, the top of the range searched"))
+           or no_crossing_text(v_max)))
     print(f"  ({KNOWN_DISAGREEMENT})")
     for line in describe_levers(table):
         print(line)

@@ -1049,6 +1049,7 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
         if xml_components[c.name].get("type") == "application/x-ssp-package" or c.source.endswith(".ssp"):
             raise SspError(f"{ssp_path.name}: component '{c.name}' is an SSP package ({c.source}), which "
                            f"this master does not run: put its system into the .ssd as a subsystem")
+    connected_inputs = {conn.end for conn in flat_connections}
     units: dict[str, Any] = {}
     replaced: list[tuple] = []
     applied: dict[str, dict[str, tuple[str, Any]]] = {}
@@ -1094,6 +1095,10 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
                                 f"a binding sets a parameter or an input's start value" if name in known
                                 else f"unknown for component '{c.name}'")
                         raise SspError(f"{ssp_path.name}: {source}: parameter '{bv.given}'{mapped} is {what}")
+                    if known[name].causality == "input" and (c.name, name) in connected_inputs:
+                        logging.getLogger("caravan_cosim").warning(
+                            "%s: %s: the start value bound to %s.%s holds until its connection first sets "
+                            "the input (at initialisation)", ssp_path.name, source, c.name, name)
                     if typ != known[name].type:
                         raise SspError(f"{ssp_path.name}: {source}: parameter '{bv.given}' is given as "
                                        f"{typ}, but '{c.name}.{name}' is a {known[name].type}")

@@ -15,6 +15,15 @@ from .units import MasterError, Unit
 __all__ = ["Connection", "PowerBond", "System"]
 
 
+RECORDABLE_TYPES = ("Real", "Integer", "Boolean", "Enumeration")     # what a run can record (a number)
+
+
+def numeric_outputs(units) -> list[tuple[str, str]]:
+    """(unit, variable) of every output a run can record, unit by unit in the order given."""
+    return [(n, v.name) for n, unit in units.items() for v in unit.variables.values()
+            if v.causality == "output" and v.type in RECORDABLE_TYPES]
+
+
 def close_units(units) -> None:
     """Terminate and free each unit, swallowing their errors; a Ctrl-C meanwhile waits until all are freed."""
     with fmu_calls():

@@ -755,3 +755,18 @@ def test_what_the_master_does_not_run_is_said_by_name(foreign_ssp, tmp_path, cap
     with caplog.at_level(logging.WARNING, logger="caravan_cosim"):
         load_ssp(me, "baseline").system.close()
     assert "component 'tow' asks for ModelExchange; this master runs it as co-simulation" in caplog.text
+
+
+def test_a_default_experiment_too_long_to_hold_is_refused_by_its_name_before_loading(foreign_ssp, tmp_path, capsys):
+    ssp = _tow_alone_ssp(foreign_ssp, tmp_path / "long.ssp", stop_time=1e12)
+    assert main(["run", "--ssp", str(ssp), "--quiet", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "long.ssp's DefaultExperiment stopTime 1e+12 s with results every 0.01 s" in err
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_start_value_bound_to_a_connected_input_is_said_to_be_overwritten(build_dir, tmp_path, caplog):
+    import logging
+    with caplog.at_level(logging.WARNING, logger="caravan_cosim"):
+        load_ssp(_with_system_binding(build_dir, tmp_path, {"caravan.hitch_fy": 12.5}), "baseline").system.close()
+    assert "the start value bound to caravan.hitch_fy holds until its connection first sets the input" in caplog.text

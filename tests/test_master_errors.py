@@ -140,13 +140,14 @@ def test_power_bond_checks(system):
 
 def test_ecco_needs_power_bonds(osc_fmus):
     with osc.make_system(osc_fmus, power_bond=False) as s:
-        with pytest.raises(MasterError, match="PowerBond"):
+        with pytest.raises(MasterError, match="PowerBond.*these need none: fixed, gauss-seidel, adaptive$"):
             run_cosimulation(s, AlgorithmSettings("ecco"), 0.0, 1.0, 0.1)
 
 
 def test_adaptive_needs_state_handling(system, monkeypatch):
     monkeypatch.setattr(system.units["mass2"], "_can_state", False)
-    with pytest.raises(MasterError, match="unit 'mass2' cannot get/set its state"):
+    # the way out named from the registry: every algorithm that does not roll back, ecco too
+    with pytest.raises(MasterError, match="unit 'mass2' cannot get/set its state.*no rollback: fixed, gauss-seidel, ecco$"):
         run_cosimulation(system, AlgorithmSettings("adaptive"), 0.0, 1.0, 0.1)
 
 

@@ -5,7 +5,7 @@ from typing import Sequence
 
 import numpy as np
 
-from ..system import Connection, PowerBond, System
+from ..system import RECORDABLE_TYPES, Connection, PowerBond, System
 from ..units import MasterError, StepStatus
 
 _SCALAR_SCATTER_MAX = 8   # up to this many connections per source: Python loop
@@ -39,7 +39,7 @@ class SignalBus:
                         outputs[un].append(v)
         for un, var in recorded:
             info = units[un].variable(var)
-            if info.type not in ("Real", "Integer", "Boolean", "Enumeration"):
+            if info.type not in RECORDABLE_TYPES:
                 raise MasterError(f"cannot record '{un}.{var}': type {info.type} is not numeric")
             if info.causality == "output":
                 if var not in outputs[un]:

@@ -8,7 +8,7 @@ from typing import Callable, Iterable
 
 import numpy as np
 
-from ..system import System
+from ..system import System, numeric_outputs
 from ..units import MasterError, UnitFailure
 from .base import REJECT, Strategy
 from .bus import SignalBus, StepFailure
@@ -74,12 +74,7 @@ def check_time_args(start_time, stop_time, output_interval):
 
 def _normalise_recorded(system: System, recorded) -> list[tuple[str, str]]:
     if recorded is None:
-        out = []
-        for n in system.step_order:
-            for v in system.units[n].variables.values():
-                if v.causality == "output" and v.type in ("Real", "Integer", "Boolean", "Enumeration"):
-                    out.append((n, v.name))
-        return out
+        return numeric_outputs({n: system.units[n] for n in system.step_order})
     out = []
     for item in recorded:
         if isinstance(item, str):
@@ -318,16 +313,20 @@ def _final_row(bus: SignalBus, values, times, n_rows: int, t: float, from_saved:
 
 def _check_capabilities(system: System, strategy: type[Strategy]) -> None:
     """What the algorithm needs of the system and its units (declared by its Strategy)."""
+    from .registry import STRATEGIES
+
+    def others_without(need: str) -> str:      # the way out, from the registry's own flags
+        return ", ".join(n for n, cls in STRATEGIES.items() if not getattr(cls, need))
     if strategy.needs_power_bonds and not system.power_bonds:
         raise MasterError(f"the '{strategy.name}' algorithm needs at least one PowerBond in the system (a "
                           f"<cc:PowerBond> in the .ssd's org.caravan-cosim.master annotation, docs/toolchains.md); "
-                          f"the fixed, gauss-seidel and adaptive algorithms need none")
+                          f"these need none: {others_without('needs_power_bonds')}")
     if strategy.needs_state:
         for n in system.step_order:
             if not system.units[n].can_get_set_state:
                 raise MasterError(f"the '{strategy.name}' algorithm needs rollback, but unit '{n}' cannot "
                                   f"get/set its state (canGetAndSetFMUstate; a pythonfmu FMU is built with "
-                                  f"--handle-state): the fixed and gauss-seidel algorithms need no rollback")
+                                  f"--handle-state); these need no rollback: {others_without('needs_state')}")
     if strategy.variable_step:
         for n in system.step_order:
             if getattr(system.units[n], "can_handle_variable_step", True) is False:
