@@ -24,6 +24,7 @@ from .interrupts import cosimulation_running, deferred_interrupts, stop_requeste
 # relative to the current folder: an installed caravan-cosim builds and finds its FMUs where it is run
 DEFAULT_BUILD = Path("build")
 DEFAULT_OUTPUT_INTERVAL = 0.01     # s between result rows of `run`
+DEFAULT_ALGORITHM = "adaptive"     # the master `run` uses where none is asked for
 
 
 class UserError(Exception):
@@ -218,6 +219,7 @@ def run(args: argparse.Namespace) -> int:
             raise ScenarioError(f"{', '.join(option[k] for k in unread)}: not read by the scenario '{name}' "
                                 f"(it takes {', '.join(option[k] for k in STEERING_SETTINGS[name]) or 'no steering settings'})")
         scenario = replace(scenario, **changes).resolved()
+        args.scenario_asked = bool(args.config) or bool(set(changes) - {"stop_time"})
         # what the scenario implies for this project's car and driver applies where the .ssp has
         # them (another system may not); what the user sets (--set, the config's [parameters]) must
         implied = scenario_parameters(replace(scenario, extra={}))
@@ -236,8 +238,9 @@ def run(args: argparse.Namespace) -> int:
                         ("--output-interval", args.output_interval)):
         if value is not None and (not math.isfinite(value) or value <= 0):
             raise UserError(f"{name} must be > 0, got {value}")
+    chosen_master = args.algorithm is not None or args.step is not None or args.tolerance is not None
     try:
-        resolved = AlgorithmSettings(name=args.algorithm, step=args.step or 1e-3).resolved()
+        resolved = AlgorithmSettings(name=args.algorithm or DEFAULT_ALGORITHM, step=args.step or 1e-3).resolved()
     except ValueError as exc:
         raise UserError(str(exc)) from None
     if args.tolerance is not None and not STRATEGIES[resolved.name].variable_step:
@@ -245,14 +248,18 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--tolerance: the {resolved.name} master takes no tolerance (its step is --step); "
                         f"the variable-step ones do ({variable})")
     _say_if_kmh_meant([scenario.speed])
-    if args.step is not None and not STRATEGIES[resolved.name].variable_step:
+
+    def fit_results_to_step(what: str) -> None:
         # a fixed step lands on every result time: a longer one needs results at least that far apart
+        if args.step is None or STRATEGIES[args.algorithm or DEFAULT_ALGORITHM].variable_step:
+            return
         interval = args.output_interval or DEFAULT_OUTPUT_INTERVAL
         if args.step > interval * (1.0 + 1e-9):
             if args.output_interval is not None:
-                raise UserError(f"--step {args.step:g} s is longer than --output-interval {interval:g} s: "
+                raise UserError(f"{what} {args.step:g} s is longer than --output-interval {interval:g} s: "
                                 f"a fixed step lands on every result time")
             args.output_interval = args.step       # results every step
+    fit_results_to_step("--step")
     from .algorithms.run import check_time_args
 
     def check_times(stop_from: str) -> None:      # the master's own check, before anything is loaded
@@ -280,6 +287,16 @@ def run(args: argparse.Namespace) -> int:
             if stop is not None:
                 scenario = replace(scenario, stop_time=stop)
                 check_times(f"{ssp.name}'s DefaultExperiment stopTime")
+        if named not in SYSTEMS and not chosen_master:
+            # another tool's system may state the fixed step it is meant to run at (libcosim, OMSimulator)
+            from .ssp_system import ssd_stated_step
+            stated = ssd_stated_step(ssp)
+            if stated is not None:
+                args.algorithm, args.step = "fixed", stated[0]
+                fit_results_to_step(f"{ssp.name}'s step")
+                print(f"{ssp.name} states a fixed step of {stated[0]:g} s ({stated[1]}): the fixed master "
+                      f"runs at it (--algorithm, --step choose another)")
+    args.algorithm = args.algorithm or DEFAULT_ALGORITHM
     # matplotlib loads in a second process while the FMUs load and the run steps (master.plot_worker);
     # every way out of this function from here on closes it
     plotter = PlotWorker()
@@ -307,6 +324,12 @@ def _shown(value) -> str:
     return f"{value:.6g}" if isinstance(value, float) else repr(value)
 
 
+def _scenario_had_no_place(loaded, implied: dict) -> bool:
+    """Whether none of what the scenario implies found a place in the loaded system (another
+    project's, with none of this project's units)."""
+    return bool(implied) and set(loaded.skipped_settings) >= set(implied)
+
+
 def _load_and_run(args, scenario, implied, settings, ssp, origins):
     """Load the .ssp and run it: (loaded system, settings applied, algorithm, result, wall time, interrupted)."""
     from .algorithms import run_cosimulation
@@ -323,7 +346,9 @@ def _load_and_run(args, scenario, implied, settings, ssp, origins):
         logging.getLogger("caravan_cosim").warning(
             "the parameter set %s changes only %s, which %s does not have: this run is the baseline's",
             args.parameter_set, ", ".join(untouched), ssp.name)
-    if loaded.skipped_settings:
+    nothing_applied = _scenario_had_no_place(loaded, implied)
+    if loaded.skipped_settings and (args.scenario_asked or not nothing_applied):
+        # (a system with nothing of this project's in it runs without the scenario: said only if asked for)
         logging.getLogger("caravan_cosim").warning(
             "the scenario's settings for what %s does not have were not applied: %s",
             ssp.name, ", ".join(loaded.skipped_settings))
@@ -437,7 +462,10 @@ def _run_loaded(args, scenario, implied, settings, ssp, plotter, origins) -> int
     write_run_ssp(out / "run.ssp", ssp, loaded.ssd_member, loaded.parameters, f"{loaded.parameter_set}+run",
                   stop_time=scenario.stop_time)
     summary = {
-        "scenario": {**scenario.__dict__, "extra": scenario.extra},
+        # (the system run, another tool's by its .ssd name; applied: whether any of the scenario's
+        # settings had a place in it, which another system's may not)
+        "scenario": {**scenario.__dict__, "extra": scenario.extra, "system": system_name,
+                     "applied": not _scenario_had_no_place(loaded, implied)},
         "system": system_name, "ssp": str(ssp), "parameter_set": loaded.parameter_set,
         "settings": settings, "algorithm": algorithm.__dict__, "statistics": result.stats,
         "completed": result.completed, "end_reason": result.end_reason,
@@ -1180,8 +1208,10 @@ def make_parser() -> argparse.ArgumentParser:
     r.add_argument("--parameters", metavar="FILE", help=PARAMETERS_HELP + "; the FMUs' own settings too")
     r.add_argument("--set", action="append", metavar="COMPONENT.PARAMETER=VALUE",
                    help="override one parameter, e.g. caravan.yaw_inertia=2156 (repeatable)")
-    r.add_argument("--algorithm", default="adaptive", choices=ALGORITHMS,
-                   help="master algorithm")
+    r.add_argument("--algorithm", choices=ALGORITHMS,
+                   help=f"master algorithm (default {DEFAULT_ALGORITHM}; another tool's system that states a "
+                        f"fixed step in its .ssd, as libcosim's and OMSimulator's annotations do, runs with "
+                        f"the fixed master at that step)")
     r.add_argument("--step", type=float, help="fixed step, or initial step of adaptive/ecco [s] (default 1e-3; "
                                               "their steps stay within the .ssd's MaxStep, 20 ms for the car and "
                                               "caravan)")

@@ -423,6 +423,38 @@ def ssd_default_stop_time(ssp_path: Path) -> float | None:
     return stop if stop is not None and math.isfinite(stop) and stop > 0.0 else None
 
 
+OSP_ANNOTATION = "com.opensimulationplatform"
+
+
+def ssd_stated_step(ssp_path: Path) -> tuple[float, str] | None:
+    """The fixed step another tool's annotation gives the system, as (step, what states it), or None:
+    libcosim's (OSP, on the DefaultExperiment: FixedStepAlgorithm baseStepSize) first, else
+    OMSimulator's (on the system: FixedStepMaster stepSize). Elements are matched by their local
+    names, since the OSP namespace is written more than one way."""
+    from lxml import etree
+    try:
+        root = _ssd_root(ssp_path, DEFAULT_SSD)
+    except Exception:
+        return None              # (load_ssp says what is wrong with the file)
+    places = (("ssd:DefaultExperiment/ssd:Annotations/ssc:Annotation", OSP_ANNOTATION, "FixedStepAlgorithm",
+               "baseStepSize", "its OSP annotation (libcosim)"),
+              ("ssd:System/ssd:Annotations/ssc:Annotation", OMS_ANNOTATION, "FixedStepMaster",
+               "stepSize", "its OMSimulator annotation"))
+    for path, kind, tag, attribute, said in places:
+        for annotation in root.iterfind(path, _SSD_NS):
+            if annotation.get("type") != kind:
+                continue
+            for element in annotation.iter():
+                if isinstance(element.tag, str) and etree.QName(element).localname == tag:
+                    try:
+                        step = float(element.get(attribute))
+                    except (TypeError, ValueError):
+                        continue
+                    if math.isfinite(step) and step > 0.0:
+                        return step, f"{said}: {tag} {attribute}={element.get(attribute)}"
+    return None
+
+
 @contextmanager
 def _validation_names_the_file():
     """fmpy's schema check says "Failed to validate SystemStructure.ssd" for every file it checks

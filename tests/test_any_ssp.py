@@ -620,19 +620,27 @@ def test_a_unitless_fmu_parameter_takes_the_unit_its_ssd_connector_declares(fore
 
 
 # ----------------------------------------------------------------------------- a system of another project
-def _tow_alone_ssp(foreign_ssp, path, name="tow", stop_time=None, deflate=False, loop=False):
+_OSP_STEP = ('<ssd:Annotations><ssc:Annotation type="com.opensimulationplatform"><osp:Algorithm '
+             'xmlns:osp="http://opensimulationplatform.com/SSP/OSPAnnotations"><osp:FixedStepAlgorithm '
+             'baseStepSize="0.02"/></osp:Algorithm></ssc:Annotation></ssd:Annotations>')
+
+
+def _tow_alone_ssp(foreign_ssp, path, name="tow", stop_time=None, deflate=False, loop=False, experiment_body="",
+                   system_annotations=""):
     """An .ssp of the foreign tow vehicle alone (nothing of this project in it), as another tool packs
     one: its FMU deflated inside the zip where `deflate`, its DefaultExperiment where `stop_time`; where
-    `loop`, its ball's y fed back into its (ignored) lateral force input, a signal another unit reads."""
+    `loop`, its ball's y fed back into its (ignored) lateral force input, a signal another unit reads;
+    another tool's annotations in its DefaultExperiment and its system where given."""
     import zipfile
-    experiment = f'<ssd:DefaultExperiment stopTime="{stop_time}"/>' if stop_time else ""
+    experiment = (f'<ssd:DefaultExperiment stopTime="{stop_time}">{experiment_body}</ssd:DefaultExperiment>'
+                  if stop_time else "")
     loop = ('<ssd:Connections><ssd:Connection startElement="tow" startConnector="hitch_y" endElement="tow" '
             'endConnector="hitch_fy"/></ssd:Connections>') if loop else ""
     ssd = ('<?xml version="1.0" encoding="UTF-8"?>'
            '<ssd:SystemStructureDescription xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" '
            'xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription" version="1.0" name="TowAlone">'
            f'<ssd:System name="TowAlone"><ssd:Elements><ssd:Component name="{name}" '
-           f'source="resources/LaneChangeTow.fmu"/></ssd:Elements>{loop}</ssd:System>'
+           f'source="resources/LaneChangeTow.fmu"/></ssd:Elements>{loop}{system_annotations}</ssd:System>'
            f'{experiment}</ssd:SystemStructureDescription>')
     with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED if deflate else zipfile.ZIP_STORED) as zf:
         zf.writestr("SystemStructure.ssd", ssd)
@@ -770,3 +778,44 @@ def test_a_start_value_bound_to_a_connected_input_is_said_to_be_overwritten(buil
     with caplog.at_level(logging.WARNING, logger="caravan_cosim"):
         load_ssp(_with_system_binding(build_dir, tmp_path, {"caravan.hitch_fy": 12.5}), "baseline").system.close()
     assert "the start value bound to caravan.hitch_fy holds until its connection first sets the input" in caplog.text
+
+
+@pytest.mark.parametrize("where", ["osp", "oms"])
+def test_another_tools_system_runs_at_the_fixed_step_its_annotation_states(foreign_ssp, tmp_path, capsys, caplog,
+                                                                            where):
+    """libcosim's demo .ssp states its step in an OSP annotation of the DefaultExperiment, OMSimulator's
+    in one of the system: without --algorithm or --step the run takes it (it ran the adaptive master
+    at 1 ms instead), and says so; asked for, another master runs. A run of nothing of this project's
+    does not warn that the scenario's car and driver settings had no place, unless a scenario was asked
+    for."""
+    import json
+    import logging
+    oms = ('<ssd:Annotations><ssc:Annotation type="org.openmodelica"><oms:Annotations xmlns:oms="https://raw.'
+           'githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd"><oms:SimulationInformation>'
+           '<oms:FixedStepMaster description="oms-ma" stepSize="0.020000"/></oms:SimulationInformation>'
+           '</oms:Annotations></ssc:Annotation></ssd:Annotations>')
+    ssp = _tow_alone_ssp(foreign_ssp, tmp_path / "stated.ssp", stop_time=1.0,
+                         experiment_body=_OSP_STEP if where == "osp" else "",
+                         system_annotations=oms if where == "oms" else "")
+    out = tmp_path / "out"
+    with caplog.at_level(logging.WARNING, logger="caravan_cosim"):
+        assert main(["run", "--ssp", str(ssp), "--quiet", "--out", str(out)]) == 0
+    said = capsys.readouterr().out
+    assert "stated.ssp states a fixed step of 0.02 s" in said
+    assert ("OSP annotation (libcosim)" if where == "osp" else "OMSimulator annotation") in said
+    assert "not applied" not in caplog.text
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["algorithm"]["name"] == "fixed" and summary["algorithm"]["step"] == 0.02
+    assert summary["statistics"]["macro_steps"] == 50
+    assert summary["scenario"]["system"] == "TowAlone" and summary["scenario"]["applied"] is False
+    # results every 20 ms, the step (not the 10 ms default a fixed 20 ms step cannot land on)
+    times = [float(r.split(",")[0]) for r in (out / "results.csv").read_text().splitlines()[1:]]
+    assert times[:3] == pytest.approx([0.0, 0.02, 0.04]) and times[-1] == pytest.approx(1.0)
+    caplog.clear()
+    with caplog.at_level(logging.WARNING, logger="caravan_cosim"):
+        assert main(["run", "--ssp", str(ssp), "--algorithm", "adaptive", "--speed", "20", "--quiet",
+                     "--out", str(tmp_path / "asked")]) == 0
+    assert "states a fixed step" not in capsys.readouterr().out
+    assert "the scenario's settings for what stated.ssp does not have were not applied" in caplog.text
+    summary = json.loads((tmp_path / "asked" / "summary.json").read_text())
+    assert summary["algorithm"]["name"] == "adaptive"

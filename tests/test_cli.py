@@ -26,6 +26,9 @@ def test_each_scenario_writes_its_results(build_dir, tmp_path, scenario, extra):
     assert header[0] == "time" and all(n in header for n in REQUIRED)
     summary = json.loads((out / "summary.json").read_text())
     assert summary["completed"] and summary["scenario"]["name"] == scenario
+    assert summary["scenario"]["system"] == "CarCaravan" and summary["scenario"]["applied"] is True
+    # the project's own .ssd states OMSimulator's fixed step for OMSimulator: not for this master
+    assert summary["algorithm"]["name"] == "adaptive"
     assert summary["end_reason"] == "stop time reached"
     assert summary["statistics"]["macro_steps"] > 0
     assert "towball.articulation_angle" in summary["peaks"]
@@ -197,7 +200,7 @@ def test_run_help_states_each_default_once(capsys):
         main(["run", "--help"])
     text = " ".join(capsys.readouterr().out.split())
     assert "(default: None)" not in text
-    assert "(default 25, steer-pad 2)" in text and "(default: adaptive)" in text and "(default: baseline)" in text
+    assert "(default 25, steer-pad 2)" in text and "master algorithm (default adaptive;" in text and "(default: baseline)" in text
 
 
 @pytest.mark.parametrize("command", [["run", "--out", "/"], ["run", "--out", ""], ["build", "--out", "{file}"],

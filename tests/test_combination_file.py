@@ -39,6 +39,7 @@ def test_the_example_reads_as_the_sets_it_stands_for_and_a_set_goes_over_it(tmp_
     ("[caravan]\nsprung_mass = true\n", "line 2: parameter 'sprung_mass' must be a number, got True"),
     ("[caravan]\nformulation = 3\n", "line 2: parameter 'formulation' must be a text, got 3"),
     ("[caravan]\nsprung_mass = -5\n", "line 2: parameter 'sprung_mass' must be > 0 kg, got -5.0"),
+    ("[car]\nsteering_ratio = 0\n", "line 2: parameter 'steering_ratio' must be > 0, got 0.0"),   # no unit "1"
     ("[caravan]\nsprung_mass = nan\n", "line 2: parameter 'sprung_mass' must be finite"),
     ("[caravan]\nsprung_mass = 1" + "0" * 400 + "\n", "line 2: parameter 'sprung_mass' must be finite"),
     ('"caravan.sprung_mass" = 1000\n[caravan]\nsprung_mass = 1152\n', "lines 1 and 3: caravan.sprung_mass is given twice"),

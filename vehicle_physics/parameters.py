@@ -123,13 +123,15 @@ def check_number(f: dataclasses.Field, value: Any) -> None:
         raise ParameterError(f"parameter '{f.name}' must be a number, got {value!r}")
     if not math.isfinite(value):
         raise ParameterError(f"parameter '{f.name}' must be finite, got {value!r}")
+    unit = f.metadata.get("unit", "")
+    unit = "" if unit in ("", "1") else " " + unit      # a dimensionless bound reads "> 0", not "> 0 1"
     if f.metadata.get("positive") and value <= 0.0:
-        raise ParameterError(f"parameter '{f.name}' must be > 0 {f.metadata['unit']}, got {value!r}")
+        raise ParameterError(f"parameter '{f.name}' must be > 0{unit}, got {value!r}")
     if f.metadata.get("nonnegative") and value < 0.0:
-        raise ParameterError(f"parameter '{f.name}' must be >= 0 {f.metadata['unit']}, got {value!r}")
+        raise ParameterError(f"parameter '{f.name}' must be >= 0{unit}, got {value!r}")
     maximum = f.metadata.get("maximum")
     if maximum is not None and value > maximum:
-        raise ParameterError(f"parameter '{f.name}' must be <= {maximum} {f.metadata['unit']}, got {value!r}")
+        raise ParameterError(f"parameter '{f.name}' must be <= {maximum}{unit}, got {value!r}")
 
 
 def load_toml(path: Path | str) -> dict[str, Any]:
