@@ -1148,12 +1148,22 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
                     comp, _, pname = key.partition(".")
                     if comp != c.name:
                         continue
-                    if pname not in known or known[pname].causality != "parameter":
+                    if pname not in known or not _bindable(known[pname]) or (
+                            key in optional and known[pname].causality != "parameter"):
                         if key in optional:
                             skipped.append(key)
                             continue
+                        if pname in known:      # as a binding may: a parameter or an input's start value
+                            v = known[pname]
+                            raise SspError(f"{origin(key)}: '{pname}' is the {v.causality} variable ({v.variability}) "
+                                           f"of component '{comp}': a parameter or an input's start value takes "
+                                           f"a value")
                         raise SspError(f"{origin(key)}: component '{comp}' has no parameter '{pname}'" + did_you_mean(
-                            pname, [n for n, v in known.items() if v.causality == "parameter"]))
+                            pname, [n for n, v in known.items() if _bindable(v)]))
+                    if known[pname].causality == "input" and (c.name, pname) in connected_inputs:
+                        logging.getLogger("caravan_cosim").warning(
+                            "%s: the start value given to %s.%s holds until its connection first sets the input "
+                            "(at initialisation)", origin(key), c.name, pname)
                     typ = known[pname].type
                     if isinstance(value, bool) and typ != "Boolean":    # TOML's true is no number
                         raise SspError(f"{origin(key)}={str(value).lower()}: not a valid {typ} "

@@ -734,6 +734,27 @@ def test_a_binding_sets_an_inputs_start_value_as_ssp_allows(foreign_ssp, tmp_pat
         loaded.system.close()
 
 
+def test_set_gives_an_inputs_start_value_as_a_binding_may(foreign_ssp, tmp_path, capsys, caplog):
+    """--set takes what a binding takes (it refused an input as "no parameter"): the unconnected input
+    holds the value; a connected one is warned as a binding's is; an output is refused saying what
+    it is."""
+    import logging
+    alone = _tow_alone_ssp(foreign_ssp, tmp_path / "alone.ssp")
+    loaded = load_ssp(alone, "baseline", {"tow.hitch_fx": 12.5})
+    try:
+        assert loaded.system.units["tow"].get("hitch_fx") == 12.5 and loaded.parameters["tow"]["hitch_fx"] == ("Real", 12.5)
+    finally:
+        loaded.system.close()
+    with caplog.at_level(logging.WARNING, logger="caravan_cosim"):
+        load_ssp(_tow_alone_ssp(foreign_ssp, tmp_path / "loop.ssp", loop=True), "baseline",
+                 {"tow.hitch_fy": 3.0}).system.close()
+    assert "the start value given to tow.hitch_fy holds until its connection first sets the input" in caplog.text
+    capsys.readouterr()
+    assert main(["run", "--ssp", str(alone), "--set", "tow.hitch_y=1", "--quiet", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "'hitch_y' is the output variable (continuous) of component 'tow'" in err and len(err.splitlines()) == 1
+
+
 def test_what_the_master_does_not_run_is_said_by_name(foreign_ssp, tmp_path, caplog):
     """A nested .ssp component, a bare .ssd given as the .ssp: refused saying what they are; a component
     that asks for model exchange runs as co-simulation, which is said."""
