@@ -116,6 +116,9 @@ def ssv_text(set_name: str, values: Mapping[str, tuple[str, Any]]) -> str:
             body = f'<ssv:Boolean value="{str(_convert(value, "Boolean")).lower()}"/>'
         elif typ == "Integer":
             body = f'<ssv:Integer value="{_convert(value, "Integer")}"/>'
+        elif typ == "Enumeration":  # by its item's name (SSP 1.0); the number where no name is known
+            item = getattr(value, "item", None)
+            body = f"<ssv:Enumeration value={quoteattr(item if item is not None else str(int(value)))}/>"
         else:
             body = f'<ssv:Real value="{float(value)!r}"/>'
         lines.append(f"    <ssv:Parameter name={quoteattr(name)}>{body}</ssv:Parameter>")
@@ -650,6 +653,39 @@ def default_step_order(names: list[str], units: Mapping[str, Any], connections: 
     return order
 
 
+class EnumerationItem(int):
+    """An Enumeration value: its number, which the FMU takes, and the item name that SSP writes it by."""
+    def __new__(cls, number: int, item: str | None):
+        obj = super().__new__(cls, number)
+        obj.item = item
+        return obj
+
+
+def enumeration_value(variable, given) -> EnumerationItem:
+    """`given` (an item name, as an .ssv writes it, or the item's number) as an item of the variable's
+    enumeration type; ValueError naming the items where it is none of them."""
+    declared = getattr(variable, "declaredType", None)
+    items = list(getattr(declared, "items", None) or [])
+    text = given if isinstance(given, str) else None
+    for it in items:
+        if text is not None and text == it.name:
+            return EnumerationItem(int(it.value), it.name)
+    try:
+        number = int(text) if text is not None else int(given)
+        if not isinstance(given, str) and number != given:
+            raise ValueError
+    except (TypeError, ValueError):
+        number = None
+    for it in items:
+        if number is not None and number == int(it.value):
+            return EnumerationItem(number, it.name)
+    if number is not None and not items:     # a type the model description does not list: the number
+        return EnumerationItem(number, None)
+    listed = ", ".join(f"'{it.name}' ({it.value})" for it in items)
+    raise ValueError(f"is {given!r}, no item of its enumeration {getattr(declared, 'name', '')!r}: "
+                     f"one of {listed}")
+
+
 def _convert(value: str, typ: str):
     if typ in ("Real",):
         return float(value)
@@ -1134,6 +1170,11 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
                     if typ != known[name].type:
                         raise SspError(f"{ssp_path.name}: {source}: parameter '{bv.given}' is given as "
                                        f"{typ}, but '{c.name}.{name}' is a {known[name].type}")
+                    if typ == "Enumeration":
+                        try:
+                            bv = dataclasses.replace(bv, value=enumeration_value(known[name], bv.value))
+                        except ValueError as exc:
+                            raise SspError(f"{ssp_path.name}: {source}: parameter '{bv.given}' {exc}") from None
                     if bv.source and bv.source not in ssv_defined:
                         ssv_defined[bv.source] = ssv_units(extract_dir / bv.source)
                     try:
@@ -1170,10 +1211,16 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
                                        f"(a true/false for a {typ} parameter)")
                     if typ == "String" and isinstance(value, float):
                         value = getattr(value, "text", format(value, "g"))   # a --set text that reads as a number
-                    try:
-                        new = (typ, _convert(value, typ) if typ != "Real" else float(value))
-                    except ValueError:
-                        raise SspError(f"{origin(key)}={value}: not a valid {typ}") from None
+                    if typ == "Enumeration":
+                        try:
+                            new = (typ, enumeration_value(known[pname], getattr(value, "text", value)))
+                        except ValueError as exc:
+                            raise SspError(f"{origin(key)}: '{pname}' {exc}") from None
+                    else:
+                        try:
+                            new = (typ, _convert(value, typ) if typ != "Real" else float(value))
+                        except ValueError:
+                            raise SspError(f"{origin(key)}={value}: not a valid {typ}") from None
                     bound = values.get(pname)
                     if key in optional and bound is not None and bound != new \
                             and bound[1] != _convert(str(known[pname].start), typ):

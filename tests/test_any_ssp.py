@@ -840,3 +840,83 @@ def test_another_tools_system_runs_at_the_fixed_step_its_annotation_states(forei
     assert "the scenario's settings for what stated.ssp does not have were not applied" in caplog.text
     summary = json.loads((tmp_path / "asked" / "summary.json").read_text())
     assert summary["algorithm"]["name"] == "adaptive"
+
+
+# ----------------------------------------------------------------------------- an enumeration
+@pytest.fixture(scope="module")
+def gear_selector_fmu(tmp_path_factory):
+    """tests/fixtures/selector's FMU with its Integer input `gear` declared an Enumeration of the type
+    Gear (first = 1, second = 2), as a Modelica tool exports a choice."""
+    import subprocess
+    import sys
+    import zipfile
+    from pathlib import Path
+    where = tmp_path_factory.mktemp("selector")
+    script = Path(__file__).parent / "fixtures" / "selector" / "gear_selector.py"
+    subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", str(script), "-d", str(where)],
+                   check=True, capture_output=True, cwd=where, timeout=300)
+    built, fmu = where / "GearSelector.fmu", where / "GearSelectorEnum.fmu"
+    with zipfile.ZipFile(built) as zin, zipfile.ZipFile(fmu, "w") as zout:
+        for info in zin.infolist():
+            data = zin.read(info)
+            if info.filename == "modelDescription.xml":
+                text = data.decode()
+                text = text.replace("<LogCategories>", '<TypeDefinitions><SimpleType name="Gear"><Enumeration>'
+                                    '<Item name="first" value="1"/><Item name="second" value="2"/>'
+                                    "</Enumeration></SimpleType></TypeDefinitions><LogCategories>", 1)
+                text = text.replace('<Integer start="1"/>', '<Enumeration declaredType="Gear" start="1"/>', 1)
+                assert 'declaredType="Gear"' in text
+                data = text.encode()
+            zout.writestr(info, data)
+    return fmu
+
+
+def _gear_ssp(fmu, path, bound: str | None):
+    import zipfile
+    binding = _binding("resources/gear.ssv").decode() if bound is not None else ""
+    ssd = ('<?xml version="1.0" encoding="UTF-8"?>'
+           '<ssd:SystemStructureDescription xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" '
+           'xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription" version="1.0" name="Gears">'
+           '<ssd:System name="Gears"><ssd:Elements><ssd:Component name="box" source="resources/Gear.fmu">'
+           f'{binding}</ssd:Component></ssd:Elements></ssd:System>'
+           '<ssd:DefaultExperiment stopTime="0.05"/></ssd:SystemStructureDescription>')
+    with zipfile.ZipFile(path, "w") as zf:
+        zf.writestr("SystemStructure.ssd", ssd)
+        zf.write(fmu, "resources/Gear.fmu")
+        if bound is not None:
+            zf.writestr("resources/gear.ssv", _ssv({}).replace(
+                b"<ssv:Parameters>", f'<ssv:Parameters><ssv:Parameter name="gear"><ssv:Enumeration '
+                                     f'value="{bound}"/></ssv:Parameter>'.encode()))
+    return path
+
+
+def test_an_enumeration_is_bound_and_written_by_its_item_name(gear_selector_fmu, tmp_path, capsys):
+    """SSP 1.0 gives an Enumeration by its item's name: the name binds the item's number (it was
+    refused as no integer), a run's run.ssv writes the name back (it wrote a Real, which a strict
+    reader refuses) and its run.ssp repeats the run; --set takes a name or a number; an item the type
+    does not have is one line listing the items."""
+    from fmpy.ssp.ssd import read_ssv
+    ssp = _gear_ssp(gear_selector_fmu, tmp_path / "gears.ssp", "second")
+    out = tmp_path / "out"
+    assert main(["run", "--ssp", str(ssp), "--algorithm", "fixed", "--step", "0.01", "--quiet", "--out", str(out)]) == 0
+    rows = (out / "results.csv").read_text().splitlines()
+    assert rows[0].split(",")[1] == "box.ratio" and float(rows[-1].split(",")[1]) == 20.0
+    written = {p.name: (p.type, p.value) for p in read_ssv(str(out / "run.ssv")).parameters}
+    assert written["box.gear"] == ("Enumeration", "second")
+    again = tmp_path / "again"
+    assert main(["run", "--ssp", str(out / "run.ssp"), "--algorithm", "fixed", "--step", "0.01", "--quiet",
+                 "--out", str(again)]) == 0
+    assert (again / "results.csv").read_text() == (out / "results.csv").read_text()
+    for given, ratio in (("first", 10.0), ("2", 20.0)):
+        o = tmp_path / f"set-{given}"
+        assert main(["run", "--ssp", str(ssp), "--set", f"box.gear={given}", "--algorithm", "fixed", "--step",
+                     "0.01", "--quiet", "--out", str(o)]) == 0
+        assert float((o / "results.csv").read_text().splitlines()[-1].split(",")[1]) == ratio
+    capsys.readouterr()
+    assert main(["run", "--ssp", str(ssp), "--set", "box.gear=third", "--quiet", "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1
+    assert "'gear' is 'third', no item of its enumeration 'Gear': one of 'first' (1), 'second' (2)" in err
+    with pytest.raises(__import__("master.ssp_system", fromlist=["SspError"]).SspError,
+                       match=r"gear.ssv: parameter 'gear' is 'reverse', no item of its enumeration 'Gear'"):
+        load_ssp(_gear_ssp(gear_selector_fmu, tmp_path / "bad.ssp", "reverse"), "baseline")
