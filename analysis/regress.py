@@ -49,6 +49,8 @@ class SignalCheck:
     golden_range: tuple | None = None      # the golden's [min, max] over the time window there (stability: its value)
     unit: str = ""
     time_tolerance: float = 0.0            # dt: the band's window is [t - dt, t + dt]
+    relative: float | None = None          # dv as a share of the golden's range (None: an absolute tolerance)
+    difference: float = 0.0                # largest |ours - golden| at the same times (what an --update moves)
 
 
 def quantity(x: float, check: SignalCheck, form: str = "{:.4g}") -> str:
@@ -84,6 +86,7 @@ class CaseResult:
     golden: dict = field(default_factory=dict)
     golden_time: Any = None
     seconds: float = 0.0    # wall time of the case's run
+    error: str = ""         # why the case could not be checked (its golden missing or unreadable): no verdict
 
 
 SETTINGS_FILE = "settings.json"      # the --set values goldens were written with (record_golden_settings)
@@ -232,14 +235,48 @@ def settings_mismatch(recorded: Mapping[str, Any], overrides: Mapping[str, Any])
     return f"the golden was written with {_set_text(recorded)}, this run has {_set_text(overrides)}"
 
 
+STABILITY_KEYS = ("damping", "zero_damping_speed", "reference_damping_speed")
+
+
 def read_golden(path: Path) -> tuple:
+    """(time, {signal: values}) of a golden (time None for the stability case's JSON). RegressError
+    naming the file where it is missing, unreadable, or holds anything but finite numbers: a NaN
+    in a golden would make its band NaN, which every value passes."""
     if not path.exists():
         raise RegressError(f"no golden result {path} (create it with caravan-cosim regress --update)")
+    again = "write it again with caravan-cosim regress --update"
     if path.suffix == ".json":
-        return None, json.loads(path.read_text())
-    with gzip.open(path, "rt") as fh:
-        header = fh.readline().strip().split(",")
-        data = np.loadtxt(fh, delimiter=",", ndmin=2)
+        try:
+            data = json.loads(path.read_text())
+        except (OSError, UnicodeDecodeError, ValueError) as exc:
+            raise RegressError(f"golden {path}: cannot read it ({exc}); {again}") from None
+        missing = [k for k in STABILITY_KEYS if not isinstance(data, dict) or k not in data]
+        if missing:
+            raise RegressError(f"golden {path}: has no {missing[0]}; {again}")
+        values = list(data["damping"]) if isinstance(data["damping"], list) else [data["damping"]]
+        values += [data["zero_damping_speed"], data["reference_damping_speed"]]
+        if not all(v is None or (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v))
+                   for v in values):
+            raise RegressError(f"golden {path}: holds a value that is no finite number (or null); {again}")
+        return None, data
+    import warnings
+    try:
+        with gzip.open(path, "rt") as fh, warnings.catch_warnings():
+            warnings.simplefilter("ignore")            # numpy's "input contained no data": said below
+            header = fh.readline().strip().split(",")
+            data = np.loadtxt(fh, delimiter=",", ndmin=2)
+    except (OSError, EOFError, UnicodeDecodeError, ValueError) as exc:
+        raise RegressError(f"golden {path}: cannot read it ({' '.join(str(exc).split())}); {again}") from None
+    if data.size == 0 or header[0] != "time" or data.shape[1] != len(header):
+        raise RegressError(f"golden {path}: " + ("holds no samples" if data.size == 0 else
+                                                 "is no table of time and signals") + f"; {again}")
+    for j, name in enumerate(header):
+        bad = np.flatnonzero(~np.isfinite(data[:, j]))
+        if bad.size:
+            raise RegressError(f"golden {path}: {name} is {data[bad[0], j]} at row {bad[0] + 2} "
+                               f"(t = {data[bad[0], 0]:g} s): a golden holds finite numbers; {again}")
+    if np.any(np.diff(data[:, 0]) <= 0.0):
+        raise RegressError(f"golden {path}: its times do not increase; {again}")
     return data[:, 0], {n: data[:, i + 1] for i, n in enumerate(header[1:])}
 
 
@@ -252,8 +289,8 @@ def band_check(t_ref: np.ndarray, ref: np.ndarray, t_new: np.ndarray, new: np.nd
     lo_i, hi_i = np.searchsorted(t_ref, t_new - dt), np.searchsorted(t_ref, t_new + dt)
     ends_lo, ends_hi = np.interp(t_new - dt, t_ref, ref), np.interp(t_new + dt, t_ref, ref)
     for i, t in enumerate(t_new):
-        if t < t_ref[0] - dt or t > t_ref[-1] + dt:
-            return math.inf, float(t)      # no golden near this time
+        if t < t_ref[0] - dt or t > t_ref[-1] + dt or not math.isfinite(new[i]):
+            return math.inf, float(t)      # no golden near this time, or no number of ours (NaN passes no band)
         lo, hi = _window(ref, lo_i[i], hi_i[i], ends_lo[i], ends_hi[i])
         out = max(lo - dv - new[i], new[i] - hi - dv, 0.0)
         if out > worst:
@@ -285,26 +322,33 @@ def compare_case(name: str, case: Mapping[str, Any], time, new: Mapping[str, Any
     res = CaseResult(name, True, note=note, time=time, new=dict(new), golden=dict(ref), golden_time=t_ref)
     if case.get("kind") == "stability":
         tol_d, tol_v = float(case["damping_tolerance"]), float(case["speed_tolerance"])
+        if len(ref["damping"]) != len(new["damping"]):
+            raise RegressError(f"case {name}: the golden holds {len(ref['damping'])} damping values, the case "
+                               f"has {len(new['damping'])} speeds (update the golden)")
+
+        def check(label, a, b, tol, unit):
+            both = a is not None and b is not None
+            ok = (a is None) == (b is None) and (a is None or abs(a - b) <= tol)
+            return SignalCheck(label, 0.0 if ok else (abs(a - b) - tol if both else math.inf), float("nan"), tol,
+                               ok, a, None if b is None else (b, b), unit,
+                               difference=abs(a - b) if both else (0.0 if ok else math.inf))
         for i, (a, b) in enumerate(zip(new["damping"], ref["damping"])):
-            ok = (a is None) == (b is None) and (a is None or abs(a - b) <= tol_d)
-            res.checks.append(SignalCheck(f"damping at {case['speeds'][i]:g} m/s",
-                                          0.0 if ok else (math.inf if a is None or b is None else abs(a - b) - tol_d),
-                                          float("nan"), tol_d, ok, a, None if b is None else (b, b), unit_of("damping")))
+            res.checks.append(check(f"damping at {case['speeds'][i]:g} m/s", a, b, tol_d, unit_of("damping")))
         for key in ("zero_damping_speed", "reference_damping_speed"):
-            a, b = new[key], ref[key]
-            ok = (a is None) == (b is None) and (a is None or abs(a - b) <= tol_v)
-            res.checks.append(SignalCheck(key, 0.0 if ok else (math.inf if a is None or b is None
-                                                               else abs(a - b) - tol_v), float("nan"), tol_v, ok,
-                                          a, None if b is None else (b, b), unit_of(key)))
+            res.checks.append(check(key, new[key], ref[key], tol_v, unit_of(key)))
     else:
         if time is None or len(time) == 0:
             raise RegressError(f"case {name}: the run produced no output")
         dt = float(case["time_tolerance"])
+        if t_ref[0] > time[0] + dt or t_ref[-1] < time[-1] - dt:   # (a run that ended early is its failure)
+            raise RegressError(f"case {name}: the golden covers {t_ref[0]:g} to {t_ref[-1]:g} s, the run "
+                               f"{time[0]:g} to {time[-1]:g} s (update the golden)")
         for sig in case["signals"]:
             if sig not in ref:
                 raise RegressError(f"case {name}: the golden has no signal {sig} (update the golden)")
             span = float(np.ptp(ref[sig])) or 1.0
-            dv = float(case["value_tolerance"]) * span
+            relative = float(case["value_tolerance"])
+            dv = relative * span
             worst, when = band_check(t_ref, ref[sig], time, new[sig], dt, dv)
             ours = golden = None
             if abs(time[-1] - t_ref[-1]) > dt:      # a run that ended elsewhere than the golden: no values to show
@@ -312,15 +356,34 @@ def compare_case(name: str, case: Mapping[str, Any], time, new: Mapping[str, Any
             elif worst > 0.0 and math.isfinite(worst):
                 ours = float(np.interp(when, time, new[sig]))
                 golden = golden_window(t_ref, ref[sig], when, dt)
-            res.checks.append(SignalCheck(sig, worst, when, dv, worst == 0.0, ours, golden, unit_of(sig), dt))
+            at = (time >= t_ref[0]) & (time <= t_ref[-1])
+            moved = np.abs(np.asarray(new[sig])[at] - np.interp(time[at], t_ref, ref[sig]))
+            difference = float(moved.max()) if moved.size and np.all(np.isfinite(moved)) else math.inf
+            res.checks.append(SignalCheck(sig, worst, when, dv, worst == 0.0, ours, golden, unit_of(sig), dt,
+                                          relative, difference))
     res.passed = all(c.passed for c in res.checks)
     return res
 
 
 # ----------------------------------------------------------------------------- the whole run
+def update_note(r: CaseResult) -> str:
+    """What an --update did to a golden: identical, or how far it moved (the share of its band)."""
+    if not r.passed:
+        return "updated: changed beyond the tolerances"
+    share = [(c.difference / c.band if c.band else 0.0, c.name) for c in r.checks]
+    most, signal = max(share, default=(0.0, ""))
+    if most == 0.0:
+        return "updated: identical"
+    return f"updated: within the tolerances of the old golden, moved by at most {100 * most:.2g} % of its band ({signal})"
+
+
 def run_regression(build_dir: Path, names: Sequence[str] | None = None, update: bool = False,
                    golden_dir: Path = GOLDEN_DIR, overrides: Mapping[str, Any] | None = None,
-                   cases_file: Path = CASES_FILE) -> list[CaseResult]:
+                   cases_file: Path = CASES_FILE, on_result=None) -> list[CaseResult]:
+    """Every case (or `names`) run and checked against its golden (written instead with `update`),
+    each result passed to `on_result` as it is made. A case whose golden is missing or broken is
+    a result with its `error`, and the others still run; what no case can run with (a cases file,
+    an unknown case, a --set no unit accepts) raises RegressError."""
     cases = load_cases(cases_file)
     names = list(dict.fromkeys(names)) if names else None      # a case named twice runs once
     if update and overrides and Path(golden_dir).resolve() == GOLDEN_DIR.resolve():
@@ -348,47 +411,74 @@ def run_regression(build_dir: Path, names: Sequence[str] | None = None, update: 
         seconds = _clock() - started
         path = golden_path(name, case, golden_dir)
         if update:
-            old = read_golden(path) if path.exists() else None
+            try:
+                old, unreadable = (read_golden(path) if path.exists() else None), ""
+            except RegressError as exc:          # a broken golden is what --update mends
+                old, unreadable = None, str(exc)
             golden_dir.mkdir(parents=True, exist_ok=True)
             write_golden(path, time, new)
             record_golden_settings(golden_dir, name, overrides or {})
             if old is None:
-                r = CaseResult(name, True, note="new golden")
+                r = CaseResult(name, True, note=f"replaced a golden that could not be read ({unreadable})"
+                               if unreadable else "new golden")
             else:
-                r = compare_case(name, case, time, new, old, note, units)
-                r.note = "updated" + (": within the tolerances of the old golden" if r.passed
-                                      else ": changed beyond the tolerances")
+                try:       # the golden as written (9 digits) against the old one: "identical" is exact
+                    t_written, written = read_golden(path)
+                    r = compare_case(name, case, t_written, written, old, note, units)
+                    r.note = update_note(r)
+                except RegressError as exc:      # the old one no longer fits the case
+                    r = CaseResult(name, True, note=f"updated: the old golden did not fit ({exc})")
         else:
-            r = compare_case(name, case, time, new, read_golden(path), note, units)
+            try:
+                r = compare_case(name, case, time, new, read_golden(path), note, units)
+            except RegressError as exc:
+                r = CaseResult(name, False, note=note, error=" ".join(str(exc).split()))
             differs = settings_mismatch(recorded.get(name, {}), overrides or {})
             if differs:         # not a regression of the model the golden holds: say which model it holds
                 r.note = "; ".join(n for n in (r.note, differs) if n)
         r.seconds = seconds
         results.append(r)
+        if on_result is not None:
+            on_result(r)
     return results
 
 
-def write_junit(path: Path, results: Sequence[CaseResult]) -> Path:
+def write_junit(path: Path, results: Sequence[CaseResult], not_run: Sequence[str] = (),
+                why_not_run: str = "") -> Path:
     """The results as JUnit XML, the report format CI servers read (a test case per regression
-    case, a failure listing each signal outside its band). Written whole, then moved in place."""
+    case, a failure listing each signal outside its band, an error for a case that could not be
+    checked, `not_run` cases skipped with `why_not_run`). Written whole, then moved in place."""
     from xml.etree import ElementTree as ET
-    failed = [r for r in results if not r.passed]
-    suite = ET.Element("testsuite", name="caravan-cosim regress", tests=str(len(results)),
-                       failures=str(len(failed)), errors="0", skipped="0",
+    failed = [r for r in results if not r.passed and not r.error]
+    errors = [r for r in results if r.error]
+    suite = ET.Element("testsuite", name="caravan-cosim regress", tests=str(len(results) + len(not_run)),
+                       failures=str(len(failed)), errors=str(len(errors)), skipped=str(len(not_run)),
                        time=f"{sum(r.seconds for r in results):.3f}")
     for r in results:
         tc = ET.SubElement(suite, "testcase", classname="regress", name=r.case, time=f"{r.seconds:.3f}")
         bad = [c for c in r.checks if not c.passed]
-        if not r.passed:
+        if r.error:
+            ET.SubElement(tc, "error", message=r.error, type="not checked").text = r.error
+        elif not r.passed:
             lines = [f"{c.name}: {quantity(c.worst, c)} beyond the band of +-{quantity(c.band, c)}"
                      f"{at_time(c, ' at t = {:.2f} s')}"
                      + (f" ({miss_text(c)})" if miss_text(c) else "") for c in bad]
             head = f"{len(bad)} of {len(r.checks)} signals outside their bands" + (f" ({r.note})" if r.note else "")
             ET.SubElement(tc, "failure", message=head, type="regression").text = "\n".join(lines)
         out = [f"{c.name}: {'ok' if c.passed else 'REGRESSION'}, worst {quantity(c.worst, c)}, "
-               f"band +-{quantity(c.band, c)}" for c in r.checks]
+               f"band +-{quantity(c.band, c)}{tolerance_text(c)}" for c in r.checks]
         ET.SubElement(tc, "system-out").text = "\n".join(([r.note] if r.note else []) + out)
+    for case in not_run:
+        tc = ET.SubElement(suite, "testcase", classname="regress", name=case, time="0.000")
+        ET.SubElement(tc, "skipped", message=why_not_run)
     return _write_suite(path, suite)
+
+
+def tolerance_text(c: SignalCheck) -> str:
+    """What a band's half-width is made of: " (0.2 % of the golden's range, within +-0.01 s)"."""
+    if c.relative is None:
+        return ""
+    return f" ({100 * c.relative:g} % of the golden's range, within +-{c.time_tolerance:g} s)"
 
 
 def _write_suite(path: Path, suite) -> Path:
@@ -396,10 +486,15 @@ def _write_suite(path: Path, suite) -> Path:
     from xml.etree import ElementTree as ET
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".part")
     root = ET.Element("testsuites", name="caravan-cosim",
                       **{k: suite.get(k) for k in ("tests", "failures", "errors")})
     root.append(suite)
+    if path.is_symlink() or (path.exists() and not path.is_file()):
+        # a link, a pipe, a device (/dev/stdout): written through, never replaced by a file
+        with open(path, "wb") as fh:
+            ET.ElementTree(root).write(fh, encoding="utf-8", xml_declaration=True)
+        return path
+    tmp = path.with_name(path.name + ".part")
     ET.ElementTree(root).write(tmp, encoding="utf-8", xml_declaration=True)
     os.replace(tmp, path)
     return path
@@ -425,8 +520,12 @@ def write_report(out: Path, results: Sequence[CaseResult]) -> Path:
     for old in out.glob("*__*.png"):
         if old.name.split("__", 1)[0] in ours:
             old.unlink()
+    errors = [r for r in results if r.error]
     lines = ["# Regression report", "",
-             f"{sum(r.passed for r in results)}/{len(results)} cases inside their bands.", "",
+             f"{sum(r.passed for r in results)}/{len(results)} cases inside their bands.", ""]
+    if errors:
+        lines += [f"Not checked: {r.case}, {r.error}" for r in errors] + [""]
+    lines += [
              "| case | signal | worst excursion beyond the band | at t [s] | band half-width | there: ours, the band "
              "| result |",
              "|---|---|---|---|---|---|---|"]

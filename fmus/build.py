@@ -61,6 +61,39 @@ def code_digest(sources: list[Path]) -> str:
     return digest.hexdigest()[:10]
 
 
+# what every FMU packs besides its slave script (their digest names the packed packages)
+PACKED_SOURCES = [ROOT / "vehicle_physics", ROOT / "fmus" / "__init__.py", ROOT / "fmus" / "slave_base.py",
+                  ROOT / "fmus" / "units.py"]
+
+
+def stale_fmus(fmu_dir: Path) -> list[str]:
+    """The FMUs of a build folder that were not built from this checkout's sources: the digest in
+    their packed slave script's name (`car_slave_<digest>.py`) is not that of the sources now. []
+    where every FMU matches, and where a source is no newer than the FMU (the digest is then not
+    computed: a run's start stays quick)."""
+    import zipfile
+    fmu_dir = Path(fmu_dir)
+    found = {name: fmu_dir / FMU_FILE_NAMES[name] for name in FMU_SCRIPTS if (fmu_dir / FMU_FILE_NAMES[name]).exists()}
+    if not found:
+        return []
+    oldest = min(f.stat().st_mtime for f in found.values())
+    sources = [f for root in PACKED_SOURCES + list(FMU_SCRIPTS.values())
+               for f in (root.rglob("*") if root.is_dir() else [root]) if f.is_file() and "__pycache__" not in f.parts]
+    if all(f.stat().st_mtime <= oldest for f in sources):
+        return []
+    stale = []
+    for name, fmu in found.items():
+        script = FMU_SCRIPTS[name]
+        expected = f"resources/{script.stem}_{code_digest([*PACKED_SOURCES, script])}.py"
+        try:
+            with zipfile.ZipFile(fmu) as zf:
+                if expected not in zf.namelist():
+                    stale.append(fmu.name)
+        except (OSError, zipfile.BadZipFile):
+            stale.append(fmu.name)
+    return stale
+
+
 def packed_names(tag: str) -> dict[str, str]:
     """The packages' names inside an FMU: the project's names with the digest of the packed code.
 
@@ -104,8 +137,7 @@ def _build_in_process(name: str, out_dir: Path) -> Path:
     out_dir.mkdir(parents=True, exist_ok=True)
     # the packages' digest covers the packages alone, so that the four FMUs of one build carry
     # identically named, identical packages: a Python host imports them once, not four times
-    library = [ROOT / "vehicle_physics", ROOT / "fmus" / "__init__.py", ROOT / "fmus" / "slave_base.py",
-               ROOT / "fmus" / "units.py"]
+    library = PACKED_SOURCES
     names = packed_names(code_digest(library))
     tag = code_digest([*library, script])
     with tempfile.TemporaryDirectory(prefix=f"build_{name}_") as tmp:

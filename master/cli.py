@@ -54,9 +54,13 @@ def build(out: Path, quiet: bool = False) -> dict[str, Path]:
     return archives
 
 
-def _ssp_path(option: str | None, system: str = "CarCaravan") -> Path:
-    """The .ssp to run: the one named (which must exist), or build/<system>.ssp, built if missing."""
+def _ssp_path(option: str | None, system: str = "CarCaravan", check_build: bool = False) -> Path:
+    """The .ssp to run: the one named (which must exist), or build/<system>.ssp, built if missing.
+    `check_build`: warn where the build folder it lies in was built from other sources (not for
+    `run`, whose start it would slow)."""
     ssp = Path(option) if option else DEFAULT_BUILD / f"{system}.ssp"
+    if check_build and ssp.exists() and (ssp.parent / "fmus").is_dir():
+        _warn_stale_build(ssp.parent)
     if option and ssp.is_dir():
         inside = sorted(p.name for p in ssp.glob("*.ssp"))
         raise UserError(f"--ssp {ssp}: a folder, not an .ssp file"
@@ -659,7 +663,7 @@ def stability(args: argparse.Namespace) -> int:
     # the job runs the FMUs too: their own settings (a max_roll_angle) go to those runs, from a file as from --set
     overrides, origins = _changes(args, fmu_settings=True)
     sets = _parameter_sets(args.parameter_set)
-    ssp = _ssp_path(args.ssp)
+    ssp = _ssp_path(args.ssp, check_build=True)
     t0 = time.perf_counter()
     try:
         result = run_stability(ssp, speeds, args.parameter_set, sets[args.parameter_set], overrides,
@@ -884,7 +888,7 @@ def study(args: argparse.Namespace) -> int:
     print(f"study {args.name} ({about})")
     if context.overrides:       # the thesis' columns stay: what its own caravan gave, for a comparison
         print("  (the thesis' D beside ours is its own caravan's, Appendix F's, not this combination's)")
-    ssp = _ssp_path(args.ssp) if args.method == "time" or args.name in TIME_ONLY else None
+    ssp = _ssp_path(args.ssp, check_build=True) if args.method == "time" or args.name in TIME_ONLY else None
     out = Path(args.out or f"out/study-{args.name}")
     t0 = time.perf_counter()
     try:
@@ -939,7 +943,7 @@ def report(args: argparse.Namespace) -> int:
         raise UserError(f"--out {args.out} holds the baseline's report: give another --out for "
                         f"--parameter-set {args.parameter_set} / --set")
     needs_time = args.method == "time" or bool(set(TIME_ONLY) & set(args.only or names))
-    ssp = _ssp_path(args.ssp) if needs_time else None
+    ssp = _ssp_path(args.ssp, check_build=True) if needs_time else None
     t0 = time.perf_counter()
     try:
         path = write_report(Path(args.out), args.method, ssp, args.jobs, args.only, args.scheduler, context)
@@ -974,19 +978,22 @@ def regress(args: argparse.Namespace) -> int:
     from .ssp_system import SspError
     from .units import MasterError
 
-    from analysis.regress import describe_case, load_cases
+    from analysis.regress import describe_case, load_cases, tolerance_text
+    if args.only is not None:       # an empty one (a CI variable unset) is no list, not every case
+        args.only = _names_listed(args.only)
+        if not args.only:
+            raise UserError("--only names no case (regress --list names them)")
     if args.list:
         try:
             cases = load_cases()
         except RegressError as exc:
             raise UserError(str(exc)) from None
-        for name, case in cases.items():
-            print(f"{name:18s} {describe_case(case)}")
+        unknown = [n for n in args.only or [] if n not in cases]
+        if unknown:
+            raise UserError(f"unknown regression case {unknown[0]!r} (choose from {', '.join(cases)})")
+        for name in dict.fromkeys(args.only or cases):
+            print(f"{name:18s} {describe_case(cases[name])}")
         return 0
-    if args.only is not None:       # an empty one (a CI variable unset) is no list, not every case
-        args.only = _names_listed(args.only)
-        if not args.only:
-            raise UserError("--only names no case (regress --list names them)")
     build_dir = Path(args.build) if args.build else DEFAULT_BUILD
     if not (build_dir / "CarCaravan.ssp").exists():
         if args.build:
@@ -1009,10 +1016,38 @@ def regress(args: argparse.Namespace) -> int:
             raise UserError(f"--junit {args.junit}: cannot make its folder ({exc.strerror or exc})") from None
     regress_sets = _parse_sets(args.set)
     _warn_atypical(regress_sets)
+    _warn_stale_build(build_dir)
     t0 = time.perf_counter()
+    printed: list = []
+    width = max(map(len, args.only or _regress_case_names()), default=0)
+
+    def say(r) -> None:             # each case's verdict as it is made: a CI log shows progress
+        printed.append(r)
+        state = "written" if args.update else "ERROR" if r.error else "ok" if r.passed else "REGRESSION"
+        said = "; ".join(n for n in (r.error, r.note) if n)
+        print(f"{r.case:{width}s}  {state}" + (f" - {said}" if said else ""), flush=True)
+        for c in [c for c in r.checks if not c.passed]:      # one line per signal outside its band
+            print(f"{'':{width}s}    {c.name}: {quantity(c.worst, c, '{:.3g}')} beyond ±{quantity(c.band, c, '{:.3g}')}"
+                  + tolerance_text(c).replace("+-", "±") + at_time(c)
+                  + (f" ({miss_text(c)})" if miss_text(c) else ""), flush=True)
     try:
         results = run_regression(build_dir, args.only, args.update,
-                                 Path(args.golden) if args.golden else GOLDEN_DIR, regress_sets)
+                                 Path(args.golden) if args.golden else GOLDEN_DIR, regress_sets, on_result=say)
+    except KeyboardInterrupt:
+        # what was checked is reported (the JUnit a CI server reads too), the rest said not run
+        left = [n for n in (args.only or _regress_case_names()) if n not in {r.case for r in printed}]
+        why = "interrupted before this case ran"
+        if args.report and printed and not args.update:
+            print(f"report: {write_report(Path(args.report), printed)}")
+        if args.junit:
+            try:
+                print(f"JUnit XML: {write_junit(Path(args.junit), printed, left, why)}")
+            except OSError:
+                pass
+        what = "golden(s) written" if args.update else "cases checked"
+        print(f"interrupted: {len(printed)} {what}, {len(left)} not run ({', '.join(left) or 'none'})",
+              file=sys.stderr)
+        raise
     except (RegressError, ParameterError, SspError, MasterError) as exc:
         message = " ".join(str(exc).split())
         if args.junit:               # CI reads the file: it says why nothing ran
@@ -1026,14 +1061,6 @@ def regress(args: argparse.Namespace) -> int:
             except OSError:
                 pass
         raise UserError(message) from None
-    width = max((len(r.case) for r in results), default=0)
-    for r in results:
-        bad = [c for c in r.checks if not c.passed]
-        state = "written" if args.update else "ok" if r.passed else "REGRESSION"
-        print(f"{r.case:{width}s}  {state}" + (f" - {r.note}" if r.note else ""))
-        for c in bad:      # one line per signal outside its band
-            print(f"{'':{width}s}    {c.name}: {quantity(c.worst, c, '{:.3g}')} beyond ±{quantity(c.band, c, '{:.3g}')}"
-                  + at_time(c) + (f" ({miss_text(c)})" if miss_text(c) else ""))
     if args.report:
         print(f"report: {write_report(Path(args.report), results)}")
     if args.junit:
@@ -1041,13 +1068,35 @@ def regress(args: argparse.Namespace) -> int:
             print(f"JUnit XML: {write_junit(Path(args.junit), results)}")
         except OSError as exc:      # the results above stand; only the file is missing
             raise UserError(f"--junit {args.junit}: cannot write it ({exc.strerror or exc})") from None
-    failed = [r.case for r in results if not r.passed]
+    failed = [r.case for r in results if not r.passed and not r.error]
+    unchecked = [r.case for r in results if r.error]
     took = f"({time.perf_counter() - t0:.1f} s)"
     if args.update:
         print(f"{len(results)} golden(s) written, {len(failed)} of them changed beyond the tolerances {took}")
         return 0
-    print(f"{len(results) - len(failed)}/{len(results)} cases inside their bands {took}")
-    return 1 if failed else 0
+    print(f"{len(results) - len(failed) - len(unchecked)}/{len(results)} cases inside their bands"
+          + (f", {len(unchecked)} not checked ({', '.join(unchecked)}: their goldens)" if unchecked else "")
+          + f" {took}")
+    return 2 if unchecked else 1 if failed else 0
+
+
+def _regress_case_names() -> list[str]:
+    from analysis.regress import RegressError, load_cases
+    try:
+        return list(load_cases())
+    except RegressError:
+        return []
+
+
+def _warn_stale_build(build_dir: Path) -> None:
+    """A warning where the build's FMUs were made from other sources than this checkout's: a run
+    would check or study that build, not the code beside it."""
+    from fmus.build import stale_fmus
+    stale = stale_fmus(Path(build_dir) / "fmus")
+    if stale:
+        logging.getLogger("caravan_cosim").warning(
+            "%s holds FMUs built from other sources than this checkout's (%s): the results are that build's; "
+            "rebuild with caravan-cosim build --out %s", build_dir, ", ".join(stale), build_dir)
 
 
 def _count_bar(enabled: bool):
@@ -1314,7 +1363,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"caravan-cosim: error: cannot use {exc.filename or 'the path'}: {exc.strerror or exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        resumes = "; the same command resumes" if args.command in ANALYSIS_COMMANDS else ""
+        resumes = "; the same command resumes" if args.command in RESUMING_COMMANDS else ""
         print(f"caravan-cosim: interrupted (what was finished is kept{resumes})", file=sys.stderr)
         return 130
     except BrokenPipeError:
@@ -1337,6 +1386,7 @@ def export_crosscheck_command(args) -> int:
 
 ANALYSIS_COMMANDS = {"stability": stability, "levers": levers, "map": stability_map, "study": study,
                      "report": report, "regress": regress}
+RESUMING_COMMANDS = ("stability", "map", "study", "report")   # started again on the same --out, they skip what is done
 
 
 def entry() -> None:

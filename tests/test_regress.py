@@ -57,7 +57,9 @@ def test_regress_is_green_on_a_clean_checkout(build_dir, tmp_path, capsys):
     assert [c.get("name") for c in cases] == list(load_cases())
     assert all(c.find("failure") is None and float(c.get("time")) > 0.0 for c in cases)
     said = dict(line.split(": ", 1) for line in cases[0].find("system-out").text.splitlines())
-    assert said["towball.car_fy"].startswith("ok, worst 0 N, band +-") and said["towball.car_fy"].endswith(" N")
+    assert said["towball.car_fy"].startswith("ok, worst 0 N, band +-")
+    # the band's half-width said with what it is made of (cases.toml's tolerances)
+    assert said["towball.car_fy"].endswith(" N (0.2 % of the golden's range, within +-0.01 s)")
 
 
 def test_a_one_percent_parameter_change_fails_and_the_report_names_the_signals(build_dir, tmp_path, capsys):
@@ -123,6 +125,12 @@ def test_update_then_regress_is_green(build_dir, tmp_path, capsys):
     out = capsys.readouterr().out
     assert out.count("car-alone  written - new golden") == 1 and "1 golden(s) written, 0 of them" in out
     assert not (golden / "settings.json").exists()          # the golden of the model as it is: nothing to note
+    assert main(args + ["--update"]) == 0                   # the same model again: said to be the same
+    assert "car-alone  written - updated: identical" in capsys.readouterr().out
+    # a golden an --update cannot read is what it mends, and it says so
+    (golden / "car-alone.csv.gz").write_bytes(b"not gzip")
+    assert main(args + ["--update"]) == 0
+    assert "car-alone  written - replaced a golden that could not be read (golden " in capsys.readouterr().out
 
 
 def test_junit_with_update_is_refused(build_dir, capsys):
@@ -244,3 +252,156 @@ def test_the_cases_are_listed_one_line_each_and_only_takes_commas(build_dir, cap
     assert "unknown regression case 'nope'" in capsys.readouterr().err
     assert main(["regress", "--build", str(build_dir), "--only", ""]) == 2      # an unset CI variable: no run
     assert "--only names no case" in capsys.readouterr().err
+
+
+# ----------------------------------------------------------------------------- broken goldens, NaN, output
+def _golden_csv(path, rows, header="time,x"):
+    import gzip
+    with gzip.open(path, "wt") as fh:
+        fh.write(header + "\n" + "".join(",".join(str(v) for v in r) + "\n" for r in rows))
+    return path
+
+
+@pytest.mark.parametrize("kind,said", [
+    ("nan", "x is nan at row 4 (t = 0.04 s): a golden holds finite numbers"),
+    ("inf", "x is inf at row 2 (t = 0 s)"),
+    ("truncated", "cannot read it (Compressed file ended"),
+    ("not gzip", "cannot read it (Not a gzipped file"),
+    ("short row", "cannot read it (the number of columns changed"),
+    ("empty", "holds no samples"),
+    ("times", "its times do not increase"),
+    ("json", "cannot read it (Expecting"),
+    ("json key", "has no zero_damping_speed"),
+    ("json nan", "holds a value that is no finite number"),
+])
+def test_a_golden_that_is_broken_or_holds_no_number_is_an_error_naming_it(tmp_path, kind, said):
+    """A NaN in a golden made its band NaN, which every value passed (a false pass); a truncated or
+    foreign file raised a traceback. Each is a RegressError naming the file and what is wrong."""
+    import gzip
+    from analysis.regress import RegressError, read_golden
+    rows = [(0.02 * i, math.sin(0.02 * i)) for i in range(10)]
+    path = tmp_path / ("g.json" if kind.startswith("json") else "g.csv.gz")
+    if kind in ("nan", "inf"):
+        rows[2 if kind == "nan" else 0] = (rows[2 if kind == "nan" else 0][0], kind)
+        _golden_csv(path, rows)
+    elif kind == "truncated":
+        path.write_bytes(_golden_csv(tmp_path / "whole.csv.gz", rows).read_bytes()[:30])
+    elif kind == "not gzip":
+        path.write_text("time,x\n0,1\n")
+    elif kind == "short row":
+        with gzip.open(path, "wt") as fh:
+            fh.write("time,x\n0,1\n0.02\n")
+    elif kind == "empty":
+        _golden_csv(path, [])
+    elif kind == "times":
+        _golden_csv(path, [(0.0, 1.0), (0.02, 1.0), (0.02, 2.0)])
+    elif kind == "json":
+        path.write_text('{"damping": [0.3')
+    elif kind == "json key":
+        path.write_text('{"damping": [0.3], "reference_damping_speed": 40.0}')
+    else:
+        path.write_text('{"damping": [NaN], "zero_damping_speed": 43.0, "reference_damping_speed": 40.0}')
+    with pytest.raises(RegressError) as err:
+        read_golden(path)
+    assert str(path) in str(err.value) and said in str(err.value)
+    assert "regress --update" in str(err.value)
+
+
+def test_a_value_of_ours_that_is_not_a_number_is_outside_every_band():
+    t = np.arange(0.0, 1.0, 0.02)
+    new = np.sin(t)
+    new[20] = np.nan
+    worst, when = band_check(t, np.sin(t), t, new, 0.01, 1.0)      # a band wide enough for anything else
+    assert worst == math.inf and when == pytest.approx(t[20])
+
+
+def test_a_golden_shorter_than_the_run_is_said_as_such():
+    from analysis.regress import RegressError, compare_case
+    t = np.arange(0.0, 10.0 + 1e-9, 0.02)
+    case = {"signals": ["x"], "time_tolerance": 0.01, "value_tolerance": 0.01}
+    with pytest.raises(RegressError, match=r"the golden covers 0 to 1.98 s, the run 0 to 10 s \(update the golden\)"):
+        compare_case("c", case, t, {"x": np.sin(t)}, (t[:100], {"x": np.sin(t[:100])}))
+
+
+def test_a_broken_golden_leaves_the_other_cases_checked_and_the_junit_says_which(build_dir, tmp_path, capsys):
+    """One unreadable golden made every case an error (or a traceback): now that case alone is an
+    ERROR, in its line, the summary and the JUnit (an <error>), the others are checked, exit 2."""
+    golden = tmp_path / "golden"
+    shutil.copytree(GOLDEN_DIR, golden)
+    whole = (golden / "car-alone.csv.gz").read_bytes()
+    (golden / "car-alone.csv.gz").write_bytes(whole[: len(whole) // 2])
+    junit = tmp_path / "j.xml"
+    assert main(["regress", "--build", str(build_dir), "--golden", str(golden), "--only", "car-alone,impulse-20",
+                 "--junit", str(junit), "--report", str(tmp_path / "rep")]) == 2
+    out = capsys.readouterr().out
+    assert f"car-alone   ERROR - golden {golden / 'car-alone.csv.gz'}: cannot read it" in out
+    assert "impulse-20  ok" in out
+    assert "1/2 cases inside their bands, 1 not checked (car-alone: their goldens)" in out
+    suite = ElementTree.parse(junit).getroot().find("testsuite")
+    assert (suite.get("errors"), suite.get("failures"), suite.get("tests")) == ("1", "0", "2")
+    cases = {tc.get("name"): tc for tc in suite}
+    assert "cannot read it" in cases["car-alone"].find("error").get("message")
+    assert cases["impulse-20"].find("error") is None and cases["impulse-20"].find("failure") is None
+    assert "Not checked: car-alone, golden" in (tmp_path / "rep" / "report.md").read_text()
+
+
+def test_the_junit_file_is_written_through_a_link(build_dir, tmp_path, capsys):
+    """A symbolic link (as to /dev/stdout) was replaced by a file; now it is written through."""
+    target = tmp_path / "real" / "j.xml"
+    target.parent.mkdir()
+    target.write_text("")
+    link = tmp_path / "link.xml"
+    link.symlink_to(target)
+    assert main(["regress", "--build", str(build_dir), "--only", "car-alone", "--junit", str(link)]) == 0
+    assert link.is_symlink()
+    assert ElementTree.parse(target).getroot().find("testsuite").get("tests") == "1"
+
+
+def test_an_interrupted_check_reports_what_it_checked(build_dir, tmp_path, capsys, monkeypatch):
+    """Ctrl-C or SIGTERM in the second case: the first one's verdict was printed as it was made, the
+    JUnit holds it and skips the rest, stderr says which did not run, and no resume is promised."""
+    import analysis.regress as rg
+    real = rg.run_case
+
+    def run_case(name, *a, **k):
+        if name != "car-alone":
+            raise KeyboardInterrupt
+        return real(name, *a, **k)
+    monkeypatch.setattr(rg, "run_case", run_case)
+    junit = tmp_path / "j.xml"
+    assert main(["regress", "--build", str(build_dir), "--only", "car-alone,impulse-20,stability",
+                 "--junit", str(junit)]) == 130
+    out, err = capsys.readouterr()
+    assert "car-alone   ok" in out                          # (padded to the longest name asked for)
+    assert "interrupted: 1 cases checked, 2 not run (impulse-20, stability)" in err
+    assert "resumes" not in err
+    suite = ElementTree.parse(junit).getroot().find("testsuite")
+    assert (suite.get("tests"), suite.get("skipped")) == ("3", "2")
+    assert [tc.find("skipped") is not None for tc in suite] == [False, True, True]
+
+
+def test_list_takes_only(capsys):
+    assert main(["regress", "--list", "--only", "impulse-30,car-alone"]) == 0
+    assert [line.split()[0] for line in capsys.readouterr().out.splitlines()] == ["impulse-30", "car-alone"]
+    assert main(["regress", "--list", "--only", "Impulse-30"]) == 2
+    assert "unknown regression case 'Impulse-30'" in capsys.readouterr().err
+
+
+def test_a_build_from_other_sources_is_found(build_dir, tmp_path):
+    """regress (and stability, study, report) warn where build/ was made from other sources than
+    the checkout's: the FMU's packed script carries the digest of the sources it was built from."""
+    import zipfile
+    from fmus.build import stale_fmus
+    fmus = tmp_path / "fmus"
+    fmus.mkdir()
+    shutil.copy2(build_dir / "fmus" / "Car.fmu", fmus / "Car.fmu")
+    os.utime(fmus / "Car.fmu", (0, 0))            # older than every source: the digests are compared
+    assert stale_fmus(fmus) == []
+    with zipfile.ZipFile(build_dir / "fmus" / "Car.fmu") as zin, zipfile.ZipFile(fmus / "Car.fmu", "w") as zout:
+        for info in zin.infolist():
+            name = info.filename
+            if name.startswith("resources/car_slave_") and name.count("/") == 1:
+                name = "resources/car_slave_0000000000.py"
+            zout.writestr(name, zin.read(info))
+    os.utime(fmus / "Car.fmu", (0, 0))
+    assert stale_fmus(fmus) == ["Car.fmu"]
