@@ -119,7 +119,7 @@ def describe_case(case: Mapping[str, Any]) -> str:
         return format(v, "g") if isinstance(v, (int, float)) and not isinstance(v, bool) else str(v)
     if case.get("kind") == "stability":
         speeds = ", ".join(num(v) for v in case.get("speeds", []))
-        return f"the baseline stability table at {speeds} m/s (damping, zero-damping speed, eigenvalues)"
+        return f"the baseline stability table at {speeds} m/s (the damping at each speed, the zero-damping and the D = 0.05 speeds)"
     sc = case.get("scenario", {})
     sc = sc if isinstance(sc, dict) else {}
     said = [str(sc.get("name", "impulse")) + (f" on {sc['system']}" if "system" in sc else "")]

@@ -1215,7 +1215,12 @@ def make_parser() -> argparse.ArgumentParser:
     xc.add_argument("--out", required=True, help="output directory")
     xc.add_argument("--build", help="folder with fmus/ (default: build/, built if missing)")
     rg = sub.add_parser("regress", help="run the canonical cases against their golden results "
-                                        "(regression/cases.toml); exit 1 on a regression")
+                                        "(regression/cases.toml); exit 1 on a regression",
+                        epilog="A signal passes where it stays inside its golden's band: the golden's range over "
+                               "+-time_tolerance widened by value_tolerance times the golden's range (both per "
+                               "case in regression/cases.toml). Exit codes: 0 every case inside its bands, "
+                               "1 a regression, 2 a case not checked (its golden missing or broken) or a user "
+                               "mistake, 130 interrupted (what was checked is reported).")
     rg.add_argument("--only", nargs="+", action="extend", metavar="CASE",
                     help="just these cases (space or comma separated; --list names them)")
     rg.add_argument("--list", action="store_true", help="name every case with one line each")
