@@ -1,6 +1,6 @@
 """The fidelity tables of docs/validation.md, regenerated from the physics cores.
 
-    python -m analysis.fidelity [modes|classic|levers-classic|critical|variants|thesis-inertia|thesis-program|probes|integrator|all]
+    python -m analysis.fidelity [modes|classic|levers-classic|critical|variants|thesis-inertia|thesis-program|probes|car-thesis|integrator|all]
 
 `modes`: the baseline's lateral modes per speed; `classic`: the classic
 car-trailer model's critical speed with the combination's data; `levers-classic`: each lever
@@ -12,7 +12,8 @@ critical speed; `thesis-inertia` and `thesis-program` (analysis.thesis_program):
 why the thesis' printed equations lose stability, and what its tables imply its
 program computed; `probes`: physical effects the data leave open (camber
 thrust, the thesis' ball lever, roll stiffness, tyre damping), each tried on
-the baseline; `integrator`: whether a low-order implicit integrator's numerical damping could
+the baseline; `car-thesis`: the car's equations written as the thesis' caravan's
+are, beside ours; `integrator`: whether a low-order implicit integrator's numerical damping could
 have made the thesis' printed equations stable. Everything is the linearised monolithic combination
 (analysis.linear); D is the thesis' amplitude-ratio damping of its impulse
 response.
@@ -79,6 +80,46 @@ def _coefficients(roll_ur: float | None = None, yaw_up: float | None = None):
         yield
     finally:
         cv.CaravanModel.__init__ = orig
+
+
+@contextmanager
+def _car_written_as_the_thesis():
+    """The car's equations in the style of the thesis' printed caravan (a probe, not a parameter: the
+    thesis prints no car equations, docs/car.md): the roll equation without `E u r`, the yaw
+    equation with `E u p` on the left. Applied to car_derivatives' result: dropping `-E u r` from
+    the roll row adds B^-1 (0, E u r) to (dv, dp) (B the [M E; E J_x] of docs/car.md)."""
+    orig = cr.car_derivatives
+
+    def derivatives(t, x, inputs, p, d, tyres, aux=None, lag_rates=True):
+        dx = orig(t, x, inputs, p, d, tyres, aux, lag_rates)
+        e, m, jx = d.rolling_moment, d.total_mass, d.roll_inertia_axis
+        det = m * jx - e * e
+        e_u_r = e * x[cr.U] * x[cr.YAW_RATE]
+        dx[cr.V] += -e / det * e_u_r
+        dx[cr.ROLL_RATE] += m / det * e_u_r
+        dx[cr.YAW_RATE] -= e * x[cr.U] * x[cr.ROLL_RATE] / p.yaw_inertia
+        return dx
+    cr.car_derivatives = derivatives
+    try:
+        yield
+    finally:
+        cr.car_derivatives = orig
+
+
+def car_thesis_table() -> str:
+    """The car written the thesis' way beside ours, with each of the caravan's formulations."""
+    head = ["| caravan | car | D 15/20/25/30 m/s | least stable lateral mode at 30 m/s | critical speed |",
+            "|---|---|---|---|---|"]
+    rows = []
+    from contextlib import nullcontext
+    from master.ssp_system import parameter_sets
+    for label, over in (("consistent (default)", {}), ("thesis' printed equations", {"caravan.formulation": "thesis"}),
+                        ("parameter set `thesis-program`", dict(parameter_sets()["thesis-program"]))):
+        for car, written in (("ours (consistent)", nullcontext), ("written the thesis' way", _car_written_as_the_thesis)):
+            with written():
+                ls = least_stable_mode(modes(linearise(combination(30.0, over))))
+                rows.append(f"| {label} | {car} | {damping_text(over)} | {mode_text(ls)} | {critical_text(over)} |")
+    return "\n".join(head + rows)
 
 
 def variants_table() -> str:
@@ -330,7 +371,8 @@ def main(argv: list[str] | None = None) -> int:
     parts = {"modes": modes_table, "critical": critical_table, "variants": variants_table,
              "thesis-inertia": thesis_program.thesis_inertia_table,
              "thesis-program": thesis_program.thesis_program_table, "classic": classic_table,
-             "levers-classic": levers_classic_table, "probes": probes_table, "integrator": integrator_table}
+             "levers-classic": levers_classic_table, "probes": probes_table, "car-thesis": car_thesis_table,
+             "integrator": integrator_table}
     if what != "all" and what not in parts:
         print(f"fidelity: error: unknown table {what!r} ({', '.join(parts)} or all)", file=sys.stderr)
         return 2

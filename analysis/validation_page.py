@@ -204,6 +204,7 @@ def generators(report: Path = REPORT) -> dict[str, Callable[[], str]]:
         "thesis-inertia": thesis_program.thesis_inertia_table,
         "thesis-program": thesis_program.thesis_program_table,
         "probes": fidelity.probes_table,
+        "car-thesis": fidelity.car_thesis_table,
         "integrator": fidelity.integrator_table,
         "studies": studies_table,
         "calibration": calibration_table,
