@@ -242,9 +242,12 @@ def read_golden(path: Path) -> tuple:
     """(time, {signal: values}) of a golden (time None for the stability case's JSON). RegressError
     naming the file where it is missing, unreadable, or holds anything but finite numbers: a NaN
     in a golden would make its band NaN, which every value passes."""
+    path = Path(path)
+    command = f"caravan-cosim regress --update --only {path.name.split('.')[0]}" + (
+        "" if path.parent.resolve() == GOLDEN_DIR.resolve() else f" --golden {path.parent}")
     if not path.exists():
-        raise RegressError(f"no golden result {path} (create it with caravan-cosim regress --update)")
-    again = "write it again with caravan-cosim regress --update"
+        raise RegressError(f"no golden result {path} (create it with {command})")
+    again = f"write it again with {command}"
     if path.suffix == ".json":
         try:
             data = json.loads(path.read_text())
@@ -253,11 +256,12 @@ def read_golden(path: Path) -> tuple:
         missing = [k for k in STABILITY_KEYS if not isinstance(data, dict) or k not in data]
         if missing:
             raise RegressError(f"golden {path}: has no {missing[0]}; {again}")
-        values = list(data["damping"]) if isinstance(data["damping"], list) else [data["damping"]]
-        values += [data["zero_damping_speed"], data["reference_damping_speed"]]
+        if not isinstance(data["damping"], list):
+            raise RegressError(f"golden {path}: its damping is no list (one value per speed); {again}")
+        values = data["damping"] + [data["zero_damping_speed"], data["reference_damping_speed"]]
         if not all(v is None or (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v))
                    for v in values):
-            raise RegressError(f"golden {path}: holds a value that is no finite number (or null); {again}")
+            raise RegressError(f"golden {path}: holds a value that is neither a finite number nor null; {again}")
         return None, data
     import warnings
     try:
@@ -337,8 +341,9 @@ def compare_case(name: str, case: Mapping[str, Any], time, new: Mapping[str, Any
         for key in ("zero_damping_speed", "reference_damping_speed"):
             res.checks.append(check(key, new[key], ref[key], tol_v, unit_of(key)))
     else:
-        if time is None or len(time) == 0:
-            raise RegressError(f"case {name}: the run produced no output")
+        if time is None or len(time) == 0:          # the model failed before its first result: a regression
+            res.passed, res.note = False, note or "the run produced no output"
+            return res
         dt = float(case["time_tolerance"])
         if t_ref[0] > time[0] + dt or t_ref[-1] < time[-1] - dt:   # (a run that ended early is its failure)
             raise RegressError(f"case {name}: the golden covers {t_ref[0]:g} to {t_ref[-1]:g} s, the run "
@@ -367,14 +372,30 @@ def compare_case(name: str, case: Mapping[str, Any], time, new: Mapping[str, Any
 
 # ----------------------------------------------------------------------------- the whole run
 def update_note(r: CaseResult) -> str:
-    """What an --update did to a golden: identical, or how far it moved (the share of its band)."""
+    """What an --update did to a golden: identical, or its largest change at equal times, the signal
+    that moved most against its band named (a change within ±dt of time may pass a band it exceeds)."""
     if not r.passed:
         return "updated: changed beyond the tolerances"
-    share = [(c.difference / c.band if c.band else 0.0, c.name) for c in r.checks]
-    most, signal = max(share, default=(0.0, ""))
-    if most == 0.0:
+    moved = [c for c in r.checks if c.difference != 0.0]
+    if not moved:
         return "updated: identical"
-    return f"updated: within the tolerances of the old golden, moved by at most {100 * most:.2g} % of its band ({signal})"
+    c = max(moved, key=lambda c: c.difference / c.band if c.band else math.inf)
+    return (f"updated: within the tolerances of the old golden; the largest change at equal times "
+            f"{quantity(c.difference, c, '{:.3g}')} in {c.name} (band ±{quantity(c.band, c, '{:.3g}')})")
+
+
+def unfinished(time, new: Mapping[str, Any], note: str) -> str:
+    """Why a run's results make no golden ('' where they do): it ended early, or holds a value that
+    is no number (a golden of it would fail every later check, or pass with a NaN band)."""
+    if note:
+        return f"{note}: no golden written"
+    for name, values in new.items():
+        flat = [v for v in (values if isinstance(values, (list, tuple, np.ndarray)) else [values]) if v is not None]
+        bad = [i for i, v in enumerate(flat) if not math.isfinite(float(v))]
+        if bad:
+            when = f" at t = {float(time[bad[0]]):g} s" if time is not None and len(time) == len(flat) else ""
+            return f"this run's {name} is {flat[bad[0]]}{when}: no golden written"
+    return ""
 
 
 def run_regression(build_dir: Path, names: Sequence[str] | None = None, update: bool = False,
@@ -384,6 +405,9 @@ def run_regression(build_dir: Path, names: Sequence[str] | None = None, update: 
     each result passed to `on_result` as it is made. A case whose golden is missing or broken is
     a result with its `error`, and the others still run; what no case can run with (a cases file,
     an unknown case, a --set no unit accepts) raises RegressError."""
+    from master.ssp_system import SspError
+    from master.units import MasterError
+    from vehicle_physics.parameters import ParameterError
     cases = load_cases(cases_file)
     names = list(dict.fromkeys(names)) if names else None      # a case named twice runs once
     if update and overrides and Path(golden_dir).resolve() == GOLDEN_DIR.resolve():
@@ -407,10 +431,21 @@ def run_regression(build_dir: Path, names: Sequence[str] | None = None, update: 
         case = cases[name]
         started = _clock()
         units: dict[str, str] = {}
-        time, new, note = run_case(name, case, build_dir, overrides or {}, units)
+        try:
+            time, new, note = run_case(name, case, build_dir, overrides or {}, units)
+        except (SspError, MasterError, ParameterError) as exc:    # (a --set no unit takes was refused above)
+            r = CaseResult(name, False, note=f"the run failed: {' '.join(str(exc).split())}",
+                           seconds=_clock() - started)
+            results.append(r)
+            if on_result is not None:
+                on_result(r)
+            continue
         seconds = _clock() - started
         path = golden_path(name, case, golden_dir)
-        if update:
+        why_not = unfinished(time, new, note) if update else ""
+        if why_not:
+            r = CaseResult(name, False, error=why_not)
+        elif update:
             try:
                 old, unreadable = (read_golden(path) if path.exists() else None), ""
             except RegressError as exc:          # a broken golden is what --update mends
@@ -487,7 +522,7 @@ def _write_suite(path: Path, suite) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     root = ET.Element("testsuites", name="caravan-cosim",
-                      **{k: suite.get(k) for k in ("tests", "failures", "errors")})
+                      **{k: suite.get(k) for k in ("tests", "failures", "errors", "skipped")})
     root.append(suite)
     if path.is_symlink() or (path.exists() and not path.is_file()):
         # a link, a pipe, a device (/dev/stdout): written through, never replaced by a file
@@ -512,9 +547,10 @@ def write_junit_error(path: Path, cases: Sequence[str], message: str) -> Path:
     return _write_suite(path, suite)
 
 
-def write_report(out: Path, results: Sequence[CaseResult]) -> Path:
-    """report.md with the worst deviations, and an overlay plot of every signal outside its band.
-    An earlier report's plots go first, so that none stands beside a report that passed."""
+def write_report(out: Path, results: Sequence[CaseResult], not_run: Sequence[str] = ()) -> Path:
+    """report.md with the worst deviations, and an overlay plot of every signal outside its band
+    (`not_run`: the cases an interruption left out, said at the top). An earlier report's plots go
+    first, so that none stands beside a report that passed."""
     out.mkdir(parents=True, exist_ok=True)
     ours = {r.case for r in results} | set(load_cases())
     for old in out.glob("*__*.png"):
@@ -523,6 +559,8 @@ def write_report(out: Path, results: Sequence[CaseResult]) -> Path:
     errors = [r for r in results if r.error]
     lines = ["# Regression report", "",
              f"{sum(r.passed for r in results)}/{len(results)} cases inside their bands.", ""]
+    if not_run:
+        lines += [f"Interrupted: not run {', '.join(not_run)}.", ""]
     if errors:
         lines += [f"Not checked: {r.case}, {r.error}" for r in errors] + [""]
     lines += [

@@ -68,19 +68,11 @@ PACKED_SOURCES = [ROOT / "vehicle_physics", ROOT / "fmus" / "__init__.py", ROOT 
 
 def stale_fmus(fmu_dir: Path) -> list[str]:
     """The FMUs of a build folder that were not built from this checkout's sources: the digest in
-    their packed slave script's name (`car_slave_<digest>.py`) is not that of the sources now. []
-    where every FMU matches, and where a source is no newer than the FMU (the digest is then not
-    computed: a run's start stays quick)."""
+    their packed slave script's name (`car_slave_<digest>.py`) is not that of the sources now ([]
+    where every FMU matches). About 10 ms: not for `run`'s start."""
     import zipfile
     fmu_dir = Path(fmu_dir)
     found = {name: fmu_dir / FMU_FILE_NAMES[name] for name in FMU_SCRIPTS if (fmu_dir / FMU_FILE_NAMES[name]).exists()}
-    if not found:
-        return []
-    oldest = min(f.stat().st_mtime for f in found.values())
-    sources = [f for root in PACKED_SOURCES + list(FMU_SCRIPTS.values())
-               for f in (root.rglob("*") if root.is_dir() else [root]) if f.is_file() and "__pycache__" not in f.parts]
-    if all(f.stat().st_mtime <= oldest for f in sources):
-        return []
     stale = []
     for name, fmu in found.items():
         script = FMU_SCRIPTS[name]

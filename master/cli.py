@@ -297,7 +297,9 @@ def run(args: argparse.Namespace) -> int:
             stated = ssd_stated_step(ssp)
             if stated is not None:
                 args.algorithm, args.step = "fixed", stated[0]
-                fit_results_to_step(f"{ssp.name}'s step")
+                if args.output_interval is None:      # results a whole number of its steps apart
+                    args.output_interval = stated[0] * max(1, round(DEFAULT_OUTPUT_INTERVAL / stated[0]))
+                fit_results_to_step(f"{ssp.name}'s step (its annotation; --algorithm chooses another master)")
                 print(f"{ssp.name} states a fixed step of {stated[0]:g} s ({stated[1]}): the fixed master "
                       f"runs at it (--algorithm, --step choose another)")
     args.algorithm = args.algorithm or DEFAULT_ALGORITHM
@@ -1023,7 +1025,7 @@ def regress(args: argparse.Namespace) -> int:
 
     def say(r) -> None:             # each case's verdict as it is made: a CI log shows progress
         printed.append(r)
-        state = "written" if args.update else "ERROR" if r.error else "ok" if r.passed else "REGRESSION"
+        state = "ERROR" if r.error else "written" if args.update else "ok" if r.passed else "REGRESSION"
         said = "; ".join(n for n in (r.error, r.note) if n)
         print(f"{r.case:{width}s}  {state}" + (f" - {said}" if said else ""), flush=True)
         for c in [c for c in r.checks if not c.passed]:      # one line per signal outside its band
@@ -1035,15 +1037,16 @@ def regress(args: argparse.Namespace) -> int:
                                  Path(args.golden) if args.golden else GOLDEN_DIR, regress_sets, on_result=say)
     except KeyboardInterrupt:
         # what was checked is reported (the JUnit a CI server reads too), the rest said not run
-        left = [n for n in (args.only or _regress_case_names()) if n not in {r.case for r in printed}]
-        why = "interrupted before this case ran"
-        if args.report and printed and not args.update:
-            print(f"report: {write_report(Path(args.report), printed)}")
-        if args.junit:
-            try:
+        done = {r.case for r in printed}
+        left = [n for n in dict.fromkeys(args.only or _regress_case_names()) if n not in done]
+        why = "interrupted before its check was made"
+        try:
+            if args.report and printed and not args.update:
+                print(f"report: {write_report(Path(args.report), printed, left)}")
+            if args.junit:
                 print(f"JUnit XML: {write_junit(Path(args.junit), printed, left, why)}")
-            except OSError:
-                pass
+        except OSError as exc:       # the interruption stays what is reported
+            print(f"caravan-cosim: could not write the partial results: {exc}", file=sys.stderr)
         what = "golden(s) written" if args.update else "cases checked"
         print(f"interrupted: {len(printed)} {what}, {len(left)} not run ({', '.join(left) or 'none'})",
               file=sys.stderr)
@@ -1072,12 +1075,14 @@ def regress(args: argparse.Namespace) -> int:
     unchecked = [r.case for r in results if r.error]
     took = f"({time.perf_counter() - t0:.1f} s)"
     if args.update:
-        print(f"{len(results)} golden(s) written, {len(failed)} of them changed beyond the tolerances {took}")
-        return 0
+        print(f"{len(results) - len(unchecked)} golden(s) written, {len(failed)} of them changed beyond the "
+              f"tolerances" + (f", {len(unchecked)} not written ({', '.join(unchecked)})" if unchecked else "")
+              + f" {took}")
+        return 2 if unchecked else 0
     print(f"{len(results) - len(failed) - len(unchecked)}/{len(results)} cases inside their bands"
           + (f", {len(unchecked)} not checked ({', '.join(unchecked)}: their goldens)" if unchecked else "")
           + f" {took}")
-    return 2 if unchecked else 1 if failed else 0
+    return 1 if failed else 2 if unchecked else 0      # a regression anywhere outranks a golden that is missing
 
 
 def _regress_case_names() -> list[str]:
@@ -1219,7 +1224,8 @@ def make_parser() -> argparse.ArgumentParser:
                         epilog="A signal passes where it stays inside its golden's band: the golden's range over "
                                "+-time_tolerance widened by value_tolerance times the golden's range (both per "
                                "case in regression/cases.toml). Exit codes: 0 every case inside its bands, "
-                               "1 a regression, 2 a case not checked (its golden missing or broken) or a user "
+                               "1 a regression in any case, 2 no regression but a case not checked (its golden "
+                               "missing or broken; with --update, a run that makes no golden) or a user "
                                "mistake, 130 interrupted (what was checked is reported).")
     rg.add_argument("--only", nargs="+", action="extend", metavar="CASE",
                     help="just these cases (space or comma separated; --list names them)")

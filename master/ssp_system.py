@@ -449,12 +449,16 @@ def ssd_stated_step(ssp_path: Path) -> tuple[float, str] | None:
                 continue
             for element in annotation.iter():
                 if isinstance(element.tag, str) and etree.QName(element).localname == tag:
+                    text = (element.get(attribute) or "").strip()
                     try:
-                        step = float(element.get(attribute))
-                    except (TypeError, ValueError):
-                        continue
+                        step = float(text) if "_" not in text else math.nan   # (an XML double has no "_")
+                    except ValueError:
+                        step = math.nan
                     if math.isfinite(step) and step > 0.0:
-                        return step, f"{said}: {tag} {attribute}={element.get(attribute)}"
+                        return step, f"{said}: {tag} {attribute}={text}"
+                    logging.getLogger("caravan_cosim").warning(
+                        "%s: %s states %s %s=%r, which is no step in seconds: not taken", Path(ssp_path).name,
+                        said, tag, attribute, text)
     return None
 
 
@@ -660,30 +664,39 @@ class EnumerationItem(int):
         obj.item = item
         return obj
 
+    def __getnewargs__(self):          # (copy and pickle rebuild it with its name)
+        return int(self), self.item
+
+
+def _whole_number(given) -> int | None:
+    """An integer given as one (3, 3.0, "3", "3.0"); None for anything else."""
+    try:
+        number = float(given.strip()) if isinstance(given, str) else float(given)
+    except (TypeError, ValueError, AttributeError):
+        return None
+    return int(number) if math.isfinite(number) and number.is_integer() else None
+
 
 def enumeration_value(variable, given) -> EnumerationItem:
     """`given` (an item name, as an .ssv writes it, or the item's number) as an item of the variable's
-    enumeration type; ValueError naming the items where it is none of them."""
+    enumeration type; ValueError naming the items where it is none of them. An item whose value in
+    the model description is no integer can be chosen by no one: it is left out."""
     declared = getattr(variable, "declaredType", None)
-    items = list(getattr(declared, "items", None) or [])
-    text = given if isinstance(given, str) else None
-    for it in items:
-        if text is not None and text == it.name:
-            return EnumerationItem(int(it.value), it.name)
-    try:
-        number = int(text) if text is not None else int(given)
-        if not isinstance(given, str) and number != given:
-            raise ValueError
-    except (TypeError, ValueError):
-        number = None
-    for it in items:
-        if number is not None and number == int(it.value):
-            return EnumerationItem(number, it.name)
+    items = [(str(it.name), _whole_number(it.value)) for it in (getattr(declared, "items", None) or [])]
+    items = [(name, value) for name, value in items if value is not None]
+    if isinstance(given, str):
+        for name, value in items:
+            if given == name:
+                return EnumerationItem(value, name)
+    number = _whole_number(given)
+    for name, value in items:
+        if number is not None and number == value:
+            return EnumerationItem(number, name)
     if number is not None and not items:     # a type the model description does not list: the number
         return EnumerationItem(number, None)
-    listed = ", ".join(f"'{it.name}' ({it.value})" for it in items)
-    raise ValueError(f"is {given!r}, no item of its enumeration {getattr(declared, 'name', '')!r}: "
-                     f"one of {listed}")
+    listed = ", ".join(f"'{name}' ({value})" for name, value in items)
+    raise ValueError(f"is {given!r}, no item of its enumeration {getattr(declared, 'name', None) or ''!r}: "
+                     + (f"one of {listed}" if listed else "its type declares no item with an integer value"))
 
 
 def _convert(value: str, typ: str):

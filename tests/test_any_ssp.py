@@ -907,7 +907,7 @@ def test_an_enumeration_is_bound_and_written_by_its_item_name(gear_selector_fmu,
     assert main(["run", "--ssp", str(out / "run.ssp"), "--algorithm", "fixed", "--step", "0.01", "--quiet",
                  "--out", str(again)]) == 0
     assert (again / "results.csv").read_text() == (out / "results.csv").read_text()
-    for given, ratio in (("first", 10.0), ("2", 20.0)):
+    for given, ratio in (("first", 10.0), ("2", 20.0), ("2.0", 20.0)):
         o = tmp_path / f"set-{given}"
         assert main(["run", "--ssp", str(ssp), "--set", f"box.gear={given}", "--algorithm", "fixed", "--step",
                      "0.01", "--quiet", "--out", str(o)]) == 0
@@ -920,3 +920,47 @@ def test_an_enumeration_is_bound_and_written_by_its_item_name(gear_selector_fmu,
     with pytest.raises(__import__("master.ssp_system", fromlist=["SspError"]).SspError,
                        match=r"gear.ssv: parameter 'gear' is 'reverse', no item of its enumeration 'Gear'"):
         load_ssp(_gear_ssp(gear_selector_fmu, tmp_path / "bad.ssp", "reverse"), "baseline")
+
+
+def test_an_enumeration_item_keeps_its_name_through_a_copy_and_bad_items_are_left_out():
+    """An item whose value is no integer (an FMU read unvalidated) blocked every other item with an
+    int() message; it is left out. A copy or pickle of a value keeps its item's name."""
+    import copy
+    import pickle
+    from types import SimpleNamespace as NS
+    from master.ssp_system import enumeration_value
+    variable = NS(declaredType=NS(name="Gear", items=[NS(name="odd", value="1.5"), NS(name="second", value="2"),
+                                                      NS(name="none", value=None)]))
+    value = enumeration_value(variable, 2.0)
+    assert value == 2 and value.item == "second"
+    assert copy.deepcopy(value).item == "second" and pickle.loads(pickle.dumps(value)).item == "second"
+    with pytest.raises(ValueError, match=r"is 'odd', no item of its enumeration 'Gear': one of 'second' \(2\)$"):
+        enumeration_value(variable, "odd")
+    with pytest.raises(ValueError, match="its type declares no item with an integer value"):
+        enumeration_value(NS(declaredType=NS(name="T", items=[NS(name="a", value="x")])), "a")
+
+
+def test_a_stated_step_that_is_no_step_is_said_and_one_off_the_result_grid_sets_it(foreign_ssp, tmp_path, capsys,
+                                                                                  caplog):
+    """A step annotation whose value is no positive number of seconds ("0.02s", "-1", "1_0") was
+    skipped in silence; it is warned and the run takes its default master. A stated 3 ms step puts
+    the results 9 ms apart (the whole number of its steps nearest the 10 ms default), so that every
+    step is 3 ms."""
+    import json
+    import logging
+    for bad in ("0.02s", "-1", "1_0"):
+        ssp = _tow_alone_ssp(foreign_ssp, tmp_path / "bad.ssp", stop_time=0.2,
+                             experiment_body=_OSP_STEP.replace('"0.02"', f'"{bad}"'))
+        caplog.clear()
+        with caplog.at_level(logging.WARNING, logger="caravan_cosim"):
+            assert main(["run", "--ssp", str(ssp), "--quiet", "--out", str(tmp_path / "o")]) == 0
+        assert f"bad.ssp: its OSP annotation (libcosim) states FixedStepAlgorithm baseStepSize='{bad}', which is " \
+               f"no step in seconds: not taken" in caplog.text
+        assert json.loads((tmp_path / "o" / "summary.json").read_text())["algorithm"]["name"] == "adaptive"
+    ssp = _tow_alone_ssp(foreign_ssp, tmp_path / "odd.ssp", stop_time=0.12,
+                         experiment_body=_OSP_STEP.replace('"0.02"', '"0.003"'))
+    assert main(["run", "--ssp", str(ssp), "--quiet", "--out", str(tmp_path / "odd")]) == 0
+    summary = json.loads((tmp_path / "odd" / "summary.json").read_text())
+    assert summary["statistics"]["macro_steps"] == 40
+    times = [float(r.split(",")[0]) for r in (tmp_path / "odd" / "results.csv").read_text().splitlines()[1:]]
+    assert times[:3] == pytest.approx([0.0, 0.009, 0.018])

@@ -272,7 +272,8 @@ def _golden_csv(path, rows, header="time,x"):
     ("times", "its times do not increase"),
     ("json", "cannot read it (Expecting"),
     ("json key", "has no zero_damping_speed"),
-    ("json nan", "holds a value that is no finite number"),
+    ("json nan", "holds a value that is neither a finite number nor null"),
+    ("json scalar", "its damping is no list"),
 ])
 def test_a_golden_that_is_broken_or_holds_no_number_is_an_error_naming_it(tmp_path, kind, said):
     """A NaN in a golden made its band NaN, which every value passed (a false pass); a truncated or
@@ -299,12 +300,15 @@ def test_a_golden_that_is_broken_or_holds_no_number_is_an_error_naming_it(tmp_pa
         path.write_text('{"damping": [0.3')
     elif kind == "json key":
         path.write_text('{"damping": [0.3], "reference_damping_speed": 40.0}')
+    elif kind == "json scalar":
+        path.write_text('{"damping": 0.3, "zero_damping_speed": 43.0, "reference_damping_speed": 40.0}')
     else:
         path.write_text('{"damping": [NaN], "zero_damping_speed": 43.0, "reference_damping_speed": 40.0}')
     with pytest.raises(RegressError) as err:
         read_golden(path)
     assert str(path) in str(err.value) and said in str(err.value)
-    assert "regress --update" in str(err.value)
+    # the way to mend it names the case and this folder: never all of the project's goldens
+    assert f"regress --update --only g --golden {tmp_path}" in str(err.value)
 
 
 def test_a_value_of_ours_that_is_not_a_number_is_outside_every_band():
@@ -369,9 +373,10 @@ def test_an_interrupted_check_reports_what_it_checked(build_dir, tmp_path, capsy
         return real(name, *a, **k)
     monkeypatch.setattr(rg, "run_case", run_case)
     junit = tmp_path / "j.xml"
-    assert main(["regress", "--build", str(build_dir), "--only", "car-alone,impulse-20,stability",
-                 "--junit", str(junit)]) == 130
+    assert main(["regress", "--build", str(build_dir), "--only", "car-alone,impulse-20,stability,impulse-20",
+                 "--junit", str(junit), "--report", str(tmp_path / "rep")]) == 130
     out, err = capsys.readouterr()
+    assert "Interrupted: not run impulse-20, stability." in (tmp_path / "rep" / "report.md").read_text()
     assert "car-alone   ok" in out                          # (padded to the longest name asked for)
     assert "interrupted: 1 cases checked, 2 not run (impulse-20, stability)" in err
     assert "resumes" not in err
@@ -388,14 +393,14 @@ def test_list_takes_only(capsys):
 
 
 def test_a_build_from_other_sources_is_found(build_dir, tmp_path):
-    """regress (and stability, study, report) warn where build/ was made from other sources than
-    the checkout's: the FMU's packed script carries the digest of the sources it was built from."""
+    """The FMU's packed script carries the digest of the sources it was built from: one of other
+    sources is found, whatever its file time says (regress, stability, study and report warn)."""
     import zipfile
     from fmus.build import stale_fmus
     fmus = tmp_path / "fmus"
     fmus.mkdir()
     shutil.copy2(build_dir / "fmus" / "Car.fmu", fmus / "Car.fmu")
-    os.utime(fmus / "Car.fmu", (0, 0))            # older than every source: the digests are compared
+    os.utime(fmus / "Car.fmu", (0, 0))            # its time says nothing: the digests are compared
     assert stale_fmus(fmus) == []
     with zipfile.ZipFile(build_dir / "fmus" / "Car.fmu") as zin, zipfile.ZipFile(fmus / "Car.fmu", "w") as zout:
         for info in zin.infolist():
@@ -405,3 +410,68 @@ def test_a_build_from_other_sources_is_found(build_dir, tmp_path):
             zout.writestr(name, zin.read(info))
     os.utime(fmus / "Car.fmu", (0, 0))
     assert stale_fmus(fmus) == ["Car.fmu"]
+
+
+def test_an_update_makes_no_golden_of_a_run_that_ended_early_or_holds_a_nan(build_dir, tmp_path, capsys,
+                                                                             monkeypatch):
+    """A golden written from such a run failed every later check (a NaN) or covered part of the case
+    only: the case is an ERROR, its golden stays as it was, the other cases are written, exit 2."""
+    import analysis.regress as rg
+    golden = tmp_path / "golden"
+    shutil.copytree(GOLDEN_DIR, golden)
+    before = (golden / "impulse-20.csv.gz").read_bytes()
+    t = np.arange(0.0, 1.0, 0.02)
+    outcome = {"impulse-20": (t, {s: np.where(t > 0.5, np.nan, 0.0) for s in _case_signals("impulse-20")}, "")}
+    real = rg.run_case
+    monkeypatch.setattr(rg, "run_case", lambda name, *a, **k: outcome[name] if name in outcome else real(name, *a, **k))
+    args = ["regress", "--build", str(build_dir), "--golden", str(golden), "--update", "--only", "impulse-20,car-alone"]
+    assert main(args) == 2
+    out = capsys.readouterr().out
+    assert "impulse-20  ERROR - this run's towball.articulation_angle is nan at t = 0.52 s: no golden written" in out
+    assert "car-alone   written - updated: within the tolerances" in out      # (the other case is written)
+    assert "1 golden(s) written, 0 of them changed beyond the tolerances, 1 not written (impulse-20)" in out
+    assert (golden / "impulse-20.csv.gz").read_bytes() == before
+    outcome["impulse-20"] = (t, {s: 0.0 * t for s in _case_signals("impulse-20")}, "ended early: a roll-over")
+    assert main(args) == 2
+    assert "impulse-20  ERROR - ended early: a roll-over: no golden written" in capsys.readouterr().out
+    assert (golden / "impulse-20.csv.gz").read_bytes() == before
+
+
+def test_a_case_whose_run_fails_is_its_regression_and_the_others_are_checked(build_dir, capsys, monkeypatch):
+    """An FMU that fails to run a case (a model bug) aborted the whole check as a user mistake, and the
+    JUnit called every case an error, those printed "ok" too; now that case alone is a REGRESSION
+    (exit 1), which also outranks a case not checked."""
+    import analysis.regress as rg
+    from master.units import MasterError
+    real = rg.run_case
+
+    def run_case(name, *a, **k):
+        if name == "impulse-20":
+            raise MasterError("unit 'caravan' failed to initialise")
+        return real(name, *a, **k)
+    monkeypatch.setattr(rg, "run_case", run_case)
+    assert main(["regress", "--build", str(build_dir), "--only", "car-alone,impulse-20"]) == 1
+    out = capsys.readouterr().out
+    assert "impulse-20  REGRESSION - the run failed: unit 'caravan' failed to initialise" in out
+    assert "car-alone   ok" in out and "1/2 cases inside their bands" in out
+
+
+def test_a_stale_build_is_warned_by_regress(build_dir, tmp_path, caplog):
+    import logging
+    import zipfile
+    stale = tmp_path / "build"
+    shutil.copytree(build_dir, stale, ignore=shutil.ignore_patterns("ssp"))
+    car = stale / "fmus" / "Car.fmu"
+    with zipfile.ZipFile(build_dir / "fmus" / "Car.fmu") as zin, zipfile.ZipFile(car, "w") as zout:
+        for info in zin.infolist():
+            name = info.filename
+            if name.startswith("resources/car_slave_") and name.count("/") == 1:
+                name = "resources/car_slave_0000000000.py"
+            zout.writestr(name, zin.read(info))
+    with caplog.at_level(logging.WARNING, logger="caravan_cosim"):
+        assert main(["regress", "--build", str(stale), "--only", "car-alone"]) == 0
+    assert f"{stale} holds FMUs built from other sources than this checkout's (Car.fmu)" in caplog.text
+    caplog.clear()
+    with caplog.at_level(logging.WARNING, logger="caravan_cosim"):
+        assert main(["regress", "--build", str(build_dir), "--only", "car-alone"]) == 0
+    assert "other sources" not in caplog.text
