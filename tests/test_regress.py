@@ -392,22 +392,27 @@ def test_list_takes_only(capsys):
     assert "unknown regression case 'Impulse-30'" in capsys.readouterr().err
 
 
+def _car_fmu_of_other_sources(fmu, copy):
+    """A copy of the car FMU whose packed script names another digest: as if built from other sources."""
+    import zipfile
+    with zipfile.ZipFile(fmu) as zin, zipfile.ZipFile(copy, "w") as zout:
+        for info in zin.infolist():
+            name = info.filename
+            if name.startswith("resources/car_slave_") and name.count("/") == 1:
+                name = "resources/car_slave_0000000000.py"
+            zout.writestr(name, zin.read(info))
+
+
 def test_a_build_from_other_sources_is_found(build_dir, tmp_path):
     """The FMU's packed script carries the digest of the sources it was built from: one of other
     sources is found, whatever its file time says (regress, stability, study and report warn)."""
-    import zipfile
     from fmus.build import stale_fmus
     fmus = tmp_path / "fmus"
     fmus.mkdir()
     shutil.copy2(build_dir / "fmus" / "Car.fmu", fmus / "Car.fmu")
     os.utime(fmus / "Car.fmu", (0, 0))            # its time says nothing: the digests are compared
     assert stale_fmus(fmus) == []
-    with zipfile.ZipFile(build_dir / "fmus" / "Car.fmu") as zin, zipfile.ZipFile(fmus / "Car.fmu", "w") as zout:
-        for info in zin.infolist():
-            name = info.filename
-            if name.startswith("resources/car_slave_") and name.count("/") == 1:
-                name = "resources/car_slave_0000000000.py"
-            zout.writestr(name, zin.read(info))
+    _car_fmu_of_other_sources(build_dir / "fmus" / "Car.fmu", fmus / "Car.fmu")
     os.utime(fmus / "Car.fmu", (0, 0))
     assert stale_fmus(fmus) == ["Car.fmu"]
 
@@ -458,16 +463,10 @@ def test_a_case_whose_run_fails_is_its_regression_and_the_others_are_checked(bui
 
 def test_a_stale_build_is_warned_by_regress(build_dir, tmp_path, caplog):
     import logging
-    import zipfile
     stale = tmp_path / "build"
     shutil.copytree(build_dir, stale, ignore=shutil.ignore_patterns("ssp"))
     car = stale / "fmus" / "Car.fmu"
-    with zipfile.ZipFile(build_dir / "fmus" / "Car.fmu") as zin, zipfile.ZipFile(car, "w") as zout:
-        for info in zin.infolist():
-            name = info.filename
-            if name.startswith("resources/car_slave_") and name.count("/") == 1:
-                name = "resources/car_slave_0000000000.py"
-            zout.writestr(name, zin.read(info))
+    _car_fmu_of_other_sources(build_dir / "fmus" / "Car.fmu", car)
     with caplog.at_level(logging.WARNING, logger="caravan_cosim"):
         assert main(["regress", "--build", str(stale), "--only", "car-alone"]) == 0
     assert f"{stale} holds FMUs built from other sources than this checkout's (Car.fmu)" in caplog.text
