@@ -33,11 +33,9 @@ import warnings
 import zipfile
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-
-# The project's FMUs: instance name -> pythonfmu script; the FMU file is the capitalised name.
-FMU_SCRIPTS = {name: ROOT / f"{name}_fmu" / f"{name}_slave.py" for name in ("car", "caravan", "towball", "driver")}
-FMU_FILE_NAMES = {name: f"{name.capitalize()}.fmu" for name in FMU_SCRIPTS}
+# The project's FMUs (instance name -> pythonfmu script, the FMU file the capitalised name) and
+# the zip entries they are written with: in fmus.layout, which a run imports without the build's cost
+from fmus.layout import FMU_FILE_NAMES, FMU_SCRIPTS, ROOT, readable_member  # noqa: F401
 
 BUILD_OPTIONS = {"canGetAndSetFMUstate": True, "canSerializeFMUstate": True, "needsExecutionTool": False}
 
@@ -223,17 +221,6 @@ def compile_host_shim(out: Path) -> Path | None:
                       f"{proc.stderr.strip()[-1500:]}")
         return None
     return out
-
-
-def readable_member(name: str, date_time: tuple | None = None) -> zipfile.ZipInfo:
-    """A zip entry as a regular file everyone may read (a binary also run, 0755; else 0644): the
-    default of `writestr` with a name, 0600 and no file type, leaves files that a service extracting
-    an FMU or an .ssp as one user cannot read as another."""
-    import time
-    info = zipfile.ZipInfo(name, date_time=date_time or time.localtime()[:6])
-    info.external_attr = (0o100755 if name.endswith((".so", ".dll", ".dylib")) else 0o100644) << 16
-    info.compress_type = zipfile.ZIP_DEFLATED
-    return info
 
 
 def install_host_shim(fmu: Path, shim: Path) -> None:

@@ -6,7 +6,7 @@ from pathlib import Path
 
 from fmpy import read_model_description
 
-from fmus.build import FMU_FILE_NAMES
+from fmus.layout import FMU_FILE_NAMES
 
 ORDER = tuple((fmu.removesuffix(".fmu"), instance) for instance, fmu in FMU_FILE_NAMES.items())
 

@@ -1213,9 +1213,9 @@ def make_parser() -> argparse.ArgumentParser:
     rp.add_argument("--parameters", metavar="FILE", help=PARAMETERS_HELP)
     rp.add_argument("--set", action="append", metavar="COMPONENT.PARAMETER=VALUE",
                     help="a change to every case (repeatable); needs its own --out")
-    from .crosscheck import models_dir
+    from .crosscheck import models_dir     # (the version is read when exporting: importlib.metadata is slow)
     xc = sub.add_parser("export-crosscheck", help="each FMU in the FMI cross-check repository's layout: "
-                                                  f"{models_dir(Path('DIR')).as_posix()}/<Model>/ with "
+                                                  f"{models_dir(Path('DIR'), '<version>').as_posix()}/<Model>/ with "
                                                   "<Model>.fmu, _in.csv, _ref.csv, _ref.opt and a ReadMe.md")
     xc.add_argument("--out", required=True, help="output directory")
     xc.add_argument("--build", help="folder with fmus/ (default: build/, built if missing)")

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fmus.build import FMU_FILE_NAMES
+from fmus.layout import FMU_FILE_NAMES
 
 START, STOP, STEP = 0.0, 10.0, 0.005
 REL_TOL = 1e-4
@@ -122,9 +122,10 @@ def tool_version() -> str:
         return "unreleased"
 
 
-def models_dir(out_dir: Path) -> Path:
-    """Where the cross-check repository keeps this tool's co-simulation FMUs."""
-    return Path(out_dir) / "fmus" / "2.0" / "cs" / PLATFORM / TOOL / tool_version()
+def models_dir(out_dir: Path, version: str | None = None) -> Path:
+    """Where the cross-check repository keeps this tool's co-simulation FMUs (`version`: this
+    tool's installed one)."""
+    return Path(out_dir) / "fmus" / "2.0" / "cs" / PLATFORM / TOOL / (version or tool_version())
 
 
 def _readme(model: str, instance: str, inputs: dict) -> str:

@@ -246,7 +246,7 @@ def pack_ssp(system: str, fmu_dir: Path, out_path: Path, source_dir: Path = SSP_
     ssd = source_dir / system / DEFAULT_SSD
     if not ssd.exists():
         raise SspError(f"missing {ssd}")
-    from fmus.build import readable_member
+    from fmus.layout import readable_member
     out_path.parent.mkdir(parents=True, exist_ok=True)
     tmp = out_path.with_suffix(".ssp.part")
 
@@ -299,7 +299,7 @@ def _pack_files_into_fmu(fmu_bytes: bytes, values: dict[str, tuple[str, Any]]) -
             for info in zf.infolist():
                 if info.filename not in packed:     # a run.ssp run again: its earlier copy is replaced
                     zo.writestr(info, zf.read(info.filename))
-            from fmus.build import readable_member
+            from fmus.layout import readable_member
             for name, path in files.items():
                 zo.writestr(readable_member(f"{data}run_files/{path.name}"), path.read_bytes())
                 values[name] = ("String", f"run_files/{path.name}")
@@ -345,7 +345,7 @@ def write_run_ssp(path: Path, source_ssp: Path, member: str, applied: Mapping[st
             if experiment is None:
                 experiment = etree.SubElement(root, f"{{{ns['ssd']}}}DefaultExperiment")
             experiment.set("stopTime", repr(float(stop_time)))
-        from fmus.build import readable_member
+        from fmus.layout import readable_member
         tmp = Path(path).with_suffix(".ssp.part")
         with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zout:
             zout.writestr(readable_member(DEFAULT_SSD), etree.tostring(root, xml_declaration=True, encoding="UTF-8"))

@@ -4,7 +4,7 @@ Everything that knows the shape of a system reads it from here: the `.ssd`
 writer (`master.ssp_system`), the monolithic reference (`master.monolithic`
 wires its physics cores by these connections), and the command line (system
 choices, the signals a run records, whose error is the cause). Adding a
-component is one entry in `SYSTEMS` plus its FMU (`fmus.build.FMU_SCRIPTS`).
+component is one entry in `SYSTEMS` plus its FMU (`fmus.layout.FMU_SCRIPTS`).
 
 What SSP itself does not say, the `.ssd` carries in an annotation (step
 order, power bonds), so a master reading any `.ssp` needs no names from
@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from fmus.build import FMU_FILE_NAMES
+from fmus.layout import FMU_FILE_NAMES
 
 from .system import Connection, PowerBond
 
@@ -48,7 +48,7 @@ class SystemDescription:
             raise ValueError(f"system {self.name}: step order {self.step_order} must list each component once")
         for name in self.components:
             if name not in FMU_FILE_NAMES:
-                raise ValueError(f"system {self.name}: component {name!r} has no FMU (fmus.build.FMU_FILE_NAMES)")
+                raise ValueError(f"system {self.name}: component {name!r} has no FMU (fmus.layout.FMU_FILE_NAMES)")
         named = ([(f"power bond {b.name}", u) for b in self.power_bonds for u in (b.unit_a, b.unit_b)]
                  + [(f"recorded signal {r}", r.split(".", 1)[0]) for r in self.recorded]
                  + [("cause order", u) for u in self.cause_order])
