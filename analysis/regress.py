@@ -35,7 +35,30 @@ STEP = 5e-3
 
 
 class RegressError(ValueError):
-    """A problem with the cases file, a golden or an option; the message names it."""
+    """A problem with the cases file, a golden or an option; the message names it (`reason`: what
+    is wrong, without the way to mend it)."""
+    def __init__(self, message: str, reason: str | None = None):
+        super().__init__(message)
+        self.reason = reason or message
+
+
+def update_command(name: str, golden_dir: Path) -> str:
+    """The command that writes one case's golden into its folder (never all the project's goldens)."""
+    return f"caravan-cosim regress --update --only {name}" + (
+        "" if Path(golden_dir).resolve() == GOLDEN_DIR.resolve() else f" --golden {golden_dir}")
+
+
+def case_stop_time(case: Mapping[str, Any]) -> float:
+    from master.scenarios import Scenario
+    sc = {k: v for k, v in dict(case.get("scenario", {})).items() if k != "extra"}
+    return Scenario(**sc).resolved().stop_time
+
+
+def case_overrides(case: Mapping[str, Any], overrides: Mapping[str, Any]) -> dict:
+    """The --set values a case's system has a place for (the car alone has no caravan or link)."""
+    if dict(case.get("scenario", {})).get("system") == "CarAlone":
+        return {k: v for k, v in overrides.items() if k.split(".")[0] in ("car", "driver")}
+    return dict(overrides)
 
 
 @dataclass
@@ -56,6 +79,14 @@ class SignalCheck:
 def quantity(x: float, check: SignalCheck, form: str = "{:.4g}") -> str:
     """A value of a check's signal with its unit ("6.841 N"; a ratio bare)."""
     return form.format(x) + (f" {check.unit}" if check.unit not in ("", "1") else "")
+
+
+def excess_text(c: SignalCheck, form: str = "{:.3g}", pm: str = "±") -> str:
+    """How far a check is outside its band, "0.012 rad beyond ±0.0005 rad", or which side has no value."""
+    if c.worst == math.inf and c.relative is None and (c.new_value is None) != (c.golden_range is None):
+        return (f"the golden has no value, this run {quantity(c.new_value, c, '{:.6g}')}" if c.golden_range is None
+                else f"this run has no value, the golden {quantity(c.golden_range[0], c, '{:.6g}')}")
+    return f"{quantity(c.worst, c, form)} beyond {pm}{quantity(c.band, c, form)}{tolerance_text(c).replace('+-', pm)}"
 
 
 def miss_text(check: SignalCheck) -> str:
@@ -155,8 +186,7 @@ def run_case(name: str, case: Mapping[str, Any], build_dir: Path, overrides: Map
     scenario = Scenario(**sc, extra=extra).resolved()
     params = scenario_parameters(scenario)
     params.update(overrides)
-    if scenario.system == "CarAlone":
-        params = {k: v for k, v in params.items() if k.split(".")[0] in ("car", "driver")}
+    params = case_overrides(case, params)
     loaded = load_ssp(build_dir / f"{scenario.system}.ssp", case.get("parameter_set", "baseline"), params)
     if units is not None:
         for sig in case["signals"]:
@@ -243,25 +273,27 @@ def read_golden(path: Path) -> tuple:
     naming the file where it is missing, unreadable, or holds anything but finite numbers: a NaN
     in a golden would make its band NaN, which every value passes."""
     path = Path(path)
-    command = f"caravan-cosim regress --update --only {path.name.split('.')[0]}" + (
-        "" if path.parent.resolve() == GOLDEN_DIR.resolve() else f" --golden {path.parent}")
+    command = update_command(path.name.split(".")[0], path.parent)
     if not path.exists():
-        raise RegressError(f"no golden result {path} (create it with {command})")
+        raise RegressError(f"no golden result {path} (create it with {command})", f"no golden result {path}")
     again = f"write it again with {command}"
+
+    def broken(what: str) -> RegressError:
+        return RegressError(f"golden {path}: {what}; {again}", f"golden {path}: {what}")
     if path.suffix == ".json":
         try:
             data = json.loads(path.read_text())
         except (OSError, UnicodeDecodeError, ValueError) as exc:
-            raise RegressError(f"golden {path}: cannot read it ({exc}); {again}") from None
+            raise broken(f"cannot read it ({exc})") from None
         missing = [k for k in STABILITY_KEYS if not isinstance(data, dict) or k not in data]
         if missing:
-            raise RegressError(f"golden {path}: has no {missing[0]}; {again}")
+            raise broken(f"has no {missing[0]}")
         if not isinstance(data["damping"], list):
-            raise RegressError(f"golden {path}: its damping is no list (one value per speed); {again}")
+            raise broken("its damping is no list (one value per speed)")
         values = data["damping"] + [data["zero_damping_speed"], data["reference_damping_speed"]]
         if not all(v is None or (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v))
                    for v in values):
-            raise RegressError(f"golden {path}: holds a value that is neither a finite number nor null; {again}")
+            raise broken("holds a value that is neither a finite number nor null")
         return None, data
     import warnings
     try:
@@ -270,17 +302,16 @@ def read_golden(path: Path) -> tuple:
             header = fh.readline().strip().split(",")
             data = np.loadtxt(fh, delimiter=",", ndmin=2)
     except (OSError, EOFError, UnicodeDecodeError, ValueError) as exc:
-        raise RegressError(f"golden {path}: cannot read it ({' '.join(str(exc).split())}); {again}") from None
+        raise broken(f"cannot read it ({' '.join(str(exc).split())})") from None
     if data.size == 0 or header[0] != "time" or data.shape[1] != len(header):
-        raise RegressError(f"golden {path}: " + ("holds no samples" if data.size == 0 else
-                                                 "is no table of time and signals") + f"; {again}")
+        raise broken("holds no samples" if data.size == 0 else "is no table of time and signals")
     for j, name in enumerate(header):
         bad = np.flatnonzero(~np.isfinite(data[:, j]))
         if bad.size:
-            raise RegressError(f"golden {path}: {name} is {data[bad[0], j]} at row {bad[0] + 2} "
-                               f"(t = {data[bad[0], 0]:g} s): a golden holds finite numbers; {again}")
+            raise broken(f"{name} is {data[bad[0], j]} at row {bad[0] + 2}"
+                         + (f" (t = {data[bad[0], 0]:g} s)" if j else "") + ": a golden holds finite numbers")
     if np.any(np.diff(data[:, 0]) <= 0.0):
-        raise RegressError(f"golden {path}: its times do not increase; {again}")
+        raise broken("its times do not increase")
     return data[:, 0], {n: data[:, i + 1] for i, n in enumerate(header[1:])}
 
 
@@ -318,8 +349,12 @@ def golden_window(t_ref: np.ndarray, ref: np.ndarray, t: float, dt: float) -> tu
 
 
 def compare_case(name: str, case: Mapping[str, Any], time, new: Mapping[str, Any], golden: tuple,
-                 note: str = "", units: Mapping[str, str] | None = None) -> CaseResult:
+                 note: str = "", units: Mapping[str, str] | None = None,
+                 golden_dir: Path = GOLDEN_DIR) -> CaseResult:
     t_ref, ref = golden
+
+    def misfit(what: str) -> RegressError:          # the golden does not fit the case
+        return RegressError(f"{what} ({update_command(name, golden_dir)})", what)
 
     def unit_of(signal: str) -> str:
         return (units or {}).get(signal, "")
@@ -327,8 +362,8 @@ def compare_case(name: str, case: Mapping[str, Any], time, new: Mapping[str, Any
     if case.get("kind") == "stability":
         tol_d, tol_v = float(case["damping_tolerance"]), float(case["speed_tolerance"])
         if len(ref["damping"]) != len(new["damping"]):
-            raise RegressError(f"case {name}: the golden holds {len(ref['damping'])} damping values, the case "
-                               f"has {len(new['damping'])} speeds (update the golden)")
+            raise misfit(f"the golden holds {len(ref['damping'])} damping values, the case has "
+                         f"{len(new['damping'])} speeds")
 
         def check(label, a, b, tol, unit):
             both = a is not None and b is not None
@@ -345,20 +380,20 @@ def compare_case(name: str, case: Mapping[str, Any], time, new: Mapping[str, Any
             res.passed, res.note = False, note or "the run produced no output"
             return res
         dt = float(case["time_tolerance"])
-        if t_ref[0] > time[0] + dt or t_ref[-1] < time[-1] - dt:   # (a run that ended early is its failure)
-            raise RegressError(f"case {name}: the golden covers {t_ref[0]:g} to {t_ref[-1]:g} s, the run "
-                               f"{time[0]:g} to {time[-1]:g} s (update the golden)")
+        stop = case_stop_time(case)
+        if t_ref[0] > time[0] + dt or abs(t_ref[-1] - stop) > dt:
+            raise misfit(f"the golden covers {t_ref[0]:g} to {t_ref[-1]:g} s, the case {time[0]:g} to {stop:g} s")
+        ended_early = time[-1] < stop - dt      # its note says why; the signals are checked up to there
+        missing = [sig for sig in case["signals"] if sig not in ref]
+        if missing:
+            raise misfit(f"the golden has no signal {', '.join(missing)}")
         for sig in case["signals"]:
-            if sig not in ref:
-                raise RegressError(f"case {name}: the golden has no signal {sig} (update the golden)")
             span = float(np.ptp(ref[sig])) or 1.0
             relative = float(case["value_tolerance"])
             dv = relative * span
             worst, when = band_check(t_ref, ref[sig], time, new[sig], dt, dv)
             ours = golden = None
-            if abs(time[-1] - t_ref[-1]) > dt:      # a run that ended elsewhere than the golden: no values to show
-                worst, when = math.inf, float(time[-1])
-            elif worst > 0.0 and math.isfinite(worst):
+            if worst > 0.0 and math.isfinite(worst):
                 ours = float(np.interp(when, time, new[sig]))
                 golden = golden_window(t_ref, ref[sig], when, dt)
             at = (time >= t_ref[0]) & (time <= t_ref[-1])
@@ -366,6 +401,10 @@ def compare_case(name: str, case: Mapping[str, Any], time, new: Mapping[str, Any
             difference = float(moved.max()) if moved.size and np.all(np.isfinite(moved)) else math.inf
             res.checks.append(SignalCheck(sig, worst, when, dv, worst == 0.0, ours, golden, unit_of(sig), dt,
                                           relative, difference))
+        if ended_early:
+            res.note = res.note or f"ended early, at {time[-1]:g} s of {stop:g} s"
+            res.passed = False
+            return res
     res.passed = all(c.passed for c in res.checks)
     return res
 
@@ -434,7 +473,7 @@ def run_regression(build_dir: Path, names: Sequence[str] | None = None, update: 
         try:
             time, new, note = run_case(name, case, build_dir, overrides or {}, units)
         except (SspError, MasterError, ParameterError) as exc:    # (a --set no unit takes was refused above)
-            r = CaseResult(name, False, note=f"the run failed: {' '.join(str(exc).split())}",
+            r = CaseResult(name, False, error=f"the run failed: {' '.join(str(exc).split())}",
                            seconds=_clock() - started)
             results.append(r)
             if on_result is not None:
@@ -449,26 +488,26 @@ def run_regression(build_dir: Path, names: Sequence[str] | None = None, update: 
             try:
                 old, unreadable = (read_golden(path) if path.exists() else None), ""
             except RegressError as exc:          # a broken golden is what --update mends
-                old, unreadable = None, str(exc)
+                old, unreadable = None, exc.reason
             golden_dir.mkdir(parents=True, exist_ok=True)
             write_golden(path, time, new)
-            record_golden_settings(golden_dir, name, overrides or {})
+            record_golden_settings(golden_dir, name, case_overrides(case, overrides or {}))
             if old is None:
                 r = CaseResult(name, True, note=f"replaced a golden that could not be read ({unreadable})"
                                if unreadable else "new golden")
             else:
                 try:       # the golden as written (9 digits) against the old one: "identical" is exact
                     t_written, written = read_golden(path)
-                    r = compare_case(name, case, t_written, written, old, note, units)
+                    r = compare_case(name, case, t_written, written, old, note, units, golden_dir)
                     r.note = update_note(r)
                 except RegressError as exc:      # the old one no longer fits the case
-                    r = CaseResult(name, True, note=f"updated: the old golden did not fit ({exc})")
+                    r = CaseResult(name, True, note=f"updated: the old golden did not fit ({exc.reason})")
         else:
             try:
-                r = compare_case(name, case, time, new, read_golden(path), note, units)
+                r = compare_case(name, case, time, new, read_golden(path), note, units, golden_dir)
             except RegressError as exc:
                 r = CaseResult(name, False, note=note, error=" ".join(str(exc).split()))
-            differs = settings_mismatch(recorded.get(name, {}), overrides or {})
+            differs = settings_mismatch(recorded.get(name, {}), case_overrides(case, overrides or {}))
             if differs:         # not a regression of the model the golden holds: say which model it holds
                 r.note = "; ".join(n for n in (r.note, differs) if n)
         r.seconds = seconds
@@ -479,7 +518,7 @@ def run_regression(build_dir: Path, names: Sequence[str] | None = None, update: 
 
 
 def write_junit(path: Path, results: Sequence[CaseResult], not_run: Sequence[str] = (),
-                why_not_run: str = "") -> Path:
+                why_not_run: str = "", warning: str = "") -> Path:
     """The results as JUnit XML, the report format CI servers read (a test case per regression
     case, a failure listing each signal outside its band, an error for a case that could not be
     checked, `not_run` cases skipped with `why_not_run`). Written whole, then moved in place."""
@@ -489,19 +528,21 @@ def write_junit(path: Path, results: Sequence[CaseResult], not_run: Sequence[str
     suite = ET.Element("testsuite", name="caravan-cosim regress", tests=str(len(results) + len(not_run)),
                        failures=str(len(failed)), errors=str(len(errors)), skipped=str(len(not_run)),
                        time=f"{sum(r.seconds for r in results):.3f}")
+    if warning:                # (a stale build: the results are that build's)
+        ET.SubElement(ET.SubElement(suite, "properties"), "property", name="warning", value=warning)
     for r in results:
         tc = ET.SubElement(suite, "testcase", classname="regress", name=r.case, time=f"{r.seconds:.3f}")
         bad = [c for c in r.checks if not c.passed]
         if r.error:
             ET.SubElement(tc, "error", message=r.error, type="not checked").text = r.error
         elif not r.passed:
-            lines = [f"{c.name}: {quantity(c.worst, c)} beyond the band of +-{quantity(c.band, c)}"
-                     f"{at_time(c, ' at t = {:.2f} s')}"
-                     + (f" ({miss_text(c)})" if miss_text(c) else "") for c in bad]
+            lines = [f"{c.name}: {excess_text(c, '{:.4g}', '+-')}{at_time(c, ' at t = {:.2f} s')}"
+                     + (f" ({miss_text(c)})" if miss_text(c) and math.isfinite(c.worst) else "") for c in bad]
             head = f"{len(bad)} of {len(r.checks)} signals outside their bands" + (f" ({r.note})" if r.note else "")
             ET.SubElement(tc, "failure", message=head, type="regression").text = "\n".join(lines)
         out = [f"{c.name}: {'ok' if c.passed else 'REGRESSION'}, worst {quantity(c.worst, c)}, "
-               f"band +-{quantity(c.band, c)}{tolerance_text(c)}" for c in r.checks]
+               f"band +-{quantity(c.band, c)}{tolerance_text(c)}, largest difference at equal times "
+               f"{quantity(c.difference, c)}" for c in r.checks]
         ET.SubElement(tc, "system-out").text = "\n".join(([r.note] if r.note else []) + out)
     for case in not_run:
         tc = ET.SubElement(suite, "testcase", classname="regress", name=case, time="0.000")
@@ -547,7 +588,7 @@ def write_junit_error(path: Path, cases: Sequence[str], message: str) -> Path:
     return _write_suite(path, suite)
 
 
-def write_report(out: Path, results: Sequence[CaseResult], not_run: Sequence[str] = ()) -> Path:
+def write_report(out: Path, results: Sequence[CaseResult], not_run: Sequence[str] = (), warning: str = "") -> Path:
     """report.md with the worst deviations, and an overlay plot of every signal outside its band
     (`not_run`: the cases an interruption left out, said at the top). An earlier report's plots go
     first, so that none stands beside a report that passed."""
@@ -559,10 +600,12 @@ def write_report(out: Path, results: Sequence[CaseResult], not_run: Sequence[str
     errors = [r for r in results if r.error]
     lines = ["# Regression report", "",
              f"{sum(r.passed for r in results)}/{len(results)} cases inside their bands.", ""]
+    if warning:
+        lines += [f"**Warning:** {warning}.", ""]
     if not_run:
         lines += [f"Interrupted: not run {', '.join(not_run)}.", ""]
     if errors:
-        lines += [f"Not checked: {r.case}, {r.error}" for r in errors] + [""]
+        lines += ["Not checked:", ""] + [f"- {r.case}: {r.error}" for r in errors] + [""]
     lines += [
              "| case | signal | worst excursion beyond the band | at t [s] | band half-width | there: ours, the band "
              "| result |",
@@ -570,7 +613,8 @@ def write_report(out: Path, results: Sequence[CaseResult], not_run: Sequence[str
     rows = [(r, c) for r in results for c in r.checks]
     rows.sort(key=lambda rc: (rc[1].passed, -(rc[1].worst / rc[1].band if rc[1].band else 0.0)))
     for r, c in rows:
-        lines.append(f"| {r.case} | {c.name} | {quantity(c.worst, c)} | {at_time(c, '{:.2f}') or '–'} | "
+        lines.append(f"| {r.case} | {c.name} | {excess_text(c) if c.worst == math.inf else quantity(c.worst, c)} | "
+                     f"{at_time(c, '{:.2f}') or '–'} | "
                      f"{quantity(c.band, c, '{:.3g}')} | "
                      f"{miss_text(c) or '–'} | {'ok' if c.passed else '**REGRESSION**'} |")
     plots = [(r, c) for r, c in rows if not c.passed and r.time is not None and c.name in r.golden]

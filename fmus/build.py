@@ -65,23 +65,39 @@ PACKED_SOURCES = [ROOT / "vehicle_physics", ROOT / "fmus" / "__init__.py", ROOT 
 
 
 def stale_fmus(fmu_dir: Path) -> list[str]:
-    """The FMUs of a build folder that were not built from this checkout's sources: the digest in
-    their packed slave script's name (`car_slave_<digest>.py`) is not that of the sources now ([]
-    where every FMU matches). About 10 ms: not for `run`'s start."""
-    import zipfile
+    """The FMUs of a build folder, or packed in an .ssp, that were not built from this checkout's
+    sources: the digest in their packed slave script's name (`car_slave_<digest>.py`) is not that
+    of the sources now ([] where every FMU matches). About 10 ms: not for `run`'s start."""
     fmu_dir = Path(fmu_dir)
-    found = {name: fmu_dir / FMU_FILE_NAMES[name] for name in FMU_SCRIPTS if (fmu_dir / FMU_FILE_NAMES[name]).exists()}
     stale = []
-    for name, fmu in found.items():
-        script = FMU_SCRIPTS[name]
-        expected = f"resources/{script.stem}_{code_digest([*PACKED_SOURCES, script])}.py"
+    try:
+        if fmu_dir.is_file():                       # an .ssp: its resources/<Name>.fmu members
+            with zipfile.ZipFile(fmu_dir) as ssp:
+                for name, file_name in FMU_FILE_NAMES.items():
+                    member = f"resources/{file_name}"
+                    if member in ssp.namelist():
+                        with ssp.open(member) as inner, zipfile.ZipFile(io.BytesIO(inner.read())) as zf:
+                            if not _built_from_here(name, zf.namelist()):
+                                stale.append(file_name)
+            return stale
+    except (OSError, zipfile.BadZipFile):
+        return [fmu_dir.name]
+    for name, file_name in FMU_FILE_NAMES.items():
+        fmu = fmu_dir / file_name
+        if not fmu.exists():
+            continue
         try:
             with zipfile.ZipFile(fmu) as zf:
-                if expected not in zf.namelist():
-                    stale.append(fmu.name)
+                if not _built_from_here(name, zf.namelist()):
+                    stale.append(file_name)
         except (OSError, zipfile.BadZipFile):
-            stale.append(fmu.name)
+            stale.append(file_name)
     return stale
+
+
+def _built_from_here(name: str, members: list[str]) -> bool:
+    script = FMU_SCRIPTS[name]
+    return f"resources/{script.stem}_{code_digest([*PACKED_SOURCES, script])}.py" in members
 
 
 def packed_names(tag: str) -> dict[str, str]:

@@ -60,7 +60,7 @@ def _ssp_path(option: str | None, system: str = "CarCaravan", check_build: bool 
     `run`, whose start it would slow)."""
     ssp = Path(option) if option else DEFAULT_BUILD / f"{system}.ssp"
     if check_build and ssp.exists() and (ssp.parent / "fmus").is_dir():
-        _warn_stale_build(ssp.parent)
+        _warn_stale_build(ssp.parent, [ssp])
     if option and ssp.is_dir():
         inside = sorted(p.name for p in ssp.glob("*.ssp"))
         raise UserError(f"--ssp {ssp}: a folder, not an .ssp file"
@@ -975,12 +975,12 @@ def report(args: argparse.Namespace) -> int:
 
 
 def regress(args: argparse.Namespace) -> int:
-    from analysis.regress import GOLDEN_DIR, RegressError, at_time, miss_text, quantity, run_regression, write_junit, write_report
+    from analysis.regress import GOLDEN_DIR, RegressError, at_time, miss_text, run_regression, write_junit, write_report
     from vehicle_physics.parameters import ParameterError
     from .ssp_system import SspError
     from .units import MasterError
 
-    from analysis.regress import describe_case, load_cases, tolerance_text
+    from analysis.regress import describe_case, excess_text, load_cases
     if args.only is not None:       # an empty one (a CI variable unset) is no list, not every case
         args.only = _names_listed(args.only)
         if not args.only:
@@ -1018,7 +1018,12 @@ def regress(args: argparse.Namespace) -> int:
             raise UserError(f"--junit {args.junit}: cannot make its folder ({exc.strerror or exc})") from None
     regress_sets = _parse_sets(args.set)
     _warn_atypical(regress_sets)
-    _warn_stale_build(build_dir)
+    stale = _warn_stale_build(build_dir)
+    warning = f"{build_dir} holds FMUs built from other sources than this checkout's ({', '.join(stale)})" if stale else ""
+    if stale and args.update:
+        raise UserError(f"--update: {build_dir} holds FMUs built from other sources than this checkout's "
+                        f"({', '.join(stale)}): goldens of that build would not be this code's; rebuild first "
+                        f"(caravan-cosim build --out {build_dir})")
     t0 = time.perf_counter()
     printed: list = []
     width = max(map(len, args.only or _regress_case_names()), default=0)
@@ -1029,9 +1034,8 @@ def regress(args: argparse.Namespace) -> int:
         said = "; ".join(n for n in (r.error, r.note) if n)
         print(f"{r.case:{width}s}  {state}" + (f" - {said}" if said else ""), flush=True)
         for c in [c for c in r.checks if not c.passed]:      # one line per signal outside its band
-            print(f"{'':{width}s}    {c.name}: {quantity(c.worst, c, '{:.3g}')} beyond ±{quantity(c.band, c, '{:.3g}')}"
-                  + tolerance_text(c).replace("+-", "±") + at_time(c)
-                  + (f" ({miss_text(c)})" if miss_text(c) else ""), flush=True)
+            print(f"{'':{width}s}    {c.name}: {excess_text(c)}" + at_time(c)
+                  + (f" ({miss_text(c)})" if miss_text(c) and math.isfinite(c.worst) else ""), flush=True)
     try:
         results = run_regression(build_dir, args.only, args.update,
                                  Path(args.golden) if args.golden else GOLDEN_DIR, regress_sets, on_result=say)
@@ -1041,15 +1045,17 @@ def regress(args: argparse.Namespace) -> int:
         left = [n for n in dict.fromkeys(args.only or _regress_case_names()) if n not in done]
         why = "interrupted before its check was made"
         try:
-            if args.report and printed and not args.update:
-                print(f"report: {write_report(Path(args.report), printed, left)}")
+            if args.report and printed:
+                print(f"report: {write_report(Path(args.report), printed, left, warning)}")
             if args.junit:
-                print(f"JUnit XML: {write_junit(Path(args.junit), printed, left, why)}")
+                print(f"JUnit XML: {write_junit(Path(args.junit), printed, left, why, warning)}")
         except OSError as exc:       # the interruption stays what is reported
             print(f"caravan-cosim: could not write the partial results: {exc}", file=sys.stderr)
         what = "golden(s) written" if args.update else "cases checked"
-        print(f"interrupted: {len(printed)} {what}, {len(left)} not run ({', '.join(left) or 'none'})",
-              file=sys.stderr)
+        regressed = [r.case for r in printed if not r.passed and not r.error]
+        print(f"interrupted: {len(printed)} {what}" + (f" (regressions: {', '.join(regressed)})"
+                                                       if regressed and not args.update else "")
+              + f", {len(left)} not run ({', '.join(left) or 'none'})", file=sys.stderr)
         raise
     except (RegressError, ParameterError, SspError, MasterError) as exc:
         message = " ".join(str(exc).split())
@@ -1065,10 +1071,10 @@ def regress(args: argparse.Namespace) -> int:
                 pass
         raise UserError(message) from None
     if args.report:
-        print(f"report: {write_report(Path(args.report), results)}")
+        print(f"report: {write_report(Path(args.report), results, warning=warning)}")
     if args.junit:
         try:
-            print(f"JUnit XML: {write_junit(Path(args.junit), results)}")
+            print(f"JUnit XML: {write_junit(Path(args.junit), results, warning=warning)}")
         except OSError as exc:      # the results above stand; only the file is missing
             raise UserError(f"--junit {args.junit}: cannot write it ({exc.strerror or exc})") from None
     failed = [r.case for r in results if not r.passed and not r.error]
@@ -1080,8 +1086,8 @@ def regress(args: argparse.Namespace) -> int:
               + f" {took}")
         return 2 if unchecked else 0
     print(f"{len(results) - len(failed) - len(unchecked)}/{len(results)} cases inside their bands"
-          + (f", {len(unchecked)} not checked ({', '.join(unchecked)}: their goldens)" if unchecked else "")
-          + f" {took}")
+          + (f"; regressions: {', '.join(failed)}" if failed else "")
+          + (f"; not checked: {', '.join(unchecked)} (said above)" if unchecked else "") + f" {took}")
     return 1 if failed else 2 if unchecked else 0      # a regression anywhere outranks a golden that is missing
 
 
@@ -1093,15 +1099,21 @@ def _regress_case_names() -> list[str]:
         return []
 
 
-def _warn_stale_build(build_dir: Path) -> None:
+def _warn_stale_build(build_dir: Path, ssps: list | None = None) -> list[str]:
     """A warning where the build's FMUs were made from other sources than this checkout's: a run
-    would check or study that build, not the code beside it."""
+    would check or study that build, not the code beside it. The FMUs looked at are those in its
+    fmus/ and those packed in its .ssp files (`ssps`, else every one there), which are what runs;
+    returns what is stale ("Car.fmu", "CarCaravan.ssp: Car.fmu")."""
     from fmus.build import stale_fmus
-    stale = stale_fmus(Path(build_dir) / "fmus")
+    build_dir = Path(build_dir)
+    stale = stale_fmus(build_dir / "fmus")
+    for ssp in ssps if ssps is not None else sorted(build_dir.glob("*.ssp")):
+        stale += [f"{Path(ssp).name}: {name}" for name in stale_fmus(Path(ssp))]
     if stale:
         logging.getLogger("caravan_cosim").warning(
             "%s holds FMUs built from other sources than this checkout's (%s): the results are that build's; "
             "rebuild with caravan-cosim build --out %s", build_dir, ", ".join(stale), build_dir)
+    return stale
 
 
 def _count_bar(enabled: bool):

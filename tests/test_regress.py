@@ -30,16 +30,21 @@ def test_band_check_allows_the_stated_time_and_value_tolerances():
     assert worst == pytest.approx(1e-3) and when > 3.0
 
 
-def test_a_run_that_ends_early_is_outside_without_made_up_values():
-    # identical to the golden until it stops at 1.5 s of 2: no "ours" or band at a time where ours is inside
-    from analysis.regress import compare_case, miss_text
+def test_a_run_that_ends_early_fails_by_its_end_and_its_signals_are_checked_up_to_there():
+    """Identical to the golden until it stops at 1.5 s of the case's 2 s: the case fails, said once
+    (every signal was "inf beyond" before), and no signal is outside its band up to the stop; one
+    that left it before then is still named."""
+    from analysis.regress import compare_case
     t = np.arange(0.0, 2.0 + 1e-9, 0.02)
-    case = {"signals": ["x"], "time_tolerance": 0.01, "value_tolerance": 0.01}
+    case = {"scenario": {"stop_time": 2.0}, "signals": ["x", "y"], "time_tolerance": 0.01, "value_tolerance": 0.01}
     short = t <= 1.5
-    r = compare_case("c", case, t[short], {"x": np.sin(t[short])}, (t, {"x": np.sin(t)}), units={"x": "rad"})
-    c = r.checks[0]
-    assert not r.passed and c.worst == math.inf and c.worst_time == pytest.approx(1.5)
-    assert c.new_value is None and miss_text(c) == "" and c.unit == "rad"
+    ts = t[short]
+    r = compare_case("c", case, ts, {"x": np.sin(ts), "y": np.cos(ts) + np.where(ts > 1.0, 0.5, 0.0)},
+                     (t, {"x": np.sin(t), "y": np.cos(t)}), units={"x": "rad", "y": "rad"})
+    assert not r.passed and r.note == "ended early, at 1.5 s of 2 s"
+    x, y = r.checks
+    assert x.passed and x.worst == 0.0
+    assert not y.passed and math.isfinite(y.worst) and 1.0 < y.worst_time <= 1.5
 
 
 def test_regress_is_green_on_a_clean_checkout(build_dir, tmp_path, capsys):
@@ -59,7 +64,7 @@ def test_regress_is_green_on_a_clean_checkout(build_dir, tmp_path, capsys):
     said = dict(line.split(": ", 1) for line in cases[0].find("system-out").text.splitlines())
     assert said["towball.car_fy"].startswith("ok, worst 0 N, band +-")
     # the band's half-width said with what it is made of (cases.toml's tolerances)
-    assert said["towball.car_fy"].endswith(" N (0.2 % of the golden's range, within +-0.01 s)")
+    assert " N (0.2 % of the golden's range, within +-0.01 s), largest difference at equal times " in said["towball.car_fy"]
 
 
 def test_a_one_percent_parameter_change_fails_and_the_report_names_the_signals(build_dir, tmp_path, capsys):
@@ -74,12 +79,13 @@ def test_a_one_percent_parameter_change_fails_and_the_report_names_the_signals(b
     failure = suite.find("testcase[@name='impulse-30']/failure")
     bad = [line.split(":")[0] for line in failure.text.splitlines()]
     assert failure.get("message").startswith(f"{len(bad)} of 6 signals outside their bands")
-    assert "towball.car_fy" in bad and "beyond the band" in failure.text
+    assert "towball.car_fy" in bad and "beyond +-" in failure.text
     # each line says ours and the band where it is worst, with the unit, and they make its excursion
     import re
     units = {"towball.car_fy": "N", "caravan.roll": "rad", "caravan.lateral_acceleration": "m/s2"}
     for line in failure.text.splitlines():
-        m = re.search(r"^(\S+): (\S+)( \S+)? beyond the band of \+-\S+(?: \S+)? at t = \S+ s "
+        m = re.search(r"^(\S+): (\S+)( \S+)? beyond \+-\S+(?: \S+)? \(0.2 % of the golden's range, within "
+                      r"\+-0.01 s\) at t = \S+ s "
                       r"\(new (\S+)(?: \S+)?, band (\S+) to (\S+)(?: \S+)?\)$", line)
         assert m, line
         name, worst, unit = m.group(1), float(m.group(2)), m.group(3)
@@ -323,7 +329,8 @@ def test_a_golden_shorter_than_the_run_is_said_as_such():
     from analysis.regress import RegressError, compare_case
     t = np.arange(0.0, 10.0 + 1e-9, 0.02)
     case = {"signals": ["x"], "time_tolerance": 0.01, "value_tolerance": 0.01}
-    with pytest.raises(RegressError, match=r"the golden covers 0 to 1.98 s, the run 0 to 10 s \(update the golden\)"):
+    with pytest.raises(RegressError, match=r"the golden covers 0 to 1.98 s, the case 0 to 10 s \(caravan-cosim "
+                                           r"regress --update --only c\)"):
         compare_case("c", case, t, {"x": np.sin(t)}, (t[:100], {"x": np.sin(t[:100])}))
 
 
@@ -340,13 +347,13 @@ def test_a_broken_golden_leaves_the_other_cases_checked_and_the_junit_says_which
     out = capsys.readouterr().out
     assert f"car-alone   ERROR - golden {golden / 'car-alone.csv.gz'}: cannot read it" in out
     assert "impulse-20  ok" in out
-    assert "1/2 cases inside their bands, 1 not checked (car-alone: their goldens)" in out
+    assert "1/2 cases inside their bands; not checked: car-alone (said above)" in out
     suite = ElementTree.parse(junit).getroot().find("testsuite")
     assert (suite.get("errors"), suite.get("failures"), suite.get("tests")) == ("1", "0", "2")
     cases = {tc.get("name"): tc for tc in suite}
     assert "cannot read it" in cases["car-alone"].find("error").get("message")
     assert cases["impulse-20"].find("error") is None and cases["impulse-20"].find("failure") is None
-    assert "Not checked: car-alone, golden" in (tmp_path / "rep" / "report.md").read_text()
+    assert "Not checked:\n\n- car-alone: golden " in (tmp_path / "rep" / "report.md").read_text()
 
 
 def test_the_junit_file_is_written_through_a_link(build_dir, tmp_path, capsys):
@@ -393,14 +400,17 @@ def test_list_takes_only(capsys):
 
 
 def _car_fmu_of_other_sources(fmu, copy):
-    """A copy of the car FMU whose packed script names another digest: as if built from other sources."""
+    """A copy of the car FMU whose packed script names another digest, as if built from other sources
+    (and still runs: pythonfmu's slavemodule.txt names the script as renamed)."""
     import zipfile
     with zipfile.ZipFile(fmu) as zin, zipfile.ZipFile(copy, "w") as zout:
         for info in zin.infolist():
-            name = info.filename
+            name, data = info.filename, zin.read(info)
             if name.startswith("resources/car_slave_") and name.count("/") == 1:
                 name = "resources/car_slave_0000000000.py"
-            zout.writestr(name, zin.read(info))
+            if name == "resources/slavemodule.txt":
+                data = b"car_slave_0000000000"
+            zout.writestr(name, data)
 
 
 def test_a_build_from_other_sources_is_found(build_dir, tmp_path):
@@ -442,10 +452,10 @@ def test_an_update_makes_no_golden_of_a_run_that_ended_early_or_holds_a_nan(buil
     assert (golden / "impulse-20.csv.gz").read_bytes() == before
 
 
-def test_a_case_whose_run_fails_is_its_regression_and_the_others_are_checked(build_dir, capsys, monkeypatch):
-    """An FMU that fails to run a case (a model bug) aborted the whole check as a user mistake, and the
-    JUnit called every case an error, those printed "ok" too; now that case alone is a REGRESSION
-    (exit 1), which also outranks a case not checked."""
+def test_a_case_whose_run_fails_is_its_error_and_the_others_are_checked(build_dir, capsys, monkeypatch):
+    """An FMU that fails to run a case (a broken build, a model bug) aborted the whole check as a user
+    mistake, and the JUnit called every case an error, those printed "ok" too; now that case alone is
+    an ERROR (exit 2), and a regression elsewhere outranks it (exit 1)."""
     import analysis.regress as rg
     from master.units import MasterError
     real = rg.run_case
@@ -455,22 +465,69 @@ def test_a_case_whose_run_fails_is_its_regression_and_the_others_are_checked(bui
             raise MasterError("unit 'caravan' failed to initialise")
         return real(name, *a, **k)
     monkeypatch.setattr(rg, "run_case", run_case)
-    assert main(["regress", "--build", str(build_dir), "--only", "car-alone,impulse-20"]) == 1
+    assert main(["regress", "--build", str(build_dir), "--only", "car-alone,impulse-20"]) == 2
     out = capsys.readouterr().out
-    assert "impulse-20  REGRESSION - the run failed: unit 'caravan' failed to initialise" in out
-    assert "car-alone   ok" in out and "1/2 cases inside their bands" in out
+    assert "impulse-20  ERROR - the run failed: unit 'caravan' failed to initialise" in out
+    assert "car-alone   ok" in out and "1/2 cases inside their bands; not checked: impulse-20" in out
+    assert main(["regress", "--build", str(build_dir), "--only", "car-alone,impulse-20",
+                 "--set", "car.yaw_inertia=2700"]) == 1
+    assert "0/2 cases inside their bands; regressions: car-alone; not checked: impulse-20" in capsys.readouterr().out
 
 
-def test_a_stale_build_is_warned_by_regress(build_dir, tmp_path, caplog):
+def test_a_stale_build_is_warned_by_regress(build_dir, tmp_path, caplog, capsys):
     import logging
     stale = tmp_path / "build"
     shutil.copytree(build_dir, stale, ignore=shutil.ignore_patterns("ssp"))
     car = stale / "fmus" / "Car.fmu"
     _car_fmu_of_other_sources(build_dir / "fmus" / "Car.fmu", car)
     with caplog.at_level(logging.WARNING, logger="caravan_cosim"):
+        assert main(["regress", "--build", str(stale), "--only", "car-alone", "--junit", str(tmp_path / "j.xml"),
+                     "--report", str(tmp_path / "rep")]) == 0
+    said = f"{stale} holds FMUs built from other sources than this checkout's (Car.fmu)"
+    assert said in caplog.text
+    # the CI server's pages say it too, and no golden is written from such a build
+    suite = ElementTree.parse(tmp_path / "j.xml").getroot().find("testsuite")
+    assert said in suite.find("properties/property[@name='warning']").get("value")
+    assert said in (tmp_path / "rep" / "report.md").read_text()
+    assert main(["regress", "--build", str(stale), "--only", "car-alone", "--update",
+                 "--golden", str(tmp_path / "g")]) == 2
+    assert "--update: " in capsys.readouterr().err and not (tmp_path / "g").exists()
+    # what runs is the FMU packed in the .ssp: one of other sources there is found as well
+    import zipfile
+    _car_fmu_of_other_sources(build_dir / "fmus" / "Car.fmu", tmp_path / "other.fmu")
+    shutil.copy2(build_dir / "fmus" / "Car.fmu", stale / "fmus" / "Car.fmu")
+    with zipfile.ZipFile(build_dir / "CarAlone.ssp") as zin, zipfile.ZipFile(stale / "CarAlone.ssp", "w") as zout:
+        for info in zin.infolist():
+            zout.writestr(info, (tmp_path / "other.fmu").read_bytes() if info.filename == "resources/Car.fmu"
+                          else zin.read(info))
+    caplog.clear()
+    with caplog.at_level(logging.WARNING, logger="caravan_cosim"):
         assert main(["regress", "--build", str(stale), "--only", "car-alone"]) == 0
-    assert f"{stale} holds FMUs built from other sources than this checkout's (Car.fmu)" in caplog.text
+    assert "other sources than this checkout's (CarAlone.ssp: Car.fmu)" in caplog.text
     caplog.clear()
     with caplog.at_level(logging.WARNING, logger="caravan_cosim"):
         assert main(["regress", "--build", str(build_dir), "--only", "car-alone"]) == 0
     assert "other sources" not in caplog.text
+
+
+def test_a_value_one_side_lacks_is_said_as_such():
+    """A stability golden with no zero-damping speed against a run that finds one printed "inf m/s
+    beyond"; it says which side has no value."""
+    from analysis.regress import compare_case, excess_text
+    case = {"kind": "stability", "speeds": [15.0], "damping_tolerance": 0.01, "speed_tolerance": 0.2}
+    golden = (None, {"damping": [0.3], "zero_damping_speed": None, "reference_damping_speed": 40.0})
+    r = compare_case("s", case, None, {"damping": [0.3], "zero_damping_speed": 43.42, "reference_damping_speed": None},
+                     golden, units={"zero_damping_speed": "m/s", "reference_damping_speed": "m/s"})
+    bad = {c.name: excess_text(c) for c in r.checks if not c.passed}
+    assert bad == {"zero_damping_speed": "the golden has no value, this run 43.42 m/s",
+                   "reference_damping_speed": "this run has no value, the golden 40 m/s"}
+
+
+def test_a_set_the_case_has_no_place_for_is_not_recorded_with_its_golden(build_dir, tmp_path, capsys):
+    golden = tmp_path / "golden"
+    shutil.copytree(GOLDEN_DIR, golden)
+    assert main(["regress", "--build", str(build_dir), "--only", "car-alone", "--golden", str(golden), "--update",
+                 "--set", "caravan.yaw_inertia=1200"]) == 0
+    assert not (golden / "settings.json").exists()          # the car alone has no caravan
+    assert main(["regress", "--build", str(build_dir), "--only", "car-alone", "--golden", str(golden)]) == 0
+    assert "the golden was written with" not in capsys.readouterr().out
