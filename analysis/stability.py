@@ -116,8 +116,9 @@ def _points_file(out_dir: Path, ssp: Path, parameter_set: str, overrides: Mappin
                  target_g, amplitude_deg: float = 60.0) -> tuple[Path, str]:
     from analysis.fingerprint import model_fingerprint
     from analysis.sweep import STUDY_STEP
-    st = Path(ssp).stat()
-    stamp = json.dumps({"ssp": [str(Path(ssp).resolve()), st.st_size, st.st_mtime_ns], "parameter_set": parameter_set,
+    from master.ssp_system import ssp_identity
+    # what the .ssp runs, not its file's time: the same sources built again resume the job
+    stamp = json.dumps({"ssp": ssp_identity(Path(ssp)), "parameter_set": parameter_set,
                         "overrides": sorted(overrides.items()), "target_g": target_g, "amplitude_deg": amplitude_deg,
                         "model": model_fingerprint(), "step": STUDY_STEP})
     return out_dir / "stability_runs.jsonl", stamp

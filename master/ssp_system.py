@@ -426,6 +426,29 @@ def ssd_default_stop_time(ssp_path: Path) -> float | None:
     return stop if stop is not None and math.isfinite(stop) and stop > 0.0 else None
 
 
+def ssp_identity(ssp_path: Path) -> str:
+    """A digest of what an .ssp runs: every member's CRC, and an FMU's members' too, each
+    modelDescription.xml read without the GUID and the generation time that a build gives it anew;
+    so the same sources built again have the same identity, and any other change another."""
+    import hashlib
+    import io
+    import re
+    volatile = re.compile(rb'\s(guid|generationDateAndTime)="[^"]*"')
+    digest = hashlib.sha256()
+    with zipfile.ZipFile(ssp_path) as ssp:
+        for info in sorted(ssp.infolist(), key=lambda i: i.filename):
+            if not info.filename.endswith(".fmu"):
+                digest.update(f"{info.filename} {info.CRC}\n".encode())
+                continue
+            with zipfile.ZipFile(io.BytesIO(ssp.read(info))) as fmu:
+                for inner in sorted(fmu.infolist(), key=lambda i: i.filename):
+                    if inner.filename == "modelDescription.xml":
+                        digest.update(volatile.sub(b"", fmu.read(inner)))
+                    else:
+                        digest.update(f"{info.filename}/{inner.filename} {inner.CRC}\n".encode())
+    return digest.hexdigest()[:16]
+
+
 OSP_ANNOTATION = "com.opensimulationplatform"
 
 

@@ -279,3 +279,45 @@ def test_the_plot_shows_the_critical_speed_and_the_thesis_row_of_the_same_carava
     assert "thesis, caravan yaw inertia 2156 (table 6.5/6.6)" in drawn["labels"]
     assert "thesis: unstable" in drawn["texts"]                     # its 30 m/s entry
     assert thesis_case({"caravan.yaw_inertia": 2157.0}) is None and thesis_case({}) is None
+
+
+def _rezipped(ssp, out, change_fmu=None, change_member=None):
+    """A copy of an .ssp written anew; `change_fmu(name, xml)` edits an FMU's modelDescription.xml,
+    `change_member(name, data)` any other member of the .ssp."""
+    import io
+    import zipfile
+    with zipfile.ZipFile(ssp) as zin, zipfile.ZipFile(out, "w") as zout:
+        for info in zin.infolist():
+            data = zin.read(info)
+            if info.filename.endswith(".fmu") and change_fmu:
+                buf = io.BytesIO()
+                with zipfile.ZipFile(io.BytesIO(data)) as fin, zipfile.ZipFile(buf, "w") as fout:
+                    for inner in fin.infolist():
+                        d = fin.read(inner)
+                        fout.writestr(inner.filename, change_fmu(inner.filename, d) if inner.filename ==
+                                      "modelDescription.xml" else d)
+                data = buf.getvalue()
+            elif change_member:
+                data = change_member(info.filename, data)
+            zout.writestr(info.filename, data)
+    return out
+
+
+def test_a_rebuild_of_the_same_sources_is_the_same_job_and_a_change_is_another(build_dir, tmp_path):
+    """The runs file's stamp held the .ssp's size and time, so a rebuild of the same code lost the
+    resume; now it holds what the .ssp runs: every build gives the FMUs a new GUID and time, and
+    neither counts, while a changed parameter file or FMU member does."""
+    import re
+    from master.ssp_system import ssp_identity
+    ssp = build_dir / "CarCaravan.ssp"
+    fresh = lambda name, xml: re.sub(rb'guid="[^"]*"', b'guid="{00000000-0000-0000-0000-000000000001}"',
+                                     re.sub(rb'generationDateAndTime="[^"]*"', b'generationDateAndTime="2030-01-01"', xml))
+    rebuilt = _rezipped(ssp, tmp_path / "rebuilt.ssp", change_fmu=fresh)
+    assert rebuilt.read_bytes() != ssp.read_bytes() and ssp_identity(rebuilt) == ssp_identity(ssp)
+    other_value = _rezipped(ssp, tmp_path / "value.ssp", change_member=lambda name, data: data.replace(
+        b'name="yaw_inertia"><ssv:Real value="1078.8"', b'name="yaw_inertia"><ssv:Real value="1100"')
+        if name == "resources/caravan_baseline.ssv" else data)
+    assert other_value.read_bytes() != ssp.read_bytes() and ssp_identity(other_value) != ssp_identity(ssp)
+    other_start = _rezipped(ssp, tmp_path / "start.ssp", change_fmu=lambda name, xml: xml.replace(
+        b'start="1078.8"', b'start="1100.0"', 1))
+    assert ssp_identity(other_start) != ssp_identity(ssp)
