@@ -56,9 +56,10 @@ def case_stop_time(case: Mapping[str, Any]) -> float:
 
 def case_overrides(case: Mapping[str, Any], overrides: Mapping[str, Any]) -> dict:
     """The --set values a case's system has a place for (the car alone has no caravan or link)."""
-    if dict(case.get("scenario", {})).get("system") == "CarAlone":
-        return {k: v for k, v in overrides.items() if k.split(".")[0] in ("car", "driver")}
-    return dict(overrides)
+    from master.system_description import SYSTEMS
+    system = dict(case.get("scenario", {})).get("system", "CarCaravan")
+    components = SYSTEMS[system].components if system in SYSTEMS else None
+    return {k: v for k, v in overrides.items() if components is None or k.split(".")[0] in components}
 
 
 @dataclass
@@ -86,6 +87,8 @@ def excess_text(c: SignalCheck, form: str = "{:.3g}", pm: str = "±") -> str:
     if c.worst == math.inf and c.relative is None and (c.new_value is None) != (c.golden_range is None):
         return (f"the golden has no value, this run {quantity(c.new_value, c, '{:.6g}')}" if c.golden_range is None
                 else f"this run has no value, the golden {quantity(c.golden_range[0], c, '{:.6g}')}")
+    if c.worst == math.inf and c.relative is not None:     # (band_check: a value of ours that is no number)
+        return "this run's value is no number"
     return f"{quantity(c.worst, c, form)} beyond {pm}{quantity(c.band, c, form)}{tolerance_text(c).replace('+-', pm)}"
 
 
@@ -141,6 +144,11 @@ def load_cases(path: Path = CASES_FILE) -> dict[str, dict]:
                                f"(it names the case's golden file)")
         if f"{name}.json" == SETTINGS_FILE:
             raise RegressError(f"{path}: case name {name!r} is taken by the golden folder's {SETTINGS_FILE}")
+        if case.get("kind") != "stability":
+            try:
+                case_stop_time(case)         # the scenario as the runs build it: a mistake is named now
+            except Exception as exc:         # (a ScenarioError, a key no scenario has)
+                raise RegressError(f"{path}: [{name}] scenario: {exc}") from None
     return cases
 
 
@@ -273,7 +281,7 @@ def read_golden(path: Path) -> tuple:
     naming the file where it is missing, unreadable, or holds anything but finite numbers: a NaN
     in a golden would make its band NaN, which every value passes."""
     path = Path(path)
-    command = update_command(path.name.split(".")[0], path.parent)
+    command = update_command(path.name.removesuffix(".csv.gz").removesuffix(".json"), path.parent)
     if not path.exists():
         raise RegressError(f"no golden result {path} (create it with {command})", f"no golden result {path}")
     again = f"write it again with {command}"
@@ -383,7 +391,8 @@ def compare_case(name: str, case: Mapping[str, Any], time, new: Mapping[str, Any
         stop = case_stop_time(case)
         if t_ref[0] > time[0] + dt or abs(t_ref[-1] - stop) > dt:
             raise misfit(f"the golden covers {t_ref[0]:g} to {t_ref[-1]:g} s, the case {time[0]:g} to {stop:g} s")
-        ended_early = time[-1] < stop - dt      # its note says why; the signals are checked up to there
+        # (the run's note says it did not finish; the signals are checked up to where it stopped)
+        ended_early = bool(note) or time[-1] < stop - dt
         missing = [sig for sig in case["signals"] if sig not in ref]
         if missing:
             raise misfit(f"the golden has no signal {', '.join(missing)}")
@@ -459,11 +468,13 @@ def run_regression(build_dir: Path, names: Sequence[str] | None = None, update: 
         # a change no unit accepts is the user's mistake, not a regression (nor a golden to --update):
         # checked on each system and parameter set the chosen cases run
         from analysis.sweep import check_runs
-        for system, parameter_set in sorted({(cases[n].get("scenario", {}).get("system", "CarCaravan"),
-                                              cases[n].get("parameter_set", "baseline")) for n in names or cases}):
-            mine = {k: v for k, v in overrides.items()
-                    if system != "CarAlone" or k.split(".")[0] in ("car", "driver")}
-            check_runs(build_dir / f"{system}.ssp", parameter_set, mine)
+        checked: set = set()
+        for n in names or cases:        # each system and parameter set once
+            system = cases[n].get("scenario", {}).get("system", "CarCaravan")
+            key = (system, cases[n].get("parameter_set", "baseline"))
+            if key not in checked:
+                checked.add(key)
+                check_runs(build_dir / f"{system}.ssp", key[1], case_overrides(cases[n], overrides))
     recorded = read_golden_settings(golden_dir)
     results = []
     for name in names or list(cases):
@@ -538,11 +549,13 @@ def write_junit(path: Path, results: Sequence[CaseResult], not_run: Sequence[str
         elif not r.passed:
             lines = [f"{c.name}: {excess_text(c, '{:.4g}', '+-')}{at_time(c, ' at t = {:.2f} s')}"
                      + (f" ({miss_text(c)})" if miss_text(c) and math.isfinite(c.worst) else "") for c in bad]
-            head = f"{len(bad)} of {len(r.checks)} signals outside their bands" + (f" ({r.note})" if r.note else "")
+            head = (f"{len(bad)} of {len(r.checks)} signals outside their bands" + (f" ({r.note})" if r.note else "")
+                    if bad or not r.note else r.note)
             ET.SubElement(tc, "failure", message=head, type="regression").text = "\n".join(lines)
-        out = [f"{c.name}: {'ok' if c.passed else 'REGRESSION'}, worst {quantity(c.worst, c)}, "
-               f"band +-{quantity(c.band, c)}{tolerance_text(c)}, largest difference at equal times "
-               f"{quantity(c.difference, c)}" for c in r.checks]
+        out = [f"{c.name}: ok, worst 0{' ' + c.unit if c.unit not in ('', '1') else ''}, band +-{quantity(c.band, c)}"
+               f"{tolerance_text(c)}, " + (f"largest difference at equal times {quantity(c.difference, c)}"
+                                          if c.relative is not None else f"difference {quantity(c.difference, c)}")
+               if c.passed else f"{c.name}: REGRESSION, {excess_text(c, '{:.4g}', '+-')}" for c in r.checks]
         ET.SubElement(tc, "system-out").text = "\n".join(([r.note] if r.note else []) + out)
     for case in not_run:
         tc = ET.SubElement(suite, "testcase", classname="regress", name=case, time="0.000")
@@ -606,6 +619,9 @@ def write_report(out: Path, results: Sequence[CaseResult], not_run: Sequence[str
         lines += [f"Interrupted: not run {', '.join(not_run)}.", ""]
     if errors:
         lines += ["Not checked:", ""] + [f"- {r.case}: {r.error}" for r in errors] + [""]
+    said = [r for r in results if not r.passed and not r.error and r.note]
+    if said:
+        lines += ["Failed:", ""] + [f"- {r.case}: {r.note}" for r in said] + [""]
     lines += [
              "| case | signal | worst excursion beyond the band | at t [s] | band half-width | there: ours, the band "
              "| result |",

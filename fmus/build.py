@@ -81,7 +81,7 @@ def stale_fmus(fmu_dir: Path) -> list[str]:
                                 stale.append(file_name)
             return stale
     except (OSError, zipfile.BadZipFile):
-        return [fmu_dir.name]
+        return ["(unreadable)"]
     for name, file_name in FMU_FILE_NAMES.items():
         fmu = fmu_dir / file_name
         if not fmu.exists():

@@ -1018,11 +1018,9 @@ def regress(args: argparse.Namespace) -> int:
             raise UserError(f"--junit {args.junit}: cannot make its folder ({exc.strerror or exc})") from None
     regress_sets = _parse_sets(args.set)
     _warn_atypical(regress_sets)
-    stale = _warn_stale_build(build_dir)
-    warning = f"{build_dir} holds FMUs built from other sources than this checkout's ({', '.join(stale)})" if stale else ""
-    if stale and args.update:
-        raise UserError(f"--update: {build_dir} holds FMUs built from other sources than this checkout's "
-                        f"({', '.join(stale)}): goldens of that build would not be this code's; rebuild first "
+    warning, runs_stale = _warn_stale_build(build_dir)
+    if runs_stale and args.update:
+        raise UserError(f"--update: {warning}: goldens of that build would not be this code's; rebuild first "
                         f"(caravan-cosim build --out {build_dir})")
     t0 = time.perf_counter()
     printed: list = []
@@ -1099,21 +1097,25 @@ def _regress_case_names() -> list[str]:
         return []
 
 
-def _warn_stale_build(build_dir: Path, ssps: list | None = None) -> list[str]:
+def _warn_stale_build(build_dir: Path, ssps: list | None = None) -> tuple[str, bool]:
     """A warning where the build's FMUs were made from other sources than this checkout's: a run
     would check or study that build, not the code beside it. The FMUs looked at are those in its
-    fmus/ and those packed in its .ssp files (`ssps`, else every one there), which are what runs;
-    returns what is stale ("Car.fmu", "CarCaravan.ssp: Car.fmu")."""
+    fmus/ and those packed in the .ssp files that run (`ssps`, else the project's systems');
+    returns (the warning's text, '' where none; whether an FMU that runs is among them)."""
     from fmus.build import stale_fmus
+    from .system_description import SYSTEMS
     build_dir = Path(build_dir)
     stale = stale_fmus(build_dir / "fmus")
-    for ssp in ssps if ssps is not None else sorted(build_dir.glob("*.ssp")):
-        stale += [f"{Path(ssp).name}: {name}" for name in stale_fmus(Path(ssp))]
-    if stale:
-        logging.getLogger("caravan_cosim").warning(
-            "%s holds FMUs built from other sources than this checkout's (%s): the results are that build's; "
-            "rebuild with caravan-cosim build --out %s", build_dir, ", ".join(stale), build_dir)
-    return stale
+    running = []
+    for ssp in ssps if ssps is not None else [build_dir / f"{name}.ssp" for name in SYSTEMS]:
+        if Path(ssp).exists():
+            running += [f"{Path(ssp).name}: {name}" for name in stale_fmus(Path(ssp))]
+    if not stale and not running:
+        return "", False
+    said = f"{build_dir} holds FMUs built from other sources than this checkout's ({', '.join(stale + running)})"
+    logging.getLogger("caravan_cosim").warning("%s: the results are that build's; rebuild with caravan-cosim "
+                                               "build --out %s", said, build_dir)
+    return said, bool(running)
 
 
 def _count_bar(enabled: bool):

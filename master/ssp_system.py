@@ -429,7 +429,8 @@ def ssd_default_stop_time(ssp_path: Path) -> float | None:
 def ssp_identity(ssp_path: Path) -> str:
     """A digest of what an .ssp runs: every member's CRC, and an FMU's members' too, each
     modelDescription.xml read without the GUID and the generation time that a build gives it anew;
-    so the same sources built again have the same identity, and any other change another."""
+    so the same sources built again have the same identity, and a change of the archive's content
+    another (files it names outside itself, an FMU by absolute path, a tyre file, are not read)."""
     import hashlib
     import io
     import re

@@ -325,7 +325,7 @@ def test_a_value_of_ours_that_is_not_a_number_is_outside_every_band():
     assert worst == math.inf and when == pytest.approx(t[20])
 
 
-def test_a_golden_shorter_than_the_run_is_said_as_such():
+def test_a_golden_shorter_than_the_case_is_said_as_such():
     from analysis.regress import RegressError, compare_case
     t = np.arange(0.0, 10.0 + 1e-9, 0.02)
     case = {"signals": ["x"], "time_tolerance": 0.01, "value_tolerance": 0.01}
@@ -489,9 +489,9 @@ def test_a_stale_build_is_warned_by_regress(build_dir, tmp_path, caplog, capsys)
     suite = ElementTree.parse(tmp_path / "j.xml").getroot().find("testsuite")
     assert said in suite.find("properties/property[@name='warning']").get("value")
     assert said in (tmp_path / "rep" / "report.md").read_text()
+    # the FMUs that run are those packed in the .ssp, current here: an --update may go on
     assert main(["regress", "--build", str(stale), "--only", "car-alone", "--update",
-                 "--golden", str(tmp_path / "g")]) == 2
-    assert "--update: " in capsys.readouterr().err and not (tmp_path / "g").exists()
+                 "--golden", str(tmp_path / "g")]) == 0
     # what runs is the FMU packed in the .ssp: one of other sources there is found as well
     import zipfile
     _car_fmu_of_other_sources(build_dir / "fmus" / "Car.fmu", tmp_path / "other.fmu")
@@ -504,6 +504,12 @@ def test_a_stale_build_is_warned_by_regress(build_dir, tmp_path, caplog, capsys)
     with caplog.at_level(logging.WARNING, logger="caravan_cosim"):
         assert main(["regress", "--build", str(stale), "--only", "car-alone"]) == 0
     assert "other sources than this checkout's (CarAlone.ssp: Car.fmu)" in caplog.text
+    # and no golden is written from such a build
+    before = (tmp_path / "g" / "car-alone.csv.gz").read_bytes()
+    capsys.readouterr()
+    assert main(["regress", "--build", str(stale), "--only", "car-alone", "--update",
+                 "--golden", str(tmp_path / "g")]) == 2
+    assert "--update: " in capsys.readouterr().err and (tmp_path / "g" / "car-alone.csv.gz").read_bytes() == before
     caplog.clear()
     with caplog.at_level(logging.WARNING, logger="caravan_cosim"):
         assert main(["regress", "--build", str(build_dir), "--only", "car-alone"]) == 0
@@ -531,3 +537,16 @@ def test_a_set_the_case_has_no_place_for_is_not_recorded_with_its_golden(build_d
     assert not (golden / "settings.json").exists()          # the car alone has no caravan
     assert main(["regress", "--build", str(build_dir), "--only", "car-alone", "--golden", str(golden)]) == 0
     assert "the golden was written with" not in capsys.readouterr().out
+
+
+def test_a_run_that_stops_within_a_time_tolerance_of_the_end_still_fails_and_the_report_says_why(tmp_path):
+    """Ending early is the run's note, not a time: a unit that fails 5 ms before the end (inside
+    dt) made the case pass; the report lists the failed case with its reason."""
+    from analysis.regress import compare_case, write_report
+    t = np.arange(0.0, 2.0 + 1e-9, 0.02)
+    case = {"scenario": {"stop_time": 2.0}, "signals": ["x"], "time_tolerance": 0.01, "value_tolerance": 0.01}
+    ts = np.append(t[:-1], 1.995)                    # its last row 5 ms before the end
+    r = compare_case("c", case, ts, {"x": np.sin(ts)}, (t, {"x": np.sin(t)}),
+                     note="ended early: unit 'car' failed at t=1.995")
+    assert not r.passed and all(c.passed for c in r.checks)
+    assert "- c: ended early: unit 'car' failed at t=1.995" in write_report(tmp_path, [r]).read_text()
