@@ -79,7 +79,8 @@ def thesis_inertia_table(speeds=(10.0, 15.0, 20.0, 25.0), stiffer=(4.0, 20.0)) -
 def thesis_program(factor: float, formulation: str = "thesis") -> dict:
     """Overrides: the caravan's roll stiffness `factor` times Appendix F's, through the springs'
     roll stiffness (roll_stiffness_factor) and the tyres' vertical stiffness in series with them
-    (without the tyres the springs alone cannot give more than 3.4 times)."""
+    (without the tyres the springs alone cannot give more than 2.75 times, the tyres' own roll
+    stiffness at the suspension track)."""
     van = cv.CaravanParameters.baseline()
     return {"caravan.formulation": formulation, "caravan.roll_stiffness_factor": factor,
             "caravan.tyre_vertical_stiffness": factor * van.tyre_vertical_stiffness}

@@ -64,10 +64,13 @@ def test_straight_running_stays_straight(baseline, formulation):
 
 
 def test_formulations_differ_in_exactly_the_printed_terms(baseline):
-    """Thesis: roll lacks M_s h1 u r, yaw gains M_s h1 u p."""
+    """Thesis: roll lacks M_s h1 u r, yaw gains M_s h1 u p; and, upright (phi = 0, where the
+    consistent T's phi dr and phi du terms vanish), the consistent longitudinal row has the second
+    M_s h1 p r of its -M_s h1 u r phi."""
     mc = cv.CaravanModel(baseline.replace(formulation="consistent"), tyre=ZeroTyre())
     mt = cv.CaravanModel(baseline.replace(formulation="thesis"), tyre=ZeroTyre())
     x = _moving_state(mc)
+    x[cv.ROLL] = 0.0
     inp = cv.CaravanInputs()     # no hitch force: the roll arm of the ball does not enter
     dc, dt = cv.caravan_derivatives(x, inp, mc), cv.caravan_derivatives(x, inp, mt)
     p, s = baseline, mc.s
@@ -81,7 +84,10 @@ def test_formulations_differ_in_exactly_the_printed_terms(baseline):
     extra = ms_h1 * u * x[cv.YAW_RATE]
     assert dt[cv.ROLL_RATE] - dc[cv.ROLL_RATE] == pytest.approx(s.total_mass * extra / det, rel=1e-12)
     assert dt[cv.V] - dc[cv.V] == pytest.approx(-ms_h1 * extra / det, rel=1e-12)
-    others = [k for k in range(cv.N_STATES) if k not in (cv.YAW_RATE, cv.ROLL_RATE, cv.V)]
+    assert dt[cv.U] - dc[cv.U] == pytest.approx(-ms_h1 * x[cv.ROLL_RATE] * x[cv.YAW_RATE] / s.total_mass, rel=1e-12)
+    # (pitch follows, through the wheels' longitudinal inertia m_w a_x: the same sign as -du)
+    assert (dt[cv.PITCH_RATE] - dc[cv.PITCH_RATE]) * (dt[cv.U] - dc[cv.U]) < 0.0
+    others = [k for k in range(cv.N_STATES) if k not in (cv.YAW_RATE, cv.ROLL_RATE, cv.V, cv.U, cv.PITCH_RATE)]
     assert np.max(np.abs((dt - dc)[others])) < 1e-12
 
 
@@ -132,9 +138,9 @@ def test_difference_vanishes_with_h1(baseline):
 @pytest.mark.parametrize("formulation", FORMULATIONS)
 @pytest.mark.parametrize("yaw_rate", [0.0, 0.05])
 def test_energy_is_conserved_without_dissipation(baseline, formulation, yaw_rate):
-    """No dampers, no slip forces: bounce, roll, pitch (and, for the thesis' equations, yaw) keep the
-    energy. The consistent equations drop products of small quantities (docs/model.md), so once the
-    caravan yaws they conserve energy only to that order: checked there against a looser bound."""
+    """No dampers, no slip forces: bounce, roll, pitch and yaw keep the energy of each formulation's
+    T. (The consistent equations once lacked the longitudinal and yaw terms of their T's
+    -M_s h1 u r phi: yawing, they then held energy to 1e-3 of the kinetic only.)"""
     p = baseline.replace(damping_rate=0.0, tyre_vertical_damping=0.0, formulation=formulation)
     m = cv.CaravanModel(p, tyre=ZeroTyre())
     k_ball = 2e5
@@ -159,10 +165,25 @@ def test_energy_is_conserved_without_dissipation(baseline, formulation, yaw_rate
         x = integrate_rk4(f, i * 0.005, x, 0.005, 2.5e-4)
         worst = max(worst, abs(energy(x) - e0))
     # relative to the total kinetic energy (162 kJ); the disturbance itself is ~10 J
-    if formulation == "consistent" and yaw_rate:
-        assert worst / kinetic < 1e-3
-    else:
-        assert worst / kinetic < 1e-7
+    assert worst / kinetic < 1e-7
+
+
+@pytest.mark.parametrize("formulation", FORMULATIONS)
+def test_a_rolling_yawing_caravan_exchanges_no_power_its_energy_does_not_hold(baseline, formulation):
+    """At speed, yawing and rolling at once (u 25 m/s, r 0.1 rad/s, p 0.2 rad/s, phi 0.03 rad), with
+    no force doing work: dE/dt was -M_s h1 u r p = -446 W for the consistent equations (their
+    longitudinal and yaw rows were the thesis' T's); now it is what the dropped third-order terms
+    leave, under a watt."""
+    p = baseline.replace(damping_rate=0.0, tyre_vertical_damping=0.0, formulation=formulation)
+    m = cv.CaravanModel(p, tyre=ZeroTyre())
+    x = cv.caravan_initial_state(m, 25.0)
+    x[cv.V], x[cv.YAW_RATE], x[cv.ROLL], x[cv.ROLL_RATE] = 0.3, 0.1, 0.03, 0.2
+    x[cv.PITCH], x[cv.PITCH_RATE], x[cv.W] = 0.01, 0.05, 0.02
+    x[cv.FX1:] = 0.0
+    rate, power = _energy_rate_and_link_power(x, np.zeros(3), m)
+    scale = p.sprung_mass * m.s.h1 * 25.0 * 0.1 * 0.2
+    assert power == 0.0 and scale > 400.0
+    assert abs(rate) < 1.0
 
 
 def test_unknown_formulation_is_named(baseline):

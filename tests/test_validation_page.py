@@ -50,7 +50,7 @@ def test_a_missing_report_is_named(tmp_path):
 # of the thesis, the handling test's gradients (tests/test_system_cosim.py), a difference of two
 # table entries
 PROSE_FACTS = {"0.885": "ball behind the rear axle [m], Appendix F", "1.43": "suspension track [m]",
-               "6.22": "thesis table number", "2.14": "thesis equation number", "6.38": "thesis figure number", "6.32": "thesis figure number",
+               "6.22": "thesis table number", "2.14": "thesis equation number", "2.10": "thesis equation number", "6.38": "thesis figure number", "6.32": "thesis figure number",
                "1.067": "roll axis height of the parameter set thesis-program [m] (ssp/parameter_sets.toml)",
                "0.51": "lateral acceleration [g] where the caravan's inner wheel lifts on a steer-pad ramp (the command beside it)",
                "1.72": "understeer, car alone [deg/g] (test_system_cosim)",

@@ -171,6 +171,9 @@ class CaravanModel:
         ms_h1 = p.sprung_mass * self.s.h1
         self.roll_centrifugal_coeff = ms_h1 if self.thesis else 0.0
         self.yaw_roll_rate_coeff = ms_h1 if self.thesis else 0.0
+        # T's -M_s h1 u r phi (the consistent formulation's, not the thesis'): besides the roll
+        # equation's u r it puts second-order terms into the longitudinal and yaw equations
+        self.forward_roll_coeff = 0.0 if self.thesis else ms_h1
         # Height of the coupling head above the roll axis as the equations see it: in the thesis
         # the link does no work in roll (eq. b49), as if the head sat on the roll axis.
         self.hitch_roll_arm = (p.hitch_height - p.roll_axis_height if p.hitch_roll_model == "coupling-head"
@@ -246,8 +249,6 @@ def caravan_derivatives(x: np.ndarray, inputs: CaravanInputs, m: CaravanModel,
     # Translational and roll motion: lateral and roll are coupled through M_s h1.
     fx_tot = fx1 + fx2 + fhx
     fy_tot = fy1 + fy2 + fhy
-    du = v * r + (Ms * h1 * pr * r + fx_tot) / M
-    a_x = du - v * r
     h_h_ra = m.hitch_roll_arm
     roll_moment = Ms * g * h1 * math.sin(phi) - half_b * (fs1 - fs2) + h_h_ra * fhy
     # Thesis (2.8): M_s h1 dv/dt, not M_s h1 (dv/dt + u r), on the left: its u r part moved right.
@@ -267,7 +268,17 @@ def caravan_derivatives(x: np.ndarray, inputs: CaravanInputs, m: CaravanModel,
     yaw_moment = ((a_c + dz_h * theta) * fhy - h_h_ra * phi * fhx - l_ax * (fy1 + fy2) + mz1 + mz2
                   + half_bt * (fx2 - fx1) + mhz)
     yaw_moment -= m.yaw_roll_rate_coeff * u * pr   # thesis (2.6): + M_s h1 u p on the left
-    dr = yaw_moment / p.yaw_inertia
+    # Longitudinal and yaw together (docs/model.md): with T's -c u r phi (c = M_s h1, consistent)
+    #   M (du - v r) - (1 + k) M_s h1 p r - c phi dr = F_x,   I_zz dr - c phi du + c v r phi = N,
+    # k = c / (M_s h1): the thesis' T gives M (du - v r) - M_s h1 p r = F_x and I_zz dr = N.
+    c = m.forward_roll_coeff
+    bu = M * v * r + Ms * h1 * pr * r + c * pr * r + fx_tot
+    bn = yaw_moment - c * v * r * phi
+    cphi = c * phi
+    det_ur = M * p.yaw_inertia - cphi * cphi
+    du = (p.yaw_inertia * bu + cphi * bn) / det_ur
+    dr = (M * bn + cphi * bu) / det_ur
+    a_x = du - v * r
 
     # Pitch of the sprung mass about its CoG, bounce, wheels, spins.
     tb = 0.5 * brake
