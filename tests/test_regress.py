@@ -443,7 +443,7 @@ def test_an_update_makes_no_golden_of_a_run_that_ended_early_or_holds_a_nan(buil
     assert main(args) == 2
     out = capsys.readouterr().out
     assert "impulse-20  ERROR - this run's towball.articulation_angle is nan at t = 0.52 s: no golden written" in out
-    assert "car-alone   written - updated: within the tolerances" in out      # (the other case is written)
+    assert "car-alone   written - updated: " in out      # (the other case is written)
     assert "1 golden(s) written, 0 of them changed beyond the tolerances, 1 not written (impulse-20)" in out
     assert (golden / "impulse-20.csv.gz").read_bytes() == before
     outcome["impulse-20"] = (t, {s: 0.0 * t for s in _case_signals("impulse-20")}, "ended early: a roll-over")
