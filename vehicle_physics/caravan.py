@@ -268,9 +268,9 @@ def caravan_derivatives(x: np.ndarray, inputs: CaravanInputs, m: CaravanModel,
     yaw_moment = ((a_c + dz_h * theta) * fhy - h_h_ra * phi * fhx - l_ax * (fy1 + fy2) + mz1 + mz2
                   + half_bt * (fx2 - fx1) + mhz)
     yaw_moment -= m.yaw_roll_rate_coeff * u * pr   # thesis (2.6): + M_s h1 u p on the left
-    # Longitudinal and yaw together (docs/model.md): with T's -c u r phi (c = M_s h1, consistent)
-    #   M (du - v r) - (1 + k) M_s h1 p r - c phi dr = F_x,   I_zz dr - c phi du + c v r phi = N,
-    # k = c / (M_s h1): the thesis' T gives M (du - v r) - M_s h1 p r = F_x and I_zz dr = N.
+    # Longitudinal and yaw solved together (docs/model.md), c the coefficient of T's -c u r phi
+    # (M_s h1 in the consistent formulation, 0 in the thesis'):
+    #   M (du - v r) - M_s h1 p r - c p r - c phi dr = F_x,    I_zz dr - c phi du + c v r phi = N
     c = m.forward_roll_coeff
     bu = M * v * r + Ms * h1 * pr * r + c * pr * r + fx_tot
     bn = yaw_moment - c * v * r * phi
