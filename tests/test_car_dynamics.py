@@ -95,6 +95,34 @@ def test_free_oscillation_conserves_mechanical_energy(baseline):
     assert abs(y[c.ROLL]) > 1e-3                     # still oscillating after 3 s
 
 
+def test_a_rolling_pitched_yawing_car_exchanges_no_power_its_energy_does_not_hold(baseline):
+    """At 25 m/s, rolled, pitched, yawing, rolling and pitching at once, with no force doing work
+    (no slip forces, dampers or drag): dE/dt along the equations is zero to the finite difference.
+    Before the longitudinal, lateral and yaw rows carried the rates of T's -E u r phi and
+    S v r dtheta (docs/car.md) it was -298 W here (about -E u r p); each of those terms' signs
+    moves it by tens of watts."""
+    zero = {f.name: 0.0 for f in dataclasses.fields(baseline)
+            if f.name.startswith("damper_") and not f.name.startswith("damper_ratio")}
+    p = baseline.replace(tyre_vertical_damping=0.0, frontal_area=0.0, **zero)
+    m = c.CarModel(p, tyres=(ZeroTyre(),) * 4)
+    x, _ = c.car_initial_state(p, 25.0, tyres=m.tyres, derived=m.d)
+    x[c.V], x[c.YAW_RATE], x[c.ROLL], x[c.ROLL_RATE] = 0.3, 0.1, 0.03, 0.2
+    x[c.PITCH] += 0.01
+    x[c.PITCH_RATE], x[c.W] = 0.05, 0.02
+    x[c.FX1:] = 0.0
+    f = m.derivatives(0.0, x, c.CarInputs())
+    grad = np.empty(c.N_STATES)
+    for i in range(c.N_STATES):
+        h = 1e-6 * max(1.0, abs(x[i]))
+        xp, xm = x.copy(), x.copy()
+        xp[i] += h
+        xm[i] -= h
+        grad[i] = (c.mechanical_energy(xp, m.d) - c.mechanical_energy(xm, m.d)) / (2 * h)
+    scale = m.d.rolling_moment * 25.0 * 0.1 * 0.2
+    assert scale > 250.0
+    assert abs(grad @ f) < 1e-3 * scale
+
+
 def kinematics_off_changes(p):
     """Compliance steer, bump steer and camber zeroed; roll 100x stiffer; no pneumatic trail."""
     changes = {"roll_stiffness_front": 100 * p.roll_stiffness_front,

@@ -560,16 +560,25 @@ def car_derivatives(t: float, x: np.ndarray, inputs: Sequence[float], p: CarPara
     q_roll += Ms * g * h1 * ph - h_ra * sum_fyb + hb_ra * hfy
     q_z += Ms * g + hfz
 
-    # Lagrange's equations in the yaw frame: [M S; S Jy](du, dq), [M E; E Jx](dv, dp).
-    bu = q_u + r * (M * v + E * pr)
+    # Lagrange's equations in the yaw frame of T with its -E u r phi + S v r dtheta (docs/car.md):
+    #   [M S; S Jy](du, dq) = (bu + E phi dr, bq),  [M E; E Jx](dv, dp) = (bv - S dth dr, bp),
+    #   Iz dr - E phi du + S dth dv = Q_psi - S u r dth - E v r phi,
+    # solved for dr first with du, dv at dr = 0 (du0, dv0), then the two pairs.
+    e_ph, s_th = E * ph, S * dth
+    bu = q_u + r * (M * v + 2.0 * E * pr + S * r * dth)
     bq = q_pitch + S * v * r
+    bv = q_v - r * (M * u + 2.0 * S * q - E * r * ph)
+    bp = q_roll - E * u * r
+    du0 = ia11 * bu + ia12 * bq
+    dv0 = ib11 * bv + ib12 * bp
+    dr = ((q_yaw - r * (s_th * u + e_ph * v) + e_ph * du0 - s_th * dv0)
+          / (Iz - ia11 * e_ph * e_ph - ib11 * s_th * s_th))
+    bu += e_ph * dr
+    bv -= s_th * dr
     du = ia11 * bu + ia12 * bq
     dq = ia12 * bu + ia22 * bq
-    bv = q_v - r * (M * u + S * q)
-    bp = q_roll - E * u * r
     dv = ib11 * bv + ib12 * bp
     dp = ib12 * bv + ib22 * bp
-    dr = q_yaw / Iz
     dw = q_z / Ms
 
     cpsi, spsi = math.cos(psi), math.sin(psi)
@@ -702,11 +711,12 @@ def mechanical_energy(x: np.ndarray, d: CarDerived) -> float:
     Jx, Jy = d.roll_inertia_axis, d.pitch_inertia_total
     xs = x.tolist()
     u, v, r, q, pr, w = xs[U], xs[V], xs[YAW_RATE], xs[PITCH_RATE], xs[ROLL_RATE], xs[W]
+    dth = xs[PITCH] - d.design_pitch
     kinetic = (0.5 * M * (u * u + v * v) + S * u * q + E * v * pr + 0.5 * Iz * r * r
-               + 0.5 * Jx * pr * pr + 0.5 * Jy * q * q + 0.5 * Ms * w * w)
+               + 0.5 * Jx * pr * pr + 0.5 * Jy * q * q + 0.5 * Ms * w * w
+               + r * (S * v * dth - E * u * xs[ROLL]))
     gravity = -Ms * g * (xs[Z] - d.z_sprung) - 0.5 * Ms * g * h1 * xs[ROLL] ** 2
     springs = 0.0
-    dth = xs[PITCH] - d.design_pitch
     xr = []
     for i, wh in enumerate(d.wheels):
         mw = wh[20]
