@@ -87,7 +87,10 @@ def _car_written_as_the_thesis():
     """The car's equations in the style of the thesis' printed caravan (a probe, not a parameter: the
     thesis prints no car equations, docs/car.md): the roll equation without `E u r`, the yaw
     equation with `E u p` on the left. Applied to car_derivatives' result: dropping `-E u r` from
-    the roll row adds B^-1 (0, E u r) to (dv, dp) (B the [M E; E J_x] of docs/car.md)."""
+    the roll row adds B^-1 (0, E u r) to (dv, dp) (B the [M E; E J_x] of docs/car.md). Exact
+    where the car's rows decouple (upright, at the design pitch); elsewhere their second-order
+    coupling through dr/dt is left out, which no linearised result about straight running sees
+    (it enters through the trim pitch alone, S dtheta about 0.05 kg m)."""
     orig = cr.car_derivatives
 
     def derivatives(t, x, inputs, p, d, tyres, aux=None, lag_rates=True):

@@ -19,7 +19,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from .interrupts import cosimulation_running, deferred_interrupts, stop_requested
+from .interrupts import cosimulation_running, deferred_interrupts, interrupted_exit_code, stop_requested
 
 # relative to the current folder: an installed caravan-cosim builds and finds its FMUs where it is run
 DEFAULT_BUILD = Path("build")
@@ -355,9 +355,17 @@ def _load_and_run(args, scenario, implied, settings, ssp, origins):
     nothing_applied = _scenario_had_no_place(loaded, implied)
     if loaded.skipped_settings and (args.scenario_asked or not nothing_applied):
         # (a system with nothing of this project's in it runs without the scenario: said only if asked for)
-        logging.getLogger("caravan_cosim").warning(
-            "the scenario's settings for what %s does not have were not applied: %s",
-            ssp.name, ", ".join(loaded.skipped_settings))
+        held = dict(loaded.skipped_not_parameters)
+        absent = [k for k in loaded.skipped_settings if k not in held]
+        if absent:
+            logging.getLogger("caravan_cosim").warning(
+                "the scenario's settings for what %s does not have were not applied: %s",
+                ssp.name, ", ".join(absent))
+        if held:
+            logging.getLogger("caravan_cosim").warning(
+                "the scenario's settings for variables %s has, but not as parameters, were not applied: %s "
+                "(--set component.name=value gives an input its start value)",
+                ssp.name, ", ".join(f"{k} (its {causality})" for k, causality in held.items()))
     if loaded.replaced_bindings:
         logging.getLogger("caravan_cosim").warning(
             "the %s scenario replaced values %s binds: %s (its options, or --set component.parameter=value, "
@@ -566,13 +574,14 @@ def _recorded_by_pattern(system, patterns: list[str]) -> list[str]:
 # Exit codes of every command (documented in --help and the README).
 EXIT_CODES = {0: "completed", 2: "user error (bad option, parameter or file)",
               3: "ended early by the model (a roll-over, a discarded step), results kept",
-              4: "a unit failed (fmi2Error/fmi2Fatal), results up to then kept", 130: "interrupted, results so far kept",
+              4: "a unit failed (fmi2Error/fmi2Fatal), results up to then kept",
+              130: "interrupted (Ctrl-C), results so far kept", 143: "stopped by SIGTERM, results so far kept",
               141: "the reader of the output went away (| head), files written"}
 
 
 def exit_code(completed: bool, end_reason: str, interrupted: bool = False) -> int:
     if interrupted:
-        return 130
+        return interrupted_exit_code()
     if completed:
         return 0
     return 4 if "failed" in end_reason else 3
@@ -1240,7 +1249,8 @@ def make_parser() -> argparse.ArgumentParser:
                                "case in regression/cases.toml). Exit codes: 0 every case inside its bands, "
                                "1 a regression in any case, 2 no regression but a case not checked (its golden "
                                "missing or broken; with --update, a run that makes no golden) or a user "
-                               "mistake, 130 interrupted (what was checked is reported).")
+                               "mistake, 130 interrupted, 143 stopped by SIGTERM (what was checked is reported in "
+                               "both).")
     rg.add_argument("--only", nargs="+", action="extend", metavar="CASE",
                     help="just these cases (space or comma separated; --list names them)")
     rg.add_argument("--list", action="store_true", help="name every case with one line each")
@@ -1390,7 +1400,7 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         resumes = "; the same command resumes" if args.command in RESUMING_COMMANDS else ""
         print(f"caravan-cosim: interrupted (what was finished is kept{resumes})", file=sys.stderr)
-        return 130
+        return interrupted_exit_code()
     except BrokenPipeError:
         # the reader of stdout went away (| head): the files are written; no traceback, no more output
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())

@@ -14,10 +14,11 @@ import contextlib
 import signal
 from typing import Callable, Iterator
 
-_state = {"requested": False, "running": 0}
+_state = {"requested": False, "running": 0, "signal": signal.SIGINT}
 
 
 def _handler(signum, frame) -> None:
+    _state["signal"] = signum
     if _state["running"]:
         _state["requested"] = True
     else:
@@ -34,6 +35,7 @@ def deferred_interrupts() -> Iterator[None]:
         except ValueError:      # not the main thread: leave the signals alone
             pass
     _state["requested"] = False
+    _state["signal"] = signal.SIGINT
     try:
         yield
     finally:
@@ -43,6 +45,12 @@ def deferred_interrupts() -> Iterator[None]:
 
 def stop_requested() -> bool:
     return _state["requested"]
+
+
+def interrupted_exit_code() -> int:
+    """The shell's code for the signal that stopped the command: 130 for Ctrl-C (SIGINT), 143 for
+    SIGTERM (a CI server's timeout, `kill`), so that a caller can tell the two apart."""
+    return 128 + int(_state["signal"])
 
 
 @contextlib.contextmanager

@@ -375,6 +375,8 @@ class LoadedSystem:
     # optional settings that replaced a value the .ssp binds away from its FMU's default:
     # (component.parameter, the bound value, the value applied)
     replaced_bindings: tuple = ()
+    # the skipped settings the system has, but not as a parameter: (component.name, its causality)
+    skipped_not_parameters: tuple = ()
 
 
 _SSD_NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
@@ -1132,7 +1134,7 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
     overrides = dict(overrides or {})
     user_keys = set(overrides)      # the caller's own settings (they win over the scenario's)
     # settings a scenario implies (car.initial_speed, driver.*): applied where the system has them
-    skipped = []
+    skipped, not_parameters = [], []
     for key, value in (optional_overrides or {}).items():
         comp, _, pname = key.partition(".")
         element = next((e for e in comps if e.name == comp), None)
@@ -1230,6 +1232,8 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
                             key in optional and known[pname].causality != "parameter"):
                         if key in optional:
                             skipped.append(key)
+                            if pname in known:
+                                not_parameters.append((key, known[pname].causality))
                             continue
                         if pname in known:      # as a binding may: a parameter or an input's start value
                             v = known[pname]
@@ -1301,7 +1305,8 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
         # each FmuUnit has extracted its own copy of its FMU: this one is no longer needed
         if extract_dir is not None:
             shutil.rmtree(extract_dir, ignore_errors=True)
-    return LoadedSystem(system, applied, parameter_set, ssp_path, member, tuple(sorted(skipped)), tuple(replaced))
+    return LoadedSystem(system, applied, parameter_set, ssp_path, member, tuple(sorted(skipped)), tuple(replaced),
+                        tuple(sorted(not_parameters)))
 
 
 DEFAULT_TOLERANCE = 1e-2

@@ -964,3 +964,26 @@ def test_a_stated_step_that_is_no_step_is_said_and_one_off_the_result_grid_sets_
     assert summary["statistics"]["macro_steps"] == 40
     times = [float(r.split(",")[0]) for r in (tmp_path / "odd" / "results.csv").read_text().splitlines()[1:]]
     assert times[:3] == pytest.approx([0.0, 0.009, 0.018])
+
+
+def test_a_scenario_setting_on_an_input_is_said_to_be_one_not_missing(build_dir, tmp_path, caplog, monkeypatch):
+    """A setting the scenario implies for a variable the system has, but as an input (another tool's
+    car whose speed is an input, here the caravan's hitch_fy), is not applied, and the warning says it
+    is an input rather than that the system does not have it; one it lacks is still said to be lacking."""
+    import logging
+    import master.scenarios as scenarios
+    loaded = load_ssp(build_dir / "CarCaravan.ssp", "baseline",
+                      optional_overrides={"caravan.hitch_fy": 1.0, "caravan.no_such_thing": 2.0, "trailer.mass": 3.0})
+    loaded.system.close()
+    assert loaded.skipped_settings == ("caravan.hitch_fy", "caravan.no_such_thing", "trailer.mass")
+    assert loaded.skipped_not_parameters == (("caravan.hitch_fy", "input"),)
+    plain = scenarios.scenario_parameters
+    monkeypatch.setattr(scenarios, "scenario_parameters",
+                        lambda s: {**plain(s), "caravan.hitch_fy": 0.0, "caravan.no_such_thing": 1.0})
+    with caplog.at_level(logging.WARNING, logger="caravan_cosim"):
+        assert main(["run", "--ssp", str(build_dir / "CarCaravan.ssp"), "--stop-time", "0.05", "--quiet",
+                     "--out", str(tmp_path / "out")]) == 0
+    assert ("the scenario's settings for what CarCaravan.ssp does not have were not applied: "
+            "caravan.no_such_thing\n") in caplog.text + "\n"
+    assert ("settings for variables CarCaravan.ssp has, but not as parameters, were not applied: "
+            "caravan.hitch_fy (its input)") in caplog.text

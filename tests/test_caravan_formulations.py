@@ -84,9 +84,14 @@ def test_formulations_differ_in_exactly_the_printed_terms(baseline):
     extra = ms_h1 * u * x[cv.YAW_RATE]
     assert dt[cv.ROLL_RATE] - dc[cv.ROLL_RATE] == pytest.approx(s.total_mass * extra / det, rel=1e-12)
     assert dt[cv.V] - dc[cv.V] == pytest.approx(-ms_h1 * extra / det, rel=1e-12)
-    assert dt[cv.U] - dc[cv.U] == pytest.approx(-ms_h1 * x[cv.ROLL_RATE] * x[cv.YAW_RATE] / s.total_mass, rel=1e-12)
-    # (pitch follows, through the wheels' longitudinal inertia m_w a_x: the same sign as -du)
-    assert (dt[cv.PITCH_RATE] - dc[cv.PITCH_RATE]) * (dt[cv.U] - dc[cv.U]) < 0.0
+    # longitudinal: -M_s h1 p r through the longitudinal-pitch inertia matrix [M S; S J_y']
+    # (S the wheels' fore-aft moment 2 m_w (h_s - R), J_y' the pitch inertia with them)
+    arm = p.cog_height - s.loaded_radius
+    wheels_s, j_pitch = 2 * p.unsprung_mass * arm, p.pitch_inertia + 2 * p.unsprung_mass * arm ** 2
+    det_a = s.total_mass * j_pitch - wheels_s ** 2
+    extra_u = -ms_h1 * x[cv.ROLL_RATE] * x[cv.YAW_RATE]
+    assert dt[cv.U] - dc[cv.U] == pytest.approx(j_pitch * extra_u / det_a, rel=1e-12)
+    assert dt[cv.PITCH_RATE] - dc[cv.PITCH_RATE] == pytest.approx(-wheels_s * extra_u / det_a, rel=1e-9)
     others = [k for k in range(cv.N_STATES) if k not in (cv.YAW_RATE, cv.ROLL_RATE, cv.V, cv.U, cv.PITCH_RATE)]
     assert np.max(np.abs((dt - dc)[others])) < 1e-12
 
@@ -172,8 +177,7 @@ def test_energy_is_conserved_without_dissipation(baseline, formulation, yaw_rate
 def test_a_rolling_yawing_caravan_exchanges_no_power_its_energy_does_not_hold(baseline, formulation):
     """At speed, yawing and rolling at once (u 25 m/s, r 0.1 rad/s, p 0.2 rad/s, phi 0.03 rad), with
     no force doing work: dE/dt was -M_s h1 u r p = -446 W for the consistent equations (their
-    longitudinal and yaw rows were the thesis' T's); now it is what the dropped third-order terms
-    leave, under a watt."""
+    longitudinal and yaw rows were the thesis' T's); now zero to the finite difference."""
     p = baseline.replace(damping_rate=0.0, tyre_vertical_damping=0.0, formulation=formulation)
     m = cv.CaravanModel(p, tyre=ZeroTyre())
     x = cv.caravan_initial_state(m, 25.0)
@@ -183,7 +187,25 @@ def test_a_rolling_yawing_caravan_exchanges_no_power_its_energy_does_not_hold(ba
     rate, power = _energy_rate_and_link_power(x, np.zeros(3), m)
     scale = p.sprung_mass * m.s.h1 * 25.0 * 0.1 * 0.2
     assert power == 0.0 and scale > 400.0
-    assert abs(rate) < 1.0
+    assert abs(rate) < 1e-3
+
+
+@pytest.mark.parametrize("formulation", FORMULATIONS)
+def test_a_pitching_caravan_pulled_back_by_the_link_takes_exactly_the_links_power(baseline, formulation):
+    """At 25 m/s, decelerated by a drawbar force and pitching, rolled and yawing: dE/dt = F . v_ball.
+    The pitch row carries the wheels' fore-aft inertia (the hubs move (h_s - R) theta with the body);
+    before the longitudinal row carried its counterpart S dq/dt (and the pitch inertia their
+    sum m_w (h_s - R)^2) the caravan took 52 W more than the link gave here."""
+    p = baseline.replace(damping_rate=0.0, tyre_vertical_damping=0.0, formulation=formulation)
+    m = cv.CaravanModel(p, tyre=ZeroTyre())
+    x = cv.caravan_initial_state(m, 25.0)
+    x[cv.V], x[cv.YAW_RATE], x[cv.ROLL], x[cv.ROLL_RATE] = 0.3, 0.1, 0.03, 0.2
+    x[cv.PITCH], x[cv.PITCH_RATE], x[cv.W] = 0.01, 0.3, 0.02
+    x[cv.FX1:] = 0.0
+    f = np.array([-3000.0, 400.0, -m.s.nose_load - 300.0])
+    rate, power = _energy_rate_and_link_power(x, f, m)
+    assert abs(power) > 5e4
+    assert rate == pytest.approx(power, abs=1e-3)
 
 
 def test_unknown_formulation_is_named(baseline):

@@ -42,6 +42,24 @@ def test_exit_codes_tell_a_model_stop_from_a_unit_failure():
     assert exit_code(False, "anything", interrupted=True) == 130
 
 
+def test_sigterm_is_told_from_ctrl_c_by_its_exit_code(monkeypatch, capsys):
+    """A CI server's timeout sends SIGTERM: the command stops as for Ctrl-C, but exits 143 (128 + 15),
+    not 130, so that the caller can tell a timeout from a user's interruption; Ctrl-C stays 130."""
+    import os
+    import master.cli as cli
+    codes = {}
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        def raising_run(args, sig=sig):
+            os.kill(os.getpid(), sig)      # the handler main installs raises KeyboardInterrupt here
+            time.sleep(5.0)
+            return 0
+        monkeypatch.setattr(cli, "run", raising_run)
+        codes[sig] = main(["run", "--stop-time", "0.1", "--quiet"])
+        assert exit_code(False, "anything", interrupted=True) == codes[sig]
+    assert codes == {signal.SIGTERM: 143, signal.SIGINT: 130}
+    assert "interrupted" in capsys.readouterr().err
+
+
 @pytest.mark.parametrize("earlier_complete_run", [False, True])
 def test_sigint_stops_between_steps_keeps_the_results_marked_and_exits_130(build_dir, tmp_path,
                                                                             earlier_complete_run):

@@ -58,7 +58,9 @@ PROSE_FACTS = {"0.885": "ball behind the rear axle [m], Appendix F", "1.43": "su
                "1.28": "raw steer slope, car alone [deg/g], before the kinematic steer was taken off",
                "0.94": "raw steer slope, with the caravan [deg/g], as above",
                "0.04": "spring rate x2 minus baseline at 15 m/s (probes table)",
-               "0.67": "the caravan's static roll-over limit (B_t/2)/h [g], thesis §6.4 (docs/thesis_results.md)"}
+               "0.67": "the caravan's static roll-over limit (B_t/2)/h [g], thesis §6.4 (docs/thesis_results.md)",
+               "0.377": "history: the heavy caravan's 30 m/s D before the caravan's second-order terms",
+               "0.191": "history: the same D with them, before the car's rows and the wheel pitch coupling"}
 
 
 def test_the_prose_quotes_only_numbers_the_tables_hold():

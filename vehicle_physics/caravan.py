@@ -174,6 +174,11 @@ class CaravanModel:
         # T's -M_s h1 u r phi (the consistent formulation's, not the thesis'): besides the roll
         # equation's u r it puts second-order terms into the longitudinal and yaw equations
         self.forward_roll_coeff = 0.0 if self.thesis else ms_h1
+        # The wheels move fore and aft with the pitching body, (h_s - R) theta (R the static loaded
+        # radius): T's S u q + S v r theta + 1/2 (sum m_w (h_s - R)^2) q^2, in both formulations.
+        arm = p.cog_height - self.s.loaded_radius
+        self.wheel_pitch_moment = 2.0 * p.unsprung_mass * arm
+        self.pitch_inertia_total = p.pitch_inertia + 2.0 * p.unsprung_mass * arm * arm
         # Height of the coupling head above the roll axis as the equations see it: in the thesis
         # the link does no work in roll (eq. b49), as if the head sat on the roll axis.
         self.hitch_roll_arm = (p.hitch_height - p.roll_axis_height if p.hitch_roll_model == "coupling-head"
@@ -253,13 +258,6 @@ def caravan_derivatives(x: np.ndarray, inputs: CaravanInputs, m: CaravanModel,
     roll_moment = Ms * g * h1 * math.sin(phi) - half_b * (fs1 - fs2) + h_h_ra * fhy
     # Thesis (2.8): M_s h1 dv/dt, not M_s h1 (dv/dt + u r), on the left: its u r part moved right.
     roll_moment += m.roll_centrifugal_coeff * u * r
-    # [M, Ms h1; Ms h1, Ixx + Ms h1^2] [a_y, dp] = [fy_tot, roll_moment], a_y = dv/dt + u r
-    j_roll = p.roll_inertia + Ms * h1 * h1
-    det = M * j_roll - (Ms * h1) ** 2
-    a_y = (j_roll * fy_tot - Ms * h1 * roll_moment) / det
-    dp = (M * roll_moment - Ms * h1 * fy_tot) / det
-    dv = a_y - u * r
-
     # Yaw of the whole caravan (2.6). In the consistent formulation the thesis' M_s h1 u p
     # term cancels against the change of the roll-displaced CoG's moment of momentum
     # (docs/model.md). The ball's arms include the pitch and roll shifts of the coupling
@@ -268,26 +266,46 @@ def caravan_derivatives(x: np.ndarray, inputs: CaravanInputs, m: CaravanModel,
     yaw_moment = ((a_c + dz_h * theta) * fhy - h_h_ra * phi * fhx - l_ax * (fy1 + fy2) + mz1 + mz2
                   + half_bt * (fx2 - fx1) + mhz)
     yaw_moment -= m.yaw_roll_rate_coeff * u * pr   # thesis (2.6): + M_s h1 u p on the left
-    # Longitudinal and yaw solved together (docs/model.md), c the coefficient of T's -c u r phi
-    # (M_s h1 in the consistent formulation, 0 in the thesis'):
-    #   M (du - v r) - M_s h1 p r - c p r - c phi dr = F_x,    I_zz dr - c phi du + c v r phi = N
-    c = m.forward_roll_coeff
-    bu = M * v * r + Ms * h1 * pr * r + c * pr * r + fx_tot
-    bn = yaw_moment - c * v * r * phi
-    cphi = c * phi
-    det_ur = M * p.yaw_inertia - cphi * cphi
-    du = (p.yaw_inertia * bu + cphi * bn) / det_ur
-    dr = (M * bn + cphi * bu) / det_ur
-    a_x = du - v * r
 
-    # Pitch of the sprung mass about its CoG, bounce, wheels, spins.
+    # Pitch of the sprung mass about its CoG: the moments of the springs, the link, the tyres'
+    # longitudinal forces at the wheel centres and the brakes' reaction.
     tb = 0.5 * brake
     tb1 = tb * math.tanh(om1 / p.brake_smoothing_speed)
     tb2 = tb * math.tanh(om2 / p.brake_smoothing_speed)
     hs = p.cog_height
-    dq = (-l_s * (fs1 + fs2) + (hs - p.hitch_height) * fhx - a_s * fhz
-          + (hs - rl1) * (fx1 - mw * a_x) + (hs - rl2) * (fx2 - mw * a_x)
-          - tb1 - tb2) / p.pitch_inertia
+    pitch_moment = (-l_s * (fs1 + fs2) + (hs - p.hitch_height) * fhx - a_s * fhz
+                    + (hs - rl1) * fx1 + (hs - rl2) * fx2 - tb1 - tb2)
+
+    # Lagrange's equations of T (docs/model.md), with c the coefficient of its -c u r phi (M_s h1
+    # consistent, 0 thesis) and S of its S u q + S v r theta (the wheels' fore-aft motion):
+    #   [M S; S J_y'] (du, dq) = (F_x + r (M v + (E + c) p + S r theta) + c phi dr, M_pitch + S v r)
+    #   [M E; E J_x'] (a_y, dp) = (F_y - 2 S r q + c r^2 phi - S theta dr, M_roll),  a_y = dv + u r
+    #   I_zz dr - c phi du + S theta a_y = N - c v r phi
+    # solved for dr first with du, a_y at dr = 0, then the two pairs.
+    c, S = m.forward_roll_coeff, m.wheel_pitch_moment
+    e_roll = Ms * h1
+    j_pitch = m.pitch_inertia_total
+    j_roll = p.roll_inertia + e_roll * h1
+    det_a = M * j_pitch - S * S
+    det_b = M * j_roll - e_roll * e_roll
+    bu = fx_tot + r * (M * v + (e_roll + c) * pr + S * r * theta)
+    bq = pitch_moment + S * v * r
+    by = fy_tot - r * (2.0 * S * q - c * r * phi)
+    bn = yaw_moment - c * v * r * phi
+    cphi, s_th = c * phi, S * theta
+    du0 = (j_pitch * bu - S * bq) / det_a
+    ay0 = (j_roll * by - e_roll * roll_moment) / det_b
+    dr = ((bn + cphi * du0 - s_th * ay0)
+          / (p.yaw_inertia - j_pitch / det_a * cphi * cphi - j_roll / det_b * s_th * s_th))
+    bu += cphi * dr
+    by -= s_th * dr
+    du = (j_pitch * bu - S * bq) / det_a
+    dq = (M * bq - S * bu) / det_a
+    a_y = (j_roll * by - e_roll * roll_moment) / det_b
+    dp = (M * roll_moment - e_roll * by) / det_b
+    dv = a_y - u * r
+
+    # Bounce, wheels, spins.
     dw = g - (fs1 + fs2 - fhz) / Ms
     dzwd1 = g + (fs1 - fz1) / mw
     dzwd2 = g + (fs2 - fz2) / mw
@@ -457,8 +475,9 @@ def mechanical_energy(x: np.ndarray, m: CaravanModel) -> float:
     # eq. b20 leaves it out, and its equations follow from the kinetic energy without it)
     forward_roll = 0.0 if m.thesis else Ms * h1 * x[ROLL] * u * r
     kinetic = (0.5 * s.total_mass * (u * u + v * v) + Ms * h1 * v * pr - forward_roll
+               + m.wheel_pitch_moment * (u * q + v * r * x[PITCH])
                + 0.5 * (p.roll_inertia + Ms * h1 * h1) * pr * pr + 0.5 * p.yaw_inertia * r * r
-               + 0.5 * p.pitch_inertia * q * q + 0.5 * Ms * w * w
+               + 0.5 * m.pitch_inertia_total * q * q + 0.5 * Ms * w * w
                + 0.5 * mw * (x[ZWD1] ** 2 + x[ZWD2] ** 2)
                + 0.5 * p.wheel_spin_inertia * (x[OMEGA1] ** 2 + x[OMEGA2] ** 2))
     gravity = (-Ms * g * (x[Z] - s.z_sprung) + Ms * g * h1 * (math.cos(x[ROLL]) - 1.0)
