@@ -182,8 +182,11 @@ def run_case(name: str, case: Mapping[str, Any], build_dir: Path, overrides: Map
         r = run_stability(build_dir / "CarCaravan.ssp", case["speeds"], overrides=dict(overrides), jobs=1,
                           levers=False)
         if units is not None:
-            units.update({"damping": "1", "zero_damping_speed": "m/s", "reference_damping_speed": "m/s"})
-        return None, {"damping": r["damping"], "zero_damping_speed": r["zero_damping_speed"],
+            units.update({"speeds": "m/s", "damping": "1", "zero_damping_speed": "m/s",
+                          "reference_damping_speed": "m/s"})
+        # the speeds go into the golden too: one made at other speeds is named as such, not compared
+        return None, {"speeds": [float(v) for v in case["speeds"]], "damping": r["damping"],
+                      "zero_damping_speed": r["zero_damping_speed"],
                       "reference_damping_speed": r["reference_damping_speed"]}, ""
     from master.algorithms import AlgorithmSettings, run_cosimulation
     from master.interrupts import cosimulation_running
@@ -298,6 +301,10 @@ def read_golden(path: Path) -> tuple:
             raise broken(f"has no {missing[0]}")
         if not isinstance(data["damping"], list):
             raise broken("its damping is no list (one value per speed)")
+        speeds = data.get("speeds", [])
+        if not isinstance(speeds, list) or not all(
+                isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in speeds):
+            raise broken("its speeds are no list of numbers")
         values = data["damping"] + [data["zero_damping_speed"], data["reference_damping_speed"]]
         if not all(v is None or (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v))
                    for v in values):
@@ -369,6 +376,10 @@ def compare_case(name: str, case: Mapping[str, Any], time, new: Mapping[str, Any
     res = CaseResult(name, True, note=note, time=time, new=dict(new), golden=dict(ref), golden_time=t_ref)
     if case.get("kind") == "stability":
         tol_d, tol_v = float(case["damping_tolerance"]), float(case["speed_tolerance"])
+        made_at = ref.get("speeds")      # (a golden written before it held them: by position)
+        if made_at is not None and [float(v) for v in made_at] != [float(v) for v in case["speeds"]]:
+            raise misfit(f"the golden was made at {', '.join(f'{v:g}' for v in made_at)} m/s, the case runs "
+                         f"{', '.join(f'{float(v):g}' for v in case['speeds'])} m/s")
         if len(ref["damping"]) != len(new["damping"]):
             raise misfit(f"the golden holds {len(ref['damping'])} damping values, the case has "
                          f"{len(new['damping'])} speeds")
@@ -601,25 +612,35 @@ def write_junit_error(path: Path, cases: Sequence[str], message: str) -> Path:
     return _write_suite(path, suite)
 
 
-def write_report(out: Path, results: Sequence[CaseResult], not_run: Sequence[str] = (), warning: str = "") -> Path:
+def write_report(out: Path, results: Sequence[CaseResult], not_run: Sequence[str] = (), warning: str = "",
+                 update: bool = False) -> Path:
     """report.md with the worst deviations, and an overlay plot of every signal outside its band
     (`not_run`: the cases an interruption left out, said at the top). An earlier report's plots go
-    first, so that none stands beside a report that passed."""
+    first, so that none stands beside a report that passed. `update`: the results of --update, each
+    the new golden against the old one (a new golden has nothing to be compared with)."""
     out.mkdir(parents=True, exist_ok=True)
     ours = {r.case for r in results} | set(load_cases())
     for old in out.glob("*__*.png"):
         if old.name.split("__", 1)[0] in ours:
             old.unlink()
     errors = [r for r in results if r.error]
-    lines = ["# Regression report", "",
-             f"{sum(r.passed for r in results)}/{len(results)} cases inside their bands.", ""]
+    if update:
+        written = [r for r in results if not r.error]
+        changed = [r.case for r in written if not r.passed]
+        head = (f"{len(written)} golden(s) written, {len(changed)} of them changed beyond the old golden's "
+                f"tolerances" + (f" ({', '.join(changed)})" if changed else "") + ".")
+        lines = ["# Regression report (--update)", "", head, "", "Written:", ""]
+        lines += [f"- {r.case}: {r.note or 'written'}" for r in written] + [""]
+    else:
+        lines = ["# Regression report", "",
+                 f"{sum(r.passed for r in results)}/{len(results)} cases inside their bands.", ""]
     if warning:
         lines += [f"**Warning:** {warning}.", ""]
     if not_run:
         lines += [f"Interrupted: not run {', '.join(not_run)}.", ""]
     if errors:
         lines += ["Not checked:", ""] + [f"- {r.case}: {r.error}" for r in errors] + [""]
-    said = [r for r in results if not r.passed and not r.error and r.note]
+    said = [r for r in results if not r.passed and not r.error and r.note and not update]
     if said:
         lines += ["Failed:", ""] + [f"- {r.case}: {r.note}" for r in said] + [""]
     lines += [
@@ -632,7 +653,7 @@ def write_report(out: Path, results: Sequence[CaseResult], not_run: Sequence[str
         lines.append(f"| {r.case} | {c.name} | {excess_text(c) if c.worst == math.inf else quantity(c.worst, c)} | "
                      f"{at_time(c, '{:.2f}') or '–'} | "
                      f"{quantity(c.band, c, '{:.3g}')} | "
-                     f"{miss_text(c) or '–'} | {'ok' if c.passed else '**REGRESSION**'} |")
+                     f"{miss_text(c) or '–'} | {'ok' if c.passed else '**changed**' if update else '**REGRESSION**'} |")
     plots = [(r, c) for r, c in rows if not c.passed and r.time is not None and c.name in r.golden]
     if plots:
         import matplotlib

@@ -1053,7 +1053,7 @@ def regress(args: argparse.Namespace) -> int:
         why = "interrupted before its check was made"
         try:
             if args.report and printed:
-                print(f"report: {write_report(Path(args.report), printed, left, warning)}")
+                print(f"report: {write_report(Path(args.report), printed, left, warning, update=args.update)}")
             if args.junit:
                 print(f"JUnit XML: {write_junit(Path(args.junit), printed, left, why, warning)}")
         except OSError as exc:       # the interruption stays what is reported
@@ -1078,7 +1078,7 @@ def regress(args: argparse.Namespace) -> int:
                 pass
         raise UserError(message) from None
     if args.report:
-        print(f"report: {write_report(Path(args.report), results, warning=warning)}")
+        print(f"report: {write_report(Path(args.report), results, warning=warning, update=args.update)}")
     if args.junit:
         try:
             print(f"JUnit XML: {write_junit(Path(args.junit), results, warning=warning)}")

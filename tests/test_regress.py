@@ -127,9 +127,14 @@ def test_update_then_regress_is_green(build_dir, tmp_path, capsys):
     assert ("car-alone  REGRESSION - the golden was written with --set car.yaw_inertia=2700.0, "
             "this run has no --set") in out
     (golden / "car-alone.csv.gz").unlink()
-    assert main(args + ["--only", "car-alone", "--update"]) == 0        # named twice (--only extends): runs once
+    report = tmp_path / "report"
+    assert main(args + ["--only", "car-alone", "--update", "--report", str(report)]) == 0  # named twice: runs once
     out = capsys.readouterr().out
     assert out.count("car-alone  written - new golden") == 1 and "1 golden(s) written, 0 of them" in out
+    # the report of an --update says what it wrote, not that a new golden was "inside its bands"
+    text = (report / "report.md").read_text()
+    assert "- car-alone: new golden" in text and "inside their bands" not in text
+    assert "1 golden(s) written, 0 of them changed beyond the old golden's tolerances." in text
     assert not (golden / "settings.json").exists()          # the golden of the model as it is: nothing to note
     assert main(args + ["--update"]) == 0                   # the same model again: said to be the same
     assert "car-alone  written - updated: identical" in capsys.readouterr().out
@@ -527,6 +532,27 @@ def test_a_value_one_side_lacks_is_said_as_such():
     bad = {c.name: excess_text(c) for c in r.checks if not c.passed}
     assert bad == {"zero_damping_speed": "the golden has no value, this run 43.42 m/s",
                    "reference_damping_speed": "this run has no value, the golden 40 m/s"}
+
+
+def test_a_stability_golden_made_at_other_speeds_is_named_as_such_not_compared_by_position(tmp_path):
+    """The stability golden holds its speeds: a case whose speeds were changed (15, 20 -> 20, 25) is
+    told its golden was made at others, rather than comparing D at 20 m/s with the golden's 15 m/s
+    value; a golden without speeds (written before they were kept) is compared by position."""
+    from analysis.regress import RegressError, compare_case, read_golden, write_golden
+    case = {"kind": "stability", "speeds": [20.0, 25.0], "damping_tolerance": 0.01, "speed_tolerance": 0.2}
+    new = {"speeds": [20.0, 25.0], "damping": [0.2, 0.16], "zero_damping_speed": 43.0,
+           "reference_damping_speed": 38.0}
+    path = tmp_path / "stability.json"
+    write_golden(path, None, dict(new, speeds=[15.0, 20.0], damping=[0.3, 0.2]))
+    with pytest.raises(RegressError, match=r"the golden was made at 15, 20 m/s, the case runs 20, 25 m/s"):
+        compare_case("stability", case, None, new, read_golden(path))
+    old = dict(new)
+    del old["speeds"]
+    write_golden(path, None, old)
+    assert compare_case("stability", case, None, new, read_golden(path)).passed
+    write_golden(path, None, dict(new, speeds="fast"))
+    with pytest.raises(RegressError, match="its speeds are no list of numbers"):
+        read_golden(path)
 
 
 def test_a_set_the_case_has_no_place_for_is_not_recorded_with_its_golden(build_dir, tmp_path, capsys):
