@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from numeric import central_gradient
 from tyre_stubs import ZeroTyre
 from vehicle_physics import car as c
 from vehicle_physics.integrators import integrate_rk4
@@ -111,13 +112,7 @@ def test_a_rolling_pitched_yawing_car_exchanges_no_power_its_energy_does_not_hol
     x[c.PITCH_RATE], x[c.W] = 0.05, 0.02
     x[c.FX1:] = 0.0
     f = m.derivatives(0.0, x, c.CarInputs())
-    grad = np.empty(c.N_STATES)
-    for i in range(c.N_STATES):
-        h = 1e-6 * max(1.0, abs(x[i]))
-        xp, xm = x.copy(), x.copy()
-        xp[i] += h
-        xm[i] -= h
-        grad[i] = (c.mechanical_energy(xp, m.d) - c.mechanical_energy(xm, m.d)) / (2 * h)
+    grad = central_gradient(lambda y: c.mechanical_energy(y, m.d), x)
     scale = m.d.rolling_moment * 25.0 * 0.1 * 0.2
     assert scale > 250.0
     assert abs(grad @ f) < 1e-3 * scale

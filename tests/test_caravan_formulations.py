@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from numeric import central_gradient
 from tyre_stubs import LinearTyre, ZeroTyre
 from vehicle_physics import caravan as cv
 from vehicle_physics.integrators import integrate_rk4
@@ -32,13 +33,7 @@ def _energy_rate_and_link_power(x, f, m):
     """dE/dt along the equations (central-difference gradient of mechanical_energy) and the link
     force's power F . v_ball, at state x with link force f (caravan axes, yaw 0)."""
     dx = cv.caravan_derivatives(x, cv.CaravanInputs(*f), m)
-    grad = np.empty(cv.N_STATES)
-    for i in range(cv.N_STATES):
-        h = 1e-6 * max(1.0, abs(x[i]))
-        xp, xm = x.copy(), x.copy()
-        xp[i] += h
-        xm[i] -= h
-        grad[i] = (cv.mechanical_energy(xp, m) - cv.mechanical_energy(xm, m)) / (2 * h)
+    grad = central_gradient(lambda y: cv.mechanical_energy(y, m), x)
     return float(grad @ dx), float(f @ np.array(cv.hitch_kinematics(x, m)[3:]))
 
 
@@ -173,17 +168,24 @@ def test_energy_is_conserved_without_dissipation(baseline, formulation, yaw_rate
     assert worst / kinetic < 1e-7
 
 
+def _undamped_at_25_rolling_yawing(baseline, formulation, pitch_rate):
+    """(parameters, model, state) of an undamped caravan without slip forces at 25 m/s, side-slipping,
+    yawing (r 0.1 rad/s), rolled (0.03 rad) and rolling (0.2 rad/s), pitched and pitching."""
+    p = baseline.replace(damping_rate=0.0, tyre_vertical_damping=0.0, formulation=formulation)
+    m = cv.CaravanModel(p, tyre=ZeroTyre())
+    x = cv.caravan_initial_state(m, 25.0)
+    x[cv.V], x[cv.YAW_RATE], x[cv.ROLL], x[cv.ROLL_RATE] = 0.3, 0.1, 0.03, 0.2
+    x[cv.PITCH], x[cv.PITCH_RATE], x[cv.W] = 0.01, pitch_rate, 0.02
+    x[cv.FX1:] = 0.0
+    return p, m, x
+
+
 @pytest.mark.parametrize("formulation", FORMULATIONS)
 def test_a_rolling_yawing_caravan_exchanges_no_power_its_energy_does_not_hold(baseline, formulation):
     """At speed, yawing and rolling at once (u 25 m/s, r 0.1 rad/s, p 0.2 rad/s, phi 0.03 rad), with
     no force doing work: dE/dt was -M_s h1 u r p = -446 W for the consistent equations (their
     longitudinal and yaw rows were the thesis' T's); now zero to the finite difference."""
-    p = baseline.replace(damping_rate=0.0, tyre_vertical_damping=0.0, formulation=formulation)
-    m = cv.CaravanModel(p, tyre=ZeroTyre())
-    x = cv.caravan_initial_state(m, 25.0)
-    x[cv.V], x[cv.YAW_RATE], x[cv.ROLL], x[cv.ROLL_RATE] = 0.3, 0.1, 0.03, 0.2
-    x[cv.PITCH], x[cv.PITCH_RATE], x[cv.W] = 0.01, 0.05, 0.02
-    x[cv.FX1:] = 0.0
+    p, m, x = _undamped_at_25_rolling_yawing(baseline, formulation, pitch_rate=0.05)
     rate, power = _energy_rate_and_link_power(x, np.zeros(3), m)
     scale = p.sprung_mass * m.s.h1 * 25.0 * 0.1 * 0.2
     assert power == 0.0 and scale > 400.0
@@ -196,12 +198,7 @@ def test_a_pitching_caravan_pulled_back_by_the_link_takes_exactly_the_links_powe
     The pitch row carries the wheels' fore-aft inertia (the hubs move (h_s - R) theta with the body);
     before the longitudinal row carried its counterpart S dq/dt (and the pitch inertia their
     sum m_w (h_s - R)^2) the caravan took 52 W more than the link gave here."""
-    p = baseline.replace(damping_rate=0.0, tyre_vertical_damping=0.0, formulation=formulation)
-    m = cv.CaravanModel(p, tyre=ZeroTyre())
-    x = cv.caravan_initial_state(m, 25.0)
-    x[cv.V], x[cv.YAW_RATE], x[cv.ROLL], x[cv.ROLL_RATE] = 0.3, 0.1, 0.03, 0.2
-    x[cv.PITCH], x[cv.PITCH_RATE], x[cv.W] = 0.01, 0.3, 0.02
-    x[cv.FX1:] = 0.0
+    p, m, x = _undamped_at_25_rolling_yawing(baseline, formulation, pitch_rate=0.3)
     f = np.array([-3000.0, 400.0, -m.s.nose_load - 300.0])
     rate, power = _energy_rate_and_link_power(x, f, m)
     assert abs(power) > 5e4

@@ -30,6 +30,7 @@ import numpy as np
 
 from .equilibrium import EquilibriumError, newton_solve
 from .integrators import check_integrator, integration_fields
+from .planar_body import solve_body_rows, symmetric_inverse
 from .parameters import (defaults_from, ParameterError, quantity, text,
                          validate_fields)
 from .tyre import Tyre, TyreScales, make_tyre, mounted_pair, relaxation_rate, vertical_tyre_force
@@ -328,8 +329,6 @@ def derive_car(p: CarParameters) -> CarDerived:
     S = 2.0 * mf * (h_s - Rs_f) + 2.0 * mr * (h_s - Rs_r)
     Jx = p.roll_inertia + Ms * h1 * h1 + 2.0 * mf * (Rs_f - h_ra) ** 2 + 2.0 * mr * (Rs_r - h_ra) ** 2
     Jy = p.pitch_inertia + 2.0 * mf * (h_s - Rs_f) ** 2 + 2.0 * mr * (h_s - Rs_r) ** 2
-    det_a = M * Jy - S * S
-    det_b = M * Jx - E * E
     # Drive and brake shares per wheel
     share = {"rear": (0.0, 0.0, 0.5, 0.5), "front": (0.5, 0.5, 0.0, 0.0),
              "all": (0.25, 0.25, 0.25, 0.25)}[p.drive_axle]
@@ -363,8 +362,7 @@ def derive_car(p: CarParameters) -> CarDerived:
 
     consts = (
         M, Ms, g, h_ra, h1, p.yaw_inertia, E, S,
-        Jy / det_a, -S / det_a, M / det_a,            # inverse of [[M, S], [S, Jy]]
-        Jx / det_b, -E / det_b, M / det_b,            # inverse of [[M, E], [E, Jx]]
+        *symmetric_inverse(M, S, Jy), *symmetric_inverse(M, E, Jx),   # of the pitch and roll pairs
         theta_d, x_s, h_s, x_b, c_b, h_b - h_ra,
         1.0 / p.steering_ratio, p.tyre_free_radius, kt, p.tyre_vertical_damping,
         p.min_slip_speed, p.longitudinal_relaxation_length, p.lateral_relaxation_length,
@@ -560,25 +558,15 @@ def car_derivatives(t: float, x: np.ndarray, inputs: Sequence[float], p: CarPara
     q_roll += Ms * g * h1 * ph - h_ra * sum_fyb + hb_ra * hfy
     q_z += Ms * g + hfz
 
-    # Lagrange's equations in the yaw frame of T with its -E u r phi + S v r dtheta (docs/car.md):
-    #   [M S; S Jy](du, dq) = (bu + E phi dr, bq),  [M E; E Jx](dv, dp) = (bv - S dth dr, bp),
-    #   Iz dr - E phi du + S dth dv = Q_psi - S u r dth - E v r phi,
-    # solved for dr first with du, dv at dr = 0 (du0, dv0), then the two pairs.
-    e_ph, s_th = E * ph, S * dth
+    # Lagrange's equations in the yaw frame of T with its -E u r phi + S v r dtheta (docs/car.md),
+    # the velocity products on the right; the five body rows solved together (planar_body).
     bu = q_u + r * (M * v + 2.0 * E * pr + S * r * dth)
     bq = q_pitch + S * v * r
     bv = q_v - r * (M * u + 2.0 * S * q - E * r * ph)
     bp = q_roll - E * u * r
-    du0 = ia11 * bu + ia12 * bq
-    dv0 = ib11 * bv + ib12 * bp
-    dr = ((q_yaw - r * (s_th * u + e_ph * v) + e_ph * du0 - s_th * dv0)
-          / (Iz - ia11 * e_ph * e_ph - ib11 * s_th * s_th))
-    bu += e_ph * dr
-    bv -= s_th * dr
-    du = ia11 * bu + ia12 * bq
-    dq = ia12 * bu + ia22 * bq
-    dv = ib11 * bv + ib12 * bp
-    dp = ib12 * bv + ib22 * bp
+    bn = q_yaw - r * (S * dth * u + E * ph * v)
+    du, dq, dv, dp, dr = solve_body_rows((ia11, ia12, ia22), (ib11, ib12, ib22), Iz, E * ph, S * dth,
+                                         bu, bq, bv, bp, bn)
     dw = q_z / Ms
 
     cpsi, spsi = math.cos(psi), math.sin(psi)

@@ -15,6 +15,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from .integrators import check_integrator, integration_fields
+from .planar_body import solve_body_rows, symmetric_inverse
 from .parameters import (defaults_from, ParameterError, quantity, text,
                          validate_fields)
 from .tyre import Tyre, TyreScales, make_tyre, mounted_pair, relaxation_rate, vertical_tyre_force
@@ -179,6 +180,10 @@ class CaravanModel:
         arm = p.cog_height - self.s.loaded_radius
         self.wheel_pitch_moment = 2.0 * p.unsprung_mass * arm
         self.pitch_inertia_total = p.pitch_inertia + 2.0 * p.unsprung_mass * arm * arm
+        # inverses of the longitudinal-pitch and lateral-roll inertia pairs (planar_body)
+        self.inverse_pitch_pair = symmetric_inverse(self.s.total_mass, self.wheel_pitch_moment,
+                                                    self.pitch_inertia_total)
+        self.inverse_roll_pair = symmetric_inverse(self.s.total_mass, ms_h1, p.roll_inertia + ms_h1 * self.s.h1)
         # Height of the coupling head above the roll axis as the equations see it: in the thesis
         # the link does no work in roll (eq. b49), as if the head sat on the roll axis.
         self.hitch_roll_arm = (p.hitch_height - p.roll_axis_height if p.hitch_roll_model == "coupling-head"
@@ -277,32 +282,15 @@ def caravan_derivatives(x: np.ndarray, inputs: CaravanInputs, m: CaravanModel,
                     + (hs - rl1) * fx1 + (hs - rl2) * fx2 - tb1 - tb2)
 
     # Lagrange's equations of T (docs/model.md), with c the coefficient of its -c u r phi (M_s h1
-    # consistent, 0 thesis) and S of its S u q + S v r theta (the wheels' fore-aft motion):
-    #   [M S; S J_y'] (du, dq) = (F_x + r (M v + (E + c) p + S r theta) + c phi dr, M_pitch + S v r)
-    #   [M E; E J_x'] (a_y, dp) = (F_y - 2 S r q + c r^2 phi - S theta dr, M_roll),  a_y = dv + u r
-    #   I_zz dr - c phi du + S theta a_y = N - c v r phi
-    # solved for dr first with du, a_y at dr = 0, then the two pairs.
+    # consistent, 0 thesis) and S of its S u q + S v r theta (the wheels' fore-aft motion), the
+    # velocity products on the right; the five body rows solved together (planar_body).
     c, S = m.forward_roll_coeff, m.wheel_pitch_moment
-    e_roll = Ms * h1
-    j_pitch = m.pitch_inertia_total
-    j_roll = p.roll_inertia + e_roll * h1
-    det_a = M * j_pitch - S * S
-    det_b = M * j_roll - e_roll * e_roll
-    bu = fx_tot + r * (M * v + (e_roll + c) * pr + S * r * theta)
+    bu = fx_tot + r * (M * v + (Ms * h1 + c) * pr + S * r * theta)
     bq = pitch_moment + S * v * r
     by = fy_tot - r * (2.0 * S * q - c * r * phi)
     bn = yaw_moment - c * v * r * phi
-    cphi, s_th = c * phi, S * theta
-    du0 = (j_pitch * bu - S * bq) / det_a
-    ay0 = (j_roll * by - e_roll * roll_moment) / det_b
-    dr = ((bn + cphi * du0 - s_th * ay0)
-          / (p.yaw_inertia - j_pitch / det_a * cphi * cphi - j_roll / det_b * s_th * s_th))
-    bu += cphi * dr
-    by -= s_th * dr
-    du = (j_pitch * bu - S * bq) / det_a
-    dq = (M * bq - S * bu) / det_a
-    a_y = (j_roll * by - e_roll * roll_moment) / det_b
-    dp = (M * roll_moment - e_roll * by) / det_b
+    du, dq, a_y, dp, dr = solve_body_rows(m.inverse_pitch_pair, m.inverse_roll_pair, p.yaw_inertia, c * phi,
+                                          S * theta, bu, bq, by, roll_moment, bn)
     dv = a_y - u * r
 
     # Bounce, wheels, spins.
