@@ -138,26 +138,30 @@ def _aside(path: Path, stamp: str) -> Path:
 RESULT_FILES = ("stability.json", "stability.png", "levers.png")     # what a finished job writes beside its runs
 
 
-def _swap_in_runs_of(path: Path, stamp: str) -> None:
+def _swap_in_runs_of(path: Path, stamp: str) -> list[str]:
     """Before a job uses the runs file: an earlier job's runs under other settings are put aside
     (not overwritten: started again, that job resumes too), with the results it wrote (so that an
     interrupted job leaves no other job's stability.json beside its runs), and this job's, if put
-    aside, come back."""
+    aside, come back. Returns the names the earlier job's files were put aside under."""
+    aside = []
     if path.exists():
         first = path.read_text().split("\n", 1)[0]
         if first == stamp:
-            return
+            return aside
         if first:
             os.replace(path, _aside(path, first))
+            aside.append(_aside(path, first).name)
             for name in RESULT_FILES:
                 if (path.parent / name).exists():
                     os.replace(path.parent / name, _aside(path.parent / name, first))
+                    aside.append(_aside(path.parent / name, first).name)
     mine = _aside(path, stamp)
     if mine.exists():
         os.replace(mine, path)
         for name in RESULT_FILES:
             if _aside(path.parent / name, stamp).exists():
                 os.replace(_aside(path.parent / name, stamp), path.parent / name)
+    return aside
 
 
 def _read_points(path: Path, stamp: str) -> dict:
@@ -215,22 +219,27 @@ def run_stability(ssp: Path, speeds: Sequence[float], parameter_set: str = "base
                   parameter_set_values: Mapping[str, Any] | None = None, overrides: Mapping[str, Any] | None = None,
                   target_g: float | None = None, jobs: int = 2, scheduler: str | None = None,
                   out_dir: Path | None = None, amplitude_deg: float = 60.0, levers: bool = True,
-                  on_resume: Callable[[int, int], None] | None = None) -> dict:
+                  on_resume: Callable[[int, int], None] | None = None,
+                  on_set_aside: Callable[[list[str]], None] | None = None) -> dict:
     """The stability table; with `out_dir`, each finished speed is written to
     out_dir/stability_runs.jsonl at once, and a job started again with the same settings skips them
-    (`on_resume(kept, total)` is told how many, where any are)."""
+    (`on_resume(kept, total)` is told how many, where any are; `on_set_aside(names)` the names an
+    earlier job's runs and results in out_dir, under other settings, were put aside under)."""
     overrides = dict(overrides or {})
     check_parameters(eigen_overrides(parameter_set_values or {}, overrides, time_domain=True))
     # the .ssp's own values, as its runs apply them (another .ssp than the build's may differ), checked
     # by the units once before anything in out_dir is touched
-    eig_over = physics_parameters(check_runs(ssp, parameter_set, overrides, float(speeds[0])))
+    eig_over = physics_parameters(check_runs(ssp, parameter_set, overrides, float(speeds[0]),
+                                             needs=("car", "caravan", "towball")))
     if eig_over is not None:
         check_parameters(eig_over)
     done, fh = {}, None
     if out_dir is not None:
         out_dir.mkdir(parents=True, exist_ok=True)
         path, stamp = _points_file(out_dir, ssp, parameter_set, overrides, target_g, amplitude_deg)
-        _swap_in_runs_of(path, stamp)
+        aside = _swap_in_runs_of(path, stamp)
+        if aside and on_set_aside is not None:
+            on_set_aside(aside)
         done = _read_points(path, stamp)
         # the runs kept, whole: a line an interruption cut short would glue onto the next one appended
         path.write_text(stamp + "\n" + "".join(_point_line(pt) for pt in done.values()))
@@ -351,7 +360,9 @@ def plot_stability(path: Path, result: dict, title: str) -> None:
         v_hi = max(v_hi, vc + 5.0)          # the crossing on the plot, not past its edge
     if eig.get("curve"):
         lo = max(EIGEN_RANGE[0], speeds.min() - 5.0)
-        pts = [(v, z) for v, z in zip(eig["curve"]["speeds"], eig["curve"]["damping_ratio"]) if lo <= v <= v_hi]
+        # a non-oscillatory least stable mode (ζ 1 by definition, at 0 Hz) leaves a gap, not a jump to 1
+        pts = [(v, z if f > 0.0 else np.nan) for v, z, f in zip(eig["curve"]["speeds"], eig["curve"]["damping_ratio"],
+                                                                  eig["curve"]["frequency_hz"]) if lo <= v <= v_hi]
         ax.plot([p[0] for p in pts], [p[1] for p in pts], ".-", color="C3", lw=1.5, ms=3,
                 label="ours: ζ of the least stable lateral mode (eigenvalues)")
         if vc is not None and vc <= v_hi:
@@ -394,13 +405,18 @@ def describe(result: dict) -> list[str]:
     least = {e["speed"]: e["least_stable"] for e in (result["eigen"].get("per_speed") or [])}
     sized = result.get("target_g") is not None
     impulses = result.get("impulse_deg") or [None] * len(result["speeds"])
-    for v, d, f, n, a in zip(result["speeds"], result["damping"], result["frequency_hz"], result["notes"], impulses):
+    peaks = result.get("peak_caravan_lateral_acceleration_g") or [None] * len(result["speeds"])
+    for v, d, f, n, a, g in zip(result["speeds"], result["damping"], result["frequency_hz"], result["notes"],
+                                impulses, peaks):
         ds = f"D {d:.3f}" if d is not None else "D -    "
         fs = f", {f:.2f} Hz" if f is not None else ""
-        if sized and a is not None:      # the impulse --target-g chose at this speed
-            fs += f", impulse {a:.0f} deg"
+        if sized and a is not None:      # the impulse --target-g chose at this speed, and what it reached
+            fs += f", impulse {a:.0f} deg" + (f" for {g:.2f} g" if g is not None else "")
         md = least.get(v)
-        ms = f"  | least stable mode zeta {md['damping_ratio']:.3f}, {md['frequency_hz']:.2f} Hz" if md else ""
+        ms = ("" if not md else
+              f"  | least stable mode zeta {md['damping_ratio']:.3f}, {md['frequency_hz']:.2f} Hz"
+              if md["frequency_hz"] > 0.0 else      # a real root: ζ 1 says nothing of its margin
+              f"  | least stable mode non-oscillatory, real part {md['real_part']:+.3f} 1/s")
         lines.append(f"{v:6.1f} m/s  {ds}{fs}{ms}" + (f"  ({n})" if n else ""))
     rolled, lifted = result.get("rolled_over_at") or [], result.get("wheel_lift_at") or []
     if rolled or lifted:
@@ -409,22 +425,8 @@ def describe(result: dict) -> list[str]:
         lines.append("large amplitude: the impulse " + " and ".join(x for x in said if x)
                      + (" (a roll-over ends the test before any snaking found above it)" if rolled else
                         " (D there is measured through wheel lift)"))
+    # the eigenvalues' verdict first: the straight-line fit below is the thesis' measure of a test
     vzd = result.get("zero_damping_speed")
-    if vzd is not None:
-        d80 = result["damping_at_80kmh"]
-        measured = max(v for v, d in zip(result["speeds"], result["damping"]) if d is not None)
-        where = []
-        if result.get("zero_damping_speed_extrapolated"):
-            where.append(f"extrapolated {vzd - measured:.1f} m/s past the highest speed with a D, {measured:g} m/s")
-        if rolled and vzd > min(rolled):
-            where.append(f"above the {min(rolled):g} m/s where the impulse rolled the combination over")
-        lines.append(f"zero-damping speed {vzd:.1f} m/s (straight-line fit{''.join('; ' + w for w in where)}), "
-                     f"D = 0.05 at {result['reference_damping_speed']:.1f} m/s"
-                     + (f", D at 80 km/h {d80:.3f}" if d80 is not None else ""))
-        lines.append("  (the fit follows the impulse D, which its forced first peak lifts most at low speed: "
-                     "compare designs by the least stable mode's zeta at a speed or by the critical speed)")
-    if result.get("regression_note"):
-        lines.append(result["regression_note"])
     eig = result["eigen"]
     if eig.get("note"):
         lines.append(eig["note"])
@@ -433,16 +435,45 @@ def describe(result: dict) -> list[str]:
                      f"({eig['frequency_hz']:.2f} Hz)")
     else:
         lines.append(f"eigenvalues: {ln.no_crossing_text(eig['stable_up_to'])}"
-                     + (" (the zero-damping speed above extrapolates the impulse D in a straight line; "
+                     + (" (the zero-damping speed below extrapolates the impulse D in a straight line; "
                         "no mode's damping reaches zero there)"
-                        if result.get("zero_damping_speed") is not None
-                        and result["zero_damping_speed"] < eig["stable_up_to"] else ""))
+                        if vzd is not None and vzd < eig["stable_up_to"] else ""))
+    if vzd is not None:
+        d80 = result["damping_at_80kmh"]
+        measured = max(v for v, d in zip(result["speeds"], result["damping"]) if d is not None)
+        where = []
+        if result.get("zero_damping_speed_extrapolated"):
+            where.append(f"extrapolated {vzd - measured:.1f} m/s past the highest speed with a D, {measured:g} m/s")
+        if rolled and vzd > min(rolled):
+            where.append(f"above the {min(rolled):g} m/s where the impulse rolled the combination over")
+        lines.append(f"thesis' measure: zero-damping speed {vzd:.1f} m/s (straight-line fit"
+                     f"{''.join('; ' + w for w in where)}), D = 0.05 at {result['reference_damping_speed']:.1f} m/s"
+                     + (f", D at 80 km/h {d80:.3f}" if d80 is not None else ""))
+        rises = _damping_rises(result)
+        if rises:
+            lines.append(f"  (D does not fall with speed: {rises}; a straight line through it is no trend, "
+                         "and designs ranked by it can come out the wrong way round)")
+        lines.append("  (the fit follows the impulse D, which its forced first peak lifts most at low speed: "
+                     "compare designs by the least stable mode's zeta at a speed or by the critical speed)")
+    if result.get("regression_note"):
+        lines.append(result["regression_note"])
     if eig.get("per_speed") is not None:
         # the one thing every answer here inherits, said where the answer is read
         lines.append(f"  ({ln.KNOWN_DISAGREEMENT})")
     if result.get("levers"):
         lines.extend(describe_levers(result["levers"]))
     return lines
+
+
+def _damping_rises(result: dict) -> str:
+    """Where the impulse D rises from one measured speed to the next, said with the wheel lift that
+    explains it where there was one ('' where D falls throughout)."""
+    measured = [(v, d) for v, d in zip(result["speeds"], result["damping"]) if d is not None]
+    lifted = set(result.get("wheel_lift_at") or [])
+    said = [f"{d0:.3f} at {v0:g} m/s, {d1:.3f} at {v1:g} m/s"
+            + (" (a caravan wheel left the road there)" if v1 in lifted else "")
+            for (v0, d0), (v1, d1) in zip(measured, measured[1:]) if d1 > d0]
+    return "; ".join(said)
 
 
 def _speeds(speeds: Sequence[float]) -> str:

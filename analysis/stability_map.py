@@ -136,8 +136,13 @@ def run_map(x: Axis, y: Axis, base: Mapping[str, Any], out_dir: Path, jobs: int 
     grid_text = (f"x {x.parameter} {list(x.values)}\ny {y.parameter} {list(y.values)}\nbase {sorted(base.items())}\n"
                  f"model {model_fingerprint()}\n")
     if meta.exists() and meta.read_text() != grid_text:
-        raise ParameterError(f"{out_dir} holds a map of another grid, base or model version (map.grid): "
-                             "choose another --out (or remove it)")
+        held = dict(line.split(" ", 1) for line in meta.read_text().splitlines() if " " in line)
+        mine = dict(line.split(" ", 1) for line in grid_text.splitlines())
+        what = {"x": "its x axis", "y": "its y axis", "base": "the combination the axes vary (--set, parameter set)",
+                "model": "the model version"}
+        differs = [what[k] for k in what if held.get(k) != mine[k]] or ["its grid file"]
+        raise ParameterError(f"{out_dir} holds a map of another grid, base or model version (map.grid; "
+                             f"it differs in {' and '.join(differs)}): choose another --out (or remove it)")
     meta.write_text(grid_text)
     done = _read_done(path, header)
     todo = [(dict(base), x.parameter, xv, y.parameter, yv) for yv in y.values for xv in x.values

@@ -138,12 +138,13 @@ def measured_oscillation(r, signal: np.ndarray, keep: np.ndarray) -> tuple[float
 
 
 def check_runs(ssp: Path, parameter_set: str = "baseline", overrides: dict | None = None,
-               speed: float = 20.0) -> dict:
+               speed: float = 20.0, needs: tuple[str, ...] = ()) -> dict:
     """Load the system and take one step, as each run of a sweep will, before any runs.
 
     A broken .ssp or a setting no unit accepts (one that only an FMU checks, or one in the .ssp's own
-    parameter set) is a ParameterError naming it, before anything is run or written. Returns the
-    parameter values the runs apply ({component: {parameter: value}})."""
+    parameter set), or a system without the units `needs` names, is a ParameterError naming it,
+    before anything is run or written. Returns the parameter values the runs apply
+    ({component: {parameter: value}})."""
     from master.ssp_system import SspError, one_line
     from master.units import MasterError
     try:
@@ -152,6 +153,12 @@ def check_runs(ssp: Path, parameter_set: str = "baseline", overrides: dict | Non
         raise ParameterError(one_line(exc)) from None
     except MasterError as exc:
         raise ParameterError(f"initialisation failed: {one_line(exc)}") from None   # (the unit's message)
+    missing = [u for u in needs if u not in loaded.system.units]
+    if missing:
+        raise ParameterError(
+            f"{Path(ssp).name} has no {' and no '.join(missing)} (its units: {', '.join(loaded.system.units)}): "
+            f"the job measures the articulation of a car and caravan (CarCaravan.ssp); for the car alone, "
+            f"`caravan-cosim study car-alone` or `caravan-cosim run --ssp CarAlone.ssp`")
     if not r.completed:
         raise ParameterError(cause or r.end_reason)
     return {comp: {k: (v[1] if isinstance(v, tuple) else v) for k, v in values.items()}

@@ -120,10 +120,11 @@ def _changes(args: argparse.Namespace, *, fmu_settings: bool = False, under: dic
 
 def _refused(exc: Exception, origins: dict[str, str]) -> "UserError":
     """A refusal of a value, in one line, saying where the value was given when the physics' message
-    names only the parameter ("parameter 'sprung_mass' must be > 0 kg")."""
+    names only the parameter ("parameter 'sprung_mass' must be > 0 kg", "... check 'sprung_mass' and
+    'tyre_vertical_stiffness'": the one of those the user set)."""
     import re
     message = " ".join(str(exc).split())
-    named = set(re.findall(r"parameter '(\w+)'", message))
+    named = set(re.findall(r"'(\w+)'", message))
     given = [k for k in origins if k.partition(".")[2] in named]
     if len(given) == 1 and given[0] not in message:
         key = given[0]
@@ -679,7 +680,10 @@ def stability(args: argparse.Namespace) -> int:
     try:
         result = run_stability(ssp, speeds, args.parameter_set, sets[args.parameter_set], overrides,
                                args.target_g, args.jobs, args.scheduler, out_dir=Path(args.out),
-                               amplitude_deg=args.amplitude, on_resume=_resumed(args.out, "speeds"))
+                               amplitude_deg=args.amplitude, on_resume=_resumed(args.out, "speeds"),
+                               on_set_aside=lambda names: print(
+                                   f"{args.out} held a job of other settings or another model: its files are "
+                                   f"set aside as {', '.join(names)} (started again, that job resumes from them)"))
     except (ParameterError, SchedulerError, MasterError) as exc:   # MasterError: a trim a unit refused
         raise _refused(exc, origins) from None
     title = f"stability, parameter set {args.parameter_set}{changes_text(overrides)}"
@@ -692,6 +696,12 @@ def stability(args: argparse.Namespace) -> int:
     for line in describe(result):
         print(line)
     print(f"wrote {Path(args.out) / 'stability.json'} and stability.png{', levers.png' if result.get('levers') else ''} ({time.perf_counter() - t0:.1f} s)")
+    ended = [v for v, n in zip(result["speeds"], result["notes"]) if n and n.startswith("run ended early")]
+    if all(d is None for d in result["damping"]) and (ended or result.get("rolled_over_at")):
+        # nothing was measured because the model ended the runs: not a completed job (exit 3)
+        print("no speed gave a damping: the runs ended early (a roll-over or a failed step; see the notes above)",
+              file=sys.stderr)
+        return 3
     return 0
 
 
@@ -917,7 +927,8 @@ def study(args: argparse.Namespace) -> int:
         d = f"{float(r['damping']):.3f}" if r["damping"] else "  -  "
         z = f"{float(r['eigen_damping']):.3f}" if r["eigen_damping"] else "  -  "
         th = r["thesis_damping"] or r["thesis_note"]
-        print(f"{r['series']:>22s} {float(r['value']):9g} {float(r['speed']):5g} m/s  D {d}  zeta {z}   thesis {th}")
+        print(f"{r['series']:>22s} {float(r['value']):9g} {float(r['speed']):5g} m/s  D {d}  zeta {z}   thesis {th}"
+              + (f"\n{'':>24s}({r['note']})" if r.get("note") else ""))   # a roll-over, a wheel lift: what D is
     print(f"wrote {out / 'study.csv'} and study.png ({time.perf_counter() - t0:.1f} s)")
     return 0
 

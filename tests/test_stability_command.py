@@ -1,6 +1,7 @@
 """`caravan-cosim stability`: the thesis' speed sweep beside the eigenvalues, as a command."""
 import json
 
+import numpy as np
 import pytest
 
 from master.cli import main
@@ -145,7 +146,8 @@ def test_an_fmu_setting_goes_to_the_time_domain_runs(build_dir, tmp_path):
     out = tmp_path / "stab"
     mine = tmp_path / "mine.toml"              # from a combination file as from --set (run takes both)
     mine.write_text("[caravan]\nmax_roll_angle = 0.1\n")
-    assert _run(build_dir, out, "--speeds", "25,30", "--jobs", "1", "--parameters", str(mine)) == 0
+    # both speeds roll it past 0.1 rad: nothing measured, the job ended by the model (exit 3)
+    assert _run(build_dir, out, "--speeds", "25,30", "--jobs", "1", "--parameters", str(mine)) == 3
     result = json.loads((out / "stability.json").read_text())
     assert result["overrides"] == {"caravan.max_roll_angle": 0.1}
     # 30 m/s rolls the caravan 10 deg (docs/validation.md): past 0.1 rad the run stops, a roll-over by
@@ -181,8 +183,14 @@ def test_an_interrupted_stability_job_resumes_without_redoing_a_speed(build_dir,
     calls.clear()
     write_stability(tmp_path, again)
     written = (tmp_path / "stability.json").read_text()
-    run_stability(ssp, speeds, jobs=1, out_dir=tmp_path, overrides={"caravan.yaw_inertia": 1100.0})
+    said = []
+    run_stability(ssp, speeds, jobs=1, out_dir=tmp_path, overrides={"caravan.yaw_inertia": 1100.0},
+                  on_set_aside=said.append)
     assert len(calls) == 3                                            # other settings: nothing reused
+    # and the command is told under which names the first job's files now wait
+    assert len(said) == 1 and "stability.json" not in said[0]
+    assert {n.split(".")[0] for n in said[0]} == {"stability_runs", "stability", "levers"}
+    assert all((tmp_path / n).exists() for n in said[0])
     # nor is the first job's stability.json left beside the other job's runs (as if it were theirs)
     assert not any((tmp_path / name).exists() for name in ("stability.json", "stability.png", "levers.png"))
     # the first job's runs were put aside, not overwritten: started again, it runs nothing, and so
@@ -269,12 +277,18 @@ def test_the_plot_shows_the_critical_speed_and_the_thesis_row_of_the_same_carava
     monkeypatch.setattr(master.results, "save_figure", lambda fig, path: drawn.update(
         texts=[t.get_text() for ax in fig.axes for t in ax.texts],
         labels=[line.get_label() for ax in fig.axes for line in ax.lines],
+        zeta=[list(line.get_ydata()) for ax in fig.axes for line in ax.lines if "ζ" in line.get_label()],
         xlim=fig.axes[0].get_xlim()))
     result = {"speeds": [15.0, 20.0, 25.0, 30.0], "damping": [0.21, 0.125, 0.069, 0.063],
               "zero_damping_speed": 34.2, "parameter_set": "baseline", "overrides": {"caravan.yaw_inertia": 2156.0},
               "eigen": {"critical_speed": 46.8, "kind": "oscillatory",
-                        "curve": {"speeds": [15.0, 30.0, 45.0, 50.0], "damping_ratio": [0.16, 0.06, 0.004, -0.01]}}}
+                        "curve": {"speeds": [15.0, 30.0, 40.0, 45.0, 50.0],
+                                  "damping_ratio": [0.16, 0.06, 1.0, 0.004, -0.01],
+                                  "frequency_hz": [0.7, 0.6, 0.0, 0.58, 0.58]}}}
     plot_stability(tmp_path / "p.png", result, "")
+    # the non-oscillatory least stable mode at 40 m/s (zeta 1 by definition) is a gap, not a jump to 1
+    (zeta,) = drawn["zeta"]
+    assert np.isnan(zeta[2]) and zeta[:2] == [0.16, 0.06] and zeta[3:] == [0.004, -0.01]
     assert drawn["xlim"][1] > 46.8 and "critical 46.8 m/s (oscillatory)" in drawn["texts"]
     assert "thesis, caravan yaw inertia 2156 (table 6.5/6.6)" in drawn["labels"]
     assert "thesis: unstable" in drawn["texts"]                     # its 30 m/s entry
@@ -321,3 +335,72 @@ def test_a_rebuild_of_the_same_sources_is_the_same_job_and_a_change_is_another(b
     other_start = _rezipped(ssp, tmp_path / "start.ssp", change_fmu=lambda name, xml: xml.replace(
         b'start="1078.8"', b'start="1100.0"', 1))
     assert ssp_identity(other_start) != ssp_identity(ssp)
+
+
+def test_the_car_alone_is_told_that_the_job_needs_a_caravan_and_where_its_own_tests_are(build_dir, tmp_path, capsys):
+    """It was "recorded variable 'towball.articulation_angle': no unit named 'towball'"."""
+    out = tmp_path / "stab"
+    assert main(["stability", "--ssp", str(build_dir / "CarAlone.ssp"), "--out", str(out), "--jobs", "1"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1
+    assert "CarAlone.ssp has no caravan and no towball" in err and "study car-alone" in err
+    assert not (out / "stability.json").exists()
+
+
+def test_a_job_whose_every_run_rolls_over_exits_3_not_as_if_it_had_measured(build_dir, tmp_path, capsys):
+    """At 80 and 100 m/s the 60-degree impulse rolls the combination over: no speed gives a D, and the
+    command exits 3 (ended early by the model) with a line saying so; the eigenvalues are still written."""
+    out = tmp_path / "stab"
+    assert _run(build_dir, out, "--speeds", "80,100", "--jobs", "1") == 3
+    captured = capsys.readouterr()
+    assert "no speed gave a damping: the runs ended early" in captured.err
+    r = json.loads((out / "stability.json").read_text())
+    assert r["damping"] == [None, None] and r["rolled_over_at"] == [80.0, 100.0]
+    assert r["eigen"]["per_speed"] is not None
+
+
+def _described(**changes):
+    from analysis.stability import describe
+    least = {"frequency_hz": 0.6, "damping_ratio": 0.15, "real_part": -0.57}
+    result = {"speeds": [15.0, 20.0, 25.0, 30.0], "damping": [0.30, 0.20, 0.136, 0.146],
+              "frequency_hz": [0.7] * 4, "notes": [None] * 4, "rolled_over_at": [], "wheel_lift_at": [30.0],
+              "zero_damping_speed": 54.9, "zero_damping_speed_extrapolated": True,
+              "reference_damping_speed": 44.0, "damping_at_80kmh": 0.2,
+              "eigen": {"per_speed": [{"speed": v, "least_stable": dict(least)} for v in (15.0, 20.0, 25.0, 30.0)],
+                        "critical_speed": None, "stable_up_to": 80.0}}
+    result.update(changes)
+    return describe(result)
+
+
+def test_the_eigenvalues_verdict_comes_before_the_fit_and_a_d_that_rises_is_said_to_be_no_trend():
+    """A heavier caravan's 30 m/s D rose above its 25 m/s one through a wheel lift, and the straight
+    line through it gave a zero-damping speed 12 m/s above the baseline's, printed first; now the
+    eigenvalues' verdict is read first, and the rise is named with its cause."""
+    lines = _described()
+    eig = next(i for i, x in enumerate(lines) if x.startswith("eigenvalues: "))
+    fit = next(i for i, x in enumerate(lines) if "zero-damping speed 54.9 m/s" in x)
+    assert eig < fit and lines[fit].startswith("thesis' measure: ")
+    assert ("D does not fall with speed: 0.136 at 25 m/s, 0.146 at 30 m/s (a caravan wheel left the road "
+            "there)") in lines[fit + 1]
+    falling = _described(damping=[0.30, 0.20, 0.16, 0.14])
+    assert not any("does not fall" in x for x in falling)
+
+
+def test_a_non_oscillatory_least_stable_mode_is_said_as_such_not_as_zeta_one():
+    """At 120 m/s the least stable lateral mode can be a real root: "zeta 1.000, 0.00 Hz" read as the
+    best damped there is; it is printed with its real part."""
+    real = [{"speed": v, "least_stable": {"frequency_hz": 0.0, "damping_ratio": 1.0, "real_part": -0.012}}
+            for v in (15.0, 20.0, 25.0, 30.0)]
+    lines = _described(eigen={"per_speed": real, "critical_speed": None, "stable_up_to": 80.0})
+    row = next(x for x in lines if x.strip().startswith("30.0 m/s"))
+    assert "least stable mode non-oscillatory, real part -0.012 1/s" in row and "zeta 1.000" not in row
+
+
+def test_an_impulse_sized_for_a_lateral_acceleration_says_what_it_reached():
+    """--target-g 0.4 sizes each speed's impulse from a first run; the peak the sized run reaches is
+    printed beside the angle (it was only in stability.json, up to 9 % off the target)."""
+    lines = _described(target_g=0.4, impulse_deg=[123.0, 85.0, 67.0, 46.0],
+                       peak_caravan_lateral_acceleration_g=[0.365, 0.378, 0.433, 0.377])
+    row = next(x for x in lines if x.strip().startswith("25.0 m/s"))
+    assert "impulse 67 deg for 0.43 g" in row
+    assert not any(" g" in x for x in _described() if x.strip().startswith("25.0 m/s"))   # not sized: not said

@@ -53,8 +53,12 @@ def test_an_interrupted_map_resumes_without_redoing_a_point(tmp_path):
 
 def test_a_different_grid_in_the_same_folder_is_refused(tmp_path):
     run_map(Axis.parse(X), Axis.parse("caravan.yaw_inertia=1000:1100:2"), {}, tmp_path, jobs=1)
-    with pytest.raises(ParameterError, match="another grid"):
+    with pytest.raises(ParameterError, match=r"another grid.*it differs in its y axis\)"):
         run_map(Axis.parse(X), Axis.parse(Y), {}, tmp_path, jobs=1)
+    # the same axes on another combination: said to be the base, not the grid
+    with pytest.raises(ParameterError, match=r"it differs in the combination the axes vary"):
+        run_map(Axis.parse(X), Axis.parse("caravan.yaw_inertia=1000:1100:2"), {"caravan.roll_inertia": 800.0},
+                tmp_path, jobs=1)
 
 
 def test_map_command_with_two_processes_writes_csv_and_plot(tmp_path, capsys):

@@ -260,3 +260,18 @@ def test_a_studys_console_table_holds_both_measures(tmp_path, capsys):
         value, speed = line.split()[1], line.split()[2]
         r = rows[next(k for k in rows if float(k[0]) == float(value) and float(k[1]) == float(speed))]
         assert f"D {float(r['damping']):.3f}  zeta {float(r['eigen_damping']):.3f}" in line
+
+
+def test_a_rows_note_is_printed_under_it_not_left_to_the_csv(tmp_path, capsys):
+    """A row's note (a roll-over, a wheel lift, a least stable mode the response does not show) was
+    only in study.csv; the console printed a bare D or '-'."""
+    from master.cli import main
+    assert main(["study", "spring-rate", "--method", "eigen", "--parameter-set", "thesis-program", "--jobs", "1",
+                 "--out", str(tmp_path), "--quiet"]) == 0
+    noted = [r for r in _read(tmp_path / "study.csv") if r["note"]]
+    assert noted                      # on this set the 1.4 Hz mode is the least stable at 15-20 m/s
+    out = capsys.readouterr().out.splitlines()
+    for r in noted:
+        row = next(i for i, x in enumerate(out) if " m/s  D " in x and x.split()[1] == f"{float(r['value']):g}"
+                   and x.split()[2] == f"{float(r['speed']):g}")
+        assert out[row + 1].strip() == f"({r['note']})"
