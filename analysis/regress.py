@@ -581,6 +581,24 @@ def tolerance_text(c: SignalCheck) -> str:
     return f" ({100 * c.relative:g} % of the golden's range, within +-{c.time_tolerance:g} s)"
 
 
+def _open_through(path: Path):
+    """`path` opened for writing as it is; a named pipe nobody reads is an OSError at once (opening
+    it for writing would wait for a reader for ever, and CI would hang at the end of a green run)."""
+    import errno
+    import stat
+    if path.exists() and stat.S_ISFIFO(path.stat().st_mode):
+        try:
+            fd = os.open(path, os.O_WRONLY | os.O_NONBLOCK)
+        except OSError as exc:
+            if exc.errno == errno.ENXIO:
+                raise OSError(errno.ENXIO, "a named pipe that nothing reads (start its reader first)",
+                              str(path)) from None
+            raise
+        os.set_blocking(fd, True)       # a reader is there: write as to any file
+        return os.fdopen(fd, "wb")
+    return open(path, "wb")
+
+
 def _write_suite(path: Path, suite) -> Path:
     """The one <testsuite> inside <testsuites> (its counts repeated there), written whole, then moved in place."""
     from xml.etree import ElementTree as ET
@@ -591,7 +609,7 @@ def _write_suite(path: Path, suite) -> Path:
     root.append(suite)
     if path.is_symlink() or (path.exists() and not path.is_file()):
         # a link, a pipe, a device (/dev/stdout): written through, never replaced by a file
-        with open(path, "wb") as fh:
+        with _open_through(path) as fh:
             ET.ElementTree(root).write(fh, encoding="utf-8", xml_declaration=True)
         return path
     tmp = path.with_name(path.name + ".part")

@@ -414,3 +414,13 @@ def test_a_mistyped_name_is_answered_with_the_names_meant():
     loads = ["tyre_load_1", "tyre_load_2", "tyre_load_3", "tyre_load_4"]
     assert close_names("tyre_load", loads) == loads[:3]
     assert close_names("a", known) == []
+
+
+def test_a_car_too_heavy_for_its_tyres_is_told_which_setting_made_the_load(capsys):
+    """A sprung mass given in grams: the refusal blamed 'tyre_vertical_stiffness', which the user never
+    set, and said nothing of where the load came from; now it lists what makes the load and names the
+    one of them the user set."""
+    assert main(["levers", "--set", "car.sprung_mass=1546600"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert "the static front tyre load" in err and "'sprung_mass'" in err
+    assert err.endswith("(set in --set car.sprung_mass)")

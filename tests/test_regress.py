@@ -373,6 +373,33 @@ def test_the_junit_file_is_written_through_a_link(build_dir, tmp_path, capsys):
     assert ElementTree.parse(target).getroot().find("testsuite").get("tests") == "1"
 
 
+def test_a_named_pipe_nobody_reads_is_an_error_at_once_and_one_with_a_reader_gets_the_xml(tmp_path):
+    """Opening a FIFO for writing waits for a reader: a --junit pipe nobody reads hung regress after
+    its checks (CI waits for ever); it is an OSError naming the cause at once, and a pipe that is read
+    gets the whole document."""
+    import os
+    import threading
+    import time
+    from analysis.regress import CaseResult, write_junit
+    fifo = tmp_path / "junit.fifo"
+    os.mkfifo(fifo)
+    with pytest.raises(OSError, match="a named pipe that nothing reads"):
+        write_junit(fifo, [CaseResult("car-alone", True)])
+    got = []
+    reader = threading.Thread(target=lambda: got.append(open(fifo, "rb").read()))
+    reader.start()
+    for _ in range(200):                 # the reader opens its end, then the writer may
+        try:
+            write_junit(fifo, [CaseResult("car-alone", True)])
+            break
+        except OSError:
+            time.sleep(0.01)
+    reader.join(timeout=10)
+    assert got and ElementTree.fromstring(got[0]).find("testsuite").get("tests") == "1"
+    import stat
+    assert stat.S_ISFIFO(fifo.stat().st_mode)              # written through, not replaced by a file
+
+
 def test_an_interrupted_check_reports_what_it_checked(build_dir, tmp_path, capsys, monkeypatch):
     """Ctrl-C or SIGTERM in the second case: the first one's verdict was printed as it was made, the
     JUnit holds it and skips the rest, stderr says which did not run, and no resume is promised."""

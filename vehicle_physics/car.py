@@ -229,7 +229,9 @@ def validate_car(p: CarParameters) -> None:
         if load - mw * p.gravity <= 0.0:
             raise ParameterError(f"the parameters leave no {name} spring load: check 'front_axle_to_cog'")
         if load / p.tyre_vertical_stiffness >= 0.5 * p.tyre_free_radius:
-            raise ParameterError("parameter 'tyre_vertical_stiffness' too low: the static load flattens the tyre")
+            raise ParameterError(f"the static {name} tyre load ({load:.0f} N) would press the tyre flat by half its "
+                                 f"radius: check 'sprung_mass', 'unsprung_mass_{name}', 'front_axle_to_cog' "
+                                 "(the load) and 'tyre_vertical_stiffness'")
 
 
 @dataclass(frozen=True)
