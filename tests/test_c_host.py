@@ -42,9 +42,12 @@ def _extract(fmu: Path, dest: Path):
     return root.get("guid"), model, outputs
 
 
-def _run(c_host, directory: Path, guid: str, model: str, vrs, stop=1.0, step=0.01, env_path="/usr/bin:/bin"):
+def _run(c_host, directory: Path, guid: str, model: str, vrs, stop=1.0, step=0.01, env_path="/usr/bin:/bin",
+         uri_prefix=None, encode=False):
+    env = {"PATH": env_path, **({"FMU_URI_PREFIX": uri_prefix} if uri_prefix is not None else {}),
+           **({"FMU_URI_ENCODE": "1"} if encode else {})}
     return subprocess.run([str(c_host), str(directory), model, guid, str(stop), str(step), *map(str, vrs)],
-                          env={"PATH": env_path}, capture_output=True, text=True, timeout=300)
+                          env=env, capture_output=True, text=True, timeout=300)
 
 
 @pytest.mark.parametrize("file_name", ["Car.fmu", "Caravan.fmu", "Towball.fmu", "Driver.fmu"])
@@ -163,3 +166,26 @@ def test_a_resource_uri_with_a_percent_that_is_no_escape_is_read_as_it_is(c_host
     guid, model, outputs = _extract(fmu_dir / "Towball.fmu", tmp_path / "fmu%zz")
     proc = _run(c_host, tmp_path / "fmu%zz", guid, model, outputs.values(), stop=0.05)
     assert proc.returncode == 0, proc.stderr[-3000:]
+
+
+@pytest.mark.parametrize("prefix", ["file:", "file://localhost"])
+def test_every_file_uri_form_of_fmi_2_reaches_the_fmus_resources(c_host, fmu_dir, tmp_path, prefix):
+    """FMI 2.0 allows the resource location as file:/abs and file://localhost/abs as well as
+    file:///abs; pythonfmu strips only 'file://', and the first two ended the host's process with a
+    segmentation fault (a null Python callable inside pythonfmu's fmi2Instantiate)."""
+    guid, model, outputs = _extract(fmu_dir / "Towball.fmu", tmp_path / "fmu")
+    proc = _run(c_host, tmp_path / "fmu", guid, model, outputs.values(), stop=0.05, uri_prefix=prefix)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+
+
+def test_a_folder_with_a_literal_percent_20_is_a_message_not_another_folder(c_host, fmu_dir, tmp_path):
+    """pythonfmu reads %20 as a space: a folder whose name holds it (written %2520 in the URI) would make
+    its Python code look in another folder; it is refused with a message. A folder with a space, written
+    %20, is read as it is."""
+    guid, model, outputs = _extract(fmu_dir / "Towball.fmu", tmp_path / "a b")
+    proc = _run(c_host, tmp_path / "a b", guid, model, outputs.values(), stop=0.05, encode=True)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    guid, model, outputs = _extract(fmu_dir / "Towball.fmu", tmp_path / "a%20b")
+    proc = _run(c_host, tmp_path / "a%20b", guid, model, list(outputs.values())[:1], stop=0.05, encode=True)
+    assert proc.returncode == 5, proc.stderr[-3000:]                 # fmi2Instantiate returned NULL
+    assert "has \"%20\" in its name" in proc.stderr

@@ -546,6 +546,11 @@ fmi2Component fmi2Instantiate(fmi2String instance, fmi2Type type, fmi2String gui
         report(cb, instance, "fmuResourceLocation is missing or not a file URI");
         return NULL;
     }
+    if (strstr(resources, "%20")) {       /* pythonfmu would read it as a space: another folder */
+        report(cb, instance, "the resources folder %s has \"%%20\" in its name, which this FMU's Python "
+               "runtime reads as a space: extract the FMU to a folder without it", resources);
+        return NULL;
+    }
     if (check_slave_module(resources, cb, instance) != 0) return NULL;
     if (type != 1) {                      /* fmi2CoSimulation: the only interface the FMU declares */
         report(cb, instance, "this FMU is for co-simulation only: fmi2Instantiate asked for fmuType %d", type);
@@ -585,7 +590,12 @@ fmi2Component fmi2Instantiate(fmi2String instance, fmi2Type type, fmi2String gui
     inst->own.stepFinished = NULL;        /* no asynchronous steps (and its environment is the host's) */
     inst->own.componentEnvironment = inst;
     inst->host_logging = logging_on != 0;
-    inst->real = p_fmi2Instantiate(instance, type, guid, resource_uri, &inst->own, visible, fmi2True);
+    /* pythonfmu reads only "file://" + path (with %20 for a space): the location as the host wrote it
+       ("file:/abs", "file://localhost/abs", other escapes, all FMI 2.0's) made it call a null Python
+       object and end the host's process. It gets the path decoded above in that one form instead. */
+    char canonical[PATH_MAX + 8];
+    snprintf(canonical, sizeof canonical, "file://%s", resources);
+    inst->real = p_fmi2Instantiate(instance, type, guid, canonical, &inst->own, visible, fmi2True);
     if (!inst->real) {
         free(inst);
         return NULL;

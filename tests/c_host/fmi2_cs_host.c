@@ -65,9 +65,21 @@ int main(int argc, char **argv) {
     }
     const char *dir = argv[1], *model = argv[2], *guid = argv[3];
     double stop = atof(argv[4]), h = atof(argv[5]);
-    char path[4096], uri[4200];
+    char path[4096], uri[3 * 4096 + 64];
     snprintf(path, sizeof path, "%s/binaries/linux64/%s.so", dir, model);
-    snprintf(uri, sizeof uri, "file://%s/resources", dir);
+    /* FMU_URI_PREFIX: the form of the location's start ("file://" by default; "file:" and
+       "file://localhost" are FMI 2.0's too) */
+    const char *prefix = getenv("FMU_URI_PREFIX");
+    /* FMU_URI_ENCODE=1: the folder percent-encoded ('%' and ' '), as RFC 3986 wants; else as it is */
+    char folder[3 * 4096];
+    size_t len = 0;
+    int encode = getenv("FMU_URI_ENCODE") != NULL;
+    for (const char *c = dir; *c && len + 4 < sizeof folder; ++c) {
+        if (encode && (*c == '%' || *c == ' ')) len += (size_t)snprintf(folder + len, 4, "%%%02X", (unsigned char)*c);
+        else folder[len++] = *c;
+    }
+    folder[len] = 0;
+    snprintf(uri, sizeof uri, "%s%s/resources", prefix ? prefix : "file://", folder);
     void *lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
     if (!lib) { fprintf(stderr, "dlopen failed: %s\n", dlerror()); return 3; }
 
