@@ -901,6 +901,15 @@ def fill_inline_mappings(system, xml_system, read_member, where: str = "") -> No
     fill(system, xml_system)
 
 
+def _member_path(extract_dir: Path, source: str) -> Path:
+    """The file a component's `source` names in the extracted archive: SSP 1.0 makes it a URI
+    reference, so percent-escapes are decoded ("My%20Sink.fmu"); a name that exists as written
+    (a raw space, a '%' that is no escape) is taken as it is."""
+    from urllib.parse import unquote
+    raw = extract_dir / source
+    return raw if raw.exists() else extract_dir / unquote(source)
+
+
 def flatten_system(system, where: str, transformations: Mapping[tuple, tuple[float, float, bool]] | None = None
                    ) -> "FlatSystem":
     """The components of an SSP system with its subsystems opened (SSP 1.0 lets a system hold
@@ -934,6 +943,17 @@ def flatten_system(system, where: str, transformations: Mapping[tuple, tuple[flo
                            f"'{'/'.join(at)}' has no connector '{connector}'")
         return ("system", at, connector)
 
+    def flow(sys_el, element: str | None, connector: str, kinds: dict) -> str | None:
+        """'out' where data leaves this end into the connection, 'in' where it enters, by the
+        connector's kind (SSP 1.0: start and end do not say which way the data flows); None where
+        the kind does not say (a parameter, inout, or none given)."""
+        if not element:                 # the system's own connector, seen from inside the system
+            kind = next((c.kind for c in sys_el.connectors if c.name == connector), None)
+            return {"input": "out", "output": "in"}.get(kind)
+        owner = next((e for e in sys_el.elements if e.name == element), None)
+        kind = next((c.kind for c in getattr(owner, "connectors", []) if c.name == connector), None)
+        return {"output": "out", "input": "in"}.get(kind) if element in kinds else None
+
     def walk(sys_el, path: tuple) -> None:
         label = "/".join(path)
         declared[path] = {c.name for c in sys_el.connectors}
@@ -956,8 +976,15 @@ def flatten_system(system, where: str, transformations: Mapping[tuple, tuple[flo
             ends = f"{c.startElement or ''}.{c.startConnector} -> {c.endElement or ''}.{c.endConnector}"
             hop = (transformations or {}).get(
                 (path, c.startElement, c.startConnector, c.endElement, c.endConnector), (1.0, 0.0, True))
-            edges.append((node(path, c.startElement, c.startConnector, kinds, ends),
-                          node(path, c.endElement, c.endConnector, kinds, ends), hop))
+            a = node(path, c.startElement, c.startConnector, kinds, ends)
+            b = node(path, c.endElement, c.endConnector, kinds, ends)
+            at_start = flow(sys_el, c.startElement, c.startConnector, kinds)
+            at_end = flow(sys_el, c.endElement, c.endConnector, kinds)
+            # written from the input to the output (by either end's kind, the other not saying
+            # otherwise): the data flows from end to start
+            if (at_start == "in" or at_end == "out") and at_start != "out" and at_end != "in":
+                a, b = b, a
+            edges.append((a, b, hop))
     walk(system, (system.name,))
     # outer systems' bindings after inner ones: the integrator's level has the last word
     bindings.sort(key=lambda pb: -len(pb[0]))
@@ -1174,7 +1201,7 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
             ssv_defined: dict[str, dict] = {}     # .ssv member -> its own unit definitions
             fmu_defined: dict[str, dict] = {}     # component -> its FMU's
             for c in comps:
-                fmu = extract_dir / c.source
+                fmu = _member_path(extract_dir, c.source)
                 if not fmu.exists():
                     raise SspError(f"{ssp_path.name}: component '{c.name}' refers to missing {c.source}")
                 if implementations.get(c.name) == "ModelExchange":
@@ -1270,9 +1297,24 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
                     sources[key] = f"the scenario's {key}" if key in optional else origin(key)
                 unit.set_parameters({n: v for n, (t, v) in values.items()})
                 applied[c.name] = values
+            for c in comps:         # a connector's kind the FMU contradicts: one of the two is wrong
+                for k in getattr(c, "connectors", None) or []:
+                    v = units[c.name].variables.get(k.name) if c.name in units else None
+                    if v is not None and k.kind in ("input", "output") and v.causality in ("input", "output") \
+                            and k.kind != v.causality:
+                        raise SspError(f"{ssp_path.name}: component '{c.name}': connector '{k.name}' is declared "
+                                       f"kind {k.kind} in the .ssd, but the FMU's variable is an {v.causality}")
             connections = []
             for conn in flat_connections:
                 label = conn.label
+                (se, sc), (ee, ec) = conn.start, conn.end
+                if (len(conn.hops) <= 1 and se in units and ee in units and sc in units[se].variables
+                        and ec in units[ee].variables and units[se].variables[sc].causality == "input"
+                        and units[ee].variables[ec].causality == "output"):
+                    # one connection written from the input to the output, neither connector's kind in
+                    # the .ssd saying so: the FMUs' causalities give the data's direction (SSP 1.0)
+                    conn = dataclasses.replace(conn, start=conn.end, end=conn.start, hops=tuple(
+                        (("component", se, sc), f, o) for _node, f, o in conn.hops))
                 ends = []
                 for element, connector in (conn.start, conn.end):
                     if element not in units:

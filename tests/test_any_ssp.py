@@ -987,3 +987,70 @@ def test_a_scenario_setting_on_an_input_is_said_to_be_one_not_missing(build_dir,
             "caravan.no_such_thing\n") in caplog.text + "\n"
     assert ("settings for variables CarCaravan.ssp has, but not as parameters, were not applied: "
             "caravan.hitch_fy (its input)") in caplog.text
+
+
+@pytest.mark.parametrize("declared", [True, False])
+def test_a_connection_written_from_the_input_to_the_output_runs_as_the_data_flows(build_dir, tmp_path, declared):
+    """SSP 1.0: a connection's start and end do not say which way its data flows; the connectors'
+    kinds (or, where the .ssd declares none, the FMUs' causalities) do. The link's side force on the
+    car, written car.hitch_fy -> towball.car_fy, was refused ("source 'car.hitch_fy' is not an
+    output"); it runs, bit for bit as written the other way."""
+    ssp = _edited_connection(build_dir, tmp_path,
+                             'startElement="towball" startConnector="car_fy" endElement="car" endConnector="hitch_fy"',
+                             'startElement="car" startConnector="hitch_fy" endElement="towball" endConnector="car_fy"')
+    if not declared:            # the car's connectors left out of the .ssd: the FMU's causality says it
+        def drop_car_connectors(name, data):
+            if name != "SystemStructure.ssd":
+                return data
+            return re.sub(r'(<ssd:Component name="car"[^>]*>)\s*<ssd:Connectors>.*?</ssd:Connectors>', r"\1",
+                          data.decode(), count=1, flags=re.S).encode()
+        ssp = edited_ssp(ssp, tmp_path / "undeclared.ssp", drop_car_connectors)
+    runs = []
+    for path in (build_dir / "CarCaravan.ssp", ssp):
+        loaded = load_ssp(path, "baseline", {"driver.steering_mode": "impulse", "driver.steer_start": 0.1})
+        try:
+            assert ("towball", "car_fy", "car", "hitch_fy") in [
+                (c.source_unit, c.source_variable, c.target_unit, c.target_variable) for c in loaded.system.connections]
+            runs.append(run_cosimulation(loaded.system, AlgorithmSettings("fixed", step=0.01), 0.0, 0.5, 0.01,
+                                         ["car.yaw_rate", "towball.car_fy"]))
+        finally:
+            loaded.system.close()
+    assert np.max(np.abs(runs[0]["towball.car_fy"])) > 1.0          # the link works on the car
+    assert np.array_equal(runs[0]["car.yaw_rate"], runs[1]["car.yaw_rate"])
+
+
+def test_a_component_source_is_read_as_the_uri_reference_it_is(build_dir, tmp_path):
+    """SSP 1.0 makes a component's source a URI reference: "resources/Tow%20Ball.fmu" names the member
+    "resources/Tow Ball.fmu" (it was "refers to missing resources/Tow%20Ball.fmu"); a name with a raw
+    space is still found as written."""
+    import zipfile
+    with zipfile.ZipFile(build_dir / "CarCaravan.ssp") as zf:
+        towball = zf.read("resources/Towball.fmu")
+    for written in ("resources/Tow%20Ball.fmu", "resources/Tow Ball.fmu"):
+        def edit(name, data, written=written):
+            if name == "resources/Towball.fmu":
+                return None
+            if name == "SystemStructure.ssd":
+                return data.replace(b'source="resources/Towball.fmu"', f'source="{written}"'.encode())
+            return data
+        ssp = edited_ssp(build_dir / "CarCaravan.ssp", tmp_path / "spaced.ssp", edit,
+                         extra_files=[("resources/Tow Ball.fmu", towball)])
+        loaded = load_ssp(ssp, "baseline")
+        try:
+            assert "towball" in loaded.system.units
+        finally:
+            loaded.system.close()
+
+
+def test_a_connector_kind_the_fmu_contradicts_is_named(build_dir, tmp_path):
+    """The .ssd declaring the car's input hitch_fy an output ran silently (and would now turn the
+    connection round by that kind): it is refused, naming the connector and both sides."""
+    def edit(name, data):
+        if name != "SystemStructure.ssd":
+            return data
+        return data.replace(b'<ssd:Connector name="hitch_fy" kind="input">',
+                            b'<ssd:Connector name="hitch_fy" kind="output">', 1)
+    ssp = edited_ssp(build_dir / "CarCaravan.ssp", tmp_path / "kind.ssp", edit)
+    with pytest.raises(Exception, match=r"component 'car': connector 'hitch_fy' is declared kind output in the "
+                                        r"\.ssd, but the FMU's variable is an input"):
+        load_ssp(ssp, "baseline")
