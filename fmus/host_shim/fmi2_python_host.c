@@ -77,8 +77,6 @@ static pthread_mutex_t load_lock = PTHREAD_MUTEX_INITIALIZER;
 static void *real_lib = NULL;   /* the pythonfmu binary; never closed (see above) */
 
 #define FORWARDED(X)                                                                        \
-    X(fmi2SetupExperiment, fmi2Status, (fmi2Component c, fmi2Boolean tol_def, fmi2Real tol, fmi2Real t0, fmi2Boolean stop_def, fmi2Real stop), (c, tol_def, tol, t0, stop_def, stop)) \
-    X(fmi2Terminate, fmi2Status, (fmi2Component c), (c)) \
     X(fmi2GetReal, fmi2Status, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[]), (c, vr, n, v)) \
     X(fmi2GetInteger, fmi2Status, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer v[]), (c, vr, n, v)) \
     X(fmi2GetBoolean, fmi2Status, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[]), (c, vr, n, v)) \
@@ -103,6 +101,8 @@ static void *real_lib = NULL;   /* the pythonfmu binary; never closed (see above
 
 /* the calls whose body is written out below (what the shim adds to them), resolved like the rest */
 #define OWN_BODY(X)                                                                         \
+    X(fmi2SetupExperiment, fmi2Status, (fmi2Component c, fmi2Boolean tol_def, fmi2Real tol, fmi2Real t0, fmi2Boolean stop_def, fmi2Real stop), (c, tol_def, tol, t0, stop_def, stop)) \
+    X(fmi2Terminate, fmi2Status, (fmi2Component c), (c)) \
     X(fmi2SetFMUstate, fmi2Status, (fmi2Component c, fmi2FMUstate s), (c, s)) \
     X(fmi2DoStep, fmi2Status, (fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean no_prior), (c, t, h, no_prior)) \
     X(fmi2GetBooleanStatus, fmi2Status, (fmi2Component c, const fmi2StatusKind k, fmi2Boolean *v), (c, k, v))
@@ -138,7 +138,16 @@ typedef struct {
     int host_logging;             /* loggingOn, then the last fmi2SetDebugLogging */
     int error_logged;             /* the FMU logged an error or fatal message in the current call */
     int terminated;               /* the last step was discarded: the unit asks to end the run */
+    int mode;                     /* where the instance is in FMI 2.0's state machine (MODE_*) */
+    int stop_defined;             /* fmi2SetupExperiment's stopTimeDefined, and its stopTime */
+    double stop_time;
+    char name[256];               /* the instance name, for the shim's own messages */
 } Instance;
+
+/* FMI 2.0 4.2.4's states as far as the calls the shim checks need them */
+enum { MODE_INSTANTIATED = 0, MODE_INITIALIZATION = 1, MODE_STEP = 2, MODE_TERMINATED = 3 };
+static const char *const MODE_NAMES[] = {"instantiated (before fmi2EnterInitializationMode)", "initialization mode",
+                                         "step mode", "terminated (after fmi2Terminate)"};
 
 /* A message to a host's logger as the format itself, without arguments (FMI 2.0 2.1.5: the message
  * is a printf format; a host that formats it, as FMPy's logger proxy does, prints it as it is, and one
@@ -174,6 +183,21 @@ static void forward_log(fmi2ComponentEnvironment env, fmi2String instance, fmi2S
     }
 }
 
+/* A host's call the FMU cannot take (out of FMI 2.0's call sequence, or an argument it rules out):
+   fmi2Error with the reason through the host's logger, the FMU itself untouched. */
+static fmi2Status refuse(Instance *inst, const char *fmt, ...) {
+    char msg[1024];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(msg, sizeof msg, fmt, ap);
+    va_end(ap);
+    if (inst->host.logger)
+        log_text(inst->host.logger, inst->host.componentEnvironment, inst->name, fmi2Error, "logStatusError", msg);
+    else
+        fprintf(stderr, "%s: %s\n", inst->name, msg);
+    return fmi2Error;
+}
+
 /* what the host is told: an error the FMU logged is an fmi2Error, whatever pythonfmu returned */
 static fmi2Status checked(const Instance *inst, fmi2Status status) {
     return inst->error_logged && status < fmi2Discard ? fmi2Error : status;
@@ -204,9 +228,47 @@ __attribute__((visibility("default")))
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean no_prior) {
     Instance *inst = (Instance *)c;
     if (!inst || !p_fmi2DoStep) return fmi2Error;
+    if (inst->mode != MODE_STEP)
+        return refuse(inst, "fmi2DoStep called in %s: a step needs fmi2ExitInitializationMode first (FMI 2.0 4.2.4)",
+                      MODE_NAMES[inst->mode]);
+    if (!(h > 0.0) || h != h || h > 1e300 || t != t || t > 1e300 || t < -1e300)
+        return refuse(inst, "fmi2DoStep: the communication point %g and step size %g must be finite, the step "
+                      "size > 0 (FMI 2.0 4.2.2)", t, h);
+    double scale = inst->stop_time < 0.0 ? -inst->stop_time : inst->stop_time;
+    if (inst->stop_defined && t + h > inst->stop_time + 1e-9 * (scale > 1.0 ? scale : 1.0))
+        return refuse(inst, "fmi2DoStep from %g s by %g s goes past the stop time %g s that fmi2SetupExperiment "
+                      "defined (FMI 2.0 4.2.1)", t, h, inst->stop_time);
     inst->error_logged = 0;
     fmi2Status status = checked(inst, p_fmi2DoStep(inst->real, t, h, no_prior));
     inst->terminated = status == fmi2Discard;
+    return status;
+}
+
+__attribute__((visibility("default")))
+fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tol_def, fmi2Real tol, fmi2Real t0, fmi2Boolean stop_def,
+                               fmi2Real stop) {
+    Instance *inst = (Instance *)c;
+    if (!inst || !p_fmi2SetupExperiment) return fmi2Error;
+    if (inst->mode != MODE_INSTANTIATED)
+        return refuse(inst, "fmi2SetupExperiment called in %s: it belongs before fmi2EnterInitializationMode "
+                      "(FMI 2.0 4.2.4)", MODE_NAMES[inst->mode]);
+    if (t0 != t0 || (stop_def && (stop != stop || stop < t0)))
+        return refuse(inst, "fmi2SetupExperiment: the stop time %g s lies before the start time %g s", stop, t0);
+    inst->error_logged = 0;
+    fmi2Status status = checked(inst, p_fmi2SetupExperiment(inst->real, tol_def, tol, t0, stop_def, stop));
+    if (status <= fmi2Warning) {
+        inst->stop_defined = stop_def != 0;
+        inst->stop_time = stop;
+    }
+    return status;
+}
+
+__attribute__((visibility("default"))) fmi2Status fmi2Terminate(fmi2Component c) {
+    Instance *inst = (Instance *)c;
+    if (!inst || !p_fmi2Terminate) return fmi2Error;
+    inst->error_logged = 0;
+    fmi2Status status = checked(inst, p_fmi2Terminate(inst->real));
+    inst->mode = MODE_TERMINATED;
     return status;
 }
 
@@ -229,7 +291,10 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate s) {
     if (!inst || !p_fmi2SetFMUstate) return fmi2Error;
     inst->error_logged = 0;
     fmi2Status status = checked(inst, p_fmi2SetFMUstate(inst->real, s));
-    if (status <= fmi2Warning) inst->terminated = 0;
+    if (status <= fmi2Warning) {
+        inst->terminated = 0;
+        inst->mode = MODE_STEP;           /* the states the FMUs save are those of step mode */
+    }
     return status;
 }
 
@@ -247,24 +312,35 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const 
 
 /* fmi2EnterInitializationMode, fmi2ExitInitializationMode, fmi2Reset: forwarded as the others; a reset
    (back to the instantiated state) also takes back a request to terminate */
-static fmi2Status mode_call(fmi2Component c, fmi2Status (*call)(fmi2Component), int resets) {
+static fmi2Status mode_call(fmi2Component c, fmi2Status (*call)(fmi2Component), int resets, const char *name,
+                            int from, int to) {
     Instance *inst = (Instance *)c;
     if (!inst || !call) return fmi2Error;
+    if (from >= 0 && inst->mode != from)
+        return refuse(inst, "%s called in %s: it belongs in %s (FMI 2.0 4.2.4)", name, MODE_NAMES[inst->mode],
+                      MODE_NAMES[from]);
     inst->error_logged = 0;
     if (resets) inst->terminated = 0;
-    return checked(inst, call(inst->real));
+    fmi2Status status = checked(inst, call(inst->real));
+    if (status <= fmi2Warning) {
+        inst->mode = to;
+        if (resets) inst->stop_defined = 0;
+    }
+    return status;
 }
 
 __attribute__((visibility("default"))) fmi2Status fmi2Reset(fmi2Component c) {
-    return mode_call(c, p_fmi2Reset, 1);
+    return mode_call(c, p_fmi2Reset, 1, "fmi2Reset", -1, MODE_INSTANTIATED);
 }
 
 __attribute__((visibility("default"))) fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
-    return mode_call(c, p_fmi2EnterInitializationMode, 0);
+    return mode_call(c, p_fmi2EnterInitializationMode, 0, "fmi2EnterInitializationMode", MODE_INSTANTIATED,
+                     MODE_INITIALIZATION);
 }
 
 __attribute__((visibility("default"))) fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
-    return mode_call(c, p_fmi2ExitInitializationMode, 0);
+    return mode_call(c, p_fmi2ExitInitializationMode, 0, "fmi2ExitInitializationMode", MODE_INITIALIZATION,
+                     MODE_STEP);
 }
 
 __attribute__((visibility("default"))) const char *fmi2GetTypesPlatform(void) { return "default"; }
@@ -585,6 +661,8 @@ fmi2Component fmi2Instantiate(fmi2String instance, fmi2Type type, fmi2String gui
         return NULL;
     }
     if (cb) inst->host = *cb;
+    snprintf(inst->name, sizeof inst->name, "%s", instance ? instance : "FMU");
+    inst->mode = MODE_INSTANTIATED;
     inst->own = inst->host;
     inst->own.logger = forward_log;
     inst->own.stepFinished = NULL;        /* no asynchronous steps (and its environment is the host's) */
