@@ -135,7 +135,9 @@ class PhysicsSlave(Fmi2Slave):
         self._bounds: dict[str, tuple[float | None, float | None]] = {}   # physical min, max
         for f in dataclasses.fields(self.parameter_record):
             self._units[f.name] = f.metadata.get("unit", "")
-            low = 0.0 if (f.metadata.get("positive") or f.metadata.get("nonnegative")) else None
+            # FMI 2.0's min is inclusive: declared only where 0 itself is allowed (a 'positive'
+            # quantity must be > 0, which no min can state; the FMU refuses 0 with its reason)
+            low = 0.0 if f.metadata.get("nonnegative") else None
             if low is not None or f.metadata.get("maximum") is not None:
                 self._bounds[f.name] = (low, f.metadata.get("maximum"))
             value = getattr(defaults, f.name)

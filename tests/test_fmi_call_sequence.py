@@ -72,3 +72,23 @@ def test_a_step_size_that_is_no_positive_finite_number_is_an_error_not_a_discard
     assert "must be finite, the step size > 0" in towball.messages[-1]
     assert not f.getBooleanStatus(3)                               # fmi2Terminated: not asked to end
     assert _status(f.doStep, 0.0, 0.01) == 0
+
+
+@pytest.mark.parametrize("file_name", ["Car.fmu", "Caravan.fmu", "Towball.fmu", "Driver.fmu"])
+def test_every_declared_parameter_bound_is_a_value_the_fmu_takes(fmu_dir, file_name):
+    """FMI 2.0 2.2.7: min and max are inclusive. A strictly positive quantity was declared min="0" and
+    refused at 0 (62 of 98 declared bounds): a design-of-experiments tool that stays inside them failed.
+    Each parameter alone at each bound it declares initialises."""
+    h = FmuHandle(fmu_dir / file_name, "bounds")
+    try:
+        bounds = [(v, b) for v in h.md.modelVariables if v.causality == "parameter" and v.type == "Real"
+                  for b in (v.min, v.max) if b is not None]
+        assert bounds                                     # (each FMU declares some)
+        for v, b in bounds:
+            h.fmu.reset()
+            h.fmu.setupExperiment(startTime=0.0)
+            h.fmu.enterInitializationMode()
+            h.fmu.setReal([v.valueReference], [float(b)])
+            assert _status(h.fmu.exitInitializationMode) == 0, (v.name, b, h.messages[-1:])
+    finally:
+        h.fmu.freeInstance()
