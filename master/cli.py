@@ -303,6 +303,7 @@ def run(args: argparse.Namespace) -> int:
                 fit_results_to_step(f"{ssp.name}'s step (its annotation; --algorithm chooses another master)")
                 print(f"{ssp.name} states a fixed step of {stated[0]:g} s ({stated[1]}): the fixed master "
                       f"runs at it (--algorithm, --step choose another)")
+    args.algorithm_defaulted = args.algorithm is None     # (another system's units may not take the default)
     args.algorithm = args.algorithm or DEFAULT_ALGORITHM
     # matplotlib loads in a second process while the FMUs load and the run steps (master.plot_worker);
     # every way out of this function from here on closes it
@@ -375,13 +376,22 @@ def _load_and_run(args, scenario, implied, settings, ssp, origins):
     settings = {**{k: v for k, v in implied.items() if k not in loaded.skipped_settings}, **settings}
     from analysis.link_guard import cap_to_link
     limit = cap_to_link(loaded)
+    from .algorithms import STRATEGIES
+    stateless = [n for n in system.step_order if not system.units[n].can_get_set_state]
+    if getattr(args, "algorithm_defaulted", False) and stateless and STRATEGIES[args.algorithm].needs_state \
+            and args.tolerance is None:
+        # the default master rolls steps back; most other tools' FMUs cannot: the fixed step, said so
+        args.algorithm = "fixed"
+        print(f"{' and '.join(stateless)} cannot get/set {'its' if len(stateless) == 1 else 'their'} state "
+              f"(canGetAndSetFMUstate), which the default "
+              f"'{DEFAULT_ALGORITHM}' master needs to roll a step back: the fixed-step master runs at "
+              f"{args.step or 1e-3:g} s (--algorithm, --step choose another)")
     try:
         algorithm = algorithm_settings(system, args.algorithm, args.step or 1e-3, args.tolerance,
                                        h_max=None, applied=loaded.parameters).resolved()
     except (ValueError, MasterError) as exc:
         system.close()
         raise UserError(str(exc)) from None
-    from .algorithms import STRATEGIES
     if limit is not None and STRATEGIES[algorithm.name].variable_step:
         logging.getLogger("caravan_cosim").warning(
             "the link as set is stable in this co-simulation only at steps %s (python -m analysis.coupling), "

@@ -1054,3 +1054,33 @@ def test_a_connector_kind_the_fmu_contradicts_is_named(build_dir, tmp_path):
     with pytest.raises(Exception, match=r"component 'car': connector 'hitch_fy' is declared kind output in the "
                                         r"\.ssd, but the FMU's variable is an input"):
         load_ssp(ssp, "baseline")
+
+
+def test_units_that_cannot_roll_back_run_on_the_fixed_step_unless_a_master_is_chosen(build_dir, tmp_path, capsys):
+    """Most other tools' FMUs cannot get/set their state, which the default adaptive master needs:
+    without --algorithm (or --tolerance) the run takes the fixed step and says why; asked for, the
+    adaptive master is refused as before, naming the unit."""
+    import io
+    import json
+    import zipfile
+
+    def edit(name, data):
+        if name != "resources/Driver.fmu":
+            return data
+        buf = io.BytesIO()
+        with zipfile.ZipFile(io.BytesIO(data)) as fin, zipfile.ZipFile(buf, "w") as fout:
+            for item in fin.infolist():
+                member = fin.read(item)
+                if item.filename == "modelDescription.xml":
+                    member = member.replace(b'canGetAndSetFMUstate="true"', b'canGetAndSetFMUstate="false"')
+                fout.writestr(item, member)
+        return buf.getvalue()
+    ssp = edited_ssp(build_dir / "CarCaravan.ssp", tmp_path / "stateless.ssp", edit)
+    out = tmp_path / "out"
+    assert main(["run", "--ssp", str(ssp), "--stop-time", "0.1", "--quiet", "--out", str(out)]) == 0
+    said = capsys.readouterr().out
+    assert "driver cannot get/set its state (canGetAndSetFMUstate)" in said and "fixed-step master" in said
+    assert json.loads((out / "summary.json").read_text())["algorithm"]["name"] == "fixed"
+    assert main(["run", "--ssp", str(ssp), "--stop-time", "0.1", "--algorithm", "adaptive", "--quiet",
+                 "--out", str(tmp_path / "asked")]) == 2
+    assert "the 'adaptive' algorithm needs rollback, but unit 'driver'" in capsys.readouterr().err
