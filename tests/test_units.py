@@ -59,6 +59,8 @@ def test_ssd_connectors_carry_the_fmus_units(build_dir):
 
 def test_physical_bounds_are_declared_as_min_and_max(fmu_dir):
     car = {v.name: v for v in read_model_description(str(fmu_dir / "Car.fmu")).modelVariables}
-    assert float(car["sprung_mass"].min) == 0.0 and car["sprung_mass"].max is None
+    # FMI's min is inclusive: a quantity that may be 0 declares it, one that must be > 0 cannot say so
+    assert float(car["roll_stiffness_front"].min) == 0.0 and car["roll_stiffness_front"].max is None
+    assert car["sprung_mass"].min is None and car["sprung_mass"].max is None
     assert float(car["substep_stability_fraction"].max) == 1.0
     assert car["eyebrow_z_front"].min is None          # a signed coordinate: no bound
