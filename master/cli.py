@@ -684,6 +684,8 @@ def stability(args: argparse.Namespace) -> int:
         raise UserError("--jobs must be >= 1")
     # the job runs the FMUs too: their own settings (a max_roll_angle) go to those runs, from a file as from --set
     overrides, origins = _changes(args, fmu_settings=True)
+    for key in overrides:
+        _warn_moved_alone(key, origins.get(key, "--set"), overrides)
     sets = _parameter_sets(args.parameter_set)
     ssp = _ssp_path(args.ssp, check_build=True)
     t0 = time.perf_counter()
@@ -790,12 +792,13 @@ def _warn_table_in_degrees(path: str) -> None:
                   f"({lo:g} to {hi:g} rad)" + (": a value in deg?" if lo <= math.radians(worst) <= hi else ""))
 
 
-def _warn_moved_alone(parameter: str, option: str) -> None:
-    """A map axis that a lever moves together with others (a mass with its inertias): the map moves it
-    alone, which answers another question (a heavier, more compact body); said once, naming the lever."""
+def _warn_moved_alone(parameter: str, option: str, also_set=()) -> None:
+    """A map axis or a setting that a lever moves together with others (a mass with its inertias),
+    moved alone (none of the others in `also_set`): that answers another question (a heavier, more
+    compact body); said once, naming the lever."""
     from analysis.levers import load_levers
     for lever in load_levers().levers:
-        if lever.scale[:1] == (parameter,) and len(lever.scale) > 1:
+        if lever.scale[:1] == (parameter,) and len(lever.scale) > 1 and not set(lever.scale[1:]) & set(also_set):
             others = ", ".join(k for k in lever.scale if k != parameter)
             logging.getLogger("caravan_cosim").warning(
                 "%s", f"{option} {parameter} moves it alone, with {others} held; the lever "
@@ -825,6 +828,8 @@ def levers(args: argparse.Namespace) -> int:
             raise UserError(f"--step must be in (0, 0.5), a fraction of each quantity (0.1: 10 %), got {args.step:g}")
         settings = dataclasses.replace(settings, step=args.step)
     overrides, origins = _changes(args)
+    for key in overrides:
+        _warn_moved_alone(key, origins.get(key, "--set"), overrides)
     sets = _parameter_sets(args.parameter_set)
     base = eigen_overrides(sets[args.parameter_set], overrides)
     t0 = time.perf_counter()

@@ -319,3 +319,20 @@ def test_a_verdict_names_the_safer_side_unless_both_are_clearly_worse():
     assert _verdict([0.0005, -0.0003], 0.001) == "no effect"
     assert _verdict([0.003, 0.002], 0.001) == "lower"          # both better: the larger gain
     assert _verdict([0.0012, 0.0011], 0.001) == "either way"   # both better alike: neither side is
+
+
+def test_a_mass_set_alone_is_said_to_hold_the_inertias_the_mass_lever_moves_with_it(tmp_path, caplog):
+    """The mass lever moves the caravan's inertias with its mass; a --set of the mass alone (as a map
+    axis already said) answers another question, a heavier and more compact body: warned, naming the
+    lever; with an inertia set beside it the user has chosen them, and nothing is said."""
+    import logging
+    from master.cli import main
+    with caplog.at_level(logging.WARNING, logger="caravan_cosim"):
+        assert main(["levers", "--set", "caravan.sprung_mass=1100", "--out", str(tmp_path / "a")]) == 0
+    said = [r.getMessage() for r in caplog.records if "moves it alone" in r.getMessage()]
+    assert len(said) == 1 and said[0].startswith("--set caravan.sprung_mass moves it alone, with caravan.yaw_inertia")
+    caplog.clear()
+    with caplog.at_level(logging.WARNING, logger="caravan_cosim"):
+        assert main(["levers", "--set", "caravan.sprung_mass=1100", "--set", "caravan.yaw_inertia=1400",
+                     "--out", str(tmp_path / "b")]) == 0
+    assert not any("moves it alone" in r.getMessage() for r in caplog.records)
