@@ -403,6 +403,8 @@ def describe(result: dict) -> list[str]:
     lines = [describe_combination(result["combination"])] if result.get("combination") else []
     # beside each impulse's D, the least stable lateral mode there: the two measures side by side
     least = {e["speed"]: e["least_stable"] for e in (result["eigen"].get("per_speed") or [])}
+    branch = {e["speed"]: e.get("least_stable_is") for e in (result["eigen"].get("per_speed") or [])}
+    previous = None        # the branch the least stable mode was on at the speed before
     sized = result.get("target_g") is not None
     impulses = result.get("impulse_deg") or [None] * len(result["speeds"])
     peaks = result.get("peak_caravan_lateral_acceleration_g") or [None] * len(result["speeds"])
@@ -417,6 +419,11 @@ def describe(result: dict) -> list[str]:
               f"  | least stable mode zeta {md['damping_ratio']:.3f}, {md['frequency_hz']:.2f} Hz"
               if md["frequency_hz"] > 0.0 else      # a real root: ζ 1 says nothing of its margin
               f"  | least stable mode non-oscillatory, real part {md['real_part']:+.3f} 1/s")
+        here = branch.get(v)
+        if here and previous and here != previous[1]:      # the answer is another mode's from here on
+            ms += f" ({here} branch; the {previous[1]} branch at {previous[0]:g} m/s)"
+        if here:
+            previous = (v, here)
         lines.append(f"{v:6.1f} m/s  {ds}{fs}{ms}" + (f"  ({n})" if n else ""))
     rolled, lifted = result.get("rolled_over_at") or [], result.get("wheel_lift_at") or []
     if rolled or lifted:

@@ -404,3 +404,17 @@ def test_an_impulse_sized_for_a_lateral_acceleration_says_what_it_reached():
     row = next(x for x in lines if x.strip().startswith("25.0 m/s"))
     assert "impulse 67 deg for 0.43 g" in row
     assert not any(" g" in x for x in _described() if x.strip().startswith("25.0 m/s"))   # not sized: not said
+
+
+def test_a_least_stable_mode_on_another_branch_than_at_the_speed_before_is_said_so():
+    """On thesis-program the least stable mode is the roll branch at 1.41 Hz up to 20 m/s and the
+    snaking branch at 0.81 Hz from 25 m/s: its zeta rose with speed with no word that it was another
+    mode's."""
+    entries = [{"speed": v, "least_stable": {"frequency_hz": f, "damping_ratio": z, "real_part": -0.5},
+                "least_stable_is": b}
+               for v, f, z, b in ((15.0, 1.36, 0.131, "roll"), (20.0, 1.41, 0.137, "roll"),
+                                  (25.0, 0.81, 0.188, "snaking"), (30.0, 0.78, 0.12, "snaking"))]
+    lines = _described(eigen={"per_speed": entries, "critical_speed": None, "stable_up_to": 80.0})
+    rows = {x.strip()[:8]: x for x in lines if " m/s  D " in x}
+    assert "(snaking branch; the roll branch at 20 m/s)" in rows["25.0 m/s"]
+    assert "branch" not in rows["20.0 m/s"] and "branch" not in rows["30.0 m/s"]
