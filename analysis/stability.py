@@ -220,11 +220,13 @@ def run_stability(ssp: Path, speeds: Sequence[float], parameter_set: str = "base
                   target_g: float | None = None, jobs: int = 2, scheduler: str | None = None,
                   out_dir: Path | None = None, amplitude_deg: float = 60.0, levers: bool = True,
                   on_resume: Callable[[int, int], None] | None = None,
-                  on_set_aside: Callable[[list[str]], None] | None = None) -> dict:
+                  on_set_aside: Callable[[list[str]], None] | None = None,
+                  progress: Callable[[int, int], None] | None = None) -> dict:
     """The stability table; with `out_dir`, each finished speed is written to
     out_dir/stability_runs.jsonl at once, and a job started again with the same settings skips them
     (`on_resume(kept, total)` is told how many, where any are; `on_set_aside(names)` the names an
-    earlier job's runs and results in out_dir, under other settings, were put aside under)."""
+    earlier job's runs and results in out_dir, under other settings, were put aside under);
+    `progress(finished, total)` is called as each speed's run finishes."""
     overrides = dict(overrides or {})
     check_parameters(eigen_overrides(parameter_set_values or {}, overrides, time_domain=True))
     # the .ssp's own values, as its runs apply them (another .ssp than the build's may differ), checked
@@ -248,10 +250,15 @@ def run_stability(ssp: Path, speeds: Sequence[float], parameter_set: str = "base
         if kept and on_resume is not None:
             on_resume(kept, len(speeds))
 
+    finished = [sum(1 for v in done if v in speeds)]
+
     def record(p):
         if fh is not None:
             fh.write(_point_line(p))
             fh.flush()
+        finished[0] += 1
+        if progress is not None:
+            progress(finished[0], len(speeds))
     try:
         points = run_sweep(ssp, list(speeds), parameter_set, overrides, amplitude_deg, jobs=jobs, target_g=target_g,
                            scheduler=scheduler, done={v: p for v, p in done.items() if v in speeds},

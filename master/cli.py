@@ -693,6 +693,7 @@ def stability(args: argparse.Namespace) -> int:
         result = run_stability(ssp, speeds, args.parameter_set, sets[args.parameter_set], overrides,
                                args.target_g, args.jobs, args.scheduler, out_dir=Path(args.out),
                                amplitude_deg=args.amplitude, on_resume=_resumed(args.out, "speeds"),
+                               progress=_count_bar(not args.quiet and sys.stderr.isatty()),
                                on_set_aside=lambda names: print(
                                    f"{args.out} held a job of other settings or another model: its files are "
                                    f"set aside as {', '.join(names)} (started again, that job resumes from them)"))
@@ -1201,6 +1202,7 @@ def make_parser() -> argparse.ArgumentParser:
                                                         "worker processes (default 2; 1: in this process)")
     st.add_argument("--ssp", help="the .ssp to run (default: build/CarCaravan.ssp, built if missing)")
     st.add_argument("--out", default="out/stability", help="output directory (default out/stability)")
+    st.add_argument("--quiet", action="store_true", help="no progress bar (shown only on a terminal)")
     st.add_argument("--scheduler", help="address of a running dask scheduler (e.g. tcp://host:8786); default: a local cluster of --jobs workers")
     mp = sub.add_parser("map", help="critical speed (eigenvalues) over a grid of two parameters: "
                                     "DIR/map.csv (one line per point, resumable) and map.png")

@@ -174,10 +174,12 @@ def test_an_interrupted_stability_job_resumes_without_redoing_a_speed(build_dir,
     lines = runs.read_text().splitlines()
     runs.write_text("\n".join(lines[:2]) + "\n" + lines[2][:20])      # one run kept, one cut short
     calls.clear()
-    told = []
-    again = run_stability(ssp, speeds, jobs=1, out_dir=tmp_path, on_resume=lambda *n: told.append(n))
+    told, bar = [], []
+    again = run_stability(ssp, speeds, jobs=1, out_dir=tmp_path, on_resume=lambda *n: told.append(n),
+                          progress=lambda *n: bar.append(n))
     assert len(calls) == 2                                            # the kept one is not run again
     assert told == [(1, 3)]                                           # and it says so
+    assert bar == [(2, 3), (3, 3)]                                    # the bar counts it as finished
     assert again["damping"] == first["damping"] and again["zero_damping_speed"] == first["zero_damping_speed"]
     assert again["notes"] == first["notes"] and again["frequency_hz"] == first["frequency_hz"]   # all kept
     calls.clear()
