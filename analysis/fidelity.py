@@ -31,6 +31,7 @@ from analysis.fidelity_format import SPEEDS, critical_text, damping_text, mode_t
 from analysis.studies import load_studies
 from vehicle_physics import car as cr
 from vehicle_physics import caravan as cv
+from vehicle_physics.planar_body import symmetric_inverse
 
 # Appendix E (the road-rig bounce test of the caravan's suspension, eq. e11): the fitted damping
 # ratio and natural frequency. Used by the probes table only.
@@ -95,11 +96,11 @@ def _car_written_as_the_thesis():
 
     def derivatives(t, x, inputs, p, d, tyres, aux=None, lag_rates=True):
         dx = orig(t, x, inputs, p, d, tyres, aux, lag_rates)
-        e, m, jx = d.rolling_moment, d.total_mass, d.roll_inertia_axis
-        det = m * jx - e * e
+        e = d.rolling_moment
+        _, b12, b22 = symmetric_inverse(d.total_mass, e, d.roll_inertia_axis)
         e_u_r = e * x[cr.U] * x[cr.YAW_RATE]
-        dx[cr.V] += -e / det * e_u_r
-        dx[cr.ROLL_RATE] += m / det * e_u_r
+        dx[cr.V] += b12 * e_u_r
+        dx[cr.ROLL_RATE] += b22 * e_u_r
         dx[cr.YAW_RATE] -= e * x[cr.U] * x[cr.ROLL_RATE] / p.yaw_inertia
         return dx
     cr.car_derivatives = derivatives

@@ -25,6 +25,7 @@ from .interrupts import cosimulation_running, deferred_interrupts, interrupted_e
 DEFAULT_BUILD = Path("build")
 DEFAULT_OUTPUT_INTERVAL = 0.01     # s between result rows of `run`
 DEFAULT_ALGORITHM = "adaptive"     # the master `run` uses where none is asked for
+DEFAULT_STEP = 1e-3                # s: the fixed step, or the variable ones' first, where none is asked for
 
 
 class UserError(Exception):
@@ -245,7 +246,7 @@ def run(args: argparse.Namespace) -> int:
             raise UserError(f"{name} must be > 0, got {value}")
     chosen_master = args.algorithm is not None or args.step is not None or args.tolerance is not None
     try:
-        resolved = AlgorithmSettings(name=args.algorithm or DEFAULT_ALGORITHM, step=args.step or 1e-3).resolved()
+        resolved = AlgorithmSettings(name=args.algorithm or DEFAULT_ALGORITHM, step=args.step or DEFAULT_STEP).resolved()
     except ValueError as exc:
         raise UserError(str(exc)) from None
     if args.tolerance is not None and not STRATEGIES[resolved.name].variable_step:
@@ -255,15 +256,7 @@ def run(args: argparse.Namespace) -> int:
     _say_if_kmh_meant([scenario.speed])
 
     def fit_results_to_step(what: str) -> None:
-        # a fixed step lands on every result time: a longer one needs results at least that far apart
-        if args.step is None or STRATEGIES[args.algorithm or DEFAULT_ALGORITHM].variable_step:
-            return
-        interval = args.output_interval or DEFAULT_OUTPUT_INTERVAL
-        if args.step > interval * (1.0 + 1e-9):
-            if args.output_interval is not None:
-                raise UserError(f"{what} {args.step:g} s is longer than --output-interval {interval:g} s: "
-                                f"a fixed step lands on every result time")
-            args.output_interval = args.step       # results every step
+        _fit_results_to_step(args, what)
     fit_results_to_step("--step")
     from .algorithms.run import check_time_args
 
@@ -312,6 +305,20 @@ def run(args: argparse.Namespace) -> int:
         return _run_loaded(args, scenario, implied, settings, ssp, plotter, origins)
     finally:
         plotter.close()
+
+
+def _fit_results_to_step(args, what: str) -> None:
+    """A fixed step lands on every result time: a longer one needs results at least that far apart
+    (set so where --output-interval was not given; a user error where it was)."""
+    from .algorithms import STRATEGIES
+    if args.step is None or STRATEGIES[args.algorithm or DEFAULT_ALGORITHM].variable_step:
+        return
+    interval = args.output_interval or DEFAULT_OUTPUT_INTERVAL
+    if args.step > interval * (1.0 + 1e-9):
+        if args.output_interval is not None:
+            raise UserError(f"{what} {args.step:g} s is longer than --output-interval {interval:g} s: "
+                            f"a fixed step lands on every result time")
+        args.output_interval = args.step       # results every step
 
 
 def _set_changes_nothing_here(name: str, system) -> list[str]:
@@ -377,17 +384,23 @@ def _load_and_run(args, scenario, implied, settings, ssp, origins):
     from analysis.link_guard import cap_to_link
     limit = cap_to_link(loaded)
     from .algorithms import STRATEGIES
-    stateless = [n for n in system.step_order if not system.units[n].can_get_set_state]
+    from .algorithms.run import units_without_state
+    stateless = units_without_state(system)
     if getattr(args, "algorithm_defaulted", False) and stateless and STRATEGIES[args.algorithm].needs_state \
             and args.tolerance is None:
         # the default master rolls steps back; most other tools' FMUs cannot: the fixed step, said so
         args.algorithm = "fixed"
+        try:
+            _fit_results_to_step(args, "--step")
+        except UserError:
+            system.close()
+            raise
         print(f"{' and '.join(stateless)} cannot get/set {'its' if len(stateless) == 1 else 'their'} state "
               f"(canGetAndSetFMUstate), which the default "
               f"'{DEFAULT_ALGORITHM}' master needs to roll a step back: the fixed-step master runs at "
-              f"{args.step or 1e-3:g} s (--algorithm, --step choose another)")
+              f"{args.step or DEFAULT_STEP:g} s (--algorithm, --step choose another)")
     try:
-        algorithm = algorithm_settings(system, args.algorithm, args.step or 1e-3, args.tolerance,
+        algorithm = algorithm_settings(system, args.algorithm, args.step or DEFAULT_STEP, args.tolerance,
                                        h_max=None, applied=loaded.parameters).resolved()
     except (ValueError, MasterError) as exc:
         system.close()

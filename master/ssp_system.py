@@ -943,7 +943,7 @@ def flatten_system(system, where: str, transformations: Mapping[tuple, tuple[flo
                            f"'{'/'.join(at)}' has no connector '{connector}'")
         return ("system", at, connector)
 
-    def flow(sys_el, element: str | None, connector: str, kinds: dict) -> str | None:
+    def flow(sys_el, element: str | None, connector: str) -> str | None:
         """'out' where data leaves this end into the connection, 'in' where it enters, by the
         connector's kind (SSP 1.0: start and end do not say which way the data flows); None where
         the kind does not say (a parameter, inout, or none given)."""
@@ -952,7 +952,7 @@ def flatten_system(system, where: str, transformations: Mapping[tuple, tuple[flo
             return {"input": "out", "output": "in"}.get(kind)
         owner = next((e for e in sys_el.elements if e.name == element), None)
         kind = next((c.kind for c in getattr(owner, "connectors", []) if c.name == connector), None)
-        return {"output": "out", "input": "in"}.get(kind) if element in kinds else None
+        return {"output": "out", "input": "in"}.get(kind)
 
     def walk(sys_el, path: tuple) -> None:
         label = "/".join(path)
@@ -978,8 +978,8 @@ def flatten_system(system, where: str, transformations: Mapping[tuple, tuple[flo
                 (path, c.startElement, c.startConnector, c.endElement, c.endConnector), (1.0, 0.0, True))
             a = node(path, c.startElement, c.startConnector, kinds, ends)
             b = node(path, c.endElement, c.endConnector, kinds, ends)
-            at_start = flow(sys_el, c.startElement, c.startConnector, kinds)
-            at_end = flow(sys_el, c.endElement, c.endConnector, kinds)
+            at_start = flow(sys_el, c.startElement, c.startConnector)
+            at_end = flow(sys_el, c.endElement, c.endConnector)
             # written from the input to the output (by either end's kind, the other not saying
             # otherwise): the data flows from end to start
             if (at_start == "in" or at_end == "out") and at_start != "out" and at_end != "in":

@@ -998,13 +998,16 @@ def test_a_connection_written_from_the_input_to_the_output_runs_as_the_data_flow
     ssp = _edited_connection(build_dir, tmp_path,
                              'startElement="towball" startConnector="car_fy" endElement="car" endConnector="hitch_fy"',
                              'startElement="car" startConnector="hitch_fy" endElement="towball" endConnector="car_fy"')
-    if not declared:            # the car's connectors left out of the .ssd: the FMU's causality says it
-        def drop_car_connectors(name, data):
+    if not declared:            # neither end's connectors in the .ssd: the FMUs' causalities say it
+        def drop_connectors(name, data):
             if name != "SystemStructure.ssd":
                 return data
-            return re.sub(r'(<ssd:Component name="car"[^>]*>)\s*<ssd:Connectors>.*?</ssd:Connectors>', r"\1",
-                          data.decode(), count=1, flags=re.S).encode()
-        ssp = edited_ssp(ssp, tmp_path / "undeclared.ssp", drop_car_connectors)
+            text = data.decode()
+            for comp in ("car", "towball"):
+                text = re.sub(rf'(<ssd:Component name="{comp}"[^>]*>)\s*<ssd:Connectors>.*?</ssd:Connectors>',
+                              r"\1", text, count=1, flags=re.S)
+            return text.encode()
+        ssp = edited_ssp(ssp, tmp_path / "undeclared.ssp", drop_connectors)
     runs = []
     for path in (build_dir / "CarCaravan.ssp", ssp):
         loaded = load_ssp(path, "baseline", {"driver.steering_mode": "impulse", "driver.steer_start": 0.1})
@@ -1084,3 +1087,9 @@ def test_units_that_cannot_roll_back_run_on_the_fixed_step_unless_a_master_is_ch
     assert main(["run", "--ssp", str(ssp), "--stop-time", "0.1", "--algorithm", "adaptive", "--quiet",
                  "--out", str(tmp_path / "asked")]) == 2
     assert "the 'adaptive' algorithm needs rollback, but unit 'driver'" in capsys.readouterr().err
+    # a --step longer than the results' interval: the fixed step it falls back to takes it (it stepped
+    # 10 ms to land on the result grid while saying 50 ms)
+    assert main(["run", "--ssp", str(ssp), "--stop-time", "0.1", "--step", "0.05", "--quiet",
+                 "--out", str(tmp_path / "long")]) == 0
+    assert "fixed-step master runs at 0.05 s" in capsys.readouterr().out
+    assert json.loads((tmp_path / "long" / "summary.json").read_text())["statistics"]["macro_steps"] == 2

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from numeric import central_gradient
+from analysis.linear import central_jacobian
 from tyre_stubs import ZeroTyre
 from vehicle_physics import car as c
 from vehicle_physics.integrators import integrate_rk4
@@ -112,10 +112,10 @@ def test_a_rolling_pitched_yawing_car_exchanges_no_power_its_energy_does_not_hol
     x[c.PITCH_RATE], x[c.W] = 0.05, 0.02
     x[c.FX1:] = 0.0
     f = m.derivatives(0.0, x, c.CarInputs())
-    grad = central_gradient(lambda y: c.mechanical_energy(y, m.d), x)
+    grad = central_jacobian(lambda y: c.mechanical_energy(y, m.d), x).ravel()
     scale = m.d.rolling_moment * 25.0 * 0.1 * 0.2
     assert scale > 250.0
-    assert abs(grad @ f) < 1e-3 * scale
+    assert abs(grad @ f) < 1e-3          # W: what the finite difference leaves (3e-5 W measured)
 
 
 def kinematics_off_changes(p):

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from numeric import central_gradient
+from analysis.linear import central_jacobian
 from tyre_stubs import LinearTyre, ZeroTyre
 from vehicle_physics import caravan as cv
 from vehicle_physics.integrators import integrate_rk4
@@ -33,7 +33,7 @@ def _energy_rate_and_link_power(x, f, m):
     """dE/dt along the equations (central-difference gradient of mechanical_energy) and the link
     force's power F . v_ball, at state x with link force f (caravan axes, yaw 0)."""
     dx = cv.caravan_derivatives(x, cv.CaravanInputs(*f), m)
-    grad = central_gradient(lambda y: cv.mechanical_energy(y, m), x)
+    grad = central_jacobian(lambda y: cv.mechanical_energy(y, m), x).ravel()
     return float(grad @ dx), float(f @ np.array(cv.hitch_kinematics(x, m)[3:]))
 
 

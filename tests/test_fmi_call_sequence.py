@@ -92,3 +92,23 @@ def test_every_declared_parameter_bound_is_a_value_the_fmu_takes(fmu_dir, file_n
             assert _status(h.fmu.exitInitializationMode) == 0, (v.name, b, h.messages[-1:])
     finally:
         h.fmu.freeInstance()
+
+
+def test_a_state_taken_in_initialisation_mode_returns_there(towball):
+    """fmi2SetFMUstate put the instance in step mode whatever the state's: a host that saved and
+    restored a state in initialisation mode was then refused fmi2ExitInitializationMode. A state
+    comes back with the mode it was taken in; one taken in step mode brings step mode back."""
+    f = towball.fmu
+    f.setupExperiment(startTime=0.0, stopTime=1.0)
+    f.enterInitializationMode()
+    early = f.getFMUstate()
+    f.setFMUstate(early)
+    f.exitInitializationMode()                                       # still in initialisation mode
+    assert _status(f.doStep, 0.0, 0.01) == 0
+    stepping = f.getFMUstate()
+    f.terminate()
+    f.setFMUstate(stepping)                                          # a rollback past the end: steps again
+    assert _status(f.doStep, 0.01, 0.01) == 0
+    assert _status(f.doStep, 0.02, 1.0) == 3                         # and the stop time came back with it
+    f.freeFMUstate(early)
+    f.freeFMUstate(stepping)

@@ -15,7 +15,7 @@ def test_the_rows_are_solved_as_the_five_by_five_system_they_state(seed):
     jy, jx, iz = rng.uniform(1000, 3000), e * e / m + rng.uniform(100, 800), rng.uniform(800, 4000)
     c_phi, s_theta = rng.uniform(-60, 60), rng.uniform(-5, 5)
     b = rng.normal(0.0, 2000.0, 5)
-    got = solve_body_rows(symmetric_inverse(m, s, jy), symmetric_inverse(m, e, jx), iz, c_phi, s_theta, *b)
+    got = solve_body_rows(*symmetric_inverse(m, s, jy), *symmetric_inverse(m, e, jx), iz, c_phi, s_theta, *b)
     a = np.array([[m, s, 0, 0, -c_phi], [s, jy, 0, 0, 0], [0, 0, m, e, s_theta], [0, 0, e, jx, 0],
                   [-c_phi, 0, s_theta, 0, iz]])
     assert np.asarray(got) == pytest.approx(np.linalg.solve(a, b), rel=1e-11, abs=1e-12)

@@ -562,13 +562,13 @@ def car_derivatives(t: float, x: np.ndarray, inputs: Sequence[float], p: CarPara
 
     # Lagrange's equations in the yaw frame of T with its -E u r phi + S v r dtheta (docs/car.md),
     # the velocity products on the right; the five body rows solved together (planar_body).
-    bu = q_u + r * (M * v + 2.0 * E * pr + S * r * dth)
+    e_ph, s_th = E * ph, S * dth
+    bu = q_u + r * (M * v + 2.0 * E * pr + s_th * r)
     bq = q_pitch + S * v * r
-    bv = q_v - r * (M * u + 2.0 * S * q - E * r * ph)
+    bv = q_v - r * (M * u + 2.0 * S * q - e_ph * r)
     bp = q_roll - E * u * r
-    bn = q_yaw - r * (S * dth * u + E * ph * v)
-    du, dq, dv, dp, dr = solve_body_rows((ia11, ia12, ia22), (ib11, ib12, ib22), Iz, E * ph, S * dth,
-                                         bu, bq, bv, bp, bn)
+    bn = q_yaw - r * (s_th * u + e_ph * v)
+    du, dq, dv, dp, dr = solve_body_rows(ia11, ia12, ia22, ib11, ib12, ib22, Iz, e_ph, s_th, bu, bq, bv, bp, bn)
     dw = q_z / Ms
 
     cpsi, spsi = math.cos(psi), math.sin(psi)

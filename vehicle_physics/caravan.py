@@ -289,7 +289,7 @@ def caravan_derivatives(x: np.ndarray, inputs: CaravanInputs, m: CaravanModel,
     bq = pitch_moment + S * v * r
     by = fy_tot - r * (2.0 * S * q - c * r * phi)
     bn = yaw_moment - c * v * r * phi
-    du, dq, a_y, dp, dr = solve_body_rows(m.inverse_pitch_pair, m.inverse_roll_pair, p.yaw_inertia, c * phi,
+    du, dq, a_y, dp, dr = solve_body_rows(*m.inverse_pitch_pair, *m.inverse_roll_pair, p.yaw_inertia, c * phi,
                                           S * theta, bu, bq, by, roll_moment, bn)
     dv = a_y - u * r
 

@@ -23,13 +23,12 @@ def symmetric_inverse(a11: float, a12: float, a22: float) -> tuple[float, float,
     return a22 / det, -a12 / det, a11 / det
 
 
-def solve_body_rows(inv_a: tuple[float, float, float], inv_b: tuple[float, float, float], yaw_inertia: float,
+def solve_body_rows(a11: float, a12: float, a22: float, b11: float, b12: float, b22: float, yaw_inertia: float,
                     c_phi: float, s_theta: float, b_u: float, b_q: float, b_l: float, b_p: float,
                     b_n: float) -> tuple[float, float, float, float, float]:
-    """(du, dq, dl, dp, dr) of the five rows above; inv_a, inv_b the pairs' inverses
-    (symmetric_inverse), c_phi = c phi and s_theta = S theta at the state."""
-    a11, a12, a22 = inv_a
-    b11, b12, b22 = inv_b
+    """(du, dq, dl, dp, dr) of the five rows above; (a11, a12, a22) and (b11, b12, b22) the pairs'
+    inverses (symmetric_inverse), c_phi = c phi and s_theta = S theta at the state. (Scalars, not
+    tuples: it runs in every derivative call.)"""
     du0 = a11 * b_u + a12 * b_q
     dl0 = b11 * b_l + b12 * b_p
     dr = (b_n + c_phi * du0 - s_theta * dl0) / (yaw_inertia - a11 * c_phi * c_phi - b11 * s_theta * s_theta)

@@ -40,6 +40,7 @@
 #include <ctype.h>
 #include <dlfcn.h>
 #include <limits.h>
+#include <math.h>
 #include <pthread.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -85,8 +86,6 @@ static void *real_lib = NULL;   /* the pythonfmu binary; never closed (see above
     X(fmi2SetInteger, fmi2Status, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer v[]), (c, vr, n, v)) \
     X(fmi2SetBoolean, fmi2Status, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Boolean v[]), (c, vr, n, v)) \
     X(fmi2SetString, fmi2Status, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2String v[]), (c, vr, n, v)) \
-    X(fmi2GetFMUstate, fmi2Status, (fmi2Component c, fmi2FMUstate *s), (c, s)) \
-    X(fmi2FreeFMUstate, fmi2Status, (fmi2Component c, fmi2FMUstate *s), (c, s)) \
     X(fmi2SerializedFMUstateSize, fmi2Status, (fmi2Component c, fmi2FMUstate s, size_t *n), (c, s, n)) \
     X(fmi2SerializeFMUstate, fmi2Status, (fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t n), (c, s, b, n)) \
     X(fmi2DeSerializeFMUstate, fmi2Status, (fmi2Component c, const fmi2Byte b[], size_t n, fmi2FMUstate *s), (c, b, n, s)) \
@@ -101,6 +100,8 @@ static void *real_lib = NULL;   /* the pythonfmu binary; never closed (see above
 
 /* the calls whose body is written out below (what the shim adds to them), resolved like the rest */
 #define OWN_BODY(X)                                                                         \
+    X(fmi2GetFMUstate, fmi2Status, (fmi2Component c, fmi2FMUstate *s), (c, s)) \
+    X(fmi2FreeFMUstate, fmi2Status, (fmi2Component c, fmi2FMUstate *s), (c, s)) \
     X(fmi2SetupExperiment, fmi2Status, (fmi2Component c, fmi2Boolean tol_def, fmi2Real tol, fmi2Real t0, fmi2Boolean stop_def, fmi2Real stop), (c, tol_def, tol, t0, stop_def, stop)) \
     X(fmi2Terminate, fmi2Status, (fmi2Component c), (c)) \
     X(fmi2SetFMUstate, fmi2Status, (fmi2Component c, fmi2FMUstate s), (c, s)) \
@@ -142,6 +143,10 @@ typedef struct {
     int stop_defined;             /* fmi2SetupExperiment's stopTimeDefined, and its stopTime */
     double stop_time;
     char name[256];               /* the instance name, for the shim's own messages */
+    /* the mode and stop time each state this instance took was taken in, restored with it (a state
+       read back from bytes has none: the instance stays where it is) */
+    struct { fmi2FMUstate state; int mode, stop_defined; double stop_time; } saved[16];
+    int next_saved;
 } Instance;
 
 /* FMI 2.0 4.2.4's states as far as the calls the shim checks need them */
@@ -231,7 +236,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean no_pr
     if (inst->mode != MODE_STEP)
         return refuse(inst, "fmi2DoStep called in %s: a step needs fmi2ExitInitializationMode first (FMI 2.0 4.2.4)",
                       MODE_NAMES[inst->mode]);
-    if (!(h > 0.0) || h != h || h > 1e300 || t != t || t > 1e300 || t < -1e300)
+    if (!(isfinite(h) && isfinite(t) && h > 0.0))
         return refuse(inst, "fmi2DoStep: the communication point %g and step size %g must be finite, the step "
                       "size > 0 (FMI 2.0 4.2.2)", t, h);
     double scale = inst->stop_time < 0.0 ? -inst->stop_time : inst->stop_time;
@@ -252,7 +257,9 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tol_def, fmi2Real to
     if (inst->mode != MODE_INSTANTIATED)
         return refuse(inst, "fmi2SetupExperiment called in %s: it belongs before fmi2EnterInitializationMode "
                       "(FMI 2.0 4.2.4)", MODE_NAMES[inst->mode]);
-    if (t0 != t0 || (stop_def && (stop != stop || stop < t0)))
+    if (!isfinite(t0))
+        return refuse(inst, "fmi2SetupExperiment: the start time %g s is no finite number", t0);
+    if (stop_def && (stop != stop || stop < t0))
         return refuse(inst, "fmi2SetupExperiment: the stop time %g s lies before the start time %g s", stop, t0);
     inst->error_logged = 0;
     fmi2Status status = checked(inst, p_fmi2SetupExperiment(inst->real, tol_def, tol, t0, stop_def, stop));
@@ -293,9 +300,47 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate s) {
     fmi2Status status = checked(inst, p_fmi2SetFMUstate(inst->real, s));
     if (status <= fmi2Warning) {
         inst->terminated = 0;
-        inst->mode = MODE_STEP;           /* the states the FMUs save are those of step mode */
+        for (int i = 0; i < 16; ++i) {
+            if (inst->saved[i].state == s && s) {
+                inst->mode = inst->saved[i].mode;
+                inst->stop_defined = inst->saved[i].stop_defined;
+                inst->stop_time = inst->saved[i].stop_time;
+                break;
+            }
+        }
     }
     return status;
+}
+
+__attribute__((visibility("default"))) fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *s) {
+    Instance *inst = (Instance *)c;
+    if (!inst || !p_fmi2GetFMUstate || !s) return fmi2Error;
+    inst->error_logged = 0;
+    fmi2Status status = checked(inst, p_fmi2GetFMUstate(inst->real, s));
+    if (status <= fmi2Warning && *s) {
+        int at = -1;
+        for (int i = 0; i < 16 && at < 0; ++i)
+            if (inst->saved[i].state == *s) at = i;          /* a state updated in place */
+        if (at < 0) {
+            at = inst->next_saved;
+            inst->next_saved = (inst->next_saved + 1) % 16;
+        }
+        inst->saved[at].state = *s;
+        inst->saved[at].mode = inst->mode;
+        inst->saved[at].stop_defined = inst->stop_defined;
+        inst->saved[at].stop_time = inst->stop_time;
+    }
+    return status;
+}
+
+__attribute__((visibility("default"))) fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *s) {
+    Instance *inst = (Instance *)c;
+    if (!inst || !p_fmi2FreeFMUstate) return fmi2Error;
+    if (s && *s)
+        for (int i = 0; i < 16; ++i)
+            if (inst->saved[i].state == *s) inst->saved[i].state = NULL;
+    inst->error_logged = 0;
+    return checked(inst, p_fmi2FreeFMUstate(inst->real, s));
 }
 
 /* pythonfmu logs everything (it was instantiated with logging on); the host's wish filters here.

@@ -311,6 +311,11 @@ def _final_row(bus: SignalBus, values, times, n_rows: int, t: float, from_saved:
     return 1
 
 
+def units_without_state(system: System) -> list[str]:
+    """The units, in step order, that cannot get and set their state (no rollback through them)."""
+    return [n for n in system.step_order if not system.units[n].can_get_set_state]
+
+
 def _check_capabilities(system: System, strategy: type[Strategy]) -> None:
     """What the algorithm needs of the system and its units (declared by its Strategy)."""
     from .registry import STRATEGIES
@@ -321,12 +326,11 @@ def _check_capabilities(system: System, strategy: type[Strategy]) -> None:
         raise MasterError(f"the '{strategy.name}' algorithm needs at least one PowerBond in the system (a "
                           f"<cc:PowerBond> in the .ssd's org.caravan-cosim.master annotation, docs/toolchains.md); "
                           f"these need none: {others_without('needs_power_bonds')}")
-    if strategy.needs_state:
-        for n in system.step_order:
-            if not system.units[n].can_get_set_state:
-                raise MasterError(f"the '{strategy.name}' algorithm needs rollback, but unit '{n}' cannot "
-                                  f"get/set its state (canGetAndSetFMUstate; a pythonfmu FMU is built with "
-                                  f"--handle-state); these need no rollback: {others_without('needs_state')}")
+    stateless = units_without_state(system) if strategy.needs_state else []
+    if stateless:
+        raise MasterError(f"the '{strategy.name}' algorithm needs rollback, but unit '{stateless[0]}' cannot "
+                          f"get/set its state (canGetAndSetFMUstate; a pythonfmu FMU is built with "
+                          f"--handle-state); these need no rollback: {others_without('needs_state')}")
     if strategy.variable_step:
         for n in system.step_order:
             if getattr(system.units[n], "can_handle_variable_step", True) is False:
