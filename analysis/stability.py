@@ -286,6 +286,7 @@ def run_stability(ssp: Path, speeds: Sequence[float], parameter_set: str = "base
         "least_caravan_tyre_load_n": [p.least_caravan_tyre_load for p in points],
         "caravan_wheel_off_s": [p.caravan_wheel_off_s for p in points],
         "notes": notes,
+        "ended_early_at": [p.speed for p in points if not p.completed],     # a roll-over or a failed step
         **large_amplitude(points),
         "zero_damping_speed": vzd,
         # a speed past the highest one with a D is the line's far end, not a measurement

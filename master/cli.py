@@ -255,9 +255,7 @@ def run(args: argparse.Namespace) -> int:
                         f"the variable-step ones do ({variable})")
     _say_if_kmh_meant([scenario.speed])
 
-    def fit_results_to_step(what: str) -> None:
-        _fit_results_to_step(args, what)
-    fit_results_to_step("--step")
+    _fit_results_to_step(args, "--step")
     from .algorithms.run import check_time_args
 
     def check_times(stop_from: str) -> None:      # the master's own check, before anything is loaded
@@ -293,7 +291,7 @@ def run(args: argparse.Namespace) -> int:
                 args.algorithm, args.step = "fixed", stated[0]
                 if args.output_interval is None:      # results a whole number of its steps apart
                     args.output_interval = stated[0] * max(1, round(DEFAULT_OUTPUT_INTERVAL / stated[0]))
-                fit_results_to_step(f"{ssp.name}'s step (its annotation; --algorithm chooses another master)")
+                _fit_results_to_step(args, f"{ssp.name}'s step (its annotation; --algorithm chooses another master)")
                 print(f"{ssp.name} states a fixed step of {stated[0]:g} s ({stated[1]}): the fixed master "
                       f"runs at it (--algorithm, --step choose another)")
     args.algorithm_defaulted = args.algorithm is None     # (another system's units may not take the default)
@@ -722,8 +720,7 @@ def stability(args: argparse.Namespace) -> int:
     for line in describe(result):
         print(line)
     print(f"wrote {Path(args.out) / 'stability.json'} and stability.png{', levers.png' if result.get('levers') else ''} ({time.perf_counter() - t0:.1f} s)")
-    ended = [v for v, n in zip(result["speeds"], result["notes"]) if n and n.startswith("run ended early")]
-    if all(d is None for d in result["damping"]) and (ended or result.get("rolled_over_at")):
+    if all(d is None for d in result["damping"]) and result["ended_early_at"]:
         # nothing was measured because the model ended the runs: not a completed job (exit 3)
         print("no speed gave a damping: the runs ended early (a roll-over or a failed step; see the notes above)",
               file=sys.stderr)

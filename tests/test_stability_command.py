@@ -357,7 +357,7 @@ def test_a_job_whose_every_run_rolls_over_exits_3_not_as_if_it_had_measured(buil
     captured = capsys.readouterr()
     assert "no speed gave a damping: the runs ended early" in captured.err
     r = json.loads((out / "stability.json").read_text())
-    assert r["damping"] == [None, None] and r["rolled_over_at"] == [80.0, 100.0]
+    assert r["damping"] == [None, None] and r["rolled_over_at"] == r["ended_early_at"] == [80.0, 100.0]
     assert r["eigen"]["per_speed"] is not None
 
 
