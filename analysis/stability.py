@@ -373,6 +373,12 @@ def plot_stability(path: Path, result: dict, title: str) -> None:
                                                                   eig["curve"]["frequency_hz"]) if lo <= v <= v_hi]
         ax.plot([p[0] for p in pts], [p[1] for p in pts], ".-", color="C3", lw=1.5, ms=3,
                 label="ours: ζ of the least stable lateral mode (eigenvalues)")
+        # where the curve's mode is another branch's, as the console says: it changes between the two speeds
+        for v, (here, before, v_before) in branch_changes(result).items():
+            at = 0.5 * (v + v_before)
+            ax.axvline(at, color="C3", ls=":", lw=0.8)
+            ax.annotate(f"{before} → {here} branch", (at, 0.98), xycoords=("data", "axes fraction"),
+                        fontsize=7, color="C3", rotation=90, va="top", ha="right")
         if vc is not None and vc <= v_hi:
             ax.axvline(vc, color="C3", ls="--", lw=1)
             ax.annotate(f"critical {vc:.1f} m/s ({eig.get('kind')})", (vc, 0.02), fontsize=8, color="C3",
@@ -406,13 +412,25 @@ def plot_stability(path: Path, result: dict, title: str) -> None:
     plt.close(fig)
 
 
+def branch_changes(result: dict) -> dict[float, tuple[str, str, float]]:
+    """The test speeds at which the least stable mode is on another branch (roll, snaking) than at
+    the test speed before: speed -> (its branch, the branch before, the speed before)."""
+    changes, previous = {}, None
+    for e in (result.get("eigen") or {}).get("per_speed") or []:
+        here = e.get("least_stable_is")
+        if here and previous and here != previous[1]:
+            changes[e["speed"]] = (here, previous[1], previous[0])
+        if here:
+            previous = (e["speed"], here)
+    return changes
+
+
 def describe(result: dict) -> list[str]:
     """The lines the command prints."""
     lines = [describe_combination(result["combination"])] if result.get("combination") else []
     # beside each impulse's D, the least stable lateral mode there: the two measures side by side
     least = {e["speed"]: e["least_stable"] for e in (result["eigen"].get("per_speed") or [])}
-    branch = {e["speed"]: e.get("least_stable_is") for e in (result["eigen"].get("per_speed") or [])}
-    previous = None        # the branch the least stable mode was on at the speed before
+    changes = branch_changes(result)
     sized = result.get("target_g") is not None
     impulses = result.get("impulse_deg") or [None] * len(result["speeds"])
     peaks = result.get("peak_caravan_lateral_acceleration_g") or [None] * len(result["speeds"])
@@ -427,11 +445,9 @@ def describe(result: dict) -> list[str]:
               f"  | least stable mode zeta {md['damping_ratio']:.3f}, {md['frequency_hz']:.2f} Hz"
               if md["frequency_hz"] > 0.0 else      # a real root: ζ 1 says nothing of its margin
               f"  | least stable mode non-oscillatory, real part {md['real_part']:+.3f} 1/s")
-        here = branch.get(v)
-        if here and previous and here != previous[1]:      # the answer is another mode's from here on
-            ms += f" ({here} branch; the {previous[1]} branch at {previous[0]:g} m/s)"
-        if here:
-            previous = (v, here)
+        if v in changes:      # the answer is another mode's from here on
+            here, before, v_before = changes[v]
+            ms += f" ({here} branch; the {before} branch at {v_before:g} m/s)"
         lines.append(f"{v:6.1f} m/s  {ds}{fs}{ms}" + (f"  ({n})" if n else ""))
     rolled, lifted = result.get("rolled_over_at") or [], result.get("wheel_lift_at") or []
     if rolled or lifted:

@@ -420,3 +420,27 @@ def test_a_least_stable_mode_on_another_branch_than_at_the_speed_before_is_said_
     rows = {x.strip()[:8]: x for x in lines if " m/s  D " in x}
     assert "(snaking branch; the roll branch at 20 m/s)" in rows["25.0 m/s"]
     assert "branch" not in rows["20.0 m/s"] and "branch" not in rows["30.0 m/s"]
+
+
+def test_the_plot_marks_where_the_least_stable_mode_changes_branch(tmp_path, monkeypatch):
+    """The zeta curve is one line through two modes on thesis-program (roll to 20 m/s, snaking from
+    25 m/s); the plot marks the change between the two speeds, as the console's line says it."""
+    import master.results
+    from analysis.stability import plot_stability
+    drawn = {}
+    monkeypatch.setattr(master.results, "save_figure", lambda fig, path: drawn.update(
+        texts=[t.get_text() for ax in fig.axes for t in ax.texts],
+        vlines=[line.get_xdata()[0] for ax in fig.axes for line in ax.lines if line.get_linestyle() == ":"]))
+    entries = [{"speed": v, "least_stable": {"frequency_hz": 1.0, "damping_ratio": 0.1, "real_part": -0.5},
+                "least_stable_is": b} for v, b in ((15.0, "roll"), (20.0, "roll"), (25.0, "snaking"),
+                                                   (30.0, "snaking"))]
+    result = {"speeds": [15.0, 20.0, 25.0, 30.0], "damping": [0.45, 0.27, 0.19, 0.12], "parameter_set": "x",
+              "eigen": {"per_speed": entries, "critical_speed": None,
+                        "curve": {"speeds": [15.0, 20.0, 25.0, 30.0], "damping_ratio": [0.13, 0.14, 0.19, 0.12],
+                                  "frequency_hz": [1.36, 1.41, 0.81, 0.78]}}}
+    plot_stability(tmp_path / "p.png", result, "")
+    assert [t for t in drawn["texts"] if "branch" in t] == ["roll → snaking branch"]
+    assert 22.5 in drawn["vlines"]
+    entries[2]["least_stable_is"] = entries[3]["least_stable_is"] = "roll"     # one branch: no mark
+    plot_stability(tmp_path / "p.png", result, "")
+    assert not [t for t in drawn["texts"] if "branch" in t]
