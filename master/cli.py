@@ -575,7 +575,7 @@ def _run_loaded(args, scenario, implied, settings, ssp, plotter, origins) -> int
         if worst is not None:
             print(f"against the monolithic reference: largest deviation {100 * worst[1]:.2g} % of its peak "
                   f"({worst[0]}); every signal in summary.json, the reference in reference.csv")
-    return exit_code(result.completed, result.end_reason, was_interrupted)
+    return exit_code(result.completed, result.unit_failed, was_interrupted)
 
 
 def _recorded_by_pattern(system, patterns: list[str]) -> list[str]:
@@ -601,12 +601,13 @@ EXIT_CODES = {0: "completed", 2: "user error (bad option, parameter or file)",
               141: "the reader of the output went away (| head), files written"}
 
 
-def exit_code(completed: bool, end_reason: str, interrupted: bool = False) -> int:
+def exit_code(completed: bool, unit_failed: bool, interrupted: bool = False) -> int:
+    """EXIT_CODES' number for a run's end (a unit's own message cannot change it)."""
     if interrupted:
         return interrupted_exit_code()
     if completed:
         return 0
-    return 4 if "failed" in end_reason else 3
+    return 4 if unit_failed else 3
 
 
 INTERRUPTED_FOLDER = "interrupted"     # inside --out: an interrupted run's results beside a complete one

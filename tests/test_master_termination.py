@@ -78,10 +78,11 @@ class DiscardingUnit(Unit):
     """Test double: wraps an FmuUnit and discards (without asking to stop) every
     step longer than h_limit, as an FMU with an internal step limit would."""
 
-    def __init__(self, inner: FmuUnit, h_limit: float):
+    def __init__(self, inner: FmuUnit, h_limit: float, status=StepStatus.DISCARD, message="step too long"):
         self.inner = inner
         self.name = inner.name
         self.h_limit = h_limit
+        self.status, self.message = status, message
         self.feedthrough = inner.feedthrough
         self.discards = 0
 
@@ -119,12 +120,12 @@ class DiscardingUnit(Unit):
     def do_step(self, t, h, no_set_state_prior=True):
         if h > self.h_limit:
             self.discards += 1
-            return StepStatus.DISCARD
+            return self.status
         return self.inner.do_step(t, h, no_set_state_prior)
 
     @property
     def last_step_message(self):
-        return "step too long"
+        return self.message
 
     def get_state(self):
         return self.inner.get_state()
@@ -162,6 +163,20 @@ def test_discard_ends_a_fixed_step_run(osc_fmus):
     assert not res.completed
     assert res.end_reason == "unit 'mass2' discarded the step at t=0 s (h=0.001 s): step too long"
     assert res.time.tolist() == [0.0] and res.stats["macro_steps"] == 0
+
+
+@pytest.mark.parametrize("status, message, code", [
+    (StepStatus.DISCARD, "the car trim failed", 3),     # a discard is the model's stop, whatever it says
+    (StepStatus.ERROR, "out of range", 4),              # an error is a unit failure, whatever it says
+    (StepStatus.FATAL, "", 4)])
+def test_the_exit_code_follows_the_step_status_not_the_units_words(osc_fmus, status, message, code):
+    from master.cli import exit_code
+    system = osc.make_system(osc_fmus)
+    system.units["mass2"] = DiscardingUnit(system.units["mass2"], h_limit=5e-4, status=status, message=message)
+    with system:
+        res = run_cosimulation(system, AlgorithmSettings("fixed", step=1e-3), 0.0, 1.0, 0.01, osc.RECORDED)
+    assert not res.completed and res.unit_failed == (code == 4)
+    assert exit_code(res.completed, res.unit_failed) == code
 
 
 def test_adaptive_retries_a_discarded_step_with_a_smaller_one(osc_fmus):

@@ -35,11 +35,11 @@ def test_a_roll_over_ends_with_exit_3_and_keeps_the_results(build_dir, tmp_path)
 
 
 def test_exit_codes_tell_a_model_stop_from_a_unit_failure():
-    assert exit_code(True, "stop time reached") == 0
-    assert exit_code(False, "unit 'caravan' asked to terminate in the step from t=2 s: roll-over") == 3
-    assert exit_code(False, "unit 'car' discarded the step at t=2 s (h=0.005 s)") == 3
-    assert exit_code(False, "unit 'car' failed (fmi2Error) at t=2 s") == 4
-    assert exit_code(False, "anything", interrupted=True) == 130
+    # the run's own statuses: tests/test_master_termination.py
+    assert exit_code(True, False) == 0
+    assert exit_code(False, False) == 3
+    assert exit_code(False, True) == 4
+    assert exit_code(False, True, interrupted=True) == 130
 
 
 def test_sigterm_is_told_from_ctrl_c_by_its_exit_code(monkeypatch, capsys):

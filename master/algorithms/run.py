@@ -9,7 +9,7 @@ from typing import Callable, Iterable
 import numpy as np
 
 from ..system import System, numeric_outputs
-from ..units import MasterError, UnitFailure
+from ..units import MasterError, StepStatus, UnitFailure
 from .base import REJECT, Strategy
 from .bus import SignalBus, StepFailure
 from .registry import STRATEGIES
@@ -29,6 +29,7 @@ class CosimResult:
     end_reason: str
     completed: bool
     step_sizes: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    unit_failed: bool = False      # ended by a unit's fmi2Error/fmi2Fatal (not a discard, not a stop it asked for)
 
     def __getitem__(self, name: str) -> np.ndarray:
         try:
@@ -152,6 +153,7 @@ def run_cosimulation(system: System, algorithm: AlgorithmSettings | str | None =
     run = _Marching(t=t0)
     end_reason = "stop time reached"
     completed = True
+    unit_failed = False
     try:
         _initialise(system, bus, s, t0, t_stop, tolerance, init_hook)
         _march(run, strat, bus, grid, values, times, s, float(output_interval), progress, t_stop,
@@ -159,12 +161,14 @@ def run_cosimulation(system: System, algorithm: AlgorithmSettings | str | None =
     except StepFailure as f:
         end_reason = f.reason()
         completed = False
+        unit_failed = f.status in (StepStatus.ERROR, StepStatus.FATAL)
         run.n_rows += _final_row(bus, values, times, run.n_rows, run.t, from_saved=True)
     except UnitFailure as f:
         if run.n_rows == 0:
             raise
         end_reason = f"{f} (at t={run.t:.6g} s)"
         completed = False
+        unit_failed = True
         run.n_rows += _final_row(bus, values, times, run.n_rows, run.t, from_saved=True)
     except _Stop as stop:
         end_reason = str(stop)
@@ -185,7 +189,8 @@ def run_cosimulation(system: System, algorithm: AlgorithmSettings | str | None =
     stats = _statistics(system, bus, s, strat, steps, step0, run.t, run.n_rows, wall)
     n_rows = run.n_rows
     return CosimResult(time=times[:n_rows].copy(), values=values[:n_rows].copy(), names=names,
-                       stats=stats, end_reason=end_reason, completed=completed, step_sizes=steps)
+                       stats=stats, end_reason=end_reason, completed=completed, step_sizes=steps,
+                       unit_failed=unit_failed)
 
 
 class _Stop(Exception):
