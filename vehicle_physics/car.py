@@ -60,8 +60,6 @@ class CarParameters:
     front_axle_to_cog: float = _q("m", "front axle to the whole car's CoG (horizontal)", positive=True, typical=(0.3, 3))
     track: float = _q("m", "nominal track width (moment arms of the wheel stations)", positive=True, typical=(1, 2.2))
     cog_height: float = _q("m", "whole car's CoG height above the road (table 4.2)", positive=True, typical=(0.2, 1.5))
-    sprung_cog_above_eyebrow_plane: float = _q(
-        "m", "Appendix F sprung CoG height above the eyebrow plane; informational, see docs/car.md")
     cog_to_hitch: float = _q("m", "whole car's CoG to the tow-ball centre (horizontal)", positive=True, typical=(1, 5))
     hitch_below_rear_eyebrow: float = _q("m", "tow-ball centre below the rear eyebrow", positive=True)
     eyebrow_z_front: float = _q("m", "front eyebrow height at the design state (z down)")
@@ -73,10 +71,10 @@ class CarParameters:
     reference_ride_height_front: float = _q("m", "front ride height at which the polynomials are centred", positive=True)
     reference_ride_height_rear: float = _q("m", "rear ride height at which the polynomials are centred", positive=True)
     # suspension kinematics: polynomials in the ride-height change x (x > 0 rebound)
-    half_track_front_0: float = _q("m", "front wheel-centre half track, constant")
+    # (the polynomials' constants are not parameters: the half track at the design state is track/2,
+    # the springs' preload follows from the statics; car_sierra.toml keeps Appendix F's values)
     half_track_front_1: float = _q("m/m", "front half track, 1st coefficient")
     half_track_front_2: float = _q("1/m", "front half track, 2nd coefficient")
-    half_track_rear_0: float = _q("m", "rear wheel-centre half track, constant")
     half_track_rear_1: float = _q("m/m", "rear half track, 1st coefficient")
     half_track_rear_2: float = _q("1/m", "rear half track, 2nd coefficient")
     camber_front_0: float = _q("rad", "front camber to the body (top outward +), constant")
@@ -99,11 +97,9 @@ class CarParameters:
     toe_per_longitudinal_force_rear: float = _q("rad/N", "rear toe-in per tyre longitudinal force")
     toe_per_longitudinal_force_rear_2: float = _q("rad/N2", "rear toe-in, 2nd coefficient in the longitudinal force")
     # springs: single-wheel bounce force vs the axle's mean ride-height change
-    spring_front_0: float = _q("N", "front bounce force polynomial, constant (unused: preload from statics)")
     spring_front_1: float = _q("N/m", "front bounce force, 1st coefficient")
     spring_front_2: float = _q("N/m2", "front bounce force, 2nd coefficient")
     spring_front_3: float = _q("N/m3", "front bounce force, 3rd coefficient")
-    spring_rear_0: float = _q("N", "rear bounce force polynomial, constant (unused: preload from statics)")
     spring_rear_1: float = _q("N/m", "rear bounce force, 1st coefficient")
     spring_rear_2: float = _q("N/m2", "rear bounce force, 2nd coefficient")
     spring_rear_3: float = _q("N/m3", "rear bounce force, 3rd coefficient")
