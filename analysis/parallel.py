@@ -63,7 +63,9 @@ def executor(jobs: int = 1, n_tasks: int = 2, scheduler: str | None = None):
             # only with -v), and a case that fails is re-raised here, in the command's words, so the
             # worker need not log it too; a user's cluster keeps its own logging
             levels = {name: logging.getLogger(name).level for name in LOGGERS}
-            client.run(_set_log_levels, {**levels, "distributed.worker": logging.CRITICAL})
+            # the model's warnings about the settings are the command's to say, once, before the cases
+            client.run(_set_log_levels, {**levels, "distributed.worker": logging.CRITICAL,
+                                         "caravan_cosim.model": logging.CRITICAL})
         yield lambda fn, items: cases_done(_on_dask(client, fn, list(items)), len(items))
     finally:
         client.close()

@@ -25,6 +25,7 @@ import dataclasses
 import json
 import math
 import traceback
+import warnings
 import xml.etree.ElementTree as ET
 from typing import Any, Sequence
 
@@ -93,10 +94,19 @@ class Real(_PythonfmuReal):
         return parent
 
 
+# The log category of the model's warnings about its settings (a tyre file that disagrees with the
+# vehicle's tyre parameters), logged once as initialisation ends; declared in the model description.
+MODEL_WARNING = "logModelWarning"
+
+
 class PhysicsSlave(Fmi2Slave):
     """Base of the car, caravan, tow-ball and driver FMUs."""
 
-    # the thesis' impulse test: 10 s at the step the project's studies use
+    log_categories = {**Fmi2Slave.log_categories,
+                      MODEL_WARNING: "warnings of the model about its settings, once when initialisation ends"}
+
+    # the thesis' impulse test, 10 s; 5 ms steps because a host that holds its inputs over a step
+    # (libcosim) couples the link stably only below about 10 ms (README, "Where the 20 ms comes from")
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=0.005)
     parameter_record: type = None          # frozen dataclass of the physics core
     parameter_file: str = ""               # TOML in vehicle_physics/data with the defaults
@@ -126,6 +136,7 @@ class PhysicsSlave(Fmi2Slave):
         self._values: dict[str, float] = {}
         self._initialised = False
         self._leaving = False     # in fmi2ExitInitializationMode: what fails now stands (an error)
+        self._model_warnings: list[str] = []    # the physics' warnings about the model as built
         # Data files from this instance's own resources: identical code of the same build may have
         # been imported from another instance's extraction, which its host may have deleted since.
         own = Path(self.resources) / DATA_DIR.parent.name / "data" if self.resources else None
@@ -495,7 +506,12 @@ class PhysicsSlave(Fmi2Slave):
         return values
 
     def _rebuild(self) -> None:
-        self._model = self.build_model(self.current_parameters())
+        with warnings.catch_warnings(record=True) as said:
+            warnings.simplefilter("always")
+            self._model = self.build_model(self.current_parameters())
+        # the physics' warnings about the settings, logged when initialisation ends (the settings'
+        # last word): a rebuild on the way there may see half of a host's changes
+        self._model_warnings = list(dict.fromkeys(_printable(f"{self.instance_name}: {w.message}") for w in said))
         inputs = self.current_inputs()
         self._x = self.initial_state(self._model, inputs)
         self._implicit = None
@@ -538,6 +554,8 @@ class PhysicsSlave(Fmi2Slave):
             standing = self._standing_error()
             if standing is None:
                 self._initialised = True
+                for message in self._model_warnings:
+                    self.log(message, Fmi2Status.warning, MODEL_WARNING)
             else:
                 # an earlier error still stands and nothing changed since: said again in this call, so
                 # that the host's binary can return fmi2Error from it (fmus/host_shim)

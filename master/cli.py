@@ -1405,6 +1405,25 @@ def _configure_logging(args: argparse.Namespace) -> None:
         root.addHandler(h)
     from .units import trace_fmi_calls
     trace_fmi_calls(args.log_fmi)
+    _say_model_warnings()
+
+
+def _say_model_warnings() -> None:
+    """The physics' warnings about the settings (vehicle_physics, built in this process by the analyses)
+    as one line each, as the FMUs' are said, not as Python's file:line report; each once."""
+    import warnings
+    from .units import say_model_warning
+    if getattr(warnings.showwarning, "_caravan_cosim", False):
+        return
+    shown = warnings.showwarning
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        if issubclass(category, UserWarning) and "vehicle_physics" in str(filename):
+            say_model_warning(str(message))
+        else:
+            shown(message, category, filename, lineno, file, line)
+    show._caravan_cosim = True
+    warnings.showwarning = show
 
 
 _ENDED: dict[str, str] = {}      # the command main() last ran (entry() reads it)

@@ -335,6 +335,20 @@ def _close_matches(name: str, names: Iterable[str]) -> str:
 # ---------------------------------------------------------------------------
 
 _fmu_log = logging.getLogger("caravan_cosim.fmu")     # the FMUs' own log messages
+# An FMU's warnings about its settings, in the log category the project's FMUs declare for them in
+# their model descriptions: shown as the master's own warnings, not among the FMUs' chatter
+MODEL_WARNING_CATEGORY = "logModelWarning"
+_model_log = logging.getLogger("caravan_cosim.model")
+_MODEL_WARNINGS_SAID: set[str] = set()
+
+
+def say_model_warning(text: str, unit: str | None = None) -> None:
+    """A model's warning about its settings, once per process: the same text from another instance
+    of the unit, or from the physics built in this process (an analysis), is not said again."""
+    if text in _MODEL_WARNINGS_SAID:
+        return
+    _MODEL_WARNINGS_SAID.add(text)
+    _model_log.warning("%s", f"{unit}: {text}" if unit else text)
 _fmi_log = logging.getLogger("caravan_cosim.fmi")     # the FMI call trace (trace_fmi_calls)
 _TRACE_FMI_CALLS = [False]
 
@@ -589,6 +603,9 @@ class FmuUnit(Unit):
     def _on_log(self, status: int, category: str, message: str) -> None:
         self.messages.append(LogMessage(status, category, message))
         self._log_count += 1
+        if category == MODEL_WARNING_CATEGORY:
+            say_model_warning(message.removeprefix(f"{self.name}: "), self.name)
+            return
         _fmu_log.log(logging.DEBUG if status == 0 else (logging.WARNING if status == 1 else logging.ERROR),
                      "%s [%s] %s", self.name, category, message)
 

@@ -19,9 +19,11 @@ class FmuHandle:
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
         self.types = {v.name: v.type for v in self.md.modelVariables}
         self.messages: list[str] = []
+        self.categories: list[str] = []      # each message's log category, beside it
 
         def logger(component, instance, status, category, message):
             self.messages.append(message.decode(errors="replace"))
+            self.categories.append(category.decode(errors="replace") if category else "")
 
         self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.dir,
                              modelIdentifier=self.md.coSimulation.modelIdentifier,

@@ -160,6 +160,28 @@ def test_missing_tyre_file_is_reported(caravan):
     assert any("no_such_tyre.tir" in m for m in caravan.messages)
 
 
+def test_a_tyre_file_that_disagrees_with_the_tyre_parameters_is_warned_once_as_initialisation_ends(
+        caravan, tmp_path):
+    """A tyre file stating another free radius than the caravan's tyre_free_radius: the wheel runs on
+    the parameter, the file's radius enters the Magic Formula's moment arms; said once, in the
+    model-warning category the master shows (the stand-in file agrees: nothing said)."""
+    from master.units import MODEL_WARNING_CATEGORY
+    from vehicle_physics.parameters import data_file
+    assert MODEL_WARNING_CATEGORY in [getattr(c, "name", c) for c in caravan.md.logCategories]
+    text = data_file("tyres/caravan_165R13_standin.tir").read_text()
+    other = tmp_path / "other.tir"
+    other.write_text(text.replace("UNLOADED_RADIUS          = 0.300", "UNLOADED_RADIUS          = 0.313"))
+    assert caravan.init_status(tyre_file=str(other)) == 0 and caravan.step(0.0, 0.01)
+    said = [(m, c) for m, c in zip(caravan.messages, caravan.categories) if "UNLOADED_RADIUS" in m]
+    assert len(said) == 1 and said[0][1] == MODEL_WARNING_CATEGORY
+    assert "'tyre_free_radius' is 0.3 m" in said[0][0] and "states UNLOADED_RADIUS 0.313 m" in said[0][0]
+
+
+def test_the_stand_in_tyre_files_agree_with_the_vehicles_tyre_parameters(caravan):
+    assert caravan.init_status() == 0 and caravan.step(0.0, 0.01)
+    assert not [m for m in caravan.messages if "states" in m]
+
+
 def test_nan_input_is_reported_by_name(caravan):
     caravan.init()
     assert caravan.step(0.0, 0.01)

@@ -33,7 +33,8 @@ from .integrators import check_integrator, integration_fields
 from .planar_body import solve_body_rows, symmetric_inverse
 from .parameters import (defaults_from, ParameterError, quantity, text,
                          validate_fields)
-from .tyre import Tyre, TyreScales, make_tyre, mounted_pair, relaxation_rate, vertical_tyre_force
+from .tyre import (Tyre, TyreScales, check_stated_properties, make_tyre, mounted_pair, relaxation_rate,
+                   vertical_tyre_force)
 
 
 
@@ -395,6 +396,10 @@ def car_tyres(p: CarParameters, tyre: Tyre | None = None, data_dir: Any = None) 
     scales = TyreScales(p.cornering_stiffness_scale, p.aligning_moment_scale, p.longitudinal_stiffness_factor)
     front = make_tyre(p.tyre_file, scales, data_dir)
     rear = make_tyre(p.rear_tyre_file, scales, data_dir) if p.rear_tyre_file else front
+    for t in dict.fromkeys((front, rear)):
+        check_stated_properties(t, tyre_free_radius=p.tyre_free_radius,
+                                tyre_vertical_stiffness=p.tyre_vertical_stiffness,
+                                tyre_vertical_damping=p.tyre_vertical_damping)
     return (*mounted_pair(front), *mounted_pair(rear))
 
 

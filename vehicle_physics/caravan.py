@@ -18,7 +18,8 @@ from .integrators import check_integrator, integration_fields
 from .planar_body import solve_body_rows, symmetric_inverse
 from .parameters import (defaults_from, ParameterError, quantity, text,
                          validate_fields)
-from .tyre import Tyre, TyreScales, make_tyre, mounted_pair, relaxation_rate, vertical_tyre_force
+from .tyre import (Tyre, TyreScales, check_stated_properties, make_tyre, mounted_pair, relaxation_rate,
+                   vertical_tyre_force)
 
 
 _INTEGRATION = integration_fields()   # fields of this record; their descriptions are shared
@@ -165,6 +166,9 @@ class CaravanModel:
         if tyre is None:
             tyre = make_tyre(p.tyre_file, TyreScales(p.cornering_stiffness_scale, p.aligning_moment_scale),
                              data_dir)
+            check_stated_properties(tyre, tyre_free_radius=p.tyre_free_radius,
+                                    tyre_vertical_stiffness=p.tyre_vertical_stiffness,
+                                    tyre_vertical_damping=p.tyre_vertical_damping)
         self.tyre_right, self.tyre = mounted_pair(tyre)   # wheel 1 right, 2 left
         self.thesis = p.formulation == "thesis"
         # The two places the formulations differ (docs/model.md): the roll equation's M_s h1 u r

@@ -15,13 +15,13 @@ from .tir_file import TirData, TirFormatError, read_tir
 from .magic_formula import MagicFormulaTyre
 from .table_tyre import TableFormatError, TableTyre, write_table_csv
 from .transient import relaxation_rate, vertical_tyre_force
-from .factory import Tyre, TyreScales, make_tyre, mounted_pair, tyre_path
+from .factory import Tyre, TyreScales, check_stated_properties, make_tyre, mounted_pair, tyre_path
 
 __all__ = [
     "TirData", "TirFormatError", "read_tir", "MagicFormulaTyre",
     "TableTyre", "TableFormatError", "write_table_csv",
     "relaxation_rate", "vertical_tyre_force", "load_tyre",
-    "Tyre", "TyreScales", "make_tyre", "mounted_pair", "tyre_path",
+    "Tyre", "TyreScales", "check_stated_properties", "make_tyre", "mounted_pair", "tyre_path",
 ]
 
 

@@ -8,6 +8,7 @@ scales become its LKY and LTR factors) or a measured `.csv` table.
 from __future__ import annotations
 
 import os
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Protocol, runtime_checkable
@@ -56,6 +57,27 @@ def make_tyre(file: str, scales: TyreScales = TyreScales(), data_dir=None) -> Ty
                  else {"cx_per_load": scales.longitudinal_stiffness_per_load})
         return load_tyre(path, lateral_scale=scales.cornering_stiffness, **extra)
     return load_tyre(path, scaling={"LKY": scales.cornering_stiffness, "LTR": scales.aligning_moment})
+
+
+def check_stated_properties(tyre: Tyre, **values: float) -> list[str]:
+    """Where the tyre's file states a property the vehicle's parameters give too (free radius,
+    vertical stiffness and damping), a warning for each value that differs: the vehicle's wheel
+    runs on its parameter, the file's value enters the Magic Formula's own moment arms only, so a
+    swapped tyre file would otherwise keep the old tyre's radius and rate without a word."""
+    stated = {"tyre_free_radius": ("UNLOADED_RADIUS", getattr(tyre, "unloaded_radius", None), "m"),
+              "tyre_vertical_stiffness": ("VERTICAL_STIFFNESS", getattr(tyre, "vertical_stiffness", None), "N/m"),
+              "tyre_vertical_damping": ("VERTICAL_DAMPING", getattr(tyre, "vertical_damping", None), "N s/m")}
+    said = []
+    for name, value in values.items():
+        key, in_file, unit = stated[name]
+        if in_file is not None and abs(float(value) - float(in_file)) > 1e-9 * max(abs(float(in_file)), 1.0):
+            source = getattr(getattr(tyre, "tir", None), "path", "its tyre file")
+            said.append(f"parameter '{name}' is {float(value):g} {unit} but {source} states {key} "
+                        f"{float(in_file):g} {unit}: the wheel runs on {float(value):g} {unit} (set {name} = "
+                        f"{float(in_file):g} for the file's)")
+    for message in said:
+        warnings.warn(message, stacklevel=2)
+    return said
 
 
 def mounted_pair(tyre: Tyre) -> tuple[Tyre, Tyre]:

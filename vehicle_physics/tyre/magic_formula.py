@@ -218,6 +218,11 @@ class MagicFormulaTyre:
         return self._cz
 
     @property
+    def vertical_damping(self) -> float | None:
+        """VERTICAL_DAMPING [N s/m] of the file (None if absent)."""
+        return self.tir.number("VERTICAL_DAMPING", 0.0) or None
+
+    @property
     def nominal_load(self) -> float:
         """FNOMIN [N] as in the file (the MF reference load is FNOMIN*LFZO)."""
         return self._fnomin
