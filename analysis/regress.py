@@ -19,11 +19,12 @@ import json
 import math
 import os
 import re
+import sys
 import tomllib
 from time import perf_counter as _clock
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -144,11 +145,21 @@ def load_cases(path: Path = CASES_FILE) -> dict[str, dict]:
                                f"(it names the case's golden file)")
         if f"{name}.json" == SETTINGS_FILE:
             raise RegressError(f"{path}: case name {name!r} is taken by the golden folder's {SETTINGS_FILE}")
-        if case.get("kind") != "stability":
+        stability = case.get("kind") == "stability"
+        if not stability:
             try:
                 case_stop_time(case)         # the scenario as the runs build it: a mistake is named now
             except Exception as exc:         # (a ScenarioError, a key no scenario has)
                 raise RegressError(f"{path}: [{name}] scenario: {exc}") from None
+        # the keys the comparison reads, checked before any run (a run's worth of time is not lost)
+        listed = "speeds" if stability else "signals"
+        items = case.get(listed)
+        if not (isinstance(items, list) and items):
+            raise RegressError(f"{path}: [{name}] {listed}: a non-empty list is needed, got {items!r}")
+        for key in ("damping_tolerance", "speed_tolerance") if stability else ("time_tolerance", "value_tolerance"):
+            value = case.get(key)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not (0.0 < value < math.inf):
+                raise RegressError(f"{path}: [{name}] {key}: a positive number is needed, got {value!r}")
     return cases
 
 
@@ -218,11 +229,26 @@ def golden_path(name: str, case: Mapping[str, Any], golden_dir: Path) -> Path:
     return golden_dir / (f"{name}.json" if case.get("kind") == "stability" else f"{name}.csv.gz")
 
 
+def replace_whole(path: Path, write: Callable[[Path], None]) -> None:
+    """write(tmp) into a file of its own beside `path`, then moved onto it: a reader never sees half a
+    file, and two processes writing the same path do not share their temporary file."""
+    import tempfile
+    fd, name = tempfile.mkstemp(dir=Path(path).parent, prefix=f".{Path(path).name}.", suffix=".part")
+    os.close(fd)
+    tmp = Path(name)
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
 def write_golden(path: Path, time, signals: Mapping[str, Any]) -> None:
-    tmp = path.with_name(path.name + ".part")
-    if time is None:
-        tmp.write_text(json.dumps(signals, indent=1) + "\n")
-    else:
+    def write(tmp: Path) -> None:
+        if time is None:
+            tmp.write_text(json.dumps(signals, indent=1) + "\n")
+            return
         names = list(signals)
         buf = io.StringIO()
         buf.write(",".join(["time"] + names) + "\n")
@@ -230,7 +256,7 @@ def write_golden(path: Path, time, signals: Mapping[str, Any]) -> None:
         # mtime 0: the same golden gives the same bytes
         with gzip.GzipFile(tmp, "wb", mtime=0) as fh:
             fh.write(buf.getvalue().encode())
-    os.replace(tmp, path)
+    replace_whole(path, write)
 
 
 
@@ -262,9 +288,7 @@ def record_golden_settings(golden_dir: Path, case: str, overrides: Mapping[str, 
         data.pop(case, None)
     path = Path(golden_dir) / SETTINGS_FILE
     if data:
-        tmp = path.with_name(path.name + ".part")
-        tmp.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
-        os.replace(tmp, path)
+        replace_whole(path, lambda tmp: tmp.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n"))
     else:
         path.unlink(missing_ok=True)
 
@@ -543,12 +567,12 @@ def write_junit(path: Path, results: Sequence[CaseResult], not_run: Sequence[str
                 why_not_run: str = "", warning: str = "") -> Path:
     """The results as JUnit XML, the report format CI servers read (a test case per regression
     case, a failure listing each signal outside its band, an error for a case that could not be
-    checked, `not_run` cases skipped with `why_not_run`). Written whole, then moved in place."""
+    checked or not run (`not_run`, with `why_not_run`). Written whole, then moved in place."""
     from xml.etree import ElementTree as ET
     failed = [r for r in results if not r.passed and not r.error]
     errors = [r for r in results if r.error]
     suite = ET.Element("testsuite", name="caravan-cosim regress", tests=str(len(results) + len(not_run)),
-                       failures=str(len(failed)), errors=str(len(errors)), skipped=str(len(not_run)),
+                       failures=str(len(failed)), errors=str(len(errors) + len(not_run)), skipped="0",
                        time=f"{sum(r.seconds for r in results):.3f}")
     if warning:                # (a stale build: the results are that build's)
         ET.SubElement(ET.SubElement(suite, "properties"), "property", name="warning", value=warning)
@@ -568,9 +592,9 @@ def write_junit(path: Path, results: Sequence[CaseResult], not_run: Sequence[str
                                           if c.relative is not None else f"difference {quantity(c.difference, c)}")
                if c.passed else f"{c.name}: REGRESSION, {excess_text(c, '{:.4g}', '+-')}" for c in r.checks]
         ET.SubElement(tc, "system-out").text = "\n".join(([r.note] if r.note else []) + out)
-    for case in not_run:
+    for case in not_run:         # an error, not a skip: a dashboard must not show an interrupted run as green
         tc = ET.SubElement(suite, "testcase", classname="regress", name=case, time="0.000")
-        ET.SubElement(tc, "skipped", message=why_not_run)
+        ET.SubElement(tc, "error", message=f"not run: {why_not_run}", type="not run").text = why_not_run
     return _write_suite(path, suite)
 
 
@@ -607,15 +631,32 @@ def _write_suite(path: Path, suite) -> Path:
     root = ET.Element("testsuites", name="caravan-cosim",
                       **{k: suite.get(k) for k in ("tests", "failures", "errors", "skipped")})
     root.append(suite)
+    if _is_our_stdout(path):
+        # /dev/stdout of a command whose output goes to a file: opened again, it would start at the
+        # file's beginning (and truncate it) under the lines already printed; written through stdout
+        sys.stdout.flush()
+        ET.ElementTree(root).write(sys.stdout.buffer, encoding="utf-8", xml_declaration=True)
+        sys.stdout.buffer.write(b"\n")
+        sys.stdout.flush()
+        return path
     if path.is_symlink() or (path.exists() and not path.is_file()):
         # a link, a pipe, a device (/dev/stdout): written through, never replaced by a file
         with _open_through(path) as fh:
             ET.ElementTree(root).write(fh, encoding="utf-8", xml_declaration=True)
         return path
-    tmp = path.with_name(path.name + ".part")
-    ET.ElementTree(root).write(tmp, encoding="utf-8", xml_declaration=True)
-    os.replace(tmp, path)
+    replace_whole(path, lambda tmp: ET.ElementTree(root).write(tmp, encoding="utf-8", xml_declaration=True))
     return path
+
+
+def _is_our_stdout(path: Path) -> bool:
+    """Whether `path` is this process' standard output (/dev/stdout, /proc/self/fd/1, or the file it
+    is redirected to)."""
+    try:
+        out = os.fstat(sys.stdout.fileno())
+        there = os.stat(path)
+    except (OSError, ValueError, AttributeError):
+        return False
+    return (out.st_dev, out.st_ino) == (there.st_dev, there.st_ino)
 
 
 def write_junit_error(path: Path, cases: Sequence[str], message: str) -> Path:
@@ -640,7 +681,7 @@ def write_report(out: Path, results: Sequence[CaseResult], not_run: Sequence[str
     ours = {r.case for r in results} | set(load_cases())
     for old in out.glob("*__*.png"):
         if old.name.split("__", 1)[0] in ours:
-            old.unlink()
+            old.unlink(missing_ok=True)      # (another run writing the same report may have taken it)
     errors = [r for r in results if r.error]
     if update:
         written = [r for r in results if not r.error]

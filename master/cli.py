@@ -88,8 +88,8 @@ PARAMETERS_HELP = ("a TOML file describing the combination: [caravan] (and [car]
 
 
 def _names_listed(items: list[str]) -> list[str]:
-    """--only's names, given as "a b" or "a,b"."""
-    return [n for item in items for n in item.split(",") if n]
+    """--only's names, given as "a b", "a,b", or one quoted item "a, b" or "a b" (a CI variable)."""
+    return [n for item in items for n in item.replace(",", " ").split()]
 
 
 def _parameter_file(path: str | None, fmu_settings: bool = False) -> tuple[dict[str, object], dict[str, str]]:
@@ -594,11 +594,13 @@ def _recorded_by_pattern(system, patterns: list[str]) -> list[str]:
 
 
 # Exit codes of every command (documented in --help and the README).
+INTERNAL_ERROR = 70     # (BSD's EX_SOFTWARE)
 EXIT_CODES = {0: "completed", 2: "user error (bad option, parameter or file)",
               3: "ended early by the model (a roll-over, a discarded step), results kept",
               4: "a unit failed (fmi2Error/fmi2Fatal), results up to then kept",
               130: "interrupted (Ctrl-C), results so far kept", 143: "stopped by SIGTERM, results so far kept",
-              141: "the reader of the output went away (| head), files written"}
+              141: "the reader of the output went away (| head), files written",
+              INTERNAL_ERROR: "internal error (a bug in the tool), with its traceback"}
 
 
 def exit_code(completed: bool, unit_failed: bool, interrupted: bool = False) -> int:
@@ -1049,21 +1051,24 @@ def regress(args: argparse.Namespace) -> int:
             raise UserError(f"no CarCaravan.ssp in {build_dir} (build it with caravan-cosim build --out DIR)")
         print(f"building FMUs and SSP into {DEFAULT_BUILD} ...", file=sys.stderr)
         build(DEFAULT_BUILD, quiet=True)
-    if args.report:
-        try:                         # before the runs, as for --junit below
-            Path(args.report).mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise UserError(f"--report {args.report}: cannot be a folder ({exc.strerror or exc})") from None
+    elif not args.build and _build_is_stale(build_dir):
+        # the default build is the checkout's: a regression check of older FMUs would pass unseen
+        print(f"{DEFAULT_BUILD} was built from other sources than this checkout's: rebuilding it ...",
+              file=sys.stderr)
+        build(DEFAULT_BUILD, quiet=True)
+    if args.report:                  # before the runs, as for --junit below
+        _writable_folder(Path(args.report), f"--report {args.report}")
     if args.junit and args.update:
         raise UserError("--junit reports a check against the goldens; --update writes them (run the check after)")
     if args.junit and (Path(args.junit).is_dir() or not Path(args.junit).name):
         raise UserError(f"--junit must name a file, got {args.junit!r}")
-    if args.junit:
-        try:                         # before the runs: a folder that cannot be made is found now
-            Path(args.junit).parent.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise UserError(f"--junit {args.junit}: cannot make its folder ({exc.strerror or exc})") from None
+    junit = Path(args.junit) if args.junit else None
+    if junit is not None and not (junit.is_symlink() or (junit.exists() and not junit.is_file())):
+        # a file written beside itself first (a link, a pipe, a device such as /dev/stdout: written through)
+        _writable_folder(junit.parent, f"--junit {args.junit}")
+    golden_dir = Path(args.golden) if args.golden else GOLDEN_DIR
     regress_sets = _parse_sets(args.set)
+    _check_components(regress_sets)
     _warn_atypical(regress_sets)
     warning, runs_stale = _warn_stale_build(build_dir)
     if runs_stale and args.update:
@@ -1082,21 +1087,21 @@ def regress(args: argparse.Namespace) -> int:
             print(f"{'':{width}s}    {c.name}: {excess_text(c)}" + at_time(c)
                   + (f" ({miss_text(c)})" if miss_text(c) and math.isfinite(c.worst) else ""), flush=True)
     try:
-        results = run_regression(build_dir, args.only, args.update,
-                                 Path(args.golden) if args.golden else GOLDEN_DIR, regress_sets, on_result=say)
+        if not args.update and not golden_dir.is_dir():     # before any run (said in the JUnit too)
+            raise RegressError(f"--golden {golden_dir}: no such folder (regress --update --golden DIR writes goldens)")
+        results = run_regression(build_dir, args.only, args.update, golden_dir, regress_sets, on_result=say)
     except KeyboardInterrupt:
         # what was checked is reported (the JUnit a CI server reads too), the rest said not run
         done = {r.case for r in printed}
         left = [n for n in dict.fromkeys(args.only or _regress_case_names()) if n not in done]
         why = "interrupted before its check was made"
-        try:
-            if args.report and printed:
-                print(f"report: {write_report(Path(args.report), printed, left, warning, update=args.update)}")
-            if args.junit:
-                print(f"JUnit XML: {write_junit(Path(args.junit), printed, left, why, warning)}")
-        except OSError as exc:       # the interruption stays what is reported
-            print(f"caravan-cosim: could not write the partial results: {exc}", file=sys.stderr)
-        what = "golden(s) written" if args.update else "cases checked"
+        # the interruption stays what is reported; a file that cannot be written is said
+        if args.report:              # (rewritten even with nothing checked: the old one is another run's)
+            _write_or_say("--report", lambda: write_report(Path(args.report), printed, left, warning,
+                                                           update=args.update), "report")
+        if args.junit:
+            _write_or_say("--junit", lambda: write_junit(Path(args.junit), printed, left, why, warning), "JUnit XML")
+        what = ("golden(s) written" if args.update else "case checked" if len(printed) == 1 else "cases checked")
         regressed = [r.case for r in printed if not r.passed and not r.error]
         print(f"interrupted: {len(printed)} {what}" + (f" (regressions: {', '.join(regressed)})"
                                                        if regressed and not args.update else "")
@@ -1115,13 +1120,15 @@ def regress(args: argparse.Namespace) -> int:
             except OSError:
                 pass
         raise UserError(message) from None
-    if args.report:
-        print(f"report: {write_report(Path(args.report), results, warning=warning, update=args.update)}")
-    if args.junit:
-        try:
-            print(f"JUnit XML: {write_junit(Path(args.junit), results, warning=warning)}")
-        except OSError as exc:      # the results above stand; only the file is missing
-            raise UserError(f"--junit {args.junit}: cannot write it ({exc.strerror or exc})") from None
+    # the verdicts above stand whatever happens to the files: one that cannot be written is said, the
+    # other is still written, and the exit code stays a regression's where there is one
+    unwritten = []
+    if args.report and not _write_or_say("--report", lambda: write_report(Path(args.report), results, warning=warning,
+                                                                          update=args.update), "report"):
+        unwritten.append("--report")
+    if args.junit and not _write_or_say("--junit", lambda: write_junit(Path(args.junit), results, warning=warning),
+                                        "JUnit XML"):
+        unwritten.append("--junit")
     failed = [r.case for r in results if not r.passed and not r.error]
     unchecked = [r.case for r in results if r.error]
     took = f"({time.perf_counter() - t0:.1f} s)"
@@ -1129,11 +1136,51 @@ def regress(args: argparse.Namespace) -> int:
         print(f"{len(results) - len(unchecked)} golden(s) written, {len(failed)} of them changed beyond the "
               f"tolerances" + (f", {len(unchecked)} not written ({', '.join(unchecked)})" if unchecked else "")
               + f" {took}")
-        return 2 if unchecked else 0
+        return 2 if unchecked or unwritten else 0
     print(f"{len(results) - len(failed) - len(unchecked)}/{len(results)} cases inside their bands"
           + (f"; regressions: {', '.join(failed)}" if failed else "")
-          + (f"; not checked: {', '.join(unchecked)} (said above)" if unchecked else "") + f" {took}")
-    return 1 if failed else 2 if unchecked else 0      # a regression anywhere outranks a golden that is missing
+          + (f"; not checked: {', '.join(unchecked)} (said above)" if unchecked else "")
+          + (f"; {' and '.join(unwritten)} not written (said above)" if unwritten else "")
+          + (" - of a build from other sources (said above)" if warning else "") + f" {took}")
+    # a regression anywhere outranks a golden that is missing or a file that could not be written
+    return 1 if failed else 2 if unchecked or unwritten else 0
+
+
+def _writable_folder(folder: Path, option: str) -> None:
+    """`folder` made if need be and written to once, before a run whose results go there (a read-only
+    or full file system is found now, not after the run)."""
+    import tempfile
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(dir=folder, prefix=".write-check-")
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise UserError(f"{option}: cannot write there ({exc.strerror or exc})") from None
+
+
+def _write_or_say(option: str, write, label: str) -> bool:
+    """write() a result file and print where; an OSError is said on stderr (False), not raised."""
+    try:
+        print(f"{label}: {write()}", flush=True)
+        return True
+    except OSError as exc:
+        where = f" {exc.filename}" if exc.filename else ""
+        print(f"caravan-cosim: error: {option}: cannot write{where} ({exc.strerror or exc})", file=sys.stderr)
+        return False
+
+
+def _check_components(sets: dict[str, object]) -> None:
+    """A --set whose component no system has is a mistake (each case takes the --set values its own
+    system has a place for, so a misspelt component would otherwise change nothing, unsaid)."""
+    from .suggest import did_you_mean
+    from .system_description import SYSTEMS
+    known = list(dict.fromkeys(c for d in SYSTEMS.values() for c in d.components))
+    for key in sets:
+        component = key.partition(".")[0]
+        if component not in known:
+            raise UserError(f"--set {key}: no component '{component}' in the systems (components: "
+                            f"{', '.join(known)})" + did_you_mean(component, known))
 
 
 def _regress_case_names() -> list[str]:
@@ -1142,6 +1189,13 @@ def _regress_case_names() -> list[str]:
         return list(load_cases())
     except RegressError:
         return []
+
+
+def _build_is_stale(build_dir: Path) -> bool:
+    from fmus.build import stale_fmus
+    from .system_description import SYSTEMS
+    return bool(stale_fmus(build_dir / "fmus")) or any(
+        stale_fmus(build_dir / f"{name}.ssp") for name in SYSTEMS if (build_dir / f"{name}.ssp").exists())
 
 
 def _warn_stale_build(build_dir: Path, ssps: list | None = None) -> tuple[str, bool]:
@@ -1288,8 +1342,11 @@ def make_parser() -> argparse.ArgumentParser:
                                "case in regression/cases.toml). Exit codes: 0 every case inside its bands, "
                                "1 a regression in any case, 2 no regression but a case not checked (its golden "
                                "missing or broken; with --update, a run that makes no golden) or a user "
-                               "mistake, 130 interrupted, 143 stopped by SIGTERM (what was checked is reported in "
-                               "both).")
+                               "mistake or a result file that cannot be written, 130 interrupted, 143 stopped "
+                               "by SIGTERM (what was checked is reported in both), "
+                               f"{INTERNAL_ERROR} an internal error (a bug), with its traceback. The band is the "
+                               "golden's over the time window: on a steep flank a value may be off by the "
+                               "slope times time_tolerance and still pass.")
     rg.add_argument("--only", nargs="+", action="extend", metavar="CASE",
                     help="just these cases (space or comma separated; --list names them)")
     rg.add_argument("--list", action="store_true", help="name every case with one line each")
@@ -1451,10 +1508,6 @@ def main(argv: list[str] | None = None) -> int:
     except UserError as exc:
         print(f"caravan-cosim: error: {exc}", file=sys.stderr)
         return 2
-    except (FileExistsError, NotADirectoryError, IsADirectoryError, PermissionError) as exc:
-        # an --out, --report or --build that names a file, or a folder this user cannot write
-        print(f"caravan-cosim: error: cannot use {exc.filename or 'the path'}: {exc.strerror or exc}", file=sys.stderr)
-        return 2
     except KeyboardInterrupt:
         resumes = "; the same command resumes" if args.command in RESUMING_COMMANDS else ""
         print(f"caravan-cosim: interrupted (what was finished is kept{resumes})", file=sys.stderr)
@@ -1463,6 +1516,18 @@ def main(argv: list[str] | None = None) -> int:
         # the reader of stdout went away (| head): the files are written; no traceback, no more output
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 141
+    except OSError as exc:
+        # an --out, --report or --build that names a file, a folder this user cannot write, a read-only
+        # or full file system: the machine's answer, not the tool's fault
+        print(f"caravan-cosim: error: cannot use {exc.filename or 'the path'}: {exc.strerror or exc}", file=sys.stderr)
+        return 2
+    except Exception:
+        # a fault of the tool itself: its own exit code (not 1, a regression's), with the traceback to report
+        import traceback
+        traceback.print_exc()
+        print(f"caravan-cosim: internal error in '{args.command}' (a bug: the traceback above says where; "
+              f"please report it)", file=sys.stderr)
+        return INTERNAL_ERROR
 
 
 def export_crosscheck_command(args) -> int:

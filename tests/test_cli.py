@@ -424,3 +424,27 @@ def test_a_car_too_heavy_for_its_tyres_is_told_which_setting_made_the_load(capsy
     err = capsys.readouterr().err.strip().splitlines()[-1]
     assert "the static front tyre load" in err and "'sprung_mass'" in err
     assert err.endswith("(set in --set car.sprung_mass)")
+
+
+def test_a_fault_of_the_tool_exits_70_with_its_traceback_not_1(monkeypatch, capsys):
+    """1 is regress' "a regression": a bug (an exception no check names) must not pass for one."""
+    import master.cli as cli
+
+    def broken(args):
+        raise KeyError("time_tolerance")
+    monkeypatch.setitem(cli.ANALYSIS_COMMANDS, "levers", broken)
+    assert main(["levers"]) == cli.INTERNAL_ERROR == 70
+    err = capsys.readouterr().err
+    assert "Traceback" in err and "KeyError: 'time_tolerance'" in err and "internal error in 'levers'" in err
+
+
+def test_a_full_or_read_only_file_system_is_a_user_error_not_a_traceback(monkeypatch, capsys):
+    import errno
+    import master.cli as cli
+
+    def read_only(args):
+        raise OSError(errno.EROFS, "Read-only file system", "/mnt/ro/report.md")
+    monkeypatch.setitem(cli.ANALYSIS_COMMANDS, "levers", read_only)
+    assert main(["levers"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == "caravan-cosim: error: cannot use /mnt/ro/report.md: Read-only file system"

@@ -220,7 +220,7 @@ def test_a_check_that_cannot_run_still_writes_its_junit_report(build_dir, tmp_pa
     assert main(["regress", "--build", str(build_dir), "--only", "car-alone", "--golden", str(tmp_path / "none"),
                  "--junit", str(junit)]) == 2
     suite = ElementTree.parse(junit).getroot().find("testsuite")
-    assert "no golden result" in suite.find("testcase").find("error").get("message")
+    assert "no such folder" in suite.find("testcase").find("error").get("message")
 
 
 def test_a_case_runs_on_its_parameter_set(build_dir):
@@ -246,7 +246,8 @@ def test_a_case_name_that_cannot_name_its_golden_is_refused(tmp_path, name, said
         load_cases(cases)
     assert str(cases) in str(err.value) and repr(name) in str(err.value)
     ok = tmp_path / "ok.toml"
-    ok.write_text('["impulse-20.v2"]\nkind = "stability"\nspeeds = [15.0, 20.0]\n')
+    ok.write_text('["impulse-20.v2"]\nkind = "stability"\nspeeds = [15.0, 20.0]\n'
+                  'damping_tolerance = 0.002\nspeed_tolerance = 0.2\n')
     assert list(load_cases(ok)) == ["impulse-20.v2"]
 
 
@@ -402,7 +403,8 @@ def test_a_named_pipe_nobody_reads_is_an_error_at_once_and_one_with_a_reader_get
 
 def test_an_interrupted_check_reports_what_it_checked(build_dir, tmp_path, capsys, monkeypatch):
     """Ctrl-C or SIGTERM in the second case: the first one's verdict was printed as it was made, the
-    JUnit holds it and skips the rest, stderr says which did not run, and no resume is promised."""
+    JUnit holds it and names the rest errors (not run), stderr says which did not run, and no resume
+    is promised."""
     import analysis.regress as rg
     real = rg.run_case
 
@@ -417,11 +419,13 @@ def test_an_interrupted_check_reports_what_it_checked(build_dir, tmp_path, capsy
     out, err = capsys.readouterr()
     assert "Interrupted: not run impulse-20, stability." in (tmp_path / "rep" / "report.md").read_text()
     assert "car-alone   ok" in out                          # (padded to the longest name asked for)
-    assert "interrupted: 1 cases checked, 2 not run (impulse-20, stability)" in err
+    assert "interrupted: 1 case checked, 2 not run (impulse-20, stability)" in err
     assert "resumes" not in err
     suite = ElementTree.parse(junit).getroot().find("testsuite")
-    assert (suite.get("tests"), suite.get("skipped")) == ("3", "2")
-    assert [tc.find("skipped") is not None for tc in suite] == [False, True, True]
+    # the cases not run are errors, not skips: a dashboard must not show the interrupted run as green
+    assert (suite.get("tests"), suite.get("errors"), suite.get("skipped")) == ("3", "2", "0")
+    assert [tc.find("error") is not None for tc in suite] == [False, True, True]
+    assert suite[1].find("error").get("type") == "not run"
 
 
 def test_list_takes_only(capsys):
@@ -603,3 +607,110 @@ def test_a_run_that_stops_within_a_time_tolerance_of_the_end_still_fails_and_the
                      note="ended early: unit 'car' failed at t=1.995")
     assert not r.passed and all(c.passed for c in r.checks)
     assert "- c: ended early: unit 'car' failed at t=1.995" in write_report(tmp_path, [r]).read_text()
+
+
+def test_a_set_of_a_component_no_system_has_is_refused_before_any_run(build_dir, capsys):
+    """Each case takes the --set values its own system has a place for; a misspelt component was
+    dropped by every time-domain case, and the run passed with nothing changed."""
+    assert main(["regress", "--build", str(build_dir), "--only", "impulse-20",
+                 "--set", "carvan.yaw_inertia=2000"]) == 2
+    out, err = capsys.readouterr()
+    assert "no component 'carvan'" in err and "did you mean 'caravan'" in err and len(err.strip().splitlines()) == 1
+    assert "impulse-20" not in out
+
+
+def test_one_quoted_item_of_names_with_a_comma_and_a_space_names_the_cases(capsys):
+    assert main(["regress", "--list", "--only", "impulse-20, car-alone"]) == 0
+    assert main(["regress", "--list", "--only", "impulse-20 car-alone"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert [x.split()[0] for x in lines] == ["impulse-20", "car-alone"] * 2
+
+
+@pytest.mark.parametrize("change, said", [
+    ("time_tolerance = 0.01\n", "[car-alone] time_tolerance: a positive number is needed, got None"),
+    ("value_tolerance = 0.002\n", "[car-alone] value_tolerance: a positive number is needed, got None"),
+    ("value_tolerance = 0.002\n", "value_tolerance = -0.002\n"),
+    ("value_tolerance = 0.002\n", 'value_tolerance = "0.2%"\n')])
+def test_a_case_without_usable_tolerances_is_refused_by_name_before_any_run(tmp_path, change, said):
+    from analysis.regress import RegressError, load_cases
+    text = (ROOT / "regression" / "cases.toml").read_text()
+    head, _, tail = text.partition("[car-alone]")
+    new = said if said.startswith("value_tolerance") else ""
+    path = tmp_path / "cases.toml"
+    path.write_text(head + "[car-alone]" + tail.replace(change, new, 1))
+    with pytest.raises(RegressError) as exc:
+        load_cases(path)
+    assert "[car-alone]" in str(exc.value) and ("needed" in str(exc.value))
+    if not new:
+        assert said in str(exc.value)
+
+
+def test_a_missing_golden_folder_is_refused_before_any_run(build_dir, tmp_path, capsys):
+    assert main(["regress", "--build", str(build_dir), "--only", "car-alone",
+                 "--golden", str(tmp_path / "none")]) == 2
+    out, err = capsys.readouterr()
+    assert "--golden" in err and "no such folder" in err and "car-alone" not in out
+
+
+def test_a_report_that_cannot_be_written_after_the_runs_leaves_the_junit_and_the_regression_exit(
+        build_dir, tmp_path, capsys, monkeypatch):
+    """A full disk or a read-only mount after the runs: the report's failure is said, the JUnit is
+    still written, and a regression still exits 1 (it exited 2, or 1 with a traceback, without JUnit)."""
+    import errno
+    import analysis.regress as rg
+    monkeypatch.setattr(rg, "run_regression", lambda *a, on_result=None, **k: [
+        rg.CaseResult(case="car-alone", passed=False, note="ended early: test")])
+
+    def no_space(*a, **k):
+        raise OSError(errno.ENOSPC, "No space left on device", str(tmp_path / "rep" / "report.md"))
+    monkeypatch.setattr(rg, "write_report", no_space)
+    junit = tmp_path / "j.xml"
+    assert main(["regress", "--build", str(build_dir), "--only", "car-alone", "--report", str(tmp_path / "rep"),
+                 "--junit", str(junit)]) == 1
+    out, err = capsys.readouterr()
+    assert "--report: cannot write" in err and "No space left on device" in err
+    assert ElementTree.parse(junit).getroot().find("testsuite").get("failures") == "1"
+    assert "--report not written" in out
+
+
+def test_junit_to_dev_stdout_of_a_command_whose_output_goes_to_a_file_stays_whole(build_dir, tmp_path):
+    """/dev/stdout opened again starts at the file's beginning: the XML overwrote the lines printed
+    before it and they overwrote it. Written through stdout, both stand, in order."""
+    out = tmp_path / "out.txt"
+    with open(out, "wb") as fh:
+        rc = subprocess.run([sys.executable, "-m", "master.cli", "regress", "--build", str(build_dir),
+                             "--only", "car-alone", "--junit", "/dev/stdout"], cwd=str(ROOT), stdout=fh,
+                            stderr=subprocess.PIPE, timeout=300).returncode
+    assert rc == 0
+    text = out.read_text()
+    assert text.splitlines()[0].startswith("car-alone") and "1/1 cases inside their bands" in text
+    xml = text[text.index("<?xml"):]
+    xml = xml[:xml.index("</testsuites>") + len("</testsuites>")]
+    assert ElementTree.fromstring(xml.encode()).find("testsuite").get("tests") == "1"
+
+
+def test_a_stale_default_build_is_rebuilt_before_the_check(tmp_path, capsys, monkeypatch):
+    import master.cli as cli
+    built = []
+    monkeypatch.setattr(cli, "_build_is_stale", lambda d: True)
+    monkeypatch.setattr(cli, "build", lambda out, quiet=False: built.append(out))
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "build").mkdir()
+    (tmp_path / "build" / "CarCaravan.ssp").write_text("")
+    # stops after the build, at the missing golden folder: no case runs
+    assert main(["regress", "--only", "car-alone", "--golden", str(tmp_path / "none")]) == 2
+    assert built == [cli.DEFAULT_BUILD] and "rebuilding it" in capsys.readouterr().err
+
+
+def test_an_interruption_before_any_verdict_rewrites_the_report(build_dir, tmp_path, capsys, monkeypatch):
+    import analysis.regress as rg
+    rep = tmp_path / "rep"
+    rep.mkdir()
+    (rep / "report.md").write_text("# Regression report\n\n1/1 cases inside their bands.\n")   # another run's
+
+    def interrupted(*a, **k):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(rg, "run_case", interrupted)
+    assert main(["regress", "--build", str(build_dir), "--only", "car-alone", "--report", str(rep)]) == 130
+    text = (rep / "report.md").read_text()
+    assert "0/0 cases inside their bands" in text and "Interrupted: not run car-alone." in text
