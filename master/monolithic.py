@@ -31,9 +31,6 @@ from .system_description import SYSTEMS, SystemDescription
 _CORES = ("car", "caravan", "towball", "driver")     # the components this reference has a core for
 _LINK_KINEMATICS = tuple(name for name, _, _ in tb.LINK_INPUTS[:len(tb.LinkKinematics._fields)])
 
-_EXTRA_NAMES = {"initial_speed", "initial_hitch_x", "initial_hitch_y", "initial_yaw", "max_roll_angle"}
-
-
 def _split(cls, values: Mapping[str, Any]) -> tuple[Any, dict[str, float]]:
     fields = {f.name for f in dataclasses.fields(cls)}
     record = record_from_mapping(cls, {k: v for k, v in values.items() if k in fields})

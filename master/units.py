@@ -209,7 +209,6 @@ class LogMessage:
         return self.message
 
 
-_NUMERIC_TYPES = ("Real", "Integer", "Boolean", "Enumeration")
 
 
 class Unit(ABC):

@@ -270,3 +270,22 @@ def test_hitch_velocity_and_power_are_consistent(baseline):
     fyi = inp.hitch_fx * math.sin(psi) + inp.hitch_fy * math.cos(psi)
     power = fxi * vel[0] + fyi * vel[1] + inp.hitch_fz * vel[2] + inp.hitch_mz * x[c.YAW_RATE]
     assert grad @ f == pytest.approx(power, rel=1e-4, abs=0.05)
+
+
+def test_the_outputs_computed_are_the_outputs_declared_and_no_others():
+    """CAR_OUTPUTS and CARAVAN_OUTPUTS are what the FMUs publish: an output computed and not declared
+    was thrown away (the wheel speeds and ride-height changes were), one declared and not computed
+    would be read as missing. The trim's drive torque and nose load are the FMUs' to fill."""
+    from vehicle_physics import caravan as cv
+    model = c.CarModel(c.CarParameters.baseline())
+    x, torque = c.car_initial_state(model.p, 20.0, hitch_fz=545.6, tyres=model.tyres, derived=model.d)
+    out = c.car_outputs(x, c.CarInputs(0.0, torque, 0.0, 0.0, 0.0, 545.6, 0.0, 0.0, 0.0), model.p, model.d,
+                        model.tyres)
+    assert set(out) | {"trim_drive_torque"} == {n for n, _, _ in c.CAR_OUTPUTS}
+    # rolling at 20 m/s on a radius between the loaded and the free one
+    assert all(0.9 * model.p.tyre_free_radius < 20.0 / out[f"wheel_speed_{i}"] < model.p.tyre_free_radius
+               for i in range(1, 5))
+    m = cv.CaravanModel(cv.CaravanParameters.baseline())
+    xc = cv.caravan_initial_state(m, 20.0)
+    outc = cv.caravan_outputs(xc, cv.CaravanInputs(hitch_fz=-m.s.nose_load), m)
+    assert set(outc) | {"static_nose_load"} == {n for n, _, _ in cv.CARAVAN_OUTPUTS}

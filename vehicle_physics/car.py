@@ -602,13 +602,15 @@ def hitch_kinematics(x: np.ndarray, d: CarDerived) -> tuple[float, float, float,
 _WHEEL_OUTPUTS = (("wheel_load", "N", "vertical tyre load"), ("slip_angle", "rad", "tyre slip angle"),
                   ("slip_ratio", "1", "longitudinal slip"), ("steer_angle", "rad", "road-wheel steer angle"),
                   ("camber", "rad", "inclination angle"), ("tyre_fx", "N", "tyre longitudinal force"),
-                  ("tyre_fy", "N", "tyre lateral force"), ("tyre_mz", "N.m", "tyre aligning moment"))
+                  ("tyre_fy", "N", "tyre lateral force"), ("tyre_mz", "N.m", "tyre aligning moment"),
+                  ("wheel_speed", "rad/s", "wheel spin rate"),
+                  ("ride_height_change", "m", "ride-height change from the design state (rebound +)"))
 _WHEELS = {1: "front right", 2: "front left", 3: "rear right", 4: "rear left"}
 
 # The unit's inputs (name, unit, description), in the order of its input record.
 CAR_INPUTS = (
     ("steering_wheel_angle", "rad", "steering-wheel angle, positive steers right"),
-    ("drive_torque", "N.m", "total drive torque to the driven (rear) axle"),
+    ("drive_torque", "N.m", "total drive torque to the driven axle(s), drive_axle"),
     ("brake_torque", "N.m", "total brake torque, split front/rear by the brake split"),
     ("hitch_fx", "N", "link force on the car at the ball, car x"),
     ("hitch_fy", "N", "link force on the car at the ball, car y"),

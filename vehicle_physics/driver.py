@@ -129,10 +129,6 @@ class DriverTable(NamedTuple):
     drive: tuple | None
     brake: tuple | None
 
-    @staticmethod
-    def from_csv(path: str | Path) -> "DriverTable":
-        return read_driver_table(path)
-
     def value(self, column: tuple, t: float) -> float:
         return _interp(self.time, column, t)
 

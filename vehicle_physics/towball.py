@@ -19,7 +19,7 @@ import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
-from .parameters import defaults_from, quantity, validate_fields, ParameterError
+from .parameters import defaults_from, quantity, validate_fields
 
 
 @dataclass(frozen=True)
@@ -178,7 +178,3 @@ def link_outputs(f: LinkForces) -> dict[str, float]:
 def validate_towball(p: TowballParameters) -> None:
     validate_fields(p)
 
-
-def check_nose_load(nose_load: float) -> None:
-    if not math.isfinite(nose_load):
-        raise ParameterError(f"input 'static_nose_load' must be finite, got {nose_load}")
