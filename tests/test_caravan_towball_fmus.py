@@ -174,7 +174,8 @@ def test_a_tyre_file_that_disagrees_with_the_tyre_parameters_is_warned_once_as_i
     assert caravan.init_status(tyre_file=str(other)) == 0 and caravan.step(0.0, 0.01)
     said = [(m, c) for m, c in zip(caravan.messages, caravan.categories) if "UNLOADED_RADIUS" in m]
     assert len(said) == 1 and said[0][1] == MODEL_WARNING_CATEGORY
-    assert "'tyre_free_radius' is 0.3 m" in said[0][0] and "states UNLOADED_RADIUS 0.313 m" in said[0][0]
+    assert "'tyre_free_radius' is still the baseline's 0.3 m" in said[0][0]
+    assert "states UNLOADED_RADIUS 0.313 m" in said[0][0]
 
 
 def test_the_stand_in_tyre_files_agree_with_the_vehicles_tyre_parameters(caravan):

@@ -397,9 +397,7 @@ def car_tyres(p: CarParameters, tyre: Tyre | None = None, data_dir: Any = None) 
     front = make_tyre(p.tyre_file, scales, data_dir)
     rear = make_tyre(p.rear_tyre_file, scales, data_dir) if p.rear_tyre_file else front
     for t in dict.fromkeys((front, rear)):
-        check_stated_properties(t, tyre_free_radius=p.tyre_free_radius,
-                                tyre_vertical_stiffness=p.tyre_vertical_stiffness,
-                                tyre_vertical_damping=p.tyre_vertical_damping)
+        check_stated_properties(t, p)
     return (*mounted_pair(front), *mounted_pair(rear))
 
 

@@ -166,9 +166,7 @@ class CaravanModel:
         if tyre is None:
             tyre = make_tyre(p.tyre_file, TyreScales(p.cornering_stiffness_scale, p.aligning_moment_scale),
                              data_dir)
-            check_stated_properties(tyre, tyre_free_radius=p.tyre_free_radius,
-                                    tyre_vertical_stiffness=p.tyre_vertical_stiffness,
-                                    tyre_vertical_damping=p.tyre_vertical_damping)
+            check_stated_properties(tyre, p)
         self.tyre_right, self.tyre = mounted_pair(tyre)   # wheel 1 right, 2 left
         self.thesis = p.formulation == "thesis"
         # The two places the formulations differ (docs/model.md): the roll equation's M_s h1 u r

@@ -7,11 +7,12 @@ scales become its LKY and LTR factors) or a measured `.csv` table.
 """
 from __future__ import annotations
 
+import dataclasses
 import os
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 from .mirror import MirroredTyre
 
@@ -59,21 +60,25 @@ def make_tyre(file: str, scales: TyreScales = TyreScales(), data_dir=None) -> Ty
     return load_tyre(path, scaling={"LKY": scales.cornering_stiffness, "LTR": scales.aligning_moment})
 
 
-def check_stated_properties(tyre: Tyre, **values: float) -> list[str]:
-    """Where the tyre's file states a property the vehicle's parameters give too (free radius,
-    vertical stiffness and damping), a warning for each value that differs: the vehicle's wheel
-    runs on its parameter, the file's value enters the Magic Formula's own moment arms only, so a
-    swapped tyre file would otherwise keep the old tyre's radius and rate without a word."""
+def check_stated_properties(tyre: Tyre, params: Any) -> list[str]:
+    """Where a tyre file states a property the vehicle's parameters hold too (free radius, vertical
+    stiffness and damping) and the parameter is still its baseline value, a warning for each that
+    differs: the wheel runs on the parameter (the file's value enters the Magic Formula's own moment
+    arms only), so a swapped tyre file would otherwise keep the baseline tyre's radius and rates
+    unsaid. A parameter set on purpose is the user's choice and is not questioned."""
     stated = {"tyre_free_radius": ("UNLOADED_RADIUS", getattr(tyre, "unloaded_radius", None), "m"),
               "tyre_vertical_stiffness": ("VERTICAL_STIFFNESS", getattr(tyre, "vertical_stiffness", None), "N/m"),
               "tyre_vertical_damping": ("VERTICAL_DAMPING", getattr(tyre, "vertical_damping", None), "N s/m")}
+    baseline = {f.name: f.default for f in dataclasses.fields(params)}
     said = []
-    for name, value in values.items():
-        key, in_file, unit = stated[name]
-        if in_file is not None and abs(float(value) - float(in_file)) > 1e-9 * max(abs(float(in_file)), 1.0):
+    for name, (key, in_file, unit) in stated.items():
+        value = getattr(params, name, None)
+        if in_file is None or value is None or value != baseline.get(name):
+            continue
+        if abs(float(value) - float(in_file)) > 1e-9 * max(abs(float(in_file)), 1.0):
             source = getattr(getattr(tyre, "tir", None), "path", "its tyre file")
-            said.append(f"parameter '{name}' is {float(value):g} {unit} but {source} states {key} "
-                        f"{float(in_file):g} {unit}: the wheel runs on {float(value):g} {unit} (set {name} = "
+            said.append(f"{source} states {key} {float(in_file):g} {unit}, but parameter '{name}' is still the "
+                        f"baseline's {float(value):g} {unit}, which the wheel runs on (set {name} = "
                         f"{float(in_file):g} for the file's)")
     for message in said:
         warnings.warn(message, stacklevel=2)
