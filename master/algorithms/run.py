@@ -173,6 +173,7 @@ def run_cosimulation(system: System, algorithm: AlgorithmSettings | str | None =
     except _Stop as stop:
         end_reason = str(stop)
         completed = False
+        unit_failed = stop.unit_failed
         run.n_rows += _final_row(bus, values, times, run.n_rows, run.t, from_saved=False)
     finally:
         try:
@@ -194,7 +195,12 @@ def run_cosimulation(system: System, algorithm: AlgorithmSettings | str | None =
 
 
 class _Stop(Exception):
-    pass
+    """The run ends before the stop time without a unit's error status; `unit_failed`: a unit's
+    output turned NaN (its model failed, though its FMI call said OK)."""
+
+    def __init__(self, message: str, unit_failed: bool = False):
+        super().__init__(message)
+        self.unit_failed = unit_failed
 
 
 @dataclass
@@ -261,7 +267,7 @@ def _march(run: _Marching, strat: Strategy, bus: SignalBus, grid: np.ndarray, va
         np.take(B, exchanged, out=outputs)
         if math.isnan(outputs @ zeros):       # (0 x inf is NaN too: one test, no array made)
             run.t = t_new           # the row at t_new shows it
-            raise _Stop(_not_finite(bus, outputs, t_new))
+            raise _Stop(_not_finite(bus, outputs, t_new), unit_failed=True)
         t_prev, t = t, t_new
         if not (lands or variable):
             run.t = t
