@@ -32,7 +32,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from master.algorithms import AlgorithmSettings, run_cosimulation  # noqa: E402
-from master.cli import _default_records  # noqa: E402
+from master.system_description import default_records  # noqa: E402
 from master.scenarios import Scenario, scenario_parameters  # noqa: E402
 from master.ssp_system import algorithm_settings, load_ssp  # noqa: E402
 
@@ -68,7 +68,7 @@ def sample_run(settings_for, interval: float) -> tuple[dict, float]:
         old = signal.signal(signal.SIGPROF, handler)
         signal.setitimer(signal.ITIMER_PROF, interval, interval)
         try:
-            r = run_cosimulation(loaded.system, settings, 0.0, 10.0, 0.01, _default_records(loaded.system.units))
+            r = run_cosimulation(loaded.system, settings, 0.0, 10.0, 0.01, default_records(loaded.system.units))
         finally:
             signal.setitimer(signal.ITIMER_PROF, 0.0, 0.0)
             signal.signal(signal.SIGPROF, old)

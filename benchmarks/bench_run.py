@@ -26,7 +26,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
-CLI = [sys.executable, "-m", "master.cli"]
+CLI = [sys.executable, "-m", "caravan_cosim.cli"]
 STOP = 10.0
 
 CASES = [

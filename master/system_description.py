@@ -140,6 +140,15 @@ def describing(unit_names) -> SystemDescription:
     return next((d for d in SYSTEMS.values() if set(d.components) == names), SYSTEMS[DEFAULT_SYSTEM])
 
 
+def default_records(units) -> list[str]:
+    """The signals a run records by default: the system description's, where the units have them; in
+    a system that has none of them (another project's), every numeric output of every unit."""
+    from .system import numeric_outputs
+    ours = [n for n in describing(units).recorded
+            if n.split(".")[0] in units and n.split(".", 1)[1] in units[n.split(".")[0]].variables]
+    return ours or [f"{u}.{v}" for u, v in numeric_outputs(units)]
+
+
 def first_error(system) -> str:
     """The first error-level message any unit of a running system logged (the cause, where one unit's
     failure cascades: a caravan's roll-over is reported before the link and car errors it causes;

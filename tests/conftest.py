@@ -16,7 +16,7 @@ import master.units  # noqa: E402,F401
 @pytest.fixture(scope="session")
 def build_dir(tmp_path_factory):
     """The four FMUs (build_dir/fmus) and both .ssp archives, built once per test session."""
-    from master.cli import build
+    from caravan_cosim.common import build
     out = tmp_path_factory.mktemp("build")
     build(out, quiet=True)
     return out

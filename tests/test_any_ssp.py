@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from master.algorithms import AlgorithmSettings, run_cosimulation
-from master.cli import main
+from caravan_cosim.cli import main
 from master.scenarios import Scenario, scenario_parameters
 from master.ssp_system import algorithm_settings, load_ssp
 from ssp_edit import edited_ssp
@@ -194,7 +194,7 @@ def zipfile_text(ssp) -> str:
 def test_caravan_cosim_run_runs_the_foreign_system_and_says_which_scenario_settings_had_no_place(
         foreign_ssp, tmp_path, caplog):
     import logging
-    from master.cli import main
+    from caravan_cosim.cli import main
     out = tmp_path / "out"
     with caplog.at_level(logging.WARNING, logger="caravan_cosim"):
         rc = main(["run", "--ssp", str(foreign_ssp), "--scenario", "straight", "--stop-time", "1",

@@ -4,7 +4,7 @@ import json
 import pytest
 from fmpy.ssp.ssd import read_ssv
 
-from master.cli import main
+from caravan_cosim.cli import main
 from ssp_edit import edited_ssp
 
 REQUIRED = ["towball.articulation_angle", "car.yaw", "caravan.yaw", "car.speed", "caravan.roll",
@@ -173,7 +173,7 @@ def test_a_user_mistake_is_one_line_in_a_fresh_process_and_the_fmu_messages_come
     messages as well."""
     import subprocess
     import sys
-    cmd = [sys.executable, "-m", "master.cli", "run", "--ssp", str(build_dir / "CarCaravan.ssp"),
+    cmd = [sys.executable, "-m", "caravan_cosim.cli", "run", "--ssp", str(build_dir / "CarCaravan.ssp"),
            "--out", str(tmp_path / "run"), "--stop-time", "0.5", "--quiet", "--set", "caravan.sprung_mass=-5"]
     plain = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert plain.returncode == 2
@@ -331,7 +331,7 @@ def test_a_setting_the_final_scenario_does_not_read_is_refused_wherever_it_was_g
 
 
 def test_a_run_in_a_fresh_process_ends_with_everything_written_and_nothing_left(build_dir, tmp_path):
-    """The command skips the interpreter's teardown after a run (master.cli.entry): its results,
+    """The command skips the interpreter's teardown after a run (caravan_cosim.cli.entry): its results,
     summary and plot are complete, its last line is printed, the exit code is the run's, and the
     FMUs' extracted folders are gone; a user mistake still exits 2 with its line."""
     import os
@@ -341,7 +341,7 @@ def test_a_run_in_a_fresh_process_ends_with_everything_written_and_nothing_left(
     scratch.mkdir()
     env = {**os.environ, "TMPDIR": str(scratch)}
     out = tmp_path / "run"
-    cmd = [sys.executable, "-m", "master.cli", "run", "--ssp", str(build_dir / "CarCaravan.ssp"),
+    cmd = [sys.executable, "-m", "caravan_cosim.cli", "run", "--ssp", str(build_dir / "CarCaravan.ssp"),
            "--out", str(out), "--stop-time", "2", "--quiet"]
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env)
     assert done.returncode == 0, done.stderr
@@ -428,7 +428,7 @@ def test_a_car_too_heavy_for_its_tyres_is_told_which_setting_made_the_load(capsy
 
 def test_a_fault_of_the_tool_exits_70_with_its_traceback_not_1(monkeypatch, capsys):
     """1 is regress' "a regression": a bug (an exception no check names) must not pass for one."""
-    import master.cli as cli
+    import caravan_cosim.cli as cli
 
     def broken(args):
         raise KeyError("time_tolerance")
@@ -440,7 +440,7 @@ def test_a_fault_of_the_tool_exits_70_with_its_traceback_not_1(monkeypatch, caps
 
 def test_a_full_or_read_only_file_system_is_a_user_error_not_a_traceback(monkeypatch, capsys):
     import errno
-    import master.cli as cli
+    import caravan_cosim.cli as cli
 
     def read_only(args):
         raise OSError(errno.EROFS, "Read-only file system", "/mnt/ro/report.md")

@@ -5,7 +5,7 @@ from pathlib import Path
 import pytest
 
 from analysis.cli_args import read_parameter_file
-from master.cli import main
+from caravan_cosim.cli import main
 from vehicle_physics.parameters import ParameterError
 
 EXAMPLE = Path(__file__).resolve().parent.parent / "examples" / "caravan_1200kg.toml"
@@ -115,7 +115,7 @@ def test_run_takes_the_file_and_the_fmus_own_settings_in_it(build_dir, tmp_path,
 def test_a_runs_plot_title_names_the_changes_of_its_parameter_file(build_dir, tmp_path, monkeypatch):
     # the file's 1200 kg caravan ran under a title that said only "baseline"
     import master.plot_worker
-    from master.cli import main
+    from caravan_cosim.cli import main
     titles = []
     monkeypatch.setattr(master.plot_worker.PlotWorker, "draw", lambda self, path, t, n, v, title: titles.append(title))
     path = tmp_path / "mine.toml"

@@ -149,7 +149,7 @@ def test_a_stiffer_link_caps_a_runs_steps_at_its_own_limit(build_dir, tmp_path, 
     step, let the link ring (the link's lateral force 250 % of its peak off a 5 ms run) before its steps
     were capped at 0.9 of the computed limit; now it follows the 5 ms run."""
     import csv
-    from master.cli import main
+    from caravan_cosim.cli import main
     stiff = [a for d in "xyz" for a in ("--set", f"towball.stiffness_{d}=2e5")]
     base = ["run", "--ssp", str(build_dir / "CarCaravan.ssp"), "--quiet", *stiff]
     assert main(base + ["--algorithm", "ecco", "--out", str(tmp_path / "ecco")]) == 0
@@ -193,7 +193,7 @@ def test_only_a_changed_link_is_analysed(build_dir):
             loaded.system.close()
     probe = ("import sys, runpy; sys.argv = ['caravan-cosim', 'run', '--ssp', sys.argv[1], '--out', sys.argv[2], "
              "'--stop-time', '0.5', '--quiet']\n"
-             "from master.cli import main\nassert main(sys.argv[1:]) == 0\n"
+             "from caravan_cosim.cli import main\nassert main(sys.argv[1:]) == 0\n"
              "print('scipy' in sys.modules, 'analysis.coupling' in sys.modules)")
     done = subprocess.run([sys.executable, "-c", probe, str(build_dir / "CarCaravan.ssp"), str(build_dir / "probe")],
                           capture_output=True, text=True, timeout=300)

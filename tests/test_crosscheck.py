@@ -5,7 +5,7 @@ import pytest
 from fmpy import simulate_fmu
 from fmpy.util import read_csv, read_ref_opt_file, validate_result
 
-from master.cli import main
+from caravan_cosim.cli import main
 from master.crosscheck import OUTPUTS, models_dir
 
 

@@ -135,7 +135,7 @@ def test_a_runs_run_ssp_repeats_it_in_libcosim_with_no_caravan_cosim(tmp_path):
     (the impulse's driver settings too). libcosim, given only that file, reproduces the run's
     articulation angle within 1 % of its peak."""
     import csv
-    from master.cli import main
+    from caravan_cosim.cli import main
     out = tmp_path / "run"
     assert main(["run", "--speed", "25", "--stop-time", "6", "--quiet", "--out", str(out)]) == 0
     with zipfile.ZipFile(out / "run.ssp") as zf:

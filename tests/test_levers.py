@@ -6,7 +6,7 @@ import pytest
 from analysis import linear as ln
 from analysis.levers import (LeverSettings, Lever, describe_levers, lever_settings, lever_table, load_levers,
                             step_note)
-from master.cli import main
+from caravan_cosim.cli import main
 from vehicle_physics.caravan import caravan_statics
 
 SNAKING = {"caravan.yaw_inertia": 2156.0}     # the thesis' heavy-ended caravan: snakes at 46.8 m/s in ours
@@ -326,7 +326,7 @@ def test_a_mass_set_alone_is_said_to_hold_the_inertias_the_mass_lever_moves_with
     axis already said) answers another question, a heavier and more compact body: warned, naming the
     lever; with an inertia set beside it the user has chosen them, and nothing is said."""
     import logging
-    from master.cli import main
+    from caravan_cosim.cli import main
     with caplog.at_level(logging.WARNING, logger="caravan_cosim"):
         assert main(["levers", "--set", "caravan.sprung_mass=1100", "--out", str(tmp_path / "a")]) == 0
     said = [r.getMessage() for r in caplog.records if "moves it alone" in r.getMessage()]

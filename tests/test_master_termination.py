@@ -170,7 +170,7 @@ def test_discard_ends_a_fixed_step_run(osc_fmus):
     (StepStatus.ERROR, "out of range", 4),              # an error is a unit failure, whatever it says
     (StepStatus.FATAL, "", 4)])
 def test_the_exit_code_follows_the_step_status_not_the_units_words(osc_fmus, status, message, code):
-    from master.cli import exit_code
+    from caravan_cosim.common import exit_code
     system = osc.make_system(osc_fmus)
     system.units["mass2"] = DiscardingUnit(system.units["mass2"], h_limit=5e-4, status=status, message=message)
     with system:

@@ -92,7 +92,7 @@ def test_a_geometry_no_car_or_caravan_has_is_said_though_each_value_is_typical()
 
 
 def test_a_steering_table_in_degrees_is_said(tmp_path, caplog):
-    from master.cli import _warn_table_in_degrees
+    from caravan_cosim.common import _warn_table_in_degrees
     table = tmp_path / "steer.csv"
     table.write_text("time_s,steering_wheel_angle_rad\n0,0\n1.5,-30\n3,0\n")
     _warn_table_in_degrees(str(table))

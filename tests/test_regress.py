@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from analysis.regress import GOLDEN_DIR, band_check
-from master.cli import main
+from caravan_cosim.cli import main
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -170,7 +170,7 @@ def test_a_one_sign_change_in_the_physics_is_caught(tmp_path):
     assert text.count("- l_ax * (fy1 + fy2) + mz1 + mz2") == 1
     src.write_text(text.replace("- l_ax * (fy1 + fy2) + mz1 + mz2", "- l_ax * (fy1 + fy2) - mz1 - mz2"))
     env = dict(os.environ, PYTHONPATH=str(tmp_path))
-    run = lambda *a: subprocess.run([sys.executable, "-m", "master.cli", *a], cwd=tmp_path, env=env,
+    run = lambda *a: subprocess.run([sys.executable, "-m", "caravan_cosim.cli", *a], cwd=tmp_path, env=env,
                                     capture_output=True, text=True, timeout=600)
     assert run("build", "--out", str(tmp_path / "build")).returncode == 0
     proc = run("regress", "--build", str(tmp_path / "build"), "--only", "impulse-20", "--report",
@@ -678,7 +678,7 @@ def test_junit_to_dev_stdout_of_a_command_whose_output_goes_to_a_file_stays_whol
     before it and they overwrote it. Written through stdout, both stand, in order."""
     out = tmp_path / "out.txt"
     with open(out, "wb") as fh:
-        rc = subprocess.run([sys.executable, "-m", "master.cli", "regress", "--build", str(build_dir),
+        rc = subprocess.run([sys.executable, "-m", "caravan_cosim.cli", "regress", "--build", str(build_dir),
                              "--only", "car-alone", "--junit", "/dev/stdout"], cwd=str(ROOT), stdout=fh,
                             stderr=subprocess.PIPE, timeout=300).returncode
     assert rc == 0
@@ -690,7 +690,7 @@ def test_junit_to_dev_stdout_of_a_command_whose_output_goes_to_a_file_stays_whol
 
 
 def test_a_stale_default_build_is_rebuilt_before_the_check(tmp_path, capsys, monkeypatch):
-    import master.cli as cli
+    import caravan_cosim.regress_command as cli
     built = []
     monkeypatch.setattr(cli, "_build_is_stale", lambda d: True)
     monkeypatch.setattr(cli, "build", lambda out, quiet=False: built.append(out))

@@ -2,7 +2,7 @@
 import re
 from pathlib import Path
 
-from master.cli import main
+from caravan_cosim.cli import main
 
 
 def test_report_gathers_the_studies_their_plots_and_the_score(tmp_path, capsys):

@@ -8,7 +8,9 @@ from pathlib import Path
 
 import pytest
 
-from master.cli import INTERRUPTED_FOLDER, main, exit_code
+from caravan_cosim.cli import main
+from caravan_cosim.common import exit_code
+from caravan_cosim.run_command import INTERRUPTED_FOLDER
 
 
 def _summary(out):
@@ -46,7 +48,7 @@ def test_sigterm_is_told_from_ctrl_c_by_its_exit_code(monkeypatch, capsys):
     """A CI server's timeout sends SIGTERM: the command stops as for Ctrl-C, but exits 143 (128 + 15),
     not 130, so that the caller can tell a timeout from a user's interruption; Ctrl-C stays 130."""
     import os
-    import master.cli as cli
+    import caravan_cosim.cli as cli
     codes = {}
     for sig in (signal.SIGTERM, signal.SIGINT):
         def raising_run(args, sig=sig):
@@ -55,7 +57,7 @@ def test_sigterm_is_told_from_ctrl_c_by_its_exit_code(monkeypatch, capsys):
             return 0
         monkeypatch.setattr(cli, "run", raising_run)
         codes[sig] = main(["run", "--stop-time", "0.1", "--quiet"])
-        assert exit_code(False, "anything", interrupted=True) == codes[sig]
+        assert exit_code(False, False, interrupted=True) == codes[sig]
     assert codes == {signal.SIGTERM: 143, signal.SIGINT: 130}
     assert "interrupted" in capsys.readouterr().err
 
@@ -68,7 +70,7 @@ def test_sigint_stops_between_steps_keeps_the_results_marked_and_exits_130(build
         assert main(["run", "--ssp", str(build_dir / "CarCaravan.ssp"), "--stop-time", "0.5", "--out", str(out),
                      "--quiet"]) == 0
         before = (out / "results.csv").read_bytes()
-    proc = subprocess.Popen([sys.executable, "-m", "master.cli", "run", "--ssp", str(build_dir / "CarCaravan.ssp"),
+    proc = subprocess.Popen([sys.executable, "-m", "caravan_cosim.cli", "run", "--ssp", str(build_dir / "CarCaravan.ssp"),
                              "--scenario", "steer-pad", "--speed", "5", "--final-speed", "12", "--stop-time", "600",
                              "--out", str(out), "--quiet"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -127,7 +129,7 @@ def test_sigint_during_an_in_process_stability_job_exits_130_and_keeps_the_finis
     steps (never inside an FMU: no fmi2Fatal), keep the speeds already written, exit 130; the
     same command then completes the job."""
     out = tmp_path / "stab"
-    cmd = [sys.executable, "-m", "master.cli", "stability", "--ssp", str(build_dir / "CarCaravan.ssp"),
+    cmd = [sys.executable, "-m", "caravan_cosim.cli", "stability", "--ssp", str(build_dir / "CarCaravan.ssp"),
            "--jobs", "1", "--out", str(out)]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     runs = out / "stability_runs.jsonl"
@@ -191,7 +193,7 @@ def test_a_unit_that_fails_ends_the_run_with_exit_code_4_and_keeps_the_results_s
     script.write_text(text.replace(anchor, anchor + "        if x[cr.X] > 12.5:   # 0.5 s at 25 m/s\n"
                                                     "            raise GeneratorExit('deliberate failure')\n"))
     env = dict(os.environ, PYTHONPATH=str(tmp_path))
-    cli = lambda *a: subprocess.run([sys.executable, "-m", "master.cli", *a], cwd=tmp_path, env=env,
+    cli = lambda *a: subprocess.run([sys.executable, "-m", "caravan_cosim.cli", *a], cwd=tmp_path, env=env,
                                     capture_output=True, text=True, timeout=600)
     assert cli("build", "--out", str(tmp_path / "build")).returncode == 0
     proc = cli("run", "--ssp", str(tmp_path / "build" / "CarCaravan.ssp"), "--algorithm", "fixed", "--step", "0.005",
@@ -264,7 +266,7 @@ def test_ctrl_c_on_a_terminal_stops_a_dask_study_without_worker_tracebacks(build
     printed a KeyboardInterrupt traceback), the command stops them, keeps its finished rows, exits 130."""
     import os
     out = tmp_path / "study"
-    cmd = [sys.executable, "-m", "master.cli", "study", "damping-rate", "--method", "time", "--jobs", "2",
+    cmd = [sys.executable, "-m", "caravan_cosim.cli", "study", "damping-rate", "--method", "time", "--jobs", "2",
            "--ssp", str(build_dir / "CarCaravan.ssp"), "--out", str(out), "--quiet"]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)          # a process group of its own, as a terminal's

@@ -4,7 +4,7 @@ import json
 import numpy as np
 import pytest
 
-from master.cli import main
+from caravan_cosim.cli import main
 
 KEYS = {"speeds", "damping", "frequency_hz", "zero_damping_speed", "reference_damping_speed", "damping_at_80kmh",
         "eigen", "notes", "levers"}

@@ -5,7 +5,7 @@ import pytest
 
 from analysis import linear as ln
 from analysis.stability_map import Axis, point_critical_speed, run_map
-from master.cli import main
+from caravan_cosim.cli import main
 from vehicle_physics.parameters import ParameterError
 
 X = "caravan.hitch_to_cog=3.2:3.35:2"
@@ -99,7 +99,7 @@ def test_bad_grids_are_one_line_exit_2(tmp_path, capsys, args, needle):
 def test_a_point_whose_car_cannot_run_straight_fast_is_stable_only_as_far_as_it_runs(tmp_path, capsys):
     """A drag coefficient of 6: the car's trim fails from 40 m/s, so the search ends at 35 m/s with a
     note, and the map completes (it was a traceback that no rerun got past); the file is in grid order."""
-    from master.cli import main
+    from caravan_cosim.cli import main
     rows = run_map(Axis.parse("car.drag_coefficient=0.3:6:2"), Axis.parse("caravan.yaw_inertia=1000:1100:2"),
                    {}, tmp_path / "m", jobs=1)
     slow = [r for r in rows if r["x"] == 6.0]

@@ -7,7 +7,7 @@ import pytest
 
 from analysis.studies import linear_curve, load_studies, run_studies
 from analysis.study_run import run_study, study_names, study_tasks
-from master.cli import main
+from caravan_cosim.cli import main
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -251,7 +251,7 @@ def test_a_study_of_a_changed_combination_says_the_thesis_values_are_its_own_car
 
 def test_a_studys_console_table_holds_both_measures(tmp_path, capsys):
     # --method eigen printed the impulse's D alone, its zeta only in study.csv
-    from master.cli import main
+    from caravan_cosim.cli import main
     assert main(["study", "damping-rate", "--method", "eigen", "--jobs", "1", "--out", str(tmp_path), "--quiet"]) == 0
     rows = {(r["value"], r["speed"]): r for r in _read(tmp_path / "study.csv")}
     lines = [x for x in capsys.readouterr().out.splitlines() if " m/s  D " in x]
@@ -265,7 +265,7 @@ def test_a_studys_console_table_holds_both_measures(tmp_path, capsys):
 def test_a_rows_note_is_printed_under_it_not_left_to_the_csv(tmp_path, capsys):
     """A row's note (a roll-over, a wheel lift, a least stable mode the response does not show) was
     only in study.csv; the console printed a bare D or '-'."""
-    from master.cli import main
+    from caravan_cosim.cli import main
     assert main(["study", "spring-rate", "--method", "eigen", "--parameter-set", "thesis-program", "--jobs", "1",
                  "--out", str(tmp_path), "--quiet"]) == 0
     noted = [r for r in _read(tmp_path / "study.csv") if r["note"]]

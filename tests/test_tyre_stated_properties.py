@@ -48,7 +48,7 @@ def test_a_tyre_parameter_set_on_purpose_is_not_questioned(tmp_path):
 
 
 def test_an_analysis_says_it_once_in_one_line(tmp_path, capsys):
-    from master.cli import main
+    from caravan_cosim.cli import main
     rear = _changed_tir(tmp_path, "VERTICAL_DAMPING         = 5000", "VERTICAL_DAMPING         = 4000")
     assert main(["levers", "--set", f"car.rear_tyre_file={rear}", "--out", str(tmp_path / "lv")]) == 0
     lines = [x for x in capsys.readouterr().err.splitlines() if "VERTICAL_DAMPING" in x]
