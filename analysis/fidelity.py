@@ -162,8 +162,7 @@ def _implicit_impulse_damping(lin, h: float, method: str, stop_time: float = 9.0
     does not oscillate measurably."""
     from analysis.damping import damping_and_frequency
     from analysis.linear import half_sine_pulse, impulse_response
-    from vehicle_physics.driver import DriverParameters
-    steer = half_sine_pulse(width=DriverParameters.baseline().steer_duration)
+    steer = half_sine_pulse()        # the driver's impulse (master.scenarios)
     try:
         return damping_and_frequency(*impulse_response(lin, steer, stop_time, h, method))[0]
     except ValueError:

@@ -27,6 +27,7 @@ from scipy.linalg import expm
 from scipy.optimize import brentq
 
 from master.monolithic import Assembly, MonolithicSystem
+from master.scenarios import IMPULSE_AMPLITUDE_DEG, IMPULSE_WIDTH
 from vehicle_physics import car as cr
 from vehicle_physics import caravan as cv
 from vehicle_physics import driver as dv
@@ -448,7 +449,7 @@ def impulse_response(lin: LinearModel, steering: Callable[[float], float], stop_
     return t, art
 
 
-def half_sine_pulse(amplitude: float = math.radians(60.0), width: float = 0.4,
+def half_sine_pulse(amplitude: float = math.radians(IMPULSE_AMPLITUDE_DEG), width: float = IMPULSE_WIDTH,
                     start: float = 0.0) -> Callable[[float], float]:
     """The steering-wheel impulse of the scenarios (master.scenarios): a half-sine of `width` s."""
     def steer(t: float) -> float:

@@ -27,6 +27,7 @@ import numpy as np
 from analysis import linear as ln
 from analysis.linear import physics_parameters
 from analysis.levers import describe_levers, lever_table, plot_levers
+from master.scenarios import IMPULSE_AMPLITUDE_DEG
 from analysis.sweep import SweepPoint, check_runs, run_sweep, summarise
 from vehicle_physics.parameters import ParameterError
 
@@ -113,7 +114,7 @@ POINT_FIELDS = tuple(f.name for f in dataclasses.fields(SweepPoint))    # a jour
 
 
 def _points_file(out_dir: Path, ssp: Path, parameter_set: str, overrides: Mapping[str, Any],
-                 target_g, amplitude_deg: float = 60.0) -> tuple[Path, str]:
+                 target_g, amplitude_deg: float = IMPULSE_AMPLITUDE_DEG) -> tuple[Path, str]:
     from analysis.fingerprint import model_fingerprint
     from analysis.sweep import STUDY_STEP
     from master.ssp_system import ssp_identity
@@ -218,7 +219,7 @@ def describe_combination(c: dict) -> str:
 def run_stability(ssp: Path, speeds: Sequence[float], parameter_set: str = "baseline",
                   parameter_set_values: Mapping[str, Any] | None = None, overrides: Mapping[str, Any] | None = None,
                   target_g: float | None = None, jobs: int = 2, scheduler: str | None = None,
-                  out_dir: Path | None = None, amplitude_deg: float = 60.0, levers: bool = True,
+                  out_dir: Path | None = None, amplitude_deg: float = IMPULSE_AMPLITUDE_DEG, levers: bool = True,
                   on_resume: Callable[[int, int], None] | None = None,
                   on_set_aside: Callable[[list[str]], None] | None = None,
                   progress: Callable[[int, int], None] | None = None) -> dict:

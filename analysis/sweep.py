@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from analysis.damping import damping_and_frequency, damping_regression
+from master.scenarios import IMPULSE_AMPLITUDE_DEG
 from vehicle_physics.parameters import ParameterError
 
 
@@ -41,7 +42,7 @@ class SweepPoint:
     peak_caravan_lateral_acceleration: float
     completed: bool
     end_reason: str
-    amplitude_deg: float = 60.0
+    amplitude_deg: float = IMPULSE_AMPLITUDE_DEG
     frequency_hz: float | None = None     # of the articulation oscillation, from its peak spacing
     least_caravan_tyre_load: float | None = None   # N, over the run: 0 once a caravan wheel leaves the road
     caravan_wheel_off_s: float | None = None       # s with a caravan wheel off the road
@@ -52,7 +53,7 @@ TARGET_RETRIES = 3     # smaller trials after one the model stopped (run_point_a
 
 
 def run_point_at_target(ssp: Path, speed: float, target_g: float, parameter_set: str = "baseline",
-                        overrides: dict | None = None, amplitude_deg: float = 60.0) -> SweepPoint:
+                        overrides: dict | None = None, amplitude_deg: float = IMPULSE_AMPLITUDE_DEG) -> SweepPoint:
     """Size the impulse so the caravan's peak lateral acceleration is target_g (thesis §6.4: 0.4 g).
 
     One trial at amplitude_deg, then one run at the amplitude scaled by target / peak (the
@@ -110,7 +111,7 @@ def _impulse_run(ssp: Path, speed: float, parameter_set: str, overrides: dict | 
 
 
 def run_point(ssp: Path, speed: float, parameter_set: str = "baseline", overrides: dict | None = None,
-              amplitude_deg: float = 60.0, stop_time: float = 10.0, step: float = STUDY_STEP) -> SweepPoint:
+              amplitude_deg: float = IMPULSE_AMPLITUDE_DEG, stop_time: float = 10.0, step: float = STUDY_STEP) -> SweepPoint:
     from master.scenarios import Scenario
     start_time = Scenario(name="impulse").start_time
     r, _, _ = _impulse_run(ssp, speed, parameter_set, overrides, amplitude_deg, stop_time, step,
@@ -148,7 +149,7 @@ def check_runs(ssp: Path, parameter_set: str = "baseline", overrides: dict | Non
     from master.ssp_system import SspError, one_line
     from master.units import MasterError
     try:
-        r, loaded, cause = _impulse_run(ssp, speed, parameter_set, overrides, 60.0, STUDY_STEP, STUDY_STEP, [])
+        r, loaded, cause = _impulse_run(ssp, speed, parameter_set, overrides, IMPULSE_AMPLITUDE_DEG, STUDY_STEP, STUDY_STEP, [])
     except (SspError, OSError) as exc:
         raise ParameterError(one_line(exc)) from None
     except MasterError as exc:
@@ -176,7 +177,7 @@ def caravan_wheel_lift(r) -> tuple[float | None, float]:
 
 
 def run_sweep(ssp: Path, speeds, parameter_set: str = "baseline", overrides: dict | None = None,
-              amplitude_deg: float = 60.0, jobs: int = 1, target_g: float | None = None,
+              amplitude_deg: float = IMPULSE_AMPLITUDE_DEG, jobs: int = 1, target_g: float | None = None,
               scheduler: str | None = None, done: dict | None = None, on_point=None) -> list[SweepPoint]:
     """run_point for each speed, in speed order; with jobs > 1 or a scheduler on a dask cluster
     (analysis.parallel). With target_g the impulse is sized per speed for that peak caravan
@@ -213,7 +214,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--speeds", type=float, nargs="+", default=[15, 20, 25, 30])
     ap.add_argument("--parameter-set", default="baseline")
     ap.add_argument("--set", action="append", default=[], metavar="COMPONENT.PARAMETER=VALUE")
-    ap.add_argument("--amplitude", type=float, default=60.0, help="steering-wheel impulse [deg]")
+    ap.add_argument("--amplitude", type=float, default=IMPULSE_AMPLITUDE_DEG, help="steering-wheel impulse [deg]")
     ap.add_argument("--ssp", default="build/CarCaravan.ssp")
     ap.add_argument("--target-g", type=float, default=None,
                     help="size the impulse per speed for this peak caravan lateral acceleration [g] "

@@ -12,16 +12,18 @@ import sys
 from pathlib import Path
 
 from master.interrupts import deferred_interrupts, interrupted_exit_code
+from master.scenarios import IMPULSE_AMPLITUDE_DEG
 from caravan_cosim.analysis_commands import levers, report, stability, stability_map, study
 from caravan_cosim.common import (DEFAULT_BUILD, EXIT_CODES, INTERNAL_ERROR, PARAMETERS_HELP, UserError,
                                   _set_names, build)
-from caravan_cosim.run_command import DEFAULT_ALGORITHM, DEFAULT_OUTPUT_INTERVAL, run
+from caravan_cosim.run_command import DEFAULT_ALGORITHM, DEFAULT_OUTPUT_INTERVAL, DEFAULT_STEP, run
 from caravan_cosim.regress_command import regress
 
 
 def make_parser() -> argparse.ArgumentParser:
     from analysis.cli_args import STUDY_METHODS as METHODS
     from master.algorithms import ALGORITHMS
+    from master.algorithms.settings import DEFAULT_TOLERANCE
     from master.scenarios import (DEFAULT_SPEED, DEFAULT_STOP_TIME, SCENARIO_FIELDS, SCENARIOS, STEER_PAD_FINAL_SPEED,
                             TOWING_SPEED, Scenario)
     sc = Scenario()
@@ -46,8 +48,8 @@ def make_parser() -> argparse.ArgumentParser:
     st.add_argument("--parameters", metavar="FILE", help=PARAMETERS_HELP)
     st.add_argument("--set", action="append", metavar="COMPONENT.PARAMETER=VALUE",
                     help="change any FMU parameter, e.g. caravan.yaw_inertia=2156 (repeatable)")
-    st.add_argument("--amplitude", type=float, default=60.0,
-                    help="steering-wheel amplitude of the impulse [deg] (default 60, the thesis'; with --target-g "
+    st.add_argument("--amplitude", type=float, default=IMPULSE_AMPLITUDE_DEG,
+                    help=f"steering-wheel amplitude of the impulse [deg] (default {IMPULSE_AMPLITUDE_DEG:g}, the thesis'; with --target-g "
                          "the trial run's): a smaller one keeps the caravan's wheels on the road")
     st.add_argument("--target-g", type=float, help="size the impulse per speed for this peak caravan lateral "
                                                    "acceleration [g] (the thesis aimed at 0.4); default: --amplitude")
@@ -180,11 +182,11 @@ def make_parser() -> argparse.ArgumentParser:
                    help=f"master algorithm (default {DEFAULT_ALGORITHM}; another tool's system that states a "
                         f"fixed step in its .ssd, as libcosim's and OMSimulator's annotations do, runs with "
                         f"the fixed master at that step)")
-    r.add_argument("--step", type=float, help="fixed step, or initial step of adaptive/ecco [s] (default 1e-3; "
+    r.add_argument("--step", type=float, help=f"fixed step, or initial step of adaptive/ecco [s] (default {DEFAULT_STEP:g}; "
                                               "their steps stay within the .ssd's MaxStep, 20 ms for the car and "
                                               "caravan)")
     r.add_argument("--tolerance", type=float, help="tolerance of adaptive/ecco, relative to each coupling "
-                                                   "signal's size (default 1e-2; what each tolerance gives "
+                                                   f"signal's size (default {DEFAULT_TOLERANCE:g}; what each tolerance gives "
                                                    "against the monolithic reference is measured in the README, "
                                                    "Speed)")
     r.add_argument("--stop-time", type=float, help="end time [s] (default per scenario: " + ", ".join(

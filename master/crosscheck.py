@@ -23,6 +23,8 @@ import numpy as np
 
 from fmus.layout import FMU_FILE_NAMES
 
+from .scenarios import IMPULSE_AMPLITUDE_DEG, IMPULSE_START, IMPULSE_WIDTH
+
 START, STOP, STEP = 0.0, 10.0, 0.005
 REL_TOL = 1e-4
 
@@ -39,8 +41,8 @@ def _inputs(t: np.ndarray) -> dict[str, dict[str, np.ndarray]]:
     side = _pulse(t, 1.0, 0.5, 0.002)          # the coupling head pushed 2 mm sideways and back
     side_rate = np.gradient(side, t)
     return {
-        # the thesis' impulse: 60 deg of steering wheel for 0.4 s (the car coasts: no drive torque)
-        "car": {"steering_wheel_angle": _pulse(t, 1.0, 0.4, math.radians(60.0))},
+        # the thesis' impulse (the car coasts: no drive torque)
+        "car": {"steering_wheel_angle": _pulse(t, IMPULSE_START, IMPULSE_WIDTH, math.radians(IMPULSE_AMPLITUDE_DEG))},
         # a lateral push at the coupling; the nose load stays the input's start value
         "caravan": {"hitch_fy": _pulse(t, 1.0, 0.5, 500.0)},
         "towball": {"car_hitch_x": ball_x, "car_hitch_vx": np.full_like(t, 25.0),

@@ -29,11 +29,29 @@ class ScenarioError(ValueError):
     """A bad scenario setting; the message names it."""
 
 
+def _driver_defaults() -> dict[str, Any]:
+    """The driver's data file (its FMU's parameter defaults), read as TOML: the one place the thesis'
+    impulse (60 deg of steering wheel at 1 s), the steer-pad's circle and the towing speed are stated.
+    Found without importing the physics package, which `run` does not otherwise load."""
+    import importlib.util
+    spec = importlib.util.find_spec("vehicle_physics")
+    path = Path(next(iter(spec.submodule_search_locations))) / "data" / "driver_f4.toml"
+    with open(path, "rb") as fh:
+        tables = tomllib.load(fh)
+    return {k: v for table in tables.values() if isinstance(table, dict) for k, v in table.items()}
+
+
+_DRIVER = _driver_defaults()
+# The thesis' impulse, as the driver's open-loop input states it (degrees to 1e-9: 60, not 59.99999999999999)
+IMPULSE_AMPLITUDE_DEG = round(math.degrees(_DRIVER["steer_amplitude"]), 9)
+IMPULSE_START = float(_DRIVER["steer_start"])       # s
+IMPULSE_WIDTH = float(_DRIVER["steer_duration"])    # s (the thesis does not state it)
+
 # The initial speed where none is given: the steer-pad starts slowly (the thesis' 2 m/s, DRIV2's
-# ramp then raises it), the others at a typical towing speed.
+# ramp then raises it), the others at a typical towing speed (the driver's set speed).
 DEFAULT_SPEED = {"steer-pad": 2.0}
 STEER_PAD_FINAL_SPEED = 15.0    # m/s at the end of the steer-pad's ramp unless given (the thesis' 2 -> 15)
-TOWING_SPEED = 25.0
+TOWING_SPEED = float(_DRIVER["set_speed"])
 
 
 def unread_settings(name: str, given) -> list[str]:
@@ -50,13 +68,13 @@ class Scenario:
     # The thesis' impulse: 60 deg of steering wheel at t = 1 s from straight running
     # (docs/thesis_results.md); its shape and width are not stated: ours is a
     # half-sine pulse of `duration`.
-    amplitude_deg: float = 60.0         # steering-wheel amplitude [deg]
-    start_time: float = 1.0             # s, start of the steering input
-    duration: float = 0.4               # s, pulse width / ramp time / sine period
-    table_file: str = ""                # CSV for scenario 'table'
-    radius: float = 32.2                # m, steer-pad circle
-    final_speed: float | None = None    # m/s, speed at the end of the ramp (steer-pad: 15)
-    ramp_time: float = 50.0             # s, duration of the speed ramp
+    amplitude_deg: float = IMPULSE_AMPLITUDE_DEG       # steering-wheel amplitude [deg]
+    start_time: float = IMPULSE_START                  # s, start of the steering input
+    duration: float = IMPULSE_WIDTH                    # s, pulse width / ramp time / sine period
+    table_file: str = ""                               # CSV for scenario 'table'
+    radius: float = float(_DRIVER["pad_radius"])       # m, steer-pad circle
+    final_speed: float | None = None                   # m/s, speed at the end of the ramp (steer-pad: 15)
+    ramp_time: float = float(_DRIVER["speed_ramp_duration"])   # s, duration of the speed ramp
     stop_time: float | None = None
     system: str = "CarCaravan"
     extra: dict = field(default_factory=dict)   # further component.parameter settings

@@ -1351,9 +1351,6 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
                         tuple(sorted(not_parameters)))
 
 
-DEFAULT_TOLERANCE = 1e-2
-
-
 def error_nominals(system: System) -> dict[str, float]:
     """The coupling signals the adaptive master measures, with the magnitude each is scaled by:
     the connected inputs whose FMU declares a `nominal` (the FMU's author knows the signal's
@@ -1390,6 +1387,7 @@ def algorithm_settings(system: System, name: str = "adaptive", step: float = 1e-
     against the linear extrapolation when every receiving unit extrapolates its
     inputs, against the held value otherwise."""
     from .algorithms.registry import strategy_class
+    from .algorithms.settings import DEFAULT_TOLERANCE
     strategy = strategy_class(name)
     if h_max is None and system.max_step is not None and strategy.variable_step:
         h_max = system.max_step          # the system's own coupling limit

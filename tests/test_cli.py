@@ -448,3 +448,19 @@ def test_a_full_or_read_only_file_system_is_a_user_error_not_a_traceback(monkeyp
     assert main(["levers"]) == 2
     err = capsys.readouterr().err.strip()
     assert err == "caravan-cosim: error: cannot use /mnt/ro/report.md: Read-only file system"
+
+
+def test_the_scenarios_defaults_are_the_drivers_data_file_values():
+    """The thesis' impulse, the steer-pad circle, the speed ramp and the towing speed are stated once,
+    in the driver's data file (its FMU's defaults): the scenario that sets the driver takes them from
+    there, so the two cannot drift apart (they were written in both, and in the analyses)."""
+    import math
+    from master.scenarios import IMPULSE_AMPLITUDE_DEG, TOWING_SPEED, Scenario, scenario_parameters
+    from vehicle_physics.driver import DriverParameters
+    d = DriverParameters()
+    impulse = scenario_parameters(Scenario())
+    assert impulse["driver.steer_amplitude"] == d.steer_amplitude and IMPULSE_AMPLITUDE_DEG == 60.0
+    assert (impulse["driver.steer_start"], impulse["driver.steer_duration"]) == (d.steer_start, d.steer_duration)
+    pad = scenario_parameters(Scenario(name="steer-pad"))
+    assert pad["driver.pad_radius"] == d.pad_radius and pad["driver.speed_ramp_duration"] == d.speed_ramp_duration
+    assert TOWING_SPEED == d.set_speed and math.isclose(Scenario().resolved().speed, d.set_speed)

@@ -8,6 +8,10 @@ from dataclasses import dataclass, replace
 from .adaptive import ERROR_ESTIMATORS
 from .registry import STRATEGIES, canonical_name, strategy_class
 
+# The variable-step algorithms' tolerance where a command asks for none (relative to each coupling
+# signal's size; README, Speed, measures what each gives against the monolithic reference)
+DEFAULT_TOLERANCE = 1e-2
+
 @dataclass
 class AlgorithmSettings:
     """Which algorithm and its parameters.  ``None`` means "algorithm default".
