@@ -1,11 +1,9 @@
 """pythonfmu script of the car FMU (instance `car`); physics in vehicle_physics.car."""
 from __future__ import annotations
 
-import math
-
-from fmus.slave_base import PhysicsSlave, angle_limit_reason
+from fmus.slave_base import PhysicsSlave, angle_limit_reason, check_vehicle_start_parameters
+from fmus.vehicle_start import vehicle_start_parameters
 from vehicle_physics import car as cr
-from vehicle_physics.parameters import ParameterError
 
 
 class CarSlave(PhysicsSlave):
@@ -13,14 +11,7 @@ class CarSlave(PhysicsSlave):
 
     parameter_record = cr.CarParameters
     parameter_file = "car_sierra.toml"
-    extra_parameters = (
-        ("initial_speed", 25.0, "m/s", "forward speed of the steady straight run (trim) at t = 0"),
-        ("initial_hitch_x", 0.0, "m", "inertial X of the tow-ball centre at t = 0"),
-        ("initial_hitch_y", 0.0, "m", "inertial Y of the tow-ball centre at t = 0"),
-        ("initial_yaw", 0.0, "rad", "yaw angle at t = 0"),
-        ("max_roll_angle", 0.35, "rad", "roll angle beyond which the run stops (small-angle model)"),
-        ("max_pitch_angle", 0.35, "rad", "pitch angle beyond which the run stops (small-angle model; pitch-over)"),
-    )
+    extra_parameters = vehicle_start_parameters("tow-ball centre")
     inputs = cr.CAR_INPUTS
     input_nominals = {"hitch_fx": 1000.0, "hitch_fy": 1000.0, "hitch_fz": 1000.0, "hitch_mz": 1000.0,
                       "steering_wheel_angle": 0.1, "drive_torque": 100.0, "brake_torque": 100.0}
@@ -37,13 +28,7 @@ class CarSlave(PhysicsSlave):
         return cr.CarModel(params, data_dir=self.data_dir)
 
     def initial_state(self, model, inputs):
-        for name in ("initial_speed", "initial_hitch_x", "initial_hitch_y", "initial_yaw", "max_roll_angle",
-                     "max_pitch_angle"):
-            if not math.isfinite(float(getattr(self, name))):
-                raise ParameterError(f"parameter '{name}' must be finite")
-        for name in ("max_roll_angle", "max_pitch_angle"):
-            if float(getattr(self, name)) <= 0.0:
-                raise ParameterError(f"parameter '{name}' must be > 0")
+        check_vehicle_start_parameters(self)
         ci = cr.CarInputs(*inputs)
         x0, torque = cr.car_initial_state(model.p, float(self.initial_speed), hitch_fz=ci.hitch_fz,
                                           hitch_fx=ci.hitch_fx, tyres=model.tyres, derived=model.d,

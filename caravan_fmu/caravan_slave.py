@@ -1,9 +1,8 @@
 """pythonfmu script of the caravan FMU (instance `caravan`); physics in vehicle_physics.caravan."""
 from __future__ import annotations
 
-import math
-
-from fmus.slave_base import PhysicsSlave, angle_limit_reason
+from fmus.slave_base import PhysicsSlave, angle_limit_reason, check_vehicle_start_parameters
+from fmus.vehicle_start import vehicle_start_parameters
 from vehicle_physics import caravan as cv
 
 
@@ -12,14 +11,7 @@ class CaravanSlave(PhysicsSlave):
 
     parameter_record = cv.CaravanParameters
     parameter_file = "caravan_bailey.toml"
-    extra_parameters = (
-        ("initial_speed", 25.0, "m/s", "forward speed of the steady straight run at t = 0"),
-        ("initial_hitch_x", 0.0, "m", "inertial X of the coupling head at t = 0"),
-        ("initial_hitch_y", 0.0, "m", "inertial Y of the coupling head at t = 0"),
-        ("initial_yaw", 0.0, "rad", "yaw angle at t = 0"),
-        ("max_roll_angle", 0.35, "rad", "roll angle beyond which the run stops (small-angle model; roll-over)"),
-        ("max_pitch_angle", 0.35, "rad", "pitch angle beyond which the run stops (small-angle model; pitch-over)"),
-    )
+    extra_parameters = vehicle_start_parameters("coupling head")
     inputs = cv.CARAVAN_INPUTS
     input_nominals = {"hitch_fx": 1000.0, "hitch_fy": 1000.0, "hitch_fz": 1000.0, "hitch_mz": 1000.0}
     outputs = cv.CARAVAN_OUTPUTS
@@ -38,13 +30,7 @@ class CaravanSlave(PhysicsSlave):
         return {"hitch_fz": -cv.CaravanModel(defaults, data_dir=self.data_dir).s.nose_load}
 
     def initial_state(self, model, inputs):
-        for name in ("initial_speed", "initial_hitch_x", "initial_hitch_y", "initial_yaw", "max_roll_angle",
-                     "max_pitch_angle"):
-            if not math.isfinite(float(getattr(self, name))):
-                raise cv.ParameterError(f"parameter '{name}' must be finite")
-        for name in ("max_roll_angle", "max_pitch_angle"):
-            if float(getattr(self, name)) <= 0.0:
-                raise cv.ParameterError(f"parameter '{name}' must be > 0")
+        check_vehicle_start_parameters(self)
         return cv.caravan_initial_state(model, float(self.initial_speed), float(self.initial_hitch_x),
                                         float(self.initial_hitch_y), float(self.initial_yaw))
 

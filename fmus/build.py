@@ -60,8 +60,9 @@ def code_digest(sources: list[Path]) -> str:
 
 
 # what every FMU packs besides its slave script (their digest names the packed packages)
-PACKED_SOURCES = [ROOT / "vehicle_physics", ROOT / "fmus" / "__init__.py", ROOT / "fmus" / "slave_base.py",
-                  ROOT / "fmus" / "units.py"]
+# the fmus package's modules an FMU runs (the build, its shim and this layout stay behind)
+PACKED_FMUS_MODULES = ("__init__.py", "slave_base.py", "units.py", "vehicle_start.py")
+PACKED_SOURCES = [ROOT / "vehicle_physics", *(ROOT / "fmus" / m for m in PACKED_FMUS_MODULES)]
 
 
 def stale_fmus(fmu_dir: Path) -> list[str]:
@@ -151,9 +152,8 @@ def _build_in_process(name: str, out_dir: Path) -> Path:
         physics, base = tmp / names["vehicle_physics"], tmp / names["fmus"]
         _clean_copy(ROOT / "vehicle_physics", physics)
         base.mkdir()
-        shutil.copy2(ROOT / "fmus" / "__init__.py", base / "__init__.py")
-        shutil.copy2(ROOT / "fmus" / "slave_base.py", base / "slave_base.py")
-        shutil.copy2(ROOT / "fmus" / "units.py", base / "units.py")
+        for module in PACKED_FMUS_MODULES:
+            shutil.copy2(ROOT / "fmus" / module, base / module)
         # the slave script too: pythonfmu imports it by module name, and a module of that name
         # already imported (another build's FMU) would be used instead of this one
         packed_script = tmp / f"{script.stem}_{tag}.py"

@@ -43,6 +43,8 @@ from vehicle_physics.equilibrium import EquilibriumError
 from vehicle_physics.tyre import TableFormatError, TirFormatError
 from vehicle_physics.parameters import DATA_DIR, ParameterError, record_from_toml
 
+from .vehicle_start import vehicle_start_parameters
+
 from fmus.units import DISPLAY_UNITS, base_unit_attributes, unit_name, unit_table
 
 
@@ -74,6 +76,17 @@ def angle_limit_reason(what: str, angle: float, limit: float, event: str, option
         return f"{what} angle {math.degrees(angle):.1f} deg exceeds {option} ({math.degrees(limit):.1f} deg): " \
                f"{event}, run stopped"
     return None
+
+
+def check_vehicle_start_parameters(slave) -> None:
+    """ParameterError naming a start parameter (vehicle_start_parameters) that is not finite, or an
+    angle limit that is not positive."""
+    for name, *_ in vehicle_start_parameters(""):
+        if not math.isfinite(float(getattr(slave, name))):
+            raise ParameterError(f"parameter '{name}' must be finite")
+    for name in ("max_roll_angle", "max_pitch_angle"):
+        if float(getattr(slave, name)) <= 0.0:
+            raise ParameterError(f"parameter '{name}' must be > 0")
 
 
 class _ForeignState(ModelError):

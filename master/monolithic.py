@@ -20,6 +20,7 @@ from typing import Any, Mapping
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from fmus.vehicle_start import vehicle_start_parameters
 from vehicle_physics import car as cr
 from vehicle_physics import caravan as cv
 from vehicle_physics import driver as dv
@@ -28,7 +29,9 @@ from vehicle_physics.parameters import record_from_mapping
 
 from .system_description import SYSTEMS, SystemDescription
 
-_CORES = ("car", "caravan", "towball", "driver")     # the components this reference has a core for
+_CORES = ("car", "caravan", "towball", "driver")
+# the vehicles' start speed where none is given: their FMUs' default (fmus.vehicle_start)
+_DEFAULT_SPEED = next(v for n, v, *_ in vehicle_start_parameters("") if n == "initial_speed")     # the components this reference has a core for
 _LINK_KINEMATICS = tuple(name for name, _, _ in tb.LINK_INPUTS[:len(tb.LinkKinematics._fields)])
 
 def _split(cls, values: Mapping[str, Any]) -> tuple[Any, dict[str, float]]:
@@ -89,7 +92,7 @@ class Assembly:
         self.nc = cr.N_STATES
         self.nv = cv.N_STATES if m.caravan is not None else 0
         e = m.car_extra
-        speed = e.get("initial_speed", 25.0)
+        speed = e.get("initial_speed", _DEFAULT_SPEED)
         xv0 = None
         self.nose_output = 0.0
         if m.caravan is not None:
