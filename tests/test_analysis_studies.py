@@ -82,3 +82,23 @@ def test_the_thesis_verdict_on_a_quantity_reads_its_table_between_speeds():
     assert thesis_side(tables((0.30, 0.17), (0.30, 0.23)), "q", 30.0) == "higher"
     assert thesis_side(tables((0.30, 0.17), (0.30, 0.23)), "q", 25.0) == "no clear change"
     assert thesis_side(tables((0.20, 0.10), (0.40, 0.30)), "q", 31.0) is None          # beyond its table
+
+
+def test_each_studys_default_value_is_the_baseline_parameter_it_varies():
+    """A study that varies one parameter states the thesis' default beside its cases (which side of
+    it a case lies is read from it); that default must be the baseline's value of the parameter
+    (Appendix F), or the direction of every case would be judged about another point."""
+    import dataclasses
+    import re
+    from analysis.studies import load_studies
+    from vehicle_physics.records import RECORDS
+    checked = 0
+    for study in load_studies().studies.values():
+        varied = re.match(r"(\w+)\.(\w+)\b", study.how)       # "caravan.spring_rate ...": the one it varies
+        record = RECORDS.get(varied.group(1)) if varied else None
+        if record is None or varied.group(2) not in {f.name for f in dataclasses.fields(record)}:
+            continue                          # a derived quantity (ball load, mass): not one parameter
+        scale = 100.0 if "[%" in study.quantity else 1.0         # a scale factor the table gives in percent
+        assert scale * getattr(record(), varied.group(2)) == pytest.approx(study.default_value, rel=1e-12), study.name
+        checked += 1
+    assert checked >= 7         # yaw and roll inertia, CoG height, spring and damper rate, track, axle, tyres
