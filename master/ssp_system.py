@@ -1160,6 +1160,9 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
     names = [c.name for c in comps]
     overrides = dict(overrides or {})
     user_keys = set(overrides)      # the caller's own settings (they win over the scenario's)
+    # the driver's knowledge of a changed car follows it (where the system has a driver)
+    from .system_description import driver_knowledge
+    optional_overrides = {**driver_knowledge(overrides), **(optional_overrides or {})}
     # settings a scenario implies (car.initial_speed, driver.*): applied where the system has them
     skipped, not_parameters = [], []
     for key, value in (optional_overrides or {}).items():

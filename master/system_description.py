@@ -140,6 +140,20 @@ def describing(unit_names) -> SystemDescription:
     return next((d for d in SYSTEMS.values() if set(d.components) == names), SYSTEMS[DEFAULT_SYSTEM])
 
 
+# What the driver knows of the car: its steer-pad feed-forward assumes the car's wheelbase and
+# steering ratio, its speed controller turns force into torque at the car's tyre radius. A change of
+# the car's value (--set, a combination file) is the driver's too, unless the driver's is set as well.
+DRIVER_KNOWS = {"car.wheelbase": "driver.pad_feedforward_wheelbase",
+                "car.steering_ratio": "driver.pad_feedforward_ratio",
+                "car.tyre_free_radius": "driver.wheel_radius"}
+
+
+def driver_knowledge(settings) -> dict[str, object]:
+    """The driver's settings that follow the car's among `settings` ({"component.parameter": value}),
+    where `settings` does not set the driver's own."""
+    return {driver: settings[car] for car, driver in DRIVER_KNOWS.items() if car in settings and driver not in settings}
+
+
 def default_records(units) -> list[str]:
     """The signals a run records by default: the system description's, where the units have them; in
     a system that has none of them (another project's), every numeric output of every unit."""

@@ -182,3 +182,25 @@ def test_variable_steps_stay_within_the_systems_coupling_limit(build_dir, impuls
     assert r.completed and r.stats["h_max"] <= loaded.system.max_step + 1e-12
     err = np.max(np.abs(r["towball.articulation_angle"] - ref[::5])) / np.max(np.abs(ref))
     assert err < 0.01
+
+
+def test_the_drivers_knowledge_of_the_car_follows_a_changed_car_unless_set_itself(build_dir):
+    """The steer-pad feed-forward assumes the car's wheelbase and steering ratio, the speed controller
+    the car's tyre radius: a car changed with --set takes the driver's model of it along (it kept
+    the Sierra's 2.61 m); a driver's value set as well is the user's."""
+    s = Scenario(name="steer-pad", speed=5.0, stop_time=1.0)
+    loaded = load_ssp(build_dir / "CarCaravan.ssp", "baseline", {"car.wheelbase": 2.8, "car.steering_ratio": 16.0},
+                      scenario_parameters(s))
+    try:
+        driver = loaded.system.units["driver"]
+        assert driver.get("pad_feedforward_wheelbase") == 2.8 and driver.get("pad_feedforward_ratio") == 16.0
+        assert driver.get("wheel_radius") == pytest.approx(0.298)            # the car's radius not changed
+    finally:
+        loaded.system.close()
+    loaded = load_ssp(build_dir / "CarAlone.ssp", "baseline",
+                      {"car.tyre_free_radius": 0.31, "driver.wheel_radius": 0.3, "car.wheelbase": 2.7})
+    try:
+        driver = loaded.system.units["driver"]
+        assert driver.get("wheel_radius") == pytest.approx(0.3) and driver.get("pad_feedforward_wheelbase") == 2.7
+    finally:
+        loaded.system.close()
