@@ -82,7 +82,9 @@ def combination(speed: float, overrides: Mapping[str, Any] | None = None,
     if not (math.isfinite(speed) and speed > 0.0):
         raise ParameterError(f"speed must be > 0 m/s, got {speed!r}")
     groups: dict[str, dict[str, Any]] = {comp: {} for comp in RECORDS}
-    for key, value in (overrides or {}).items():
+    from master.system_description import driver_knowledge
+    overrides = {**driver_knowledge(overrides or {}), **(overrides or {})}    # as the co-simulation's load does
+    for key, value in overrides.items():
         problem = parameter_name_problem(key)
         if problem:                   # said as the run command says it, with a suggestion
             raise ParameterError(f"--set {key}: {problem}")
