@@ -66,6 +66,7 @@ def executor(jobs: int = 1, n_tasks: int = 2, scheduler: str | None = None):
             # the model's warnings about the settings are the command's to say, once, before the cases
             client.run(_set_log_levels, {**levels, "distributed.worker": logging.CRITICAL,
                                          "caravan_cosim.model": logging.CRITICAL})
+            client.run(_ignore_model_warnings)
         yield lambda fn, items: cases_done(_on_dask(client, fn, list(items)), len(items))
     finally:
         client.close()
@@ -92,6 +93,13 @@ def _workers_ignore_ctrl_c():
 
 
 LOGGERS = ("caravan_cosim", "caravan_cosim.fmu")
+
+
+def _ignore_model_warnings() -> None:
+    """A worker's physics warns of the settings as Python warnings (vehicle_physics builds models in
+    the eigen studies and maps too): the command has said them once, before the cases."""
+    import warnings
+    warnings.filterwarnings("ignore", category=UserWarning, module=r"vehicle_physics(\.|$)")
 
 
 def _set_log_levels(levels: dict[str, int]) -> None:

@@ -158,8 +158,8 @@ def load_cases(path: Path = CASES_FILE) -> dict[str, dict]:
             raise RegressError(f"{path}: [{name}] {listed}: a non-empty list is needed, got {items!r}")
         for key in ("damping_tolerance", "speed_tolerance") if stability else ("time_tolerance", "value_tolerance"):
             value = case.get(key)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not (0.0 < value < math.inf):
-                raise RegressError(f"{path}: [{name}] {key}: a positive number is needed, got {value!r}")
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not (0.0 <= value < math.inf):
+                raise RegressError(f"{path}: [{name}] {key}: a number >= 0 is needed (0: exact), got {value!r}")
     return cases
 
 
@@ -238,6 +238,10 @@ def replace_whole(path: Path, write: Callable[[Path], None]) -> None:
     tmp = Path(name)
     try:
         write(tmp)
+        # mkstemp's file is the owner's alone (0600): the result gets the mode a plain open would give
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
         os.replace(tmp, path)
     except BaseException:
         tmp.unlink(missing_ok=True)
@@ -518,7 +522,8 @@ def run_regression(build_dir: Path, names: Sequence[str] | None = None, update: 
         units: dict[str, str] = {}
         try:
             time, new, note = run_case(name, case, build_dir, overrides or {}, units)
-        except (SspError, MasterError, ParameterError) as exc:    # (a --set no unit takes was refused above)
+        except (SspError, MasterError, ParameterError, OSError) as exc:    # (a --set no unit takes was refused
+            # above; an OSError is the machine's, a full temporary folder: this case's, the others still run)
             r = CaseResult(name, False, error=f"the run failed: {' '.join(str(exc).split())}",
                            seconds=_clock() - started)
             results.append(r)
@@ -631,13 +636,14 @@ def _write_suite(path: Path, suite) -> Path:
     root = ET.Element("testsuites", name="caravan-cosim",
                       **{k: suite.get(k) for k in ("tests", "failures", "errors", "skipped")})
     root.append(suite)
-    if _is_our_stdout(path):
-        # /dev/stdout of a command whose output goes to a file: opened again, it would start at the
-        # file's beginning (and truncate it) under the lines already printed; written through stdout
-        sys.stdout.flush()
-        ET.ElementTree(root).write(sys.stdout.buffer, encoding="utf-8", xml_declaration=True)
-        sys.stdout.buffer.write(b"\n")
-        sys.stdout.flush()
+    stream = _our_stream(path)
+    if stream is not None:
+        # /dev/stdout (or stderr) of a command whose output goes to a file: opened again, it would start
+        # at the file's beginning (and truncate it) under the lines already printed; written through it
+        stream.flush()
+        ET.ElementTree(root).write(stream.buffer, encoding="utf-8", xml_declaration=True)
+        stream.buffer.write(b"\n")
+        stream.flush()
         return path
     if path.is_symlink() or (path.exists() and not path.is_file()):
         # a link, a pipe, a device (/dev/stdout): written through, never replaced by a file
@@ -648,15 +654,21 @@ def _write_suite(path: Path, suite) -> Path:
     return path
 
 
-def _is_our_stdout(path: Path) -> bool:
-    """Whether `path` is this process' standard output (/dev/stdout, /proc/self/fd/1, or the file it
-    is redirected to)."""
+def _our_stream(path: Path):
+    """This process' standard output or error where `path` is it (/dev/stdout, /dev/stderr, the file
+    either is redirected to) and it can take bytes, else None."""
     try:
-        out = os.fstat(sys.stdout.fileno())
         there = os.stat(path)
-    except (OSError, ValueError, AttributeError):
-        return False
-    return (out.st_dev, out.st_ino) == (there.st_dev, there.st_ino)
+    except (OSError, ValueError):
+        return None
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            mine = os.fstat(stream.fileno())
+        except (OSError, ValueError, AttributeError):
+            continue
+        if (mine.st_dev, mine.st_ino) == (there.st_dev, there.st_ino) and hasattr(stream, "buffer"):
+            return stream
+    return None
 
 
 def write_junit_error(path: Path, cases: Sequence[str], message: str) -> Path:

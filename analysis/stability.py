@@ -374,9 +374,13 @@ def plot_stability(path: Path, result: dict, title: str) -> None:
                                                                   eig["curve"]["frequency_hz"]) if lo <= v <= v_hi]
         ax.plot([p[0] for p in pts], [p[1] for p in pts], ".-", color="C3", lw=1.5, ms=3,
                 label="ours: ζ of the least stable lateral mode (eigenvalues)")
-        # where the curve's mode is another branch's, as the console says: it changes between the two speeds
+        # where the curve's mode is another branch's, as the console says: between the two test speeds,
+        # at the curve's largest jump of frequency there (the midpoint where it has no point between)
+        cv, cf = eig["curve"]["speeds"], eig["curve"]["frequency_hz"]
         for v, (here, before, v_before) in branch_changes(result).items():
-            at = 0.5 * (v + v_before)
+            steps = [(abs(cf[i + 1] - cf[i]), 0.5 * (cv[i] + cv[i + 1])) for i in range(len(cv) - 1)
+                     if v_before <= cv[i] and cv[i + 1] <= v]
+            at = max(steps)[1] if steps else 0.5 * (v + v_before)
             ax.axvline(at, color="C3", ls=":", lw=0.8)
             ax.annotate(f"{before} → {here} branch", (at, 0.98), xycoords=("data", "axes fraction"),
                         fontsize=7, color="C3", rotation=90, va="top", ha="right")

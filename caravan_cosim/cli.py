@@ -1,4 +1,5 @@
-"""`caravan-cosim`: the command line (its parser, logging and exit codes) over the commands.
+"""`caravan-cosim`: the command line (its parser, logging, and the exit for each way a command ends)
+over the commands (caravan_cosim.common holds the exit codes).
 
 User mistakes (bad option, unknown parameter, malformed file, missing FMU)
 end with a one-line error naming the problem and exit code 2; nothing
@@ -6,6 +7,7 @@ half-written is left presented as a result."""
 from __future__ import annotations
 
 import argparse
+import errno
 import logging
 import os
 import sys
@@ -23,7 +25,7 @@ from caravan_cosim.regress_command import regress
 def make_parser() -> argparse.ArgumentParser:
     from analysis.cli_args import STUDY_METHODS as METHODS
     from master.algorithms import ALGORITHMS
-    from master.algorithms.settings import DEFAULT_TOLERANCE
+    from master.algorithms.settings import COMMAND_TOLERANCE
     from master.scenarios import (DEFAULT_SPEED, DEFAULT_STOP_TIME, SCENARIO_FIELDS, SCENARIOS, STEER_PAD_FINAL_SPEED,
                             TOWING_SPEED, Scenario)
     sc = Scenario()
@@ -186,7 +188,7 @@ def make_parser() -> argparse.ArgumentParser:
                                               "their steps stay within the .ssd's MaxStep, 20 ms for the car and "
                                               "caravan)")
     r.add_argument("--tolerance", type=float, help="tolerance of adaptive/ecco, relative to each coupling "
-                                                   f"signal's size (default {DEFAULT_TOLERANCE:g}; what each tolerance gives "
+                                                   f"signal's size (default {COMMAND_TOLERANCE:g}; what each tolerance gives "
                                                    "against the monolithic reference is measured in the README, "
                                                    "Speed)")
     r.add_argument("--stop-time", type=float, help="end time [s] (default per scenario: " + ", ".join(
@@ -307,17 +309,28 @@ def main(argv: list[str] | None = None) -> int:
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 141
     except OSError as exc:
+        if exc.errno not in _USER_FILE_ERRORS:
+            return _internal_error(args)
         # an --out, --report or --build that names a file, a folder this user cannot write, a read-only
         # or full file system: the machine's answer, not the tool's fault
         print(f"caravan-cosim: error: cannot use {exc.filename or 'the path'}: {exc.strerror or exc}", file=sys.stderr)
         return 2
     except Exception:
-        # a fault of the tool itself: its own exit code (not 1, a regression's), with the traceback to report
-        import traceback
-        traceback.print_exc()
-        print(f"caravan-cosim: internal error in '{args.command}' (a bug: the traceback above says where; "
-              f"please report it)", file=sys.stderr)
-        return INTERNAL_ERROR
+        return _internal_error(args)
+
+
+# the file-system answers to a user's paths (a file where a folder belongs, no permission, read-only, full)
+_USER_FILE_ERRORS = {errno.EEXIST, errno.ENOTDIR, errno.EISDIR, errno.EACCES, errno.EPERM, errno.EROFS,
+                     errno.ENOSPC, errno.EDQUOT, errno.ENOENT, errno.ENAMETOOLONG}
+
+
+def _internal_error(args) -> int:
+    """A fault of the tool itself: its own exit code (not 1, a regression's), with the traceback to report."""
+    import traceback
+    traceback.print_exc()
+    print(f"caravan-cosim: internal error in '{args.command}' (a bug: the traceback above says where; "
+          f"please report it)", file=sys.stderr)
+    return INTERNAL_ERROR
 
 
 def export_crosscheck_command(args) -> int:

@@ -192,8 +192,7 @@ def exit_code(completed: bool, unit_failed: bool, interrupted: bool = False) -> 
     return 4 if unit_failed else 3
 
 
-# ----------------------------------------------------------------------------- entry point
-# ----------------------------------------------------------------------------- stability
+# ----------------------------------------------------------------------------- speeds and parameter sets
 def _set_names() -> str:
     """The parameter sets' names for a help text, from ssp/parameter_sets.toml (their one source)."""
     from master.ssp_system import SspError, parameter_sets

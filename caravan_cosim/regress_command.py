@@ -34,17 +34,6 @@ def regress(args: argparse.Namespace) -> int:
         for name in dict.fromkeys(args.only or cases):
             print(f"{name:18s} {describe_case(cases[name])}")
         return 0
-    build_dir = Path(args.build) if args.build else DEFAULT_BUILD
-    if not (build_dir / "CarCaravan.ssp").exists():
-        if args.build:
-            raise UserError(f"no CarCaravan.ssp in {build_dir} (build it with caravan-cosim build --out DIR)")
-        print(f"building FMUs and SSP into {DEFAULT_BUILD} ...", file=sys.stderr)
-        build(DEFAULT_BUILD, quiet=True)
-    elif not args.build and _build_is_stale(build_dir):
-        # the default build is the checkout's: a regression check of older FMUs would pass unseen
-        print(f"{DEFAULT_BUILD} was built from other sources than this checkout's: rebuilding it ...",
-              file=sys.stderr)
-        build(DEFAULT_BUILD, quiet=True)
     if args.report:                  # before the runs, as for --junit below
         _writable_folder(Path(args.report), f"--report {args.report}")
     if args.junit and args.update:
@@ -56,9 +45,23 @@ def regress(args: argparse.Namespace) -> int:
         # a file written beside itself first (a link, a pipe, a device such as /dev/stdout: written through)
         _writable_folder(junit.parent, f"--junit {args.junit}")
     golden_dir = Path(args.golden) if args.golden else GOLDEN_DIR
+    if args.update:                  # the goldens' folder is written to: found now, not after the runs
+        _writable_folder(golden_dir, f"--update: {golden_dir}")
     regress_sets = _parse_sets(args.set)
     _check_components(regress_sets)
     _warn_atypical(regress_sets)
+    # the cheap refusals above come first; then the build, which takes seconds
+    build_dir = Path(args.build) if args.build else DEFAULT_BUILD
+    if not (build_dir / "CarCaravan.ssp").exists():
+        if args.build:
+            raise UserError(f"no CarCaravan.ssp in {build_dir} (build it with caravan-cosim build --out DIR)")
+        print(f"building FMUs and SSP into {DEFAULT_BUILD} ...", file=sys.stderr)
+        build(DEFAULT_BUILD, quiet=True)
+    elif not args.build and _build_is_stale(build_dir):
+        # the default build is the checkout's: a regression check of older FMUs would pass unseen
+        print(f"{DEFAULT_BUILD} was built from other sources than this checkout's: rebuilding it ...",
+              file=sys.stderr)
+        build(DEFAULT_BUILD, quiet=True)
     warning, runs_stale = _warn_stale_build(build_dir)
     if runs_stale and args.update:
         raise UserError(f"--update: {warning}: goldens of that build would not be this code's; rebuild first "

@@ -518,13 +518,18 @@ class PhysicsSlave(Fmi2Slave):
             self._inputs = values
         return values
 
-    def _rebuild(self) -> None:
+    def _built_model(self) -> Any:
+        """build_model of the current parameters, its Python warnings kept (in `_model_warnings`, logged
+        when initialisation ends: the settings' last word, where a rebuild on the way there may see half
+        of a host's changes), never written to a host's stderr."""
         with warnings.catch_warnings(record=True) as said:
             warnings.simplefilter("always")
-            self._model = self.build_model(self.current_parameters())
-        # the physics' warnings about the settings, logged when initialisation ends (the settings'
-        # last word): a rebuild on the way there may see half of a host's changes
+            model = self.build_model(self.current_parameters())
         self._model_warnings = list(dict.fromkeys(_printable(f"{self.instance_name}: {w.message}") for w in said))
+        return model
+
+    def _rebuild(self) -> None:
+        self._model = self._built_model()
         inputs = self.current_inputs()
         self._x = self.initial_state(self._model, inputs)
         self._implicit = None
@@ -713,7 +718,7 @@ class PhysicsSlave(Fmi2Slave):
         self.restore_extra_state({k: v for k, v in state.items() if not k.startswith("__")})
         self._inputs_changed()
         if self._model is None and self._error is None and self._initialised:
-            self._try(lambda: setattr(self, "_model", self.build_model(self.current_parameters())))
+            self._try(lambda: setattr(self, "_model", self._built_model()))
 
     # Serialised states (fmi2SerializeFMUstate) leave the model out; it is rebuilt on restore.
     @staticmethod

@@ -23,7 +23,7 @@ import numpy as np
 
 from fmus.layout import FMU_FILE_NAMES
 
-from .scenarios import IMPULSE_AMPLITUDE_DEG, IMPULSE_START, IMPULSE_WIDTH
+from .scenarios import IMPULSE_AMPLITUDE_DEG, IMPULSE_START, IMPULSE_WIDTH, TOWING_SPEED
 
 START, STOP, STEP = 0.0, 10.0, 0.005
 REL_TOL = 1e-4
@@ -37,7 +37,7 @@ def _pulse(t: np.ndarray, start: float, width: float, height: float) -> np.ndarr
 
 def _inputs(t: np.ndarray) -> dict[str, dict[str, np.ndarray]]:
     """Per FMU (instance name), the input signals of its cross-check case (none: defaults only)."""
-    ball_x = 25.0 * t
+    ball_x = TOWING_SPEED * t
     side = _pulse(t, 1.0, 0.5, 0.002)          # the coupling head pushed 2 mm sideways and back
     side_rate = np.gradient(side, t)
     return {
@@ -45,15 +45,15 @@ def _inputs(t: np.ndarray) -> dict[str, dict[str, np.ndarray]]:
         "car": {"steering_wheel_angle": _pulse(t, IMPULSE_START, IMPULSE_WIDTH, math.radians(IMPULSE_AMPLITUDE_DEG))},
         # a lateral push at the coupling; the nose load stays the input's start value
         "caravan": {"hitch_fy": _pulse(t, 1.0, 0.5, 500.0)},
-        "towball": {"car_hitch_x": ball_x, "car_hitch_vx": np.full_like(t, 25.0),
+        "towball": {"car_hitch_x": ball_x, "car_hitch_vx": np.full_like(t, TOWING_SPEED),
                         "car_hitch_z": np.full_like(t, -0.45), "caravan_hitch_x": ball_x,
                         "caravan_hitch_y": side, "caravan_hitch_z": np.full_like(t, -0.45),
-                        "caravan_hitch_vx": np.full_like(t, 25.0), "caravan_hitch_vy": side_rate,
+                        "caravan_hitch_vx": np.full_like(t, TOWING_SPEED), "caravan_hitch_vy": side_rate,
                         "static_nose_load": np.full_like(t, 545.6)},
         # the speed falls from 25 to 24 m/s, then rises to 27: the speed controller's torque follows
         # (its default steering is none)
-        "driver": {"speed": 25.0 - np.clip(t - 1.0, 0.0, 1.0) + 3.0 * np.clip(t - 4.0, 0.0, 1.0),
-                       "x": 25.0 * t},
+        "driver": {"speed": TOWING_SPEED - np.clip(t - 1.0, 0.0, 1.0) + 3.0 * np.clip(t - 4.0, 0.0, 1.0),
+                       "x": TOWING_SPEED * t},
     }
 
 

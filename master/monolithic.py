@@ -29,9 +29,9 @@ from vehicle_physics.parameters import record_from_mapping
 
 from .system_description import SYSTEMS, SystemDescription
 
-_CORES = ("car", "caravan", "towball", "driver")
+_CORES = ("car", "caravan", "towball", "driver")     # the components this reference has a core for
 # the vehicles' start speed where none is given: their FMUs' default (fmus.vehicle_start)
-_DEFAULT_SPEED = next(v for n, v, *_ in vehicle_start_parameters("") if n == "initial_speed")     # the components this reference has a core for
+_DEFAULT_SPEED = next(v for n, v, *_ in vehicle_start_parameters("") if n == "initial_speed")
 _LINK_KINEMATICS = tuple(name for name, _, _ in tb.LINK_INPUTS[:len(tb.LinkKinematics._fields)])
 
 def _split(cls, values: Mapping[str, Any]) -> tuple[Any, dict[str, float]]:

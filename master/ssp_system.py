@@ -1160,9 +1160,10 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
     names = [c.name for c in comps]
     overrides = dict(overrides or {})
     user_keys = set(overrides)      # the caller's own settings (they win over the scenario's)
-    # the driver's knowledge of a changed car follows it (where the system has a driver)
-    from .system_description import driver_knowledge
-    optional_overrides = {**driver_knowledge(overrides), **(optional_overrides or {})}
+    # the driver's knowledge of a changed car follows it, where the system's driver has the parameter
+    # (applied below, after the bindings: the new car's, not a parameter set's old one)
+    from .system_description import DRIVER_KNOWS, driver_knowledge
+    following = {k: v for k, v in driver_knowledge(overrides).items() if k not in (optional_overrides or {})}
     # settings a scenario implies (car.initial_speed, driver.*): applied where the system has them
     skipped, not_parameters = [], []
     for key, value in (optional_overrides or {}).items():
@@ -1298,6 +1299,13 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
                         replaced.append((key, bound[1], new[1]))
                     values[pname] = new
                     sources[key] = f"the scenario's {key}" if key in optional else origin(key)
+                for key, value in following.items():
+                    comp, _, pname = key.partition(".")
+                    v = known.get(pname) if comp == c.name else None
+                    if v is not None and v.causality == "parameter" and v.type == "Real":
+                        values[pname] = ("Real", float(value))
+                        car_key = next(k for k, d in DRIVER_KNOWS.items() if d == key)
+                        sources[key] = f"{origin(car_key)} (the driver's knowledge of the car follows it)"
                 unit.set_parameters({n: v for n, (t, v) in values.items()})
                 applied[c.name] = values
             for c in comps:         # a connector's kind the FMU contradicts: one of the two is wrong
@@ -1390,7 +1398,7 @@ def algorithm_settings(system: System, name: str = "adaptive", step: float = 1e-
     against the linear extrapolation when every receiving unit extrapolates its
     inputs, against the held value otherwise."""
     from .algorithms.registry import strategy_class
-    from .algorithms.settings import DEFAULT_TOLERANCE
+    from .algorithms.settings import COMMAND_TOLERANCE
     strategy = strategy_class(name)
     if h_max is None and system.max_step is not None and strategy.variable_step:
         h_max = system.max_step          # the system's own coupling limit
@@ -1398,5 +1406,5 @@ def algorithm_settings(system: System, name: str = "adaptive", step: float = 1e-
     nominal = error_nominals(system)
     receivers = {k.split(".", 1)[0] for k in nominal}
     extrapolating = bool(receivers) and all(extrapolates_inputs(system, r, applied) for r in receivers)
-    return strategy.settings_for(step, DEFAULT_TOLERANCE if tolerance is None else tolerance, h_max,
+    return strategy.settings_for(step, COMMAND_TOLERANCE if tolerance is None else tolerance, h_max,
                                  nominal, extrapolating)

@@ -464,3 +464,12 @@ def test_the_scenarios_defaults_are_the_drivers_data_file_values():
     pad = scenario_parameters(Scenario(name="steer-pad"))
     assert pad["driver.pad_radius"] == d.pad_radius and pad["driver.speed_ramp_duration"] == d.speed_ramp_duration
     assert TOWING_SPEED == d.set_speed and math.isclose(Scenario().resolved().speed, d.set_speed)
+
+
+def test_the_vehicles_start_speed_is_the_drivers_towing_speed():
+    """The FMUs' default start speed and the driver's set speed are one towing speed: a vehicle
+    trimmed at another speed than the driver holds would start with a speed step."""
+    from fmus.vehicle_start import vehicle_start_parameters
+    from master.scenarios import TOWING_SPEED
+    (start,) = [v for n, v, *_ in vehicle_start_parameters("") if n == "initial_speed"]
+    assert start == TOWING_SPEED

@@ -179,6 +179,33 @@ def test_the_exit_code_follows_the_step_status_not_the_units_words(osc_fmus, sta
     assert exit_code(res.completed, res.unit_failed) == code
 
 
+class OutputsFailAfter(DiscardingUnit):
+    """Test double: steps as the FMU does, but reading its outputs fails (fmi2Error) after `calls` reads."""
+
+    def __init__(self, inner: FmuUnit, calls: int):
+        super().__init__(inner, h_limit=1.0)
+        self.calls = calls
+
+    def get_outputs(self):
+        from master.units import UnitFailure
+        self.calls -= 1
+        if self.calls < 0:
+            raise UnitFailure(self.name, "fmi2GetReal", 3, "out of memory")
+        self.inner.get_outputs()
+
+
+def test_a_unit_failing_outside_its_step_is_a_unit_failure(osc_fmus):
+    """An FMI call other than the step failing (the output read after it) ends the run as the unit's
+    failure (exit 4), not as the model's stop (3), with the rows up to there."""
+    from caravan_cosim.common import exit_code
+    system = osc.make_system(osc_fmus)
+    system.units["mass2"] = OutputsFailAfter(system.units["mass2"], calls=20)
+    with system:
+        res = run_cosimulation(system, AlgorithmSettings("fixed", step=1e-3), 0.0, 1.0, 0.01, osc.RECORDED)
+    assert not res.completed and res.unit_failed and "fmi2GetReal returned fmi2Error" in res.end_reason
+    assert exit_code(res.completed, res.unit_failed) == 4 and len(res.time) > 1
+
+
 def test_adaptive_retries_a_discarded_step_with_a_smaller_one(osc_fmus):
     system = osc.make_system(osc_fmus)
     wrapped = DiscardingUnit(system.units["mass2"], h_limit=2e-3)

@@ -627,8 +627,8 @@ def test_one_quoted_item_of_names_with_a_comma_and_a_space_names_the_cases(capsy
 
 
 @pytest.mark.parametrize("change, said", [
-    ("time_tolerance = 0.01\n", "[car-alone] time_tolerance: a positive number is needed, got None"),
-    ("value_tolerance = 0.002\n", "[car-alone] value_tolerance: a positive number is needed, got None"),
+    ("time_tolerance = 0.01\n", "[car-alone] time_tolerance: a number >= 0 is needed (0: exact), got None"),
+    ("value_tolerance = 0.002\n", "[car-alone] value_tolerance: a number >= 0 is needed (0: exact), got None"),
     ("value_tolerance = 0.002\n", "value_tolerance = -0.002\n"),
     ("value_tolerance = 0.002\n", 'value_tolerance = "0.2%"\n')])
 def test_a_case_without_usable_tolerances_is_refused_by_name_before_any_run(tmp_path, change, said):
@@ -714,3 +714,35 @@ def test_an_interruption_before_any_verdict_rewrites_the_report(build_dir, tmp_p
     assert main(["regress", "--build", str(build_dir), "--only", "car-alone", "--report", str(rep)]) == 130
     text = (rep / "report.md").read_text()
     assert "0/0 cases inside their bands" in text and "Interrupted: not run car-alone." in text
+
+
+def test_a_result_file_gets_the_mode_a_plain_write_gives_not_its_temporary_files(tmp_path):
+    """Written through a temporary file of its own (mkstemp: 0600), the JUnit must still be readable by
+    the CI user that uploads it, as a file opened plainly would be (the umask's mode)."""
+    from analysis.regress import CaseResult, write_junit
+    umask = os.umask(0o022)
+    try:
+        path = write_junit(tmp_path / "r.xml", [CaseResult(case="car-alone", passed=True)])
+    finally:
+        os.umask(umask)
+    assert (path.stat().st_mode & 0o777) == 0o644
+    assert [p.name for p in tmp_path.iterdir()] == ["r.xml"]          # no temporary file left
+
+
+def test_a_full_temporary_folder_in_one_case_is_that_cases_error_and_the_others_are_checked(
+        build_dir, tmp_path, capsys, monkeypatch):
+    import errno
+    import analysis.regress as rg
+    real = rg.run_case
+
+    def run_case(name, *a, **k):
+        if name == "impulse-20":
+            raise OSError(errno.ENOSPC, "No space left on device", "/tmp/fmu_x")
+        return real(name, *a, **k)
+    monkeypatch.setattr(rg, "run_case", run_case)
+    junit = tmp_path / "j.xml"
+    assert main(["regress", "--build", str(build_dir), "--only", "impulse-20", "car-alone", "--junit", str(junit)]) == 2
+    out = capsys.readouterr().out
+    assert "impulse-20  ERROR - the run failed: [Errno 28] No space left on device" in out and "car-alone   ok" in out
+    suite = ElementTree.parse(junit).getroot().find("testsuite")
+    assert (suite.get("errors"), suite.get("failures")) == ("1", "0")

@@ -36,14 +36,6 @@ def test_a_roll_over_ends_with_exit_3_and_keeps_the_results(build_dir, tmp_path)
     assert not s["completed"] and "roll-over" in s["end_reason"] and 1.0 < s["end_time"] < 4.0
 
 
-def test_exit_codes_tell_a_model_stop_from_a_unit_failure():
-    # the run's own statuses: tests/test_master_termination.py
-    assert exit_code(True, False) == 0
-    assert exit_code(False, False) == 3
-    assert exit_code(False, True) == 4
-    assert exit_code(False, True, interrupted=True) == 130
-
-
 def test_sigterm_is_told_from_ctrl_c_by_its_exit_code(monkeypatch, capsys):
     """A CI server's timeout sends SIGTERM: the command stops as for Ctrl-C, but exits 143 (128 + 15),
     not 130, so that the caller can tell a timeout from a user's interruption; Ctrl-C stays 130."""

@@ -436,11 +436,12 @@ def test_the_plot_marks_where_the_least_stable_mode_changes_branch(tmp_path, mon
                                                    (30.0, "snaking"))]
     result = {"speeds": [15.0, 20.0, 25.0, 30.0], "damping": [0.45, 0.27, 0.19, 0.12], "parameter_set": "x",
               "eigen": {"per_speed": entries, "critical_speed": None,
-                        "curve": {"speeds": [15.0, 20.0, 25.0, 30.0], "damping_ratio": [0.13, 0.14, 0.19, 0.12],
-                                  "frequency_hz": [1.36, 1.41, 0.81, 0.78]}}}
+                        "curve": {"speeds": [15.0, 20.0, 21.0, 22.0, 25.0, 30.0],
+                                  "damping_ratio": [0.13, 0.14, 0.15, 0.17, 0.19, 0.12],
+                                  "frequency_hz": [1.36, 1.41, 1.42, 0.83, 0.81, 0.78]}}}
     plot_stability(tmp_path / "p.png", result, "")
     assert [t for t in drawn["texts"] if "branch" in t] == ["roll → snaking branch"]
-    assert 22.5 in drawn["vlines"]
+    assert 21.5 in drawn["vlines"]          # where the curve's frequency jumps, between 21 and 22 m/s
     entries[2]["least_stable_is"] = entries[3]["least_stable_is"] = "roll"     # one branch: no mark
     plot_stability(tmp_path / "p.png", result, "")
     assert not [t for t in drawn["texts"] if "branch" in t]

@@ -202,5 +202,7 @@ def test_the_drivers_knowledge_of_the_car_follows_a_changed_car_unless_set_itsel
     try:
         driver = loaded.system.units["driver"]
         assert driver.get("wheel_radius") == pytest.approx(0.3) and driver.get("pad_feedforward_wheelbase") == 2.7
+        # the user's own change, not a scenario's: nothing said of settings skipped or bindings replaced
+        assert loaded.skipped_settings == () and loaded.replaced_bindings == ()
     finally:
         loaded.system.close()

@@ -34,7 +34,7 @@ def test_a_rear_tyre_file_of_another_vertical_rate_is_said_by_name(tmp_path):
     (w,) = [w for w in said if "states" in str(w.message)]
     text = str(w.message)
     assert "'tyre_vertical_stiffness' is still the baseline's 184000 N/m" in text
-    assert f"{rear} states VERTICAL_STIFFNESS 200000 N/m" in text
+    assert f"rear_tyre_file {rear} states VERTICAL_STIFFNESS 200000 N/m" in text
 
 
 def test_a_tyre_parameter_set_on_purpose_is_not_questioned(tmp_path):

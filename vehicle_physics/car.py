@@ -396,8 +396,9 @@ def car_tyres(p: CarParameters, tyre: Tyre | None = None, data_dir: Any = None) 
     scales = TyreScales(p.cornering_stiffness_scale, p.aligning_moment_scale, p.longitudinal_stiffness_factor)
     front = make_tyre(p.tyre_file, scales, data_dir)
     rear = make_tyre(p.rear_tyre_file, scales, data_dir) if p.rear_tyre_file else front
-    for t in dict.fromkeys((front, rear)):
-        check_stated_properties(t, p)
+    check_stated_properties(front, p, "tyre_file")
+    if rear is not front:
+        check_stated_properties(rear, p, "rear_tyre_file")
     return (*mounted_pair(front), *mounted_pair(rear))
 
 

@@ -8,9 +8,11 @@ from dataclasses import dataclass, replace
 from .adaptive import ERROR_ESTIMATORS
 from .registry import STRATEGIES, canonical_name, strategy_class
 
-# The variable-step algorithms' tolerance where a command asks for none (relative to each coupling
-# signal's size; README, Speed, measures what each gives against the monolithic reference)
-DEFAULT_TOLERANCE = 1e-2
+# The tolerance `run` gives the variable-step algorithms where the user asks for none (master.ssp_system
+# .algorithm_settings; relative to each coupling signal's size; README, Speed, measures what each gives against the
+# monolithic reference). AlgorithmSettings' own rtol below is the library's default, for callers
+# that state no tolerance through the commands.
+COMMAND_TOLERANCE = 1e-2
 
 @dataclass
 class AlgorithmSettings:

@@ -60,12 +60,13 @@ def make_tyre(file: str, scales: TyreScales = TyreScales(), data_dir=None) -> Ty
     return load_tyre(path, scaling={"LKY": scales.cornering_stiffness, "LTR": scales.aligning_moment})
 
 
-def check_stated_properties(tyre: Tyre, params: Any) -> list[str]:
+def check_stated_properties(tyre: Tyre, params: Any, file_parameter: str = "tyre_file") -> list[str]:
     """Where a tyre file states a property the vehicle's parameters hold too (free radius, vertical
     stiffness and damping) and the parameter is still its baseline value, a warning for each that
     differs: the wheel runs on the parameter (the file's value enters the Magic Formula's own moment
     arms only), so a swapped tyre file would otherwise keep the baseline tyre's radius and rates
-    unsaid. A parameter set on purpose is the user's choice and is not questioned."""
+    unsaid. A parameter set on purpose is the user's choice and is not questioned. `file_parameter`
+    names the parameter that gives the tyre's file, for the message."""
     stated = {"tyre_free_radius": ("UNLOADED_RADIUS", getattr(tyre, "unloaded_radius", None), "m"),
               "tyre_vertical_stiffness": ("VERTICAL_STIFFNESS", getattr(tyre, "vertical_stiffness", None), "N/m"),
               "tyre_vertical_damping": ("VERTICAL_DAMPING", getattr(tyre, "vertical_damping", None), "N s/m")}
@@ -76,7 +77,8 @@ def check_stated_properties(tyre: Tyre, params: Any) -> list[str]:
         if in_file is None or value is None or value != baseline.get(name):
             continue
         if abs(float(value) - float(in_file)) > 1e-9 * max(abs(float(in_file)), 1.0):
-            source = getattr(getattr(tyre, "tir", None), "path", "its tyre file")
+            # named as the parameter gives it: an FMU's resolved path is its own, temporary, folder
+            source = f"{file_parameter} {getattr(params, file_parameter)}"
             said.append(f"{source} states {key} {float(in_file):g} {unit}, but parameter '{name}' is still the "
                         f"baseline's {float(value):g} {unit}, which the wheel runs on (set {name} = "
                         f"{float(in_file):g} for the file's)")
