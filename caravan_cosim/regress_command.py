@@ -139,12 +139,17 @@ def regress(args: argparse.Namespace) -> int:
 
 
 def _writable_folder(folder: Path, option: str) -> None:
-    """`folder` made if need be and written to once, before a run whose results go there (a read-only
-    or full file system is found now, not after the run)."""
+    """That `folder` can be written to (or made, where the nearest folder above it that exists can),
+    before a run whose results go there: a read-only or full file system is found now, not after the
+    run. Nothing is left behind: the folder itself is made by whoever writes into it."""
     import tempfile
+    there = Path(folder)
+    while not there.exists() and there != there.parent:
+        there = there.parent
+    if not there.is_dir():
+        raise UserError(f"{option}: cannot write there ({there} is a file, not a folder)")
     try:
-        folder.mkdir(parents=True, exist_ok=True)
-        fd, probe = tempfile.mkstemp(dir=folder, prefix=".write-check-")
+        fd, probe = tempfile.mkstemp(dir=there, prefix=".write-check-")
         os.close(fd)
         os.unlink(probe)
     except OSError as exc:
