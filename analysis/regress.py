@@ -338,20 +338,31 @@ def read_golden(path: Path) -> tuple:
                    for v in values):
             raise broken("holds a value that is neither a finite number nor null")
         return None, data
-    import warnings
     try:
-        with gzip.open(path, "rt") as fh, warnings.catch_warnings():
-            warnings.simplefilter("ignore")            # numpy's "input contained no data": said below
-            header = fh.readline().strip().split(",")
-            data = np.loadtxt(fh, delimiter=",", ndmin=2)
-    except (OSError, EOFError, UnicodeDecodeError, ValueError) as exc:
+        with gzip.open(path, "rt") as fh:
+            lines = fh.read().splitlines()
+    except (OSError, EOFError, UnicodeDecodeError) as exc:
         raise broken(f"cannot read it ({' '.join(str(exc).split())})") from None
-    if data.size == 0 or header[0] != "time" or data.shape[1] != len(header):
-        raise broken("holds no samples" if data.size == 0 else "is no table of time and signals")
+    header = lines[0].strip().split(",") if lines else []
+    rows = []
+    for number, line in enumerate(lines[1:], start=2):      # every position said as the file's line
+        if not line.strip():
+            continue
+        items = line.split(",")
+        if len(items) != len(header):
+            raise broken(f"line {number} has {len(items)} values where the header names {len(header)}")
+        try:
+            rows.append([float(x) for x in items])
+        except ValueError:
+            raise broken(f"line {number}: {line.strip()[:60]!r} is no row of numbers") from None
+    if not rows or header[:1] != ["time"]:
+        raise broken("holds no samples" if header[:1] == ["time"] else "is no table of time and signals")
+    data = np.array(rows)
+    numbers = [n for n, line in enumerate(lines[1:], start=2) if line.strip()]
     for j, name in enumerate(header):
         bad = np.flatnonzero(~np.isfinite(data[:, j]))
         if bad.size:
-            raise broken(f"{name} is {data[bad[0], j]} at row {bad[0] + 2}"
+            raise broken(f"{name} is {data[bad[0], j]} at line {numbers[bad[0]]}"
                          + (f" (t = {data[bad[0], 0]:g} s)" if j else "") + ": a golden holds finite numbers")
     if np.any(np.diff(data[:, 0]) <= 0.0):
         raise broken("its times do not increase")

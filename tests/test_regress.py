@@ -275,11 +275,12 @@ def _golden_csv(path, rows, header="time,x"):
 
 
 @pytest.mark.parametrize("kind,said", [
-    ("nan", "x is nan at row 4 (t = 0.04 s): a golden holds finite numbers"),
-    ("inf", "x is inf at row 2 (t = 0 s)"),
+    ("nan", "x is nan at line 4 (t = 0.04 s): a golden holds finite numbers"),      # the file's lines
+    ("inf", "x is inf at line 2 (t = 0 s)"),
     ("truncated", "cannot read it (Compressed file ended"),
     ("not gzip", "cannot read it (Not a gzipped file"),
-    ("short row", "cannot read it (the number of columns changed"),
+    ("short row", "line 3 has 1 values where the header names 2"),
+    ("word", "line 3: '0.02,abc' is no row of numbers"),
     ("empty", "holds no samples"),
     ("times", "its times do not increase"),
     ("json", "cannot read it (Expecting"),
@@ -304,6 +305,9 @@ def test_a_golden_that_is_broken_or_holds_no_number_is_an_error_naming_it(tmp_pa
     elif kind == "short row":
         with gzip.open(path, "wt") as fh:
             fh.write("time,x\n0,1\n0.02\n")
+    elif kind == "word":
+        with gzip.open(path, "wt") as fh:
+            fh.write("time,x\n0,1\n0.02,abc\n")
     elif kind == "empty":
         _golden_csv(path, [])
     elif kind == "times":
