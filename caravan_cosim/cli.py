@@ -22,6 +22,14 @@ from caravan_cosim.run_command import DEFAULT_ALGORITHM, DEFAULT_OUTPUT_INTERVAL
 from caravan_cosim.regress_command import regress
 
 
+def _cluster_options(parser: argparse.ArgumentParser, what: str) -> None:
+    """--jobs and --scheduler of a command whose cases run on dask (analysis.parallel)."""
+    parser.add_argument("--jobs", type=int, default=2, help=f"{what} on a local dask cluster of this many worker "
+                                                            "processes (default 2; 1: in this process)")
+    parser.add_argument("--scheduler", help="address of a running dask scheduler (e.g. tcp://host:8786); "
+                                            "default: a local cluster of --jobs workers")
+
+
 def make_parser() -> argparse.ArgumentParser:
     from analysis.cli_args import STUDY_METHODS as METHODS
     from master.algorithms import ALGORITHMS
@@ -55,12 +63,10 @@ def make_parser() -> argparse.ArgumentParser:
                          "the trial run's): a smaller one keeps the caravan's wheels on the road")
     st.add_argument("--target-g", type=float, help="size the impulse per speed for this peak caravan lateral "
                                                    "acceleration [g] (the thesis aimed at 0.4); default: --amplitude")
-    st.add_argument("--jobs", type=int, default=2, help="speeds run on a local dask cluster of this many "
-                                                        "worker processes (default 2; 1: in this process)")
+    _cluster_options(st, "speeds run")
     st.add_argument("--ssp", help="the .ssp to run (default: build/CarCaravan.ssp, built if missing)")
     st.add_argument("--out", default="out/stability", help="output directory (default out/stability)")
     st.add_argument("--quiet", action="store_true", help="no progress bar (shown only on a terminal)")
-    st.add_argument("--scheduler", help="address of a running dask scheduler (e.g. tcp://host:8786); default: a local cluster of --jobs workers")
     mp = sub.add_parser("map", help="critical speed (eigenvalues) over a grid of two parameters: "
                                     "DIR/map.csv (one line per point, resumable) and map.png")
     mp.add_argument("--x", required=True, metavar="COMPONENT.PARAMETER=START:STOP:COUNT",
@@ -70,12 +76,10 @@ def make_parser() -> argparse.ArgumentParser:
     mp.add_argument("--parameter-set", default="baseline", help="parameter set the grid is about (default baseline)")
     mp.add_argument("--parameters", metavar="FILE", help=PARAMETERS_HELP)
     mp.add_argument("--set", action="append", metavar="COMPONENT.PARAMETER=VALUE", help="further changes (repeatable)")
-    mp.add_argument("--jobs", type=int, default=2, help="points computed on a local dask cluster of this many "
-                                                        "worker processes (default 2; 1: in this process)")
+    _cluster_options(mp, "points computed")
     mp.add_argument("--out", default="out/map", help="output directory (default out/map); an earlier run of the "
                                                      "same grid there is resumed")
     mp.add_argument("--quiet", action="store_true", help="no progress bar")
-    mp.add_argument("--scheduler", help="address of a running dask scheduler (e.g. tcp://host:8786); default: a local cluster of --jobs workers")
     lv = sub.add_parser("levers", help="what would make the combination safer: each lever (analysis/data/levers.toml) "
                                        "moved -/+ a step, from the eigenvalues: DIR/levers.json and levers.png")
     lv.add_argument("--parameter-set", default="baseline", help="parameter set the levers are about (default baseline)")
@@ -93,8 +97,7 @@ def make_parser() -> argparse.ArgumentParser:
     sd.add_argument("--method", choices=METHODS, default="time",
                     help="time: co-simulated impulses, as the thesis (default); eigen: the linearised model "
                          "(fast; D of its impulse response, beside the least stable mode's zeta)")
-    sd.add_argument("--jobs", type=int, default=2, help="runs on a local dask cluster of this many worker "
-                                                        "processes (default 2; 1: in this process)")
+    _cluster_options(sd, "runs")
     sd.add_argument("--ssp", help="the .ssp for --method time (default: build/CarCaravan.ssp, built if missing)")
     sd.add_argument("--parameter-set", default="baseline",
                     help="parameter set every case is changed from (default baseline; thesis-program: the "
@@ -104,14 +107,12 @@ def make_parser() -> argparse.ArgumentParser:
                     help="a change to every case, the default included (repeatable); not of what the study's cases set")
     sd.add_argument("--out", help="output directory (default out/study-NAME); an earlier run there is resumed")
     sd.add_argument("--quiet", action="store_true", help="no progress bar")
-    sd.add_argument("--scheduler", help="address of a running dask scheduler (e.g. tcp://host:8786); default: a local cluster of --jobs workers")
     rp = sub.add_parser("report", help="rerun every thesis study and write the validation report "
                                        "(DIR/report.md, a plot per study, the score)")
     rp.add_argument("--method", choices=METHODS, default="time",
                     help="time (the thesis' co-simulated impulse, default) or eigen (the linearised model)")
     rp.add_argument("--only", nargs="+", action="extend", metavar="NAME", help="just these studies")
-    rp.add_argument("--jobs", type=int, default=2, help="local dask workers (default 2; 1: in this process)")
-    rp.add_argument("--scheduler", help="address of a running dask scheduler")
+    _cluster_options(rp, "the studies' runs")
     rp.add_argument("--ssp", help="the .ssp (default: build/CarCaravan.ssp, built if missing)")
     rp.add_argument("--out", default="docs/validation", help="output directory (default docs/validation); "
                                                              "studies already there are resumed")

@@ -462,9 +462,12 @@ def test_a_build_from_other_sources_is_found(build_dir, tmp_path):
     shutil.copy2(build_dir / "fmus" / "Car.fmu", fmus / "Car.fmu")
     os.utime(fmus / "Car.fmu", (0, 0))            # its time says nothing: the digests are compared
     assert stale_fmus(fmus) == []
+    from caravan_cosim.common import _build_is_stale     # the check that decides regress' rebuild
+    assert not _build_is_stale(tmp_path) and not _build_is_stale(build_dir)
     _car_fmu_of_other_sources(build_dir / "fmus" / "Car.fmu", fmus / "Car.fmu")
     os.utime(fmus / "Car.fmu", (0, 0))
     assert stale_fmus(fmus) == ["Car.fmu"]
+    assert _build_is_stale(tmp_path)
 
 
 def test_an_update_makes_no_golden_of_a_run_that_ended_early_or_holds_a_nan(build_dir, tmp_path, capsys,
