@@ -13,8 +13,12 @@ import os
 import sys
 from pathlib import Path
 
+try:   # the scenarios read the driver's data file as they load: a broken one is a user's edit, said in a line
+    from master.scenarios import IMPULSE_AMPLITUDE_DEG
+except ValueError as _exc:
+    print(f"caravan-cosim: error: {_exc}", file=sys.stderr)
+    raise SystemExit(2) from None
 from master.interrupts import deferred_interrupts, interrupted_exit_code
-from master.scenarios import IMPULSE_AMPLITUDE_DEG
 from caravan_cosim.analysis_commands import levers, report, stability, stability_map, study
 from caravan_cosim.common import (DEFAULT_BUILD, EXIT_CODES, INTERNAL_ERROR, PARAMETERS_HELP, UserError,
                                   _set_names, build)
@@ -316,8 +320,19 @@ def main(argv: list[str] | None = None) -> int:
         # or full file system: the machine's answer, not the tool's fault
         print(f"caravan-cosim: error: cannot use {exc.filename or 'the path'}: {exc.strerror or exc}", file=sys.stderr)
         return 2
-    except Exception:
+    except Exception as exc:
+        if _model_data_error(exc):
+            print(f"caravan-cosim: error: {exc}", file=sys.stderr)
+            return 2
         return _internal_error(args)
+
+
+def _model_data_error(exc: Exception) -> bool:
+    """A ParameterError of the physics that no command turned into its own message: a vehicle data
+    file broken as the physics loads (its defaults are read at import), from the package or from an
+    FMU's packed copy of it (`vehicle_physics_<hash>`, the build's, whose class is another object)."""
+    cls = type(exc)
+    return cls.__name__ == "ParameterError" and cls.__module__.split(".")[0].startswith("vehicle_physics")
 
 
 # the file-system answers to a user's paths (a file where a folder belongs, no permission, read-only, full)

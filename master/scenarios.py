@@ -36,11 +36,23 @@ def _driver_defaults() -> dict[str, Any]:
     import importlib.util
     spec = importlib.util.find_spec("vehicle_physics")
     path = Path(next(iter(spec.submodule_search_locations))) / "data" / "driver_f4.toml"
-    with open(path, "rb") as fh:
-        tables = tomllib.load(fh)
-    return {k: v for table in tables.values() if isinstance(table, dict) for k, v in table.items()}
+    try:
+        with open(path, "rb") as fh:
+            tables = tomllib.load(fh)
+    except FileNotFoundError:
+        raise ScenarioError(f"the driver's data file is missing: {path}") from None
+    except tomllib.TOMLDecodeError as exc:   # its message holds the line and column
+        raise ScenarioError(f"{path}: malformed TOML: {exc}") from None
+    values = {k: v for table in tables.values() if isinstance(table, dict) for k, v in table.items()}
+    for key in _DRIVER_FACTS:
+        if isinstance(values.get(key), bool) or not isinstance(values.get(key), (int, float)):
+            raise ScenarioError(f"{path}: '{key}' must be a number, got {values.get(key, 'none')!r}")
+    return values
 
 
+# what the scenarios take from the driver's data file
+_DRIVER_FACTS = ("steer_amplitude", "steer_start", "steer_duration", "set_speed", "pad_radius",
+                 "speed_ramp_duration")
 _DRIVER = _driver_defaults()
 # The thesis' impulse, as the driver's open-loop input states it (degrees to 1e-9: 60, not 59.99999999999999)
 IMPULSE_AMPLITUDE_DEG = round(math.degrees(_DRIVER["steer_amplitude"]), 9)
