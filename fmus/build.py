@@ -22,6 +22,7 @@ import argparse
 import contextlib
 import hashlib
 import io
+import importlib
 import platform
 import re
 import shutil
@@ -265,7 +266,7 @@ def install_host_shim(fmu: Path, shim: Path) -> None:
 def build_all(out_dir: Path, names: list[str] | None = None) -> dict[str, Path]:
     # The physics reads its data files as it loads: a broken one fails here, named by its own path
     # (a ParameterError), rather than inside a build from the build's temporary copy of it.
-    import vehicle_physics  # noqa: F401
+    importlib.import_module("vehicle_physics")
     names = names or [n for n, s in FMU_SCRIPTS.items() if s.exists()]
     return {n: build_fmu(n, out_dir) for n in names}
 
