@@ -43,6 +43,7 @@ from vehicle_physics.equilibrium import EquilibriumError
 from vehicle_physics.tyre import TableFormatError, TirFormatError
 from vehicle_physics.parameters import DATA_DIR, ParameterError, record_from_toml
 
+from . import experiment
 from .vehicle_start import vehicle_start_parameters
 
 from fmus.units import DISPLAY_UNITS, base_unit_attributes, unit_name, unit_table
@@ -118,9 +119,8 @@ class PhysicsSlave(Fmi2Slave):
     log_categories = {**Fmi2Slave.log_categories,
                       MODEL_WARNING: "warnings of the model about its settings, once when initialisation ends"}
 
-    # the thesis' impulse test, 10 s; 5 ms steps because a host that holds its inputs over a step
-    # (libcosim) couples the link stably only below about 10 ms (README, "Where the 20 ms comes from")
-    default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=0.005)
+    default_experiment = DefaultExperiment(start_time=experiment.START_TIME, stop_time=experiment.STOP_TIME,
+                                           step_size=experiment.STEP_SIZE)
     parameter_record: type = None          # frozen dataclass of the physics core
     parameter_file: str = ""               # TOML in vehicle_physics/data with the defaults
     inputs: Sequence[Signal] = ()

@@ -12,6 +12,8 @@ from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
+from fmus import experiment
+
 SCENARIOS = ("impulse", "step", "sine", "steer-pad", "straight", "table")
 
 # The scenario settings that shape each scenario's steering (the speed, its ramp and the stop
@@ -20,10 +22,6 @@ STEERING_SETTINGS = {"impulse": ("amplitude_deg", "start_time", "duration"),
                      "step": ("amplitude_deg", "start_time", "duration"),
                      "sine": ("amplitude_deg", "start_time", "duration"),
                      "steer-pad": ("radius",), "straight": (), "table": ("table_file",)}
-
-DEFAULT_STOP_TIME = {"impulse": 10.0, "step": 10.0, "sine": 10.0, "steer-pad": 50.0,
-                     "straight": 10.0, "table": 10.0}
-
 
 class ScenarioError(ValueError):
     """A bad scenario setting; the message names it."""
@@ -62,6 +60,10 @@ IMPULSE_WIDTH = float(_DRIVER["steer_duration"])    # s (the thesis does not sta
 # The initial speed where none is given: the steer-pad starts slowly (the thesis' 2 m/s, DRIV2's
 # ramp then raises it), the others at a typical towing speed (the driver's set speed).
 DEFAULT_SPEED = {"steer-pad": 2.0}
+# The stop time where none is given: the thesis' test run (the FMUs' default experiment); the
+# steer-pad runs to the end of its speed ramp (the driver's).
+DEFAULT_STOP_TIME = {**{name: experiment.STOP_TIME for name in SCENARIOS},
+                     "steer-pad": float(_DRIVER["speed_ramp_duration"])}
 STEER_PAD_FINAL_SPEED = 15.0    # m/s at the end of the steer-pad's ramp unless given (the thesis' 2 -> 15)
 TOWING_SPEED = float(_DRIVER["set_speed"])
 

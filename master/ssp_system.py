@@ -26,6 +26,8 @@ from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
 from typing import Any, Mapping
 
+from fmus import experiment
+
 from .interrupts import fmu_calls
 from .suggest import did_you_mean
 from .system import Connection, PowerBond, System, close_units
@@ -205,7 +207,7 @@ def ssd_text(system: str | SystemDescription, fmu_dir: Path, parameter_set: str)
             attrs += f' factor="{base.factor!r}"'
         lines.append(f'    <ssc:Unit name="{name}"><ssc:BaseUnit{attrs}/></ssc:Unit>')
     lines += ["  </ssd:Units>",
-              '  <ssd:DefaultExperiment startTime="0" stopTime="10"/>',
+              f'  <ssd:DefaultExperiment startTime="{experiment.START_TIME:g}" stopTime="{experiment.STOP_TIME:g}"/>',
               "</ssd:SystemStructureDescription>", ""]
     return "\n".join(lines)
 

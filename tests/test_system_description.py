@@ -99,3 +99,23 @@ def test_the_monolithic_reference_names_a_connection_it_cannot_route():
                                 + [Connection("car", "lateral_acceleration", "driver", "lateral_velocity")])
     with pytest.raises(ValueError, match="cannot route car.lateral_acceleration -> driver.lateral_velocity"):
         Assembly(combination(25.0), odd)
+
+
+def test_the_fmus_the_ssd_and_the_scenarios_state_one_default_experiment(build_dir):
+    """The thesis' 10 s test is stated once (fmus.experiment): every FMU declares it, the .ssd states
+    it for the system, and a scenario without a stop time runs for it (the steer-pad for its ramp)."""
+    import zipfile
+    from fmus import experiment
+    from master.scenarios import Scenario
+    from vehicle_physics.driver import DriverParameters
+    for fmu in sorted((build_dir / "fmus").glob("*.fmu")):
+        with zipfile.ZipFile(fmu) as zf:
+            found = ET.fromstring(zf.read("modelDescription.xml")).find("DefaultExperiment")
+        assert (float(found.get("startTime")), float(found.get("stopTime")), float(found.get("stepSize"))) == \
+            (experiment.START_TIME, experiment.STOP_TIME, experiment.STEP_SIZE), fmu.name
+    ns = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription"}
+    for name in SYSTEMS:
+        stated = ET.fromstring(ssd_text(name, build_dir / "fmus", "baseline")).find("ssd:DefaultExperiment", ns)
+        assert float(stated.get("stopTime")) == experiment.STOP_TIME
+    assert Scenario().resolved().stop_time == experiment.STOP_TIME
+    assert Scenario(name="steer-pad").resolved().stop_time == DriverParameters().speed_ramp_duration
