@@ -27,6 +27,7 @@ from pathlib import Path, PurePosixPath
 from typing import Any, Mapping
 
 from fmus import experiment
+from fmus.units import BASE_UNITS, DISPLAY_UNITS
 
 from .interrupts import fmu_calls
 from .suggest import did_you_mean
@@ -201,8 +202,7 @@ def ssd_text(system: str | SystemDescription, fmu_dir: Path, parameter_set: str)
               "  </ssd:System>", "  <ssd:Units>"]
     for name in sorted(units):
         base = units[name]
-        attrs = "".join(f' {b}="{getattr(base, b)}"' for b in ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
-                        if getattr(base, b))
+        attrs = "".join(f' {b}="{getattr(base, b)}"' for b in BASE_UNITS if getattr(base, b))
         if base.factor != 1.0:
             attrs += f' factor="{base.factor!r}"'
         lines.append(f'    <ssc:Unit name="{name}"><ssc:BaseUnit{attrs}/></ssc:Unit>')
@@ -737,9 +737,9 @@ def _convert(value: str, typ: str):
     return value
 
 
-_UNIT_FACTORS = {("rad", "deg"): 180.0 / math.pi, ("deg", "rad"): math.pi / 180.0,
-                 ("m/s", "km/h"): 3.6, ("km/h", "m/s"): 1 / 3.6}
-_BASE_EXPONENTS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
+# what a file may convert without defining the units: the FMUs' display units and back (deg for rad, km/h for m/s)
+_UNIT_FACTORS = {pair: f for unit, (display, factor) in DISPLAY_UNITS.items()
+                 for pair, f in (((unit, display), factor), ((display, unit), 1.0 / factor))}
 
 
 def unit_definitions(root, path: str = "ssd:Units") -> dict[str, tuple[tuple[int, ...], float, float]]:
@@ -752,7 +752,7 @@ def unit_definitions(root, path: str = "ssd:Units") -> dict[str, tuple[tuple[int
         base = unit.find("ssc:BaseUnit", ns)
         if base is None:
             continue
-        out[unit.get("name")] = (tuple(int(base.get(e, 0)) for e in _BASE_EXPONENTS),
+        out[unit.get("name")] = (tuple(int(base.get(e, 0)) for e in BASE_UNITS),
                                  float(base.get("factor", 1.0)), float(base.get("offset", 0.0)))
     return out
 
@@ -765,7 +765,7 @@ def fmu_units(model_description) -> dict[str, tuple[tuple[int, ...], float, floa
         base = unit.baseUnit
         if base is None:
             continue
-        exponents = tuple(int(getattr(base, e, 0) or 0) for e in _BASE_EXPONENTS)
+        exponents = tuple(int(getattr(base, e, 0) or 0) for e in BASE_UNITS)
         factor, offset = float(base.factor or 1.0), float(base.offset or 0.0)
         out[unit.name] = (exponents, factor, offset)
         for d in getattr(unit, "displayUnits", None) or []:
