@@ -503,7 +503,7 @@ def run_regression(build_dir: Path, names: Sequence[str] | None = None, update: 
     each result passed to `on_result` as it is made. A case whose golden is missing or broken is
     a result with its `error`, and the others still run; what no case can run with (a cases file,
     an unknown case, a --set no unit accepts) raises RegressError."""
-    from master.ssp_system import SspError
+    from master.ssp_archive import SspError
     from master.units import MasterError
     from vehicle_physics.parameters import ParameterError
     cases = load_cases(cases_file)

@@ -117,7 +117,7 @@ def _points_file(out_dir: Path, ssp: Path, parameter_set: str, overrides: Mappin
                  target_g, amplitude_deg: float = IMPULSE_AMPLITUDE_DEG) -> tuple[Path, str]:
     from analysis.fingerprint import model_fingerprint
     from analysis.sweep import STUDY_STEP
-    from master.ssp_system import ssp_identity
+    from master.ssp_archive import ssp_identity
     # what the .ssp runs, not its file's time: the same sources built again resume the job
     stamp = json.dumps({"ssp": ssp_identity(Path(ssp)), "parameter_set": parameter_set,
                         "overrides": sorted(overrides.items()), "target_g": target_g, "amplitude_deg": amplitude_deg,

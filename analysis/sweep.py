@@ -146,7 +146,7 @@ def check_runs(ssp: Path, parameter_set: str = "baseline", overrides: dict | Non
     parameter set), or a system without the units `needs` names, is a ParameterError naming it,
     before anything is run or written. Returns the parameter values the runs apply
     ({component: {parameter: value}})."""
-    from master.ssp_system import SspError, one_line
+    from master.ssp_archive import SspError, one_line
     from master.units import MasterError
     try:
         r, loaded, cause = _impulse_run(ssp, speed, parameter_set, overrides, IMPULSE_AMPLITUDE_DEG, STUDY_STEP, STUDY_STEP, [])

@@ -24,7 +24,7 @@ class UserError(Exception):
 def build(out: Path, quiet: bool = False) -> dict[str, Path]:
     """Build the four FMUs into out/fmus and pack out/CarCaravan.ssp and out/CarAlone.ssp."""
     from fmus.build import build_all
-    from master.ssp_system import pack_ssp, write_ssp_sources
+    from master.ssp_write import pack_ssp, write_ssp_sources
     from master.system_description import SYSTEMS
     if out.exists() and not out.is_dir():
         raise UserError(f"cannot build into {out}: it is a file, not a folder")
@@ -195,7 +195,8 @@ def exit_code(completed: bool, unit_failed: bool, interrupted: bool = False) -> 
 # ----------------------------------------------------------------------------- speeds and parameter sets
 def _set_names() -> str:
     """The parameter sets' names for a help text, from ssp/parameter_sets.toml (their one source)."""
-    from master.ssp_system import SspError, parameter_sets
+    from master.ssp_archive import SspError
+    from master.ssp_system import parameter_sets
     try:
         return ", ".join(parameter_sets())
     except SspError:
@@ -204,7 +205,8 @@ def _set_names() -> str:
 
 def _parameter_sets(name: str) -> dict:
     """Every parameter set of the SSP sources, after checking that `name` is one of them."""
-    from master.ssp_system import SspError, parameter_sets
+    from master.ssp_archive import SspError
+    from master.ssp_system import parameter_sets
     try:
         sets = parameter_sets()
     except SspError as exc:

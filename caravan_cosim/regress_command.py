@@ -15,7 +15,7 @@ from caravan_cosim.common import (DEFAULT_BUILD, UserError, _build_is_stale, _na
 def regress(args: argparse.Namespace) -> int:
     from analysis.regress import GOLDEN_DIR, RegressError, at_time, miss_text, run_regression, write_junit, write_report
     from vehicle_physics.parameters import ParameterError
-    from master.ssp_system import SspError
+    from master.ssp_archive import SspError
     from master.units import MasterError
 
     from analysis.regress import describe_case, excess_text, load_cases

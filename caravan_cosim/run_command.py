@@ -105,7 +105,7 @@ def run(args: argparse.Namespace) -> int:
     ssp = _ssp_path(args.ssp, scenario.system)
     if args.ssp:
         # the system is the .ssp's: --system (or a config's) only where it says the same
-        from master.ssp_system import ssd_system_name
+        from master.ssp_archive import ssd_system_name
         from master.system_description import SYSTEMS
         named = ssd_system_name(ssp)
         if named in SYSTEMS and named != scenario.system:
@@ -115,14 +115,14 @@ def run(args: argparse.Namespace) -> int:
             implied = scenario_parameters(replace(scenario, extra={}))
         if named not in SYSTEMS and args.stop_time is None and not args.config:
             # another system's .ssp: its own DefaultExperiment says how long it runs, not the scenario
-            from master.ssp_system import ssd_default_stop_time
+            from master.ssp_archive import ssd_default_stop_time
             stop = ssd_default_stop_time(ssp)
             if stop is not None:
                 scenario = replace(scenario, stop_time=stop)
                 check_times(f"{ssp.name}'s DefaultExperiment stopTime")
         if named not in SYSTEMS and not chosen_master:
             # another tool's system may state the fixed step it is meant to run at (libcosim, OMSimulator)
-            from master.ssp_system import ssd_stated_step
+            from master.ssp_archive import ssd_stated_step
             stated = ssd_stated_step(ssp)
             if stated is not None:
                 args.algorithm, args.step = "fixed", stated[0]
@@ -159,7 +159,8 @@ def _fit_results_to_step(args, what: str) -> None:
 def _set_changes_nothing_here(name: str, system) -> list[str]:
     """The components a project parameter set changes, where the system has none of them (the
     caravan's sets on CarAlone); [] otherwise, and for a set ssp/parameter_sets.toml does not hold."""
-    from master.ssp_system import DEFAULT_SET, SspError, parameter_sets
+    from master.ssp_system import DEFAULT_SET, parameter_sets
+    from master.ssp_archive import SspError
     if name == DEFAULT_SET:
         return []
     try:
@@ -183,7 +184,8 @@ def _scenario_had_no_place(loaded, implied: dict) -> bool:
 def _load_and_run(args, scenario, implied, settings, ssp, origins):
     """Load the .ssp and run it: (loaded system, settings applied, algorithm, result, wall time, interrupted)."""
     from master.algorithms import run_cosimulation
-    from master.ssp_system import SspError, algorithm_settings, load_ssp, one_line
+    from master.ssp_archive import SspError, one_line
+    from master.ssp_system import algorithm_settings, load_ssp
     from master.system_description import first_error
     from master.units import MasterError
     try:
@@ -310,7 +312,8 @@ def _run_loaded(args, scenario, implied, settings, ssp, plotter, origins) -> int
     from master.results import (peak_values, write_animation, write_results_csv, write_run_ssv,
                           write_summary)
     user_settings = dict(settings)       # the user's changes, before the scenario's are merged in
-    from master.ssp_system import ssd_system_name, write_run_ssp
+    from master.ssp_archive import ssd_system_name
+    from master.ssp_write import write_run_ssp
     if scenario.system == "CarAlone":
         implied = {k: v for k, v in implied.items() if not k.startswith(("caravan.", "towball."))}
     out = Path(args.out)

@@ -55,7 +55,7 @@ def write_summary(path: Path, summary: Mapping[str, Any]) -> None:
 def write_run_ssv(path: Path, applied: Mapping[str, Mapping[str, tuple[str, Any]]], set_name: str) -> None:
     """The complete parameter set of the run, names prefixed by component (bind at system level)."""
     flat = {f"{comp}.{name}": value for comp, params in applied.items() for name, value in params.items()}
-    from .ssp_system import ssv_text
+    from .ssp_write import ssv_text
     _atomic_write_text(path, ssv_text(set_name, flat))
 
 

@@ -235,17 +235,19 @@ def test_a_system_with_a_subsystem_runs_as_the_flat_one(build_dir, tmp_path, fac
 
 
 def lts_list(ssp):
-    from master.ssp_system import _read_ssd, _ssd_root, connection_transformations, flatten_system
-    return flatten_system(_read_ssd(ssp).system, "x",
-                          connection_transformations(_ssd_root(ssp, "SystemStructure.ssd"))).connections
+    from master.ssp_archive import read_ssd, ssd_root, connection_transformations
+    from master.ssp_flatten import flatten_system
+    return flatten_system(read_ssd(ssp).system, "x",
+                          connection_transformations(ssd_root(ssp, "SystemStructure.ssd"))).connections
 
 
 def test_the_flattened_connections_compose_the_transformations_and_keep_every_branch(build_dir, tmp_path):
-    from master.ssp_system import _read_ssd, _ssd_root, connection_transformations, flatten_system
+    from master.ssp_archive import read_ssd, ssd_root, connection_transformations
+    from master.ssp_flatten import flatten_system
 
     def flat_of(ssp):
-        lts = connection_transformations(_ssd_root(ssp, "SystemStructure.ssd"))
-        return lts, {(c.start, c.end): c for c in flatten_system(_read_ssd(ssp).system, "x", lts).connections}
+        lts = connection_transformations(ssd_root(ssp, "SystemStructure.ssd"))
+        return lts, {(c.start, c.end): c for c in flatten_system(read_ssd(ssp).system, "x", lts).connections}
     _, flat = flat_of(build_dir / "CarCaravan.ssp")
     halves, nested = flat_of(_nested_ssp(build_dir, tmp_path, 4.0))
     assert set(flat) == set(nested) and len(flat) > 10
@@ -385,14 +387,15 @@ def test_a_binding_on_a_system_reaches_components_by_their_path_and_has_the_last
                          "component 'caravan': a binding sets a parameter or an input's start value"),
 ])
 def test_a_system_binding_that_names_no_components_parameter_is_an_error(build_dir, tmp_path, name, needle):
-    from master.ssp_system import SspError
+    from master.ssp_archive import SspError
     with pytest.raises(SspError, match=re.escape(needle)):
         load_ssp(_with_system_binding(build_dir, tmp_path, {name: 1.0}), "baseline")
 
 
 def test_component_names_repeated_across_subsystems_are_refused(build_dir, tmp_path):
-    from master.ssp_system import SspError, _read_ssd, flatten_system
-    sysd = _read_ssd(_nested_ssp(build_dir, tmp_path)).system
+    from master.ssp_archive import SspError, read_ssd
+    from master.ssp_flatten import flatten_system
+    sysd = read_ssd(_nested_ssp(build_dir, tmp_path)).system
     towcar = next(e for e in sysd.elements if e.name == "TowCar")
     sysd.elements.append(next(e for e in towcar.elements if e.name == "car"))    # a second 'car' at the top
     with pytest.raises(SspError, match="component name 'car' is used in more than one system"):
@@ -400,7 +403,7 @@ def test_component_names_repeated_across_subsystems_are_refused(build_dir, tmp_p
 
 
 def _nested_system(build_dir, tmp_path, edit_text=None):
-    from master.ssp_system import _read_ssd
+    from master.ssp_archive import read_ssd
     from ssp_edit import nest_in_subsystem
 
     def edit(name, data):
@@ -408,7 +411,7 @@ def _nested_system(build_dir, tmp_path, edit_text=None):
             return data
         data = nest_in_subsystem(data, ("car", "driver"), "TowCar")
         return edit_text(data) if edit_text else data
-    return _read_ssd(edited_ssp(build_dir / "CarCaravan.ssp", tmp_path / "n.ssp", edit)).system
+    return read_ssd(edited_ssp(build_dir / "CarCaravan.ssp", tmp_path / "n.ssp", edit)).system
 
 
 @pytest.mark.parametrize("change,needle", [
@@ -419,7 +422,8 @@ def _nested_system(build_dir, tmp_path, edit_text=None):
      "connection caravan.hitch_x -> .car_hitch_x names 'caravan', which is no element of that system"),
 ])
 def test_a_connection_to_what_its_system_does_not_hold_is_an_error(build_dir, tmp_path, change, needle):
-    from master.ssp_system import SspError, flatten_system
+    from master.ssp_archive import SspError
+    from master.ssp_flatten import flatten_system
 
     def edit(data):
         assert data.count(change[0]) == 1
@@ -431,7 +435,7 @@ def test_a_connection_to_what_its_system_does_not_hold_is_an_error(build_dir, tm
 def test_transformations_compose_in_path_order_and_a_suppressed_unit_conversion_stays_off(build_dir, tmp_path):
     """towball.car_fy -> TowCar.car_hitch_fy (x 2, + 0.1) -> car.hitch_fy (x 3, + 0.5): y = 3 (2 x + 0.1)
     + 0.5 = 6 x + 0.8 (the reverse order would give + 1.1)."""
-    from master.ssp_system import flatten_system
+    from master.ssp_flatten import flatten_system
     sysd = _nested_system(build_dir, tmp_path)
     lts = {(("CarCaravan",), "towball", "car_fy", "TowCar", "car_hitch_fy"): (2.0, 0.1, True),
            (("CarCaravan", "TowCar"), None, "car_hitch_fy", "car", "hitch_fy"): (3.0, 0.5, False)}
@@ -472,7 +476,7 @@ def test_a_value_given_in_another_unit_is_converted_to_the_parameters(build_dir,
 @pytest.mark.parametrize("unit,why", [("m", "which does not convert to the parameter's kg.m2"),
                                        ("furlong", "a unit that neither the .ssv, the .ssd nor the FMU defines")])
 def test_a_value_whose_unit_does_not_convert_names_the_file_and_the_parameter(build_dir, tmp_path, unit, why):
-    from master.ssp_system import SspError
+    from master.ssp_archive import SspError
     ssv = _ssv_with_units({"caravan.yaw_inertia": (1.2, unit)})
     ssp = _with_top_binding(build_dir, tmp_path, _binding("resources/with_units.ssv"),
                             [("resources/with_units.ssv", ssv)])
@@ -534,7 +538,7 @@ def test_an_fmus_own_unit_and_display_unit_definitions_convert(fmu_dir):
     # what a connection or a value between two units neither the .ssd nor the .ssv defines falls back on
     import math
     from fmpy import read_model_description
-    from master.ssp_system import fmu_units, unit_conversion
+    from master.ssp_values import fmu_units, unit_conversion
     defined = fmu_units(read_model_description(str(fmu_dir / "Driver.fmu")))
     assert unit_conversion("deg/s", "rad/s", defined) == pytest.approx((math.pi / 180.0, 0.0), rel=1e-15)
     assert unit_conversion("m/s", "km/h", defined) == pytest.approx((3.6, 0.0), rel=1e-15)
@@ -580,7 +584,7 @@ def test_a_unit_on_a_subsystem_connector_converts_hop_by_hop(build_dir, tmp_path
 @pytest.mark.parametrize("inline", [False, True])
 def test_a_mapping_entry_with_another_transformation_is_refused_by_name(build_dir, tmp_path, inline):
     # FMPy passes such a value on untransformed; an integer mapping of the caravan's yaw inertia
-    from master.ssp_system import SspError
+    from master.ssp_archive import SspError
     entry = (b'<ssm:MappingEntry source="caravan.I" target="caravan.yaw_inertia"><ssc:IntegerMappingTransformation>'
              b'<ssc:MapEntry source="1" target="2"/></ssc:IntegerMappingTransformation></ssm:MappingEntry>')
     ssm_ns = b'xmlns:ssm="http://ssp-standard.org/SSP1/SystemStructureParameterMapping"'
@@ -694,7 +698,7 @@ def test_a_unit_output_another_reads_ends_the_run_where_it_turns_nan(foreign_ssp
 
 
 def test_a_component_name_with_a_dot_is_refused_at_load(foreign_ssp, tmp_path):
-    from master.ssp_system import SspError
+    from master.ssp_archive import SspError
     with pytest.raises(SspError, match=r"component name 'tow\.1' holds a dot"):
         load_ssp(_tow_alone_ssp(foreign_ssp, tmp_path / "dotted.ssp", name="tow.1"), "baseline")
 
@@ -703,7 +707,7 @@ def test_the_run_ssv_writes_each_value_as_its_type(tmp_path):
     """run.ssp's values are read back by SSP readers against the FMUs' types: an Integer or Boolean
     written as a Real was refused (fmpy's reader here, as any conforming one)."""
     from fmpy.ssp.ssd import read_ssv
-    from master.ssp_system import ssv_text
+    from master.ssp_write import ssv_text
     path = tmp_path / "v.ssv"
     path.write_text(ssv_text("run", {"n": ("Integer", 3), "on": ("Boolean", True), "off": ("Boolean", "false"),
                                      "x": ("Real", 0.1), "s": ("String", "a<b")}))
@@ -760,7 +764,7 @@ def test_what_the_master_does_not_run_is_said_by_name(foreign_ssp, tmp_path, cap
     that asks for model exchange runs as co-simulation, which is said."""
     import logging
     import zipfile
-    from master.ssp_system import SspError
+    from master.ssp_archive import SspError
     alone = _tow_alone_ssp(foreign_ssp, tmp_path / "alone.ssp")
     with zipfile.ZipFile(alone) as zf:
         ssd = zf.read("SystemStructure.ssd").decode()
@@ -917,7 +921,7 @@ def test_an_enumeration_is_bound_and_written_by_its_item_name(gear_selector_fmu,
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1
     assert "'gear' is 'third', no item of its enumeration 'Gear': one of 'first' (1), 'second' (2)" in err
-    with pytest.raises(__import__("master.ssp_system", fromlist=["SspError"]).SspError,
+    with pytest.raises(__import__("master.ssp_archive", fromlist=["SspError"]).SspError,
                        match=r"gear.ssv: parameter 'gear' is 'reverse', no item of its enumeration 'Gear'"):
         load_ssp(_gear_ssp(gear_selector_fmu, tmp_path / "bad.ssp", "reverse"), "baseline")
 
@@ -928,7 +932,7 @@ def test_an_enumeration_item_keeps_its_name_through_a_copy_and_bad_items_are_lef
     import copy
     import pickle
     from types import SimpleNamespace as NS
-    from master.ssp_system import enumeration_value
+    from master.ssp_values import enumeration_value
     variable = NS(declaredType=NS(name="Gear", items=[NS(name="odd", value="1.5"), NS(name="second", value="2"),
                                                       NS(name="none", value=None)]))
     value = enumeration_value(variable, 2.0)

@@ -98,7 +98,8 @@ def test_an_ssp_packed_from_files_only_their_owner_may_read_is_readable_by_every
     import shutil
     import stat
     import zipfile
-    from master.ssp_system import SSP_SOURCE_DIR, pack_ssp
+    from master.ssp_system import SSP_SOURCE_DIR
+    from master.ssp_write import pack_ssp
     fmus, sources = tmp_path / "fmus", tmp_path / "ssp"
     shutil.copytree(fmu_dir, fmus)
     shutil.copytree(SSP_SOURCE_DIR, sources)

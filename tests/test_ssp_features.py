@@ -3,7 +3,8 @@ import math
 
 import pytest
 
-from master.ssp_system import SspError, load_ssp
+from master.ssp_archive import SspError
+from master.ssp_system import load_ssp
 from ssp_edit import edited_ssp, with_model_description
 
 
@@ -236,7 +237,7 @@ def test_every_ssd_of_the_build_is_valid_ssp_1_0_and_names_a_master_for_omsimula
     from pathlib import Path
     import fmpy.ssp
     from lxml import etree
-    from master.ssp_system import FOREIGN_MASTER_STEP
+    from master.ssp_write import FOREIGN_MASTER_STEP
     schema = etree.XMLSchema(etree.parse(str(Path(fmpy.ssp.__file__).parent / "schema" / "SystemStructureDescription.xsd")))
     oms = "{https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd}"
     for archive in ("CarCaravan.ssp", "CarAlone.ssp"):
@@ -251,7 +252,7 @@ def test_every_ssd_of_the_build_is_valid_ssp_1_0_and_names_a_master_for_omsimula
 
 def test_an_ssv_value_with_xml_characters_reads_back_as_it_was():
     from lxml import etree
-    from master.ssp_system import ssv_text
+    from master.ssp_write import ssv_text
     text = 'a "quoted" <path> & it\'s\tall\nhere'
     root = etree.fromstring(ssv_text('set "x" & y', {"tyre_file": ("String", text)}).encode())
     ns = {"ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues"}

@@ -324,7 +324,7 @@ def test_a_rebuild_of_the_same_sources_is_the_same_job_and_a_change_is_another(b
     resume; now it holds what the .ssp runs: every build gives the FMUs a new GUID and time, and
     neither counts, while a changed parameter file or FMU member does."""
     import re
-    from master.ssp_system import ssp_identity
+    from master.ssp_archive import ssp_identity
     ssp = build_dir / "CarCaravan.ssp"
     fresh = lambda name, xml: re.sub(rb'guid="[^"]*"', b'guid="{00000000-0000-0000-0000-000000000001}"',
                                      re.sub(rb'generationDateAndTime="[^"]*"', b'generationDateAndTime="2030-01-01"', xml))

@@ -7,7 +7,7 @@ import pytest
 
 from analysis.linear import combination
 from master.monolithic import Assembly
-from master.ssp_system import ssd_text
+from master.ssp_write import ssd_text
 from master.system import Connection
 from master.system_description import SYSTEMS, SystemDescription
 from vehicle_physics import car as cr
