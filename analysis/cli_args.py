@@ -40,14 +40,10 @@ def changes_text(changes: dict[str, object]) -> str:
 def fmu_only_units(component: str) -> dict[str, str]:
     """The parameters a unit's FMU has beyond its physics record, with their units (read only to say
     so in a message: an error, a unit slip). Here, not in analysis.linear, so that `run` reads them
-    without importing the linear analysis."""
-    import importlib
-    try:
-        module = importlib.import_module(f"{component}_fmu.{component}_slave")
-    except ImportError:
-        return {}
-    slaves = [c for c in vars(module).values() if isinstance(c, type) and hasattr(c, "extra_parameters")]
-    return {p[0]: p[2] for c in slaves for p in (*c.extra_parameters, *getattr(c, "integration_parameters", ()))}
+    without importing the linear analysis; from fmus.fmu_settings, which the slave scripts declare
+    theirs from, so that neither pythonfmu nor the physics is imported for them."""
+    from fmus.fmu_settings import FMU_SETTINGS
+    return {name: unit for name, _, unit, _ in FMU_SETTINGS.get(component, ())}
 
 
 def atypical_settings(settings: dict[str, object]) -> list[str]:

@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 from fmus.slave_base import PhysicsSlave, angle_limit_reason, check_vehicle_start_parameters
-from fmus.vehicle_start import vehicle_start_parameters
+from fmus.fmu_settings import FMU_SETTINGS
 from vehicle_physics import car as cr
 
 
@@ -11,7 +11,7 @@ class CarSlave(PhysicsSlave):
 
     parameter_record = cr.CarParameters
     parameter_file = "car_sierra.toml"
-    extra_parameters = vehicle_start_parameters("tow-ball centre")
+    own_parameters = FMU_SETTINGS["car"]
     inputs = cr.CAR_INPUTS
     input_nominals = {"hitch_fx": 1000.0, "hitch_fy": 1000.0, "hitch_fz": 1000.0, "hitch_mz": 1000.0,
                       "steering_wheel_angle": 0.1, "drive_torque": 100.0, "brake_torque": 100.0}

@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 from fmus.slave_base import PhysicsSlave, angle_limit_reason, check_vehicle_start_parameters
-from fmus.vehicle_start import vehicle_start_parameters
+from fmus.fmu_settings import FMU_SETTINGS
 from vehicle_physics import caravan as cv
 
 
@@ -11,7 +11,7 @@ class CaravanSlave(PhysicsSlave):
 
     parameter_record = cv.CaravanParameters
     parameter_file = "caravan_bailey.toml"
-    extra_parameters = vehicle_start_parameters("coupling head")
+    own_parameters = FMU_SETTINGS["caravan"]
     inputs = cv.CARAVAN_INPUTS
     input_nominals = {"hitch_fx": 1000.0, "hitch_fy": 1000.0, "hitch_fz": 1000.0, "hitch_mz": 1000.0}
     outputs = cv.CARAVAN_OUTPUTS

@@ -44,7 +44,7 @@ from vehicle_physics.tyre import TableFormatError, TirFormatError
 from vehicle_physics.parameters import DATA_DIR, ParameterError, record_from_toml
 
 from . import experiment
-from .vehicle_start import vehicle_start_parameters
+from .fmu_settings import vehicle_start_parameters
 
 from fmus.units import DISPLAY_UNITS, base_unit_attributes, unit_name, unit_table
 
@@ -125,17 +125,12 @@ class PhysicsSlave(Fmi2Slave):
     parameter_file: str = ""               # TOML in vehicle_physics/data with the defaults
     inputs: Sequence[Signal] = ()
     outputs: Sequence[Signal] = ()
-    extra_parameters: Sequence[tuple[str, float, str, str]] = ()   # name, default, unit, description
+    # name, default, unit, description of the FMU's parameters beyond the record (fmus.fmu_settings)
+    own_parameters: Sequence[tuple[str, float, str, str]] = ()
     # outputs follow the state only (the inputs act through the derivative): no direct feedthrough
     direct_feedthrough = False
     # typical magnitude of an input (FMI `nominal`): a master scales its coupling error by it
     input_nominals: dict[str, float] = {}
-    # numerical settings every unit with continuous states has
-    integration_parameters: Sequence[tuple[str, float, str, str]] = (
-        ("input_extrapolation", 1.0, "1",
-         "inputs over a step: 0 held at their values at its start (zero-order hold), 1 extrapolated "
-         "linearly from the last two communication points (makes the coupling second order)"),
-    )
 
     def __init__(self, **kwargs: Any):
         super().__init__(**kwargs)
@@ -173,7 +168,7 @@ class PhysicsSlave(Fmi2Slave):
             else:
                 self.register_variable(Real(f.name, causality=Fmi2Causality.parameter,
                                             variability=Fmi2Variability.fixed, description=description))
-        for name, default, unit, description in (*self.extra_parameters, *self.integration_parameters):
+        for name, default, unit, description in self.own_parameters:
             self._units[name] = unit
             setattr(self, name, default)
             self.register_variable(Real(name, causality=Fmi2Causality.parameter,
@@ -204,7 +199,7 @@ class PhysicsSlave(Fmi2Slave):
         self._input_by_vr = {vr: v.name for vr, v in self.vars.items() if v.causality == Fmi2Causality.input}
         self._input_names = [s[0] for s in self.inputs]
         self._parameter_names = ([f.name for f in dataclasses.fields(self.parameter_record)]
-                                 + [e[0] for e in (*self.extra_parameters, *self.integration_parameters)])
+                                 + [e[0] for e in self.own_parameters])
         self._setting_names = self._parameter_names + self._input_names
         self._built_for = None
         self._inputs: tuple | None = None      # validated input values; None after any change
@@ -760,7 +755,6 @@ class FeedthroughSlave(PhysicsSlave):
     discrete state; it runs on the first read after an input, a step or a
     restore changed something, never once per read."""
 
-    integration_parameters = ()
     direct_feedthrough = True
 
     def __init__(self, **kwargs: Any):

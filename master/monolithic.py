@@ -20,7 +20,7 @@ from typing import Any, Mapping
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from fmus.vehicle_start import vehicle_start_parameters
+from fmus.fmu_settings import vehicle_start_parameters
 from vehicle_physics import car as cr
 from vehicle_physics import caravan as cv
 from vehicle_physics import driver as dv
@@ -30,7 +30,7 @@ from vehicle_physics.parameters import record_from_mapping
 from .system_description import SYSTEMS, SystemDescription
 
 _CORES = ("car", "caravan", "towball", "driver")     # the components this reference has a core for
-# the vehicles' start speed where none is given: their FMUs' default (fmus.vehicle_start)
+# the vehicles' start speed where none is given: their FMUs' default (fmus.fmu_settings)
 _DEFAULT_SPEED = next(v for n, v, *_ in vehicle_start_parameters("") if n == "initial_speed")
 _LINK_KINEMATICS = tuple(name for name, _, _ in tb.LINK_INPUTS[:len(tb.LinkKinematics._fields)])
 

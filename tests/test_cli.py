@@ -469,7 +469,7 @@ def test_the_scenarios_defaults_are_the_drivers_data_file_values():
 def test_the_vehicles_start_speed_is_the_drivers_towing_speed():
     """The FMUs' default start speed and the driver's set speed are one towing speed: a vehicle
     trimmed at another speed than the driver holds would start with a speed step."""
-    from fmus.vehicle_start import vehicle_start_parameters
+    from fmus.fmu_settings import vehicle_start_parameters
     from master.scenarios import TOWING_SPEED
     (start,) = [v for n, v, *_ in vehicle_start_parameters("") if n == "initial_speed"]
     assert start == TOWING_SPEED

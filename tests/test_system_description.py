@@ -119,3 +119,22 @@ def test_the_fmus_the_ssd_and_the_scenarios_state_one_default_experiment(build_d
         assert float(stated.get("stopTime")) == experiment.STOP_TIME
     assert Scenario().resolved().stop_time == experiment.STOP_TIME
     assert Scenario(name="steer-pad").resolved().stop_time == DriverParameters().speed_ramp_duration
+
+
+def test_each_fmus_own_settings_are_what_it_declares_beyond_its_record(build_dir):
+    """fmus.fmu_settings is the one list of each FMU's parameters beyond its physics record, which the
+    command line's messages read without importing pythonfmu: every FMU declares exactly those."""
+    import dataclasses
+    from fmpy import read_model_description
+    from fmus.fmu_settings import FMU_SETTINGS
+    from vehicle_physics.records import RECORDS
+    desc = SYSTEMS["CarCaravan"]
+    assert set(FMU_SETTINGS) == set(desc.components)
+    for comp in desc.components:
+        md = read_model_description(str(build_dir / "fmus" / desc.fmu_file(comp)))
+        declared = {v.name: v for v in md.modelVariables if v.causality == "parameter"}
+        record = {f.name for f in dataclasses.fields(RECORDS[comp])}
+        own = {name: default for name, default, _, _ in FMU_SETTINGS[comp]}
+        assert set(declared) - record == set(own), comp
+        for name, default in own.items():
+            assert float(declared[name].start) == default, (comp, name)
