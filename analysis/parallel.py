@@ -6,14 +6,12 @@ order the cases finish. With one job (or one case) everything runs here;
 otherwise on a dask `LocalCluster` of `jobs` single-threaded worker
 processes, or on the cluster whose scheduler is at `scheduler` (e.g.
 tcp://host:8786). `fn` must be a module-level function and the items
-picklable. On a terminal each finished case moves a progress line on
-stderr (`cases_done`).
+picklable. It draws nothing: a command that shows progress counts the
+pairs as they come (caravan_cosim.common's bar, which --quiet silences).
 """
 from __future__ import annotations
 
 import logging
-import sys
-import time
 from contextlib import contextmanager
 from typing import Any, Callable, Iterator, Sequence
 
@@ -22,27 +20,10 @@ class SchedulerError(RuntimeError):
     """The dask scheduler named by the user cannot be reached."""
 
 
-def cases_done(pairs: Iterator[tuple[int, Any]], total: int, stream=None) -> Iterator[tuple[int, Any]]:
-    """Pass (index, result) pairs through, writing `k/total cases done` on a terminal."""
-    stream = sys.stderr if stream is None else stream
-    show = getattr(stream, "isatty", lambda: False)()
-    t0 = time.perf_counter()
-    done = 0
-    for pair in pairs:
-        done += 1
-        if show:
-            bar = "#" * (25 * done // max(total, 1))
-            stream.write(f"\r[{bar:<25}] {done}/{total} cases done ({time.perf_counter() - t0:.0f} s)")
-            if done >= total:
-                stream.write("\n")
-            stream.flush()
-        yield pair
-
-
 @contextmanager
 def executor(jobs: int = 1, n_tasks: int = 2, scheduler: str | None = None):
     if scheduler is None and (jobs <= 1 or n_tasks <= 1):
-        yield lambda fn, items: (lambda items: cases_done(_serial(fn, items), len(items)))(list(items))
+        yield lambda fn, items: _serial(fn, list(items))
         return
     from dask.distributed import Client, LocalCluster
     cluster = None
@@ -67,7 +48,7 @@ def executor(jobs: int = 1, n_tasks: int = 2, scheduler: str | None = None):
             client.run(_set_log_levels, {**levels, "distributed.worker": logging.CRITICAL,
                                          "caravan_cosim.model": logging.CRITICAL})
             client.run(_ignore_model_warnings)
-        yield lambda fn, items: cases_done(_on_dask(client, fn, list(items)), len(items))
+        yield lambda fn, items: _on_dask(client, fn, list(items))
     finally:
         client.close()
         if cluster is not None:

@@ -6,6 +6,7 @@ import argparse
 import logging
 import math
 import sys
+import time
 from pathlib import Path
 
 
@@ -142,7 +143,18 @@ def _warn_atypical(values: dict[str, object], origins: dict[str, str] | None = N
         logging.getLogger("caravan_cosim").warning("%s", line if where == "--set" else f"{where}: {line}")
 
 
+def _draw_bar(fraction: float, text: str, stream=None) -> None:
+    """The one progress line of the commands, redrawn in place on stderr; a full one ends the line."""
+    stream = sys.stderr if stream is None else stream
+    fraction = min(max(fraction, 0.0), 1.0)
+    stream.write(f"\r[{'#' * int(25 * fraction):<25}] {text}")
+    if fraction >= 1.0:
+        stream.write("\n")
+    stream.flush()
+
+
 def _progress_bar(enabled: bool):
+    """A run's progress(t, stop_time) as it goes (None where not `enabled`: --quiet, no terminal)."""
     if not enabled:
         return None
     state = {"last": -1}
@@ -151,11 +163,7 @@ def _progress_bar(enabled: bool):
         pct = int(100 * t / stop) if stop > 0 else 100
         if pct != state["last"]:
             state["last"] = pct
-            bar = "#" * (pct // 4)
-            sys.stderr.write(f"\r[{bar:<25}] {pct:3d}%  t = {t:7.2f} s")
-            if pct >= 100:
-                sys.stderr.write("\n")
-            sys.stderr.flush()
+            _draw_bar(pct / 100, f"{pct:3d}%  t = {t:7.2f} s")
         return True
     return progress
 
@@ -265,15 +273,14 @@ def _warn_stale_build(build_dir: Path, ssps: list | None = None) -> tuple[str, b
     return said, bool(running)
 
 
-def _count_bar(enabled: bool):
+def _count_bar(enabled: bool, stream=None):
+    """progress(finished, total) of a command's cases (None where not `enabled`: --quiet, no terminal)."""
     if not enabled:
         return None
+    t0 = time.perf_counter()
 
     def progress(n, total):
-        sys.stderr.write(f"\r[{'#' * (25 * n // total):<25}] {n}/{total}")
-        if n >= total:
-            sys.stderr.write("\n")
-        sys.stderr.flush()
+        _draw_bar(n / max(total, 1), f"{n}/{total} done ({time.perf_counter() - t0:.0f} s)", stream)
     return progress
 
 
