@@ -81,7 +81,7 @@ def coupling_model(speed: float, overrides: Mapping[str, Any] | None = None) -> 
     g = dict(zip(names, np.split(g_all, np.cumsum(sizes)[:-1])))
 
     def car_rhs(xu):
-        return cr.car_derivatives(0.0, xu[:nc], cr.CarInputs(*xu[nc:]), m.car.p, m.car.d, m.car.tyres)
+        return cr.car_derivatives(xu[:nc], cr.CarInputs(*xu[nc:]), m.car)
 
     def van_rhs(xu):
         return cv.caravan_derivatives(xu[:nv], cv.CaravanInputs(*xu[nv:]), m.caravan)

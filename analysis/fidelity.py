@@ -94,8 +94,9 @@ def _car_written_as_the_thesis():
     (it enters through the trim pitch alone, S dtheta about 0.05 kg m)."""
     orig = cr.car_derivatives
 
-    def derivatives(t, x, inputs, p, d, tyres, aux=None, lag_rates=True):
-        dx = orig(t, x, inputs, p, d, tyres, aux, lag_rates)
+    def derivatives(x, inputs, m, wheel_results_out=None, lag_rates=True):
+        dx = orig(x, inputs, m, wheel_results_out, lag_rates)
+        p, d = m.p, m.d
         e = d.rolling_moment
         _, b12, b22 = symmetric_inverse(d.total_mass, e, d.roll_inertia_axis)
         e_u_r = e * x[cr.U] * x[cr.YAW_RATE]

@@ -32,6 +32,7 @@ from vehicle_physics import car as cr
 from vehicle_physics import caravan as cv
 from vehicle_physics import driver as dv
 from vehicle_physics import towball as tb
+from vehicle_physics.differences import jacobian
 from vehicle_physics.equilibrium import EquilibriumError
 from vehicle_physics.parameters import ParameterError, record_from_mapping
 from vehicle_physics.records import RECORDS, VEHICLE_RECORDS
@@ -154,15 +155,9 @@ class Mode:
 
 
 def central_jacobian(f: Callable[[np.ndarray], Any], x0: np.ndarray, rel_step: float = 1e-6) -> np.ndarray:
-    """Central differences of f about x0, one column per entry of x0 (step rel_step, at least absolute)."""
-    cols = []
-    for j in range(len(x0)):
-        h = rel_step * max(1.0, abs(x0[j]))
-        xp, xm = x0.copy(), x0.copy()
-        xp[j] += h
-        xm[j] -= h
-        cols.append((np.asarray(f(xp), dtype=float) - np.asarray(f(xm), dtype=float)) / (2.0 * h))
-    return np.column_stack(cols)
+    """Central differences of f about x0 (vehicle_physics.differences.jacobian), the linearised
+    analyses' default step."""
+    return jacobian(f, x0, rel_step, central=True)
 
 
 def linearise(m: MonolithicSystem, rel_step: float = 1e-6) -> LinearModel:

@@ -25,7 +25,7 @@ class _NullTyre:
 
 def _state(model):
     """A cornering state: trim at 20 m/s, then 1 s of a 40 deg steering-wheel input."""
-    x0, torque = car.car_initial_state(model.p, 20.0, tyres=model.tyres, derived=model.d)
+    x0, torque = car.car_initial_state(model, 20.0)
     inputs = car.CarInputs(steering_wheel_angle=0.7, drive_torque=torque)
     x = integrate_rk4(lambda t, y: model.derivatives(t, y, inputs), 0.0, x0, 1.0, 2e-3)
     return x, inputs
@@ -33,12 +33,11 @@ def _state(model):
 
 def bench(model, x, inputs, repeats=31, calls=2000):
     f = car.car_derivatives
-    p, d, tyres = model.p, model.d, model.tyres
     samples = []
     for _ in range(repeats):
         t0 = time.perf_counter()
         for _ in range(calls):
-            f(0.0, x, inputs, p, d, tyres)
+            f(x, inputs, model)
         samples.append((time.perf_counter() - t0) / calls * 1e6)
     return statistics.median(samples), min(samples)
 

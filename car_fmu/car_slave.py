@@ -30,23 +30,22 @@ class CarSlave(PhysicsSlave):
     def initial_state(self, model, inputs):
         check_vehicle_start_parameters(self)
         ci = cr.CarInputs(*inputs)
-        x0, torque = cr.car_initial_state(model.p, float(self.initial_speed), hitch_fz=ci.hitch_fz,
-                                          hitch_fx=ci.hitch_fx, tyres=model.tyres, derived=model.d,
-                                          yaw=float(self.initial_yaw), hitch_x=float(self.initial_hitch_x),
-                                          hitch_y=float(self.initial_hitch_y))
+        x0, torque = cr.car_initial_state(model, float(self.initial_speed), hitch_fz=ci.hitch_fz,
+                                          hitch_fx=ci.hitch_fx, yaw=float(self.initial_yaw),
+                                          hitch_x=float(self.initial_hitch_x), hitch_y=float(self.initial_hitch_y))
         self._trim_torque = float(torque)
         return x0
 
     def derivatives(self, x, inputs, model):
-        return cr.car_derivatives(0.0, x, inputs, model.p, model.d, model.tyres)
+        return cr.car_derivatives(x, inputs, model)
 
     def output_values(self, x, inputs, model):
-        values = cr.car_outputs(x, inputs, model.p, model.d, model.tyres)
+        values = cr.car_outputs(x, inputs, model)
         values["trim_drive_torque"] = self._trim_torque
         return values
 
     def state_output_values(self, x, model):
-        values = cr.car_state_outputs(x, model.d)
+        values = cr.car_state_outputs(x, model)
         values["trim_drive_torque"] = self._trim_torque
         return values
 

@@ -36,8 +36,8 @@ from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
 from pathlib import Path
 
-from vehicle_physics.integrators import (FrozenJacobianRosenbrock, StiffModes, integrate_rk4, jacobian,
-                                         stable_substep)
+from vehicle_physics.differences import jacobian
+from vehicle_physics.integrators import FrozenJacobianRosenbrock, StiffModes, integrate_rk4, stable_substep
 
 from vehicle_physics.equilibrium import EquilibriumError
 from vehicle_physics.tyre import TableFormatError, TirFormatError

@@ -104,8 +104,7 @@ class Assembly:
         self.nose = self._routed("towball", "static_nose_load", {"caravan": {"static_nose_load": self.nose_output}})
         at_rest = {"towball": {"car_fz": self.nose, "caravan_fz": -self.nose}}
         hitch = [self._routed("car", f"hitch_f{c}", at_rest) for c in "xyz"]
-        xc0, self.trim_torque = cr.car_initial_state(m.car.p, speed, hitch_fx=hitch[0], hitch_fz=hitch[2],
-                                                     tyres=m.car.tyres, derived=m.car.d,
+        xc0, self.trim_torque = cr.car_initial_state(m.car, speed, hitch_fx=hitch[0], hitch_fz=hitch[2],
                                                      yaw=e.get("initial_yaw", 0.0),
                                                      hitch_x=e.get("initial_hitch_x", 0.0),
                                                      hitch_y=e.get("initial_hitch_y", 0.0))
@@ -140,7 +139,7 @@ class Assembly:
         return [0.0 if src is None else signals[src[0]][src[1]] for src in plan]
 
     def _state_outputs(self, xc, xv) -> dict[str, dict[str, float]]:
-        out = {"car": dict(cr.car_state_outputs(xc, self.m.car.d), trim_drive_torque=self.trim_torque)}
+        out = {"car": dict(cr.car_state_outputs(xc, self.m.car), trim_drive_torque=self.trim_torque)}
         if self.nv:
             out["caravan"] = dict(cv.caravan_state_outputs(xv, self.m.caravan), static_nose_load=self.nose_output)
         return out
@@ -178,8 +177,7 @@ class Assembly:
         """dy/dt; `steering_wheel_angle` replaces the driver's steering (linearisation input)."""
         xc, xv, xd = self.split(y)
         signals, dstate, dinp = self.evaluate(t, y)
-        parts = [cr.car_derivatives(t, xc, self._car_inputs(signals, steering_wheel_angle),
-                                    self.m.car.p, self.m.car.d, self.m.car.tyres)]
+        parts = [cr.car_derivatives(xc, self._car_inputs(signals, steering_wheel_angle), self.m.car)]
         if self.nv:
             vi = cv.CaravanInputs(*self._record("caravan", cv.CaravanInputs._fields, signals))
             parts.append(cv.caravan_derivatives(xv, vi, self.m.caravan))
@@ -197,8 +195,7 @@ class Assembly:
     def outputs(self, t, y) -> dict[str, float]:
         xc, xv, xd = self.split(y)
         signals, _, _ = self.evaluate(t, y)
-        out = {f"car.{k}": v for k, v in cr.car_outputs(xc, self._car_inputs(signals), self.m.car.p,
-                                                          self.m.car.d, self.m.car.tyres).items()}
+        out = {f"car.{k}": v for k, v in cr.car_outputs(xc, self._car_inputs(signals), self.m.car).items()}
         out.update({f"driver.{k}": v for k, v in signals.get("driver", {}).items()})
         if self.nv:
             vi = cv.CaravanInputs(*self._record("caravan", cv.CaravanInputs._fields, signals))

@@ -57,7 +57,7 @@ def caravan_cases():
 def car_cases():
     model = cr.CarModel(cr.CarParameters.baseline())
     for k, (speed, kick) in enumerate(((22.0, 1.0), (31.0, -0.7))):
-        x, torque = cr.car_initial_state(model.p, speed, hitch_fz=545.6, tyres=model.tyres, derived=model.d)
+        x, torque = cr.car_initial_state(model, speed, hitch_fz=545.6)
         x = x.copy()
         x[cr.V] += 0.3 * kick
         x[cr.YAW_RATE] += 0.2 * kick
@@ -77,8 +77,7 @@ def car_cases():
             x[cr.FX1 + i] += 40.0 * (i - 1.5)
         inputs = cr.CarInputs(0.35 * kick, torque + 150.0, 40.0, 350.0 * kick, -650.0 * kick, 545.6 + 120.0,
                               -45.0 * kick, 4.0, 0.3)
-        rhs = lambda lag_rates=True, x=x, inputs=inputs: cr.car_derivatives(0.0, x, inputs, model.p, model.d,
-                                                                           model.tyres, lag_rates=lag_rates)
+        rhs = lambda lag_rates=True, x=x, inputs=inputs: cr.car_derivatives(x, inputs, model, lag_rates=lag_rates)
         yield f"car/{k}", x, rhs(), rhs
 
 

@@ -35,13 +35,13 @@ def simulate(model, x0, inputs_of_t, t_end, h_max, dt=0.05):
 def steady_turn(p, speed, swa, t_end=4.0, h_max=2e-3, tyres=None):
     """Trim at `speed`, ramp the steering wheel to `swa` over 0.5 s, hold; state and outputs at t_end."""
     m = c.CarModel(p, tyres=tyres)
-    x0, torque = c.car_initial_state(p, speed, tyres=m.tyres, derived=m.d)
+    x0, torque = c.car_initial_state(m, speed)
     x = simulate(m, x0, lambda t: c.CarInputs(swa * min(t / 0.5, 1.0), torque), t_end, h_max)
     return x, m.outputs(x, c.CarInputs(swa, torque)), m
 
 
 def test_straight_running_from_trim_neither_drifts_nor_settles(baseline, model):
-    x0, torque = c.car_initial_state(baseline, 25.0, hitch_fz=NOSE_LOAD, tyres=model.tyres, derived=model.d)
+    x0, torque = c.car_initial_state(model, 25.0, hitch_fz=NOSE_LOAD)
     inp = c.CarInputs(drive_torque=torque, hitch_fz=NOSE_LOAD)
     x = simulate(model, x0, lambda t: inp, 10.0, 1e-3, dt=0.5)
     for i in (c.Y, c.YAW, c.V, c.YAW_RATE, c.ROLL, c.ROLL_RATE):
@@ -74,13 +74,13 @@ def test_free_oscillation_conserves_mechanical_energy(baseline):
     for i, r in enumerate(radii):
         x[c.ZW1 + i] = -r + 0.003 * i
         x[c.OMEGA1 + i] = 10.0 / r
-    e0 = c.mechanical_energy(x, d)
+    e0 = c.mechanical_energy(x, m)
     # the disturbance's energy, for scale: energy above the design state at rest
     rest = np.zeros(c.N_STATES)
     rest[c.Z], rest[c.PITCH] = d.z_sprung, d.design_pitch
     for i, r in enumerate(radii):
         rest[c.ZW1 + i] = -r
-    scale = c.mechanical_energy(x, d) - c.mechanical_energy(rest, d) \
+    scale = c.mechanical_energy(x, m) - c.mechanical_energy(rest, m) \
         - 0.5 * d.total_mass * (10.0 ** 2) - 0.5 * p.wheel_spin_inertia * sum((10.0 / r) ** 2 for r in radii)
     assert scale > 100.0     # J: a real oscillation
     inp = c.CarInputs()
@@ -89,7 +89,7 @@ def test_free_oscillation_conserves_mechanical_energy(baseline):
         y, worst = x.copy(), 0.0
         for k in range(150):
             y = integrate_rk4(lambda t, z: m.derivatives(t, z, inp), k * 0.02, y, 0.02, h)
-            worst = max(worst, abs(c.mechanical_energy(y, d) - e0))
+            worst = max(worst, abs(c.mechanical_energy(y, m) - e0))
         errors.append(worst)
     assert errors[1] < 1e-7 * scale
     assert errors[0] / errors[1] > 12.0              # RK4: error falls like h^4 (ratio 16)
@@ -106,13 +106,13 @@ def test_a_rolling_pitched_yawing_car_exchanges_no_power_its_energy_does_not_hol
             if f.name.startswith("damper_") and not f.name.startswith("damper_ratio")}
     p = baseline.replace(tyre_vertical_damping=0.0, frontal_area=0.0, **zero)
     m = c.CarModel(p, tyres=(ZeroTyre(),) * 4)
-    x, _ = c.car_initial_state(p, 25.0, tyres=m.tyres, derived=m.d)
+    x, _ = c.car_initial_state(m, 25.0)
     x[c.V], x[c.YAW_RATE], x[c.ROLL], x[c.ROLL_RATE] = 0.3, 0.1, 0.03, 0.2
     x[c.PITCH] += 0.01
     x[c.PITCH_RATE], x[c.W] = 0.05, 0.02
     x[c.FX1:] = 0.0
     f = m.derivatives(0.0, x, c.CarInputs())
-    grad = central_jacobian(lambda y: c.mechanical_energy(y, m.d), x).ravel()
+    grad = central_jacobian(lambda y: c.mechanical_energy(y, m), x).ravel()
     scale = m.d.rolling_moment * 25.0 * 0.1 * 0.2
     assert scale > 250.0
     assert abs(grad @ f) < 1e-3          # W: what the finite difference leaves (3e-5 W measured)
@@ -193,7 +193,7 @@ def test_the_full_car_understeers(baseline):
 
 
 def test_free_rolling_wheels_have_no_longitudinal_slip(baseline, model):
-    x0, torque = c.car_initial_state(baseline, 25.0, tyres=model.tyres, derived=model.d)
+    x0, torque = c.car_initial_state(model, 25.0)
     out = model.outputs(x0, c.CarInputs(drive_torque=torque))
     for i in (1, 2):                                  # undriven front wheels
         assert abs(out[f"slip_ratio_{i}"]) < 1e-9
@@ -204,7 +204,7 @@ def test_free_rolling_wheels_have_no_longitudinal_slip(baseline, model):
     p = baseline.replace(frontal_area=0.0, toe_front_0=0.0, toe_front_1=0.0, toe_front_2=0.0,
                          toe_rear_0=0.0, toe_rear_1=0.0, toe_rear_2=0.0)
     m = c.CarModel(p, tyres=model.tyres)
-    x0, torque = c.car_initial_state(p, 25.0, tyres=m.tyres, derived=m.d)
+    x0, torque = c.car_initial_state(m, 25.0)
     out = m.outputs(x0, c.CarInputs(drive_torque=torque))
     assert abs(torque) < 1e-6
     for i in range(1, 5):
@@ -218,7 +218,7 @@ def test_drive_torque_step_gives_the_predicted_slip_and_acceleration(baseline, m
     Tolerances: 0.5 % on the acceleration (pitch and lag transients have
     decayed after 1.5 s), 2 % on the slip (the Magic Formula is 0.4 % below
     its tangent at this slip)."""
-    x0, torque = c.car_initial_state(baseline, 20.0, tyres=model.tyres, derived=model.d)
+    x0, torque = c.car_initial_state(model, 20.0)
     total = torque + 200.0
     inp = c.CarInputs(drive_torque=total)
     x = simulate(model, x0, lambda t: inp, 1.5, 1e-3)
@@ -249,7 +249,7 @@ def test_hitch_velocity_and_power_are_consistent(baseline):
             if f.name.startswith("damper_") and not f.name.startswith("damper_ratio")}
     p = baseline.replace(tyre_vertical_damping=0.0, frontal_area=0.0, **zero)
     m = c.CarModel(p, tyres=(ZeroTyre(),) * 4)
-    x0, _ = c.car_initial_state(p, 15.0, tyres=m.tyres, derived=m.d)
+    x0, _ = c.car_initial_state(m, 15.0)
     rng = np.random.default_rng(3)
     x = x0.copy()
     x[[c.V, c.YAW_RATE, c.PITCH_RATE, c.ROLL_RATE, c.W]] += rng.normal(0, 0.05, 5)
@@ -257,13 +257,13 @@ def test_hitch_velocity_and_power_are_consistent(baseline):
     inp = c.CarInputs(hitch_fx=-800.0, hitch_fy=1200.0, hitch_fz=700.0, hitch_mz=150.0)
     f = m.derivatives(0.0, x, inp)
     eps = 1e-7
-    pos0 = np.array(c.hitch_kinematics(x, m.d)[:3])
-    pos1 = np.array(c.hitch_kinematics(x + eps * f, m.d)[:3])
-    vel = np.array(c.hitch_kinematics(x, m.d)[3:])
+    pos0 = np.array(c.hitch_kinematics(x, m)[:3])
+    pos1 = np.array(c.hitch_kinematics(x + eps * f, m)[:3])
+    vel = np.array(c.hitch_kinematics(x, m)[3:])
     assert (pos1 - pos0) / eps == pytest.approx(vel, abs=1e-5)
     # power: dE/dt along the motion = F_ball . v_ball (inertial, F rotated) + M_z r
-    e0 = c.mechanical_energy(x, m.d)
-    grad = np.array([(c.mechanical_energy(x + eps * np.eye(c.N_STATES)[j], m.d) - e0) / eps
+    e0 = c.mechanical_energy(x, m)
+    grad = np.array([(c.mechanical_energy(x + eps * np.eye(c.N_STATES)[j], m) - e0) / eps
                      for j in range(c.N_STATES)])
     psi = x[c.YAW]
     fxi = inp.hitch_fx * math.cos(psi) - inp.hitch_fy * math.sin(psi)
@@ -278,9 +278,8 @@ def test_the_outputs_computed_are_the_outputs_declared_and_no_others():
     would be read as missing. The trim's drive torque and nose load are the FMUs' to fill."""
     from vehicle_physics import caravan as cv
     model = c.CarModel(c.CarParameters.baseline())
-    x, torque = c.car_initial_state(model.p, 20.0, hitch_fz=545.6, tyres=model.tyres, derived=model.d)
-    out = c.car_outputs(x, c.CarInputs(0.0, torque, 0.0, 0.0, 0.0, 545.6, 0.0, 0.0, 0.0), model.p, model.d,
-                        model.tyres)
+    x, torque = c.car_initial_state(model, 20.0, hitch_fz=545.6)
+    out = c.car_outputs(x, c.CarInputs(0.0, torque, 0.0, 0.0, 0.0, 545.6, 0.0, 0.0, 0.0), model)
     assert set(out) | {"trim_drive_torque"} == {n for n, _, _ in c.CAR_OUTPUTS}
     # rolling at 20 m/s on a radius between the loaded and the free one
     assert all(0.9 * model.p.tyre_free_radius < 20.0 / out[f"wheel_speed_{i}"] < model.p.tyre_free_radius

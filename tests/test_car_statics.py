@@ -35,7 +35,7 @@ def hand_statics(p):
 
 def test_static_axle_loads_equal_the_statics_of_masses_and_cog(baseline, model):
     # Trim at walking pace: the aerodynamic drag (0.7 N) moves < 0.2 N between the axles.
-    x0, torque = c.car_initial_state(baseline, 1.0, tyres=model.tyres, derived=model.d)
+    x0, torque = c.car_initial_state(model, 1.0)
     front, rear, _ = axle_loads(model, x0, torque)
     f_hand, r_hand, m = hand_statics(baseline)
     assert front == pytest.approx(f_hand, abs=0.5)
@@ -49,8 +49,8 @@ def test_static_axle_loads_equal_the_statics_of_masses_and_cog(baseline, model):
 
 def test_nose_load_moves_axle_loads_as_statics_says(baseline, model):
     """A load F behind the rear axle: rear gains F (a + l_tb)/l, front loses F (l_tb - b)/l."""
-    x0, t0 = c.car_initial_state(baseline, 1.0, tyres=model.tyres, derived=model.d)
-    x1, t1 = c.car_initial_state(baseline, 1.0, hitch_fz=NOSE_LOAD, tyres=model.tyres, derived=model.d)
+    x0, t0 = c.car_initial_state(model, 1.0)
+    x1, t1 = c.car_initial_state(model, 1.0, hitch_fz=NOSE_LOAD)
     f0, r0, o0 = axle_loads(model, x0, t0)
     f1, r1, o1 = axle_loads(model, x1, t1, hitch_fz=NOSE_LOAD)
     p = baseline
@@ -66,8 +66,7 @@ def test_nose_load_moves_axle_loads_as_statics_says(baseline, model):
 @pytest.mark.parametrize("speed, hitch_fz, hitch_fx", [(25.0, 0.0, 0.0), (25.0, NOSE_LOAD, -300.0),
                                                        (10.0, NOSE_LOAD, 0.0), (0.0, NOSE_LOAD, 0.0)])
 def test_trim_is_an_equilibrium(baseline, model, speed, hitch_fz, hitch_fx):
-    x0, torque = c.car_initial_state(baseline, speed, hitch_fz=hitch_fz, hitch_fx=hitch_fx,
-                                     tyres=model.tyres, derived=model.d)
+    x0, torque = c.car_initial_state(model, speed, hitch_fz=hitch_fz, hitch_fx=hitch_fx)
     dx = model.derivatives(0.0, x0, c.CarInputs(drive_torque=torque, hitch_fz=hitch_fz, hitch_fx=hitch_fx))
     assert dx[c.X] == pytest.approx(speed, rel=1e-12, abs=1e-15)
     accel = [c.U, c.V, c.YAW_RATE, c.PITCH_RATE, c.ROLL_RATE, c.W, c.ZWD1, c.ZWD2, c.ZWD3, c.ZWD4]
@@ -87,7 +86,7 @@ def test_standing_car_reproduces_the_statics_exactly(baseline, model):
     p = baseline
     b = p.wheelbase - p.front_axle_to_cog
     for load in (0.0, NOSE_LOAD, 1068.0):
-        x0, torque = c.car_initial_state(p, 0.0, hitch_fz=load, tyres=model.tyres, derived=model.d)
+        x0, torque = c.car_initial_state(model, 0.0, hitch_fz=load)
         assert torque == 0.0
         front, rear, _ = axle_loads(model, x0, torque, hitch_fz=load)
         assert front == pytest.approx(f_hand - load * (p.cog_to_hitch - b) / p.wheelbase, rel=1e-9)
@@ -96,8 +95,8 @@ def test_standing_car_reproduces_the_statics_exactly(baseline, model):
 
 
 def test_tow_ball_starts_at_the_origin_at_the_link_height(baseline, model):
-    x0, _ = c.car_initial_state(baseline, 20.0, hitch_fz=NOSE_LOAD, tyres=model.tyres, derived=model.d)
-    hx, hy, hz, hvx, hvy, hvz = c.hitch_kinematics(x0, model.d)
+    x0, _ = c.car_initial_state(model, 20.0, hitch_fz=NOSE_LOAD)
+    hx, hy, hz, hvx, hvy, hvz = c.hitch_kinematics(x0, model)
     assert abs(hx) < 1e-12 and abs(hy) < 1e-12
     assert hvx == pytest.approx(20.0, rel=1e-12) and abs(hvy) < 1e-12 and abs(hvz) < 1e-12
     # Appendix F3: initial tow-ball height 0.36 m (design state)
@@ -105,8 +104,8 @@ def test_tow_ball_starts_at_the_origin_at_the_link_height(baseline, model):
     # The nose load lowers the ball as the axles' wheel rates (spring slope at the design ride
     # height in series with the tyre) predict: rear axle + F(a+l_tb)/l, front - F(l_tb-b)/l, and
     # the ball l_tb-b behind the rear axle. The springs stiffen in bump, so within 10 %.
-    x_free, _ = c.car_initial_state(baseline, 20.0, tyres=model.tyres, derived=model.d)
-    drop = hz - c.hitch_kinematics(x_free, model.d)[2]
+    x_free, _ = c.car_initial_state(model, 20.0)
+    drop = hz - c.hitch_kinematics(x_free, model)[2]
     p, d = baseline, model.d
 
     def wheel_rate(c1, c2, c3, x):
@@ -143,7 +142,7 @@ def test_derived_quantities_follow_the_parameters(baseline):
 def test_a_heavier_car_with_a_moved_cog_still_starts_in_equilibrium(baseline):
     p = baseline.replace(sprung_mass=1500.0, front_axle_to_cog=1.30, cog_height=0.52)
     m = c.CarModel(p)
-    x0, torque = c.car_initial_state(p, 20.0, hitch_fz=NOSE_LOAD, tyres=m.tyres, derived=m.d)
+    x0, torque = c.car_initial_state(m, 20.0, hitch_fz=NOSE_LOAD)
     dx = m.derivatives(0.0, x0, c.CarInputs(drive_torque=torque, hitch_fz=NOSE_LOAD))
     dx[c.X] -= 20.0
     assert np.max(np.abs(dx[:c.FX1])) < 1e-8

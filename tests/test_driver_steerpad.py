@@ -16,7 +16,7 @@ def run_steer_pad(speed, t_end, h_max=2e-3, dt=0.1):
     CoG radii about the circle centre, and the final outputs."""
     p = c.CarParameters.baseline()
     m = c.CarModel(p)
-    x0, torque = c.car_initial_state(p, speed, tyres=m.tyres, derived=m.d)
+    x0, torque = c.car_initial_state(m, speed)
     dp = dr.DriverParameters.baseline().replace(steering_mode="steer-pad", set_speed=speed,
                                                  final_set_speed=speed, feedforward_torque=torque)
 

@@ -11,13 +11,13 @@ def test_the_car_written_the_thesis_way_changes_its_roll_and_yaw_equations_by_th
     row [M E] (dv, dp) unchanged, the roll row [E J_x] (dv, dp) short of the -E u r term, the yaw
     row with -E u p; every other derivative as ours. The original comes back on leaving."""
     model = c.CarModel(c.CarParameters.baseline())
-    x = c.car_initial_state(model.p, 25.0)[0].copy()
+    x = c.car_initial_state(model, 25.0)[0].copy()
     x[c.V], x[c.YAW_RATE], x[c.ROLL], x[c.ROLL_RATE] = 0.3, 0.2, 0.02, 0.15
     inputs = c.CarInputs(0.1, 0.0, 0.0, -200.0, 150.0, 600.0, 0.0, 0.0, 0.0)
     original = c.car_derivatives
-    ours = original(0.0, x, inputs, model.p, model.d, model.tyres)
+    ours = original(x, inputs, model)
     with fidelity._car_written_as_the_thesis():
-        theirs = c.car_derivatives(0.0, x, inputs, model.p, model.d, model.tyres)
+        theirs = c.car_derivatives(x, inputs, model)
     assert c.car_derivatives is original                                             # restored
     d, u = model.d, x[c.U]
     e, m, jx = d.rolling_moment, d.total_mass, d.roll_inertia_axis

@@ -4,8 +4,8 @@ import math
 import numpy as np
 import pytest
 
-from vehicle_physics.integrators import (integrate_rk4, jacobian, rk4_stability_factor, rk4_stable_step,
-                                         stable_substep)
+from vehicle_physics.differences import jacobian
+from vehicle_physics.integrators import integrate_rk4, rk4_stability_factor, rk4_stable_step, stable_substep
 
 
 def test_rk4_stability_boundary_on_the_axes():

@@ -4,10 +4,12 @@ import dataclasses
 import pytest
 
 from vehicle_physics import car, caravan, driver, towball
-from vehicle_physics.parameters import ParameterError, data_file, defaults_from, load_toml, quantity, text
+from vehicle_physics.parameters import (NUMERICS_FILE, ParameterError, data_file, defaults_from, load_toml,
+                                        quantity, text)
 
-RECORDS = [(car.CarParameters, "car_sierra.toml"), (caravan.CaravanParameters, "caravan_bailey.toml"),
-           (towball.TowballParameters, "towball_link02.toml"), (driver.DriverParameters, "driver_f4.toml")]
+RECORDS = [(car.CarParameters, ("car_sierra.toml", NUMERICS_FILE)),
+           (caravan.CaravanParameters, ("caravan_bailey.toml", NUMERICS_FILE)),
+           (towball.TowballParameters, ("towball_link02.toml",)), (driver.DriverParameters, ("driver_f4.toml",))]
 
 
 def _flat(name):
@@ -17,9 +19,13 @@ def _flat(name):
     return out
 
 
-@pytest.mark.parametrize("cls,file", RECORDS, ids=[r[1] for r in RECORDS])
-def test_a_record_built_from_defaults_equals_its_file(cls, file):
-    values = _flat(file)
+@pytest.mark.parametrize("cls,files", RECORDS, ids=[r[1][0] for r in RECORDS])
+def test_a_record_built_from_defaults_equals_its_files(cls, files):
+    values = {}
+    for file in files:
+        given = _flat(file)
+        assert not set(given) & set(values), file        # each default in one file
+        values.update(given)
     record = cls()
     assert {f.name for f in dataclasses.fields(cls)} == set(values)
     for f in dataclasses.fields(cls):
@@ -55,6 +61,26 @@ def test_a_file_missing_a_value_or_with_an_extra_key_is_named(tmp_path, monkeypa
         _record(tmp_path, monkeypatch, 'mass = "heavy"\nname = "x"\n')
     rec = _record(tmp_path, monkeypatch, 'mass = 2\nname = "x"\n')
     assert rec().mass == 2.0 and rec().name == "x"
+
+
+def test_a_record_of_two_files_takes_each_default_from_one_of_them(tmp_path, monkeypatch):
+    """A vehicle's own file and the shared numerics: a value given in both is refused, naming both."""
+    monkeypatch.setattr("vehicle_physics.parameters.DATA_DIR", tmp_path)
+    (tmp_path / "shared.toml").write_text("[numerics]\ngravity = 9.81\n")
+
+    def record(own):
+        (tmp_path / "own.toml").write_text(own)
+
+        @defaults_from("own.toml", "shared.toml")
+        class Rec:
+            mass: float = quantity("kg", "a mass")
+            gravity: float = quantity("m/s2", "gravity")
+        return dataclasses.dataclass(frozen=True)(Rec)
+    assert record("mass = 3\n")().gravity == 9.81
+    with pytest.raises(ParameterError, match=r"shared.toml: gravity given in .*own.toml too"):
+        record("mass = 3\ngravity = 9.8\n")
+    with pytest.raises(ParameterError, match=r"own.toml and .*shared.toml: missing value.*mass"):
+        record("[other]\n")
 
 
 def test_a_value_far_outside_a_car_or_caravan_is_said_with_the_unit_slip():

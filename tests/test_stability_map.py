@@ -124,7 +124,7 @@ def test_a_tail_heavy_point_is_computed_and_said_and_the_weighbridge_figures_fol
     # the car's mass is what its four tyres carry, trimmed alone (no ball load)
     from vehicle_physics import car as cr
     p = cr.CarParameters()
-    x0, _ = cr.car_initial_state(p, 1.0)
+    x0, _ = cr.car_initial_state(cr.CarModel(p), 1.0)
     assert sum(cr.car_tyre_loads(x0, p)) / p.gravity == pytest.approx(base["car_total_mass_kg"], rel=1e-6)
     # moments about the axle: a CoG 0.15 m behind it lifts the ball by M g 0.15 / L
     behind = combination_summary({"caravan.hitch_to_cog": 3.5})

@@ -10,12 +10,13 @@ lagged tyre forces (thesis eq. 2.19).
 
 Public API:
     CarParameters, CarInputs, CarDerived, derive_car(p), car_tyres(p, ...),
-    CarModel(p, tyres=None)                 -- p, derived and tyres bundled
-    car_derivatives(t, x, inputs, p, d, tyres, aux=None) -> np.ndarray
-    car_outputs(x, inputs, p, d, tyres) -> dict, car_state_outputs(x, d) -> dict (no derivative)
-    hitch_kinematics(x, d) -> (x, y, z, vx, vy, vz) of the tow-ball centre
-    car_initial_state(p, speed, hitch_fz=0, hitch_fx=0, ...) -> (x0, drive_torque)
-    mechanical_energy(x, d) -> float
+    CarModel(p, tyres=None)                 -- p, derived and tyres bundled (m below)
+    car_derivatives(x, inputs, m, wheel_results_out=None) -> np.ndarray
+    car_outputs(x, inputs, m) -> dict, car_state_outputs(x, m) -> dict (no derivative)
+    hitch_kinematics(x, m) -> (x, y, z, vx, vy, vz) of the tow-ball centre
+    car_initial_state(m, speed, hitch_fz=0, hitch_fx=0, ...) -> (x0, drive_torque)
+    mechanical_energy(x, m) -> float
+(the caravan's functions take the same arguments in the same order: vehicle_physics.caravan)
 State layout: the index constants below (N_STATES = 36). Wheels: 1 front
 right, 2 front left, 3 rear right, 4 rear left.
 """
@@ -29,9 +30,9 @@ from typing import Any, NamedTuple, Sequence
 import numpy as np
 
 from .equilibrium import EquilibriumError, newton_solve
-from .integrators import check_integrator, integration_fields
+from .integrators import check_integrator
 from .planar_body import solve_body_rows, symmetric_inverse
-from .parameters import (defaults_from, ParameterError, quantity, text,
+from .parameters import (NUMERICS_FILE, defaults_from, numerics_fields, ParameterError, quantity, text,
                          validate_fields)
 from .tyre import (Tyre, TyreScales, check_stated_properties, make_tyre, mounted_pair, relaxation_rate,
                    vertical_tyre_force)
@@ -42,11 +43,11 @@ def _q(unit: str, description: str, **kw: Any) -> Any:
     return quantity(unit, description, **kw)
 
 
-_INTEGRATION = integration_fields()   # fields of this record; their descriptions are shared
+_NUMERICS = numerics_fields()   # fields of this record; descriptions and defaults shared with the other vehicle
 
 
 @dataclass(frozen=True)
-@defaults_from("car_sierra.toml")
+@defaults_from("car_sierra.toml", NUMERICS_FILE)
 class CarParameters:
     """Appendix F2 (and table 4.2) of the thesis: the Ford Sierra 1.8 LX."""
     # masses and inertias
@@ -150,13 +151,13 @@ class CarParameters:
     tyre_file: str = text("tyre property file (.tir or .csv), relative to the data folder or absolute")
     rear_tyre_file: str = text("rear-axle tyre property file; empty: the same as tyre_file")
     # numerics
-    gravity: float = _q("m/s2", "gravitational acceleration", positive=True)
-    min_slip_speed: float = _q("m/s", "speed below which slip is computed against this speed (low-speed guard)", positive=True)
-    brake_smoothing_speed: float = _q("rad/s", "wheel spin rate over which the brake torque builds up (Coulomb regularisation)", positive=True)
-    max_substep: float = _INTEGRATION["max_substep"]
-    substep_stability_fraction: float = _INTEGRATION["substep_stability_fraction"]
-    unloaded_tyre_fraction: float = _INTEGRATION["unloaded_tyre_fraction"]
-    integrator: str = _INTEGRATION["integrator"]
+    gravity: float = _NUMERICS["gravity"]
+    min_slip_speed: float = _NUMERICS["min_slip_speed"]
+    brake_smoothing_speed: float = _NUMERICS["brake_smoothing_speed"]
+    max_substep: float = _NUMERICS["max_substep"]
+    substep_stability_fraction: float = _NUMERICS["substep_stability_fraction"]
+    unloaded_tyre_fraction: float = _NUMERICS["unloaded_tyre_fraction"]
+    integrator: str = _NUMERICS["integrator"]
 
     def __post_init__(self) -> None:
         validate_car(self)
@@ -416,21 +417,22 @@ class CarModel:
         self.tyres = tuple(tyres)
 
     def derivatives(self, t: float, x: np.ndarray, inputs: Sequence[float]) -> np.ndarray:
-        return car_derivatives(t, x, inputs, self.p, self.d, self.tyres)
+        """car_derivatives as an integrator's f(t, x) takes it (the car's equations do not hold t)."""
+        return car_derivatives(x, inputs, self)
 
     def outputs(self, x: np.ndarray, inputs: Sequence[float]) -> dict[str, float]:
-        return car_outputs(x, inputs, self.p, self.d, self.tyres)
+        return car_outputs(x, inputs, self)
 
 
-def car_derivatives(t: float, x: np.ndarray, inputs: Sequence[float], p: CarParameters,
-                    d: CarDerived, tyres: Sequence[Any], aux: list | None = None,
-                    lag_rates: bool = True) -> np.ndarray:
+def car_derivatives(x: np.ndarray, inputs: Sequence[float], m: CarModel,
+                    wheel_results_out: list | None = None, lag_rates: bool = True) -> np.ndarray:
     """State derivative of the car (equations in docs/car.md).
 
-    `inputs` is a CarInputs (or any 9-sequence in its order). `aux`, if given,
+    `inputs` is a CarInputs (or any 9-sequence in its order). `wheel_results_out`, if given,
     receives per-wheel results for car_outputs. lag_rates=False leaves the tyre
     lag rates at 0 and skips the Magic Formula, which only they need (for
     car_outputs: the forces that act are the lag states)."""
+    d, tyres = m.d, m.tyres
     (M, Ms, g, h_ra, h1, Iz, E, S, ia11, ia12, ia22, ib11, ib12, ib22,
      th_d, x_s, h_s, x_b, c_b, hb_ra, inv_ratio, R0, kt, ct, vmin, sig_x, sig_y,
      inv_iw, inv_om_b, qa0, cd, cs,
@@ -528,8 +530,8 @@ def car_derivatives(t: float, x: np.ndarray, inputs: Sequence[float], p: CarPara
             # lifted off: no tyre force acts, and the lag states relax towards zero
             fx_ss = fy_ss = mz_ss = 0.0
             fx = fy = mz = 0.0
-        if aux is not None:
-            aux.append((fz, alpha, kappa, delta, gamma, xi_r, fx, fy, mz))
+        if wheel_results_out is not None:
+            wheel_results_out.append((fz, alpha, kappa, delta, gamma, xi_r, fx, fy, mz))
         fxb = fx * cd_ - fy * sd_
         fyb = fx * sd_ + fy * cd_
         # Suspension force (compression > 0) plus the jacking force of the side force.
@@ -579,12 +581,13 @@ def car_derivatives(t: float, x: np.ndarray, inputs: Sequence[float], p: CarPara
         d_fy[0], d_fy[1], d_fy[2], d_fy[3], d_mz[0], d_mz[1], d_mz[2], d_mz[3]))
 
 
-def hitch_kinematics(x: np.ndarray, d: CarDerived) -> tuple[float, float, float, float, float, float]:
+def hitch_kinematics(x: np.ndarray, m: CarModel) -> tuple[float, float, float, float, float, float]:
     """Inertial position and velocity of the tow-ball centre.
 
     Body point (x_b + (h_s - h_b) dtheta, (h_b - h_ra) phi) in the yaw frame at
     height z_s + (h_s - h_b) - (x_b - x_s) dtheta: the same point whose virtual
     work gives the hitch terms of car_derivatives, so power is consistent."""
+    d = m.d
     th_d, x_s, c_b, hb_ra, x_b = d.design_pitch, d.sprung_cog_x, d.consts[18], d.consts[19], d.hitch_x
     psi, u, v, r = x[YAW], x[U], x[V], x[YAW_RATE]
     dth, q, ph, pr = x[PITCH] - th_d, x[PITCH_RATE], x[ROLL], x[ROLL_RATE]
@@ -651,36 +654,35 @@ def car_tyre_loads(x: np.ndarray, p: CarParameters) -> list[float]:
                                 p.tyre_vertical_damping) for i in range(4)]
 
 
-def car_state_outputs(x: np.ndarray, d: CarDerived) -> dict[str, float]:
+def car_state_outputs(x: np.ndarray, m: CarModel) -> dict[str, float]:
     """The signals that follow from the state alone: the link's and the driver's inputs, the motion."""
     x = x.tolist()   # Python floats: cheaper arithmetic than numpy scalars, and plain output values
-    hx, hy, hz, hvx, hvy, hvz = hitch_kinematics(x, d)
+    hx, hy, hz, hvx, hvy, hvz = hitch_kinematics(x, m)
     u, v, r = x[U], x[V], x[YAW_RATE]
     return {
         "hitch_x": hx, "hitch_y": hy, "hitch_z": hz, "hitch_vx": hvx, "hitch_vy": hvy, "hitch_vz": hvz,
         "yaw": x[YAW], "yaw_rate": r, "x": x[X], "y": x[Y], "speed": u,
         "lateral_velocity": v, "side_slip": math.atan2(v, max(abs(u), 1e-9)),
         "roll": x[ROLL], "roll_rate": x[ROLL_RATE], "pitch": x[PITCH], "pitch_rate": x[PITCH_RATE],
-        "bounce": x[Z] - d.z_sprung, "wheel_speed_1": x[OMEGA1], "wheel_speed_2": x[OMEGA1 + 1],
+        "bounce": x[Z] - m.d.z_sprung, "wheel_speed_1": x[OMEGA1], "wheel_speed_2": x[OMEGA1 + 1],
         "wheel_speed_3": x[OMEGA1 + 2], "wheel_speed_4": x[OMEGA1 + 3],
     }
 
 
-def car_outputs(x: np.ndarray, inputs: Sequence[float], p: CarParameters, d: CarDerived,
-                tyres: Sequence[Any]) -> dict[str, float]:
+def car_outputs(x: np.ndarray, inputs: Sequence[float], m: CarModel) -> dict[str, float]:
     """Signals for the link, the driver and the user.
 
     Everything in car_state_outputs depends on the state only; the
     accelerations (a_y = dv/dt + u r, a_x = du/dt - v r at the CoG) and the
     tyre signals come from one derivative evaluation and use the inputs too
     (results only, not connected to another FMU)."""
-    aux: list = []
-    dx = car_derivatives(0.0, x, inputs, p, d, tyres, aux, lag_rates=False)
+    wheels: list = []
+    dx = car_derivatives(x, inputs, m, wheels, lag_rates=False)
     u, v, r = float(x[U]), float(x[V]), float(x[YAW_RATE])
-    out = car_state_outputs(x, d)
+    out = car_state_outputs(x, m)
     out["lateral_acceleration"] = float(dx[V]) + u * r
     out["longitudinal_acceleration"] = float(dx[U]) - v * r
-    for i, (fz, alpha, kappa, delta, gamma, xr, fx, fy, mz) in enumerate(aux, start=1):
+    for i, (fz, alpha, kappa, delta, gamma, xr, fx, fy, mz) in enumerate(wheels, start=1):
         out[f"wheel_load_{i}"] = fz
         out[f"slip_angle_{i}"] = alpha
         out[f"slip_ratio_{i}"] = kappa
@@ -693,11 +695,12 @@ def car_outputs(x: np.ndarray, inputs: Sequence[float], p: CarParameters, d: Car
     return out
 
 
-def mechanical_energy(x: np.ndarray, d: CarDerived) -> float:
+def mechanical_energy(x: np.ndarray, m: CarModel) -> float:
     """Kinetic + gravity + spring (nonlinear polynomials, anti-roll, tyres) energy; for tests.
 
     The kinetic energy is the one whose Lagrange equations car_derivatives
     integrates (docs/car.md); potentials are zero at the design state."""
+    d = m.d
     (M, Ms, g, h_ra, h1, Iz, E, S, *_rest) = d.consts
     (Fs_f, xd_f, kf1, kf2, kf3, arb_f, Fs_r, xd_r, kr1, kr2, kr3, arb_r) = d.consts[-12:]
     Jx, Jy = d.roll_inertia_axis, d.pitch_inertia_total
@@ -740,9 +743,8 @@ _TRIM_RESIDUALS = (W, PITCH_RATE, ROLL_RATE, U, ZWD1, ZWD2, ZWD3, ZWD4, OMEGA1, 
                    FX1, FX2, FX3, FX4, FY1, FY2, FY3, FY4, MZ1, MZ2, MZ3, MZ4)
 
 
-def car_initial_state(p: CarParameters, speed: float, hitch_fz: float = 0.0, hitch_fx: float = 0.0,
-                      *, tyres: Any = None, derived: CarDerived | None = None, yaw: float = 0.0,
-                      hitch_x: float = 0.0, hitch_y: float = 0.0,
+def car_initial_state(m: CarModel, speed: float, hitch_fz: float = 0.0, hitch_fx: float = 0.0,
+                      *, yaw: float = 0.0, hitch_x: float = 0.0, hitch_y: float = 0.0,
                       tol: float = 1e-10) -> tuple[np.ndarray, float]:
     """Steady straight running at `speed` with constant hitch loads; returns (x0, drive_torque).
 
@@ -756,9 +758,7 @@ def car_initial_state(p: CarParameters, speed: float, hitch_fz: float = 0.0, hit
     drive torque zero)."""
     if not math.isfinite(speed) or speed < 0.0:
         raise ParameterError(f"initial speed must be finite and >= 0, got {speed!r}")
-    d = derive_car(p) if derived is None else derived
-    if tyres is None or not isinstance(tyres, (tuple, list)):
-        tyres = car_tyres(p, tyres)
+    p, d = m.p, m.d
     g = p.gravity
     x = np.zeros(N_STATES)
     x[YAW] = yaw
@@ -798,7 +798,7 @@ def car_initial_state(p: CarParameters, speed: float, hitch_fz: float = 0.0, hit
     def residual(y: np.ndarray) -> np.ndarray:
         xt, torque = unpack(y)
         inp = CarInputs(0.0, torque, 0.0, hitch_fx, 0.0, hitch_fz, 0.0, 0.0, 0.0)
-        return car_derivatives(0.0, xt, inp, p, d, tyres)[res_idx]
+        return car_derivatives(xt, inp, m)[res_idx]
 
     y0 = np.append(x[unknowns], t0) if speed > 0.0 else x[unknowns].copy()
     if speed == 0.0:
@@ -809,7 +809,7 @@ def car_initial_state(p: CarParameters, speed: float, hitch_fz: float = 0.0, hit
         raise EquilibriumError(f"car trim at {speed} m/s failed: {exc}") from None
     x0, torque = unpack(sol.x)
     # Place the car so that its tow-ball centre is at (hitch_x, hitch_y).
-    hx, hy = hitch_kinematics(x0, d)[:2]
+    hx, hy = hitch_kinematics(x0, m)[:2]
     x0[X] += hitch_x - hx
     x0[Y] += hitch_y - hy
     return x0, torque

@@ -14,19 +14,19 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from .integrators import check_integrator, integration_fields
+from .integrators import check_integrator
 from .planar_body import solve_body_rows, symmetric_inverse
-from .parameters import (defaults_from, ParameterError, quantity, text,
+from .parameters import (NUMERICS_FILE, defaults_from, numerics_fields, ParameterError, quantity, text,
                          validate_fields)
 from .tyre import (Tyre, TyreScales, check_stated_properties, make_tyre, mounted_pair, relaxation_rate,
                    vertical_tyre_force)
 
 
-_INTEGRATION = integration_fields()   # fields of this record; their descriptions are shared
+_NUMERICS = numerics_fields()   # fields of this record; descriptions and defaults shared with the other vehicle
 
 
 @dataclass(frozen=True)
-@defaults_from("caravan_bailey.toml")
+@defaults_from("caravan_bailey.toml", NUMERICS_FILE)
 class CaravanParameters:
     """Appendix F, test condition 1 (Bailey caravan on an AL-KO chassis)."""
     sprung_mass: float = quantity("kg", "sprung mass", positive=True, typical=(150, 3000))
@@ -52,13 +52,13 @@ class CaravanParameters:
     cornering_stiffness_scale: float = quantity("1", "tyre cornering-stiffness scale (a .tir: LKY; a table: F_y and M_z)", positive=True)
     aligning_moment_scale: float = quantity("1", "tyre pneumatic-trail scale (a .tir: LTR; 1 for a table)", nonnegative=True)
     tyre_file: str = text("tyre property file (.tir or .csv), relative to the data folder or absolute")
-    gravity: float = quantity("m/s2", "gravitational acceleration", positive=True)
-    min_slip_speed: float = quantity("m/s", "speed below which slip is computed against this speed (low-speed guard)", positive=True)
-    brake_smoothing_speed: float = quantity("rad/s", "wheel spin rate over which the brake torque builds up (Coulomb regularisation)", positive=True)
-    max_substep: float = _INTEGRATION["max_substep"]
-    substep_stability_fraction: float = _INTEGRATION["substep_stability_fraction"]
-    unloaded_tyre_fraction: float = _INTEGRATION["unloaded_tyre_fraction"]
-    integrator: str = _INTEGRATION["integrator"]
+    gravity: float = _NUMERICS["gravity"]
+    min_slip_speed: float = _NUMERICS["min_slip_speed"]
+    brake_smoothing_speed: float = _NUMERICS["brake_smoothing_speed"]
+    max_substep: float = _NUMERICS["max_substep"]
+    substep_stability_fraction: float = _NUMERICS["substep_stability_fraction"]
+    unloaded_tyre_fraction: float = _NUMERICS["unloaded_tyre_fraction"]
+    integrator: str = _NUMERICS["integrator"]
     formulation: str = text("equations of motion: 'consistent' (docs/model.md) or 'thesis' "
                             "(the thesis' printed roll and yaw equations, eq. 2.6/2.8)")
     hitch_roll_model: str = text("where the link acts in roll: 'roll-axis' (the thesis, eq. b49: the link does no "
@@ -194,7 +194,7 @@ class CaravanModel:
 
 
 def caravan_derivatives(x: np.ndarray, inputs: CaravanInputs, m: CaravanModel,
-                        tyre_forces_out: list | None = None, lag_rates: bool = True) -> np.ndarray:
+                        wheel_results_out: list | None = None, lag_rates: bool = True) -> np.ndarray:
     """State derivative of the caravan (equations in docs/model.md).
 
     lag_rates=False leaves the tyre lag rates at 0 and skips the Magic Formula, which only they
@@ -255,8 +255,8 @@ def caravan_derivatives(x: np.ndarray, inputs: CaravanInputs, m: CaravanModel,
     else:
         fx2_ss = fy2_ss = mz2_ss = 0.0
         fx2 = fy2 = mz2 = 0.0
-    if tyre_forces_out is not None:
-        tyre_forces_out[:] = [fz1, fz2, alpha1, alpha2, kappa1, kappa2, fx1, fx2, fy1, fy2, mz1, mz2]
+    if wheel_results_out is not None:
+        wheel_results_out[:] = [fz1, fz2, alpha1, alpha2, kappa1, kappa2, fx1, fx2, fy1, fy2, mz1, mz2]
 
     # Translational and roll motion: lateral and roll are coupled through M_s h1.
     fx_tot = fx1 + fx2 + fhx

@@ -13,7 +13,9 @@ from typing import Callable
 
 import numpy as np
 
-__all__ = ["EquilibriumError", "NewtonResult", "newton_solve", "fd_jacobian"]
+from .differences import jacobian
+
+__all__ = ["EquilibriumError", "NewtonResult", "newton_solve"]
 
 
 class EquilibriumError(RuntimeError):
@@ -26,20 +28,6 @@ class NewtonResult:
     residual: np.ndarray         # f(x), unscaled
     norm: float                  # max |f_i / f_scale_i|
     iterations: int
-
-
-def fd_jacobian(f: Callable[[np.ndarray], np.ndarray], y: np.ndarray, fy: np.ndarray,
-                x_scale: np.ndarray, rel_step: float = 1e-7) -> np.ndarray:
-    """Forward-difference Jacobian; the step of y_j is rel_step * max(|y_j|, x_scale_j)."""
-    n = y.size
-    jac = np.empty((fy.size, n))
-    for j in range(n):
-        h = rel_step * max(abs(y[j]), x_scale[j])
-        yp = y.copy()
-        yp[j] += h
-        h = yp[j] - y[j]                 # the step actually taken (rounding)
-        jac[:, j] = (f(yp) - fy) / h
-    return jac
 
 
 def newton_solve(f: Callable[[np.ndarray], np.ndarray], y0, *, x_scale=None, f_scale=None,
@@ -72,7 +60,7 @@ def newton_solve(f: Callable[[np.ndarray], np.ndarray], y0, *, x_scale=None, f_s
             raise EquilibriumError(f"residual not finite at iteration {it}")
         if nrm <= tol:
             return NewtonResult(y, fy, nrm, it)
-        jac = fd_jacobian(f, y, fy, xs, rel_step)
+        jac = jacobian(f, y, rel_step, scale=xs, f0=fy)
         try:
             step = np.linalg.solve(jac, -fy)
         except np.linalg.LinAlgError:

@@ -45,6 +45,8 @@ from typing import Callable
 
 import numpy as np
 
+from .differences import jacobian
+
 Derivative = Callable[[float, np.ndarray], np.ndarray]
 
 
@@ -307,19 +309,6 @@ def rk4_stable_step(eigenvalues) -> float:
                 hi = mid
         limit = min(limit, lo)
     return limit
-
-
-def jacobian(f: Callable[[np.ndarray], np.ndarray], x: np.ndarray, rel_step: float = 1e-7) -> np.ndarray:
-    """Forward-difference Jacobian df/dx at x (columns scaled to each state's size)."""
-    x = np.asarray(x, dtype=float)
-    f0 = np.asarray(f(x), dtype=float)
-    jac = np.empty((f0.size, x.size))
-    for j in range(x.size):
-        dx = rel_step * max(1.0, abs(x[j]))
-        xp = x.copy()
-        xp[j] += dx
-        jac[:, j] = (np.asarray(f(xp), dtype=float) - f0) / dx
-    return jac
 
 
 def stable_substep(f: Callable[[np.ndarray], np.ndarray], x: np.ndarray, fraction: float,

@@ -70,14 +70,43 @@ def text(description: str) -> Any:
     return dataclasses.field(metadata={"unit": "", "description": description, "kind": "text"})
 
 
-def defaults_from(file_name: str):
-    """Class decorator (inside @dataclass): every field's default is its value in the data file.
+# gravity and the numerical settings both vehicles carry: one file holds their defaults
+NUMERICS_FILE = "numerics.toml"
 
-    A field the file does not give, a key the record does not have, or a value of the
-    wrong kind is an error at import, naming the file and the key."""
+
+def numerics_fields() -> dict:
+    """The fields of NUMERICS_FILE that the car's and the caravan's records carry, as dataclass fields:
+    one description for both."""
+    from .integrators import integration_fields
+    return {
+        "gravity": quantity("m/s2", "gravitational acceleration", positive=True),
+        "min_slip_speed": quantity("m/s", "speed below which slip is computed against this speed "
+                                          "(low-speed guard)", positive=True),
+        "brake_smoothing_speed": quantity("rad/s", "wheel spin rate over which the brake torque builds up "
+                                                   "(Coulomb regularisation)", positive=True),
+        **integration_fields(),
+    }
+
+
+def defaults_from(*file_names: str):
+    """Class decorator (inside @dataclass): every field's default is its value in the data files
+    (the record's own, then shared ones such as NUMERICS_FILE).
+
+    A field no file gives, a key the record does not have or that two of the files give, or a
+    value of the wrong kind is an error at import, naming the file and the key."""
     def apply(cls):
-        path = data_file(file_name)
-        flat = _flatten(load_toml(path))
+        flat, source = {}, {}
+        for file_name in file_names:
+            path = data_file(file_name)
+            values = _flatten(load_toml(path))
+            twice = sorted(set(values) & set(flat))
+            if twice:
+                raise ParameterError(f"{path}: {', '.join(twice)} given in {source[twice[0]]} too "
+                                     "(each default in one file)")
+            flat.update(values)
+            source.update(dict.fromkeys(values, path))
+        path = data_file(file_names[0]) if len(file_names) == 1 else \
+            " and ".join(str(data_file(n)) for n in file_names)
         fields = {k: v for k, v in vars(cls).items() if isinstance(v, dataclasses.Field)}
         missing = sorted(set(fields) - set(flat))
         unknown = sorted(set(flat) - set(fields))
@@ -87,6 +116,7 @@ def defaults_from(file_name: str):
                                   f"unknown key(s) {', '.join(unknown)}" if unknown else "") if part))
         for name, f in fields.items():
             value = flat[name]
+            path = source[name]
             if f.metadata.get("kind") == "text":
                 if not isinstance(value, str):
                     raise ParameterError(f"{path}: '{name}' must be a string, got {value!r}")
