@@ -579,6 +579,15 @@ def run_regression(build_dir: Path, names: Sequence[str] | None = None, update: 
     return results
 
 
+def check_text(c: SignalCheck) -> str:
+    """A check inside its band, in a line: its band and what it is made of, and how far this run is
+    from the golden (the JUnit's system-out, and `regress -v`)."""
+    unit = f" {c.unit}" if c.unit not in ("", "1") else ""
+    moved = (f"largest difference at equal times {quantity(c.difference, c)}" if c.relative is not None
+             else f"difference {quantity(c.difference, c)}")
+    return f"{c.name}: ok, worst 0{unit}, band +-{quantity(c.band, c)}{tolerance_text(c)}, {moved}"
+
+
 def write_junit(path: Path, results: Sequence[CaseResult], not_run: Sequence[str] = (),
                 why_not_run: str = "", warning: str = "") -> Path:
     """The results as JUnit XML, the report format CI servers read (a test case per regression
@@ -600,13 +609,12 @@ def write_junit(path: Path, results: Sequence[CaseResult], not_run: Sequence[str
         elif not r.passed:
             lines = [f"{c.name}: {excess_text(c, '{:.4g}', '+-')}{at_time(c, ' at t = {:.2f} s')}"
                      + (f" ({miss_text(c)})" if miss_text(c) and math.isfinite(c.worst) else "") for c in bad]
-            head = (f"{len(bad)} of {len(r.checks)} signals outside their bands" + (f" ({r.note})" if r.note else "")
+            checked = "signals" if r.time is not None else "values"     # a stability case checks numbers
+            head = (f"{len(bad)} of {len(r.checks)} {checked} outside their bands" + (f" ({r.note})" if r.note else "")
                     if bad or not r.note else r.note)
             ET.SubElement(tc, "failure", message=head, type="regression").text = "\n".join(lines)
-        out = [f"{c.name}: ok, worst 0{' ' + c.unit if c.unit not in ('', '1') else ''}, band +-{quantity(c.band, c)}"
-               f"{tolerance_text(c)}, " + (f"largest difference at equal times {quantity(c.difference, c)}"
-                                          if c.relative is not None else f"difference {quantity(c.difference, c)}")
-               if c.passed else f"{c.name}: REGRESSION, {excess_text(c, '{:.4g}', '+-')}" for c in r.checks]
+        out = [check_text(c) if c.passed else f"{c.name}: REGRESSION, {excess_text(c, '{:.4g}', '+-')}"
+               for c in r.checks]
         ET.SubElement(tc, "system-out").text = "\n".join(([r.note] if r.note else []) + out)
     for case in not_run:         # an error, not a skip: a dashboard must not show an interrupted run as green
         tc = ET.SubElement(suite, "testcase", classname="regress", name=case, time="0.000")

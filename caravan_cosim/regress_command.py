@@ -13,12 +13,12 @@ from caravan_cosim.common import (DEFAULT_BUILD, UserError, _build_is_stale, _na
 
 
 def regress(args: argparse.Namespace) -> int:
-    from analysis.regress import GOLDEN_DIR, RegressError, at_time, miss_text, run_regression, write_junit, write_report
+    from analysis.regress import (GOLDEN_DIR, RegressError, at_time, check_text, describe_case, excess_text,
+                                  load_cases, miss_text, run_regression, write_junit, write_report)
     from vehicle_physics.parameters import ParameterError
     from master.ssp_archive import SspError
     from master.units import MasterError
 
-    from analysis.regress import describe_case, excess_text, load_cases
     if args.only is not None:       # an empty one (a CI variable unset) is no list, not every case
         args.only = _names_listed(args.only)
         if not args.only:
@@ -75,9 +75,12 @@ def regress(args: argparse.Namespace) -> int:
         state = "ERROR" if r.error else "written" if args.update else "ok" if r.passed else "REGRESSION"
         said = "; ".join(n for n in (r.error, r.note) if n)
         print(f"{r.case:{width}s}  {state}" + (f" - {said}" if said else ""), flush=True)
-        for c in [c for c in r.checks if not c.passed]:      # one line per signal outside its band
-            print(f"{'':{width}s}    {c.name}: {excess_text(c)}" + at_time(c)
-                  + (f" ({miss_text(c)})" if miss_text(c) and math.isfinite(c.worst) else ""), flush=True)
+        for c in r.checks:            # one line per signal outside its band; with -v every check's
+            if not c.passed:
+                print(f"{'':{width}s}    {c.name}: {excess_text(c)}" + at_time(c)
+                      + (f" ({miss_text(c)})" if miss_text(c) and math.isfinite(c.worst) else ""), flush=True)
+            elif args.verbose and not args.update:
+                print(f"{'':{width}s}    {check_text(c)}", flush=True)
     try:
         if not args.update and not golden_dir.is_dir():     # before any run (said in the JUnit too)
             raise RegressError(f"--golden {golden_dir}: no such folder (regress --update --golden DIR writes goldens)")

@@ -753,3 +753,34 @@ def test_a_full_temporary_folder_in_one_case_is_that_cases_error_and_the_others_
     assert "impulse-20  ERROR - the run failed: [Errno 28] No space left on device" in out and "car-alone   ok" in out
     suite = ElementTree.parse(junit).getroot().find("testsuite")
     assert (suite.get("errors"), suite.get("failures")) == ("1", "0")
+
+
+def test_a_stability_case_outside_its_bands_counts_values_not_signals(tmp_path):
+    """The stability case checks numbers (D per speed, the two speeds), not time signals: its JUnit
+    failure says how many of those values left their bands."""
+    from analysis.regress import compare_case, read_golden, write_golden, write_junit
+    case = {"kind": "stability", "speeds": [20.0, 25.0], "damping_tolerance": 0.01, "speed_tolerance": 0.2}
+    golden = {"speeds": [20.0, 25.0], "damping": [0.2, 0.16], "zero_damping_speed": 43.0,
+              "reference_damping_speed": 38.0}
+    write_golden(tmp_path / "stability.json", None, golden)
+    result = compare_case("stability", case, None, dict(golden, damping=[0.25, 0.16]),
+                          read_golden(tmp_path / "stability.json"))
+    assert not result.passed
+    write_junit(tmp_path / "regress.xml", [result])
+    failure = ElementTree.parse(tmp_path / "regress.xml").getroot().find("testsuite/testcase/failure")
+    assert failure.get("message") == f"1 of {len(result.checks)} values outside their bands"
+    assert failure.text.startswith("damping at 20 m/s:")
+
+
+def test_verbose_regress_says_every_checks_band_and_margin(build_dir, capsys):
+    """`-v regress` lists each check inside its band with its band and difference, as the JUnit's
+    system-out does; without -v only the verdict (and the checks outside their bands) are printed."""
+    from analysis.regress import load_cases
+    signals = load_cases()["car-alone"]["signals"]
+    assert main(["regress", "--build", str(build_dir), "--only", "car-alone"]) == 0
+    quiet = capsys.readouterr().out
+    assert main(["-v", "regress", "--build", str(build_dir), "--only", "car-alone"]) == 0
+    verbose = capsys.readouterr().out
+    for sig in signals:
+        assert f"{sig}: ok, worst 0" not in quiet
+        assert f"    {sig}: ok, worst 0" in verbose and "band +-" in verbose
