@@ -8,7 +8,7 @@ bash scripts/setup-venv
 # build only where the FMUs or the .ssp are missing or older than what they are built from: a rebuilt
 # .ssp is another .ssp to the stability job, which then runs again what it has (it resumes otherwise)
 # (what the build reads: the FMUs' code and data, the systems, and the master's .ssp writer)
-sources="fmus car_fmu caravan_fmu towball_fmu driver_fmu vehicle_physics ssp master/ssp_system.py
+sources="fmus car_fmu caravan_fmu towball_fmu driver_fmu vehicle_physics ssp master/ssp_*.py
          master/system_description.py master/units.py pyproject.toml"
 stale=0
 for ssp in build/CarCaravan.ssp build/CarAlone.ssp; do

@@ -33,6 +33,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 from scipy.linalg import expm
 
+from fmus.fmu_settings import FMU_SETTINGS
 from analysis import linear as ln
 from vehicle_physics import car as cr
 from vehicle_physics import caravan as cv
@@ -108,7 +109,9 @@ def assembled(cm: CouplingModel) -> np.ndarray:
     return out
 
 
-EXTRAPOLATING_UNITS = ("car", "caravan")    # the units with an `input_extrapolation` parameter
+# the units with an `input_extrapolation` parameter (their FMUs' own settings say which)
+EXTRAPOLATING_UNITS = tuple(unit for unit, own in FMU_SETTINGS.items()
+                            if any(name == "input_extrapolation" for name, *_ in own))
 INPUT_NAMES = {"car": cr.CarInputs._fields, "caravan": cv.CaravanInputs._fields, "driver": dv.DriverInputs._fields}
 
 

@@ -117,7 +117,7 @@ def car_thesis_table() -> str:
             "|---|---|---|---|---|"]
     rows = []
     from contextlib import nullcontext
-    from master.ssp_system import parameter_sets
+    from master.ssp_sets import parameter_sets
     for label, over in (("consistent (default)", {}), ("thesis' printed equations", {"caravan.formulation": "thesis"}),
                         ("parameter set `thesis-program`", dict(parameter_sets()["thesis-program"]))):
         for car, written in (("ours (consistent)", nullcontext), ("written the thesis' way", _car_written_as_the_thesis)):

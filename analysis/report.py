@@ -15,7 +15,7 @@ import math
 import os
 import shutil
 from pathlib import Path
-from typing import Sequence
+from typing import Callable, Sequence
 
 from analysis.fingerprint import model_fingerprint
 from analysis.studies import CLEAR_CHANGE, TOLERANCE, StudyRow, load_studies, score
@@ -76,9 +76,11 @@ def _table(name: str, rows: Sequence[dict]) -> str:
 
 def write_report(out: Path, method: str = "time", ssp: Path | None = None, jobs: int = 2,
                  only: Sequence[str] | None = None, scheduler: str | None = None,
-                 context: StudyContext | None = None) -> Path:
+                 context: StudyContext | None = None,
+                 progress: Callable[[str], Callable[[int, int], None] | None] | None = None) -> Path:
     """Every study (or `only` these) into out/studies/NAME, then out/report.md with the score; each
-    case on top of the context's parameter set and changes (the baseline by default)."""
+    case on top of the context's parameter set and changes (the baseline by default). `progress(name)`
+    gives each study's progress(finished, total), if any."""
     context = context or StudyContext()
     names = list(only or study_names())
     all_rows: list[StudyRow] = []
@@ -88,7 +90,8 @@ def write_report(out: Path, method: str = "time", ssp: Path | None = None, jobs:
         folder = out / "studies" / name
         if folder.exists() and _stale(folder, name, m, context):
             shutil.rmtree(folder)      # another model, method or set: the report reruns it
-        rows = run_study(name, m, folder, ssp, jobs, scheduler=scheduler, context=context)
+        rows = run_study(name, m, folder, ssp, jobs, scheduler=scheduler, context=context,
+                         progress=progress(name) if progress else None)
         plot_study(out / f"{name}.png", name, rows, changed=bool(context.overrides))
         info = study_names()[name]
         part = [f"## {name}", "", info, "", _table(name, rows), "", f"![{name}]({name}.png)", ""]

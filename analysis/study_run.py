@@ -145,7 +145,7 @@ def _section_6_4(task: Task, ssp: Path, parameter_set: str = "baseline", overrid
     from master.scenarios import Scenario, scenario_parameters
     from master.ssp_system import load_ssp
     system = dict(task.overrides)["system"]
-    sc = Scenario(name="impulse", speed=task.speed, amplitude_deg=90.0, stop_time=10.0, system=system)
+    sc = Scenario(name="impulse", speed=task.speed, amplitude_deg=90.0, system=system).resolved()
     params = scenario_parameters(sc)
     params.update(overrides or {})
     path = Path(ssp)
@@ -158,7 +158,7 @@ def _section_6_4(task: Task, ssp: Path, parameter_set: str = "baseline", overrid
     loaded = load_ssp(path, parameter_set, params)
     with cosimulation_running() as keep_going:
         try:
-            r = run_cosimulation(loaded.system, AlgorithmSettings("fixed", step=STUDY_STEP), 0.0, 10.0, 0.01, rec,
+            r = run_cosimulation(loaded.system, AlgorithmSettings("fixed", step=STUDY_STEP), 0.0, sc.stop_time, 0.01, rec,
                                  progress=lambda t, s: keep_going())
         finally:
             loaded.system.close()

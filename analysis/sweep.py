@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from analysis.damping import damping_and_frequency, damping_regression
-from master.scenarios import IMPULSE_AMPLITUDE_DEG
+from master.scenarios import DEFAULT_STOP_TIME, IMPULSE_AMPLITUDE_DEG
 from vehicle_physics.parameters import ParameterError
 
 
@@ -111,7 +111,8 @@ def _impulse_run(ssp: Path, speed: float, parameter_set: str, overrides: dict | 
 
 
 def run_point(ssp: Path, speed: float, parameter_set: str = "baseline", overrides: dict | None = None,
-              amplitude_deg: float = IMPULSE_AMPLITUDE_DEG, stop_time: float = 10.0, step: float = STUDY_STEP) -> SweepPoint:
+              amplitude_deg: float = IMPULSE_AMPLITUDE_DEG, stop_time: float = DEFAULT_STOP_TIME["impulse"],
+              step: float = STUDY_STEP) -> SweepPoint:
     from master.scenarios import Scenario
     start_time = Scenario(name="impulse").start_time
     r, _, _ = _impulse_run(ssp, speed, parameter_set, overrides, amplitude_deg, stop_time, step,
@@ -238,8 +239,15 @@ def main(argv: list[str] | None = None) -> int:
     if args.target_g is not None and not (0.0 < args.target_g < 1.5):
         print("sweep: error: --target-g must be in (0, 1.5) g", file=sys.stderr)
         return 2
+    from master.progress import count_bar
+    bar, finished = count_bar(sys.stderr.isatty()), []
+
+    def on_point(point) -> None:
+        finished.append(point)
+        if bar:
+            bar(len(finished), len(args.speeds))
     points = run_sweep(Path(args.ssp), args.speeds, args.parameter_set, overrides, args.amplitude, args.jobs,
-                       args.target_g)
+                       args.target_g, on_point=on_point)
     summary = summarise(points)
     for p in points:
         d = "unstable/none" if p.damping is None else f"{p.damping:.3f}"

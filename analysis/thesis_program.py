@@ -128,7 +128,7 @@ def thesis_program_table() -> str:
     axis, each fitted to the baseline row alone: the baseline row, the critical speed and the
     out-of-sample score of the chapter-6 tables (linearised model)."""
     from analysis.studies import linear_curve, run_studies, score
-    from master.ssp_system import parameter_sets
+    from master.ssp_sets import parameter_sets
     tables = load_studies()
     factor, h1 = thesis_program_factor(), thesis_low_cog_h1()
     base = cv.CaravanParameters.baseline()

@@ -10,7 +10,6 @@ class CarSlave(PhysicsSlave):
     """Ford Sierra 1.8 LX, 14 DOF plus tyre lags (Fratila 1994, Appendix F)."""
 
     parameter_record = cr.CarParameters
-    parameter_file = "car_sierra.toml"
     own_parameters = FMU_SETTINGS["car"]
     inputs = cr.CAR_INPUTS
     input_nominals = {"hitch_fx": 1000.0, "hitch_fy": 1000.0, "hitch_fz": 1000.0, "hitch_mz": 1000.0,

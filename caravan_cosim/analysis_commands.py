@@ -11,7 +11,8 @@ import sys
 import time
 from pathlib import Path
 
-from caravan_cosim.common import (UserError, _changes, _count_bar, _names_listed, _parameter_sets, _refused,
+from master.progress import count_bar
+from caravan_cosim.common import (UserError, _changes, _names_listed, _parameter_sets, _refused,
                                   _resumed, _say_if_kmh_meant, _speed_list, _ssp_path, _warn_atypical)
 
 
@@ -40,7 +41,7 @@ def stability(args: argparse.Namespace) -> int:
         result = run_stability(ssp, speeds, args.parameter_set, sets[args.parameter_set], overrides,
                                args.target_g, args.jobs, args.scheduler, out_dir=Path(args.out),
                                amplitude_deg=args.amplitude, on_resume=_resumed(args.out, "speeds"),
-                               progress=_count_bar(not args.quiet and sys.stderr.isatty()),
+                               progress=count_bar(not args.quiet and sys.stderr.isatty()),
                                on_set_aside=lambda names: print(
                                    f"{args.out} held a job of other settings or another model: its files are "
                                    f"set aside as {', '.join(names)} (started again, that job resumes from them)"))
@@ -92,7 +93,7 @@ def stability_map(args: argparse.Namespace) -> int:
     out = Path(args.out)
     t0 = time.perf_counter()
     try:
-        rows = run_map(x, y, base, out, args.jobs, progress=_count_bar(not args.quiet and sys.stderr.isatty()),
+        rows = run_map(x, y, base, out, args.jobs, progress=count_bar(not args.quiet and sys.stderr.isatty()),
                        scheduler=args.scheduler, on_resume=_resumed(out, "points"))
     except (ParameterError, SchedulerError, MasterError) as exc:   # MasterError: a trim a unit refused
         raise _refused(exc, origins) from None
@@ -258,7 +259,7 @@ def study(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     try:
         rows = run_study(args.name, args.method, out, ssp, args.jobs,
-                         progress=_count_bar(not args.quiet and sys.stderr.isatty()), scheduler=args.scheduler,
+                         progress=count_bar(not args.quiet and sys.stderr.isatty()), scheduler=args.scheduler,
                          context=context, on_resume=_resumed(out, "cases"))
     except (ParameterError, SchedulerError, MasterError) as exc:   # MasterError: a trim a unit refused
         raise UserError(" ".join(str(exc).split())) from None
@@ -312,7 +313,9 @@ def report(args: argparse.Namespace) -> int:
     ssp = _ssp_path(args.ssp, check_build=True) if needs_time else None
     t0 = time.perf_counter()
     try:
-        path = write_report(Path(args.out), args.method, ssp, args.jobs, args.only, args.scheduler, context)
+        shown = not args.quiet and sys.stderr.isatty()
+        path = write_report(Path(args.out), args.method, ssp, args.jobs, args.only, args.scheduler, context,
+                            progress=lambda name: count_bar(shown, label=name))
     except (ParameterError, SchedulerError, MasterError) as exc:   # MasterError: a trim a unit refused
         raise UserError(" ".join(str(exc).split())) from None
     except OSError as exc:

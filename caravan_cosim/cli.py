@@ -16,6 +16,8 @@ from pathlib import Path
 try:   # the scenarios read the driver's data file as they load: a broken one is a user's edit, said in a line
     from master.scenarios import IMPULSE_AMPLITUDE_DEG
 except ValueError as _exc:
+    if type(_exc).__name__ != "ScenarioError":     # (its class is not importable: the module did not load)
+        raise
     print(f"caravan-cosim: error: {_exc}", file=sys.stderr)
     raise SystemExit(2) from None
 from master.interrupts import deferred_interrupts, interrupted_exit_code
@@ -118,6 +120,7 @@ def make_parser() -> argparse.ArgumentParser:
     rp.add_argument("--only", nargs="+", action="extend", metavar="NAME", help="just these studies")
     _cluster_options(rp, "the studies' runs")
     rp.add_argument("--ssp", help="the .ssp (default: build/CarCaravan.ssp, built if missing)")
+    rp.add_argument("--quiet", action="store_true", help="no progress bar (one per study, shown only on a terminal)")
     rp.add_argument("--out", default="docs/validation", help="output directory (default docs/validation); "
                                                              "studies already there are resumed")
     rp.add_argument("--parameter-set", default="baseline",

@@ -6,7 +6,6 @@ import argparse
 import logging
 import math
 import sys
-import time
 from pathlib import Path
 
 
@@ -143,29 +142,6 @@ def _warn_atypical(values: dict[str, object], origins: dict[str, str] | None = N
         logging.getLogger("caravan_cosim").warning("%s", line if where == "--set" else f"{where}: {line}")
 
 
-def _draw_bar(fraction: float, text: str, stream=None) -> None:
-    """The one progress line of the commands, redrawn in place on stderr; a full one ends the line."""
-    stream = sys.stderr if stream is None else stream
-    fraction = min(max(fraction, 0.0), 1.0)
-    stream.write(f"\r[{'#' * int(25 * fraction):<25}] {text}")
-    if fraction >= 1.0:
-        stream.write("\n")
-    stream.flush()
-
-
-def _progress_bar(enabled: bool):
-    """A run's progress(t, stop_time) as it goes (None where not `enabled`: --quiet, no terminal)."""
-    if not enabled:
-        return None
-    state = {"last": -1}
-
-    def progress(t, stop):
-        pct = int(100 * t / stop) if stop > 0 else 100
-        if pct != state["last"]:
-            state["last"] = pct
-            _draw_bar(pct / 100, f"{pct:3d}%  t = {t:7.2f} s")
-        return True
-    return progress
 
 
 # above this a speed [m/s] is more likely meant in km/h: said, not refused
@@ -204,7 +180,7 @@ def exit_code(completed: bool, unit_failed: bool, interrupted: bool = False) -> 
 def _set_names() -> str:
     """The parameter sets' names for a help text, from ssp/parameter_sets.toml (their one source)."""
     from master.ssp_archive import SspError
-    from master.ssp_system import parameter_sets
+    from master.ssp_sets import parameter_sets
     try:
         return ", ".join(parameter_sets())
     except SspError:
@@ -214,7 +190,7 @@ def _set_names() -> str:
 def _parameter_sets(name: str) -> dict:
     """Every parameter set of the SSP sources, after checking that `name` is one of them."""
     from master.ssp_archive import SspError
-    from master.ssp_system import parameter_sets
+    from master.ssp_sets import parameter_sets
     try:
         sets = parameter_sets()
     except SspError as exc:
@@ -272,16 +248,6 @@ def _warn_stale_build(build_dir: Path, ssps: list | None = None) -> tuple[str, b
                                                "build --out %s", said, build_dir)
     return said, bool(running)
 
-
-def _count_bar(enabled: bool, stream=None):
-    """progress(finished, total) of a command's cases (None where not `enabled`: --quiet, no terminal)."""
-    if not enabled:
-        return None
-    t0 = time.perf_counter()
-
-    def progress(n, total):
-        _draw_bar(n / max(total, 1), f"{n}/{total} done ({time.perf_counter() - t0:.0f} s)", stream)
-    return progress
 
 
 def _warn_table_in_degrees(path: str) -> None:

@@ -16,7 +16,8 @@ import numpy as np
 
 from master.interrupts import cosimulation_running, deferred_interrupts, stop_requested
 from master.system_description import default_records
-from caravan_cosim.common import (UserError, _changes, _progress_bar, _say_if_kmh_meant, _ssp_path,
+from master.progress import run_bar
+from caravan_cosim.common import (UserError, _changes, _say_if_kmh_meant, _ssp_path,
                                   _warn_table_in_degrees, exit_code)
 
 
@@ -159,7 +160,7 @@ def _fit_results_to_step(args, what: str) -> None:
 def _set_changes_nothing_here(name: str, system) -> list[str]:
     """The components a project parameter set changes, where the system has none of them (the
     caravan's sets on CarAlone); [] otherwise, and for a set ssp/parameter_sets.toml does not hold."""
-    from master.ssp_system import DEFAULT_SET, parameter_sets
+    from master.ssp_sets import DEFAULT_SET, parameter_sets
     from master.ssp_archive import SspError
     if name == DEFAULT_SET:
         return []
@@ -264,7 +265,7 @@ def _load_and_run(args, scenario, implied, settings, ssp, origins):
     try:
         # SIGINT/SIGTERM stop the run between steps; what was computed is written, marked
         with deferred_interrupts(), cosimulation_running(raise_after=False) as keep_going:
-            bar = _progress_bar(not args.quiet and sys.stderr.isatty())
+            bar = run_bar(not args.quiet and sys.stderr.isatty())
             result = run_cosimulation(system, algorithm, 0.0, scenario.stop_time,
                                       args.output_interval or DEFAULT_OUTPUT_INTERVAL, recorded,
                                       progress=lambda t, stop: keep_going() and (bar is None or bar(t, stop)))

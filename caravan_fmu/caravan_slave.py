@@ -10,7 +10,6 @@ class CaravanSlave(PhysicsSlave):
     """Towed caravan, 10 DOF plus tyre lag states (Fratila 1994, ch. 2)."""
 
     parameter_record = cv.CaravanParameters
-    parameter_file = "caravan_bailey.toml"
     own_parameters = FMU_SETTINGS["caravan"]
     inputs = cv.CARAVAN_INPUTS
     input_nominals = {"hitch_fx": 1000.0, "hitch_fy": 1000.0, "hitch_fz": 1000.0, "hitch_mz": 1000.0}

@@ -12,6 +12,7 @@ import math
 from pathlib import Path
 
 
+from fmus.fmu_settings import FMU_SETTINGS
 from fmus.slave_base import FeedthroughSlave, ModelError
 from vehicle_physics import driver as dv
 
@@ -20,7 +21,7 @@ class DriverSlave(FeedthroughSlave):
     """Driver models DRIV1/DRIV2 of Fratila 1994 with Appendix F4 gains."""
 
     parameter_record = dv.DriverParameters
-    parameter_file = "driver_f4.toml"
+    own_parameters = FMU_SETTINGS["driver"]
     inputs = dv.DRIVER_INPUTS
     outputs = dv.DRIVER_OUTPUTS
 

@@ -280,7 +280,16 @@ def main(argv: list[str] | None = None) -> int:
     if args.single:
         _build_in_process(args.single, Path(args.out))
         return 0
-    for name, path in build_all(Path(args.out), args.names or None).items():
+    try:
+        built = build_all(Path(args.out), args.names or None)
+    except ValueError as exc:
+        if type(exc).__name__ != "ParameterError":
+            raise
+        # a broken data file of the physics, named with its line (the class is not importable here:
+        # importing it loads the physics, which reads the broken file)
+        print(f"fmus.build: error: {exc}", file=sys.stderr)
+        return 2
+    for name, path in built.items():
         print(f"{name}: {path}")
     return 0
 

@@ -122,7 +122,6 @@ class PhysicsSlave(Fmi2Slave):
     default_experiment = DefaultExperiment(start_time=experiment.START_TIME, stop_time=experiment.STOP_TIME,
                                            step_size=experiment.STEP_SIZE)
     parameter_record: type = None          # frozen dataclass of the physics core
-    parameter_file: str = ""               # TOML in vehicle_physics/data with the defaults
     inputs: Sequence[Signal] = ()
     outputs: Sequence[Signal] = ()
     # name, default, unit, description of the FMU's parameters beyond the record (fmus.fmu_settings)
@@ -147,9 +146,11 @@ class PhysicsSlave(Fmi2Slave):
         self._model_warnings: list[str] = []    # the physics' warnings about the model as built
         # Data files from this instance's own resources: identical code of the same build may have
         # been imported from another instance's extraction, which its host may have deleted since.
+        # All of the record's files (a vehicle's own and the shared numerics) are read from there.
         own = Path(self.resources) / DATA_DIR.parent.name / "data" if self.resources else None
         self.data_dir = own if own is not None and own.is_dir() else DATA_DIR
-        defaults = record_from_toml(self.parameter_record, self.data_dir / self.parameter_file)
+        defaults = record_from_toml(self.parameter_record,
+                                    *(self.data_dir / name for name in self.parameter_record.data_files))
         self._units: dict[str, str] = {}      # variable -> unit, for the model description
         self._bounds: dict[str, tuple[float | None, float | None]] = {}   # physical min, max
         for f in dataclasses.fields(self.parameter_record):

@@ -21,11 +21,13 @@ from pathlib import Path
 
 import numpy as np
 
+from fmus import experiment
 from fmus.layout import FMU_FILE_NAMES
 
 from .scenarios import IMPULSE_AMPLITUDE_DEG, IMPULSE_START, IMPULSE_WIDTH, TOWING_SPEED
 
-START, STOP, STEP = 0.0, 10.0, 0.005
+# the FMUs' default experiment: the cross-check's .opt file must state the same
+START, STOP, STEP = experiment.START_TIME, experiment.STOP_TIME, experiment.STEP_SIZE
 REL_TOL = 1e-4
 
 

@@ -43,8 +43,10 @@ def _driver_defaults() -> dict[str, Any]:
         raise ScenarioError(f"{path}: malformed TOML: {exc}") from None
     values = {k: v for table in tables.values() if isinstance(table, dict) for k, v in table.items()}
     for key in _DRIVER_FACTS:
-        if isinstance(values.get(key), bool) or not isinstance(values.get(key), (int, float)):
-            raise ScenarioError(f"{path}: '{key}' must be a number, got {values.get(key, 'none')!r}")
+        if key not in values:
+            raise ScenarioError(f"{path}: '{key}' is missing (a number)")
+        if isinstance(values[key], bool) or not isinstance(values[key], (int, float)):
+            raise ScenarioError(f"{path}: '{key}' must be a number, got {values[key]!r}")
     return values
 
 

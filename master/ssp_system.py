@@ -1,11 +1,12 @@
-"""Loading an SSP system into a master System (`load_ssp`), and the project's parameter sets.
+"""Loading an SSP system into a master System (`load_ssp`).
 
 Reading uses fmpy's SSP readers (`fmpy.ssp.ssd`, which validate against the
 SSP 1.0 schemas and read component parameter bindings and `.ssm` mappings),
 through `ssp_archive` (the archive, its .ssd members, what they state beyond
 fmpy's dataclasses), `ssp_values` (units, enumerations, bound values) and
 `ssp_flatten` (a tree of systems flattened to components and connections).
-`ssp_write` writes the project's `.ssv`, `.ssd` and `.ssp`.
+`ssp_write` writes the project's `.ssv`, `.ssd` and `.ssp` from its parameter sets
+(`ssp_sets`).
 
 One meaning in every tool: `SystemStructure.ssd` binds exactly one parameter
 set per component, the baseline (`resources/<component>_baseline.ssv`); each
@@ -20,7 +21,6 @@ from __future__ import annotations
 import logging
 import shutil
 import tempfile
-import tomllib
 import zipfile
 import dataclasses
 from dataclasses import dataclass
@@ -33,25 +33,11 @@ from .system import Connection, System, close_units
 from .ssp_archive import (DEFAULT_SSD, SspError, SSD_NS, read_master_annotation, not_an_archive, read_ssd,
                           connection_transformations, ssd_variants)
 from .ssp_flatten import flatten_system
+from .ssp_sets import DEFAULT_SET
 from .ssp_values import (convert_text_value, binding_values, connection_factor, connector_unit,
                          declared_units, enumeration_value, fmu_units, ssv_units, unit_definitions,
                          value_in_parameter_unit)
 
-ROOT = Path(__file__).resolve().parent.parent
-SSP_SOURCE_DIR = ROOT / "ssp"
-DEFAULT_SET = "baseline"     # the set SystemStructure.ssd binds (the first of parameter_sets.toml)
-
-
-# ----------------------------------------------------------------------------- parameter sets
-def parameter_sets(path: Path = SSP_SOURCE_DIR / "parameter_sets.toml") -> dict[str, dict[str, Any]]:
-    try:
-        with open(path, "rb") as fh:
-            raw = tomllib.load(fh)
-    except FileNotFoundError:
-        raise SspError(f"parameter-set file not found: {path}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise SspError(f"{path}: {exc}") from None
-    return {name: dict(values) for name, values in raw.items()}
 
 
 # ----------------------------------------------------------------------------- loading

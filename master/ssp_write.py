@@ -13,7 +13,7 @@ from fmus.units import BASE_UNITS
 
 from .system_description import SYSTEMS, SystemDescription
 from .ssp_archive import DEFAULT_SSD, MASTER_ANNOTATION, OMS_ANNOTATION, SspError, CC_NS, OMS_NS, variant_ssd
-from .ssp_system import DEFAULT_SET, ROOT, SSP_SOURCE_DIR, parameter_sets
+from .ssp_sets import DEFAULT_SET, ROOT, SSP_SOURCE_DIR, parameter_sets
 from .ssp_values import convert_text_value
 FOREIGN_MASTER_STEP = 1e-3     # s: a fixed step with held inputs that the link's coupling takes at any speed
 

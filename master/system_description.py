@@ -1,7 +1,7 @@
 """The project's systems, stated once: components, connections, step order, power bonds, records.
 
 Everything that knows the shape of a system reads it from here: the `.ssd`
-writer (`master.ssp_system`), the monolithic reference (`master.monolithic`
+writer (`master.ssp_write`), the monolithic reference (`master.monolithic`
 wires its physics cores by these connections), and the command line (system
 choices, the signals a run records, whose error is the cause). Adding a
 component is one entry in `SYSTEMS` plus its FMU (`fmus.layout.FMU_SCRIPTS`).

@@ -74,3 +74,13 @@ def test_a_malformed_car_file_is_named_by_an_analysis_and_by_the_build(project_c
     build = _command(project_copy, "build", "--out", str(tmp_path / "build"))
     _said_in_one_line(build, str(data), f"line {line}")       # the source's path, not a build's copy
     assert not (tmp_path / "build" / "fmus").exists() or not any((tmp_path / "build" / "fmus").glob("*.fmu"))
+
+
+def test_the_build_module_names_a_broken_numerics_file_too(project_copy, tmp_path):
+    data = project_copy / "vehicle_physics" / "data" / "numerics.toml"
+    line = _break_first_value(data)
+    env = {**os.environ, "PYTHONPATH": str(project_copy)}
+    proc = subprocess.run([sys.executable, "-m", "fmus.build", "--out", str(tmp_path / "fmus")], cwd=str(project_copy),
+                          env=env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr
+    assert proc.stderr.startswith("fmus.build: error: ") and str(data) in proc.stderr and f"line {line}" in proc.stderr

@@ -98,7 +98,7 @@ def test_an_ssp_packed_from_files_only_their_owner_may_read_is_readable_by_every
     import shutil
     import stat
     import zipfile
-    from master.ssp_system import SSP_SOURCE_DIR
+    from master.ssp_sets import SSP_SOURCE_DIR
     from master.ssp_write import pack_ssp
     fmus, sources = tmp_path / "fmus", tmp_path / "ssp"
     shutil.copytree(fmu_dir, fmus)

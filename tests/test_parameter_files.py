@@ -21,6 +21,7 @@ def _flat(name):
 
 @pytest.mark.parametrize("cls,files", RECORDS, ids=[r[1][0] for r in RECORDS])
 def test_a_record_built_from_defaults_equals_its_files(cls, files):
+    assert cls.data_files == files          # what an FMU reads again from its own resources
     values = {}
     for file in files:
         given = _flat(file)
@@ -134,7 +135,7 @@ def test_the_baseline_every_thesis_case_and_parameter_set_are_typical():
     project's parameter sets use: none of them is said to be a slip."""
     from analysis.cli_args import atypical_settings
     from analysis.studies import load_studies
-    from master.ssp_system import parameter_sets
+    from master.ssp_sets import parameter_sets
     for component, record in (("car", car.CarParameters), ("caravan", caravan.CaravanParameters)):
         values = {f"{component}.{f.name}": getattr(record(), f.name) for f in dataclasses.fields(record)}
         assert atypical_settings(values) == []

@@ -83,7 +83,7 @@ def test_a_report_on_a_parameter_set_reruns_the_baselines_studies_and_spares_the
     assert "set thesis-program" in (out / "studies" / "spring-rate" / "study.method").read_text()
     row = next(ln for ln in text.splitlines() if ln.startswith("| 88820 (default) |"))
     from analysis.linear import combination, damping_row
-    from master.ssp_system import parameter_sets
+    from master.ssp_sets import parameter_sets
     d15 = damping_row(lambda v: combination(v, dict(parameter_sets()["thesis-program"])), [15.0])[0]
     assert row.split("|")[2].strip().startswith(f"{d15:.3f} / 0.43")   # the set's D at 15 m/s, linearised
     capsys.readouterr()

@@ -229,7 +229,7 @@ def test_the_thesis_program_set_snakes_near_40_ms_and_its_runs_meet_its_linearis
     r = json.loads((out / "stability.json").read_text())
     assert r["parameter_set"] == "thesis-program" and r["caravan_wheel_off_s"] == [0.0, 0.0]
     from analysis.linear import combination, damping_row
-    from master.ssp_system import parameter_sets
+    from master.ssp_sets import parameter_sets
     the_set = dict(parameter_sets()["thesis-program"])
     linear = damping_row(lambda v: combination(v, the_set), [15.0, 20.0])
     for d, d_lin, thesis in zip(r["damping"], linear, (0.43, 0.28)):

@@ -204,7 +204,7 @@ def test_the_thesis_program_set_is_what_the_baseline_row_alone_gives():
     what its own baseline-only fit finds (within 5 %) and scores over 80 %."""
     from analysis.thesis_program import thesis_low_cog_h1, thesis_program, thesis_program_factor
     from analysis.studies import linear_curve, load_studies, run_studies, score
-    from master.ssp_system import parameter_sets
+    from master.ssp_sets import parameter_sets
     the_set = parameter_sets()["thesis-program"]
     base = cv.CaravanParameters.baseline()
     h1 = base.cog_height - the_set["caravan.roll_axis_height"]

@@ -149,7 +149,7 @@ def test_a_study_on_a_parameter_set_runs_every_case_on_it_and_will_not_mix_with_
     case's own change (the spring rate) is applied on top of the set, the results say which set
     they are about, and the same --out is refused for the baseline (one line, exit 2)."""
     from analysis.linear import combination, damping_row
-    from master.ssp_system import parameter_sets
+    from master.ssp_sets import parameter_sets
     out = tmp_path / "tp"
     assert main(["study", "spring-rate", "--method", "eigen", "--parameter-set", "thesis-program",
                  "--jobs", "1", "--quiet", "--out", str(out)]) == 0
@@ -179,7 +179,7 @@ def test_a_case_that_is_invalid_on_the_set_is_a_row_that_says_why(tmp_path):
     roll axis: those rows say so, name the parameter, and the study completes with the others."""
     from analysis.stability import eigen_overrides
     from analysis.study_run import StudyContext
-    from master.ssp_system import parameter_sets
+    from master.ssp_sets import parameter_sets
     base = eigen_overrides(parameter_sets()["thesis-program"], {})
     ctx = StudyContext("thesis-program", (), tuple(sorted(base.items())))
     rows = run_study("cg-height", "eigen", tmp_path, jobs=1, context=ctx)
@@ -206,7 +206,7 @@ def test_an_eigen_row_says_when_its_least_stable_mode_is_not_the_responses():
     mode is a 1.36 Hz one: the row says so (nothing said that the two columns were other modes)."""
     from analysis.stability import eigen_overrides
     from analysis.study_run import StudyContext, run_task, study_tasks
-    from master.ssp_system import parameter_sets
+    from master.ssp_sets import parameter_sets
     base = eigen_overrides(parameter_sets()["thesis-program"], {})
     ctx = StudyContext("thesis-program", (), tuple(sorted(base.items())))
     task = next(t for t in study_tasks("towball-load") if t.series == "default" and t.speed == 15.0)

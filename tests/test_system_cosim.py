@@ -8,7 +8,8 @@ from master.algorithms import AlgorithmSettings, run_cosimulation
 from master.monolithic import MonolithicSystem, run_monolithic
 from master.scenarios import Scenario, scenario_parameters
 from master.system_description import SYSTEMS
-from master.ssp_system import algorithm_settings, load_ssp, SSP_SOURCE_DIR
+from master.ssp_system import algorithm_settings, load_ssp
+from master.ssp_sets import SSP_SOURCE_DIR
 from master.ssp_write import write_ssp_sources
 
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 
 
+from fmus.fmu_settings import FMU_SETTINGS
 from fmus.slave_base import FeedthroughSlave, ModelError
 from vehicle_physics import towball as tb
 
@@ -21,7 +22,7 @@ class TowballSlave(FeedthroughSlave):
     """Compliant tow-ball link with friction stabiliser (LINK02)."""
 
     parameter_record = tb.TowballParameters
-    parameter_file = "towball_link02.toml"
+    own_parameters = FMU_SETTINGS["towball"]
     inputs = tb.LINK_INPUTS
     outputs = tb.LINK_OUTPUTS
 

@@ -14,9 +14,10 @@ Public API:
     car_derivatives(x, inputs, m, wheel_results_out=None) -> np.ndarray
     car_outputs(x, inputs, m) -> dict, car_state_outputs(x, m) -> dict (no derivative)
     hitch_kinematics(x, m) -> (x, y, z, vx, vy, vz) of the tow-ball centre
-    car_initial_state(m, speed, hitch_fz=0, hitch_fx=0, ...) -> (x0, drive_torque)
+    car_initial_state(m, speed, *, hitch_fz=0, hitch_fx=0, ...) -> (x0, drive_torque)
     mechanical_energy(x, m) -> float
-(the caravan's functions take the same arguments in the same order: vehicle_physics.caravan)
+(the caravan's functions take the state and the model in the same order: vehicle_physics.caravan;
+the car's trim takes its hitch loads and placement by keyword only)
 State layout: the index constants below (N_STATES = 36). Wheels: 1 front
 right, 2 front left, 3 rear right, 4 rear left.
 """
@@ -743,8 +744,8 @@ _TRIM_RESIDUALS = (W, PITCH_RATE, ROLL_RATE, U, ZWD1, ZWD2, ZWD3, ZWD4, OMEGA1, 
                    FX1, FX2, FX3, FX4, FY1, FY2, FY3, FY4, MZ1, MZ2, MZ3, MZ4)
 
 
-def car_initial_state(m: CarModel, speed: float, hitch_fz: float = 0.0, hitch_fx: float = 0.0,
-                      *, yaw: float = 0.0, hitch_x: float = 0.0, hitch_y: float = 0.0,
+def car_initial_state(m: CarModel, speed: float, *, hitch_fz: float = 0.0, hitch_fx: float = 0.0,
+                      yaw: float = 0.0, hitch_x: float = 0.0, hitch_y: float = 0.0,
                       tol: float = 1e-10) -> tuple[np.ndarray, float]:
     """Steady straight running at `speed` with constant hitch loads; returns (x0, drive_torque).
 

@@ -114,6 +114,7 @@ def defaults_from(*file_names: str):
             raise ParameterError(f"{path}: " + "; ".join(
                 part for part in (f"missing value(s) for {', '.join(missing)}" if missing else "",
                                   f"unknown key(s) {', '.join(unknown)}" if unknown else "") if part))
+        cls.data_files = tuple(file_names)      # where its defaults are stated (an FMU reads them again)
         for name, f in fields.items():
             value = flat[name]
             path = source[name]
@@ -195,9 +196,17 @@ def record_from_mapping(cls: type[T], values: dict[str, Any], source: str = "") 
     return cls(**converted)
 
 
-def record_from_toml(cls: type[T], path: Path | str) -> T:
-    """Read a record from a TOML file holding `name = value` pairs (tables are flattened)."""
-    return record_from_mapping(cls, _flatten(load_toml(path)), str(path))
+def record_from_toml(cls: type[T], *paths: Path | str) -> T:
+    """Read a record from TOML files holding `name = value` pairs (tables are flattened; a value that
+    two of the files give is refused); what none gives keeps its default."""
+    values: dict[str, Any] = {}
+    for path in paths:
+        given = _flatten(load_toml(path))
+        twice = sorted(set(given) & set(values))
+        if twice:
+            raise ParameterError(f"{path}: {', '.join(twice)} given in another of {', '.join(map(str, paths))} too")
+        values.update(given)
+    return record_from_mapping(cls, values, " and ".join(map(str, paths)))
 
 
 def data_file(name: str) -> Path:
