@@ -1,5 +1,6 @@
 """What the commands of `caravan-cosim` share: the build, the user's changes (--set, --parameters),
-the one-line refusal of a user mistake (UserError, exit code 2), the exit codes, progress bars."""
+the one-line refusal of a user mistake (UserError, exit code 2), the exit codes. (Their progress
+bars: master.progress.)"""
 from __future__ import annotations
 
 import argparse
