@@ -20,13 +20,14 @@ import math
 import os
 import re
 import sys
-import tomllib
 from time import perf_counter as _clock
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
+
+from master.toml_file import read_toml
 
 ROOT = Path(__file__).resolve().parent.parent
 CASES_FILE = ROOT / "regression" / "cases.toml"
@@ -129,13 +130,7 @@ CASE_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]*")
 
 
 def load_cases(path: Path = CASES_FILE) -> dict[str, dict]:
-    try:
-        with open(path, "rb") as fh:
-            cases = tomllib.load(fh)
-    except FileNotFoundError:
-        raise RegressError(f"regression cases file not found: {path}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise RegressError(f"{path}: {exc}") from None
+    cases = read_toml(path, RegressError, "regression cases file")
     for name, case in cases.items():
         if not isinstance(case, dict):
             raise RegressError(f"{path}: {name} = {case!r}: each case is a table ([{name}])")

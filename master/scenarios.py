@@ -7,12 +7,13 @@ parameter set. Scenario files are TOML with the same field names.
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
 from fmus import experiment
+
+from .toml_file import read_toml
 
 SCENARIOS = ("impulse", "step", "sine", "steer-pad", "straight", "table")
 
@@ -34,13 +35,7 @@ def _driver_defaults() -> dict[str, Any]:
     import importlib.util
     spec = importlib.util.find_spec("vehicle_physics")
     path = Path(next(iter(spec.submodule_search_locations))) / "data" / "driver_f4.toml"
-    try:
-        with open(path, "rb") as fh:
-            tables = tomllib.load(fh)
-    except FileNotFoundError:
-        raise ScenarioError(f"the driver's data file is missing: {path}") from None
-    except tomllib.TOMLDecodeError as exc:   # its message holds the line and column
-        raise ScenarioError(f"{path}: malformed TOML: {exc}") from None
+    tables = read_toml(path, ScenarioError, "the driver's data file")
     values = {k: v for table in tables.values() if isinstance(table, dict) for k, v in table.items()}
     for key in _DRIVER_FACTS:
         if key not in values:
@@ -149,15 +144,7 @@ NUMERIC_FIELDS = ("speed", "amplitude_deg", "start_time", "duration", "radius", 
 
 def load_scenario_file(path: Path) -> Scenario:
     """Read a scenario TOML: top-level keys are Scenario fields; [parameters] are component settings."""
-    try:
-        with open(path, "rb") as fh:
-            raw = tomllib.load(fh)
-    except FileNotFoundError:
-        raise ScenarioError(f"scenario file not found: {path}") from None
-    except OSError as exc:
-        raise ScenarioError(f"cannot read scenario file {path}: {exc}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: {exc}") from None
+    raw = read_toml(path, ScenarioError, "scenario file")
     extra = raw.pop("parameters", {})
     if not isinstance(extra, dict):
         raise ScenarioError(f"{path}: [parameters] must be a table of \"component.parameter\" = value")

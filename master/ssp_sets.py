@@ -2,11 +2,11 @@
 written .ssp binds (master.ssp_write) and that a run or an analysis selects by name."""
 from __future__ import annotations
 
-import tomllib
 from pathlib import Path
 from typing import Any
 
 from .ssp_archive import SspError
+from .toml_file import read_toml
 
 ROOT = Path(__file__).resolve().parent.parent
 SSP_SOURCE_DIR = ROOT / "ssp"
@@ -15,11 +15,5 @@ DEFAULT_SET = "baseline"     # the set SystemStructure.ssd binds (the first of p
 
 def parameter_sets(path: Path = SSP_SOURCE_DIR / "parameter_sets.toml") -> dict[str, dict[str, Any]]:
     """Each set's name and its component.parameter values, in the file's order (the baseline first)."""
-    try:
-        with open(path, "rb") as fh:
-            raw = tomllib.load(fh)
-    except FileNotFoundError:
-        raise SspError(f"parameter-set file not found: {path}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise SspError(f"{path}: {exc}") from None
+    raw = read_toml(path, SspError, "parameter-set file")
     return {name: dict(values) for name, values in raw.items()}

@@ -84,3 +84,22 @@ def test_the_build_module_names_a_broken_numerics_file_too(project_copy, tmp_pat
                           env=env, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr
     assert proc.stderr.startswith("fmus.build: error: ") and str(data) in proc.stderr and f"line {line}" in proc.stderr
+
+
+def test_every_toml_reader_says_a_missing_unreadable_or_malformed_file_alike(tmp_path):
+    """master.toml_file.read_toml, behind the parameter sets, the scenario files, the driver's facts and
+    the regression cases: the caller's error class, the file named, TOML's line and column kept."""
+    from master.toml_file import read_toml
+
+    class Refused(ValueError):
+        pass
+    bad = tmp_path / "bad.toml"
+    bad.write_text('name = "x"\nspeed = = 3\n')
+    with pytest.raises(Refused, match=r"bad.toml: malformed TOML: .*line 2"):
+        read_toml(bad, Refused, "scenario file")
+    with pytest.raises(Refused, match=r"^scenario file not found: .*none.toml$"):
+        read_toml(tmp_path / "none.toml", Refused, "scenario file")
+    with pytest.raises(Refused, match=r"^cannot read scenario file .*: Is a directory$"):
+        read_toml(tmp_path, Refused, "scenario file")
+    (tmp_path / "good.toml").write_text('[a]\nb = 1\n')
+    assert read_toml(tmp_path / "good.toml", Refused, "x") == {"a": {"b": 1}}
