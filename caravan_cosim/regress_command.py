@@ -52,16 +52,26 @@ def regress(args: argparse.Namespace) -> int:
     _warn_atypical(regress_sets)
     # the cheap refusals above come first; then the build, which takes seconds
     build_dir = Path(args.build) if args.build else DEFAULT_BUILD
-    if not (build_dir / "CarCaravan.ssp").exists():
-        if args.build:
-            raise UserError(f"no CarCaravan.ssp in {build_dir} (build it with caravan-cosim build --out DIR)")
-        print(f"building FMUs and SSP into {DEFAULT_BUILD} ...", file=sys.stderr)
-        build(DEFAULT_BUILD, quiet=True)
-    elif not args.build and _build_is_stale(build_dir):
-        # the default build is the checkout's: a regression check of older FMUs would pass unseen
-        print(f"{DEFAULT_BUILD} was built from other sources than this checkout's: rebuilding it ...",
-              file=sys.stderr)
-        build(DEFAULT_BUILD, quiet=True)
+    if args.build and not (build_dir / "CarCaravan.ssp").exists():
+        raise UserError(f"no CarCaravan.ssp in {build_dir} (build it with caravan-cosim build --out DIR)")
+    try:
+        if not (build_dir / "CarCaravan.ssp").exists():
+            print(f"building FMUs and SSP into {DEFAULT_BUILD} ...", file=sys.stderr)
+            build(DEFAULT_BUILD, quiet=True)
+        elif not args.build and _build_is_stale(build_dir):
+            # the default build is the checkout's: a regression check of older FMUs would pass unseen
+            print(f"{DEFAULT_BUILD} was built from other sources than this checkout's: rebuilding it ...",
+                  file=sys.stderr)
+            build(DEFAULT_BUILD, quiet=True)
+    except KeyboardInterrupt:        # (Ctrl-C, SIGTERM) the JUnit a CI server reads says that nothing ran
+        left = list(dict.fromkeys(args.only or _regress_case_names()))
+        why = "interrupted while the FMUs were built, before any check"
+        if args.report:
+            _write_or_say("--report", lambda: write_report(Path(args.report), [], left, update=args.update), "report")
+        if args.junit:
+            _write_or_say("--junit", lambda: write_junit(Path(args.junit), [], left, why), "JUnit XML")
+        print(f"interrupted while the FMUs were built: {len(left)} not run ({', '.join(left)})", file=sys.stderr)
+        raise
     warning, runs_stale = _warn_stale_build(build_dir)
     if runs_stale and args.update:
         raise UserError(f"--update: {warning}: goldens of that build would not be this code's; rebuild first "

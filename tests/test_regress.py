@@ -784,3 +784,24 @@ def test_verbose_regress_says_every_checks_band_and_margin(build_dir, capsys):
     for sig in signals:
         assert f"{sig}: ok, worst 0" not in quiet
         assert f"    {sig}: ok, worst 0" in verbose and "band +-" in verbose
+
+
+def test_an_interruption_during_the_automatic_build_still_writes_the_junit(tmp_path, capsys, monkeypatch):
+    """Ctrl-C or SIGTERM while regress builds the missing default build: every case asked for is a
+    JUnit error ("not run"), the report says so, and the exit is the interruption's."""
+    import caravan_cosim.regress_command as rc
+
+    def build(*a, **k):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(rc, "DEFAULT_BUILD", tmp_path / "no-build")
+    monkeypatch.setattr(rc, "build", build)
+    junit = tmp_path / "j.xml"
+    assert main(["regress", "--only", "car-alone,impulse-20", "--junit", str(junit),
+                 "--report", str(tmp_path / "rep")]) == 130
+    err = capsys.readouterr().err
+    assert "interrupted while the FMUs were built: 2 not run (car-alone, impulse-20)" in err
+    suite = ElementTree.parse(junit).getroot().find("testsuite")
+    assert (suite.get("tests"), suite.get("errors"), suite.get("failures")) == ("2", "2", "0")
+    assert all(tc.find("error").get("type") == "not run" for tc in suite)
+    assert "while the FMUs were built" in suite[0].find("error").get("message")
+    assert "Interrupted: not run car-alone, impulse-20." in (tmp_path / "rep" / "report.md").read_text()
