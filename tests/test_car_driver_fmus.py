@@ -171,9 +171,12 @@ def test_a_parameter_set_after_initialisation_is_refused_not_ignored(unit, reque
 @pytest.mark.parametrize("unit", ["car", "caravan", "towball", "driver"])
 def test_the_start_values_are_the_fmus_own_values_to_the_last_bit(unit, request):
     # a host that applies the start values (and the .ssv files, copied from them) runs the FMU's own
-    # defaults: pythonfmu wrote 16 digits (1.047197551196598 for 1.0471975511965976)
+    # defaults: pythonfmu wrote 16 digits (1.047197551196598 for 1.0471975511965976); read from
+    # initialization mode on (before it an FMU has no values to give, FMI 2.0 4.2.4)
     h = request.getfixturevalue(unit)
     reals = [v for v in h.md.modelVariables if v.type == "Real" and v.start is not None]
+    h.fmu.setupExperiment(startTime=0.0)
+    h.fmu.enterInitializationMode()
     held = h.fmu.getReal([v.valueReference for v in reals])
     assert [float(v.start) for v in reals] == held
 

@@ -50,6 +50,27 @@ def test_calls_out_of_the_state_machine_are_errors_with_a_message(towball):
     assert _status(f.doStep, 0.0, 0.01) == 0
 
 
+def test_values_are_read_from_initialization_mode_on_not_before(towball):
+    """Before fmi2EnterInitializationMode an FMU has no values to give (FMI 2.0 4.2.4): a read of an
+    output answered fmi2OK with 0.0 there, which a host would take for the link's force. Refused now,
+    with the reason; from initialization mode on (and after fmi2Terminate) reads work."""
+    f = towball.fmu
+    force, stiffness = towball.vr["car_fy"], towball.vr["stiffness_y"]
+    assert _status(f.getReal, [force]) == 3
+    assert "fmi2GetReal called in instantiated" in towball.messages[-1]
+    assert "start values are the model description's" in towball.messages[-1]
+    assert _status(f.getBoolean, [force]) == 3                     # every type's read alike
+    assert "fmi2GetBoolean called in instantiated" in towball.messages[-1]
+    f.setupExperiment(startTime=0.0)
+    f.enterInitializationMode()
+    assert f.getReal([stiffness])[0] > 0.0                         # the parameter as set
+    f.exitInitializationMode()
+    assert _status(f.doStep, 0.0, 0.01) == 0
+    assert math.isfinite(f.getReal([force])[0])
+    f.terminate()
+    assert math.isfinite(f.getReal([force])[0])                    # a terminated FMU still gives its values
+
+
 def test_a_step_past_the_stop_time_and_a_stop_before_the_start_are_errors(towball):
     f = towball.fmu
     assert _status(f.setupExperiment, None, 1.0, 0.0) == 3        # stop 0 before start 1

@@ -78,10 +78,6 @@ static pthread_mutex_t load_lock = PTHREAD_MUTEX_INITIALIZER;
 static void *real_lib = NULL;   /* the pythonfmu binary; never closed (see above) */
 
 #define FORWARDED(X)                                                                        \
-    X(fmi2GetReal, fmi2Status, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[]), (c, vr, n, v)) \
-    X(fmi2GetInteger, fmi2Status, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer v[]), (c, vr, n, v)) \
-    X(fmi2GetBoolean, fmi2Status, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[]), (c, vr, n, v)) \
-    X(fmi2GetString, fmi2Status, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String v[]), (c, vr, n, v)) \
     X(fmi2SetReal, fmi2Status, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real v[]), (c, vr, n, v)) \
     X(fmi2SetInteger, fmi2Status, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer v[]), (c, vr, n, v)) \
     X(fmi2SetBoolean, fmi2Status, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Boolean v[]), (c, vr, n, v)) \
@@ -98,6 +94,14 @@ static void *real_lib = NULL;   /* the pythonfmu binary; never closed (see above
     X(fmi2GetIntegerStatus, fmi2Status, (fmi2Component c, const fmi2StatusKind k, fmi2Integer *v), (c, k, v)) \
     X(fmi2GetStringStatus, fmi2Status, (fmi2Component c, const fmi2StatusKind k, fmi2String *v), (c, k, v))
 
+/* the value reads: forwarded from initialization mode on; before it there are no values to read
+   (FMI 2.0 4.2.4: the start values are the model description's) */
+#define GETTERS(X)                                                                          \
+    X(fmi2GetReal, fmi2Status, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[]), (c, vr, n, v)) \
+    X(fmi2GetInteger, fmi2Status, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer v[]), (c, vr, n, v)) \
+    X(fmi2GetBoolean, fmi2Status, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[]), (c, vr, n, v)) \
+    X(fmi2GetString, fmi2Status, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String v[]), (c, vr, n, v))
+
 /* the calls whose body is written out below (what the shim adds to them), resolved like the rest */
 #define OWN_BODY(X)                                                                         \
     X(fmi2GetFMUstate, fmi2Status, (fmi2Component c, fmi2FMUstate *s), (c, s)) \
@@ -111,6 +115,7 @@ static void *real_lib = NULL;   /* the pythonfmu binary; never closed (see above
 /* pointers into the pythonfmu binary */
 #define DECLARE_POINTER(name, ret, params, args) static ret(*p_##name) params = NULL;
 FORWARDED(DECLARE_POINTER)
+GETTERS(DECLARE_POINTER)
 OWN_BODY(DECLARE_POINTER)
 static fmi2Status (*p_fmi2Reset)(fmi2Component) = NULL;
 static fmi2Status (*p_fmi2EnterInitializationMode)(fmi2Component) = NULL;
@@ -223,6 +228,25 @@ static fmi2Status checked(const Instance *inst, fmi2Status status) {
         return checked(inst, status);                                       \
     }
 FORWARDED(DEFINE_FORWARDER)
+
+/* a read before initialization mode: pythonfmu answered fmi2OK with zeros for every calculated
+   output, which a host would take for values */
+#define DEFINE_GETTER(name, ret, params, args)                                                  \
+    __attribute__((visibility("default"))) ret name params {                                  \
+        Instance *inst = (Instance *)c;                                                         \
+        if (!inst || !p_##name) return fmi2Error;                                               \
+        if (inst->mode == MODE_INSTANTIATED)                                                    \
+            return refuse(inst, #name " called in %s: values are read from initialization mode on; the start " \
+                          "values are the model description's (FMI 2.0 4.2.4)", MODE_NAMES[inst->mode]);  \
+        inst->error_logged = 0;                                                                 \
+        fmi2Status status;                                                                      \
+        {                                                                                       \
+            fmi2Component c = inst->real;                                                       \
+            status = p_##name args;                                                             \
+        }                                                                                       \
+        return checked(inst, status);                                                           \
+    }
+GETTERS(DEFINE_GETTER)
 
 /* After a step it discards a unit cannot go on from where it is (a roll-over, or an error that stands
    until a rollback or a reset: a diverged state whose message says a shorter step may do): fmi2Terminated
@@ -593,6 +617,7 @@ static int load_real_library(const char *binary_dir, const char *model, const fm
     }
 #define RESOLVE(name, ret, params, args) *(void **)(&p_##name) = dlsym(lib, #name);
     FORWARDED(RESOLVE)
+    GETTERS(RESOLVE)
     OWN_BODY(RESOLVE)
     *(void **)(&p_fmi2Reset) = dlsym(lib, "fmi2Reset");
     *(void **)(&p_fmi2EnterInitializationMode) = dlsym(lib, "fmi2EnterInitializationMode");
