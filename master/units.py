@@ -504,6 +504,8 @@ class FmuUnit(Unit):
         self.path = os.fspath(path)
         self._state = _FREED
         self._fatal = False
+        # what the master set before initialization mode, where an FMU may not be asked (get())
+        self._set_before_initialisation: dict[str, Any] = {}
         self._fmu = None
         self._tmpdir = None
         self.messages: deque[LogMessage] = deque(maxlen=max_messages)
@@ -666,28 +668,36 @@ class FmuUnit(Unit):
         vr = (c_uint * 1)(v.value_reference)
         try:
             if v.type == "Real":
-                self._call("fmi2SetReal", vr, 1, (c_double * 1)(float(value)))
+                value = float(value)
+                self._call("fmi2SetReal", vr, 1, (c_double * 1)(value))
             elif v.type in ("Integer", "Enumeration"):
                 if isinstance(value, float) and not float(value).is_integer():
                     raise ValueError("not an integer")
-                self._call("fmi2SetInteger", vr, 1, (c_int * 1)(int(value)))
+                value = int(value)
+                self._call("fmi2SetInteger", vr, 1, (c_int * 1)(value))
             elif v.type == "Boolean":
                 if isinstance(value, str):
                     low = value.strip().lower()
                     if low not in ("true", "false", "1", "0"):
                         raise ValueError("not a boolean")
                     value = low in ("true", "1")
+                value = bool(value)
                 self._call("fmi2SetBoolean", vr, 1, (c_int * 1)(1 if value else 0))
             elif v.type == "String":
-                self._call("fmi2SetString", vr, 1, (c_char_p * 1)(str(value).encode("utf-8")))
+                value = str(value)
+                self._call("fmi2SetString", vr, 1, (c_char_p * 1)(value.encode("utf-8")))
             else:  # pragma: no cover
                 raise MasterError(f"unit '{self.name}': variable '{name}' has unsupported type {v.type}")
         except (TypeError, ValueError) as exc:
             raise MasterError(f"unit '{self.name}': invalid value {value!r} for {v.type} "
                               f"variable '{name}' ({exc})") from None
+        if self._state in (_INSTANTIATED, _SETUP):
+            self._set_before_initialisation[name] = value
 
     def get(self, name: str) -> Any:
         v = self.variable(name)
+        if self._state in (_INSTANTIATED, _SETUP):
+            return self._value_before_initialisation(v)
         vr = (c_uint * 1)(v.value_reference)
         if v.type == "Real":
             out = (c_double * 1)()
@@ -704,6 +714,23 @@ class FmuUnit(Unit):
         out = (c_char_p * 1)()
         self._call("fmi2GetString", vr, 1, out)
         return out[0].decode("utf-8") if out[0] is not None else ""
+
+    def _value_before_initialisation(self, v: VariableInfo) -> Any:
+        """A variable's value before initialization mode, where an FMU gives none (FMI 2.0 4.2.4): the
+        one the master set, else the model description's start value. A calculated one has none yet."""
+        if v.name in self._set_before_initialisation:
+            return self._set_before_initialisation[v.name]
+        if v.start is None:
+            raise MasterError(f"unit '{self.name}': variable '{v.name}' ({v.causality}) has no value before "
+                              f"initialization mode: the unit calculates it as it initialises (FMI 2.0 4.2.4)")
+        text = str(v.start)
+        if v.type == "Real":
+            return float(text)
+        if v.type in ("Integer", "Enumeration"):
+            return int(text)
+        if v.type == "Boolean":
+            return text.strip().lower() in ("true", "1")
+        return text
 
     # -- life cycle -------------------------------------------------------------
     def setup_experiment(self, start_time: float, stop_time: float | None = None,

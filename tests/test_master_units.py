@@ -225,3 +225,24 @@ def test_a_logged_message_is_read_as_the_printf_format_it_is():
     finally:
         del units._LOG_TARGETS[987654]
     assert unit.said == [(3, "logStatusError", "100% of b'%x' read")]
+
+
+def test_before_initialisation_the_master_answers_for_the_fmu_and_names_what_has_no_value(fmu_dir):
+    """An FMU gives no values before initialization mode (FMI 2.0 4.2.4; ours refuse the read): the
+    master answers a read there with what it set, else the start value, and says that a calculated
+    output has none yet; from initialization mode on it asks the FMU."""
+    unit = FmuUnit(fmu_dir / "Towball.fmu", "towball")
+    try:
+        start = float(next(v.start for v in unit.variables.values() if v.name == "stiffness_y"))
+        assert unit.get("stiffness_y") == start                     # the model description's
+        unit.set("stiffness_y", 2.5e5)
+        assert unit.get("stiffness_y") == 2.5e5                     # what the master set
+        with pytest.raises(MasterError, match=r"'car_fy' \(output\) has no value before initialization mode"):
+            unit.get("car_fy")
+        unit.setup_experiment(0.0, 1.0)
+        assert unit.get("stiffness_y") == 2.5e5
+        unit.enter_initialization_mode()
+        assert unit.get("stiffness_y") == 2.5e5                     # now the FMU's own answer
+        assert unit.get("car_fy") == pytest.approx(0.0, abs=1e-9)   # no motion, no nose load set: no force
+    finally:
+        unit.close()

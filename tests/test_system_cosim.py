@@ -32,19 +32,11 @@ def test_committed_ssp_sources_match_the_fmus(build_dir, tmp_path):
         assert (tmp_path / "resources" / name).read_text() == (SSP_SOURCE_DIR / "resources" / name).read_text(), name
 
 
-def _initialising(loaded):
-    """The loaded system's units in initialization mode, where their values can be read (FMI 2.0 4.2.4)."""
-    for unit in loaded.system.units.values():
-        unit.setup_experiment(0.0, 1.0)
-        unit.enter_initialization_mode()
-    return loaded.system.units
-
-
 def test_parameter_set_reaches_the_fmu(build_dir):
     s = Scenario(name="straight", speed=20.0, stop_time=1.0)
     loaded = _load(build_dir, s, "condition3")
     try:
-        caravan = _initialising(loaded)["caravan"]
+        caravan = loaded.system.units["caravan"]
         assert caravan.get("cog_height") == pytest.approx(1.11)
         assert caravan.get("roll_inertia") == pytest.approx(490.0)
         assert loaded.system.units["car"].get("initial_speed") == pytest.approx(20.0)
@@ -202,7 +194,7 @@ def test_the_drivers_knowledge_of_the_car_follows_a_changed_car_unless_set_itsel
     loaded = load_ssp(build_dir / "CarCaravan.ssp", "baseline", {"car.wheelbase": 2.8, "car.steering_ratio": 16.0},
                       scenario_parameters(s))
     try:
-        driver = _initialising(loaded)["driver"]
+        driver = loaded.system.units["driver"]
         assert driver.get("pad_feedforward_wheelbase") == 2.8 and driver.get("pad_feedforward_ratio") == 16.0
         assert driver.get("wheel_radius") == pytest.approx(0.298)            # the car's radius not changed
     finally:
@@ -210,7 +202,7 @@ def test_the_drivers_knowledge_of_the_car_follows_a_changed_car_unless_set_itsel
     loaded = load_ssp(build_dir / "CarAlone.ssp", "baseline",
                       {"car.tyre_free_radius": 0.31, "driver.wheel_radius": 0.3, "car.wheelbase": 2.7})
     try:
-        driver = _initialising(loaded)["driver"]
+        driver = loaded.system.units["driver"]
         assert driver.get("wheel_radius") == pytest.approx(0.3) and driver.get("pad_feedforward_wheelbase") == 2.7
         # the user's own change, not a scenario's: nothing said of settings skipped or bindings replaced
         assert loaded.skipped_settings == () and loaded.replaced_bindings == ()
