@@ -214,11 +214,12 @@ static fmi2Status checked(const Instance *inst, fmi2Status status) {
 }
 
 /* the exported functions: each one hands over (an instance exists only after the load); inside,
-   `c` is pythonfmu's component */
-#define DEFINE_FORWARDER(name, ret, params, args)                           \
+   `c` is pythonfmu's component. `allowed` is the call's own precondition (a refusal returns). */
+#define DEFINE_HANDOVER(name, ret, params, args, allowed)                   \
     __attribute__((visibility("default"))) ret name params {              \
         Instance *inst = (Instance *)c;                                     \
         if (!inst || !p_##name) return fmi2Error;                           \
+        allowed                                                             \
         inst->error_logged = 0;                                             \
         fmi2Status status;                                                  \
         {                                                                   \
@@ -227,25 +228,17 @@ static fmi2Status checked(const Instance *inst, fmi2Status status) {
         }                                                                   \
         return checked(inst, status);                                       \
     }
+#define DEFINE_FORWARDER(name, ret, params, args) DEFINE_HANDOVER(name, ret, params, args, )
 FORWARDED(DEFINE_FORWARDER)
 
 /* a read before initialization mode: pythonfmu answered fmi2OK with zeros for every calculated
    output, which a host would take for values */
-#define DEFINE_GETTER(name, ret, params, args)                                                  \
-    __attribute__((visibility("default"))) ret name params {                                  \
-        Instance *inst = (Instance *)c;                                                         \
-        if (!inst || !p_##name) return fmi2Error;                                               \
-        if (inst->mode == MODE_INSTANTIATED)                                                    \
-            return refuse(inst, #name " called in %s: values are read from initialization mode on; the start " \
-                          "values are the model description's (FMI 2.0 4.2.4)", MODE_NAMES[inst->mode]);  \
-        inst->error_logged = 0;                                                                 \
-        fmi2Status status;                                                                      \
-        {                                                                                       \
-            fmi2Component c = inst->real;                                                       \
-            status = p_##name args;                                                             \
-        }                                                                                       \
-        return checked(inst, status);                                                           \
-    }
+#define READ_FROM_INITIALIZATION(name)                                                          \
+    if (inst->mode == MODE_INSTANTIATED)                                                        \
+        return refuse(inst, #name " called in %s: values are read from initialization mode on; the start " \
+                      "values are the model description's (FMI 2.0 4.2.4)", MODE_NAMES[inst->mode]);
+#define DEFINE_GETTER(name, ret, params, args) \
+    DEFINE_HANDOVER(name, ret, params, args, READ_FROM_INITIALIZATION(name))
 GETTERS(DEFINE_GETTER)
 
 /* After a step it discards a unit cannot go on from where it is (a roll-over, or an error that stands
