@@ -141,12 +141,35 @@ def ssd_stated_step(ssp_path: Path) -> tuple[float, str] | None:
     return None
 
 
+def uri_member(source: str, exists) -> str:
+    """The archive member a `source` attribute names: SSP 1.0 makes it a URI reference, so
+    percent-escapes are decoded ("My%20Sink.fmu" is "My Sink.fmu"); a name that `exists` as written
+    (a raw space, a '%' that is no escape) is taken as it is."""
+    from urllib.parse import unquote
+    return source if exists(source) else unquote(source)
+
+
+def _zip_member(zf: zipfile.ZipFile, source: str) -> str:
+    names = set(zf.namelist())
+    return uri_member(source, names.__contains__)
+
+
 @contextmanager
-def _validation_names_the_file():
-    """fmpy's schema check says "Failed to validate SystemStructure.ssd" for every file it checks
-    (an .ssv, an .ssm too): while reading, the message names the file whose XML it is."""
+def _fmpy_reads_as_ssp_means():
+    """fmpy's readers, while an .ssd is read, as SSP means them: its schema check says "Failed to
+    validate SystemStructure.ssd" for every file it checks (an .ssv, an .ssm too), so the message
+    names the file whose XML it is; and it opens an .ssv's or .ssm's `source` as written, so a
+    percent-escape is decoded first (uri_member)."""
     from fmpy.ssp import ssd as fs
-    fmpy_validate = fs.validate_tree
+    fmpy_validate, fmpy_read_ssv, fmpy_read_ssm = fs.validate_tree, fs.read_ssv, fs.read_ssm
+
+    def decoded(fmpy_read):
+        def read(filename, resource=None, validate=True):
+            if resource is not None:
+                with zipfile.ZipFile(filename) as zf:
+                    resource = _zip_member(zf, resource)
+            return fmpy_read(filename, resource=resource, validate=validate)
+        return read
 
     def validate(root, schema_file):
         try:
@@ -157,16 +180,16 @@ def _validation_names_the_file():
             if name and name != DEFAULT_SSD:
                 raise Exception(str(exc).replace(f"validate {DEFAULT_SSD}:", f"validate {name}:", 1)) from None
             raise
-    fs.validate_tree = validate
+    fs.validate_tree, fs.read_ssv, fs.read_ssm = validate, decoded(fmpy_read_ssv), decoded(fmpy_read_ssm)
     try:
         yield
     finally:
-        fs.validate_tree = fmpy_validate
+        fs.validate_tree, fs.read_ssv, fs.read_ssm = fmpy_validate, fmpy_read_ssv, fmpy_read_ssm
 
 
 def _read_variant(ssp_path: Path, member: str):
     """fmpy's read_ssd for any .ssd member of the archive (it reads SystemStructure.ssd only)."""
-    with _validation_names_the_file():
+    with _fmpy_reads_as_ssp_means():
         return _read_variant_unchecked(ssp_path, member)
 
 
@@ -226,7 +249,8 @@ def read_ssd(ssp_path: Path, member: str = DEFAULT_SSD):
             root = getattr(ssd, "xml_root", None)          # a variant's was read with it
             if root is None:
                 root = ssd_root(Path(ssp_path), member)
-            fill_inline_mappings(ssd.system, root.find("ssd:System", SSD_NS), zf.read, f"{Path(ssp_path).name}: {member}")
+            fill_inline_mappings(ssd.system, root.find("ssd:System", SSD_NS),
+                                 lambda source: zf.read(_zip_member(zf, source)), f"{Path(ssp_path).name}: {member}")
         ssd.xml_root = root       # the XML itself, for what fmpy's dataclasses drop (parsed once per read)
         return ssd
     except SspError:

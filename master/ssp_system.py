@@ -31,7 +31,7 @@ from .interrupts import fmu_calls
 from .suggest import did_you_mean
 from .system import Connection, System, close_units
 from .ssp_archive import (DEFAULT_SSD, SspError, SSD_NS, read_master_annotation, not_an_archive, read_ssd,
-                          connection_transformations, ssd_variants)
+                          connection_transformations, ssd_variants, uri_member)
 from .ssp_flatten import flatten_system
 from .ssp_sets import DEFAULT_SET
 from .ssp_values import (convert_text_value, binding_values, connection_factor, connector_unit,
@@ -77,12 +77,8 @@ def default_step_order(names: list[str], units: Mapping[str, Any], connections: 
 
 
 def _member_path(extract_dir: Path, source: str) -> Path:
-    """The file a component's `source` names in the extracted archive: SSP 1.0 makes it a URI
-    reference, so percent-escapes are decoded ("My%20Sink.fmu"); a name that exists as written
-    (a raw space, a '%' that is no escape) is taken as it is."""
-    from urllib.parse import unquote
-    raw = extract_dir / source
-    return raw if raw.exists() else extract_dir / unquote(source)
+    """The file a `source` (a component's FMU, a binding's .ssv) names in the extracted archive."""
+    return extract_dir / uri_member(source, lambda written: (extract_dir / written).exists())
 
 
 
@@ -220,7 +216,7 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
                         except ValueError as exc:
                             raise SspError(f"{ssp_path.name}: {source}: parameter '{bv.given}' {exc}") from None
                     if bv.source and bv.source not in ssv_defined:
-                        ssv_defined[bv.source] = ssv_units(extract_dir / bv.source)
+                        ssv_defined[bv.source] = ssv_units(_member_path(extract_dir, bv.source))
                     try:
                         value = value_in_parameter_unit(bv, connector_unit(declared, unit, c.name, name), {
                             **fmu_defined[c.name], **defined_units, **ssv_defined.get(bv.source, {})}

@@ -1049,6 +1049,34 @@ def test_a_component_source_is_read_as_the_uri_reference_it_is(build_dir, tmp_pa
             loaded.system.close()
 
 
+def test_a_parameter_set_source_is_read_as_the_uri_reference_it_is(build_dir, tmp_path):
+    """A binding's .ssv source is a URI reference too: "resources/tow%20ball.ssv" names the member
+    "resources/tow ball.ssv" (it was "missing member ... 'resources/tow%20ball.ssv'"), its values
+    and its units both read from it; a raw space is still found as written."""
+    import zipfile
+    with zipfile.ZipFile(build_dir / "CarCaravan.ssp") as zf:
+        ssv = zf.read("resources/towball_baseline.ssv")
+    stiffer = ssv.replace(b'name="stiffness_x"><ssv:Real value="100000.0"/>',
+                          b'name="stiffness_x"><ssv:Real value="120" unit="kN/m"/>')
+    stiffer = stiffer.replace(b"</ssv:Parameters>", b'</ssv:Parameters><ssv:Units><ssc:Unit name="kN/m">'
+                              b'<ssc:BaseUnit kg="1" s="-2" factor="1000"/></ssc:Unit></ssv:Units>', 1)
+    assert stiffer.count(b"kN/m") == 2
+    for written in ("resources/tow%20ball.ssv", "resources/tow ball.ssv"):
+        def edit(name, data, written=written):
+            if name == "resources/towball_baseline.ssv":
+                return None
+            if name == "SystemStructure.ssd":
+                return data.replace(b'source="resources/towball_baseline.ssv"', f'source="{written}"'.encode())
+            return data
+        ssp = edited_ssp(build_dir / "CarCaravan.ssp", tmp_path / "spaced.ssp", edit,
+                         extra_files=[("resources/tow ball.ssv", stiffer)])
+        loaded = load_ssp(ssp, "baseline")
+        try:
+            assert loaded.parameters["towball"]["stiffness_x"] == ("Real", 120000.0)
+        finally:
+            loaded.system.close()
+
+
 def test_a_connector_kind_the_fmu_contradicts_is_named(build_dir, tmp_path):
     """The .ssd declaring the car's input hitch_fy an output ran silently (and would now turn the
     connection round by that kind): it is refused, naming the connector and both sides."""
