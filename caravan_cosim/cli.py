@@ -13,13 +13,11 @@ import os
 import sys
 from pathlib import Path
 
-try:   # the scenarios read the driver's data file as they load: a broken one is a user's edit, said in a line
-    from master.scenarios import IMPULSE_AMPLITUDE_DEG
-except ValueError as _exc:
-    if type(_exc).__name__ != "ScenarioError":     # (its class is not importable: the module did not load)
-        raise
-    print(f"caravan-cosim: error: {_exc}", file=sys.stderr)
-    raise SystemExit(2) from None
+from master.data_file_errors import is_data_file_error, load_data_files_or_exit
+# the driver's data file is read as the scenarios load: a broken one, in a line (the physics' files
+# are read where a command first needs the physics, and main() says those alike)
+load_data_files_or_exit("caravan-cosim", ("master.scenarios",))
+from master.scenarios import IMPULSE_AMPLITUDE_DEG  # noqa: E402
 from master.interrupts import deferred_interrupts, interrupted_exit_code
 from caravan_cosim.analysis_commands import levers, report, stability, stability_map, study
 from caravan_cosim.common import (DEFAULT_BUILD, EXIT_CODES, INTERNAL_ERROR, PARAMETERS_HELP, UserError,
@@ -324,18 +322,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"caravan-cosim: error: cannot use {exc.filename or 'the path'}: {exc.strerror or exc}", file=sys.stderr)
         return 2
     except Exception as exc:
-        if _model_data_error(exc):
+        if is_data_file_error(exc):     # a data file broken as the physics loads it, no command's own message
             print(f"caravan-cosim: error: {exc}", file=sys.stderr)
             return 2
         return _internal_error(args)
-
-
-def _model_data_error(exc: Exception) -> bool:
-    """A ParameterError of the physics that no command turned into its own message: a vehicle data
-    file broken as the physics loads (its defaults are read at import), from the package or from an
-    FMU's packed copy of it (`vehicle_physics_<hash>`, the build's, whose class is another object)."""
-    cls = type(exc)
-    return cls.__name__ == "ParameterError" and cls.__module__.split(".")[0].startswith("vehicle_physics")
 
 
 # the file-system answers to a user's paths (a file where a folder belongs, no permission, read-only, full)

@@ -39,10 +39,10 @@ def _break_first_value(path: Path) -> int:
     return n + 1
 
 
-def _said_in_one_line(proc, *words: str) -> None:
+def _said_in_one_line(proc, *words: str, program: str = "caravan-cosim") -> None:
     assert proc.returncode == 2, proc.stderr
     assert "Traceback" not in proc.stderr, proc.stderr
-    errors = [line for line in proc.stderr.splitlines() if line.startswith("caravan-cosim: error:")]
+    errors = [line for line in proc.stderr.splitlines() if line.startswith(f"{program}: error:")]
     assert len(errors) == 1, proc.stderr
     for word in words:
         assert word in errors[0], errors[0]
@@ -74,6 +74,23 @@ def test_a_malformed_car_file_is_named_by_an_analysis_and_by_the_build(project_c
     build = _command(project_copy, "build", "--out", str(tmp_path / "build"))
     _said_in_one_line(build, str(data), f"line {line}")       # the source's path, not a build's copy
     assert not (tmp_path / "build" / "fmus").exists() or not any((tmp_path / "build" / "fmus").glob("*.fmu"))
+
+
+ANALYSIS_MAINS = ("calibration", "coupling", "fidelity", "studies", "sweep", "validation_page")
+
+
+@pytest.mark.parametrize("data_file", ["driver_f4.toml", "car_sierra.toml"])
+def test_the_analysis_modules_name_a_broken_data_file_in_one_line(project_copy, data_file):
+    """`python -m analysis.<module>` read the data files in its imports, before its main(), and printed
+    a traceback (exit 1) for a broken one."""
+    data = project_copy / "vehicle_physics" / "data" / data_file
+    line = _break_first_value(data)
+    env = {**os.environ, "PYTHONPATH": str(project_copy)}
+    for module in ANALYSIS_MAINS:
+        assert (project_copy / "analysis" / f"{module}.py").read_text().count('__name__ == "__main__"') == 1
+        proc = subprocess.run([sys.executable, "-m", f"analysis.{module}", "--help"], cwd=str(project_copy),
+                              env=env, capture_output=True, text=True, timeout=300)
+        _said_in_one_line(proc, str(data), f"line {line}", program=f"python -m analysis.{module}")
 
 
 def test_the_build_module_names_a_broken_numerics_file_too(project_copy, tmp_path):
