@@ -5,7 +5,7 @@ import pytest
 
 from vehicle_physics import car, caravan, driver, towball
 from vehicle_physics.parameters import (NUMERICS_FILE, ParameterError, data_file, defaults_from, load_toml,
-                                        quantity, text)
+                                        quantity, record_from_toml, text)
 
 RECORDS = [(car.CarParameters, ("car_sierra.toml", NUMERICS_FILE)),
            (caravan.CaravanParameters, ("caravan_bailey.toml", NUMERICS_FILE)),
@@ -82,6 +82,12 @@ def test_a_record_of_two_files_takes_each_default_from_one_of_them(tmp_path, mon
         record("mass = 3\ngravity = 9.8\n")
     with pytest.raises(ParameterError, match=r"own.toml and .*shared.toml: missing value.*mass"):
         record("[other]\n")
+    # an FMU reads the same files again from its resources (record_from_toml), by the same rule
+    rec = record("mass = 3\n")
+    assert record_from_toml(rec, tmp_path / "own.toml", tmp_path / "shared.toml") == rec()
+    (tmp_path / "own.toml").write_text("mass = 4\ngravity = 9.8\n")
+    with pytest.raises(ParameterError, match=r"shared.toml: gravity given in .*own.toml too"):
+        record_from_toml(rec, tmp_path / "own.toml", tmp_path / "shared.toml")
 
 
 def test_a_value_far_outside_a_car_or_caravan_is_said_with_the_unit_slip():

@@ -95,18 +95,8 @@ def defaults_from(*file_names: str):
     A field no file gives, a key the record does not have or that two of the files give, or a
     value of the wrong kind is an error at import, naming the file and the key."""
     def apply(cls):
-        flat, source = {}, {}
-        for file_name in file_names:
-            path = data_file(file_name)
-            values = _flatten(load_toml(path))
-            twice = sorted(set(values) & set(flat))
-            if twice:
-                raise ParameterError(f"{path}: {', '.join(twice)} given in {source[twice[0]]} too "
-                                     "(each default in one file)")
-            flat.update(values)
-            source.update(dict.fromkeys(values, path))
-        path = data_file(file_names[0]) if len(file_names) == 1 else \
-            " and ".join(str(data_file(n)) for n in file_names)
+        flat, source = read_data_files(*(data_file(n) for n in file_names))
+        path = " and ".join(str(data_file(n)) for n in file_names)
         fields = {k: v for k, v in vars(cls).items() if isinstance(v, dataclasses.Field)}
         missing = sorted(set(fields) - set(flat))
         unknown = sorted(set(flat) - set(fields))
@@ -128,6 +118,23 @@ def defaults_from(*file_names: str):
             f.default = value
         return cls
     return apply
+
+
+def read_data_files(*paths: Path | str) -> tuple[dict[str, Any], dict[str, Path | str]]:
+    """The `name = value` pairs of TOML data files (their tables flattened), merged, and the file
+    each came from. A value that two of the files give is refused, naming both: each value is stated
+    in one file."""
+    values: dict[str, Any] = {}
+    source: dict[str, Path | str] = {}
+    for path in paths:
+        given = _flatten(load_toml(path))
+        twice = sorted(set(given) & set(values))
+        if twice:
+            raise ParameterError(f"{path}: {', '.join(twice)} given in {source[twice[0]]} too "
+                                 "(each value in one file)")
+        values.update(given)
+        source.update(dict.fromkeys(given, path))
+    return values, source
 
 
 def _flatten(raw: dict[str, Any]) -> dict[str, Any]:
@@ -197,15 +204,8 @@ def record_from_mapping(cls: type[T], values: dict[str, Any], source: str = "") 
 
 
 def record_from_toml(cls: type[T], *paths: Path | str) -> T:
-    """Read a record from TOML files holding `name = value` pairs (tables are flattened; a value that
-    two of the files give is refused); what none gives keeps its default."""
-    values: dict[str, Any] = {}
-    for path in paths:
-        given = _flatten(load_toml(path))
-        twice = sorted(set(given) & set(values))
-        if twice:
-            raise ParameterError(f"{path}: {', '.join(twice)} given in another of {', '.join(map(str, paths))} too")
-        values.update(given)
+    """Read a record from TOML data files (read_data_files); what none gives keeps its default."""
+    values, _ = read_data_files(*paths)
     return record_from_mapping(cls, values, " and ".join(map(str, paths)))
 
 
