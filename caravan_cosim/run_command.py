@@ -334,6 +334,16 @@ def _run_loaded(args, scenario, implied, settings, ssp, plotter, origins) -> int
         raise
     final_out, out = out, stage   # from here on every file goes to the stage; _move_results moves them
     system_name = ssd_system_name(ssp) or scenario.system      # the .ssp's own (another project's, say)
+    # the title names every change the user gave (--config's [parameters], --parameters FILE, --set)
+    applied = {k: v for k, v in user_settings.items() if k.partition(".")[0] in loaded.system.units}
+    given = ", ".join(f"{k}={v:g}" if isinstance(v, (int, float)) and not isinstance(v, bool) else f"{k}={v}"
+                      for k, v in list(applied.items())[:TITLE_CHANGES])
+    if len(applied) > TITLE_CHANGES:
+        given += f" and {len(applied) - TITLE_CHANGES} more (summary.json)"
+    # handed over first: the worker draws while the results, the .ssv, the .ssp and the summary are written
+    plotter.start(out / "plots.png", result.time, result.names, result.values,
+                  f"{scenario.name} at {scenario.speed:g} m/s ({system_name}, {loaded.parameter_set}"
+                  + (f" + {given}" if given else "") + ")")
     write_results_csv(out / "results.csv", result.time, result.names, result.values)
     write_run_ssv(out / "run.ssv", loaded.parameters, f"{loaded.parameter_set}+run")
     write_run_ssp(out / "run.ssp", ssp, loaded.ssd_member, loaded.parameters, f"{loaded.parameter_set}+run",
@@ -372,15 +382,7 @@ def _run_loaded(args, scenario, implied, settings, ssp, plotter, origins) -> int
                 errors[name] = {"max_abs_error": diff, "relative_to_peak": diff / peak if peak > 0 else None}
         summary["reference"] = {"statistics": ref.stats, "errors": errors}
     write_summary(out / "summary.json", summary)
-    # the title names every change the user gave (--config's [parameters], --parameters FILE, --set)
-    applied = {k: v for k, v in user_settings.items() if k.partition(".")[0] in loaded.system.units}
-    given = ", ".join(f"{k}={v:g}" if isinstance(v, (int, float)) and not isinstance(v, bool) else f"{k}={v}"
-                      for k, v in list(applied.items())[:TITLE_CHANGES])
-    if len(applied) > TITLE_CHANGES:
-        given += f" and {len(applied) - TITLE_CHANGES} more (summary.json)"
-    plotter.draw(out / "plots.png", result.time, result.names, result.values,
-                 f"{scenario.name} at {scenario.speed:g} m/s ({system_name}, {loaded.parameter_set}"
-                 + (f" + {given}" if given else "") + ")")
+    plotter.finish()       # the plot handed over above, drawn meanwhile
     if args.animate:
         write_animation(out / "animation.gif", result.time, result.names, result.values)
     where = final_out

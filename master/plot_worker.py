@@ -9,7 +9,8 @@ with made-up data (the first draw loads fonts and caches and makes the axes'
 ticks and legends), then waits for one job on stdin (a JSON line naming the
 results saved as .npz, the PNG to write and the title), puts the results into
 that figure (or builds the one the results need) and saves it. `PlotWorker.draw` hands the
-job over and waits for it; where there is no worker (one core, a failed start)
+job over and waits for it (`start` hands it over, `finish` waits: the run writes its other
+files meanwhile); where there is no worker (one core, a failed start)
 or it fails, it draws in this process instead, so the plot is the same either
 way. A worker whose job never comes exits at the end of its input (the parent
 gone) or is stopped by `close`.
@@ -31,6 +32,8 @@ WAIT_S = 120.0
 class PlotWorker:
     def __init__(self) -> None:
         self._proc: subprocess.Popen | None = None
+        self._job: tuple | None = None         # the plot handed over by start(), until finish()
+        self._data: Path | None = None         # its hand-over file
         if (os.cpu_count() or 1) < 2:
             return
         env = dict(os.environ)
@@ -43,29 +46,62 @@ class PlotWorker:
 
     def draw(self, path: Path, time: np.ndarray, names: list[str], values: np.ndarray, title: str) -> None:
         """Write the plots to path: by the worker if it is there and succeeds, else here."""
-        from .results import write_plots
-        proc, self._proc = self._proc, None
-        if proc is not None:
-            data = path.with_name(path.stem + ".plotdata.npz")
-            try:
-                np.savez(data, time=time, values=values, names=np.array(names, dtype=str))
-                job = json.dumps({"data": str(data), "png": str(path), "title": title}) + "\n"
-                proc.communicate(job.encode(), timeout=WAIT_S)
-                if proc.returncode == 0 and path.exists():
-                    return
-            except (OSError, ValueError, subprocess.TimeoutExpired):
-                proc.kill()
-                proc.wait()
-            finally:
-                data.unlink(missing_ok=True)
-        write_plots(path, time, names, values, title)
+        self.start(path, time, names, values, title)
+        self.finish()
 
-    def close(self) -> None:
-        """Stop a worker that has not been given its job."""
+    def start(self, path: Path, time: np.ndarray, names: list[str], values: np.ndarray, title: str) -> None:
+        """Hand the plot over to the worker, without waiting: the caller writes its other files
+        meanwhile, then `finish` waits for the plot."""
+        self._job = (path, time, names, values, title)
+        proc = self._proc
+        if proc is None:
+            return
+        data = path.with_name(path.stem + ".plotdata.npz")
+        self._data = data
+        try:
+            np.savez(data, time=time, values=values, names=np.array(names, dtype=str))
+            # one line, flushed: the worker starts on it; communicate() in finish() closes its input
+            proc.stdin.write((json.dumps({"data": str(data), "png": str(path), "title": title}) + "\n").encode())
+            proc.stdin.flush()
+        except (OSError, ValueError):
+            self._stop_worker()
+
+    def finish(self) -> None:
+        """Wait for the plot handed over by `start`; where the worker is gone or failed, draw it here."""
+        from .results import write_plots
+        job, self._job = self._job, None
+        if job is None:
+            return
+        proc, self._proc = self._proc, None
+        path = job[0]
+        try:
+            if proc is not None:
+                try:
+                    proc.communicate(timeout=WAIT_S)
+                    if proc.returncode == 0 and path.exists():
+                        return
+                except (OSError, ValueError, subprocess.TimeoutExpired):
+                    proc.kill()
+                    proc.wait()
+            write_plots(*job)
+        finally:
+            if self._data is not None:
+                self._data.unlink(missing_ok=True)
+                self._data = None
+
+    def _stop_worker(self) -> None:
         proc, self._proc = self._proc, None
         if proc is not None:
             proc.kill()
             proc.wait()
+
+    def close(self) -> None:
+        """Stop a worker whose plot is not awaited (never handed over, or `finish` not reached)."""
+        self._stop_worker()
+        self._job = None
+        if self._data is not None:
+            self._data.unlink(missing_ok=True)
+            self._data = None
 
 
 def _warm_up(figure) -> None:

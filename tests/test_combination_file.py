@@ -117,7 +117,7 @@ def test_a_runs_plot_title_names_the_changes_of_its_parameter_file(build_dir, tm
     import master.plot_worker
     from caravan_cosim.cli import main
     titles = []
-    monkeypatch.setattr(master.plot_worker.PlotWorker, "draw", lambda self, path, t, n, v, title: titles.append(title))
+    monkeypatch.setattr(master.plot_worker.PlotWorker, "start", lambda self, path, t, n, v, title: titles.append(title))
     path = tmp_path / "mine.toml"
     path.write_text("[caravan]\nyaw_inertia = 1500\n")
     assert main(["run", "--ssp", str(build_dir / "CarCaravan.ssp"), "--parameters", str(path),

@@ -65,3 +65,25 @@ def test_a_worker_without_a_job_ends_with_its_input_or_on_close():
     w2.close()
     assert proc2.poll() is not None and w2._proc is None
     w2.close()                                        # twice is harmless
+
+
+def test_a_plot_handed_over_is_drawn_while_the_caller_goes_on(tmp_path):
+    """start() does not wait: the run writes its other files while the worker draws; finish() then
+    finds the plot written (the same as drawn in process) and removes the hand-over file. A plot
+    handed over and then abandoned (close) leaves no hand-over file either."""
+    import time
+    t, names, values = _results()
+    w = _worker_or_skip()
+    w.start(tmp_path / "plots.png", t, names, values, "title")
+    deadline = time.monotonic() + 60.0
+    while not (tmp_path / "plots.png").exists() and time.monotonic() < deadline:
+        time.sleep(0.02)
+    assert (tmp_path / "plots.png").exists()          # drawn before anyone waited for it
+    w.finish()
+    write_plots(tmp_path / "here.png", t, names, values, "title")
+    assert (tmp_path / "plots.png").read_bytes() == (tmp_path / "here.png").read_bytes()
+    assert not list(tmp_path.glob("*.npz"))
+    w2 = _worker_or_skip()
+    w2.start(tmp_path / "other.png", t, names, values, "title")
+    w2.close()
+    assert not list(tmp_path.glob("*.npz"))
