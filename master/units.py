@@ -471,6 +471,14 @@ def variable_unit(v) -> str | None:
     return getattr(v, "unit", None) or getattr(getattr(v, "declaredType", None), "unit", None)
 
 
+def _needed_on_this_platform(member: str) -> bool:
+    """Whether an FMU's member is extracted here: all but other platforms' binaries (each of this
+    project's FMUs carries a Windows DLL, a fifth of its bytes, that a Linux host never loads)."""
+    from fmpy import platform, platform_tuple
+    parts = member.split("/")
+    return not (len(parts) > 2 and parts[0] == "binaries" and parts[1] not in (platform, platform_tuple))
+
+
 class FmuUnit(Unit):
     """An FMI 2.0 co-simulation FMU (e.g. built by pythonfmu) driven through fmpy.
 
@@ -551,7 +559,7 @@ class FmuUnit(Unit):
         try:
             from fmpy import extract
 
-            extract(self.path, self._tmpdir)
+            extract(self.path, self._tmpdir, include=_needed_on_this_platform)
             name = self.name
             trace = (lambda msg: _fmi_log.debug("%s: %s", name, msg)) if _TRACE_FMI_CALLS[0] else None
             self._fmu = FMU2Slave(guid=md.guid, unzipDirectory=self._tmpdir,

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -173,6 +174,22 @@ def test_close_is_idempotent_and_removes_extracted_files(osc_fmus):
     assert u.freed and not os.path.exists(tmp)
     with pytest.raises(MasterError, match="freed"):
         u.get("x1")
+
+
+def test_only_this_platform_s_binaries_are_extracted(osc_fmus):
+    """An FMU's binaries for other platforms (pythonfmu packs a Windows DLL into each) are not
+    written out on a host that never loads them; everything else is, and the unit runs."""
+    import zipfile
+    import fmpy
+    with zipfile.ZipFile(osc_fmus["OscillatorMass1"]) as zf:
+        members = [n for n in zf.namelist() if not n.endswith("/")]
+    other = [n for n in members if n.startswith("binaries/") and n.split("/")[1] != fmpy.platform]
+    assert other and any(n.startswith(f"binaries/{fmpy.platform}/") for n in members)
+    with FmuUnit(osc_fmus["OscillatorMass1"], "m") as u:
+        extracted = {str(p.relative_to(u._tmpdir)) for p in Path(u._tmpdir).rglob("*") if p.is_file()}
+        _start(u)
+        assert u.do_step(0.0, 1e-3) == StepStatus.OK
+    assert extracted >= set(members) - set(other) and not extracted & set(other)
 
 
 def test_unit_cannot_be_initialised_twice(osc_fmus):
