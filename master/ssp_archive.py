@@ -187,6 +187,19 @@ def _fmpy_reads_as_ssp_means():
         fs.validate_tree, fs.read_ssv, fs.read_ssm = fmpy_validate, fmpy_read_ssv, fmpy_read_ssm
 
 
+def _refuse_sources_in_components(root, where: str) -> None:
+    """A parameter binding or mapping whose source is resolved against its component's source
+    (sourceBase="component", a file of the FMU's own) is refused by name: fmpy, and so this master,
+    read every source from the archive."""
+    for element in root.iter():
+        if isinstance(element.tag, str) and element.get("sourceBase") == "component":
+            from lxml import etree
+            raise SspError(f"{where} line {element.sourceline}: {etree.QName(element).localname} source "
+                           f"{element.get('source')!r} has sourceBase=\"component\" (a file inside its "
+                           "component's FMU), which is not supported: put the file into the archive and "
+                           "name it from the .ssd")
+
+
 def _read_variant(ssp_path: Path, member: str):
     """fmpy's read_ssd for any .ssd member of the archive (it reads SystemStructure.ssd only)."""
     with _fmpy_reads_as_ssp_means():
@@ -251,6 +264,7 @@ def read_ssd(ssp_path: Path, member: str = DEFAULT_SSD):
                 root = ssd_root(Path(ssp_path), member)
             fill_inline_mappings(ssd.system, root.find("ssd:System", SSD_NS),
                                  lambda source: zf.read(_zip_member(zf, source)), f"{Path(ssp_path).name}: {member}")
+        _refuse_sources_in_components(root, f"{Path(ssp_path).name}: {member}")
         ssd.xml_root = root       # the XML itself, for what fmpy's dataclasses drop (parsed once per read)
         return ssd
     except SspError:
@@ -258,6 +272,12 @@ def read_ssd(ssp_path: Path, member: str = DEFAULT_SSD):
     except zipfile.BadZipFile:
         raise SspError(not_an_archive(ssp_path)) from None
     except KeyError as exc:
+        try:       # fmpy looked for a component's own parameter file in the archive: say that instead
+            root = ssd_root(Path(ssp_path), member)
+        except Exception:
+            root = None
+        if root is not None:
+            _refuse_sources_in_components(root, f"{Path(ssp_path).name}: {member}")
         raise SspError(f"{ssp_path}: missing member {exc}") from None
     except Exception as exc:  # schema validation and XML syntax errors carry line numbers
         raise SspError(f"{ssp_path}: {exc}") from None

@@ -1077,6 +1077,25 @@ def test_a_parameter_set_source_is_read_as_the_uri_reference_it_is(build_dir, tm
             loaded.system.close()
 
 
+@pytest.mark.parametrize("in_archive_too", [False, True])
+def test_a_parameter_file_inside_the_component_is_refused_by_name(build_dir, tmp_path, in_archive_too):
+    """sourceBase="component" resolves a binding's source against its FMU (a parameter file the FMU
+    carries): fmpy reads every source from the archive, so it was "missing member ...", or, where the
+    archive has a file of that name, read that file instead. Now it is named with its line."""
+    def edit(name, data):
+        if name != "SystemStructure.ssd":
+            return data
+        return data.replace(b'source="resources/towball_baseline.ssv"',
+                            b'source="resources/towball_baseline.ssv" sourceBase="component"', 1)
+    def edit_and_drop(name, data):
+        return None if name == "resources/towball_baseline.ssv" else edit(name, data)
+    ssp = edited_ssp(build_dir / "CarCaravan.ssp", tmp_path / "component.ssp",
+                     edit if in_archive_too else edit_and_drop)
+    with pytest.raises(Exception, match=r"component\.ssp: SystemStructure\.ssd line \d+: ParameterBinding source "
+                                        r"'resources/towball_baseline\.ssv' has sourceBase=\"component\""):
+        load_ssp(ssp, "baseline")
+
+
 def test_a_connector_kind_the_fmu_contradicts_is_named(build_dir, tmp_path):
     """The .ssd declaring the car's input hitch_fy an output ran silently (and would now turn the
     connection round by that kind): it is refused, naming the connector and both sides."""
