@@ -154,9 +154,14 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
     xml_components = {e.get("name"): e for e in root.iter(f"{{{SSD_NS['ssd']}}}Component")}
     implementations = {n: e.get("implementation") for n, e in xml_components.items()}
     for c in comps:        # before any FMU is instantiated
-        if xml_components[c.name].get("type") == "application/x-ssp-package" or c.source.endswith(".ssp"):
+        kind = xml_components[c.name].get("type")
+        if kind == "application/x-ssp-package" or c.source.endswith(".ssp"):
             raise SspError(f"{ssp_path.name}: component '{c.name}' is an SSP package ({c.source}), which "
                            f"this master does not run: put its system into the .ssd as a subsystem")
+        if kind == "application/x-ssp-definition" or c.source.endswith(".ssd"):
+            raise SspError(f"{ssp_path.name}: component '{c.name}' is a system structure definition "
+                           f"({c.source}), which this master does not run as a component: put its system "
+                           f"into the .ssd as a subsystem")
     connected_inputs = {conn.end for conn in flat_connections}
     units: dict[str, Any] = {}
     replaced: list[tuple] = []

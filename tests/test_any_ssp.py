@@ -776,6 +776,14 @@ def test_what_the_master_does_not_run_is_said_by_name(foreign_ssp, tmp_path, cap
     with pytest.raises(SspError, match=r"component 'tow' is an SSP package \(resources/alone.ssp\), which this "
                                        r"master does not run"):
         load_ssp(nested, "baseline")
+    definition = tmp_path / "definition.ssp"      # (it was "cannot read the model description: ... not a zip")
+    with zipfile.ZipFile(definition, "w") as zf:
+        zf.writestr("SystemStructure.ssd", ssd.replace('source="resources/LaneChangeTow.fmu"',
+                                                       'source="resources/tow.ssd" type="application/x-ssp-definition"'))
+        zf.writestr("resources/tow.ssd", ssd)
+    with pytest.raises(SspError, match=r"component 'tow' is a system structure definition \(resources/tow.ssd\), "
+                                       r"which this master does not run as a component"):
+        load_ssp(definition, "baseline")
     bare = tmp_path / "System.ssd"
     bare.write_text(ssd)
     with pytest.raises(SspError, match=r"a system structure description \(.ssd\), not an .ssp archive"):
