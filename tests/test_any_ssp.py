@@ -1104,6 +1104,21 @@ def test_a_parameter_file_inside_the_component_is_refused_by_name(build_dir, tmp
         load_ssp(ssp, "baseline")
 
 
+def test_a_signal_dictionary_reference_is_refused_by_name(build_dir, tmp_path):
+    """SSP 1.0's signal dictionaries (a bus of named signals) are not run: a reference to one among a
+    system's elements is an error naming it, not a run without its signals."""
+    def edit(name, data):
+        if name != "SystemStructure.ssd":
+            return data
+        assert data.count(b"<ssd:Elements>") == 1
+        return data.replace(b"<ssd:Elements>",
+                            b'<ssd:Elements><ssd:SignalDictionaryReference name="bus" dictionary="signals"/>', 1)
+    ssp = edited_ssp(build_dir / "CarCaravan.ssp", tmp_path / "bus.ssp", edit)
+    with pytest.raises(Exception, match=r"element 'bus' is a SignalDictionaryReference, which this master "
+                                        r"cannot run"):
+        load_ssp(ssp, "baseline")
+
+
 def test_a_connector_kind_the_fmu_contradicts_is_named(build_dir, tmp_path):
     """The .ssd declaring the car's input hitch_fy an output ran silently (and would now turn the
     connection round by that kind): it is refused, naming the connector and both sides."""
