@@ -258,7 +258,7 @@ def _configure_logging(args: argparse.Namespace) -> None:
         h.setFormatter(logging.Formatter("%(levelname)s %(name)s: %(message)s"))
         h._caravan_cosim = True
         root.addHandler(h)
-    from master.units import trace_fmi_calls
+    from master.fmi_log import trace_fmi_calls
     trace_fmi_calls(args.log_fmi)
     _say_model_warnings()
 
@@ -267,7 +267,7 @@ def _say_model_warnings() -> None:
     """The physics' warnings about the settings (vehicle_physics, built in this process by the analyses)
     as one line each, as the FMUs' are said, not as Python's file:line report; each once."""
     import warnings
-    from master.units import say_model_warning
+    from master.fmi_log import say_model_warning
     if getattr(warnings.showwarning, "_caravan_cosim", False):
         return
     shown = warnings.showwarning
@@ -365,7 +365,7 @@ def entry() -> None:
     """The `caravan-cosim` command: main(); after a co-simulation run, without the interpreter's
     teardown (about 40 ms of a one-second run). By then every file is written and closed, the FMUs
     are freed and their folders removed; what is left is unloading modules, which the exit does
-    anyway, and pythonfmu's exit crash, which is disarmed first (master.units)."""
+    anyway, and pythonfmu's exit crash, which is disarmed first (master.pythonfmu_exit)."""
     code = main(sys.argv[1:])
     if _ENDED.get("command") != "run":
         sys.exit(code)
@@ -375,7 +375,7 @@ def entry() -> None:
         sys.stderr.flush()
     except BrokenPipeError:        # the reader went away: nothing more to say
         pass
-    from master.units import neutralise_pythonfmu_exit_crash
+    from master.pythonfmu_exit import neutralise_pythonfmu_exit_crash
     neutralise_pythonfmu_exit_crash()
     os._exit(code)
 

@@ -1,21 +1,6 @@
-"""Co-simulation units: the abstraction the master algorithms drive, and
-:class:`FmuUnit`, an FMI 2.0 co-simulation FMU loaded through fmpy.
-
-The algorithms talk to a unit through a small, allocation-free interface:
-
-* ``bind_io(inputs, outputs, extras, u, y, x)`` once per run: the unit is
-  given three float64 buffers (views into the master's signal bus) and the
-  variable names whose values live there.  ``u`` holds the inputs the master
-  writes, ``y`` the outputs it reads after every step, ``x`` further variables
-  read only when a result row is recorded.
-* ``set_inputs()`` / ``get_outputs()`` / ``get_extras()`` move the whole buffer
-  with one FMI call per variable type (one ``fmi2SetReal`` / ``fmi2GetReal``
-  for all-Real buffers, which is the common case) using value-reference arrays
-  and ctypes views built by ``bind_io``; nothing is allocated per call.
-* ``do_step(t, h)`` returns a :class:`StepStatus`; the FMU's log messages
-  are collected through the logger callback, so the reason for a discard /
-  termination / error can be reported (``last_step_message``).
-* ``get_state()`` / ``set_state()`` / ``free_state()`` for rollback.
+""":class:`FmuUnit`: an FMI 2.0 co-simulation FMU loaded through fmpy, as the
+:class:`~master.unit_interface.Unit` the master algorithms drive (that module states the
+interface; the names are exported here too).
 
 pythonfmu/fmpy facts this module works around (see also
 /work/shared/reference/cosimulation.md):
@@ -36,41 +21,28 @@ pythonfmu/fmpy facts this module works around (see also
 * After ``do_step`` returns False, pythonfmu reports fmi2Discard and
   ``fmi2GetBooleanStatus(fmi2Terminated)`` is true: that is a request to end
   the run (:attr:`StepStatus.TERMINATE`).
-* Crash at process exit: the pythonfmu 0.7.0 binary keeps a namespace-scope
-  ``std::shared_ptr<PyState>`` and also resets it from an ELF destructor
-  (``finalizePythonInterpreter``).  At exit the static destructor runs first,
-  then the ELF destructor releases the already destroyed pointer again: a
-  double free that valgrind shows as an invalid read in
-  ``finalizePythonInterpreter`` and that aborts the process now and then
-  ("corrupted double-linked list", exit code 134) *after* all work is done,
-  e.g. after pytest has reported success.  dlclose does not unload the
-  library (its worker thread pins it), so freeing the FMU does not help.
-  Workaround (:func:`neutralise_pythonfmu_exit_crash`, registered with
-  ``atexit`` when this module is imported): call the exported
-  ``finalizePythonInterpreter`` of every loaded pythonfmu binary before the
-  C exit handlers run; the static pointer is then null and both destructors
-  are no-ops.  Live instances keep their own reference, so this is safe.
+* Crash at process exit: see master.pythonfmu_exit, whose workaround is registered with
+  ``atexit`` as this module is imported.
 """
 from __future__ import annotations
 
-import atexit
-import ctypes
-import enum
 import logging
 import os
 import shutil
 import tempfile
 import time
 import weakref
-from abc import ABC, abstractmethod
 from collections import deque
 from ctypes import POINTER, byref, c_char_p, c_double, c_int, c_uint, c_void_p
-from dataclasses import dataclass
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from .interrupts import fmu_calls
+from .fmi_log import (MODEL_WARNING_CATEGORY, _LOG_TARGETS, _NEXT_ENV_ID, _TRACE_FMI_CALLS, _fmi_log, _fmu_log,
+                      _logger_callback, _traced, say_model_warning, trace_fmi_calls)
+from .pythonfmu_exit import neutralise_pythonfmu_exit_crash
+from .unit_interface import (LogMessage, MasterError, StepStatus, Unit, UnitFailure,
+                             UnknownVariableError, VariableInfo)
 
 __all__ = [
     "MasterError",
@@ -81,337 +53,16 @@ __all__ = [
     "LogMessage",
     "Unit",
     "FmuUnit",
+    "MODEL_WARNING_CATEGORY",
+    "say_model_warning",
+    "trace_fmi_calls",
+    "neutralise_pythonfmu_exit_crash",
 ]
-
-
-def _loaded_shared_objects() -> list[str]:
-    paths = []
-    try:
-        with open("/proc/self/maps") as fh:
-            for line in fh:
-                parts = line.split(None, 5)
-                if len(parts) == 6:
-                    path = parts[5].strip()
-                    if path.endswith(" (deleted)"):  # extracted FMU removed already
-                        path = path[: -len(" (deleted)")]
-                    if path.endswith(".so") and path not in paths:
-                        paths.append(path)
-    except OSError:  # not Linux
-        pass
-    return paths
-
-
-def neutralise_pythonfmu_exit_crash() -> int:
-    """Reset pythonfmu's static interpreter-state pointer in every loaded FMU binary.
-
-    See the module docstring ("Crash at process exit").  Returns how many
-    libraries were treated.  Safe to call more than once; does nothing for
-    libraries that are not pythonfmu binaries (no ``finalizePythonInterpreter``).
-    """
-    n = 0
-    mode = getattr(os, "RTLD_NOLOAD", 0) | getattr(os, "RTLD_NOW", 0)
-    for path in _loaded_shared_objects():
-        try:
-            lib = ctypes.CDLL(path, mode=mode)  # RTLD_NOLOAD: only if already loaded
-            fn = lib.finalizePythonInterpreter
-        except (OSError, AttributeError):
-            continue
-        try:
-            fn.restype = None
-            fn.argtypes = []
-            fn()
-            n += 1
-        except Exception:  # pragma: no cover
-            pass
-    return n
-
-
-atexit.register(neutralise_pythonfmu_exit_crash)
-
-
-class MasterError(Exception):
-    """Error raised by the co-simulation master (bad system, failing FMU call...)."""
-
-
-class UnknownVariableError(MasterError, LookupError):
-    """A variable name that the unit does not have."""
-
-    def __init__(self, unit: str, variable: str, hint: str = ""):
-        self.unit = unit
-        self.variable = variable
-        msg = f"unit '{unit}' has no variable '{variable}'"
-        if hint:
-            msg += f" ({hint})"
-        super().__init__(msg)
-
-    def __str__(self) -> str:  # LookupError/KeyError would quote the message
-        return self.args[0]
-
-
-class UnitFailure(MasterError):
-    """An FMI call of a unit failed (status error/fatal) outside ``do_step``."""
-
-    def __init__(self, unit: str, function: str, status: int, message: str = ""):
-        self.unit = unit
-        self.function = function
-        self.status = status
-        self.log = message
-        label = _STATUS_LABEL.get(status, f"status {status}")
-        text = f"unit '{unit}': {function} returned {label}"
-        if message:
-            text += f": {message}"
-        super().__init__(text)
-
-
-_STATUS_LABEL = {0: "fmi2OK", 1: "fmi2Warning", 2: "fmi2Discard", 3: "fmi2Error",
-                 4: "fmi2Fatal", 5: "fmi2Pending"}
-
-
-class StepStatus(enum.IntEnum):
-    """Outcome of :meth:`Unit.do_step` (0 = accepted, anything else ends the run)."""
-
-    OK = 0          #: fmi2OK or fmi2Warning
-    DISCARD = 1     #: fmi2Discard, unit did not ask to terminate
-    TERMINATE = 2   #: the unit asks to end the simulation (fmi2Discard + fmi2Terminated, ...)
-    ERROR = 3       #: fmi2Error (or fmi2Pending: asynchronous steps are not supported)
-    FATAL = 4       #: fmi2Fatal: the instance may only be freed
-
-
-@dataclass(frozen=True)
-class VariableInfo:
-    """What the master needs to know about one model variable."""
-
-    name: str
-    value_reference: int
-    type: str                 # "Real", "Integer", "Boolean", "String", "Enumeration"
-    causality: str            # "parameter", "input", "output", "local", ...
-    variability: str          # "constant", "fixed", "tunable", "discrete", "continuous"
-    initial: str | None = None
-    start: Any = None
-    unit: str | None = None
-    description: str | None = None
-    nominal: float | None = None   # the FMU's declared magnitude of a Real (FMI 2.0 `nominal`)
-
-
-@dataclass(frozen=True)
-class LogMessage:
-    """One message of the FMU's logger callback."""
-
-    status: int
-    category: str
-    message: str
-
-    @property
-    def label(self) -> str:
-        return _STATUS_LABEL.get(self.status, str(self.status))
-
-    def __str__(self) -> str:
-        return self.message
-
-
-
-
-class Unit(ABC):
-    """Interface of one co-simulation unit as the master algorithms see it.
-
-    Subclasses implement the FMI-like life cycle.  The I/O buffers are owned
-    by the master: ``bind_io`` gives the unit float64 arrays ``u``, ``y``, ``x``
-    (contiguous, possibly views into a larger bus array) which it must keep
-    and use in ``set_inputs`` / ``get_outputs`` / ``get_extras``.
-    """
-
-    name: str
-    #: True if some output may depend directly on an input at the same time
-    #: instant; the master then sets this unit's inputs before reading its
-    #: outputs at a communication point.  Be conservative.
-    feedthrough: bool = True
-    #: Accumulated wall time [s] inside do_step and the number of calls.
-    step_time: float = 0.0
-    step_calls: int = 0
-
-    # -- introspection -----------------------------------------------------
-    @property
-    @abstractmethod
-    def variables(self) -> Mapping[str, VariableInfo]:
-        """All variables by name."""
-
-    def variable(self, name: str) -> VariableInfo:
-        try:
-            return self.variables[name]
-        except KeyError:
-            raise UnknownVariableError(self.name, name, _close_matches(name, self.variables)) from None
-
-    @property
-    def can_get_set_state(self) -> bool:
-        return False
-
-    # -- values by name (slow path, for parameters and tests) ---------------
-    @abstractmethod
-    def set(self, name: str, value: Any) -> None:
-        """Set one variable (parameter or input) by name."""
-
-    @abstractmethod
-    def get(self, name: str) -> Any:
-        """Read one variable by name."""
-
-    def set_parameters(self, values: Mapping[str, Any]) -> None:
-        for name, value in values.items():
-            self.set(name, value)
-
-    # -- life cycle ---------------------------------------------------------
-    @abstractmethod
-    def setup_experiment(self, start_time: float, stop_time: float | None = None,
-                         tolerance: float | None = None) -> None: ...
-
-    @abstractmethod
-    def enter_initialization_mode(self) -> None: ...
-
-    @abstractmethod
-    def exit_initialization_mode(self) -> None: ...
-
-    @abstractmethod
-    def do_step(self, t: float, h: float, no_set_state_prior: bool = True) -> StepStatus: ...
-
-    @property
-    def last_step_message(self) -> str:
-        """Log text the unit produced during the last non-OK step ('' if none)."""
-        return ""
-
-    def get_state(self) -> Any:
-        raise MasterError(f"unit '{self.name}' cannot save its state")
-
-    def set_state(self, state: Any) -> None:
-        raise MasterError(f"unit '{self.name}' cannot restore a state")
-
-    def free_state(self, state: Any) -> None:
-        pass
-
-    def terminate(self) -> None:
-        pass
-
-    def free(self) -> None:
-        pass
-
-    def close(self) -> None:
-        """terminate() (if needed) and free(); safe to call more than once. A Ctrl-C meanwhile waits
-        until both are done (master.interrupts.fmu_calls)."""
-        with fmu_calls():
-            try:
-                self.terminate()
-            finally:
-                self.free()
-
-    # -- fast I/O -----------------------------------------------------------
-    @abstractmethod
-    def bind_io(self, inputs: Sequence[str], outputs: Sequence[str], extras: Sequence[str],
-                u: np.ndarray, y: np.ndarray, x: np.ndarray) -> None: ...
-
-    @abstractmethod
-    def set_inputs(self) -> None: ...
-
-    @abstractmethod
-    def get_outputs(self) -> None: ...
-
-    @abstractmethod
-    def get_extras(self) -> None: ...
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
-        return False
-
-
-def _close_matches(name: str, names: Iterable[str]) -> str:
-    from .suggest import close_names
-    m = close_names(name, names)
-    return ("did you mean " + ", ".join(repr(x) for x in m) + "?") if m else ""
 
 
 # ---------------------------------------------------------------------------
 # FMI 2.0 co-simulation FMU through fmpy
 # ---------------------------------------------------------------------------
-
-_fmu_log = logging.getLogger("caravan_cosim.fmu")     # the FMUs' own log messages
-# An FMU's warnings about its settings, in the log category the project's FMUs declare for them in
-# their model descriptions: shown as the master's own warnings, not among the FMUs' chatter
-MODEL_WARNING_CATEGORY = "logModelWarning"
-_model_log = logging.getLogger("caravan_cosim.model")
-_MODEL_WARNINGS_SAID: set[str] = set()
-
-
-def say_model_warning(text: str, unit: str | None = None) -> None:
-    """A model's warning about its settings, once per process: the same text from another instance
-    of the unit, or from the physics built in this process (an analysis), is not said again."""
-    if text in _MODEL_WARNINGS_SAID:
-        return
-    _MODEL_WARNINGS_SAID.add(text)
-    _model_log.warning("%s", f"{unit}: {text}" if unit else text)
-_fmi_log = logging.getLogger("caravan_cosim.fmi")     # the FMI call trace (trace_fmi_calls)
-_TRACE_FMI_CALLS = [False]
-
-
-def _traced(unit: str, fname: str, f):
-    """The raw FMI function `f` with every call logged (the master calls most of them directly)."""
-    def listed(vals):
-        return "[" + ", ".join(f"{v:.6g}" if isinstance(v, float) else str(v) for v in vals[:12]) + \
-            (", ...]" if len(vals) > 12 else "]")
-
-    def shown(a, n):
-        if hasattr(a, "_length_"):                   # a ctypes array: its values (after the call)
-            return listed(list(a))
-        if hasattr(a, "contents") and isinstance(n, int):   # a value pointer after its count
-            try:
-                return listed([a[i] for i in range(n)])
-            except (ValueError, TypeError):
-                return "<pointer>"
-        return repr(getattr(a, "value", a))
-
-    def call(*args):
-        status = f(*args)
-        rest = args[1:]
-        _fmi_log.debug("%s: %s(%s) -> %s", unit, fname,
-                       ", ".join(shown(a, rest[i - 1] if i else None) for i, a in enumerate(rest)), status)
-        return status
-    return call
-
-
-def trace_fmi_calls(on: bool = True) -> None:
-    """Log every FMI call of FMUs loaded from now on at DEBUG on 'caravan_cosim.fmi' (fmpy's call logger)."""
-    _TRACE_FMI_CALLS[0] = bool(on)
-
-
-# componentEnvironment id -> unit (weak), for the shared logger callback
-_LOG_TARGETS: "weakref.WeakValueDictionary[int, FmuUnit]" = weakref.WeakValueDictionary()
-_NEXT_ENV_ID = [1]
-
-
-def _dispatch_log(env, instance_name, status, category, message):  # C callback: never raise
-    try:
-        unit = _LOG_TARGETS.get(int(env or 0))
-        # the message is a printf format (FMI 2.0 2.1.5), read here as text: a literal '%' is '%%'
-        msg = message.decode("utf-8", "replace").replace("%%", "%") if message else ""
-        cat = category.decode("utf-8", "replace") if category else ""
-        if unit is not None:
-            unit._on_log(int(status), cat, msg)
-        else:  # someone else's FMU using our callback: print like fmpy does
-            label = _STATUS_LABEL.get(int(status), str(status))
-            name = instance_name.decode("utf-8", "replace") if instance_name else "?"
-            _fmu_log.warning("[%s] %s: %s", label, name, msg)
-    except Exception:  # pragma: no cover - must never propagate into C
-        pass
-
-
-_LOGGER_CALLBACK = []  # the one ctypes callback object, kept alive for the process lifetime
-
-
-def _logger_callback():
-    if not _LOGGER_CALLBACK:
-        from fmpy.fmi2 import fmi2CallbackLoggerTYPE
-
-        _LOGGER_CALLBACK.append(fmi2CallbackLoggerTYPE(_dispatch_log))
-    return _LOGGER_CALLBACK[0]
 
 # lifecycle states of FmuUnit
 _INSTANTIATED, _SETUP, _INIT, _STEP, _TERMINATED, _FREED = range(6)

@@ -227,7 +227,7 @@ def test_mixed_type_inputs_and_outputs(osc_fmus):
 def test_a_logged_message_is_read_as_the_printf_format_it_is():
     # FMI 2.0 2.1.5: the message is a format, so an FMU writes a literal '%' as '%%' (the FMUs' binary
     # does so for any message that has one); the master reads it as text and shows one '%'
-    from master import units
+    from master import fmi_log as units
 
     class Unit:
         def __init__(self):

@@ -1,0 +1,93 @@
+"""The FMUs' log messages and the FMI call trace: the one logger callback every FmuUnit gives its
+FMU, routing each message to its unit by ``componentEnvironment`` (fmpy's ``addLoggerProxy``
+cannot: master.units says why), the model warnings said once, and `trace_fmi_calls`."""
+from __future__ import annotations
+
+import logging
+import weakref
+from typing import TYPE_CHECKING
+
+from .unit_interface import STATUS_LABEL
+
+if TYPE_CHECKING:
+    from .units import FmuUnit
+
+_fmu_log = logging.getLogger("caravan_cosim.fmu")     # the FMUs' own log messages
+# An FMU's warnings about its settings, in the log category the project's FMUs declare for them in
+# their model descriptions: shown as the master's own warnings, not among the FMUs' chatter
+MODEL_WARNING_CATEGORY = "logModelWarning"
+_model_log = logging.getLogger("caravan_cosim.model")
+_MODEL_WARNINGS_SAID: set[str] = set()
+
+
+def say_model_warning(text: str, unit: str | None = None) -> None:
+    """A model's warning about its settings, once per process: the same text from another instance
+    of the unit, or from the physics built in this process (an analysis), is not said again."""
+    if text in _MODEL_WARNINGS_SAID:
+        return
+    _MODEL_WARNINGS_SAID.add(text)
+    _model_log.warning("%s", f"{unit}: {text}" if unit else text)
+_fmi_log = logging.getLogger("caravan_cosim.fmi")     # the FMI call trace (trace_fmi_calls)
+_TRACE_FMI_CALLS = [False]
+
+
+def _traced(unit: str, fname: str, f):
+    """The raw FMI function `f` with every call logged (the master calls most of them directly)."""
+    def listed(vals):
+        return "[" + ", ".join(f"{v:.6g}" if isinstance(v, float) else str(v) for v in vals[:12]) + \
+            (", ...]" if len(vals) > 12 else "]")
+
+    def shown(a, n):
+        if hasattr(a, "_length_"):                   # a ctypes array: its values (after the call)
+            return listed(list(a))
+        if hasattr(a, "contents") and isinstance(n, int):   # a value pointer after its count
+            try:
+                return listed([a[i] for i in range(n)])
+            except (ValueError, TypeError):
+                return "<pointer>"
+        return repr(getattr(a, "value", a))
+
+    def call(*args):
+        status = f(*args)
+        rest = args[1:]
+        _fmi_log.debug("%s: %s(%s) -> %s", unit, fname,
+                       ", ".join(shown(a, rest[i - 1] if i else None) for i, a in enumerate(rest)), status)
+        return status
+    return call
+
+
+def trace_fmi_calls(on: bool = True) -> None:
+    """Log every FMI call of FMUs loaded from now on at DEBUG on 'caravan_cosim.fmi' (fmpy's call logger)."""
+    _TRACE_FMI_CALLS[0] = bool(on)
+
+
+# componentEnvironment id -> unit (weak), for the shared logger callback
+_LOG_TARGETS: "weakref.WeakValueDictionary[int, FmuUnit]" = weakref.WeakValueDictionary()
+_NEXT_ENV_ID = [1]
+
+
+def _dispatch_log(env, instance_name, status, category, message):  # C callback: never raise
+    try:
+        unit = _LOG_TARGETS.get(int(env or 0))
+        # the message is a printf format (FMI 2.0 2.1.5), read here as text: a literal '%' is '%%'
+        msg = message.decode("utf-8", "replace").replace("%%", "%") if message else ""
+        cat = category.decode("utf-8", "replace") if category else ""
+        if unit is not None:
+            unit._on_log(int(status), cat, msg)
+        else:  # someone else's FMU using our callback: print like fmpy does
+            label = STATUS_LABEL.get(int(status), str(status))
+            name = instance_name.decode("utf-8", "replace") if instance_name else "?"
+            _fmu_log.warning("[%s] %s: %s", label, name, msg)
+    except Exception:  # pragma: no cover - must never propagate into C
+        pass
+
+
+_LOGGER_CALLBACK = []  # the one ctypes callback object, kept alive for the process lifetime
+
+
+def _logger_callback():
+    if not _LOGGER_CALLBACK:
+        from fmpy.fmi2 import fmi2CallbackLoggerTYPE
+
+        _LOGGER_CALLBACK.append(fmi2CallbackLoggerTYPE(_dispatch_log))
+    return _LOGGER_CALLBACK[0]
