@@ -1,11 +1,11 @@
 """Which single sign flip in the physics does no test notice? (a mutation sweep)
 
     python scripts/sign_mutants.py [--modules car caravan ...] [--jobs 2] [--out sign_mutants.json]
-                                   [--tests tests/test_a.py ...]
+                                   [--tests tests/test_a.py ...] [--sites car:17 ...]
 
 The project's standard is that flipping any one sign in the physics fails some test. This
 script checks it: for every `a + b`, `a - b` (turned into the other) and `-a` (the minus
-dropped) in a physics module, it writes a copy of `vehicle_physics/` with that one change,
+dropped) in a physics module, it writes a copy of the project's code with that one change,
 runs the physics tests against the copy (pytest, stopping at the first failure) and records
 whether any failed. A mutant no test kills is listed with its line: either a test is missing,
 or the flip cannot change a result (`x - 0.0`, a term of a branch no state reaches), which
@@ -30,12 +30,14 @@ MODULES = {"car": "car.py", "caravan": "caravan.py", "towball": "towball.py", "d
            "planar_body": "planar_body.py", "towed_caravan": "towed_caravan.py",
            "equilibrium": "equilibrium.py", "magic_formula": "tyre/magic_formula.py",
            "transient": "tyre/transient.py"}
-PACKAGES = ("vehicle_physics", "tests", "master", "fmus", "analysis", "caravan_cosim")
+PACKAGES = ("vehicle_physics", "tests", "master", "fmus", "analysis", "caravan_cosim", "ssp")
 # the golden derivatives first: they kill most mutants in a second
-TESTS = ["tests/test_golden_derivatives.py", "tests/test_car_statics.py", "tests/test_car_dynamics.py",
-         "tests/test_caravan_physics.py", "tests/test_caravan_formulations.py", "tests/test_planar_body.py",
-         "tests/test_tyre_magic_formula.py", "tests/test_tyre_transient.py", "tests/test_tyre_stated_properties.py",
-         "tests/test_driver_models.py", "tests/test_driver_steerpad.py", "tests/test_integrators.py"]
+TESTS = ["tests/test_golden_derivatives.py", "tests/test_towball_link.py", "tests/test_hitch_kinematics.py",
+         "tests/test_vehicle_outputs_energy.py", "tests/test_car_wind_and_checks.py", "tests/test_car_statics.py",
+         "tests/test_car_dynamics.py", "tests/test_caravan_physics.py", "tests/test_caravan_formulations.py",
+         "tests/test_planar_body.py", "tests/test_tyre_magic_formula.py", "tests/test_tyre_transient.py",
+         "tests/test_tyre_stated_properties.py", "tests/test_driver_models.py", "tests/test_driver_steerpad.py",
+         "tests/test_integrators.py"]
 
 
 class _Flip(ast.NodeTransformer):
@@ -79,19 +81,25 @@ def mutant(source: str, k: int) -> tuple[str, tuple[int, int], str]:
     return ast.unparse(tree), flip.where, line
 
 
-def run_mutant(module: str, k: int, tests: list[str]) -> dict:
-    relative = MODULES[module]
-    source = (PHYSICS / relative).read_text()
-    text, (line, col), original = mutant(source, k)
+def run_tests_on_copy(tests: list[str], changed: tuple[str, str] | None = None) -> subprocess.CompletedProcess:
+    """pytest -x over `tests` in a copy of the project, with `changed` = (file in vehicle_physics, new
+    text) written into it."""
     with tempfile.TemporaryDirectory(prefix="mutant_") as tmp:
         # a copy of the project's code, the tests among it: their conftest puts its own root first on
         # sys.path, ahead of the checkout that the editable install would find
         for package in PACKAGES:
             shutil.copytree(ROOT / package, Path(tmp) / package, ignore=shutil.ignore_patterns("__pycache__"))
-        (Path(tmp) / "vehicle_physics" / relative).write_text(text)
+        if changed is not None:
+            (Path(tmp) / "vehicle_physics" / changed[0]).write_text(changed[1])
         env = {**os.environ, "PYTHONDONTWRITEBYTECODE": "1"}
-        proc = subprocess.run([sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *tests],
+        return subprocess.run([sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *tests],
                               cwd=tmp, env=env, capture_output=True, text=True, timeout=1800)
+
+
+def run_mutant(module: str, k: int, tests: list[str]) -> dict:
+    relative = MODULES[module]
+    text, (line, col), original = mutant((PHYSICS / relative).read_text(), k)
+    proc = run_tests_on_copy(tests, (relative, text))
     killed_by = next((ln.split()[1] for ln in proc.stdout.splitlines() if ln.startswith(("FAILED ", "ERROR "))), None)
     if proc.returncode not in (0, 1):
         killed_by = killed_by or f"pytest exit {proc.returncode} (does not import or collect)"
@@ -105,8 +113,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--tests", nargs="+", default=TESTS)
     ap.add_argument("--out", default="sign_mutants.json")
+    ap.add_argument("--sites", nargs="+", help="only these module:site pairs (an earlier sweep's numbering)")
     args = ap.parse_args(argv)
     jobs = [(m, k) for m in args.modules for k in range(sign_sites((PHYSICS / MODULES[m]).read_text()))]
+    if args.sites:       # module:site pairs of an earlier sweep's list, run again
+        jobs = [(m, int(k)) for m, _, k in (item.partition(":") for item in args.sites)]
+    # the copy itself must pass, or every mutant would read as killed
+    proc = run_tests_on_copy(args.tests)
+    if proc.returncode != 0:
+        print(f"the unchanged copy fails the tests, so no mutant can be judged:\n{proc.stdout[-3000:]}")
+        return 1
     print(f"{len(jobs)} sign flips in {', '.join(args.modules)}", flush=True)
     results = []
     with concurrent.futures.ThreadPoolExecutor(args.jobs) as pool:

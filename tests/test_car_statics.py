@@ -185,3 +185,6 @@ def test_newton_solver_solves_and_reports_failure():
     assert sol.iterations < 30
     with pytest.raises(EquilibriumError):
         newton_solve(lambda y: np.array([y[0] ** 2 + 1.0]), [0.5], max_iter=20)
+    # a singular Jacobian (an unknown no residual depends on) is stepped by least squares, downhill
+    sol = newton_solve(lambda y: np.array([y[0] ** 2 - 4.0, 0.0 * y[1]]), [5.0, 0.3], tol=1e-12)
+    assert sol.x[0] == pytest.approx(2.0, abs=1e-10) and sol.x[1] == pytest.approx(0.3, abs=1e-12)
