@@ -85,6 +85,34 @@ def compute() -> dict[str, list[float]]:
     return {name: [float(v) for v in dx] for name, _, dx, _ in (*caravan_cases(), *car_cases())}
 
 
+TYRE_GOLDEN = GOLDEN.with_name("tyre_forces.json")
+
+
+def full_coefficient_tyre():
+    """The caravan's stand-in tyre with every coefficient that the stand-ins leave at zero given a
+    modest value of alternating sign, and an inflation pressure off the nominal one: every term of
+    the Magic Formula acts, so that a flipped sign in any of them moves some force."""
+    from vehicle_physics.parameters import data_file
+    from vehicle_physics.tyre import MagicFormulaTyre, read_tir
+    tir = read_tir(data_file("tyres/caravan_165R13_standin.tir"))
+    coefficients = [k for name, section in tir.sections.items() if name.endswith("_COEFFICIENTS")
+                    and name != "SCALING_COEFFICIENTS" for k in section]
+    zero = [k for k in coefficients if isinstance(tir.get(k), float) and tir.get(k) == 0.0]
+    given = {k: (0.004 + 0.003 * (i % 5)) * (1.0 if i % 2 else -1.0) for i, k in enumerate(sorted(zero))}
+    tir = tir.with_values(**given, INFLPRES=0.85 * tir.number("NOMPRES"))
+    return MagicFormulaTyre(tir)
+
+
+def tyre_cases():
+    """(name, (fz, kappa, alpha, gamma), (fx, fy, mz)) over loads, slips and cambers of both signs."""
+    tyre = full_coefficient_tyre()
+    points = [(fz, kappa, alpha, gamma) for fz in (1500.0, 3700.0, 6200.0)
+              for kappa, alpha in ((0.0, 0.0), (0.03, -0.02), (-0.08, 0.06), (0.25, 0.15), (-0.2, -0.2))
+              for gamma in (0.0, 0.04, -0.07)]
+    for point in points:
+        yield "fz {:g} kappa {:g} alpha {:g} gamma {:g}".format(*point), point, tyre.forces(*point)
+
+
 if __name__ == "__main__":
     if "--update" not in sys.argv[1:]:
         print(__doc__)
@@ -100,3 +128,5 @@ if __name__ == "__main__":
     GOLDEN.parent.mkdir(exist_ok=True)
     GOLDEN.write_text(json.dumps(new, indent=1) + "\n")
     print(f"wrote {GOLDEN}")
+    TYRE_GOLDEN.write_text(json.dumps({name: list(f) for name, _, f in tyre_cases()}, indent=1) + "\n")
+    print(f"wrote {TYRE_GOLDEN}")

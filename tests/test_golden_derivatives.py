@@ -4,7 +4,7 @@ import json
 import numpy as np
 import pytest
 
-from golden_derivatives import GOLDEN, car_cases, caravan_cases
+from golden_derivatives import GOLDEN, TYRE_GOLDEN, car_cases, caravan_cases, tyre_cases
 
 STORED = json.loads(GOLDEN.read_text())
 CASES = list(caravan_cases()) + list(car_cases())
@@ -40,3 +40,22 @@ def test_outputs_skip_only_the_lag_rates(name, x, dx, rhs):
     partial = rhs(lag_rates=False)
     assert np.array_equal(partial[:first_lag], dx[:first_lag])
     assert np.all(partial[first_lag:] == 0.0) and np.all(np.abs(dx[first_lag:]) > 0.0)
+
+
+TYRE_STORED = json.loads(TYRE_GOLDEN.read_text())
+TYRE_CASES = list(tyre_cases())
+
+
+def test_the_full_coefficient_tyre_s_forces_match_golden():
+    """A tyre with every Magic Formula coefficient non-zero (the stand-ins leave many at zero, so
+    their terms' signs go unchecked by the vehicles' goldens), pinned at 45 points."""
+    assert sorted(TYRE_STORED) == sorted(name for name, _, _ in TYRE_CASES)
+    moved = []
+    for name, _, forces in TYRE_CASES:
+        want = np.asarray(TYRE_STORED[name])
+        if np.any(np.abs(np.asarray(forces) - want) > 1e-12 * np.maximum(np.abs(want), 1.0)):
+            moved.append(name)
+    assert not moved, f"tyre forces moved at {moved[:5]} (regenerate only for a deliberate change)"
+    # every force of every point is non-zero: a term multiplied by a zero would hide a sign
+    assert all(abs(f) > 1e-3 for name, point, forces in TYRE_CASES if point[0] > 0 and point[1:] != (0.0, 0.0, 0.0)
+               for f in forces)
