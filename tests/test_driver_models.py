@@ -105,6 +105,8 @@ def test_speed_controller_and_set_speed_ramp(baseline):
                          feedforward_torque=40.0, speed_integral_gain=20.0)
     assert dr.set_speed(25.0, p) == pytest.approx(8.5)
     assert dr.set_speed(80.0, p) == 15.0
+    late = p.replace(speed_ramp_start=10.0)           # the ramp from t = 10 s: halfway at 35 s
+    assert dr.set_speed(9.0, late) == 2.0 and dr.set_speed(35.0, late) == pytest.approx(8.5)
     state = dr.DriverState(speed_integral=0.3)
     # force = 500 N s/m * (8.5 - 8.0) + 20 N/m * 0.3; torque = ff + R * force
     torque = dr.speed_control_torque(25.0, 8.0, state, p)
@@ -163,3 +165,38 @@ def test_state_round_trip_reproduces_the_run(baseline):
 def test_bad_driver_parameters_are_named(baseline, change, name):
     with pytest.raises(ParameterError, match=name):
         baseline.replace(**change)
+
+
+@pytest.mark.parametrize("direction", [1.0, -1.0])
+def test_steer_pad_error_rate_is_the_rate_of_the_radial_error_along_the_motion(baseline, direction):
+    """The radial error of the look-ahead point and its rate: the rate is the error's time derivative
+    as the car moves (u, v along its heading, r turning the look-ahead arm); at the centre the
+    point is a radius inside the circle."""
+    p = baseline.replace(steering_mode="steer-pad", pad_direction=direction)
+    start = dr.DriverInputs(x=3.0, y=-2.0, yaw=0.4, speed=8.0)
+    state = dr.driver_initial_state(p, start)
+    here = dr.DriverInputs(x=5.0, y=-1.0, yaw=0.5, speed=8.0, yaw_rate=0.3 * direction, lateral_velocity=-0.4)
+
+    def moved(h):
+        c, s = math.cos(here.yaw), math.sin(here.yaw)
+        u, v = here.speed, here.lateral_velocity
+        return here._replace(x=here.x + h * (u * c - v * s), y=here.y + h * (u * s + v * c),
+                             yaw=here.yaw + h * here.yaw_rate)
+    error, rate = dr.steerpad_error(here, state, p)
+    h = 1e-5
+    numeric = (dr.steerpad_error(moved(h), state, p)[0] - dr.steerpad_error(moved(-h), state, p)[0]) / (2 * h)
+    assert abs(rate) > 0.05 and rate == pytest.approx(numeric, rel=1e-6)
+    # the look-ahead point on the centre itself: a radius inside, no rate
+    at_centre = dr.DriverInputs(x=state.centre_x - p.pad_lookahead, y=state.centre_y, yaw=0.0, speed=8.0)
+    assert dr.steerpad_error(at_centre, state, p) == (-p.pad_radius, 0.0)
+
+
+def test_a_step_integrates_the_speed_error_over_the_ramp_exactly(baseline):
+    """With the speed held over a step, the speed error is linear in time on the set-speed ramp, which
+    the trapezoidal step integrates exactly: the integral gains the mean error times the step."""
+    p = baseline.replace(set_speed=2.0, final_set_speed=15.0, speed_ramp_start=0.0, speed_ramp_duration=50.0)
+    state = dr.DriverState(speed_integral=0.3, radial_integral=0.0)
+    after = dr.driver_step(20.0, 2.0, dr.DriverInputs(speed=6.0), state, p)
+    mean_error = 0.5 * ((dr.set_speed(20.0, p) - 6.0) + (dr.set_speed(22.0, p) - 6.0))
+    assert mean_error == pytest.approx(1.46)           # (7.2 - 6 + 7.72 - 6) / 2
+    assert after.speed_integral == pytest.approx(0.3 + 2.0 * mean_error, rel=1e-12)
