@@ -33,11 +33,11 @@ MODULES = {"car": "car.py", "caravan": "caravan.py", "towball": "towball.py", "d
 PACKAGES = ("vehicle_physics", "tests", "master", "fmus", "analysis", "caravan_cosim", "ssp")
 # the golden derivatives first: they kill most mutants in a second
 TESTS = ["tests/test_golden_derivatives.py", "tests/test_towball_link.py", "tests/test_hitch_kinematics.py",
-         "tests/test_vehicle_outputs_energy.py", "tests/test_car_wind_and_checks.py", "tests/test_car_statics.py",
-         "tests/test_car_dynamics.py", "tests/test_caravan_physics.py", "tests/test_caravan_formulations.py",
-         "tests/test_planar_body.py", "tests/test_tyre_magic_formula.py", "tests/test_tyre_transient.py",
-         "tests/test_tyre_stated_properties.py", "tests/test_driver_models.py", "tests/test_driver_steerpad.py",
-         "tests/test_integrators.py"]
+         "tests/test_vehicle_outputs_energy.py", "tests/test_car_wind_and_checks.py",
+         "tests/test_tyre_coefficients.py", "tests/test_car_statics.py", "tests/test_car_dynamics.py",
+         "tests/test_caravan_physics.py", "tests/test_caravan_formulations.py", "tests/test_planar_body.py",
+         "tests/test_tyre_magic_formula.py", "tests/test_tyre_transient.py", "tests/test_tyre_stated_properties.py",
+         "tests/test_driver_models.py", "tests/test_driver_steerpad.py", "tests/test_integrators.py"]
 
 
 class _Flip(ast.NodeTransformer):

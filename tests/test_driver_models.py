@@ -200,3 +200,11 @@ def test_a_step_integrates_the_speed_error_over_the_ramp_exactly(baseline):
     mean_error = 0.5 * ((dr.set_speed(20.0, p) - 6.0) + (dr.set_speed(22.0, p) - 6.0))
     assert mean_error == pytest.approx(1.46)           # (7.2 - 6 + 7.72 - 6) / 2
     assert after.speed_integral == pytest.approx(0.3 + 2.0 * mean_error, rel=1e-12)
+    # on the steer pad, the radial error (the inputs held: constant over the step) integrates alike
+    pad = p.replace(steering_mode="steer-pad")
+    car = dr.DriverInputs(x=1.0, y=2.0, yaw=0.3, speed=6.0)
+    state = dr.driver_initial_state(pad, dr.DriverInputs(yaw=0.3, speed=6.0))
+    error = dr.steerpad_error(car, state, pad)[0]
+    assert abs(error) > 0.1
+    after = dr.driver_step(20.0, 0.5, car, state, pad)
+    assert after.radial_integral == pytest.approx(state.radial_integral + 0.5 * error, rel=1e-12)

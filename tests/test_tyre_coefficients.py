@@ -84,3 +84,16 @@ def test_the_vertical_shifts_scale_with_the_digressive_friction_factor(scale):
     fx, fy, _ = tyre.forces(FZ0, 0.0, 0.0, 0.0)
     assert fx == pytest.approx(FZ0 * 0.02 * digressive, rel=1e-9)
     assert fy == pytest.approx(-FZ0 * 0.03 * digressive, rel=1e-9)        # ISO's +y is SAE's -y
+
+
+@pytest.mark.parametrize("fz", [0.6 * FZ0, 1.4 * FZ0])
+def test_the_pure_slip_forces_are_the_combined_ones_without_the_other_slip(fz):
+    """pure_longitudinal at alpha = 0 and pure_lateral at kappa = 0 are what forces() gives there
+    (G = 1), for a tyre whose every term acts (the full-coefficient golden tyre)."""
+    from golden_derivatives import full_coefficient_tyre
+    tyre = full_coefficient_tyre()
+    for kappa, gamma in ((0.05, 0.0), (-0.12, 0.04)):
+        assert tyre.pure_longitudinal(fz, kappa, gamma) == pytest.approx(tyre.forces(fz, kappa, 0.0, gamma)[0],
+                                                                          rel=1e-12)
+    for alpha, gamma in ((0.04, 0.0), (-0.09, -0.05)):
+        assert tyre.pure_lateral(fz, alpha, gamma) == pytest.approx(tyre.forces(fz, 0.0, alpha, gamma)[1], rel=1e-12)
