@@ -1034,22 +1034,36 @@ def test_a_connection_written_from_the_input_to_the_output_runs_as_the_data_flow
     assert np.array_equal(runs[0]["car.yaw_rate"], runs[1]["car.yaw_rate"])
 
 
+def _member_renamed(build_dir, tmp_path, member, renamed, written, change=lambda data: data):
+    """The project's .ssp with `member` stored as `renamed` (its data changed by `change`) and the
+    .ssd's source naming it as `written`."""
+    import zipfile
+    with zipfile.ZipFile(build_dir / "CarCaravan.ssp") as zf:
+        data = change(zf.read(member))
+
+    def edit(name, content):
+        if name == member:
+            return None
+        if name == "SystemStructure.ssd":
+            assert f'source="{member}"'.encode() in content
+            return content.replace(f'source="{member}"'.encode(), f'source="{written}"'.encode())
+        return content
+    return edited_ssp(build_dir / "CarCaravan.ssp", tmp_path / "renamed.ssp", edit, extra_files=[(renamed, data)])
+
+
+def _with_kn_per_m(ssv: bytes) -> bytes:
+    """An .ssv with the unit kN/m defined in it (SSP 1.0: a parameter set may define its own units)."""
+    assert b"kN/m" in ssv
+    return ssv.replace(b"</ssv:Parameters>", b'</ssv:Parameters><ssv:Units><ssc:Unit name="kN/m">'
+                       b'<ssc:BaseUnit kg="1" s="-2" factor="1000"/></ssc:Unit></ssv:Units>', 1)
+
+
 def test_a_component_source_is_read_as_the_uri_reference_it_is(build_dir, tmp_path):
     """SSP 1.0 makes a component's source a URI reference: "resources/Tow%20Ball.fmu" names the member
     "resources/Tow Ball.fmu" (it was "refers to missing resources/Tow%20Ball.fmu"); a name with a raw
     space is still found as written."""
-    import zipfile
-    with zipfile.ZipFile(build_dir / "CarCaravan.ssp") as zf:
-        towball = zf.read("resources/Towball.fmu")
     for written in ("resources/Tow%20Ball.fmu", "resources/Tow Ball.fmu"):
-        def edit(name, data, written=written):
-            if name == "resources/Towball.fmu":
-                return None
-            if name == "SystemStructure.ssd":
-                return data.replace(b'source="resources/Towball.fmu"', f'source="{written}"'.encode())
-            return data
-        ssp = edited_ssp(build_dir / "CarCaravan.ssp", tmp_path / "spaced.ssp", edit,
-                         extra_files=[("resources/Tow Ball.fmu", towball)])
+        ssp = _member_renamed(build_dir, tmp_path, "resources/Towball.fmu", "resources/Tow Ball.fmu", written)
         loaded = load_ssp(ssp, "baseline")
         try:
             assert "towball" in loaded.system.units
@@ -1061,23 +1075,12 @@ def test_a_parameter_set_source_is_read_as_the_uri_reference_it_is(build_dir, tm
     """A binding's .ssv source is a URI reference too: "resources/tow%20ball.ssv" names the member
     "resources/tow ball.ssv" (it was "missing member ... 'resources/tow%20ball.ssv'"), its values
     and its units both read from it; a raw space is still found as written."""
-    import zipfile
-    with zipfile.ZipFile(build_dir / "CarCaravan.ssp") as zf:
-        ssv = zf.read("resources/towball_baseline.ssv")
-    stiffer = ssv.replace(b'name="stiffness_x"><ssv:Real value="100000.0"/>',
-                          b'name="stiffness_x"><ssv:Real value="120" unit="kN/m"/>')
-    stiffer = stiffer.replace(b"</ssv:Parameters>", b'</ssv:Parameters><ssv:Units><ssc:Unit name="kN/m">'
-                              b'<ssc:BaseUnit kg="1" s="-2" factor="1000"/></ssc:Unit></ssv:Units>', 1)
-    assert stiffer.count(b"kN/m") == 2
+    def stiffer(ssv):
+        return _with_kn_per_m(ssv.replace(b'name="stiffness_x"><ssv:Real value="100000.0"/>',
+                                          b'name="stiffness_x"><ssv:Real value="120" unit="kN/m"/>'))
     for written in ("resources/tow%20ball.ssv", "resources/tow ball.ssv"):
-        def edit(name, data, written=written):
-            if name == "resources/towball_baseline.ssv":
-                return None
-            if name == "SystemStructure.ssd":
-                return data.replace(b'source="resources/towball_baseline.ssv"', f'source="{written}"'.encode())
-            return data
-        ssp = edited_ssp(build_dir / "CarCaravan.ssp", tmp_path / "spaced.ssp", edit,
-                         extra_files=[("resources/tow ball.ssv", stiffer)])
+        ssp = _member_renamed(build_dir, tmp_path, "resources/towball_baseline.ssv", "resources/tow ball.ssv",
+                              written, stiffer)
         loaded = load_ssp(ssp, "baseline")
         try:
             assert loaded.parameters["towball"]["stiffness_x"] == ("Real", 120000.0)
