@@ -1110,13 +1110,8 @@ def test_a_parameter_file_inside_the_component_is_refused_by_name(build_dir, tmp
 def test_a_signal_dictionary_reference_is_refused_by_name(build_dir, tmp_path):
     """SSP 1.0's signal dictionaries (a bus of named signals) are not run: a reference to one among a
     system's elements is an error naming it, not a run without its signals."""
-    def edit(name, data):
-        if name != "SystemStructure.ssd":
-            return data
-        assert data.count(b"<ssd:Elements>") == 1
-        return data.replace(b"<ssd:Elements>",
-                            b'<ssd:Elements><ssd:SignalDictionaryReference name="bus" dictionary="signals"/>', 1)
-    ssp = edited_ssp(build_dir / "CarCaravan.ssp", tmp_path / "bus.ssp", edit)
+    ssp = _edited_connection(build_dir, tmp_path, "<ssd:Elements>",
+                             '<ssd:Elements><ssd:SignalDictionaryReference name="bus" dictionary="signals"/>')
     with pytest.raises(Exception, match=r"element 'bus' is a SignalDictionaryReference, which this master "
                                         r"cannot run"):
         load_ssp(ssp, "baseline")
