@@ -12,7 +12,7 @@ from .unit_interface import STATUS_LABEL
 if TYPE_CHECKING:
     from .units import FmuUnit
 
-_fmu_log = logging.getLogger("caravan_cosim.fmu")     # the FMUs' own log messages
+fmu_log = logging.getLogger("caravan_cosim.fmu")      # the FMUs' own log messages
 # An FMU's warnings about its settings, in the log category the project's FMUs declare for them in
 # their model descriptions: shown as the master's own warnings, not among the FMUs' chatter
 MODEL_WARNING_CATEGORY = "logModelWarning"
@@ -77,7 +77,7 @@ def _dispatch_log(env, instance_name, status, category, message):  # C callback:
         else:  # someone else's FMU using our callback: print like fmpy does
             label = STATUS_LABEL.get(int(status), str(status))
             name = instance_name.decode("utf-8", "replace") if instance_name else "?"
-            _fmu_log.warning("[%s] %s: %s", label, name, msg)
+            fmu_log.warning("[%s] %s: %s", label, name, msg)
     except Exception:  # pragma: no cover - must never propagate into C
         pass
 
@@ -85,9 +85,32 @@ def _dispatch_log(env, instance_name, status, category, message):  # C callback:
 _LOGGER_CALLBACK = []  # the one ctypes callback object, kept alive for the process lifetime
 
 
-def _logger_callback():
+def logger_callback():
+    """The one ctypes logger callback every FmuUnit gives its FMU (messages routed by componentEnvironment)."""
     if not _LOGGER_CALLBACK:
         from fmpy.fmi2 import fmi2CallbackLoggerTYPE
 
         _LOGGER_CALLBACK.append(fmi2CallbackLoggerTYPE(_dispatch_log))
     return _LOGGER_CALLBACK[0]
+
+
+def register_log_target(unit: "FmuUnit") -> int:
+    """The componentEnvironment under which `unit`'s FMU reports to logger_callback (held weakly)."""
+    env_id = _NEXT_ENV_ID[0]
+    _NEXT_ENV_ID[0] += 1
+    _LOG_TARGETS[env_id] = unit
+    return env_id
+
+
+def unregister_log_target(env_id: int) -> None:
+    _LOG_TARGETS.pop(env_id, None)
+
+
+def fmpy_call_logger(unit: str):
+    """fmpy's fmiCallLogger for a unit's FMU: its calls at DEBUG when tracing is on, else None."""
+    return (lambda msg: _fmi_log.debug("%s: %s", unit, msg)) if _TRACE_FMI_CALLS[0] else None
+
+
+def traced_functions(unit: str, functions: dict) -> dict:
+    """The raw FMI functions the master calls directly, each logged when tracing is on."""
+    return {k: _traced(unit, k, f) for k, f in functions.items()} if _TRACE_FMI_CALLS[0] else functions

@@ -38,8 +38,8 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from .fmi_log import (MODEL_WARNING_CATEGORY, _LOG_TARGETS, _NEXT_ENV_ID, _TRACE_FMI_CALLS, _fmi_log, _fmu_log,
-                      _logger_callback, _traced, say_model_warning, trace_fmi_calls)
+from .fmi_log import (MODEL_WARNING_CATEGORY, fmpy_call_logger, fmu_log, logger_callback, register_log_target,
+                      say_model_warning, trace_fmi_calls, traced_functions, unregister_log_target)
 from .pythonfmu_exit import neutralise_pythonfmu_exit_crash
 from .unit_interface import (LogMessage, MasterError, StepStatus, Unit, UnitFailure,
                              UnknownVariableError, VariableInfo)
@@ -211,21 +211,16 @@ class FmuUnit(Unit):
             from fmpy import extract
 
             extract(self.path, self._tmpdir, include=_needed_on_this_platform)
-            name = self.name
-            trace = (lambda msg: _fmi_log.debug("%s: %s", name, msg)) if _TRACE_FMI_CALLS[0] else None
             self._fmu = FMU2Slave(guid=md.guid, unzipDirectory=self._tmpdir,
                                   modelIdentifier=self.model_identifier, instanceName=self.name,
-                                  fmiCallLogger=trace)
+                                  fmiCallLogger=fmpy_call_logger(self.name))
         except Exception as exc:
             self._cleanup()
             raise MasterError(f"cannot load FMU {self.path}: {exc}") from exc
 
-        env_id = _NEXT_ENV_ID[0]
-        _NEXT_ENV_ID[0] += 1
-        self._env_id = env_id
-        _LOG_TARGETS[env_id] = self
+        env_id = self._env_id = register_log_target(self)
         cb = fmi2CallbackFunctions()
-        cb.logger = _logger_callback()  # directly, NOT through fmpy's addLoggerProxy (see module doc)
+        cb.logger = logger_callback()  # directly, NOT through fmpy's addLoggerProxy (see module doc)
         cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         cb.componentEnvironment = env_id
@@ -242,9 +237,7 @@ class FmuUnit(Unit):
             raise MasterError(f"unit '{self.name}': fmi2Instantiate failed ({exc})"
                               + (f": {msg}" if msg else "")) from exc
         self._state = _INSTANTIATED
-        fn = self._fmu._functions
-        if _TRACE_FMI_CALLS[0]:
-            fn = {k: _traced(self.name, k, f) for k, f in fn.items()}
+        fn = traced_functions(self.name, self._fmu._functions)
         self._comp = self._fmu.component
         self._c_doStep = fn["fmi2DoStep"]
         self._c_getReal = fn["fmi2GetReal"]
@@ -266,8 +259,8 @@ class FmuUnit(Unit):
         if category == MODEL_WARNING_CATEGORY:
             say_model_warning(message.removeprefix(f"{self.name}: "), self.name)
             return
-        _fmu_log.log(logging.DEBUG if status == 0 else (logging.WARNING if status == 1 else logging.ERROR),
-                     "%s [%s] %s", self.name, category, message)
+        fmu_log.log(logging.DEBUG if status == 0 else (logging.WARNING if status == 1 else logging.ERROR),
+                    "%s [%s] %s", self.name, category, message)
 
     def _messages_since(self, mark: int) -> list[LogMessage]:
         n = min(self._log_count - mark, len(self.messages))
@@ -510,7 +503,7 @@ class FmuUnit(Unit):
                     pass
         self._state = _FREED
         self.set_inputs = self.get_outputs = self.get_extras = _freed_io
-        _LOG_TARGETS.pop(getattr(self, "_env_id", -1), None)
+        unregister_log_target(getattr(self, "_env_id", -1))
         if self._tmpdir is not None:
             self._cleanup()
 

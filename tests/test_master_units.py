@@ -227,7 +227,7 @@ def test_mixed_type_inputs_and_outputs(osc_fmus):
 def test_a_logged_message_is_read_as_the_printf_format_it_is():
     # FMI 2.0 2.1.5: the message is a format, so an FMU writes a literal '%' as '%%' (the FMUs' binary
     # does so for any message that has one); the master reads it as text and shows one '%'
-    from master import fmi_log as units
+    from master import fmi_log
 
     class Unit:
         def __init__(self):
@@ -236,11 +236,11 @@ def test_a_logged_message_is_read_as_the_printf_format_it_is():
         def _on_log(self, status, category, message):
             self.said.append((status, category, message))
     unit = Unit()
-    units._LOG_TARGETS[987654] = unit
+    env_id = fmi_log.register_log_target(unit)
     try:
-        units._dispatch_log(987654, b"caravan", 3, b"logStatusError", b"100%% of b'%%x' read")
+        fmi_log._dispatch_log(env_id, b"caravan", 3, b"logStatusError", b"100%% of b'%%x' read")
     finally:
-        del units._LOG_TARGETS[987654]
+        fmi_log.unregister_log_target(env_id)
     assert unit.said == [(3, "logStatusError", "100% of b'%x' read")]
 
 
