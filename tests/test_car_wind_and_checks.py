@@ -41,16 +41,12 @@ def test_a_crosswind_pushes_the_car_the_way_it_blows():
     assert to_right[cr.V] > calm[cr.V] + 0.05 and to_left[cr.V] < calm[cr.V] - 0.05
 
 
-def _total_mass(p):
-    return p.sprung_mass + 2.0 * (p.unsprung_mass_front + p.unsprung_mass_rear)
-
-
 @pytest.mark.parametrize("axle", ["front", "rear"])
 def test_a_cog_so_near_an_axle_that_the_other_s_springs_carry_nothing_is_refused(axle):
     """The axle load per wheel, m g b / 2l at the front and m g a / 2l at the rear, must exceed the
     wheel's own weight: 1 cm either side of that CoG position is accepted and refused."""
     p = cr.CarParameters()
-    l, m = p.wheelbase, _total_mass(p)
+    l, m = p.wheelbase, CAR.d.total_mass          # (the derived car's: the checks compute their own)
     if axle == "front":       # a* where m g (l - a) / 2l = m_wf g
         limit = l - 2.0 * l * p.unsprung_mass_front / m
         accepted, refused = limit - 0.01, limit + 0.01

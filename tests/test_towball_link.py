@@ -75,15 +75,14 @@ def test_the_stabiliser_moment_opposes_the_articulation_and_only_dissipates(car_
 @pytest.mark.parametrize("axis", [0, 1, 2])
 def test_vehicles_started_apart_along_any_axis_or_at_different_speeds_are_refused(axis):
     """The start check measures the ball's distance from the coupling head and their velocity
-    difference in all three axes: 0.4 m (m/s) along any one is absorbed, 0.6 is refused."""
+    difference in all three axes: 0.8 of a limit along any one is absorbed, 1.2 of it refused."""
     from vehicle_physics.towball import START_OFFSET_LIMIT, START_SPEED_LIMIT, start_mismatch
-    assert START_OFFSET_LIMIT == START_SPEED_LIMIT == 0.5
-    for size, refused in ((0.4, False), (0.6, True)):
-        offset = [0.0, 0.0, 0.0]
-        offset[axis] = size
+    for share, refused in ((0.8, False), (1.2, True)):
+        offset, velocity = [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]
+        offset[axis], velocity[axis] = share * START_OFFSET_LIMIT, share * START_SPEED_LIMIT
         said = start_mismatch(_kinematics(0.3, 0.3, offset, (0.0, 0.0, 0.0)))
         assert (said is not None) == refused and (not refused or "apart (caravan axes" in said)
-        said = start_mismatch(_kinematics(0.3, 0.3, (0.0, 0.0, 0.0), offset))
+        said = start_mismatch(_kinematics(0.3, 0.3, (0.0, 0.0, 0.0), velocity))
         assert (said is not None) == refused and (not refused or "m/s apart in velocity" in said)
 
 
