@@ -44,13 +44,11 @@ from vehicle_physics.tyre import TableFormatError, TirFormatError
 from vehicle_physics.parameters import DATA_DIR, ParameterError, record_from_toml
 
 from . import experiment
+from .errors import ModelError
+from .stepping import integrate_over_step
 from .fmu_settings import vehicle_start_parameters
 
 from fmus.units import DISPLAY_UNITS, base_unit_attributes, unit_name, unit_table
-
-
-class ModelError(Exception):
-    """A user-facing problem (parameter, input, physics limit) with a clear message."""
 
 
 Signal = tuple[str, str, str]   # name, unit, description
@@ -601,24 +599,35 @@ class PhysicsSlave(Fmi2Slave):
                 tau = tt - t
                 return deriv(x, [a + b * tau for a, b in zip(inputs, slope)], model)
             end_inputs = tuple(a + b * h for a, b in zip(inputs, slope))
+        if self._implicit is None:
+            integrate, h_max = integrate_rk4, self._h_sub
+        elif self._unloaded_below is not None and (
+                h <= self._h_explicit * (1.0 + 1e-9)
+                or min(self.tyre_loads(self._x, model)) < self._unloaded_below):
+            # ros34pw2-stiff: RK4 where one stable RK4 sub-step covers the step (the same four
+            # derivative calls, one order more), and while a wheel lifts or lands: there its
+            # spin-slip stiffness is far from the trim's and the contact has its kink (README "Speed")
+            integrate, h_max = integrate_rk4, self._h_explicit
+        else:
+            integrate, h_max = self._implicit.integrate, self._h_sub
+
+        def watch(t_k: float, x_k: np.ndarray) -> None:     # within a long step (fmus/stepping.py)
+            if not np.all(np.isfinite(x_k)):
+                raise ModelError(diverged(f" at t={t_k:.6g} s"))
+            reason_k = self.check_state(x_k, model)
+            if reason_k:
+                raise ModelError(f"{reason_k} (t={t_k:.4f} s, within the step from t={t:.6g} s, h={h:.3g} s)")
+
+        def diverged(where: str = "") -> str:
+            return (f"state diverged in the step from t={t:.6g} s (h={h:.3g} s){where}: the communication "
+                    f"step may be too long for the host's coupling (the stiff tow-ball link), or the "
+                    f"inputs beyond what the model takes")
         try:
-            if self._implicit is None:
-                x_new = integrate_rk4(f, t, self._x, h, self._h_sub)
-            elif self._unloaded_below is not None and (
-                    h <= self._h_explicit * (1.0 + 1e-9)
-                    or min(self.tyre_loads(self._x, model)) < self._unloaded_below):
-                # ros34pw2-stiff: RK4 where one stable RK4 sub-step covers the step (the same four
-                # derivative calls, one order more), and while a wheel lifts or lands: there its
-                # spin-slip stiffness is far from the trim's and the contact has its kink (README "Speed")
-                x_new = integrate_rk4(f, t, self._x, h, self._h_explicit)
-            else:
-                x_new = self._implicit.integrate(f, t, self._x, h, self._h_sub)
+            x_new = integrate_over_step(integrate, f, t, self._x, h, h_max, watch)
         except (OverflowError, FloatingPointError):
             x_new = None
         if x_new is None or not np.all(np.isfinite(x_new)):
-            raise ModelError(f"state diverged in the step from t={t:.6g} s (h={h:.3g} s): the communication "
-                             f"step may be too long for the host's coupling (the stiff tow-ball link), or the "
-                             f"inputs beyond what the model takes")
+            raise ModelError(diverged())
         reason = self.check_state(x_new, model)
         if reason:      # the step is discarded: state and outputs stay those of t, the last successful time
             raise ModelError(f"{reason} (t={t + h:.4f} s)")

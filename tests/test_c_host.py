@@ -137,6 +137,16 @@ def test_a_refused_parameter_is_an_error_with_its_message_in_a_host_that_logs_no
     assert " 3 logStatusError]" in proc.stderr                     # logged at error level
 
 
+def test_a_step_of_a_million_seconds_is_refused_at_once_not_computed_for_hours(c_host, fmu_dir, tmp_path):
+    # legal FMI, and one call the host cannot interrupt: fmi2Discard, with the longest step it takes
+    guid, model, outputs = _extract(fmu_dir / "Car.fmu", tmp_path / "fmu")
+    proc = _run(c_host, tmp_path / "fmu", guid, model, [outputs["speed"]], stop=1e6, step=1e6)
+    assert proc.returncode == 4, proc.stderr[-3000:]
+    assert "do_step(c, k * h, h, 1) returned 2" in proc.stderr                 # fmi2Discard
+    assert "a communication step of 1e+06 s needs 50000000 internal sub-steps" in proc.stderr
+    assert "step at most 2000 s at a time" in proc.stderr
+
+
 def test_resources_without_the_fmus_python_code_are_a_message_not_a_crash(c_host, fmu_dir, tmp_path):
     # pythonfmu calls into a module it could not import (a resource location that is not the FMU's own,
     # a damaged extraction): the binary checks for the code first (fmus/host_shim)

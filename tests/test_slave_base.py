@@ -99,3 +99,59 @@ def test_each_unit_publishes_exactly_the_outputs_its_physics_declares():
         values = _values(slave, *published)
         assert all(math.isfinite(v) for v in values), cls.__name__
         assert not [m for m in slave.log_queue if "not computed" in m.msg], cls.__name__
+
+
+def _counting_derivatives(slave) -> list:
+    calls = []
+    original = slave.derivatives
+    slave.derivatives = lambda *a: (calls.append(1), original(*a))[1]
+    return calls
+
+
+def test_a_step_too_long_for_one_call_is_refused_before_any_work_and_the_unit_keeps_its_state():
+    """A host's 10^6 s step would integrate for hours in one call it cannot interrupt; the unit
+    refuses a step of more than MAX_SUBSTEPS_PER_STEP sub-steps at once, naming the step and the longest it takes, and the state stays that of t."""
+    from fmus.stepping import MAX_SUBSTEPS_PER_STEP
+    slave = _initialised(CaravanSlave, initial_speed=20.0)
+    before = slave._x.copy()
+    calls = _counting_derivatives(slave)
+    h = 1.01 * MAX_SUBSTEPS_PER_STEP * slave._h_sub     # just over (not 10^6 s: were it taken, this test would hang)
+    assert not slave.do_step(0.0, h)
+    said = slave.log_queue[-1].msg
+    assert calls == [] and f"{h:.6g} s" in said and str(MAX_SUBSTEPS_PER_STEP) in said and "at most" in said
+    assert (slave._x == before).all() and slave._time == 0.0
+
+
+def test_a_long_step_that_rolls_over_early_ends_there_not_after_the_whole_step():
+    """A long step is watched every WATCH_EVERY sub-steps: a roll-over in its first seconds ends
+    the step there (the derivative calls counted), saying when it was found; the step is discarded."""
+    slave = _initialised(CaravanSlave, initial_speed=20.0, max_roll_angle=0.03)
+    _set(slave, hitch_fy=2000.0)
+    calls = _counting_derivatives(slave)
+    h = 1000.0
+    assert not slave.do_step(0.0, h)
+    said = slave.log_queue[-1].msg
+    assert "roll-over" in said and "within the step from t=0 s" in said
+    whole = 4 * h / slave._h_sub                       # four derivative calls a sub-step (ROS34PW2)
+    assert 0 < len(calls) < 0.02 * whole
+    assert slave._time == 0.0
+
+
+def test_a_long_step_watched_in_parts_gives_the_one_call_result():
+    """The parts are the same equal sub-steps as one call over the step: the states agree to
+    rounding (each part's sub-step is recomputed from its length)."""
+    from car_fmu.car_slave import CarSlave
+    from fmus import stepping
+    states = []
+    for watch_every in (stepping.WATCH_EVERY, 10**9):
+        slave = _initialised(CarSlave, initial_speed=20.0)
+        _set(slave, steering_wheel_angle=0.3)
+        old, stepping.WATCH_EVERY = stepping.WATCH_EVERY, watch_every
+        try:
+            assert slave.do_step(0.0, 12.0)             # 600 sub-steps of 20 ms: three parts
+        finally:
+            stepping.WATCH_EVERY = old
+        states.append(slave._x.copy())
+    parted, whole = states
+    assert abs(whole[1]) > 10.0                        # the car has turned off its straight line
+    assert parted == pytest.approx(whole, rel=1e-11, abs=1e-12)
