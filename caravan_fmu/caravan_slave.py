@@ -1,7 +1,8 @@
 """pythonfmu script of the caravan FMU (instance `caravan`); physics in vehicle_physics.caravan."""
 from __future__ import annotations
 
-from fmus.slave_base import PhysicsSlave, angle_limit_reason, check_vehicle_start_parameters
+from fmus.slave_base import PhysicsSlave
+from fmus.vehicle_checks import angle_limit_reason, check_vehicle_start_parameters
 from fmus.fmu_settings import FMU_SETTINGS
 from vehicle_physics import caravan as cv
 

@@ -62,8 +62,8 @@ def code_digest(sources: list[Path]) -> str:
 
 # what every FMU packs besides its slave script (their digest names the packed packages)
 # the fmus package's modules an FMU runs (the build, its shim and this layout stay behind)
-PACKED_FMUS_MODULES = ("__init__.py", "slave_base.py", "errors.py", "stepping.py", "units.py", "fmu_settings.py",
-                       "experiment.py")
+PACKED_FMUS_MODULES = ("__init__.py", "slave_base.py", "errors.py", "model_description.py", "stepping.py",
+                       "unit_state.py", "vehicle_checks.py", "units.py", "fmu_settings.py", "experiment.py")
 PACKED_SOURCES = [ROOT / "vehicle_physics", *(ROOT / "fmus" / m for m in PACKED_FMUS_MODULES)]
 
 

@@ -18,20 +18,22 @@ named, and the step is discarded (fmi2Discard).
 Outputs are computed once per step: the state-only ones (the coupling
 signals) at the end of every step, the rest (accelerations, tyre forces,
 which need the derivative) only when one of them is read.
+
+Beside it: `stepping` (a communication step in sub-steps, a long one watched
+and a too long one refused), `unit_state` (the FMU state), `model_description`
+(what the model description says beyond pythonfmu's), `vehicle_checks` (the
+car's and caravan's start and angle checks), `errors` (ModelError).
 """
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 import traceback
 import warnings
-import xml.etree.ElementTree as ET
 from typing import Any, Sequence
 
 import numpy as np
 from pythonfmu import DefaultExperiment, Fmi2Causality, Fmi2Slave, Fmi2Variability, String
-from pythonfmu import Real as _PythonfmuReal
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
 from pathlib import Path
@@ -44,74 +46,20 @@ from vehicle_physics.tyre import TableFormatError, TirFormatError
 from vehicle_physics.parameters import DATA_DIR, ParameterError, record_from_toml
 
 from . import experiment
-from .errors import ModelError
+from .errors import ModelError, printable as _printable
+from .model_description import HOST_REQUIREMENT, Real, complete_model_description
 from .stepping import integrate_over_step
-from .fmu_settings import vehicle_start_parameters
-
-from fmus.units import DISPLAY_UNITS, base_unit_attributes, unit_name, unit_table
+from .unit_state import UnitState
 
 
 Signal = tuple[str, str, str]   # name, unit, description
-
-# What every one of these FMUs needs from its host (docs/toolchains.md)
-HOST_REQUIREMENT = ("Needs Python 3.11 with numpy on the host: in a Python host its own interpreter, "
-                    "in a C host the one named in resources/python_host.txt.")
-
-
-def _printable(message: str) -> str:
-    """A log message without '%': some hosts pass it through printf as the format string."""
-    return message.replace("%", " percent")
-
-
-def angle_limit_reason(what: str, angle: float, limit: float, event: str, option: str) -> str | None:
-    """Why a step must stop at this roll or pitch angle, or None. Past its limit it is an `event`
-    (a roll-over); past 90 degrees where the limit is below that, the angle got there within the one
-    step after it was checked below the limit: the integration diverged."""
-    if abs(angle) > 0.5 * math.pi > limit:
-        return (f"{what} angle {math.degrees(angle):.3g} deg one step after it was within {option}: the state "
-                f"diverged, not a {event} (the step may be too long for parameters this far from a car's "
-                f"or caravan's, or the inputs beyond what the model takes), run stopped")
-    if abs(angle) > limit:
-        return f"{what} angle {math.degrees(angle):.1f} deg exceeds {option} ({math.degrees(limit):.1f} deg): " \
-               f"{event}, run stopped"
-    return None
-
-
-def check_vehicle_start_parameters(slave) -> None:
-    """ParameterError naming a start parameter (vehicle_start_parameters) that is not finite, or an
-    angle limit that is not positive."""
-    for name, *_ in vehicle_start_parameters(""):
-        if not math.isfinite(float(getattr(slave, name))):
-            raise ParameterError(f"parameter '{name}' must be finite")
-    for name in ("max_roll_angle", "max_pitch_angle"):
-        if float(getattr(slave, name)) <= 0.0:
-            raise ParameterError(f"parameter '{name}' must be > 0")
-
-
-class _ForeignState(ModelError):
-    """A state a host passed that is none of this unit's (unreadable bytes, another unit's)."""
-
-
-class Real(_PythonfmuReal):
-    """pythonfmu's Real with its start value written as Python writes a float (the shortest text that
-    reads back as the same number): pythonfmu writes 16 significant digits, which move some values by
-    a bit (1.0471975511965976 read 1.047197551196598), so that a host applying the start values (and
-    the .ssv files copied from them) did not run the FMU's own defaults."""
-
-    def to_xml(self):
-        parent = super().to_xml()
-        real = parent.find("Real")
-        if real is not None and self.start is not None:
-            real.set("start", repr(float(self.start)))
-        return parent
-
 
 # The log category of the model's warnings about its settings (a tyre file that disagrees with the
 # vehicle's tyre parameters), logged once as initialisation ends; declared in the model description.
 MODEL_WARNING = "logModelWarning"
 
 
-class PhysicsSlave(Fmi2Slave):
+class PhysicsSlave(UnitState, Fmi2Slave):
     """Base of the car, caravan, tow-ball and driver FMUs."""
 
     log_categories = {**Fmi2Slave.log_categories,
@@ -210,52 +158,11 @@ class PhysicsSlave(Fmi2Slave):
         self._last_inputs: tuple | None = None # (time, inputs) of the last step, for extrapolation
 
     def to_xml(self, model_options=None):
-        """pythonfmu's model description, completed: the host requirement, and the unit of
-        every Real (unit=, displayUnit=) with the UnitDefinitions they refer to."""
+        """pythonfmu's model description, completed (fmus/model_description.py)."""
         if HOST_REQUIREMENT not in (self.description or ""):
             self.description = f"{self.description or self.__class__.__name__}. {HOST_REQUIREMENT}"
-        root = super().to_xml(model_options or {})
-        used = []
-        for sv in root.iter("ScalarVariable"):
-            real = sv.find("Real")
-            unit = self._units.get(sv.get("name"), "")
-            if real is None or not unit:
-                continue
-            real.set("unit", unit_name(unit))
-            if sv.get("name") in self.input_nominals and sv.get("causality") == "input":
-                real.set("nominal", repr(float(self.input_nominals[sv.get("name")])))
-            low, high = self._bounds.get(sv.get("name"), (None, None))
-            if low is not None:
-                real.set("min", repr(low))
-            if high is not None:
-                real.set("max", repr(float(high)))
-            if unit_name(unit) in DISPLAY_UNITS:
-                real.set("displayUnit", DISPLAY_UNITS[unit_name(unit)][0])
-            used.append(unit)
-        definitions = ET.Element("UnitDefinitions")
-        for name, exponents, factor, display in unit_table(used):
-            u = ET.SubElement(definitions, "Unit", name=name)
-            ET.SubElement(u, "BaseUnit", base_unit_attributes(exponents, factor))
-            if display:
-                ET.SubElement(u, "DisplayUnit", name=display[0], factor=repr(display[1]))
-        children = list(root)
-        after = next((i for i, c in enumerate(children) if c.tag == "CoSimulation"), -1)
-        root.insert(after + 1, definitions)
-        # ModelStructure: which inputs each output depends on (pythonfmu leaves it open, which
-        # means "all": every unit would count as direct feedthrough)
-        index = {sv.get("name"): i for i, sv in enumerate(root.iter("ScalarVariable"), start=1)}
-        dependencies = " ".join(str(index[n]) for n in self._input_names) if self.direct_feedthrough else ""
-        for unknown in root.iterfind("ModelStructure/Outputs/Unknown"):
-            unknown.set("dependencies", dependencies)
-        # InitialUnknowns (FMI 2.0: every output that is not initial="exact"): in initialisation
-        # mode each depends on the parameters and inputs, which no dependencies attribute says
-        structure = root.find("ModelStructure")
-        outputs = [u.get("index") for u in root.iterfind("ModelStructure/Outputs/Unknown")]
-        if structure is not None and outputs:
-            initial = ET.SubElement(structure, "InitialUnknowns")
-            for i in outputs:
-                ET.SubElement(initial, "Unknown", index=i)
-        return root
+        return complete_model_description(super().to_xml(model_options or {}), self._units, self._bounds,
+                                          self.input_nominals, self._input_names, self.direct_feedthrough)
 
     # ----- hooks for the concrete FMU -------------------------------------------------
     def input_start_values(self, defaults: Any) -> dict[str, float]:
@@ -647,116 +554,6 @@ class PhysicsSlave(Fmi2Slave):
         if not dt > 0.0:
             return None
         return tuple((a - b) / dt for a, b in zip(inputs, u_prev))
-
-    # ----- FMU state: one snapshot of references (arrays and dicts are replaced, never mutated) ---
-    def _get_fmu_state(self) -> dict[str, Any]:
-        try:
-            return self._collect_state()
-        except Exception as exc:   # never into pythonfmu
-            self._fail(f"{self.instance_name}: cannot save the FMU state: {type(exc).__name__}: {exc}")
-            return {"__broken": True}
-
-    def _set_fmu_state(self, state: dict[str, Any]) -> None:
-        try:
-            broken = state.get("__broken")
-            if broken:
-                raise _ForeignState(broken if isinstance(broken, str) else "the saved state is incomplete "
-                                                                            "(saving it failed)")
-            # another unit's state (a host's mix-up) is refused before anything of it is applied
-            own = self._collect_state()
-            x, own_x = state.get("__x"), own.get("__x")
-            if set(state) - {"__model"} != set(own) - {"__model"} or (   # (a serialised state has no model)
-                    x is not None and own_x is not None and len(x) != len(own_x)):
-                raise _ForeignState(f"the state is not one of this unit's ({type(self).__name__}: its entries "
-                                    "differ)")
-            self._apply_state(state)
-        except _ForeignState as exc:   # the host's mistake: an error that stands until a good state or a reset
-            self._fail(f"{self.instance_name}: cannot restore the FMU state: {exc}", host=True)
-        except Exception as exc:   # never into pythonfmu
-            self._fail(f"{self.instance_name}: cannot restore the FMU state: {type(exc).__name__}: {exc}")
-
-    def _collect_state(self) -> dict[str, Any]:
-        state = {
-            "__x": self._x, "__time": self._time, "__error": self._error, "__host_error": self._host_error,
-            "__initialised": self._initialised, "__values": self._values,
-            "__inputs": tuple(getattr(self, n) for n in self._input_names),
-            "__step_inputs": self._step_inputs, "__h_sub": self._h_sub, "__model": self._model,
-            "__h_explicit": self._h_explicit, "__unloaded_below": self._unloaded_below,
-            "__implicit": self._implicit,
-            "__last_inputs": self._last_inputs,
-            "__built_for": self._built_for,
-            # parameters are fixed once initialised: only a state from before needs them
-            "__parameters": None if self._initialised else
-            tuple(getattr(self, n) for n in self._parameter_names),
-        }
-        state.update(self.extra_state())
-        return state
-
-    def _apply_state(self, state: dict[str, Any]) -> None:
-        x = state["__x"]
-        self._x = None if x is None else np.asarray(x, dtype=float)
-        self._time = state["__time"]
-        self._error = state["__error"]
-        self._host_error = state["__host_error"]
-        self._initialised = state["__initialised"]
-        self._values = dict(state["__values"])
-        for name, value in zip(self._input_names, state["__inputs"]):
-            setattr(self, name, value)
-        self._inputs = None
-        self._step_inputs = tuple(state["__step_inputs"])
-        self._h_sub = state["__h_sub"]
-        self._h_explicit = state.get("__h_explicit")          # absent from states of earlier builds
-        self._unloaded_below = state.get("__unloaded_below")
-        implicit = state.get("__implicit")
-        if isinstance(implicit, dict):      # from a serialised state: rebuilt from its Jacobian
-            implicit = FrozenJacobianRosenbrock.from_plain(implicit)
-        self._implicit = implicit
-        last = state["__last_inputs"]
-        self._last_inputs = None if last is None else (float(last[0]), tuple(last[1]))
-        self._built_for = None if state["__built_for"] is None else tuple(state["__built_for"])
-        # once initialised, the parameters are those the model was built from (the key's head), so
-        # a state restored into another instance (or rebuilt from bytes) carries them too
-        parameters = state["__parameters"] if state["__parameters"] is not None else self._built_for
-        for name, value in zip(self._parameter_names, parameters or ()):
-            setattr(self, name, value)
-        self._model = state.get("__model")
-        self.restore_extra_state({k: v for k, v in state.items() if not k.startswith("__")})
-        self._inputs_changed()
-        if self._model is None and self._error is None and self._initialised:
-            self._try(lambda: setattr(self, "_model", self._built_model()))
-
-    # Serialised states (fmi2SerializeFMUstate) leave the model out; it is rebuilt on restore.
-    @staticmethod
-    def _fmu_state_to_bytes(state: dict[str, Any]) -> bytes:
-        plain = {k: v for k, v in state.items() if k != "__model"}
-        if isinstance(plain.get("__x"), np.ndarray):
-            plain["__x"] = plain["__x"].tolist()
-        implicit = plain.get("__implicit")
-        if isinstance(implicit, FrozenJacobianRosenbrock):   # as its Jacobian (exact in JSON); a state
-            plain["__implicit"] = implicit.to_plain()         # read back from bytes holds that already
-        return json.dumps(plain).encode("utf-8")
-
-    @staticmethod
-    def _fmu_state_from_bytes(data: bytes) -> dict[str, Any]:
-        # never raises: pythonfmu makes any exception here fmi2Fatal and releases the instance's Python
-        # objects (a host that frees it then, or goes on, crashes the process later). Bytes that are no
-        # state of this FMU become a state that fmi2SetFMUstate refuses, with the reason.
-        try:
-            state = json.loads(bytes(data).decode("utf-8"))
-            if isinstance(state, dict) and "__x" in state:
-                return state
-            reason = "it holds no state of this FMU"
-        except Exception as exc:
-            reason = f"{type(exc).__name__}: {_printable(str(exc))[:200]}"
-        return {"__broken": f"the serialised state cannot be read ({reason})"}
-
-    def extra_state(self) -> dict[str, Any]:
-        """Unit-specific internal state (keys without a leading '__')."""
-        return {}
-
-    def restore_extra_state(self, extra: dict[str, Any]) -> None:
-        pass
-
 
 class FeedthroughSlave(PhysicsSlave):
     """Base of units without continuous states whose outputs follow the inputs (link, driver).
