@@ -200,6 +200,15 @@ STATE_NAMES = (("x", "y", "yaw", "u", "v", "yaw_rate", "pitch", "pitch_rate", "r
                + tuple(f"fy_{i}" for i in range(1, 5)) + tuple(f"mz_{i}" for i in range(1, 5)))
 
 
+def _level_ground_statics(p: CarParameters) -> tuple[float, float, float, float]:
+    """The whole car on four wheels on level ground: total mass, CoG to rear axle b = l - a, and the
+    static load of one front and one rear wheel [N] (the validation's checks and derive_car's trim)."""
+    total = p.sprung_mass + 2.0 * (p.unsprung_mass_front + p.unsprung_mass_rear)
+    b = p.wheelbase - p.front_axle_to_cog
+    return (total, b, 0.5 * (total * p.gravity * b / p.wheelbase),
+            0.5 * (total * p.gravity * p.front_axle_to_cog / p.wheelbase))
+
+
 def validate_car(p: CarParameters) -> None:
     """Raise ParameterError naming the first non-physical parameter."""
     validate_fields(p)
@@ -221,10 +230,8 @@ def validate_car(p: CarParameters) -> None:
         raise ParameterError("parameter 'eyebrow_z_rear' must lie above 'wheel_z_rear'")
     if p.hitch_below_rear_eyebrow >= -p.eyebrow_z_rear:
         raise ParameterError("parameter 'hitch_below_rear_eyebrow' puts the tow-ball below the road")
-    m = p.sprung_mass + 2.0 * (p.unsprung_mass_front + p.unsprung_mass_rear)
-    b = p.wheelbase - p.front_axle_to_cog
-    for name, load, mw in (("front", m * p.gravity * b / (2.0 * p.wheelbase), p.unsprung_mass_front),
-                           ("rear", m * p.gravity * p.front_axle_to_cog / (2.0 * p.wheelbase), p.unsprung_mass_rear)):
+    _, _, load_front, load_rear = _level_ground_statics(p)
+    for name, load, mw in (("front", load_front, p.unsprung_mass_front), ("rear", load_rear, p.unsprung_mass_rear)):
         if load - mw * p.gravity <= 0.0:
             raise ParameterError(f"the parameters leave no {name} spring load: check 'front_axle_to_cog'")
         if load / p.tyre_vertical_stiffness >= 0.5 * p.tyre_free_radius:
@@ -284,13 +291,9 @@ def derive_car(p: CarParameters) -> CarDerived:
     """Statics and geometry of the design state, and the constants of the derivative."""
     g = p.gravity
     mf, mr, Ms = p.unsprung_mass_front, p.unsprung_mass_rear, p.sprung_mass
-    M = Ms + 2.0 * (mf + mr)
     l, a = p.wheelbase, p.front_axle_to_cog
-    b = l - a
-    # Whole-car statics on four wheels (level ground).
-    A_f = M * g * b / l
-    A_r = M * g * a / l
-    Fz_f, Fz_r = 0.5 * A_f, 0.5 * A_r
+    M, b, Fz_f, Fz_r = _level_ground_statics(p)
+    A_f, A_r = 2.0 * Fz_f, 2.0 * Fz_r              # axle loads (exactly: the halving is exact)
     Fs_f, Fs_r = Fz_f - mf * g, Fz_r - mr * g
     kt = p.tyre_vertical_stiffness
     Rs_f = p.tyre_free_radius - Fz_f / kt
