@@ -43,9 +43,9 @@ def _extract(fmu: Path, dest: Path):
 
 
 def _run(c_host, directory: Path, guid: str, model: str, vrs, stop=1.0, step=0.01, env_path="/usr/bin:/bin",
-         uri_prefix=None, encode=False):
+         uri_prefix=None, encode=False, instances=1):
     env = {"PATH": env_path, **({"FMU_URI_PREFIX": uri_prefix} if uri_prefix is not None else {}),
-           **({"FMU_URI_ENCODE": "1"} if encode else {})}
+           **({"FMU_URI_ENCODE": "1"} if encode else {}), **({"FMU_INSTANCES": "2"} if instances == 2 else {})}
     return subprocess.run([str(c_host), str(directory), model, guid, str(stop), str(step), *map(str, vrs)],
                           env=env, capture_output=True, text=True, timeout=300)
 
@@ -63,6 +63,26 @@ def test_each_fmu_runs_a_second_in_a_c_host(c_host, fmu_dir, tmp_path, file_name
         assert 24.0 < values[outputs["speed"]] < 25.0 and abs(values[outputs["yaw"]]) < 1e-9
     if file_name == "Caravan.fmu":   # its input defaults carry the nose load: it stays on its wheels
         assert values[outputs["bounce"]] == pytest.approx(0.0, abs=5e-3)
+
+
+def test_two_instances_of_one_fmu_in_one_c_process_keep_their_own_settings_and_state(c_host, fmu_dir, tmp_path):
+    """One Python in the process serves both: the first (steered, heavier) and the second (its
+    defaults) step in turn and each ends exactly where it ends alone."""
+    guid, model, outputs = _extract(fmu_dir / "Car.fmu", tmp_path / "fmu")
+    root = ET.parse(tmp_path / "fmu" / "modelDescription.xml").getroot()
+    vr = {v.get("name"): int(v.get("valueReference")) for v in root.iter("ScalarVariable")}
+    read = [outputs["yaw_rate"], outputs["speed"]]
+    settings = [f"{vr['steering_wheel_angle']}=0.2", f"{vr['sprung_mass']}=1500"]
+
+    def values(proc):
+        assert proc.returncode == 0, proc.stderr[-3000:]
+        return dict(line.split()[1].split("=") for line in proc.stdout.splitlines())
+    both = values(_run(c_host, tmp_path / "fmu", guid, model, [*read, *settings], instances=2))
+    alone_set = values(_run(c_host, tmp_path / "fmu", guid, model, [*read, *settings]))
+    alone_default = values(_run(c_host, tmp_path / "fmu", guid, model, read))
+    assert float(alone_set[str(read[0])]) > 0.01 and abs(float(alone_default[str(read[0])])) < 1e-9
+    assert {k: v for k, v in both.items() if ":" not in k} == alone_set            # to the last digit
+    assert {k.split(":")[1]: v for k, v in both.items() if ":" in k} == alone_default
 
 
 def test_a_c_host_without_the_python_named_in_the_fmu_gets_a_message_not_a_crash(c_host, fmu_dir, tmp_path):
@@ -132,7 +152,7 @@ def test_a_refused_parameter_is_an_error_with_its_message_in_a_host_that_logs_no
     vr = next(int(v.get("valueReference")) for v in root.iter("ScalarVariable") if v.get("name") == "yaw_inertia")
     proc = _run(c_host, tmp_path / "fmu", guid, model, [list(outputs.values())[0], f"{vr}=-5"])
     assert proc.returncode == 4, proc.stderr[-3000:]              # a call did not return fmi2OK ...
-    assert "exit_init(c) returned 3" in proc.stderr                # ... fmi2ExitInitializationMode: fmi2Error
+    assert "exit_init(cs[j]) returned 3" in proc.stderr                # ... fmi2ExitInitializationMode: fmi2Error
     assert "parameter 'yaw_inertia' must be > 0 kg m2, got -5.0" in proc.stderr   # with the FMU's reason
     assert " 3 logStatusError]" in proc.stderr                     # logged at error level
 
@@ -142,7 +162,7 @@ def test_a_step_of_a_million_seconds_is_refused_at_once_not_computed_for_hours(c
     guid, model, outputs = _extract(fmu_dir / "Car.fmu", tmp_path / "fmu")
     proc = _run(c_host, tmp_path / "fmu", guid, model, [outputs["speed"]], stop=1e6, step=1e6)
     assert proc.returncode == 4, proc.stderr[-3000:]
-    assert "do_step(c, k * h, h, 1) returned 2" in proc.stderr                 # fmi2Discard
+    assert "do_step(cs[j], k * h, h, 1) returned 2" in proc.stderr                 # fmi2Discard
     assert "a communication step of 1e+06 s needs 50000000 internal sub-steps" in proc.stderr
     assert "step at most 2000 s at a time" in proc.stderr
 

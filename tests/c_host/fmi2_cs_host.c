@@ -7,7 +7,10 @@
  *
  *   fmi2_cs_host <fmu dir> <modelIdentifier> <guid> <stop> <h> [vr ...] [vr=value ...]
  *
- * `vr=value` sets a Real before initialisation. Prints "t name=value" lines.
+ * `vr=value` sets a Real before initialisation. Prints "t vr=value" lines.
+ * FMU_INSTANCES=2: a second instance of the same FMU in the same process, with its defaults
+ * (the settings go to the first only), stepped in turn with the first; its values print as
+ * "t 2:vr=value" lines after the first's.
  */
 #include <dlfcn.h>
 #include <math.h>
@@ -96,8 +99,15 @@ int main(int argc, char **argv) {
     unsigned vrs[256];
     size_t n = 0;
     Callbacks cb = {logger, calloc, free, NULL, NULL};
-    Component c = instantiate(model, 1 /* fmi2CoSimulation */, guid, uri, &cb, 0, 0);
-    if (!c) { fprintf(stderr, "fmi2Instantiate returned NULL\n"); return 5; }
+    const char *count = getenv("FMU_INSTANCES");
+    int instances = count && atoi(count) == 2 ? 2 : 1;
+    Component cs[2] = {NULL, NULL};
+    const char *names[2] = {model, "second"};
+    for (int j = 0; j < instances; ++j) {
+        cs[j] = instantiate(names[j], 1 /* fmi2CoSimulation */, guid, uri, &cb, 0, 0);
+        if (!cs[j]) { fprintf(stderr, "fmi2Instantiate returned NULL\n"); return 5; }
+    }
+    Component c = cs[0];
     for (int i = 6; i < argc; ++i) {
         char *eq = strchr(argv[i], '=');
         if (eq) {
@@ -108,21 +118,29 @@ int main(int argc, char **argv) {
             vrs[n++] = (unsigned)strtoul(argv[i], NULL, 10);
         }
     }
-    CHECK(setup(c, 0, 0.0, 0.0, 1, stop));
-    CHECK(enter_init(c));
-    CHECK(exit_init(c));
-    double values[256];
+    for (int j = 0; j < instances; ++j) {
+        CHECK(setup(cs[j], 0, 0.0, 0.0, 1, stop));
+        CHECK(enter_init(cs[j]));
+        CHECK(exit_init(cs[j]));
+    }
+    double values[2][256];
     int steps = (int)floor(stop / h + 0.5);
     for (int k = 0; k < steps; ++k) {
-        CHECK(do_step(c, k * h, h, 1));
-        CHECK(get_real(c, vrs, n, values));
-        for (size_t i = 0; i < n; ++i) {
-            if (!isfinite(values[i])) { fprintf(stderr, "vr %u not finite at t=%g\n", vrs[i], (k + 1) * h); return 6; }
+        for (int j = 0; j < instances; ++j) {
+            CHECK(do_step(cs[j], k * h, h, 1));
+            CHECK(get_real(cs[j], vrs, n, values[j]));
+            for (size_t i = 0; i < n; ++i) {
+                if (!isfinite(values[j][i])) { fprintf(stderr, "vr %u not finite at t=%g\n", vrs[i], (k + 1) * h); return 6; }
+            }
         }
     }
-    for (size_t i = 0; i < n; ++i) printf("%g %u=%.17g\n", steps * h, vrs[i], values[i]);
-    CHECK(terminate(c));
-    free_instance(c);
+    for (size_t i = 0; i < n; ++i) printf("%g %u=%.17g\n", steps * h, vrs[i], values[0][i]);
+    for (int j = 1; j < instances; ++j)
+        for (size_t i = 0; i < n; ++i) printf("%g %d:%u=%.17g\n", steps * h, j + 1, vrs[i], values[j][i]);
+    for (int j = 0; j < instances; ++j) {
+        CHECK(terminate(cs[j]));
+        free_instance(cs[j]);
+    }
     dlclose(lib);
     return 0;
 }
