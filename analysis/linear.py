@@ -15,6 +15,7 @@ system with a stabiliser are refused.
 """
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import difflib
 import functools
@@ -93,15 +94,36 @@ def combination(speed: float, overrides: Mapping[str, Any] | None = None,
         groups[comp][name] = value
     records = RECORDS
     # the records' defaults are the data files' values: the baseline with these changes
-    built = {comp: record_from_mapping(cls, groups[comp], comp) for comp, cls in records.items()}
-    tb.validate_towball(built["towball"])     # (the vehicles' models check their own records)
+    built = {}
+    for comp, cls in records.items():
+        with _naming(comp):         # a record checks its fields as it is built
+            built[comp] = record_from_mapping(cls, groups[comp], comp)
+    with _naming("towball"):
+        tb.validate_towball(built["towball"])     # (the vehicles' models check their own records)
     drv = built["driver"].replace(steering_mode="none", set_speed=speed, final_set_speed=speed)
-    m = MonolithicSystem(car=cr.CarModel(built["car"]), driver=drv, car_extra={"initial_speed": speed})
+    with _naming("car"):
+        car = cr.CarModel(built["car"])
+    m = MonolithicSystem(car=car, driver=drv, car_extra={"initial_speed": speed})
     if with_caravan:
-        m.caravan = cv.CaravanModel(built["caravan"])
+        with _naming("caravan"):
+            m.caravan = cv.CaravanModel(built["caravan"])
         m.caravan_extra = {"initial_speed": speed}
         m.link = built["towball"]
     return m
+
+
+@contextlib.contextmanager
+def _naming(component: str):
+    """A record's refusal names its component first, as the FMUs' messages do ("car: parameter
+    'max_substep' must be > 0 s"): the physics' own message names the parameter only, and more than
+    one component may have a parameter of that name."""
+    try:
+        yield
+    except ParameterError as exc:
+        message = str(exc)
+        if message.startswith(f"{component}: "):
+            raise
+        raise ParameterError(f"{component}: {message}") from None
 
 
 def physics_parameters(applied: Mapping[str, Mapping[str, Any]]) -> dict | None:

@@ -116,6 +116,9 @@ def _refused(exc: Exception, origins: dict[str, str]) -> "UserError":
     message = " ".join(str(exc).split())
     named = set(re.findall(r"'(\w+)'", message))
     given = [k for k in origins if k.partition(".")[2] in named]
+    component = re.match(r"(\w+): ", message)         # "car: parameter ...": that component's alone
+    if component and any(k.partition(".")[0] == component[1] for k in given):
+        given = [k for k in given if k.partition(".")[0] == component[1]]
     if len(given) == 1 and given[0] not in message:
         key = given[0]
         where = origins[key]

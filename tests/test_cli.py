@@ -403,6 +403,18 @@ def test_an_output_folder_that_is_a_file_is_said_alike_by_every_command(tmp_path
     assert taken.read_text() == "mine"
 
 
+@pytest.mark.parametrize("refused", ["car", "caravan"])
+def test_a_parameter_both_vehicles_have_is_refused_naming_the_component_that_has_the_bad_value(
+        tmp_path, capsys, refused):
+    """max_substep is the car's and the caravan's: the eigenvalue commands' refusal names the
+    component (as the FMUs' does) and so the --set that gave it, not neither of the two."""
+    good = "caravan" if refused == "car" else "car"
+    assert main(["levers", "--set", f"{refused}.max_substep=-1", "--set", f"{good}.max_substep=0.01"]) == 2
+    assert capsys.readouterr().err.strip().splitlines()[-1] == (
+        f"caravan-cosim: error: {refused}: parameter 'max_substep' must be > 0 s, got -1.0 "
+        f"(set in --set {refused}.max_substep)")
+
+
 def test_a_mistyped_name_is_answered_with_the_names_meant():
     from master.suggest import close_names
     known = ["sprung_mass", "unsprung_mass", "spring_rate", "yaw_inertia", "roll_inertia"]
