@@ -43,9 +43,10 @@ def _extract(fmu: Path, dest: Path):
 
 
 def _run(c_host, directory: Path, guid: str, model: str, vrs, stop=1.0, step=0.01, env_path="/usr/bin:/bin",
-         uri_prefix=None, encode=False, instances=1):
+         uri_prefix=None, encode=False, instances=1, state_saves=0):
     env = {"PATH": env_path, **({"FMU_URI_PREFIX": uri_prefix} if uri_prefix is not None else {}),
-           **({"FMU_URI_ENCODE": "1"} if encode else {}), **({"FMU_INSTANCES": "2"} if instances == 2 else {})}
+           **({"FMU_URI_ENCODE": "1"} if encode else {}), **({"FMU_INSTANCES": "2"} if instances == 2 else {}),
+           **({"FMU_STATE_SAVES": str(state_saves)} if state_saves else {})}
     return subprocess.run([str(c_host), str(directory), model, guid, str(stop), str(step), *map(str, vrs)],
                           env=env, capture_output=True, text=True, timeout=300)
 
@@ -83,6 +84,27 @@ def test_two_instances_of_one_fmu_in_one_c_process_keep_their_own_settings_and_s
     assert float(alone_set[str(read[0])]) > 0.01 and abs(float(alone_default[str(read[0])])) < 1e-9
     assert {k: v for k, v in both.items() if ":" not in k} == alone_set            # to the last digit
     assert {k.split(":")[1]: v for k, v in both.items() if ":" in k} == alone_default
+
+
+def test_a_state_updated_in_place_holds_the_latest_save_and_the_old_one_is_released(c_host, fmu_dir, tmp_path):
+    """FMI 2.0 lets a host pass a state it got before to fmi2GetFMUstate. pythonfmu's binary then
+    made a new state and dropped the old one unreleased: 50 000 such saves grew the host by about
+    29 MB. Through the shim the old one is released (the growth stays within a few MB), and the
+    state restored is the one of the last save, a step after the first."""
+    guid, model, outputs = _extract(fmu_dir / "Car.fmu", tmp_path / "fmu")
+    root = ET.parse(tmp_path / "fmu" / "modelDescription.xml").getroot()
+    steer = next(int(v.get("valueReference")) for v in root.iter("ScalarVariable")
+                 if v.get("name") == "steering_wheel_angle")
+    read = [outputs["yaw_rate"], outputs["speed"]]
+    proc = _run(c_host, tmp_path / "fmu", guid, model, [*read, f"{steer}=0.2"], stop=0.5, state_saves=50000)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    lines = proc.stdout.splitlines()
+    first = [line.split()[1] for line in lines if not line.startswith("#")]
+    saved = [line.split()[2] for line in lines if line.startswith("# saved")]
+    restored = [line.split()[2] for line in lines if line.startswith("# restored")]
+    before, after = (int(v) for v in next(line for line in lines if line.startswith("# rss")).split()[2:])
+    assert restored == saved and saved != first            # the latest save, not the first one
+    assert after - before < 5000, f"{after - before} kB for 50 000 saves in place"
 
 
 def test_a_c_host_without_the_python_named_in_the_fmu_gets_a_message_not_a_crash(c_host, fmu_dir, tmp_path):

@@ -329,20 +329,29 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate s) {
     return status;
 }
 
+/* FMI 2.0 lets a host pass a state it got before, to be updated in place. pythonfmu's binary then
+   returns a new state and drops the old one's reference without releasing it: every such save leaked
+   the old state (about 600 bytes). So it is always asked for a new one, and the old one, if any, is
+   released here; the host gets the new pointer, as the standard allows (a state "typically" keeps
+   its memory, it need not). */
 __attribute__((visibility("default"))) fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *s) {
     Instance *inst = (Instance *)c;
     if (!inst || !p_fmi2GetFMUstate || !s) return fmi2Error;
     inst->error_logged = 0;
-    fmi2Status status = checked(inst, p_fmi2GetFMUstate(inst->real, s));
-    if (status <= fmi2Warning && *s) {
+    fmi2FMUstate previous = *s, fresh = NULL;
+    fmi2Status status = checked(inst, p_fmi2GetFMUstate(inst->real, &fresh));
+    if (status <= fmi2Warning && fresh) {
         int at = -1;
         for (int i = 0; i < 16 && at < 0; ++i)
-            if (inst->saved[i].state == *s) at = i;          /* a state updated in place */
+            if (previous && inst->saved[i].state == previous) at = i;   /* the slot of the state replaced */
         if (at < 0) {
             at = inst->next_saved;
             inst->next_saved = (inst->next_saved + 1) % 16;
         }
-        inst->saved[at].state = *s;
+        if (previous && previous != fresh && p_fmi2FreeFMUstate)
+            p_fmi2FreeFMUstate(inst->real, &previous);
+        *s = fresh;
+        inst->saved[at].state = fresh;
         inst->saved[at].mode = inst->mode;
         inst->saved[at].stop_defined = inst->stop_defined;
         inst->saved[at].stop_time = inst->stop_time;

@@ -11,6 +11,10 @@
  * FMU_INSTANCES=2: a second instance of the same FMU in the same process, with its defaults
  * (the settings go to the first only), stepped in turn with the first; its values print as
  * "t 2:vr=value" lines after the first's.
+ * FMU_STATE_SAVES=N: after the steps, a state saved, one step more ("# saved vr=value" lines),
+ * N fmi2GetFMUstate calls on that state (updated in place, as FMI 2.0 allows) with the VmRSS
+ * before and after them ("# rss <kB> <kB>"), one step more, and fmi2SetFMUstate of that state
+ * ("# restored vr=value" lines: those of the in-place saves).
  */
 #include <dlfcn.h>
 #include <math.h>
@@ -46,6 +50,18 @@ typedef int (*DoStepFn)(Component, double, double, int);
 typedef int (*GetRealFn)(Component, const unsigned *, size_t, double *);
 typedef int (*SetRealFn)(Component, const unsigned *, size_t, const double *);
 typedef void (*FreeFn)(Component);
+typedef int (*GetStateFn)(Component, void **);
+typedef int (*SetStateFn)(Component, void *);
+
+static long rss_kb(void) {
+    FILE *f = fopen("/proc/self/status", "r");
+    char line[256];
+    long kb = -1;
+    while (f && fgets(line, sizeof line, f))
+        if (strncmp(line, "VmRSS:", 6) == 0) kb = atol(line + 6);
+    if (f) fclose(f);
+    return kb;
+}
 
 #define LOAD(var, type, name)                                            \
     type var;                                                            \
@@ -95,6 +111,8 @@ int main(int argc, char **argv) {
     LOAD(set_real, SetRealFn, "fmi2SetReal");
     LOAD(terminate, ComponentFn, "fmi2Terminate");
     LOAD(free_instance, FreeFn, "fmi2FreeInstance");
+    LOAD(get_state, GetStateFn, "fmi2GetFMUstate");
+    LOAD(set_state, SetStateFn, "fmi2SetFMUstate");
 
     unsigned vrs[256];
     size_t n = 0;
@@ -119,7 +137,7 @@ int main(int argc, char **argv) {
         }
     }
     for (int j = 0; j < instances; ++j) {
-        CHECK(setup(cs[j], 0, 0.0, 0.0, 1, stop));
+        CHECK(setup(cs[j], 0, 0.0, 0.0, 1, getenv("FMU_STATE_SAVES") ? stop + 2 * h : stop));   /* room for its steps */
         CHECK(enter_init(cs[j]));
         CHECK(exit_init(cs[j]));
     }
@@ -137,6 +155,21 @@ int main(int argc, char **argv) {
     for (size_t i = 0; i < n; ++i) printf("%g %u=%.17g\n", steps * h, vrs[i], values[0][i]);
     for (int j = 1; j < instances; ++j)
         for (size_t i = 0; i < n; ++i) printf("%g %d:%u=%.17g\n", steps * h, j + 1, vrs[i], values[j][i]);
+    const char *saves = getenv("FMU_STATE_SAVES");
+    if (saves && atol(saves) > 0) {
+        void *state = NULL;
+        CHECK(get_state(c, &state));                              /* a new state at the stop time */
+        CHECK(do_step(c, steps * h, h, 1));
+        CHECK(get_real(c, vrs, n, values[0]));
+        for (size_t i = 0; i < n; ++i) printf("# saved %u=%.17g\n", vrs[i], values[0][i]);
+        long before = rss_kb();
+        for (long k = 0; k < atol(saves); ++k) CHECK(get_state(c, &state));   /* in place, a step on */
+        printf("# rss %ld %ld\n", before, rss_kb());
+        CHECK(do_step(c, (steps + 1) * h, h, 1));
+        CHECK(set_state(c, state));
+        CHECK(get_real(c, vrs, n, values[0]));
+        for (size_t i = 0; i < n; ++i) printf("# restored %u=%.17g\n", vrs[i], values[0][i]);
+    }
     for (int j = 0; j < instances; ++j) {
         CHECK(terminate(cs[j]));
         free_instance(cs[j]);
