@@ -227,9 +227,16 @@ class PhysicsSlave(UnitState, Fmi2Slave):
                 unknown = [vr for vr in vrs if vr not in self.vars]
             except Exception:                 # vrs not even a list of value references
                 unknown = ["?"]
+            wanted = what[len("fmi2Get"):]    # Real, Integer, Boolean, String
+            other = [] if unknown else [vr for vr in vrs if type(self.vars[vr]).__name__ != wanted]
             if unknown:
                 self._fail(f"{self.instance_name}: {what}: unknown value reference {unknown[0]!r}", host=True)
-            else:                             # a type mismatch, or a bug in a getter: with its traceback
+            elif other:                       # the host's mistake, said in a line
+                v = self.vars[other[0]]
+                a = lambda kind: f"{'an' if kind[0] in 'AEIOU' else 'a'} {kind}"
+                self._fail(f"{self.instance_name}: {what}: value reference {other[0]} is '{v.name}', "
+                           f"{a(type(v).__name__)}, not {a(wanted)}", host=True)
+            else:                             # a bug in a getter or setter: with its traceback
                 self._fail(f"{self.instance_name}: {what}: {type(exc).__name__}: {exc}\n"
                            + traceback.format_exc(limit=4), host=True)
         return fallback

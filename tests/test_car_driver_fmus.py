@@ -140,7 +140,9 @@ def test_a_hosts_bad_value_reference_is_a_logged_error_not_a_fatal_one(unit, req
                for m in h.messages)
     assert not any("'NoneType' object is not callable" in m for m in h.messages)   # no missing setter called
     assert any("unknown value reference 99999" in m for m in h.messages)
-    assert any("fmi2GetInteger" in m and "not of type Integer" in m for m in h.messages)
+    real_name = next(v.name for v in h.md.modelVariables if v.valueReference == real_vr)
+    assert any(f"fmi2GetInteger: value reference {real_vr} is '{real_name}', a Real, not an Integer" in m
+               for m in h.messages)
     assert not any("Fatal" in m for m in h.messages)
     assert not h.step(0.01, 0.01)                                    # discarded, with the cause
     status, values = h.get_status("Real", [real_vr])

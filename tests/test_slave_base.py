@@ -155,3 +155,21 @@ def test_a_long_step_watched_in_parts_gives_the_one_call_result():
     parted, whole = states
     assert abs(whole[1]) > 10.0                        # the car has turned off its straight line
     assert parted == pytest.approx(whole, rel=1e-11, abs=1e-12)
+
+
+def test_a_value_reference_of_another_type_is_the_hosts_mistake_said_in_one_line():
+    """fmi2GetReal of a String (or fmi2SetString of a Real) names the variable and both types; no
+    traceback, which is kept for the unit's own bugs."""
+    from driver_fmu.driver_slave import DriverSlave
+    slave = _initialised(DriverSlave)
+    refs = {v.name: vr for vr, v in slave.vars.items()}
+    assert math.isnan(slave.get_real([refs["steering_mode"]])[0])
+    said = slave.log_queue[-1].msg
+    assert said == (f"unit: fmi2GetReal: value reference {refs['steering_mode']} is 'steering_mode', a String, "
+                    "not a Real")
+    assert not slave.do_step(0.0, 0.01)                # the host's error stands: the step discards
+    fresh = DriverSlave(instance_name="unit")          # before initialisation, where a parameter is set
+    fresh.set_string([refs["set_speed"]], ["fast"])
+    assert fresh.log_queue[-1].msg.endswith(f"value reference {refs['set_speed']} is 'set_speed', a Real, "
+                                            "not a String")
+    assert not any("Traceback" in m.msg for m in [*slave.log_queue, *fresh.log_queue])
