@@ -44,10 +44,21 @@ class RegressError(ValueError):
         self.reason = reason or message
 
 
-def update_command(name: str, golden_dir: Path) -> str:
-    """The command that writes one case's golden into its folder (never all the project's goldens)."""
-    return f"caravan-cosim regress --update --only {name}" + (
-        "" if Path(golden_dir).resolve() == GOLDEN_DIR.resolve() else f" --golden {golden_dir}")
+def update_command(name: str, golden_dir: Path, cases_file: Path = CASES_FILE) -> str:
+    """The command that writes one case's golden into its folder (never all the project's goldens),
+    from its cases file."""
+    cases_file = Path(cases_file)
+    own_cases = cases_file.resolve() == CASES_FILE.resolve()
+    return (f"caravan-cosim regress --update --only {name}"
+            + ("" if own_cases else f" --cases {cases_file}")
+            + ("" if Path(golden_dir).resolve() == default_golden_dir(cases_file).resolve()
+               else f" --golden {golden_dir}"))
+
+
+def default_golden_dir(cases_file: Path = CASES_FILE) -> Path:
+    """Where a cases file's goldens are unless --golden says: the project's beside its cases
+    (regression/golden), a cases file of one's own likewise (DIR/cases.toml: DIR/golden)."""
+    return GOLDEN_DIR if Path(cases_file).resolve() == CASES_FILE.resolve() else Path(cases_file).parent / "golden"
 
 
 def case_stop_time(case: Mapping[str, Any]) -> float:
@@ -302,12 +313,12 @@ def settings_mismatch(recorded: Mapping[str, Any], overrides: Mapping[str, Any])
 STABILITY_KEYS = ("damping", "zero_damping_speed", "reference_damping_speed")
 
 
-def read_golden(path: Path) -> tuple:
+def read_golden(path: Path, cases_file: Path = CASES_FILE) -> tuple:
     """(time, {signal: values}) of a golden (time None for the stability case's JSON). RegressError
     naming the file where it is missing, unreadable, or holds anything but finite numbers: a NaN
     in a golden would make its band NaN, which every value passes."""
     path = Path(path)
-    command = update_command(path.name.removesuffix(".csv.gz").removesuffix(".json"), path.parent)
+    command = update_command(path.name.removesuffix(".csv.gz").removesuffix(".json"), path.parent, cases_file)
     if not path.exists():
         raise RegressError(f"no golden result {path} (create it with {command})", f"no golden result {path}")
     again = f"write it again with {command}"
@@ -399,11 +410,11 @@ def golden_window(t_ref: np.ndarray, ref: np.ndarray, t: float, dt: float) -> tu
 
 def compare_case(name: str, case: Mapping[str, Any], time, new: Mapping[str, Any], golden: tuple,
                  note: str = "", units: Mapping[str, str] | None = None,
-                 golden_dir: Path = GOLDEN_DIR) -> CaseResult:
+                 golden_dir: Path = GOLDEN_DIR, cases_file: Path = CASES_FILE) -> CaseResult:
     t_ref, ref = golden
 
     def misfit(what: str) -> RegressError:          # the golden does not fit the case
-        return RegressError(f"{what} ({update_command(name, golden_dir)})", what)
+        return RegressError(f"{what} ({update_command(name, golden_dir, cases_file)})", what)
 
     def unit_of(signal: str) -> str:
         return (units or {}).get(signal, "")
@@ -503,7 +514,7 @@ def run_regression(build_dir: Path, names: Sequence[str] | None = None, update: 
     from vehicle_physics.parameters import ParameterError
     cases = load_cases(cases_file)
     names = list(dict.fromkeys(names)) if names else None      # a case named twice runs once
-    if update and overrides and Path(golden_dir).resolve() == GOLDEN_DIR.resolve():
+    if update and overrides and Path(golden_dir).resolve() == GOLDEN_DIR.resolve():   # (the project's, whatever cases)
         raise RegressError("--update with --set would write a changed model into the project's goldens; "
                            "change the parameter file instead, or write them elsewhere with --golden DIR")
     unknown = [n for n in names or [] if n not in cases]
@@ -543,7 +554,7 @@ def run_regression(build_dir: Path, names: Sequence[str] | None = None, update: 
             r = CaseResult(name, False, error=why_not)
         elif update:
             try:
-                old, unreadable = (read_golden(path) if path.exists() else None), ""
+                old, unreadable = (read_golden(path, cases_file) if path.exists() else None), ""
             except RegressError as exc:          # a broken golden is what --update mends
                 old, unreadable = None, exc.reason
             golden_dir.mkdir(parents=True, exist_ok=True)
@@ -554,14 +565,15 @@ def run_regression(build_dir: Path, names: Sequence[str] | None = None, update: 
                                if unreadable else "new golden")
             else:
                 try:       # the golden as written (9 digits) against the old one: "identical" is exact
-                    t_written, written = read_golden(path)
-                    r = compare_case(name, case, t_written, written, old, note, units, golden_dir)
+                    t_written, written = read_golden(path, cases_file)
+                    r = compare_case(name, case, t_written, written, old, note, units, golden_dir, cases_file)
                     r.note = update_note(r)
                 except RegressError as exc:      # the old one no longer fits the case
                     r = CaseResult(name, True, note=f"updated: the old golden did not fit ({exc.reason})")
         else:
             try:
-                r = compare_case(name, case, time, new, read_golden(path), note, units, golden_dir)
+                r = compare_case(name, case, time, new, read_golden(path, cases_file), note, units, golden_dir,
+                                 cases_file)
             except RegressError as exc:
                 r = CaseResult(name, False, note=note, error=" ".join(str(exc).split()))
             differs = settings_mismatch(recorded.get(name, {}), case_overrides(case, overrides or {}))

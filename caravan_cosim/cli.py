@@ -148,6 +148,9 @@ def make_parser() -> argparse.ArgumentParser:
     rg.add_argument("--only", nargs="+", action="extend", metavar="CASE",
                     help="just these cases (space or comma separated; --list names them)")
     rg.add_argument("--list", action="store_true", help="name every case with one line each")
+    rg.add_argument("--cases", metavar="FILE",
+                    help="a cases file of one's own, in regression/cases.toml's form (default that file); its "
+                         "goldens are in golden/ beside it unless --golden says")
     rg.add_argument("--update", action="store_true", help="rewrite the goldens (a deliberate change) and "
                                                           "say what moved")
     rg.add_argument("--report", metavar="DIR", help="write DIR/report.md and overlay plots of every signal "

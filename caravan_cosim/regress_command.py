@@ -13,8 +13,8 @@ from caravan_cosim.common import (DEFAULT_BUILD, UserError, _build_is_stale, _na
 
 
 def regress(args: argparse.Namespace) -> int:
-    from analysis.regress import (GOLDEN_DIR, RegressError, at_time, check_text, describe_case, excess_text,
-                                  load_cases, miss_text, run_regression, write_junit, write_report)
+    from analysis.regress import (CASES_FILE, RegressError, at_time, check_text, default_golden_dir, describe_case,
+                                  excess_text, load_cases, miss_text, run_regression, write_junit, write_report)
     from vehicle_physics.parameters import ParameterError
     from master.ssp_archive import SspError
     from master.units import MasterError
@@ -23,9 +23,12 @@ def regress(args: argparse.Namespace) -> int:
         args.only = _names_listed(args.only)
         if not args.only:
             raise UserError("--only names no case (regress --list names them)")
+    cases_file = Path(args.cases) if args.cases else CASES_FILE
+    if args.cases and not cases_file.is_file():
+        raise UserError(f"--cases {args.cases}: no such file")
     if args.list:
         try:
-            cases = load_cases()
+            cases = load_cases(cases_file)
         except RegressError as exc:
             raise UserError(str(exc)) from None
         unknown = [n for n in args.only or [] if n not in cases]
@@ -44,7 +47,7 @@ def regress(args: argparse.Namespace) -> int:
     if junit is not None and not (junit.is_symlink() or (junit.exists() and not junit.is_file())):
         # a file written beside itself first (a link, a pipe, a device such as /dev/stdout: written through)
         _writable_folder(junit.parent, f"--junit {args.junit}")
-    golden_dir = Path(args.golden) if args.golden else GOLDEN_DIR
+    golden_dir = Path(args.golden) if args.golden else default_golden_dir(cases_file)
     if args.update:                  # the goldens' folder is written to: found now, not after the runs
         _writable_folder(golden_dir, f"--update: {golden_dir}")
     regress_sets = _parse_sets(args.set)
@@ -64,7 +67,7 @@ def regress(args: argparse.Namespace) -> int:
                   file=sys.stderr)
             build(DEFAULT_BUILD, quiet=True)
     except KeyboardInterrupt:        # (Ctrl-C, SIGTERM) the JUnit a CI server reads says that nothing ran
-        left = list(dict.fromkeys(args.only or _regress_case_names()))
+        left = list(dict.fromkeys(args.only or _regress_case_names(cases_file)))
         why = "interrupted while the FMUs were built, before any check"
         if args.report:
             _write_or_say("--report", lambda: write_report(Path(args.report), [], left, update=args.update), "report")
@@ -78,7 +81,7 @@ def regress(args: argparse.Namespace) -> int:
                         f"(caravan-cosim build --out {build_dir})")
     t0 = time.perf_counter()
     printed: list = []
-    width = max(map(len, args.only or _regress_case_names()), default=0)
+    width = max(map(len, args.only or _regress_case_names(cases_file)), default=0)
 
     def say(r) -> None:             # each case's verdict as it is made: a CI log shows progress
         printed.append(r)
@@ -93,12 +96,18 @@ def regress(args: argparse.Namespace) -> int:
                 print(f"{'':{width}s}    {check_text(c)}", flush=True)
     try:
         if not args.update and not golden_dir.is_dir():     # before any run (said in the JUnit too)
-            raise RegressError(f"--golden {golden_dir}: no such folder (regress --update --golden DIR writes goldens)")
-        results = run_regression(build_dir, args.only, args.update, golden_dir, regress_sets, on_result=say)
+            cases = f" --cases {args.cases}" if args.cases else ""
+            if args.golden or not args.cases:
+                raise RegressError(f"--golden {golden_dir}: no such folder (regress --update{cases} --golden DIR "
+                                   "writes goldens)")
+            raise RegressError(f"no goldens beside --cases {args.cases}: no folder {golden_dir} (regress "
+                               f"--update{cases} writes them there)")
+        results = run_regression(build_dir, args.only, args.update, golden_dir, regress_sets,
+                                 cases_file=cases_file, on_result=say)
     except KeyboardInterrupt:
         # what was checked is reported (the JUnit a CI server reads too), the rest said not run
         done = {r.case for r in printed}
-        left = [n for n in dict.fromkeys(args.only or _regress_case_names()) if n not in done]
+        left = [n for n in dict.fromkeys(args.only or _regress_case_names(cases_file)) if n not in done]
         why = "interrupted before its check was made"
         # the interruption stays what is reported; a file that cannot be written is said
         if args.report:              # (rewritten even with nothing checked: the old one is another run's)
@@ -117,7 +126,7 @@ def regress(args: argparse.Namespace) -> int:
         if args.junit:               # CI reads the file: it says why nothing ran
             from analysis.regress import load_cases, write_junit_error
             try:
-                cases = list(dict.fromkeys(args.only)) if args.only else list(load_cases())
+                cases = list(dict.fromkeys(args.only)) if args.only else list(load_cases(cases_file))
             except RegressError:
                 cases = ["regress"]
             try:
@@ -193,9 +202,9 @@ def _check_components(sets: dict[str, object]) -> None:
                             f"{', '.join(known)})" + did_you_mean(component, known))
 
 
-def _regress_case_names() -> list[str]:
+def _regress_case_names(cases_file: Path) -> list[str]:
     from analysis.regress import RegressError, load_cases
     try:
-        return list(load_cases())
+        return list(load_cases(cases_file))
     except RegressError:
         return []

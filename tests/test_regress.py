@@ -805,3 +805,28 @@ def test_an_interruption_during_the_automatic_build_still_writes_the_junit(tmp_p
     assert all(tc.find("error").get("type") == "not run" for tc in suite)
     assert "while the FMUs were built" in suite[0].find("error").get("message")
     assert "Interrupted: not run car-alone, impulse-20." in (tmp_path / "rep" / "report.md").read_text()
+
+
+def test_a_cases_file_of_ones_own_keeps_its_goldens_beside_it(build_dir, tmp_path, capsys):
+    """--cases: a CI of one's own caravans regresses them as the project's cases are; the goldens go
+    to golden/ beside the file, a missing one says the command with --cases, and a change of 2 % in
+    the caravan's yaw inertia is a regression there too."""
+    cases = tmp_path / "mine" / "cases.toml"
+    cases.parent.mkdir()
+    cases.write_text('[my-impulse]\nscenario = { name = "impulse", speed = 20.0, stop_time = 3.0 }\n'
+                     'signals = ["towball.articulation_angle", "caravan.yaw_rate"]\n'
+                     'time_tolerance = 0.01\nvalue_tolerance = 0.002\n')
+    run = ["regress", "--build", str(build_dir), "--cases", str(cases)]
+    assert main([*run, "--list"]) == 0
+    assert capsys.readouterr().out.split()[0] == "my-impulse"
+    assert main(run) == 2                                          # no goldens yet: said, nothing run
+    assert f"no goldens beside --cases {cases}" in capsys.readouterr().err
+    assert main([*run, "--update"]) == 0
+    assert sorted(p.name for p in (cases.parent / "golden").iterdir()) == ["my-impulse.csv.gz"]
+    assert main(run) == 0
+    assert main([*run, "--set", "caravan.yaw_inertia=1100"]) == 1
+    (cases.parent / "golden" / "my-impulse.csv.gz").unlink()
+    assert main(run) == 2
+    assert (f"create it with caravan-cosim regress --update --only my-impulse --cases {cases})"
+            in capsys.readouterr().out)
+    assert main(["regress", "--cases", str(tmp_path / "none.toml")]) == 2
