@@ -31,6 +31,7 @@ from analysis.fidelity_format import SPEEDS, critical_text, damping_text, mode_t
 from analysis.studies import load_studies
 from vehicle_physics import car as cr
 from vehicle_physics import caravan as cv
+from vehicle_physics import towball as tb
 from vehicle_physics.planar_body import symmetric_inverse
 
 # Appendix E (the road-rig bounce test of the caravan's suspension, eq. e11): the fitted damping
@@ -244,7 +245,7 @@ def probes_table() -> str:
     head = ["| probe | D 15/20/25/30 m/s | least stable lateral mode at 25 m/s | critical speed |",
             "|---|---|---|---|"]
     rows = []
-    car, van = cr.CarParameters.baseline(), cv.CaravanParameters.baseline()
+    car, van, link = cr.CarParameters.baseline(), cv.CaravanParameters.baseline(), tb.TowballParameters.baseline()
     # the thesis' load shifts (+14.5 % rear, -6.1 % front) follow from a ball 2.31 m behind the rear axle
     rear_axle_to_cog = car.wheelbase - car.front_axle_to_cog
     # Appendix E fits the road-rig bounce test (hubs on the actuators, eq. e1: M z'' = -2k dz - 2c dz')
@@ -302,6 +303,11 @@ def probes_table() -> str:
         ("car bump steer off", {"car.toe_front_1": 0.0, "car.toe_front_2": 0.0, "car.toe_rear_1": 0.0,
                                 "car.toe_rear_2": 0.0}, None),
         ("car tyres without trail", {"car.aligning_moment_scale": 0.0}, None),
+        # the link's compliance (LINK02, Appendix F) sets the coupling's stable step: does it set the
+        # snaking? a tenth and ten times of it, each way
+        *((f"tow-ball link stiffness x{f:g} ({f * link.stiffness_y / 1e3:g} kN/m each way)",
+           {f"towball.stiffness_{a}": f * getattr(link, f"stiffness_{a}") for a in "xyz"}, None)
+          for f in (0.1, 10.0)),
     )
     for label, over, camber in probes:
         def make(v, over=over, camber=camber):
