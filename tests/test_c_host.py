@@ -43,10 +43,11 @@ def _extract(fmu: Path, dest: Path):
 
 
 def _run(c_host, directory: Path, guid: str, model: str, vrs, stop=1.0, step=0.01, env_path="/usr/bin:/bin",
-         uri_prefix=None, encode=False, instances=1, state_saves=0):
+         uri_prefix=None, encode=False, instances=1, state_saves=0, unknown_state=False):
     env = {"PATH": env_path, **({"FMU_URI_PREFIX": uri_prefix} if uri_prefix is not None else {}),
            **({"FMU_URI_ENCODE": "1"} if encode else {}), **({"FMU_INSTANCES": "2"} if instances == 2 else {}),
-           **({"FMU_STATE_SAVES": str(state_saves)} if state_saves else {})}
+           **({"FMU_STATE_SAVES": str(state_saves)} if state_saves else {}),
+           **({"FMU_STATE_UNKNOWN": "1"} if unknown_state else {})}
     return subprocess.run([str(c_host), str(directory), model, guid, str(stop), str(step), *map(str, vrs)],
                           env=env, capture_output=True, text=True, timeout=300)
 
@@ -86,17 +87,21 @@ def test_two_instances_of_one_fmu_in_one_c_process_keep_their_own_settings_and_s
     assert {k.split(":")[1]: v for k, v in both.items() if ":" in k} == alone_default
 
 
-def test_a_state_updated_in_place_holds_the_latest_save_and_the_old_one_is_released(c_host, fmu_dir, tmp_path):
+@pytest.mark.parametrize("unknown_state", [False, True])
+def test_a_state_updated_in_place_holds_the_latest_save_and_the_old_one_is_released(c_host, fmu_dir, tmp_path,
+                                                                                     unknown_state):
     """FMI 2.0 lets a host pass a state it got before to fmi2GetFMUstate. pythonfmu's binary then
     made a new state and dropped the old one unreleased: 50 000 such saves grew the host by about
     29 MB. Through the shim the old one is released (the growth stays within a few MB), and the
-    state restored is the one of the last save, a step after the first."""
+    state restored is the one of the last save, a step after the first. A first pointer that is no
+    state of the FMU's (a host's uninitialised variable) is left alone, not released: no crash."""
     guid, model, outputs = _extract(fmu_dir / "Car.fmu", tmp_path / "fmu")
     root = ET.parse(tmp_path / "fmu" / "modelDescription.xml").getroot()
     steer = next(int(v.get("valueReference")) for v in root.iter("ScalarVariable")
                  if v.get("name") == "steering_wheel_angle")
     read = [outputs["yaw_rate"], outputs["speed"]]
-    proc = _run(c_host, tmp_path / "fmu", guid, model, [*read, f"{steer}=0.2"], stop=0.5, state_saves=50000)
+    proc = _run(c_host, tmp_path / "fmu", guid, model, [*read, f"{steer}=0.2"], stop=0.5, state_saves=50000,
+                unknown_state=unknown_state)
     assert proc.returncode == 0, proc.stderr[-3000:]
     lines = proc.stdout.splitlines()
     first = [line.split()[1] for line in lines if not line.startswith("#")]

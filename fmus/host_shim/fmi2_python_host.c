@@ -331,9 +331,10 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate s) {
 
 /* FMI 2.0 lets a host pass a state it got before, to be updated in place. pythonfmu's binary then
    returns a new state and drops the old one's reference without releasing it: every such save leaked
-   the old state (about 600 bytes). So it is always asked for a new one, and the old one, if any, is
-   released here; the host gets the new pointer, as the standard allows (a state "typically" keeps
-   its memory, it need not). */
+   the old state (about 600 bytes). So it is always asked for a new one, and the old one is released
+   here; the host gets the new pointer, as the standard allows (a state "typically" keeps its memory,
+   it need not). Only a state this instance handed out among its last 16 is released: a pointer it
+   does not know (a host's uninitialised variable, say) is left alone, as pythonfmu left it. */
 __attribute__((visibility("default"))) fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *s) {
     Instance *inst = (Instance *)c;
     if (!inst || !p_fmi2GetFMUstate || !s) return fmi2Error;
@@ -344,12 +345,12 @@ __attribute__((visibility("default"))) fmi2Status fmi2GetFMUstate(fmi2Component 
         int at = -1;
         for (int i = 0; i < 16 && at < 0; ++i)
             if (previous && inst->saved[i].state == previous) at = i;   /* the slot of the state replaced */
+        if (at >= 0 && previous != fresh && p_fmi2FreeFMUstate)
+            p_fmi2FreeFMUstate(inst->real, &previous);
         if (at < 0) {
             at = inst->next_saved;
             inst->next_saved = (inst->next_saved + 1) % 16;
         }
-        if (previous && previous != fresh && p_fmi2FreeFMUstate)
-            p_fmi2FreeFMUstate(inst->real, &previous);
         *s = fresh;
         inst->saved[at].state = fresh;
         inst->saved[at].mode = inst->mode;

@@ -157,7 +157,11 @@ int main(int argc, char **argv) {
         for (size_t i = 0; i < n; ++i) printf("%g %d:%u=%.17g\n", steps * h, j + 1, vrs[i], values[j][i]);
     const char *saves = getenv("FMU_STATE_SAVES");
     if (saves && atol(saves) > 0) {
-        void *state = NULL;
+        /* FMU_STATE_UNKNOWN: the first save passes a pointer that is no state (host memory, as a host
+           with an uninitialised variable would; here a 1 where a Python object keeps its count, so that
+           releasing it as a state would crash): the FMU must leave it alone and return a state */
+        static long long not_a_state[8] = {1};
+        void *state = getenv("FMU_STATE_UNKNOWN") ? (void *)not_a_state : NULL;
         CHECK(get_state(c, &state));                              /* a new state at the stop time */
         CHECK(do_step(c, steps * h, h, 1));
         CHECK(get_real(c, vrs, n, values[0]));
