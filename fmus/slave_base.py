@@ -50,6 +50,10 @@ from .errors import ModelError, printable as _printable
 from .model_description import HOST_REQUIREMENT, Real, complete_model_description
 from .stepping import integrate_over_step
 from .unit_state import UnitState
+# Every module of the packed package is loaded with the first FMU a process loads, whichever it is:
+# the FMUs of one build share that first copy, whose extraction its host may have deleted since, so a
+# module imported later (the car's checks, after the link's FMU) would not be found there.
+from . import vehicle_checks  # noqa: F401
 
 
 Signal = tuple[str, str, str]   # name, unit, description

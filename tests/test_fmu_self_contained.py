@@ -77,6 +77,30 @@ def test_a_second_instance_runs_after_the_first_ones_files_are_gone(fmu_dir):
     assert speeds[0] == speeds[1] and 19.9 < speeds[0] < 20.0
 
 
+@pytest.mark.parametrize("first, then", [("Towball", "Car"), ("Driver", "Caravan"), ("Car", "Towball")])
+def test_any_fmu_loads_after_another_of_its_build_whose_files_are_gone(fmu_dir, first, then):
+    """In a fresh process the first FMU's extraction holds the packages all FMUs of the build share;
+    a host may delete it on free. Whatever FMU comes first, the package it loaded is complete: the
+    car's checks, which only the car and caravan import, came from a folder that was gone."""
+    script = f"""
+import shutil, sys
+sys.path.insert(0, {str(Path(__file__).parent)!r})
+from fmu_harness import FmuHandle
+h = FmuHandle({str(fmu_dir / (first + ".fmu"))!r}, "first")
+h.init()
+assert h.step(0.0, 0.01), h.messages
+h.close()
+shutil.rmtree(h.dir)
+h = FmuHandle({str(fmu_dir / (then + ".fmu"))!r}, "then")
+h.init()
+assert h.step(0.0, 0.01), h.messages
+h.close()
+print("ok")
+"""
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0 and proc.stdout.strip().endswith("ok"), proc.stderr[-3000:]
+
+
 def test_every_file_in_the_fmus_and_the_ssp_is_readable_by_everyone(fmu_dir, build_dir):
     # writestr's default mode (0600, no file type) left an FMU that a service extracting it as one
     # user could not read as another; the binaries are also executable
