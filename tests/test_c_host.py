@@ -43,11 +43,11 @@ def _extract(fmu: Path, dest: Path):
 
 
 def _run(c_host, directory: Path, guid: str, model: str, vrs, stop=1.0, step=0.01, env_path="/usr/bin:/bin",
-         uri_prefix=None, encode=False, instances=1, state_saves=0, unknown_state=False):
+         uri_prefix=None, encode=False, instances=1, state_saves=0, unknown_state=False, logger=True):
     env = {"PATH": env_path, **({"FMU_URI_PREFIX": uri_prefix} if uri_prefix is not None else {}),
            **({"FMU_URI_ENCODE": "1"} if encode else {}), **({"FMU_INSTANCES": "2"} if instances == 2 else {}),
            **({"FMU_STATE_SAVES": str(state_saves)} if state_saves else {}),
-           **({"FMU_STATE_UNKNOWN": "1"} if unknown_state else {})}
+           **({"FMU_STATE_UNKNOWN": "1"} if unknown_state else {}), **({} if logger else {"FMU_NO_LOGGER": "1"})}
     return subprocess.run([str(c_host), str(directory), model, guid, str(stop), str(step), *map(str, vrs)],
                           env=env, capture_output=True, text=True, timeout=300)
 
@@ -192,6 +192,22 @@ def test_a_step_of_a_million_seconds_is_refused_at_once_not_computed_for_hours(c
     assert "do_step(cs[j], k * h, h, 1) returned 2" in proc.stderr                 # fmi2Discard
     assert "a communication step of 1e+06 s needs 50000000 internal sub-steps" in proc.stderr
     assert "step at most 2000 s at a time" in proc.stderr
+
+
+def test_a_host_without_a_logger_gets_the_status_codes_and_no_crash(c_host, fmu_dir, tmp_path):
+    """With no logger callback the messages have nowhere to go; the refusals still reach the host
+    as their status codes, and a good run is unaffected."""
+    guid, model, outputs = _extract(fmu_dir / "Caravan.fmu", tmp_path / "fmu")
+    root = ET.parse(tmp_path / "fmu" / "modelDescription.xml").getroot()
+    vr = next(int(v.get("valueReference")) for v in root.iter("ScalarVariable") if v.get("name") == "yaw_inertia")
+    first = list(outputs.values())[0]
+    refused = _run(c_host, tmp_path / "fmu", guid, model, [first, f"{vr}=-5"], logger=False)
+    assert refused.returncode == 4 and "exit_init(cs[j]) returned 3" in refused.stderr, refused.stderr[-2000:]
+    too_long = _run(c_host, tmp_path / "fmu", guid, model, [first], stop=1e6, step=1e6, logger=False)
+    assert too_long.returncode == 4 and "do_step(cs[j], k * h, h, 1) returned 2" in too_long.stderr
+    assert "logStatus" not in refused.stderr + too_long.stderr           # nothing was logged: no logger
+    good = _run(c_host, tmp_path / "fmu", guid, model, [first], logger=False)
+    assert good.returncode == 0, good.stderr[-2000:]
 
 
 def test_resources_without_the_fmus_python_code_are_a_message_not_a_crash(c_host, fmu_dir, tmp_path):

@@ -8,6 +8,7 @@
  *   fmi2_cs_host <fmu dir> <modelIdentifier> <guid> <stop> <h> [vr ...] [vr=value ...]
  *
  * `vr=value` sets a Real before initialisation. Prints "t vr=value" lines.
+ * FMU_NO_LOGGER=1: no logger callback.
  * FMU_INSTANCES=2: a second instance of the same FMU in the same process, with its defaults
  * (the settings go to the first only), stepped in turn with the first; its values print as
  * "t 2:vr=value" lines after the first's.
@@ -116,7 +117,8 @@ int main(int argc, char **argv) {
 
     unsigned vrs[256];
     size_t n = 0;
-    Callbacks cb = {logger, calloc, free, NULL, NULL};
+    /* FMU_NO_LOGGER=1: a host that passes no logger (FMI 2.0 asks for one; some hosts do not) */
+    Callbacks cb = {getenv("FMU_NO_LOGGER") ? NULL : logger, calloc, free, NULL, NULL};
     const char *count = getenv("FMU_INSTANCES");
     int instances = count && atoi(count) == 2 ? 2 : 1;
     Component cs[2] = {NULL, NULL};
