@@ -96,12 +96,12 @@ def regress(args: argparse.Namespace) -> int:
                 print(f"{'':{width}s}    {check_text(c)}", flush=True)
     try:
         if not args.update and not golden_dir.is_dir():     # before any run (said in the JUnit too)
-            cases = f" --cases {args.cases}" if args.cases else ""
             if args.golden or not args.cases:
-                raise RegressError(f"--golden {golden_dir}: no such folder (regress --update{cases} --golden DIR "
+                given = f" --cases {args.cases}" if args.cases else ""
+                raise RegressError(f"--golden {golden_dir}: no such folder (regress --update{given} --golden DIR "
                                    "writes goldens)")
             raise RegressError(f"no goldens beside --cases {args.cases}: no folder {golden_dir} (regress "
-                               f"--update{cases} writes them there)")
+                               f"--update --cases {args.cases} writes them there)")
         results = run_regression(build_dir, args.only, args.update, golden_dir, regress_sets,
                                  cases_file=cases_file, on_result=say)
     except KeyboardInterrupt:

@@ -80,7 +80,8 @@ def test_a_second_instance_runs_after_the_first_ones_files_are_gone(fmu_dir):
 @pytest.mark.parametrize("first, then", [("Towball", "Car"), ("Driver", "Caravan"), ("Car", "Towball")])
 def test_any_fmu_loads_after_another_of_its_build_whose_files_are_gone(fmu_dir, first, then):
     """In a fresh process the first FMU's extraction holds the packages all FMUs of the build share;
-    a host may delete it on free. Whatever FMU comes first, the package it loaded is complete: the
+    a host may delete it on free. Whatever FMU comes first, every module of the packed package is
+    loaded with it (a module added later and imported by one unit's script alone fails here): the
     car's checks, which only the car and caravan import, came from a folder that was gone."""
     script = f"""
 import shutil, sys
@@ -89,6 +90,11 @@ from fmu_harness import FmuHandle
 h = FmuHandle({str(fmu_dir / (first + ".fmu"))!r}, "first")
 h.init()
 assert h.step(0.0, 0.01), h.messages
+import pathlib
+packed = [p for p in pathlib.Path(h.dir, "resources").iterdir() if p.name.startswith("fmus_")]
+missing = [m.stem for m in packed[0].glob("*.py")
+           if m.stem != "__init__" and f"{{packed[0].name}}.{{m.stem}}" not in sys.modules]
+assert not missing, f"packed modules not loaded with the first FMU: {{missing}}"
 h.close()
 shutil.rmtree(h.dir)
 h = FmuHandle({str(fmu_dir / (then + ".fmu"))!r}, "then")
