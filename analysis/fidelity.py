@@ -1,6 +1,6 @@
 """The fidelity tables of docs/validation.md, regenerated from the physics cores.
 
-    python -m analysis.fidelity [modes|classic|levers-classic|critical|variants|thesis-inertia|thesis-program|probes|car-thesis|integrator|all]
+    python -m analysis.fidelity [modes|classic|levers-classic|critical|variants|inclined-axis|thesis-inertia|thesis-program|probes|car-thesis|integrator|all]
 
 `modes`: the baseline's lateral modes per speed; `classic`: the classic
 car-trailer model's critical speed with the combination's data; `levers-classic`: each lever
@@ -8,7 +8,8 @@ of `caravan-cosim levers` in ours beside the classic model; `critical`: the eige
 critical speed of every chapter-6 case beside the thesis' zero-damping
 speed; `variants`: the formulation and hitch choices (and the fidelity
 issue's non-conservative variant) with D, the least stable mode and the
-critical speed; `thesis-inertia` and `thesis-program` (analysis.thesis_program):
+critical speed; `inclined-axis`: the caravan's roll axis through the ball
+beside the horizontal one, with the out-of-sample score; `thesis-inertia` and `thesis-program` (analysis.thesis_program):
 why the thesis' printed equations lose stability, and what its tables imply its
 program computed; `probes`: physical effects the data leave open (camber
 thrust, the thesis' ball lever, roll stiffness, tyre damping), each tried on
@@ -156,6 +157,30 @@ def variants_table() -> str:
     add("caravan roll rigid (classic car-trailer)", {"caravan.spring_rate": 100 * van.spring_rate,
                                                      "caravan.tyre_vertical_stiffness": 100 * van.tyre_vertical_stiffness})
     return "\n".join(head + rows)
+
+
+def inclined_axis_table() -> str:
+    """The roll axis through the ball (`hitch_roll_model = through-ball`, docs/model.md) beside the
+    horizontal one, for both formulations: the baseline row, the least stable mode, the critical
+    speed and the out-of-sample score of the chapter-6 tables (linearised model)."""
+    from analysis.studies import linear_curve, run_studies, score
+    tables = load_studies()
+    model = cv.CaravanModel(cv.CaravanParameters.baseline().replace(hitch_roll_model="through-ball"))
+    tilt = math.degrees(math.asin(model.roll_axis_sin))
+    lines = ["| model | D 15/20/25/30 m/s | least stable lateral mode at 25 m/s | critical speed | "
+             "chapter-6 entries within ±0.05 | directions right |", "|---|---|---|---|---|---|"]
+    through = f"roll axis through the ball ({tilt:.1f}° down to the rear)"
+    for label, formulation, hitch in (
+            ("consistent, roll axis horizontal, link on it (default)", "consistent", "roll-axis"),
+            (f"consistent, {through}", "consistent", "through-ball"),
+            ("thesis' printed equations, roll axis horizontal, link on it", "thesis", "roll-axis"),
+            (f"thesis' printed equations, {through}", "thesis", "through-ball")):
+        over = {"caravan.formulation": formulation, "caravan.hitch_roll_model": hitch}
+        ls = least_stable_mode(modes(linearise(combination(25.0, over))))
+        sc = score(run_studies(linear_curve(tables.speeds), over, None, tables))
+        lines.append(f"| {label} | {damping_text(over)} | {mode_text(ls)} | {critical_text(over)} | "
+                     f"{sc['within_tolerance']}/{sc['entries']} | {sc['directions_right']}/{sc['directions']} |")
+    return "\n".join(lines)
 
 
 def _implicit_impulse_damping(lin, h: float, method: str, stop_time: float = 9.0) -> float | None:
@@ -382,7 +407,7 @@ def main(argv: list[str] | None = None) -> int:
              "thesis-inertia": thesis_program.thesis_inertia_table,
              "thesis-program": thesis_program.thesis_program_table, "classic": classic_table,
              "levers-classic": levers_classic_table, "probes": probes_table, "car-thesis": car_thesis_table,
-             "integrator": integrator_table}
+             "integrator": integrator_table, "inclined-axis": inclined_axis_table}
     if what != "all" and what not in parts:
         print(f"fidelity: error: unknown table {what!r} ({', '.join(parts)} or all)", file=sys.stderr)
         return 2

@@ -201,6 +201,7 @@ def generators(report: Path = REPORT) -> dict[str, Callable[[], str]]:
         "levers-classic": fidelity.levers_classic_table,
         "critical": fidelity.critical_table,
         "variants": fidelity.variants_table,
+        "inclined-axis": fidelity.inclined_axis_table,
         "thesis-inertia": thesis_program.thesis_inertia_table,
         "thesis-program": thesis_program.thesis_program_table,
         "probes": fidelity.probes_table,

@@ -137,11 +137,14 @@ def test_difference_vanishes_with_h1(baseline):
 
 @pytest.mark.parametrize("formulation", FORMULATIONS)
 @pytest.mark.parametrize("yaw_rate", [0.0, 0.05])
-def test_energy_is_conserved_without_dissipation(baseline, formulation, yaw_rate):
+@pytest.mark.parametrize("hitch", ["roll-axis", "through-ball"])
+def test_energy_is_conserved_without_dissipation(baseline, formulation, yaw_rate, hitch):
     """No dampers, no slip forces: bounce, roll, pitch and yaw keep the energy of each formulation's
     T. (The consistent equations once lacked the longitudinal and yaw terms of their T's
-    -M_s h1 u r phi: yawing, they then held energy to 1e-3 of the kinetic only.)"""
-    p = baseline.replace(damping_rate=0.0, tyre_vertical_damping=0.0, formulation=formulation)
+    -M_s h1 u r phi: yawing, they then held energy to 1e-3 of the kinetic only.) Through the ball
+    the roll and yaw rows share a product of inertia, which T must hold too."""
+    p = baseline.replace(damping_rate=0.0, tyre_vertical_damping=0.0, formulation=formulation,
+                         hitch_roll_model=hitch)
     m = cv.CaravanModel(p, tyre=ZeroTyre())
     k_ball = 2e5
 
@@ -168,10 +171,11 @@ def test_energy_is_conserved_without_dissipation(baseline, formulation, yaw_rate
     assert worst / kinetic < 1e-7
 
 
-def _undamped_at_25_rolling_yawing(baseline, formulation, pitch_rate):
+def _undamped_at_25_rolling_yawing(baseline, formulation, pitch_rate, hitch="roll-axis"):
     """(parameters, model, state) of an undamped caravan without slip forces at 25 m/s, side-slipping,
     yawing (r 0.1 rad/s), rolled (0.03 rad) and rolling (0.2 rad/s), pitched and pitching."""
-    p = baseline.replace(damping_rate=0.0, tyre_vertical_damping=0.0, formulation=formulation)
+    p = baseline.replace(damping_rate=0.0, tyre_vertical_damping=0.0, formulation=formulation,
+                         hitch_roll_model=hitch)
     m = cv.CaravanModel(p, tyre=ZeroTyre())
     x = cv.caravan_initial_state(m, 25.0)
     x[cv.V], x[cv.YAW_RATE], x[cv.ROLL], x[cv.ROLL_RATE] = 0.3, 0.1, 0.03, 0.2
@@ -181,11 +185,12 @@ def _undamped_at_25_rolling_yawing(baseline, formulation, pitch_rate):
 
 
 @pytest.mark.parametrize("formulation", FORMULATIONS)
-def test_a_rolling_yawing_caravan_exchanges_no_power_its_energy_does_not_hold(baseline, formulation):
+@pytest.mark.parametrize("hitch", ["roll-axis", "through-ball"])
+def test_a_rolling_yawing_caravan_exchanges_no_power_its_energy_does_not_hold(baseline, formulation, hitch):
     """At speed, yawing and rolling at once (u 25 m/s, r 0.1 rad/s, p 0.2 rad/s, phi 0.03 rad), with
     no force doing work: dE/dt was -M_s h1 u r p = -446 W for the consistent equations (their
     longitudinal and yaw rows were the thesis' T's); now zero to the finite difference."""
-    p, m, x = _undamped_at_25_rolling_yawing(baseline, formulation, pitch_rate=0.05)
+    p, m, x = _undamped_at_25_rolling_yawing(baseline, formulation, pitch_rate=0.05, hitch=hitch)
     rate, power = _energy_rate_and_link_power(x, np.zeros(3), m)
     scale = p.sprung_mass * m.s.h1 * 25.0 * 0.1 * 0.2
     assert power == 0.0 and scale > 400.0
@@ -256,3 +261,80 @@ def test_roll_stiffness_factor_scales_roll_and_leaves_bounce(baseline):
     bounce1 = accelerations(1.0, dz_wheels=(0.002, 0.002), dz_body=0.003)
     bounce4 = accelerations(4.0, dz_wheels=(0.002, 0.002), dz_body=0.003)
     assert np.array_equal(bounce1, bounce4) and abs(bounce1[cv.W]) > 0.0
+
+
+def _through_ball_tilt(p):
+    """sin of the roll axis' inclination from the ball down to roll_axis_height below the sprung CoG."""
+    rise = p.hitch_height - p.roll_axis_height
+    return rise / math.hypot(rise, cv.caravan_statics(p).sprung_cog_behind_hitch)
+
+
+def test_through_the_ball_a_rolled_caravan_running_straight_steers_its_axle_away_from_the_lean(baseline):
+    """Rolled right side down (phi 0.05) and running straight at 20 m/s: on the inclined axis the axle
+    has turned nose-left by sin(eps) phi, so both tyres slip by that angle and push left; on the
+    horizontal axis they do not slip."""
+    results = {}
+    for hitch in ("roll-axis", "through-ball"):
+        m = cv.CaravanModel(baseline.replace(hitch_roll_model=hitch), tyre=LinearTyre())
+        x = cv.caravan_initial_state(m, 20.0)
+        x[cv.ROLL] = 0.05
+        wheels = [0.0] * 12
+        cv.caravan_derivatives(x, cv.CaravanInputs(hitch_fz=-m.s.nose_load), m, wheels)
+        results[hitch] = wheels
+    tilt = _through_ball_tilt(baseline)
+    assert 0.07 < tilt < 0.10                        # 4.8 degrees with Appendix F's data
+    assert results["roll-axis"][2:4] == [0.0, 0.0]
+    assert results["through-ball"][2] == pytest.approx(tilt * 0.05, rel=1e-12)
+    assert results["through-ball"][3] == pytest.approx(tilt * 0.05, rel=1e-12)
+    lateral_rates = cv.caravan_derivatives(x, cv.CaravanInputs(hitch_fz=-m.s.nose_load), m)[cv.FY1:cv.FY2 + 1]
+    assert all(rate < 0.0 for rate in lateral_rates)   # the lagged side forces grow leftward
+
+
+def test_through_a_ball_on_the_roll_axis_height_the_axis_is_horizontal_again(baseline):
+    """With the ball at the roll axis' height the inclined axis is the horizontal one: the derivative
+    of a rolling, yawing, slipping caravan is the roll-axis model's."""
+    level = baseline.replace(hitch_height=baseline.roll_axis_height)
+    ma = cv.CaravanModel(level.replace(hitch_roll_model="roll-axis"), tyre=LinearTyre())
+    mb = cv.CaravanModel(level.replace(hitch_roll_model="through-ball"), tyre=LinearTyre())
+    x = _moving_state(ma)
+    x[cv.FY1], x[cv.FX2], x[cv.MZ1] = -400.0, 150.0, 30.0
+    inp = cv.CaravanInputs(hitch_fy=300.0, hitch_fz=-ma.s.nose_load)
+    assert np.array_equal(cv.caravan_derivatives(x, inp, mb), cv.caravan_derivatives(x, inp, ma))
+
+
+def test_through_the_ball_a_caravan_with_its_cog_ahead_of_the_ball_is_refused(baseline):
+    with pytest.raises(ParameterError, match="through-ball"):
+        cv.CaravanModel(baseline.replace(hitch_roll_model="through-ball", hitch_to_cog=0.1, hitch_to_axle=2.0))
+
+
+@pytest.mark.parametrize("formulation", FORMULATIONS)
+@pytest.mark.parametrize("hitch", cv.HITCH_ROLL_MODELS)
+def test_the_tyre_forces_power_is_what_their_contact_points_take(baseline, formulation, hitch):
+    """Undamped, at 25 m/s, side-slipping, yawing and rolling (upright at this instant: the axle is
+    not turned), with the lagged tyre forces and aligning moments acting: dE/dt equals the power
+    of the tyre forces at their contact points, F_x (V_x - omega R) + F_y V_y + M_z times the
+    axle's yaw rate, which through the ball is r - sin(eps) p. So the roll row's share of the
+    axle's tyre moments has the sign its roll steer gives."""
+    p = baseline.replace(damping_rate=0.0, tyre_vertical_damping=0.0, formulation=formulation,
+                         hitch_roll_model=hitch)
+    m = cv.CaravanModel(p, tyre=ZeroTyre())
+    x = cv.caravan_initial_state(m, 25.0)
+    x[cv.V], x[cv.YAW_RATE], x[cv.ROLL_RATE] = 0.3, 0.1, 0.2
+    x[cv.OMEGA1] *= 1.01
+    x[cv.FX1:cv.MZ2 + 1] = [300.0, -200.0, -900.0, -700.0, 60.0, 40.0]
+    rate, link_power = _energy_rate_and_link_power(x, np.array([0.0, 0.0, -m.s.nose_load]), m)
+    wheels = [0.0] * 12
+    cv.caravan_derivatives(x, cv.CaravanInputs(hitch_fz=-m.s.nose_load), m, wheels)
+    fz, kappa, alpha = wheels[0:2], wheels[4:6], wheels[2:4]
+    half_bt, l_ax = 0.5 * p.tyre_track, m.s.cog_to_axle
+    axle_yaw_rate = x[cv.YAW_RATE] - m.roll_axis_sin * x[cv.ROLL_RATE]
+    power = 0.0
+    for i, side in ((0, -1.0), (1, 1.0)):
+        vx = x[cv.U] + side * half_bt * axle_yaw_rate           # right wheel (1) at y = +B_t/2
+        vy = x[cv.V] - x[cv.YAW_RATE] * l_ax
+        rolling = x[cv.OMEGA1 + i] * (p.tyre_free_radius - fz[i] / p.tyre_vertical_stiffness)
+        power += x[cv.FX1 + i] * (vx - rolling) + x[cv.FY1 + i] * vy + x[cv.MZ1 + i] * axle_yaw_rate
+        assert kappa[i] == pytest.approx((rolling - vx) / vx, rel=1e-9)     # the same contact velocities
+        assert alpha[i] == pytest.approx(math.atan2(vy, vx), rel=1e-9)
+    assert abs(power) > 300.0
+    assert rate == pytest.approx(power + link_power, rel=1e-6, abs=1e-3)

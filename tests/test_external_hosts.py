@@ -1,4 +1,5 @@
-"""The .ssp in other masters: libcosim (Open Simulation Platform) and Ecos load it unchanged.
+"""The .ssp in other masters: libcosim (Open Simulation Platform), Ecos and fmpy's own SSP
+simulator load it unchanged.
 
 libcosim's fixed-step master does not pass the tow-ball link's feedthrough on
 within a communication point, so the link forces reach the vehicles one step
@@ -63,6 +64,21 @@ def ssp_dir(build_dir, tmp_path_factory):
     with zipfile.ZipFile(build_dir / "CarCaravan.ssp") as zf:
         zf.extractall(d)
     return d
+
+
+def test_fmpys_own_ssp_simulator_runs_the_ssp_unchanged(build_dir):
+    """fmpy's reference SSP master (fmpy.ssp.simulation: it reads the .ssd itself, starts every
+    connection at 0 and steps the FMUs in the .ssd's order) runs CarCaravan.ssp as it is: straight
+    running at 25 m/s stays straight, and once the link's first zero-input step has passed, the
+    ball carries the caravan's static nose load."""
+    from fmpy.ssp.simulation import simulate_ssp
+    r = simulate_ssp(str(build_dir / "CarCaravan.ssp"), stop_time=3.0, step_size=STEP)
+    assert r["time"][-1] == pytest.approx(3.0, abs=1.5 * STEP)
+    assert np.max(np.abs(r["towball.articulation_angle"])) < 1e-9
+    assert r["caravan.hitch_fz"][-1] == pytest.approx(-r["caravan.static_nose_load"][-1], abs=1.0)
+    assert r["caravan.static_nose_load"][-1] == pytest.approx(545.6, abs=0.1)
+    for unit in ("car", "caravan"):
+        assert np.all(np.abs(r[f"{unit}.speed"] - 25.0) < 0.1)
 
 
 @needs_libcosim

@@ -62,7 +62,9 @@ class CaravanParameters:
     formulation: str = text("equations of motion: 'consistent' (docs/model.md) or 'thesis' "
                             "(the thesis' printed roll and yaw equations, eq. 2.6/2.8)")
     hitch_roll_model: str = text("where the link acts in roll: 'roll-axis' (the thesis, eq. b49: the link does no "
-                                 "work in roll) or 'coupling-head' (at the ball's height above the roll axis)")
+                                 "work in roll), 'coupling-head' (at the ball's height above the roll axis) or "
+                                 "'through-ball' (the roll axis inclined from the ball down to roll_axis_height "
+                                 "below the CoG: roll yaws the body and steers the axle)")
     roll_stiffness_factor: float = quantity(
         "1", "multiplies the springs' roll (left-right antisymmetric) stiffness, not their bounce and pitch "
         "stiffness, as an anti-roll bar would: 1 is Appendix F (docs/validation.md, \"What the thesis' program computed\")",
@@ -85,7 +87,7 @@ class CaravanInputs(NamedTuple):
 
 
 FORMULATIONS = ("consistent", "thesis")
-HITCH_ROLL_MODELS = ("roll-axis", "coupling-head")
+HITCH_ROLL_MODELS = ("roll-axis", "coupling-head", "through-ball")
 
 # State vector layout. Wheel 1 is right, wheel 2 left (thesis).
 X, Y, YAW, U, V, YAW_RATE, PITCH, PITCH_RATE, ROLL, ROLL_RATE, Z, W = range(12)
@@ -145,6 +147,9 @@ def validate_caravan(p: CaravanParameters) -> None:
     if p.hitch_height >= p.cog_height:
         raise ParameterError("parameter 'hitch_height' must be below 'cog_height'")
     s = caravan_statics(p)
+    if p.hitch_roll_model == "through-ball" and s.sprung_cog_behind_hitch <= 0.0:
+        raise ParameterError("hitch_roll_model 'through-ball' needs the sprung CoG behind the ball (the roll axis "
+                             "runs from the ball back to below it): check 'hitch_to_cog' and 'hitch_to_axle'")
     if s.suspension_preload <= 0.0:
         a_s = s.sprung_cog_behind_hitch
         raise ParameterError(f"the parameters give a non-positive suspension load ({s.suspension_preload:.0f} N "
@@ -185,9 +190,27 @@ class CaravanModel:
         # inverses of the longitudinal-pitch and lateral-roll inertia pairs (planar_body)
         self.inverse_pitch_pair = symmetric_inverse(self.s.total_mass, self.wheel_pitch_moment,
                                                     self.pitch_inertia_total)
-        self.inverse_roll_pair = symmetric_inverse(self.s.total_mass, ms_h1, p.roll_inertia + ms_h1 * self.s.h1)
+        # 'through-ball' (docs/model.md): the body rolls about the axis from the ball down to
+        # roll_axis_height below the sprung CoG, inclined by eps, so a roll rate p also yaws it (and
+        # the axle) at -sin(eps) p: T gets 1/2 I_rot (r - sin(eps) p)^2 with I_rot the yaw inertia
+        # of what turns with the body (the sprung mass about its CoG, the axle about its centre),
+        # and I_xx cos^2(eps) for I_xx.
+        roll_inertia = p.roll_inertia
+        self.roll_axis_sin = self.roll_yaw_inertia = 0.0
+        if p.hitch_roll_model == "through-ball":
+            rise, run = p.hitch_height - p.roll_axis_height, self.s.sprung_cog_behind_hitch
+            sin_e, cos_e = rise / math.hypot(rise, run), run / math.hypot(rise, run)
+            offset = self.s.sprung_cog_behind_hitch - p.hitch_to_cog
+            i_rot = (p.yaw_inertia - p.sprung_mass * offset * offset
+                     - 2.0 * p.unsprung_mass * self.s.cog_to_axle ** 2)
+            self.roll_axis_sin = sin_e
+            self.roll_yaw_inertia = -sin_e * i_rot
+            roll_inertia = p.roll_inertia * cos_e * cos_e + i_rot * sin_e * sin_e
+        self.roll_inertia_total = roll_inertia + ms_h1 * self.s.h1
+        self.inverse_roll_pair = symmetric_inverse(self.s.total_mass, ms_h1, self.roll_inertia_total)
         # Height of the coupling head above the roll axis as the equations see it: in the thesis
-        # the link does no work in roll (eq. b49), as if the head sat on the roll axis.
+        # the link does no work in roll (eq. b49), as if the head sat on the roll axis; through the
+        # ball it does sit on it.
         self.hitch_roll_arm = (p.hitch_height - p.roll_axis_height if p.hitch_roll_model == "coupling-head"
                                else 0.0)
         self.roll_stiffness_extra = p.roll_stiffness_factor - 1.0   # 0.0 at Appendix F: no change at all
@@ -229,15 +252,23 @@ def caravan_derivatives(x: np.ndarray, inputs: CaravanInputs, m: CaravanModel,
     rl1 = R0 - max(zw1 + R0, 0.0)
     rl2 = R0 - max(zw2 + R0, 0.0)
 
-    # Contact-point velocities, slips (2.29-2.30) and steady-state tyre forces.
+    # Contact-point velocities, slips (2.29-2.30) and steady-state tyre forces. Through the ball
+    # the axle turns with the rolling body by delta = -sin(eps) phi (a roll steer): velocities
+    # into its axes, and its wheel-axis forces back into the frame's below.
     vmin = p.min_slip_speed
-    vx1 = u - r * half_bt
-    vx2 = u + r * half_bt
-    vy = v - r * l_ax
+    sin_e = m.roll_axis_sin
+    r_axle = r - sin_e * pr
+    vx1 = u - r_axle * half_bt
+    vx2 = u + r_axle * half_bt
+    vy = vy1 = vy2 = v - r * l_ax
+    if sin_e:
+        c_d, s_d = math.cos(sin_e * phi), -math.sin(sin_e * phi)
+        vx1, vy1 = vx1 * c_d + vy * s_d, vy * c_d - vx1 * s_d
+        vx2, vy2 = vx2 * c_d + vy * s_d, vy * c_d - vx2 * s_d
     den1 = max(abs(vx1), vmin)
     den2 = max(abs(vx2), vmin)
-    alpha1 = math.atan2(vy, den1)
-    alpha2 = math.atan2(vy, den2)
+    alpha1 = math.atan2(vy1, den1)
+    alpha2 = math.atan2(vy2, den2)
     kappa1 = (om1 * rl1 - vx1) / den1
     kappa2 = (om2 * rl2 - vx2) / den2
     # The lag states (fx1_lag ...) relax towards the steady forces; the forces that act are
@@ -257,6 +288,10 @@ def caravan_derivatives(x: np.ndarray, inputs: CaravanInputs, m: CaravanModel,
         fx2 = fy2 = mz2 = 0.0
     if wheel_results_out is not None:
         wheel_results_out[:] = [fz1, fz2, alpha1, alpha2, kappa1, kappa2, fx1, fx2, fy1, fy2, mz1, mz2]
+    fxw1, fxw2 = fx1, fx2   # along the wheels: what spins them
+    if sin_e:   # wheel axes -> frame; the turning axle's tyre moments do work in roll
+        fx1, fy1 = fx1 * c_d - fy1 * s_d, fx1 * s_d + fy1 * c_d
+        fx2, fy2 = fx2 * c_d - fy2 * s_d, fx2 * s_d + fy2 * c_d
 
     # Translational and roll motion: lateral and roll are coupled through M_s h1.
     fx_tot = fx1 + fx2 + fhx
@@ -265,6 +300,8 @@ def caravan_derivatives(x: np.ndarray, inputs: CaravanInputs, m: CaravanModel,
     roll_moment = Ms * g * h1 * math.sin(phi) - half_b * (fs1 - fs2) + h_h_ra * fhy
     # Thesis (2.8): M_s h1 dv/dt, not M_s h1 (dv/dt + u r), on the left: its u r part moved right.
     roll_moment += m.roll_centrifugal_coeff * u * r
+    if sin_e:   # a roll d(phi) turns the axle about its point on the axis by -sin(eps) d(phi)
+        roll_moment -= sin_e * (half_bt * (fx2 - fx1) + mz1 + mz2)
     # Yaw of the whole caravan (2.6). In the consistent formulation the thesis' M_s h1 u p
     # term cancels against the change of the roll-displaced CoG's moment of momentum
     # (docs/model.md). The ball's arms include the pitch and roll shifts of the coupling
@@ -292,15 +329,15 @@ def caravan_derivatives(x: np.ndarray, inputs: CaravanInputs, m: CaravanModel,
     by = fy_tot - r * (2.0 * S * q - c * r * phi)
     bn = yaw_moment - c * v * r * phi
     du, dq, a_y, dp, dr = solve_body_rows(*m.inverse_pitch_pair, *m.inverse_roll_pair, p.yaw_inertia, c * phi,
-                                          S * theta, bu, bq, by, roll_moment, bn)
+                                          S * theta, bu, bq, by, roll_moment, bn, m.roll_yaw_inertia)
     dv = a_y - u * r
 
     # Bounce, wheels, spins.
     dw = g - (fs1 + fs2 - fhz) / Ms
     dzwd1 = g + (fs1 - fz1) / mw
     dzwd2 = g + (fs2 - fz2) / mw
-    dom1 = (-fx1 * rl1 - tb1) / p.wheel_spin_inertia
-    dom2 = (-fx2 * rl2 - tb2) / p.wheel_spin_inertia
+    dom1 = (-fxw1 * rl1 - tb1) / p.wheel_spin_inertia
+    dom2 = (-fxw2 * rl2 - tb2) / p.wheel_spin_inertia
 
     # Tyre lags (2.19): first order in distance rolled.
     sig_x, sig_y = p.longitudinal_relaxation_length, p.lateral_relaxation_length
@@ -466,7 +503,7 @@ def mechanical_energy(x: np.ndarray, m: CaravanModel) -> float:
     forward_roll = 0.0 if m.thesis else Ms * h1 * x[ROLL] * u * r
     kinetic = (0.5 * s.total_mass * (u * u + v * v) + Ms * h1 * v * pr - forward_roll
                + m.wheel_pitch_moment * (u * q + v * r * x[PITCH])
-               + 0.5 * (p.roll_inertia + Ms * h1 * h1) * pr * pr + 0.5 * p.yaw_inertia * r * r
+               + 0.5 * m.roll_inertia_total * pr * pr + 0.5 * p.yaw_inertia * r * r + m.roll_yaw_inertia * r * pr
                + 0.5 * m.pitch_inertia_total * q * q + 0.5 * Ms * w * w
                + 0.5 * mw * (x[ZWD1] ** 2 + x[ZWD2] ** 2)
                + 0.5 * p.wheel_spin_inertia * (x[OMEGA1] ** 2 + x[OMEGA2] ** 2))
