@@ -454,11 +454,12 @@ def impulse_response(lin: LinearModel, steering: Callable[[float], float], stop_
     else:
         raise ValueError(f"method must be exact, bdf1 or bdf2, got {method!r}")
     nc = lin.n_car
+    tilt = lin.assembly.m.caravan.roll_axis_sin     # the drawbar's yaw (caravan.drawbar_yaw)
     t = np.arange(int(round(stop_time / dt)) + 1) * dt
     x = before = np.zeros(n)
     art = np.empty(len(t))
     for i, ti in enumerate(t):
-        art[i] = x[cr.YAW] - x[nc + cv.YAW]
+        art[i] = x[cr.YAW] - x[nc + cv.YAW] + tilt * x[nc + cv.ROLL]
         if method == "exact":
             x = ad @ x + bd * steering(ti + 0.5 * dt)
         elif method == "bdf1" or i == 0:

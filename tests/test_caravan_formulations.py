@@ -311,10 +311,11 @@ def test_through_the_ball_a_caravan_with_its_cog_ahead_of_the_ball_is_refused(ba
 @pytest.mark.parametrize("hitch", cv.HITCH_ROLL_MODELS)
 def test_the_tyre_forces_power_is_what_their_contact_points_take(baseline, formulation, hitch):
     """Undamped, at 25 m/s, side-slipping, yawing and rolling (upright at this instant: the axle is
-    not turned), with the lagged tyre forces and aligning moments acting: dE/dt equals the power
-    of the tyre forces at their contact points, F_x (V_x - omega R) + F_y V_y + M_z times the
-    axle's yaw rate, which through the ball is r - sin(eps) p. So the roll row's share of the
-    axle's tyre moments has the sign its roll steer gives."""
+    not turned), with the lagged tyre forces and aligning moments acting and a stabiliser's yaw
+    moment on the drawbar: dE/dt equals the power of the tyre forces at their contact points,
+    F_x (V_x - omega R) + F_y V_y + M_z times the axle's yaw rate, plus the moment times the
+    drawbar's yaw rate; through the ball both turn at r - sin(eps) p. So the roll row's share of
+    the axle's tyre moments and of the link's moment has the sign the inclined axis gives."""
     p = baseline.replace(damping_rate=0.0, tyre_vertical_damping=0.0, formulation=formulation,
                          hitch_roll_model=hitch)
     m = cv.CaravanModel(p, tyre=ZeroTyre())
@@ -322,12 +323,16 @@ def test_the_tyre_forces_power_is_what_their_contact_points_take(baseline, formu
     x[cv.V], x[cv.YAW_RATE], x[cv.ROLL_RATE] = 0.3, 0.1, 0.2
     x[cv.OMEGA1] *= 1.01
     x[cv.FX1:cv.MZ2 + 1] = [300.0, -200.0, -900.0, -700.0, 60.0, 40.0]
-    rate, link_power = _energy_rate_and_link_power(x, np.array([0.0, 0.0, -m.s.nose_load]), m)
+    inputs = cv.CaravanInputs(hitch_fz=-m.s.nose_load, hitch_mz=250.0)
     wheels = [0.0] * 12
-    cv.caravan_derivatives(x, cv.CaravanInputs(hitch_fz=-m.s.nose_load), m, wheels)
+    dx = cv.caravan_derivatives(x, inputs, m, wheels)
+    rate = float(central_jacobian(lambda y: cv.mechanical_energy(y, m), x).ravel() @ dx)
+    drawbar_rate = cv.drawbar_yaw(x, m)[1]
+    link_power = inputs.hitch_mz * drawbar_rate + inputs.hitch_fz * cv.hitch_kinematics(x, m)[5]
     fz, kappa, alpha = wheels[0:2], wheels[4:6], wheels[2:4]
     half_bt, l_ax = 0.5 * p.tyre_track, m.s.cog_to_axle
     axle_yaw_rate = x[cv.YAW_RATE] - m.roll_axis_sin * x[cv.ROLL_RATE]
+    assert drawbar_rate == axle_yaw_rate       # the trailing arms hold the axle square to the body
     power = 0.0
     for i, side in ((0, -1.0), (1, 1.0)):
         vx = x[cv.U] + side * half_bt * axle_yaw_rate           # right wheel (1) at y = +B_t/2
@@ -338,3 +343,15 @@ def test_the_tyre_forces_power_is_what_their_contact_points_take(baseline, formu
         assert alpha[i] == pytest.approx(math.atan2(vy, vx), rel=1e-9)
     assert abs(power) > 300.0
     assert rate == pytest.approx(power + link_power, rel=1e-6, abs=1e-3)
+
+
+def test_through_the_ball_the_drawbar_turns_away_from_the_roll(baseline):
+    """The link sees the drawbar's heading: on the inclined axis a roll phi turns it nose-left by
+    sin(eps) phi (its rate by sin(eps) p); on the horizontal axis it is the frame's."""
+    for hitch, tilt in (("roll-axis", 0.0), ("through-ball", _through_ball_tilt(baseline))):
+        m = cv.CaravanModel(baseline.replace(hitch_roll_model=hitch))
+        x = _moving_state(m)
+        x[cv.YAW] = 0.1
+        out = cv.caravan_state_outputs(x, m)
+        assert out["yaw"] == pytest.approx(0.1 - tilt * x[cv.ROLL], rel=1e-12, abs=1e-15)
+        assert out["yaw_rate"] == pytest.approx(x[cv.YAW_RATE] - tilt * x[cv.ROLL_RATE], rel=1e-12)

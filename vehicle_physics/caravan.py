@@ -192,21 +192,18 @@ class CaravanModel:
                                                     self.pitch_inertia_total)
         # 'through-ball' (docs/model.md): the body rolls about the axis from the ball down to
         # roll_axis_height below the sprung CoG, inclined by eps, so a roll rate p also yaws it (and
-        # the axle) at -sin(eps) p: T gets 1/2 I_rot (r - sin(eps) p)^2 with I_rot the yaw inertia
-        # of what turns with the body (the sprung mass about its CoG, the axle about its centre),
-        # and I_xx cos^2(eps) for I_xx.
-        roll_inertia = p.roll_inertia
+        # the axle) at -sin(eps) p. To first order in eps, T gets -sin(eps) I_rot r p, I_rot the
+        # yaw inertia of what turns with the body (the sprung mass about its CoG, the axle about
+        # its centre): a product of inertia of the roll and yaw rows.
         self.roll_axis_sin = self.roll_yaw_inertia = 0.0
         if p.hitch_roll_model == "through-ball":
             rise, run = p.hitch_height - p.roll_axis_height, self.s.sprung_cog_behind_hitch
-            sin_e, cos_e = rise / math.hypot(rise, run), run / math.hypot(rise, run)
             offset = self.s.sprung_cog_behind_hitch - p.hitch_to_cog
             i_rot = (p.yaw_inertia - p.sprung_mass * offset * offset
                      - 2.0 * p.unsprung_mass * self.s.cog_to_axle ** 2)
-            self.roll_axis_sin = sin_e
-            self.roll_yaw_inertia = -sin_e * i_rot
-            roll_inertia = p.roll_inertia * cos_e * cos_e + i_rot * sin_e * sin_e
-        self.roll_inertia_total = roll_inertia + ms_h1 * self.s.h1
+            self.roll_axis_sin = rise / math.hypot(rise, run)
+            self.roll_yaw_inertia = -self.roll_axis_sin * i_rot
+        self.roll_inertia_total = p.roll_inertia + ms_h1 * self.s.h1
         self.inverse_roll_pair = symmetric_inverse(self.s.total_mass, ms_h1, self.roll_inertia_total)
         # Height of the coupling head above the roll axis as the equations see it: in the thesis
         # the link does no work in roll (eq. b49), as if the head sat on the roll axis; through the
@@ -232,6 +229,10 @@ def caravan_derivatives(x: np.ndarray, inputs: CaravanInputs, m: CaravanModel,
     (xx, yy, psi, u, v, r, theta, q, phi, pr, z, w,
      zw1, zw2, zwd1, zwd2, om1, om2, fx1, fx2, fy1, fy2, mz1, mz2) = x.tolist()
     fhx, fhy, fhz, mhz, brake = inputs
+    sin_e = m.roll_axis_sin
+    if sin_e:   # through the ball the link's force comes in the drawbar's axes (drawbar_yaw)
+        c_d, s_d = math.cos(sin_e * phi), -math.sin(sin_e * phi)
+        fhx, fhy = fhx * c_d - fhy * s_d, fhx * s_d + fhy * c_d
 
     # Suspension (thesis 2.11-2.12): compression positive, preload at the static position.
     dz_body = z - s.z_sprung + l_s * theta
@@ -256,13 +257,11 @@ def caravan_derivatives(x: np.ndarray, inputs: CaravanInputs, m: CaravanModel,
     # the axle turns with the rolling body by delta = -sin(eps) phi (a roll steer): velocities
     # into its axes, and its wheel-axis forces back into the frame's below.
     vmin = p.min_slip_speed
-    sin_e = m.roll_axis_sin
     r_axle = r - sin_e * pr
     vx1 = u - r_axle * half_bt
     vx2 = u + r_axle * half_bt
     vy = vy1 = vy2 = v - r * l_ax
     if sin_e:
-        c_d, s_d = math.cos(sin_e * phi), -math.sin(sin_e * phi)
         vx1, vy1 = vx1 * c_d + vy * s_d, vy * c_d - vx1 * s_d
         vx2, vy2 = vx2 * c_d + vy * s_d, vy * c_d - vx2 * s_d
     den1 = max(abs(vx1), vmin)
@@ -300,8 +299,8 @@ def caravan_derivatives(x: np.ndarray, inputs: CaravanInputs, m: CaravanModel,
     roll_moment = Ms * g * h1 * math.sin(phi) - half_b * (fs1 - fs2) + h_h_ra * fhy
     # Thesis (2.8): M_s h1 dv/dt, not M_s h1 (dv/dt + u r), on the left: its u r part moved right.
     roll_moment += m.roll_centrifugal_coeff * u * r
-    if sin_e:   # a roll d(phi) turns the axle about its point on the axis by -sin(eps) d(phi)
-        roll_moment -= sin_e * (half_bt * (fx2 - fx1) + mz1 + mz2)
+    if sin_e:   # a roll d(phi) turns the axle and the drawbar by -sin(eps) d(phi) about the axis
+        roll_moment -= sin_e * (half_bt * (fx2 - fx1) + mz1 + mz2 + mhz)
     # Yaw of the whole caravan (2.6). In the consistent formulation the thesis' M_s h1 u p
     # term cancels against the change of the roll-displaced CoG's moment of momentum
     # (docs/model.md). The ball's arms include the pitch and roll shifts of the coupling
@@ -429,8 +428,8 @@ CARAVAN_OUTPUTS = (
     ("hitch_vx", "m/s", "inertial X velocity of the coupling head"),
     ("hitch_vy", "m/s", "inertial Y velocity of the coupling head"),
     ("hitch_vz", "m/s", "inertial Z velocity of the coupling head"),
-    ("yaw", "rad", "caravan yaw angle"),
-    ("yaw_rate", "rad/s", "caravan yaw rate"),
+    ("yaw", "rad", "caravan yaw angle (its drawbar's heading)"),
+    ("yaw_rate", "rad/s", "caravan yaw rate (its drawbar's)"),
     ("static_nose_load", "N", "static vertical load on the ball implied by the parameters"),
     ("x", "m", "inertial X of the CoG"),
     ("y", "m", "inertial Y of the CoG"),
@@ -463,14 +462,22 @@ def caravan_tyre_loads(x: np.ndarray, p: CaravanParameters) -> list[float]:
                                 p.tyre_vertical_damping) for zw, zwd in ((ZW1, ZWD1), (ZW2, ZWD2))]
 
 
+def drawbar_yaw(x, m: CaravanModel) -> tuple[float, float]:
+    """(yaw, yaw rate) of the drawbar, the body the link acts on: the frame's, less sin(eps) times
+    the roll and its rate where the body rolls about the axis through the ball (docs/model.md)."""
+    sin_e = m.roll_axis_sin
+    return x[YAW] - sin_e * x[ROLL], x[YAW_RATE] - sin_e * x[ROLL_RATE]
+
+
 def caravan_state_outputs(x: np.ndarray, m: CaravanModel) -> dict[str, float]:
     """The signals that follow from the state alone: the link's inputs and the motion."""
     x = x.tolist()   # Python floats: cheaper arithmetic than numpy scalars, and plain output values
     hx, hy, hz, hvx, hvy, hvz = hitch_kinematics(x, m)
+    yaw, yaw_rate = drawbar_yaw(x, m)
     return {
         "hitch_x": hx, "hitch_y": hy, "hitch_z": hz,
         "hitch_vx": hvx, "hitch_vy": hvy, "hitch_vz": hvz,
-        "yaw": x[YAW], "yaw_rate": x[YAW_RATE], "x": x[X], "y": x[Y], "speed": x[U],
+        "yaw": yaw, "yaw_rate": yaw_rate, "x": x[X], "y": x[Y], "speed": x[U],
         "lateral_velocity": x[V], "roll": x[ROLL], "roll_rate": x[ROLL_RATE],
         "pitch": x[PITCH], "pitch_rate": x[PITCH_RATE], "bounce": x[Z] - m.s.z_sprung,
     }

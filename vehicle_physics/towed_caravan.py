@@ -31,7 +31,7 @@ class TowedCaravan:
 
     def kinematics(self, t: float, x: np.ndarray) -> LinkKinematics:
         hx, hy, hz, hvx, hvy, hvz = cv.hitch_kinematics(x, self.model)
-        return LinkKinematics(*self.ball(t), hx, hy, hz, hvx, hvy, hvz, x[cv.YAW], x[cv.YAW_RATE])
+        return LinkKinematics(*self.ball(t), hx, hy, hz, hvx, hvy, hvz, *cv.drawbar_yaw(x, self.model))
 
     def start(self, x0: np.ndarray) -> None:
         """Take the link's rest offset from the initial relative position."""
