@@ -330,8 +330,8 @@ def probes_table() -> str:
         ("car tyres without trail", {"car.aligning_moment_scale": 0.0}, None),
         # D is not zeta: a car rolling ten times as heavily brings its roll mode down onto the
         # snaking frequency, where it mixes into the articulation (not data: Appendix F says 289)
-        (f"car roll inertia x10 ({10 * car.roll_inertia:g} kg m², not a car)", {"car.roll_inertia": 10 * car.roll_inertia},
-         None),
+        (f"car roll inertia x10 ({10 * car.roll_inertia:g} kg m², not a car)",
+         {"car.roll_inertia": 10 * car.roll_inertia}, None),
         # the link's compliance (LINK02, Appendix F) sets the coupling's stable step: does it set the
         # snaking? a tenth and ten times of it, each way
         *((f"tow-ball link stiffness x{f:g} ({f * link.stiffness_y / 1e3:g} kN/m each way)",

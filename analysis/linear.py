@@ -251,7 +251,7 @@ def modes(lin: LinearModel) -> list[Mode]:
     out = []
     nc = lin.n_car
     has_caravan = lin.assembly.nv > 0
-    tilt = lin.assembly.m.caravan.roll_axis_sin if has_caravan else 0.0
+    van = lin.assembly.m.caravan
     for k, l in enumerate(lam):
         if l.imag < -1e-9 or abs(l) < NEUTRAL:
             continue
@@ -261,8 +261,8 @@ def modes(lin: LinearModel) -> list[Mode]:
         psi_c, phi_c = e[cr.YAW], e[cr.ROLL]
         vert = abs(e[cr.PITCH]) + abs(e[cr.Z])
         psi_v = phi_v = 0.0
-        if has_caravan:   # the caravan's yaw is its drawbar's (caravan.drawbar_yaw)
-            psi_v, phi_v = e[nc + cv.YAW] - tilt * e[nc + cv.ROLL], e[nc + cv.ROLL]
+        if has_caravan:   # the caravan's yaw is its drawbar's, as the link sees it
+            psi_v, phi_v = cv.drawbar_yaw(e[nc:], van)[0], e[nc + cv.ROLL]
             vert += abs(e[nc + cv.PITCH]) + abs(e[nc + cv.Z])
         art, roll_v, roll_c = w_art * abs(psi_c - psi_v), w_roll * abs(phi_v), w_car_roll * abs(phi_c)
         tot = float(art + roll_v + roll_c + vert) or 1.0
@@ -455,12 +455,12 @@ def impulse_response(lin: LinearModel, steering: Callable[[float], float], stop_
     else:
         raise ValueError(f"method must be exact, bdf1 or bdf2, got {method!r}")
     nc = lin.n_car
-    tilt = lin.assembly.m.caravan.roll_axis_sin     # the caravan's yaw is its drawbar's (drawbar_yaw)
+    van = lin.assembly.m.caravan     # the caravan's yaw is its drawbar's, as the link sees it
     t = np.arange(int(round(stop_time / dt)) + 1) * dt
     x = before = np.zeros(n)
     art = np.empty(len(t))
     for i, ti in enumerate(t):
-        art[i] = x[cr.YAW] - x[nc + cv.YAW] + tilt * x[nc + cv.ROLL]
+        art[i] = x[cr.YAW] - cv.drawbar_yaw(x[nc:], van)[0]
         if method == "exact":
             x = ad @ x + bd * steering(ti + 0.5 * dt)
         elif method == "bdf1" or i == 0:

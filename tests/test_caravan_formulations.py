@@ -273,21 +273,20 @@ def test_through_the_ball_a_rolled_caravan_running_straight_steers_its_axle_away
     """Rolled right side down (phi 0.05) and running straight at 20 m/s: on the inclined axis the axle
     has turned nose-left by sin(eps) phi, so both tyres slip by that angle and push left; on the
     horizontal axis they do not slip."""
-    results = {}
+    results, rates = {}, {}
     for hitch in ("roll-axis", "through-ball"):
         m = cv.CaravanModel(baseline.replace(hitch_roll_model=hitch), tyre=LinearTyre())
         x = cv.caravan_initial_state(m, 20.0)
         x[cv.ROLL] = 0.05
         wheels = [0.0] * 12
-        cv.caravan_derivatives(x, cv.CaravanInputs(hitch_fz=-m.s.nose_load), m, wheels)
+        rates[hitch] = cv.caravan_derivatives(x, cv.CaravanInputs(hitch_fz=-m.s.nose_load), m, wheels)
         results[hitch] = wheels
     tilt = _through_ball_tilt(baseline)
     assert 0.07 < tilt < 0.10                        # 4.8 degrees with Appendix F's data
     assert results["roll-axis"][2:4] == [0.0, 0.0]
     assert results["through-ball"][2] == pytest.approx(tilt * 0.05, rel=1e-12)
     assert results["through-ball"][3] == pytest.approx(tilt * 0.05, rel=1e-12)
-    lateral_rates = cv.caravan_derivatives(x, cv.CaravanInputs(hitch_fz=-m.s.nose_load), m)[cv.FY1:cv.FY2 + 1]
-    assert all(rate < 0.0 for rate in lateral_rates)   # the lagged side forces grow leftward
+    assert all(rate < 0.0 for rate in rates["through-ball"][cv.FY1:cv.FY2 + 1])   # side forces grow leftward
 
 
 def test_through_a_ball_on_the_roll_axis_height_the_axis_is_horizontal_again(baseline):

@@ -213,6 +213,11 @@ class CaravanModel:
         self.roll_stiffness_extra = p.roll_stiffness_factor - 1.0   # 0.0 at Appendix F: no change at all
 
 
+def _turned(a: float, b: float, c: float, s: float) -> tuple[float, float]:
+    """The vector (a, b) turned by the angle whose cosine and sine are c, s (x towards y)."""
+    return a * c - b * s, a * s + b * c
+
+
 def caravan_derivatives(x: np.ndarray, inputs: CaravanInputs, m: CaravanModel,
                         wheel_results_out: list | None = None, lag_rates: bool = True) -> np.ndarray:
     """State derivative of the caravan (equations in docs/model.md).
@@ -232,7 +237,7 @@ def caravan_derivatives(x: np.ndarray, inputs: CaravanInputs, m: CaravanModel,
     sin_e = m.roll_axis_sin
     if sin_e:   # through the ball the link's force comes in the drawbar's axes (drawbar_yaw)
         c_d, s_d = math.cos(sin_e * phi), -math.sin(sin_e * phi)
-        fhx, fhy = fhx * c_d - fhy * s_d, fhx * s_d + fhy * c_d
+        fhx, fhy = _turned(fhx, fhy, c_d, s_d)
 
     # Suspension (thesis 2.11-2.12): compression positive, preload at the static position.
     dz_body = z - s.z_sprung + l_s * theta
@@ -262,8 +267,8 @@ def caravan_derivatives(x: np.ndarray, inputs: CaravanInputs, m: CaravanModel,
     vx2 = u + r_axle * half_bt
     vy = vy1 = vy2 = v - r * l_ax
     if sin_e:
-        vx1, vy1 = vx1 * c_d + vy * s_d, vy * c_d - vx1 * s_d
-        vx2, vy2 = vx2 * c_d + vy * s_d, vy * c_d - vx2 * s_d
+        vx1, vy1 = _turned(vx1, vy, c_d, -s_d)   # frame -> axle: turned back by delta
+        vx2, vy2 = _turned(vx2, vy, c_d, -s_d)
     den1 = max(abs(vx1), vmin)
     den2 = max(abs(vx2), vmin)
     alpha1 = math.atan2(vy1, den1)
@@ -289,8 +294,8 @@ def caravan_derivatives(x: np.ndarray, inputs: CaravanInputs, m: CaravanModel,
         wheel_results_out[:] = [fz1, fz2, alpha1, alpha2, kappa1, kappa2, fx1, fx2, fy1, fy2, mz1, mz2]
     fxw1, fxw2 = fx1, fx2   # along the wheels: what spins them
     if sin_e:   # wheel axes -> frame; the turning axle's tyre moments do work in roll
-        fx1, fy1 = fx1 * c_d - fy1 * s_d, fx1 * s_d + fy1 * c_d
-        fx2, fy2 = fx2 * c_d - fy2 * s_d, fx2 * s_d + fy2 * c_d
+        fx1, fy1 = _turned(fx1, fy1, c_d, s_d)
+        fx2, fy2 = _turned(fx2, fy2, c_d, s_d)
 
     # Translational and roll motion: lateral and roll are coupled through M_s h1.
     fx_tot = fx1 + fx2 + fhx
