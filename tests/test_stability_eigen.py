@@ -75,6 +75,57 @@ def test_classic_model_is_itself_sound():
     assert classic.critical_speed(over.replace(m2=1e-6, i2=1e-6, ct=1e-6)) == pytest.approx(v_crit, abs=0.3)
 
 
+def _inertial_frame_rates(p: classic.CarTrailer, speed: float, s: np.ndarray) -> np.ndarray:
+    """The same car and trailer in other coordinates: the car's CoG (X, Y) and the two headings
+    in the ground's frame, the trailer's CoG placed by the hitch; the equations of motion from
+    Lagrange's, M(q) q'' = Q - (the velocity terms of the trailer CoG's acceleration). Tyre slip
+    is atan2 of the contact point's velocity in the wheel's axes, the speed held by a stiff
+    thrust along the car. Nonlinear; nothing shared with analysis.classic but the parameters."""
+    q, qd = s[:4], s[4:]
+    c1, s1, c2, s2 = math.cos(q[2]), math.sin(q[2]), math.cos(q[3]), math.sin(q[3])
+
+    def jac(along1, along2):        # point (X, Y) + along1 e1 + along2 e2, d/dq
+        return np.array([[1.0, 0.0, -along1 * s1, -along2 * s2], [0.0, 1.0, along1 * c1, along2 * c2]])
+
+    j_car, j_van = jac(0.0, 0.0), jac(-p.c, -p.d)
+    mass = p.m1 * j_car.T @ j_car + p.m2 * j_van.T @ j_van + np.diag([0.0, 0.0, p.i1, p.i2])
+    centripetal = np.array([p.c * c1 * qd[2] ** 2 + p.d * c2 * qd[3] ** 2,
+                            p.c * s1 * qd[2] ** 2 + p.d * s2 * qd[3] ** 2])
+    force = -p.m2 * j_van.T @ centripetal
+    e1, n1, e2, n2 = np.array([c1, s1]), np.array([-s1, c1]), np.array([c2, s2]), np.array([-s2, c2])
+    for along1, along2, stiffness, e, n in ((p.a, 0.0, p.cf, e1, n1), (-p.b, 0.0, p.cr, e1, n1),
+                                           (-p.c, -(p.d + p.e), p.ct, e2, n2)):
+        j = jac(along1, along2)
+        v = j @ qd
+        force += j.T @ (-stiffness * math.atan2(v @ n, v @ e) * n)
+    force += j_car.T @ (5e4 * (speed - qd[:2] @ e1) * e1)
+    return np.concatenate([qd, np.linalg.solve(mass, force)])
+
+
+def _inertial_frame_eigenvalues(p: classic.CarTrailer, speed: float) -> np.ndarray:
+    s0, h = np.array([0.0, 0.0, 0.0, 0.0, speed, 0.0, 0.0, 0.0]), 1e-6
+    cols = [(_inertial_frame_rates(p, speed, s0 + h * e) - _inertial_frame_rates(p, speed, s0 - h * e)) / (2 * h)
+            for e in np.eye(8)]
+    return np.linalg.eigvals(np.array(cols).T)
+
+
+@pytest.mark.parametrize("rear_scale", [1.0, 0.8])
+def test_classic_model_meets_a_derivation_in_the_grounds_frame(rear_scale):
+    """The classic model's trailer rows against Lagrange's equations in the ground's frame, for the
+    baseline's equivalent (stable at every speed) and a near-neutral car (snaking from 37.5 m/s):
+    each of the classic model's four eigenvalues is one of the ground frame's eight (whose others
+    are the position's, the heading's and the held speed's) to 1e-6, on both sides of the
+    critical speed."""
+    base = ln.classic_equivalent(ln.linearise(ln.combination(25.0)))
+    p = base.replace(cr=rear_scale * base.cr)
+    for speed in (15.0, 30.0, 45.0, 80.0):
+        ground = _inertial_frame_eigenvalues(p, speed)
+        for z in classic.eigenvalues(p, speed):
+            assert np.min(np.abs(ground - z)) < 1e-6 * abs(z)
+    if rear_scale < 1.0:     # the near-neutral car does snake: the check reaches an unstable root too
+        assert max(z.real for z in _inertial_frame_eigenvalues(p, 45.0)) > 0.0
+
+
 def test_time_domain_damping_of_a_single_mode_agrees_with_the_eigenvalue():
     """Stiffened combination at 20 m/s: one articulation mode, so the thesis' D equals its zeta.
     The time domain is the nonlinear monolithic reference at a small impulse."""
