@@ -1,6 +1,6 @@
 """The fidelity tables of docs/validation.md, regenerated from the physics cores.
 
-    python -m analysis.fidelity [modes|classic|levers-classic|critical|variants|inclined-axis|thesis-inertia|thesis-program|probes|car-thesis|integrator|all]
+    python -m analysis.fidelity [modes|classic|levers-classic|critical|variants|inclined-axis|thesis-inertia|thesis-program|probes|car-thesis|integrator|stabiliser-limit-cycle|all]
 
 `modes`: the baseline's lateral modes per speed; `classic`: the classic
 car-trailer model's critical speed with the combination's data; `levers-classic`: each lever
@@ -15,7 +15,8 @@ program computed; `probes`: physical effects the data leave open (camber
 thrust, the thesis' ball lever, roll stiffness, tyre damping), each tried on
 the baseline; `car-thesis`: the car's equations written as the thesis' caravan's
 are, beside ours; `integrator`: whether a low-order implicit integrator's numerical damping could
-have made the thesis' printed equations stable. Everything is the linearised monolithic combination
+have made the thesis' printed equations stable; `stabiliser-limit-cycle` (analysis.stabiliser): the swing a
+friction stabiliser holds where the combination snakes without it. Everything is the linearised monolithic combination
 (analysis.linear); D is the thesis' amplitude-ratio damping of its impulse
 response.
 """
@@ -27,7 +28,7 @@ from contextlib import contextmanager
 
 from analysis.linear import (combination, critical_speed, damping_row, least_stable_mode, linearise, modes,
                              tracked_modes)
-from analysis import thesis_program
+from analysis import stabiliser, thesis_program
 from analysis.fidelity_format import SPEEDS, critical_text, damping_text, mode_text
 from analysis.studies import load_studies
 from vehicle_physics import car as cr
@@ -411,7 +412,8 @@ def main(argv: list[str] | None = None) -> int:
              "thesis-inertia": thesis_program.thesis_inertia_table,
              "thesis-program": thesis_program.thesis_program_table, "classic": classic_table,
              "levers-classic": levers_classic_table, "probes": probes_table, "car-thesis": car_thesis_table,
-             "integrator": integrator_table, "inclined-axis": inclined_axis_table}
+             "integrator": integrator_table, "inclined-axis": inclined_axis_table,
+             "stabiliser-limit-cycle": stabiliser.limit_cycle_table}
     if what != "all" and what not in parts:
         print(f"fidelity: error: unknown table {what!r} ({', '.join(parts)} or all)", file=sys.stderr)
         return 2

@@ -188,6 +188,29 @@ def linearise(m: MonolithicSystem, rel_step: float = 1e-6) -> LinearModel:
         raise ParameterError("parameter 'stabiliser_moment' must be 0 for an eigenvalue analysis: "
                              "a friction moment has no linearisation (its effect: caravan-cosim study stabiliser, "
                              "or stability, which runs the impulse in the time domain)")
+    return _linearise(m, rel_step)
+
+
+# The smoothing rate [rad/s] over which linearise_with_articulation_damper's stand-in builds up its
+# moment: the Jacobian's perturbations move the articulation rate by micro-radians per second, so
+# tanh is linear there to about 1e-12.
+_DAMPER_RATE = 1.0
+
+
+def linearise_with_articulation_damper(m: MonolithicSystem, damping: float, rel_step: float = 1e-6) -> LinearModel:
+    """As linearise, with a viscous damper of `damping` [N m s/rad] on the articulation rate in place
+    of the link's friction stabiliser (the describing function's stand-in, analysis.stabiliser). It is
+    the link's own regularised moment in its linear range: M = damping * _DAMPER_RATE over that rate."""
+    if not (math.isfinite(damping) and damping >= 0.0):
+        raise ParameterError(f"articulation damping must be >= 0 N m s/rad, got {damping!r}")
+    if m.link is None:
+        raise ParameterError("an articulation damper needs the caravan and its link")
+    m = dataclasses.replace(m, link=dataclasses.replace(m.link, stabiliser_moment=damping * _DAMPER_RATE,
+                                                        stabiliser_smoothing_rate=_DAMPER_RATE))
+    return _linearise(m, rel_step)
+
+
+def _linearise(m: MonolithicSystem, rel_step: float) -> LinearModel:
     asm = Assembly(m)
     x0 = asm.x0.copy()
     f = asm.rhs

@@ -66,7 +66,7 @@ def _table(name: str, rows: Sequence[dict]) -> str:
             th = r["thesis_damping"] or r["thesis_note"] or "–"
             th = th if not th.replace(".", "", 1).isdigit() else f"{float(th):.2f}"
             diff = f" ({float(r['difference']):+.3f})" if r["difference"] else ""
-            note = r["note"].replace("no eigenvalues with a friction stabiliser", "").strip("; ")
+            note = r["note"]
             # the note where it explains a missing D, or where the thesis has no number to set beside ours
             shown = note and (not r["thesis_damping"] or not r["damping"])
             cells.append(f"{ours} / {th}{diff}" + (f"; ours: {note}" if shown else ""))

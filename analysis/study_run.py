@@ -84,7 +84,10 @@ SECTION_6_4 = {
 
 
 # studies that need the time domain (a friction moment, a large nonlinear run: no eigenvalues)
-TIME_ONLY = ("stabiliser", *SECTION_6_4)
+TIME_ONLY = ("stabiliser", *SECTION_6_4)      # the report runs these in the time domain and scores none
+# no --method eigen: the 90 deg runs of §6.4 are about wheel lift and roll-over (the stabiliser's
+# eigen method is its describing function, analysis.stabiliser)
+NO_EIGEN_METHOD = tuple(SECTION_6_4)
 
 
 def study_names() -> dict[str, str]:
@@ -126,12 +129,45 @@ def study_tasks(name: str) -> list[Task]:
     return tasks
 
 
-def _eigen(over: dict, speed: float, lin=None) -> tuple[float | None, float | None, str]:
-    if float(over.get("towball.stabiliser_moment", 0.0)) > 0.0:
-        return None, None, "no eigenvalues with a friction stabiliser"
+def _has_friction(over: dict) -> bool:
+    return float(over.get("towball.stabiliser_moment", 0.0)) > 0.0
+
+
+def _eigen(over: dict, speed: float, lin=None, amplitude: float | None = None) -> tuple[float | None, float | None, str]:
+    """(zeta, frequency [Hz], note) of the least stable lateral mode; with a friction stabiliser, of its
+    describing function at the articulation `amplitude` [rad] (analysis.stabiliser)."""
+    if _has_friction(over):
+        return _describing_function(over, speed, amplitude)
     from analysis import linear as ln   # scipy: imported when used (keeps `caravan-cosim run` quick)
     md = ln.least_stable_mode(ln.modes(lin if lin is not None else ln.linearise(ln.combination(speed, over))))
     return md.damping_ratio, md.frequency_hz, ""
+
+
+def _describing_function(over: dict, speed: float, amplitude: float | None) -> tuple[float | None, float | None, str]:
+    from analysis.stabiliser import stabiliser_modes
+    if amplitude is None or not amplitude > 0.0:
+        return None, None, "no articulation swing to evaluate the stabiliser's describing function at"
+    try:
+        r = stabiliser_modes(over, speed, amplitude)
+    except ValueError as exc:
+        return None, None, f"describing function: {exc}"
+    held = ("no swing grows at any amplitude" if r.limit_cycle_amplitude is None
+            else f"swings above {math.degrees(r.limit_cycle_amplitude):.2f} deg grow")
+    return (r.mode.damping_ratio, r.mode.frequency_hz,
+            f"eigen columns: the stabiliser's describing function at {math.degrees(amplitude):.2f} deg of "
+            f"articulation ({held})")
+
+
+def _linear_peak_articulation(over: dict, speed: float) -> float:
+    """The largest articulation [rad] of the linearised combination's impulse response without the
+    stabiliser: the swing its describing function is evaluated at where no run says how large it is."""
+    from analysis import linear as ln
+    from vehicle_physics import driver as dv
+    base = {k: v for k, v in over.items() if k != "towball.stabiliser_moment"}
+    lin = ln.linearise(ln.combination(speed, base))
+    width = dv.DriverParameters.baseline().steer_duration
+    _, art = ln.impulse_response(lin, ln.half_sine_pulse(width=width), 9.0)
+    return float(max(abs(a) for a in art))
 
 
 def _section_6_4(task: Task, ssp: Path, parameter_set: str = "baseline", overrides: dict | None = None) -> dict:
@@ -209,19 +245,26 @@ def _run_case(task: Task, method: str, ssp: Path | None, ctx: "StudyContext", ov
         except MasterError as exc:       # a unit refused the case's start (its trim): a row says so
             return _row(task, None, None, None, None, f"the run could not start: {exc}")
         damping, freq = p.damping, p.frequency_hz
+        peak = p.peak_articulation
         if damping is None:
             notes.append(p.damping_note or f"run ended early: {p.end_reason}")
         if p.caravan_wheel_off_s:
             notes.append(f"a caravan wheel off the road for {p.caravan_wheel_off_s:.2f} s")
+    elif _has_friction(over):
+        damping = freq = None        # a friction moment has no linear impulse response
+        peak = _linear_peak_articulation({**dict(ctx.eigen_base), **over}, task.speed)
+        notes.append("D: none without a run (a friction moment); the swing is the linear response's "
+                     "without the stabiliser, an upper bound")
     else:
         from analysis import linear as ln
         lin = ln.linearise(ln.combination(task.speed, {**dict(ctx.eigen_base), **over}))
+        peak = None
         try:       # D and frequency of the same linear impulse response (the mode's are columns of their own)
             damping, freq = ln.linear_impulse_oscillation(lin)
         except ValueError as exc:
             damping, freq = None, None
             notes.append(f"linear response: {exc}")
-    ez, ef, enote = _eigen({**dict(ctx.eigen_base), **over}, task.speed, lin)
+    ez, ef, enote = _eigen({**dict(ctx.eigen_base), **over}, task.speed, lin, peak)
     if enote:
         notes.append(enote)
     from analysis.levers import OTHER_MODE
@@ -289,9 +332,8 @@ def run_study(name: str, method: str, out_dir: Path, ssp: Path | None = None, jo
     if method not in METHODS:
         raise ParameterError(f"unknown method {method!r} (time or eigen)")
     tasks = study_tasks(name)
-    if name in TIME_ONLY and method == "eigen":
-        raise ParameterError(f"the {name} study needs --method time (a friction moment or a large, nonlinear "
-                             "run has no eigenvalues)")
+    if name in NO_EIGEN_METHOD and method == "eigen":
+        raise ParameterError(f"the {name} study needs --method time (a large, nonlinear run has no eigenvalues)")
     if method == "time" and (ssp is None or not Path(ssp).exists()):
         raise ParameterError(f"SSP file not found: {ssp}")
     if method == "time" and check:

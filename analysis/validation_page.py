@@ -100,20 +100,30 @@ def baseline_table(report: Path = REPORT) -> str:
 
 
 def stabiliser_table(report: Path = REPORT) -> str:
-    """The chapter-7 cases as the report ran them, with the thesis' words."""
+    """The chapter-7 cases as the report ran them, with the thesis' words and the stabiliser's
+    describing function at each run's largest swing (analysis.stabiliser)."""
     rows = _study_csv(report, "stabiliser")
     series = list(dict.fromkeys(r["series"] for r in rows))
     rows.sort(key=lambda r: (series.index(r["series"]), float(r["speed"]), float(r["value"])))
-    lines = ["| series | M_st [N m] | speed | our D | frequency | thesis (no values printed) | note |",
-             "|---|---|---|---|---|---|---|"]
+    lines = ["| series | M_st [N m] | speed | our D | frequency | ζ: least stable mode, with the stabiliser's "
+             "describing function at the run's largest swing | thesis (no values printed) | note |",
+             "|---|---|---|---|---|---|---|---|"]
     for r in rows:
         d = f"{float(r['damping']):.3f}" if r["damping"] else "–"
         f = f"{float(r['frequency_hz']):.2f} Hz" if r["frequency_hz"] else "–"
-        note = r["note"].replace("no eigenvalues with a friction stabiliser", "").strip("; ")
+        note = r["note"]
+        z = f"{float(r['eigen_damping']):.3f}" if r["eigen_damping"] else "–"
+        df = re.search(r"eigen columns: the stabiliser's describing function at ([0-9.]+) deg of articulation "
+                       r"\((.*?)\)$", note)
+        if df:
+            note = note[:df.start()].strip("; ")
+            z += f" at {float(df.group(1)):.1f}°" + ("" if df.group(2).startswith("no swing") else f" ({df.group(2)})")
+        elif float(r["value"]) == 0.0 and r["eigen_damping"]:
+            z += " (no stabiliser)"
         m = re.search(r"t=([0-9.]+) s: caravan roll angle .*? exceeds max_roll_angle \(([0-9.]+) deg\)", note)
         if m:
             note = f"caravan rolls over (roll > {float(m.group(2)):.0f}°) at t = {float(m.group(1)):.1f} s"
-        lines.append(f"| {r['series']} | {float(r['value']):g} | {float(r['speed']):g} m/s | {d} | {f} | "
+        lines.append(f"| {r['series']} | {float(r['value']):g} | {float(r['speed']):g} m/s | {d} | {f} | {z} | "
                      f"{r['thesis_note']} | {note} |")
     return "\n".join(lines)
 
@@ -191,7 +201,7 @@ def calibration_table(starts: int = 4) -> str:
 
 
 def generators(report: Path = REPORT) -> dict[str, Callable[[], str]]:
-    from analysis import fidelity, thesis_program
+    from analysis import fidelity, stabiliser, thesis_program
     return {
         "report-score": lambda: report_score(report),
         "linear-check": lambda: linear_check(report),
@@ -210,6 +220,7 @@ def generators(report: Path = REPORT) -> dict[str, Callable[[], str]]:
         "studies": studies_table,
         "calibration": calibration_table,
         "stabiliser": lambda: stabiliser_table(report),
+        "stabiliser-limit-cycle": stabiliser.limit_cycle_table,
     }
 
 

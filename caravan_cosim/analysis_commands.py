@@ -223,7 +223,7 @@ def _study_context(args: argparse.Namespace):
 
 def study(args: argparse.Namespace) -> int:
     from analysis.parallel import SchedulerError
-    from analysis.study_run import TIME_ONLY, plot_study, run_study, study_names
+    from analysis.study_run import NO_EIGEN_METHOD, plot_study, run_study, study_names
     from vehicle_physics.parameters import ParameterError
     from master.units import MasterError
 
@@ -239,9 +239,8 @@ def study(args: argparse.Namespace) -> int:
                         "(caravan-cosim study --list names them)")
     if args.jobs < 1:
         raise UserError("--jobs must be >= 1")
-    if args.name in TIME_ONLY and args.method == "eigen":
-        raise UserError(f"the {args.name} study needs --method time (a friction moment or a large, nonlinear "
-                        "run has no eigenvalues)")
+    if args.name in NO_EIGEN_METHOD and args.method == "eigen":
+        raise UserError(f"the {args.name} study needs --method time (a large, nonlinear run has no eigenvalues)")
     context, origins = _study_context(args)
     from analysis.cli_args import changes_text
     from analysis.studies import load_studies, refused_change
@@ -254,7 +253,7 @@ def study(args: argparse.Namespace) -> int:
     print(f"study {args.name} ({about})")
     if context.overrides:       # the thesis' columns stay: what its own caravan gave, for a comparison
         print("  (the thesis' D beside ours is its own caravan's, Appendix F's, not this combination's)")
-    ssp = _ssp_path(args.ssp, check_build=True) if args.method == "time" or args.name in TIME_ONLY else None
+    ssp = _ssp_path(args.ssp, check_build=True) if args.method == "time" else None
     out = Path(args.out or f"out/study-{args.name}")
     t0 = time.perf_counter()
     try:

@@ -88,7 +88,11 @@ def test_stabiliser_study_in_the_time_domain(build_dir, tmp_path):
     iz = {float(r["value"]): r for r in rows if r["series"].startswith("yaw inertia")}
     d = {v: float(r["damping"]) for v, r in iz.items()}
     assert d[0.0] < d[300.0] and d[0.0] < d[450.0] and d[450.0] > 0.0
-    assert all("no eigenvalues" in r["note"] for v, r in iz.items() if v > 0.0)
+    # the eigen columns: the stabiliser's describing function at each run's own largest swing, more
+    # damped with more moment (the time-domain D, which mixes the first peaks, need not be: 300/400)
+    z = [float(iz[v]["eigen_damping"]) for v in sorted(iz)]
+    assert z == sorted(z) and z[-1] > 2 * z[0]
+    assert all("describing function at" in r["note"] for v, r in iz.items() if v > 0.0)
     assert all(r["thesis_note"] for r in rows)
     # the 60 deg impulse lifts a wheel of the default caravan at 30 m/s (as in `stability`): said in its row
     plain = [r for r in rows if r["series"].startswith("default") and float(r["value"]) == 0.0
@@ -96,10 +100,24 @@ def test_stabiliser_study_in_the_time_domain(build_dir, tmp_path):
     assert plain and "wheel off the road" in plain[0]["note"]
 
 
+def test_stabiliser_study_by_its_describing_function(tmp_path):
+    """--method eigen on chapter 7: no D without a run, the describing function's damping at the
+    linear response's swing, rising with the moment in each series at each speed."""
+    rows = run_study("stabiliser", "eigen", tmp_path, None, jobs=1)
+    for r in rows:      # without a moment, the linear response's D; with one, none
+        assert (r["damping"] == "") == (float(r["value"]) > 0.0) and r["eigen_damping"] != ""
+    groups = {}
+    for r in rows:
+        groups.setdefault((r["series"], r["speed"]), []).append((float(r["value"]), float(r["eigen_damping"])))
+    for cases in groups.values():
+        z = [zeta for _, zeta in sorted(cases)]
+        assert z == sorted(z) and len(z) >= 2
+
+
 @pytest.mark.parametrize("args,needle", [
     (["study", "nonsense", "--method", "eigen"], "unknown study"),
     (["study"], "name a study"),
-    (["study", "stabiliser", "--method", "eigen"], "--method time"),
+    (["study", "rollover", "--method", "eigen"], "--method time"),
     (["study", "yaw-inertia", "--method", "eigen", "--set", "caravan.yaw_inertia=2156"],
      "--set caravan.yaw_inertia: the yaw-inertia study sets it in its cases"),    # its rows would lie
     # the ball loads follow from the mass and the axle as well as from the CoG the cases move

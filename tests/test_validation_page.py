@@ -60,7 +60,13 @@ PROSE_FACTS = {"0.885": "ball behind the rear axle [m], Appendix F", "1.43": "su
                "0.04": "spring rate x2 minus baseline at 15 m/s (probes table)",
                "0.67": "the caravan's static roll-over limit (B_t/2)/h [g], thesis §6.4 (docs/thesis_results.md)",
                "0.377": "history: the heavy caravan's 30 m/s D before the caravan's second-order terms",
-               "0.191": "history: the same D with them, before the car's rows and the wheel pitch coupling"}
+               "0.191": "history: the same D with them, before the car's rows and the wheel pitch coupling",
+               "1.45": "largest swing [deg] of the stabiliser's 'held' run (the command beside it)",
+               "1.82": "the quasi-linear check's threshold, lower end [deg] (as 1.92)",
+               "1.77": "largest swing [deg] of the stabiliser's 'let-go' run (the command beside it)",
+               "1.81": "the same run's next swing [deg]",
+               "1.92": "the quasi-linear check's threshold, upper end [deg] "
+                       "(tests/test_stabiliser_describing_function.py, measured as the note says)"}
 
 
 def test_the_prose_quotes_only_numbers_the_tables_hold():
