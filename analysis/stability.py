@@ -67,12 +67,57 @@ def no_eigenvalues(note: str) -> dict:
     return {"per_speed": None, "critical_speed": None, "kind": None, "stable_up_to": None, "note": note}
 
 
-def eigen_analysis(overrides: Mapping[str, Any], speeds: Sequence[float]) -> dict:
+def _has_friction(overrides: Mapping[str, Any]) -> bool:
+    return float(overrides.get("towball.stabiliser_moment", 0.0)) > 0.0
+
+
+def describing_function_analysis(overrides: Mapping[str, Any], speeds: Sequence[float],
+                                 swings: Sequence[float | None]) -> dict:
+    """With a friction stabiliser, which has no linearisation: per speed the least stable lateral mode
+    with its describing function at that speed's largest articulation swing [rad] (analysis.stabiliser)
+    beside the mode without it, the swing above which the stabiliser lets go where the combination
+    snakes without it, and the critical speed without it."""
+    from analysis.stabiliser import stabiliser_modes
+    base = {k: v for k, v in overrides.items() if k != "towball.stabiliser_moment"}
+    per_speed = []
+    for v, swing in zip(speeds, swings):
+        without = ln.least_stable_mode(ln.modes(ln.linearise(ln.combination(v, base))))
+        entry: dict[str, Any] = {"speed": v, "least_stable_without_stabiliser": without.as_dict()}
+        if swing is None or not swing > 0.0:
+            entry["note"] = "no articulation swing to evaluate the describing function at"
+        else:
+            r = stabiliser_modes(overrides, v, swing)
+            a_star = r.limit_cycle_amplitude
+            entry.update({"least_stable": r.mode.as_dict(), "swing_deg": math.degrees(swing),
+                          "equivalent_damping": r.equivalent_damping,
+                          "limit_cycle_amplitude_deg": None if a_star is None else math.degrees(a_star)})
+        per_speed.append(entry)
+    crit = ln.critical_speed_of(base, up_to=max(speeds))
+    shown = [(e["speed"], e["least_stable"]) for e in per_speed if "least_stable" in e]
+    curve = {"speeds": [v for v, _ in shown], "damping_ratio": [m["damping_ratio"] for _, m in shown],
+             "frequency_hz": [m["frequency_hz"] for _, m in shown]}
+    if crit["critical_speed"] is not None:
+        without = (f"without it the combination snakes from {crit['critical_speed']:.1f} m/s: above that, a swing "
+                   f"larger than the one each speed's line names grows, a smaller one is held")
+    else:
+        without = f"without it {ln.no_crossing_text(crit['stable_up_to'])}: the stabiliser only adds damping"
+    note = ("a friction stabiliser has no linearisation: its describing function stands in (analysis.stabiliser), "
+            "the least stable mode with a viscous articulation damper that takes out of the run's largest swing "
+            f"what the friction takes out; {without}")
+    return {"per_speed": per_speed, "critical_speed": None, "kind": None, "stable_up_to": None,
+            "without_stabiliser": crit, "curve": curve,
+            "curve_label": "ours: ζ of the least stable lateral mode, the stabiliser's describing function "
+                           "at the run's largest swing", "note": note}
+
+
+def eigen_analysis(overrides: Mapping[str, Any], speeds: Sequence[float],
+                   swings: Sequence[float | None] | None = None) -> dict:
     """Per speed the snaking, roll and least stable lateral modes; the critical speed; and `curve`,
     the least stable lateral mode's damping ratio at every speed the analysis linearised at (the
-    test speeds, the critical-speed scan and its root search), which the plot draws."""
-    if float(overrides.get("towball.stabiliser_moment", 0.0)) > 0.0:
-        return no_eigenvalues("a friction stabiliser has no linearisation: no eigenvalues (time domain only)")
+    test speeds, the critical-speed scan and its root search), which the plot draws. With a friction
+    stabiliser, describing_function_analysis at the runs' largest swings."""
+    if _has_friction(overrides):
+        return describing_function_analysis(overrides, speeds, swings or [None] * len(speeds))
     seen: dict[float, ln.Mode] = {}
 
     def least(v: float, ms=None) -> ln.Mode:
@@ -300,9 +345,11 @@ def run_stability(ssp: Path, speeds: Sequence[float], parameter_set: str = "base
         out["regression_note"] = summary["regression_note"]
     if eig_over is not None:
         out["combination"] = combination_summary(eig_over)
-    out["eigen"] = (eigen_analysis(eig_over, [p.speed for p in points]) if eig_over is not None else
+    out["eigen"] = (eigen_analysis(eig_over, [p.speed for p in points], [p.peak_articulation for p in points])
+                    if eig_over is not None else
                     no_eigenvalues(f"{Path(ssp).name} is not the project's car-caravan system: no eigenvalues"))
-    out["levers"] = (None if not levers or out["eigen"]["per_speed"] is None else
+    # the levers move a linearised combination's modes: none with a friction moment
+    out["levers"] = (None if not levers or out["eigen"]["per_speed"] is None or _has_friction(eig_over) else
                      lever_table(eig_over, out["eigen"]["critical_speed"],
                                  v_range=ln.search_range(max(speeds))[:2]))
     return out
@@ -373,7 +420,7 @@ def plot_stability(path: Path, result: dict, title: str) -> None:
         pts = [(v, z if f > 0.0 else np.nan) for v, z, f in zip(eig["curve"]["speeds"], eig["curve"]["damping_ratio"],
                                                                   eig["curve"]["frequency_hz"]) if lo <= v <= v_hi]
         ax.plot([p[0] for p in pts], [p[1] for p in pts], ".-", color="C3", lw=1.5, ms=3,
-                label="ours: ζ of the least stable lateral mode (eigenvalues)")
+                label=eig.get("curve_label", "ours: ζ of the least stable lateral mode (eigenvalues)"))
         # where the curve's mode is another branch's, as the console says: between the two test speeds,
         # at the curve's largest jump of frequency there (the midpoint where it has no point between)
         cv, cf = eig["curve"]["speeds"], eig["curve"]["frequency_hz"]
@@ -434,7 +481,8 @@ def describe(result: dict) -> list[str]:
     """The lines the command prints."""
     lines = [describe_combination(result["combination"])] if result.get("combination") else []
     # beside each impulse's D, the least stable lateral mode there: the two measures side by side
-    least = {e["speed"]: e["least_stable"] for e in (result["eigen"].get("per_speed") or [])}
+    least = {e["speed"]: e.get("least_stable") for e in (result["eigen"].get("per_speed") or [])}
+    held = {e["speed"]: e.get("limit_cycle_amplitude_deg") for e in (result["eigen"].get("per_speed") or [])}
     changes = branch_changes(result)
     sized = result.get("target_g") is not None
     impulses = result.get("impulse_deg") or [None] * len(result["speeds"])
@@ -450,6 +498,8 @@ def describe(result: dict) -> list[str]:
               f"  | least stable mode zeta {md['damping_ratio']:.3f}, {md['frequency_hz']:.2f} Hz"
               if md["frequency_hz"] > 0.0 else      # a real root: ζ 1 says nothing of its margin
               f"  | least stable mode non-oscillatory, real part {md['real_part']:+.3f} 1/s")
+        if held.get(v) is not None:      # a stabiliser on a combination that snakes without it
+            ms += f" (the stabiliser holds swings below {held[v]:.1f} deg)"
         if v in changes:      # the answer is another mode's from here on
             here, before, v_before = changes[v]
             ms += f" ({here} branch; the {before} branch at {v_before:g} m/s)"

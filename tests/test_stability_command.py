@@ -86,11 +86,32 @@ def test_doubled_yaw_inertia_snakes_and_both_measures_are_reported(build_dir, tm
     assert r["damping"][0] < 0.25                                                 # less than the baseline's
 
 
-def test_stabiliser_gives_no_eigenvalues_and_unmeasurable_speeds_say_why(build_dir, tmp_path):
+def test_a_stabiliser_on_a_combination_that_snakes_says_the_swing_it_holds(build_dir, tmp_path, capsys):
+    """No ball load snakes from 37 m/s: a 50 N m stabiliser holds swings up to its limit cycle, the
+    smaller the further above that speed (the 60 deg impulse itself rolls this caravan over there)."""
+    out = tmp_path / "held"
+    over = ["--set", "caravan.hitch_to_cog=3.35", "--set", "towball.stabiliser_moment=50"]
+    _run(build_dir, out, "--speeds", "40,45", *over)
+    r = json.loads((out / "stability.json").read_text())
+    eig = r["eigen"]
+    assert 35.0 < eig["without_stabiliser"]["critical_speed"] < 40.0
+    held = [e["limit_cycle_amplitude_deg"] for e in eig["per_speed"]]
+    assert held[0] > 2.0 * held[1] and 1.5 < held[1] < 2.5
+    text = capsys.readouterr().out
+    assert f"holds swings below {held[1]:.1f} deg" in text and "snakes from" in text
+
+
+def test_stabiliser_is_its_describing_function_and_unmeasurable_speeds_say_why(build_dir, tmp_path):
     out = tmp_path / "stab"
     assert _run(build_dir, out, "--speeds", "15,20,30", "--set", "towball.stabiliser_moment=300") == 0
     r = json.loads((out / "stability.json").read_text())
-    assert r["eigen"]["per_speed"] is None and "stabiliser" in r["eigen"]["note"]
+    eig = r["eigen"]
+    assert "describing function" in eig["note"] and eig["critical_speed"] is None
+    assert eig["without_stabiliser"]["critical_speed"] is None           # the baseline does not snake
+    for e in eig["per_speed"]:
+        # the friction adds damping at every speed, and with a stable base nothing grows at any swing
+        assert e["least_stable"]["damping_ratio"] > e["least_stable_without_stabiliser"]["damping_ratio"]
+        assert e["limit_cycle_amplitude_deg"] is None and 0.5 < e["swing_deg"] < 10.0
     assert r["levers"] is None and not (out / "levers.png").exists()      # no linearisation, no levers
     for d, note, off in zip(r["damping"], r["notes"], r["caravan_wheel_off_s"]):
         assert note is not None if d is None else (note is not None) == (off > 0.0)   # why no D, or wheel lift
