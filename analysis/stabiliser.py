@@ -49,18 +49,32 @@ def equivalent_damping(moment: float, smoothing_rate: float, amplitude: float, o
     return 4.0 * moment / (math.pi * amplitude * omega) * share
 
 
-def mode_with_damper(overrides: Mapping[str, Any] | None, speed: float, damping: float) -> ln.Mode:
-    """The least stable lateral mode of the combination with a viscous articulation damper."""
+def swinging_mode(ms: list[ln.Mode]) -> ln.Mode:
+    """The least stable oscillatory lateral mode in the snaking band: the swing a stabiliser damps (a
+    non-oscillatory mode, a divergence, is no swing and has no describing function)."""
+    lo, hi = ln.SNAKING_BAND_HZ
+    cand = [md for md in ms if md.lateral and lo <= md.frequency_hz <= hi]
+    if not cand:
+        raise ValueError("no oscillatory lateral mode in the snaking band")
+    return max(cand, key=lambda md: md.eigenvalue.real)
+
+
+def damped_modes(overrides: Mapping[str, Any] | None, speed: float, damping: float) -> list[ln.Mode]:
+    """Every mode of the combination with a viscous articulation damper in place of the stabiliser."""
     over = {k: v for k, v in (overrides or {}).items() if k != "towball.stabiliser_moment"}
-    return ln.least_stable_mode(ln.modes(ln.linearise_with_articulation_damper(ln.combination(speed, over),
-                                                                                  damping)))
+    return ln.modes(ln.linearise_with_articulation_damper(ln.combination(speed, over), damping))
+
+
+def mode_with_damper(overrides: Mapping[str, Any] | None, speed: float, damping: float) -> ln.Mode:
+    """The swinging mode (swinging_mode) of the combination with a viscous articulation damper."""
+    return swinging_mode(damped_modes(overrides, speed, damping))
 
 
 def critical_articulation_damping(overrides: Mapping[str, Any] | None, speed: float) -> tuple[float, ln.Mode] | None:
-    """(c_crit, the mode at c_crit): the viscous articulation damping that puts the least stable
-    lateral mode on the imaginary axis; None where the combination is stable without any (nothing
-    for a stabiliser to hold). Raises ValueError where no damper up to DAMPING_LIMIT does (a mode the
-    articulation does not carry, such as the car's own divergence)."""
+    """(c_crit, the mode at c_crit): the viscous articulation damping that puts the swinging mode on
+    the imaginary axis; None where it is stable without any (nothing for a stabiliser to hold).
+    Raises ValueError where no damper up to DAMPING_LIMIT does (a swing the articulation hardly
+    carries)."""
     def real(c: float) -> float:
         return mode_with_damper(overrides, speed, c).eigenvalue.real
 
@@ -93,13 +107,27 @@ class StabiliserModes:
     """What the describing function says of one combination, speed and swing."""
     amplitude: float                      # rad, the articulation amplitude it is evaluated at
     equivalent_damping: float             # N m s/rad, c_eq at that amplitude and the mode's frequency
-    mode: ln.Mode                         # the least stable lateral mode with c_eq
+    mode: ln.Mode                         # the swinging mode with c_eq (swinging_mode)
     critical_damping: float | None        # N m s/rad, c_crit; None: stable without a stabiliser
-    limit_cycle_amplitude: float | None   # rad, A*; None where nothing grows at any amplitude
+    limit_cycle_amplitude: float | None   # rad, A* (0: every swing grows); None: no swing grows
+    divergence: ln.Mode | None = None     # an unstable non-oscillatory lateral mode with c_eq, if any
 
     @property
     def grows(self) -> bool:
         return self.mode.eigenvalue.real > 0.0
+
+    def verdict(self) -> str:
+        """The describing function's answer in words (of the linearised vehicles)."""
+        if self.divergence is not None:
+            said = (f"a non-oscillatory lateral mode diverges ({self.divergence.eigenvalue.real:+.3f} 1/s), "
+                    "which no stabiliser holds")
+        elif self.limit_cycle_amplitude is None:
+            said = "stable without the stabiliser: the linearised vehicles let no swing grow"
+        elif self.limit_cycle_amplitude == 0.0:
+            said = "every swing grows: the friction's slope is below what holds it"
+        else:
+            said = f"swings above {math.degrees(self.limit_cycle_amplitude):.2f} deg grow"
+        return said
 
 
 def stabiliser_modes(overrides: Mapping[str, Any] | None, speed: float, amplitude: float) -> StabiliserModes:
@@ -109,21 +137,23 @@ def stabiliser_modes(overrides: Mapping[str, Any] | None, speed: float, amplitud
         raise ParameterError(f"articulation amplitude must be > 0 rad, got {amplitude!r}")
     link = ln.combination(speed, overrides).link
     moment, rate = link.stabiliser_moment, link.stabiliser_smoothing_rate
-    md = mode_with_damper(overrides, speed, 0.0)
-    c_eq = 0.0
+    ms = damped_modes(overrides, speed, 0.0)
+    md, c_eq = swinging_mode(ms), 0.0
     for _ in range(FREQUENCY_PASSES):     # c_eq is taken at the frequency of the mode it damps
-        omega = 2.0 * math.pi * md.frequency_hz
-        if omega <= 0.0:
+        c_new = equivalent_damping(moment, rate, amplitude, 2.0 * math.pi * md.frequency_hz)
+        if abs(c_new - c_eq) <= 1e-4 * max(1.0, c_new):      # a 1e-4 change of c_eq moves zeta by ~1e-6
+            c_eq = c_new
             break
-        c_new = equivalent_damping(moment, rate, amplitude, omega)
-        if abs(c_new - c_eq) <= 1e-6 * max(1.0, c_new):
-            break
-        c_eq, md = c_new, mode_with_damper(overrides, speed, c_new)
+        c_eq = c_new
+        ms = damped_modes(overrides, speed, c_eq)
+        md = swinging_mode(ms)
+    real = [m for m in ms if m.lateral and m.frequency_hz == 0.0 and m.eigenvalue.real > 0.0]
     crit = critical_articulation_damping(overrides, speed)
     a_star = None
     if crit is not None:
         a_star = limit_cycle_amplitude(moment, rate, crit[0], 2.0 * math.pi * crit[1].frequency_hz)
-    return StabiliserModes(amplitude, c_eq, md, None if crit is None else crit[0], a_star)
+    return StabiliserModes(amplitude, c_eq, md, None if crit is None else crit[0], a_star,
+                           max(real, key=lambda m: m.eigenvalue.real) if real else None)
 
 
 # Where ours snakes without a stabiliser (the critical table of docs/validation.md): the ball-load

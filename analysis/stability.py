@@ -90,7 +90,8 @@ def describing_function_analysis(overrides: Mapping[str, Any], speeds: Sequence[
             a_star = r.limit_cycle_amplitude
             entry.update({"least_stable": r.mode.as_dict(), "swing_deg": math.degrees(swing),
                           "equivalent_damping": r.equivalent_damping,
-                          "limit_cycle_amplitude_deg": None if a_star is None else math.degrees(a_star)})
+                          "limit_cycle_amplitude_deg": None if a_star is None else math.degrees(a_star),
+                          "verdict": r.verdict()})
         per_speed.append(entry)
     crit = ln.critical_speed_of(base, up_to=max(speeds))
     shown = [(e["speed"], e["least_stable"]) for e in per_speed if "least_stable" in e]

@@ -151,11 +151,9 @@ def _describing_function(over: dict, speed: float, amplitude: float | None) -> t
         r = stabiliser_modes(over, speed, amplitude)
     except ValueError as exc:
         return None, None, f"describing function: {exc}"
-    held = ("no swing grows at any amplitude" if r.limit_cycle_amplitude is None
-            else f"swings above {math.degrees(r.limit_cycle_amplitude):.2f} deg grow")
     return (r.mode.damping_ratio, r.mode.frequency_hz,
             f"eigen columns: the stabiliser's describing function at {math.degrees(amplitude):.2f} deg of "
-            f"articulation ({held})")
+            f"articulation ({r.verdict()})")
 
 
 def _linear_peak_articulation(over: dict, speed: float) -> float:
@@ -253,8 +251,8 @@ def _run_case(task: Task, method: str, ssp: Path | None, ctx: "StudyContext", ov
     elif _has_friction(over):
         damping = freq = None        # a friction moment has no linear impulse response
         peak = _linear_peak_articulation({**dict(ctx.eigen_base), **over}, task.speed)
-        notes.append("D: none without a run (a friction moment); the swing is the linear response's "
-                     "without the stabiliser, an upper bound")
+        notes.append("D: none without a run (a friction moment); the swing is the largest of the linear "
+                     "response without the stabiliser in 9 s")
     else:
         from analysis import linear as ln
         lin = ln.linearise(ln.combination(task.speed, {**dict(ctx.eigen_base), **over}))

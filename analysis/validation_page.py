@@ -117,7 +117,7 @@ def stabiliser_table(report: Path = REPORT) -> str:
                        r"\((.*?)\)$", note)
         if df:
             note = note[:df.start()].strip("; ")
-            z += f" at {float(df.group(1)):.1f}°" + ("" if df.group(2).startswith("no swing") else f" ({df.group(2)})")
+            z += f" at {float(df.group(1)):.1f}°" + ("" if df.group(2).startswith("stable without") else f" ({df.group(2)})")
         elif float(r["value"]) == 0.0 and r["eigen_damping"]:
             z += " (no stabiliser)"
         m = re.search(r"t=([0-9.]+) s: caravan roll angle .*? exceeds max_roll_angle \(([0-9.]+) deg\)", note)

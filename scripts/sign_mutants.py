@@ -29,7 +29,9 @@ PHYSICS = ROOT / "vehicle_physics"
 MODULES = {"car": "car.py", "caravan": "caravan.py", "towball": "towball.py", "driver": "driver.py",
            "planar_body": "planar_body.py", "towed_caravan": "towed_caravan.py",
            "equilibrium": "equilibrium.py", "magic_formula": "tyre/magic_formula.py",
-           "transient": "tyre/transient.py"}
+           "transient": "tyre/transient.py",
+           # the classic car-trailer reference the eigenvalues are checked against (tests/test_stability_eigen.py)
+           "classic": "../analysis/classic.py"}
 PACKAGES = ("vehicle_physics", "tests", "master", "fmus", "analysis", "caravan_cosim", "ssp")
 # the golden derivatives first: they kill most mutants in a second
 TESTS = ["tests/test_golden_derivatives.py", "tests/test_towball_link.py", "tests/test_hitch_kinematics.py",
@@ -37,7 +39,8 @@ TESTS = ["tests/test_golden_derivatives.py", "tests/test_towball_link.py", "test
          "tests/test_tyre_coefficients.py", "tests/test_car_statics.py", "tests/test_car_dynamics.py",
          "tests/test_caravan_physics.py", "tests/test_caravan_formulations.py", "tests/test_planar_body.py",
          "tests/test_tyre_magic_formula.py", "tests/test_tyre_transient.py", "tests/test_tyre_stated_properties.py",
-         "tests/test_driver_models.py", "tests/test_driver_steerpad.py", "tests/test_integrators.py"]
+         "tests/test_driver_models.py", "tests/test_driver_steerpad.py", "tests/test_integrators.py",
+         "tests/test_stability_eigen.py"]
 
 
 class _Flip(ast.NodeTransformer):
@@ -82,8 +85,8 @@ def mutant(source: str, k: int) -> tuple[str, tuple[int, int], str]:
 
 
 def run_tests_on_copy(tests: list[str], changed: tuple[str, str] | None = None) -> subprocess.CompletedProcess:
-    """pytest -x over `tests` in a copy of the project, with `changed` = (file in vehicle_physics, new
-    text) written into it."""
+    """pytest -x over `tests` in a copy of the project, with `changed` = (file relative to vehicle_physics,
+    new text) written into it."""
     with tempfile.TemporaryDirectory(prefix="mutant_") as tmp:
         # a copy of the project's code, the tests among it: their conftest puts its own root first on
         # sys.path, ahead of the checkout that the editable install would find

@@ -15,6 +15,7 @@ from analysis import linear as ln
 from analysis import stabiliser as st
 from vehicle_physics import car as cr
 from vehicle_physics import caravan as cv
+from vehicle_physics import towball as tb
 from vehicle_physics.parameters import ParameterError
 
 UNLOADED = {"caravan.hitch_to_cog": 3.35}      # the ball-load study's 0 N case
@@ -48,6 +49,10 @@ def test_the_articulation_damper_acts_through_the_articulation_rate_alone():
     rate = np.zeros(len(a0.x0))      # car yaw rate - caravan yaw rate
     rate[cr.YAW_RATE], rate[a0.n_car + cv.YAW_RATE] = 1.0, -1.0
     assert abs(abs(vt[0] @ rate) / np.linalg.norm(rate) - 1.0) < 1e-9
+    # its gain is the link's own law: the moment a rate of 1e-4 rad/s draws from the stand-in is c times it
+    rest = tb.LinkKinematics(*([0.0] * 7), 1e-4, *([0.0] * 8))
+    moment = tb.link_forces(rest, a1.assembly.m.link, (0.0, 0.0, 0.0), 0.0)
+    assert moment.caravan_mz == pytest.approx(500.0 * 1e-4, rel=1e-6) and moment.car_mz == -moment.caravan_mz
     # and it damps: the least stable mode's damping ratio rises with it
     z = [ln.least_stable_mode(ln.modes(x)).damping_ratio for x in (a0, a1, a2)]
     assert z[0] < z[1] < z[2]
@@ -111,9 +116,9 @@ def test_a_swing_below_the_limit_cycle_decays_and_one_above_grows_with_the_links
 
 
 def test_the_fmus_stabiliser_holds_a_small_swing_and_lets_a_large_one_grow(build_dir):
-    """The co-simulated FMUs, 60 deg impulse scaled down: a swing of a third of A* dies out, one of
-    twice A* grows to the tyres' own limit cycle (the nonlinear vehicles let go a little earlier than
-    A*: between 1.45 and 1.8 deg against 1.98, measured in this session's note)."""
+    """The co-simulated FMUs, the 60 deg impulse scaled down: a swing under 0.4 A* dies out, one over
+    1.2 A* grows to the tyres' own limit cycle (the nonlinear vehicles let go earlier than A*: between
+    swings of 1.45 and 1.8 deg against 1.98, docs/validation.md)."""
     from analysis.sweep import _impulse_run
     a_star = st.stabiliser_modes({**UNLOADED, "towball.stabiliser_moment": MOMENT}, SPEED,
                                  math.radians(1.0)).limit_cycle_amplitude
