@@ -11,8 +11,9 @@ to 4 M_st / (pi A w) for A w >> s and to the slope M_st / s for A w << s.
 
 So a swing of articulation amplitude A grows or decays as the combination with a viscous
 articulation damper c_eq(A) in place of the friction (analysis.linear.linearise_with_articulation_damper)
-says: its least stable lateral mode's damping ratio at that amplitude. Where the combination
-without a stabiliser is unstable, the damper c_crit that brings that mode to zero real part sets
+says: the damping ratio of its least stable oscillatory lateral mode (the swing; a divergence is
+said apart) at that amplitude. Where that mode is unstable without a stabiliser, the damper c_crit
+that brings it to zero real part sets
 the amplitude of the friction's limit cycle, c_eq(A*) = c_crit: swings smaller than A* decay (the
 stabiliser holds them), larger ones grow. A* is in proportion to M_st. Where the combination is
 stable without it, the friction only adds damping, the more the smaller the swing, and nothing
@@ -141,10 +142,10 @@ def stabiliser_modes(overrides: Mapping[str, Any] | None, speed: float, amplitud
     md, c_eq = swinging_mode(ms), 0.0
     for _ in range(FREQUENCY_PASSES):     # c_eq is taken at the frequency of the mode it damps
         c_new = equivalent_damping(moment, rate, amplitude, 2.0 * math.pi * md.frequency_hz)
-        if abs(c_new - c_eq) <= 1e-4 * max(1.0, c_new):      # a 1e-4 change of c_eq moves zeta by ~1e-6
-            c_eq = c_new
-            break
+        settled = abs(c_new - c_eq) <= 1e-4 * max(1.0, c_new)     # moves zeta by about 1e-6
         c_eq = c_new
+        if settled:
+            break
         ms = damped_modes(overrides, speed, c_eq)
         md = swinging_mode(ms)
     real = [m for m in ms if m.lateral and m.frequency_hz == 0.0 and m.eigenvalue.real > 0.0]
