@@ -11,7 +11,8 @@ amplitude-ratio damping D (analysis.damping.thesis_damping) equals zeta.
 
 The friction stabiliser linearises to a stiff viscous damper (its tanh
 regularisation), which says nothing about a Coulomb moment: eigenvalues of a
-system with a stabiliser are refused.
+system with a stabiliser are refused; its describing function (analysis.stabiliser)
+stands in, through linearise_with_articulation_damper.
 """
 from __future__ import annotations
 
@@ -522,10 +523,16 @@ def linear_impulse_oscillation(lin: LinearModel, width: float | None = None,
 
     `width` defaults to the driver's pulse width (vehicle_physics/data/driver_f4.toml)."""
     from analysis.damping import damping_and_frequency
+    return damping_and_frequency(*thesis_impulse_response(lin, width, stop_time))
+
+
+def thesis_impulse_response(lin: LinearModel, width: float | None = None,
+                            stop_time: float = 9.0) -> tuple[np.ndarray, np.ndarray]:
+    """(t, articulation) of the linear model under the test's 60 deg half-sine impulse; `width`
+    defaults to the driver's pulse width (vehicle_physics/data/driver_f4.toml)."""
     if width is None:
         width = dv.DriverParameters.baseline().steer_duration
-    t, art = impulse_response(lin, half_sine_pulse(width=width), stop_time)
-    return damping_and_frequency(t, art)
+    return impulse_response(lin, half_sine_pulse(width=width), stop_time)
 
 
 def linear_thesis_damping(lin: LinearModel, width: float | None = None, stop_time: float = 9.0) -> float:

@@ -31,6 +31,7 @@ from scipy.optimize import brentq
 from analysis import linear as ln
 from vehicle_physics.parameters import ParameterError
 
+FRICTION = "towball.stabiliser_moment"
 DAMPING_LIMIT = 1e5     # N m s/rad: the largest articulation damper searched for c_crit
 FREQUENCY_PASSES = 8    # fixed-point passes of c_eq(A, w) against the mode's own w
 
@@ -50,6 +51,16 @@ def equivalent_damping(moment: float, smoothing_rate: float, amplitude: float, o
     return 4.0 * moment / (math.pi * amplitude * omega) * share
 
 
+def has_friction(overrides: Mapping[str, Any] | None) -> bool:
+    """Whether the changes give the link a friction stabiliser (which has no linearisation)."""
+    return float((overrides or {}).get(FRICTION, 0.0)) > 0.0
+
+
+def without_friction(overrides: Mapping[str, Any] | None) -> dict:
+    """The changes with the stabiliser's moment taken out: the combination the damper stands in on."""
+    return {k: v for k, v in (overrides or {}).items() if k != FRICTION}
+
+
 def swinging_mode(ms: list[ln.Mode]) -> ln.Mode:
     """The least stable oscillatory lateral mode in the snaking band: the swing a stabiliser damps (a
     non-oscillatory mode, a divergence, is no swing and has no describing function)."""
@@ -62,8 +73,8 @@ def swinging_mode(ms: list[ln.Mode]) -> ln.Mode:
 
 def damped_modes(overrides: Mapping[str, Any] | None, speed: float, damping: float) -> list[ln.Mode]:
     """Every mode of the combination with a viscous articulation damper in place of the stabiliser."""
-    over = {k: v for k, v in (overrides or {}).items() if k != "towball.stabiliser_moment"}
-    return ln.modes(ln.linearise_with_articulation_damper(ln.combination(speed, over), damping))
+    return ln.modes(ln.linearise_with_articulation_damper(ln.combination(speed, without_friction(overrides)),
+                                                          damping))
 
 
 def mode_with_damper(overrides: Mapping[str, Any] | None, speed: float, damping: float) -> ln.Mode:
@@ -117,13 +128,15 @@ class StabiliserModes:
     def grows(self) -> bool:
         return self.mode.eigenvalue.real > 0.0
 
+    STABLE = "stable without the stabiliser"      # how verdict() begins where nothing grows
+
     def verdict(self) -> str:
         """The describing function's answer in words (of the linearised vehicles)."""
         if self.divergence is not None:
             said = (f"a non-oscillatory lateral mode diverges ({self.divergence.eigenvalue.real:+.3f} 1/s), "
                     "which no stabiliser holds")
         elif self.limit_cycle_amplitude is None:
-            said = "stable without the stabiliser: the linearised vehicles let no swing grow"
+            said = f"{self.STABLE}: the linearised vehicles let no swing grow"
         elif self.limit_cycle_amplitude == 0.0:
             said = "every swing grows: the friction's slope is below what holds it"
         else:

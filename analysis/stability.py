@@ -27,6 +27,7 @@ import numpy as np
 from analysis import linear as ln
 from analysis.linear import physics_parameters
 from analysis.levers import describe_levers, lever_table, plot_levers
+from analysis.stabiliser import has_friction, stabiliser_modes, without_friction
 from master.scenarios import IMPULSE_AMPLITUDE_DEG
 from analysis.sweep import SweepPoint, check_runs, run_sweep, summarise
 from vehicle_physics.parameters import ParameterError
@@ -67,18 +68,13 @@ def no_eigenvalues(note: str) -> dict:
     return {"per_speed": None, "critical_speed": None, "kind": None, "stable_up_to": None, "note": note}
 
 
-def _has_friction(overrides: Mapping[str, Any]) -> bool:
-    return float(overrides.get("towball.stabiliser_moment", 0.0)) > 0.0
-
-
 def describing_function_analysis(overrides: Mapping[str, Any], speeds: Sequence[float],
                                  swings: Sequence[float | None]) -> dict:
     """With a friction stabiliser, which has no linearisation: per speed the least stable lateral mode
     with its describing function at that speed's largest articulation swing [rad] (analysis.stabiliser)
     beside the mode without it, the swing above which the stabiliser lets go where the combination
     snakes without it, and the critical speed without it."""
-    from analysis.stabiliser import stabiliser_modes
-    base = {k: v for k, v in overrides.items() if k != "towball.stabiliser_moment"}
+    base = without_friction(overrides)
     per_speed = []
     for v, swing in zip(speeds, swings):
         without = ln.least_stable_mode(ln.modes(ln.linearise(ln.combination(v, base))))
@@ -117,7 +113,7 @@ def eigen_analysis(overrides: Mapping[str, Any], speeds: Sequence[float],
     the least stable lateral mode's damping ratio at every speed the analysis linearised at (the
     test speeds, the critical-speed scan and its root search), which the plot draws. With a friction
     stabiliser, describing_function_analysis at the runs' largest swings."""
-    if _has_friction(overrides):
+    if has_friction(overrides):
         return describing_function_analysis(overrides, speeds, swings or [None] * len(speeds))
     seen: dict[float, ln.Mode] = {}
 
@@ -350,7 +346,7 @@ def run_stability(ssp: Path, speeds: Sequence[float], parameter_set: str = "base
                     if eig_over is not None else
                     no_eigenvalues(f"{Path(ssp).name} is not the project's car-caravan system: no eigenvalues"))
     # the levers move a linearised combination's modes: none with a friction moment
-    out["levers"] = (None if not levers or out["eigen"]["per_speed"] is None or _has_friction(eig_over) else
+    out["levers"] = (None if not levers or out["eigen"]["per_speed"] is None or has_friction(eig_over) else
                      lever_table(eig_over, out["eigen"]["critical_speed"],
                                  v_range=ln.search_range(max(speeds))[:2]))
     return out

@@ -83,8 +83,8 @@ SECTION_6_4 = {
 }
 
 
-# studies that need the time domain (a friction moment, a large nonlinear run: no eigenvalues)
-TIME_ONLY = ("stabiliser", *SECTION_6_4)      # the report runs these in the time domain and scores none
+# the report runs these in the time domain and scores none (chapter 7 has descriptions, not D values)
+TIME_ONLY = ("stabiliser", *SECTION_6_4)
 # no --method eigen: the 90 deg runs of §6.4 are about wheel lift and roll-over (the stabiliser's
 # eigen method is its describing function, analysis.stabiliser)
 NO_EIGEN_METHOD = tuple(SECTION_6_4)
@@ -129,16 +129,13 @@ def study_tasks(name: str) -> list[Task]:
     return tasks
 
 
-def _has_friction(over: dict) -> bool:
-    return float(over.get("towball.stabiliser_moment", 0.0)) > 0.0
-
-
 def _eigen(over: dict, speed: float, lin=None, amplitude: float | None = None) -> tuple[float | None, float | None, str]:
     """(zeta, frequency [Hz], note) of the least stable lateral mode; with a friction stabiliser, of its
     describing function at the articulation `amplitude` [rad] (analysis.stabiliser)."""
-    if _has_friction(over):
-        return _describing_function(over, speed, amplitude)
     from analysis import linear as ln   # scipy: imported when used (keeps `caravan-cosim run` quick)
+    from analysis.stabiliser import has_friction
+    if has_friction(over):
+        return _describing_function(over, speed, amplitude)
     md = ln.least_stable_mode(ln.modes(lin if lin is not None else ln.linearise(ln.combination(speed, over))))
     return md.damping_ratio, md.frequency_hz, ""
 
@@ -152,19 +149,19 @@ def _describing_function(over: dict, speed: float, amplitude: float | None) -> t
     except ValueError as exc:
         return None, None, f"describing function: {exc}"
     return (r.mode.damping_ratio, r.mode.frequency_hz,
-            f"eigen columns: the stabiliser's describing function at {math.degrees(amplitude):.2f} deg of "
-            f"articulation ({r.verdict()})")
+            f"{DESCRIBING_NOTE} {math.degrees(amplitude):.2f} deg of articulation ({r.verdict()})")
+
+
+# how a row's note begins its describing function's part (analysis.validation_page reads it)
+DESCRIBING_NOTE = "eigen columns: the stabiliser's describing function at"
 
 
 def _linear_peak_articulation(over: dict, speed: float) -> float:
     """The largest articulation [rad] of the linearised combination's impulse response without the
     stabiliser: the swing its describing function is evaluated at where no run says how large it is."""
     from analysis import linear as ln
-    from vehicle_physics import driver as dv
-    base = {k: v for k, v in over.items() if k != "towball.stabiliser_moment"}
-    lin = ln.linearise(ln.combination(speed, base))
-    width = dv.DriverParameters.baseline().steer_duration
-    _, art = ln.impulse_response(lin, ln.half_sine_pulse(width=width), 9.0)
+    from analysis.stabiliser import without_friction
+    _, art = ln.thesis_impulse_response(ln.linearise(ln.combination(speed, without_friction(over))))
     return float(max(abs(a) for a in art))
 
 
@@ -233,6 +230,7 @@ def run_task(task: Task, method: str, ssp: Path | None, context: "StudyContext |
 
 
 def _run_case(task: Task, method: str, ssp: Path | None, ctx: "StudyContext", over: dict) -> dict:
+    from analysis.stabiliser import has_friction
     notes = []
     lin = None
     if method == "time":
@@ -248,7 +246,7 @@ def _run_case(task: Task, method: str, ssp: Path | None, ctx: "StudyContext", ov
             notes.append(p.damping_note or f"run ended early: {p.end_reason}")
         if p.caravan_wheel_off_s:
             notes.append(f"a caravan wheel off the road for {p.caravan_wheel_off_s:.2f} s")
-    elif _has_friction(over):
+    elif has_friction(over):
         damping = freq = None        # a friction moment has no linear impulse response
         peak = _linear_peak_articulation({**dict(ctx.eigen_base), **over}, task.speed)
         notes.append("D: none without a run (a friction moment); the swing is the largest of the linear "

@@ -102,6 +102,8 @@ def baseline_table(report: Path = REPORT) -> str:
 def stabiliser_table(report: Path = REPORT) -> str:
     """The chapter-7 cases as the report ran them, with the thesis' words and the stabiliser's
     describing function at each run's largest swing (analysis.stabiliser)."""
+    from analysis.stabiliser import StabiliserModes
+    from analysis.study_run import DESCRIBING_NOTE
     rows = _study_csv(report, "stabiliser")
     series = list(dict.fromkeys(r["series"] for r in rows))
     rows.sort(key=lambda r: (series.index(r["series"]), float(r["speed"]), float(r["value"])))
@@ -113,11 +115,11 @@ def stabiliser_table(report: Path = REPORT) -> str:
         f = f"{float(r['frequency_hz']):.2f} Hz" if r["frequency_hz"] else "–"
         note = r["note"]
         z = f"{float(r['eigen_damping']):.3f}" if r["eigen_damping"] else "–"
-        df = re.search(r"eigen columns: the stabiliser's describing function at ([0-9.]+) deg of articulation "
-                       r"\((.*?)\)$", note)
+        df = re.search(re.escape(DESCRIBING_NOTE) + r" ([0-9.]+) deg of articulation \((.*?)\)$", note)
         if df:
             note = note[:df.start()].strip("; ")
-            z += f" at {float(df.group(1)):.1f}°" + ("" if df.group(2).startswith("stable without") else f" ({df.group(2)})")
+            z += f" at {float(df.group(1)):.1f}°" + ("" if df.group(2).startswith(StabiliserModes.STABLE)
+                                                     else f" ({df.group(2)})")
         elif float(r["value"]) == 0.0 and r["eigen_damping"]:
             z += " (no stabiliser)"
         m = re.search(r"t=([0-9.]+) s: caravan roll angle .*? exceeds max_roll_angle \(([0-9.]+) deg\)", note)
