@@ -1,6 +1,6 @@
 """The fidelity tables of docs/validation.md, regenerated from the physics cores.
 
-    python -m analysis.fidelity [modes|classic|levers-classic|critical|variants|inclined-axis|thesis-inertia|thesis-program|probes|car-thesis|integrator|stabiliser-limit-cycle|all]
+    python -m analysis.fidelity [modes|classic|levers-classic|critical|variants|inclined-axis|thesis-inertia|thesis-program|probes|car-thesis|integrator|stabiliser-limit-cycle|readings|all]
 
 `modes`: the baseline's lateral modes per speed; `classic`: the classic
 car-trailer model's critical speed with the combination's data; `levers-classic`: each lever
@@ -16,7 +16,8 @@ thrust, the thesis' ball lever, roll stiffness, tyre damping), each tried on
 the baseline; `car-thesis`: the car's equations written as the thesis' caravan's
 are, beside ours; `integrator`: whether a low-order implicit integrator's numerical damping could
 have made the thesis' printed equations stable; `stabiliser-limit-cycle` (analysis.stabiliser): the swing a
-friction stabiliser holds where the combination snakes without it. Everything is the linearised monolithic combination
+friction stabiliser holds where the combination snakes without it; `readings` (analysis.readings): every
+combination of the data's other readings (the probes' ambiguous items), scored in and out of sample. Everything is the linearised monolithic combination
 (analysis.linear); D is the thesis' amplitude-ratio damping of its impulse
 response.
 """
@@ -28,7 +29,7 @@ from contextlib import contextmanager
 
 from analysis.linear import (combination, critical_speed, damping_row, least_stable_mode, linearise, modes,
                              tracked_modes)
-from analysis import stabiliser, thesis_program
+from analysis import readings, stabiliser, thesis_program
 from analysis.fidelity_format import SPEEDS, critical_text, damping_text, mode_text
 from analysis.studies import load_studies
 from vehicle_physics import car as cr
@@ -36,10 +37,6 @@ from vehicle_physics import caravan as cv
 from vehicle_physics import towball as tb
 from vehicle_physics.planar_body import symmetric_inverse
 
-# Appendix E (the road-rig bounce test of the caravan's suspension, eq. e11): the fitted damping
-# ratio and natural frequency. Used by the probes table only.
-APPENDIX_E_BOUNCE_ZETA = 0.15
-APPENDIX_E_BOUNCE_HZ = 5.1
 
 
 def modes_table() -> str:
@@ -272,22 +269,18 @@ def probes_table() -> str:
             "|---|---|---|---|"]
     rows = []
     car, van, link = cr.CarParameters.baseline(), cv.CaravanParameters.baseline(), tb.TowballParameters.baseline()
-    # the thesis' load shifts (+14.5 % rear, -6.1 % front) follow from a ball 2.31 m behind the rear axle
-    rear_axle_to_cog = car.wheelbase - car.front_axle_to_cog
-    # Appendix E fits the road-rig bounce test (hubs on the actuators, eq. e1: M z'' = -2k dz - 2c dz')
-    # with zeta = 0.15 at f_n = 5.1 Hz and quotes c = 344 N s/m, which is zeta w_n M for M = 72 kg.
-    # The same fit on the caravan's sprung mass gives k = M w_n^2 / 2 and c = zeta w_n M per side.
-    w_n = 2.0 * math.pi * APPENDIX_E_BOUNCE_HZ
-    rig_spring = van.sprung_mass * w_n * w_n / 2.0
-    rig_damper = APPENDIX_E_BOUNCE_ZETA * w_n * van.sprung_mass
-    rig_mass = van.damping_rate / (APPENDIX_E_BOUNCE_ZETA * w_n)
+    # Appendix E fits the road-rig bounce test with zeta = 0.15 at f_n = 5.1 Hz and quotes c = 344 N s/m,
+    # which is that fit for a 72 kg mass; the same fit on the caravan's sprung mass (analysis.readings)
+    rig = readings.RigSuspension.on(van.sprung_mass)
+    rig_spring, rig_damper = rig.spring_rate, rig.damping_rate
+    rig_mass = readings.RigSuspension.mass_of_damper(van.damping_rate)
     probes = (
         ("baseline", {}, None),
         ("camber thrust, caravan tyres (PKY6 = -1: K_y,gamma = F_z per rad)", {}, (None, -1.0)),
         ("camber thrust, car and caravan tyres", {}, (-1.0, -1.0)),
         ("camber thrust reversed, caravan (unphysical: the lever's sign)", {}, (None, 1.0)),
         ("ball 2.31 m behind the car's rear axle (the thesis' load shifts)",
-         {"car.cog_to_hitch": rear_axle_to_cog + car.cog_to_hitch}, None),
+         {"car.cog_to_hitch": readings.ball_behind_rear_axle(car)}, None),
         ("caravan roll stiffness x4 (springs and tyres)",
          {"caravan.spring_rate": 4 * van.spring_rate,
           "caravan.tyre_vertical_stiffness": 4 * van.tyre_vertical_stiffness}, None),
@@ -413,7 +406,7 @@ def main(argv: list[str] | None = None) -> int:
              "thesis-program": thesis_program.thesis_program_table, "classic": classic_table,
              "levers-classic": levers_classic_table, "probes": probes_table, "car-thesis": car_thesis_table,
              "integrator": integrator_table, "inclined-axis": inclined_axis_table,
-             "stabiliser-limit-cycle": stabiliser.limit_cycle_table}
+             "stabiliser-limit-cycle": stabiliser.limit_cycle_table, "readings": readings.readings_table}
     if what != "all" and what not in parts:
         print(f"fidelity: error: unknown table {what!r} ({', '.join(parts)} or all)", file=sys.stderr)
         return 2

@@ -21,3 +21,13 @@ def critical_text(over, v_max=80.0):
 def mode_text(md):
     return (f"{md.frequency_hz:.2f} Hz, ζ {md.damping_ratio:+.3f} "
             f"(art {md.articulation:.2f}, roll {md.caravan_roll:.2f})")
+
+
+def at_40_text(osc: float, div: float) -> str:
+    """What the combination does at 40 m/s from its largest oscillatory and divergent growth rates."""
+    parts = []
+    if osc > 0.0:
+        parts.append(f"snakes (oscillatory {osc:+.2f}/s)")
+    if div > 0.0:
+        parts.append(f"diverges without oscillating ({div:+.2f}/s)")
+    return ", ".join(parts) or f"stable (oscillatory {osc:+.2f}/s)"

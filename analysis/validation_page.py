@@ -29,6 +29,7 @@ from typing import Callable
 from analysis.damping import damping_regression
 from analysis.fingerprint import ROOT, model_fingerprint
 from analysis.studies import load_studies
+from analysis.fidelity_format import at_40_text
 
 PAGE = ROOT / "docs" / "validation.md"
 REPORT = ROOT / "docs" / "validation"
@@ -170,15 +171,6 @@ CALIBRATIONS = (
 )
 
 
-def _at_40(osc: float, div: float) -> str:
-    parts = []
-    if osc > 0.0:
-        parts.append(f"snakes (oscillatory {osc:+.2f}/s)")
-    if div > 0.0:
-        parts.append(f"diverges without oscillating ({div:+.2f}/s)")
-    return ", ".join(parts) or f"stable (oscillatory {osc:+.2f}/s)"
-
-
 def calibration_table(starts: int = 4) -> str:
     """The calibration fits (analysis.calibration) and each fitted model's out-of-sample score."""
     from analysis import calibration as cal
@@ -197,13 +189,13 @@ def calibration_table(starts: int = 4) -> str:
         knobs = (f"{values['car_front_LKY']:.2f} / {values['car_rear_LKY']:.2f} / {values['caravan_LKY']:.2f}, "
                  f"{values['caravan_LTR']:.2f}, {values['pulse_width']:.2f} s")
         lines.append(f"| {label} | {knobs} | {'/'.join('–' if d is None else f'{d:.2f}' for d in row)} | "
-                     f"{_at_40(osc, div)} | {sc['within_tolerance']}/{sc['entries']} "
+                     f"{at_40_text(osc, div)} | {sc['within_tolerance']}/{sc['entries']} "
                      f"({100 * sc['fraction_within']:.0f} %) | {sc['directions_right']}/{sc['directions']} |")
     return "\n".join(lines)
 
 
 def generators(report: Path = REPORT) -> dict[str, Callable[[], str]]:
-    from analysis import fidelity, stabiliser, thesis_program
+    from analysis import fidelity, readings, stabiliser, thesis_program
     return {
         "report-score": lambda: report_score(report),
         "linear-check": lambda: linear_check(report),
@@ -223,6 +215,7 @@ def generators(report: Path = REPORT) -> dict[str, Callable[[], str]]:
         "calibration": calibration_table,
         "stabiliser": lambda: stabiliser_table(report),
         "stabiliser-limit-cycle": stabiliser.limit_cycle_table,
+        "readings": readings.readings_table,
     }
 
 
