@@ -269,8 +269,8 @@ def probes_table() -> str:
             "|---|---|---|---|"]
     rows = []
     car, van, link = cr.CarParameters.baseline(), cv.CaravanParameters.baseline(), tb.TowballParameters.baseline()
-    # Appendix E fits the road-rig bounce test with zeta = 0.15 at f_n = 5.1 Hz and quotes c = 344 N s/m,
-    # which is that fit for a 72 kg mass; the same fit on the caravan's sprung mass (analysis.readings)
+    # Appendix E fits its road-rig bounce test (analysis.readings.RigSuspension); the damper rate it quotes
+    # is that fit for a mass of rig_mass, and the same fit on the caravan's sprung mass gives rig_spring, rig_damper
     rig = readings.RigSuspension.on(van.sprung_mass)
     rig_spring, rig_damper = rig.spring_rate, rig.damping_rate
     rig_mass = readings.RigSuspension.mass_of_damper(van.damping_rate)
@@ -284,9 +284,10 @@ def probes_table() -> str:
         ("caravan roll stiffness x4 (springs and tyres)",
          {"caravan.spring_rate": 4 * van.spring_rate,
           "caravan.tyre_vertical_stiffness": 4 * van.tyre_vertical_stiffness}, None),
-        (f"caravan springs {rig_spring / 1e3:.0f} kN/m (Appendix E's 5.1 Hz bounce on the "
+        (f"caravan springs {rig_spring / 1e3:.0f} kN/m (Appendix E's {readings.APPENDIX_E_BOUNCE_HZ:g} Hz bounce on the "
          f"{van.sprung_mass:.0f} kg sprung mass)", {"caravan.spring_rate": rig_spring}, None),
-        (f"caravan dampers {rig_damper:.0f} N s/m (Appendix E's zeta 0.15 at 5.1 Hz on {van.sprung_mass:.0f} kg; "
+        (f"caravan dampers {rig_damper:.0f} N s/m (Appendix E's zeta {readings.APPENDIX_E_BOUNCE_ZETA:g} at "
+         f"{readings.APPENDIX_E_BOUNCE_HZ:g} Hz on {van.sprung_mass:.0f} kg; "
          f"its {van.damping_rate:.0f} N s/m fits {rig_mass:.0f} kg)", {"caravan.damping_rate": rig_damper}, None),
         ("both (the rig's suspension on the caravan's mass)",
          {"caravan.spring_rate": rig_spring, "caravan.damping_rate": rig_damper}, None),

@@ -1,17 +1,19 @@
-"""The data's other readings, in every combination: does any defensible reading give the thesis?
+"""The model's and the data's other readings, in every combination: does any give the thesis?
 
     python -m analysis.fidelity readings
 
-Each probe of docs/validation.md tried one item the thesis states two ways, or that its scan leaves
-open, on the baseline alone. Effects can add up or cancel, so here every combination of those
+Each probe of docs/validation.md tried one item on the baseline alone: an item the thesis states two
+ways (Appendix E against F, the ball lever its load shifts imply), one its scan leaves open (two signs
+of the car's data), or one of the model's own choices where the thesis prints one form that this
+project departs from (the caravan's equations, where the link acts in roll: docs/model.md). Effects can add up or cancel, so here every combination of those
 readings is scored (linearised combination, analysis.linear), none of them fitted:
 
 - in sample on what the calibration uses and nothing else (analysis.calibration.baseline_residuals:
   the thesis' default row, its 36.3 m/s zero-damping speed, its snaking at 40 m/s);
 - the best few by that, and the default, out of sample on every chapter-6 table (analysis.studies).
 
-A reading is an option of the model or of its data that a source in the thesis supports; the first
-option of each is the default's (docs: validation.md, car.md, model.md say why it is the default).
+A reading is an option of the model or of its data that a source supports; the first option of each
+is the default's (docs: validation.md, car.md, model.md say why it is the default).
 """
 from __future__ import annotations
 
@@ -66,8 +68,7 @@ def readings() -> tuple[Reading, ...]:
     return (
         Reading("caravan equations", (("consistent", {"caravan.formulation": "consistent"}),
                                       ("printed (eq. 2.3-2.8)", {"caravan.formulation": "thesis"}))),
-        Reading("where the link acts in roll", tuple(
-            (m, {"caravan.hitch_roll_model": m}) for m in ("roll-axis", "coupling-head", "through-ball"))),
+        Reading("where the link acts in roll", tuple((m, {"caravan.hitch_roll_model": m}) for m in cv.HITCH_ROLL_MODELS)),
         Reading("caravan suspension", (
             ("Appendix F", {}),
             (f"Appendix E's rig ({rig.spring_rate / 1e3:.0f} kN/m, {rig.damping_rate:.0f} N s/m)",
@@ -119,37 +120,58 @@ def in_sample_cost(overrides: Mapping) -> float:
     return float(np.sum(np.square(res)))
 
 
-def ranked(rs: tuple[Reading, ...] | None = None) -> list[tuple[float, Combination]]:
-    """Every combination with its in-sample cost, the best first (a model that cannot be built or
-    run straight at some speed: cost inf)."""
+def ranked(rs: tuple[Reading, ...] | None = None) -> list[Scored]:
+    """Every combination with its in-sample cost and its growth rates at 40 m/s, the best first (a
+    combination the models refuse, a parameter out of range or no trim at some speed: cost inf)."""
+    from vehicle_physics.equilibrium import EquilibriumError
+    from vehicle_physics.parameters import ParameterError
     rs = rs or readings()
     scored = []
     for c in combinations(rs):
         try:
-            cost = in_sample_cost(c.overrides)
-        except Exception:        # an unbuildable combination (no trim): not a candidate
-            cost = math.inf
-        scored.append((cost if math.isfinite(cost) else math.inf, c))
-    return sorted(scored, key=lambda sc: sc[0])
+            cost, (osc, div) = in_sample_cost(c.overrides), at_40(c.overrides)
+        except (EquilibriumError, ParameterError):
+            cost, osc, div = math.inf, math.nan, math.nan
+        scored.append(Scored(cost if math.isfinite(cost) else math.inf, c, osc, div))
+    return sorted(scored, key=lambda sc: sc.cost)
+
+
+@dataclass(frozen=True)
+class Scored:
+    cost: float                  # in-sample, inf where the combination cannot be built
+    combination: Combination
+    osc: float                   # largest growth rates at 40 m/s [1/s]: oscillatory lateral modes,
+    div: float                   # and non-oscillatory ones (a divergence)
+
+    @property
+    def unstable_at_40(self) -> bool:
+        return self.osc > 0.0 or self.div > 0.0
+
+
+# what a combination does at 40 m/s, the groups of the table's summary (disjoint)
+AT_40_GROUPS = (
+    ("snake, nothing diverging, as the thesis' default does", lambda sc: sc.osc > 0.0 and not sc.div > 0.0),
+    ("snake and diverge", lambda sc: sc.osc > 0.0 and sc.div > 0.0),
+    ("diverge with no swing growing", lambda sc: sc.div > 0.0 and not sc.osc > 0.0),
+)
 
 
 def shared_text(group: list[Combination], rs: tuple[Reading, ...]) -> str:
     """The readings every combination of the group has, other than the default's ("every one with
-    ..."); or, where they share none, how many have each reading's commonest other option."""
+    ..."); where they share none, the other option (or the options, tied) most of them have."""
     if not group:
         return "none"
     common = [f"{r.item}: {group[0].labels[k]}" for k, r in enumerate(rs)
               if group[0].labels[k] != r.options[0][0] and all(c.labels[k] == group[0].labels[k] for c in group)]
     if common:
         return "every one with " + "; ".join(common)
-    counts = []
-    for k, r in enumerate(rs):
-        for label, _ in r.options[1:]:
-            n = sum(c.labels[k] == label for c in group)
-            if n:
-                counts.append((n, f"{r.item}: {label}"))
-    n, what = max(counts) if counts else (0, "")
-    return f"{n} of them with {what}" if counts else "all the default's readings"
+    counts = [(sum(c.labels[k] == label for c in group), f"{r.item}: {label}")
+              for k, r in enumerate(rs) for label, _ in r.options[1:]]
+    most = max((n for n, _ in counts), default=0)
+    if most == 0:
+        return "all the default's readings"
+    tied = [what for n, what in counts if n == most]
+    return f"{most} of them with {tied[0]}" if len(tied) == 1 else f"{most} of them each with {' / '.join(tied)}"
 
 
 def at_40(overrides: Mapping) -> tuple[float, float]:
@@ -164,40 +186,59 @@ def snakes_at_40(osc: float, div: float) -> bool:
     return osc > 0.0 and div <= 0.0
 
 
+def summary(order: list[Scored], rs: tuple[Reading, ...], first_instability) -> str:
+    """What the ranked combinations do at 40 m/s, group by group (AT_40_GROUPS), with what each group
+    shares and the range of its first instability (`first_instability(combination)`: m/s or None);
+    and how many have a lower in-sample cost than the default."""
+    parts = []
+    for label, member in AT_40_GROUPS:
+        group = [sc.combination for sc in order if math.isfinite(sc.cost) and member(sc)]
+        if not group:
+            continue
+        speeds = [v for v in (first_instability(c) for c in group) if v is not None]
+        lo, hi = (f"{min(speeds):.1f}", f"{max(speeds):.1f}") if speeds else (None, None)
+        where = "" if lo is None else (f", the first instability at {lo} m/s" if lo == hi else
+                                       f", the first instability from {lo} to {hi} m/s")
+        parts.append(f"{len(group)} {label} ({shared_text(group, rs)}){where}")
+    stable = sum(1 for sc in order if math.isfinite(sc.cost) and not sc.unstable_at_40)
+    refused = sum(1 for sc in order if not math.isfinite(sc.cost))
+    default = next(i for i, sc in enumerate(order) if sc.combination.differs_from_default(rs) == "default")
+    better = [sc.combination for sc in order[:default] if sc.cost < order[default].cost]
+    return (f"Of the {len(order)} combinations, at 40 m/s " + "; ".join(parts)
+            + f"; {stable} are stable there" + (f"; {refused} cannot be built" if refused else "")
+            + f". {len(better)} {'has' if len(better) == 1 else 'have'} a lower in-sample cost than the default "
+            f"({shared_text(better, rs)}).")
+
+
 def readings_table(top: int = 6) -> str:
-    """The best combinations in sample, the best that snake at 40 m/s as the thesis' default does, the
-    default; each with its out-of-sample score; then how many combinations do what at 40 m/s."""
-    from analysis.fidelity_format import at_40_text, critical_text, damping_text
-    from analysis.linear import combination, critical_speed
+    """The best combinations in sample, the best two that snake at 40 m/s as the thesis' default does,
+    the default; each with its out-of-sample score; the parameter set `thesis-program` for comparison;
+    then what the combinations do at 40 m/s (summary)."""
+    from analysis.fidelity_format import at_40_text, critical_result, critical_text, damping_text
     from analysis.studies import linear_curve, load_studies, run_studies, score
+    from master.ssp_sets import parameter_sets
     rs = readings()
     tables = load_studies()
-    order = [(cost, c, at_40(c.overrides) if math.isfinite(cost) else (math.nan, math.nan))
-             for cost, c in ranked(rs)]
-    snakers = [i for i, (cost, _, g) in enumerate(order) if math.isfinite(cost) and snakes_at_40(*g)]
-    diverging = [i for i, (cost, _, g) in enumerate(order) if math.isfinite(cost) and g[1] > 0.0]
-    default = next(i for i, (_, c, _) in enumerate(order) if c.differs_from_default(rs) == "default")
-    shown = sorted(set(range(min(top, len(order)))) | set(snakers[:2]) | {default})
+    order = ranked(rs)
+    snakers = [i for i, sc in enumerate(order) if math.isfinite(sc.cost) and snakes_at_40(sc.osc, sc.div)]
+    default = next(i for i, sc in enumerate(order) if sc.combination.differs_from_default(rs) == "default")
     lines = [f"| rank of {len(order)} | readings other than the default's | in-sample cost | D 15/20/25/30 m/s | "
              "at 40 m/s | critical speed | chapter-6 entries within ±0.05 | directions right |",
              "|---|---|---|---|---|---|---|---|"]
-    for i in shown:
-        cost, c, g = order[i]
-        s = score(run_studies(linear_curve(tables.speeds), c.overrides, None, tables))
-        lines.append(f"| {i + 1} | {c.differs_from_default(rs)} | {cost:.4f} | {damping_text(c.overrides)} | "
-                     f"{at_40_text(*g)} | {critical_text(c.overrides)} | {s['within_tolerance']}/{s['entries']} | "
-                     f"{s['directions_right']}/{s['directions']} |")
-    # what the groups have in common, and where the snaking ones start to snake
-    crit = [critical_speed(lambda v, o=order[i][1].overrides: combination(v, o), 5.0, 80.0, 16)["critical_speed"]
-            for i in snakers]
-    crit = [v for v in crit if v is not None]
-    better = list(range(default))    # (ranked: the default's index is how many do better)
+
+    def row(rank: str, label: str, cost: float, over: Mapping, osc: float, div: float) -> str:
+        s = score(run_studies(linear_curve(tables.speeds), dict(over), None, tables))
+        return (f"| {rank} | {label} | {cost:.4f} | {damping_text(over)} | {at_40_text(osc, div)} | "
+                f"{critical_text(over)} | {s['within_tolerance']}/{s['entries']} | "
+                f"{s['directions_right']}/{s['directions']} |")
+    for i in sorted(set(range(min(top, len(order)))) | set(snakers[:2]) | {default}):
+        sc = order[i]
+        lines.append(row(str(i + 1), sc.combination.differs_from_default(rs), sc.cost, sc.combination.overrides,
+                         sc.osc, sc.div))
+    # for comparison, not a reading: the inference about the thesis' program (docs/validation.md)
+    program = dict(parameter_sets()["thesis-program"])
+    lines.append(row("–", "not a reading: the parameter set `thesis-program`", in_sample_cost(program), program,
+                     *at_40(program)))
     lines.append("")
-    lines.append(f"Of the {len(order)} combinations, {len(snakers)} snake at 40 m/s as the thesis' default does"
-                 + (f" ({shared_text([order[i][1] for i in snakers], rs)}), their critical speeds between "
-                    f"{min(crit):.1f} and {max(crit):.1f} m/s" if crit else "")
-                 + f"; {len(diverging)} diverge there without oscillating"
-                 + (f" ({shared_text([order[i][1] for i in diverging], rs)})" if diverging else "")
-                 + f"; {len(better)} meet the baseline row, its 36.3 m/s and its 40 m/s snaking better than the "
-                 f"default ({shared_text([order[i][1] for i in better], rs)}).")
+    lines.append(summary(order, rs, lambda c: critical_result(c.overrides)["critical_speed"]))
     return "\n".join(lines)

@@ -29,7 +29,6 @@ from typing import Callable
 from analysis.damping import damping_regression
 from analysis.fingerprint import ROOT, model_fingerprint
 from analysis.studies import load_studies
-from analysis.fidelity_format import at_40_text
 
 PAGE = ROOT / "docs" / "validation.md"
 REPORT = ROOT / "docs" / "validation"
@@ -174,6 +173,7 @@ CALIBRATIONS = (
 def calibration_table(starts: int = 4) -> str:
     """The calibration fits (analysis.calibration) and each fitted model's out-of-sample score."""
     from analysis import calibration as cal
+    from analysis.fidelity_format import at_40_text
     lines = ["| model and fit | LKY car front / rear / caravan, LTR caravan, pulse | D 15/20/25/30 | at 40 m/s "
              "| within ±0.05 | directions right |", "|---|---|---|---|---|---|"]
     tables = load_studies()
