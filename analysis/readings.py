@@ -5,8 +5,9 @@
 Each probe of docs/validation.md tried one item on the baseline alone: an item the thesis states two
 ways (Appendix E against F, the ball lever its load shifts imply), one its scan leaves open (two signs
 of the car's data), or one of the model's own choices where the thesis prints one form that this
-project departs from (the caravan's equations, where the link acts in roll: docs/model.md). Effects can add up or cancel, so here every combination of those
-readings is scored (linearised combination, analysis.linear), none of them fitted:
+project departs from (the caravan's equations, where the link acts in roll: docs/model.md). Effects
+can add up or cancel, so here every combination of those readings is scored (linearised combination,
+analysis.linear), none of them fitted:
 
 - in sample on what the calibration uses and nothing else (analysis.calibration.baseline_residuals:
   the thesis' default row, its 36.3 m/s zero-damping speed, its snaking at 40 m/s);
@@ -52,7 +53,7 @@ class RigSuspension:
 
 @dataclass(frozen=True)
 class Reading:
-    item: str                                       # what the thesis states two ways
+    item: str                                       # what has more than one reading
     options: tuple[tuple[str, Mapping], ...]        # (label, overrides); the first is the default's
 
 
@@ -68,7 +69,8 @@ def readings() -> tuple[Reading, ...]:
     return (
         Reading("caravan equations", (("consistent", {"caravan.formulation": "consistent"}),
                                       ("printed (eq. 2.3-2.8)", {"caravan.formulation": "thesis"}))),
-        Reading("where the link acts in roll", tuple((m, {"caravan.hitch_roll_model": m}) for m in cv.HITCH_ROLL_MODELS)),
+        Reading("where the link acts in roll",
+                tuple((m, {"caravan.hitch_roll_model": m}) for m in cv.HITCH_ROLL_MODELS)),
         Reading("caravan suspension", (
             ("Appendix F", {}),
             (f"Appendix E's rig ({rig.spring_rate / 1e3:.0f} kN/m, {rig.damping_rate:.0f} N s/m)",
@@ -150,7 +152,7 @@ class Scored:
 
 # what a combination does at 40 m/s, the groups of the table's summary (disjoint)
 AT_40_GROUPS = (
-    ("snake, nothing diverging, as the thesis' default does", lambda sc: sc.osc > 0.0 and not sc.div > 0.0),
+    ("snake, nothing diverging, as the thesis' default does", lambda sc: snakes_at_40(sc.osc, sc.div)),
     ("snake and diverge", lambda sc: sc.osc > 0.0 and sc.div > 0.0),
     ("diverge with no swing growing", lambda sc: sc.div > 0.0 and not sc.osc > 0.0),
 )
