@@ -17,7 +17,8 @@ the baseline; `car-thesis`: the car's equations written as the thesis' caravan's
 are, beside ours; `integrator`: whether a low-order implicit integrator's numerical damping could
 have made the thesis' printed equations stable; `stabiliser-limit-cycle` (analysis.stabiliser): the swing a
 friction stabiliser holds where the combination snakes without it; `readings` (analysis.readings): every
-combination of the data's other readings (the probes' ambiguous items), scored in and out of sample. Everything is the linearised monolithic combination
+combination of the model's and the data's other readings (the probes' ambiguous items), scored in and
+out of sample. Everything is the linearised monolithic combination
 (analysis.linear); D is the thesis' amplitude-ratio damping of its impulse
 response.
 """
@@ -36,7 +37,6 @@ from vehicle_physics import car as cr
 from vehicle_physics import caravan as cv
 from vehicle_physics import towball as tb
 from vehicle_physics.planar_body import symmetric_inverse
-
 
 
 def modes_table() -> str:

@@ -49,6 +49,10 @@ def test_every_combination_once_and_the_first_options_are_the_default():
     first = [c for c in combos if c.differs_from_default(rs) == "default"]
     assert len(first) == 1
     # the default's readings are the data files' values: the same model as no override at all
+    records = {"car": cr.CarParameters.baseline(), "caravan": cv.CaravanParameters.baseline()}
+    for key, value in first[0].overrides.items():
+        component, name = key.split(".", 1)
+        assert getattr(records[component], name) == value, key
     assert rd.in_sample_cost(first[0].overrides) == pytest.approx(rd.in_sample_cost({}), rel=1e-12)
 
 
