@@ -17,13 +17,18 @@ class SetNumber(float):
 
 def parse_sets(items) -> dict[str, object]:
     """`component.parameter=value` strings as {key: float, or the text if it is not a number};
-    ValueError naming the first item that is not of that form."""
+    ValueError naming the first item that is not of that form, or a parameter set twice (the last
+    would win unseen, as a name twice in a --parameters file is refused too)."""
     out: dict[str, object] = {}
+    said: dict[str, str] = {}
     for item in items or []:
         key, sep, value = item.partition("=")
         component, _, name = key.strip().partition(".")
         if not sep or not component or not name or not value:
             raise ValueError(f"--set {item!r}: expected component.parameter=value")
+        if key.strip() in said:
+            raise ValueError(f"--set {key.strip()} is given twice ({said[key.strip()]} and {value}); give it once")
+        said[key.strip()] = value
         try:
             out[key.strip()] = SetNumber(value)
         except ValueError:

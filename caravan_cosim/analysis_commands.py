@@ -21,13 +21,14 @@ def stability(args: argparse.Namespace) -> int:
     from analysis.parallel import SchedulerError
     from analysis.stability import describe, run_stability, write_stability
     from vehicle_physics.parameters import ParameterError
+    from master.scenarios import MAX_STEERING_WHEEL_DEG
     from master.units import MasterError
 
     speeds = _speed_list(args.speeds)
     if args.target_g is not None and not (0.0 < args.target_g < 1.5):
         raise UserError("--target-g must be in (0, 1.5) g")
-    if not (math.isfinite(args.amplitude) and 0.0 < args.amplitude <= 720.0):
-        raise UserError(f"--amplitude must be in (0, 720] deg, got {args.amplitude:g}")
+    if not (math.isfinite(args.amplitude) and 0.0 < args.amplitude <= MAX_STEERING_WHEEL_DEG):
+        raise UserError(f"--amplitude must be in (0, {MAX_STEERING_WHEEL_DEG:g}] deg, got {args.amplitude:g}")
     if args.jobs < 1:
         raise UserError("--jobs must be >= 1")
     # the job runs the FMUs too: their own settings (a max_roll_angle) go to those runs, from a file as from --set
@@ -106,7 +107,9 @@ def stability_map(args: argparse.Namespace) -> int:
     short = [r for r in rows if r["critical_speed"] is None
              and (r["stable_up_to"] is None or r["stable_up_to"] < V_RANGE[1])]
     top = f"without a crossing up to {V_RANGE[1]:g} m/s (the top of the range searched)"
-    parts = [f"critical speed {min(crit):.1f} to {max(crit):.1f} m/s" if crit else "",
+    span = "" if not crit else (f"{min(crit):.1f}" if f"{min(crit):.1f}" == f"{max(crit):.1f}"
+                                else f"{min(crit):.1f} to {max(crit):.1f}")
+    parts = [f"{len(crit)} with a critical speed, {span} m/s" if crit else "",
              f"{len(rows) - len(crit) - len(short)} {top}" if len(rows) - len(crit) - len(short) else ""]
     if short:
         reach = [r["stable_up_to"] for r in short if r["stable_up_to"] is not None]

@@ -287,9 +287,23 @@ def _say_model_warnings() -> None:
 _ENDED: dict[str, str] = {}      # the command main() last ran (entry() reads it)
 
 
+def _with_negative_values_attached(argv: list[str]) -> list[str]:
+    """`--speeds -15,20` as `--speeds=-15,20`: argparse takes a value that starts with '-' and is no
+    plain number for an option and says "expected one argument", hiding the negative speed that
+    the command's own check would name. (No positional argument of these commands is a number.)"""
+    out: list[str] = []
+    for token in argv:
+        if (out and out[-1].startswith("--") and "=" not in out[-1] and len(token) > 1
+                and token[0] == "-" and (token[1].isdigit() or token[1] == ".")):
+            out[-1] = f"{out[-1]}={token}"
+        else:
+            out.append(token)
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = make_parser()
-    args = ap.parse_args(argv)
+    args = ap.parse_args(_with_negative_values_attached(sys.argv[1:] if argv is None else list(argv)))
     _ENDED["command"] = args.command
     _configure_logging(args)
     try:

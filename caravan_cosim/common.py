@@ -215,7 +215,7 @@ def _speed_list(text: str) -> list[float]:
         raise UserError(f"--speeds {text!r}: expected numbers separated by commas, e.g. 15,20,25,30") from None
     bad = [v for v in speeds if not (math.isfinite(v) and v > 0.0)]
     if bad:
-        raise UserError(f"--speeds: every speed must be > 0 m/s, got {bad[0]:g}")
+        raise UserError(f"--speeds: every speed must be a finite number > 0 m/s, got {bad[0]:g}")
     twice = sorted({v for v in speeds if speeds.count(v) > 1})
     if twice:
         raise UserError(f"--speeds: {twice[0]:g} m/s is given twice")

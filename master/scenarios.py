@@ -50,6 +50,7 @@ _DRIVER_FACTS = ("steer_amplitude", "steer_start", "steer_duration", "set_speed"
                  "speed_ramp_duration")
 _DRIVER = _driver_defaults()
 # The thesis' impulse, as the driver's open-loop input states it (degrees to 1e-9: 60, not 59.99999999999999)
+MAX_STEERING_WHEEL_DEG = 720.0    # two turns either way: beyond a car's steering lock
 IMPULSE_AMPLITUDE_DEG = round(math.degrees(_DRIVER["steer_amplitude"]), 9)
 IMPULSE_START = float(_DRIVER["steer_start"])       # s
 IMPULSE_WIDTH = float(_DRIVER["steer_duration"])    # s (the thesis does not state it)
@@ -118,6 +119,9 @@ class Scenario:
             raise ScenarioError(f"final speed must be >= 0 m/s, got {s.final_speed}")
         if s.stop_time <= 0:
             raise ScenarioError(f"stop time must be > 0 s, got {s.stop_time}")
+        if abs(s.amplitude_deg) > MAX_STEERING_WHEEL_DEG and s.name in ("impulse", "step", "sine"):
+            raise ScenarioError(f"amplitude must be within +-{MAX_STEERING_WHEEL_DEG:g} deg of steering wheel "
+                                f"(two turns), got {s.amplitude_deg:g}")
         if s.duration <= 0 and s.name in ("impulse", "step", "sine"):
             raise ScenarioError(f"duration must be > 0 s, got {s.duration}")
         if s.radius <= 0:

@@ -22,6 +22,7 @@ import logging
 import shutil
 import tempfile
 import zipfile
+import zlib
 import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
@@ -80,6 +81,17 @@ def _member_path(extract_dir: Path, source: str) -> Path:
     """The file a `source` (a component's FMU, a binding's .ssv) names in the extracted archive."""
     return extract_dir / uri_member(source, lambda written: (extract_dir / written).exists())
 
+
+
+def _extract(ssp_path: Path, extract_dir: Path) -> None:
+    """Unpack the archive; a damaged member (a CRC or deflate error) is a user's file, named, not a crash."""
+    with zipfile.ZipFile(ssp_path) as zf:
+        for info in zf.infolist():
+            try:
+                zf.extract(info, extract_dir)
+            except (zipfile.BadZipFile, zlib.error, EOFError) as exc:
+                raise SspError(f"{ssp_path}: member {info.filename} is damaged ({exc}); "
+                               f"rebuild or copy the .ssp again") from None
 
 
 def _select_variant(ssp_path: Path, parameter_set: str | None):
@@ -173,8 +185,7 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
         # KeyboardInterrupt inside an FMU's Python fmi2Fatal); raised on leaving, the units then freed
         with fmu_calls():
             extract_dir = Path(tempfile.mkdtemp(prefix="ssp_"))
-            with zipfile.ZipFile(ssp_path) as zf:
-                zf.extractall(extract_dir)
+            _extract(ssp_path, extract_dir)
             defined_units = unit_definitions(root)
             declared = declared_units(root)
             ssv_defined: dict[str, dict] = {}     # .ssv member -> its own unit definitions

@@ -17,5 +17,8 @@ def read_toml(path: Path | str, error: type[Exception], what: str) -> dict[str, 
         raise error(f"{what} not found: {path}") from None
     except OSError as exc:
         raise error(f"cannot read {what} {path}: {exc.strerror or exc}") from None
+    except UnicodeDecodeError as exc:           # TOML is UTF-8 text; say where it stops being so
+        raise error(f"{path}: not a UTF-8 text file (byte {exc.start} is {exc.object[exc.start:exc.start + 1]!r}); "
+                    f"a {what} is TOML, UTF-8 encoded") from None
     except tomllib.TOMLDecodeError as exc:      # its message holds the line and column
         raise error(f"{path}: malformed TOML: {exc}") from None

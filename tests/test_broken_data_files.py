@@ -118,5 +118,9 @@ def test_every_toml_reader_says_a_missing_unreadable_or_malformed_file_alike(tmp
         read_toml(tmp_path / "none.toml", Refused, "scenario file")
     with pytest.raises(Refused, match=r"^cannot read scenario file .*: Is a directory$"):
         read_toml(tmp_path, Refused, "scenario file")
+    binary = tmp_path / "binary.toml"          # a file that is no text (a spreadsheet saved as .toml)
+    binary.write_bytes(b'name = "x"\n\xff\xfe\n')
+    with pytest.raises(Refused, match=r"binary.toml: not a UTF-8 text file \(byte 11 is b'\\xff'\); a scenario file"):
+        read_toml(binary, Refused, "scenario file")
     (tmp_path / "good.toml").write_text('[a]\nb = 1\n')
     assert read_toml(tmp_path / "good.toml", Refused, "x") == {"a": {"b": 1}}

@@ -71,6 +71,9 @@ def test_animation_is_written_on_request(build_dir, tmp_path):
     (["--scenario", "straight", "--amplitude", "20"], "--amplitude: not read by the scenario 'straight'"),
     (["--scenario", "steer-pad", "--duration", "1"], "--duration: not read by the scenario 'steer-pad'"),
     (["--radius", "20"], "--radius: not read by the scenario 'impulse'"),
+    (["--amplitude", "1000"], "amplitude must be within +-720 deg of steering wheel (two turns), got 1000"),
+    (["--scenario", "step", "--amplitude", "-750"], "within +-720 deg of steering wheel (two turns), got -750"),
+    (["--set", "caravan.yaw_inertia=2000", "--set", "caravan.yaw_inertia=2100"], "given twice (2000 and 2100)"),
     (["--stop-time", "1e9"], "1e+11 result rows, more than 5,000,000: give a longer --output-interval"),
     (["--stop-time", "40000", "--record", "*"], "result values, more than 150,000,000: record fewer signals"),
     # the scenario starts both vehicles alike; a start of one alone cannot be coupled
@@ -191,6 +194,15 @@ def test_every_command_reads_set_the_same_way():
     for bad in ("nodot=1", "car.speed", "car.speed="):
         with pytest.raises(ValueError, match="expected component.parameter=value"):
             parse_sets([bad])
+    with pytest.raises(ValueError, match=r"^--set caravan.yaw_inertia is given twice \(2000 and 2100\); give it once$"):
+        parse_sets(["caravan.yaw_inertia=2000", "car.initial_speed=20", "caravan.yaw_inertia=2100"])
+
+
+def test_a_parameter_set_twice_on_the_command_line_is_one_line_and_exit_2(capsys):
+    assert main(["stability", "--set", "caravan.yaw_inertia=2000", "--set", "caravan.yaw_inertia=2100",
+                 "--out", "/nonexistent-not-created"]) == 2
+    assert capsys.readouterr().err.strip().splitlines() == [
+        "caravan-cosim: error: --set caravan.yaw_inertia is given twice (2000 and 2100); give it once"]
 
 
 def test_run_help_states_each_default_once(capsys):

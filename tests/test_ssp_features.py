@@ -258,3 +258,26 @@ def test_an_ssv_value_with_xml_characters_reads_back_as_it_was():
     ns = {"ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues"}
     assert root.get("name") == 'set "x" & y'
     assert root.find(".//ssv:String", ns).get("value") == text
+
+
+def test_a_damaged_member_of_the_ssp_is_one_error_naming_it(build_dir, tmp_path):
+    """Bytes flipped inside a member (a bad download, a failing disk): its CRC no longer checks, and the
+    load says which member, as an SspError (the command's one line, exit 2), not zipfile's traceback."""
+    import zipfile
+    src = build_dir / "CarCaravan.ssp"
+    damaged = tmp_path / "damaged.ssp"
+    data = bytearray(src.read_bytes())
+    with zipfile.ZipFile(src) as z:
+        info = z.getinfo("resources/Caravan.fmu")
+    # the member's data starts after its local header: 30 bytes, then its name and extra field, whose
+    # lengths the header's last four bytes give
+    h = info.header_offset
+    start = h + 30 + int.from_bytes(data[h + 26:h + 28], "little") + int.from_bytes(data[h + 28:h + 30], "little")
+    middle = start + info.compress_size // 2
+    data[middle:middle + 200] = bytes(b ^ 0xFF for b in data[middle:middle + 200])
+    damaged.write_bytes(bytes(data))
+    with pytest.raises(SspError) as err:
+        load_ssp(damaged, "baseline")
+    said = str(err.value)
+    assert said.startswith(f"{damaged}: member resources/Caravan.fmu is damaged"), said
+    assert "\n" not in said

@@ -121,7 +121,9 @@ def test_stabiliser_is_its_describing_function_and_unmeasurable_speeds_say_why(b
 
 @pytest.mark.parametrize("args,needle", [
     (["--speeds", "15"], "at least two speeds"),
-    (["--speeds", "15,0"], "must be > 0"),
+    (["--speeds", "15,0"], "must be a finite number > 0 m/s, got 0"),
+    (["--speeds", "-15,20"], "must be a finite number > 0 m/s, got -15"),   # not argparse's "expected one argument"
+    (["--speeds", "inf,20"], "must be a finite number > 0 m/s, got inf"),
     (["--speeds", "20,20"], "given twice"),
     (["--set", "towball.stabiliser_moment=-1"], "stabiliser_moment"),     # checked by the FMU only
     (["--set", "caravan.tyre_file=tyre.txt"], "unknown tyre file type"),
