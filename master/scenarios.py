@@ -49,8 +49,8 @@ def _driver_defaults() -> dict[str, Any]:
 _DRIVER_FACTS = ("steer_amplitude", "steer_start", "steer_duration", "set_speed", "pad_radius",
                  "speed_ramp_duration")
 _DRIVER = _driver_defaults()
-# The thesis' impulse, as the driver's open-loop input states it (degrees to 1e-9: 60, not 59.99999999999999)
 MAX_STEERING_WHEEL_DEG = 720.0    # two turns either way: beyond a car's steering lock
+# The thesis' impulse, as the driver's open-loop input states it (degrees to 1e-9: 60, not 59.99999999999999)
 IMPULSE_AMPLITUDE_DEG = round(math.degrees(_DRIVER["steer_amplitude"]), 9)
 IMPULSE_START = float(_DRIVER["steer_start"])       # s
 IMPULSE_WIDTH = float(_DRIVER["steer_duration"])    # s (the thesis does not state it)
