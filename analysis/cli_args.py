@@ -20,15 +20,14 @@ def parse_sets(items) -> dict[str, object]:
     ValueError naming the first item that is not of that form, or a parameter set twice (the last
     would win unseen, as a name twice in a --parameters file is refused too)."""
     out: dict[str, object] = {}
-    said: dict[str, str] = {}
     for item in items or []:
         key, sep, value = item.partition("=")
         component, _, name = key.strip().partition(".")
         if not sep or not component or not name or not value:
             raise ValueError(f"--set {item!r}: expected component.parameter=value")
-        if key.strip() in said:
-            raise ValueError(f"--set {key.strip()} is given twice ({said[key.strip()]} and {value}); give it once")
-        said[key.strip()] = value
+        if key.strip() in out:      # the first value as it was given (a SetNumber keeps its text)
+            first = getattr(out[key.strip()], "text", out[key.strip()])
+            raise ValueError(f"--set {key.strip()} is given twice ({first} and {value}); give it once")
         try:
             out[key.strip()] = SetNumber(value)
         except ValueError:

@@ -107,8 +107,8 @@ def stability_map(args: argparse.Namespace) -> int:
     short = [r for r in rows if r["critical_speed"] is None
              and (r["stable_up_to"] is None or r["stable_up_to"] < V_RANGE[1])]
     top = f"without a crossing up to {V_RANGE[1]:g} m/s (the top of the range searched)"
-    span = "" if not crit else (f"{min(crit):.1f}" if f"{min(crit):.1f}" == f"{max(crit):.1f}"
-                                else f"{min(crit):.1f} to {max(crit):.1f}")
+    ends = sorted({f"{min(crit):.1f}", f"{max(crit):.1f}"}, key=float) if crit else []
+    span = " to ".join(ends)      # one value where every crossing rounds alike
     parts = [f"{len(crit)} with a critical speed, {span} m/s" if crit else "",
              f"{len(rows) - len(crit) - len(short)} {top}" if len(rows) - len(crit) - len(short) else ""]
     if short:
