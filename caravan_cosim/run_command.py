@@ -44,16 +44,14 @@ def _dest(option: str) -> str:
 def run(args: argparse.Namespace) -> int:
     from master.algorithms import STRATEGIES, AlgorithmSettings
     from master.plot_worker import PlotWorker
-    from master.scenarios import (STEERING_SETTINGS, Scenario, ScenarioError, load_scenario_file, scenario_parameters,
-                            unread_settings)
+    from master.scenarios import (SCENARIO_FIELDS, STEERING_SETTINGS, Scenario, ScenarioError, contradicting_settings,
+                                  load_scenario_file, scenario_parameters, unread_settings)
 
     if not Path(args.out).name or Path(args.out).resolve() == Path("/"):
         raise UserError(f"--out must name a folder for the results, got {args.out!r}")
     try:
-        if args.config:
-            scenario = load_scenario_file(Path(args.config))
-        else:
-            scenario = Scenario()
+        from_file = load_scenario_file(Path(args.config)) if args.config else None
+        scenario = from_file or Scenario()
         changes = {field: getattr(args, _dest(opt)) for opt, field in RUN_SCENARIO_OPTIONS.items()
                    if getattr(args, _dest(opt)) is not None}
         option = {field: opt for opt, field in RUN_SCENARIO_OPTIONS.items()}
@@ -69,6 +67,14 @@ def run(args: argparse.Namespace) -> int:
         implied = scenario_parameters(replace(scenario, extra={}))
         settings, origins = _changes(args, fmu_settings=True, under=scenario.extra,
                                      under_origin=f"{args.config}: [parameters]")
+        in_file = {f for f in SCENARIO_FIELDS if args.config and f not in changes
+                   and getattr(from_file, f) != getattr(Scenario(), f)}
+        for field, key, ours, theirs in contradicting_settings(scenario, set(changes) | in_file, settings):
+            value = _shown(getattr(scenario, field))
+            asked = f"{args.config}: {field} = {value}" if field in in_file else f"{option[field]} {value}"
+            told = f"{origins[key]} {key}" if origins[key].endswith(("--set", "]")) else f"{origins[key]}: {key}"
+            raise ScenarioError(f"{asked} sets {key} = {_shown(ours)}, and {told} = {_shown(theirs)} "
+                                "says otherwise; give one of them")
     except ScenarioError as exc:
         raise UserError(str(exc)) from None
     if scenario.name == "table":

@@ -185,24 +185,44 @@ def load_scenario_file(path: Path) -> Scenario:
         raise ScenarioError(f"{path}: {exc}") from None
 
 
+# Each component parameter a scenario sets: the scenario field it realises (a setting of both
+# contradicts, `contradicting_settings`) and its value from the resolved scenario (None: not set).
+_SCENARIO_PARAMETERS: tuple[tuple[str, str, Any], ...] = (
+    ("car.initial_speed", "speed", lambda s: s.speed),
+    ("caravan.initial_speed", "speed", lambda s: s.speed if s.system == "CarCaravan" else None),
+    ("driver.steering_mode", "name", lambda s: {"straight": "none"}.get(s.name, s.name)),
+    ("driver.steer_amplitude", "amplitude_deg", lambda s: math.radians(s.amplitude_deg)),
+    ("driver.steer_start", "start_time", lambda s: s.start_time),
+    ("driver.steer_duration", "duration", lambda s: s.duration),
+    ("driver.set_speed", "speed", lambda s: s.speed),
+    ("driver.final_set_speed", "final_speed", lambda s: s.speed if s.final_speed is None else s.final_speed),
+    ("driver.speed_ramp_duration", "ramp_time", lambda s: s.ramp_time),
+    ("driver.pad_radius", "radius", lambda s: s.radius),
+    ("driver.steer_table_file", "table_file",
+     lambda s: str(Path(s.table_file).resolve()) if s.name == "table" else None),
+)
+
+
 def scenario_parameters(s: Scenario) -> dict[str, Any]:
     """component.parameter settings that realise the scenario."""
     s = s.resolved()
-    mode = {"straight": "none"}.get(s.name, s.name)
-    p: dict[str, Any] = {
-        "car.initial_speed": s.speed,
-        "driver.steering_mode": mode,
-        "driver.steer_amplitude": math.radians(s.amplitude_deg),
-        "driver.steer_start": s.start_time,
-        "driver.steer_duration": s.duration,
-        "driver.set_speed": s.speed,
-        "driver.final_set_speed": s.speed if s.final_speed is None else s.final_speed,
-        "driver.speed_ramp_duration": s.ramp_time,
-        "driver.pad_radius": s.radius,
-    }
-    if s.name == "table":
-        p["driver.steer_table_file"] = str(Path(s.table_file).resolve())
-    if s.system == "CarCaravan":
-        p["caravan.initial_speed"] = s.speed
+    p = {key: value for key, _, of in _SCENARIO_PARAMETERS if (value := of(s)) is not None}
     p.update(s.extra)
     return p
+
+
+def contradicting_settings(s: Scenario, given_fields, settings: dict[str, Any]) -> list[tuple[str, str, Any, Any]]:
+    """(field, parameter, the scenario's value, the setting's value) for each parameter that a scenario
+    field the user gave (`given_fields`) sets and `settings` sets to something else: `--amplitude 30`
+    with `--set driver.steer_amplitude=0.5` asks for two amplitudes, and one would be dropped unsaid."""
+    implied = scenario_parameters(replace(s, extra={}))
+    found = []
+    for key, source, _ in _SCENARIO_PARAMETERS:
+        if source not in given_fields or key not in settings or key not in implied:
+            continue
+        ours, theirs = implied[key], settings[key]
+        same = (ours == theirs if isinstance(ours, str) or isinstance(theirs, (str, bool))
+                else isinstance(theirs, (int, float)) and math.isclose(ours, theirs, rel_tol=1e-9, abs_tol=1e-12))
+        if not same:
+            found.append((source, key, ours, theirs))
+    return found

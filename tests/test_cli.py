@@ -79,6 +79,11 @@ def test_animation_is_written_on_request(build_dir, tmp_path):
     # the scenario starts both vehicles alike; a start of one alone cannot be coupled
     (["--set", "caravan.initial_speed=5"], "towball: the car's ball and the caravan's coupling head start 20 m/s"),
     (["--set", "caravan.initial_hitch_x=50"], "start 50 m apart"),
+    # an option and a --set of the parameter it sets ask for two values; neither is dropped unsaid
+    (["--amplitude", "30", "--set", "driver.steer_amplitude=0.5"],
+     "--amplitude 30 sets driver.steer_amplitude = 0.523599, and --set driver.steer_amplitude = 0.5 says otherwise"),
+    (["--scenario", "step", "--set", "driver.steering_mode=sine"], "--scenario 'step' sets driver.steering_mode"),
+    (["--speed", "20", "--set", "car.initial_speed=22"], "--speed 20 sets car.initial_speed = 20, and --set"),
 ])
 def test_user_mistakes_exit_2_with_one_line(build_dir, tmp_path, capsys, args, needle):
     if "--ssp" not in args:
@@ -322,15 +327,34 @@ def test_a_config_files_parameter_mistake_names_the_file(build_dir, tmp_path, ca
     ('name = ["impulse"]', "unknown scenario ['impulse']"),
     ('speed = true', "scenario setting 'speed' must be a finite number, got True"),
     ('amplitude_deg = "large"', "scenario setting 'amplitude_deg' must be a finite number, got 'large'"),
+    ('amplitude_deg = 30.0\n[parameters]\n"driver.steer_amplitude" = 0.5',
+     "amplitude_deg = 30 sets driver.steer_amplitude = 0.523599, and "),
 ])
 def test_a_config_files_scenario_mistake_names_the_file_and_the_setting(build_dir, tmp_path, capsys,
                                                                        settings, needle):
     config = tmp_path / "scenario.toml"
-    config.write_text(settings + "\nstop_time = 0.2\n")
+    config.write_text("stop_time = 0.2\n" + settings + "\n")     # (a [parameters] table comes last)
     assert main(["run", "--ssp", str(build_dir / "CarCaravan.ssp"), "--config", str(config),
                  "--out", str(tmp_path / "r"), "--quiet"]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "scenario.toml: " in err and needle in err
+
+
+def test_a_scenario_setting_and_a_parameter_setting_contradict_only_where_both_are_given_and_differ():
+    from master.scenarios import Scenario, contradicting_settings
+    thirty = Scenario(amplitude_deg=30.0)
+    assert contradicting_settings(thirty, {"amplitude_deg"}, {"driver.steer_amplitude": 0.5}) == [
+        ("amplitude_deg", "driver.steer_amplitude", pytest.approx(0.5235987755982988, rel=1e-15), 0.5)]
+    # the same value twice is no contradiction; nor a parameter whose field the user did not give
+    assert contradicting_settings(thirty, {"amplitude_deg"}, {"driver.steer_amplitude": 0.5235987755982988}) == []
+    assert contradicting_settings(thirty, {"speed"}, {"driver.steer_amplitude": 0.5}) == []
+    # the speed gives the end of the ramp only where no final speed is given: a ramp to 25 m/s is meant
+    assert contradicting_settings(Scenario(speed=20.0), {"speed"}, {"driver.final_set_speed": 25.0}) == []
+    # a car alone has no caravan whose start speed the speed would set
+    assert contradicting_settings(Scenario(speed=20.0, system="CarAlone"), {"speed"},
+                                  {"caravan.initial_speed": 22.0}) == []
+    assert [c[1] for c in contradicting_settings(Scenario(speed=20.0), {"speed"},
+                                                 {"caravan.initial_speed": 22.0})] == ["caravan.initial_speed"]
 
 
 def test_a_setting_the_final_scenario_does_not_read_is_refused_wherever_it_was_given():
