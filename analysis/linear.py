@@ -53,6 +53,15 @@ KNOWN_DISAGREEMENT = ("read with the model's known disagreement: with Appendix F
                       "where the thesis' combination snakes, at about 36-40 m/s, its damping is lower at "
                       "15-20 m/s, and where both find a crossing ours lies 7-19 m/s higher, so its critical "
                       "speeds are optimistic; docs/validation.md, finding 1")
+# A parameter set that is not a caravan of Appendix F's kind is read as what it stands for instead.
+_READ_AS = {"thesis-program": "read as what the parameter set stands for: what the thesis' tables imply its "
+                              "program computed (its printed equations with a low sprung CoG), not a real caravan; "
+                              "docs/validation.md, \"What the thesis' program computed\""}
+
+
+def known_disagreement(parameter_set: str = "baseline") -> str:
+    """The note every answer of the eigenvalues on `parameter_set` is read with."""
+    return _READ_AS.get(parameter_set, KNOWN_DISAGREEMENT)
 
 
 @functools.lru_cache(maxsize=None)

@@ -542,7 +542,7 @@ def describe(result: dict) -> list[str]:
         lines.append(result["regression_note"])
     if eig.get("per_speed") is not None:
         # the one thing every answer here inherits, said where the answer is read
-        lines.append(f"  ({ln.KNOWN_DISAGREEMENT})")
+        lines.append(f"  ({ln.known_disagreement(result.get('parameter_set', 'baseline'))})")
     if result.get("levers"):
         lines.extend(describe_levers(result["levers"]))
     return lines

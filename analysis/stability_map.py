@@ -197,6 +197,16 @@ def _axis_label(name: str) -> str:
     return f"{name} [{unit}]" if unit else name
 
 
+def _middle_of_longest(pieces) -> tuple[float, float]:
+    """The point half-way along the longest of a contour line's pieces (arrays of x, y vertices)."""
+    def length(p):
+        return float(np.hypot(*np.diff(p, axis=0).T).sum()) if len(p) > 1 else 0.0
+    piece = max(pieces, key=length)
+    along = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(piece, axis=0).T))])
+    half = along[-1] / 2
+    return float(np.interp(half, along, piece[:, 0])), float(np.interp(half, along, piece[:, 1]))
+
+
 def plot_map(path: Path, x: Axis, y: Axis, rows: Sequence[dict], title: str = "",
              mark: tuple | None = None) -> None:
     import matplotlib
@@ -217,7 +227,9 @@ def plot_map(path: Path, x: Axis, y: Axis, rows: Sequence[dict], title: str = ""
     for v, label in ((80 / 3.6, "80 km/h"), (100 / 3.6, "100 km/h")):
         if np.nanmin(z) < v < np.nanmax(z):
             c = ax.contour(x.values, y.values, z, levels=[v], colors="k", linewidths=1.5)
-            ax.clabel(c, fmt={v: label}, fontsize=8)
+            # the label at the middle of the line's longest piece (matplotlib's own place can be a
+            # corner of the axes, where the label is cut)
+            ax.clabel(c, fmt={v: label}, fontsize=8, manual=[_middle_of_longest(c.allsegs[0])])
     inside = mark is not None and None not in mark and all(
         min(a.values) <= m <= max(a.values) for a, m in zip((x, y), mark))
     if inside:              # (outside the grid it would stretch the axes away from the map)

@@ -69,7 +69,7 @@ def stability(args: argparse.Namespace) -> int:
 def stability_map(args: argparse.Namespace) -> int:
     from analysis.cli_args import changes_text
     from analysis.parallel import SchedulerError
-    from analysis.linear import KNOWN_DISAGREEMENT
+    from analysis.linear import known_disagreement
     from analysis.stability import eigen_overrides
     from analysis.stability_map import V_RANGE, Axis, parameter_value, plot_map, run_map
     from vehicle_physics.parameters import ParameterError
@@ -120,7 +120,7 @@ def stability_map(args: argparse.Namespace) -> int:
     if heavy:
         parts.append(f"{heavy} tail-heavy (a ball load below zero; map.csv)")
     print(f"{len(rows)} points: " + ", ".join(p for p in parts if p))
-    print(f"  ({KNOWN_DISAGREEMENT})")
+    print(f"  ({known_disagreement(args.parameter_set)})")
     print(f"wrote {out / 'map.csv'} and map.png ({time.perf_counter() - t0:.1f} s)")
     return 0
 
@@ -143,7 +143,7 @@ def levers(args: argparse.Namespace) -> int:
     import dataclasses
     from analysis.cli_args import changes_text
     from analysis.levers import describe_levers, lever_table, load_levers, plot_levers
-    from analysis.linear import KNOWN_DISAGREEMENT, critical_speed_of, no_crossing_text, search_range
+    from analysis.linear import critical_speed_of, known_disagreement, no_crossing_text, search_range
     from analysis.stability import (EIGEN_RANGE, check_parameters, combination_summary, describe_combination,
                                     eigen_overrides)
     from vehicle_physics.equilibrium import EquilibriumError
@@ -201,7 +201,7 @@ def levers(args: argparse.Namespace) -> int:
     print(("critical speed " + f"{crit:.1f} m/s" + (f" ({found['note']})" if found.get("note") else "")
            if crit is not None else found.get("note")
            or no_crossing_text(v_max)))
-    print(f"  ({KNOWN_DISAGREEMENT})")
+    print(f"  ({known_disagreement(args.parameter_set)})")
     for line in describe_levers(table):
         print(line)
     print(f"wrote {out / 'levers.json'} and levers.png ({time.perf_counter() - t0:.1f} s)")

@@ -336,3 +336,16 @@ def test_a_mass_set_alone_is_said_to_hold_the_inertias_the_mass_lever_moves_with
         assert main(["levers", "--set", "caravan.sprung_mass=1100", "--set", "caravan.yaw_inertia=1400",
                      "--out", str(tmp_path / "b")]) == 0
     assert not any("moves it alone" in r.getMessage() for r in caplog.records)
+
+
+def test_the_note_an_answer_is_read_with_fits_the_parameter_set(tmp_path, capsys):
+    """The known disagreement is Appendix F's caravan's (no crossing where the thesis snakes); the set
+    thesis-program finds one, and is read as what it stands for instead."""
+    from analysis.linear import KNOWN_DISAGREEMENT, _READ_AS
+    from master.ssp_sets import parameter_sets
+    assert set(_READ_AS) <= set(parameter_sets())               # each names a set that exists
+    assert main(["levers", "--parameter-set", "thesis-program", "--out", str(tmp_path / "t")]) == 0
+    text = capsys.readouterr().out
+    assert _READ_AS["thesis-program"] in text and KNOWN_DISAGREEMENT not in text
+    assert main(["levers", "--parameter-set", "condition2", "--out", str(tmp_path / "c")]) == 0
+    assert KNOWN_DISAGREEMENT in capsys.readouterr().out

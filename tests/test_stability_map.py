@@ -197,3 +197,14 @@ def test_the_map_counts_tail_heavy_points_apart_and_warns_of_an_axis_in_millimet
     assert main(["map", "--x", "caravan.hitch_to_cogg=3:3.1:2", "--y", "caravan.yaw_inertia=1000:1100:2",
                  "--quiet", "--out", str(tmp_path / "t")]) == 2
     assert "--x caravan.hitch_to_cogg: component 'caravan' has no parameter" in capsys.readouterr().err
+
+
+def test_a_speed_line_is_labelled_half_way_along_its_longest_piece_not_at_a_corner():
+    """matplotlib's own label place can be the end of a short line in a corner of the axes, where the
+    label is cut (the 3 x 3 map's '100 km/h'); the label goes half-way along the line instead."""
+    import numpy as np
+    from analysis.stability_map import _middle_of_longest
+    short = np.array([[0.0, 0.0], [0.1, 0.0]])
+    bent = np.array([[0.0, 1.0], [3.0, 1.0], [3.0, 2.0]])        # 4 long: half-way is 2 along the first leg
+    assert _middle_of_longest([short, bent]) == pytest.approx((2.0, 1.0))
+    assert _middle_of_longest([np.array([[1.0, 1.0], [1.0, 3.0]])]) == pytest.approx((1.0, 2.0))
