@@ -119,6 +119,17 @@ def ssd_text(system: str | SystemDescription, fmu_dir: Path, parameter_set: str)
         lines.append(f'      <ssd:Connection startElement="{c.source_unit}" startConnector="{c.source_variable}" '
                      f'endElement="{c.target_unit}" endConnector="{c.target_variable}"/>')
     lines += ["    </ssd:Connections>", "    <ssd:Annotations>",
+              # OMSimulator imports an .ssp only with its own master named (SSP 1.0 cannot say whether a
+              # system is weakly or strongly coupled): its fixed-step master, at the step a master that
+              # holds its inputs needs for the stiff link (libcosim's, docs/toolchains.md). It reads
+              # only the first annotation of a system, so this one comes first.
+              f'      <ssc:Annotation type="{OMS_ANNOTATION}">',
+              f'        <oms:Annotations xmlns:oms="{OMS_NS}">',
+              "          <oms:SimulationInformation>",
+              f'            <oms:FixedStepMaster description="oms-ma" stepSize="{FOREIGN_MASTER_STEP!r}"/>',
+              "          </oms:SimulationInformation>",
+              "        </oms:Annotations>",
+              "      </ssc:Annotation>",
               f'      <ssc:Annotation type="{MASTER_ANNOTATION}">',
               f'        <cc:Master xmlns:cc="{CC_NS}">',
               f'          <cc:StepOrder>{" ".join(desc.step_order)}</cc:StepOrder>']
@@ -129,16 +140,6 @@ def ssd_text(system: str | SystemDescription, fmu_dir: Path, parameter_set: str)
                      f'velocitiesA="{" ".join(b.velocity_a)}" elementB="{b.unit_b}" '
                      f'forcesB="{" ".join(b.force_b)}" velocitiesB="{" ".join(b.velocity_b)}"/>')
     lines += ["        </cc:Master>", "      </ssc:Annotation>",
-              # OMSimulator imports an .ssp only with its own master named (SSP 1.0 cannot say whether a
-              # system is weakly or strongly coupled): its fixed-step master, at the step a master that
-              # holds its inputs needs for the stiff link (libcosim's, docs/toolchains.md)
-              f'      <ssc:Annotation type="{OMS_ANNOTATION}">',
-              f'        <oms:Annotations xmlns:oms="{OMS_NS}">',
-              "          <oms:SimulationInformation>",
-              f'            <oms:FixedStepMaster description="oms-ma" stepSize="{FOREIGN_MASTER_STEP!r}"/>',
-              "          </oms:SimulationInformation>",
-              "        </oms:Annotations>",
-              "      </ssc:Annotation>",
               "    </ssd:Annotations>",
               "  </ssd:System>", "  <ssd:Units>"]
     for name in sorted(units):

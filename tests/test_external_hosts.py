@@ -10,6 +10,7 @@ libcosimpy / ecospy (test extras on Linux / CPython 3.11; ecospy needs
 Debian's libtbb12, which scripts/setup-venv installs when it can) are missing.
 """
 import math
+import os
 import shutil
 import zipfile
 
@@ -164,3 +165,36 @@ def test_a_runs_run_ssp_repeats_it_in_libcosim_with_no_caravan_cosim(tmp_path):
     peak = np.max(np.abs(ours))
     assert peak > math.radians(2.0)
     assert np.max(np.abs(art - ours)) < 0.01 * peak
+
+
+OMSIMULATOR = shutil.which(os.environ.get("OMSIMULATOR", "OMSimulator"))
+needs_omsimulator = pytest.mark.skipif(OMSIMULATOR is None, reason="no OMSimulator (set OMSIMULATOR to its executable)")
+
+
+@needs_omsimulator
+@pytest.mark.parametrize("archive,load_n", [("CarCaravan.ssp", 545.6), ("CarAlone.ssp", None)])
+def test_omsimulator_runs_the_ssp_from_its_command_line(build_dir, tmp_path, archive, load_n):
+    """OMSimulator (its own fixed-step master, named in the .ssd's first annotation, the only one it
+    reads) runs the .ssp as a C host, with nothing of the project in its environment: straight
+    running at 25 m/s stays straight and the ball carries the static nose load. It imports no String
+    connector or value (the FMUs keep their defaults, the baseline's): those, and only those, are the
+    errors it logs."""
+    import csv
+    import subprocess
+    proc = subprocess.run([OMSIMULATOR, "--stopTime=1", "--resultFile=out.csv", str(build_dir / archive)],
+                          cwd=tmp_path, env={"PATH": "/usr/bin:/bin", "HOME": str(tmp_path)},
+                          capture_output=True, text=True, timeout=300)
+    log = proc.stdout + proc.stderr
+    assert proc.returncode == 0, log
+    errors = [line for line in log.splitlines() if line.startswith("error:")]
+    assert errors and all('with type "String"' in e or "Unknown ParameterBinding-type" in e for e in errors), errors
+    with open(tmp_path / "out.csv") as f:
+        rows = list(csv.reader(f))
+    column = {".".join(name.split(".")[-2:]): i for i, name in enumerate(rows[0])}     # (model.system.unit.name)
+    data = np.array([[float(x) for x in row] for row in rows[1:]])
+    assert data[-1, 0] == pytest.approx(1.0)
+    assert np.all(np.abs(data[:, column["car.speed"]] - 25.0) < 1e-6)
+    assert np.max(np.abs(data[:, column["car.yaw_rate"]])) < 1e-9
+    if load_n is not None:
+        assert np.max(np.abs(data[:, column["towball.articulation_angle"]])) < 1e-9
+        assert np.all(np.abs(data[:, column["towball.car_fz"]] - load_n) < 0.1)

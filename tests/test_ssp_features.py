@@ -245,7 +245,11 @@ def test_every_ssd_of_the_build_is_valid_ssp_1_0_and_names_a_master_for_omsimula
             for name in (n for n in z.namelist() if n.endswith(".ssd")):
                 root = etree.fromstring(z.read(name))
                 assert schema.validate(root), (archive, name, schema.error_log.last_error)
-                master = root.find(f".//{oms}FixedStepMaster")
+                # found as OMSimulator looks for it: in the first annotation of the system (it reads
+                # no other; behind our own master's, it failed: "[NewSystem] internal error")
+                first = root.find("{*}System/{*}Annotations")[0]
+                assert first.get("type") == "org.openmodelica", (archive, name)
+                master = first.find(f"{oms}Annotations/{oms}SimulationInformation/{oms}FixedStepMaster")
                 assert master is not None and master.get("description") == "oms-ma", (archive, name)
                 assert float(master.get("stepSize")) == FOREIGN_MASTER_STEP
 
