@@ -22,6 +22,7 @@ OMS_NS = "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/sche
 
 
 DEFAULT_SSD = "SystemStructure.ssd"
+NEWER_SSP_VERSIONS = ("2.0",)      # read as SSP 1.0 where their content is SSP 1.0's
 
 
 def variant_ssd(parameter_set: str, default_set: str) -> str:
@@ -172,17 +173,31 @@ def _fmpy_reads_as_ssp_means():
         return read
 
     def validate(root, schema_file):
+        url = root.getroottree().docinfo.URL
+        name = PurePosixPath(url).name if url else DEFAULT_SSD
+        checked = root
+        if root.get("version") in NEWER_SSP_VERSIONS:
+            # a file of a later SSP version (OMSimulator writes 2.0) in SSP 1.0's namespaces: read as
+            # SSP 1.0 where its content is SSP 1.0's, checked as such, and said once per file
+            import copy
+            checked = copy.deepcopy(root)
+            checked.set("version", "1.0")
         try:
-            fmpy_validate(root, schema_file)
+            fmpy_validate(checked, schema_file)
         except Exception as exc:
-            url = root.getroottree().docinfo.URL
-            name = PurePosixPath(url).name if url else None
-            if name and name != DEFAULT_SSD:
-                raise Exception(str(exc).replace(f"validate {DEFAULT_SSD}:", f"validate {name}:", 1)) from None
-            raise
+            said = str(exc)
+            if checked is not root:
+                said = said.replace(f"validate {DEFAULT_SSD}:", f"validate {DEFAULT_SSD} (SSP {root.get('version')}, "
+                                    "checked as SSP 1.0, the version this master reads):", 1)
+            if name != DEFAULT_SSD:
+                said = said.replace(f"validate {DEFAULT_SSD}", f"validate {name}", 1)
+            raise Exception(said) from None
+        if checked is not root and name not in read_as_1_0:
+            read_as_1_0.append(name)
+    read_as_1_0: list[str] = []
     fs.validate_tree, fs.read_ssv, fs.read_ssm = validate, decoded(fmpy_read_ssv), decoded(fmpy_read_ssm)
     try:
-        yield
+        yield read_as_1_0
     finally:
         fs.validate_tree, fs.read_ssv, fs.read_ssm = fmpy_validate, fmpy_read_ssv, fmpy_read_ssm
 
@@ -202,8 +217,19 @@ def _refuse_sources_in_components(root, where: str) -> None:
 
 def _read_variant(ssp_path: Path, member: str):
     """fmpy's read_ssd for any .ssd member of the archive (it reads SystemStructure.ssd only)."""
-    with _fmpy_reads_as_ssp_means():
-        return _read_variant_unchecked(ssp_path, member)
+    with _fmpy_reads_as_ssp_means() as read_as_1_0:
+        ssd = _read_variant_unchecked(ssp_path, member)
+    key = (str(Path(ssp_path).resolve()), member)
+    if read_as_1_0 and key not in _SAID_READ_AS_1_0:      # (an archive is read more than once per run)
+        _SAID_READ_AS_1_0.add(key)
+        logging.getLogger("caravan_cosim").warning(
+            "%s: %s state%s a later SSP version (%s): read as SSP 1.0, whose schema %s content meets; "
+            "what the later version adds is not read", Path(ssp_path).name, ", ".join(read_as_1_0),
+            "" if len(read_as_1_0) > 1 else "s", "/".join(NEWER_SSP_VERSIONS), "their" if len(read_as_1_0) > 1 else "its")
+    return ssd
+
+
+_SAID_READ_AS_1_0: set[tuple[str, str]] = set()
 
 
 def _read_variant_unchecked(ssp_path: Path, member: str):

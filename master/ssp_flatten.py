@@ -7,7 +7,7 @@ from dataclasses import dataclass
 from typing import Mapping
 
 from .ssp_archive import SspError
-from .ssp_values import binding_values
+from .ssp_values import BoundValue, binding_values
 
 
 @dataclass(frozen=True)
@@ -37,8 +37,10 @@ def flatten_system(system, where: str, transformations: Mapping[tuple, tuple[flo
     A component keeps its own name, which must then be unique in the whole tree (it is the unit's
     name on the command line). A binding on a system names its parameters by the path of elements
     below it ("car.yaw_inertia", "TowCar.car.yaw_inertia"); its values apply after the components'
-    own, an outer system's after an inner one's (the integrator's level has the last word); a
-    system's own parameters (an unqualified name) are refused by name. `transformations`
+    own, an outer system's after an inner one's (the integrator's level has the last word). A value
+    bound to a system's own connector (a parameter, or an input nothing drives) reaches the
+    component connectors its connections lead to, after every binding (OMSimulator's reading: it
+    takes the system parameter's value over the component's own binding). `transformations`
     (connection_transformations) are the connections' linear transformations; `where` names the
     file for the messages."""
     comps, edges = [], []          # edges: (start node, end node, (factor, offset, unit conversion))
@@ -68,7 +70,7 @@ def flatten_system(system, where: str, transformations: Mapping[tuple, tuple[flo
         the kind does not say (a parameter, inout, or none given)."""
         if not element:                 # the system's own connector, seen from inside the system
             kind = next((c.kind for c in sys_el.connectors if c.name == connector), None)
-            return {"input": "out", "output": "in"}.get(kind)
+            return {"input": "out", "parameter": "out", "output": "in"}.get(kind)
         owner = next((e for e in sys_el.elements if e.name == element), None)
         kind = next((c.kind for c in getattr(owner, "connectors", []) if c.name == connector), None)
         return {"output": "out", "input": "in"}.get(kind)
@@ -143,7 +145,8 @@ def flatten_system(system, where: str, transformations: Mapping[tuple, tuple[flo
                        f"one path through the subsystems")
     sets = {ps.name for b in [b for _, b in bindings] + [b for c in comps for b in c.parameterBindings]
             for ps in b.parameterValues}
-    return FlatSystem(comps, flat, _system_values(bindings, tree, where), sets)
+    values, unreached = _system_values(bindings, tree, declared, onward, where)
+    return FlatSystem(comps, flat, values, sets, tuple(unreached))
 
 
 @dataclass(frozen=True)
@@ -154,23 +157,68 @@ class FlatSystem:
     # it, in the order they apply (after the component's own bindings)
     system_values: dict
     parameter_sets: set      # the names of the ParameterSets any binding in the tree holds
+    unreached: tuple = ()    # what to say of values bound to system connectors that lead nowhere
 
 
-def _system_values(bindings, tree, where: str) -> dict:
+def _system_values(bindings, tree, declared, onward, where: str) -> tuple[dict, list[str]]:
     """The values of bindings on systems, each resolved to its component: a name is the path of
-    elements below the binding's system, dot-separated, ending in the component's parameter."""
+    elements below the binding's system, dot-separated, ending in the component's parameter, or in
+    a system's own connector, whose value then goes along its connections to the component
+    connectors they reach (transformed on the way), after every binding, an outer system's
+    connector's after an inner one's. Also a line for each such value that reaches no component."""
     out: dict[str, list] = {}
+    unreached: list[str] = []
+    on_connectors: list[tuple[tuple, BoundValue]] = []      # (the system connector's node, its value)
     for path, b in bindings:
         for bv in binding_values(b):
             given, name = bv.given, bv.name
             head, _, rest = name.partition(".")
-            kinds = tree[path]
+            at, kinds = path, tree[path]
             while rest and kinds.get(head, (None,))[0] == "system":
-                kinds = tree[kinds[head][1]]
+                at = kinds[head][1]
+                kinds = tree[at]
                 head, _, rest = rest.partition(".")
+            if not rest and head in declared[at]:
+                on_connectors.append((("system", at, head), bv))
+                continue
             if not rest or kinds.get(head, (None,))[0] != "component":
                 raise SspError(f"{where}: {b.source or 'its inline parameter values'}: parameter '{given}' of the "
                                f"system '{'/'.join(path)}' "
-                               f"names no component's parameter (a system's own parameters are not supported)")
+                               f"names no component's parameter and no connector of a system")
             out.setdefault(kinds[head][1], []).append(dataclasses.replace(bv, name=rest))
-    return out
+    on_connectors.sort(key=lambda nb: -len(nb[0][1]))      # inner systems' connectors first
+    for start, bv in on_connectors:
+        reached = _reached_components(start, onward)
+        if not reached:
+            unreached.append(f"{where}: {bv.source or 'its inline parameter values'}: the value bound to the "
+                             f"connector '{start[2]}' of the system '{'/'.join(start[1])}' reaches no component "
+                             "(no connection leads on from it)")
+        for (component, connector), (factor, offset) in reached.items():
+            out.setdefault(component, []).append(dataclasses.replace(
+                bv, name=connector, transformation=_composed(bv.transformation, factor, offset)))
+    return out, unreached
+
+
+def _reached_components(start: tuple, onward: Mapping[tuple, list]) -> dict[tuple[str, str], tuple[float, float]]:
+    """The component connectors the connections from a system connector lead to, each with the
+    (factor, offset) its path's transformations compose to."""
+    reached: dict[tuple[str, str], tuple[float, float]] = {}
+
+    def follow(at, factor, offset, seen):
+        for nxt, (f, o, _conv) in onward.get(at, []):
+            if nxt in seen:
+                continue
+            if nxt[0] == "component":
+                reached[(nxt[1], nxt[2])] = (f * factor, f * offset + o)
+            else:
+                follow(nxt, f * factor, f * offset + o, seen | {nxt})
+    follow(start, 1.0, 0.0, {start})
+    return reached
+
+
+def _composed(first: tuple[float, float] | None, factor: float, offset: float) -> tuple[float, float] | None:
+    """A value's own transformation (an .ssm entry's) followed by a path's (factor, offset)."""
+    if (factor, offset) == (1.0, 0.0):
+        return first
+    f0, o0 = first or (1.0, 0.0)
+    return factor * f0, factor * o0 + offset

@@ -139,6 +139,10 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
         raise SspError(f"{where}: {exc}") from None
     flat = flatten_system(ssd.system, where, transformations)
     comps, flat_connections = flat.components, flat.connections
+    if not comps:
+        raise SspError(f"{where}: the system '{ssd.system.name}' holds no component (no FMU) to run")
+    for line in flat.unreached:
+        logging.getLogger("caravan_cosim").warning("%s", line)
     names = [c.name for c in comps]
     overrides = dict(overrides or {})
     user_keys = set(overrides)      # the caller's own settings (they win over the scenario's)

@@ -1165,3 +1165,127 @@ def test_units_that_cannot_roll_back_run_on_the_fixed_step_unless_a_master_is_ch
                  "--out", str(tmp_path / "long")]) == 0
     assert "fixed-step master runs at 0.05 s" in capsys.readouterr().out
     assert json.loads((tmp_path / "long" / "summary.json").read_text())["statistics"]["macro_steps"] == 2
+
+
+def _rig_ssp(foreign_ssp, path, reversed_parameter_connection=False):
+    """The foreign tow vehicle inside a subsystem 'Mount' of a system 'Rig' whose own connectors carry
+    values, as OMSimulator's systems do: a parameter 'ball_height' led (negated) to the tow vehicle's
+    ball_z through Mount's 'z', an input 'lateral_push' nothing drives led to its hitch_fy, and a
+    parameter 'lost' connected to nothing. The tow vehicle's own binding sets ball_z too."""
+    import zipfile
+
+    def connector(name, kind):
+        return f'<ssd:Connector name="{name}" kind="{kind}"><ssc:Real/></ssd:Connector>'
+
+    def connection(a, ac, b, bc, extra=""):
+        if reversed_parameter_connection and bc in ("ball_z", "z"):
+            a, ac, b, bc = b, bc, a, ac
+        start = f' startElement="{a}"' if a else ' startElement=""'
+        end = f' endElement="{b}"' if b else ' endElement=""'
+        body = f">{extra}</ssd:Connection>" if extra else "/>"
+        return f'<ssd:Connection{start} startConnector="{ac}"{end} endConnector="{bc}"{body}'
+    own = ('<ssd:ParameterBindings><ssd:ParameterBinding><ssd:ParameterValues><ssv:ParameterSet '
+           'version="1.0" name="own"><ssv:Parameters><ssv:Parameter name="ball_z"><ssv:Real value="-0.3"/>'
+           '</ssv:Parameter></ssv:Parameters></ssv:ParameterSet></ssd:ParameterValues></ssd:ParameterBinding>'
+           '</ssd:ParameterBindings>')
+    mount = ('<ssd:System name="Mount"><ssd:Connectors>' + connector("z", "parameter") + connector("push", "input")
+             + '</ssd:Connectors><ssd:Elements><ssd:Component name="tow" source="resources/LaneChangeTow.fmu">'
+             '<ssd:Connectors>' + connector("ball_z", "parameter") + connector("hitch_fy", "input")
+             + f'</ssd:Connectors>{own}</ssd:Component></ssd:Elements><ssd:Connections>'
+             + connection("", "z", "tow", "ball_z") + connection("", "push", "tow", "hitch_fy")
+             + '</ssd:Connections></ssd:System>')
+    ssd = ('<?xml version="1.0" encoding="UTF-8"?>'
+           '<ssd:SystemStructureDescription xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" '
+           'xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription" '
+           'xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues" version="1.0" name="Rig">'
+           '<ssd:System name="Rig"><ssd:Connectors>' + connector("ball_height", "parameter")
+           + connector("lateral_push", "input") + connector("lost", "parameter") + '</ssd:Connectors>'
+           + _binding("resources/rig.ssv").decode() + f'<ssd:Elements>{mount}</ssd:Elements><ssd:Connections>'
+           + connection("", "ball_height", "Mount", "z", '<ssc:LinearTransformation factor="-1" offset="0"/>')
+           + connection("", "lateral_push", "Mount", "push")
+           + '</ssd:Connections></ssd:System></ssd:SystemStructureDescription>')
+    with zipfile.ZipFile(path, "w") as zf:
+        zf.writestr("SystemStructure.ssd", ssd)
+        zf.writestr("resources/rig.ssv", _ssv({"ball_height": 0.45, "lateral_push": 12.5, "lost": 1.0}))
+        zf.write(foreign_ssp.parent / "LaneChangeTow.fmu", "resources/LaneChangeTow.fmu")
+    return path
+
+
+@pytest.mark.parametrize("reversed_parameter_connection", [False, True])
+def test_a_value_bound_to_a_systems_own_connector_goes_along_its_connections(foreign_ssp, tmp_path, caplog,
+                                                                           reversed_parameter_connection):
+    """A system's own connectors may carry values (SSP 1.0; OMSimulator writes them, and its own test
+    systems were refused here as 'a system's own parameters are not supported'): a parameter's value
+    reaches the component parameter its connections lead to, transformed on the way and over the
+    component's own binding (as OMSimulator takes it), and an input nothing drives holds its value; a
+    value that reaches nothing is said. A parameter connection written from the component's end
+    (SSP 1.0: the kinds, not start and end, say which way it goes) reads the same."""
+    import logging
+    ssp = _rig_ssp(foreign_ssp, tmp_path / "rig.ssp", reversed_parameter_connection)
+    with caplog.at_level(logging.WARNING, logger="caravan_cosim"):
+        loaded = load_ssp(ssp, "baseline")
+    try:
+        assert loaded.parameters["tow"]["ball_z"] == ("Real", -0.45)
+        assert loaded.system.units["tow"].get("ball_z") == -0.45
+        assert loaded.system.units["tow"].get("hitch_fy") == 12.5
+    finally:
+        loaded.system.close()
+    said = [r.getMessage() for r in caplog.records]
+    assert sum("'lost' of the system 'Rig' reaches no component" in m for m in said) == 1, said
+    # a run of it writes the values as they reached the component, and runs again to the same ones
+    out = tmp_path / "run"
+    assert main(["run", "--ssp", str(ssp), "--out", str(out), "--stop-time", "0.1", "--quiet"]) == 0
+    again = load_ssp(out / "run.ssp", "baseline")
+    try:
+        assert again.parameters["tow"]["ball_z"] == ("Real", -0.45)
+        assert again.system.units["tow"].get("hitch_fy") == 12.5
+    finally:
+        again.system.close()
+
+
+def test_a_system_with_no_component_is_one_error_naming_it(foreign_ssp, tmp_path):
+    import zipfile
+    from master.ssp_archive import SspError
+    path = tmp_path / "empty.ssp"
+    with zipfile.ZipFile(path, "w") as zf:
+        zf.writestr("SystemStructure.ssd", '<?xml version="1.0" encoding="UTF-8"?><ssd:SystemStructureDescription '
+                    'xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" '
+                    'xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription" version="1.0" name="E">'
+                    '<ssd:System name="Outer"><ssd:Elements><ssd:System name="Inner"/></ssd:Elements>'
+                    '</ssd:System></ssd:SystemStructureDescription>')
+    with pytest.raises(SspError, match="the system 'Outer' holds no component \\(no FMU\\) to run"):
+        load_ssp(path, "baseline")
+
+
+def test_an_ssp_2_0_file_whose_content_is_ssp_1_0s_is_read_as_it_and_said_once(foreign_ssp, tmp_path, caplog):
+    """OMSimulator writes version="2.0" in SSP 1.0's namespaces; its files were refused by the 1.0
+    schema's version pattern alone. Read as SSP 1.0 where the content meets that schema, said once for
+    the archive (it is read more than once a run); content it does not meet is the schema's error."""
+    import logging
+    import zipfile
+    rig = _rig_ssp(foreign_ssp, tmp_path / "rig.ssp")
+
+    def as_2_0(path, extra=b""):
+        with zipfile.ZipFile(rig) as zin, zipfile.ZipFile(path, "w") as zout:
+            for name in zin.namelist():
+                data = zin.read(name)
+                if name.endswith((".ssd", ".ssv")):
+                    data = data.replace(b'version="1.0" name=', b'version="2.0" name=', 1)   # (not <?xml's)
+                if name.endswith(".ssd"):
+                    data = data.replace(b"<ssd:Elements>", extra + b"<ssd:Elements>", 1)
+                zout.writestr(name, data)
+        return path
+    with caplog.at_level(logging.WARNING, logger="caravan_cosim"):
+        for _ in range(2):
+            loaded = load_ssp(as_2_0(tmp_path / "two.ssp"), "baseline")
+            try:
+                assert loaded.parameters["tow"]["ball_z"] == ("Real", -0.45)
+            finally:
+                loaded.system.close()
+    said = [r.getMessage() for r in caplog.records if "later SSP version" in r.getMessage()]
+    assert said == ["two.ssp: SystemStructure.ssd, rig.ssv state a later SSP version (2.0): read as SSP 1.0, "
+                    "whose schema their content meets; what the later version adds is not read"]
+    from master.ssp_archive import SspError
+    with pytest.raises(SspError, match=r"(?s)validate SystemStructure.ssd \(SSP 2.0, checked as SSP 1.0, the version "
+                                       r"this master reads\).*Unknown"):
+        load_ssp(as_2_0(tmp_path / "newer.ssp", b"<ssd:Unknown/>"), "baseline")
