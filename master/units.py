@@ -130,6 +130,27 @@ def _needed_on_this_platform(member: str) -> bool:
     return not (len(parts) > 2 and parts[0] == "binaries" and parts[1] not in (platform, platform_tuple))
 
 
+def _check_binary_for_this_platform(path: str, model_identifier: str) -> None:
+    """A MasterError saying which platforms an FMU carries binaries for where this one's is missing
+    (fmpy's own error names the scratch folder it unpacked into, gone when the user reads it)."""
+    import zipfile
+    from fmpy import platform, sharedLibraryExtension
+    try:
+        with zipfile.ZipFile(path) as zf:
+            names = zf.namelist()
+    except zipfile.BadZipFile:
+        return                          # (fmpy's reading of it says what is wrong)
+    if f"binaries/{platform}/{model_identifier}{sharedLibraryExtension}" in names:
+        return
+    carried = sorted({n.split("/")[1] for n in names if n.startswith("binaries/") and n.count("/") >= 2
+                      and n.split("/")[1] and n.split("/")[2]})
+    has_sources = any(n.startswith("sources/") and n.endswith((".c", ".cpp")) for n in names)
+    what = (f"binaries for {', '.join(carried)} only" if carried else "no binaries") + (
+        " and its C sources (this master does not compile an FMU)" if has_sources else "")
+    raise MasterError(f"{path}: no binary for this platform ({platform}: binaries/{platform}/"
+                      f"{model_identifier}{sharedLibraryExtension}); the FMU carries {what}")
+
+
 class FmuUnit(Unit):
     """An FMI 2.0 co-simulation FMU (e.g. built by pythonfmu) driven through fmpy.
 
@@ -203,6 +224,7 @@ class FmuUnit(Unit):
             if outs and all(u.dependencies is not None for u in outs):
                 feedthrough = any(dep.causality == "input" for u in outs for dep in u.dependencies)
         self.feedthrough = bool(feedthrough)
+        _check_binary_for_this_platform(self.path, self.model_identifier)
 
         # extract once
         self._tmpdir = tempfile.mkdtemp(prefix=f"cosim_{self.model_identifier}_")

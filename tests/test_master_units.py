@@ -192,6 +192,23 @@ def test_only_this_platform_s_binaries_are_extracted(osc_fmus):
     assert extracted >= set(members) - set(other) and not extracted & set(other)
 
 
+def test_an_fmu_without_this_platforms_binary_says_which_platforms_it_has(osc_fmus, tmp_path):
+    """(Most of OMSimulator's test FMUs carry Windows binaries only; fmpy's error named the scratch
+    folder it had unpacked into, gone when the user reads it.)"""
+    import zipfile
+    import fmpy
+    windows_only = tmp_path / "windows_only.fmu"
+    with zipfile.ZipFile(osc_fmus["OscillatorMass1"]) as zin, zipfile.ZipFile(windows_only, "w") as zout:
+        for item in zin.infolist():
+            if not item.filename.startswith(f"binaries/{fmpy.platform}/"):
+                zout.writestr(item, zin.read(item.filename))
+    with pytest.raises(MasterError) as err:
+        FmuUnit(windows_only)
+    said = str(err.value)
+    assert said.startswith(f"{windows_only}: no binary for this platform ({fmpy.platform}: binaries/{fmpy.platform}/")
+    assert said.endswith("the FMU carries binaries for win64 only") and "cosim_" not in said
+
+
 def test_unit_cannot_be_initialised_twice(osc_fmus):
     with FmuUnit(osc_fmus["OscillatorMass1"], "m") as u:
         _start(u)
