@@ -9,6 +9,7 @@ help the FMU: what it needs it must find itself (fmus/host_shim).
 from __future__ import annotations
 
 import math
+import os
 import platform
 import shutil
 import subprocess
@@ -262,3 +263,23 @@ def test_a_folder_with_a_literal_percent_20_is_a_message_not_another_folder(c_ho
     proc = _run(c_host, tmp_path / "a%20b", guid, model, list(outputs.values())[:1], stop=0.05, encode=True)
     assert proc.returncode == 5, proc.stderr[-3000:]                 # fmi2Instantiate returned NULL
     assert "has \"%20\" in its name" in proc.stderr
+
+
+FMU_CHECKER = shutil.which(os.environ.get("FMU_CHECKER", "fmuCheck.linux64"))
+
+
+@pytest.mark.skipif(FMU_CHECKER is None, reason="no FMU Compliance Checker (set FMU_CHECKER to its fmuCheck)")
+@pytest.mark.parametrize("name", ["Car", "Caravan", "Towball", "Driver"])
+def test_the_fmu_compliance_checker_finds_nothing_to_report(build_dir, tmp_path, name):
+    """modelica-tools' FMU Compliance Checker (not in a registry: built from its sources where it
+    runs) checks each FMU's XML and runs it as co-simulation, in an environment holding only PATH:
+    no warning and no error, from the checker or from the FMU."""
+    proc = subprocess.run([FMU_CHECKER, "-l", "3", "-s", "1", "-h", "0.005", "-o", str(tmp_path / "out.csv"),
+                           "-e", str(tmp_path / "log.txt"), "-t", str(tmp_path), str(build_dir / "fmus" / f"{name}.fmu")],
+                          env={"PATH": "/usr/bin:/bin"}, capture_output=True, text=True, timeout=300)
+    log = (tmp_path / "log.txt").read_text()
+    assert proc.returncode == 0, log
+    assert "FMU reported:\n\t0 warning(s) and error(s)" in log, log
+    assert "\t0 Warning(s)\n\t0 Error(s)" in log, log
+    rows = (tmp_path / "out.csv").read_text().splitlines()
+    assert len(rows) > 100 and all(math.isfinite(float(x)) for x in rows[-1].split(","))
