@@ -34,6 +34,13 @@ def _cluster_options(parser: argparse.ArgumentParser, what: str) -> None:
                                             "default: a local cluster of --jobs workers")
 
 
+class _OneLineParser(argparse.ArgumentParser):
+    """argparse's own errors (a value that is no number, an unknown option) in one line, as the
+    commands' are, with where the options are told instead of the whole usage block."""
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (options: {self.prog} --help)\n")
+
+
 def make_parser() -> argparse.ArgumentParser:
     from analysis.cli_args import STUDY_METHODS as METHODS
     from master.algorithms import ALGORITHMS
@@ -43,7 +50,7 @@ def make_parser() -> argparse.ArgumentParser:
     sc = Scenario()
     from master.system_description import DEFAULT_SYSTEM, SYSTEMS
     codes = "exit codes: " + "; ".join(f"{k} {v}" for k, v in EXIT_CODES.items())
-    ap = argparse.ArgumentParser(prog="caravan-cosim", description=(
+    ap = _OneLineParser(prog="caravan-cosim", description=(
         "Car-caravan lateral stability (Fratila 1994) as an FMI 2.0 co-simulation."), epilog=codes)
     ap.add_argument("-v", "--verbose", action="count", default=0,
                     help="more log output on stderr: -v the FMUs' messages and the master's steps "
@@ -301,9 +308,16 @@ def _with_negative_values_attached(argv: list[str]) -> list[str]:
     return out
 
 
+def _command_parser(ap: argparse.ArgumentParser, command: str) -> argparse.ArgumentParser:
+    sub = next(a for a in ap._actions if isinstance(a, argparse._SubParsersAction))
+    return sub.choices.get(command, ap)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = make_parser()
-    args = ap.parse_args(_with_negative_values_attached(sys.argv[1:] if argv is None else list(argv)))
+    args, extra = ap.parse_known_args(_with_negative_values_attached(sys.argv[1:] if argv is None else list(argv)))
+    if extra:           # said by the command they were given to, whose options they are not
+        _command_parser(ap, args.command).error(f"unrecognized arguments: {' '.join(extra)}")
     _ENDED["command"] = args.command
     _configure_logging(args)
     try:

@@ -210,6 +210,22 @@ def test_a_parameter_set_twice_on_the_command_line_is_one_line_and_exit_2(capsys
         "caravan-cosim: error: --set caravan.yaw_inertia is given twice (2000 and 2100); give it once"]
 
 
+@pytest.mark.parametrize("argv,said", [
+    (["run", "--step", "abc"], "caravan-cosim run: error: argument --step: invalid float value: 'abc' "
+                               "(options: caravan-cosim run --help)"),
+    (["stability", "--no-such", "1"], "caravan-cosim stability: error: unrecognized arguments: --no-such 1 "
+                                      "(options: caravan-cosim stability --help)"),
+    (["nosuch"], "caravan-cosim: error: argument command: invalid choice: 'nosuch'"),
+])
+def test_an_option_argparse_refuses_is_one_line_naming_the_command(capsys, argv, said):
+    """As every other mistake is one line (it printed argparse's whole usage block first)."""
+    with pytest.raises(SystemExit) as stop:
+        main(argv)
+    assert stop.value.code == 2
+    err = capsys.readouterr().err
+    assert len(err.splitlines()) == 1 and err.startswith(said), err
+
+
 def test_run_help_states_each_default_once(capsys):
     """Most of run's defaults come from the scenario and are written in the help itself; an
     appended "(default: None)" would contradict them."""
