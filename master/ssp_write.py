@@ -89,10 +89,13 @@ def ssd_text(system: str | SystemDescription, fmu_dir: Path, parameter_set: str)
     """The .ssd of a system (a name of SYSTEMS, or a description) binding one parameter set."""
     desc = SYSTEMS[system] if isinstance(system, str) else system
     system_name = desc.name
+    # each variant of the .ssp by a name of its own (SSP 1.0: the name a tool offers the variant by;
+    # OMSimulator's reader refuses two variants of one name), the system inside it the same
+    variant = system_name if parameter_set == DEFAULT_SET else f"{system_name}-{parameter_set}"
     lines = ['<?xml version="1.0" encoding="UTF-8"?>',
              '<ssd:SystemStructureDescription xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon"',
              '    xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription"',
-             f'    version="1.0" name="{system_name}">',
+             f'    version="1.0" name="{variant}">',
              f'  <ssd:System name="{system_name}" description={quoteattr(desc.description)}>',
              "    <ssd:Elements>"]
     units: dict = {}
@@ -261,6 +264,8 @@ def write_run_ssp(path: Path, source_ssp: Path, member: str, applied: Mapping[st
     applied = {comp: dict(values) for comp, values in applied.items()}
     with zipfile.ZipFile(source_ssp) as zin:
         root = etree.fromstring(zin.read(member))
+        if member != DEFAULT_SSD:       # the run's system, under the name its SystemStructure.ssd gives it
+            root.set("name", etree.fromstring(zin.read(DEFAULT_SSD)).get("name"))
         fmus = {}          # archive member -> the FMU's bytes with the run's files packed in
         for comp in root.iterfind(".//ssd:Component", ns):
             name = comp.get("name")

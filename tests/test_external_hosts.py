@@ -198,3 +198,42 @@ def test_omsimulator_runs_the_ssp_from_its_command_line(build_dir, tmp_path, arc
     if load_n is not None:
         assert np.max(np.abs(data[:, column["towball.articulation_angle"]])) < 1e-9
         assert np.all(np.abs(data[:, column["towball.car_fz"]] - load_n) < 0.1)
+
+
+OMSIMULATOR_PYTHON = os.environ.get("OMSIMULATOR_PYTHON")     # OMSimulator's lib folder: its package and library
+
+
+@pytest.mark.skipif(not OMSIMULATOR_PYTHON, reason="no OMSimulator Python API (set OMSIMULATOR_PYTHON to its lib folder)")
+def test_omsimulators_own_master_runs_the_impulse_as_ours(build_dir, tmp_path):
+    """OMSimulator's Python API (its SSP reader, which takes String values, and its fixed-step master)
+    on CarCaravan.ssp with the thesis' impulse set: the articulation follows ours at the same step.
+    (Its reader refused the .ssp while every variant was named alike.)"""
+    import csv
+    import subprocess
+    import sys
+    from pathlib import Path
+    stop = 6.0
+    settings = {"driver.steering_mode": "impulse"}
+    script = Path(__file__).parent / "scripts" / "run_in_omsimulator.py"
+    env = {"PATH": "/usr/bin:/bin", "HOME": str(tmp_path), "PYTHONPATH": OMSIMULATOR_PYTHON,
+           "LD_LIBRARY_PATH": OMSIMULATOR_PYTHON}
+    proc = subprocess.run([sys.executable, str(script), str(build_dir / "CarCaravan.ssp"), str(stop), str(STEP),
+                           "res.csv", *(f"{k}={v}" for k, v in settings.items())],
+                          cwd=tmp_path, env=env, capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    with open(tmp_path / "res.csv") as f:
+        rows = csv.reader(f)
+        header = next(rows)
+        column = next(i for i, n in enumerate(header) if n.endswith("towball.articulation_angle"))
+        theirs = np.array([[float(r[0]), float(r[column])] for r in rows])
+    loaded = load_ssp(build_dir / "CarCaravan.ssp", "baseline", settings)
+    try:
+        r = run_cosimulation(loaded.system, AlgorithmSettings("fixed", step=STEP), 0.0, stop, 0.01,
+                             ["towball.articulation_angle"])
+    finally:
+        loaded.system.close()
+    ours = r["towball.articulation_angle"]
+    at_ours = np.interp(r.time, theirs[:, 0], theirs[:, 1])
+    peak = np.max(np.abs(ours))
+    assert theirs[-1, 0] == pytest.approx(stop) and peak > math.radians(1.0)
+    assert np.max(np.abs(at_ours - ours)) < 1e-6 * peak

@@ -285,3 +285,31 @@ def test_a_damaged_member_of_the_ssp_is_one_error_naming_it(build_dir, tmp_path)
     said = str(err.value)
     assert said.startswith(f"{damaged}: member resources/Caravan.fmu is damaged"), said
     assert "\n" not in said
+
+
+def test_each_variant_has_a_name_of_its_own_and_a_runs_ssp_the_systems(build_dir, tmp_path):
+    """SSP 1.0 offers an archive's variants by their names; OMSimulator's reader refuses two of one
+    name (every variant here was 'CarCaravan'). The system inside each keeps its name, and so does the
+    run.ssp of a run on a variant: read again, it is this project's system, the scenario applied."""
+    import json
+    import zipfile
+    from lxml import etree
+    from caravan_cosim.cli import main
+    from master.ssp_sets import parameter_sets
+    for archive in ("CarCaravan.ssp", "CarAlone.ssp"):
+        system = archive[:-4]
+        with zipfile.ZipFile(build_dir / archive) as z:
+            roots = {n: etree.fromstring(z.read(n)) for n in z.namelist() if n.endswith(".ssd")}
+        names = [r.get("name") for r in roots.values()]
+        assert len(set(names)) == len(names) == len(parameter_sets())
+        assert roots["SystemStructure.ssd"].get("name") == system
+        assert {r.find("{*}System").get("name") for r in roots.values()} == {system}
+    out = tmp_path / "run"
+    assert main(["run", "--ssp", str(build_dir / "CarCaravan.ssp"), "--parameter-set", "condition2",
+                 "--stop-time", "0.2", "--out", str(out), "--quiet"]) == 0
+    with zipfile.ZipFile(out / "run.ssp") as z:
+        assert etree.fromstring(z.read("SystemStructure.ssd")).get("name") == "CarCaravan"
+    again = tmp_path / "again"
+    assert main(["run", "--ssp", str(out / "run.ssp"), "--stop-time", "0.2", "--out", str(again), "--quiet"]) == 0
+    summary = json.loads((again / "summary.json").read_text())
+    assert summary["system"] == "CarCaravan" and summary["scenario"]["applied"] is True
