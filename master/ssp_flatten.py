@@ -47,7 +47,7 @@ def flatten_system(system, where: str, transformations: Mapping[tuple, tuple[flo
     bindings = []                  # (system path, binding) of the bindings on systems
     tree = {}                      # system path -> {element: ("system", its path) | ("component", name)}
 
-    declared = {}                  # system path -> the names of its own connectors
+    declared = {}                  # system path -> {the name of each of its own connectors: its kind}
 
     def node(path: tuple, element: str | None, connector: str, kinds: dict, label: str) -> tuple:
         if not element:                               # the system's own connector
@@ -77,7 +77,7 @@ def flatten_system(system, where: str, transformations: Mapping[tuple, tuple[flo
 
     def walk(sys_el, path: tuple) -> None:
         label = "/".join(path)
-        declared[path] = {c.name for c in sys_el.connectors}
+        declared[path] = {c.name: c.kind for c in sys_el.connectors}
         kinds = {}
         for e in sys_el.elements:
             kind = e.__class__.__name__
@@ -179,6 +179,10 @@ def _system_values(bindings, tree, declared, onward, where: str) -> tuple[dict, 
                 kinds = tree[at]
                 head, _, rest = rest.partition(".")
             if not rest and head in declared[at]:
+                if declared[at][head] == "output":      # what its connection from inside sets
+                    raise SspError(f"{where}: {b.source or 'its inline parameter values'}: parameter '{given}' "
+                                   f"is the output connector '{head}' of the system '{'/'.join(at)}': a binding "
+                                   "sets a parameter or an input's start value")
                 on_connectors.append((("system", at, head), bv))
                 continue
             if not rest or kinds.get(head, (None,))[0] != "component":

@@ -1167,7 +1167,7 @@ def test_units_that_cannot_roll_back_run_on_the_fixed_step_unless_a_master_is_ch
     assert json.loads((tmp_path / "long" / "summary.json").read_text())["statistics"]["macro_steps"] == 2
 
 
-def _rig_ssp(foreign_ssp, path, reversed_parameter_connection=False):
+def _rig_ssp(foreign_ssp, path, reversed_parameter_connection=False, values=None):
     """The foreign tow vehicle inside a subsystem 'Mount' of a system 'Rig' whose own connectors carry
     values, as OMSimulator's systems do: a parameter 'ball_height' led (negated) to the tow vehicle's
     ball_z through Mount's 'z', an input 'lateral_push' nothing drives led to its hitch_fy, and a
@@ -1189,24 +1189,27 @@ def _rig_ssp(foreign_ssp, path, reversed_parameter_connection=False):
            '</ssv:Parameter></ssv:Parameters></ssv:ParameterSet></ssd:ParameterValues></ssd:ParameterBinding>'
            '</ssd:ParameterBindings>')
     mount = ('<ssd:System name="Mount"><ssd:Connectors>' + connector("z", "parameter") + connector("push", "input")
+             + connector("y", "output")
              + '</ssd:Connectors><ssd:Elements><ssd:Component name="tow" source="resources/LaneChangeTow.fmu">'
              '<ssd:Connectors>' + connector("ball_z", "parameter") + connector("hitch_fy", "input")
-             + f'</ssd:Connectors>{own}</ssd:Component></ssd:Elements><ssd:Connections>'
-             + connection("", "z", "tow", "ball_z") + connection("", "push", "tow", "hitch_fy")
+             + connector("hitch_y", "output") + f'</ssd:Connectors>{own}</ssd:Component></ssd:Elements>'
+             '<ssd:Connections>' + connection("", "z", "tow", "ball_z") + connection("", "push", "tow", "hitch_fy")
+             + connection("tow", "hitch_y", "", "y")
              + '</ssd:Connections></ssd:System>')
     ssd = ('<?xml version="1.0" encoding="UTF-8"?>'
            '<ssd:SystemStructureDescription xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" '
            'xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription" '
            'xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues" version="1.0" name="Rig">'
            '<ssd:System name="Rig"><ssd:Connectors>' + connector("ball_height", "parameter")
-           + connector("lateral_push", "input") + connector("lost", "parameter") + '</ssd:Connectors>'
+           + connector("lateral_push", "input") + connector("lost", "parameter") + connector("ball_y", "output")
+           + '</ssd:Connectors>'
            + _binding("resources/rig.ssv").decode() + f'<ssd:Elements>{mount}</ssd:Elements><ssd:Connections>'
            + connection("", "ball_height", "Mount", "z", '<ssc:LinearTransformation factor="-1" offset="0"/>')
-           + connection("", "lateral_push", "Mount", "push")
+           + connection("", "lateral_push", "Mount", "push") + connection("Mount", "y", "", "ball_y")
            + '</ssd:Connections></ssd:System></ssd:SystemStructureDescription>')
     with zipfile.ZipFile(path, "w") as zf:
         zf.writestr("SystemStructure.ssd", ssd)
-        zf.writestr("resources/rig.ssv", _ssv({"ball_height": 0.45, "lateral_push": 12.5, "lost": 1.0}))
+        zf.writestr("resources/rig.ssv", _ssv(values or {"ball_height": 0.45, "lateral_push": 12.5, "lost": 1.0}))
         zf.write(foreign_ssp.parent / "LaneChangeTow.fmu", "resources/LaneChangeTow.fmu")
     return path
 
@@ -1241,6 +1244,14 @@ def test_a_value_bound_to_a_systems_own_connector_goes_along_its_connections(for
         assert again.system.units["tow"].get("hitch_fy") == 12.5
     finally:
         again.system.close()
+
+
+@pytest.mark.parametrize("name", ["ball_y", "Mount.y"])
+def test_a_value_bound_to_a_systems_output_connector_is_refused_saying_what_it_is(foreign_ssp, tmp_path, name):
+    from master.ssp_archive import SspError
+    with pytest.raises(SspError, match=f"parameter '{re.escape(name)}' is the output connector "
+                                       f"'{name.split('.')[-1]}' of the system 'Rig(/Mount)?': a binding sets"):
+        load_ssp(_rig_ssp(foreign_ssp, tmp_path / "rig.ssp", values={name: 1.0}), "baseline")
 
 
 def test_a_system_with_no_component_is_one_error_naming_it(foreign_ssp, tmp_path):
