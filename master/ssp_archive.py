@@ -51,10 +51,13 @@ def ssd_root(ssp_path: Path, member: str):
 
 
 def ssd_system_name(ssp_path: Path) -> str | None:
-    """The name of the system an .ssp describes (its SystemStructure.ssd), or None where it cannot be read
-    (load_ssp then says why)."""
+    """The name of the system an .ssp describes (the System of its SystemStructure.ssd; the .ssd's own
+    name names the variant, `CarCaravan-condition2` made the default, say), or None where it cannot be
+    read (load_ssp then says why)."""
     try:
-        return ssd_root(ssp_path, DEFAULT_SSD).get("name")
+        root = ssd_root(ssp_path, DEFAULT_SSD)
+        system = root.find("ssd:System", SSD_NS)
+        return system.get("name") if system is not None and system.get("name") else root.get("name")
     except Exception:
         return None
 

@@ -313,3 +313,15 @@ def test_each_variant_has_a_name_of_its_own_and_a_runs_ssp_the_systems(build_dir
     assert main(["run", "--ssp", str(out / "run.ssp"), "--stop-time", "0.2", "--out", str(again), "--quiet"]) == 0
     summary = json.loads((again / "summary.json").read_text())
     assert summary["system"] == "CarCaravan" and summary["scenario"]["applied"] is True
+    # a variant made the default (as for Ecos, which reads SystemStructure.ssd only) is still the system
+    promoted = tmp_path / "promoted.ssp"
+    with zipfile.ZipFile(build_dir / "CarCaravan.ssp") as zin, zipfile.ZipFile(promoted, "w") as zout:
+        for item in zin.infolist():
+            if not item.filename.endswith(".ssd"):
+                zout.writestr(item, zin.read(item.filename))
+        zout.writestr("SystemStructure.ssd", zin.read("condition2.ssd"))
+    third = tmp_path / "third"
+    assert main(["run", "--ssp", str(promoted), "--parameter-set", "condition2", "--stop-time", "0.2",
+                 "--out", str(third), "--quiet"]) == 0
+    summary = json.loads((third / "summary.json").read_text())
+    assert summary["system"] == "CarCaravan" and summary["scenario"]["applied"] is True
