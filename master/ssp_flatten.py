@@ -29,8 +29,8 @@ class FlatConnection:
         return f"{self.start[0]}.{self.start[1]} -> {self.end[0]}.{self.end[1]}"
 
 
-def flatten_system(system, where: str, transformations: Mapping[tuple, tuple[float, float, bool]] | None = None
-                   ) -> "FlatSystem":
+def flatten_system(system, where: str, transformations: Mapping[tuple, tuple[float, float, bool]] | None = None,
+                   units: Mapping[tuple, str] | None = None) -> "FlatSystem":
     """The components of an SSP system with its subsystems opened (SSP 1.0 lets a system hold
     systems), and its connections traced through the subsystems' connectors to component ends.
 
@@ -41,8 +41,8 @@ def flatten_system(system, where: str, transformations: Mapping[tuple, tuple[flo
     bound to a system's own connector (a parameter, or an input nothing drives) reaches the
     component connectors its connections lead to, after every binding (OMSimulator's reading: it
     takes the system parameter's value over the component's own binding). `transformations`
-    (connection_transformations) are the connections' linear transformations; `where` names the
-    file for the messages."""
+    (connection_transformations) are the connections' linear transformations, `units` the units the
+    connectors declare (declared_units); `where` names the file for the messages."""
     comps, edges = [], []          # edges: (start node, end node, (factor, offset, unit conversion))
     bindings = []                  # (system path, binding) of the bindings on systems
     tree = {}                      # system path -> {element: ("system", its path) | ("component", name)}
@@ -122,22 +122,10 @@ def flatten_system(system, where: str, transformations: Mapping[tuple, tuple[flo
     for a, b, hop in edges:
         onward.setdefault(a, []).append((b, hop))
     flat, traced = [], set()
-
-    def follow(start, at, factor, offset, convert, seen, hops):
-        for nxt, (f, o, conv) in onward.get(at, []):
-            if nxt in seen:
-                continue
-            # y = f (factor x + offset) + o: the transformations compose along the path
-            comp_f, comp_o, comp_conv = f * factor, f * offset + o, convert and conv
-            path = hops + ((nxt, f, o),)
-            if nxt[0] == "component":
-                flat.append(FlatConnection(start, (nxt[1], nxt[2]), comp_f, comp_o, comp_conv, path))
-            else:
-                follow(start, nxt, comp_f, comp_o, comp_conv, seen | {nxt}, path)
     for a, _b, _hop in edges:
         if a[0] == "component" and a not in traced:      # each output once, all its branches
             traced.add(a)
-            follow((a[1], a[2]), a, 1.0, 0.0, True, {a}, ())
+            flat.extend(FlatConnection((a[1], a[2]), end, *path) for end, path in _component_ends(a, onward))
     pairs = [(fc.start, fc.end) for fc in flat]
     twice = next((p for p in pairs if pairs.count(p) > 1), None)
     if twice:
@@ -145,8 +133,28 @@ def flatten_system(system, where: str, transformations: Mapping[tuple, tuple[flo
                        f"one path through the subsystems")
     sets = {ps.name for b in [b for _, b in bindings] + [b for c in comps for b in c.parameterBindings]
             for ps in b.parameterValues}
-    values, unreached = _system_values(bindings, tree, declared, onward, where)
+    values, unreached = _system_values(bindings, tree, declared, onward, where, units or {})
     return FlatSystem(comps, flat, values, sets, tuple(unreached))
+
+
+def _component_ends(start: tuple, onward: Mapping[tuple, list]) -> list[tuple[tuple[str, str], tuple]]:
+    """The component connectors the connections from `start` (a node) lead to, through subsystems'
+    connectors, each with its path's (factor, offset, unit conversion, hops) as FlatConnection keeps them."""
+    ends = []
+
+    def follow(at, factor, offset, convert, seen, hops):
+        for nxt, (f, o, conv) in onward.get(at, []):
+            if nxt in seen:
+                continue
+            # y = f (factor x + offset) + o: the transformations compose along the path
+            comp_f, comp_o, comp_conv = f * factor, f * offset + o, convert and conv
+            path = hops + ((nxt, f, o),)
+            if nxt[0] == "component":
+                ends.append(((nxt[1], nxt[2]), (comp_f, comp_o, comp_conv, path)))
+            else:
+                follow(nxt, comp_f, comp_o, comp_conv, seen | {nxt}, path)
+    follow(start, 1.0, 0.0, True, {start}, ())
+    return ends
 
 
 @dataclass(frozen=True)
@@ -160,12 +168,15 @@ class FlatSystem:
     unreached: tuple = ()    # what to say of values bound to system connectors that lead nowhere
 
 
-def _system_values(bindings, tree, declared, onward, where: str) -> tuple[dict, list[str]]:
+def _system_values(bindings, tree, declared, onward, where: str, units: Mapping[tuple, str]
+                   ) -> tuple[dict, list[str]]:
     """The values of bindings on systems, each resolved to its component: a name is the path of
     elements below the binding's system, dot-separated, ending in the component's parameter, or in
     a system's own connector, whose value then goes along its connections to the component
     connectors they reach (transformed on the way), after every binding, an outer system's
-    connector's after an inner one's. Also a line for each such value that reaches no component."""
+    connector's after an inner one's; a value given without a unit is in the unit its connector
+    declares (`units`, declared_units' keys), converted to the component's where the path allows.
+    Also a line for each such value that reaches no component."""
     out: dict[str, list] = {}
     unreached: list[str] = []
     on_connectors: list[tuple[tuple, BoundValue]] = []      # (the system connector's node, its value)
@@ -192,32 +203,17 @@ def _system_values(bindings, tree, declared, onward, where: str) -> tuple[dict, 
             out.setdefault(kinds[head][1], []).append(dataclasses.replace(bv, name=rest))
     on_connectors.sort(key=lambda nb: -len(nb[0][1]))      # inner systems' connectors first
     for start, bv in on_connectors:
-        reached = _reached_components(start, onward)
+        reached = _component_ends(start, onward)
         if not reached:
             unreached.append(f"{where}: {bv.source or 'its inline parameter values'}: the value bound to the "
                              f"connector '{start[2]}' of the system '{'/'.join(start[1])}' reaches no component "
                              "(no connection leads on from it)")
-        for (component, connector), (factor, offset) in reached.items():
+        unit = bv.unit or (units.get(start) if bv.type == "Real" else None)
+        for (component, connector), (factor, offset, convert, _hops) in reached:
             out.setdefault(component, []).append(dataclasses.replace(
-                bv, name=connector, transformation=_composed(bv.transformation, factor, offset)))
+                bv, name=connector, unit=unit, convert_units=bv.convert_units and convert,
+                transformation=_composed(bv.transformation, factor, offset)))
     return out, unreached
-
-
-def _reached_components(start: tuple, onward: Mapping[tuple, list]) -> dict[tuple[str, str], tuple[float, float]]:
-    """The component connectors the connections from a system connector lead to, each with the
-    (factor, offset) its path's transformations compose to."""
-    reached: dict[tuple[str, str], tuple[float, float]] = {}
-
-    def follow(at, factor, offset, seen):
-        for nxt, (f, o, _conv) in onward.get(at, []):
-            if nxt in seen:
-                continue
-            if nxt[0] == "component":
-                reached[(nxt[1], nxt[2])] = (f * factor, f * offset + o)
-            else:
-                follow(nxt, f * factor, f * offset + o, seen | {nxt})
-    follow(start, 1.0, 0.0, {start})
-    return reached
 
 
 def _composed(first: tuple[float, float] | None, factor: float, offset: float) -> tuple[float, float] | None:

@@ -137,7 +137,8 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
         transformations = connection_transformations(root)
     except SspError as exc:
         raise SspError(f"{where}: {exc}") from None
-    flat = flatten_system(ssd.system, where, transformations)
+    declared = declared_units(root)         # the connectors' units, which fmpy's reader drops
+    flat = flatten_system(ssd.system, where, transformations, declared)
     comps, flat_connections = flat.components, flat.connections
     if not comps:
         raise SspError(f"{where}: the system '{ssd.system.name}' holds no component (no FMU) to run")
@@ -191,7 +192,6 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
             extract_dir = Path(tempfile.mkdtemp(prefix="ssp_"))
             _extract(ssp_path, extract_dir)
             defined_units = unit_definitions(root)
-            declared = declared_units(root)
             ssv_defined: dict[str, dict] = {}     # .ssv member -> its own unit definitions
             fmu_defined: dict[str, dict] = {}     # component -> its FMU's
             for c in comps:

@@ -1167,7 +1167,7 @@ def test_units_that_cannot_roll_back_run_on_the_fixed_step_unless_a_master_is_ch
     assert json.loads((tmp_path / "long" / "summary.json").read_text())["statistics"]["macro_steps"] == 2
 
 
-def _rig_ssp(foreign_ssp, path, reversed_parameter_connection=False, values=None):
+def _rig_ssp(foreign_ssp, path, reversed_parameter_connection=False, values=None, height_in_mm=False):
     """The foreign tow vehicle inside a subsystem 'Mount' of a system 'Rig' whose own connectors carry
     values, as OMSimulator's systems do: a parameter 'ball_height' led (negated) to the tow vehicle's
     ball_z through Mount's 'z', an input 'lateral_push' nothing drives led to its hitch_fy, and a
@@ -1175,7 +1175,8 @@ def _rig_ssp(foreign_ssp, path, reversed_parameter_connection=False, values=None
     import zipfile
 
     def connector(name, kind):
-        return f'<ssd:Connector name="{name}" kind="{kind}"><ssc:Real/></ssd:Connector>'
+        unit = {"ball_height": ' unit="mm"', "z": ' unit="m"', "ball_z": ' unit="m"'}.get(name, "") if height_in_mm else ""
+        return f'<ssd:Connector name="{name}" kind="{kind}"><ssc:Real{unit}/></ssd:Connector>'
 
     def connection(a, ac, b, bc, extra=""):
         if reversed_parameter_connection and bc in ("ball_z", "z"):
@@ -1206,7 +1207,10 @@ def _rig_ssp(foreign_ssp, path, reversed_parameter_connection=False, values=None
            + _binding("resources/rig.ssv").decode() + f'<ssd:Elements>{mount}</ssd:Elements><ssd:Connections>'
            + connection("", "ball_height", "Mount", "z", '<ssc:LinearTransformation factor="-1" offset="0"/>')
            + connection("", "lateral_push", "Mount", "push") + connection("Mount", "y", "", "ball_y")
-           + '</ssd:Connections></ssd:System></ssd:SystemStructureDescription>')
+           + '</ssd:Connections></ssd:System>'
+           + ('<ssd:Units><ssc:Unit name="m"><ssc:BaseUnit m="1"/></ssc:Unit><ssc:Unit name="mm">'
+              '<ssc:BaseUnit m="1" factor="0.001"/></ssc:Unit></ssd:Units>' if height_in_mm else "")
+           + '</ssd:SystemStructureDescription>')
     with zipfile.ZipFile(path, "w") as zf:
         zf.writestr("SystemStructure.ssd", ssd)
         zf.writestr("resources/rig.ssv", _ssv(values or {"ball_height": 0.45, "lateral_push": 12.5, "lost": 1.0}))
@@ -1244,6 +1248,17 @@ def test_a_value_bound_to_a_systems_own_connector_goes_along_its_connections(for
         assert again.system.units["tow"].get("hitch_fy") == 12.5
     finally:
         again.system.close()
+
+
+def test_a_value_bound_to_a_system_connector_is_in_its_unit_and_converted_on_the_way(foreign_ssp, tmp_path):
+    """A value given without a unit is in the unit of the connector it is bound to (the system's
+    'ball_height' in mm), converted to the component's (its ball_z in m) along the connections."""
+    ssp = _rig_ssp(foreign_ssp, tmp_path / "rig.ssp", values={"ball_height": 450.0}, height_in_mm=True)
+    loaded = load_ssp(ssp, "baseline")
+    try:
+        assert loaded.parameters["tow"]["ball_z"] == ("Real", pytest.approx(-0.45, rel=1e-12))
+    finally:
+        loaded.system.close()
 
 
 @pytest.mark.parametrize("name", ["ball_y", "Mount.y"])
