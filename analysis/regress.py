@@ -21,7 +21,7 @@ import os
 import re
 import sys
 from time import perf_counter as _clock
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
@@ -68,11 +68,32 @@ def case_stop_time(case: Mapping[str, Any]) -> float:
 
 
 def case_overrides(case: Mapping[str, Any], overrides: Mapping[str, Any]) -> dict:
-    """The --set values a case's system has a place for (the car alone has no caravan or link)."""
+    """The --set values a case's system has a place for (the car alone has no caravan or link; a
+    system of one's own, `ssp`, its own components)."""
     from master.system_description import SYSTEMS
-    system = dict(case.get("scenario", {})).get("system", "CarCaravan")
-    components = SYSTEMS[system].components if system in SYSTEMS else None
+    if "ssp_path" in case:
+        components = ssp_components(case["ssp_path"])
+    else:
+        system = dict(case.get("scenario", {})).get("system", "CarCaravan")
+        components = SYSTEMS[system].components if system in SYSTEMS else None
     return {k: v for k, v in overrides.items() if components is None or k.split(".")[0] in components}
+
+
+def ssp_components(ssp: Path) -> set[str] | None:
+    """The names of the components of an .ssp's system, its subsystems' too (None where it cannot be
+    read: its run then says why)."""
+    from master.ssp_archive import DEFAULT_SSD, SSD_NS, ssd_root
+    try:
+        return {e.get("name") for e in ssd_root(Path(ssp), DEFAULT_SSD).iter(f"{{{SSD_NS['ssd']}}}Component")}
+    except Exception:
+        return None
+
+
+def case_ssp(case: Mapping[str, Any], build_dir: Path) -> Path:
+    """The .ssp a case runs: its own (`ssp`, resolved by load_cases), else the build's of its system."""
+    if "ssp_path" in case:
+        return Path(case["ssp_path"])
+    return Path(build_dir) / f"{dict(case.get('scenario', {})).get('system', 'CarCaravan')}.ssp"
 
 
 @dataclass
@@ -152,6 +173,19 @@ def load_cases(path: Path = CASES_FILE) -> dict[str, dict]:
         if f"{name}.json" == SETTINGS_FILE:
             raise RegressError(f"{path}: case name {name!r} is taken by the golden folder's {SETTINGS_FILE}")
         stability = case.get("kind") == "stability"
+        if "ssp" in case:                    # a system of one's own, beside the cases file
+            given = case["ssp"]
+            if stability or not isinstance(given, str) or not given:
+                raise RegressError(f"{path}: [{name}] ssp: the path of an .ssp file (relative to the cases file) "
+                                   f"for a scenario case, got {given!r}")
+            found = (Path(path).parent / given).resolve()
+            if not found.is_file():
+                raise RegressError(f"{path}: [{name}] ssp: no such file: {found}")
+            case["ssp_path"] = str(found)
+        if "step" in case:
+            step = case["step"]
+            if isinstance(step, bool) or not isinstance(step, (int, float)) or not (0.0 < step < math.inf):
+                raise RegressError(f"{path}: [{name}] step: a number > 0 [s] is needed, got {step!r}")
         if not stability:
             try:
                 case_stop_time(case)         # the scenario as the runs build it: a mistake is named now
@@ -178,7 +212,10 @@ def describe_case(case: Mapping[str, Any]) -> str:
         return f"the baseline stability table at {speeds} m/s (the damping at each speed, the zero-damping and the D = 0.05 speeds)"
     sc = case.get("scenario", {})
     sc = sc if isinstance(sc, dict) else {}
-    said = [str(sc.get("name", "impulse")) + (f" on {sc['system']}" if "system" in sc else "")]
+    if "ssp" in case:       # another system: the scenario's settings apply where it has them
+        said = [f"{case['ssp']}" + (f", {sc['name']}" if "name" in sc else "")]
+    else:
+        said = [str(sc.get("name", "impulse")) + (f" on {sc['system']}" if "system" in sc else "")]
     if "speed" in sc:
         said.append(f"{num(sc['speed'])} m/s" + (f" to {num(sc['final_speed'])}" if "final_speed" in sc else ""))
     if "amplitude_deg" in sc:
@@ -209,13 +246,24 @@ def run_case(name: str, case: Mapping[str, Any], build_dir: Path, overrides: Map
     from master.interrupts import cosimulation_running
     from master.scenarios import Scenario, scenario_parameters
     from master.ssp_system import load_ssp
-    sc = dict(case["scenario"])
+    sc = dict(case.get("scenario", {}))
     extra = dict(sc.pop("extra", {}))
     scenario = Scenario(**sc, extra=extra).resolved()
-    params = scenario_parameters(scenario)
-    params.update(overrides)
-    params = case_overrides(case, params)
-    loaded = load_ssp(build_dir / f"{scenario.system}.ssp", case.get("parameter_set", "baseline"), params)
+    ssp = case_ssp(case, build_dir)
+    if "ssp_path" in case:
+        # a system of one's own: what the scenario implies for this project's car and driver applies
+        # where it has them, its `extra` and --set where they must; it runs to its own stop time
+        from master.ssp_archive import ssd_default_stop_time
+        implied = scenario_parameters(replace(scenario, extra={}))
+        given = case_overrides(case, {**extra, **overrides})
+        if "stop_time" not in sc:
+            scenario = replace(scenario, stop_time=ssd_default_stop_time(ssp) or scenario.stop_time)
+        loaded = load_ssp(ssp, case.get("parameter_set", "baseline"), given, optional_overrides=implied)
+    else:
+        params = scenario_parameters(scenario)
+        params.update(overrides)
+        params = case_overrides(case, params)
+        loaded = load_ssp(ssp, case.get("parameter_set", "baseline"), params)
     if units is not None:
         for sig in case["signals"]:
             unit, _, variable = sig.partition(".")
@@ -223,8 +271,9 @@ def run_case(name: str, case: Mapping[str, Any], build_dir: Path, overrides: Map
             units[sig] = getattr(info, "unit", None) or ""
     with cosimulation_running() as keep_going:
         try:
-            r = run_cosimulation(loaded.system, AlgorithmSettings("fixed", step=STEP), 0.0, scenario.stop_time,
-                                 OUTPUT_INTERVAL, list(case["signals"]), progress=lambda t, s: keep_going())
+            step = float(case.get("step", STEP))
+            r = run_cosimulation(loaded.system, AlgorithmSettings("fixed", step=step), 0.0, scenario.stop_time,
+                                 max(OUTPUT_INTERVAL, step), list(case["signals"]), progress=lambda t, s: keep_going())
         finally:
             loaded.system.close()
     return r.time, {n: r[n] for n in case["signals"]}, "" if r.completed else f"ended early: {r.end_reason}"
@@ -526,11 +575,10 @@ def run_regression(build_dir: Path, names: Sequence[str] | None = None, update: 
         from analysis.sweep import check_runs
         checked: set = set()
         for n in names or cases:        # each system and parameter set once
-            system = cases[n].get("scenario", {}).get("system", "CarCaravan")
-            key = (system, cases[n].get("parameter_set", "baseline"))
+            key = (case_ssp(cases[n], build_dir), cases[n].get("parameter_set", "baseline"))
             if key not in checked:
                 checked.add(key)
-                check_runs(build_dir / f"{system}.ssp", key[1], case_overrides(cases[n], overrides))
+                check_runs(key[0], key[1], case_overrides(cases[n], overrides))
     recorded = read_golden_settings(golden_dir)
     results = []
     for name in names or list(cases):

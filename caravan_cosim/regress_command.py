@@ -51,7 +51,7 @@ def regress(args: argparse.Namespace) -> int:
     if args.update:                  # the goldens' folder is written to: found now, not after the runs
         _writable_folder(golden_dir, f"--update: {golden_dir}")
     regress_sets = _parse_sets(args.set)
-    _check_components(regress_sets)
+    _check_components(regress_sets, cases_file)
     _warn_atypical(regress_sets)
     # the cheap refusals above come first; then the build, which takes seconds
     build_dir = Path(args.build) if args.build else DEFAULT_BUILD
@@ -189,12 +189,21 @@ def _write_or_say(option: str, write, label: str) -> bool:
         return False
 
 
-def _check_components(sets: dict[str, object]) -> None:
+def _check_components(sets: dict[str, object], cases_file: Path) -> None:
     """A --set whose component no system has is a mistake (each case takes the --set values its own
-    system has a place for, so a misspelt component would otherwise change nothing, unsaid)."""
+    system has a place for, so a misspelt component would otherwise change nothing, unsaid): the
+    project's systems and those the cases file names (`ssp`)."""
+    from analysis.regress import RegressError, ssp_components, load_cases
     from master.suggest import did_you_mean
     from master.system_description import SYSTEMS
     known = list(dict.fromkeys(c for d in SYSTEMS.values() for c in d.components))
+    if sets:
+        try:
+            cases = load_cases(cases_file)
+        except RegressError:
+            cases = {}              # (the cases file's own mistake is said where it is read)
+        for case in cases.values():
+            known += sorted((ssp_components(case["ssp_path"]) or set()) - set(known)) if "ssp_path" in case else []
     for key in sets:
         component = key.partition(".")[0]
         if component not in known:

@@ -830,3 +830,34 @@ def test_a_cases_file_of_ones_own_keeps_its_goldens_beside_it(build_dir, tmp_pat
     assert (f"create it with caravan-cosim regress --update --only my-impulse --cases {cases})"
             in capsys.readouterr().out)
     assert main(["regress", "--cases", str(tmp_path / "none.toml")]) == 2
+
+
+def test_a_case_on_a_system_of_ones_own_is_written_checked_and_catches_a_change(build_dir, tmp_path, capsys):
+    """A cases file may name an .ssp beside it (`ssp`): our caravan behind a tow vehicle made
+    elsewhere, its lane change as the case's settings, run with the case's `step` to its stop time.
+    Its golden is written, checked green, and a change of the tow vehicle's path is a regression."""
+    from test_any_ssp import _foreign_system_ssp
+    ssp = _foreign_system_ssp(build_dir / "fmus", tmp_path)             # tmp_path/Foreign.ssp
+    cases = tmp_path / "cases.toml"
+    cases.write_text('[lane-change]\nssp = "Foreign.ssp"\nstep = 0.005\n'
+                     'scenario = { stop_time = 6.0, extra = { "trailer.initial_speed" = 25.0, '
+                     '"tow.amplitude" = 0.1, "tow.period" = 4.0 } }\n'
+                     'signals = ["link.articulation_angle", "trailer.yaw_rate", "trailer.roll"]\n'
+                     'time_tolerance = 0.01\nvalue_tolerance = 0.002\n')
+    args = ["regress", "--build", str(build_dir), "--cases", str(cases), "--golden", str(tmp_path / "golden")]
+    assert main(args + ["--list"]) == 0
+    assert "lane-change" in capsys.readouterr().out.split("Foreign.ssp")[0]
+    assert main(args + ["--update"]) == 0
+    assert "lane-change  written - new golden" in capsys.readouterr().out
+    assert main(args) == 0
+    assert "lane-change  ok" in capsys.readouterr().out
+    assert main(args + ["--set", "tow.amplitude=0.105"]) == 1          # the path 5 % wider
+    assert "lane-change  REGRESSION" in capsys.readouterr().out
+    # the golden holds a lane change: the caravan swings (a case that moves nothing would catch nothing)
+    from analysis.regress import read_golden
+    t, golden = read_golden(tmp_path / "golden" / "lane-change.csv.gz", cases)
+    assert t[-1] == pytest.approx(6.0) and np.max(np.abs(golden["link.articulation_angle"])) > 1e-3
+    ssp.unlink()
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "[lane-change] ssp: no such file" in err
