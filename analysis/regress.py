@@ -62,9 +62,20 @@ def default_golden_dir(cases_file: Path = CASES_FILE) -> Path:
 
 
 def case_stop_time(case: Mapping[str, Any]) -> float:
+    """Where a case's run ends: its scenario's stop time, else, for a system of one's own, its
+    DefaultExperiment's, else the scenario's default."""
+    from master.ssp_archive import ssd_default_stop_time
     from master.scenarios import Scenario
     sc = {k: v for k, v in dict(case.get("scenario", {})).items() if k != "extra"}
-    return Scenario(**sc).resolved().stop_time
+    own = ssd_default_stop_time(Path(case["ssp_path"])) if "ssp_path" in case and "stop_time" not in sc else None
+    return own or Scenario(**sc).resolved().stop_time
+
+
+def case_output_interval(case: Mapping[str, Any]) -> tuple[float, float]:
+    """(step, result interval) of a case: its `step` (default STEP), results a whole number of steps
+    apart, OUTPUT_INTERVAL or the nearest."""
+    step = float(case.get("step", STEP))
+    return step, step * max(1, round(OUTPUT_INTERVAL / step))
 
 
 def case_overrides(case: Mapping[str, Any], overrides: Mapping[str, Any]) -> dict:
@@ -253,11 +264,9 @@ def run_case(name: str, case: Mapping[str, Any], build_dir: Path, overrides: Map
     if "ssp_path" in case:
         # a system of one's own: what the scenario implies for this project's car and driver applies
         # where it has them, its `extra` and --set where they must; it runs to its own stop time
-        from master.ssp_archive import ssd_default_stop_time
         implied = scenario_parameters(replace(scenario, extra={}))
         given = case_overrides(case, {**extra, **overrides})
-        if "stop_time" not in sc:
-            scenario = replace(scenario, stop_time=ssd_default_stop_time(ssp) or scenario.stop_time)
+        scenario = replace(scenario, stop_time=case_stop_time(case))
         loaded = load_ssp(ssp, case.get("parameter_set", "baseline"), given, optional_overrides=implied)
     else:
         params = scenario_parameters(scenario)
@@ -271,9 +280,9 @@ def run_case(name: str, case: Mapping[str, Any], build_dir: Path, overrides: Map
             units[sig] = getattr(info, "unit", None) or ""
     with cosimulation_running() as keep_going:
         try:
-            step = float(case.get("step", STEP))
+            step, interval = case_output_interval(case)
             r = run_cosimulation(loaded.system, AlgorithmSettings("fixed", step=step), 0.0, scenario.stop_time,
-                                 max(OUTPUT_INTERVAL, step), list(case["signals"]), progress=lambda t, s: keep_going())
+                                 interval, list(case["signals"]), progress=lambda t, s: keep_going())
         finally:
             loaded.system.close()
     return r.time, {n: r[n] for n in case["signals"]}, "" if r.completed else f"ended early: {r.end_reason}"

@@ -836,11 +836,22 @@ def test_a_case_on_a_system_of_ones_own_is_written_checked_and_catches_a_change(
     """A cases file may name an .ssp beside it (`ssp`): our caravan behind a tow vehicle made
     elsewhere, its lane change as the case's settings, run with the case's `step` to its stop time.
     Its golden is written, checked green, and a change of the tow vehicle's path is a regression."""
+    import zipfile
     from test_any_ssp import _foreign_system_ssp
-    ssp = _foreign_system_ssp(build_dir / "fmus", tmp_path)             # tmp_path/Foreign.ssp
+    (tmp_path / "made").mkdir()
+    made = _foreign_system_ssp(build_dir / "fmus", tmp_path / "made")
+    ssp = tmp_path / "Foreign.ssp"            # with a DefaultExperiment: the case runs to its stop time
+    with zipfile.ZipFile(made) as zin, zipfile.ZipFile(ssp, "w") as zout:
+        for item in zin.infolist():
+            data = zin.read(item.filename)
+            if item.filename == "SystemStructure.ssd":
+                data = data.replace(b"</ssd:System></ssd:SystemStructureDescription>",
+                                    b'</ssd:System><ssd:DefaultExperiment stopTime="6.0"/>'
+                                    b"</ssd:SystemStructureDescription>")
+            zout.writestr(item, data)
     cases = tmp_path / "cases.toml"
     cases.write_text('[lane-change]\nssp = "Foreign.ssp"\nstep = 0.005\n'
-                     'scenario = { stop_time = 6.0, extra = { "trailer.initial_speed" = 25.0, '
+                     'scenario = { extra = { "trailer.initial_speed" = 25.0, '
                      '"tow.amplitude" = 0.1, "tow.period" = 4.0 } }\n'
                      'signals = ["link.articulation_angle", "trailer.yaw_rate", "trailer.roll"]\n'
                      'time_tolerance = 0.01\nvalue_tolerance = 0.002\n')
