@@ -57,6 +57,20 @@ class LoadedSystem:
     skipped_not_parameters: tuple = ()
 
 
+def _project_system_facts(system_name: str, names: list[str], where: str) -> tuple:
+    """(step order, power bonds, step limit) of this project's system of that name and those
+    components, for an .ssd without the org.caravan-cosim.master annotation that states them (another
+    tool's export of the project's .ssp drops it: OMSimulator's does); (None, [], None) otherwise."""
+    from .system_description import SYSTEMS
+    desc = SYSTEMS.get(system_name)
+    if desc is None or sorted(desc.components) != sorted(names):
+        return None, [], None
+    logging.getLogger("caravan_cosim").info(
+        "%s: no org.caravan-cosim.master annotation: the step order, power bonds and step limit of this "
+        "project's system %s apply (master/system_description.py)", where, system_name)
+    return list(desc.step_order), list(desc.power_bonds), desc.max_step
+
+
 def _bindable(variable) -> bool:
     """Whether a parameter binding may set this FMU variable: a parameter, or the start value of an
     input that is not constant (SSP 1.0, 5.3.5: parameters and the start values of other variables)."""
@@ -333,6 +347,8 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
                                    f"{' to '.join(dict.fromkeys(u for u in on_the_way if u))}")
                 connections.append(Connection(*conn.start, *conn.end, *found))
             order, bonds, max_step = read_master_annotation(root, where)
+            if order is None and not bonds and max_step is None:
+                order, bonds, max_step = _project_system_facts(ssd.system.name, names, where)
             if order is None:
                 order = default_step_order(names, units, connections)
             elif sorted(order) != sorted(names):

@@ -325,3 +325,41 @@ def test_each_variant_has_a_name_of_its_own_and_a_runs_ssp_the_systems(build_dir
                  "--out", str(third), "--quiet"]) == 0
     summary = json.loads((third / "summary.json").read_text())
     assert summary["system"] == "CarCaravan" and summary["scenario"]["applied"] is True
+
+
+def test_the_projects_system_without_its_master_annotation_keeps_its_coupling_facts(build_dir, tmp_path):
+    """Another tool's export of the .ssp drops this project's org.caravan-cosim.master annotation
+    (OMSimulator's does): the system is still ours by name and components, so its step order, power
+    bonds and step limit come from master/system_description.py, and it runs as the original (the
+    export above ran at 10 ms steps instead of 20 ms, 0.08 % of the peak off). A system of that name
+    with other components gets none of them."""
+    import re
+    import zipfile
+    from master.ssp_system import load_ssp
+    from master.system_description import SYSTEMS
+
+    def stripped(path, rename=None):
+        with zipfile.ZipFile(build_dir / "CarCaravan.ssp") as zin, zipfile.ZipFile(path, "w") as zout:
+            for item in zin.infolist():
+                data = zin.read(item.filename)
+                if item.filename.endswith(".ssd"):
+                    data = re.sub(rb'<ssc:Annotation type="org.caravan-cosim.master">.*?</ssc:Annotation>', b"",
+                                  data, flags=re.S)
+                    if rename:
+                        data = data.replace(b'name="%s"' % rename[0].encode(), b'name="%s"' % rename[1].encode())
+                        data = data.replace(b'Element="%s"' % rename[0].encode(), b'Element="%s"' % rename[1].encode())
+                zout.writestr(item, data)
+        return path
+    desc = SYSTEMS["CarCaravan"]
+    loaded = load_ssp(stripped(tmp_path / "exported.ssp"), "baseline")
+    try:
+        s = loaded.system
+        assert s.step_order == list(desc.step_order) and s.max_step == desc.max_step
+        assert [b.name for b in s.power_bonds] == [b.name for b in desc.power_bonds]
+    finally:
+        loaded.system.close()
+    other = load_ssp(stripped(tmp_path / "other.ssp", rename=("driver", "pilot")), "baseline")
+    try:
+        assert other.system.max_step is None and not other.system.power_bonds
+    finally:
+        other.system.close()
