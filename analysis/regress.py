@@ -184,6 +184,8 @@ def load_cases(path: Path = CASES_FILE) -> dict[str, dict]:
         if f"{name}.json" == SETTINGS_FILE:
             raise RegressError(f"{path}: case name {name!r} is taken by the golden folder's {SETTINGS_FILE}")
         stability = case.get("kind") == "stability"
+        if "ssp_path" in case:               # (the key the file's `ssp` is resolved into, below)
+            raise RegressError(f"{path}: [{name}] ssp_path: no case setting; `ssp` names a system's .ssp")
         if "ssp" in case:                    # a system of one's own, beside the cases file
             given = case["ssp"]
             if stability or not isinstance(given, str) or not given:

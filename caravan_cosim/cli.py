@@ -58,6 +58,7 @@ def make_parser() -> argparse.ArgumentParser:
     ap.add_argument("-q", "--quiet-log", action="store_true", help="only errors on stderr")
     ap.add_argument("--log-fmi", action="store_true", help="log every FMI call (fmpy's call logger; implies -v)")
     sub = ap.add_subparsers(dest="command", required=True)
+    ap.command_parsers = sub.choices      # (each command's own parser: main says its mistakes by it)
     b = sub.add_parser("build", help="build the four FMUs and the CarCaravan/CarAlone .ssp archives")
     b.add_argument("--out", default=str(DEFAULT_BUILD), help="output directory (default: build/)")
     st = sub.add_parser("stability", help="articulation damping over speed, zero-damping speed, eigenvalues and "
@@ -308,16 +309,11 @@ def _with_negative_values_attached(argv: list[str]) -> list[str]:
     return out
 
 
-def _command_parser(ap: argparse.ArgumentParser, command: str) -> argparse.ArgumentParser:
-    sub = next(a for a in ap._actions if isinstance(a, argparse._SubParsersAction))
-    return sub.choices.get(command, ap)
-
-
 def main(argv: list[str] | None = None) -> int:
     ap = make_parser()
     args, extra = ap.parse_known_args(_with_negative_values_attached(sys.argv[1:] if argv is None else list(argv)))
     if extra:           # said by the command they were given to, whose options they are not
-        _command_parser(ap, args.command).error(f"unrecognized arguments: {' '.join(extra)}")
+        ap.command_parsers.get(args.command, ap).error(f"unrecognized arguments: {' '.join(extra)}")
     _ENDED["command"] = args.command
     _configure_logging(args)
     try:

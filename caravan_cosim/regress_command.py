@@ -202,8 +202,8 @@ def _check_components(sets: dict[str, object], cases_file: Path) -> None:
             cases = load_cases(cases_file)
         except RegressError:
             cases = {}              # (the cases file's own mistake is said where it is read)
-        for case in cases.values():
-            known += sorted((ssp_components(case["ssp_path"]) or set()) - set(known)) if "ssp_path" in case else []
+        for case in (c for c in cases.values() if "ssp_path" in c):
+            known += sorted((ssp_components(case["ssp_path"]) or set()) - set(known))
     for key in sets:
         component = key.partition(".")[0]
         if component not in known:

@@ -264,8 +264,6 @@ def write_run_ssp(path: Path, source_ssp: Path, member: str, applied: Mapping[st
     applied = {comp: dict(values) for comp, values in applied.items()}
     with zipfile.ZipFile(source_ssp) as zin:
         root = etree.fromstring(zin.read(member))
-        if member != DEFAULT_SSD:       # the run's system, under the name its SystemStructure.ssd gives it
-            root.set("name", etree.fromstring(zin.read(DEFAULT_SSD)).get("name"))
         fmus = {}          # archive member -> the FMU's bytes with the run's files packed in
         for comp in root.iterfind(".//ssd:Component", ns):
             name = comp.get("name")

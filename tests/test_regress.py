@@ -872,3 +872,7 @@ def test_a_case_on_a_system_of_ones_own_is_written_checked_and_catches_a_change(
     assert main(args) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "[lane-change] ssp: no such file" in err
+    # the key `ssp` is resolved into is not a setting of the file's (it would skip the check above)
+    cases.write_text(cases.read_text().replace('ssp = "Foreign.ssp"', 'ssp_path = "Foreign.ssp"'))
+    assert main(args) == 2
+    assert "[lane-change] ssp_path: no case setting" in capsys.readouterr().err

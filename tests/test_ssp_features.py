@@ -289,8 +289,8 @@ def test_a_damaged_member_of_the_ssp_is_one_error_naming_it(build_dir, tmp_path)
 
 def test_each_variant_has_a_name_of_its_own_and_a_runs_ssp_the_systems(build_dir, tmp_path):
     """SSP 1.0 offers an archive's variants by their names; OMSimulator's reader refuses two of one
-    name (every variant here was 'CarCaravan'). The system inside each keeps its name, and so does the
-    run.ssp of a run on a variant: read again, it is this project's system, the scenario applied."""
+    name (every variant here was 'CarCaravan'). The system inside each keeps its name, and by it the
+    run.ssp of a run on a variant, read again, is this project's system, the scenario applied."""
     import json
     import zipfile
     from lxml import etree
@@ -307,8 +307,9 @@ def test_each_variant_has_a_name_of_its_own_and_a_runs_ssp_the_systems(build_dir
     out = tmp_path / "run"
     assert main(["run", "--ssp", str(build_dir / "CarCaravan.ssp"), "--parameter-set", "condition2",
                  "--stop-time", "0.2", "--out", str(out), "--quiet"]) == 0
-    with zipfile.ZipFile(out / "run.ssp") as z:
-        assert etree.fromstring(z.read("SystemStructure.ssd")).get("name") == "CarCaravan"
+    with zipfile.ZipFile(out / "run.ssp") as z:      # the variant it ran, its system the project's
+        run_ssd = etree.fromstring(z.read("SystemStructure.ssd"))
+        assert run_ssd.get("name") == "CarCaravan-condition2" and run_ssd.find("{*}System").get("name") == "CarCaravan"
     again = tmp_path / "again"
     assert main(["run", "--ssp", str(out / "run.ssp"), "--stop-time", "0.2", "--out", str(again), "--quiet"]) == 0
     summary = json.loads((again / "summary.json").read_text())
