@@ -1,6 +1,8 @@
 """A thin fmpy harness for FMU tests: instantiate, set, step, collect log messages."""
 from __future__ import annotations
 
+import atexit
+import shutil
 import tempfile
 
 from fmpy import extract, read_model_description
@@ -12,10 +14,17 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 
 
+# Every FMU a test process extracts goes under one folder, removed when the process
+# ends: Python FMUs in one process share imported modules, which may load files from
+# an FMU's folder after that FMU is freed, so no folder can go earlier.
+_EXTRACTED = tempfile.mkdtemp(prefix="fmutest_")
+atexit.register(shutil.rmtree, _EXTRACTED, True)
+
+
 class FmuHandle:
     def __init__(self, path, instance_name):
         self.md = read_model_description(str(path))
-        self.dir = extract(str(path), unzipdir=tempfile.mkdtemp(prefix="fmutest_"))
+        self.dir = extract(str(path), unzipdir=tempfile.mkdtemp(dir=_EXTRACTED))
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
         self.types = {v.name: v.type for v in self.md.modelVariables}
         self.messages: list[str] = []
@@ -92,5 +101,3 @@ class FmuHandle:
         except FMICallException:
             pass
         self.fmu.freeInstance()
-        # The extracted directory stays until the process ends: Python FMUs in one
-        # process share imported modules, which may load files from it later.

@@ -1,11 +1,12 @@
 """Run the caravan FMU in a fresh interpreter (python -I, no project on sys.path) and report
 where its physics code was imported from. Used by tests/test_fmu_self_contained.py."""
-import sys, tempfile
+import atexit, shutil, sys, tempfile
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 path = sys.argv[1]
 md = read_model_description(path)
 d = extract(path, unzipdir=tempfile.mkdtemp())
+atexit.register(shutil.rmtree, d, True)
 import importlib.machinery
 compiled = []                       # the FMU's modules compiled from source (none: it ships their bytecode)
 _source_to_code = importlib.machinery.SourceFileLoader.source_to_code
