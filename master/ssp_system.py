@@ -139,7 +139,7 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
     when that binds a ParameterSet of that name. All bindings of the chosen .ssd apply, in
     order, later values winning (SSP 1.0). A value whose type is not the FMU variable's is
     an error naming the .ssv file and the parameter."""
-    from .units import FmuUnit, MasterError
+    from .units import MasterError, open_fmu_unit
     ssp_path = Path(ssp_path)
 
     def origin(key: str) -> str:
@@ -212,16 +212,17 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
                 fmu = _member_path(extract_dir, c.source)
                 if not fmu.exists():
                     raise SspError(f"{ssp_path.name}: component '{c.name}' refers to missing {c.source}")
-                if implementations.get(c.name) == "ModelExchange":
-                    logging.getLogger("caravan_cosim").warning(
-                        "%s: component '%s' asks for ModelExchange; this master runs it as co-simulation",
-                        ssp_path.name, c.name)
+                implementation = implementations.get(c.name)
                 try:
-                    unit = FmuUnit(fmu, c.name)
+                    unit = open_fmu_unit(fmu, c.name, implementation)
                 except MasterError as exc:     # named by the .ssp and its member, not the scratch copy
                     said = str(exc).replace(f" of {fmu}", "").replace(f"{fmu}: ", "").replace(f" {fmu}", "")
                     raise SspError(f"{ssp_path.name}: component '{c.name}': {c.source}: {said}") from None
                 units[c.name] = unit
+                if implementation == "ModelExchange" and unit.model_description.modelExchange is None:
+                    logging.getLogger("caravan_cosim").warning(
+                        "%s: component '%s' asks for ModelExchange, which its FMU does not offer; this master "
+                        "runs it as co-simulation", ssp_path.name, c.name)
                 known = {v.name: v for v in unit.model_description.modelVariables}
                 fmu_defined[c.name] = fmu_units(unit.model_description)
                 values: dict[str, tuple[str, Any]] = {}

@@ -151,6 +151,33 @@ def _check_binary_for_this_platform(path: str, model_identifier: str) -> None:
                       f"{model_identifier}{sharedLibraryExtension}); the FMU carries {what}")
 
 
+def read_fmi2_description(path: str):
+    """An FMU's model description (fmpy's), refused in one line where it is no FMI 2.0 one."""
+    from fmpy import read_model_description
+    try:
+        md = read_model_description(path, validate=False)
+    except Exception as exc:
+        raise MasterError(f"cannot read the model description of {path}: {exc}") from exc
+    if not md.fmiVersion or not md.fmiVersion.startswith("2."):
+        raise MasterError(f"{path}: FMI version {md.fmiVersion!r} (only FMI 2.0 is supported)")
+    return md
+
+
+def open_fmu_unit(path: str | os.PathLike, instance_name: str | None = None, implementation: str | None = None,
+                  **options) -> "FmuUnit":
+    """The unit that runs an FMI 2.0 FMU: through the interface `implementation` names (an SSP
+    component's: "CoSimulation", "ModelExchange", or "any"/None), where it is None or "any" through
+    co-simulation if the FMU has it, else through model exchange, integrated by the unit
+    (master.model_exchange)."""
+    md = read_fmi2_description(os.fspath(path)) if os.path.isfile(path) else None
+    exchange = md is not None and md.modelExchange is not None and (
+        implementation == "ModelExchange" or (implementation in (None, "any") and md.coSimulation is None))
+    if exchange:
+        from .model_exchange import ModelExchangeUnit
+        return ModelExchangeUnit(path, instance_name, model_description=md, **options)
+    return FmuUnit(path, instance_name, model_description=md, **options)
+
+
 class FmuUnit(Unit):
     """An FMI 2.0 co-simulation FMU (e.g. built by pythonfmu) driven through fmpy.
 
@@ -173,11 +200,14 @@ class FmuUnit(Unit):
         How many log messages to keep (oldest are dropped).
     """
 
+    #: the model description's element this class runs the FMU through, and fmpy's class for it
+    _interface = "coSimulation"
+    _interface_label = "co-simulation"
+
     def __init__(self, path: str | os.PathLike, instance_name: str | None = None, *,
                  logging_on: bool = True, feedthrough: bool | None = None,
-                 max_messages: int = 1000, visible: bool = False):
-        from fmpy import read_model_description
-        from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFunctions,
+                 max_messages: int = 1000, visible: bool = False, model_description=None):
+        from fmpy.fmi2 import (FMU2Model, FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFunctions,
                                fmi2CallbackFreeMemoryTYPE)
         from fmpy import calloc, free
 
@@ -195,19 +225,16 @@ class FmuUnit(Unit):
         self.step_calls = 0
         if not os.path.isfile(self.path):
             raise MasterError(f"FMU file not found: {self.path}")
-        try:
-            md = read_model_description(self.path, validate=False)
-        except Exception as exc:
-            raise MasterError(f"cannot read the model description of {self.path}: {exc}") from exc
-        if not md.fmiVersion or not md.fmiVersion.startswith("2."):
-            raise MasterError(f"{self.path}: FMI version {md.fmiVersion!r} (only FMI 2.0 is supported)")
-        if md.coSimulation is None:
-            raise MasterError(f"{self.path}: the FMU does not support co-simulation")
+        md = model_description or read_fmi2_description(self.path)
+        interface = getattr(md, self._interface)
+        if interface is None:
+            raise MasterError(f"{self.path}: the FMU does not support {self._interface_label}")
         self.model_description = md
-        self.model_identifier = md.coSimulation.modelIdentifier
+        self.model_identifier = interface.modelIdentifier
         self.name = instance_name or self.model_identifier
-        self._can_state = bool(md.coSimulation.canGetAndSetFMUstate)
-        self.can_handle_variable_step = bool(md.coSimulation.canHandleVariableCommunicationStepSize)
+        self._can_state = bool(interface.canGetAndSetFMUstate)
+        # (a model-exchange FMU is integrated by its unit, so any step suits it)
+        self.can_handle_variable_step = bool(getattr(interface, "canHandleVariableCommunicationStepSize", True))
 
         vars_: dict[str, VariableInfo] = {}
         for v in md.modelVariables:
@@ -233,12 +260,17 @@ class FmuUnit(Unit):
             from fmpy import extract
 
             extract(self.path, self._tmpdir, include=_needed_on_this_platform)
-            self._fmu = FMU2Slave(guid=md.guid, unzipDirectory=self._tmpdir,
+            fmu_class = FMU2Slave if self._interface == "coSimulation" else FMU2Model
+            self._fmu = fmu_class(guid=md.guid, unzipDirectory=self._tmpdir,
                                   modelIdentifier=self.model_identifier, instanceName=self.name,
                                   fmiCallLogger=fmpy_call_logger(self.name))
         except Exception as exc:
             self._cleanup()
-            raise MasterError(f"cannot load FMU {self.path}: {exc}") from exc
+            # named by the FMU's member, not the scratch folder, which is gone when the user reads it
+            said = str(exc).replace(self._tmpdir + os.sep, "")
+            if "undefined symbol" in said:
+                said += f" (a function of {self._interface_label}, which its model description declares)"
+            raise MasterError(f"cannot load the binary of {self.path}: {said}") from exc
 
         env_id = self._env_id = register_log_target(self)
         cb = fmi2CallbackFunctions()
@@ -261,14 +293,14 @@ class FmuUnit(Unit):
         self._state = _INSTANTIATED
         fn = traced_functions(self.name, self._fmu._functions)
         self._comp = self._fmu.component
-        self._c_doStep = fn["fmi2DoStep"]
+        self._c_doStep = fn.get("fmi2DoStep")
         self._c_getReal = fn["fmi2GetReal"]
         self._c_setReal = fn["fmi2SetReal"]
         self._c_getInteger = fn["fmi2GetInteger"]
         self._c_setInteger = fn["fmi2SetInteger"]
         self._c_getBoolean = fn["fmi2GetBoolean"]
         self._c_setBoolean = fn["fmi2SetBoolean"]
-        self._c_getBooleanStatus = fn["fmi2GetBooleanStatus"]
+        self._c_getBooleanStatus = fn.get("fmi2GetBooleanStatus")
         self._c_getFMUstate = fn["fmi2GetFMUstate"]
         self._c_setFMUstate = fn["fmi2SetFMUstate"]
         self._c_freeFMUstate = fn["fmi2FreeFMUstate"]

@@ -761,7 +761,8 @@ def test_set_gives_an_inputs_start_value_as_a_binding_may(foreign_ssp, tmp_path,
 
 def test_what_the_master_does_not_run_is_said_by_name(foreign_ssp, tmp_path, caplog):
     """A nested .ssp component, a bare .ssd given as the .ssp: refused saying what they are; a component
-    that asks for model exchange runs as co-simulation, which is said."""
+    that asks for model exchange its FMU does not offer runs as co-simulation, which is said (one whose
+    FMU offers it runs so: tests/test_model_exchange.py)."""
     import logging
     import zipfile
     from master.ssp_archive import SspError
@@ -795,7 +796,8 @@ def test_what_the_master_does_not_run_is_said_by_name(foreign_ssp, tmp_path, cap
         zf.write(foreign_ssp.parent / "LaneChangeTow.fmu", "resources/LaneChangeTow.fmu")
     with caplog.at_level(logging.WARNING, logger="caravan_cosim"):
         load_ssp(me, "baseline").system.close()
-    assert "component 'tow' asks for ModelExchange; this master runs it as co-simulation" in caplog.text
+    assert ("component 'tow' asks for ModelExchange, which its FMU does not offer; this master runs it as "
+            "co-simulation") in caplog.text
 
 
 def test_a_default_experiment_too_long_to_hold_is_refused_by_its_name_before_loading(foreign_ssp, tmp_path, capsys):

@@ -220,7 +220,9 @@ def _model_exchange_only(name, data):
 @pytest.mark.parametrize("edit,said", [
     (lambda name, data: b"not a zip" if name == "resources/Towball.fmu" else data,
      "cannot read the model description"),
-    (_model_exchange_only, "the FMU does not support co-simulation"),
+    # (a model-exchange FMU runs, integrated by its unit: master.model_exchange; this binary has no
+    # model-exchange functions)
+    (_model_exchange_only, "cannot load the binary: binaries/linux64/TowballSlave.so: undefined symbol: fmi2"),
 ])
 def test_a_broken_fmu_inside_the_ssp_is_named_by_the_ssp_and_its_member(build_dir, tmp_path, edit, said):
     """Not by the scratch folder the .ssp was unpacked into, which is gone when the user reads it."""
