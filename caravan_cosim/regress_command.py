@@ -53,12 +53,16 @@ def regress(args: argparse.Namespace) -> int:
     regress_sets = _parse_sets(args.set)
     _check_components(regress_sets, cases_file)
     _warn_atypical(regress_sets)
-    # the cheap refusals above come first; then the build, which takes seconds
+    # the cheap refusals above come first; then the build, which takes seconds, and which cases that
+    # all run systems of their own (`ssp`) do not need
     build_dir = Path(args.build) if args.build else DEFAULT_BUILD
-    if args.build and not (build_dir / "CarCaravan.ssp").exists():
+    own_build = not _only_other_systems(cases_file, args.only)
+    if own_build and args.build and not (build_dir / "CarCaravan.ssp").exists():
         raise UserError(f"no CarCaravan.ssp in {build_dir} (build it with caravan-cosim build --out DIR)")
     try:
-        if not (build_dir / "CarCaravan.ssp").exists():
+        if not own_build:
+            pass
+        elif not (build_dir / "CarCaravan.ssp").exists():
             print(f"building FMUs and SSP into {DEFAULT_BUILD} ...", file=sys.stderr)
             build(DEFAULT_BUILD, quiet=True)
         elif not args.build and _build_is_stale(build_dir):
@@ -75,7 +79,7 @@ def regress(args: argparse.Namespace) -> int:
             _write_or_say("--junit", lambda: write_junit(Path(args.junit), [], left, why), "JUnit XML")
         print(f"interrupted while the FMUs were built: {len(left)} not run ({', '.join(left)})", file=sys.stderr)
         raise
-    warning, runs_stale = _warn_stale_build(build_dir)
+    warning, runs_stale = _warn_stale_build(build_dir) if own_build else (None, False)
     if runs_stale and args.update:
         raise UserError(f"--update: {warning}: goldens of that build would not be this code's; rebuild first "
                         f"(caravan-cosim build --out {build_dir})")
@@ -209,6 +213,18 @@ def _check_components(sets: dict[str, object], cases_file: Path) -> None:
         if component not in known:
             raise UserError(f"--set {key}: no component '{component}' in the systems (components: "
                             f"{', '.join(known)})" + did_you_mean(component, known))
+
+
+def _only_other_systems(cases_file: Path, only: list[str] | None) -> bool:
+    """Whether every case to run names a system of its own (`ssp`), so that none needs this project's
+    FMUs built. False where the cases file cannot be read (its mistake is said where it is read)."""
+    from analysis.regress import RegressError, load_cases
+    try:
+        cases = load_cases(cases_file)
+    except RegressError:
+        return False
+    chosen = [cases[n] for n in only or cases if n in cases]
+    return bool(chosen) and len(chosen) == len(set(only or cases)) and all("ssp_path" in c for c in chosen)
 
 
 def _regress_case_names(cases_file: Path) -> list[str]:

@@ -832,7 +832,8 @@ def test_a_cases_file_of_ones_own_keeps_its_goldens_beside_it(build_dir, tmp_pat
     assert main(["regress", "--cases", str(tmp_path / "none.toml")]) == 2
 
 
-def test_a_case_on_a_system_of_ones_own_is_written_checked_and_catches_a_change(build_dir, tmp_path, capsys):
+def test_a_case_on_a_system_of_ones_own_is_written_checked_and_catches_a_change(build_dir, tmp_path, capsys,
+                                                                                monkeypatch):
     """A cases file may name an .ssp beside it (`ssp`): our caravan behind a tow vehicle made
     elsewhere, its lane change as the case's settings, run with the case's `step` to its stop time.
     Its golden is written, checked green, and a change of the tow vehicle's path is a regression."""
@@ -862,6 +863,13 @@ def test_a_case_on_a_system_of_ones_own_is_written_checked_and_catches_a_change(
     assert "lane-change  written - new golden" in capsys.readouterr().out
     assert main(args) == 0
     assert "lane-change  ok" in capsys.readouterr().out
+    # its FMUs are in its .ssp: without --build, in a folder with no build, none is made
+    (tmp_path / "elsewhere").mkdir()
+    monkeypatch.chdir(tmp_path / "elsewhere")
+    assert main(args[:1] + args[3:]) == 0
+    said = capsys.readouterr()
+    assert "lane-change  ok" in said.out and "building" not in said.err
+    assert not any((tmp_path / "elsewhere").iterdir())
     assert main(args + ["--set", "tow.amplitude=0.105"]) == 1          # the path 5 % wider
     assert "lane-change  REGRESSION" in capsys.readouterr().out
     # the golden holds a lane change: the caravan swings (a case that moves nothing would catch nothing)
