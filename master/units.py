@@ -291,7 +291,7 @@ class FmuUnit(Unit):
             raise MasterError(f"unit '{self.name}': fmi2Instantiate failed ({exc})"
                               + (f": {msg}" if msg else "")) from exc
         self._state = _INSTANTIATED
-        fn = traced_functions(self.name, self._fmu._functions)
+        fn = self._traced = traced_functions(self.name, self._fmu._functions)
         self._comp = self._fmu.component
         self._c_doStep = fn.get("fmi2DoStep")
         self._c_getReal = fn["fmi2GetReal"]

@@ -88,7 +88,66 @@ def test_a_saved_state_restores_the_lag_and_its_announced_time_event(lag_fmu):
         unit.close()
 
 
-def _cascade_ssp(lag_fmu, tmp_path, implementation=""):
+def _run_alone(unit, h, steps, inputs=None):
+    """do_step over `steps` steps of h, `inputs(k)` set before step k; y after each step."""
+    ys = []
+    for k in range(steps):
+        for name, value in (inputs(k) if inputs else {}).items():
+            unit.set(name, value)
+        assert unit.do_step(k * h, h) == 0, unit.last_step_message
+        ys.append(unit.get("y"))
+    return np.array(ys)
+
+
+def test_an_indicator_that_sits_at_zero_is_no_event(lag_fmu):
+    # z = u - threshold = 0 exactly, held: its domain (z > 0) never changes, so no event and no hang
+    unit = _initialised(lag_fmu, u=0.5, watch_input=1.0, hysteresis=0.0)
+    try:
+        _run_alone(unit, 0.1, 5)
+        assert unit.get("crossings") == 0
+    finally:
+        unit.close()
+
+
+def test_a_crossing_the_new_input_makes_is_an_event_at_the_steps_start(lag_fmu):
+    # the indicator watches the input: nothing within a step can cross it, only the master's input
+    unit = _initialised(lag_fmu, u=0.0, watch_input=1.0)
+    try:
+        _run_alone(unit, 0.1, 6, inputs=lambda k: {"u": 1.0 if k >= 3 else 0.0})
+        assert unit.get("crossings") == 1 and unit.get("crossed_at") == pytest.approx(0.3, abs=1e-12)
+    finally:
+        unit.close()
+
+
+def test_a_state_event_is_taken_past_the_crossing_without_the_fmus_hysteresis(lag_fmu):
+    # no hysteresis: a root found on the old side would show the FMU no crossing
+    unit = _initialised(lag_fmu, u=1.0, hysteresis=0.0)
+    try:
+        _run_alone(unit, 0.03, 40)
+        assert unit.get("crossings") == 1
+        assert unit.get("crossed_at") == pytest.approx(math.log(2.0), abs=1e-6)
+    finally:
+        unit.close()
+
+
+@pytest.mark.parametrize("t_step, repeat", [
+    (float(np.nextafter(np.nextafter(10 * 0.03, 1.0), 1.0)), 0.0),   # two roundings after a step's end
+    (0.45, 1.0),                        # an FMU that keeps announcing the time event it has taken
+])
+def test_time_events_at_a_steps_end_or_repeated_are_taken_once(lag_fmu, t_step, repeat):
+    unit = _initialised(lag_fmu, u=1.0, t_step=t_step, step_size=1.0, repeat_time_event=repeat)
+    try:
+        ys = _run_alone(unit, 0.03, 40)
+        times = 0.03 * np.arange(1, 41)
+        x_step = 1.0 - math.exp(-t_step)
+        exact = np.where(times < t_step - 1e-9, 1.0 - np.exp(-times),
+                         2.0 - (2.0 - x_step) * np.exp(-(times - t_step)))
+        assert np.max(np.abs(ys - exact)) < 1e-6
+    finally:
+        unit.close()
+
+
+def _cascade_ssp(lag_fmu, tmp_path, implementation="", gain_from_crossings=False):
     """Two lags in series, a -> b, a driven by a constant input: b follows 1 - exp(-t) (1 + t)."""
     attr = f' implementation="{implementation}"' if implementation else ""
     ssd = ('<?xml version="1.0" encoding="UTF-8"?>'
@@ -107,9 +166,11 @@ def _cascade_ssp(lag_fmu, tmp_path, implementation=""):
            '</ssd:Connectors></ssd:Component>'
            '</ssd:Elements><ssd:Connections>'
            '<ssd:Connection startElement="a" startConnector="y" endElement="b" endConnector="u"/>'
+           + ('<ssd:Connection startElement="a" startConnector="crossings" endElement="b" endConnector="gain"/>'
+              if gain_from_crossings else '') +
            '</ssd:Connections></ssd:System>'
            '<ssd:DefaultExperiment startTime="0" stopTime="4"/></ssd:SystemStructureDescription>')
-    ssp = tmp_path / f"Lags{implementation}.ssp"
+    ssp = tmp_path / f"Lags{implementation}{int(gain_from_crossings)}.ssp"
     with zipfile.ZipFile(ssp, "w") as zf:
         zf.writestr("SystemStructure.ssd", ssd)
         zf.write(lag_fmu, "resources/Lag.fmu")
@@ -147,6 +208,24 @@ def test_two_lags_run_through_the_other_algorithms(lag_fmu, tmp_path, algorithm)
     # rows interpolated linearly between its steps (up to 50 ms: h^2/8 |y''| <= 3e-4)
     a_within = 1e-5 if algorithm == "gauss-seidel" else 3e-4
     assert _cascade_error(ssp, settings, a_within=a_within) < 5e-3
+
+
+def test_a_discrete_input_is_set_in_event_mode(lag_fmu, tmp_path):
+    """b's Integer input gain is a's crossing count (0, then 1 from ln 2 s): the FMU refuses a
+    discrete input set in continuous-time mode, as FMI 2.0 forbids it, so the run shows it is set in
+    event mode; b stays at 0 until it sees the crossing at the next communication point t_c, then
+    follows x_b = 1 - exp(-(t - t_c)) - (t - t_c) exp(-t) (a's output held over each step: O(h))."""
+    loaded = load_ssp(_cascade_ssp(lag_fmu, tmp_path, gain_from_crossings=True), "baseline")
+    try:
+        r = run_cosimulation(loaded.system, AlgorithmSettings("fixed", step=0.01), 0.0, 4.0, 0.01, ["b.y"])
+    finally:
+        loaded.system.close()
+    assert r.completed
+    t = np.asarray(r.time)
+    t_c = math.ceil(math.log(2.0) / 0.01) * 0.01
+    exact = np.where(t < t_c, 0.0, 1.0 - np.exp(-(t - t_c)) - (t - t_c) * np.exp(-t))
+    assert np.max(np.abs(np.asarray(r["b.y"]) - exact)) < 5e-3
+    assert np.max(np.asarray(r["b.y"])[t < t_c - 1e-9]) == 0.0
 
 
 def test_a_model_exchange_fmu_asked_for_as_co_simulation_is_refused_by_name(lag_fmu, tmp_path):
