@@ -331,6 +331,8 @@ def run_stability(ssp: Path, speeds: Sequence[float], parameter_set: str = "base
         "notes": notes,
         "ended_early_at": [p.speed for p in points if not p.completed],     # a roll-over or a failed step
         **large_amplitude(points),
+        # an impulse whose swing grows (D < 0): unstable at that amplitude whatever the eigenvalues say
+        "swing_grows_at": [p.speed for p in points if p.damping is not None and p.damping < 0.0],
         "zero_damping_speed": vzd,
         # a speed past the highest one with a D is the line's far end, not a measurement
         "zero_damping_speed_extrapolated": None if vzd is None else bool(vzd > max(measured)),
@@ -400,8 +402,8 @@ def plot_stability(path: Path, result: dict, title: str) -> None:
         ax.plot(vv, c1 + c2 * vv, "-", color="C0", lw=1, label="straight-line fit (thesis §6.5)")
         if vzd is not None and 0.0 < vzd < v_hi:
             ax.axvline(vzd, color="C0", ls=":", lw=1)
-            ax.annotate(f"v_zd {vzd:.1f} m/s" + (" (extrapolated)" if result.get("zero_damping_speed_extrapolated")
-                                                 else ""), (vzd, 0.02), fontsize=8, color="C0", rotation=90,
+            ax.annotate(f"v_zd {vzd:.1f} m/s (fit" + (", extrapolated)" if result.get(
+                "zero_damping_speed_extrapolated") else ")"), (vzd, 0.02), fontsize=8, color="C0", rotation=90,
                         va="bottom")
     rolled = result.get("rolled_over_at") or []
     if rolled:          # no D there: the test ended first, which the picture must not leave out
@@ -432,6 +434,13 @@ def plot_stability(path: Path, result: dict, title: str) -> None:
             ax.axvline(vc, color="C3", ls="--", lw=1)
             ax.annotate(f"critical {vc:.1f} m/s ({eig.get('kind')})", (vc, 0.02), fontsize=8, color="C3",
                         rotation=90, va="bottom")
+    if eig.get("per_speed") is not None and vc is None and eig.get("stable_up_to") is not None:
+        # what the plot's fit line may seem to say otherwise: the eigenvalues' verdict, on the plot
+        ax.text(0.01, 0.99, f"eigenvalues: no lateral mode crosses zero up to {eig['stable_up_to']:.0f} m/s",
+                transform=ax.transAxes, fontsize=7, color="C3", va="top")
+    for v in swing_grows_below_critical(result):
+        x = d[list(speeds).index(v)]
+        ax.annotate(" swing grows", (v, x), fontsize=6, color="C0", va="top")
     from analysis.studies import load_studies, thesis_case
     tables = load_studies()
     found = (thesis_case(result.get("overrides") or {}, tables)
@@ -515,12 +524,20 @@ def describe(result: dict) -> list[str]:
         lines.append(eig["note"])
     elif eig.get("critical_speed") is not None:
         lines.append(f"eigenvalues: {eig['kind']} instability from {eig['critical_speed']:.1f} m/s "
-                     f"({eig['frequency_hz']:.2f} Hz)")
+                     f"({3.6 * eig['critical_speed']:.0f} km/h, {eig['frequency_hz']:.2f} Hz)")
     else:
         lines.append(f"eigenvalues: {ln.no_crossing_text(eig['stable_up_to'])}"
                      + (" (the zero-damping speed below extrapolates the impulse D in a straight line; "
                         "no mode's damping reaches zero there)"
                         if vzd is not None and vzd < eig["stable_up_to"] else ""))
+    grows = swing_grows_below_critical(result)
+    if grows:
+        crit = eig.get("critical_speed")
+        lines.append(f"large amplitude: the impulse's swing grew (D < 0) at {_speeds(grows)}, where the linearised "
+                     "combination is clearly damped (" + (f"its critical speed is {crit:.1f} m/s" if crit is not None
+                                                          else "no mode crosses zero") + "): an instability of large "
+                     "swings, which straight running's eigenvalues do not show; the critical speed holds for small "
+                     "disturbances only (a smaller impulse, --amplitude, tells the two apart)")
     if vzd is not None:
         d80 = result["damping_at_80kmh"]
         measured = max(v for v, d in zip(result["speeds"], result["damping"]) if d is not None)
@@ -546,6 +563,20 @@ def describe(result: dict) -> list[str]:
     if result.get("levers"):
         lines.extend(describe_levers(result["levers"]))
     return lines
+
+
+#: the least damping ratio at which a growing swing is said to be the swing's size, not the estimate's
+#: scatter: near a crossing the D of a few peaks and the mode's ζ differ by about 0.02
+CLEARLY_DAMPED = 0.01
+
+
+def swing_grows_below_critical(result: dict) -> list[float]:
+    """The test speeds where the impulse's swing grew (D < 0) although the eigenvalues find the
+    combination clearly damped there (its least stable mode's ζ above CLEARLY_DAMPED)."""
+    eig = result.get("eigen") or {}
+    least = {e["speed"]: e.get("least_stable") for e in eig.get("per_speed") or []}
+    return [v for v in result.get("swing_grows_at") or []
+            if least.get(v) and least[v]["frequency_hz"] > 0.0 and least[v]["damping_ratio"] > CLEARLY_DAMPED]
 
 
 def _damping_rises(result: dict) -> str:

@@ -207,6 +207,9 @@ def _middle_of_longest(pieces) -> tuple[float, float]:
     return float(np.interp(half, along, piece[:, 0])), float(np.interp(half, along, piece[:, 1]))
 
 
+SMALL_GRID = 36      # a map of at most this many points has each point's critical speed written on it
+
+
 def plot_map(path: Path, x: Axis, y: Axis, rows: Sequence[dict], title: str = "",
              mark: tuple | None = None) -> None:
     import matplotlib
@@ -223,7 +226,19 @@ def plot_map(path: Path, x: Axis, y: Axis, rows: Sequence[dict], title: str = ""
     fig, ax = plt.subplots(figsize=(7, 5))
     levels = np.linspace(min(10.0, float(np.nanmin(z)) if np.isfinite(z).any() else 10.0), V_RANGE[1], 15)
     cs = ax.contourf(x.values, y.values, z, levels=levels, cmap="RdYlGn")
-    fig.colorbar(cs, ax=ax, label=f"critical speed [m/s] ({V_RANGE[1]:g} = stable up to {V_RANGE[1]:g})")
+    fig.colorbar(cs, ax=ax, label=f"critical speed [m/s] ({V_RANGE[1]:g}: no crossing up to {V_RANGE[1]:g})")
+    # what was computed, told from what the contours interpolate between the points: the points, and
+    # on a small grid, where most of the picture is interpolation, each point's own answer
+    gx, gy = np.meshgrid(x.values, y.values)
+    ax.plot(gx.ravel(), gy.ravel(), ".", color="k", ms=2)
+    if len(x.values) * len(y.values) <= SMALL_GRID:
+        for r, px, py in zip(rows, gx.ravel(), gy.ravel()):
+            said = (f"{r['critical_speed']:.1f}" if r["critical_speed"] is not None else
+                    "?" if r["stable_up_to"] is None else f">{r['stable_up_to']:.0f}")
+            # written towards the inside of the map, so that no edge or corner cuts it
+            right, top = px == max(x.values), py == max(y.values)
+            ax.annotate(said, (px, py), fontsize=7, textcoords="offset points", xytext=(-3 if right else 3,
+                        -3 if top else 3), ha="right" if right else "left", va="top" if top else "bottom")
     for v, label in ((80 / 3.6, "80 km/h"), (100 / 3.6, "100 km/h")):
         if np.nanmin(z) < v < np.nanmax(z):
             c = ax.contour(x.values, y.values, z, levels=[v], colors="k", linewidths=1.5)
@@ -234,11 +249,13 @@ def plot_map(path: Path, x: Axis, y: Axis, rows: Sequence[dict], title: str = ""
         min(a.values) <= m <= max(a.values) for a, m in zip((x, y), mark))
     if inside:              # (outside the grid it would stretch the axes away from the map)
         ax.plot(*mark, "k*", ms=10, label="the combination without the map's changes")
-        ax.legend(fontsize=7, loc="lower left")
+        ax.legend(fontsize=7, loc="best", framealpha=0.7)
     ax.set_xlabel(_axis_label(x.parameter))
     ax.set_ylabel(_axis_label(y.parameter))
     ax.set_title(wrapped_title(title or "critical speed of the car-caravan combination (eigenvalues)", 80),
                  fontsize=9)
+    fig.text(0.01, 0.005, "dots: the grid's points, each computed; the colours between them are interpolated",
+             fontsize=6, color="0.4", va="bottom")
     fig.tight_layout()
     save_figure(fig, path)
     plt.close(fig)

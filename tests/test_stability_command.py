@@ -411,6 +411,37 @@ def test_the_eigenvalues_verdict_comes_before_the_fit_and_a_d_that_rises_is_said
     assert not any("does not fall" in x for x in falling)
 
 
+def test_a_swing_that_grows_below_the_critical_speed_is_said_as_a_large_amplitude_instability():
+    """The 2156 kg m2 caravan's 20-degree impulse grows at 40 m/s (D -0.019) where its least stable
+    mode is still damped (critical speed 46.8 m/s): the critical speed is no limit for that swing, and
+    a line through D that does not fall gives no zero-damping speed although the swing grows."""
+    from analysis.damping import damping_regression
+    eigen = {"per_speed": [{"speed": v, "least_stable": {"frequency_hz": 0.58, "damping_ratio": z,
+                                                          "real_part": -z}} for v, z in ((40.0, 0.018), (50.0, -0.007))],
+             "critical_speed": 46.8, "kind": "oscillatory", "frequency_hz": 0.58, "stable_up_to": None}
+    fit = damping_regression([40.0, 50.0], [-0.019, -0.001])
+    lines = _described(speeds=[40.0, 50.0], damping=[-0.019, -0.001], frequency_hz=[0.55, 0.52], notes=[None] * 2,
+                       wheel_lift_at=[50.0], swing_grows_at=[40.0, 50.0], zero_damping_speed=None,
+                       regression_note=fit["note"], eigen=eigen)
+    said = next(x for x in lines if "swing grew" in x)
+    # 50 m/s is above the critical speed, where the eigenvalues say so themselves
+    assert "(D < 0) at 40 m/s, where the linearised combination is clearly damped (its critical speed is 46.8 m/s)" in said
+    assert any("oscillatory instability from 46.8 m/s (168 km/h, 0.58 Hz)" in x for x in lines)
+    assert fit["zero_damping_speed"] is None
+    assert fit["note"].startswith("D is below zero (the swing grows) at 40, 50 m/s: the combination is unstable there")
+    # a damped swing is no such case, nor is a growing one above the critical speed, nor one where the
+    # mode is all but neutral (zeta 0.004 at 45 m/s: a few peaks' D scatters by more than that)
+    assert not any("swing grew" in x for x in _described(swing_grows_at=[]))
+    assert not any("swing grew" in x for x in _described(speeds=[50.0], damping=[-0.001], frequency_hz=[0.5],
+                                                          notes=[None], swing_grows_at=[50.0], eigen=eigen))
+    neutral = dict(eigen, per_speed=[{"speed": 45.0, "least_stable": {"frequency_hz": 0.58, "damping_ratio": 0.004,
+                                                                      "real_part": -0.01}}])
+    assert not any("swing grew" in x for x in _described(speeds=[45.0], damping=[-0.013], frequency_hz=[0.57],
+                                                          notes=[None], swing_grows_at=[45.0], eigen=neutral))
+    # a line through a D that rises from above zero keeps its own words
+    assert damping_regression([20.0, 25.0], [0.1, 0.2])["note"] == "damping does not fall with speed: no zero-damping speed"
+
+
 def test_a_non_oscillatory_least_stable_mode_is_said_as_such_not_as_zeta_one():
     """At 120 m/s the least stable lateral mode can be a real root: "zeta 1.000, 0.00 Hz" read as the
     best damped there is; it is printed with its real part."""

@@ -157,6 +157,25 @@ def test_a_long_title_is_wrapped_to_the_figure(tmp_path, monkeypatch):
     assert labels[-1] == "caravan.hitch_to_cog [m]"                  # the axis with its record's unit
     assert (tmp_path / "map.png").stat().st_size > 10_000
 
+def test_a_small_map_writes_each_points_own_answer_and_marks_every_point(tmp_path, monkeypatch):
+    """On a 2 x 2 grid nearly all of the picture is interpolation: each computed point is marked and
+    its critical speed (or '>80', stable as far as searched) written beside it, so that a colour between
+    the points is not read as a computed answer."""
+    import matplotlib.axes
+    written = []
+    real = matplotlib.axes.Axes.annotate
+    monkeypatch.setattr(matplotlib.axes.Axes, "annotate", lambda ax, text, *a, **k: (written.append(text),
+                                                                                     real(ax, text, *a, **k))[1])
+    from analysis.stability_map import plot_map
+    x, y = Axis.parse("caravan.hitch_to_cog=3.12:3.35:2"), Axis.parse("caravan.yaw_inertia=1078.8:2156:2")
+    rows = [point_critical_speed(({}, x.parameter, xv, y.parameter, yv)) for yv in y.values for xv in x.values]
+    plot_map(tmp_path / "map.png", x, y, rows)
+    expected = [f"{r['critical_speed']:.1f}" if r["critical_speed"] is not None else f">{r['stable_up_to']:.0f}"
+                for r in rows]
+    assert written == expected
+    assert ">80" in expected and any(r["critical_speed"] is not None for r in rows)   # both kinds shown
+
+
 def test_a_row_cut_short_by_an_interruption_costs_that_point_only(tmp_path):
     """A kill during a write leaves half a row without its line end: the next run computes that point
     again on a line of its own (it used to glue its row onto the cut one, and lose it too when that
