@@ -282,7 +282,7 @@ def lever_table(overrides: Mapping[str, Any], critical_speed: float | None = Non
             rows.append({"name": lever.name, "label": lever.label, "gain": None, "safer": "n/a", "note": str(exc),
                          "damping_safer": "n/a", "classic_safer": "n/a", "classic_change": [None, None], **thesis})
             continue
-        no_effect = NO_EFFECT * min(1.0, s.step / REFERENCE_STEP)
+        no_effect = row["no_effect"] = NO_EFFECT * min(1.0, s.step / REFERENCE_STEP)
         by_damping = row["damping_safer"] = _verdict(row["change"], no_effect)
         # the same lever in the classic rigid-roll car-trailer, by its damping ratio at the lever speed
         # (set beside ours by zeta): where the two point different ways, what it lacks (mostly the
@@ -401,14 +401,20 @@ def describe_levers(table: dict) -> list[str]:
         remarks = _practice_remark(r) + classic_remark + thesis_remark + remarks
         if r.get("step_note"):
             remarks = f" (step {r['step_note']})" + remarks
-        rows.append((f"  {r['label']:<48s} zeta {lo:+.{digits}f} / {hi:+.{digits}f}{crit}", verdict,
+        # a change within twice the threshold of no effect: one more digit, so that the verdict's
+        # ground shows (+0.0012 is an effect, +0.0007 none, both +0.001 at three), and said to be close
+        close = max(abs(lo), abs(hi)) < 2 * r.get("no_effect", 0.0) and r["safer"] != "no effect"
+        if close and table["critical_speed"] is None:
+            remarks = f" (close to no effect: under {2 * r['no_effect']:.{digits}f} either way)" + remarks
+        shown = digits + 1 if max(abs(lo), abs(hi)) < 2 * r.get("no_effect", 0.0) else digits
+        rows.append((f"  {r['label']:<48s} zeta {lo:+.{shown}f} / {hi:+.{shown}f}{crit}", verdict,
                      (classic_col + thesis_col) if classic_col else thesis_col.lstrip(), remarks))
     width = max((len(left) for left, verdict, *_ in rows if verdict is not None), default=0)
     for left, verdict, note, remarks in rows:      # n/a rows are whole already
         if verdict is None:
             lines.append(left)
         else:
-            lines.append(f"{left:<{width}s}  -> {verdict:<16s}{note} {remarks}".rstrip())
+            lines.append(f"{left:<{width}s}  -> {verdict:<17s}{note} {remarks}".rstrip())
     against = [r["label"] for r in table["levers"] if r.get("against_practice")]
     if against:
         lines.append(f"  {len(against)} verdict{'s' if len(against) > 1 else ''} above "

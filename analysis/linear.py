@@ -407,7 +407,9 @@ def tracked_modes(build: Callable[[float], MonolithicSystem], speeds: Sequence[f
 
 
 def least_stable_mode(ms: list[Mode]) -> Mode:
-    """The least damped lateral mode (snaking band or non-oscillatory): what sets the critical speed."""
+    """The least stable lateral mode (snaking band or non-oscillatory): the one that decays slowest, by
+    the real part of its eigenvalue, not the one with the lowest damping ratio; what sets the critical
+    speed."""
     cand = [md for md in ms if _in_band(md) or (md.lateral and md.frequency_hz == 0.0)]
     return max(cand, key=lambda md: md.eigenvalue.real)
 

@@ -55,8 +55,10 @@ def check_parameters(overrides: Mapping[str, Any]) -> None:
     ln.combination(20.0, overrides)
 
 
-MODES_NOTE = ("least_stable is the lateral mode the articulation's oscillation shows after the impulse and "
-              "the critical speed follows; 'snaking' and 'roll' are the two branches of the snaking band, "
+MODES_NOTE = ("least_stable is the lateral mode that decays slowest (the largest real part of its eigenvalue), "
+              "the one the articulation's oscillation shows after the impulse and the critical speed follows; "
+              "another mode can have a lower damping ratio zeta at a higher frequency and still decay faster, "
+              "and where the slowest one changes from one mode to another the curve of its zeta jumps; 'snaking' and 'roll' are the two branches of the snaking band, "
               "named by their shapes (the most articulation, the most caravan roll) at modes_named_at and "
               "followed along the root locus. Where the caravan's roll couples with its yaw, as in Appendix "
               "F's caravan, both carry both motions and the lightly damped one can be the 'roll' branch: "

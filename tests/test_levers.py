@@ -296,6 +296,22 @@ def test_a_small_step_is_said_as_given_and_its_changes_are_not_called_no_effect(
     assert f"zeta {lo:+.5f} / {hi:+.5f}" in drawbar and abs(lo) >= 1e-5      # five decimals, not -0.000
 
 
+def test_a_verdict_close_to_no_effect_shows_its_ground_and_says_so():
+    """The baseline caravan's mass moves zeta by about +0.0012 either way: 'safer either way', just over
+    the 0.001 taken as no effect, printed +0.001 / +0.001 beside changes of 0.0007 called 'no effect'.
+    A change under twice the threshold gets a fourth digit and a remark; a clear one neither."""
+    t = lever_table({})
+    rows = {r["name"]: r for r in t["levers"]}
+    lines = describe_levers(t)
+    mass = next(line for line in lines if line.lstrip().startswith(rows["caravan-mass"]["label"]))
+    lo, hi = rows["caravan-mass"]["change"]
+    assert max(abs(lo), abs(hi)) < 0.002 and rows["caravan-mass"]["safer"] != "no effect"
+    assert f"zeta {lo:+.4f} / {hi:+.4f}" in mass and "(close to no effect: under 0.002 either way)" in mass
+    drawbar = next(line for line in lines if line.lstrip().startswith(rows["drawbar"]["label"]))
+    lo, hi = rows["drawbar"]["change"]
+    assert f"zeta {lo:+.3f} / {hi:+.3f}" in drawbar and "close to no effect" not in drawbar
+
+
 def test_a_car_that_cannot_run_straight_fast_is_searched_as_far_as_it_runs(tmp_path, capsys):
     """Drag coefficient 6: the trim fails from 40 m/s. The levers at 100 km/h stand, and the search
     says where it ended (it blamed --speed, which was not given, and produced nothing)."""
