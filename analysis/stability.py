@@ -241,8 +241,10 @@ def combination_summary(values: Mapping[str, Any]) -> dict:
     car, caravan = record(CarParameters, "car"), record(CaravanParameters, "caravan")
     statics = caravan_statics(caravan)
     car_mass = derive_car(car).total_mass
-    return {"caravan_total_mass_kg": statics.total_mass, "caravan_static_ball_load_n": statics.nose_load,
-            "ball_load_share_of_caravan_weight": statics.nose_load / (statics.total_mass * caravan.gravity),
+    # a CoG over the axle carries no load, not a rounding's 1e-12 N (whose sign would call it tail-heavy)
+    nose = round(statics.nose_load, 6) + 0.0
+    return {"caravan_total_mass_kg": statics.total_mass, "caravan_static_ball_load_n": nose,
+            "ball_load_share_of_caravan_weight": nose / (statics.total_mass * caravan.gravity),
             "car_total_mass_kg": car_mass, "caravan_to_car_mass_ratio": statics.total_mass / car_mass}
 
 

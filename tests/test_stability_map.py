@@ -174,6 +174,9 @@ def test_a_small_map_writes_each_points_own_answer_and_marks_every_point(tmp_pat
                 for r in rows]
     assert written == expected
     assert ">80" in expected and any(r["critical_speed"] is not None for r in rows)   # both kinds shown
+    # the CoG over the axle (3.35 m) carries nothing on the ball: 0 N, not a rounding's 1e-12 N
+    assert [r["ball_load_n"] for r in rows if r["x"] == 3.35] == [0.0, 0.0]
+    assert all(r["note"] is None or "tail-heavy" not in r["note"] for r in rows)
 
 
 def test_a_row_cut_short_by_an_interruption_costs_that_point_only(tmp_path):
