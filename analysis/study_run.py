@@ -22,7 +22,7 @@ from master.results import end_last_line
 from analysis.sweep import check_runs
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 from analysis.studies import load_studies
 from vehicle_physics.equilibrium import EquilibriumError
@@ -378,6 +378,51 @@ def run_study(name: str, method: str, out_dir: Path, ssp: Path | None = None, jo
         w.writerows(rows)
     tmp.replace(path)
     return rows
+
+
+CRITICAL_COLUMNS = ("series", "value", "critical_speed", "kind", "frequency_hz", "stable_up_to",
+                    "thesis_zero_damping_speed")
+
+
+def case_critical_speeds(name: str, context: StudyContext | None = None) -> list[dict]:
+    """Each case's critical speed from the eigenvalues (the question the study's D table answers only
+    through a straight line), beside the thesis' zero-damping speed for its own caravan; none for the
+    studies that are no chapter-6 table (section 6.4's runs, the friction stabiliser)."""
+    from analysis import linear as ln
+    tables = load_studies()
+    if name not in tables.studies:
+        return []
+    context = context or StudyContext()
+    st = tables.studies[name]
+    cases = [("default", st.default_value, {}, tables.default_zero_damping_speed)]
+    cases += [("case", c.value, c.overrides, c.thesis_zero_damping_speed) for c in st.cases]
+    rows = []
+    for series, value, over, vzd in cases:
+        try:
+            r = ln.critical_speed_of({**dict(context.eigen_base), **over})
+        except (EquilibriumError, ParameterError) as exc:
+            r = {"critical_speed": None, "kind": None, "frequency_hz": None, "stable_up_to": None,
+                 "note": str(exc)}
+        rows.append({"series": series, "value": value, "critical_speed": r["critical_speed"], "kind": r["kind"],
+                     "frequency_hz": r["frequency_hz"], "stable_up_to": r["stable_up_to"],
+                     "thesis_zero_damping_speed": vzd})
+    return rows
+
+
+def write_case_critical_speeds(path: Path, rows: Sequence[dict]) -> None:
+    with path.open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=CRITICAL_COLUMNS)
+        w.writeheader()
+        w.writerows({k: _fmt(r[k]) for k in CRITICAL_COLUMNS} for r in rows)
+
+
+def critical_speed_text(r: Mapping[str, Any]) -> str:
+    """A case's critical speed as the console says it."""
+    from analysis import linear as ln
+    if r["critical_speed"] is not None:
+        return (f"{r['critical_speed']:.1f} m/s ({3.6 * r['critical_speed']:.0f} km/h, {r['kind']}"
+                + (f", {r['frequency_hz']:.2f} Hz" if r["frequency_hz"] else "") + ")")
+    return ln.no_crossing_text(r["stable_up_to"]) if r["stable_up_to"] is not None else "no steady straight running"
 
 
 def plot_study(path: Path, name: str, rows: Sequence[dict], about: str = "", changed: bool = False) -> None:

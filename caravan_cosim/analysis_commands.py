@@ -276,7 +276,17 @@ def study(args: argparse.Namespace) -> int:
         th = r["thesis_damping"] or r["thesis_note"]
         print(f"{r['series']:>22s} {float(r['value']):9g} {float(r['speed']):5g} m/s  D {d}  zeta {z}   thesis {th}"
               + (f"\n{'':>24s}({r['note']})" if r.get("note") else ""))   # a roll-over, a wheel lift: what D is
-    print(f"wrote {out / 'study.csv'} and study.png ({time.perf_counter() - t0:.1f} s)")
+    # the question the D table answers only through a straight line: at what speed each case snakes
+    from analysis.study_run import case_critical_speeds, critical_speed_text, write_case_critical_speeds
+    critical = case_critical_speeds(args.name, context)
+    if critical:
+        write_case_critical_speeds(out / "critical_speeds.csv", critical)
+        print("  critical speed (eigenvalues), beside the thesis' zero-damping speed for its caravan:")
+        for r in critical:
+            print(f"{r['series']:>22s} {float(r['value']):9g}  {critical_speed_text(r)}   "
+                  f"thesis {r['thesis_zero_damping_speed']:g} m/s")
+    print(f"wrote {out / 'study.csv'}" + (", critical_speeds.csv" if critical else "")
+          + f" and study.png ({time.perf_counter() - t0:.1f} s)")
     return 0
 
 

@@ -293,3 +293,21 @@ def test_a_rows_note_is_printed_under_it_not_left_to_the_csv(tmp_path, capsys):
         row = next(i for i, x in enumerate(out) if " m/s  D " in x and x.split()[1] == f"{float(r['value']):g}"
                    and x.split()[2] == f"{float(r['speed']):g}")
         assert out[row + 1].strip() == f"({r['note']})"
+
+
+def test_a_study_gives_each_cases_critical_speed_beside_the_thesis_zero_damping_speed(tmp_path, capsys):
+    """What the D table answers only through a straight line: at what speed each case snakes. The
+    yaw-inertia study's 2156 kg m2 caravan crosses (46.8 m/s, as `stability` says of it); the default
+    and the 539 kg m2 one do not up to 80 m/s, more yaw inertia never raising it; the thesis' own
+    zero-damping speeds stand beside."""
+    from caravan_cosim.cli import main
+    assert main(["study", "yaw-inertia", "--method", "eigen", "--jobs", "1", "--out", str(tmp_path), "--quiet"]) == 0
+    rows = {float(r["value"]): r for r in _read(tmp_path / "critical_speeds.csv")}
+    assert set(rows) == {539.0, 1078.8, 2156.0}
+    assert 40.0 < float(rows[2156.0]["critical_speed"]) < 55.0 and rows[2156.0]["kind"] == "oscillatory"
+    assert rows[539.0]["critical_speed"] == rows[1078.8]["critical_speed"] == ""
+    assert float(rows[539.0]["stable_up_to"]) == float(rows[1078.8]["stable_up_to"]) == 80.0
+    assert [float(rows[v]["thesis_zero_damping_speed"]) for v in (539.0, 1078.8, 2156.0)] == [36.1, 36.3, 28.3]
+    out = capsys.readouterr().out
+    v = float(rows[2156.0]["critical_speed"])
+    assert f"2156  {v:.1f} m/s ({3.6 * v:.0f} km/h, oscillatory" in out and "thesis 28.3 m/s" in out
