@@ -447,12 +447,18 @@ def plot_study(path: Path, name: str, rows: Sequence[dict], about: str = "", cha
         if any(not math.isnan(t) for t in th):
             ax.plot(vs, th, "s--", mfc="none", color=f"C{i}",
                     label=f"thesis {label}" + (" (its own caravan)" if changed else ""))
+        unstable = [v for v, r in zip(vs, rs) if r["thesis_damping"] == "unstable"]
+        if unstable:        # the thesis' "unstable": a mark where its D would be, not a gap
+            ax.plot(unstable, [0.0] * len(unstable), "x", color=f"C{i}", ms=8, mew=2,
+                    label=f"thesis {label}: unstable")
     ax.axhline(0.0, color="k", lw=0.6)
     ax.set_xlabel("speed [m/s]")
     ax.set_ylabel("articulation damping D [-]")
     ax.set_title(wrapped_title(f"study {name}" + (f" ({about})" if about else ""), 80), fontsize=9)
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=6, ncol=2)
+    study = load_studies().studies.get(name)
+    # the values' quantity and unit (a chapter-6 table's), as the legend's title
+    ax.legend(fontsize=6, ncol=2, title=study.quantity if study is not None else None, title_fontsize=6)
     fig.tight_layout()
     save_figure(fig, path)
     plt.close(fig)
