@@ -190,10 +190,6 @@ def damping_regression(speeds, dampings) -> dict:
     if c2 < 0.0:
         out["zero_damping_speed"] = float(-c1 / c2)
         out["speed_at_damping_0.05"] = float((0.05 - c1) / c2)
-    elif d.min() < 0.0:        # the swing already grows: no line is needed to find the instability
-        grows = ", ".join(f"{x:g}" for x, y in zip(v, d) if y < 0.0)
-        notes.insert(0, f"D is below zero (the swing grows) at {grows} m/s: the combination is unstable there, and "
-                        "with D not falling across the speeds measured the line gives no zero-damping speed")
     else:
         notes.insert(0, "damping does not fall with speed: no zero-damping speed")
     out["note"] = "; ".join(notes) or None

@@ -345,7 +345,7 @@ def run_stability(ssp: Path, speeds: Sequence[float], parameter_set: str = "base
         "parameter_set": parameter_set, "overrides": overrides, "target_g": target_g,
     }
     if summary["regression_note"]:
-        out["regression_note"] = summary["regression_note"]
+        out["regression_note"] = _with_growing_swings(summary["regression_note"], out["swing_grows_at"])
     if eig_over is not None:
         out["combination"] = combination_summary(eig_over)
     out["eigen"] = (eigen_analysis(eig_over, [p.speed for p in points], [p.peak_articulation for p in points])
@@ -567,6 +567,21 @@ def describe(result: dict) -> list[str]:
     if result.get("levers"):
         lines.extend(describe_levers(result["levers"]))
     return lines
+
+
+#: how analysis.damping.damping_regression says a D that does not fall (tests/test_stability_command.py
+#: holds the two together; the damping measure itself is part of the model's fingerprint)
+NO_FALL = "damping does not fall with speed: no zero-damping speed"
+
+
+def _with_growing_swings(note: str, grows: Sequence[float]) -> str:
+    """The fit's note, where D does not fall but is below zero somewhere: said as the instability it
+    is, not as a mere absence of a zero-damping speed."""
+    if not grows or not note.startswith(NO_FALL):
+        return note
+    return (f"D is below zero (the swing grows) at {', '.join(f'{v:g}' for v in grows)} m/s: the combination is "
+            "unstable there, and with D not falling across the speeds measured the line gives no zero-damping "
+            "speed" + note[len(NO_FALL):])
 
 
 #: the least damping ratio at which a growing swing is said to be the swing's size, not the estimate's

@@ -416,10 +416,12 @@ def test_a_swing_that_grows_below_the_critical_speed_is_said_as_a_large_amplitud
     mode is still damped (critical speed 46.8 m/s): the critical speed is no limit for that swing, and
     a line through D that does not fall gives no zero-damping speed although the swing grows."""
     from analysis.damping import damping_regression
+    from analysis.stability import _with_growing_swings
     eigen = {"per_speed": [{"speed": v, "least_stable": {"frequency_hz": 0.58, "damping_ratio": z,
                                                           "real_part": -z}} for v, z in ((40.0, 0.018), (50.0, -0.007))],
              "critical_speed": 46.8, "kind": "oscillatory", "frequency_hz": 0.58, "stable_up_to": None}
     fit = damping_regression([40.0, 50.0], [-0.019, -0.001])
+    fit["note"] = _with_growing_swings(fit["note"], [40.0, 50.0])
     lines = _described(speeds=[40.0, 50.0], damping=[-0.019, -0.001], frequency_hz=[0.55, 0.52], notes=[None] * 2,
                        wheel_lift_at=[50.0], swing_grows_at=[40.0, 50.0], zero_damping_speed=None,
                        regression_note=fit["note"], eigen=eigen)
@@ -439,7 +441,9 @@ def test_a_swing_that_grows_below_the_critical_speed_is_said_as_a_large_amplitud
     assert not any("swing grew" in x for x in _described(speeds=[45.0], damping=[-0.013], frequency_hz=[0.57],
                                                           notes=[None], swing_grows_at=[45.0], eigen=neutral))
     # a line through a D that rises from above zero keeps its own words
-    assert damping_regression([20.0, 25.0], [0.1, 0.2])["note"] == "damping does not fall with speed: no zero-damping speed"
+    rising = damping_regression([20.0, 25.0], [0.1, 0.2])["note"]
+    assert rising == "damping does not fall with speed: no zero-damping speed"
+    assert _with_growing_swings(rising, []) == rising
 
 
 def test_a_non_oscillatory_least_stable_mode_is_said_as_such_not_as_zeta_one():
