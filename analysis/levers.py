@@ -120,7 +120,7 @@ def lever_settings(lever: Lever, factor: float, overrides: Mapping[str, Any]) ->
     if lever.scale:
         return {k: _value(base, k) * factor for k in lever.scale}
     now = getattr(caravan_statics(base.caravan.p), lever.target)
-    if now <= TARGET_AT_ZERO:
+    if now <= TARGET_AT_ZERO and not lever.step_of_practice:
         # a relative step of nothing is nothing, and of a negative quantity (an uplift) reads backwards
         if lever.target == "nose_load":          # said as the loading rule an owner knows
             raise ParameterError(
@@ -158,6 +158,8 @@ def _step_base(lever: Lever, base, now: float, step: float) -> float:
         return now
     statics = caravan_statics(base.caravan.p)
     floor = load_practice()["ball_load_share"][0] * statics.total_mass * base.caravan.p.gravity
+    if now <= TARGET_AT_ZERO:       # no load, or an uplift: the step is practice's, either side of it
+        return floor
     return max(now, min(floor, 0.5 * now / step))
 
 
@@ -167,9 +169,15 @@ def step_note(lever: Lever, step: float, overrides: Mapping[str, Any]) -> str | 
         return None
     base = ln.combination(20.0, overrides)
     now = getattr(caravan_statics(base.caravan.p), lever.target)
-    if now <= TARGET_AT_ZERO:
+    if now <= TARGET_AT_ZERO and not lever.step_of_practice:
         return None
     used = _step_base(lever, base, now, step)
+    if now <= TARGET_AT_ZERO:
+        return (f"-/+{step * used:.0f} N: {percent(step)} % of practice's least ball load, {used:.0f} N "
+                f"({100 * load_practice()['ball_load_share'][0]:g} % of the caravan's weight): the ball carries "
+                + ("nothing, so the lower side lifts it" if abs(now) <= TARGET_AT_ZERO else
+                   f"{now:.0f} N (tail-heavy: the caravan lifts it), so the lower side lifts it more")
+                + "; move load forward first")
     if used <= now:
         return None
     return (f"-/+{step * used:.0f} N: {percent(step)} % of {used:.0f} N, towards practice's least ball load "

@@ -195,15 +195,21 @@ def test_sides_that_raise_the_crossing_alike_are_told_apart_by_zeta(monkeypatch)
     assert row["change"][0] > 0.0 > row["change"][1] and row["safer"] == "lower" and not row["damping_disagrees"]
 
 
-def test_a_ball_load_at_zero_is_no_lever_and_says_why():
-    # a relative step of no load is no load (and of an uplift it would read backwards)
+def test_a_ball_load_at_zero_is_stepped_by_practices_least_load_and_says_why():
+    """A relative step of no load is no load (and of an uplift it would read backwards), so it was no
+    lever where it matters most: the step is then 10 % of practice's least ball load (4 % of the
+    caravan's weight, 318 N) either side, which says more load is safer, with the loading rule."""
     rows = {r["name"]: r for r in lever_table({"caravan.hitch_to_cog": 3.35})["levers"]}
-    assert rows["ball-load"]["safer"] == "n/a" and "the static ball load is 0 N" in rows["ball-load"]["note"]
-    assert "move load forward" in rows["ball-load"]["note"] and "tail-heavy" not in rows["ball-load"]["note"]
+    ball = rows["ball-load"]
+    assert ball["safer"] == "higher" and ball["change"][0] < 0.0 < ball["change"][1]
+    assert ball["step_note"].startswith("-/+32 N: 10 % of practice's least ball load, 318 N")
+    assert "the ball carries nothing" in ball["step_note"] and "move load forward" in ball["step_note"]
     assert rows["yaw-inertia"]["safer"] == "lower"                    # the others stand
     # a tail-heavy caravan: said as such, with the loading rule that helps
     heavy = {r["name"]: r for r in lever_table({"caravan.hitch_to_cog": 3.45})["levers"]}["ball-load"]
-    assert heavy["safer"] == "n/a" and "-237 N (tail-heavy" in heavy["note"]
+    assert heavy["safer"] == "higher" and "-237 N (tail-heavy" in heavy["step_note"]
+    line = next(x for x in describe_levers(lever_table({"caravan.hitch_to_cog": 3.35})) if "static ball load" in x)
+    assert "(step -/+32 N: 10 % of practice's least ball load" in line
 
 
 def test_a_side_whose_least_stable_mode_is_another_says_so(tmp_path, capsys):
