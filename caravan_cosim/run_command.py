@@ -261,7 +261,7 @@ def _load_and_run(args, scenario, implied, settings, ssp, origins):
             "--step %g s is longer than %s (%g s), the longest step at which its explicit coupling is "
             "known to stay stable: the run may diverge", args.step,
             f"{ssp.name}'s MaxStep" if limit is None else "the step limit of the link as set", system.max_step)
-    recorded = default_records(system.units)
+    recorded = default_records(system.units) + list(system.outputs)     # (and the system's own outputs)
     try:
         recorded += [n for n in _recorded_by_pattern(system, args.record or []) if n not in recorded]
     except UserError:
@@ -305,6 +305,9 @@ def _result_units(system, names) -> dict[str, str]:
     units = {"time": "s"}
     for name in names:
         unit, _, variable = name.partition(".")
+        if name in getattr(system, "outputs", {}):         # the system's own output connector
+            units[name] = system.outputs[name].unit or ""
+            continue
         try:
             units[name] = system.unit(unit).variable(variable).unit or ""
         except (MasterError, KeyError):     # a column of no unit's variable (the master records none)
@@ -431,7 +434,7 @@ def _recorded_by_pattern(system, patterns: list[str]) -> list[str]:
     """Every numeric output "unit.variable" matching one of the shell-style patterns (e.g. caravan.tyre_*)."""
     import fnmatch
     from master.system import numeric_outputs
-    outputs = [f"{u}.{v}" for u, v in numeric_outputs(system.units)]
+    outputs = [f"{u}.{v}" for u, v in numeric_outputs(system.units)] + list(system.outputs)
     found = []
     for pat in patterns:
         hits = [n for n in outputs if fnmatch.fnmatchcase(n, pat)]

@@ -134,12 +134,23 @@ def flatten_system(system, where: str, transformations: Mapping[tuple, tuple[flo
     sets = {ps.name for b in [b for _, b in bindings] + [b for c in comps for b in c.parameterBindings]
             for ps in b.parameterValues}
     values, unreached = _system_values(bindings, tree, declared, onward, where, units or {})
-    return FlatSystem(comps, flat, values, sets, tuple(unreached))
+    # the system's own outputs: each output connector of the top system, from the component output
+    # whose connections lead to it (through subsystems' connectors, transformed on the way)
+    root = (system.name,)
+    outputs = []
+    for name in (n for n, kind in declared[root].items() if kind == "output"):
+        target = ("system", root, name)
+        for a in sorted({a for a, _b, _hop in edges if a[0] == "component"}):
+            outputs.extend(FlatConnection((a[1], a[2]), (system.name, name), *path)
+                           for _end, path in _component_ends(a, onward, target))
+    return FlatSystem(comps, flat, values, sets, tuple(unreached), tuple(outputs))
 
 
-def _component_ends(start: tuple, onward: Mapping[tuple, list]) -> list[tuple[tuple[str, str], tuple]]:
+def _component_ends(start: tuple, onward: Mapping[tuple, list], target: tuple | None = None
+                    ) -> list[tuple[tuple[str, str], tuple]]:
     """The component connectors the connections from `start` (a node) lead to, through subsystems'
-    connectors, each with its path's (factor, offset, unit conversion, hops) as FlatConnection keeps them."""
+    connectors, each with its path's (factor, offset, unit conversion, hops) as FlatConnection keeps them;
+    with `target` (a system connector's node), the paths that end there instead."""
     ends = []
 
     def follow(at, factor, offset, convert, seen, hops):
@@ -149,8 +160,11 @@ def _component_ends(start: tuple, onward: Mapping[tuple, list]) -> list[tuple[tu
             # y = f (factor x + offset) + o: the transformations compose along the path
             comp_f, comp_o, comp_conv = f * factor, f * offset + o, convert and conv
             path = hops + ((nxt, f, o),)
-            if nxt[0] == "component":
+            if target is not None and nxt == target:
                 ends.append(((nxt[1], nxt[2]), (comp_f, comp_o, comp_conv, path)))
+            elif nxt[0] == "component":
+                if target is None:
+                    ends.append(((nxt[1], nxt[2]), (comp_f, comp_o, comp_conv, path)))
             else:
                 follow(nxt, comp_f, comp_o, comp_conv, seen | {nxt}, path)
     follow(start, 1.0, 0.0, True, {start}, ())
@@ -166,6 +180,8 @@ class FlatSystem:
     system_values: dict
     parameter_sets: set      # the names of the ParameterSets any binding in the tree holds
     unreached: tuple = ()    # what to say of values bound to system connectors that lead nowhere
+    # the top system's output connectors: a FlatConnection from a component output to (system, connector)
+    outputs: tuple = ()
 
 
 def _system_values(bindings, tree, declared, onward, where: str, units: Mapping[tuple, str]

@@ -97,6 +97,35 @@ def _member_path(extract_dir: Path, source: str) -> Path:
 
 
 
+def _system_outputs(flat_outputs, units, declared, fmu_defined, defined_units, where: str) -> dict:
+    """The system's own output connectors as SystemOutput records, by their name "System.connector":
+    each the component output its connections lead from, converted to the connector's declared unit
+    and transformed on the way. One that no component output reaches is left out, said; a system named
+    as one of its components has none (their names would read as that component's variables)."""
+    from .system import SystemOutput
+    from .ssp_values import connection_factor, connector_unit
+    out = {}
+    for conn in flat_outputs:
+        (component, variable), (system, connector) = conn.start, conn.end
+        if system in units:
+            logging.getLogger("caravan_cosim").warning(
+                "%s: the system '%s' has a component of its name: its output connectors are not recorded",
+                where, system)
+            return {}
+        info = units[component].variables.get(variable) if component in units else None
+        if info is None or info.type not in ("Real", "Integer", "Boolean", "Enumeration"):
+            continue
+        unit = declared.get(("system", (system,), connector))
+        found = connection_factor(conn, connector_unit(declared, units[component], component, variable), unit,
+                                  declared, {**fmu_defined.get(component, {}), **defined_units})
+        if found is None:
+            raise SspError(f"{where}: the system's output connector '{connector}' ({conn.label}): cannot convert "
+                           f"{connector_unit(declared, units[component], component, variable)} to {unit}")
+        out[f"{system}.{connector}"] = SystemOutput(f"{system}.{connector}", f"{component}.{variable}", *found,
+                                                    unit=unit or info.unit)
+    return out
+
+
 def _extract(ssp_path: Path, extract_dir: Path) -> None:
     """Unpack the archive; a damaged member (a CRC or deflate error) is a user's file, named, not a crash."""
     with zipfile.ZipFile(ssp_path) as zf:
@@ -347,6 +376,7 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
                     raise SspError(f"{ssp_path.name}: connection {label}: cannot convert "
                                    f"{' to '.join(dict.fromkeys(u for u in on_the_way if u))}")
                 connections.append(Connection(*conn.start, *conn.end, *found))
+            outputs = _system_outputs(flat.outputs, units, declared, fmu_defined, defined_units, ssp_path.name)
             order, bonds, max_step = read_master_annotation(root, where)
             if order is None and not bonds and max_step is None:
                 order, bonds, max_step = _project_system_facts(ssd.system.name, names, where)
@@ -356,7 +386,7 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
                 raise SspError(f"{ssp_path.name}: {member}: the step order annotation names {', '.join(order)}; "
                                f"the components are {', '.join(names)}")
             system = System(units=units, connections=connections, power_bonds=bonds, step_order=order,
-                            max_step=max_step, parameter_sources=sources)
+                            max_step=max_step, parameter_sources=sources, outputs=outputs)
             system.validate()
     except BaseException:
         close_units(units.values())

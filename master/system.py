@@ -12,7 +12,7 @@ from typing import Sequence
 from .interrupts import fmu_calls
 from .units import MasterError, Unit
 
-__all__ = ["Connection", "PowerBond", "System"]
+__all__ = ["Connection", "PowerBond", "System", "SystemOutput"]
 
 
 RECORDABLE_TYPES = ("Real", "Integer", "Boolean", "Enumeration")     # what a run can record (a number)
@@ -32,6 +32,19 @@ def close_units(units) -> None:
                 u.close()
             except Exception:
                 pass
+
+
+@dataclass(frozen=True)
+class SystemOutput:
+    """An output connector of the system itself (SSP: a system's interface), recorded under
+    ``name`` ("System.connector") as ``factor * source + offset`` of the component output that
+    its connections lead from, in the connector's ``unit``."""
+
+    name: str
+    source: str
+    factor: float = 1.0
+    offset: float = 0.0
+    unit: str | None = None
 
 
 @dataclass(frozen=True)
@@ -143,6 +156,8 @@ class System:
     max_step: float | None = None     # longest stable communication step, if the system states one
     # "unit.parameter" -> where its value was set (an .ssv, --set, a scenario file), for error messages
     parameter_sources: dict[str, str] = field(default_factory=dict)
+    # the system's own output connectors, by their recorded name ("System.connector")
+    outputs: dict[str, SystemOutput] = field(default_factory=dict)
 
     def __post_init__(self):
         self.units = dict(self.units)

@@ -1317,3 +1317,65 @@ def test_an_ssp_2_0_file_whose_content_is_ssp_1_0s_is_read_as_it_and_said_once(f
     with pytest.raises(SspError, match=r"(?s)validate SystemStructure.ssd \(SSP 2.0, checked as SSP 1.0, the version "
                                        r"this master reads\).*Unknown"):
         load_ssp(as_2_0(tmp_path / "newer.ssp", b"<ssd:Unknown/>"), "baseline")
+
+
+def _system_output_ssp(foreign_ssp, path):
+    """The foreign tow vehicle inside a subsystem, its ball's lateral offset led out to the top
+    system's own output connector in mm (the component's connector declared in m)."""
+    import zipfile
+    ssd = ('<?xml version="1.0" encoding="UTF-8"?>'
+           '<ssd:SystemStructureDescription xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" '
+           'xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription" version="1.0" name="Outer">'
+           '<ssd:System name="Outer"><ssd:Connectors>'
+           '<ssd:Connector name="ball_offset" kind="output"><ssc:Real unit="mm"/></ssd:Connector>'
+           '</ssd:Connectors><ssd:Elements>'
+           '<ssd:System name="Body"><ssd:Connectors><ssd:Connector name="y_out" kind="output"/></ssd:Connectors>'
+           '<ssd:Elements><ssd:Component name="tow" source="resources/LaneChangeTow.fmu">'
+           '<ssd:Connectors><ssd:Connector name="hitch_y" kind="output"><ssc:Real unit="m"/></ssd:Connector>'
+           '</ssd:Connectors></ssd:Component></ssd:Elements><ssd:Connections>'
+           '<ssd:Connection startElement="tow" startConnector="hitch_y" endConnector="y_out"/>'
+           '</ssd:Connections></ssd:System></ssd:Elements><ssd:Connections>'
+           '<ssd:Connection startElement="Body" startConnector="y_out" endConnector="ball_offset"/>'
+           '</ssd:Connections></ssd:System>'
+           '<ssd:Units><ssc:Unit name="m"><ssc:BaseUnit m="1"/></ssc:Unit>'
+           '<ssc:Unit name="mm"><ssc:BaseUnit m="1" factor="0.001"/></ssc:Unit></ssd:Units>'
+           '<ssd:DefaultExperiment stopTime="3"/></ssd:SystemStructureDescription>')
+    with zipfile.ZipFile(path, "w") as zf:
+        zf.writestr("SystemStructure.ssd", ssd)
+        zf.write(foreign_ssp.parent / "LaneChangeTow.fmu", "resources/LaneChangeTow.fmu")
+    return path
+
+
+def test_a_systems_own_output_connector_is_recorded_in_its_unit(foreign_ssp, tmp_path):
+    """A system's output connectors are its interface (what OMSimulator names its results by): each
+    is recorded as "System.connector", from the component output its connections lead from (here
+    through a subsystem's connector), converted to the connector's unit: the ball's 0.5 m lane change
+    as 1000 times its metres. Asked alone, the component output it is computed from is not a column."""
+    import csv
+    import json
+    ssp = _system_output_ssp(foreign_ssp, tmp_path / "Outer.ssp")
+    loaded = load_ssp(ssp, "baseline")
+    try:
+        assert loaded.system.outputs["Outer.ball_offset"].source == "tow.hitch_y"
+        r = run_cosimulation(loaded.system, AlgorithmSettings("fixed", step=0.01), 0.0, 3.0, 0.01,
+                             ["Outer.ball_offset", "tow.hitch_y"])
+    finally:
+        loaded.system.close()
+    assert r.names == ["tow.hitch_y", "Outer.ball_offset"]
+    assert np.max(r["tow.hitch_y"]) > 0.9 and np.allclose(r["Outer.ball_offset"], 1000.0 * r["tow.hitch_y"],
+                                                         rtol=1e-12, atol=0.0)
+    loaded = load_ssp(ssp, "baseline")
+    try:
+        alone = run_cosimulation(loaded.system, AlgorithmSettings("fixed", step=0.01), 0.0, 1.0, 0.01,
+                                 ["Outer.ball_offset"])
+    finally:
+        loaded.system.close()
+    assert alone.names == ["Outer.ball_offset"] and alone.values.shape[1] == 1
+    out = tmp_path / "run"
+    assert main(["run", "--ssp", str(ssp), "--out", str(out)]) == 0
+    with open(out / "results.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert float(rows[-1]["time"]) == pytest.approx(3.0)
+    assert max(float(x["Outer.ball_offset"]) for x in rows) == pytest.approx(
+        1000.0 * max(float(x["tow.hitch_y"]) for x in rows), rel=1e-9)
+    assert json.loads((out / "summary.json").read_text())["units"]["Outer.ball_offset"] == "mm"

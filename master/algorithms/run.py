@@ -73,6 +73,20 @@ def check_time_args(start_time, stop_time, output_interval):
                          f"result rows, more than {MAX_RESULT_ROWS:,}: give a longer output_interval")
 
 
+def _system_outputs_recorded(system: System, recorded):
+    """`recorded` with each of the system's own outputs ("System.connector", System.outputs) replaced
+    by the component output it is computed from; those outputs, in the order asked; and the component
+    outputs recorded only for them (left out of the result)."""
+    if recorded is None or not system.outputs:
+        return recorded, [], set()
+    items = list(recorded)
+    derived = [system.outputs[i] for i in items if isinstance(i, str) and i in system.outputs]
+    asked = {i if isinstance(i, str) else f"{i[0]}.{i[1]}" for i in items}
+    others = [i for i in items if not (isinstance(i, str) and i in system.outputs)]
+    helpers = {o.source for o in derived} - asked
+    return others + sorted(helpers), list(dict.fromkeys(derived)), helpers
+
+
 def _normalise_recorded(system: System, recorded) -> list[tuple[str, str]]:
     if recorded is None:
         return numeric_outputs({n: system.units[n] for n in system.step_order})
@@ -119,6 +133,7 @@ def run_cosimulation(system: System, algorithm: AlgorithmSettings | str | None =
     s = algorithm.resolved()
     check_time_args(start_time, stop_time, output_interval)
     system.validate()
+    recorded, derived, helpers = _system_outputs_recorded(system, recorded)
     rec = _normalise_recorded(system, recorded)
     values = (int((stop_time - start_time) / output_interval) + 2) * (len(rec) + 1)
     if values > MAX_RESULT_VALUES:
@@ -189,7 +204,13 @@ def run_cosimulation(system: System, algorithm: AlgorithmSettings | str | None =
     steps = np.array(run.hist)
     stats = _statistics(system, bus, s, strat, steps, step0, run.t, run.n_rows, wall)
     n_rows = run.n_rows
-    return CosimResult(time=times[:n_rows].copy(), values=values[:n_rows].copy(), names=names,
+    table, names = values[:n_rows].copy(), list(names)
+    if derived:         # the system's own outputs, from the component outputs they lead from
+        extra = [o.factor * table[:, names.index(o.source)] + o.offset for o in derived]
+        keep = [j for j, n in enumerate(names) if n not in helpers]
+        table = np.column_stack([table[:, keep]] + extra) if extra else table
+        names = [names[j] for j in keep] + [o.name for o in derived]
+    return CosimResult(time=times[:n_rows].copy(), values=table, names=names,
                        stats=stats, end_reason=end_reason, completed=completed, step_sizes=steps,
                        unit_failed=unit_failed)
 
