@@ -152,15 +152,15 @@ def _practice_share_text() -> str:
 
 def _step_base(lever: Lever, base, now: float, step: float) -> float:
     """What a target lever's relative step is taken of: the quantity itself, or, for a lever stepped
-    of practice, at least practice's least ball load, but no more than keeps half the quantity on
-    the lower side (a step past zero would be a tail-heavy caravan)."""
+    of practice, at least practice's least ball load."""
     if not lever.step_of_practice:
         return now
     statics = caravan_statics(base.caravan.p)
     floor = load_practice()["ball_load_share"][0] * statics.total_mass * base.caravan.p.gravity
-    if now <= TARGET_AT_ZERO:       # no load, or an uplift: the step is practice's, either side of it
-        return floor
-    return max(now, min(floor, 0.5 * now / step))
+    # below practice's least load (none, or an uplift, too) the step is of that least load, the same
+    # however little the ball carries, so that two caravans alike get alike levers; its lower side
+    # may then lift the ball, which the step note says
+    return max(now, floor)
 
 
 def step_note(lever: Lever, step: float, overrides: Mapping[str, Any]) -> str | None:
@@ -182,7 +182,7 @@ def step_note(lever: Lever, step: float, overrides: Mapping[str, Any]) -> str | 
         return None
     return (f"-/+{step * used:.0f} N: {percent(step)} % of {used:.0f} N, towards practice's least ball load "
             f"({100 * load_practice()['ball_load_share'][0]:g} % of the caravan's weight), the {now:.0f} N on the "
-            f"ball being less")
+            f"ball being less" + (", so the lower side lifts the ball" if step * used > now else ""))
 
 
 def _least(v: float, overrides: Mapping[str, Any]) -> ln.Mode:

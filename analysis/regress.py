@@ -277,6 +277,9 @@ def run_case(name: str, case: Mapping[str, Any], build_dir: Path, overrides: Map
         loaded = load_ssp(ssp, case.get("parameter_set", "baseline"), params)
     if units is not None:
         for sig in case["signals"]:
+            if sig in loaded.system.outputs:          # the system's own output connector, in its unit
+                units[sig] = loaded.system.outputs[sig].unit or ""
+                continue
             unit, _, variable = sig.partition(".")
             info = loaded.system.units[unit].variables.get(variable) if unit in loaded.system.units else None
             units[sig] = getattr(info, "unit", None) or ""

@@ -593,6 +593,8 @@ def swing_grows_below_critical(result: dict) -> list[float]:
     """The test speeds where the impulse's swing grew (D < 0) although the eigenvalues find the
     combination clearly damped there (its least stable mode's ζ above CLEARLY_DAMPED)."""
     eig = result.get("eigen") or {}
+    if "without_stabiliser" in eig:     # a friction stabiliser's describing function: no linearisation
+        return []
     least = {e["speed"]: e.get("least_stable") for e in eig.get("per_speed") or []}
     return [v for v in result.get("swing_grows_at") or []
             if least.get(v) and least[v]["frequency_hz"] > 0.0 and least[v]["damping_ratio"] > CLEARLY_DAMPED]

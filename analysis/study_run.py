@@ -381,7 +381,7 @@ def run_study(name: str, method: str, out_dir: Path, ssp: Path | None = None, jo
 
 
 CRITICAL_COLUMNS = ("series", "value", "critical_speed", "kind", "frequency_hz", "stable_up_to",
-                    "thesis_zero_damping_speed")
+                    "thesis_zero_damping_speed", "note")
 
 
 def case_critical_speeds(name: str, context: StudyContext | None = None) -> list[dict]:
@@ -389,10 +389,11 @@ def case_critical_speeds(name: str, context: StudyContext | None = None) -> list
     through a straight line), beside the thesis' zero-damping speed for its own caravan; none for the
     studies that are no chapter-6 table (section 6.4's runs, the friction stabiliser)."""
     from analysis import linear as ln
+    from analysis.stabiliser import has_friction
     tables = load_studies()
-    if name not in tables.studies:
-        return []
     context = context or StudyContext()
+    if name not in tables.studies or has_friction(dict(context.eigen_base)):   # (friction: no linearisation)
+        return []
     st = tables.studies[name]
     cases = [("default", st.default_value, {}, tables.default_zero_damping_speed)]
     cases += [("case", c.value, c.overrides, c.thesis_zero_damping_speed) for c in st.cases]
@@ -405,7 +406,7 @@ def case_critical_speeds(name: str, context: StudyContext | None = None) -> list
                  "note": str(exc)}
         rows.append({"series": series, "value": value, "critical_speed": r["critical_speed"], "kind": r["kind"],
                      "frequency_hz": r["frequency_hz"], "stable_up_to": r["stable_up_to"],
-                     "thesis_zero_damping_speed": vzd})
+                     "thesis_zero_damping_speed": vzd, "note": r.get("note")})
     return rows
 
 
@@ -422,7 +423,9 @@ def critical_speed_text(r: Mapping[str, Any]) -> str:
     if r["critical_speed"] is not None:
         return (f"{r['critical_speed']:.1f} m/s ({3.6 * r['critical_speed']:.0f} km/h, {r['kind']}"
                 + (f", {r['frequency_hz']:.2f} Hz" if r["frequency_hz"] else "") + ")")
-    return ln.no_crossing_text(r["stable_up_to"]) if r["stable_up_to"] is not None else "no steady straight running"
+    if r["stable_up_to"] is not None:
+        return ln.no_crossing_text(r["stable_up_to"])
+    return r.get("note") or "no critical speed"
 
 
 def plot_study(path: Path, name: str, rows: Sequence[dict], about: str = "", changed: bool = False) -> None:

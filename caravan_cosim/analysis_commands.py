@@ -279,6 +279,10 @@ def study(args: argparse.Namespace) -> int:
     # the question the D table answers only through a straight line: at what speed each case snakes
     from analysis.study_run import case_critical_speeds, critical_speed_text, write_case_critical_speeds
     critical = case_critical_speeds(args.name, context)
+    from analysis.stabiliser import has_friction
+    if has_friction(dict(context.eigen_base)) and args.name in load_studies().studies:
+        print("  critical speed: none from the eigenvalues with a friction stabiliser (it has no linearisation; "
+              "`stability` gives its describing function)")
     if critical:
         write_case_critical_speeds(out / "critical_speeds.csv", critical)
         print("  critical speed (eigenvalues), beside the thesis' zero-damping speed for its caravan:")

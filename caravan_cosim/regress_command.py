@@ -223,8 +223,8 @@ def _only_other_systems(cases_file: Path, only: list[str] | None) -> bool:
         cases = load_cases(cases_file)
     except RegressError:
         return False
-    chosen = [cases[n] for n in only or cases if n in cases]
-    return bool(chosen) and len(chosen) == len(set(only or cases)) and all("ssp_path" in c for c in chosen)
+    names = set(only or cases)
+    return bool(names) and names <= set(cases) and all("ssp_path" in cases[n] for n in names)
 
 
 def _regress_case_names(cases_file: Path) -> list[str]:

@@ -46,11 +46,13 @@ MAX_ITERATION_ROUNDS = 1000
 
 @dataclass
 class _SavedState:
-    """A saved state of the unit: the FMU's own, the time event it has announced, and the domains
-    of its event indicators the next step compares with."""
+    """A saved state of the unit: the FMU's own, the time event it has announced, the domains of its
+    event indicators the next step compares with, and the time the FMU stands at (an event iteration
+    for a discrete input set after a rollback happens there)."""
     fmu_state: Any
     next_event: float
     domains: np.ndarray
+    time: float
 
 
 class _StepEnded(Exception):
@@ -268,11 +270,16 @@ class ModelExchangeUnit(FmuUnit):
         from scipy.integrate import LSODA
         solver = LSODA(self._derivatives, now, x, until, rtol=self._rtol, atol=self._atol)
         while solver.status == "running":
+            t_before = solver.t
             message = solver.step()
             if solver.status == "failed":
                 raise _StepEnded(StepStatus.ERROR, f"unit '{self.name}': integrating its model from t = "
                                  f"{solver.t:g} s failed: {message}")
             t_new, x_new = solver.t, np.array(solver.y)
+            # a derivative that is not finite leaves LSODA "running" where it stands, for ever
+            if not np.all(np.isfinite(x_new)) or t_new <= t_before:
+                raise _StepEnded(StepStatus.ERROR, f"unit '{self.name}': its states are not finite or do not "
+                                 f"advance at t = {t_before:g} s (a derivative that is not a number?)")
             if self._nz:
                 domains = self._domains_at(t_new, x_new)
                 if np.any(domains != self._domains):
@@ -309,14 +316,15 @@ class ModelExchangeUnit(FmuUnit):
                 a = m
         return b
 
-    # -- rollback: the FMU's state, its announced time event, its indicators' domains ----------
+    # -- rollback: the FMU's state, its announced time event, its indicators' domains, its clock ---
     def get_state(self) -> _SavedState:
-        return _SavedState(super().get_state(), self._next_event, self._domains.copy())
+        return _SavedState(super().get_state(), self._next_event, self._domains.copy(), self._t)
 
     def set_state(self, state: _SavedState) -> None:
         super().set_state(state.fmu_state)
         self._next_event = state.next_event
         self._domains = state.domains.copy()
+        self._t = state.time
 
     def free_state(self, state: _SavedState | None) -> None:
         if state is not None:

@@ -100,29 +100,44 @@ def _member_path(extract_dir: Path, source: str) -> Path:
 def _system_outputs(flat_outputs, units, declared, fmu_defined, defined_units, where: str) -> dict:
     """The system's own output connectors as SystemOutput records, by their name "System.connector":
     each the component output its connections lead from, converted to the connector's declared unit
-    and transformed on the way. One that no component output reaches is left out, said; a system named
-    as one of its components has none (their names would read as that component's variables)."""
+    (where it declares none, the last unit declared on the way, else the component output's) and
+    transformed on the way. One that cannot be recorded (no numeric source, more than one, units that
+    do not convert) is left out and said: it is a result column, and the system runs without it. A
+    system named as one of its components has none (their names would read as that component's)."""
     from .system import SystemOutput
     from .ssp_values import connection_factor, connector_unit
-    out = {}
+    say = logging.getLogger("caravan_cosim").warning
+    by_name: dict[str, list] = {}
     for conn in flat_outputs:
+        by_name.setdefault(f"{conn.end[0]}.{conn.end[1]}", []).append(conn)
+    out = {}
+    for name, conns in by_name.items():
+        conn = conns[0]
         (component, variable), (system, connector) = conn.start, conn.end
         if system in units:
-            logging.getLogger("caravan_cosim").warning(
-                "%s: the system '%s' has a component of its name: its output connectors are not recorded",
+            say("%s: the system '%s' has a component of its name: its output connectors are not recorded",
                 where, system)
             return {}
+        if len(conns) > 1:
+            say("%s: the system's output connector '%s' is reached from %s: not recorded", where, connector,
+                " and ".join(f"{c.start[0]}.{c.start[1]}" for c in conns))
+            continue
         info = units[component].variables.get(variable) if component in units else None
         if info is None or info.type not in ("Real", "Integer", "Boolean", "Enumeration"):
+            say("%s: the system's output connector '%s' comes from %s.%s, which is no number: not recorded",
+                where, connector, component, variable)
             continue
-        unit = declared.get(("system", (system,), connector))
-        found = connection_factor(conn, connector_unit(declared, units[component], component, variable), unit,
-                                  declared, {**fmu_defined.get(component, {}), **defined_units})
+        start_unit = connector_unit(declared, units[component], component, variable)
+        end_unit = declared.get(("system", (system,), connector))
+        found = connection_factor(conn, start_unit, end_unit, declared,
+                                  {**fmu_defined.get(component, {}), **defined_units})
         if found is None:
-            raise SspError(f"{where}: the system's output connector '{connector}' ({conn.label}): cannot convert "
-                           f"{connector_unit(declared, units[component], component, variable)} to {unit}")
-        out[f"{system}.{connector}"] = SystemOutput(f"{system}.{connector}", f"{component}.{variable}", *found,
-                                                    unit=unit or info.unit)
+            say("%s: the system's output connector '%s' (%s): %s does not convert to %s on the way: not recorded",
+                where, connector, conn.label, start_unit, end_unit)
+            continue
+        on_the_way = [declared.get(node) for node, _, _ in conn.hops[:-1]]
+        unit = end_unit or next((u for u in reversed(on_the_way) if u), None) or start_unit
+        out[name] = SystemOutput(name, f"{component}.{variable}", *found, unit=unit)
     return out
 
 

@@ -1319,17 +1319,21 @@ def test_an_ssp_2_0_file_whose_content_is_ssp_1_0s_is_read_as_it_and_said_once(f
         load_ssp(as_2_0(tmp_path / "newer.ssp", b"<ssd:Unknown/>"), "baseline")
 
 
-def _system_output_ssp(foreign_ssp, path):
+def _system_output_ssp(foreign_ssp, path, top_unit="mm", sub_unit=None):
     """The foreign tow vehicle inside a subsystem, its ball's lateral offset led out to the top
     system's own output connector in mm (the component's connector declared in m)."""
     import zipfile
+
+    def real(unit):
+        return f'<ssc:Real unit="{unit}"/>' if unit else ""
     ssd = ('<?xml version="1.0" encoding="UTF-8"?>'
            '<ssd:SystemStructureDescription xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" '
            'xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription" version="1.0" name="Outer">'
            '<ssd:System name="Outer"><ssd:Connectors>'
-           '<ssd:Connector name="ball_offset" kind="output"><ssc:Real unit="mm"/></ssd:Connector>'
+           f'<ssd:Connector name="ball_offset" kind="output">{real(top_unit)}</ssd:Connector>'
            '</ssd:Connectors><ssd:Elements>'
-           '<ssd:System name="Body"><ssd:Connectors><ssd:Connector name="y_out" kind="output"/></ssd:Connectors>'
+           f'<ssd:System name="Body"><ssd:Connectors><ssd:Connector name="y_out" kind="output">{real(sub_unit)}'
+           '</ssd:Connector></ssd:Connectors>'
            '<ssd:Elements><ssd:Component name="tow" source="resources/LaneChangeTow.fmu">'
            '<ssd:Connectors><ssd:Connector name="hitch_y" kind="output"><ssc:Real unit="m"/></ssd:Connector>'
            '</ssd:Connectors></ssd:Component></ssd:Elements><ssd:Connections>'
@@ -1338,7 +1342,8 @@ def _system_output_ssp(foreign_ssp, path):
            '<ssd:Connection startElement="Body" startConnector="y_out" endConnector="ball_offset"/>'
            '</ssd:Connections></ssd:System>'
            '<ssd:Units><ssc:Unit name="m"><ssc:BaseUnit m="1"/></ssc:Unit>'
-           '<ssc:Unit name="mm"><ssc:BaseUnit m="1" factor="0.001"/></ssc:Unit></ssd:Units>'
+           '<ssc:Unit name="mm"><ssc:BaseUnit m="1" factor="0.001"/></ssc:Unit>'
+           '<ssc:Unit name="kg"><ssc:BaseUnit kg="1"/></ssc:Unit></ssd:Units>'
            '<ssd:DefaultExperiment stopTime="3"/></ssd:SystemStructureDescription>')
     with zipfile.ZipFile(path, "w") as zf:
         zf.writestr("SystemStructure.ssd", ssd)
@@ -1379,3 +1384,32 @@ def test_a_systems_own_output_connector_is_recorded_in_its_unit(foreign_ssp, tmp
     assert max(float(x["Outer.ball_offset"]) for x in rows) == pytest.approx(
         1000.0 * max(float(x["tow.hitch_y"]) for x in rows), rel=1e-9)
     assert json.loads((out / "summary.json").read_text())["units"]["Outer.ball_offset"] == "mm"
+
+
+def test_a_system_output_takes_the_unit_declared_on_its_way_and_one_that_cannot_be_recorded_is_said(
+        foreign_ssp, tmp_path, caplog):
+    """The top connector declaring no unit: the subsystem's mm, which the value was converted to, names
+    it (not the component's m); a connector whose unit does not convert (kg from m) is left out of the
+    results and said, and the system still runs; a regress case names a system output's unit too."""
+    import logging
+    loaded = load_ssp(_system_output_ssp(foreign_ssp, tmp_path / "sub.ssp", top_unit=None, sub_unit="mm"), "baseline")
+    try:
+        out = loaded.system.outputs["Outer.ball_offset"]
+        assert (out.unit, out.factor) == ("mm", 1000.0)
+    finally:
+        loaded.system.close()
+    with caplog.at_level(logging.WARNING, logger="caravan_cosim"):
+        loaded = load_ssp(_system_output_ssp(foreign_ssp, tmp_path / "kg.ssp", top_unit="kg"), "baseline")
+    try:
+        assert loaded.system.outputs == {}
+        r = run_cosimulation(loaded.system, AlgorithmSettings("fixed", step=0.01), 0.0, 0.1, 0.01, ["tow.hitch_y"])
+    finally:
+        loaded.system.close()
+    assert r.completed
+    assert "the system's output connector 'ball_offset'" in caplog.text and "m does not convert to kg" in caplog.text
+    from analysis.regress import run_case
+    units = {}
+    case = {"ssp_path": str(_system_output_ssp(foreign_ssp, tmp_path / "reg.ssp")), "signals": ["Outer.ball_offset"],
+            "scenario": {"stop_time": 0.2}}
+    run_case("own", case, tmp_path, {}, units)
+    assert units == {"Outer.ball_offset": "mm"}

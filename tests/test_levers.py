@@ -31,14 +31,15 @@ def test_the_ball_load_lever_reaches_its_load_and_the_drawbar_lever_keeps_it():
         assert longer["caravan.hitch_to_axle"] == pytest.approx(factor * 3.35)
         assert _statics(longer).nose_load == pytest.approx(base.nose_load, rel=1e-9)
     # a ball load below practice's least (4 % of the caravan's 7947 N weight, 318 N) is stepped 10 % of
-    # that (118.6 N: -/+31.8 N), but never past half the load it has (11.9 N: -/+5.9 N, not down to -20)
-    for cog, step in ((3.30, 31.79), (3.345, None)):
+    # that, whatever it is (118.6 N and 11.9 N: -/+31.8 N; 11.9 N's lower side lifting the ball), so that
+    # caravans alike get alike steps (it was -/+5.9 N at 11.9 N and -/+0.7 N at 1.4 N, -/+32 N at 0 N)
+    for cog, lifts in ((3.30, False), (3.345, True)):
         load = _statics({"caravan.hitch_to_cog": cog}).nose_load
-        step = step or 0.5 * load             # (11.9 N: the lower side keeps half)
         sides = [_statics(lever_settings(_lever("ball-load"), f, {"caravan.hitch_to_cog": cog})).nose_load
                  for f in (0.9, 1.1)]
-        assert sides == pytest.approx([load - step, load + step], abs=0.01) and sides[0] > 0.0
-        assert "towards practice's least ball load" in step_note(_lever("ball-load"), 0.1, {"caravan.hitch_to_cog": cog})
+        assert sides == pytest.approx([load - 31.79, load + 31.79], abs=0.01) and (sides[0] < 0.0) == lifts
+        note = step_note(_lever("ball-load"), 0.1, {"caravan.hitch_to_cog": cog})
+        assert "towards practice's least ball load" in note and ("the lower side lifts the ball" in note) == lifts
     assert step_note(_lever("ball-load"), 0.1, {}) is None          # 545.6 N: its own 10 %
     # about another combination the lever moves from that combination's value, not Appendix F's
     heavy = {"caravan.sprung_mass": 1000.0, "caravan.yaw_inertia": 1500.0}

@@ -147,6 +147,53 @@ def test_time_events_at_a_steps_end_or_repeated_are_taken_once(lag_fmu, t_step, 
         unit.close()
 
 
+def test_a_derivative_that_is_not_a_number_ends_the_step_saying_so(lag_fmu):
+    """T = 0 mid-run makes der(x) infinite: LSODA then reports itself running where it stands, for
+    ever; the step ends with an error naming the unit instead (in a thread, so that a hang fails)."""
+    import threading
+    unit = _initialised(lag_fmu, u=1.0)
+    assert unit.do_step(0.0, 0.1) == 0
+    unit.set("T", 0.0)
+    done = []
+    worker = threading.Thread(target=lambda: done.append(unit.do_step(0.1, 0.1)), daemon=True)
+    worker.start()
+    worker.join(60.0)
+    # (a hung instance is left as it is: freeing it under the thread would crash the process)
+    assert not worker.is_alive(), "do_step did not return"
+    try:
+        assert done == [3] and "unit 'lag': its states are not finite or do not advance" in unit.last_step_message
+    finally:
+        unit.close()
+
+
+def test_a_rollback_restores_the_clock_a_discrete_inputs_event_iteration_runs_at(lag_fmu):
+    """The adaptive master restores a state and sets the inputs again; with a discrete input that is
+    an event iteration, which ran at the rejected step's end: the time event in between (t = 1 s,
+    the offset -1) was taken as past and dropped, y(1.5) 0.777 instead of the closed form's 0.383."""
+    unit = open_fmu_unit(lag_fmu, "lag")
+    try:
+        for name, value in (("u", 1.0), ("t_step", 1.0), ("step_size", -1.0), ("threshold", 5.0)):
+            unit.set(name, value)
+        u, y = np.array([1.0, 1.0]), np.zeros(1)
+        unit.bind_io(["u", "gain"], ["y"], [], u, y, np.zeros(0))
+        unit.setup_experiment(0.0, tolerance=1e-9)
+        unit.enter_initialization_mode()
+        unit.set_inputs()
+        unit.exit_initialization_mode()
+        unit.set_inputs()
+        assert unit.do_step(0.0, 0.5) == 0
+        saved = unit.get_state()
+        unit.set_inputs()
+        assert unit.do_step(0.5, 1.0) == 0          # the try the master rejects
+        unit.set_state(saved)
+        unit.set_inputs()
+        assert unit.do_step(0.5, 1.0) == 0
+        unit.free_state(saved)
+        assert unit.get("y") == pytest.approx((1.0 - math.exp(-1.0)) * math.exp(-0.5), abs=1e-6)
+    finally:
+        unit.close()
+
+
 def _cascade_ssp(lag_fmu, tmp_path, implementation="", gain_from_crossings=False):
     """Two lags in series, a -> b, a driven by a constant input: b follows 1 - exp(-t) (1 + t)."""
     attr = f' implementation="{implementation}"' if implementation else ""

@@ -869,6 +869,8 @@ def test_a_case_on_a_system_of_ones_own_is_written_checked_and_catches_a_change(
     assert main(args[:1] + args[3:]) == 0
     said = capsys.readouterr()
     assert "lane-change  ok" in said.out and "building" not in said.err
+    assert main(args[:1] + args[3:] + ["--only", "lane-change", "lane-change"]) == 0     # (named twice)
+    assert "building" not in capsys.readouterr().err
     assert not any((tmp_path / "elsewhere").iterdir())
     assert main(args + ["--set", "tow.amplitude=0.105"]) == 1          # the path 5 % wider
     assert "lane-change  REGRESSION" in capsys.readouterr().out

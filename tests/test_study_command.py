@@ -311,3 +311,7 @@ def test_a_study_gives_each_cases_critical_speed_beside_the_thesis_zero_damping_
     out = capsys.readouterr().out
     v = float(rows[2156.0]["critical_speed"])
     assert f"2156  {v:.1f} m/s ({3.6 * v:.0f} km/h, oscillatory" in out and "thesis 28.3 m/s" in out
+    # a friction stabiliser (a time-domain study of it) has no linearisation: no critical speeds (each
+    # case said "no steady straight running")
+    from analysis.study_run import StudyContext, case_critical_speeds
+    assert case_critical_speeds("yaw-inertia", StudyContext(eigen_base=(("towball.stabiliser_moment", 300.0),))) == []

@@ -116,7 +116,8 @@ def run_cosimulation(system: System, algorithm: AlgorithmSettings | str | None =
     """Initialise the units of ``system`` and run them from start to stop time.
 
     ``recorded``: (unit, variable) pairs or "unit.variable" strings (default:
-    every numeric output).  ``progress(t, stop_time)`` is called at every
+    every numeric output), and the system's own outputs by their names ("System.connector",
+    ``System.outputs``), whose columns come after the others, in the order asked.  ``progress(t, stop_time)`` is called at every
     output time; returning ``False`` stops the run cleanly.  ``init_hook(system)``
     runs in initialization mode, before initial values are propagated along
     the connections (set initial inputs / start values there).
