@@ -440,6 +440,10 @@ def test_a_swing_that_grows_below_the_critical_speed_is_said_as_a_large_amplitud
                                                                       "real_part": -0.01}}])
     assert not any("swing grew" in x for x in _described(speeds=[45.0], damping=[-0.013], frequency_hz=[0.57],
                                                           notes=[None], swing_grows_at=[45.0], eigen=neutral))
+    # under a friction stabiliser the eigen columns are its describing function's, no linearisation
+    friction = dict(eigen, without_stabiliser={"critical_speed": None, "stable_up_to": 80.0})
+    assert not any("swing grew" in x for x in _described(speeds=[40.0], damping=[-0.019], frequency_hz=[0.55],
+                                                          notes=[None], swing_grows_at=[40.0], eigen=friction))
     # a line through a D that rises from above zero keeps its own words
     rising = damping_regression([20.0, 25.0], [0.1, 0.2])["note"]
     assert rising == "damping does not fall with speed: no zero-damping speed"
