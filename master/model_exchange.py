@@ -87,6 +87,7 @@ class ModelExchangeUnit(FmuUnit):
         self._domains = np.zeros(self._nz, dtype=bool)   # each indicator's z > 0 where the unit stands
         self._t = 0.0                                    # the time the FMU was last set to
         self._no_prior = True
+        self._initialised = False            # (before it, discrete inputs are set as any other)
         self.can_handle_variable_step = True
 
     # -- the FMI calls this unit makes, each checked ------------------------------------------
@@ -180,7 +181,7 @@ class ModelExchangeUnit(FmuUnit):
             self._event_iteration()
         except _StepEnded as stop:
             raise MasterError(str(stop)) from None
-        self._state_after_initialisation = True
+        self._initialised = True
 
     def bind_io(self, inputs: Sequence[str], outputs: Sequence[str], extras: Sequence[str],
                 u: np.ndarray, y: np.ndarray, x: np.ndarray) -> None:
@@ -191,7 +192,7 @@ class ModelExchangeUnit(FmuUnit):
             set_values = self.set_inputs
 
             def set_inputs_in_event_mode():
-                if self._state_after_initialisation:
+                if self._initialised:
                     self._me("fmi2EnterEventMode")
                     set_values()
                     try:
@@ -201,8 +202,6 @@ class ModelExchangeUnit(FmuUnit):
                 else:
                     set_values()
             self.set_inputs = set_inputs_in_event_mode
-
-    _state_after_initialisation = False
 
     def do_step(self, t: float, h: float, no_set_state_prior: bool = True) -> StepStatus:
         mark = self._log_count
@@ -237,12 +236,12 @@ class ModelExchangeUnit(FmuUnit):
         if self._nz and np.any(self._domains_at(now, x) != self._domains):     # an input event
             x = self._event_at(now, x)
         while True:
+            if events_here > MAX_EVENTS_AT_ONE_TIME:
+                raise _StepEnded(StepStatus.ERROR, f"unit '{self.name}': more than {MAX_EVENTS_AT_ONE_TIME} "
+                                 f"events at t = {now:g} s")
             if self._next_event <= now + close or (self._next_event <= t_end + close and t_end - now <= close):
-                events_here += 1
-                if events_here > MAX_EVENTS_AT_ONE_TIME:
-                    raise _StepEnded(StepStatus.ERROR, f"unit '{self.name}': more than {MAX_EVENTS_AT_ONE_TIME} "
-                                     f"events at t = {now:g} s")
                 # a time event due now: taken at its own time, which a rounding may put after now
+                events_here += 1
                 now = max(now, self._next_event)
                 x = self._event_at(now, x)
                 continue
@@ -253,9 +252,6 @@ class ModelExchangeUnit(FmuUnit):
                 until = t_end
             reached, x = self._segment(now, until, x)
             events_here = events_here + 1 if reached == now else 0
-            if events_here > MAX_EVENTS_AT_ONE_TIME:
-                raise _StepEnded(StepStatus.ERROR, f"unit '{self.name}': more than {MAX_EVENTS_AT_ONE_TIME} "
-                                 f"events at t = {now:g} s")
             now = reached
         self._put(max(now, t_end), x)
 

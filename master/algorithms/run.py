@@ -117,9 +117,9 @@ def run_cosimulation(system: System, algorithm: AlgorithmSettings | str | None =
 
     ``recorded``: (unit, variable) pairs or "unit.variable" strings (default:
     every numeric output), and the system's own outputs by their names ("System.connector",
-    ``System.outputs``), whose columns come after the others, in the order asked.  ``progress(t, stop_time)`` is called at every
-    output time; returning ``False`` stops the run cleanly.  ``init_hook(system)``
-    runs in initialization mode, before initial values are propagated along
+    ``System.outputs``), whose columns come after the others, in the order asked.
+    ``progress(t, stop_time)`` is called at every output time; returning ``False`` stops the run
+    cleanly.  ``init_hook(system)`` runs in initialization mode, before initial values are propagated along
     the connections (set initial inputs / start values there).
     ``tolerance`` is passed to fmi2SetupExperiment.
 
@@ -209,7 +209,7 @@ def run_cosimulation(system: System, algorithm: AlgorithmSettings | str | None =
     if derived:         # the system's own outputs, from the component outputs they lead from
         extra = [o.factor * table[:, names.index(o.source)] + o.offset for o in derived]
         keep = [j for j, n in enumerate(names) if n not in helpers]
-        table = np.column_stack([table[:, keep]] + extra) if extra else table
+        table = np.column_stack([table[:, keep]] + extra)
         names = [names[j] for j in keep] + [o.name for o in derived]
     return CosimResult(time=times[:n_rows].copy(), values=table, names=names,
                        stats=stats, end_reason=end_reason, completed=completed, step_sizes=steps,
