@@ -411,10 +411,10 @@ def describe_levers(table: dict) -> list[str]:
             remarks = f" (step {r['step_note']})" + remarks
         # a change within twice the threshold of no effect: one more digit, so that the verdict's
         # ground shows (+0.0012 is an effect, +0.0007 none, both +0.001 at three), and said to be close
-        close = max(abs(lo), abs(hi)) < 2 * r.get("no_effect", 0.0) and r["safer"] != "no effect"
-        if close and table["critical_speed"] is None:
+        small = max(abs(lo), abs(hi)) < 2 * r.get("no_effect", 0.0)
+        if small and r["safer"] != "no effect" and table["critical_speed"] is None:
             remarks = f" (close to no effect: under {2 * r['no_effect']:.{digits}f} either way)" + remarks
-        shown = digits + 1 if max(abs(lo), abs(hi)) < 2 * r.get("no_effect", 0.0) else digits
+        shown = digits + int(small)
         rows.append((f"  {r['label']:<48s} zeta {lo:+.{shown}f} / {hi:+.{shown}f}{crit}", verdict,
                      (classic_col + thesis_col) if classic_col else thesis_col.lstrip(), remarks))
     width = max((len(left) for left, verdict, *_ in rows if verdict is not None), default=0)

@@ -60,12 +60,10 @@ def regress(args: argparse.Namespace) -> int:
     if own_build and args.build and not (build_dir / "CarCaravan.ssp").exists():
         raise UserError(f"no CarCaravan.ssp in {build_dir} (build it with caravan-cosim build --out DIR)")
     try:
-        if not own_build:
-            pass
-        elif not (build_dir / "CarCaravan.ssp").exists():
+        if own_build and not (build_dir / "CarCaravan.ssp").exists():
             print(f"building FMUs and SSP into {DEFAULT_BUILD} ...", file=sys.stderr)
             build(DEFAULT_BUILD, quiet=True)
-        elif not args.build and _build_is_stale(build_dir):
+        elif own_build and not args.build and _build_is_stale(build_dir):
             # the default build is the checkout's: a regression check of older FMUs would pass unseen
             print(f"{DEFAULT_BUILD} was built from other sources than this checkout's: rebuilding it ...",
                   file=sys.stderr)

@@ -68,6 +68,7 @@ class ModelExchangeUnit(FmuUnit):
 
     _interface = "modelExchange"
     _interface_label = "model exchange"
+    _fmpy_class = "FMU2Model"
 
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
@@ -88,7 +89,6 @@ class ModelExchangeUnit(FmuUnit):
         self._t = 0.0                                    # the time the FMU was last set to
         self._no_prior = True
         self._initialised = False            # (before it, discrete inputs are set as any other)
-        self.can_handle_variable_step = True
 
     # -- the FMI calls this unit makes, each checked ------------------------------------------
     def _me(self, fname: str, *args) -> None:
@@ -114,11 +114,15 @@ class ModelExchangeUnit(FmuUnit):
         self._me("fmi2GetDerivatives", self._dx_ptr, self._nx)
         return self._dx.copy()
 
-    def _domains_at(self, t: float, x: np.ndarray) -> np.ndarray:
-        self._put(t, x)
+    def _domains_here(self) -> np.ndarray:
+        """Each indicator's domain (z > 0) at the time and states the FMU stands at."""
         if self._nz:
             self._me("fmi2GetEventIndicators", self._z_ptr, self._nz)
         return self._z > 0.0
+
+    def _domains_at(self, t: float, x: np.ndarray) -> np.ndarray:
+        self._put(t, x)
+        return self._domains_here()
 
     def _new_discrete_states(self):
         from fmpy.fmi2 import fmi2EventInfo
@@ -144,7 +148,7 @@ class ModelExchangeUnit(FmuUnit):
                             and info.nextEventTime > self._t + self._close(self._t) else math.inf)
         self._me("fmi2EnterContinuousTimeMode")
         self._set_tolerances()
-        self._domains = self._domains_at(self._t, self._states())
+        self._domains = self._domains_here()
 
     def _set_tolerances(self) -> None:
         if self._nx:
@@ -260,7 +264,7 @@ class ModelExchangeUnit(FmuUnit):
         step event (taken); returns where it stopped and the states there."""
         if not self._nx:       # time passes; indicators of time and inputs are checked at its end
             self._put(until, x)
-            if self._nz and np.any(self._domains_at(until, x) != self._domains):
+            if self._nz and np.any(self._domains_here() != self._domains):
                 return until, self._event_at(until, x)
             return until, self._completed_step(until, x)
         from scipy.integrate import LSODA
@@ -276,11 +280,13 @@ class ModelExchangeUnit(FmuUnit):
             if not np.all(np.isfinite(x_new)) or t_new <= t_before:
                 raise _StepEnded(StepStatus.ERROR, f"unit '{self.name}': its states are not finite or do not "
                                  f"advance at t = {t_before:g} s (a derivative that is not a number?)")
+            self._put(t_new, x_new)         # (once: the indicators and the completed step read it)
             if self._nz:
-                domains = self._domains_at(t_new, x_new)
+                domains = self._domains_here()
                 if np.any(domains != self._domains):
-                    te = self._first_crossing(solver.t_old, t_new, solver.dense_output())
-                    return te, self._event_at(te, solver.dense_output()(te))
+                    dense = solver.dense_output()
+                    te = self._first_crossing(solver.t_old, t_new, dense)
+                    return te, self._event_at(te, dense(te))
                 self._domains = domains
             after = self._completed_step(t_new, x_new)
             if after is not x_new:          # a step event: the integration restarts from it
@@ -288,10 +294,10 @@ class ModelExchangeUnit(FmuUnit):
         return until, np.array(solver.y)
 
     def _completed_step(self, t: float, x: np.ndarray) -> np.ndarray:
-        """fmi2CompletedIntegratorStep at (t, x): x, or the states after the step event it asks for."""
+        """fmi2CompletedIntegratorStep at (t, x), where the FMU stands: x, or the states after the
+        step event it asks for."""
         if not self._step_events:
             return x
-        self._put(t, x)
         enter, terminate = c_int(0), c_int(0)
         self._me("fmi2CompletedIntegratorStep", 1 if self._no_prior else 0, byref(enter), byref(terminate))
         if terminate.value:

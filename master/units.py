@@ -203,12 +203,12 @@ class FmuUnit(Unit):
     #: the model description's element this class runs the FMU through, and fmpy's class for it
     _interface = "coSimulation"
     _interface_label = "co-simulation"
+    _fmpy_class = "FMU2Slave"
 
     def __init__(self, path: str | os.PathLike, instance_name: str | None = None, *,
                  logging_on: bool = True, feedthrough: bool | None = None,
                  max_messages: int = 1000, visible: bool = False, model_description=None):
-        from fmpy.fmi2 import (FMU2Model, FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFunctions,
-                               fmi2CallbackFreeMemoryTYPE)
+        from fmpy.fmi2 import fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFunctions, fmi2CallbackFreeMemoryTYPE
         from fmpy import calloc, free
 
         self.path = os.fspath(path)
@@ -260,10 +260,10 @@ class FmuUnit(Unit):
             from fmpy import extract
 
             extract(self.path, self._tmpdir, include=_needed_on_this_platform)
-            fmu_class = FMU2Slave if self._interface == "coSimulation" else FMU2Model
-            self._fmu = fmu_class(guid=md.guid, unzipDirectory=self._tmpdir,
-                                  modelIdentifier=self.model_identifier, instanceName=self.name,
-                                  fmiCallLogger=fmpy_call_logger(self.name))
+            import fmpy.fmi2
+            self._fmu = getattr(fmpy.fmi2, self._fmpy_class)(
+                guid=md.guid, unzipDirectory=self._tmpdir, modelIdentifier=self.model_identifier,
+                instanceName=self.name, fmiCallLogger=fmpy_call_logger(self.name))
         except Exception as exc:
             self._cleanup()
             # named by the FMU's member, not the scratch folder, which is gone when the user reads it
