@@ -66,11 +66,14 @@ _LOG_TARGETS: "weakref.WeakValueDictionary[int, FmuUnit]" = weakref.WeakValueDic
 _NEXT_ENV_ID = [1]
 
 
-def _dispatch_log(env, instance_name, status, category, message):  # C callback: never raise
+def _dispatch_log(env, instance_name, status, category, message, printf_format=True):  # C callback: never raise
     try:
         unit = _LOG_TARGETS.get(int(env or 0))
-        # the message is a printf format (FMI 2.0 2.1.5), read here as text: a literal '%' is '%%'
-        msg = message.decode("utf-8", "replace").replace("%%", "%") if message else ""
+        # FMI 2.0's message is a printf format (2.1.5), read here as text: a literal '%' is '%%';
+        # FMI 3.0's is the text itself
+        msg = message.decode("utf-8", "replace") if message else ""
+        if printf_format:
+            msg = msg.replace("%%", "%")
         cat = category.decode("utf-8", "replace") if category else ""
         if unit is not None:
             unit._on_log(int(status), cat, msg)
@@ -82,7 +85,7 @@ def _dispatch_log(env, instance_name, status, category, message):  # C callback:
         pass
 
 
-_LOGGER_CALLBACK = []  # the one ctypes callback object, kept alive for the process lifetime
+_LOGGER_CALLBACK = []  # the ctypes callback objects (FMI 2.0, then 3.0), kept alive for the process lifetime
 
 
 def logger_callback():
@@ -92,6 +95,18 @@ def logger_callback():
 
         _LOGGER_CALLBACK.append(fmi2CallbackLoggerTYPE(_dispatch_log))
     return _LOGGER_CALLBACK[0]
+
+
+def fmi3_logger_callback():
+    """The one ctypes fmi3LogMessageCallback every FMI 3.0 unit gives its FMU (routed by its
+    instanceEnvironment, as FMI 2.0's are by componentEnvironment)."""
+    if len(_LOGGER_CALLBACK) < 2:
+        logger_callback()
+        from fmpy.fmi3 import fmi3LogMessageCallback
+
+        _LOGGER_CALLBACK.append(fmi3LogMessageCallback(
+            lambda env, status, category, message: _dispatch_log(env, None, status, category, message, False)))
+    return _LOGGER_CALLBACK[1]
 
 
 def register_log_target(unit: "FmuUnit") -> int:

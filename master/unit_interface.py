@@ -57,6 +57,8 @@ class UnitFailure(MasterError):
         self.status = status
         self.log = message
         label = STATUS_LABEL.get(status, f"status {status}")
+        if function.startswith("fmi3"):           # (the same codes, FMI 3.0's names)
+            label = label.replace("fmi2", "fmi3")
         text = f"unit '{unit}': {function} returned {label}"
         if message:
             text += f": {message}"

@@ -130,46 +130,60 @@ def _needed_on_this_platform(member: str) -> bool:
     return not (len(parts) > 2 and parts[0] == "binaries" and parts[1] not in (platform, platform_tuple))
 
 
-def _check_binary_for_this_platform(path: str, model_identifier: str) -> None:
+def _check_binary_for_this_platform(path: str, model_identifier: str, fmi_version: str = "2.0") -> None:
     """A MasterError saying which platforms an FMU carries binaries for where this one's is missing
-    (fmpy's own error names the scratch folder it unpacked into, gone when the user reads it)."""
+    (fmpy's own error names the scratch folder it unpacked into, gone when the user reads it). FMI 2.0
+    names a platform's folder `linux64`, FMI 3.0 by its tuple, `x86_64-linux`."""
     import zipfile
-    from fmpy import platform, sharedLibraryExtension
+    from fmpy import platform, platform_tuple, sharedLibraryExtension
+    folder = platform_tuple if fmi_version.startswith("3.") else platform
     try:
         with zipfile.ZipFile(path) as zf:
             names = zf.namelist()
     except zipfile.BadZipFile:
         return                          # (fmpy's reading of it says what is wrong)
-    if f"binaries/{platform}/{model_identifier}{sharedLibraryExtension}" in names:
+    if f"binaries/{folder}/{model_identifier}{sharedLibraryExtension}" in names:
         return
     carried = sorted({n.split("/")[1] for n in names if n.startswith("binaries/") and n.count("/") >= 2
                       and n.split("/")[1] and n.split("/")[2]})
     has_sources = any(n.startswith("sources/") and n.endswith((".c", ".cpp")) for n in names)
     what = (f"binaries for {', '.join(carried)} only" if carried else "no binaries") + (
         " and its C sources (this master does not compile an FMU)" if has_sources else "")
-    raise MasterError(f"{path}: no binary for this platform ({platform}: binaries/{platform}/"
+    raise MasterError(f"{path}: no binary for this platform ({folder}: binaries/{folder}/"
                       f"{model_identifier}{sharedLibraryExtension}); the FMU carries {what}")
 
 
-def read_fmi2_description(path: str):
-    """An FMU's model description (fmpy's), refused in one line where it is no FMI 2.0 one."""
+def read_fmu_description(path: str):
+    """An FMU's model description (fmpy's), refused in one line where it is neither FMI 2.0 nor 3.0."""
     from fmpy import read_model_description
     try:
         md = read_model_description(path, validate=False)
     except Exception as exc:
         raise MasterError(f"cannot read the model description of {path}: {exc}") from exc
-    if not md.fmiVersion or not md.fmiVersion.startswith("2."):
-        raise MasterError(f"{path}: FMI version {md.fmiVersion!r} (only FMI 2.0 is supported)")
+    if not md.fmiVersion or not md.fmiVersion.startswith(("2.", "3.")):
+        raise MasterError(f"{path}: FMI version {md.fmiVersion!r} (this master runs FMI 2.0 and FMI 3.0 FMUs)")
     return md
 
 
 def open_fmu_unit(path: str | os.PathLike, instance_name: str | None = None, implementation: str | None = None,
                   **options) -> "FmuUnit":
-    """The unit that runs an FMI 2.0 FMU: through the interface `implementation` names (an SSP
+    """The unit that runs an FMI 2.0 or 3.0 FMU: through the interface `implementation` names (an SSP
     component's: "CoSimulation", "ModelExchange", or "any"/None), where it is None or "any" through
     co-simulation if the FMU has it, else through model exchange, integrated by the unit
-    (master.model_exchange)."""
-    md = read_fmi2_description(os.fspath(path)) if os.path.isfile(path) else None
+    (master.model_exchange; FMI 2.0 only). An FMI 3.0 FMU runs through co-simulation (master.fmi3)."""
+    md = read_fmu_description(os.fspath(path)) if os.path.isfile(path) else None
+    if md is not None and md.fmiVersion.startswith("3."):
+        from .fmi3 import Fmi3CoSimulationUnit
+        if md.coSimulation is None:
+            offered = [name for name, element in (("model exchange", md.modelExchange),
+                                                  ("scheduled execution", md.scheduledExecution)) if element]
+            raise MasterError(f"{os.fspath(path)}: an FMI 3.0 FMU runs here through co-simulation only; "
+                              f"it offers {' and '.join(offered) or 'no interface'}")
+        if implementation == "ModelExchange" and md.modelExchange is not None:
+            logging.getLogger("caravan_cosim").warning(
+                "%s: asked for as ModelExchange; this master runs an FMI 3.0 FMU through co-simulation, which "
+                "it offers too", instance_name or os.path.basename(os.fspath(path)))
+        return Fmi3CoSimulationUnit(path, instance_name, model_description=md, **options)
     exchange = md is not None and md.modelExchange is not None and (
         implementation == "ModelExchange" or (implementation in (None, "any") and md.coSimulation is None))
     if exchange:
@@ -208,9 +222,6 @@ class FmuUnit(Unit):
     def __init__(self, path: str | os.PathLike, instance_name: str | None = None, *,
                  logging_on: bool = True, feedthrough: bool | None = None,
                  max_messages: int = 1000, visible: bool = False, model_description=None):
-        from fmpy.fmi2 import fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFunctions, fmi2CallbackFreeMemoryTYPE
-        from fmpy import calloc, free
-
         self.path = os.fspath(path)
         self._state = _FREED
         self._fatal = False
@@ -225,7 +236,9 @@ class FmuUnit(Unit):
         self.step_calls = 0
         if not os.path.isfile(self.path):
             raise MasterError(f"FMU file not found: {self.path}")
-        md = model_description or read_fmi2_description(self.path)
+        md = model_description or read_fmu_description(self.path)
+        self._check_version(md)
+        md = self._in_master_terms(md)
         interface = getattr(md, self._interface)
         if interface is None:
             raise MasterError(f"{self.path}: the FMU does not support {self._interface_label}")
@@ -251,7 +264,7 @@ class FmuUnit(Unit):
             if outs and all(u.dependencies is not None for u in outs):
                 feedthrough = any(dep.causality == "input" for u in outs for dep in u.dependencies)
         self.feedthrough = bool(feedthrough)
-        _check_binary_for_this_platform(self.path, self.model_identifier)
+        _check_binary_for_this_platform(self.path, self.model_identifier, md.fmiVersion)
 
         # extract once
         self._tmpdir = tempfile.mkdtemp(prefix=f"cosim_{self.model_identifier}_")
@@ -260,8 +273,7 @@ class FmuUnit(Unit):
             from fmpy import extract
 
             extract(self.path, self._tmpdir, include=_needed_on_this_platform)
-            import fmpy.fmi2
-            self._fmu = getattr(fmpy.fmi2, self._fmpy_class)(
+            self._fmu = getattr(self._fmpy_module(), self._fmpy_class)(
                 guid=md.guid, unzipDirectory=self._tmpdir, modelIdentifier=self.model_identifier,
                 instanceName=self.name, fmiCallLogger=fmpy_call_logger(self.name))
         except Exception as exc:
@@ -272,15 +284,9 @@ class FmuUnit(Unit):
                 said += f" (a function of {self._interface_label}, which its model description declares)"
             raise MasterError(f"cannot load the binary of {self.path}: {said}") from exc
 
-        env_id = self._env_id = register_log_target(self)
-        cb = fmi2CallbackFunctions()
-        cb.logger = logger_callback()  # directly, NOT through fmpy's addLoggerProxy (see module doc)
-        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        cb.componentEnvironment = env_id
-        self._callbacks = cb
+        self._env_id = register_log_target(self)
         try:
-            self._fmu.instantiate(visible=visible, callbacks=cb, loggingOn=logging_on)
+            self._instantiate(visible, logging_on)
         except Exception as exc:
             msg = self._recent_messages()
             try:
@@ -288,11 +294,47 @@ class FmuUnit(Unit):
             except Exception:
                 pass
             self._cleanup()
-            raise MasterError(f"unit '{self.name}': fmi2Instantiate failed ({exc})"
+            raise MasterError(f"unit '{self.name}': {self._fn_name['instantiate']} failed ({exc})"
                               + (f": {msg}" if msg else "")) from exc
         self._state = _INSTANTIATED
         fn = self._traced = traced_functions(self.name, self._fmu._functions)
         self._comp = self._fmu.component
+        self._bind_functions(fn)
+        self._in = self._out = self._ext = None
+
+    # -- what differs between FMI versions (master.fmi3 overrides these) ----------
+    #: the FMI functions by what they do, for messages and the calls made by name
+    _fn_name = dict(instantiate="fmi2Instantiate", get_state="fmi2GetFMUstate", set_state="fmi2SetFMUstate",
+                    free_state="fmi2FreeFMUstate", terminate="fmi2Terminate", free="fmi2FreeInstance",
+                    fatal="fmi2Fatal")
+
+    @staticmethod
+    def _check_version(md) -> None:
+        if not md.fmiVersion.startswith("2."):
+            raise MasterError(f"FMI version {md.fmiVersion!r}: this unit runs FMI 2.0 FMUs "
+                              f"(master.units.open_fmu_unit chooses the unit for a version)")
+
+    def _in_master_terms(self, md):
+        """The model description as the master reads it (FMI 2.0's variable types are the master's)."""
+        return md
+
+    @staticmethod
+    def _fmpy_module():
+        import fmpy.fmi2
+        return fmpy.fmi2
+
+    def _instantiate(self, visible: bool, logging_on: bool) -> None:
+        from fmpy.fmi2 import fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions
+        from fmpy import calloc, free
+        cb = fmi2CallbackFunctions()
+        cb.logger = logger_callback()  # directly, NOT through fmpy's addLoggerProxy (see module doc)
+        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        cb.componentEnvironment = self._env_id
+        self._callbacks = cb
+        self._fmu.instantiate(visible=visible, callbacks=cb, loggingOn=logging_on)
+
+    def _bind_functions(self, fn: dict) -> None:
         self._c_doStep = fn.get("fmi2DoStep")
         self._c_getReal = fn["fmi2GetReal"]
         self._c_setReal = fn["fmi2SetReal"]
@@ -301,10 +343,9 @@ class FmuUnit(Unit):
         self._c_getBoolean = fn["fmi2GetBoolean"]
         self._c_setBoolean = fn["fmi2SetBoolean"]
         self._c_getBooleanStatus = fn.get("fmi2GetBooleanStatus")
-        self._c_getFMUstate = fn["fmi2GetFMUstate"]
-        self._c_setFMUstate = fn["fmi2SetFMUstate"]
-        self._c_freeFMUstate = fn["fmi2FreeFMUstate"]
-        self._in = self._out = self._ext = None
+        self._c_getFMUstate = fn[self._fn_name["get_state"]]
+        self._c_setFMUstate = fn[self._fn_name["set_state"]]
+        self._c_freeFMUstate = fn[self._fn_name["free_state"]]
 
     # -- logging ------------------------------------------------------------
     def _on_log(self, status: int, category: str, message: str) -> None:
@@ -347,7 +388,7 @@ class FmuUnit(Unit):
         if self._state == _FREED:
             raise MasterError(f"unit '{self.name}': {what} after the instance was freed")
         if self._fatal:
-            raise MasterError(f"unit '{self.name}': {what} after an fmi2Fatal error")
+            raise MasterError(f"unit '{self.name}': {what} after an {self._fn_name['fatal']} error")
 
     def _check(self, fname: str, status: int, mark: int) -> None:
         if status > 1:
@@ -371,39 +412,43 @@ class FmuUnit(Unit):
         if v.causality not in ("parameter", "input") and v.initial not in ("exact", "approx"):
             raise MasterError(f"unit '{self.name}': variable '{name}' (causality {v.causality}) "
                               f"cannot be set")
-        vr = (c_uint * 1)(v.value_reference)
         try:
-            if v.type == "Real":
-                value = float(value)
-                self._call("fmi2SetReal", vr, 1, (c_double * 1)(value))
-            elif v.type in ("Integer", "Enumeration"):
-                if isinstance(value, float) and not float(value).is_integer():
-                    raise ValueError("not an integer")
-                value = int(value)
-                self._call("fmi2SetInteger", vr, 1, (c_int * 1)(value))
-            elif v.type == "Boolean":
-                if isinstance(value, str):
-                    low = value.strip().lower()
-                    if low not in ("true", "false", "1", "0"):
-                        raise ValueError("not a boolean")
-                    value = low in ("true", "1")
-                value = bool(value)
-                self._call("fmi2SetBoolean", vr, 1, (c_int * 1)(1 if value else 0))
-            elif v.type == "String":
-                value = str(value)
-                self._call("fmi2SetString", vr, 1, (c_char_p * 1)(value.encode("utf-8")))
-            else:  # pragma: no cover
-                raise MasterError(f"unit '{self.name}': variable '{name}' has unsupported type {v.type}")
+            value = _as_type(v.type, value)
+            self._check_range(v, value)
         except (TypeError, ValueError) as exc:
             raise MasterError(f"unit '{self.name}': invalid value {value!r} for {v.type} "
                               f"variable '{name}' ({exc})") from None
+        self._set_value(v, value)
         if self._state in (_INSTANTIATED, _SETUP):
             self._set_before_initialisation[name] = value
+
+    def _check_range(self, v: VariableInfo, value: Any) -> None:
+        """ValueError where `value` does not fit the variable's type in the FMU (FMI 2.0's Integer is
+        a C int)."""
+        if v.type in ("Integer", "Enumeration") and not -2**31 <= value < 2**31:
+            raise ValueError("out of the range of a 32-bit Integer")
+
+    def _set_value(self, v: VariableInfo, value: Any) -> None:
+        vr = (c_uint * 1)(v.value_reference)
+        if v.type == "Real":
+            self._call("fmi2SetReal", vr, 1, (c_double * 1)(value))
+        elif v.type in ("Integer", "Enumeration"):
+            self._call("fmi2SetInteger", vr, 1, (c_int * 1)(value))
+        elif v.type == "Boolean":
+            self._call("fmi2SetBoolean", vr, 1, (c_int * 1)(1 if value else 0))
+        else:
+            self._call("fmi2SetString", vr, 1, (c_char_p * 1)(value.encode("utf-8")))
 
     def get(self, name: str) -> Any:
         v = self.variable(name)
         if self._state in (_INSTANTIATED, _SETUP):
             return self._value_before_initialisation(v)
+        if v.type not in ("Real", "Integer", "Enumeration", "Boolean", "String"):
+            raise MasterError(f"unit '{self.name}': variable '{name}' has type {v.type}, which this master "
+                              f"does not read")
+        return self._get_value(v)
+
+    def _get_value(self, v: VariableInfo) -> Any:
         vr = (c_uint * 1)(v.value_reference)
         if v.type == "Real":
             out = (c_double * 1)()
@@ -490,21 +535,21 @@ class FmuUnit(Unit):
             raise MasterError(f"unit '{self.name}' cannot get/set its FMU state "
                               f"(canGetAndSetFMUstate=false; build pythonfmu FMUs with --handle-state)")
         if self._fatal or self._state == _FREED:
-            self._require_alive("fmi2GetFMUstate")
+            self._require_alive(self._fn_name["get_state"])
         state = c_void_p()
         mark = self._log_count
         st = self._c_getFMUstate(self._comp, byref(state))
         if st > 1:
-            self._check("fmi2GetFMUstate", st, mark)
+            self._check(self._fn_name["get_state"], st, mark)
         return state
 
     def set_state(self, state: c_void_p) -> None:
         if self._fatal or self._state == _FREED:
-            self._require_alive("fmi2SetFMUstate")
+            self._require_alive(self._fn_name["set_state"])
         mark = self._log_count
         st = self._c_setFMUstate(self._comp, state)
         if st > 1:
-            self._check("fmi2SetFMUstate", st, mark)
+            self._check(self._fn_name["set_state"], st, mark)
 
     def free_state(self, state: c_void_p) -> None:
         if state is None or self._state == _FREED or self._fatal:
@@ -515,12 +560,13 @@ class FmuUnit(Unit):
     def terminate(self) -> None:
         """fmi2Terminate if the instance was initialised; errors are only logged."""
         if self._state in (_INIT, _STEP) and not self._fatal:
+            name = self._fn_name["terminate"]
             try:
-                status = self._fmu._functions["fmi2Terminate"](self._comp)
+                status = self._fmu._functions[name](self._comp)
                 if status > 1:
-                    self._on_log(status, "master", "fmi2Terminate failed")
+                    self._on_log(status, "master", f"{name} failed")
             except Exception as exc:  # pragma: no cover
-                self._on_log(3, "master", f"fmi2Terminate raised {exc!r}")
+                self._on_log(3, "master", f"{name} raised {exc!r}")
             self._state = _TERMINATED
 
     def free(self) -> None:
@@ -536,7 +582,7 @@ class FmuUnit(Unit):
             self._state = _FREED
             if not self._fatal:
                 try:
-                    self._fmu.fmi2FreeInstance(self._comp)
+                    getattr(self._fmu, self._fn_name["free"])(self._comp)
                 except Exception:  # pragma: no cover
                     pass
             # pythonfmu exit-crash workaround (module docstring): no live instance
@@ -650,6 +696,26 @@ class FmuUnit(Unit):
         if status >= 4:
             self._fatal = True
         raise UnitFailure(self.name, fname, status, self._recent_messages())
+
+
+def _as_type(typ: str, value: Any) -> Any:
+    """`value` as a Python value of the master's variable type `typ`; ValueError where it is none."""
+    if typ == "Real":
+        return float(value)
+    if typ in ("Integer", "Enumeration"):
+        if isinstance(value, float) and not float(value).is_integer():
+            raise ValueError("not an integer")
+        return int(value)
+    if typ == "Boolean":
+        if isinstance(value, str):
+            low = value.strip().lower()
+            if low not in ("true", "false", "1", "0"):
+                raise ValueError("not a boolean")
+            value = low in ("true", "1")
+        return bool(value)
+    if typ == "String":
+        return str(value)
+    raise ValueError(f"this master does not set a variable of type {typ}")
 
 
 def _noop() -> None:

@@ -2,9 +2,6 @@
 its integration over the master's steps meets the closed forms of a first-order lag, its state and
 time events fall where they should, and in an SSP it couples to other units through every algorithm."""
 import math
-import shutil
-import subprocess
-import sys
 import zipfile
 from pathlib import Path
 
@@ -15,26 +12,14 @@ from master.algorithms import AlgorithmSettings, run_cosimulation
 from master.ssp_system import load_ssp
 from master.units import open_fmu_unit
 
-CC = shutil.which("cc") or shutil.which("gcc")
-FIXTURE = Path(__file__).parent / "fixtures" / "me_lag"
-pytestmark = pytest.mark.skipif(not CC or not sys.platform.startswith("linux"),
-                                reason="the model-exchange FMU is compiled here, on Linux with a C compiler")
+from fixture_fmus import build_fixture_fmu, needs_a_c_compiler
+
+pytestmark = needs_a_c_compiler
 
 
 @pytest.fixture(scope="module")
 def lag_fmu(tmp_path_factory) -> Path:
-    import fmpy
-    root = tmp_path_factory.mktemp("lag")
-    (root / "binaries" / "linux64").mkdir(parents=True)
-    headers = Path(fmpy.__file__).parent / "c-code"
-    subprocess.run([CC, "-shared", "-fPIC", "-O1", "-I", str(headers), "-o",
-                    str(root / "binaries" / "linux64" / "Lag.so"), str(FIXTURE / "lag.c")],
-                   check=True, capture_output=True, timeout=120)
-    fmu = root.parent / "Lag.fmu"
-    with zipfile.ZipFile(fmu, "w") as zf:
-        zf.write(FIXTURE / "modelDescription.xml", "modelDescription.xml")
-        zf.write(root / "binaries" / "linux64" / "Lag.so", "binaries/linux64/Lag.so")
-    return fmu
+    return build_fixture_fmu(tmp_path_factory.mktemp("lag"), "me_lag", "Lag", ["lag.c"], "linux64")
 
 
 def _initialised(fmu, tolerance=1e-9, **values):
