@@ -83,12 +83,14 @@ def stability_map(args: argparse.Namespace) -> int:
         x, y = Axis.parse(args.x), Axis.parse(args.y)
     except ParameterError as exc:
         raise UserError(" ".join(str(exc).split())) from None
+    own = {}        # a file's value of an axis' parameter: the axis moves it, as a parameter set's
     for option, axis in (("--x", x), ("--y", y)):
         for end in sorted({axis.values[0], axis.values[-1]}):       # a grid typed in mm, say
             _warn_atypical({axis.parameter: end}, {axis.parameter: option})
         if origins.get(axis.parameter) == "--set":
             raise UserError(f"--set {axis.parameter}: it is the map's {option} axis, which sets it at every point")
-        given.pop(axis.parameter, None)      # a file's value of it: the axis moves it, as a parameter set's
+        if axis.parameter in given:
+            own[axis.parameter] = given.pop(axis.parameter)
         _warn_moved_alone(axis.parameter, option)
     base = eigen_overrides(sets[args.parameter_set], given)
     out = Path(args.out)
@@ -101,7 +103,8 @@ def stability_map(args: argparse.Namespace) -> int:
     except OSError as exc:
         raise UserError(f"cannot write the output directory {out}: {exc}") from None
     plot_map(out / "map.png", x, y, rows, f"critical speed, parameter set {args.parameter_set}{changes_text(given)}",
-             (parameter_value(x.parameter, base), parameter_value(y.parameter, base)))
+             tuple(float(own[a.parameter]) if a.parameter in own else parameter_value(a.parameter, base)
+                   for a in (x, y)))
     crit = [r["critical_speed"] for r in rows if r["critical_speed"] is not None]
     # stable, but only as far as the car's trim reaches (its note says why), not to the range's end
     short = [r for r in rows if r["critical_speed"] is None

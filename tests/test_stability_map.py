@@ -230,3 +230,22 @@ def test_a_speed_line_is_labelled_half_way_along_its_longest_piece_not_at_a_corn
     bent = np.array([[0.0, 1.0], [3.0, 1.0], [3.0, 2.0]])        # 4 long: half-way is 2 along the first leg
     assert _middle_of_longest([short, bent]) == pytest.approx((2.0, 1.0))
     assert _middle_of_longest([np.array([[1.0, 1.0], [1.0, 3.0]])]) == pytest.approx((1.0, 2.0))
+
+
+def test_the_star_marks_the_combination_of_the_parameter_file_not_the_built_in_one(tmp_path, monkeypatch):
+    """A file's own value of an axis' parameter is moved by the axis like any, but it is the
+    designer's combination: the star stands there (it stood at Appendix F's values, in another
+    colour of the map than the file's caravan)."""
+    import analysis.stability_map as sm
+    marks = []
+    monkeypatch.setattr(sm, "plot_map", lambda path, x, y, rows, title="", mark=None: marks.append(mark))
+    own = tmp_path / "mine.toml"
+    own.write_text("[caravan]\nhitch_to_cog = 3.2\nyaw_inertia = 1500.0\nroll_inertia = 800.0\n")
+    assert main(["map", "--parameters", str(own), "--x", "caravan.hitch_to_cog=3.1:3.3:2",
+                 "--y", "caravan.yaw_inertia=1000:2000:2", "--jobs", "1", "--quiet", "--out", str(tmp_path / "m")]) == 0
+    assert marks == [(3.2, 1500.0)]
+    marks.clear()
+    assert main(["map", "--x", "caravan.hitch_to_cog=3.1:3.3:2", "--y", "caravan.roll_inertia=500:900:2",
+                 "--jobs", "1", "--quiet", "--out", str(tmp_path / "b")]) == 0
+    from vehicle_physics.caravan import CaravanParameters
+    assert marks == [(CaravanParameters().hitch_to_cog, CaravanParameters().roll_inertia)]
