@@ -103,6 +103,9 @@ def practice_notes(combination: dict) -> list[str]:
     if 0.0 <= share < lo:
         notes.append(f"a ball load below the {100 * lo:g}-{100 * hi:g} % of the caravan's weight practice asks "
                      f"for: move load forward")
+    elif share > hi:      # a heavy nose: more than practice asks, and than many cars' tow balls take
+        notes.append(f"a ball load above the {100 * lo:g}-{100 * hi:g} % of the caravan's weight practice asks "
+                     f"for: move load back, and check it against the car's permitted nose load")
     return notes
 
 

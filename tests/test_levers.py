@@ -372,3 +372,17 @@ def test_the_note_an_answer_is_read_with_fits_the_parameter_set(tmp_path, capsys
     assert _READ_AS["thesis-program"] in text and KNOWN_DISAGREEMENT not in text
     assert main(["levers", "--parameter-set", "condition2", "--out", str(tmp_path / "c")]) == 0
     assert KNOWN_DISAGREEMENT in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("hitch_to_cog,said", [
+    (3.05, "above the 4-7 % of the caravan's weight practice asks for: move load back"),   # about 8 %
+    (3.12, None),                                              # Appendix F: 545.6 N, 5.3 %
+    (3.30, "below the 4-7 % of the caravan's weight practice asks for: move load forward"),
+])
+def test_a_ball_load_outside_practice_either_way_is_said(hitch_to_cog, said):
+    from analysis.stability import combination_summary, describe_combination
+    c = combination_summary({"caravan.hitch_to_cog": hitch_to_cog})
+    line = describe_combination(c)
+    share = c["ball_load_share_of_caravan_weight"]
+    assert (share > 0.07 or share < 0.04) == (said is not None)
+    assert ("against towing practice" in line) == (said is not None) and (said is None or said in line)
