@@ -97,6 +97,35 @@ def _unusual_geometry(settings: dict[str, object]) -> list[str]:
     return lines
 
 
+def text_as_meant(full: str, value: object, base, origin: str) -> object:
+    """A value of a record's text parameter (`component.parameter`, given at `origin`: a file's line,
+    or --set) as the user meant it: a --set number kept as typed (12, not 12.0); a relative file name
+    (a `*_file` parameter) found beside the file that gives it, or in the working folder for --set
+    (`base`), made absolute, since the models look for a relative one in their data folder, where a
+    user keeps no file. ParameterError where it is in neither place. Anything else as it is."""
+    import dataclasses
+    from pathlib import Path
+    from vehicle_physics.parameters import ParameterError, data_file
+    from vehicle_physics.records import RECORDS
+    component, _, name = full.partition(".")
+    fields = {f.name: f for f in dataclasses.fields(RECORDS[component])} if component in RECORDS else {}
+    if name not in fields or fields[name].metadata.get("kind") != "text":
+        return value
+    value = getattr(value, "text", value)
+    if not (isinstance(value, str) and name.endswith("_file") and value.strip()):
+        return value
+    given = Path(value).expanduser()
+    if given.is_absolute():
+        return str(given)
+    beside = Path(base) / given
+    if beside.is_file():
+        return str(beside.resolve())
+    if data_file(value).is_file():          # one of the project's own (the stand-in tyres)
+        return value
+    raise ParameterError(f"{origin}: {full} = {value!r}: no such file in {Path(base).resolve()} nor among "
+                         f"the built-in data ({data_file('')})")
+
+
 def read_parameter_file(path, fmu_settings: bool = False) -> tuple[dict[str, object], dict[str, str]]:
     """A combination described in a TOML file: `[caravan]` (`[car]`, `[towball]`, `[driver]`) tables
     of `parameter = value`, or `"caravan.parameter" = value` keys before any table, as
@@ -161,6 +190,8 @@ def read_parameter_file(path, fmu_settings: bool = False) -> tuple[dict[str, obj
                     raise ParameterError(f"{at}: {exc}") from None
             elif not isinstance(v, str):
                 raise ParameterError(f"{at}: parameter '{name}' must be a text, got {v!r}")
+            else:
+                v = text_as_meant(full, v, path.parent, at)
             values[full] = v
             where[full] = at
     if not values:

@@ -101,7 +101,12 @@ def _changes(args: argparse.Namespace, *, fmu_settings: bool = False, under: dic
     settings too (run)."""
     under = dict(under or {})
     from_file, where = _parameter_file(args.parameters, fmu_settings=fmu_settings)
-    sets = _parse_sets(args.set)
+    from analysis.cli_args import text_as_meant
+    from vehicle_physics.parameters import ParameterError
+    try:
+        sets = {k: text_as_meant(k, v, Path.cwd(), f"--set {k}") for k, v in _parse_sets(args.set).items()}
+    except ParameterError as exc:
+        raise UserError(str(exc)) from None
     values = {**under, **from_file, **sets}
     origins = {**{k: under_origin for k in under}, **where, **{k: "--set" for k in sets}}
     _warn_atypical(values, origins)

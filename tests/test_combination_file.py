@@ -123,3 +123,45 @@ def test_a_runs_plot_title_names_the_changes_of_its_parameter_file(build_dir, tm
     assert main(["run", "--ssp", str(build_dir / "CarCaravan.ssp"), "--parameters", str(path),
                  "--set", "caravan.cog_height=1.2", "--stop-time", "0.05", "--out", str(tmp_path / "r"), "--quiet"]) == 0
     assert titles and "caravan.yaw_inertia=1500" in titles[0] and "caravan.cog_height=1.2" in titles[0]
+
+
+def test_a_tyre_file_beside_the_parameter_file_or_in_the_working_folder_is_found(tmp_path, capsys, monkeypatch):
+    """A relative tyre file is the user's, beside the file that names it (or in the working folder for
+    --set), not one inside the installed package; a built-in name still means the built-in file. A
+    stiffer copy of the stand-in moves the answer, so the file read is the user's."""
+    import re
+    import shutil
+    from vehicle_physics.parameters import data_file
+    stand_in = data_file("tyres/caravan_165R13_standin.tir")
+    text = stand_in.read_text()
+    lky = re.search(r"^LKY\s*=\s*([0-9.eE+-]+)", text, re.M)
+    stiffer = re.sub(r"^LKY\s*=\s*[0-9.eE+-]+", f"LKY = {1.3 * float(lky[1]) if lky else 1.3}", text, flags=re.M) \
+        if lky else text.replace("[SCALING_COEFFICIENTS]", "[SCALING_COEFFICIENTS]\nLKY = 1.3", 1)
+    mine = tmp_path / "design"
+    mine.mkdir()
+    (mine / "mytyre.tir").write_text(stiffer)
+    (mine / "own.toml").write_text('[caravan]\ntyre_file = "mytyre.tir"\n')
+    values, _ = read_parameter_file(mine / "own.toml")
+    assert values["caravan.tyre_file"] == str((mine / "mytyre.tir").resolve())
+    assert main(["levers", "--parameters", str(mine / "own.toml"), "--out", str(tmp_path / "f")]) == 0
+    assert main(["levers", "--set", "caravan.cornering_stiffness_scale=1.3", "--out", str(tmp_path / "s")]) == 0
+    assert main(["levers", "--out", str(tmp_path / "b")]) == 0
+    own, scaled, base = (json.loads((tmp_path / d / "levers.json").read_text())["damping_ratio"] for d in "fsb")
+    assert own == pytest.approx(scaled, rel=1e-9) and own != pytest.approx(base, rel=1e-3)
+    monkeypatch.chdir(mine)                                     # --set: the working folder's
+    assert main(["levers", "--set", "caravan.tyre_file=mytyre.tir", "--out", str(tmp_path / "w")]) == 0
+    assert json.loads((tmp_path / "w" / "levers.json").read_text())["damping_ratio"] == pytest.approx(own, rel=1e-9)
+    values, _ = read_parameter_file(_written(tmp_path / "builtin.toml", 'caravan.tyre_file = "tyres/caravan_165R13_standin.tir"\n'))
+    assert values["caravan.tyre_file"] == "tyres/caravan_165R13_standin.tir"
+    capsys.readouterr()
+    shutil.copy(mine / "own.toml", tmp_path / "elsewhere.toml")   # its tyre file is not beside it
+    assert main(["levers", "--parameters", str(tmp_path / "elsewhere.toml"), "--out", str(tmp_path / "e")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "elsewhere.toml line 2: caravan.tyre_file = 'mytyre.tir': no such file in" in err
+    assert main(["levers", "--set", "caravan.tyre_file=12", "--out", str(tmp_path / "n")]) == 2
+    assert "caravan.tyre_file = '12': no such file" in capsys.readouterr().err     # as typed, not 12.0
+
+
+def _written(path: Path, text: str) -> Path:
+    path.write_text(text)
+    return path
