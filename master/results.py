@@ -103,8 +103,13 @@ class PlotFigure:
             ax.legend(fontsize=7, loc="upper right")
         self.axes[-1].set_xlabel("time [s]")
         self.title = fig.suptitle("", fontsize=10)
+        self.height = height
         # fixed margins: tight_layout would draw the figure twice (a third of a run's wall time)
-        fig.subplots_adjust(left=0.1, right=0.98, bottom=0.5 / height, top=1.0 - 0.45 / height, hspace=0.12)
+        fig.subplots_adjust(left=0.1, right=0.98, bottom=0.5 / height, top=self._top(1), hspace=0.12)
+
+    def _top(self, title_lines: int) -> float:
+        """The axes' top edge below a title of that many lines (0.45 in for one, 0.17 in each more)."""
+        return 1.0 - (0.45 + 0.17 * (title_lines - 1)) / self.height
 
     def save(self, path: Path, time: np.ndarray, names: list[str], values: np.ndarray, title: str) -> None:
         if self.fig is None:
@@ -120,10 +125,13 @@ class PlotFigure:
         for ax in self.axes:
             ax.relim()
             ax.autoscale_view()
+        title = wrapped_title(title, TITLE_WIDTH)       # (one with many changes ran off both edges)
         self.title.set_text(title)
+        self.fig.subplots_adjust(top=self._top(title.count("\n") + 1))
 
 
 PLOT_DPI = 90     # the run plot's resolution
+TITLE_WIDTH = 100  # characters of the run plot's title on a line: its 8 in at 10 pt
 
 
 def end_last_line(path: Path) -> None:

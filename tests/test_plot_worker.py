@@ -87,3 +87,20 @@ def test_a_plot_handed_over_is_drawn_while_the_caller_goes_on(tmp_path):
     w2.start(tmp_path / "other.png", t, names, values, "title")
     w2.close()
     assert not list(tmp_path.glob("*.npz"))
+
+
+def test_a_long_title_is_wrapped_inside_the_figure_and_above_the_plots():
+    """A run with many changes has a title longer than the figure is wide: it ran off both edges and,
+    wrapped, would run into the first plot. It is wrapped and the plots moved down for it."""
+    from master.results import PlotFigure
+    t, names, values = _results()
+    changes = ", ".join(f"caravan.parameter_{i}=1234.5" for i in range(7))
+    for title in ("impulse at 25 m/s", f"impulse at 30 m/s (CarCaravan, baseline + {changes} and 2 more)"):
+        figure = PlotFigure(names)
+        figure.fill(t, names, values, title)
+        renderer = figure.fig.canvas.get_renderer()
+        box, width = figure.title.get_window_extent(renderer), figure.fig.bbox.width
+        top_plot = figure.axes[0].get_window_extent(renderer)
+        assert box.x0 >= 0.0 and box.x1 <= width and box.y1 <= figure.fig.bbox.height
+        assert top_plot.y1 < box.y0                                     # the plots start below it
+        assert " ".join(figure.title.get_text().split()) == " ".join(title.split())
