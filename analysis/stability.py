@@ -457,8 +457,11 @@ def plot_stability(path: Path, result: dict, title: str) -> None:
         for v, x in zip(tables.speeds, case.thesis_damping):
             if math.isnan(x):           # the thesis' "unstable": said where its mark would be
                 ax.annotate("thesis: unstable", (v, 0.0), fontsize=7, color="0.2", rotation=90, va="bottom")
-    ax.plot(tables.speeds, tables.default_damping, "s", mfc="none", color="0.4",
-            label="thesis, default caravan (table 6.3)")
+    if found is not None or not result.get("overrides"):
+        # the thesis' baseline beside its own cases; a design of one's own is not the thesis' caravan, and
+        # its row on that plot was read as the design's
+        ax.plot(tables.speeds, tables.default_damping, "s", mfc="none", color="0.4",
+                label="thesis, default caravan (table 6.3)")
     ax.axhline(0.0, color="k", lw=0.6)
     ax.axvline(80 / 3.6, color="0.7", lw=0.8)
     ax.axvline(100 / 3.6, color="0.7", lw=0.8)
@@ -531,16 +534,16 @@ def describe(result: dict) -> list[str]:
         lines.append(f"eigenvalues: {eig['kind']} instability from {eig['critical_speed']:.1f} m/s "
                      f"({3.6 * eig['critical_speed']:.0f} km/h, {eig['frequency_hz']:.2f} Hz)")
     else:
-        lines.append(f"eigenvalues: {ln.no_crossing_text(eig['stable_up_to'])}"
-                     + (" (the zero-damping speed below extrapolates the impulse D in a straight line; "
-                        "no mode's damping reaches zero there)"
-                        if vzd is not None and vzd < eig["stable_up_to"] else ""))
+        lines.append(f"eigenvalues: {ln.no_crossing_text(eig['stable_up_to'])}")
     grows = swing_grows_below_critical(result)
     if grows:
         crit = eig.get("critical_speed")
+        zetas = {e["speed"]: (e.get("least_stable") or {}).get("damping_ratio") for e in eig.get("per_speed") or []}
+        said = ", ".join(f"{zetas[v]:.3f}" for v in grows if zetas.get(v) is not None)
         lines.append(f"large amplitude: the impulse's swing grew (D < 0) at {_speeds(grows)}, where the linearised "
-                     "combination is clearly damped (" + (f"its critical speed is {crit:.1f} m/s" if crit is not None
-                                                          else "no mode crosses zero") + "): an instability of large "
+                     f"combination is damped (least stable mode zeta {said}; " + (
+                         f"its critical speed is {crit:.1f} m/s" if crit is not None
+                         else "no mode crosses zero") + "): an instability of large "
                      "swings, which straight running's eigenvalues do not show; the critical speed holds for small "
                      "disturbances only (a smaller impulse, --amplitude, tells the two apart)")
     if vzd is not None:
@@ -551,8 +554,14 @@ def describe(result: dict) -> list[str]:
             where.append(f"extrapolated {vzd - measured:.1f} m/s past the highest speed with a D, {measured:g} m/s")
         if rolled and vzd > min(rolled):
             where.append(f"above the {min(rolled):g} m/s where the impulse rolled the combination over")
-        lines.append(f"thesis' measure: zero-damping speed {vzd:.1f} m/s (straight-line fit"
-                     f"{''.join('; ' + w for w in where)}), D = 0.05 at {result['reference_damping_speed']:.1f} m/s"
+        no_crossing = eig.get("critical_speed") is None and eig.get("stable_up_to") is not None \
+            and vzd < eig["stable_up_to"] and not eig.get("note")
+        if no_crossing:       # the line's zero, not the combination's: said so beside its number
+            where.insert(0, f"no critical speed: no mode's damping reaches zero below {eig['stable_up_to']:g} m/s")
+        lines.append("thesis' measure: " + (f"the straight line through D reaches zero at {vzd:.1f} m/s, its "
+                                            "zero-damping speed (" if no_crossing else
+                                            f"zero-damping speed {vzd:.1f} m/s (straight-line fit; ")
+                     + "; ".join(where) + f"), D = 0.05 at {result['reference_damping_speed']:.1f} m/s"
                      + (f", D at 80 km/h {d80:.3f}" if d80 is not None else ""))
         rises = _damping_rises(result)
         if rises:

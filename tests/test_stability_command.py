@@ -51,7 +51,8 @@ def test_baseline_stability_table_and_plot(build_dir, tmp_path, capsys):
     assert r["rolled_over_at"] == [] and r["wheel_lift_at"] == [25.0, 30.0]     # docs/validation.md, finding 3
     assert "large amplitude: the impulse lifted a caravan wheel at " in text
     assert "caravan 810.1 kg, static ball load 545.6 N" in text.splitlines()[0]
-    assert "extrapolates the impulse D in a straight line" in text   # the two answers reconciled
+    # the two answers reconciled where the fit's number is read: the line's zero is no critical speed
+    assert "its zero-damping speed (no critical speed: no mode's damping reaches zero below 80 m/s; extrapolated" in text
     assert "known disagreement" in text and "finding 1" in text      # said where the answer is read
     # each speed's line holds both measures: the impulse's D and the least stable mode's zeta
     for v, m in zip(r["speeds"], least):
@@ -397,13 +398,45 @@ def _described(**changes):
     return describe(result)
 
 
+def test_a_fit_that_reaches_zero_where_no_mode_does_is_said_as_the_lines_not_as_a_critical_speed():
+    """A 1500 kg design: no mode crosses zero up to 80 m/s, and the line through its D reaches zero at
+    35.3 m/s, printed as its 'zero-damping speed' as if it were the combination's; where a mode does
+    cross, the fit keeps the thesis' words."""
+    lines = _described(zero_damping_speed=35.3)
+    fit = next(x for x in lines if x.startswith("thesis' measure: "))
+    assert fit.startswith("thesis' measure: the straight line through D reaches zero at 35.3 m/s, its zero-damping "
+                          "speed (no critical speed: no mode's damping reaches zero below 80 m/s; extrapolated")
+    eigen = {"per_speed": [{"speed": 30.0, "least_stable": {"frequency_hz": 0.6, "damping_ratio": 0.05,
+                                                            "real_part": -0.2}}],
+             "critical_speed": 36.0, "kind": "oscillatory", "frequency_hz": 0.6, "stable_up_to": None}
+    crossing = next(x for x in _described(zero_damping_speed=35.3, eigen=eigen) if x.startswith("thesis' measure: "))
+    assert crossing.startswith("thesis' measure: zero-damping speed 35.3 m/s (straight-line fit; extrapolated")
+    assert "no critical speed" not in crossing
+
+
+def test_the_thesis_rows_are_drawn_for_the_thesis_caravans_only(tmp_path, monkeypatch):
+    """The thesis' default row beside a design of one's own was read as that design's."""
+    import master.results
+    from analysis.stability import plot_stability
+    drawn = []
+    monkeypatch.setattr(master.results, "save_figure", lambda fig, path: drawn.append(
+        [line.get_label() for ax in fig.axes for line in ax.lines]))
+    base = {"speeds": [15.0, 20.0, 25.0, 30.0], "damping": [0.3, 0.2, 0.16, 0.14], "zero_damping_speed": 43.0,
+            "parameter_set": "baseline", "eigen": {}}
+    for overrides in ({}, {"caravan.yaw_inertia": 2156.0}, {"caravan.sprung_mass": 1452.0}):
+        plot_stability(tmp_path / "p.png", dict(base, overrides=overrides), "")
+    default = "thesis, default caravan (table 6.3)"
+    assert [default in labels for labels in drawn] == [True, True, False]
+    assert not any(label.startswith("thesis") for label in drawn[2])
+
+
 def test_the_eigenvalues_verdict_comes_before_the_fit_and_a_d_that_rises_is_said_to_be_no_trend():
     """A heavier caravan's 30 m/s D rose above its 25 m/s one through a wheel lift, and the straight
     line through it gave a zero-damping speed 12 m/s above the baseline's, printed first; now the
     eigenvalues' verdict is read first, and the rise is named with its cause."""
     lines = _described()
     eig = next(i for i, x in enumerate(lines) if x.startswith("eigenvalues: "))
-    fit = next(i for i, x in enumerate(lines) if "zero-damping speed 54.9 m/s" in x)
+    fit = next(i for i, x in enumerate(lines) if "reaches zero at 54.9 m/s" in x)
     assert eig < fit and lines[fit].startswith("thesis' measure: ")
     assert ("D does not fall with speed: 0.136 at 25 m/s, 0.146 at 30 m/s (a caravan wheel left the road "
             "there)") in lines[fit + 1]
@@ -427,7 +460,8 @@ def test_a_swing_that_grows_below_the_critical_speed_is_said_as_a_large_amplitud
                        regression_note=fit["note"], eigen=eigen)
     said = next(x for x in lines if "swing grew" in x)
     # 50 m/s is above the critical speed, where the eigenvalues say so themselves
-    assert "(D < 0) at 40 m/s, where the linearised combination is clearly damped (its critical speed is 46.8 m/s)" in said
+    assert ("(D < 0) at 40 m/s, where the linearised combination is damped (least stable mode zeta 0.018; its "
+            "critical speed is 46.8 m/s)") in said
     assert any("oscillatory instability from 46.8 m/s (168 km/h, 0.58 Hz)" in x for x in lines)
     assert fit["zero_damping_speed"] is None
     assert fit["note"].startswith("D is below zero (the swing grows) at 40, 50 m/s: the combination is unstable there")
