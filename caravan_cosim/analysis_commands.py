@@ -33,8 +33,9 @@ def stability(args: argparse.Namespace) -> int:
         raise UserError("--jobs must be >= 1")
     # the job runs the FMUs too: their own settings (a max_roll_angle) go to those runs, from a file as from --set
     overrides, origins = _changes(args, fmu_settings=True)
-    for key in overrides:
-        _warn_moved_alone(key, origins.get(key, "--set"), overrides)
+    for key, value in overrides.items():
+        if isinstance(value, (int, float)) and not isinstance(value, bool):   # (one that is none is refused)
+            _warn_moved_alone(key, origins.get(key, "--set"), overrides)
     sets = _parameter_sets(args.parameter_set)
     ssp = _ssp_path(args.ssp, check_build=True)
     t0 = time.perf_counter()
@@ -164,8 +165,9 @@ def levers(args: argparse.Namespace) -> int:
             raise UserError(f"--step must be in (0, 0.5), a fraction of each quantity (0.1: 10 %), got {args.step:g}")
         settings = dataclasses.replace(settings, step=args.step)
     overrides, origins = _changes(args)
-    for key in overrides:
-        _warn_moved_alone(key, origins.get(key, "--set"), overrides)
+    for key, value in overrides.items():
+        if isinstance(value, (int, float)) and not isinstance(value, bool):   # (one that is none is refused)
+            _warn_moved_alone(key, origins.get(key, "--set"), overrides)
     sets = _parameter_sets(args.parameter_set)
     base = eigen_overrides(sets[args.parameter_set], overrides)
     t0 = time.perf_counter()
@@ -201,7 +203,9 @@ def levers(args: argparse.Namespace) -> int:
     except OSError as exc:
         raise UserError(f"cannot write the output directory {out}: {exc}") from None
     print(describe_combination(table["combination"]))
-    print(("critical speed " + f"{crit:.1f} m/s" + (f" ({found['note']})" if found.get("note") else "")
+    print(("critical speed " + f"{crit:.1f} m/s ({3.6 * crit:.0f} km/h"
+           + (f", {found['frequency_hz']:.2f} Hz" if found.get("frequency_hz") else "") + ")"
+           + (f" ({found['note']})" if found.get("note") else "")
            if crit is not None else found.get("note")
            or no_crossing_text(v_max)))
     print(f"  ({known_disagreement(args.parameter_set)})")

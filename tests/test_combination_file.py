@@ -37,6 +37,8 @@ def test_the_example_reads_as_the_sets_it_stands_for_and_a_set_goes_over_it(tmp_
     ("[caravan]\nsprung_mass = \n", "Invalid value (at line 2"),
     ("[caravan]\nsprung_mass = [1, 2]\n", "line 2: parameter 'sprung_mass' must be a number, got [1, 2]"),
     ("[caravan]\nsprung_mass = true\n", "line 2: parameter 'sprung_mass' must be a number, got True"),
+    ('[caravan]\nyaw_inertia = "3600"\n',
+     "line 2: parameter 'yaw_inertia' must be a number, got '3600' (a number in quotes is a text: write it without them)"),
     ("[caravan]\nformulation = 3\n", "line 2: parameter 'formulation' must be a text, got 3"),
     ("[caravan]\nsprung_mass = -5\n", "line 2: parameter 'sprung_mass' must be > 0 kg, got -5.0"),
     ("[car]\nsteering_ratio = 0\n", "line 2: parameter 'steering_ratio' must be > 0, got 0.0"),   # no unit "1"

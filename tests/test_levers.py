@@ -359,6 +359,19 @@ def test_a_mass_set_alone_is_said_to_hold_the_inertias_the_mass_lever_moves_with
         assert main(["levers", "--set", "caravan.sprung_mass=1100", "--set", "caravan.yaw_inertia=1400",
                      "--out", str(tmp_path / "b")]) == 0
     assert not any("moves it alone" in r.getMessage() for r in caplog.records)
+    caplog.clear()
+    with caplog.at_level(logging.WARNING, logger="caravan_cosim"):     # a value that is refused: its one line only
+        assert main(["levers", "--set", "caravan.sprung_mass=1100kg", "--out", str(tmp_path / "c")]) == 2
+    assert not caplog.records
+
+
+def test_the_levers_critical_speed_is_said_in_km_h_and_hz_as_the_stability_job_says_it(tmp_path, capsys):
+    from caravan_cosim.cli import main
+    assert main(["levers", "--set", "caravan.yaw_inertia=2156", "--out", str(tmp_path / "l")]) == 0
+    found = ln.critical_speed_of({"caravan.yaw_inertia": 2156.0})
+    crit = found["critical_speed"]
+    assert (f"critical speed {crit:.1f} m/s ({3.6 * crit:.0f} km/h, {found['frequency_hz']:.2f} Hz)"
+            in capsys.readouterr().out)
 
 
 def test_the_note_an_answer_is_read_with_fits_the_parameter_set(tmp_path, capsys):
