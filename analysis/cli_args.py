@@ -187,7 +187,7 @@ def read_parameter_file(path, fmu_settings: bool = False) -> tuple[dict[str, obj
                     raise ParameterError(f"{at}: parameter '{name}' must be finite, got a number of "
                                          f"{len(str(v))} digits") from None
                 except ParameterError as exc:
-                    raise ParameterError(f"{at}: {exc}") from None
+                    raise ParameterError(f"{at}: {exc}{_quoted_number_hint(v)}") from None
             elif not isinstance(v, str):
                 raise ParameterError(f"{at}: parameter '{name}' must be a text, got {v!r}")
             else:
@@ -198,6 +198,17 @@ def read_parameter_file(path, fmu_settings: bool = False) -> tuple[dict[str, obj
         raise ParameterError(f"--parameters {path}: the file sets no parameter (a [caravan] table of "
                              f"name = value lines, say)")
     return values, where
+
+
+def _quoted_number_hint(value: object) -> str:
+    """What to do about a number written in quotes in a TOML file (a text to TOML)."""
+    if isinstance(value, str):
+        try:
+            float(value)
+            return " (a number in quotes is a text: write it without them)"
+        except ValueError:
+            pass
+    return ""
 
 
 def _key_lines(text: str) -> dict[str, list[int]]:

@@ -63,7 +63,7 @@ def test_animation_is_written_on_request(build_dir, tmp_path):
     (["--set", "caravan.hitch_to_cog=40"], "hitch_to_cog"),
     (["--config", "no/such/scenario.toml"], "no/such/scenario.toml"),
     (["--set", "caravan.=5"], "component.parameter=value"),
-    (["--set", "caravan.tyre_file=007"], "data/007:"),         # a text parameter keeps its text, not 7.0
+    (["--set", "caravan.tyre_file=007"], "caravan.tyre_file = '007': no such file"),   # its text, not 7.0
     (["--system", "CarAlone"], "describes the system CarCaravan"),
     (["--algorithm", "fixed", "--step", "0.05", "--output-interval", "0.01"], "--output-interval"),
     (["--table", "examples/lane_change.csv"], "scenario 'table'"),          # read by no other scenario

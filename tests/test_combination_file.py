@@ -162,6 +162,10 @@ def test_a_tyre_file_beside_the_parameter_file_or_in_the_working_folder_is_found
     assert len(err.splitlines()) == 1 and "elsewhere.toml line 2: caravan.tyre_file = 'mytyre.tir': no such file in" in err
     assert main(["levers", "--set", "caravan.tyre_file=12", "--out", str(tmp_path / "n")]) == 2
     assert "caravan.tyre_file = '12': no such file" in capsys.readouterr().err     # as typed, not 12.0
+    (mine / "tyre.txt").write_text("not a tyre\n")                 # found, and read as what it is
+    (mine / "txt.toml").write_text('[caravan]\ntyre_file = "tyre.txt"\n')
+    assert main(["levers", "--parameters", str(mine / "txt.toml"), "--out", str(tmp_path / "t")]) == 2
+    assert "unknown tyre file type '.txt'" in capsys.readouterr().err
 
 
 def _written(path: Path, text: str) -> Path:

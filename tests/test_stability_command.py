@@ -127,7 +127,7 @@ def test_stabiliser_is_its_describing_function_and_unmeasurable_speeds_say_why(b
     (["--speeds", "inf,20"], "must be a finite number > 0 m/s, got inf"),
     (["--speeds", "20,20"], "given twice"),
     (["--set", "towball.stabiliser_moment=-1"], "stabiliser_moment"),     # checked by the FMU only
-    (["--set", "caravan.tyre_file=tyre.txt"], "unknown tyre file type"),
+    (["--set", "caravan.tyre_file=tyre.txt"], "caravan.tyre_file = 'tyre.txt': no such file in"),
     (["--set", "driver.nonexist=1"], "nonexist"),
     (["--speeds", "15,fast"], "--speeds"),
     (["--speeds", "15,,20"], "an empty item (two commas together, or one at an end)"),

@@ -158,14 +158,7 @@ def validate_fields(record: Any) -> None:
 def check_number(f: dataclasses.Field, value: Any) -> None:
     """One numeric field's value: a finite number within its sign rule and bound (ParameterError)."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        hint = ""
-        if isinstance(value, str):
-            try:
-                float(value)
-                hint = " (a number in quotes is a text: write it without them)"
-            except ValueError:
-                pass
-        raise ParameterError(f"parameter '{f.name}' must be a number, got {value!r}{hint}")
+        raise ParameterError(f"parameter '{f.name}' must be a number, got {value!r}")
     if not math.isfinite(value):
         raise ParameterError(f"parameter '{f.name}' must be finite, got {value!r}")
     unit = f.metadata.get("unit", "")
