@@ -131,7 +131,9 @@ def run_map(x: Axis, y: Axis, base: Mapping[str, Any], out_dir: Path, jobs: int 
                 raise ParameterError(f"{where}: {exc}") from None
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / "map.csv"
-    header = [f"x:{x.parameter}", f"y:{y.parameter}", *COLUMNS[2:]]     # the axes' parameters named
+    # the axes' parameters named, and each column's unit where its name does not carry it
+    header = [f"x:{_axis_label(x.parameter)}", f"y:{_axis_label(y.parameter)}",
+              *(f"{c} [m/s]" if c in ("critical_speed", "stable_up_to") else c for c in COLUMNS[2:])]
     meta = out_dir / "map.grid"
     grid_text = (f"x {x.parameter} {list(x.values)}\ny {y.parameter} {list(y.values)}\nbase {sorted(base.items())}\n"
                  f"model {model_fingerprint()}\n")

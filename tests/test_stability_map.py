@@ -66,7 +66,8 @@ def test_map_command_with_two_processes_writes_csv_and_plot(tmp_path, capsys):
     assert main(["map", "--x", X, "--y", "caravan.yaw_inertia=1078.8:2156:2", "--out", str(out), "--quiet"]) == 0
     assert len(_table(out / "map.csv")) == 5 and (out / "map.png").stat().st_size > 10_000
     header = (out / "map.csv").read_text().splitlines()[0].split(",")
-    assert header[:3] == ["x:caravan.hitch_to_cog", "y:caravan.yaw_inertia", "critical_speed"]
+    assert header == ["x:caravan.hitch_to_cog [m]", "y:caravan.yaw_inertia [kg m2]", "critical_speed [m/s]", "kind",
+                      "frequency_hz", "stable_up_to [m/s]", "ball_load_n", "note"]
     said = capsys.readouterr().out
     assert "4 points" in said and "resuming" not in said
     # started again on its --out: all four are there, and the command says it runs none of them
