@@ -391,11 +391,12 @@ def plot_stability(path: Path, result: dict, title: str) -> None:
     from master.results import save_figure, wrapped_title
     speeds = np.asarray(result["speeds"], float)
     d = [np.nan if x is None else x for x in result["damping"]]
-    fig, ax = plt.subplots(figsize=(7, 4.2))
+    fig, ax = plt.subplots(figsize=(7, 4.6))
     ax.plot(speeds, d, "o", color="C0", label="ours: D of the impulse (co-simulation)")
     for v, x, off in zip(speeds, d, result.get("caravan_wheel_off_s") or [None] * len(d)):
         if off and not math.isnan(x):
-            ax.annotate(" wheel lift", (v, x), fontsize=6, color="C0")
+            ax.annotate("wheel lift", (v, x), xytext=(4, 2), textcoords="offset points", fontsize=6, color="C0",
+                        va="bottom")
     ok = [(v, x) for v, x in zip(speeds, d) if not math.isnan(x)]
     v_hi = float(max(speeds.max() + 10.0, EIGEN_RANGE[0] + 5))
     vzd = result.get("zero_damping_speed")
@@ -445,7 +446,8 @@ def plot_stability(path: Path, result: dict, title: str) -> None:
                 transform=ax.transAxes, fontsize=7, color="C3", va="top")
     for v in swing_grows_below_critical(result):
         x = d[list(speeds).index(v)]
-        ax.annotate(" swing grows", (v, x), fontsize=6, color="C0", va="top")
+        ax.annotate("swing grows", (v, x), xytext=(4, -2), textcoords="offset points", fontsize=6, color="C0",
+                    va="top")
     from analysis.studies import load_studies, thesis_case
     tables = load_studies()
     found = (thesis_case(result.get("overrides") or {}, tables)
@@ -472,7 +474,8 @@ def plot_stability(path: Path, result: dict, title: str) -> None:
     ax.set_ylabel("articulation damping D, damping ratio ζ [-]")
     ax.set_title(wrapped_title(title or "articulation-angle damping against speed", 80), fontsize=9)
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7, loc="upper right")
+    # below the axes: inside, the speed lines' labels (critical, v_zd), which rise from the bottom, ran under it
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=2, frameon=False)
     fig.tight_layout()
     save_figure(fig, path)
     plt.close(fig)
