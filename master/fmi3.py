@@ -240,20 +240,8 @@ class Fmi3CoSimulationUnit(FmuUnit):
             return StepStatus.FATAL
         return StepStatus.ERROR
 
-    # -- fast I/O ---------------------------------------------------------------------------
-    def bind_io(self, inputs: Sequence[str], outputs: Sequence[str], extras: Sequence[str],
-                u: np.ndarray, y: np.ndarray, x: np.ndarray) -> None:
-        for name in inputs:
-            v = self.variable(name)
-            if v.causality != "input":
-                raise MasterError(f"unit '{self.name}': variable '{name}' is not an input "
-                                  f"(causality {v.causality})")
-        self._in = _Block3(self, inputs, u, "input")
-        self._out = _Block3(self, outputs, y, "output")
-        self._ext = _Block3(self, extras, x, "recorded")
-        self.set_inputs = self._make_setter(self._in)
-        self.get_outputs = self._make_getter(self._out)
-        self.get_extras = self._make_getter(self._ext)
+    # -- fast I/O (FmuUnit.bind_io with these blocks) ------------------------------------------
+    _block_class = _Block3
 
     def _make_setter(self, b: _Block3):
         if b.n == 0:
@@ -277,7 +265,7 @@ class Fmi3CoSimulationUnit(FmuUnit):
                 unit._io_status(g.set_name, g.set(comp, g.vr, g.n, g.c, g.n))
         return set_inputs_mixed
 
-    def _make_getter(self, b: _Block3):
+    def _make_getter(self, b: _Block3, role: str):
         if b.n == 0:
             return _noop
         comp, unit = self._comp, self

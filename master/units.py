@@ -626,6 +626,8 @@ class FmuUnit(Unit):
     def get_extras(self) -> None:
         pass
 
+    _block_class = _Block    # (how a buffer's variables are moved: one FMI call per type of the version)
+
     def bind_io(self, inputs: Sequence[str], outputs: Sequence[str], extras: Sequence[str],
                 u: np.ndarray, y: np.ndarray, x: np.ndarray) -> None:
         for name in inputs:
@@ -633,9 +635,10 @@ class FmuUnit(Unit):
             if v.causality != "input":
                 raise MasterError(f"unit '{self.name}': variable '{name}' is not an input "
                                   f"(causality {v.causality})")
-        self._in = _Block(self, inputs, u, "input")
-        self._out = _Block(self, outputs, y, "output")
-        self._ext = _Block(self, extras, x, "recorded")
+        block = self._block_class
+        self._in = block(self, inputs, u, "input")
+        self._out = block(self, outputs, y, "output")
+        self._ext = block(self, extras, x, "recorded")
         self.set_inputs = self._make_setter(self._in)
         self.get_outputs = self._make_getter(self._out, "output")
         self.get_extras = self._make_getter(self._ext, "recorded")
