@@ -172,11 +172,54 @@ SETTINGS_FILE = "settings.json"      # the --set values goldens were written wit
 CASE_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]*")
 
 
+#: the settings of each kind of case (a key that is none of them is a typo: refused, not ignored)
+SCENARIO_CASE_KEYS = ("scenario", "signals", "time_tolerance", "value_tolerance", "parameter_set", "ssp", "step")
+STABILITY_CASE_KEYS = ("kind", "speeds", "damping_tolerance", "speed_tolerance")
+
+
+def _check_case_keys(path: Path, name: str, case: Mapping[str, Any]) -> None:
+    """RegressError naming a case's key that is no setting of its kind, a `kind` that is none, and a
+    scenario's key that is no scenario field (each with what was likely meant)."""
+    from master.scenarios import SCENARIO_FIELDS
+    from master.suggest import did_you_mean
+    kind = case.get("kind")
+    if "kind" in case and kind != "stability":
+        raise RegressError(f"{path}: [{name}] kind: {kind!r} is no kind of case" + did_you_mean(str(kind), ["stability"])
+                           + " (\"stability\": the baseline stability table; a scenario case has no kind)")
+    known = STABILITY_CASE_KEYS if kind == "stability" else SCENARIO_CASE_KEYS
+    for key in case:
+        if key not in known and key != "ssp_path":
+            raise RegressError(f"{path}: [{name}] {key}: no setting of a {'stability' if kind else 'scenario'} case"
+                               + did_you_mean(key, known) + f" (its settings: {', '.join(known)})")
+    if "scenario" in case:
+        sc = case["scenario"]
+        if not isinstance(sc, dict):
+            raise RegressError(f"{path}: [{name}] scenario: a table of scenario fields, got {sc!r}")
+        fields = (*SCENARIO_FIELDS, "extra")
+        for key in sc:
+            if key not in fields:
+                # run's --amplitude is the field amplitude_deg: said where the name is run's option's
+                meant = did_you_mean(key, fields) or did_you_mean(f"{key}_deg", fields)
+                raise RegressError(f"{path}: [{name}] scenario.{key}: no scenario field{meant} (the fields: "
+                                   f"{', '.join(fields)})")
+        extra = sc.get("extra", {})
+        if not isinstance(extra, dict) or any("." not in str(k) or isinstance(v, (dict, list))
+                                              for k, v in extra.items()):
+            raise RegressError(f"{path}: [{name}] scenario.extra: a table of \"component.parameter\" = value")
+
+
+def case_origins(name: str, case: Mapping[str, Any]) -> dict[str, str]:
+    """Where each of a case's own component settings was given, for the messages about them."""
+    extra = dict(case.get("scenario", {})).get("extra", {})
+    return {key: f"[{name}] scenario.extra" for key in (extra if isinstance(extra, dict) else {})}
+
+
 def load_cases(path: Path = CASES_FILE) -> dict[str, dict]:
     cases = read_toml(path, RegressError, "regression cases file")
     for name, case in cases.items():
         if not isinstance(case, dict):
             raise RegressError(f"{path}: {name} = {case!r}: each case is a table ([{name}])")
+        _check_case_keys(path, name, case)
         # a case's name is its golden's file name in the golden folder, beside SETTINGS_FILE
         if not CASE_NAME.fullmatch(name):
             raise RegressError(f"{path}: case name {name!r}: use letters, digits, '_', '-' and '.' only "
@@ -208,9 +251,12 @@ def load_cases(path: Path = CASES_FILE) -> dict[str, dict]:
         listed = "speeds" if stability else "signals"
         items = case.get(listed)
         if not (isinstance(items, list) and items):
-            raise RegressError(f"{path}: [{name}] {listed}: a non-empty list is needed, got {items!r}")
+            raise RegressError(f"{path}: [{name}] {listed}: a non-empty list is needed, "
+                               + ("but it is missing" if listed not in case else f"got {items!r}"))
         for key in ("damping_tolerance", "speed_tolerance") if stability else ("time_tolerance", "value_tolerance"):
             value = case.get(key)
+            if key not in case:
+                raise RegressError(f"{path}: [{name}] {key}: missing (a number >= 0; 0: exact)")
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not (0.0 <= value < math.inf):
                 raise RegressError(f"{path}: [{name}] {key}: a number >= 0 is needed (0: exact), got {value!r}")
     return cases
@@ -269,12 +315,13 @@ def run_case(name: str, case: Mapping[str, Any], build_dir: Path, overrides: Map
         implied = scenario_parameters(replace(scenario, extra={}))
         given = case_overrides(case, {**extra, **overrides})
         scenario = replace(scenario, stop_time=case_stop_time(case))
-        loaded = load_ssp(ssp, case.get("parameter_set", "baseline"), given, optional_overrides=implied)
+        loaded = load_ssp(ssp, case.get("parameter_set", "baseline"), given, optional_overrides=implied,
+                          origins=case_origins(name, case))
     else:
         params = scenario_parameters(scenario)
         params.update(overrides)
         params = case_overrides(case, params)
-        loaded = load_ssp(ssp, case.get("parameter_set", "baseline"), params)
+        loaded = load_ssp(ssp, case.get("parameter_set", "baseline"), params, origins=case_origins(name, case))
     if units is not None:
         for sig in case["signals"]:
             if sig in loaded.system.outputs:          # the system's own output connector, in its unit

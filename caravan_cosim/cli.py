@@ -168,7 +168,8 @@ def make_parser() -> argparse.ArgumentParser:
     rg.add_argument("--junit", metavar="FILE", help="also write the results as JUnit XML (one test case per "
                                                     "regression case), the report format CI servers read")
     rg.add_argument("--build", help="the build folder with the FMUs and .ssp (default build/, built if missing)")
-    rg.add_argument("--golden", help="the goldens' folder (default regression/golden)")
+    rg.add_argument("--golden", help="the goldens' folder (default regression/golden; with --cases FILE, "
+                                     "golden/ beside FILE)")
     r = sub.add_parser("run", help="run a scenario and write results.csv, summary.json, run.ssv, plots",
                        formatter_class=_DefaultsHelpFormatter, epilog=codes + ". The results "
                        "are written beside --out and moved into it when complete: an earlier run there stays "

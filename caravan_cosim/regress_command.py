@@ -97,6 +97,7 @@ def regress(args: argparse.Namespace) -> int:
             elif args.verbose and not args.update:
                 print(f"{'':{width}s}    {check_text(c)}", flush=True)
     try:
+        load_cases(cases_file)        # its own mistakes first: they hide behind no other (a golden folder's)
         if not args.update and not golden_dir.is_dir():     # before any run (said in the JUnit too)
             if args.golden or not args.cases:
                 given = f" --cases {args.cases}" if args.cases else ""

@@ -634,8 +634,8 @@ def test_one_quoted_item_of_names_with_a_comma_and_a_space_names_the_cases(capsy
 
 
 @pytest.mark.parametrize("change, said", [
-    ("time_tolerance = 0.01\n", "[car-alone] time_tolerance: a number >= 0 is needed (0: exact), got None"),
-    ("value_tolerance = 0.002\n", "[car-alone] value_tolerance: a number >= 0 is needed (0: exact), got None"),
+    ("time_tolerance = 0.01\n", "[car-alone] time_tolerance: missing (a number >= 0; 0: exact)"),
+    ("value_tolerance = 0.002\n", "[car-alone] value_tolerance: missing (a number >= 0; 0: exact)"),
     ("value_tolerance = 0.002\n", "value_tolerance = -0.002\n"),
     ("value_tolerance = 0.002\n", 'value_tolerance = "0.2%"\n')])
 def test_a_case_without_usable_tolerances_is_refused_by_name_before_any_run(tmp_path, change, said):
@@ -647,9 +647,58 @@ def test_a_case_without_usable_tolerances_is_refused_by_name_before_any_run(tmp_
     path.write_text(head + "[car-alone]" + tail.replace(change, new, 1))
     with pytest.raises(RegressError) as exc:
         load_cases(path)
-    assert "[car-alone]" in str(exc.value) and ("needed" in str(exc.value))
+    assert "[car-alone]" in str(exc.value) and ("needed" in str(exc.value) or "missing" in str(exc.value))
     if not new:
         assert said in str(exc.value)
+
+
+@pytest.mark.parametrize("case, said", [
+    # a misspelt setting ran the baseline unsaid, and the case passed
+    ('paramater_set = "thesis-program"\n', "[mine] paramater_set: no setting of a scenario case (did you mean "
+                                           "'parameter_set'?)"),
+    ("value_tolerence = 0.5\n", "[mine] value_tolerence: no setting of a scenario case (did you mean 'value_tolerance'?)"),
+    ('kind = "stabilty"\n', "[mine] kind: 'stabilty' is no kind of case (did you mean 'stability'?)"),
+    ("", None),                                                     # the case as it is: accepted
+])
+def test_a_cases_key_that_is_no_setting_is_refused_naming_it(tmp_path, case, said):
+    from analysis.regress import RegressError, load_cases
+    path = tmp_path / "cases.toml"
+    path.write_text('[mine]\nscenario = { name = "impulse", speed = 25.0 }\nsignals = ["car.yaw_rate"]\n'
+                    "time_tolerance = 0.01\nvalue_tolerance = 0.002\n" + case)
+    if said is None:
+        assert list(load_cases(path)) == ["mine"]
+        return
+    with pytest.raises(RegressError) as exc:
+        load_cases(path)
+    assert said in str(exc.value) and str(path) in str(exc.value)
+
+
+def test_a_scenario_field_of_runs_option_name_is_refused_with_the_fields_name(tmp_path, build_dir, capsys):
+    """`amplitude` is run's option; the scenario field is amplitude_deg. It was refused with Python's
+    words ('Scenario.__init__() got an unexpected keyword argument'), and only once the golden folder
+    existed: a new cases folder said 'no goldens' first."""
+    own = tmp_path / "own"
+    own.mkdir()
+    (own / "cases.toml").write_text('[mine]\nscenario = { name = "impulse", speed = 25.0, amplitude = 30.0 }\n'
+                                    'signals = ["car.yaw_rate"]\ntime_tolerance = 0.01\nvalue_tolerance = 0.002\n')
+    assert main(["regress", "--build", str(build_dir), "--cases", str(own / "cases.toml")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1
+    assert "[mine] scenario.amplitude: no scenario field (did you mean 'amplitude_deg'?)" in err
+    assert "Scenario.__init__" not in err and "no goldens" not in err
+
+
+def test_a_cases_own_parameter_change_is_named_by_the_case_not_as_a_set(build_dir, tmp_path, capsys):
+    own = tmp_path / "own"
+    (own / "golden").mkdir(parents=True)
+    (own / "cases.toml").write_text('[mine]\nscenario = { name = "impulse", speed = 25.0, stop_time = 1.0, '
+                                    'extra = { "caravan.yaw_inertai" = 1500.0 } }\nsignals = ["car.yaw_rate"]\n'
+                                    "time_tolerance = 0.01\nvalue_tolerance = 0.002\n")
+    assert main(["regress", "--build", str(build_dir), "--cases", str(own / "cases.toml"), "--update"]) == 2
+    said = capsys.readouterr()
+    text = said.out + said.err
+    assert "[mine] scenario.extra caravan.yaw_inertai: component 'caravan' has no parameter 'yaw_inertai'" in text
+    assert "--set" not in text
 
 
 def test_a_missing_golden_folder_is_refused_before_any_run(build_dir, tmp_path, capsys):
