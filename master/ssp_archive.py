@@ -23,6 +23,26 @@ OMS_NS = "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/sche
 
 DEFAULT_SSD = "SystemStructure.ssd"
 NEWER_SSP_VERSIONS = ("2.0",)      # read as SSP 1.0 where their content is SSP 1.0's
+# SSP 2.0's types for FMI 3.0 variables, as SSP 1.0's (a connector's and a parameter value's): the master
+# reads an FMI 3.0 FMU in those terms too (master.fmi3), so a Float32 connector is a Real one
+SSP2_TYPES = {**{t: "Real" for t in ("Float64", "Float32")},
+              **{t: "Integer" for t in ("Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64", "UInt64")}}
+_TYPED_NAMESPACES = ("http://ssp-standard.org/SSP1/SystemStructureCommon",
+                     "http://ssp-standard.org/SSP1/SystemStructureParameterValues")
+
+
+def as_ssp_1_0_types(root) -> None:
+    """An SSP 2.0 file's FMI 3.0 types (ssc:Float64, ssv:Int32, ...) turned in place into SSP 1.0's
+    (ssc:Real, ssv:Integer), their attributes kept; a file of SSP 1.0 is left as it is (its schema
+    refuses them)."""
+    if root.get("version") not in NEWER_SSP_VERSIONS:
+        return
+    for element in root.iter():
+        if not isinstance(element.tag, str) or not element.tag.startswith("{"):
+            continue
+        namespace, _, local = element.tag[1:].partition("}")
+        if namespace in _TYPED_NAMESPACES and local in SSP2_TYPES:
+            element.tag = f"{{{namespace}}}{SSP2_TYPES[local]}"
 
 
 def variant_ssd(parameter_set: str, default_set: str) -> str:
@@ -47,7 +67,9 @@ def ssd_root(ssp_path: Path, member: str):
     """The lxml root of one .ssd member of an .ssp (fmpy's dataclasses drop what SSP leaves open)."""
     from lxml import etree
     with zipfile.ZipFile(ssp_path) as zf:
-        return etree.parse(zf.open(member)).getroot()
+        root = etree.parse(zf.open(member)).getroot()
+    as_ssp_1_0_types(root)
+    return root
 
 
 def ssd_system_name(ssp_path: Path) -> str | None:
@@ -179,12 +201,15 @@ def _fmpy_reads_as_ssp_means():
         url = root.getroottree().docinfo.URL
         name = PurePosixPath(url).name if url else DEFAULT_SSD
         checked = root
+        as_ssp_1_0_types(root)          # (in place: fmpy's dataclasses are read from this tree next)
         if root.get("version") in NEWER_SSP_VERSIONS:
             # a file of a later SSP version (OMSimulator writes 2.0) in SSP 1.0's namespaces: read as
             # SSP 1.0 where its content is SSP 1.0's, checked as such, and said once per file
             import copy
             checked = copy.deepcopy(root)
-            checked.set("version", "1.0")
+            for element in checked.iter():        # (the root, and a parameter set or mapping inline)
+                if isinstance(element.tag, str) and element.get("version") in NEWER_SSP_VERSIONS:
+                    element.set("version", "1.0")
         try:
             fmpy_validate(checked, schema_file)
         except Exception as exc:

@@ -233,3 +233,40 @@ def test_an_fmu_of_another_fmi_version_or_interface_is_refused_in_one_line(lag3_
     with pytest.raises(MasterError, match=r"no binary for this platform \(x86_64-linux: binaries/x86_64-linux/"
                                           r"Lag3.so\); the FMU carries binaries for linux64 only"):
         open_fmu_unit(old_folder)
+
+
+def _as_ssp_2_0(ssp: Path, out: Path, version: str = "2.0") -> Path:
+    """The lags' .ssp written with SSP 2.0's types for FMI 3.0 variables: Float64 connectors, the input
+    bound by a Float64, the gain by an Int32, the threshold by a Float32."""
+    with zipfile.ZipFile(ssp) as zf:
+        ssd, fmu = zf.read("SystemStructure.ssd").decode(), zf.read("resources/Lag3.fmu")
+    head, _, body = ssd.partition("?>")            # (the XML declaration's own version stays)
+    ssd = head + "?>" + body.replace('version="1.0"', f'version="{version}"')
+    for before, after in (('<ssv:Parameter name="u"><ssv:Real value="1"/>', '<ssv:Parameter name="u"><ssv:Float64 value="1"/>'),
+                          ('<ssv:Integer value="2"/>', '<ssv:Int32 value="2"/>'),
+                          ('<ssv:Real value="1.5"/>', '<ssv:Float32 value="1.5"/>')):
+        assert before in ssd
+        ssd = ssd.replace(before, after)
+    ssd = ssd.replace('kind="output"/>', 'kind="output"><ssc:Float64/></ssd:Connector>')
+    ssd = ssd.replace('kind="input"/>', 'kind="input"><ssc:Float64/></ssd:Connector>')
+    with zipfile.ZipFile(out, "w") as zf:
+        zf.writestr("SystemStructure.ssd", ssd)
+        zf.writestr("resources/Lag3.fmu", fmu)
+    return out
+
+
+def test_an_ssp_2_0_with_fmi3_types_runs_as_its_ssp_1_0_twin(lag3_fmu, tmp_path):
+    """SSP 2.0 types connectors and values by FMI 3.0's types (ssc:Float64, ssv:Int32, ...), read here
+    as SSP 1.0's (Real, Integer), as OMSimulator reads them; an SSP 1.0 file may not hold them."""
+    twin = _lags_ssp(lag3_fmu, tmp_path)
+    newer = _as_ssp_2_0(twin, tmp_path / "Lags2.ssp")
+    settings = AlgorithmSettings("fixed", step=0.01)
+    a, b = _run(twin, settings), _run(newer, settings)
+    assert b.completed and np.array_equal(a.values, b.values)
+    loaded = load_ssp(newer, "baseline")
+    try:
+        assert loaded.parameters["a"]["gain"] == ("Integer", 2) and loaded.parameters["a"]["threshold"][0] == "Real"
+    finally:
+        loaded.system.close()
+    with pytest.raises(SspError, match=r"validate SystemStructure.ssd:\s+ERROR \(line 1, column 0\): Element .*Float64': This element is not expected"):
+        load_ssp(_as_ssp_2_0(twin, tmp_path / "Lags1.ssp", version="1.0"), "baseline")
