@@ -114,8 +114,13 @@ def text_as_meant(full: str, value: object, base, origin: str) -> object:
     value = getattr(value, "text", value)
     if not (isinstance(value, str) and name.endswith("_file") and value.strip()):
         return value
-    given = Path(value).expanduser()
+    try:
+        given = Path(value).expanduser()
+    except RuntimeError:                    # ('~someone' who is no user here)
+        given = Path(value)
     if given.is_absolute():
+        if not given.is_file():
+            raise ParameterError(f"{origin}: {full} = {value!r}: no such file")
         return str(given)
     beside = Path(base) / given
     if beside.is_file():

@@ -205,7 +205,10 @@ def _check_case_keys(path: Path, name: str, case: Mapping[str, Any]) -> None:
         extra = sc.get("extra", {})
         if not isinstance(extra, dict) or any("." not in str(k) or isinstance(v, (dict, list))
                                               for k, v in extra.items()):
-            raise RegressError(f"{path}: [{name}] scenario.extra: a table of \"component.parameter\" = value")
+            nested = isinstance(extra, dict) and any(isinstance(v, dict) for v in extra.values())
+            raise RegressError(f"{path}: [{name}] scenario.extra: a table of \"component.parameter\" = value"
+                               + (" (quote each key: TOML reads caravan.yaw_inertia unquoted as a table "
+                                  "caravan holding yaw_inertia)" if nested else ""))
 
 
 def case_origins(name: str, case: Mapping[str, Any]) -> dict[str, str]:

@@ -459,7 +459,7 @@ def plot_stability(path: Path, result: dict, title: str) -> None:
         for v, x in zip(tables.speeds, case.thesis_damping):
             if math.isnan(x):           # the thesis' "unstable": said where its mark would be
                 ax.annotate("thesis: unstable", (v, 0.0), fontsize=7, color="0.2", rotation=90, va="bottom")
-    if found is not None or not result.get("overrides"):
+    if found is not None or (not result.get("overrides") and result.get("parameter_set", "baseline") in THESIS_CARAVAN_SETS):
         # the thesis' baseline beside its own cases; a design of one's own is not the thesis' caravan, and
         # its row on that plot was read as the design's
         ax.plot(tables.speeds, tables.default_damping, "s", mfc="none", color="0.4",
@@ -479,6 +479,11 @@ def plot_stability(path: Path, result: dict, title: str) -> None:
     fig.tight_layout()
     save_figure(fig, path)
     plt.close(fig)
+
+
+#: the parameter sets that are the thesis' default caravan (Appendix F's, and its program's reading):
+#: its table 6.3 is drawn beside them; the load conditions and one's own designs are other caravans
+THESIS_CARAVAN_SETS = ("baseline", "thesis-program")
 
 
 def branch_changes(result: dict) -> dict[float, tuple[str, str, float]]:
@@ -561,9 +566,10 @@ def describe(result: dict) -> list[str]:
             and vzd < eig["stable_up_to"] and not eig.get("note")
         if no_crossing:       # the line's zero, not the combination's: said so beside its number
             where.insert(0, f"no critical speed: no mode's damping reaches zero below {eig['stable_up_to']:g} m/s")
+        if not no_crossing:
+            where.insert(0, "straight-line fit")
         lines.append("thesis' measure: " + (f"the straight line through D reaches zero at {vzd:.1f} m/s, its "
-                                            "zero-damping speed (" if no_crossing else
-                                            f"zero-damping speed {vzd:.1f} m/s (straight-line fit; ")
+                                            "zero-damping speed (" if no_crossing else f"zero-damping speed {vzd:.1f} m/s (")
                      + "; ".join(where) + f"), D = 0.05 at {result['reference_damping_speed']:.1f} m/s"
                      + (f", D at 80 km/h {d80:.3f}" if d80 is not None else ""))
         rises = _damping_rises(result)

@@ -23,6 +23,7 @@ What FMI 3.0 changes in the life cycle, and how the unit meets it:
 from __future__ import annotations
 
 import copy
+import math
 import os
 import time
 from ctypes import (POINTER, byref, c_bool, c_char_p, c_double, c_float, c_int8, c_int16, c_int32, c_int64,
@@ -52,6 +53,9 @@ _TYPES = {
     "String": ("String", c_char_p, None),
     "Enumeration": ("Enumeration", c_int64, np.int64),     # (moved by fmi3Get/SetInt64)
 }
+
+
+FLOAT32_MAX = float(np.finfo(np.float32).max)
 
 
 def _call_type(fmi3_type: str) -> str:
@@ -95,10 +99,10 @@ class _Block3:
             positions.append(i)
             vrs.append(v.value_reference)
         self.all_float64 = list(by_type) == ["Float64"]
-        if self.all_float64:
+        if self.all_float64:        # one call straight into the buffer: no group of its own
             self.vr = (c_uint * self.n)(*by_type["Float64"][1])
             self.ptr = buf.ctypes.data_as(POINTER(c_double))
-        self.groups = [_Group(unit, t, p, vr) for t, (p, vr) in by_type.items()]
+        self.groups = [] if self.all_float64 else [_Group(unit, t, p, vr) for t, (p, vr) in by_type.items()]
 
 
 class Fmi3CoSimulationUnit(FmuUnit):
@@ -111,7 +115,8 @@ class Fmi3CoSimulationUnit(FmuUnit):
 
     def __init__(self, *args, **kwargs):
         self._experiment = (0.0, None, None)
-        # fmi3DoStep's out arguments, made once (the step is the hot path)
+        # fmi3DoStep's out arguments, made once (the step is the hot path). lastSuccessfulTime is not
+        # read: a step that ends short (fmi3Discard) is retried from the saved state or ends the run
         self._event_needed, self._terminate_asked = c_bool(False), c_bool(False)
         self._early_return, self._last_time = c_bool(False), c_double(0.0)
         self._step_out = tuple(byref(x) for x in (self._event_needed, self._terminate_asked,
@@ -145,7 +150,7 @@ class Fmi3CoSimulationUnit(FmuUnit):
     def fmi3_type(self, name: str) -> str:
         """The variable's type in the FMU (Float32, UInt16, ...), where `variable(name).type` is the
         master's (Real, Integer, ...)."""
-        self.variable(name)
+        self.variable(name)                 # (an unknown name: the master's error, with its suggestions)
         own = self._fmi3_types[name]
         return f"{own} array" if self._vars[name].type.endswith(" array") else own
 
@@ -182,6 +187,8 @@ class Fmi3CoSimulationUnit(FmuUnit):
             info = np.iinfo(_TYPES[own][2])
             if not info.min <= value <= info.max:
                 raise ValueError(f"out of the range of the FMU's {own}, {info.min} to {info.max}")
+        elif own == "Float32" and math.isfinite(value) and abs(value) > FLOAT32_MAX:   # (C would store an infinity)
+            raise ValueError(f"out of the range of the FMU's Float32, +-{FLOAT32_MAX:.4g}")
 
     def _set_value(self, v: VariableInfo, value: Any) -> None:
         own = self._fmi3_types[v.name]

@@ -85,28 +85,27 @@ def _dispatch_log(env, instance_name, status, category, message, printf_format=T
         pass
 
 
-_LOGGER_CALLBACK = []  # the ctypes callback objects (FMI 2.0, then 3.0), kept alive for the process lifetime
+_LOGGER_CALLBACK = {}  # the ctypes callback object of each FMI version, kept alive for the process lifetime
 
 
 def logger_callback():
     """The one ctypes logger callback every FmuUnit gives its FMU (messages routed by componentEnvironment)."""
-    if not _LOGGER_CALLBACK:
+    if "fmi2" not in _LOGGER_CALLBACK:
         from fmpy.fmi2 import fmi2CallbackLoggerTYPE
 
-        _LOGGER_CALLBACK.append(fmi2CallbackLoggerTYPE(_dispatch_log))
-    return _LOGGER_CALLBACK[0]
+        _LOGGER_CALLBACK["fmi2"] = fmi2CallbackLoggerTYPE(_dispatch_log)
+    return _LOGGER_CALLBACK["fmi2"]
 
 
 def fmi3_logger_callback():
     """The one ctypes fmi3LogMessageCallback every FMI 3.0 unit gives its FMU (routed by its
     instanceEnvironment, as FMI 2.0's are by componentEnvironment)."""
-    if len(_LOGGER_CALLBACK) < 2:
-        logger_callback()
+    if "fmi3" not in _LOGGER_CALLBACK:
         from fmpy.fmi3 import fmi3LogMessageCallback
 
-        _LOGGER_CALLBACK.append(fmi3LogMessageCallback(
-            lambda env, status, category, message: _dispatch_log(env, None, status, category, message, False)))
-    return _LOGGER_CALLBACK[1]
+        _LOGGER_CALLBACK["fmi3"] = fmi3LogMessageCallback(
+            lambda env, status, category, message: _dispatch_log(env, None, status, category, message, False))
+    return _LOGGER_CALLBACK["fmi3"]
 
 
 def register_log_target(unit: "FmuUnit") -> int:

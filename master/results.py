@@ -109,7 +109,8 @@ class PlotFigure:
 
     def _top(self, title_lines: int) -> float:
         """The axes' top edge below a title of that many lines (0.45 in for one, 0.17 in each more)."""
-        return 1.0 - (0.45 + 0.17 * (title_lines - 1)) / self.height
+        bottom = 0.5 / self.height        # (a title of many lines on one panel leaves the panel a third)
+        return max(1.0 - (0.45 + 0.17 * (title_lines - 1)) / self.height, bottom + (1.0 - bottom) / 3.0)
 
     def save(self, path: Path, time: np.ndarray, names: list[str], values: np.ndarray, title: str) -> None:
         if self.fig is None:

@@ -355,7 +355,13 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
                         values[pname] = ("Real", float(value))
                         car_key = next(k for k, d in DRIVER_KNOWS.items() if d == key)
                         sources[key] = f"{origin(car_key)} (the driver's knowledge of the car follows it)"
-                unit.set_parameters({n: v for n, (t, v) in values.items()})
+                for pname, (_, value) in values.items():
+                    try:
+                        unit.set(pname, value)
+                    except MasterError as exc:    # (a value the FMU's type cannot hold): named where it was given
+                        where_given = sources.get(f"{c.name}.{pname}", f"{ssp_path.name}: {member}")
+                        said = str(exc).removeprefix(f"unit '{unit.name}': ")
+                        raise SspError(f"{where_given}: parameter '{pname}' of component '{c.name}': {said}") from None
                 applied[c.name] = values
             for c in comps:         # a connector's kind the FMU contradicts: one of the two is wrong
                 for k in getattr(c, "connectors", None) or []:

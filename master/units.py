@@ -441,11 +441,11 @@ class FmuUnit(Unit):
 
     def get(self, name: str) -> Any:
         v = self.variable(name)
-        if self._state in (_INSTANTIATED, _SETUP):
-            return self._value_before_initialisation(v)
         if v.type not in ("Real", "Integer", "Enumeration", "Boolean", "String"):
             raise MasterError(f"unit '{self.name}': variable '{name}' has type {v.type}, which this master "
                               f"does not read")
+        if self._state in (_INSTANTIATED, _SETUP):
+            return self._value_before_initialisation(v)
         return self._get_value(v)
 
     def _get_value(self, v: VariableInfo) -> Any:

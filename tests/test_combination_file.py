@@ -162,6 +162,11 @@ def test_a_tyre_file_beside_the_parameter_file_or_in_the_working_folder_is_found
     assert len(err.splitlines()) == 1 and "elsewhere.toml line 2: caravan.tyre_file = 'mytyre.tir': no such file in" in err
     assert main(["levers", "--set", "caravan.tyre_file=12", "--out", str(tmp_path / "n")]) == 2
     assert "caravan.tyre_file = '12': no such file" in capsys.readouterr().err     # as typed, not 12.0
+    for given in (str(tmp_path / "gone.tir"), "~nosuchuser-here/t.tir"):   # absolute, or no one's home: named too
+        (mine / "gone.toml").write_text(f'[caravan]\ntyre_file = "{given}"\n')
+        assert main(["levers", "--parameters", str(mine / "gone.toml"), "--out", str(tmp_path / "g")]) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and f"gone.toml line 2: caravan.tyre_file = '{given}': no such file" in err
     (mine / "tyre.txt").write_text("not a tyre\n")                 # found, and read as what it is
     (mine / "txt.toml").write_text('[caravan]\ntyre_file = "tyre.txt"\n')
     assert main(["levers", "--parameters", str(mine / "txt.toml"), "--out", str(tmp_path / "t")]) == 2

@@ -68,7 +68,11 @@ def test_a_value_the_fmus_type_cannot_hold_is_refused_by_name(lag3_fmu):
             unit.set("weights", 1.0)
         with pytest.raises(MasterError, match=r"'shape' \(not an integer\)"):
             unit.set("shape", 1.5)
-        assert unit.get("gain") == 1                 # nothing of the refused values reached the FMU
+        with pytest.raises(MasterError, match=r"'threshold' \(out of the range of the FMU's Float32, \+-3.403e\+38\)"):
+            unit.set("threshold", 1e40)              # (C would store an infinity)
+        with pytest.raises(MasterError, match=r"'weights' has type Float64 array, which this master does not read"):
+            unit.get("weights")                      # not its start text before initialisation either
+        assert unit.get("gain") == 1 and unit.get("threshold") == 0.5   # nothing refused reached the FMU
     finally:
         unit.close()
 
@@ -100,8 +104,9 @@ def test_a_saved_state_restores_the_lag_bit_for_bit(lag3_fmu):
 
 
 def test_the_fmus_message_reaches_its_unit_as_text_not_as_a_format(lag3_fmu):
+    # FMI 2.0's message is a printf format, whose '%%' is read as '%'; FMI 3.0's is the text itself
     with pytest.raises(UnitFailure, match=r"unit 'lag': fmi3EnterInitializationMode returned fmi3Error: "
-                                          r"asked to fail: 100% sure$"):
+                                          r"asked to fail: 100%% sure \(FMI 3.0: the text itself\)$"):
         _initialised(lag3_fmu, fail_initialisation=True)
 
 
@@ -183,9 +188,12 @@ def test_a_discarded_step_is_retried_shorter_by_the_adaptive_master(lag3_fmu, tm
     assert _b_error(r) < 2e-2
 
 
-def test_the_fmus_wish_to_end_the_run_ends_it_where_it_says(lag3_fmu, tmp_path):
-    ssp = _lags_ssp(lag3_fmu, tmp_path, '<ssv:Parameter name="stop_after"><ssv:Real value="1.234"/></ssv:Parameter>',
-                    name="Stopping")
+@pytest.mark.parametrize("with_ok", [False, True])
+def test_the_fmus_wish_to_end_the_run_ends_it_where_it_says(lag3_fmu, tmp_path, with_ok):
+    # terminateSimulation ends the run whether the step says fmi3Discard (its end not reached) or fmi3OK
+    ssp = _lags_ssp(lag3_fmu, tmp_path, '<ssv:Parameter name="stop_after"><ssv:Real value="1.234"/></ssv:Parameter>'
+                    + ('<ssv:Parameter name="stop_ok"><ssv:Boolean value="true"/></ssv:Parameter>' if with_ok else ""),
+                    name=f"Stopping{int(with_ok)}")
     r = _run(ssp, AlgorithmSettings("fixed", step=0.01))
     assert not r.completed and not r.unit_failed
     assert "unit 'a' asked to terminate" in r.end_reason and "stop_after reached" in r.end_reason
@@ -203,11 +211,50 @@ def test_caravan_cosim_run_runs_the_fmi3_system_from_the_command_line(lag3_fmu, 
     assert float(last["a.crossings"]) == 1.0
 
 
-def test_a_binding_the_fmi3_type_cannot_hold_names_the_parameter(lag3_fmu, tmp_path):
+def test_a_binding_the_fmi3_type_cannot_hold_names_the_parameter_and_where_it_was_given(lag3_fmu, tmp_path):
     ssp = _lags_ssp(lag3_fmu, tmp_path, '<ssv:Parameter name="offset"><ssv:Real value="1"/></ssv:Parameter>',
                     name="Mistyped")
     with pytest.raises(SspError, match=r"parameter 'offset' is given as Real, but 'a.offset' is a Integer"):
         load_ssp(ssp, "baseline")
+    wide = _lags_ssp(lag3_fmu, tmp_path, "", name="Wide")
+    with pytest.raises(SspError, match=r"^Wide.ssp: SystemStructure.ssd: parameter 'gain' of component 'a': invalid "
+                                       r"value 3000000000 for Integer variable 'gain' \(out of the range of the FMU's Int32"):
+        load_ssp(_rewritten(wide, '<ssv:Integer value="2"/>', '<ssv:Integer value="3000000000"/>'), "baseline")
+    with pytest.raises(SspError, match=r"^--set a.gain: parameter 'gain' of component 'a': invalid value 3000000000"):
+        load_ssp(wide, "baseline", {"a.gain": 3e9})
+
+
+def _rewritten(ssp: Path, before: str, after: str) -> Path:
+    with zipfile.ZipFile(ssp) as zf:
+        members = {n: zf.read(n) for n in zf.namelist()}
+    text = members["SystemStructure.ssd"].decode()
+    assert before in text
+    members["SystemStructure.ssd"] = text.replace(before, after).encode()
+    with zipfile.ZipFile(ssp, "w") as zf:
+        for name, data in members.items():
+            zf.writestr(name, data)
+    return ssp
+
+
+def test_inputs_of_several_fmi3_types_are_moved_each_in_its_own(lag3_fmu, tmp_path):
+    """b's inputs are a Float64 (a's y), an Int16 (a's UInt16 crossing count as its bias) and a Boolean
+    (a's 'above' as its enable): one call per type. b stays at 0 until it sees a above its threshold, at
+    the communication point t_c after ln 4, then follows T x' = y_a + 1 - x from there:
+    x_b = 3 (1 - exp(-(t - t_c))) - 2 (t - t_c) exp(-t)."""
+    ssp = _lags_ssp(lag3_fmu, tmp_path, name="Mixed")
+    ssp = _rewritten(ssp, '<ssd:Connection startElement="a" startConnector="y" endElement="b" endConnector="u"/>',
+                     '<ssd:Connection startElement="a" startConnector="y" endElement="b" endConnector="u"/>'
+                     '<ssd:Connection startElement="a" startConnector="crossings" endElement="b" endConnector="bias"/>'
+                     '<ssd:Connection startElement="a" startConnector="above" endElement="b" endConnector="enable"/>')
+    ssp = _rewritten(ssp, '<ssv:Parameter name="shape"><ssv:Enumeration value="doubled"/></ssv:Parameter>', "")
+    r = _run(ssp, AlgorithmSettings("fixed", step=0.01), recorded=("a.y", "b.y"))
+    assert r.completed
+    t, yb = np.asarray(r.time), np.asarray(r["b.y"])
+    t_c = math.ceil(math.log(4.0) / 0.01) * 0.01
+    assert np.max(np.abs(yb[t < t_c - 1e-9])) == 0.0
+    after = t >= t_c - 1e-9
+    exact = 3.0 * (1.0 - np.exp(-(t[after] - t_c))) - 2.0 * (t[after] - t_c) * np.exp(-t[after])
+    assert np.max(np.abs(yb[after] - exact)) < 5e-3
 
 
 def _fmu_with(tmp_path: Path, fmu: Path, description: str, name: str, binary_folder: str = "x86_64-linux") -> Path:

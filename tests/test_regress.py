@@ -673,6 +673,18 @@ def test_a_cases_key_that_is_no_setting_is_refused_naming_it(tmp_path, case, sai
     assert said in str(exc.value) and str(path) in str(exc.value)
 
 
+def test_an_unquoted_dotted_key_in_a_cases_extra_is_refused_with_the_quotes_it_needs(tmp_path):
+    from analysis.regress import RegressError, load_cases
+    path = tmp_path / "cases.toml"
+    path.write_text('[mine]\nscenario = { name = "impulse", extra = { caravan.yaw_inertia = 1500.0 } }\n'
+                    'signals = ["car.yaw_rate"]\ntime_tolerance = 0.01\nvalue_tolerance = 0.002\n')
+    with pytest.raises(RegressError, match=r"\[mine\] scenario.extra: .*\(quote each key: TOML reads "
+                                           r"caravan.yaw_inertia unquoted as a table"):
+        load_cases(path)
+    path.write_text(path.read_text().replace("caravan.yaw_inertia", '"caravan.yaw_inertia"'))
+    assert load_cases(path)["mine"]["scenario"]["extra"] == {"caravan.yaw_inertia": 1500.0}
+
+
 def test_a_scenario_field_of_runs_option_name_is_refused_with_the_fields_name(tmp_path, build_dir, capsys):
     """`amplitude` is run's option; the scenario field is amplitude_deg. It was refused with Python's
     words ('Scenario.__init__() got an unexpected keyword argument'), and only once the golden folder

@@ -412,6 +412,10 @@ def test_a_fit_that_reaches_zero_where_no_mode_does_is_said_as_the_lines_not_as_
     crossing = next(x for x in _described(zero_damping_speed=35.3, eigen=eigen) if x.startswith("thesis' measure: "))
     assert crossing.startswith("thesis' measure: zero-damping speed 35.3 m/s (straight-line fit; extrapolated")
     assert "no critical speed" not in crossing
+    # inside the speeds measured, where nothing more is to be said: the fit alone, no empty '; '
+    inside = next(x for x in _described(zero_damping_speed=29.0, zero_damping_speed_extrapolated=False, eigen=eigen)
+                  if x.startswith("thesis' measure: "))
+    assert inside.startswith("thesis' measure: zero-damping speed 29.0 m/s (straight-line fit), D = 0.05 at")
 
 
 def test_the_thesis_rows_are_drawn_for_the_thesis_caravans_only(tmp_path, monkeypatch):
@@ -425,9 +429,11 @@ def test_the_thesis_rows_are_drawn_for_the_thesis_caravans_only(tmp_path, monkey
             "parameter_set": "baseline", "eigen": {}}
     for overrides in ({}, {"caravan.yaw_inertia": 2156.0}, {"caravan.sprung_mass": 1452.0}):
         plot_stability(tmp_path / "p.png", dict(base, overrides=overrides), "")
+    for parameter_set in ("thesis-program", "unloaded"):          # the unloaded caravan is another one
+        plot_stability(tmp_path / "p.png", dict(base, overrides={}, parameter_set=parameter_set), "")
     default = "thesis, default caravan (table 6.3)"
-    assert [default in labels for labels in drawn] == [True, True, False]
-    assert not any(label.startswith("thesis") for label in drawn[2])
+    assert [default in labels for labels in drawn] == [True, True, False, True, False]
+    assert not any(label.startswith("thesis") for label in drawn[2] + drawn[4])
 
 
 def test_the_eigenvalues_verdict_comes_before_the_fit_and_a_d_that_rises_is_said_to_be_no_trend():
