@@ -94,16 +94,17 @@ def _parameter_file(path: str | None, fmu_settings: bool = False) -> tuple[dict[
 
 
 def _changes(args: argparse.Namespace, *, fmu_settings: bool = False, under: dict | None = None,
-             under_origin: str = "") -> tuple[dict[str, object], dict[str, str]]:
+             under_origin: str = "", under_base: Path | None = None) -> tuple[dict[str, object], dict[str, str]]:
     """The combination's changes: `under` (a run config's [parameters]), --parameters FILE's values
     over them and each --set over those; and where each was given (`under_origin`, the file and
     line, or "--set") for the messages about them. `fmu_settings`: the file may hold the FMUs' own
-    settings too (run)."""
-    under = dict(under or {})
-    from_file, where = _parameter_file(args.parameters, fmu_settings=fmu_settings)
+    settings too (run); `under_base` is the folder a relative file name of `under`'s is beside."""
     from analysis.cli_args import text_as_meant
     from vehicle_physics.parameters import ParameterError
+    from_file, where = _parameter_file(args.parameters, fmu_settings=fmu_settings)
     try:
+        under = {k: text_as_meant(k, v, under_base or Path.cwd(), f"{under_origin} {k}")
+                 for k, v in (under or {}).items()}
         sets = {k: text_as_meant(k, v, Path.cwd(), f"--set {k}") for k, v in _parse_sets(args.set).items()}
     except ParameterError as exc:
         raise UserError(str(exc)) from None

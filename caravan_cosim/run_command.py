@@ -66,7 +66,8 @@ def run(args: argparse.Namespace) -> int:
         # them (another system may not); what the user sets (--set, the config's [parameters]) must
         implied = scenario_parameters(replace(scenario, extra={}))
         settings, origins = _changes(args, fmu_settings=True, under=scenario.extra,
-                                     under_origin=f"{args.config}: [parameters]")
+                                     under_origin=f"{args.config}: [parameters]",
+                                     under_base=Path(args.config).parent if args.config else None)
         in_file = {f for f in SCENARIO_FIELDS if args.config and f not in changes
                    and getattr(from_file, f) != getattr(Scenario(), f)}
         for field, key, ours, theirs in contradicting_settings(scenario, set(changes) | in_file, settings):

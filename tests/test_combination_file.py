@@ -176,3 +176,17 @@ def test_a_tyre_file_beside_the_parameter_file_or_in_the_working_folder_is_found
 def _written(path: Path, text: str) -> Path:
     path.write_text(text)
     return path
+
+
+def test_a_run_configs_tyre_file_is_found_beside_the_config_and_goes_with_the_run(build_dir, tmp_path):
+    from fmpy.ssp.ssd import read_ssv
+    from vehicle_physics.parameters import data_file
+    design = tmp_path / "design"
+    design.mkdir()
+    (design / "mytyre.tir").write_text(data_file("tyres/caravan_165R13_standin.tir").read_text())
+    (design / "run.toml").write_text('name = "straight"\nspeed = 20.0\nstop_time = 0.3\n'
+                                     '[parameters]\n"caravan.tyre_file" = "mytyre.tir"\n')
+    assert main(["run", "--ssp", str(build_dir / "CarCaravan.ssp"), "--config", str(design / "run.toml"),
+                 "--out", str(tmp_path / "r"), "--quiet"]) == 0
+    applied = {p.name: p.value for p in read_ssv(str(tmp_path / "r" / "run.ssv")).parameters}
+    assert applied["caravan.tyre_file"] == str((design / "mytyre.tir").resolve())
