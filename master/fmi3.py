@@ -28,11 +28,13 @@ import os
 import time
 from ctypes import (POINTER, byref, c_bool, c_char_p, c_double, c_float, c_int8, c_int16, c_int32, c_int64,
                     c_uint, c_uint8, c_uint16, c_uint32, c_uint64, c_void_p)
+from types import SimpleNamespace
 from typing import Any, Sequence
 
 import numpy as np
 
 from .fmi_log import fmi3_logger_callback
+from .model_exchange import ModelExchangeUnit
 from .unit_interface import MasterError, StepStatus, VariableInfo
 from .units import _INIT, _INSTANTIATED, _SETUP, _STEP, FmuUnit, _noop
 
@@ -292,4 +294,48 @@ class Fmi3CoSimulationUnit(FmuUnit):
         return get_values_mixed
 
 
-__all__ = ["Fmi3CoSimulationUnit"]
+
+
+class Fmi3ModelExchangeUnit(ModelExchangeUnit, Fmi3CoSimulationUnit):
+    """An FMI 3.0 model-exchange FMU, integrated by the unit over each co-simulation step as an FMI 2.0
+    one is (master.model_exchange), its calls and values FMI 3.0's (Fmi3CoSimulationUnit's)."""
+
+    _interface = "modelExchange"
+    _interface_label = "model exchange"
+    _fmpy_class = "FMU3Model"
+    _flag_type = c_bool
+    _fn_name = dict(Fmi3CoSimulationUnit._fn_name, instantiate="fmi3InstantiateModelExchange")
+    #: FMI 2.0's model-exchange functions that FMI 3.0 names otherwise (the rest: fmi2 -> fmi3)
+    _RENAMED = {"fmi2GetDerivatives": "fmi3GetContinuousStateDerivatives"}
+
+    def _me_name(self, fname: str) -> str:
+        return fname if fname.startswith("fmi3") else self._RENAMED.get(fname, "fmi3" + fname.removeprefix("fmi2"))
+
+    def _instantiate(self, visible: bool, logging_on: bool) -> None:
+        fmu = self._fmu
+        self._log_callback = fmi3_logger_callback()
+        resources = os.path.join(fmu.unzipDirectory, "resources") + os.path.sep
+        fmu.component = fmu.fmi3InstantiateModelExchange(
+            self.name.encode("utf-8"), (self.model_description.guid or "").encode("utf-8"),
+            resources.encode("utf-8"), visible, logging_on, c_void_p(self._env_id), self._log_callback)
+        if not fmu.component:
+            raise MasterError("the FMU gave no instance")
+
+    def _bind_functions(self, fn: dict) -> None:
+        self._functions = fn
+        self._c_doStep = None
+        self._c_getFMUstate = fn[self._fn_name["get_state"]]
+        self._c_setFMUstate = fn[self._fn_name["set_state"]]
+        self._c_freeFMUstate = fn[self._fn_name["free_state"]]
+
+    def _new_discrete_states(self):
+        """fmi3UpdateDiscreteStates, said in FMI 2.0's event info's terms (the iteration is FMI 2.0's)."""
+        need, terminate, nominals, values, defined = (c_bool(False) for _ in range(5))
+        next_time = c_double(0.0)
+        self._me("fmi3UpdateDiscreteStates", byref(need), byref(terminate), byref(nominals), byref(values),
+                 byref(defined), byref(next_time))
+        return SimpleNamespace(newDiscreteStatesNeeded=need.value, terminateSimulation=terminate.value,
+                               nextEventTimeDefined=defined.value, nextEventTime=next_time.value)
+
+
+__all__ = ["Fmi3CoSimulationUnit", "Fmi3ModelExchangeUnit"]

@@ -75,7 +75,8 @@ class ModelExchangeUnit(FmuUnit):
         md = self.model_description
         self._nx = len(md.derivatives)
         self._nz = int(md.numberOfEventIndicators or 0)
-        self._step_events = not bool(getattr(md.modelExchange, "completedIntegratorStepNotNeeded", False))
+        # (fmpy reads FMI 2.0's completedIntegratorStepNotNeeded and FMI 3.0's own attribute into this)
+        self._step_events = bool(getattr(md.modelExchange, "needsCompletedIntegratorStep", True))
         self._x = np.zeros(self._nx)
         self._dx = np.zeros(self._nx)
         self._z = np.zeros(self._nz)
@@ -91,7 +92,15 @@ class ModelExchangeUnit(FmuUnit):
         self._initialised = False            # (before it, discrete inputs are set as any other)
 
     # -- the FMI calls this unit makes, each checked ------------------------------------------
+    #: the C type of the flags fmi2CompletedIntegratorStep sets (FMI 3.0's is a bool)
+    _flag_type = c_int
+
+    def _me_name(self, fname: str) -> str:
+        """The name of the FMI function this unit calls for FMI 2.0's `fname` (master.fmi3: FMI 3.0's)."""
+        return fname
+
     def _me(self, fname: str, *args) -> None:
+        fname = self._me_name(fname)
         mark = self._log_count
         status = self._traced[fname](self._comp, *args)
         if status > 1:
@@ -153,7 +162,7 @@ class ModelExchangeUnit(FmuUnit):
     def _set_tolerances(self) -> None:
         if self._nx:
             nominal = np.ones(self._nx)
-            status = self._traced["fmi2GetNominalsOfContinuousStates"](
+            status = self._traced[self._me_name("fmi2GetNominalsOfContinuousStates")](
                 self._comp, nominal.ctypes.data_as(POINTER(c_double)), self._nx)
             if status > 1 or not np.all(np.isfinite(nominal)) or np.any(nominal <= 0):
                 nominal = np.ones(self._nx)
@@ -298,8 +307,8 @@ class ModelExchangeUnit(FmuUnit):
         step event it asks for."""
         if not self._step_events:
             return x
-        enter, terminate = c_int(0), c_int(0)
-        self._me("fmi2CompletedIntegratorStep", 1 if self._no_prior else 0, byref(enter), byref(terminate))
+        enter, terminate = self._flag_type(0), self._flag_type(0)
+        self._me("fmi2CompletedIntegratorStep", bool(self._no_prior), byref(enter), byref(terminate))
         if terminate.value:
             raise _StepEnded(StepStatus.TERMINATE, f"unit '{self.name}' asks to end the simulation "
                              f"(terminateSimulation at t = {t:g} s)")
@@ -333,4 +342,4 @@ class ModelExchangeUnit(FmuUnit):
             super().free_state(state.fmu_state)
 
     def __repr__(self) -> str:
-        return f"ModelExchangeUnit({self.name!r})"
+        return f"{type(self).__name__}({self.name!r})"

@@ -173,16 +173,13 @@ def open_fmu_unit(path: str | os.PathLike, instance_name: str | None = None, imp
     (master.model_exchange; FMI 2.0 only). An FMI 3.0 FMU runs through co-simulation (master.fmi3)."""
     md = read_fmu_description(os.fspath(path)) if os.path.isfile(path) else None
     if md is not None and md.fmiVersion.startswith("3."):
-        from .fmi3 import Fmi3CoSimulationUnit
-        if md.coSimulation is None:
-            offered = [name for name, element in (("model exchange", md.modelExchange),
-                                                  ("scheduled execution", md.scheduledExecution)) if element]
-            raise MasterError(f"{os.fspath(path)}: an FMI 3.0 FMU runs here through co-simulation only; "
-                              f"it offers {' and '.join(offered) or 'no interface'}")
-        if implementation == "ModelExchange" and md.modelExchange is not None:
-            logging.getLogger("caravan_cosim").warning(
-                "%s: asked for as ModelExchange; this master runs an FMI 3.0 FMU through co-simulation, which "
-                "it offers too", instance_name or os.path.basename(os.fspath(path)))
+        from .fmi3 import Fmi3CoSimulationUnit, Fmi3ModelExchangeUnit
+        if md.coSimulation is None and md.modelExchange is None:
+            raise MasterError(f"{os.fspath(path)}: an FMI 3.0 FMU runs here through co-simulation or model "
+                              f"exchange; it offers " + ("scheduled execution only" if md.scheduledExecution
+                                                         else "neither"))
+        if md.modelExchange is not None and (implementation == "ModelExchange" or md.coSimulation is None):
+            return Fmi3ModelExchangeUnit(path, instance_name, model_description=md, **options)
         return Fmi3CoSimulationUnit(path, instance_name, model_description=md, **options)
     exchange = md is not None and md.modelExchange is not None and (
         implementation == "ModelExchange" or (implementation in (None, "any") and md.coSimulation is None))

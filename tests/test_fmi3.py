@@ -4,6 +4,7 @@ its log reaches the unit as text, and in an SSP it is bound, connected, recorded
 algorithm, its discarded steps retried shorter and its wish to end the run obeyed."""
 import csv
 import math
+import re
 import zipfile
 from pathlib import Path
 
@@ -110,7 +111,7 @@ def test_the_fmus_message_reaches_its_unit_as_text_not_as_a_format(lag3_fmu):
         _initialised(lag3_fmu, fail_initialisation=True)
 
 
-def _lags_ssp(fmu: Path, tmp_path: Path, a_extra: str = "", name: str = "Lags3") -> Path:
+def _lags_ssp(fmu: Path, tmp_path: Path, a_extra: str = "", name: str = "Lags3", implementation: str = "") -> Path:
     """Two FMI 3.0 lags in series, a -> b, bound by SSP 1.0 types: a's gain (Int32) 2 from an Integer,
     its threshold (Float32) from a Real, b's shape (an enumeration) by its item's name, b's label (a
     String). b follows 2 x_b with x_b = 2 (1 - exp(-t) (1 + t))."""
@@ -122,17 +123,18 @@ def _lags_ssp(fmu: Path, tmp_path: Path, a_extra: str = "", name: str = "Lags3")
 
     def parameter(pname, kind, value):
         return f'<ssv:Parameter name="{pname}"><ssv:{kind} value="{value}"/></ssv:Parameter>'
+    asked = f' implementation="{implementation}"' if implementation else ""
     ssd = ('<?xml version="1.0" encoding="UTF-8"?>'
            '<ssd:SystemStructureDescription xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" '
            'xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription" '
            f'xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues" version="1.0" name="{name}">'
            f'<ssd:System name="{name}"><ssd:Elements>'
-           '<ssd:Component name="a" source="resources/Lag3.fmu">'
+           f'<ssd:Component name="a" source="resources/Lag3.fmu"{asked}>'
            '<ssd:Connectors><ssd:Connector name="y" kind="output"/></ssd:Connectors>'
            + parameters(parameter("u", "Real", 1), parameter("gain", "Integer", 2),
                         parameter("threshold", "Real", 1.5), a_extra) +
            '</ssd:Component>'
-           '<ssd:Component name="b" source="resources/Lag3.fmu">'
+           f'<ssd:Component name="b" source="resources/Lag3.fmu"{asked}>'
            '<ssd:Connectors><ssd:Connector name="u" kind="input"/><ssd:Connector name="y" kind="output"/>'
            '</ssd:Connectors>'
            + parameters(parameter("shape", "Enumeration", "doubled"), parameter("label", "String", "second")) +
@@ -236,12 +238,14 @@ def _rewritten(ssp: Path, before: str, after: str) -> Path:
     return ssp
 
 
-def test_inputs_of_several_fmi3_types_are_moved_each_in_its_own(lag3_fmu, tmp_path):
+@pytest.mark.parametrize("implementation", ["CoSimulation", "ModelExchange"])
+def test_inputs_of_several_fmi3_types_are_moved_each_in_its_own(lag3_fmu, tmp_path, implementation):
     """b's inputs are a Float64 (a's y), an Int16 (a's UInt16 crossing count as its bias) and a Boolean
     (a's 'above' as its enable): one call per type. b stays at 0 until it sees a above its threshold, at
     the communication point t_c after ln 4, then follows T x' = y_a + 1 - x from there:
-    x_b = 3 (1 - exp(-(t - t_c))) - 2 (t - t_c) exp(-t)."""
-    ssp = _lags_ssp(lag3_fmu, tmp_path, name="Mixed")
+    x_b = 3 (1 - exp(-(t - t_c))) - 2 (t - t_c) exp(-t). Through model exchange the two discrete inputs
+    are set in event mode (the FMU refuses them in continuous-time mode, as FMI 3.0 does)."""
+    ssp = _lags_ssp(lag3_fmu, tmp_path, name=f"Mixed{implementation}", implementation=implementation)
     ssp = _rewritten(ssp, '<ssd:Connection startElement="a" startConnector="y" endElement="b" endConnector="u"/>',
                      '<ssd:Connection startElement="a" startConnector="y" endElement="b" endConnector="u"/>'
                      '<ssd:Connection startElement="a" startConnector="crossings" endElement="b" endConnector="bias"/>'
@@ -267,9 +271,15 @@ def _fmu_with(tmp_path: Path, fmu: Path, description: str, name: str, binary_fol
 
 def test_an_fmu_of_another_fmi_version_or_interface_is_refused_in_one_line(lag3_fmu, tmp_path):
     text = MODEL_DESCRIPTION.read_text()
-    me_only = _fmu_with(tmp_path, lag3_fmu, text.replace("<CoSimulation", "<ModelExchange"), "me.fmu")
-    with pytest.raises(MasterError, match=r"an FMI 3.0 FMU runs here through co-simulation only; it offers model exchange$"):
-        open_fmu_unit(me_only)
+    without_cs = re.sub(r"\s*<CoSimulation[^>]*/>", "", text)
+    me_only = _fmu_with(tmp_path, lag3_fmu, without_cs, "me.fmu")
+    unit = open_fmu_unit(me_only)                       # model exchange, as the only interface it has
+    assert type(unit).__name__ == "Fmi3ModelExchangeUnit"
+    unit.close()
+    se_only = _fmu_with(tmp_path, lag3_fmu, re.sub(r"<ModelExchange ", "<ScheduledExecution ", without_cs), "se.fmu")
+    with pytest.raises(MasterError, match=r"an FMI 3.0 FMU runs here through co-simulation or model exchange; it "
+                                          r"offers scheduled execution only$"):
+        open_fmu_unit(se_only)
     fmi1 = _fmu_with(tmp_path, lag3_fmu, '<?xml version="1.0"?><fmiModelDescription fmiVersion="1.0" '
                      'modelName="Old" modelIdentifier="Old" guid="{x}" numberOfContinuousStates="0" '
                      'numberOfEventIndicators="0"><ModelVariables/></fmiModelDescription>', "fmi1.fmu")
@@ -317,3 +327,45 @@ def test_an_ssp_2_0_with_fmi3_types_runs_as_its_ssp_1_0_twin(lag3_fmu, tmp_path)
         loaded.system.close()
     with pytest.raises(SspError, match=r"validate SystemStructure.ssd:\s+ERROR \(line 1, column 0\): Element .*Float64': This element is not expected"):
         load_ssp(_as_ssp_2_0(twin, tmp_path / "Lags1.ssp", version="1.0"), "baseline")
+
+
+def test_the_lag_through_model_exchange_takes_its_time_and_state_events_inside_the_steps(lag3_fmu):
+    """Integrated by the unit: x = 2 (1 - exp(-t)) until the time event at 2 s (off the 30 ms grid),
+    then x = 3 - (3 - x(2)) exp(-(t - 2)); y crosses 1.5 at ln 4, a state event inside the step
+    from 1.38 to 1.41 s, which the FMU counts only in its event mode."""
+    unit = open_fmu_unit(lag3_fmu, "lag", implementation="ModelExchange")
+    try:
+        assert type(unit).__name__ == "Fmi3ModelExchangeUnit"
+        for name, value in dict(u=1.0, gain=2, threshold=1.5, step_time=2.0, jump=1.0).items():
+            unit.set(name, value)
+        unit.setup_experiment(0.0, 4.0, tolerance=1e-9)
+        unit.enter_initialization_mode()
+        unit.exit_initialization_mode()
+        h, ys, counts = 0.03, [], []
+        for k in range(100):
+            assert unit.do_step(k * h, h) == StepStatus.OK, unit.last_step_message
+            ys.append(unit.get("y"))
+            counts.append(unit.get("crossings"))
+        t = h * np.arange(1, 101)
+        x2 = 2.0 * (1.0 - math.exp(-2.0))
+        exact = np.where(t <= 2.0, 2.0 * (1.0 - np.exp(-t)), 3.0 - (3.0 - x2) * np.exp(-(t - 2.0)))
+        assert np.max(np.abs(np.array(ys) - exact)) < 1e-6
+        first = int(np.argmax(np.array(counts) > 0))
+        assert counts[-1] == 1 and t[first - 1] < math.log(4.0) < t[first]     # counted in its own step
+        saved = unit.get_state()                                               # and its state restores
+        assert unit.do_step(3.0, 0.5) == StepStatus.OK
+        after = unit.get("y")
+        unit.set_state(saved)
+        assert unit.do_step(3.0, 0.5) == StepStatus.OK and unit.get("y") == pytest.approx(after, abs=1e-12)
+        unit.free_state(saved)
+    finally:
+        unit.close()
+
+
+def test_the_same_fmu_through_either_interface_gives_the_same_run(lag3_fmu, tmp_path):
+    settings = AlgorithmSettings("adaptive", step=0.01, rtol=1e-2, atol=1e-3, h_max=0.05)
+    cs = _run(_lags_ssp(lag3_fmu, tmp_path, name="ViaCS"), settings)
+    me = _run(_lags_ssp(lag3_fmu, tmp_path, name="ViaME", implementation="ModelExchange"), settings)
+    assert cs.completed and me.completed
+    assert np.max(np.abs(np.asarray(cs["b.y"]) - np.asarray(me["b.y"]))) < 1e-5 * np.ptp(np.asarray(cs["b.y"]))
+    assert cs["a.crossings"][-1] == me["a.crossings"][-1] == 1.0
