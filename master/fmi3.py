@@ -306,7 +306,8 @@ class Fmi3ModelExchangeUnit(ModelExchangeUnit, Fmi3CoSimulationUnit):
     _flag_type = c_bool
     _fn_name = dict(Fmi3CoSimulationUnit._fn_name, instantiate="fmi3InstantiateModelExchange")
     #: FMI 2.0's model-exchange functions that FMI 3.0 names otherwise (the rest: fmi2 -> fmi3)
-    _RENAMED = {"fmi2GetDerivatives": "fmi3GetContinuousStateDerivatives"}
+    _RENAMED = {"fmi2GetDerivatives": "fmi3GetContinuousStateDerivatives",
+                "fmi2NewDiscreteStates": "fmi3UpdateDiscreteStates"}
 
     def _me_name(self, fname: str) -> str:
         return fname if fname.startswith("fmi3") else self._RENAMED.get(fname, "fmi3" + fname.removeprefix("fmi2"))
@@ -332,7 +333,7 @@ class Fmi3ModelExchangeUnit(ModelExchangeUnit, Fmi3CoSimulationUnit):
         """fmi3UpdateDiscreteStates, said in FMI 2.0's event info's terms (the iteration is FMI 2.0's)."""
         need, terminate, nominals, values, defined = (c_bool(False) for _ in range(5))
         next_time = c_double(0.0)
-        self._me("fmi3UpdateDiscreteStates", byref(need), byref(terminate), byref(nominals), byref(values),
+        self._me("fmi2NewDiscreteStates", byref(need), byref(terminate), byref(nominals), byref(values),
                  byref(defined), byref(next_time))
         return SimpleNamespace(newDiscreteStatesNeeded=need.value, terminateSimulation=terminate.value,
                                nextEventTimeDefined=defined.value, nextEventTime=next_time.value)

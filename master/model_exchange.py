@@ -73,7 +73,8 @@ class ModelExchangeUnit(FmuUnit):
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
         md = self.model_description
-        self._nx = len(md.derivatives)
+        # (fmpy counts an FMI 3.0 array state's elements there; FMI 2.0's states are one a derivative)
+        self._nx = int(getattr(md, "numberOfContinuousStates", 0) or len(md.derivatives))
         self._nz = int(md.numberOfEventIndicators or 0)
         # (fmpy reads FMI 2.0's completedIntegratorStepNotNeeded and FMI 3.0's own attribute into this)
         self._step_events = bool(getattr(md.modelExchange, "needsCompletedIntegratorStep", True))
@@ -151,7 +152,8 @@ class ModelExchangeUnit(FmuUnit):
                 break
         else:
             raise _StepEnded(StepStatus.ERROR, f"unit '{self.name}': its event iteration at t = {self._t:g} s "
-                             f"did not settle in {MAX_ITERATION_ROUNDS} rounds of fmi2NewDiscreteStates")
+                             f"did not settle in {MAX_ITERATION_ROUNDS} rounds of "
+                             f"{self._me_name('fmi2NewDiscreteStates')}")
         # a time announced at or before now is no event to come (an FMU may repeat the one it took)
         self._next_event = (float(info.nextEventTime) if info.nextEventTimeDefined
                             and info.nextEventTime > self._t + self._close(self._t) else math.inf)
@@ -211,7 +213,7 @@ class ModelExchangeUnit(FmuUnit):
                     try:
                         self._event_iteration()
                     except _StepEnded as stop:
-                        raise UnitFailure(self.name, "fmi2NewDiscreteStates", 3, str(stop)) from None
+                        raise UnitFailure(self.name, self._me_name("fmi2NewDiscreteStates"), 3, str(stop)) from None
                 else:
                     set_values()
             self.set_inputs = set_inputs_in_event_mode

@@ -170,7 +170,9 @@ def open_fmu_unit(path: str | os.PathLike, instance_name: str | None = None, imp
     """The unit that runs an FMI 2.0 or 3.0 FMU: through the interface `implementation` names (an SSP
     component's: "CoSimulation", "ModelExchange", or "any"/None), where it is None or "any" through
     co-simulation if the FMU has it, else through model exchange, integrated by the unit
-    (master.model_exchange; FMI 2.0 only). An FMI 3.0 FMU runs through co-simulation (master.fmi3)."""
+    (master.model_exchange; master.fmi3 for FMI 3.0). An interface asked for that the FMU lacks is
+    refused saying so (model exchange asked of an FMI 2.0 FMU without it runs co-simulation, warned
+    by the SSP's loader)."""
     md = read_fmu_description(os.fspath(path)) if os.path.isfile(path) else None
     if md is not None and md.fmiVersion.startswith("3."):
         from .fmi3 import Fmi3CoSimulationUnit, Fmi3ModelExchangeUnit
@@ -178,7 +180,8 @@ def open_fmu_unit(path: str | os.PathLike, instance_name: str | None = None, imp
             raise MasterError(f"{os.fspath(path)}: an FMI 3.0 FMU runs here through co-simulation or model "
                               f"exchange; it offers " + ("scheduled execution only" if md.scheduledExecution
                                                          else "neither"))
-        if md.modelExchange is not None and (implementation == "ModelExchange" or md.coSimulation is None):
+        if md.modelExchange is not None and (implementation == "ModelExchange" or (
+                md.coSimulation is None and implementation != "CoSimulation")):
             return Fmi3ModelExchangeUnit(path, instance_name, model_description=md, **options)
         return Fmi3CoSimulationUnit(path, instance_name, model_description=md, **options)
     exchange = md is not None and md.modelExchange is not None and (

@@ -276,6 +276,8 @@ def test_an_fmu_of_another_fmi_version_or_interface_is_refused_in_one_line(lag3_
     unit = open_fmu_unit(me_only)                       # model exchange, as the only interface it has
     assert type(unit).__name__ == "Fmi3ModelExchangeUnit"
     unit.close()
+    with pytest.raises(MasterError, match=r"the FMU does not support co-simulation"):
+        open_fmu_unit(me_only, implementation="CoSimulation")       # asked for, not given another
     se_only = _fmu_with(tmp_path, lag3_fmu, re.sub(r"<ModelExchange ", "<ScheduledExecution ", without_cs), "se.fmu")
     with pytest.raises(MasterError, match=r"an FMI 3.0 FMU runs here through co-simulation or model exchange; it "
                                           r"offers scheduled execution only$"):
@@ -329,14 +331,16 @@ def test_an_ssp_2_0_with_fmi3_types_runs_as_its_ssp_1_0_twin(lag3_fmu, tmp_path)
         load_ssp(_as_ssp_2_0(twin, tmp_path / "Lags1.ssp", version="1.0"), "baseline")
 
 
-def test_the_lag_through_model_exchange_takes_its_time_and_state_events_inside_the_steps(lag3_fmu):
+def test_the_lag_through_model_exchange_takes_its_time_state_and_step_events_inside_the_steps(lag3_fmu):
     """Integrated by the unit: x = 2 (1 - exp(-t)) until the time event at 2 s (off the 30 ms grid),
     then x = 3 - (3 - x(2)) exp(-(t - 2)); y crosses 1.5 at ln 4, a state event inside the step
-    from 1.38 to 1.41 s, which the FMU counts only in its event mode."""
+    from 1.38 to 1.41 s, which the FMU counts (and times) only in its event mode; at the first
+    integrator step completed from 2.5 s on it asks for a step event. It refuses its time and states
+    set outside continuous-time mode, as FMI 3.0 does."""
     unit = open_fmu_unit(lag3_fmu, "lag", implementation="ModelExchange")
     try:
         assert type(unit).__name__ == "Fmi3ModelExchangeUnit"
-        for name, value in dict(u=1.0, gain=2, threshold=1.5, step_time=2.0, jump=1.0).items():
+        for name, value in dict(u=1.0, gain=2, threshold=1.5, step_time=2.0, jump=1.0, step_event_at=2.5).items():
             unit.set(name, value)
         unit.setup_experiment(0.0, 4.0, tolerance=1e-9)
         unit.enter_initialization_mode()
@@ -352,6 +356,9 @@ def test_the_lag_through_model_exchange_takes_its_time_and_state_events_inside_t
         assert np.max(np.abs(np.array(ys) - exact)) < 1e-6
         first = int(np.argmax(np.array(counts) > 0))
         assert counts[-1] == 1 and t[first - 1] < math.log(4.0) < t[first]     # counted in its own step
+        assert unit.get("crossed_at") == pytest.approx(math.log(4.0), abs=1e-6)   # where it crossed
+        # fmi3CompletedIntegratorStep after every integrator step: the step event at the first from 2.5 s
+        assert 2.5 <= unit.get("step_event_taken_at") < 2.5 + h and unit.get("completed_steps") >= 100
         saved = unit.get_state()                                               # and its state restores
         assert unit.do_step(3.0, 0.5) == StepStatus.OK
         after = unit.get("y")
