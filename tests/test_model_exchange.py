@@ -15,6 +15,7 @@ from master.units import open_fmu_unit
 from fixture_fmus import build_fixture_fmu, needs_a_c_compiler
 
 pytestmark = needs_a_c_compiler
+FIXTURE = Path(__file__).parent / "fixtures" / "me_lag"
 
 
 @pytest.fixture(scope="module")
@@ -283,3 +284,21 @@ def test_caravan_cosim_run_runs_the_model_exchange_system_from_the_command_line(
     assert float(last["time"]) == pytest.approx(4.0)
     assert float(last["b.y"]) == pytest.approx(1.0 - math.exp(-4.0) * 5.0, abs=5e-3)
     assert float(last["a.crossings"]) == 1.0
+
+
+@pytest.mark.parametrize("not_needed", [False, True])
+def test_completed_integrator_step_is_called_unless_the_fmu_says_it_needs_none(tmp_path, not_needed):
+    """fmi2CompletedIntegratorStep after every integrator step, except where the model description
+    says completedIntegratorStepNotNeeded (fmpy reads it as needsCompletedIntegratorStep; the attribute
+    itself it does not keep, so the unit called it always)."""
+    text = (FIXTURE / "modelDescription.xml").read_text()
+    if not_needed:
+        text = text.replace('<ModelExchange modelIdentifier="Lag"',
+                            '<ModelExchange modelIdentifier="Lag" completedIntegratorStepNotNeeded="true"')
+    fmu = build_fixture_fmu(tmp_path, "me_lag", "Lag", ["lag.c"], "linux64", model_description=text)
+    unit = _initialised(fmu, u=1.0)
+    try:
+        _run_alone(unit, 0.1, 10)
+        assert (unit.get("completed_steps") == 0) == not_needed and (not_needed or unit.get("completed_steps") >= 10)
+    finally:
+        unit.close()
