@@ -35,7 +35,7 @@ def stability(args: argparse.Namespace) -> int:
     overrides, origins = _changes(args, fmu_settings=True)
     for key, value in overrides.items():
         if isinstance(value, (int, float)) and not isinstance(value, bool):   # (one that is none is refused)
-            _warn_moved_alone(key, origins.get(key, "--set"), overrides)
+            _warn_moved_alone(key, origins.get(key, "--set"), _given_with(key, origins))
     sets = _parameter_sets(args.parameter_set)
     ssp = _ssp_path(args.ssp, check_build=True)
     t0 = time.perf_counter()
@@ -129,6 +129,14 @@ def stability_map(args: argparse.Namespace) -> int:
     return 0
 
 
+def _given_with(key: str, origins: dict[str, str]) -> list[str]:
+    """The settings given where `key` is (the same file, or --set): a --set over a file's combination
+    moves its parameter alone against that combination's others, though the file sets them."""
+    def where(k: str) -> str:
+        return origins.get(k, "--set").split(" line ")[0]
+    return [k for k in origins if where(k) == where(key)]
+
+
 def _warn_moved_alone(parameter: str, option: str, also_set=()) -> None:
     """A map axis or a setting that a lever moves together with others (a mass with its inertias),
     moved alone (none of the others in `also_set`): that answers another question (a heavier, more
@@ -167,7 +175,7 @@ def levers(args: argparse.Namespace) -> int:
     overrides, origins = _changes(args)
     for key, value in overrides.items():
         if isinstance(value, (int, float)) and not isinstance(value, bool):   # (one that is none is refused)
-            _warn_moved_alone(key, origins.get(key, "--set"), overrides)
+            _warn_moved_alone(key, origins.get(key, "--set"), _given_with(key, origins))
     sets = _parameter_sets(args.parameter_set)
     base = eigen_overrides(sets[args.parameter_set], overrides)
     t0 = time.perf_counter()

@@ -399,3 +399,21 @@ def test_a_ball_load_outside_practice_either_way_is_said(hitch_to_cog, said):
     share = c["ball_load_share_of_caravan_weight"]
     assert (share > 0.07 or share < 0.04) == (said is not None)
     assert ("against towing practice" in line) == (said is not None) and (said is None or said in line)
+
+
+def test_a_set_over_a_files_combination_is_warned_as_moved_alone_though_the_file_sets_the_rest(tmp_path, caplog):
+    """The file sets the caravan's CoG, a --set moves its axle: against the file's combination the axle
+    moves alone (the ball load doubled here), which was not said because the file sets hitch_to_cog."""
+    import logging
+    from caravan_cosim.cli import main
+    own = tmp_path / "own.toml"
+    own.write_text("[caravan]\nhitch_to_cog = 3.5\nhitch_to_axle = 3.7\n")
+    with caplog.at_level(logging.WARNING, logger="caravan_cosim"):
+        assert main(["levers", "--parameters", str(own), "--out", str(tmp_path / "f")]) == 0
+    assert not any("moves it alone" in r.getMessage() for r in caplog.records)      # the file sets both
+    caplog.clear()
+    with caplog.at_level(logging.WARNING, logger="caravan_cosim"):
+        assert main(["levers", "--parameters", str(own), "--set", "caravan.hitch_to_axle=3.9",
+                     "--out", str(tmp_path / "s")]) == 0
+    said = [r.getMessage() for r in caplog.records if "moves it alone" in r.getMessage()]
+    assert len(said) == 1 and said[0].startswith("--set caravan.hitch_to_axle moves it alone, with caravan.hitch_to_cog")
