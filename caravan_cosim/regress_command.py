@@ -50,7 +50,11 @@ def regress(args: argparse.Namespace) -> int:
     golden_dir = Path(args.golden) if args.golden else default_golden_dir(cases_file)
     if args.update:                  # the goldens' folder is written to: found now, not after the runs
         _writable_folder(golden_dir, f"--update: {golden_dir}")
-    regress_sets = _parse_sets(args.set)
+    from analysis.cli_args import text_as_meant
+    try:            # (a relative tyre file: the working folder's, as run's --set takes it)
+        regress_sets = {k: text_as_meant(k, v, Path.cwd(), f"--set {k}") for k, v in _parse_sets(args.set).items()}
+    except ParameterError as exc:
+        raise UserError(str(exc)) from None
     _check_components(regress_sets, cases_file)
     _warn_atypical(regress_sets)
     # the cheap refusals above come first; then the build, which takes seconds, and which cases that

@@ -947,3 +947,19 @@ def test_a_case_on_a_system_of_ones_own_is_written_checked_and_catches_a_change(
     cases.write_text(cases.read_text().replace('ssp = "Foreign.ssp"', 'ssp_path = "Foreign.ssp"'))
     assert main(args) == 2
     assert "[lane-change] ssp_path: no case setting" in capsys.readouterr().err
+
+
+def test_a_cases_own_tyre_file_is_found_beside_the_cases_file(tmp_path):
+    from analysis.regress import RegressError, load_cases
+    from vehicle_physics.parameters import data_file
+    (tmp_path / "mytyre.tir").write_text(data_file("tyres/caravan_165R13_standin.tir").read_text())
+    path = tmp_path / "cases.toml"
+    case = ('[mine]\nscenario = { name = "impulse", extra = { "caravan.tyre_file" = "%s" } }\n'
+            'signals = ["car.yaw_rate"]\ntime_tolerance = 0.01\nvalue_tolerance = 0.002\n')
+    path.write_text(case % "mytyre.tir")
+    assert load_cases(path)["mine"]["scenario"]["extra"]["caravan.tyre_file"] == str((tmp_path / "mytyre.tir").resolve())
+    path.write_text(case % "tyres/caravan_165R13_standin.tir")            # a built-in one, as it is
+    assert load_cases(path)["mine"]["scenario"]["extra"]["caravan.tyre_file"] == "tyres/caravan_165R13_standin.tir"
+    path.write_text(case % "gone.tir")
+    with pytest.raises(RegressError, match=r"\[mine\] scenario.extra: caravan.tyre_file = 'gone.tir': no such file"):
+        load_cases(path)
