@@ -31,18 +31,21 @@ _TYPED_NAMESPACES = ("http://ssp-standard.org/SSP1/SystemStructureCommon",
                      "http://ssp-standard.org/SSP1/SystemStructureParameterValues")
 
 
-def as_ssp_1_0_types(root) -> None:
+def as_ssp_1_0_types(root) -> int:
     """An SSP 2.0 file's FMI 3.0 types (ssc:Float64, ssv:Int32, ...) turned in place into SSP 1.0's
-    (ssc:Real, ssv:Integer), their attributes kept; a file of SSP 1.0 is left as it is (its schema
-    refuses them)."""
+    (ssc:Real, ssv:Integer), their attributes kept; how many. A file of SSP 1.0 is left as it is (its
+    schema refuses them)."""
     if root.get("version") not in NEWER_SSP_VERSIONS:
-        return
+        return 0
+    renamed = 0
     for element in root.iter():
         if not isinstance(element.tag, str) or not element.tag.startswith("{"):
             continue
         namespace, _, local = element.tag[1:].partition("}")
         if namespace in _TYPED_NAMESPACES and local in SSP2_TYPES:
             element.tag = f"{{{namespace}}}{SSP2_TYPES[local]}"
+            renamed += 1
+    return renamed
 
 
 def variant_ssd(parameter_set: str, default_set: str) -> str:
@@ -201,7 +204,7 @@ def _fmpy_reads_as_ssp_means():
         url = root.getroottree().docinfo.URL
         name = PurePosixPath(url).name if url else DEFAULT_SSD
         checked = root
-        as_ssp_1_0_types(root)          # (in place: fmpy's dataclasses are read from this tree next)
+        renamed = as_ssp_1_0_types(root)    # (in place: fmpy's dataclasses are read from this tree next)
         if root.get("version") in NEWER_SSP_VERSIONS:
             # a file of a later SSP version (OMSimulator writes 2.0) in SSP 1.0's namespaces: read as
             # SSP 1.0 where its content is SSP 1.0's, checked as such, and said once per file
@@ -219,6 +222,9 @@ def _fmpy_reads_as_ssp_means():
                                     "checked as SSP 1.0, the version this master reads):", 1)
             if name != DEFAULT_SSD:
                 said = said.replace(f"validate {DEFAULT_SSD}", f"validate {name}", 1)
+            if renamed:       # the schema's words name the SSP 1.0 type an FMI 3.0 one was read as
+                said += (f"\n(its {renamed} FMI 3.0 type(s) checked as SSP 1.0's: Float64 and Float32 as "
+                         "Real, Int8 to UInt64 as Integer)")
             raise Exception(said) from None
         if checked is not root and name not in read_as_1_0:
             read_as_1_0.append(name)

@@ -197,7 +197,11 @@ def _system_values(bindings, tree, declared, onward, where: str, units: Mapping[
     unreached: list[str] = []
     on_connectors: list[tuple[tuple, BoundValue]] = []      # (the system connector's node, its value)
     for path, b in bindings:
-        for bv in binding_values(b):
+        try:
+            values = list(binding_values(b))
+        except ValueError as exc:
+            raise SspError(f"{where}: {b.source or 'its inline parameter values'}: {exc}") from None
+        for bv in values:
             given, name = bv.given, bv.name
             head, _, rest = name.partition(".")
             at, kinds = path, tree[path]

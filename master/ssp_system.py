@@ -272,7 +272,12 @@ def load_ssp(ssp_path: Path, parameter_set: str = "baseline",
                 values: dict[str, tuple[str, Any]] = {}
                 # the component's own bindings (.ssm mappings applied), then those of the systems
                 # around it, in flatten_system's order
-                bound_values = [bv for b in c.parameterBindings for bv in binding_values(b)]
+                bound_values = []
+                for b in c.parameterBindings:
+                    try:
+                        bound_values += list(binding_values(b))
+                    except ValueError as exc:
+                        raise SspError(f"{ssp_path.name}: {b.source or member}: {exc}") from None
                 bound_values += flat.system_values.get(c.name, [])
                 for bv in bound_values:
                     name, typ, source = bv.name, bv.type, bv.source or member

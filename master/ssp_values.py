@@ -205,7 +205,12 @@ def binding_values(b):
     entries = [e for m in b.parameterMapping for e in m.mappingEntries]
     for ps in b.parameterValues:
         for p in ps.parameters:
-            name, value = (b.prefix or "") + p.name, convert_text_value(p.value, p.type)
+            name = (b.prefix or "") + p.name
+            try:
+                value = convert_text_value(p.value, p.type)
+            except (TypeError, ValueError):      # (no value attribute, which the schema lets pass)
+                raise ValueError(f"parameter '{p.name}' " + ("has no value" if p.value is None
+                                                             else f"is {p.value!r}, no {p.type}")) from None
             unit = p.unit if p.type == "Real" else None
             mapped = [e for e in entries if e.source == name]
             if not mapped:

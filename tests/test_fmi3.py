@@ -376,3 +376,19 @@ def test_the_same_fmu_through_either_interface_gives_the_same_run(lag3_fmu, tmp_
     assert cs.completed and me.completed
     assert np.max(np.abs(np.asarray(cs["b.y"]) - np.asarray(me["b.y"]))) < 1e-5 * np.ptp(np.asarray(cs["b.y"]))
     assert cs["a.crossings"][-1] == me["a.crossings"][-1] == 1.0
+
+
+def test_a_schema_error_in_an_ssp_2_0_file_says_its_fmi3_types_were_read_as_ssp_1_0s(lag3_fmu, tmp_path):
+    """The schema's message names the SSP 1.0 types the FMI 3.0 ones were checked as: said so beside it.
+    A value element without its value (which the schema lets pass) is named, not a TypeError."""
+    newer = _as_ssp_2_0(_lags_ssp(lag3_fmu, tmp_path), tmp_path / "Broken2.ssp")
+    broken = _rewritten(newer, 'kind="input"><ssc:Float64/>', 'kind="input"><ssc:Float64 bogus="1"/>')
+    with pytest.raises(SspError) as exc:
+        load_ssp(broken, "baseline")
+    said = " ".join(str(exc.value).split())
+    assert "The attribute 'bogus' is not allowed" in said
+    assert "FMI 3.0 type(s) checked as SSP 1.0's: Float64 and Float32 as Real, Int8 to UInt64 as Integer" in said
+    valueless = _rewritten(_as_ssp_2_0(_lags_ssp(lag3_fmu, tmp_path), tmp_path / "NoValue.ssp"),
+                           '<ssv:Int32 value="2"/>', '<ssv:Int32/>')
+    with pytest.raises(SspError, match=r"^NoValue.ssp: SystemStructure.ssd: parameter 'gain' has no value$"):
+        load_ssp(valueless, "baseline")
