@@ -209,14 +209,6 @@ def _check_case_keys(path: Path, name: str, case: Mapping[str, Any]) -> None:
             raise RegressError(f"{path}: [{name}] scenario.extra: a table of \"component.parameter\" = value"
                                + (" (quote each key: TOML reads caravan.yaw_inertia unquoted as a table "
                                   "caravan holding yaw_inertia)" if nested else ""))
-        from analysis.cli_args import text_as_meant
-        from vehicle_physics.parameters import ParameterError
-        try:            # a relative tyre file of the case's: beside the cases file, as a parameter file's
-            if extra:
-                sc["extra"] = {k: text_as_meant(k, v, Path(path).parent, f"{path}: [{name}] scenario.extra")
-                               for k, v in extra.items()}
-        except ParameterError as exc:
-            raise RegressError(str(exc)) from None
 
 
 def case_origins(name: str, case: Mapping[str, Any]) -> dict[str, str]:
@@ -231,6 +223,16 @@ def load_cases(path: Path = CASES_FILE) -> dict[str, dict]:
         if not isinstance(case, dict):
             raise RegressError(f"{path}: {name} = {case!r}: each case is a table ([{name}])")
         _check_case_keys(path, name, case)
+        extra = case.get("scenario", {}).get("extra")
+        if extra:           # a relative tyre file of the case's: beside the cases file, as a parameter file's
+            from analysis.cli_args import text_as_meant
+            from vehicle_physics.parameters import ParameterError
+            try:
+                case["scenario"]["extra"] = {k: text_as_meant(k, v, Path(path).parent,
+                                                              f"{path}: [{name}] scenario.extra")
+                                             for k, v in extra.items()}
+            except ParameterError as exc:
+                raise RegressError(str(exc)) from None
         # a case's name is its golden's file name in the golden folder, beside SETTINGS_FILE
         if not CASE_NAME.fullmatch(name):
             raise RegressError(f"{path}: case name {name!r}: use letters, digits, '_', '-' and '.' only "

@@ -564,10 +564,9 @@ def describe(result: dict) -> list[str]:
             where.append(f"above the {min(rolled):g} m/s where the impulse rolled the combination over")
         no_crossing = eig.get("critical_speed") is None and eig.get("stable_up_to") is not None \
             and vzd < eig["stable_up_to"] and not eig.get("note")
-        if no_crossing:       # the line's zero, not the combination's: said so beside its number
-            where.insert(0, f"no critical speed: no mode's damping reaches zero below {eig['stable_up_to']:g} m/s")
-        if not no_crossing:
-            where.insert(0, "straight-line fit")
+        # where no mode crosses, the line's zero is not the combination's: said so beside its number
+        where.insert(0, f"no critical speed: no mode's damping reaches zero below {eig['stable_up_to']:g} m/s"
+                     if no_crossing else "straight-line fit")
         lines.append("thesis' measure: " + (f"the straight line through D reaches zero at {vzd:.1f} m/s, its "
                                             "zero-damping speed (" if no_crossing else f"zero-damping speed {vzd:.1f} m/s (")
                      + "; ".join(where) + f"), D = 0.05 at {result['reference_damping_speed']:.1f} m/s"

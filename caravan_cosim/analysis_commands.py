@@ -33,9 +33,7 @@ def stability(args: argparse.Namespace) -> int:
         raise UserError("--jobs must be >= 1")
     # the job runs the FMUs too: their own settings (a max_roll_angle) go to those runs, from a file as from --set
     overrides, origins = _changes(args, fmu_settings=True)
-    for key, value in overrides.items():
-        if isinstance(value, (int, float)) and not isinstance(value, bool):   # (one that is none is refused)
-            _warn_moved_alone(key, origins.get(key, "--set"), _given_with(key, origins))
+    _warn_each_moved_alone(overrides, origins)
     sets = _parameter_sets(args.parameter_set)
     ssp = _ssp_path(args.ssp, check_build=True)
     t0 = time.perf_counter()
@@ -129,6 +127,13 @@ def stability_map(args: argparse.Namespace) -> int:
     return 0
 
 
+def _warn_each_moved_alone(overrides: dict[str, object], origins: dict[str, str]) -> None:
+    """_warn_moved_alone for each number the user gave (one that is none is refused, and only said so)."""
+    for key, value in overrides.items():
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            _warn_moved_alone(key, origins.get(key, "--set"), _given_with(key, origins))
+
+
 def _given_with(key: str, origins: dict[str, str]) -> list[str]:
     """The settings given where `key` is (the same file, or --set): a --set over a file's combination
     moves its parameter alone against that combination's others, though the file sets them."""
@@ -173,9 +178,7 @@ def levers(args: argparse.Namespace) -> int:
             raise UserError(f"--step must be in (0, 0.5), a fraction of each quantity (0.1: 10 %), got {args.step:g}")
         settings = dataclasses.replace(settings, step=args.step)
     overrides, origins = _changes(args)
-    for key, value in overrides.items():
-        if isinstance(value, (int, float)) and not isinstance(value, bool):   # (one that is none is refused)
-            _warn_moved_alone(key, origins.get(key, "--set"), _given_with(key, origins))
+    _warn_each_moved_alone(overrides, origins)
     sets = _parameter_sets(args.parameter_set)
     base = eigen_overrides(sets[args.parameter_set], overrides)
     t0 = time.perf_counter()

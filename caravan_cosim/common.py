@@ -93,21 +93,31 @@ def _parameter_file(path: str | None, fmu_settings: bool = False) -> tuple[dict[
         raise UserError(str(exc)) from None
 
 
+def _as_meant(values: dict[str, object], base: Path, origin) -> dict[str, object]:
+    """`values` with their text parameters as the user meant them (analysis.cli_args.text_as_meant:
+    a relative file beside `base`); a file found nowhere is one line naming `origin(key)`."""
+    from analysis.cli_args import text_as_meant
+    from vehicle_physics.parameters import ParameterError
+    try:
+        return {k: text_as_meant(k, v, base, origin(k)) for k, v in values.items()}
+    except ParameterError as exc:
+        raise UserError(str(exc)) from None
+
+
+def _set_values(items: list[str] | None) -> dict[str, object]:
+    """--set's values, a relative file among them the working folder's."""
+    return _as_meant(_parse_sets(items), Path.cwd(), lambda k: f"--set {k}")
+
+
 def _changes(args: argparse.Namespace, *, fmu_settings: bool = False, under: dict | None = None,
              under_origin: str = "", under_base: Path | None = None) -> tuple[dict[str, object], dict[str, str]]:
     """The combination's changes: `under` (a run config's [parameters]), --parameters FILE's values
     over them and each --set over those; and where each was given (`under_origin`, the file and
     line, or "--set") for the messages about them. `fmu_settings`: the file may hold the FMUs' own
     settings too (run); `under_base` is the folder a relative file name of `under`'s is beside."""
-    from analysis.cli_args import text_as_meant
-    from vehicle_physics.parameters import ParameterError
     from_file, where = _parameter_file(args.parameters, fmu_settings=fmu_settings)
-    try:
-        under = {k: text_as_meant(k, v, under_base or Path.cwd(), f"{under_origin} {k}")
-                 for k, v in (under or {}).items()}
-        sets = {k: text_as_meant(k, v, Path.cwd(), f"--set {k}") for k, v in _parse_sets(args.set).items()}
-    except ParameterError as exc:
-        raise UserError(str(exc)) from None
+    under = _as_meant(under or {}, under_base or Path.cwd(), lambda k: f"{under_origin} {k}")
+    sets = _set_values(args.set)
     values = {**under, **from_file, **sets}
     origins = {**{k: under_origin for k in under}, **where, **{k: "--set" for k in sets}}
     _warn_atypical(values, origins)

@@ -8,7 +8,7 @@ import sys
 import time
 from pathlib import Path
 
-from caravan_cosim.common import (DEFAULT_BUILD, UserError, _build_is_stale, _names_listed, _parse_sets,
+from caravan_cosim.common import (DEFAULT_BUILD, UserError, _build_is_stale, _names_listed, _set_values,
                                   _warn_atypical, _warn_stale_build, build)
 
 
@@ -50,11 +50,7 @@ def regress(args: argparse.Namespace) -> int:
     golden_dir = Path(args.golden) if args.golden else default_golden_dir(cases_file)
     if args.update:                  # the goldens' folder is written to: found now, not after the runs
         _writable_folder(golden_dir, f"--update: {golden_dir}")
-    from analysis.cli_args import text_as_meant
-    try:            # (a relative tyre file: the working folder's, as run's --set takes it)
-        regress_sets = {k: text_as_meant(k, v, Path.cwd(), f"--set {k}") for k, v in _parse_sets(args.set).items()}
-    except ParameterError as exc:
-        raise UserError(str(exc)) from None
+    regress_sets = _set_values(args.set)      # (a relative tyre file: the working folder's, as run's --set)
     _check_components(regress_sets, cases_file)
     _warn_atypical(regress_sets)
     # the cheap refusals above come first; then the build, which takes seconds, and which cases that
